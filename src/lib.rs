@@ -1,0 +1,19 @@
+//! kers-opt: optimal control and controller tuning for the clutch of a flywheel KERS.
+//!
+//! Layers, each depending only on those above it:
+//! [`model`] (physics, MODEL.md §1–4) → [`statics`] (§3) and [`sim`] (integrators,
+//! controllers, the hybrid simulator) → [`problem`] (problem files and validation) →
+//! [`report`] (CSV, SVG, atomic writes). The library prints nothing.
+
+// Index loops over small fixed-size state arrays read like the equations they implement.
+#![allow(clippy::needless_range_loop)]
+
+pub mod error;
+pub mod model;
+pub mod problem;
+pub mod report;
+pub mod sim;
+pub mod statics;
+pub mod units;
+
+pub use error::{InputError, KersError};

@@ -1,0 +1,319 @@
+//! kers-opt command line. Only argument handling, printing and exit codes live here.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand, ValueEnum};
+
+use kers_opt::error::{InputError, KersError};
+use kers_opt::model::params::{Params, Preset};
+use kers_opt::model::plant::{Direction, Formulation};
+use kers_opt::problem::{self, Problem};
+use kers_opt::report::{self, simulation, OutDir};
+use kers_opt::sim::{simulate, Controller};
+use kers_opt::statics;
+
+const EXIT_CODES: &str =
+    "Exit codes: 0 success; 2 bad usage or bad input (the message names the field, \
+the value and what is allowed); 3 a solver that did not converge or an infeasible problem (results \
+still written, marked as such); 1 anything else (for example an unwritable --out).";
+
+#[derive(Parser)]
+#[command(
+    name = "kers-opt",
+    version,
+    about = "Optimal control and controller tuning for the clutch of a flywheel KERS",
+    long_about = "kers-opt simulates, optimises and tunes the clutch engagement of a mechanical \
+flywheel KERS (flywheel - CFT - clutch - CVT - driveline), after the design report and \
+MODEL.md. Units: km/h and rpm in files and reports, SI inside.",
+    after_help = EXIT_CODES
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum Mode {
+    Charge,
+    Discharge,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum PresetArg {
+    Default,
+    Seed,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum FormulationArg {
+    Seed,
+    Consistent,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Simulate a charge or discharge event with a clutch controller.
+    #[command(after_help = "Examples:
+  kers-opt simulate seed-charge                 # the report's Fig. 20-23 run
+  kers-opt simulate charge --controller pi:50,1 --cft 2
+  kers-opt simulate discharge --controller const:5000 --json
+  kers-opt simulate my-problem.json --set scenario.initial_speed_kmh=250
+
+PROBLEM is a built-in name (see `kers-opt problems`) or a JSON file.
+Controllers: p:KP, pi:KP,KI, pid:KP,KI,KD, const:FN (N), p2:KP, p3:KP (error s^2, s^3).
+Writes results/<problem>/simulate/: summary.json, trajectory.csv, plate_speeds.svg,
+vehicle_speed.svg, flywheel_rpm.svg, normal_force.svg, tau_cvt.svg, energy_ledger.svg.")]
+    Simulate {
+        /// Built-in problem name or path to a problem JSON file.
+        problem: String,
+        /// Controller spec; default: the problem's (the report's p:50).
+        #[arg(long)]
+        controller: Option<String>,
+        /// CFT ratio index 0..7 (0 = 1/12); default: the problem's.
+        #[arg(long)]
+        cft: Option<usize>,
+        /// Gear 1..7; default: the problem's.
+        #[arg(long)]
+        gear: Option<usize>,
+        /// Model formulation; default: the problem's.
+        #[arg(long, value_enum)]
+        formulation: Option<FormulationArg>,
+        /// Override a problem field by its JSON path, e.g. --set scenario.horizon_s=8
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+        /// Output folder; default results/<problem>/simulate.
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Print the summary as JSON on stdout.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Static analysis of the engagement as an inelastic collision (report §5, Figs 16-19).
+    #[command(after_help = "Examples:
+  kers-opt static charge --preset seed          # the report's 70 % recharge
+  kers-opt static discharge --gear 5 --json
+
+Writes results/static-<mode>-<preset>/: curves.csv, bivariate.csv and the figures.")]
+    Static {
+        #[arg(value_enum)]
+        mode: Mode,
+        #[arg(long, value_enum, default_value = "default")]
+        preset: PresetArg,
+        /// Gear 1..7 (the engine inertia depends on it).
+        #[arg(long, default_value_t = 7)]
+        gear: usize,
+        /// Output folder; default results/static-<mode>-<preset>.
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Print the conclusions as JSON on stdout.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Optimal clutch engagement (multiple shooting + SQP on clarabel).
+    #[command(after_help = "Example:
+  kers-opt solve min-time-charge")]
+    Solve { problem: String },
+    /// List the built-in problems.
+    Problems,
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match run(cli) {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::from(exit_code(&e))
+        }
+    }
+}
+
+fn exit_code(e: &KersError) -> u8 {
+    match e {
+        KersError::Input(_) | KersError::Parse(_) => 2,
+        KersError::Numerical(_) => 3,
+        KersError::Io { .. } => 1,
+    }
+}
+
+fn run(cli: Cli) -> Result<ExitCode, KersError> {
+    match cli.command {
+        Command::Simulate {
+            problem,
+            controller,
+            cft,
+            gear,
+            formulation,
+            set,
+            out,
+            json,
+        } => cmd_simulate(
+            &problem,
+            controller,
+            cft,
+            gear,
+            formulation,
+            &set,
+            out,
+            json,
+        ),
+        Command::Static {
+            mode,
+            preset,
+            gear,
+            out,
+            json,
+        } => cmd_static(mode, preset, gear, out, json),
+        Command::Solve { problem } => {
+            let _ = problem;
+            eprintln!("error: the optimiser is not built yet (issue: optimal clutch engagement)");
+            Ok(ExitCode::from(1))
+        }
+        Command::Problems => {
+            for (name, desc, _) in problem::BUILTIN {
+                println!("{name:<28} {desc}");
+            }
+            Ok(ExitCode::SUCCESS)
+        }
+    }
+}
+
+fn check_index(flag: &str, v: Option<usize>, lo: usize, n: usize) -> Result<(), InputError> {
+    match v {
+        Some(i) if i < lo || i >= lo + n => Err(InputError::new(
+            flag,
+            i.to_string(),
+            format!("must be {lo} to {}", lo + n - 1),
+        )),
+        _ => Ok(()),
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+fn cmd_simulate(
+    spec: &str,
+    controller: Option<String>,
+    cft: Option<usize>,
+    gear: Option<usize>,
+    formulation: Option<FormulationArg>,
+    set: &[String],
+    out: Option<PathBuf>,
+    json: bool,
+) -> Result<ExitCode, KersError> {
+    let mut problem: Problem = problem::load_problem(spec, set)?;
+    if let Some(f) = formulation {
+        problem.file.formulation = match f {
+            FormulationArg::Seed => Formulation::Seed,
+            FormulationArg::Consistent => Formulation::Consistent,
+        };
+    }
+    let controller: Controller = match controller {
+        Some(s) => s.parse()?,
+        None => problem.controller.clone(),
+    };
+    check_index("--cft", cft, 0, problem.file.params.cft_ratios.len())?;
+    check_index("--gear", gear, 1, problem.file.params.gear_ratios.len())?;
+    let plant = problem.plant(cft, gear)?;
+    let setup = problem.sim_setup(plant.clone());
+    let total = setup.trigger_s + setup.horizon_s;
+    let opts = problem.sim_options(Some(total / 2000.0));
+    let out = OutDir::create(out.unwrap_or_else(|| {
+        PathBuf::from("results")
+            .join(problem.name())
+            .join("simulate")
+    }))?;
+    let r =
+        simulate(&setup, &controller, &opts).map_err(|e| KersError::Numerical(e.to_string()))?;
+    let summary = simulation::SimSummary::new(&problem, &plant, &controller.to_string(), &r);
+    simulation::write_simulation(&out, &summary, &r, setup.trigger_s)?;
+    if json {
+        print!("{}", report::to_json(&summary)?);
+    } else {
+        println!("{}", simulation::headline(&summary));
+        println!("wrote {}", out.path.display());
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// The JSON `static --json` prints.
+#[derive(serde::Serialize)]
+struct StaticJson<'a> {
+    mode: &'static str,
+    preset: &'static str,
+    gear: usize,
+    feasible_tau_cvt: f64,
+    best_cft_index: usize,
+    best_tau_k: f64,
+    max_recharge_fraction: Option<f64>,
+    max_speed_gain_kmh: Option<f64>,
+    energy_by_cft_j: &'a [f64],
+    files: Vec<String>,
+}
+
+fn cmd_static(
+    mode: Mode,
+    preset: PresetArg,
+    gear: usize,
+    out: Option<PathBuf>,
+    json: bool,
+) -> Result<ExitCode, KersError> {
+    let preset = match preset {
+        PresetArg::Default => Preset::Default,
+        PresetArg::Seed => Preset::Seed,
+    };
+    let direction = match mode {
+        Mode::Charge => Direction::Charge,
+        Mode::Discharge => Direction::Discharge,
+    };
+    let params = Params::preset(preset);
+    let a = statics::analyse(&params, direction, gear, 181)?;
+    let out = OutDir::create(out.unwrap_or_else(|| {
+        PathBuf::from("results").join(format!("static-{}-{}", direction.name(), preset.name()))
+    }))?;
+    let files = report::statics::write_static(&out, &a, preset.name())?;
+    if json {
+        let j = StaticJson {
+            mode: direction.name(),
+            preset: preset.name(),
+            gear,
+            feasible_tau_cvt: a.feasible_tau_cvt,
+            best_cft_index: a.best_cft_index,
+            best_tau_k: a.best_tau_k,
+            max_recharge_fraction: a.max_recharge_fraction,
+            max_speed_gain_kmh: a.max_speed_gain_kmh,
+            energy_by_cft_j: &a.energy_by_cft_j,
+            files,
+        };
+        print!("{}", report::to_json(&j)?);
+    } else {
+        println!(
+            "static {} ({} preset, gear {}): feasible CVT curve tau_cvt = {} (the bound the \
+             kinematic ratio starts beyond); best CFT ratio j = {} (tau_k = {:.4})",
+            direction.name(),
+            preset.name(),
+            gear,
+            a.feasible_tau_cvt,
+            a.best_cft_index,
+            a.best_tau_k
+        );
+        if let Some(f) = a.max_recharge_fraction {
+            println!(
+                "the engagement alone recharges the flywheel to {:.1} % of full at 360 km/h",
+                100.0 * f
+            );
+        }
+        if let Some(v) = a.max_speed_gain_kmh {
+            println!("the engagement alone takes the car from standstill to {v:.1} km/h (w_f,0 = w_f,max)");
+        }
+        let ranking: Vec<String> = a
+            .energy_by_cft_j
+            .iter()
+            .enumerate()
+            .map(|(j, e)| format!("j={j}: {:.1} kJ", e / 1e3))
+            .collect();
+        println!("energy by CFT ratio: {}", ranking.join(", "));
+        println!("wrote {}", out.path.display());
+    }
+    Ok(ExitCode::SUCCESS)
+}

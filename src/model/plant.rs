@@ -1,0 +1,275 @@
+//! Kinematics and reflected inertias of one configuration (MODEL.md §1–2, report
+//! eqs 1–13 and 22): the parameters reduced to the numbers a run needs, with the CFT
+//! ratio and the gear chosen.
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::InputError;
+use crate::model::params::Params;
+use crate::model::scalar::Scalar;
+
+/// Charge (regenerative braking, report §6.2.1) or discharge (boost, §6.2.2).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Direction {
+    Charge,
+    Discharge,
+}
+
+impl Direction {
+    pub fn name(self) -> &'static str {
+        match self {
+            Direction::Charge => "charge",
+            Direction::Discharge => "discharge",
+        }
+    }
+}
+
+/// The two model formulations of MODEL.md §4.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Formulation {
+    /// §4.1: plates on both sides, friction brakes in parallel, energy conserved exactly.
+    Consistent,
+    /// §4.2: the report's eqs 38 and 41 as printed.
+    Seed,
+}
+
+impl Formulation {
+    pub fn name(self) -> &'static str {
+        match self {
+            Formulation::Consistent => "consistent",
+            Formulation::Seed => "seed",
+        }
+    }
+}
+
+/// How the friction brakes share the braking demand with a slipping clutch (§4.1).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Braking {
+    /// The brakes carry the whole demand and the clutch torque comes on top (the report).
+    Additive,
+    /// The brakes carry only max(0, |T_b| - T_cl/(tau_f tau_max)).
+    Blended,
+}
+
+/// Clutch state of the hybrid model.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Phase {
+    /// Plates slipping, CVT held at the bound (tau_max charge, tau_min discharge).
+    Slip,
+    /// Plates locked, CVT at tau_kin.
+    Locked,
+    /// Clutch open, CVT frozen at its last ratio.
+    Off,
+}
+
+impl Phase {
+    pub fn name(self) -> &'static str {
+        match self {
+            Phase::Slip => "slip",
+            Phase::Locked => "locked",
+            Phase::Off => "off",
+        }
+    }
+}
+
+/// One configuration: every constant the right-hand side needs, in SI.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Plant {
+    pub direction: Direction,
+    pub formulation: Formulation,
+    pub braking: Braking,
+    pub cft_index: usize,
+    /// Gear, 1-based as on the steering wheel.
+    pub gear: usize,
+    pub tau_f: f64,
+    pub tau_gb: f64,
+    pub tau_k: f64,
+    pub tau_min: f64,
+    pub tau_max: f64,
+    /// J_veh at the wheel axis, plates excluded (or the override).
+    pub j_veh: f64,
+    /// J_c, one plate.
+    pub j_c: f64,
+    /// J_f.
+    pub j_f: f64,
+    /// k of eq 36.
+    pub k: f64,
+    /// d of eq 37.
+    pub d: f64,
+    /// |T_b| (eq 35), the braking demand at the wheels, > 0 as a magnitude.
+    pub brake_demand: f64,
+    /// T_a (eq 39).
+    pub kers_torque: f64,
+    pub f_max: f64,
+    pub lock_band: f64,
+    pub wf_max: f64,
+    /// w_f at which a discharge ends.
+    pub wf_discharge_end: f64,
+    pub engine: [f64; 3],
+    /// R_w, m (for speeds at the edges).
+    pub wheel_radius: f64,
+}
+
+impl Plant {
+    pub fn new(
+        params: &Params,
+        direction: Direction,
+        formulation: Formulation,
+        braking: Braking,
+        cft_index: usize,
+        gear: usize,
+    ) -> Result<Plant, InputError> {
+        let n_cft = params.cft_ratios.len();
+        let tau_k = *params.cft_ratios.get(cft_index).ok_or_else(|| {
+            InputError::new(
+                "cft_index",
+                cft_index.to_string(),
+                format!("must be 0 to {} (0 = smallest ratio)", n_cft - 1),
+            )
+        })?;
+        if gear == 0 || gear > params.gear_ratios.len() {
+            return Err(InputError::new(
+                "gear",
+                gear.to_string(),
+                format!("must be 1 to {}", params.gear_ratios.len()),
+            ));
+        }
+        let tau_gb = params.gear_ratios[gear - 1];
+        let j_veh = params
+            .inertia
+            .vehicle_override_kgm2
+            .unwrap_or_else(|| vehicle_inertia(params, tau_gb));
+        let wf_max = params.flywheel_max_rad_s();
+        Ok(Plant {
+            direction,
+            formulation,
+            braking,
+            cft_index,
+            gear,
+            tau_f: params.final_drive_ratio,
+            tau_gb,
+            tau_k,
+            tau_min: params.cvt_ratio_min,
+            tau_max: params.cvt_ratio_max,
+            j_veh,
+            j_c: params.inertia.clutch_plate_kgm2,
+            j_f: params.inertia.flywheel_kgm2,
+            k: params.clutch_k_m(),
+            d: params.drag_d(),
+            brake_demand: -params.braking_torque_nm(),
+            kers_torque: params.kers_torque_nm,
+            f_max: params.clutch.normal_force_max_n,
+            lock_band: params.clutch.lock_band_rad_s,
+            wf_max,
+            wf_discharge_end: params.discharge_end_fraction * wf_max,
+            engine: [
+                params.engine.a0_nm,
+                params.engine.a1_nm_s,
+                params.engine.a2_nm_s2,
+            ],
+            wheel_radius: params.wheel_radius_m,
+        })
+    }
+
+    /// The CVT bound held while slipping: tau_max on charge, tau_min on discharge (§1).
+    pub fn slip_ratio(&self) -> f64 {
+        match self.direction {
+            Direction::Charge => self.tau_max,
+            Direction::Discharge => self.tau_min,
+        }
+    }
+
+    /// tau_kin = w_w / (tau_f tau_k w_f), eq 22. Infinite for a flywheel at rest.
+    pub fn tau_kin(&self, w_w: f64, w_f: f64) -> f64 {
+        w_w / (self.tau_f * self.tau_k * w_f)
+    }
+
+    /// (w_cv, w_ck): plate speeds on the vehicle and the KERS side (eqs 1–5).
+    #[inline]
+    pub fn plate_speeds<S: Scalar>(&self, w_w: S, w_f: S, tau_cvt: f64) -> (S, S) {
+        (w_w / (self.tau_f * tau_cvt), w_f * self.tau_k)
+    }
+
+    /// Slip s, positive while the clutch slips in the direction of the event:
+    /// w_cv - w_ck on charge, w_ck - w_cv on discharge (§4).
+    #[inline]
+    pub fn slip<S: Scalar>(&self, w_w: S, w_f: S, tau_cvt: f64) -> S {
+        let (w_cv, w_ck) = self.plate_speeds(w_w, w_f, tau_cvt);
+        match self.direction {
+            Direction::Charge => w_cv - w_ck,
+            Direction::Discharge => w_ck - w_cv,
+        }
+    }
+
+    /// (J_v, J_k): inertias reflected to the wheel and to the flywheel (MODEL.md §2).
+    /// In the seed formulation there are no plates: (J_eq, J_f).
+    pub fn inertias(&self, phase: Phase, tau_cvt: f64) -> (f64, f64) {
+        match self.formulation {
+            Formulation::Seed => (self.j_veh, self.j_f),
+            Formulation::Consistent => match phase {
+                Phase::Slip | Phase::Off => {
+                    let r = self.tau_f * tau_cvt;
+                    (
+                        self.j_veh + self.j_c / (r * r),
+                        self.j_f + self.j_c * self.tau_k * self.tau_k,
+                    )
+                }
+                Phase::Locked => (
+                    self.j_veh,
+                    self.j_f + 2.0 * self.j_c * self.tau_k * self.tau_k,
+                ),
+            },
+        }
+    }
+
+    /// (J_eq,v, J_eq,k): the slip-phase inertias on the clutch axis (eqs 8–13).
+    pub fn clutch_axis_inertias(&self, tau_cvt: f64) -> (f64, f64) {
+        let (j_v, j_k) = self.inertias(Phase::Slip, tau_cvt);
+        let r = self.tau_f * tau_cvt;
+        (j_v * r * r, j_k / (self.tau_k * self.tau_k))
+    }
+
+    /// Kinetic energy (vehicle side, KERS side), J (§4.3).
+    pub fn kinetic_energy(&self, phase: Phase, tau_cvt: f64, w_w: f64, w_f: f64) -> (f64, f64) {
+        let (j_v, j_k) = self.inertias(phase, tau_cvt);
+        (0.5 * j_v * w_w * w_w, 0.5 * j_k * w_f * w_f)
+    }
+
+    /// Engine torque at the wheels, T_e(w_e)/(tau_f tau_gb), T_e of eq 40 clamped at 0.
+    #[inline]
+    pub fn engine_torque_at_wheels<S: Scalar>(&self, w_w: S) -> S {
+        let r = self.tau_f * self.tau_gb;
+        let w_e = w_w / r;
+        let [a0, a1, a2] = self.engine;
+        let t_e = (w_e * w_e * a2 + w_e * a1 + a0).max_s(S::cst(0.0));
+        t_e / r
+    }
+
+    /// Capacity limit on the KERS torque at the wheels while locked (§4.1):
+    /// T_kw <= k F_N,max / (tau_f tau_kin).
+    pub fn locked_torque_capacity(&self, tau_kin: f64) -> f64 {
+        self.k * self.f_max / (self.tau_f * tau_kin)
+    }
+
+    /// The KERS torque at the wheels the locked phase asks for by default:
+    /// |T_b| on charge, T_a on discharge.
+    pub fn locked_torque_demand(&self) -> f64 {
+        match self.direction {
+            Direction::Charge => self.brake_demand,
+            Direction::Discharge => self.kers_torque,
+        }
+    }
+}
+
+/// J_veh = M R_w² + 4 J_w + J_e/(tau_f tau_gb)², the vehicle at the wheel axis with the
+/// engine in gear (MODEL.md §2; report eq 8 reflected to the wheel).
+pub fn vehicle_inertia(params: &Params, tau_gb: f64) -> f64 {
+    let r = params.final_drive_ratio * tau_gb;
+    params.mass_kg * params.wheel_radius_m.powi(2)
+        + 4.0 * params.inertia.wheel_kgm2
+        + params.inertia.engine_kgm2 / (r * r)
+}

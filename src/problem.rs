@@ -1,0 +1,430 @@
+//! Problem files: JSON in, validated typed problem out. Built-in problems are the files
+//! of `problems/`, embedded in the binary.
+//!
+//! Loading goes: text → JSON value (syntax errors with line and column) → `--set`
+//! overrides → `params` merged onto the chosen preset → typed structs with unknown fields
+//! refused (errors carry the JSON path) → validation of every value.
+
+use serde::{Deserialize, Serialize};
+use serde_json::Value;
+
+use crate::error::{InputError, KersError};
+use crate::model::params::{Params, Preset};
+use crate::model::plant::{Braking, Direction, Formulation, Plant};
+use crate::sim::controller::Controller;
+use crate::sim::simulate::{SimOptions, SimSetup};
+use crate::units::{kmh_to_m_s, rpm_to_rad_s};
+
+/// The built-in problems: (name, one-line description, file text).
+pub const BUILTIN: &[(&str, &str, &str)] = &[
+    (
+        "seed-charge",
+        "the report's charge (eq 38, seed preset): 300 km/h, tau_k = 1/12, p:50",
+        include_str!("../problems/seed-charge.json"),
+    ),
+    (
+        "seed-discharge",
+        "the report's discharge (eq 41, seed preset): 315 km/h, 64 000 rpm, tau_k = 11/12, p:50",
+        include_str!("../problems/seed-discharge.json"),
+    ),
+    (
+        "charge",
+        "consistent-formulation charge from 300 km/h with an empty flywheel, tau_k = 1/12",
+        include_str!("../problems/charge.json"),
+    ),
+    (
+        "charge-warm",
+        "charge from 300 km/h with the flywheel left at 0.3 w_f,max by the last discharge",
+        include_str!("../problems/charge-warm.json"),
+    ),
+    (
+        "discharge",
+        "consistent-formulation discharge at 315 km/h, 64 000 rpm, tau_k = 11/12, trigger at 30 s",
+        include_str!("../problems/discharge.json"),
+    ),
+];
+
+/// The scenario of MODEL.md §5, in the units of the edges.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scenario {
+    pub direction: Direction,
+    /// v_0, km/h.
+    pub initial_speed_kmh: f64,
+    /// w_f,0, rpm.
+    pub initial_flywheel_rpm: f64,
+    /// Gear 1..7 (the engine stays in gear in both phases).
+    pub gear: usize,
+    /// CFT ratio index 0..7 (0 = 1/12).
+    pub cft_index: usize,
+    /// Time of the KERS trigger, s (discharge: the driver's button at 30 s).
+    pub trigger_time_s: f64,
+    /// Simulated time after the trigger, s.
+    pub horizon_s: f64,
+    /// Friction brakes during slip (charge): additive (the report) or blended.
+    #[serde(default = "default_braking")]
+    pub braking: Braking,
+    /// Apply the actuator rate limit `params.actuator` with F_N(trigger) = 0.
+    #[serde(default)]
+    pub rate_limited: bool,
+    /// KERS torque at the wheels while locked, N m; `null` = |T_b| (charge) or T_a.
+    #[serde(default)]
+    pub locked_torque_nm: Option<f64>,
+}
+
+fn default_braking() -> Braking {
+    Braking::Additive
+}
+
+/// Integrator settings of a problem.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct IntegratorSettings {
+    /// Relative tolerance of Dormand–Prince 5(4); the absolute tolerances scale with it.
+    pub rtol: f64,
+    /// Step budget per phase segment.
+    pub max_steps: usize,
+}
+
+impl Default for IntegratorSettings {
+    fn default() -> Self {
+        IntegratorSettings {
+            rtol: 1e-10,
+            max_steps: 200_000,
+        }
+    }
+}
+
+/// A problem file as written (after the preset merge).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ProblemFile {
+    pub name: String,
+    #[serde(default)]
+    pub description: String,
+    #[serde(default = "default_preset")]
+    pub preset: Preset,
+    #[serde(default = "default_formulation")]
+    pub formulation: Formulation,
+    pub params: Params,
+    pub scenario: Scenario,
+    /// Baseline controller spec, e.g. `p:50` (MODEL.md §6).
+    #[serde(default = "default_controller")]
+    pub controller: String,
+    #[serde(default)]
+    pub integrator: IntegratorSettings,
+}
+
+fn default_preset() -> Preset {
+    Preset::Default
+}
+fn default_formulation() -> Formulation {
+    Formulation::Consistent
+}
+fn default_controller() -> String {
+    "p:50".to_string()
+}
+
+/// A loaded, validated problem.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Problem {
+    pub file: ProblemFile,
+    pub controller: Controller,
+}
+
+impl Problem {
+    pub fn name(&self) -> &str {
+        &self.file.name
+    }
+
+    /// The plant for this problem's scenario, with optional CFT/gear overrides.
+    pub fn plant(
+        &self,
+        cft_index: Option<usize>,
+        gear: Option<usize>,
+    ) -> Result<Plant, InputError> {
+        let sc = &self.file.scenario;
+        Plant::new(
+            &self.file.params,
+            sc.direction,
+            self.file.formulation,
+            sc.braking,
+            cft_index.unwrap_or(sc.cft_index),
+            gear.unwrap_or(sc.gear),
+        )
+    }
+
+    /// The simulator set-up of this problem.
+    pub fn sim_setup(&self, plant: Plant) -> SimSetup {
+        let sc = &self.file.scenario;
+        let p = &self.file.params;
+        SimSetup {
+            w_w0: kmh_to_m_s(sc.initial_speed_kmh) / p.wheel_radius_m,
+            w_f0: rpm_to_rad_s(sc.initial_flywheel_rpm),
+            trigger_s: sc.trigger_time_s,
+            horizon_s: sc.horizon_s,
+            rate_limit: sc.rate_limited.then_some(p.actuator.rate_limit_n_per_s),
+            actuator_time_constant_s: p.actuator.time_constant_s,
+            locked_torque: sc.locked_torque_nm,
+            plant,
+        }
+    }
+
+    pub fn sim_options(&self, record_dt: Option<f64>) -> SimOptions {
+        SimOptions {
+            rtol: self.file.integrator.rtol,
+            max_steps: self.file.integrator.max_steps,
+            record_dt,
+        }
+    }
+
+    fn validate(&self) -> Result<(), InputError> {
+        let f = &self.file;
+        f.params.validate().map_err(|e| e.under("params"))?;
+        let sc = &f.scenario;
+        let p = &f.params;
+        let finite = |path: &str, v: f64| {
+            if v.is_finite() {
+                Ok(())
+            } else {
+                Err(InputError::range(path, v, "must be a finite number"))
+            }
+        };
+        finite("scenario.initial_speed_kmh", sc.initial_speed_kmh)?;
+        if !(sc.initial_speed_kmh >= 0.0 && sc.initial_speed_kmh <= 500.0) {
+            return Err(InputError::range(
+                "scenario.initial_speed_kmh",
+                sc.initial_speed_kmh,
+                "must be in [0, 500] km/h",
+            ));
+        }
+        if sc.direction == Direction::Charge && sc.initial_speed_kmh <= 0.0 {
+            return Err(InputError::range(
+                "scenario.initial_speed_kmh",
+                sc.initial_speed_kmh,
+                "a charge needs a moving car: > 0 km/h",
+            ));
+        }
+        finite("scenario.initial_flywheel_rpm", sc.initial_flywheel_rpm)?;
+        if !(sc.initial_flywheel_rpm >= 0.0 && sc.initial_flywheel_rpm <= p.flywheel_max_rpm) {
+            return Err(InputError::range(
+                "scenario.initial_flywheel_rpm",
+                sc.initial_flywheel_rpm,
+                &format!(
+                    "must be in [0, params.flywheel_max_rpm = {}]",
+                    p.flywheel_max_rpm
+                ),
+            ));
+        }
+        if sc.gear == 0 || sc.gear > p.gear_ratios.len() {
+            return Err(InputError::new(
+                "scenario.gear",
+                sc.gear.to_string(),
+                format!("must be 1 to {}", p.gear_ratios.len()),
+            ));
+        }
+        if sc.cft_index >= p.cft_ratios.len() {
+            return Err(InputError::new(
+                "scenario.cft_index",
+                sc.cft_index.to_string(),
+                format!("must be 0 to {}", p.cft_ratios.len() - 1),
+            ));
+        }
+        finite("scenario.trigger_time_s", sc.trigger_time_s)?;
+        if !(0.0..=3600.0).contains(&sc.trigger_time_s) {
+            return Err(InputError::range(
+                "scenario.trigger_time_s",
+                sc.trigger_time_s,
+                "must be in [0, 3600] s",
+            ));
+        }
+        finite("scenario.horizon_s", sc.horizon_s)?;
+        if !(sc.horizon_s > 0.0 && sc.horizon_s <= 3600.0) {
+            return Err(InputError::range(
+                "scenario.horizon_s",
+                sc.horizon_s,
+                "must be in (0, 3600] s",
+            ));
+        }
+        if let Some(t) = sc.locked_torque_nm {
+            if !(t.is_finite() && t >= 0.0) {
+                return Err(InputError::range(
+                    "scenario.locked_torque_nm",
+                    t,
+                    "must be a finite torque >= 0 N m, or null",
+                ));
+            }
+        }
+        let it = &f.integrator;
+        if !(it.rtol.is_finite() && (1e-14..=1e-3).contains(&it.rtol)) {
+            return Err(InputError::range(
+                "integrator.rtol",
+                it.rtol,
+                "must be in [1e-14, 1e-3]",
+            ));
+        }
+        if it.max_steps == 0 || it.max_steps > 100_000_000 {
+            return Err(InputError::new(
+                "integrator.max_steps",
+                it.max_steps.to_string(),
+                "must be 1 to 100000000",
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// The built-in problem of that name, if any.
+pub fn builtin_text(name: &str) -> Option<&'static str> {
+    BUILTIN
+        .iter()
+        .find(|(n, _, _)| *n == name)
+        .map(|(_, _, t)| *t)
+}
+
+fn builtin_names() -> String {
+    BUILTIN
+        .iter()
+        .map(|(n, _, _)| *n)
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// Reads PROBLEM: a built-in name, or a path to a JSON file.
+pub fn read_problem_text(spec: &str) -> Result<(String, String), KersError> {
+    if let Some(text) = builtin_text(spec) {
+        return Ok((text.to_string(), format!("built-in problem '{spec}'")));
+    }
+    let path = std::path::Path::new(spec);
+    if path.exists() {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| KersError::io(format!("reading {spec}"), e))?;
+        return Ok((text, spec.to_string()));
+    }
+    Err(InputError::new(
+        "PROBLEM",
+        spec,
+        format!(
+            "not a built-in problem ({}) nor an existing file",
+            builtin_names()
+        ),
+    )
+    .into())
+}
+
+/// Parses and validates a problem from its text, with `--set KEY=VALUE` overrides.
+pub fn parse_problem(text: &str, origin: &str, overrides: &[String]) -> Result<Problem, KersError> {
+    let mut v: Value = serde_json::from_str(text).map_err(|e| {
+        KersError::Parse(format!(
+            "{origin}: malformed JSON at line {}, column {}: {e}",
+            e.line(),
+            e.column()
+        ))
+    })?;
+    if !v.is_object() {
+        return Err(InputError::new("", short(&v), "a problem file is a JSON object").into());
+    }
+    for o in overrides {
+        apply_override(&mut v, o)?;
+    }
+    let preset: Preset = match v.get("preset") {
+        None => Preset::Default,
+        Some(p) => serde_json::from_value(p.clone())
+            .map_err(|_| InputError::new("preset", short(p), "one of \"default\", \"seed\""))?,
+    };
+    let mut params = serde_json::to_value(Params::preset(preset))
+        .map_err(|e| KersError::Parse(e.to_string()))?;
+    if let Some(over) = v.get("params") {
+        if !over.is_object() {
+            return Err(
+                InputError::new("params", short(over), "an object of parameter overrides").into(),
+            );
+        }
+        merge(&mut params, over);
+    }
+    v["params"] = params;
+    let file: ProblemFile = serde_path_to_error::deserialize(&v).map_err(|e| {
+        let path = e.path().to_string();
+        let inner = e.into_inner().to_string();
+        KersError::Input(InputError::new(
+            if path == "." { String::new() } else { path },
+            "(as written)",
+            inner,
+        ))
+    })?;
+    let controller: Controller = file
+        .controller
+        .parse()
+        .map_err(|e: InputError| InputError::new("controller", e.value, e.allowed))?;
+    let problem = Problem { file, controller };
+    problem.validate()?;
+    Ok(problem)
+}
+
+/// Loads PROBLEM (built-in name or path) with overrides.
+pub fn load_problem(spec: &str, overrides: &[String]) -> Result<Problem, KersError> {
+    let (text, origin) = read_problem_text(spec)?;
+    parse_problem(&text, &origin, overrides)
+}
+
+/// A JSON value, shortened for an error message.
+fn short(v: &Value) -> String {
+    let s = v.to_string();
+    if s.len() > 60 {
+        format!("{}...", &s[..57])
+    } else {
+        s
+    }
+}
+
+/// Deep merge: objects merge key by key, anything else replaces.
+fn merge(base: &mut Value, over: &Value) {
+    match (base, over) {
+        (Value::Object(b), Value::Object(o)) => {
+            for (k, ov) in o {
+                match b.get_mut(k) {
+                    Some(bv) if bv.is_object() && ov.is_object() => merge(bv, ov),
+                    _ => {
+                        b.insert(k.clone(), ov.clone());
+                    }
+                }
+            }
+        }
+        (b, o) => *b = o.clone(),
+    }
+}
+
+/// Applies `KEY=VALUE`, KEY a dotted JSON path; VALUE parsed as JSON, else as a string.
+pub fn apply_override(v: &mut Value, spec: &str) -> Result<(), InputError> {
+    let (key, raw) = spec
+        .split_once('=')
+        .ok_or_else(|| InputError::new("--set", spec, "KEY=VALUE, e.g. params.mass_kg=800"))?;
+    let key = key.trim();
+    if key.is_empty() || key.split('.').any(|s| s.is_empty()) {
+        return Err(InputError::new(
+            "--set",
+            spec,
+            "KEY is a dotted path such as scenario.gear",
+        ));
+    }
+    let value: Value = serde_json::from_str(raw).unwrap_or_else(|_| Value::String(raw.to_string()));
+    let mut cur = v;
+    let parts: Vec<&str> = key.split('.').collect();
+    for (i, part) in parts.iter().enumerate() {
+        let obj = cur.as_object_mut().ok_or_else(|| {
+            InputError::new(
+                "--set",
+                spec,
+                format!("{} is not an object", parts[..i].join(".")),
+            )
+        })?;
+        if i + 1 == parts.len() {
+            obj.insert(part.to_string(), value);
+            return Ok(());
+        }
+        cur = obj
+            .entry(part.to_string())
+            .or_insert_with(|| Value::Object(Default::default()));
+    }
+    Ok(())
+}

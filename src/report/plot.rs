@@ -1,0 +1,291 @@
+//! SVG line plots and bar charts (plotters, SVG backend, no system fonts).
+
+use plotters::prelude::*;
+
+use crate::error::KersError;
+
+/// Palette shared by every plot, so that one series keeps its colour across figures.
+const PALETTE: [RGBColor; 10] = [
+    RGBColor(31, 119, 180),
+    RGBColor(214, 39, 40),
+    RGBColor(44, 160, 44),
+    RGBColor(255, 127, 14),
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+    RGBColor(227, 119, 194),
+    RGBColor(127, 127, 127),
+    RGBColor(188, 189, 34),
+    RGBColor(23, 190, 207),
+];
+
+pub fn color(i: usize) -> RGBColor {
+    PALETTE[i % PALETTE.len()]
+}
+
+/// One line of a plot.
+#[derive(Debug, Clone)]
+pub struct Series {
+    pub name: String,
+    pub points: Vec<(f64, f64)>,
+    pub color: usize,
+    pub dashed: bool,
+    /// Draw markers instead of a line.
+    pub markers: bool,
+}
+
+impl Series {
+    pub fn line(name: impl Into<String>, points: Vec<(f64, f64)>, color: usize) -> Self {
+        Series {
+            name: name.into(),
+            points,
+            color,
+            dashed: false,
+            markers: false,
+        }
+    }
+    pub fn dashed(mut self) -> Self {
+        self.dashed = true;
+        self
+    }
+    pub fn markers(mut self) -> Self {
+        self.markers = true;
+        self
+    }
+}
+
+/// A line plot with optional vertical markers (events such as lock-up).
+#[derive(Debug, Clone, Default)]
+pub struct LinePlot {
+    pub title: String,
+    pub x_label: String,
+    pub y_label: String,
+    pub series: Vec<Series>,
+    /// Vertical lines: (x, label).
+    pub vlines: Vec<(f64, String)>,
+    /// Horizontal lines: (y, label).
+    pub hlines: Vec<(f64, String)>,
+}
+
+fn range_of(values: impl Iterator<Item = f64>) -> (f64, f64) {
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for v in values.filter(|v| v.is_finite()) {
+        lo = lo.min(v);
+        hi = hi.max(v);
+    }
+    if !lo.is_finite() {
+        return (0.0, 1.0);
+    }
+    if hi - lo < 1e-12 * hi.abs().max(1.0) {
+        let pad = hi.abs().max(1.0) * 0.05;
+        return (lo - pad, hi + pad);
+    }
+    let pad = (hi - lo) * 0.05;
+    (lo - pad, hi + pad)
+}
+
+fn err<E: std::fmt::Display>(e: E) -> KersError {
+    KersError::Parse(format!("plot: {e}"))
+}
+
+impl LinePlot {
+    pub fn new(title: &str, x_label: &str, y_label: &str) -> Self {
+        LinePlot {
+            title: title.into(),
+            x_label: x_label.into(),
+            y_label: y_label.into(),
+            ..Default::default()
+        }
+    }
+
+    /// Renders to SVG text.
+    pub fn to_svg(&self) -> Result<String, KersError> {
+        let mut out = String::new();
+        {
+            let root = SVGBackend::with_string(&mut out, (900, 520)).into_drawing_area();
+            root.fill(&WHITE).map_err(err)?;
+            let (x0, x1) = range_of(
+                self.series
+                    .iter()
+                    .flat_map(|s| s.points.iter().map(|p| p.0))
+                    .chain(self.vlines.iter().map(|v| v.0)),
+            );
+            let (y0, y1) = range_of(
+                self.series
+                    .iter()
+                    .flat_map(|s| s.points.iter().map(|p| p.1))
+                    .chain(self.hlines.iter().map(|h| h.0)),
+            );
+            let mut chart = ChartBuilder::on(&root)
+                .caption(&self.title, ("sans-serif", 22))
+                .margin(12)
+                .x_label_area_size(48)
+                .y_label_area_size(78)
+                .build_cartesian_2d(x0..x1, y0..y1)
+                .map_err(err)?;
+            chart
+                .configure_mesh()
+                .x_desc(&self.x_label)
+                .y_desc(&self.y_label)
+                .label_style(("sans-serif", 14))
+                .light_line_style(RGBColor(235, 235, 235))
+                .draw()
+                .map_err(err)?;
+            for (x, label) in &self.vlines {
+                let style = ShapeStyle::from(&BLACK.mix(0.6)).stroke_width(1);
+                chart
+                    .draw_series(DashedLineSeries::new(vec![(*x, y0), (*x, y1)], 6, 4, style))
+                    .map_err(err)?;
+                chart
+                    .draw_series(std::iter::once(Text::new(
+                        label.clone(),
+                        (*x, y1 - (y1 - y0) * 0.04),
+                        ("sans-serif", 13).into_font().color(&BLACK),
+                    )))
+                    .map_err(err)?;
+            }
+            for (y, label) in &self.hlines {
+                let style = ShapeStyle::from(&BLACK.mix(0.5)).stroke_width(1);
+                chart
+                    .draw_series(DashedLineSeries::new(vec![(x0, *y), (x1, *y)], 6, 4, style))
+                    .map_err(err)?;
+                chart
+                    .draw_series(std::iter::once(Text::new(
+                        label.clone(),
+                        (x0 + (x1 - x0) * 0.01, *y),
+                        ("sans-serif", 13).into_font().color(&BLACK),
+                    )))
+                    .map_err(err)?;
+            }
+            for s in &self.series {
+                let c = color(s.color);
+                let style = ShapeStyle::from(&c).stroke_width(2);
+                let pts: Vec<(f64, f64)> = s
+                    .points
+                    .iter()
+                    .copied()
+                    .filter(|p| p.0.is_finite() && p.1.is_finite())
+                    .collect();
+                let anno = if s.markers {
+                    chart
+                        .draw_series(pts.iter().map(|p| Circle::new(*p, 4, style.filled())))
+                        .map_err(err)?
+                } else if s.dashed {
+                    chart
+                        .draw_series(DashedLineSeries::new(pts, 8, 5, style))
+                        .map_err(err)?
+                } else {
+                    chart
+                        .draw_series(LineSeries::new(pts, style))
+                        .map_err(err)?
+                };
+                if !s.name.is_empty() {
+                    anno.label(s.name.clone()).legend(move |(x, y)| {
+                        PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(3))
+                    });
+                }
+            }
+            if self.series.iter().any(|s| !s.name.is_empty()) {
+                chart
+                    .configure_series_labels()
+                    .background_style(WHITE.mix(0.85))
+                    .border_style(BLACK.mix(0.3))
+                    .label_font(("sans-serif", 14))
+                    .position(SeriesLabelPosition::UpperRight)
+                    .draw()
+                    .map_err(err)?;
+            }
+            root.present().map_err(err)?;
+        }
+        Ok(out)
+    }
+}
+
+/// A bar chart of labelled values (e.g. the objective per CFT ratio).
+#[derive(Debug, Clone, Default)]
+pub struct BarChart {
+    pub title: String,
+    pub y_label: String,
+    /// (label, value; None = no bar, e.g. an infeasible combination).
+    pub bars: Vec<(String, Option<f64>)>,
+    /// Index of a bar to highlight (the best).
+    pub highlight: Option<usize>,
+}
+
+impl BarChart {
+    pub fn to_svg(&self) -> Result<String, KersError> {
+        let mut out = String::new();
+        {
+            let root = SVGBackend::with_string(&mut out, (900, 520)).into_drawing_area();
+            root.fill(&WHITE).map_err(err)?;
+            let n = self.bars.len().max(1);
+            let ymax = self
+                .bars
+                .iter()
+                .filter_map(|b| b.1)
+                .fold(0.0f64, |a, v| a.max(v))
+                .max(1e-12)
+                * 1.1;
+            let labels: Vec<String> = self.bars.iter().map(|b| b.0.clone()).collect();
+            let mut chart = ChartBuilder::on(&root)
+                .caption(&self.title, ("sans-serif", 22))
+                .margin(12)
+                .x_label_area_size(48)
+                .y_label_area_size(78)
+                .build_cartesian_2d(0f64..n as f64, 0f64..ymax)
+                .map_err(err)?;
+            chart
+                .configure_mesh()
+                .disable_x_mesh()
+                .x_labels(n + 1)
+                .x_label_formatter(&|x: &f64| {
+                    let i = (x - 0.5).round();
+                    if (x - 0.5 - i).abs() < 0.01 && i >= 0.0 && (i as usize) < labels.len() {
+                        labels[i as usize].clone()
+                    } else {
+                        String::new()
+                    }
+                })
+                .y_desc(&self.y_label)
+                .label_style(("sans-serif", 14))
+                .draw()
+                .map_err(err)?;
+            for (i, (label, v)) in self.bars.iter().enumerate() {
+                let x = i as f64;
+                match v {
+                    Some(v) => {
+                        let c = if Some(i) == self.highlight {
+                            color(1)
+                        } else {
+                            color(0)
+                        };
+                        chart
+                            .draw_series(std::iter::once(Rectangle::new(
+                                [(x + 0.15, 0.0), (x + 0.85, *v)],
+                                c.filled(),
+                            )))
+                            .map_err(err)?;
+                        chart
+                            .draw_series(std::iter::once(Text::new(
+                                format!("{v:.4}"),
+                                (x + 0.2, *v + ymax * 0.01),
+                                ("sans-serif", 13).into_font().color(&BLACK),
+                            )))
+                            .map_err(err)?;
+                    }
+                    None => {
+                        chart
+                            .draw_series(std::iter::once(Text::new(
+                                "infeasible".to_string(),
+                                (x + 0.15, ymax * 0.03),
+                                ("sans-serif", 13).into_font().color(&color(1)),
+                            )))
+                            .map_err(err)?;
+                    }
+                }
+                let _ = label;
+            }
+            root.present().map_err(err)?;
+        }
+        Ok(out)
+    }
+}

@@ -1,0 +1,266 @@
+//! `simulate` output: the summary (JSON), the trajectory (CSV) and its plots (SVG).
+
+use serde::Serialize;
+
+use crate::error::KersError;
+use crate::model::ledger::Ledger;
+use crate::model::plant::{Direction, Plant};
+use crate::problem::Problem;
+use crate::report::plot::{LinePlot, Series};
+use crate::report::OutDir;
+use crate::sim::simulate::{Sample, SimResult};
+
+/// Integrator figures of a run.
+#[derive(Debug, Clone, Serialize)]
+pub struct IntegratorReport {
+    pub method: &'static str,
+    pub rtol: f64,
+    pub steps: usize,
+    pub rhs_evals: usize,
+}
+
+/// `summary.json` of `simulate`. Times are from the trigger.
+#[derive(Debug, Clone, Serialize)]
+pub struct SimSummary {
+    pub problem: String,
+    pub preset: &'static str,
+    pub formulation: &'static str,
+    pub direction: &'static str,
+    pub cft_index: usize,
+    pub tau_k: f64,
+    pub gear: usize,
+    pub controller: String,
+    pub rate_limited: bool,
+    pub lockup_time_s: Option<f64>,
+    pub end_time_s: f64,
+    pub end_reason: &'static str,
+    pub speed_kmh_at_1s: Option<f64>,
+    pub final_speed_kmh: f64,
+    pub peak_speed_kmh: f64,
+    /// 1/2 J_f w_f² at the end of the run.
+    pub flywheel_energy_j: f64,
+    /// Flywheel energy gained (charge) or given up (discharge) since the trigger.
+    pub flywheel_energy_change_j: f64,
+    /// Clutch loss of the slip phase (up to lock-up).
+    pub slip_loss_j: f64,
+    pub peak_normal_force_n: f64,
+    pub lockup_normal_force_n: Option<f64>,
+    pub initial_energy_j: f64,
+    pub ledger: Ledger,
+    pub integrator: IntegratorReport,
+}
+
+impl SimSummary {
+    pub fn new(problem: &Problem, plant: &Plant, controller: &str, r: &SimResult) -> Self {
+        let f = &problem.file;
+        SimSummary {
+            problem: f.name.clone(),
+            preset: f.preset.name(),
+            formulation: plant.formulation.name(),
+            direction: plant.direction.name(),
+            cft_index: plant.cft_index,
+            tau_k: plant.tau_k,
+            gear: plant.gear,
+            controller: controller.to_string(),
+            rate_limited: f.scenario.rate_limited,
+            lockup_time_s: r.lockup_time_s,
+            end_time_s: r.end_time_s,
+            end_reason: r.end_reason.name(),
+            speed_kmh_at_1s: r.speed_kmh_at_1s,
+            final_speed_kmh: r.final_speed_kmh,
+            peak_speed_kmh: r.peak_speed_kmh,
+            flywheel_energy_j: r.flywheel_energy_j,
+            flywheel_energy_change_j: r.flywheel_energy_j - r.flywheel_energy_start_j,
+            slip_loss_j: r.slip_loss_j,
+            peak_normal_force_n: r.peak_normal_force_n,
+            lockup_normal_force_n: r.lockup_force_n,
+            initial_energy_j: r.initial_energy_j,
+            ledger: r.ledger,
+            integrator: IntegratorReport {
+                method: "dormand-prince-5(4)",
+                rtol: f.integrator.rtol,
+                steps: r.steps,
+                rhs_evals: r.rhs_evals,
+            },
+        }
+    }
+}
+
+fn series(samples: &[Sample], f: impl Fn(&Sample) -> f64) -> Vec<(f64, f64)> {
+    samples.iter().map(|s| (s.t_s, f(s))).collect()
+}
+
+/// Event markers shared by the trajectory plots.
+fn markers(summary: &SimSummary, trigger_s: f64) -> Vec<(f64, String)> {
+    let mut v = Vec::new();
+    if trigger_s > 0.0 {
+        v.push((trigger_s, "trigger".to_string()));
+    }
+    if let Some(t) = summary.lockup_time_s {
+        v.push((trigger_s + t, format!("lock-up {t:.3} s")));
+    }
+    if summary.end_reason != "horizon_while_locked"
+        && summary.end_reason != "horizon_while_slipping"
+    {
+        v.push((
+            trigger_s + summary.end_time_s,
+            summary.end_reason.replace('_', " "),
+        ));
+    }
+    v
+}
+
+/// Writes `summary.json`, `trajectory.csv` and the SVG plots into `out`.
+pub fn write_simulation(
+    out: &OutDir,
+    summary: &SimSummary,
+    r: &SimResult,
+    trigger_s: f64,
+) -> Result<(), KersError> {
+    let s = &r.samples;
+    let vl = markers(summary, trigger_s);
+    let who = format!(
+        "{} · {} · tau_k = {:.4}",
+        summary.problem, summary.controller, summary.tau_k
+    );
+    let mut plots = Vec::new();
+
+    let mut p = LinePlot::new(
+        &format!("Clutch plate speeds ({who})"),
+        "time [s]",
+        "plate speed [rad/s]",
+    );
+    p.series.push(Series::line(
+        "w_cv (vehicle side)",
+        series(s, |x| x.w_cv_rad_s),
+        0,
+    ));
+    p.series
+        .push(Series::line("w_ck (KERS side)", series(s, |x| x.w_ck_rad_s), 1).dashed());
+    p.vlines = vl.clone();
+    plots.push(("plate_speeds.svg", p));
+
+    let mut p = LinePlot::new(
+        &format!("Vehicle speed ({who})"),
+        "time [s]",
+        "speed [km/h]",
+    );
+    p.series
+        .push(Series::line("v", series(s, |x| x.speed_kmh), 0));
+    p.vlines = vl.clone();
+    plots.push(("vehicle_speed.svg", p));
+
+    let mut p = LinePlot::new(
+        &format!("Flywheel speed ({who})"),
+        "time [s]",
+        "flywheel [rpm]",
+    );
+    p.series
+        .push(Series::line("w_f", series(s, |x| x.flywheel_rpm), 2));
+    p.vlines = vl.clone();
+    plots.push(("flywheel_rpm.svg", p));
+
+    let mut p = LinePlot::new(
+        &format!("Clutch normal force ({who})"),
+        "time [s]",
+        "F_N [N]",
+    );
+    p.series
+        .push(Series::line("F_N", series(s, |x| x.normal_force_n), 3));
+    p.vlines = vl.clone();
+    plots.push(("normal_force.svg", p));
+
+    let mut p = LinePlot::new(&format!("CVT ratio ({who})"), "time [s]", "tau_cvt [-]");
+    p.series
+        .push(Series::line("tau_cvt", series(s, |x| x.tau_cvt), 4));
+    p.vlines = vl.clone();
+    plots.push(("tau_cvt.svg", p));
+
+    let kj = 1e-3;
+    let mut p = LinePlot::new(&format!("Energy ledger ({who})"), "time [s]", "energy [kJ]");
+    p.series.push(Series::line(
+        "vehicle kinetic",
+        series(s, |x| x.e_vehicle_j * kj),
+        0,
+    ));
+    p.series.push(Series::line(
+        "KERS kinetic",
+        series(s, |x| x.e_kers_j * kj),
+        2,
+    ));
+    p.series.push(Series::line(
+        "clutch loss",
+        series(s, |x| x.clutch_loss_j * kj),
+        1,
+    ));
+    if r.ledger.brake_work_j > 0.0 {
+        p.series.push(Series::line(
+            "friction brakes",
+            series(s, |x| x.brake_work_j * kj),
+            5,
+        ));
+    }
+    p.series
+        .push(Series::line("aero", series(s, |x| x.aero_work_j * kj), 7));
+    if r.ledger.engine_work_j > 0.0 {
+        p.series.push(Series::line(
+            "engine (delivered)",
+            series(s, |x| x.engine_work_j * kj),
+            3,
+        ));
+    }
+    p.series.push(
+        Series::line(
+            format!("imbalance (end: {:.2e} of E0)", r.ledger.imbalance_rel),
+            series(s, |x| x.imbalance_j * kj),
+            4,
+        )
+        .dashed(),
+    );
+    p.vlines = vl;
+    plots.push(("energy_ledger.svg", p));
+
+    // Render everything first, so that a failing plot leaves no partial set.
+    let rendered: Vec<(&str, String)> = plots
+        .into_iter()
+        .map(|(n, p)| p.to_svg().map(|svg| (n, svg)))
+        .collect::<Result<_, _>>()?;
+    let csv = crate::report::to_csv(s)?;
+    let json = crate::report::to_json(summary)?;
+    out.write("trajectory.csv", &csv)?;
+    for (n, svg) in rendered {
+        out.write(n, svg.as_bytes())?;
+    }
+    out.write("summary.json", json.as_bytes())?;
+    Ok(())
+}
+
+/// The headline numbers of a run, one line for the terminal.
+pub fn headline(summary: &SimSummary) -> String {
+    let lock = summary
+        .lockup_time_s
+        .map(|t| format!("lock-up at {t:.3} s"))
+        .unwrap_or_else(|| "never locks".into());
+    let what = match summary.direction {
+        d if d == Direction::Charge.name() => "stored",
+        _ => "given up",
+    };
+    format!(
+        "{} [{} formulation, {}, tau_k = {:.4}, gear {}]: {lock}; KERS event ends at {:.3} s ({}); \
+         flywheel energy {what} {:.1} kJ; slip loss {:.1} kJ; speed {:.1} km/h after 1 s, peak {:.1}, final {:.1}; \
+         ledger imbalance {:.2e} of E0",
+        summary.problem,
+        summary.formulation,
+        summary.controller,
+        summary.tau_k,
+        summary.gear,
+        summary.end_time_s,
+        summary.end_reason,
+        summary.flywheel_energy_change_j.abs() / 1e3,
+        summary.slip_loss_j / 1e3,
+        summary.speed_kmh_at_1s.unwrap_or(f64::NAN),
+        summary.peak_speed_kmh,
+        summary.final_speed_kmh,
+        summary.ledger.imbalance_rel
+    )
+}

@@ -1,0 +1,294 @@
+//! Clutch controllers (MODEL.md §6; report §7.1.1, §7.2.1): F_N from the slip, clamped to
+//! [0, F_N,max], acting only while the clutch slips.
+
+use std::fmt;
+use std::str::FromStr;
+
+use crate::error::InputError;
+
+/// What a controller sees at one instant of the slip phase.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ControlInput {
+    /// Time since the trigger, s.
+    pub t: f64,
+    /// Slip s, rad/s (positive while slipping).
+    pub slip: f64,
+    /// Integral of the error since the trigger.
+    pub integral: f64,
+    /// ds/dt = a + b F_N: the affine slip-rate model at this state, (a, b).
+    pub slip_rate_affine: (f64, f64),
+    /// The force the actuator applies now, when it is a state of its own (rate-limited
+    /// actuator); `None` when the command is applied directly.
+    pub applied_force: Option<f64>,
+}
+
+/// One interface for every clutch controller.
+pub trait ClutchController: Sync + Send {
+    /// The commanded normal force, N, already clamped to [0, f_max].
+    fn force(&self, input: &ControlInput, f_max: f64) -> f64;
+    /// The integrand of the controller's integral state (its error e(s)).
+    fn error(&self, slip: f64) -> f64;
+    /// The spec string, e.g. `p:50`.
+    fn spec(&self) -> String;
+    /// Whether [`ControlInput::slip_rate_affine`] is used (a derivative term); the
+    /// simulator skips computing it otherwise.
+    fn needs_slip_rate(&self) -> bool {
+        false
+    }
+}
+
+/// F_N = clamp(K_p e + K_i ∫e dt + K_d de/dt, 0, F_N,max) with e = s^n, n = 1, 2, 3.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Pid {
+    pub kp: f64,
+    pub ki: f64,
+    pub kd: f64,
+    /// n in e = s^n (1 for the report's linear error; 2, 3 for Fig. 30).
+    pub error_power: u8,
+}
+
+impl Pid {
+    fn error_and_slope(&self, s: f64) -> (f64, f64) {
+        match self.error_power {
+            1 => (s, 1.0),
+            2 => (s * s, 2.0 * s),
+            _ => (s * s * s, 3.0 * s * s),
+        }
+    }
+}
+
+impl ClutchController for Pid {
+    fn force(&self, inp: &ControlInput, f_max: f64) -> f64 {
+        let (e, de_ds) = self.error_and_slope(inp.slip);
+        let (a, b) = inp.slip_rate_affine;
+        let base = self.kp * e + self.ki * inp.integral;
+        if self.kd == 0.0 {
+            return base.clamp(0.0, f_max);
+        }
+        match inp.applied_force {
+            Some(f) => (base + self.kd * de_ds * (a + b * f)).clamp(0.0, f_max),
+            None => {
+                // de/dt depends on F_N itself: F = clamp(u0 + c F). The clamp of a
+                // decreasing affine map has one fixed point, clamp(u0 / (1 - c)).
+                let u0 = base + self.kd * de_ds * a;
+                let c = self.kd * de_ds * b;
+                if 1.0 - c > 1e-12 {
+                    (u0 / (1.0 - c)).clamp(0.0, f_max)
+                } else {
+                    u0.clamp(0.0, f_max)
+                }
+            }
+        }
+    }
+    fn error(&self, slip: f64) -> f64 {
+        self.error_and_slope(slip).0
+    }
+    fn needs_slip_rate(&self) -> bool {
+        self.kd != 0.0
+    }
+    fn spec(&self) -> String {
+        let g = |v: f64| format!("{v}");
+        match (self.error_power, self.ki, self.kd) {
+            (2, _, _) => format!("p2:{}", g(self.kp)),
+            (3, _, _) => format!("p3:{}", g(self.kp)),
+            (_, ki, kd) if ki == 0.0 && kd == 0.0 => format!("p:{}", g(self.kp)),
+            (_, ki, 0.0) => format!("pi:{},{}", g(self.kp), g(ki)),
+            (_, ki, kd) => format!("pid:{},{},{}", g(self.kp), g(ki), g(kd)),
+        }
+    }
+}
+
+/// Open-loop force F_N(t), piecewise linear through (t_i, F_i), t since the trigger.
+/// Held at the end values outside the samples. Used to re-simulate optimal profiles.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ForceProfile {
+    pub times: Vec<f64>,
+    pub forces: Vec<f64>,
+}
+
+impl ForceProfile {
+    pub fn at(&self, t: f64) -> f64 {
+        let ts = &self.times;
+        if ts.is_empty() {
+            return 0.0;
+        }
+        if t <= ts[0] {
+            return self.forces[0];
+        }
+        let n = ts.len();
+        if t >= ts[n - 1] {
+            return self.forces[n - 1];
+        }
+        let i = ts.partition_point(|&x| x <= t).min(n - 1);
+        let (t0, t1) = (ts[i - 1], ts[i]);
+        let w = if t1 > t0 { (t - t0) / (t1 - t0) } else { 1.0 };
+        self.forces[i - 1] + w * (self.forces[i] - self.forces[i - 1])
+    }
+}
+
+/// The controllers kers-opt knows, by value (static dispatch in the hot loop).
+#[derive(Debug, Clone, PartialEq)]
+pub enum Controller {
+    Pid(Pid),
+    /// Constant force, N.
+    Constant(f64),
+    Profile(ForceProfile),
+}
+
+impl Controller {
+    pub fn p(kp: f64) -> Self {
+        Controller::Pid(Pid {
+            kp,
+            ki: 0.0,
+            kd: 0.0,
+            error_power: 1,
+        })
+    }
+    pub fn pi(kp: f64, ki: f64) -> Self {
+        Controller::Pid(Pid {
+            kp,
+            ki,
+            kd: 0.0,
+            error_power: 1,
+        })
+    }
+    pub fn pid(kp: f64, ki: f64, kd: f64) -> Self {
+        Controller::Pid(Pid {
+            kp,
+            ki,
+            kd,
+            error_power: 1,
+        })
+    }
+}
+
+impl ClutchController for Controller {
+    #[inline]
+    fn force(&self, inp: &ControlInput, f_max: f64) -> f64 {
+        match self {
+            Controller::Pid(p) => p.force(inp, f_max),
+            Controller::Constant(f) => f.clamp(0.0, f_max),
+            Controller::Profile(p) => p.at(inp.t).clamp(0.0, f_max),
+        }
+    }
+    #[inline]
+    fn error(&self, slip: f64) -> f64 {
+        match self {
+            Controller::Pid(p) => p.error(slip),
+            _ => slip,
+        }
+    }
+    fn spec(&self) -> String {
+        match self {
+            Controller::Pid(p) => p.spec(),
+            Controller::Constant(f) => format!("const:{f}"),
+            Controller::Profile(p) => format!("profile:{}-points", p.times.len()),
+        }
+    }
+    #[inline]
+    fn needs_slip_rate(&self) -> bool {
+        match self {
+            Controller::Pid(p) => p.needs_slip_rate(),
+            _ => false,
+        }
+    }
+}
+
+impl fmt::Display for Controller {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(&self.spec())
+    }
+}
+
+const SPEC_HELP: &str = "one of p:KP, pi:KP,KI, pid:KP,KI,KD, const:FN, p2:KP, p3:KP \
+                         (gains >= 0, FN in newtons >= 0), e.g. p:50";
+
+impl FromStr for Controller {
+    type Err = InputError;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        let bad = || InputError::new("--controller", s, SPEC_HELP);
+        let (kind, args) = s.split_once(':').ok_or_else(bad)?;
+        let nums: Vec<f64> = args
+            .split(',')
+            .map(|a| a.trim().parse::<f64>())
+            .collect::<Result<_, _>>()
+            .map_err(|_| bad())?;
+        if nums.iter().any(|v| !v.is_finite() || *v < 0.0) {
+            return Err(InputError::new(
+                "--controller",
+                s,
+                "gains and forces must be finite and >= 0",
+            ));
+        }
+        let want = |n: usize| if nums.len() == n { Ok(()) } else { Err(bad()) };
+        let pid = |kp, ki, kd, error_power| {
+            Controller::Pid(Pid {
+                kp,
+                ki,
+                kd,
+                error_power,
+            })
+        };
+        match kind.trim().to_ascii_lowercase().as_str() {
+            "p" => want(1).map(|_| pid(nums[0], 0.0, 0.0, 1)),
+            "pi" => want(2).map(|_| pid(nums[0], nums[1], 0.0, 1)),
+            "pid" => want(3).map(|_| pid(nums[0], nums[1], nums[2], 1)),
+            "p2" => want(1).map(|_| pid(nums[0], 0.0, 0.0, 2)),
+            "p3" => want(1).map(|_| pid(nums[0], 0.0, 0.0, 3)),
+            "const" => want(1).map(|_| Controller::Constant(nums[0])),
+            _ => Err(bad()),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn input(slip: f64) -> ControlInput {
+        ControlInput {
+            t: 0.0,
+            slip,
+            integral: 0.0,
+            slip_rate_affine: (-100.0, -0.03),
+            applied_force: None,
+        }
+    }
+
+    #[test]
+    fn specs_round_trip() {
+        for s in [
+            "p:50",
+            "pi:50,1",
+            "pid:50,1,0.5",
+            "const:5000",
+            "p2:10",
+            "p3:10",
+        ] {
+            let c: Controller = s.parse().unwrap();
+            assert_eq!(c.spec(), s);
+        }
+        for s in ["p", "q:1", "p:-1", "pi:1", "p:nan", "const:1,2"] {
+            assert!(s.parse::<Controller>().is_err(), "{s}");
+        }
+    }
+
+    #[test]
+    fn p_clamps_to_actuator_range() {
+        let c = Controller::p(50.0);
+        assert_eq!(c.force(&input(1000.0), 10_000.0), 10_000.0);
+        assert_eq!(c.force(&input(-1.0), 10_000.0), 0.0);
+        assert_eq!(c.force(&input(10.0), 10_000.0), 500.0);
+    }
+
+    #[test]
+    fn derivative_term_solves_its_algebraic_loop() {
+        let c = Controller::pid(10.0, 0.0, 2.0);
+        let inp = input(100.0);
+        let f = c.force(&inp, 1e9);
+        let (a, b) = inp.slip_rate_affine;
+        let expect = 10.0 * 100.0 + 2.0 * (a + b * f);
+        assert!((f - expect).abs() < 1e-9);
+    }
+}

@@ -1,0 +1,8 @@
+//! Simulation: integrators with event location, controllers, and the hybrid simulator.
+
+pub mod controller;
+pub mod integrator;
+pub mod simulate;
+
+pub use controller::{ClutchController, Controller, ForceProfile};
+pub use simulate::{simulate, EndReason, Sample, SimOptions, SimResult, SimSetup};

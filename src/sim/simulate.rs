@@ -1,0 +1,592 @@
+//! The hybrid simulator (MODEL.md §4.1 phase logic and events): pre-trigger, slip,
+//! lock-up jump, locked, and clutch open, integrated by Dormand–Prince 5(4) with events
+//! located on the dense output.
+//!
+//! State y = (w_w, w_f, ∫e dt, F_actuator, Q_clutch, W_brake, W_aero, W_engine): the
+//! ledger terms are quadratures of the same integrator, so they are as accurate as the
+//! states.
+
+use serde::Serialize;
+
+use crate::model::dynamics::{lockup_jump, rates, Rates};
+use crate::model::ledger::Ledger;
+use crate::model::plant::{Direction, Formulation, Phase, Plant};
+use crate::sim::controller::{ClutchController, ControlInput};
+use crate::sim::integrator::{Dense, Dp5, IntegrationError, Stop, Tolerances};
+use crate::units::{m_s_to_kmh, rad_s_to_rpm};
+
+const N: usize = 8;
+const W_W: usize = 0;
+const W_F: usize = 1;
+const INTEGRAL: usize = 2;
+const F_ACT: usize = 3;
+const Q_CL: usize = 4;
+const W_BR: usize = 5;
+const W_AE: usize = 6;
+const W_EN: usize = 7;
+const M: usize = 4;
+/// Below this wheel speed (rad/s) the car counts as stopped and the run ends: the
+/// braking model does not hold at rest.
+const WHEEL_STOP_RAD_S: f64 = 0.01;
+
+/// The scenario of one run, in SI.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SimSetup {
+    pub plant: Plant,
+    pub w_w0: f64,
+    pub w_f0: f64,
+    /// Trigger time of the KERS event, s (the vehicle runs alone before it).
+    pub trigger_s: f64,
+    /// Simulated time after the trigger, s.
+    pub horizon_s: f64,
+    /// Optional actuator rate limit Fdot_max, N/s, with F_N(trigger) = 0.
+    pub rate_limit: Option<f64>,
+    /// Actuator time constant behind the rate limit, s.
+    pub actuator_time_constant_s: f64,
+    /// KERS torque at the wheels while locked; `None`: |T_b| on charge, T_a on
+    /// discharge (MODEL.md §4.1). In the consistent formulation it is capped by the
+    /// clutch capacity k F_N,max / (tau_f tau_kin).
+    pub locked_torque: Option<f64>,
+}
+
+/// Integrator and output options.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SimOptions {
+    pub rtol: f64,
+    pub max_steps: usize,
+    /// Record a [`Sample`] every `record_dt` seconds (plus at every event).
+    pub record_dt: Option<f64>,
+}
+
+impl Default for SimOptions {
+    fn default() -> Self {
+        SimOptions {
+            rtol: 1e-10,
+            max_steps: 200_000,
+            record_dt: None,
+        }
+    }
+}
+
+/// Why the KERS event ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EndReason {
+    /// w_f reached w_f,max (charge).
+    FullCharge,
+    /// w_f fell to the discharge end fraction of w_f,max.
+    Discharged,
+    /// tau_kin left the CVT range while locked.
+    CvtRatioLimit,
+    /// The horizon came first, with the clutch still slipping.
+    HorizonWhileSlipping,
+    /// The horizon came first, with the clutch locked.
+    HorizonWhileLocked,
+    /// The car stopped first.
+    VehicleStopped,
+    /// The KERS could not engage at the trigger: the plate speeds lie on the wrong side.
+    CannotEngage,
+}
+
+impl EndReason {
+    pub fn name(self) -> &'static str {
+        match self {
+            EndReason::FullCharge => "full_charge",
+            EndReason::Discharged => "discharged",
+            EndReason::CvtRatioLimit => "cvt_ratio_limit",
+            EndReason::HorizonWhileSlipping => "horizon_while_slipping",
+            EndReason::HorizonWhileLocked => "horizon_while_locked",
+            EndReason::VehicleStopped => "vehicle_stopped",
+            EndReason::CannotEngage => "cannot_engage",
+        }
+    }
+    /// Did the KERS event complete (target reached or kinematic end)?
+    pub fn completed(self) -> bool {
+        matches!(
+            self,
+            EndReason::FullCharge | EndReason::Discharged | EndReason::CvtRatioLimit
+        )
+    }
+}
+
+/// One recorded row of a trajectory (SI plus edge units).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Sample {
+    pub t_s: f64,
+    pub t_since_trigger_s: f64,
+    pub phase: Phase,
+    pub w_w_rad_s: f64,
+    pub w_f_rad_s: f64,
+    pub w_cv_rad_s: f64,
+    pub w_ck_rad_s: f64,
+    pub slip_rad_s: f64,
+    pub speed_kmh: f64,
+    pub flywheel_rpm: f64,
+    pub normal_force_n: f64,
+    pub kers_torque_nm: f64,
+    pub tau_cvt: f64,
+    pub e_vehicle_j: f64,
+    pub e_kers_j: f64,
+    pub clutch_loss_j: f64,
+    pub brake_work_j: f64,
+    pub aero_work_j: f64,
+    pub engine_work_j: f64,
+    pub imbalance_j: f64,
+}
+
+/// What a run gives. Times are measured from the trigger.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SimResult {
+    pub lockup_time_s: Option<f64>,
+    pub end_time_s: f64,
+    pub end_reason: EndReason,
+    pub speed_kmh_at_1s: Option<f64>,
+    pub final_speed_kmh: f64,
+    pub peak_speed_kmh: f64,
+    /// 1/2 J_f w_f² at the end of the run.
+    pub flywheel_energy_j: f64,
+    /// 1/2 J_f w_f² at the trigger.
+    pub flywheel_energy_start_j: f64,
+    /// Clutch loss up to and including lock-up (slip phase only).
+    pub slip_loss_j: f64,
+    pub peak_normal_force_n: f64,
+    /// F_N just before lock-up (smooth lock-up metric).
+    pub lockup_force_n: Option<f64>,
+    pub ledger: Ledger,
+    pub initial_energy_j: f64,
+    pub steps: usize,
+    pub rhs_evals: usize,
+    pub samples: Vec<Sample>,
+}
+
+/// The phase the integrator is in: clutch state and the CVT ratio held (ignored while
+/// locked), and whether the KERS event is still live.
+#[derive(Debug, Clone, Copy)]
+struct Mode {
+    phase: Phase,
+    tau: f64,
+    kers_live: bool,
+}
+
+struct Ctx<'a, C: ClutchController> {
+    s: &'a SimSetup,
+    c: &'a C,
+}
+
+impl<C: ClutchController> Ctx<'_, C> {
+    fn p(&self) -> &Plant {
+        &self.s.plant
+    }
+
+    /// (applied F_N, commanded F_N) in the slip phase.
+    #[inline]
+    fn slip_force(&self, tau: f64, t: f64, y: &[f64; N]) -> (f64, f64) {
+        let p = self.p();
+        let s = p.slip(y[W_W], y[W_F], tau);
+        let applied = self.s.rate_limit.map(|_| y[F_ACT]);
+        let affine = if self.c.needs_slip_rate() {
+            let r0 = rates(p, Phase::Slip, tau, y[W_W], y[W_F], 0.0);
+            let r1 = rates(p, Phase::Slip, tau, y[W_W], y[W_F], p.f_max);
+            let a = slip_rate(p, tau, &r0);
+            (a, (slip_rate(p, tau, &r1) - a) / p.f_max)
+        } else {
+            (0.0, 0.0)
+        };
+        let input = ControlInput {
+            t: t - self.s.trigger_s,
+            slip: s,
+            integral: y[INTEGRAL],
+            slip_rate_affine: affine,
+            applied_force: applied,
+        };
+        let cmd = self.c.force(&input, p.f_max);
+        (applied.unwrap_or(cmd), cmd)
+    }
+
+    /// T_kw while locked: the demand, capped by the clutch capacity (consistent only).
+    #[inline]
+    fn locked_torque(&self, y: &[f64; N]) -> f64 {
+        let p = self.p();
+        let demand = self
+            .s
+            .locked_torque
+            .unwrap_or_else(|| p.locked_torque_demand());
+        match p.formulation {
+            Formulation::Consistent => {
+                demand.min(p.locked_torque_capacity(p.tau_kin(y[W_W], y[W_F])))
+            }
+            Formulation::Seed => demand,
+        }
+    }
+
+    /// The control of `mode` at (t, y): F_N (slip), T_kw (locked), 0 (off); with the
+    /// actuator rate dF/dt and the commanded force.
+    #[inline]
+    fn control(&self, mode: Mode, t: f64, y: &[f64; N]) -> (f64, f64, f64) {
+        match mode.phase {
+            Phase::Slip => {
+                let (f, cmd) = self.slip_force(mode.tau, t, y);
+                let df = match self.s.rate_limit {
+                    Some(rl) => ((cmd - y[F_ACT]) / self.s.actuator_time_constant_s).clamp(-rl, rl),
+                    None => 0.0,
+                };
+                (f, df, cmd)
+            }
+            Phase::Locked if mode.kers_live => (self.locked_torque(y), 0.0, 0.0),
+            _ => (0.0, 0.0, 0.0),
+        }
+    }
+
+    fn rhs(&self, mode: Mode, t: f64, y: &[f64; N], dy: &mut [f64; N]) {
+        let (u, df, _) = self.control(mode, t, y);
+        let r = rates(self.p(), mode.phase, mode.tau, y[W_W], y[W_F], u);
+        dy[W_W] = r.dw_w;
+        dy[W_F] = r.dw_f;
+        dy[INTEGRAL] = if mode.phase == Phase::Slip {
+            self.c.error(self.p().slip(y[W_W], y[W_F], mode.tau))
+        } else {
+            0.0
+        };
+        dy[F_ACT] = df;
+        dy[Q_CL] = r.p_clutch;
+        dy[W_BR] = r.p_brake;
+        dy[W_AE] = r.p_aero;
+        dy[W_EN] = r.p_engine;
+    }
+
+    fn events(&self, mode: Mode, y: &[f64; N], g: &mut [f64; M]) {
+        let p = self.p();
+        *g = [1.0; M];
+        g[0] = y[W_W] - WHEEL_STOP_RAD_S;
+        if !mode.kers_live {
+            return;
+        }
+        g[1] = match p.direction {
+            Direction::Charge => p.wf_max - y[W_F],
+            Direction::Discharge => y[W_F] - p.wf_discharge_end,
+        };
+        match mode.phase {
+            Phase::Slip => g[2] = p.slip(y[W_W], y[W_F], mode.tau) - p.lock_band,
+            Phase::Locked => {
+                let tk = p.tau_kin(y[W_W], y[W_F]);
+                g[2] = tk - p.tau_min;
+                g[3] = p.tau_max - tk;
+            }
+            Phase::Off => {}
+        }
+    }
+
+    fn kinetic(&self, mode: Mode, y: &[f64; N]) -> (f64, f64) {
+        self.p()
+            .kinetic_energy(mode.phase, mode.tau, y[W_W], y[W_F])
+    }
+
+    fn sample(&self, mode: Mode, t: f64, y: &[f64; N], e0: f64) -> Sample {
+        let p = self.p();
+        let tau = if mode.phase == Phase::Locked {
+            p.tau_kin(y[W_W], y[W_F])
+        } else {
+            mode.tau
+        };
+        let (w_cv, w_ck) = p.plate_speeds(y[W_W], y[W_F], tau);
+        let (u, _, _) = self.control(mode, t, y);
+        let (ev, ek) = self.kinetic(mode, y);
+        let (f_n, t_kw) = match mode.phase {
+            Phase::Slip => (u, 0.0),
+            Phase::Locked => (0.0, u),
+            Phase::Off => (0.0, 0.0),
+        };
+        Sample {
+            t_s: t,
+            t_since_trigger_s: t - self.s.trigger_s,
+            phase: mode.phase,
+            w_w_rad_s: y[W_W],
+            w_f_rad_s: y[W_F],
+            w_cv_rad_s: w_cv,
+            w_ck_rad_s: w_ck,
+            slip_rad_s: if mode.phase == Phase::Slip {
+                p.slip(y[W_W], y[W_F], tau)
+            } else {
+                0.0
+            },
+            speed_kmh: m_s_to_kmh(y[W_W] * self.p().wheel_radius),
+            flywheel_rpm: rad_s_to_rpm(y[W_F]),
+            normal_force_n: f_n,
+            kers_torque_nm: t_kw,
+            tau_cvt: tau,
+            e_vehicle_j: ev,
+            e_kers_j: ek,
+            clutch_loss_j: y[Q_CL],
+            brake_work_j: y[W_BR],
+            aero_work_j: y[W_AE],
+            engine_work_j: y[W_EN],
+            imbalance_j: ev + ek + y[Q_CL] + y[W_BR] + y[W_AE] - y[W_EN] - e0,
+        }
+    }
+}
+
+/// ds/dt from the rates, for the slip held at ratio `tau`.
+#[inline]
+pub fn slip_rate<S: crate::model::scalar::Scalar>(p: &Plant, tau: f64, r: &Rates<S>) -> S {
+    let dcv = r.dw_w / (p.tau_f * tau);
+    let dck = r.dw_f * p.tau_k;
+    match p.direction {
+        Direction::Charge => dcv - dck,
+        Direction::Discharge => dck - dcv,
+    }
+}
+
+/// Runs one scenario with one controller. Errors only when the integrator fails (step
+/// budget, non-finite state); every physical outcome is a result.
+pub fn simulate<C: ClutchController>(
+    setup: &SimSetup,
+    controller: &C,
+    opts: &SimOptions,
+) -> Result<SimResult, IntegrationError> {
+    let ctx = Ctx {
+        s: setup,
+        c: controller,
+    };
+    let p = &setup.plant;
+    let e_scale = {
+        let (ev, ek) = p.kinetic_energy(Phase::Off, p.slip_ratio(), setup.w_w0, setup.w_f0);
+        (ev + ek).max(1.0)
+    };
+    let w_scale = setup.w_w0.max(setup.w_f0 * p.tau_k).max(1.0);
+    let atol = [
+        opts.rtol * w_scale,
+        opts.rtol * p.wf_max,
+        opts.rtol * w_scale,
+        opts.rtol * p.f_max,
+        opts.rtol * e_scale,
+        opts.rtol * e_scale,
+        opts.rtol * e_scale,
+        opts.rtol * e_scale,
+    ];
+    let mut dp = Dp5::new(Tolerances {
+        rtol: opts.rtol,
+        atol,
+        h_max: 0.5,
+        max_steps: opts.max_steps,
+    });
+
+    let trigger = setup.trigger_s;
+    let t_final = trigger + setup.horizon_s;
+    let tau_pre = p
+        .tau_kin(setup.w_w0, setup.w_f0)
+        .clamp(p.tau_min, p.tau_max);
+    let mut mode = Mode {
+        phase: Phase::Off,
+        tau: tau_pre,
+        kers_live: false,
+    };
+    let mut y = [0.0; N];
+    y[W_W] = setup.w_w0;
+    y[W_F] = setup.w_f0;
+    let e0 = {
+        let (ev, ek) = ctx.kinetic(mode, &y);
+        ev + ek
+    };
+
+    let mut samples = Vec::new();
+    let record_dt = opts.record_dt;
+    let mut next_record = 0.0;
+    let mut peak_speed = 0.0f64;
+    let mut peak_force = 0.0f64;
+    let mut lockup_time = None;
+    let mut lockup_force = None;
+    let mut speed_at_1s = None;
+    let mut end: Option<(f64, EndReason)> = None;
+    let mut slip_loss = 0.0;
+    let mut fw_start = 0.5 * p.j_f * setup.w_f0 * setup.w_f0;
+    let r_w = p.wheel_radius;
+    let mut t = 0.0;
+
+    if let Some(dt) = record_dt {
+        samples.push(ctx.sample(mode, t, &y, e0));
+        next_record = dt;
+    }
+
+    // The loop runs segment by segment: up to the next checkpoint (trigger, trigger + 1 s,
+    // horizon) or event, then applies the phase logic.
+    loop {
+        if t >= trigger && !mode.kers_live && end.is_none() {
+            // The trigger: choose the entry phase (MODEL.md §1, §4.1).
+            fw_start = 0.5 * p.j_f * y[W_F] * y[W_F];
+            peak_speed = peak_speed.max(y[W_W]);
+            let tk = p.tau_kin(y[W_W], y[W_F]);
+            let slip_bound = p.slip_ratio();
+            let s = p.slip(y[W_W], y[W_F], slip_bound);
+            if (p.tau_min..=p.tau_max).contains(&tk) {
+                let (ww, wf, loss) = lockup_jump(p, mode.tau, y[W_W], y[W_F]);
+                y[W_W] = ww;
+                y[W_F] = wf;
+                y[Q_CL] += loss;
+                slip_loss += loss;
+                mode = Mode {
+                    phase: Phase::Locked,
+                    tau: mode.tau,
+                    kers_live: true,
+                };
+                lockup_time = Some(0.0);
+                lockup_force = Some(0.0);
+            } else if s > 0.0 {
+                mode = Mode {
+                    phase: Phase::Slip,
+                    tau: slip_bound,
+                    kers_live: true,
+                };
+                if setup.rate_limit.is_some() {
+                    y[F_ACT] = 0.0;
+                }
+                if s <= p.lock_band {
+                    let (ww, wf, loss) = lockup_jump(p, mode.tau, y[W_W], y[W_F]);
+                    y[W_W] = ww;
+                    y[W_F] = wf;
+                    y[Q_CL] += loss;
+                    slip_loss += loss;
+                    mode.phase = Phase::Locked;
+                    lockup_time = Some(0.0);
+                    lockup_force = Some(0.0);
+                } else {
+                    peak_force = peak_force.max(ctx.control(mode, t, &y).0);
+                }
+            } else {
+                end = Some((0.0, EndReason::CannotEngage));
+            }
+            dp.reset_step();
+            if let Some(dt) = record_dt {
+                samples.push(ctx.sample(mode, t, &y, e0));
+                next_record = next_record.max(t + dt);
+            }
+        }
+        if t >= t_final {
+            break;
+        }
+        let next_stop = if t < trigger {
+            trigger
+        } else if t < trigger + 1.0 {
+            (trigger + 1.0).min(t_final)
+        } else {
+            t_final
+        };
+        let m = mode;
+        let mut f = |tt: f64, yy: &[f64; N], dy: &mut [f64; N]| ctx.rhs(m, tt, yy, dy);
+        let mut g = |_tt: f64, yy: &[f64; N], gg: &mut [f64; M]| ctx.events(m, yy, gg);
+        let mut obs = |d: &Dense<N>, y_end: &[f64; N]| {
+            let t_end = d.t0 + d.h;
+            if t_end > trigger - 1e-12 {
+                peak_speed = peak_speed.max(y_end[W_W]);
+                // Interior maximum of w_w (a peak inside the step).
+                for k in 1..4 {
+                    let tk = d.t0 + d.h * k as f64 / 4.0;
+                    if tk >= trigger {
+                        peak_speed = peak_speed.max(d.component(tk, W_W));
+                    }
+                }
+                if m.phase == Phase::Slip {
+                    peak_force = peak_force.max(ctx.control(m, t_end, y_end).0);
+                }
+            }
+            if let Some(dt) = record_dt {
+                while next_record < t_end {
+                    let yr = d.at(next_record);
+                    samples.push(ctx.sample(m, next_record, &yr, e0));
+                    next_record += dt;
+                }
+            }
+        };
+        let (t_new, stop) = dp.integrate(&mut f, &mut g, &mut obs, t, &mut y, next_stop)?;
+        t = t_new;
+        if let Some(dt) = record_dt {
+            samples.push(ctx.sample(mode, t, &y, e0));
+            next_record = next_record.max(t + dt * 1e-6);
+        }
+        if (t - (trigger + 1.0)).abs() < 1e-12 && speed_at_1s.is_none() && stop == Stop::End {
+            speed_at_1s = Some(m_s_to_kmh(y[W_W] * r_w));
+        }
+        match stop {
+            Stop::End => {}
+            Stop::Event(0) => {
+                if end.is_none() && t >= trigger {
+                    end = Some((t - trigger, EndReason::VehicleStopped));
+                }
+                break;
+            }
+            Stop::Event(1) => {
+                // Flywheel limit (charge) or discharge end.
+                let reason = match p.direction {
+                    Direction::Charge => EndReason::FullCharge,
+                    Direction::Discharge => EndReason::Discharged,
+                };
+                end = Some((t - trigger, reason));
+                mode = open_clutch(p, mode, &y);
+                dp.reset_step();
+            }
+            Stop::Event(2) if mode.phase == Phase::Slip => {
+                lockup_force = Some(ctx.control(mode, t, &y).0);
+                let (ww, wf, loss) = lockup_jump(p, mode.tau, y[W_W], y[W_F]);
+                y[W_W] = ww;
+                y[W_F] = wf;
+                y[Q_CL] += loss;
+                slip_loss = y[Q_CL];
+                mode.phase = Phase::Locked;
+                lockup_time = Some(t - trigger);
+                dp.reset_step();
+            }
+            Stop::Event(_) => {
+                end = Some((t - trigger, EndReason::CvtRatioLimit));
+                mode = open_clutch(p, mode, &y);
+                dp.reset_step();
+            }
+        }
+        if stop != Stop::End {
+            if let Some(dt) = record_dt {
+                samples.push(ctx.sample(mode, t, &y, e0));
+                next_record = next_record.max(t + dt * 1e-6);
+            }
+        }
+    }
+
+    if lockup_time.is_none() {
+        slip_loss = y[Q_CL];
+    }
+    let end = end.unwrap_or(match mode.phase {
+        Phase::Slip => (t - trigger, EndReason::HorizonWhileSlipping),
+        _ => (t - trigger, EndReason::HorizonWhileLocked),
+    });
+    let (ev, ek) = ctx.kinetic(mode, &y);
+    let ledger = Ledger::closed(y[Q_CL], y[W_BR], y[W_AE], y[W_EN], ev + ek, e0);
+    Ok(SimResult {
+        lockup_time_s: lockup_time,
+        end_time_s: end.0,
+        end_reason: end.1,
+        speed_kmh_at_1s: speed_at_1s,
+        final_speed_kmh: m_s_to_kmh(y[W_W] * r_w),
+        peak_speed_kmh: m_s_to_kmh(peak_speed * r_w),
+        flywheel_energy_j: 0.5 * p.j_f * y[W_F] * y[W_F],
+        flywheel_energy_start_j: fw_start,
+        slip_loss_j: slip_loss,
+        peak_normal_force_n: peak_force,
+        lockup_force_n: lockup_force,
+        ledger,
+        initial_energy_j: e0,
+        steps: dp.counters.steps,
+        rhs_evals: dp.counters.rhs_evals,
+        samples,
+    })
+}
+
+/// End of the KERS event: the clutch opens and the CVT ratio is frozen at its last value
+/// (MODEL.md §4.1). Energy is continuous because the plates turn at one speed.
+fn open_clutch(p: &Plant, mode: Mode, y: &[f64; N]) -> Mode {
+    let tau = match mode.phase {
+        Phase::Locked => p.tau_kin(y[W_W], y[W_F]).clamp(p.tau_min, p.tau_max),
+        _ => mode.tau,
+    };
+    Mode {
+        phase: Phase::Off,
+        tau,
+        kers_live: false,
+    }
+}

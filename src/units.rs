@@ -1,0 +1,22 @@
+//! Unit conversions at the edges (MODEL.md: SI inside, km/h and rpm only in files,
+//! reports and plots). Every conversion in the crate goes through here.
+
+use std::f64::consts::PI;
+
+/// rad/s per rpm.
+pub const RAD_S_PER_RPM: f64 = 2.0 * PI / 60.0;
+/// m/s per km/h.
+pub const M_S_PER_KMH: f64 = 1.0 / 3.6;
+
+pub fn rpm_to_rad_s(rpm: f64) -> f64 {
+    rpm * RAD_S_PER_RPM
+}
+pub fn rad_s_to_rpm(w: f64) -> f64 {
+    w / RAD_S_PER_RPM
+}
+pub fn kmh_to_m_s(kmh: f64) -> f64 {
+    kmh * M_S_PER_KMH
+}
+pub fn m_s_to_kmh(v: f64) -> f64 {
+    v / M_S_PER_KMH
+}

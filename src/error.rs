@@ -4,7 +4,6 @@ use thiserror::Error;
 
 /// A bad value in a problem file, a command-line option or a `--set` override.
 #[derive(Debug, Clone, PartialEq, Error)]
-#[error("{path} = {value}: {allowed}")]
 pub struct InputError {
     /// JSON path of the field (`params.mass_kg`) or the option (`--cft`).
     pub path: String,
@@ -12,6 +11,16 @@ pub struct InputError {
     pub value: String,
     /// What would be accepted.
     pub allowed: String,
+}
+
+impl std::fmt::Display for InputError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match (self.path.is_empty(), self.value.is_empty()) {
+            (true, _) => write!(f, "{}", self.allowed),
+            (false, true) => write!(f, "{}: {}", self.path, self.allowed),
+            (false, false) => write!(f, "{} = {}: {}", self.path, self.value, self.allowed),
+        }
+    }
 }
 
 impl InputError {

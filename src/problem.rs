@@ -348,7 +348,7 @@ pub fn parse_problem(text: &str, origin: &str, overrides: &[String]) -> Result<P
         let inner = e.into_inner().to_string();
         KersError::Input(InputError::new(
             if path == "." { String::new() } else { path },
-            "(as written)",
+            "",
             inner,
         ))
     })?;

@@ -24,8 +24,13 @@ pub struct ControlInput {
 
 /// One interface for every clutch controller.
 pub trait ClutchController: Sync + Send {
-    /// The commanded normal force, N, already clamped to [0, f_max].
-    fn force(&self, input: &ControlInput, f_max: f64) -> f64;
+    /// The command before the actuator clamp, N. The simulator tracks where it crosses
+    /// 0 and F_N,max as events, so that each integration segment is smooth.
+    fn command(&self, input: &ControlInput, f_max: f64) -> f64;
+    /// The commanded normal force, N, clamped to [0, f_max].
+    fn force(&self, input: &ControlInput, f_max: f64) -> f64 {
+        self.command(input, f_max).clamp(0.0, f_max)
+    }
     /// The integrand of the controller's integral state (its error e(s)).
     fn error(&self, slip: f64) -> f64;
     /// The spec string, e.g. `p:50`.
@@ -37,7 +42,7 @@ pub trait ClutchController: Sync + Send {
     }
 }
 
-/// F_N = clamp(K_p e + K_i ∫e dt + K_d de/dt, 0, F_N,max) with e = s^n, n = 1, 2, 3.
+/// F_N = clamp(K_p e + K_i ∫e dt + K_d de/dt, 0, F_N,max) with e = s, s|s| or s³.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Pid {
     pub kp: f64,
@@ -51,31 +56,33 @@ impl Pid {
     fn error_and_slope(&self, s: f64) -> (f64, f64) {
         match self.error_power {
             1 => (s, 1.0),
-            2 => (s * s, 2.0 * s),
+            // s|s|: the squared error keeps the sign of the slip, so that an overshoot
+            // past zero slip releases the clutch instead of clamping it harder.
+            2 => (s * s.abs(), 2.0 * s.abs()),
             _ => (s * s * s, 3.0 * s * s),
         }
     }
 }
 
 impl ClutchController for Pid {
-    fn force(&self, inp: &ControlInput, f_max: f64) -> f64 {
+    fn command(&self, inp: &ControlInput, _f_max: f64) -> f64 {
         let (e, de_ds) = self.error_and_slope(inp.slip);
         let (a, b) = inp.slip_rate_affine;
         let base = self.kp * e + self.ki * inp.integral;
         if self.kd == 0.0 {
-            return base.clamp(0.0, f_max);
+            return base;
         }
         match inp.applied_force {
-            Some(f) => (base + self.kd * de_ds * (a + b * f)).clamp(0.0, f_max),
+            Some(f) => base + self.kd * de_ds * (a + b * f),
             None => {
                 // de/dt depends on F_N itself: F = clamp(u0 + c F). The clamp of a
-                // decreasing affine map has one fixed point, clamp(u0 / (1 - c)).
+                // decreasing affine map (c < 0) has one fixed point, clamp(u0 / (1 - c)).
                 let u0 = base + self.kd * de_ds * a;
                 let c = self.kd * de_ds * b;
                 if 1.0 - c > 1e-12 {
-                    (u0 / (1.0 - c)).clamp(0.0, f_max)
+                    u0 / (1.0 - c)
                 } else {
-                    u0.clamp(0.0, f_max)
+                    u0
                 }
             }
         }
@@ -164,11 +171,11 @@ impl Controller {
 
 impl ClutchController for Controller {
     #[inline]
-    fn force(&self, inp: &ControlInput, f_max: f64) -> f64 {
+    fn command(&self, inp: &ControlInput, f_max: f64) -> f64 {
         match self {
-            Controller::Pid(p) => p.force(inp, f_max),
-            Controller::Constant(f) => f.clamp(0.0, f_max),
-            Controller::Profile(p) => p.at(inp.t).clamp(0.0, f_max),
+            Controller::Pid(p) => p.command(inp, f_max),
+            Controller::Constant(f) => *f,
+            Controller::Profile(p) => p.at(inp.t),
         }
     }
     #[inline]

@@ -24,10 +24,12 @@ const Q_CL: usize = 4;
 const W_BR: usize = 5;
 const W_AE: usize = 6;
 const W_EN: usize = 7;
-const M: usize = 4;
+const M: usize = 5;
 /// Below this wheel speed (rad/s) the car counts as stopped and the run ends: the
 /// braking model does not hold at rest.
 const WHEEL_STOP_RAD_S: f64 = 0.01;
+/// Bound on actuator-clamp switches in one run (a command chattering on a bound).
+const MAX_SEGMENTS: usize = 10_000;
 
 /// The scenario of one run, in SI.
 #[derive(Debug, Clone, PartialEq)]
@@ -166,6 +168,35 @@ struct Mode {
     phase: Phase,
     tau: f64,
     kers_live: bool,
+    /// Which side of the actuator clamp the command is on (slip phase). Fixed within a
+    /// segment; its changes are events, so every segment has a smooth right-hand side.
+    sat: Sat,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Sat {
+    Low,
+    Mid,
+    High,
+}
+
+impl Sat {
+    fn of(cmd: f64, f_max: f64) -> Sat {
+        if cmd >= f_max {
+            Sat::High
+        } else if cmd <= 0.0 {
+            Sat::Low
+        } else {
+            Sat::Mid
+        }
+    }
+    fn apply(self, cmd: f64, f_max: f64) -> f64 {
+        match self {
+            Sat::Low => 0.0,
+            Sat::Mid => cmd,
+            Sat::High => f_max,
+        }
+    }
 }
 
 struct Ctx<'a, C: ClutchController> {
@@ -178,9 +209,9 @@ impl<C: ClutchController> Ctx<'_, C> {
         &self.s.plant
     }
 
-    /// (applied F_N, commanded F_N) in the slip phase.
+    /// (applied F_N, commanded F_N after the clamp of `sat`, command before the clamp).
     #[inline]
-    fn slip_force(&self, tau: f64, t: f64, y: &[f64; N]) -> (f64, f64) {
+    fn slip_force(&self, tau: f64, sat: Sat, t: f64, y: &[f64; N]) -> (f64, f64, f64) {
         let p = self.p();
         let s = p.slip(y[W_W], y[W_F], tau);
         let applied = self.s.rate_limit.map(|_| y[F_ACT]);
@@ -199,8 +230,9 @@ impl<C: ClutchController> Ctx<'_, C> {
             slip_rate_affine: affine,
             applied_force: applied,
         };
-        let cmd = self.c.force(&input, p.f_max);
-        (applied.unwrap_or(cmd), cmd)
+        let raw = self.c.command(&input, p.f_max);
+        let cmd = sat.apply(raw, p.f_max);
+        (applied.unwrap_or(cmd), cmd, raw)
     }
 
     /// T_kw while locked: the demand, capped by the clutch capacity (consistent only).
@@ -225,7 +257,7 @@ impl<C: ClutchController> Ctx<'_, C> {
     fn control(&self, mode: Mode, t: f64, y: &[f64; N]) -> (f64, f64, f64) {
         match mode.phase {
             Phase::Slip => {
-                let (f, cmd) = self.slip_force(mode.tau, t, y);
+                let (f, cmd, _) = self.slip_force(mode.tau, mode.sat, t, y);
                 let df = match self.s.rate_limit {
                     Some(rl) => ((cmd - y[F_ACT]) / self.s.actuator_time_constant_s).clamp(-rl, rl),
                     None => 0.0,
@@ -254,7 +286,7 @@ impl<C: ClutchController> Ctx<'_, C> {
         dy[W_EN] = r.p_engine;
     }
 
-    fn events(&self, mode: Mode, y: &[f64; N], g: &mut [f64; M]) {
+    fn events(&self, mode: Mode, t: f64, y: &[f64; N], g: &mut [f64; M]) {
         let p = self.p();
         *g = [1.0; M];
         g[0] = y[W_W] - WHEEL_STOP_RAD_S;
@@ -266,7 +298,18 @@ impl<C: ClutchController> Ctx<'_, C> {
             Direction::Discharge => y[W_F] - p.wf_discharge_end,
         };
         match mode.phase {
-            Phase::Slip => g[2] = p.slip(y[W_W], y[W_F], mode.tau) - p.lock_band,
+            Phase::Slip => {
+                g[2] = p.slip(y[W_W], y[W_F], mode.tau) - p.lock_band;
+                let (_, _, raw) = self.slip_force(mode.tau, mode.sat, t, y);
+                match mode.sat {
+                    Sat::High => g[3] = raw - p.f_max,
+                    Sat::Low => g[3] = -raw,
+                    Sat::Mid => {
+                        g[3] = p.f_max - raw;
+                        g[4] = raw;
+                    }
+                }
+            }
             Phase::Locked => {
                 let tk = p.tau_kin(y[W_W], y[W_F]);
                 g[2] = tk - p.tau_min;
@@ -379,6 +422,7 @@ pub fn simulate<C: ClutchController>(
         phase: Phase::Off,
         tau: tau_pre,
         kers_live: false,
+        sat: Sat::Mid,
     };
     let mut y = [0.0; N];
     y[W_W] = setup.w_w0;
@@ -401,6 +445,7 @@ pub fn simulate<C: ClutchController>(
     let mut fw_start = 0.5 * p.j_f * setup.w_f0 * setup.w_f0;
     let r_w = p.wheel_radius;
     let mut t = 0.0;
+    let mut segments = 0usize;
 
     if let Some(dt) = record_dt {
         samples.push(ctx.sample(mode, t, &y, e0));
@@ -427,6 +472,7 @@ pub fn simulate<C: ClutchController>(
                     phase: Phase::Locked,
                     tau: mode.tau,
                     kers_live: true,
+                    sat: Sat::Mid,
                 };
                 lockup_time = Some(0.0);
                 lockup_force = Some(0.0);
@@ -435,10 +481,12 @@ pub fn simulate<C: ClutchController>(
                     phase: Phase::Slip,
                     tau: slip_bound,
                     kers_live: true,
+                    sat: Sat::Mid,
                 };
                 if setup.rate_limit.is_some() {
                     y[F_ACT] = 0.0;
                 }
+                mode.sat = Sat::of(ctx.slip_force(mode.tau, Sat::Mid, t, &y).2, p.f_max);
                 if s <= p.lock_band {
                     let (ww, wf, loss) = lockup_jump(p, mode.tau, y[W_W], y[W_F]);
                     y[W_W] = ww;
@@ -472,7 +520,7 @@ pub fn simulate<C: ClutchController>(
         };
         let m = mode;
         let mut f = |tt: f64, yy: &[f64; N], dy: &mut [f64; N]| ctx.rhs(m, tt, yy, dy);
-        let mut g = |_tt: f64, yy: &[f64; N], gg: &mut [f64; M]| ctx.events(m, yy, gg);
+        let mut g = |tt: f64, yy: &[f64; N], gg: &mut [f64; M]| ctx.events(m, tt, yy, gg);
         let mut obs = |d: &Dense<N>, y_end: &[f64; N]| {
             let t_end = d.t0 + d.h;
             if t_end > trigger - 1e-12 {
@@ -522,6 +570,18 @@ pub fn simulate<C: ClutchController>(
                 end = Some((t - trigger, reason));
                 mode = open_clutch(p, mode, &y);
                 dp.reset_step();
+            }
+            Stop::Event(j @ (3 | 4)) if mode.phase == Phase::Slip => {
+                // The command crossed an actuator bound.
+                mode.sat = match (mode.sat, j) {
+                    (Sat::Mid, 3) => Sat::High,
+                    (Sat::Mid, _) => Sat::Low,
+                    _ => Sat::Mid,
+                };
+                segments += 1;
+                if segments > MAX_SEGMENTS {
+                    return Err(IntegrationError::StepBudget(MAX_SEGMENTS, t));
+                }
             }
             Stop::Event(2) if mode.phase == Phase::Slip => {
                 lockup_force = Some(ctx.control(mode, t, &y).0);
@@ -588,5 +648,6 @@ fn open_clutch(p: &Plant, mode: Mode, y: &[f64; N]) -> Mode {
         phase: Phase::Off,
         tau,
         kers_live: false,
+        sat: Sat::Mid,
     }
 }

@@ -1,0 +1,245 @@
+//! The command line: JSON keys, and bad input failing cleanly (exit 2, the field named,
+//! no results written).
+
+mod common;
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+fn kers(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_kers-opt"))
+        .args(args)
+        .output()
+        .expect("binary runs")
+}
+
+fn json(o: &Output) -> serde_json::Value {
+    assert!(
+        o.status.success(),
+        "stderr: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    serde_json::from_slice(&o.stdout).expect("stdout is JSON")
+}
+
+#[test]
+fn simulate_json_has_the_documented_keys() {
+    let out = common::temp_dir("sim-json");
+    let o = kers(&[
+        "simulate",
+        "seed-charge",
+        "--json",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let v = json(&o);
+    for k in [
+        "problem",
+        "formulation",
+        "cft_index",
+        "tau_k",
+        "gear",
+        "controller",
+        "lockup_time_s",
+        "end_time_s",
+        "end_reason",
+        "speed_kmh_at_1s",
+        "final_speed_kmh",
+        "peak_speed_kmh",
+        "flywheel_energy_j",
+        "peak_normal_force_n",
+    ] {
+        assert!(v.get(k).is_some(), "missing {k}");
+    }
+    for k in [
+        "clutch_loss_j",
+        "brake_work_j",
+        "aero_work_j",
+        "engine_work_j",
+        "imbalance_j",
+        "imbalance_rel",
+    ] {
+        assert!(v["ledger"].get(k).is_some(), "missing ledger.{k}");
+    }
+    assert_eq!(v["controller"], "p:50");
+    for f in [
+        "summary.json",
+        "trajectory.csv",
+        "plate_speeds.svg",
+        "energy_ledger.svg",
+        "normal_force.svg",
+    ] {
+        assert!(out.join(f).exists(), "{f} written");
+    }
+    let csv = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
+    let header = csv.lines().next().unwrap();
+    for col in [
+        "t_s",
+        "w_cv_rad_s",
+        "w_ck_rad_s",
+        "speed_kmh",
+        "flywheel_rpm",
+        "normal_force_n",
+        "tau_cvt",
+        "phase",
+        "clutch_loss_j",
+    ] {
+        assert!(header.contains(col), "column {col}");
+    }
+    let _ = std::fs::remove_dir_all(out);
+}
+
+#[test]
+fn discharge_times_are_from_the_trigger() {
+    let out = common::temp_dir("sim-dis");
+    let v = json(&kers(&[
+        "simulate",
+        "discharge",
+        "--json",
+        "--out",
+        out.to_str().unwrap(),
+    ]));
+    let lock = v["lockup_time_s"].as_f64().unwrap();
+    assert!(lock > 0.0 && lock < 1.0, "{lock}");
+    let _ = std::fs::remove_dir_all(out);
+}
+
+#[test]
+fn static_json_has_the_documented_keys() {
+    let out = common::temp_dir("static");
+    let v = json(&kers(&[
+        "static",
+        "charge",
+        "--preset",
+        "seed",
+        "--json",
+        "--out",
+        out.to_str().unwrap(),
+    ]));
+    for k in [
+        "mode",
+        "preset",
+        "gear",
+        "feasible_tau_cvt",
+        "best_cft_index",
+        "best_tau_k",
+        "max_recharge_fraction",
+    ] {
+        assert!(v.get(k).is_some(), "missing {k}");
+    }
+    assert_eq!(v["best_cft_index"], 0);
+    assert!(out.join("fig19_bivariate.svg").exists());
+    let _ = std::fs::remove_dir_all(out);
+}
+
+fn write_problem(tag: &str, edit: impl Fn(&mut serde_json::Value)) -> std::path::PathBuf {
+    let mut v: serde_json::Value =
+        serde_json::from_str(include_str!("../problems/charge.json")).unwrap();
+    edit(&mut v);
+    let p = std::env::temp_dir().join(format!("kers-opt-{}-{tag}.json", std::process::id()));
+    std::fs::write(&p, serde_json::to_string_pretty(&v).unwrap()).unwrap();
+    p
+}
+
+fn assert_bad(args: &[&str], out: &Path, needle: &str) {
+    let mut a: Vec<&str> = args.to_vec();
+    a.extend(["--out", out.to_str().unwrap()]);
+    let o = kers(&a);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(
+        o.status.code(),
+        Some(2),
+        "{args:?}: exit code, stderr {err}"
+    );
+    assert!(
+        err.contains(needle),
+        "{args:?}: message names {needle}: {err}"
+    );
+    assert!(!err.contains("panicked"), "{err}");
+    assert_eq!(
+        err.lines().filter(|l| !l.trim().is_empty()).count(),
+        1,
+        "one clear message: {err}"
+    );
+    assert!(!out.exists(), "{args:?}: no results written");
+}
+
+#[test]
+fn bad_input_fails_cleanly() {
+    let out = common::temp_dir("bad");
+    let malformed =
+        std::env::temp_dir().join(format!("kers-opt-{}-malformed.json", std::process::id()));
+    std::fs::write(&malformed, "{\n  \"name\": \"x\",\n  \"scenario\": {,\n}").unwrap();
+    assert_bad(&["simulate", malformed.to_str().unwrap()], &out, "line 3");
+    let unknown = write_problem("unknown", |v| v["scenario"]["bogus_field"] = 1.into());
+    assert_bad(
+        &["simulate", unknown.to_str().unwrap()],
+        &out,
+        "bogus_field",
+    );
+    let negative = write_problem("negmass", |v| v["params"]["mass_kg"] = (-770.0).into());
+    assert_bad(
+        &["simulate", negative.to_str().unwrap()],
+        &out,
+        "params.mass_kg",
+    );
+    let ratio = write_problem("ratio", |v| v["params"]["cvt_ratio_min"] = 3.0.into());
+    assert_bad(
+        &["simulate", ratio.to_str().unwrap()],
+        &out,
+        "params.cvt_ratio_min",
+    );
+    let inertia = write_problem("inertia", |v| {
+        v["params"]["inertia"] = serde_json::json!({"flywheel_kgm2": -0.1})
+    });
+    assert_bad(
+        &["simulate", inertia.to_str().unwrap()],
+        &out,
+        "params.inertia.flywheel_kgm2",
+    );
+    assert_bad(&["simulate", "no-such-problem"], &out, "no-such-problem");
+    assert_bad(
+        &["simulate", "charge", "--controller", "pq:5"],
+        &out,
+        "--controller",
+    );
+    assert_bad(
+        &["simulate", "charge", "--controller", "p:-5"],
+        &out,
+        "--controller",
+    );
+    assert_bad(&["simulate", "charge", "--cft", "9"], &out, "--cft");
+    assert_bad(&["simulate", "charge", "--gear", "0"], &out, "--gear");
+    assert_bad(
+        &["simulate", "charge", "--set", "params.mass_kg=NaN"],
+        &out,
+        "params.mass_kg",
+    );
+    assert_bad(
+        &[
+            "simulate",
+            "charge",
+            "--set",
+            "scenario.initial_speed_kmh=0",
+        ],
+        &out,
+        "scenario.initial_speed_kmh",
+    );
+    assert_bad(&["static", "charge", "--gear", "9"], &out, "--gear");
+    for p in [malformed, unknown, negative, ratio, inertia] {
+        let _ = std::fs::remove_file(p);
+    }
+}
+
+#[test]
+fn unwritable_out_is_a_clear_error() {
+    let o = kers(&[
+        "simulate",
+        "charge",
+        "--out",
+        "/proc/kers-opt-cannot-write-here",
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("/proc/kers-opt-cannot-write-here"), "{err}");
+}

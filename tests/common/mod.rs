@@ -1,0 +1,37 @@
+//! Shared helpers for the integration tests.
+#![allow(dead_code)]
+
+use kers_opt::problem::{load_problem, Problem};
+use kers_opt::sim::{simulate, Controller, SimResult, SimSetup};
+
+pub fn problem(name: &str, overrides: &[&str]) -> Problem {
+    let o: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
+    load_problem(name, &o).expect("built-in problem loads")
+}
+
+pub fn setup(p: &Problem, cft: Option<usize>) -> SimSetup {
+    p.sim_setup(p.plant(cft, None).expect("plant"))
+}
+
+pub fn run(p: &Problem, cft: Option<usize>, c: &Controller) -> SimResult {
+    simulate(&setup(p, cft), c, &p.sim_options(None)).expect("simulation runs")
+}
+
+pub fn run_rtol(
+    p: &Problem,
+    cft: Option<usize>,
+    c: &Controller,
+    rtol: f64,
+    record: Option<f64>,
+) -> SimResult {
+    let mut o = p.sim_options(record);
+    o.rtol = rtol;
+    simulate(&setup(p, cft), c, &o).expect("simulation runs")
+}
+
+/// A folder under the system temp dir, unique to this test process and tag.
+pub fn temp_dir(tag: &str) -> std::path::PathBuf {
+    let d = std::env::temp_dir().join(format!("kers-opt-test-{}-{tag}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}

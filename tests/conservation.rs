@@ -1,0 +1,112 @@
+//! The energy ledger of the consistent formulation closes (MODEL.md §4.3): to 1e-9 of the
+//! initial energy, for charge and discharge, all eight ratios and every controller kind,
+//! and over random valid parameters.
+
+mod common;
+
+use kers_opt::sim::Controller;
+use proptest::prelude::*;
+
+const TOL: f64 = 1e-9;
+
+fn controllers() -> Vec<Controller> {
+    [
+        "p:50",
+        "p:10",
+        "pi:50,1",
+        "pid:50,1,0.05",
+        "const:5000",
+        "p2:10",
+        "p3:10",
+    ]
+    .iter()
+    .map(|s| s.parse().unwrap())
+    .collect()
+}
+
+fn check_all(name: &str, overrides: &[&str]) {
+    let p = common::problem(name, overrides);
+    for cft in 0..8 {
+        for c in controllers() {
+            let r = common::run(&p, Some(cft), &c);
+            assert!(
+                r.ledger.imbalance_rel.abs() < TOL,
+                "{name} cft {cft} {c}: imbalance {:.3e} of E0 ({:?})",
+                r.ledger.imbalance_rel,
+                r.end_reason
+            );
+            // The ledger must be doing something: energy moved between its terms.
+            assert!(r.ledger.aero_work_j > 0.0);
+        }
+    }
+}
+
+#[test]
+fn charge_ledger_closes_for_every_ratio_and_controller() {
+    check_all("charge", &[]);
+}
+
+#[test]
+fn warm_charge_ledger_closes() {
+    check_all("charge-warm", &[]);
+}
+
+#[test]
+fn blended_braking_ledger_closes() {
+    check_all("charge", &["scenario.braking=\"blended\""]);
+}
+
+#[test]
+fn rate_limited_charge_ledger_closes() {
+    check_all("charge", &["scenario.rate_limited=true"]);
+}
+
+#[test]
+fn discharge_ledger_closes_for_every_ratio_and_controller() {
+    check_all("discharge", &[]);
+}
+
+#[test]
+fn a_missing_ledger_term_would_be_seen() {
+    // The check can fail: dropping the brake work from the sum leaves a large imbalance.
+    let p = common::problem("charge", &[]);
+    let r = common::run(&p, None, &Controller::p(50.0));
+    let without_brakes = r.ledger.imbalance_j - r.ledger.brake_work_j;
+    assert!(r.ledger.brake_work_j > 1e5);
+    assert!((without_brakes / r.initial_energy_j).abs() > 1e-2);
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 128, .. ProptestConfig::default() })]
+    #[test]
+    fn ledger_closes_over_random_parameters(
+        mass in 500.0f64..1000.0,
+        j_f in 0.01f64..0.05,
+        j_c in 0.001f64..0.1,
+        mu in 0.2f64..0.6,
+        f_max in 2000.0f64..20000.0,
+        v0 in 150.0f64..340.0,
+        wf0_frac in 0.0f64..0.6,
+        cft in 0usize..8,
+        gear in 5usize..8,
+        kp in 5.0f64..200.0,
+        ki in 0.0f64..5.0,
+        discharge in any::<bool>(),
+    ) {
+        let sets = [
+            format!("params.mass_kg={mass}"),
+            format!("params.inertia.flywheel_kgm2={j_f}"),
+            format!("params.inertia.clutch_plate_kgm2={j_c}"),
+            format!("params.clutch.friction_coefficient={mu}"),
+            format!("params.clutch.normal_force_max_n={f_max}"),
+            format!("scenario.gear={gear}"),
+            format!("scenario.initial_speed_kmh={v0}"),
+        ];
+        let mut o: Vec<&str> = sets.iter().map(|s| s.as_str()).collect();
+        let wf = format!("scenario.initial_flywheel_rpm={}", 64500.0 * (if discharge { 0.4 + wf0_frac } else { wf0_frac }));
+        o.push(&wf);
+        let p = common::problem(if discharge { "discharge" } else { "charge" }, &o);
+        let r = common::run(&p, Some(cft), &Controller::pi(kp, ki));
+        prop_assert!(r.ledger.imbalance_rel.abs() < TOL, "imbalance {:.3e}", r.ledger.imbalance_rel);
+    }
+}

@@ -64,9 +64,6 @@ pub struct Scenario {
     /// Friction brakes during slip (charge): additive (the report) or blended.
     #[serde(default = "default_braking")]
     pub braking: Braking,
-    /// Apply the actuator rate limit `params.actuator` with F_N(trigger) = 0.
-    #[serde(default)]
-    pub rate_limited: bool,
     /// KERS torque at the wheels while locked, N m; `null` = |T_b| (charge) or T_a.
     #[serde(default)]
     pub locked_torque_nm: Option<f64>,
@@ -113,6 +110,157 @@ pub struct ProblemFile {
     pub controller: String,
     #[serde(default)]
     pub integrator: IntegratorSettings,
+    /// What `solve` optimises (MODEL.md §7); `null` for a scenario without an objective.
+    #[serde(default)]
+    pub objective: Option<Objective>,
+    /// Constraints of the optimal-control problem; `rate_limit` also limits the
+    /// simulated actuator.
+    #[serde(default)]
+    pub constraints: Constraints,
+    /// Terminal flywheel speed as a fraction of w_f,max; `null`: full charge (1.0) on
+    /// charge, `params.discharge_end_fraction` on discharge.
+    #[serde(default)]
+    pub target_flywheel_fraction: Option<f64>,
+    /// Fixed time window of max-recovery / max-boost, s.
+    #[serde(default)]
+    pub window_s: Option<f64>,
+    /// Discrete choices `solve` ranks.
+    #[serde(default)]
+    pub choices: Choices,
+    #[serde(default)]
+    pub mesh: MeshSettings,
+    #[serde(default)]
+    pub solver: SolverSettings,
+}
+
+/// Objectives of MODEL.md §7.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Objective {
+    /// Minimise the time to the target.
+    MinTime,
+    /// Minimise the clutch slip loss, with lock-up by a deadline and the same target.
+    MinDissipation,
+    /// Maximise the flywheel energy at the end of a fixed window (charge).
+    MaxRecovery,
+    /// Maximise the vehicle speed at the end of a fixed window (discharge).
+    MaxBoost,
+}
+
+impl Objective {
+    pub fn name(self) -> &'static str {
+        match self {
+            Objective::MinTime => "min-time",
+            Objective::MinDissipation => "min-dissipation",
+            Objective::MaxRecovery => "max-recovery",
+            Objective::MaxBoost => "max-boost",
+        }
+    }
+}
+
+/// A number, or "baseline": computed from the problem's baseline controller (MODEL.md §7).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum Limit {
+    Value(f64),
+    Baseline(BaselineTag),
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum BaselineTag {
+    Baseline,
+}
+
+/// "all", or one index.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum Choice {
+    One(usize),
+    All(AllTag),
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum AllTag {
+    All,
+}
+
+/// Constraints of the optimal-control problem (MODEL.md §7).
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Constraints {
+    /// Actuator rate limit Fdot_max, N/s, with F_N(trigger) = 0; `null`: none.
+    #[serde(default)]
+    pub rate_limit: Option<f64>,
+    /// Clutch-energy budget Q_max, J, or "baseline" (the baseline controller's slip loss).
+    #[serde(default)]
+    pub clutch_energy_budget_j: Option<Limit>,
+    /// Lock-up deadline, s after the trigger, or "baseline" (its lock-up time).
+    #[serde(default)]
+    pub lockup_deadline_s: Option<Limit>,
+    /// Smooth lock-up: F_N at lock-up at most this, N.
+    #[serde(default)]
+    pub smooth_lockup_force_n: Option<f64>,
+    /// Power cap on the locked KERS path, T_kw w_w <= P_max, W.
+    #[serde(default)]
+    pub power_cap_w: Option<f64>,
+}
+
+/// Which CFT ratios and gears `solve` tries.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Choices {
+    pub cft: Choice,
+    /// Discharge only; a charge keeps the scenario's gear.
+    pub gear: Choice,
+}
+
+impl Default for Choices {
+    fn default() -> Self {
+        Choices {
+            cft: Choice::All(AllTag::All),
+            gear: Choice::All(AllTag::All),
+        }
+    }
+}
+
+/// Mesh of the multiple-shooting transcription.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MeshSettings {
+    pub slip_intervals: usize,
+    pub locked_intervals: usize,
+    /// RK4 sub-steps per interval.
+    pub substeps: usize,
+}
+
+impl Default for MeshSettings {
+    fn default() -> Self {
+        MeshSettings {
+            slip_intervals: 50,
+            locked_intervals: 50,
+            substeps: 4,
+        }
+    }
+}
+
+/// SQP settings.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SolverSettings {
+    /// KKT (stationarity) tolerance; feasibility is held to 1e-8 of the scales.
+    pub tol: f64,
+    pub max_iterations: usize,
+}
+
+impl Default for SolverSettings {
+    fn default() -> Self {
+        SolverSettings {
+            tol: 1e-6,
+            max_iterations: 100,
+        }
+    }
 }
 
 fn default_preset() -> Preset {
@@ -163,9 +311,11 @@ impl Problem {
             w_f0: rpm_to_rad_s(sc.initial_flywheel_rpm),
             trigger_s: sc.trigger_time_s,
             horizon_s: sc.horizon_s,
-            rate_limit: sc.rate_limited.then_some(p.actuator.rate_limit_n_per_s),
+            rate_limit: self.file.constraints.rate_limit,
             actuator_time_constant_s: p.actuator.time_constant_s,
             locked_torque: sc.locked_torque_nm,
+            locked_torque_profile: None,
+            breakpoints: Vec::new(),
             plant,
         }
     }
@@ -254,6 +404,107 @@ impl Problem {
                     "must be a finite torque >= 0 N m, or null",
                 ));
             }
+        }
+        let c = &f.constraints;
+        for (path, v) in [
+            ("constraints.rate_limit", c.rate_limit),
+            ("constraints.smooth_lockup_force_n", c.smooth_lockup_force_n),
+            ("constraints.power_cap_w", c.power_cap_w),
+            ("window_s", f.window_s),
+        ] {
+            if let Some(v) = v {
+                if !(v.is_finite() && v > 0.0) {
+                    return Err(InputError::range(
+                        path,
+                        v,
+                        "must be a finite number > 0, or null",
+                    ));
+                }
+            }
+        }
+        for (path, v) in [
+            (
+                "constraints.clutch_energy_budget_j",
+                c.clutch_energy_budget_j,
+            ),
+            ("constraints.lockup_deadline_s", c.lockup_deadline_s),
+        ] {
+            if let Some(Limit::Value(v)) = v {
+                if !(v.is_finite() && v > 0.0) {
+                    return Err(InputError::range(
+                        path,
+                        v,
+                        "must be > 0, \"baseline\", or null",
+                    ));
+                }
+            }
+        }
+        if let Some(fr) = f.target_flywheel_fraction {
+            let lo = match sc.direction {
+                Direction::Charge => sc.initial_flywheel_rpm / p.flywheel_max_rpm,
+                Direction::Discharge => 0.0,
+            };
+            if !(fr.is_finite() && fr > lo && fr <= 1.0) {
+                return Err(InputError::range(
+                    "target_flywheel_fraction",
+                    fr,
+                    &format!("must be in ({lo:.4}, 1] (above the start on charge; w_f <= w_f,max)"),
+                ));
+            }
+        }
+        if matches!(
+            f.objective,
+            Some(Objective::MaxRecovery) | Some(Objective::MaxBoost)
+        ) && f.window_s.is_none()
+        {
+            return Err(InputError::new(
+                "window_s",
+                "null",
+                "max-recovery and max-boost need a time window > 0 s",
+            ));
+        }
+        if let Choice::One(j) = f.choices.cft {
+            if j >= p.cft_ratios.len() {
+                return Err(InputError::new(
+                    "choices.cft",
+                    j.to_string(),
+                    format!("must be 0 to {} or \"all\"", p.cft_ratios.len() - 1),
+                ));
+            }
+        }
+        if let Choice::One(g) = f.choices.gear {
+            if g == 0 || g > p.gear_ratios.len() {
+                return Err(InputError::new(
+                    "choices.gear",
+                    g.to_string(),
+                    format!("must be 1 to {} or \"all\"", p.gear_ratios.len()),
+                ));
+            }
+        }
+        let m = &f.mesh;
+        for (path, v, hi) in [
+            ("mesh.slip_intervals", m.slip_intervals, 2000),
+            ("mesh.locked_intervals", m.locked_intervals, 2000),
+            ("mesh.substeps", m.substeps, 100),
+        ] {
+            if v == 0 || v > hi {
+                return Err(InputError::new(
+                    path,
+                    v.to_string(),
+                    format!("must be 1 to {hi}"),
+                ));
+            }
+        }
+        let so = &f.solver;
+        if !(so.tol.is_finite() && so.tol > 0.0 && so.tol < 1.0) {
+            return Err(InputError::range("solver.tol", so.tol, "must be in (0, 1)"));
+        }
+        if so.max_iterations == 0 || so.max_iterations > 100_000 {
+            return Err(InputError::new(
+                "solver.max_iterations",
+                so.max_iterations.to_string(),
+                "must be 1 to 100000",
+            ));
         }
         let it = &f.integrator;
         if !(it.rtol.is_finite() && (1e-14..=1e-3).contains(&it.rtol)) {

@@ -50,6 +50,7 @@ fn dormand_prince_is_fifth_order() {
         let mut dp = Dp5::new(Tolerances {
             rtol,
             atol: [rtol; 2],
+            rel_weight: [1.0; 2],
             h_max: 10.0,
             max_steps: 1_000_000,
         });
@@ -77,6 +78,7 @@ fn events_are_located_not_stepped_over() {
     let mut dp = Dp5::new(Tolerances {
         rtol: 1e-6,
         atol: [1e-6],
+        rel_weight: [1.0],
         h_max: 10.0,
         max_steps: 1000,
     });

@@ -58,7 +58,7 @@ fn blended_braking_ledger_closes() {
 
 #[test]
 fn rate_limited_charge_ledger_closes() {
-    check_all("charge", &["scenario.rate_limited=true"]);
+    check_all("charge", &["constraints.rate_limit=200000"]);
 }
 
 #[test]
@@ -77,7 +77,7 @@ fn a_missing_ledger_term_would_be_seen() {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 128, .. ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig { cases: 512, .. ProptestConfig::default() })]
     #[test]
     fn ledger_closes_over_random_parameters(
         mass in 500.0f64..1000.0,

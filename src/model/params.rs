@@ -81,12 +81,12 @@ pub struct EngineCurve {
     pub a2_nm_s2: f64,
 }
 
-/// Clutch actuator dynamics. Used only where a problem asks for a rate limit.
+/// Clutch actuator dynamics. Used only where a problem asks for a rate limit
+/// (`constraints.rate_limit`, Fdot_max; MODEL.md §2 takes 200 kN/s, a hydraulic actuator
+/// reaching full force in 50 ms).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Actuator {
-    /// Fdot_max, N/s: a hydraulic actuator reaching full force in 50 ms (MODEL.md §2).
-    pub rate_limit_n_per_s: f64,
     /// Time constant of the force loop, s, behind the rate limit in the simulator. The
     /// simulator models a rate-limited actuator as dF/dt = clamp((F_cmd - F)/T, ±Fdot_max):
     /// a pure rate limiter would chatter. 2 ms (an 80 Hz force loop) keeps the lag under
@@ -179,7 +179,6 @@ impl Params {
             kers_torque_nm: 240.0,
             discharge_end_fraction: 0.3,
             actuator: Actuator {
-                rate_limit_n_per_s: 200_000.0,
                 time_constant_s: 0.002,
             },
         }
@@ -248,10 +247,6 @@ impl Params {
             ("clutch.normal_force_max_n", self.clutch.normal_force_max_n),
             ("clutch.lock_band_rad_s", self.clutch.lock_band_rad_s),
             ("gravity_m_s2", self.gravity_m_s2),
-            (
-                "actuator.rate_limit_n_per_s",
-                self.actuator.rate_limit_n_per_s,
-            ),
             ("actuator.time_constant_s", self.actuator.time_constant_s),
         ];
         for (path, v) in positive {

@@ -62,7 +62,7 @@ impl SimSummary {
             tau_k: plant.tau_k,
             gear: plant.gear,
             controller: controller.to_string(),
-            rate_limited: f.scenario.rate_limited,
+            rate_limited: f.constraints.rate_limit.is_some(),
             lockup_time_s: r.lockup_time_s,
             end_time_s: r.end_time_s,
             end_reason: r.end_reason.name(),

@@ -114,6 +114,27 @@ pub struct ForceProfile {
 }
 
 impl ForceProfile {
+    /// The value at `t` on the piece that contains `piece_start` (right-continuous), so
+    /// that a step profile keeps its value up to the end of a piece.
+    pub fn at_in_piece(&self, t: f64, piece_start: f64) -> f64 {
+        let ts = &self.times;
+        let n = ts.len();
+        if n < 2 {
+            return self.forces.first().copied().unwrap_or(0.0);
+        }
+        if piece_start >= ts[n - 1] {
+            return self.forces[n - 1];
+        }
+        let i = ts.partition_point(|&x| x <= piece_start).clamp(1, n - 1);
+        let (t0, t1) = (ts[i - 1], ts[i]);
+        let w = if t1 > t0 {
+            ((t - t0) / (t1 - t0)).clamp(0.0, 1.0)
+        } else {
+            1.0
+        };
+        self.forces[i - 1] + w * (self.forces[i] - self.forces[i - 1])
+    }
+
     pub fn at(&self, t: f64) -> f64 {
         let ts = &self.times;
         if ts.is_empty() {

@@ -8,6 +8,9 @@ pub struct Tolerances<const N: usize> {
     pub rtol: f64,
     /// Absolute tolerance per component.
     pub atol: [f64; N],
+    /// Weight of the relative term per component (1 for ordinary states; 0 for a
+    /// quadrature that must be accurate in absolute terms, such as an energy ledger).
+    pub rel_weight: [f64; N],
     /// Largest step, s.
     pub h_max: f64,
     /// Step budget for one call of [`Dp5::integrate`]; running out is an error.
@@ -152,7 +155,8 @@ impl<const N: usize> Dp5<N> {
     fn error_norm(&self, y: &[f64; N], y_new: &[f64; N], err: &[f64; N]) -> f64 {
         let mut acc = 0.0;
         for i in 0..N {
-            let sc = self.tol.atol[i] + self.tol.rtol * y[i].abs().max(y_new[i].abs());
+            let sc = self.tol.atol[i]
+                + self.tol.rtol * self.tol.rel_weight[i] * y[i].abs().max(y_new[i].abs());
             let e = err[i] / sc;
             acc += e * e;
         }
@@ -167,7 +171,7 @@ impl<const N: usize> Dp5<N> {
         let mut d0 = 0.0;
         let mut d1 = 0.0;
         for i in 0..N {
-            let sc = self.tol.atol[i] + self.tol.rtol * y[i].abs();
+            let sc = self.tol.atol[i] + self.tol.rtol * self.tol.rel_weight[i] * y[i].abs();
             d0 += (y[i] / sc).powi(2);
             d1 += (k1[i] / sc).powi(2);
         }
@@ -184,7 +188,7 @@ impl<const N: usize> Dp5<N> {
         self.counters.rhs_evals += 1;
         let mut d2 = 0.0;
         for i in 0..N {
-            let sc = self.tol.atol[i] + self.tol.rtol * y[i].abs();
+            let sc = self.tol.atol[i] + self.tol.rtol * self.tol.rel_weight[i] * y[i].abs();
             d2 += ((k2[i] - k1[i]) / sc).powi(2);
         }
         let d2 = (d2 / N as f64).sqrt() / h0;
@@ -514,6 +518,7 @@ mod tests {
         Tolerances {
             rtol,
             atol: [rtol; 2],
+            rel_weight: [1.0; 2],
             h_max: 1.0,
             max_steps: 1_000_000,
         }

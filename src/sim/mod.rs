@@ -5,4 +5,6 @@ pub mod integrator;
 pub mod simulate;
 
 pub use controller::{ClutchController, Controller, ForceProfile};
-pub use simulate::{simulate, EndReason, Sample, SimOptions, SimResult, SimSetup};
+pub use simulate::{
+    simulate, state_at_trigger, EndReason, Sample, SimOptions, SimResult, SimSetup,
+};

@@ -11,7 +11,7 @@ use serde::Serialize;
 use crate::model::dynamics::{lockup_jump, rates, Rates};
 use crate::model::ledger::Ledger;
 use crate::model::plant::{Direction, Formulation, Phase, Plant};
-use crate::sim::controller::{ClutchController, ControlInput};
+use crate::sim::controller::{ClutchController, ControlInput, ForceProfile};
 use crate::sim::integrator::{Dense, Dp5, IntegrationError, Stop, Tolerances};
 use crate::units::{m_s_to_kmh, rad_s_to_rpm};
 
@@ -30,6 +30,8 @@ const M: usize = 5;
 const WHEEL_STOP_RAD_S: f64 = 0.01;
 /// Bound on actuator-clamp switches in one run (a command chattering on a bound).
 const MAX_SEGMENTS: usize = 10_000;
+/// Absolute tolerance of the ledger quadratures, in units of rtol × E(0).
+const LEDGER_ATOL: f64 = 0.1;
 
 /// The scenario of one run, in SI.
 #[derive(Debug, Clone, PartialEq)]
@@ -49,6 +51,12 @@ pub struct SimSetup {
     /// discharge (MODEL.md §4.1). In the consistent formulation it is capped by the
     /// clutch capacity k F_N,max / (tau_f tau_kin).
     pub locked_torque: Option<f64>,
+    /// T_kw(t) while locked, held piecewise constant between its samples (t since the
+    /// trigger); replaces `locked_torque`. Used to re-simulate optimal controls.
+    pub locked_torque_profile: Option<ForceProfile>,
+    /// Times since the trigger at which integration segments are split, where an
+    /// open-loop input has a kink or a step.
+    pub breakpoints: Vec<f64>,
 }
 
 /// Integrator and output options.
@@ -171,6 +179,9 @@ struct Mode {
     /// Which side of the actuator clamp the command is on (slip phase). Fixed within a
     /// segment; its changes are events, so every segment has a smooth right-hand side.
     sat: Sat,
+    /// Start of the current segment (time since the trigger): piecewise inputs are
+    /// taken on the piece that contains it.
+    seg_start: f64,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -237,12 +248,15 @@ impl<C: ClutchController> Ctx<'_, C> {
 
     /// T_kw while locked: the demand, capped by the clutch capacity (consistent only).
     #[inline]
-    fn locked_torque(&self, y: &[f64; N]) -> f64 {
+    fn locked_torque(&self, seg_start: f64, t: f64, y: &[f64; N]) -> f64 {
         let p = self.p();
-        let demand = self
-            .s
-            .locked_torque
-            .unwrap_or_else(|| p.locked_torque_demand());
+        let demand = match &self.s.locked_torque_profile {
+            Some(prof) => prof.at_in_piece(t - self.s.trigger_s, seg_start),
+            None => self
+                .s
+                .locked_torque
+                .unwrap_or_else(|| p.locked_torque_demand()),
+        };
         match p.formulation {
             Formulation::Consistent => {
                 demand.min(p.locked_torque_capacity(p.tau_kin(y[W_W], y[W_F])))
@@ -264,7 +278,7 @@ impl<C: ClutchController> Ctx<'_, C> {
                 };
                 (f, df, cmd)
             }
-            Phase::Locked if mode.kers_live => (self.locked_torque(y), 0.0, 0.0),
+            Phase::Locked if mode.kers_live => (self.locked_torque(mode.seg_start, t, y), 0.0, 0.0),
             _ => (0.0, 0.0, 0.0),
         }
     }
@@ -401,14 +415,17 @@ pub fn simulate<C: ClutchController>(
         opts.rtol * p.wf_max,
         opts.rtol * w_scale,
         opts.rtol * p.f_max,
-        opts.rtol * e_scale,
-        opts.rtol * e_scale,
-        opts.rtol * e_scale,
-        opts.rtol * e_scale,
+        LEDGER_ATOL * opts.rtol * e_scale,
+        LEDGER_ATOL * opts.rtol * e_scale,
+        LEDGER_ATOL * opts.rtol * e_scale,
+        LEDGER_ATOL * opts.rtol * e_scale,
     ];
     let mut dp = Dp5::new(Tolerances {
         rtol: opts.rtol,
         atol,
+        // The ledger terms are held to an absolute error against the initial energy, so
+        // that a long run with a large energy throughput (engine work) still closes.
+        rel_weight: [1.0, 1.0, 1.0, 1.0, 0.0, 0.0, 0.0, 0.0],
         h_max: 0.5,
         max_steps: opts.max_steps,
     });
@@ -423,6 +440,7 @@ pub fn simulate<C: ClutchController>(
         tau: tau_pre,
         kers_live: false,
         sat: Sat::Mid,
+        seg_start: 0.0,
     };
     let mut y = [0.0; N];
     y[W_W] = setup.w_w0;
@@ -459,48 +477,32 @@ pub fn simulate<C: ClutchController>(
             // The trigger: choose the entry phase (MODEL.md §1, §4.1).
             fw_start = 0.5 * p.j_f * y[W_F] * y[W_F];
             peak_speed = peak_speed.max(y[W_W]);
-            let tk = p.tau_kin(y[W_W], y[W_F]);
-            let slip_bound = p.slip_ratio();
-            let s = p.slip(y[W_W], y[W_F], slip_bound);
-            if (p.tau_min..=p.tau_max).contains(&tk) {
-                let (ww, wf, loss) = lockup_jump(p, mode.tau, y[W_W], y[W_F]);
-                y[W_W] = ww;
-                y[W_F] = wf;
-                y[Q_CL] += loss;
-                slip_loss += loss;
-                mode = Mode {
-                    phase: Phase::Locked,
-                    tau: mode.tau,
-                    kers_live: true,
-                    sat: Sat::Mid,
-                };
-                lockup_time = Some(0.0);
-                lockup_force = Some(0.0);
-            } else if s > 0.0 {
-                mode = Mode {
-                    phase: Phase::Slip,
-                    tau: slip_bound,
-                    kers_live: true,
-                    sat: Sat::Mid,
-                };
-                if setup.rate_limit.is_some() {
-                    y[F_ACT] = 0.0;
+            let entry = trigger_entry(p, mode.tau, y[W_W], y[W_F]);
+            y[W_W] = entry.w_w;
+            y[W_F] = entry.w_f;
+            y[Q_CL] += entry.loss;
+            slip_loss += entry.loss;
+            match entry.phase {
+                Some(phase) => {
+                    mode = Mode {
+                        phase,
+                        tau: entry.tau,
+                        kers_live: true,
+                        sat: Sat::Mid,
+                        seg_start: 0.0,
+                    };
+                    if phase == Phase::Locked {
+                        lockup_time = Some(0.0);
+                        lockup_force = Some(0.0);
+                    } else {
+                        if setup.rate_limit.is_some() {
+                            y[F_ACT] = 0.0;
+                        }
+                        mode.sat = Sat::of(ctx.slip_force(mode.tau, Sat::Mid, t, &y).2, p.f_max);
+                        peak_force = peak_force.max(ctx.control(mode, t, &y).0);
+                    }
                 }
-                mode.sat = Sat::of(ctx.slip_force(mode.tau, Sat::Mid, t, &y).2, p.f_max);
-                if s <= p.lock_band {
-                    let (ww, wf, loss) = lockup_jump(p, mode.tau, y[W_W], y[W_F]);
-                    y[W_W] = ww;
-                    y[W_F] = wf;
-                    y[Q_CL] += loss;
-                    slip_loss += loss;
-                    mode.phase = Phase::Locked;
-                    lockup_time = Some(0.0);
-                    lockup_force = Some(0.0);
-                } else {
-                    peak_force = peak_force.max(ctx.control(mode, t, &y).0);
-                }
-            } else {
-                end = Some((0.0, EndReason::CannotEngage));
+                None => end = Some((0.0, EndReason::CannotEngage)),
             }
             dp.reset_step();
             if let Some(dt) = record_dt {
@@ -511,13 +513,19 @@ pub fn simulate<C: ClutchController>(
         if t >= t_final {
             break;
         }
-        let next_stop = if t < trigger {
+        let mut next_stop = if t < trigger {
             trigger
         } else if t < trigger + 1.0 {
             (trigger + 1.0).min(t_final)
         } else {
             t_final
         };
+        if t >= trigger {
+            if let Some(&b) = setup.breakpoints.iter().find(|&&b| trigger + b > t + 1e-12) {
+                next_stop = next_stop.min(trigger + b);
+            }
+        }
+        mode.seg_start = t - trigger;
         let m = mode;
         let mut f = |tt: f64, yy: &[f64; N], dy: &mut [f64; N]| ctx.rhs(m, tt, yy, dy);
         let mut g = |tt: f64, yy: &[f64; N], gg: &mut [f64; M]| ctx.events(m, tt, yy, gg);
@@ -649,5 +657,107 @@ fn open_clutch(p: &Plant, mode: Mode, y: &[f64; N]) -> Mode {
         tau,
         kers_live: false,
         sat: Sat::Mid,
+        seg_start: 0.0,
     }
+}
+
+/// How the KERS event starts at the trigger (MODEL.md §1, §4.1).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Entry {
+    /// Slip or Locked; `None`: the plates turn the wrong way round, no engagement.
+    pub phase: Option<Phase>,
+    /// CVT ratio held (slip) or at lock-up.
+    pub tau: f64,
+    pub w_w: f64,
+    pub w_f: f64,
+    /// Energy of a lock-up jump at the trigger, booked as clutch loss.
+    pub loss: f64,
+}
+
+/// The entry phase at the trigger, from the CVT ratio `tau_pre` the car ran with.
+/// tau_kin inside the CVT range: the clutch locks at once (a momentum-conserving jump at
+/// `tau_pre` removes any residual plate-speed difference). Otherwise the CVT moves to the
+/// slip bound; that ratio change with the clutch open is lossless, so it conserves the
+/// vehicle side's kinetic energy (the plate inertia reflected to the wheel changes).
+pub fn trigger_entry(p: &Plant, tau_pre: f64, w_w: f64, w_f: f64) -> Entry {
+    let tk = p.tau_kin(w_w, w_f);
+    if (p.tau_min..=p.tau_max).contains(&tk) {
+        let (ww, wf, loss) = lockup_jump(p, tau_pre, w_w, w_f);
+        return Entry {
+            phase: Some(Phase::Locked),
+            tau: tau_pre,
+            w_w: ww,
+            w_f: wf,
+            loss,
+        };
+    }
+    let bound = p.slip_ratio();
+    let (j_pre, _) = p.inertias(Phase::Off, tau_pre);
+    let (j_slip, _) = p.inertias(Phase::Slip, bound);
+    let ww = w_w * (j_pre / j_slip).sqrt();
+    let s = p.slip(ww, w_f, bound);
+    if s <= 0.0 {
+        return Entry {
+            phase: None,
+            tau: tau_pre,
+            w_w,
+            w_f,
+            loss: 0.0,
+        };
+    }
+    if s <= p.lock_band {
+        let (ww2, wf2, loss) = lockup_jump(p, bound, ww, w_f);
+        return Entry {
+            phase: Some(Phase::Locked),
+            tau: bound,
+            w_w: ww2,
+            w_f: wf2,
+            loss,
+        };
+    }
+    Entry {
+        phase: Some(Phase::Slip),
+        tau: bound,
+        w_w: ww,
+        w_f,
+        loss: 0.0,
+    }
+}
+
+/// The vehicle alone from t = 0 to the trigger (MODEL.md §5), then the entry of
+/// [`trigger_entry`]: the state the KERS event starts from.
+pub fn state_at_trigger(setup: &SimSetup, opts: &SimOptions) -> Result<Entry, IntegrationError> {
+    let p = &setup.plant;
+    let tau_pre = p
+        .tau_kin(setup.w_w0, setup.w_f0)
+        .clamp(p.tau_min, p.tau_max);
+    if setup.trigger_s <= 0.0 {
+        return Ok(trigger_entry(p, tau_pre, setup.w_w0, setup.w_f0));
+    }
+    let c = crate::sim::controller::Controller::Constant(0.0);
+    let ctx = Ctx { s: setup, c: &c };
+    let mode = Mode {
+        phase: Phase::Off,
+        tau: p
+            .tau_kin(setup.w_w0, setup.w_f0)
+            .clamp(p.tau_min, p.tau_max),
+        kers_live: false,
+        sat: Sat::Mid,
+        seg_start: 0.0,
+    };
+    let scale = setup.w_w0.max(1.0);
+    let mut dp = Dp5::new(Tolerances {
+        rtol: opts.rtol,
+        atol: [opts.rtol * scale; N],
+        rel_weight: [1.0; N],
+        h_max: 0.5,
+        max_steps: opts.max_steps,
+    });
+    let mut y = [0.0; N];
+    y[W_W] = setup.w_w0;
+    y[W_F] = setup.w_f0;
+    let mut f = |tt: f64, yy: &[f64; N], dy: &mut [f64; N]| ctx.rhs(mode, tt, yy, dy);
+    let mut g = |tt: f64, yy: &[f64; N], gg: &mut [f64; M]| ctx.events(mode, tt, yy, gg);
+    dp.integrate(&mut f, &mut g, &mut |_, _| {}, 0.0, &mut y, setup.trigger_s)?;
+    Ok(trigger_entry(p, tau_pre, y[W_W], y[W_F]))
 }

@@ -10,6 +10,7 @@
 
 pub mod error;
 pub mod model;
+pub mod ocp;
 pub mod problem;
 pub mod report;
 pub mod sim;

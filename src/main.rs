@@ -8,7 +8,8 @@ use clap::{Parser, Subcommand, ValueEnum};
 use kers_opt::error::{InputError, KersError};
 use kers_opt::model::params::{Params, Preset};
 use kers_opt::model::plant::{Direction, Formulation};
-use kers_opt::problem::{self, Problem};
+use kers_opt::ocp;
+use kers_opt::problem::{self, AllTag, Choice, Problem};
 use kers_opt::report::{self, simulation, OutDir};
 use kers_opt::sim::{simulate, Controller};
 use kers_opt::statics;
@@ -110,10 +111,42 @@ Writes results/static-<mode>-<preset>/: curves.csv, bivariate.csv and the figure
         #[arg(long)]
         json: bool,
     },
-    /// Optimal clutch engagement (multiple shooting + SQP on clarabel).
-    #[command(after_help = "Example:
-  kers-opt solve min-time-charge")]
-    Solve { problem: String },
+    /// Optimal clutch normal-force profile and CFT ratio (and gear): two-phase multiple
+    /// shooting, SQP on clarabel, every combination in parallel, ranked.
+    #[command(after_help = "Examples:
+  kers-opt solve min-time-charge                      # the main job
+  kers-opt solve min-time-charge --cft 3 --intervals 100
+  kers-opt solve min-time-charge --set constraints.rate_limit=null   # analytic case: F_N = F_max
+  kers-opt solve min-dissipation-charge --json
+  kers-opt solve min-time-discharge --gear 7
+
+Problems: min-time-charge, min-dissipation-charge, max-recovery-charge, min-time-discharge,
+min-dissipation-discharge, max-boost-discharge, or a JSON file with an \"objective\".
+Writes results/<problem>/solve/: solution.json, profile_cft<J>_gear<G>.csv per combination,
+normal_force.svg (optimal F_N with the baseline overlaid), plate_speeds.svg, vehicle_speed.svg,
+flywheel_energy.svg, objective_by_cft.svg. Exit code 3 when the best combination is not solved.")]
+    Solve {
+        /// Built-in problem name or path to a problem JSON file.
+        problem: String,
+        /// CFT ratio index 0..7, or all (default: the problem's choices).
+        #[arg(long)]
+        cft: Option<String>,
+        /// Gear 1..7, or all (discharge; default: the problem's choices).
+        #[arg(long)]
+        gear: Option<String>,
+        /// Intervals in each phase (slip and locked).
+        #[arg(long)]
+        intervals: Option<usize>,
+        /// Override a problem field by its JSON path, e.g. --set constraints.rate_limit=null
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+        /// Output folder; default results/<problem>/solve.
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Print solution.json on stdout.
+        #[arg(long)]
+        json: bool,
+    },
     /// List the built-in problems.
     Problems,
 }
@@ -165,11 +198,15 @@ fn run(cli: Cli) -> Result<ExitCode, KersError> {
             out,
             json,
         } => cmd_static(mode, preset, gear, out, json),
-        Command::Solve { problem } => {
-            let _ = problem;
-            eprintln!("error: the optimiser is not built yet (issue: optimal clutch engagement)");
-            Ok(ExitCode::from(1))
-        }
+        Command::Solve {
+            problem,
+            cft,
+            gear,
+            intervals,
+            set,
+            out,
+            json,
+        } => cmd_solve(&problem, cft, gear, intervals, set, out, json),
         Command::Problems => {
             for (name, desc, _) in problem::BUILTIN {
                 println!("{name:<28} {desc}");
@@ -316,4 +353,66 @@ fn cmd_static(
         println!("wrote {}", out.path.display());
     }
     Ok(ExitCode::SUCCESS)
+}
+
+fn parse_choice(
+    flag: &str,
+    v: Option<String>,
+    lo: usize,
+    n: usize,
+) -> Result<Option<Choice>, InputError> {
+    let Some(v) = v else { return Ok(None) };
+    if v.eq_ignore_ascii_case("all") {
+        return Ok(Some(Choice::All(AllTag::All)));
+    }
+    match v.parse::<usize>() {
+        Ok(i) if i >= lo && i < lo + n => Ok(Some(Choice::One(i))),
+        _ => Err(InputError::new(
+            flag,
+            v,
+            format!("must be {lo} to {} or all", lo + n - 1),
+        )),
+    }
+}
+
+fn cmd_solve(
+    spec: &str,
+    cft: Option<String>,
+    gear: Option<String>,
+    intervals: Option<usize>,
+    mut set: Vec<String>,
+    out: Option<PathBuf>,
+    json: bool,
+) -> Result<ExitCode, KersError> {
+    if let Some(n) = intervals {
+        set.push(format!("mesh.slip_intervals={n}"));
+        set.push(format!("mesh.locked_intervals={n}"));
+    }
+    let problem = problem::load_problem(spec, &set).map_err(|e| match e {
+        KersError::Input(mut ie) if intervals.is_some() && ie.path.starts_with("mesh.") => {
+            ie.path = "--intervals".into();
+            KersError::Input(ie)
+        }
+        e => e,
+    })?;
+    let cft = parse_choice("--cft", cft, 0, problem.file.params.cft_ratios.len())?;
+    let gear = parse_choice("--gear", gear, 1, problem.file.params.gear_ratios.len())?;
+    ocp::solve::goal_and_limits(&problem)?;
+    let out = OutDir::create(
+        out.unwrap_or_else(|| PathBuf::from("results").join(problem.name()).join("solve")),
+    )?;
+    let sol = ocp::solve_problem(&problem, cft, gear)?;
+    report::solution::write_solution(&out, &sol)?;
+    if json {
+        print!("{}", report::to_json(&sol)?);
+    } else {
+        print!("{}", report::solution::table(&sol));
+        println!("wrote {}", out.path.display());
+    }
+    if sol.converged() {
+        Ok(ExitCode::SUCCESS)
+    } else {
+        eprintln!("error: the best combination is not solved (results written, marked as such)");
+        Ok(ExitCode::from(3))
+    }
 }

@@ -42,6 +42,36 @@ pub const BUILTIN: &[(&str, &str, &str)] = &[
         "consistent-formulation discharge at 315 km/h, 64 000 rpm, tau_k = 11/12, trigger at 30 s",
         include_str!("../problems/discharge.json"),
     ),
+    (
+        "min-time-charge",
+        "fastest full charge from 300 km/h, every CFT ratio, actuator rate limit 200 kN/s (the main job)",
+        include_str!("../problems/min-time-charge.json"),
+    ),
+    (
+        "min-dissipation-charge",
+        "least slip loss for a full charge, locking up no later than p:50",
+        include_str!("../problems/min-dissipation-charge.json"),
+    ),
+    (
+        "max-recovery-charge",
+        "most flywheel energy stored in a 2 s window of braking from 300 km/h",
+        include_str!("../problems/max-recovery-charge.json"),
+    ),
+    (
+        "min-time-discharge",
+        "fastest discharge to 30 % at 315 km/h, every CFT ratio and gear",
+        include_str!("../problems/min-time-discharge.json"),
+    ),
+    (
+        "min-dissipation-discharge",
+        "least slip loss for a discharge, locking up no later than p:50",
+        include_str!("../problems/min-dissipation-discharge.json"),
+    ),
+    (
+        "max-boost-discharge",
+        "highest speed 2 s after the trigger at 315 km/h, every CFT ratio and gear",
+        include_str!("../problems/max-boost-discharge.json"),
+    ),
 ];
 
 /// The scenario of MODEL.md §5, in the units of the edges.

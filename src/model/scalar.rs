@@ -173,3 +173,227 @@ mod tests {
         assert!((f.d[1] - (-9.0 / 4.0)).abs() < 1e-15);
     }
 }
+
+/// A value with its gradient and Hessian with respect to N inputs (second-order
+/// forward mode), for the optimiser's Lagrangian Hessians.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Dual2<const N: usize> {
+    pub v: f64,
+    pub d: [f64; N],
+    pub h: [[f64; N]; N],
+}
+
+impl<const N: usize> Dual2<N> {
+    pub fn var(v: f64, i: usize) -> Self {
+        let mut d = [0.0; N];
+        d[i] = 1.0;
+        Dual2 {
+            v,
+            d,
+            h: [[0.0; N]; N],
+        }
+    }
+    fn recip(self) -> Self {
+        let inv = 1.0 / self.v;
+        let inv2 = inv * inv;
+        let mut d = [0.0; N];
+        let mut h = [[0.0; N]; N];
+        for i in 0..N {
+            d[i] = -self.d[i] * inv2;
+            for j in 0..N {
+                h[i][j] = -self.h[i][j] * inv2 + 2.0 * self.d[i] * self.d[j] * inv2 * inv;
+            }
+        }
+        Dual2 { v: inv, d, h }
+    }
+}
+
+impl<const N: usize> Scalar for Dual2<N> {
+    #[inline(always)]
+    fn cst(v: f64) -> Self {
+        Dual2 {
+            v,
+            d: [0.0; N],
+            h: [[0.0; N]; N],
+        }
+    }
+    #[inline(always)]
+    fn value(self) -> f64 {
+        self.v
+    }
+}
+
+impl<const N: usize> Add for Dual2<N> {
+    type Output = Self;
+    fn add(mut self, o: Self) -> Self {
+        self.v += o.v;
+        for i in 0..N {
+            self.d[i] += o.d[i];
+            for j in 0..N {
+                self.h[i][j] += o.h[i][j];
+            }
+        }
+        self
+    }
+}
+impl<const N: usize> Sub for Dual2<N> {
+    type Output = Self;
+    fn sub(self, o: Self) -> Self {
+        self + (-o)
+    }
+}
+impl<const N: usize> Neg for Dual2<N> {
+    type Output = Self;
+    fn neg(self) -> Self {
+        self * -1.0
+    }
+}
+impl<const N: usize> Mul for Dual2<N> {
+    type Output = Self;
+    fn mul(self, o: Self) -> Self {
+        let mut d = [0.0; N];
+        let mut h = [[0.0; N]; N];
+        for i in 0..N {
+            d[i] = self.d[i] * o.v + self.v * o.d[i];
+            for j in 0..N {
+                h[i][j] = self.h[i][j] * o.v
+                    + self.v * o.h[i][j]
+                    + self.d[i] * o.d[j]
+                    + o.d[i] * self.d[j];
+            }
+        }
+        Dual2 {
+            v: self.v * o.v,
+            d,
+            h,
+        }
+    }
+}
+impl<const N: usize> Div for Dual2<N> {
+    type Output = Self;
+    #[allow(clippy::suspicious_arithmetic_impl)] // a / b = a · (1/b), with the chain rule in recip
+    fn div(self, o: Self) -> Self {
+        self * o.recip()
+    }
+}
+impl<const N: usize> Add<f64> for Dual2<N> {
+    type Output = Self;
+    fn add(mut self, o: f64) -> Self {
+        self.v += o;
+        self
+    }
+}
+impl<const N: usize> Mul<f64> for Dual2<N> {
+    type Output = Self;
+    fn mul(mut self, o: f64) -> Self {
+        self.v *= o;
+        for i in 0..N {
+            self.d[i] *= o;
+            for j in 0..N {
+                self.h[i][j] *= o;
+            }
+        }
+        self
+    }
+}
+impl<const N: usize> Div<f64> for Dual2<N> {
+    type Output = Self;
+    fn div(self, o: f64) -> Self {
+        self * (1.0 / o)
+    }
+}
+
+/// Projects a symmetric matrix onto the positive semidefinite cone (cyclic Jacobi
+/// eigen-decomposition, negative eigenvalues set to zero). For the small blocks of a
+/// Lagrangian Hessian.
+pub fn project_psd<const N: usize>(a: &[[f64; N]; N]) -> [[f64; N]; N] {
+    let mut m = *a;
+    let mut v = [[0.0; N]; N];
+    for i in 0..N {
+        v[i][i] = 1.0;
+    }
+    for _sweep in 0..30 {
+        let mut off = 0.0;
+        for i in 0..N {
+            for j in (i + 1)..N {
+                off += m[i][j] * m[i][j];
+            }
+        }
+        let scale: f64 = (0..N).map(|i| m[i][i] * m[i][i]).sum::<f64>() + off;
+        if off <= 1e-30 * scale.max(1e-300) {
+            break;
+        }
+        for p in 0..N {
+            for q in (p + 1)..N {
+                if m[p][q].abs() < 1e-300 {
+                    continue;
+                }
+                let theta = (m[q][q] - m[p][p]) / (2.0 * m[p][q]);
+                let t = theta.signum() / (theta.abs() + (theta * theta + 1.0).sqrt());
+                let t = if theta == 0.0 { 1.0 } else { t };
+                let c = 1.0 / (t * t + 1.0).sqrt();
+                let s = t * c;
+                for k in 0..N {
+                    let (mkp, mkq) = (m[k][p], m[k][q]);
+                    m[k][p] = c * mkp - s * mkq;
+                    m[k][q] = s * mkp + c * mkq;
+                }
+                for k in 0..N {
+                    let (mpk, mqk) = (m[p][k], m[q][k]);
+                    m[p][k] = c * mpk - s * mqk;
+                    m[q][k] = s * mpk + c * mqk;
+                }
+                for k in 0..N {
+                    let (vkp, vkq) = (v[k][p], v[k][q]);
+                    v[k][p] = c * vkp - s * vkq;
+                    v[k][q] = s * vkp + c * vkq;
+                }
+            }
+        }
+    }
+    let mut out = [[0.0; N]; N];
+    for k in 0..N {
+        let lam = m[k][k].max(0.0);
+        if lam == 0.0 {
+            continue;
+        }
+        for i in 0..N {
+            for j in 0..N {
+                out[i][j] += lam * v[i][k] * v[j][k];
+            }
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod second_order_tests {
+    use super::*;
+
+    #[test]
+    fn dual2_hessian_of_x2_over_y() {
+        let x = Dual2::<2>::var(3.0, 0);
+        let y = Dual2::<2>::var(2.0, 1);
+        let f = x * x / y;
+        // d²/dx² = 2/y, d²/dxdy = -2x/y², d²/dy² = 2x²/y³.
+        assert!((f.h[0][0] - 1.0).abs() < 1e-14);
+        assert!((f.h[0][1] + 1.5).abs() < 1e-14);
+        assert!((f.h[1][1] - 2.25).abs() < 1e-14);
+    }
+
+    #[test]
+    fn psd_projection_clips_negative_eigenvalues() {
+        let a = [[0.0, 1.0], [1.0, 0.0]]; // eigenvalues ±1
+        let p = project_psd(&a);
+        for (i, row) in p.iter().enumerate() {
+            for (j, v) in row.iter().enumerate() {
+                assert!((v - 0.5).abs() < 1e-12, "{i}{j}: {v}");
+            }
+        }
+        let b = [[2.0, 0.0, 0.0], [0.0, 3.0, 0.0], [0.0, 0.0, -1.0]];
+        let q = project_psd(&b);
+        assert!(
+            (q[0][0] - 2.0).abs() < 1e-12 && (q[1][1] - 3.0).abs() < 1e-12 && q[2][2].abs() < 1e-12
+        );
+    }
+}

@@ -3,6 +3,7 @@
 
 pub mod plot;
 pub mod simulation;
+pub mod solution;
 pub mod statics;
 
 use std::io::Write;

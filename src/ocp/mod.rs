@@ -1,0 +1,9 @@
+//! Optimal clutch engagement (MODEL.md §7): two-phase multiple shooting
+//! ([`transcription`]), SQP on clarabel ([`sqp`]), and the ranking of every CFT ratio and
+//! gear ([`solve`]).
+
+pub mod solve;
+pub mod sqp;
+pub mod transcription;
+
+pub use solve::{solve_problem, Combination, Solution};

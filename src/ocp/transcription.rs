@@ -1,0 +1,716 @@
+//! Direct multiple shooting in two phases (MODEL.md §7).
+//!
+//! Phase 1 (slip, free duration T1 >= 0, N1 intervals): state (w_w, w_f, Q), control F_N
+//! piecewise linear through its node values. Phase 2 (locked, free duration T2, N2
+//! intervals): state (w_w, w_f), control T_kw piecewise constant. Each interval is
+//! integrated by M fixed RK4 sub-steps of the simulator's right-hand side
+//! ([`crate::model::rates`]) in dual numbers, which gives exact Jacobians.
+//! When tau_kin already lies in the CVT range at the trigger, phase 1 is absent (T1 = 0).
+//!
+//! Every variable is scaled to O(1) ([`Scales`]); constraint rows are scaled likewise.
+
+use crate::model::dynamics::rates;
+use crate::model::plant::{Direction, Formulation, Phase, Plant};
+use crate::model::scalar::{project_psd, Dual, Dual2, Scalar};
+use crate::ocp::sqp::Nlp;
+
+/// What is optimised (MODEL.md §7).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Goal {
+    /// Minimise T1 + T2 to the target.
+    MinTime,
+    /// Minimise the slip loss Q(T1) subject to the target.
+    MinDissipation,
+    /// Fixed window T1 + T2 = window: maximise w_f(T) (charge) ...
+    MaxRecovery { window_s: f64 },
+    /// ... or w_w(T) (discharge).
+    MaxBoost { window_s: f64 },
+}
+
+/// Constraints beyond dynamics and bounds (all optional).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Limits {
+    /// |dF_N/dt| <= Fdot_max, N/s, with F_N(0) = 0.
+    pub rate_limit: Option<f64>,
+    /// Q(T1) <= budget, J.
+    pub clutch_energy_budget_j: Option<f64>,
+    /// T1 <= deadline, s.
+    pub lockup_deadline_s: Option<f64>,
+    /// F_N(T1) <= level, N.
+    pub smooth_lockup_force_n: Option<f64>,
+    /// T_kw w_w <= P_max, W.
+    pub power_cap_w: Option<f64>,
+    /// Terminal flywheel speed, rad/s (for goals with a target).
+    pub target_w_f: Option<f64>,
+}
+
+/// Mesh of the transcription.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Mesh {
+    pub slip_intervals: usize,
+    pub locked_intervals: usize,
+    pub substeps: usize,
+}
+
+/// Variable scales (physical = scale × scaled).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Scales {
+    pub w_w: f64,
+    pub w_f: f64,
+    pub q: f64,
+    pub force: f64,
+    pub torque: f64,
+    pub time: f64,
+}
+
+/// Index layout of the decision vector.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Layout {
+    pub n1: usize,
+    pub n2: usize,
+    /// Start of phase-1 states (3 per node), forces (1 per node), T1.
+    pub x1: usize,
+    pub f1: usize,
+    pub t1: usize,
+    /// Start of phase-2 states (2 per node), torques (1 per interval), T2.
+    pub x2: usize,
+    pub u2: usize,
+    pub t2: usize,
+    pub n: usize,
+    pub has_slip: bool,
+}
+
+impl Layout {
+    fn new(n1: usize, n2: usize, has_slip: bool) -> Layout {
+        let n1 = if has_slip { n1 } else { 0 };
+        let (x1, f1, t1, p1) = if has_slip {
+            let x1 = 0;
+            let f1 = x1 + 3 * (n1 + 1);
+            let t1 = f1 + n1 + 1;
+            (x1, f1, t1, t1 + 1)
+        } else {
+            (0, 0, 0, 0)
+        };
+        let x2 = p1;
+        let u2 = x2 + 2 * (n2 + 1);
+        let t2 = u2 + n2;
+        Layout {
+            n1,
+            n2,
+            x1,
+            f1,
+            t1,
+            x2,
+            u2,
+            t2,
+            n: t2 + 1,
+            has_slip,
+        }
+    }
+    pub fn x1(&self, i: usize, c: usize) -> usize {
+        self.x1 + 3 * i + c
+    }
+    pub fn x2(&self, i: usize, c: usize) -> usize {
+        self.x2 + 2 * i + c
+    }
+}
+
+/// Kinds of constraint rows, for reports.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Row {
+    Continuity1(usize, usize),
+    Continuity2(usize, usize),
+    LockUp,
+    Junction(usize),
+    Target,
+    Window,
+    SlipNonNegative(usize),
+    TauMin(usize),
+    TauMax(usize),
+    RateUp(usize),
+    RateDown(usize),
+    Capacity(usize),
+    PowerCap(usize),
+    Budget,
+}
+
+/// The NLP of one (CFT ratio, gear) combination.
+#[derive(Debug, Clone)]
+pub struct Transcription {
+    pub plant: Plant,
+    pub goal: Goal,
+    pub limits: Limits,
+    pub mesh: Mesh,
+    pub layout: Layout,
+    pub sc: Scales,
+    /// State at the trigger (w_w, w_f).
+    pub x0: [f64; 2],
+    /// Upper bound of T_kw (|T_b| or T_a).
+    pub torque_max: f64,
+    tau_slip: f64,
+    lb: Vec<f64>,
+    ub: Vec<f64>,
+    grad: Vec<f64>,
+    eq_rows: Vec<Row>,
+    ineq_rows: Vec<Row>,
+}
+
+/// Appends the upper triangle of a dense block at global indices `ix`.
+fn push_block<const K: usize>(
+    hess: &mut Vec<(usize, usize, f64)>,
+    ix: &[usize; K],
+    b: &[[f64; K]; K],
+) {
+    for a in 0..K {
+        for c in 0..K {
+            let (r, cc) = (ix[a], ix[c]);
+            if r < cc || (r == cc && a == c) {
+                hess.push((r, cc, b[a][c]));
+            }
+        }
+    }
+}
+
+/// One RK4 sub-step of dx/dt = f(x, u(τ)) over h, generic for dual numbers.
+#[inline]
+fn rk4<S: Scalar, const K: usize>(x: [S; K], h: S, f: impl Fn([S; K], f64) -> [S; K]) -> [S; K] {
+    let add = |a: [S; K], b: [S; K], w: S| -> [S; K] {
+        let mut o = a;
+        for i in 0..K {
+            o[i] = a[i] + b[i] * w;
+        }
+        o
+    };
+    let half = h * 0.5;
+    let k1 = f(x, 0.0);
+    let k2 = f(add(x, k1, half), 0.5);
+    let k3 = f(add(x, k2, half), 0.5);
+    let k4 = f(add(x, k3, h), 1.0);
+    let mut o = x;
+    let h6 = h / 6.0;
+    for i in 0..K {
+        o[i] = x[i] + (k1[i] + k2[i] * 2.0 + k3[i] * 2.0 + k4[i]) * h6;
+    }
+    o
+}
+
+impl Transcription {
+    pub fn new(
+        plant: Plant,
+        goal: Goal,
+        limits: Limits,
+        mesh: Mesh,
+        x0: [f64; 2],
+        w_scale: f64,
+    ) -> Transcription {
+        let tau_kin0 = plant.tau_kin(x0[0], x0[1]);
+        let has_slip = !(plant.tau_min..=plant.tau_max).contains(&tau_kin0);
+        let layout = Layout::new(mesh.slip_intervals, mesh.locked_intervals, has_slip);
+        let torque_max = plant.locked_torque_demand();
+        let tau_slip = plant.slip_ratio();
+        let (jv, jk) = plant.clutch_axis_inertias(tau_slip);
+        let s0 = plant.slip(x0[0], x0[1], tau_slip).abs();
+        let sc = Scales {
+            w_w: w_scale,
+            w_f: plant.wf_max,
+            q: (0.5 * jv * jk / (jv + jk) * s0 * s0).max(1e3),
+            force: plant.f_max,
+            torque: torque_max.max(1.0),
+            time: 1.0,
+        };
+        let mut t = Transcription {
+            plant,
+            goal,
+            limits,
+            mesh,
+            layout,
+            sc,
+            x0,
+            torque_max,
+            tau_slip,
+            lb: vec![],
+            ub: vec![],
+            grad: vec![],
+            eq_rows: vec![],
+            ineq_rows: vec![],
+        };
+        t.build();
+        t
+    }
+
+    /// Scale of variable j.
+    fn scale_of(&self, j: usize) -> f64 {
+        let l = &self.layout;
+        let sc = &self.sc;
+        if l.has_slip && j < l.x2 {
+            if j < l.f1 {
+                [sc.w_w, sc.w_f, sc.q][(j - l.x1) % 3]
+            } else if j < l.t1 {
+                sc.force
+            } else {
+                sc.time
+            }
+        } else if j < l.u2 {
+            [sc.w_w, sc.w_f][(j - l.x2) % 2]
+        } else if j < l.t2 {
+            sc.torque
+        } else {
+            sc.time
+        }
+    }
+
+    fn build(&mut self) {
+        let l = self.layout;
+        let n = l.n;
+        let inf = 1e6;
+        let mut lb = vec![-inf; n];
+        let mut ub = vec![inf; n];
+        let p = &self.plant;
+        let wf_cap = p.wf_max / self.sc.w_f;
+        if l.has_slip {
+            for i in 0..=l.n1 {
+                lb[l.x1(i, 0)] = 0.0;
+                lb[l.x1(i, 1)] = 0.0;
+                ub[l.x1(i, 1)] = wf_cap;
+                lb[l.x1(i, 2)] = 0.0;
+                lb[l.f1 + i] = 0.0;
+                ub[l.f1 + i] = 1.0;
+            }
+            lb[l.x1(0, 0)] = self.x0[0] / self.sc.w_w;
+            ub[l.x1(0, 0)] = lb[l.x1(0, 0)];
+            lb[l.x1(0, 1)] = self.x0[1] / self.sc.w_f;
+            ub[l.x1(0, 1)] = lb[l.x1(0, 1)];
+            lb[l.x1(0, 2)] = 0.0;
+            ub[l.x1(0, 2)] = 0.0;
+            if self.limits.rate_limit.is_some() {
+                ub[l.f1] = 0.0;
+            }
+            if let Some(f) = self.limits.smooth_lockup_force_n {
+                ub[l.f1 + l.n1] = (f / self.sc.force).max(0.0);
+            }
+            lb[l.t1] = 0.0;
+            ub[l.t1] = self.limits.lockup_deadline_s.unwrap_or(inf);
+        }
+        for i in 0..=l.n2 {
+            lb[l.x2(i, 0)] = 0.0;
+            lb[l.x2(i, 1)] = 1e-6;
+            ub[l.x2(i, 1)] = wf_cap;
+        }
+        if !l.has_slip {
+            for c in 0..2 {
+                let v = self.x0[c] / [self.sc.w_w, self.sc.w_f][c];
+                lb[l.x2(0, c)] = v;
+                ub[l.x2(0, c)] = v;
+            }
+        }
+        for i in 0..l.n2 {
+            lb[l.u2 + i] = 0.0;
+            ub[l.u2 + i] = self.torque_max / self.sc.torque;
+        }
+        lb[l.t2] = 1e-3;
+        ub[l.t2] = 3600.0;
+        // Objective (linear), in scaled variables.
+        let mut g = vec![0.0; n];
+        match self.goal {
+            Goal::MinTime => {
+                if l.has_slip {
+                    g[l.t1] = 1.0;
+                }
+                g[l.t2] = 1.0;
+            }
+            Goal::MinDissipation => {
+                if l.has_slip {
+                    g[l.x1(l.n1, 2)] = 1.0;
+                }
+            }
+            Goal::MaxRecovery { .. } => g[l.x2(l.n2, 1)] = -1.0,
+            Goal::MaxBoost { .. } => g[l.x2(l.n2, 0)] = -1.0,
+        }
+        // Rows.
+        let mut eq = Vec::new();
+        let mut ineq = Vec::new();
+        if l.has_slip {
+            for i in 0..l.n1 {
+                for c in 0..3 {
+                    eq.push(Row::Continuity1(i, c));
+                }
+            }
+            eq.push(Row::LockUp);
+            eq.push(Row::Junction(0));
+            eq.push(Row::Junction(1));
+        }
+        for i in 0..l.n2 {
+            for c in 0..2 {
+                eq.push(Row::Continuity2(i, c));
+            }
+        }
+        if self.limits.target_w_f.is_some() {
+            eq.push(Row::Target);
+        }
+        if matches!(self.goal, Goal::MaxRecovery { .. } | Goal::MaxBoost { .. }) {
+            eq.push(Row::Window);
+        }
+        if l.has_slip {
+            for i in 1..l.n1 {
+                ineq.push(Row::SlipNonNegative(i));
+            }
+            if self.limits.rate_limit.is_some() {
+                for i in 0..l.n1 {
+                    ineq.push(Row::RateUp(i));
+                    ineq.push(Row::RateDown(i));
+                }
+            }
+            if self.limits.clutch_energy_budget_j.is_some() {
+                ineq.push(Row::Budget);
+            }
+        }
+        for i in 0..=l.n2 {
+            ineq.push(Row::TauMin(i));
+            ineq.push(Row::TauMax(i));
+        }
+        for i in 0..l.n2 {
+            if p.formulation == Formulation::Consistent {
+                ineq.push(Row::Capacity(i));
+            }
+            if self.limits.power_cap_w.is_some() {
+                ineq.push(Row::PowerCap(i));
+            }
+        }
+        self.lb = lb;
+        self.ub = ub;
+        self.grad = g;
+        self.eq_rows = eq;
+        self.ineq_rows = ineq;
+    }
+
+    /// Phase-1 interval map: (w_w, w_f, Q) after one interval from x with F from f0 to
+    /// f1 linearly, over dt. Generic for dual numbers.
+    pub fn slip_interval<S: Scalar>(&self, x: [S; 3], f0: S, f1: S, dt: S) -> [S; 3] {
+        let m = self.mesh.substeps;
+        let h = dt / m as f64;
+        let p = &self.plant;
+        let tau = self.tau_slip;
+        let mut y = x;
+        for j in 0..m {
+            let a = j as f64 / m as f64;
+            y = rk4(y, h, |s, frac| {
+                let w = a + frac / m as f64;
+                let f = f0 + (f1 - f0) * w;
+                let r = rates(p, Phase::Slip, tau, s[0], s[1], f);
+                [r.dw_w, r.dw_f, r.p_clutch]
+            });
+        }
+        y
+    }
+
+    /// Phase-2 interval map with T_kw = u over dt.
+    pub fn locked_interval<S: Scalar>(&self, x: [S; 2], u: S, dt: S) -> [S; 2] {
+        let m = self.mesh.substeps;
+        let h = dt / m as f64;
+        let p = &self.plant;
+        let mut y = x;
+        for _ in 0..m {
+            y = rk4(y, h, |s, _| {
+                let r = rates(p, Phase::Locked, 0.0, s[0], s[1], u);
+                [r.dw_w, r.dw_f]
+            });
+        }
+        y
+    }
+
+    /// Physical values of the decision vector.
+    pub fn unscale(&self, z: &[f64]) -> Vec<f64> {
+        z.iter()
+            .enumerate()
+            .map(|(j, v)| v * self.scale_of(j))
+            .collect()
+    }
+    pub fn scale(&self, phys: &[f64]) -> Vec<f64> {
+        phys.iter()
+            .enumerate()
+            .map(|(j, v)| v / self.scale_of(j))
+            .collect()
+    }
+
+    /// Slip of a node, rad/s, as a linear form a w_w + b w_f (physical).
+    fn slip_coeffs(&self) -> (f64, f64) {
+        let p = &self.plant;
+        let a = 1.0 / (p.tau_f * self.tau_slip);
+        match p.direction {
+            Direction::Charge => (a, -p.tau_k),
+            Direction::Discharge => (-a, p.tau_k),
+        }
+    }
+}
+
+impl Nlp for Transcription {
+    fn n(&self) -> usize {
+        self.layout.n
+    }
+    fn m_eq(&self) -> usize {
+        self.eq_rows.len()
+    }
+    fn m_ineq(&self) -> usize {
+        self.ineq_rows.len()
+    }
+    fn bounds(&self) -> (&[f64], &[f64]) {
+        (&self.lb, &self.ub)
+    }
+    fn gradient(&self) -> &[f64] {
+        &self.grad
+    }
+
+    fn eval(&self, z: &[f64], c: &mut [f64], jac: &mut Vec<(usize, usize, f64)>) {
+        jac.clear();
+        let l = &self.layout;
+        let sc = &self.sc;
+        let p = &self.plant;
+        let me = self.eq_rows.len();
+        let rows = self.eq_rows.iter().chain(self.ineq_rows.iter());
+        let (sa, sb) = self.slip_coeffs();
+        for (r, row) in rows.enumerate() {
+            match *row {
+                Row::Continuity1(i, comp) => {
+                    // Computed once per interval (at comp 0) for all three rows.
+                    if comp != 0 {
+                        continue;
+                    }
+                    let ix = [
+                        l.x1(i, 0),
+                        l.x1(i, 1),
+                        l.x1(i, 2),
+                        l.f1 + i,
+                        l.f1 + i + 1,
+                        l.t1,
+                    ];
+                    let xs = [sc.w_w, sc.w_f, sc.q, sc.force, sc.force, sc.time];
+                    let v: [Dual<6>; 6] = std::array::from_fn(|k| Dual::var(z[ix[k]] * xs[k], k));
+                    let dt = v[5] / l.n1 as f64;
+                    let y = self.slip_interval([v[0], v[1], v[2]], v[3], v[4], dt);
+                    let ys = [sc.w_w, sc.w_f, sc.q];
+                    for cc in 0..3 {
+                        let row = r + cc;
+                        c[row] = z[l.x1(i + 1, cc)] - y[cc].v / ys[cc];
+                        jac.push((row, l.x1(i + 1, cc), 1.0));
+                        for k in 0..6 {
+                            jac.push((row, ix[k], -y[cc].d[k] * xs[k] / ys[cc]));
+                        }
+                    }
+                }
+                Row::Continuity2(i, comp) => {
+                    if comp != 0 {
+                        continue;
+                    }
+                    let ix = [l.x2(i, 0), l.x2(i, 1), l.u2 + i, l.t2];
+                    let xs = [sc.w_w, sc.w_f, sc.torque, sc.time];
+                    let v: [Dual<4>; 4] = std::array::from_fn(|k| Dual::var(z[ix[k]] * xs[k], k));
+                    let dt = v[3] / l.n2 as f64;
+                    let y = self.locked_interval([v[0], v[1]], v[2], dt);
+                    let ys = [sc.w_w, sc.w_f];
+                    for cc in 0..2 {
+                        let row = r + cc;
+                        c[row] = z[l.x2(i + 1, cc)] - y[cc].v / ys[cc];
+                        jac.push((row, l.x2(i + 1, cc), 1.0));
+                        for k in 0..4 {
+                            jac.push((row, ix[k], -y[cc].d[k] * xs[k] / ys[cc]));
+                        }
+                    }
+                }
+                Row::LockUp => {
+                    // s(T1) = 0, scaled by the wheel-speed scale.
+                    let (a0, a1) = (sa * sc.w_w / sc.w_w, sb * sc.w_f / sc.w_w);
+                    let (j0, j1) = (l.x1(l.n1, 0), l.x1(l.n1, 1));
+                    c[r] = a0 * z[j0] + a1 * z[j1];
+                    jac.push((r, j0, a0));
+                    jac.push((r, j1, a1));
+                }
+                Row::Junction(k) => {
+                    c[r] = z[l.x2(0, k)] - z[l.x1(l.n1, k)];
+                    jac.push((r, l.x2(0, k), 1.0));
+                    jac.push((r, l.x1(l.n1, k), -1.0));
+                }
+                Row::Target => {
+                    let j = l.x2(l.n2, 1);
+                    c[r] = z[j] - self.limits.target_w_f.unwrap_or(0.0) / sc.w_f;
+                    jac.push((r, j, 1.0));
+                }
+                Row::Window => {
+                    let w = match self.goal {
+                        Goal::MaxRecovery { window_s } | Goal::MaxBoost { window_s } => window_s,
+                        _ => 0.0,
+                    };
+                    let mut v = z[l.t2] * sc.time - w;
+                    jac.push((r, l.t2, 1.0));
+                    if l.has_slip {
+                        v += z[l.t1] * sc.time;
+                        jac.push((r, l.t1, 1.0));
+                    }
+                    c[r] = v;
+                }
+                Row::SlipNonNegative(i) => {
+                    // -s_i <= 0.
+                    let (j0, j1) = (l.x1(i, 0), l.x1(i, 1));
+                    let (a0, a1) = (-sa, -sb * sc.w_f / sc.w_w);
+                    c[r] = a0 * z[j0] + a1 * z[j1];
+                    jac.push((r, j0, a0));
+                    jac.push((r, j1, a1));
+                }
+                Row::TauMin(i) | Row::TauMax(i) => {
+                    // tau_min tau_f tau_k w_f - w_w <= 0 ; w_w - tau_max tau_f tau_k w_f <= 0.
+                    let (j0, j1) = (l.x2(i, 0), l.x2(i, 1));
+                    let k = p.tau_f * p.tau_k * sc.w_f / sc.w_w;
+                    let (a0, a1) = match row {
+                        Row::TauMin(_) => (-1.0, p.tau_min * k),
+                        _ => (1.0, -p.tau_max * k),
+                    };
+                    c[r] = a0 * z[j0] + a1 * z[j1];
+                    jac.push((r, j0, a0));
+                    jac.push((r, j1, a1));
+                }
+                Row::RateUp(i) | Row::RateDown(i) => {
+                    // ±(F_{i+1} - F_i) - Fdot T1 / N1 <= 0, in units of F_N,max.
+                    let rl =
+                        self.limits.rate_limit.unwrap_or(0.0) * sc.time / sc.force / l.n1 as f64;
+                    let sgn = if matches!(row, Row::RateUp(_)) {
+                        1.0
+                    } else {
+                        -1.0
+                    };
+                    c[r] = sgn * (z[l.f1 + i + 1] - z[l.f1 + i]) - rl * z[l.t1];
+                    jac.push((r, l.f1 + i + 1, sgn));
+                    jac.push((r, l.f1 + i, -sgn));
+                    jac.push((r, l.t1, -rl));
+                }
+                Row::Capacity(i) | Row::PowerCap(i) => {
+                    // Capacity: T_kw w_w - k F_max tau_k w_f <= 0 at the interval's start
+                    // node (T_c = T_kw tau_f tau_kin <= k F_max). Power: T_kw w_w <= P_max.
+                    let (j0, j1, ju) = (l.x2(i, 0), l.x2(i, 1), l.u2 + i);
+                    let u = z[ju] * sc.torque;
+                    let ww = z[j0] * sc.w_w;
+                    let norm = self.torque_max.max(1.0) * sc.w_w;
+                    if matches!(row, Row::Capacity(_)) {
+                        let kc = p.k * p.f_max * p.tau_k;
+                        c[r] = (u * ww - kc * z[j1] * sc.w_f) / norm;
+                        jac.push((r, j0, u * sc.w_w / norm));
+                        jac.push((r, j1, -kc * sc.w_f / norm));
+                        jac.push((r, ju, ww * sc.torque / norm));
+                    } else {
+                        let pm = self.limits.power_cap_w.unwrap_or(f64::INFINITY);
+                        c[r] = (u * ww - pm) / norm;
+                        jac.push((r, j0, u * sc.w_w / norm));
+                        jac.push((r, j1, 0.0));
+                        jac.push((r, ju, ww * sc.torque / norm));
+                    }
+                }
+                Row::Budget => {
+                    let j = l.x1(l.n1, 2);
+                    let b = self.limits.clutch_energy_budget_j.unwrap_or(f64::INFINITY);
+                    c[r] = z[j] - b / sc.q;
+                    jac.push((r, j, 1.0));
+                }
+            }
+            let _ = me;
+        }
+    }
+
+    fn hessian(&self, z: &[f64], y: &[f64], hess: &mut Vec<(usize, usize, f64)>) {
+        // Σ y_r ∇²c_r, block by block (one shooting interval, or one bilinear row), each
+        // block projected onto the PSD cone; the sum of PSD blocks is PSD.
+        hess.clear();
+        let l = &self.layout;
+        let sc = &self.sc;
+        let rows = self.eq_rows.iter().chain(self.ineq_rows.iter());
+        for (r, row) in rows.enumerate() {
+            match *row {
+                Row::Continuity1(i, 0) => {
+                    let ix = [
+                        l.x1(i, 0),
+                        l.x1(i, 1),
+                        l.x1(i, 2),
+                        l.f1 + i,
+                        l.f1 + i + 1,
+                        l.t1,
+                    ];
+                    let xs = [sc.w_w, sc.w_f, sc.q, sc.force, sc.force, sc.time];
+                    let v: [Dual2<6>; 6] = std::array::from_fn(|k| Dual2::var(z[ix[k]] * xs[k], k));
+                    let out =
+                        self.slip_interval([v[0], v[1], v[2]], v[3], v[4], v[5] / l.n1 as f64);
+                    let ys = [sc.w_w, sc.w_f, sc.q];
+                    let mut b = [[0.0; 6]; 6];
+                    for (cc, o) in out.iter().enumerate() {
+                        let w = -y[r + cc] / ys[cc];
+                        for a in 0..6 {
+                            for c in 0..6 {
+                                b[a][c] += w * o.h[a][c] * xs[a] * xs[c];
+                            }
+                        }
+                    }
+                    push_block(hess, &ix, &project_psd(&b));
+                }
+                Row::Continuity2(i, 0) => {
+                    let ix = [l.x2(i, 0), l.x2(i, 1), l.u2 + i, l.t2];
+                    let xs = [sc.w_w, sc.w_f, sc.torque, sc.time];
+                    let v: [Dual2<4>; 4] = std::array::from_fn(|k| Dual2::var(z[ix[k]] * xs[k], k));
+                    let out = self.locked_interval([v[0], v[1]], v[2], v[3] / l.n2 as f64);
+                    let ys = [sc.w_w, sc.w_f];
+                    let mut b = [[0.0; 4]; 4];
+                    for (cc, o) in out.iter().enumerate() {
+                        let w = -y[r + cc] / ys[cc];
+                        for a in 0..4 {
+                            for c in 0..4 {
+                                b[a][c] += w * o.h[a][c] * xs[a] * xs[c];
+                            }
+                        }
+                    }
+                    push_block(hess, &ix, &project_psd(&b));
+                }
+                Row::Capacity(i) | Row::PowerCap(i) => {
+                    // c = (T_kw w_w - ...)/norm: the only curvature is the cross term.
+                    let norm = self.torque_max.max(1.0) * sc.w_w;
+                    let a = y[r] * sc.torque * sc.w_w / norm;
+                    let blk = project_psd(&[[0.0, a], [a, 0.0]]);
+                    push_block(hess, &[l.x2(i, 0), l.u2 + i], &blk);
+                }
+                _ => {}
+            }
+        }
+    }
+
+    fn describe_row(&self, i: usize, z: &[f64]) -> String {
+        let row = self.eq_rows.iter().chain(self.ineq_rows.iter()).nth(i);
+        let l = &self.layout;
+        let t1 = if l.has_slip {
+            z[l.t1] * self.sc.time
+        } else {
+            0.0
+        };
+        let t2 = z[l.t2] * self.sc.time;
+        match row {
+            Some(Row::Target) => format!(
+                "terminal flywheel speed unreachable: w_f(T) = {:.0} rpm against a target of {:.0} rpm",
+                crate::units::rad_s_to_rpm(z[l.x2(l.n2, 1)] * self.sc.w_f),
+                crate::units::rad_s_to_rpm(self.limits.target_w_f.unwrap_or(0.0))
+            ),
+            Some(Row::TauMin(k)) => format!(
+                "tau_kin hits tau_min = {} at t = {:.3} s",
+                self.plant.tau_min,
+                t1 + t2 * *k as f64 / l.n2 as f64
+            ),
+            Some(Row::TauMax(k)) => format!(
+                "tau_kin hits tau_max = {} at t = {:.3} s",
+                self.plant.tau_max,
+                t1 + t2 * *k as f64 / l.n2 as f64
+            ),
+            Some(Row::LockUp) => "lock-up (zero slip at the end of phase 1) cannot be reached".into(),
+            Some(Row::Budget) => format!(
+                "clutch-energy budget of {:.0} J cannot be met",
+                self.limits.clutch_energy_budget_j.unwrap_or(0.0)
+            ),
+            Some(Row::Capacity(k)) => format!("clutch capacity exceeded in locked interval {k}"),
+            Some(Row::PowerCap(k)) => format!("power cap exceeded in locked interval {k}"),
+            Some(Row::Window) => "the fixed time window cannot be met".into(),
+            Some(r) => format!("{r:?} cannot be satisfied"),
+            None => "unknown constraint".into(),
+        }
+    }
+}

@@ -1,0 +1,210 @@
+//! `solve` output: solution.json, one CSV per combination, and the plots of the best.
+
+use crate::error::KersError;
+use crate::model::plant::Phase;
+use crate::ocp::solve::{Combination, Solution};
+use crate::report::plot::{BarChart, LinePlot, Series};
+use crate::report::{to_csv, to_json, OutDir};
+
+fn pts(c: &Combination, f: impl Fn(&crate::ocp::solve::ProfileRow) -> f64) -> Vec<(f64, f64)> {
+    c.profile.iter().map(|r| (r.t_s, f(r))).collect()
+}
+
+/// Writes everything; renders first so that a failure leaves no partial set.
+pub fn write_solution(out: &OutDir, sol: &Solution) -> Result<Vec<String>, KersError> {
+    let mut files: Vec<(String, Vec<u8>)> = Vec::new();
+    for c in &sol.combinations {
+        if !c.profile.is_empty() {
+            files.push((
+                format!("profile_cft{}_gear{}.csv", c.cft_index, c.gear),
+                to_csv(&c.profile)?,
+            ));
+        }
+    }
+    if let Some(best) = sol.combinations.first().filter(|c| !c.profile.is_empty()) {
+        let base = best.baseline.as_ref();
+        let t_show = 1.25
+            * (best.phase_durations_s[0] + best.phase_durations_s[1])
+                .max(base.map(|r| r.end_time_s).unwrap_or(0.0));
+        let bs = |f: &dyn Fn(&crate::sim::Sample) -> f64| -> Vec<(f64, f64)> {
+            base.map(|r| {
+                r.samples
+                    .iter()
+                    .filter(|s| s.t_since_trigger_s >= 0.0 && s.t_since_trigger_s <= t_show)
+                    .map(|s| (s.t_since_trigger_s, f(s)))
+                    .collect()
+            })
+            .unwrap_or_default()
+        };
+        let who = format!(
+            "{}: j = {} (tau_k = {:.4}), gear {}, {}",
+            sol.problem, best.cft_index, best.tau_k, best.gear, best.status
+        );
+        let bname = format!("baseline {}", sol.baseline_controller);
+        let lock = (
+            best.lockup_time_s,
+            format!("optimal lock-up {:.3} s", best.lockup_time_s),
+        );
+        let mut plots = Vec::new();
+        let mut p = LinePlot::new(
+            &format!("Clutch normal force ({who})"),
+            "time since trigger [s]",
+            "F_N [N]",
+        );
+        let slip: Vec<(f64, f64)> = best
+            .profile
+            .iter()
+            .filter(|r| r.phase == Phase::Slip)
+            .map(|r| (r.t_s, r.normal_force_n))
+            .collect();
+        p.series.push(Series::line("optimal F_N", slip, 1));
+        p.series
+            .push(Series::line(bname.clone(), bs(&|s| s.normal_force_n), 0).dashed());
+        p.vlines.push(lock.clone());
+        plots.push(("normal_force.svg", p));
+        let mut p = LinePlot::new(
+            &format!("Clutch plate speeds ({who})"),
+            "time since trigger [s]",
+            "rad/s",
+        );
+        p.series
+            .push(Series::line("optimal w_cv", pts(best, |r| r.w_cv_rad_s), 0));
+        p.series
+            .push(Series::line("optimal w_ck", pts(best, |r| r.w_ck_rad_s), 1));
+        p.series
+            .push(Series::line(format!("{bname} w_cv"), bs(&|s| s.w_cv_rad_s), 2).dashed());
+        p.series
+            .push(Series::line(format!("{bname} w_ck"), bs(&|s| s.w_ck_rad_s), 3).dashed());
+        p.vlines.push(lock.clone());
+        plots.push(("plate_speeds.svg", p));
+        let mut p = LinePlot::new(
+            &format!("Vehicle speed ({who})"),
+            "time since trigger [s]",
+            "km/h",
+        );
+        p.series
+            .push(Series::line("optimal", pts(best, |r| r.speed_kmh), 1));
+        p.series
+            .push(Series::line(bname.clone(), bs(&|s| s.speed_kmh), 0).dashed());
+        p.vlines.push(lock.clone());
+        plots.push(("vehicle_speed.svg", p));
+        let mut p = LinePlot::new(
+            &format!("Flywheel energy ({who})"),
+            "time since trigger [s]",
+            "kJ",
+        );
+        p.series.push(Series::line(
+            "optimal",
+            pts(best, |r| r.flywheel_energy_j * 1e-3),
+            1,
+        ));
+        let jf = 2.0 * best.flywheel_energy_j
+            / best
+                .profile
+                .last()
+                .map(|r| r.w_f_rad_s.powi(2))
+                .unwrap_or(1.0)
+                .max(1e-12);
+        p.series.push(
+            Series::line(
+                bname.clone(),
+                bs(&|s| 0.5 * jf * s.w_f_rad_s * s.w_f_rad_s * 1e-3),
+                0,
+            )
+            .dashed(),
+        );
+        p.vlines.push(lock);
+        plots.push(("flywheel_energy.svg", p));
+        for (n, p) in plots {
+            files.push((n.to_string(), p.to_svg()?.into_bytes()));
+        }
+    }
+    // Objective per CFT ratio (best gear of each ratio).
+    let n_cft = sol
+        .combinations
+        .iter()
+        .map(|c| c.cft_index + 1)
+        .max()
+        .unwrap_or(0);
+    let mut bars = Vec::new();
+    for j in 0..n_cft {
+        let best_of_j = sol.combinations.iter().find(|c| c.cft_index == j);
+        bars.push((format!("j={j}"), best_of_j.and_then(|c| c.objective)));
+    }
+    let chart = BarChart {
+        title: format!(
+            "{}: {} [{}] by CFT ratio",
+            sol.problem, sol.objective_name, sol.objective_unit
+        ),
+        y_label: format!("{} [{}]", sol.objective_name, sol.objective_unit),
+        highlight: sol.best.as_ref().map(|b| b.cft_index),
+        bars,
+    };
+    files.push(("objective_by_cft.svg".into(), chart.to_svg()?.into_bytes()));
+    files.push(("solution.json".into(), to_json(sol)?.into_bytes()));
+    let mut names = Vec::new();
+    for (n, bytes) in files {
+        out.write(&n, &bytes)?;
+        names.push(n);
+    }
+    Ok(names)
+}
+
+/// The table `solve` prints.
+pub fn table(sol: &Solution) -> String {
+    let mut s = format!(
+        "{} ({}, {} [{}]; baseline {}):\n  {:>3} {:>7} {:>4}  {:<15} {:>12} {:>12} {:>8} {:>8} {:>5}  {}\n",
+        sol.problem,
+        sol.sense,
+        sol.objective_name,
+        sol.objective_unit,
+        sol.baseline_controller,
+        "j",
+        "tau_k",
+        "gear",
+        "status",
+        "objective",
+        "baseline",
+        "T1 [s]",
+        "T2 [s]",
+        "iter",
+        "reason"
+    );
+    let f = |v: Option<f64>| v.map(|x| format!("{x:.6}")).unwrap_or_else(|| "-".into());
+    for c in &sol.combinations {
+        s.push_str(&format!(
+            "  {:>3} {:>7.4} {:>4}  {:<15} {:>12} {:>12} {:>8.4} {:>8.4} {:>5}  {}\n",
+            c.cft_index,
+            c.tau_k,
+            c.gear,
+            c.status,
+            f(c.objective),
+            f(c.baseline_objective),
+            c.phase_durations_s[0],
+            c.phase_durations_s[1],
+            c.iterations,
+            c.reason.clone().unwrap_or_default()
+        ));
+    }
+    if let Some(b) = &sol.best {
+        let base = sol.combinations.first().and_then(|c| c.baseline_objective);
+        let gap = match (b.objective, base) {
+            (Some(o), Some(bv)) if bv != 0.0 => format!(
+                " ({:+.1} % against the baseline on the same ratio)",
+                100.0 * (o - bv) / bv.abs()
+            ),
+            _ => String::new(),
+        };
+        s.push_str(&format!(
+            "best: j = {} (tau_k = {:.4}), gear {}: {} {} [{}]{gap}; wall time {:.3} s\n",
+            b.cft_index,
+            b.tau_k,
+            b.gear,
+            b.status,
+            f(b.objective),
+            sol.objective_unit,
+            sol.timing.wall_time_s
+        ));
+    }
+    s
+}

@@ -105,7 +105,7 @@ fn default_braking() -> Braking {
 
 /// Integrator settings of a problem.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(deny_unknown_fields, default)]
 pub struct IntegratorSettings {
     /// Relative tolerance of Dormand–Prince 5(4); the absolute tolerances scale with it.
     pub rtol: f64,
@@ -257,7 +257,7 @@ impl Default for Choices {
 
 /// Mesh of the multiple-shooting transcription.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(deny_unknown_fields, default)]
 pub struct MeshSettings {
     pub slip_intervals: usize,
     pub locked_intervals: usize,
@@ -277,7 +277,7 @@ impl Default for MeshSettings {
 
 /// SQP settings.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(deny_unknown_fields, default)]
 pub struct SolverSettings {
     /// KKT (stationarity) tolerance; feasibility is held to 1e-8 of the scales.
     pub tol: f64,

@@ -243,3 +243,108 @@ fn unwritable_out_is_a_clear_error() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(err.contains("/proc/kers-opt-cannot-write-here"), "{err}");
 }
+
+#[test]
+fn solve_json_has_the_documented_keys_and_is_deterministic() {
+    let out = common::temp_dir("solve");
+    let o = kers(&[
+        "solve",
+        "min-time-charge",
+        "--cft",
+        "3",
+        "--json",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let v = json(&o);
+    for k in [
+        "problem",
+        "objective_name",
+        "best",
+        "combinations",
+        "timing",
+    ] {
+        assert!(v.get(k).is_some(), "missing {k}");
+    }
+    for k in ["cft_index", "tau_k", "gear", "objective", "status"] {
+        assert!(v["best"].get(k).is_some(), "missing best.{k}");
+    }
+    assert!(v["timing"]["wall_time_s"].is_number());
+    assert!(v["timing"]["combinations"][0]["solve_time_s"].is_number());
+    let c = &v["combinations"][0];
+    for k in [
+        "cft_index",
+        "tau_k",
+        "gear",
+        "status",
+        "reason",
+        "objective",
+        "phase_durations_s",
+        "lockup_time_s",
+        "clutch_loss_j",
+        "flywheel_energy_j",
+        "iterations",
+        "constraint_violation",
+        "stationarity",
+    ] {
+        assert!(c.get(k).is_some(), "missing combinations[0].{k}");
+    }
+    assert_eq!(v["best"]["status"], "solved");
+    for f in [
+        "solution.json",
+        "profile_cft3_gear7.csv",
+        "normal_force.svg",
+        "objective_by_cft.svg",
+    ] {
+        assert!(out.join(f).exists(), "{f} written");
+    }
+    // Everything but the timing section is byte-identical on a second run.
+    let mut v2 = json(&kers(&[
+        "solve",
+        "min-time-charge",
+        "--cft",
+        "3",
+        "--json",
+        "--out",
+        out.to_str().unwrap(),
+    ]));
+    let mut v1 = v.clone();
+    v1["timing"] = serde_json::Value::Null;
+    v2["timing"] = serde_json::Value::Null;
+    assert_eq!(v1.to_string(), v2.to_string());
+    let _ = std::fs::remove_dir_all(out);
+}
+
+#[test]
+fn an_infeasible_solve_exits_3_with_results_written() {
+    let out = common::temp_dir("solve-inf");
+    let o = kers(&[
+        "solve",
+        "min-time-charge",
+        "--cft",
+        "7",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(
+        o.status.code(),
+        Some(3),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let sol = std::fs::read_to_string(out.join("solution.json")).unwrap();
+    assert!(sol.contains("infeasible") && sol.contains("tau_min"));
+    let _ = std::fs::remove_dir_all(out);
+}
+
+#[test]
+fn solve_rejects_bad_choices() {
+    let out = common::temp_dir("solve-bad");
+    assert_bad(&["solve", "min-time-charge", "--cft", "8"], &out, "--cft");
+    assert_bad(&["solve", "charge"], &out, "objective");
+    assert_bad(
+        &["solve", "min-time-charge", "--intervals", "0"],
+        &out,
+        "--intervals",
+    );
+}

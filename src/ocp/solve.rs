@@ -401,7 +401,11 @@ fn fill(comb: &mut Combination, tr: &Transcription, res: &SqpResult, goal: Goal)
     };
     let t1 = if l.has_slip { z[l.t1] } else { 0.0 };
     let t2 = z[l.t2];
-    let q = if l.has_slip { z[l.x1(l.n1, 2)] } else { 0.0 };
+    let q = if l.has_slip {
+        z[l.x1(l.n1, 2)] + tr.jump_loss()
+    } else {
+        0.0
+    };
     let (ww_end, wf_end) = (z[l.x2(l.n2, 0)], z[l.x2(l.n2, 1)]);
     comb.phase_durations_s = [t1, t2];
     comb.lockup_time_s = t1;

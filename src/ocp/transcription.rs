@@ -129,7 +129,6 @@ enum Row {
     TauMax(usize),
     RateUp(usize),
     RateDown(usize),
-    Capacity(usize),
     PowerCap(usize),
     Budget,
 }
@@ -369,9 +368,6 @@ impl Transcription {
             ineq.push(Row::TauMax(i));
         }
         for i in 0..l.n2 {
-            if p.formulation == Formulation::Consistent {
-                ineq.push(Row::Capacity(i));
-            }
             if self.limits.power_cap_w.is_some() {
                 ineq.push(Row::PowerCap(i));
             }
@@ -409,9 +405,14 @@ impl Transcription {
         let h = dt / m as f64;
         let p = &self.plant;
         let mut y = x;
+        let capped = p.formulation == Formulation::Consistent;
+        let kc = p.k * p.f_max * p.tau_k;
         for _ in 0..m {
             y = rk4(y, h, |s, _| {
-                let r = rates(p, Phase::Locked, 0.0, s[0], s[1], u);
+                // As in the simulator: T_kw = min(u, k F_max / (tau_f tau_kin)), the clutch
+                // capacity (MODEL.md §4.1), so that the cap holds inside every interval.
+                let u_eff = if capped { u.min_s(s[1] * kc / s[0]) } else { u };
+                let r = rates(p, Phase::Locked, 0.0, s[0], s[1], u_eff);
                 [r.dw_w, r.dw_f]
             });
         }
@@ -430,6 +431,25 @@ impl Transcription {
             .enumerate()
             .map(|(j, v)| v / self.scale_of(j))
             .collect()
+    }
+
+    /// The lock-up jump (w_w, w_f) -> M (w_w, w_f) of [`crate::model::lockup_jump`],
+    /// which is linear.
+    pub fn jump_matrix(&self) -> [[f64; 2]; 2] {
+        let p = &self.plant;
+        let (jv, jk) = p.clutch_axis_inertias(self.tau_slip);
+        let a = 1.0 / (p.tau_f * self.tau_slip);
+        let js = jv + jk;
+        [
+            [jv / js, jk * p.tau_k / a / js],
+            [jv * a / p.tau_k / js, jk / js],
+        ]
+    }
+
+    /// Energy of the lock-up jump from a slip equal to the lock band, J.
+    pub fn jump_loss(&self) -> f64 {
+        let (jv, jk) = self.plant.clutch_axis_inertias(self.tau_slip);
+        0.5 * jv * jk / (jv + jk) * self.plant.lock_band * self.plant.lock_band
     }
 
     /// Slip of a node, rad/s, as a linear form a w_w + b w_f (physical).
@@ -517,17 +537,24 @@ impl Nlp for Transcription {
                     }
                 }
                 Row::LockUp => {
-                    // s(T1) = 0, scaled by the wheel-speed scale.
+                    // s(T1) = lock band (the simulator's lock-up event), scaled by the
+                    // wheel-speed scale.
                     let (a0, a1) = (sa * sc.w_w / sc.w_w, sb * sc.w_f / sc.w_w);
                     let (j0, j1) = (l.x1(l.n1, 0), l.x1(l.n1, 1));
-                    c[r] = a0 * z[j0] + a1 * z[j1];
+                    c[r] = a0 * z[j0] + a1 * z[j1] - p.lock_band / sc.w_w;
                     jac.push((r, j0, a0));
                     jac.push((r, j1, a1));
                 }
                 Row::Junction(k) => {
-                    c[r] = z[l.x2(0, k)] - z[l.x1(l.n1, k)];
+                    // The lock-up jump (momentum-conserving, linear in the state).
+                    let m = self.jump_matrix();
+                    let sc2 = [sc.w_w, sc.w_f];
+                    let (j0, j1) = (l.x1(l.n1, 0), l.x1(l.n1, 1));
+                    let (b0, b1) = (m[k][0] * sc.w_w / sc2[k], m[k][1] * sc.w_f / sc2[k]);
+                    c[r] = z[l.x2(0, k)] - b0 * z[j0] - b1 * z[j1];
                     jac.push((r, l.x2(0, k), 1.0));
-                    jac.push((r, l.x1(l.n1, k), -1.0));
+                    jac.push((r, j0, -b0));
+                    jac.push((r, j1, -b1));
                 }
                 Row::Target => {
                     let j = l.x2(l.n2, 1);
@@ -581,31 +608,23 @@ impl Nlp for Transcription {
                     jac.push((r, l.f1 + i, -sgn));
                     jac.push((r, l.t1, -rl));
                 }
-                Row::Capacity(i) | Row::PowerCap(i) => {
-                    // Capacity: T_kw w_w - k F_max tau_k w_f <= 0 at the interval's start
-                    // node (T_c = T_kw tau_f tau_kin <= k F_max). Power: T_kw w_w <= P_max.
+                Row::PowerCap(i) => {
+                    // T_kw w_w <= P_max at the interval's start node. (The clutch capacity
+                    // is inside the dynamics, as in the simulator.)
                     let (j0, j1, ju) = (l.x2(i, 0), l.x2(i, 1), l.u2 + i);
                     let u = z[ju] * sc.torque;
                     let ww = z[j0] * sc.w_w;
                     let norm = self.torque_max.max(1.0) * sc.w_w;
-                    if matches!(row, Row::Capacity(_)) {
-                        let kc = p.k * p.f_max * p.tau_k;
-                        c[r] = (u * ww - kc * z[j1] * sc.w_f) / norm;
-                        jac.push((r, j0, u * sc.w_w / norm));
-                        jac.push((r, j1, -kc * sc.w_f / norm));
-                        jac.push((r, ju, ww * sc.torque / norm));
-                    } else {
-                        let pm = self.limits.power_cap_w.unwrap_or(f64::INFINITY);
-                        c[r] = (u * ww - pm) / norm;
-                        jac.push((r, j0, u * sc.w_w / norm));
-                        jac.push((r, j1, 0.0));
-                        jac.push((r, ju, ww * sc.torque / norm));
-                    }
+                    let pm = self.limits.power_cap_w.unwrap_or(f64::INFINITY);
+                    c[r] = (u * ww - pm) / norm;
+                    jac.push((r, j0, u * sc.w_w / norm));
+                    jac.push((r, j1, 0.0));
+                    jac.push((r, ju, ww * sc.torque / norm));
                 }
                 Row::Budget => {
                     let j = l.x1(l.n1, 2);
                     let b = self.limits.clutch_energy_budget_j.unwrap_or(f64::INFINITY);
-                    c[r] = z[j] - b / sc.q;
+                    c[r] = z[j] + (self.jump_loss() - b) / sc.q;
                     jac.push((r, j, 1.0));
                 }
             }
@@ -664,7 +683,7 @@ impl Nlp for Transcription {
                     }
                     push_block(hess, &ix, &project_psd(&b));
                 }
-                Row::Capacity(i) | Row::PowerCap(i) => {
+                Row::PowerCap(i) => {
                     // c = (T_kw w_w - ...)/norm: the only curvature is the cross term.
                     let norm = self.torque_max.max(1.0) * sc.w_w;
                     let a = y[r] * sc.torque * sc.w_w / norm;
@@ -706,7 +725,6 @@ impl Nlp for Transcription {
                 "clutch-energy budget of {:.0} J cannot be met",
                 self.limits.clutch_energy_budget_j.unwrap_or(0.0)
             ),
-            Some(Row::Capacity(k)) => format!("clutch capacity exceeded in locked interval {k}"),
             Some(Row::PowerCap(k)) => format!("power cap exceeded in locked interval {k}"),
             Some(Row::Window) => "the fixed time window cannot be met".into(),
             Some(r) => format!("{r:?} cannot be satisfied"),

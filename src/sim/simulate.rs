@@ -192,10 +192,12 @@ enum Sat {
 }
 
 impl Sat {
+    /// Strict: a command exactly on a bound starts in `Mid`, whose event functions arm
+    /// as soon as the command moves inside (a `Low` at exactly 0 would never arm).
     fn of(cmd: f64, f_max: f64) -> Sat {
-        if cmd >= f_max {
+        if cmd > f_max {
             Sat::High
-        } else if cmd <= 0.0 {
+        } else if cmd < 0.0 {
             Sat::Low
         } else {
             Sat::Mid

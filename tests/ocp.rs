@@ -1,0 +1,201 @@
+//! Optimal engagement (MODEL.md §7): analytic case, re-simulation, mesh convergence,
+//! dominance over the baselines, infeasibility, zero-length slip.
+
+mod common;
+
+use kers_opt::model::plant::Phase;
+use kers_opt::ocp::solve::{force_profile, resimulation_setup, solve_problem, Combination};
+use kers_opt::problem::{Choice, Problem};
+use kers_opt::sim::{simulate, Controller};
+
+fn solve_one(p: &Problem, cft: usize) -> Combination {
+    let s = solve_problem(p, Some(Choice::One(cft)), None).expect("solve runs");
+    s.combinations.into_iter().next().unwrap()
+}
+
+#[test]
+fn without_rate_limit_min_time_engagement_is_full_force() {
+    let p = common::problem("min-time-charge", &["constraints.rate_limit=null"]);
+    for cft in [0, 3] {
+        let c = solve_one(&p, cft);
+        assert_eq!(c.status, "solved", "{:?}", c.reason);
+        let fmax = p.file.params.clutch.normal_force_max_n;
+        for r in c.profile.iter().filter(|r| r.phase == Phase::Slip) {
+            assert!(
+                (r.normal_force_n - fmax).abs() < 1e-4 * fmax,
+                "F_N = {} at t = {}",
+                r.normal_force_n,
+                r.t_s
+            );
+        }
+        let sim = common::run(&p, Some(cft), &Controller::Constant(fmax));
+        let lock = sim.lockup_time_s.unwrap();
+        // The simulator locks at the 0.5 rad/s band, the OCP at zero slip.
+        assert!(
+            (c.lockup_time_s - lock).abs() < 2e-3,
+            "cft {cft}: OCP lock-up {} vs simulator {lock}",
+            c.lockup_time_s
+        );
+    }
+}
+
+#[test]
+fn resimulating_the_optimal_controls_reproduces_the_nodes() {
+    let p = common::problem("min-time-charge", &["params.clutch.lock_band_rad_s=1e-7"]);
+    for cft in [0, 3] {
+        let c = solve_one(&p, cft);
+        assert_eq!(c.status, "solved", "{:?}", c.reason);
+        let setup = resimulation_setup(&common::setup(&p, Some(cft)), &c);
+        let r = simulate(&setup, &force_profile(&c), &p.sim_options(Some(1e-3))).unwrap();
+        let mut worst = 0.0f64;
+        for node in &c.profile {
+            if node.t_s > c.phase_durations_s[0] + c.phase_durations_s[1] - 1e-9 {
+                continue;
+            }
+            let s = r
+                .samples
+                .iter()
+                .min_by(|a, b| {
+                    (a.t_since_trigger_s - node.t_s)
+                        .abs()
+                        .total_cmp(&(b.t_since_trigger_s - node.t_s).abs())
+                })
+                .unwrap();
+            assert!(
+                (s.t_since_trigger_s - node.t_s).abs() < 1e-9,
+                "a sample at every node"
+            );
+            let e = ((s.w_w_rad_s - node.w_w_rad_s) / node.w_w_rad_s)
+                .abs()
+                .max(((s.w_f_rad_s - node.w_f_rad_s) / node.w_f_rad_s.max(100.0)).abs());
+            if e > 1e-6 {
+                eprintln!(
+                    "node t {} {:?}: sim t {} ww {} vs {} wf {} vs {}",
+                    node.t_s,
+                    node.phase,
+                    s.t_since_trigger_s,
+                    s.w_w_rad_s,
+                    node.w_w_rad_s,
+                    s.w_f_rad_s,
+                    node.w_f_rad_s
+                );
+            }
+            worst = worst.max(e);
+        }
+        assert!(
+            worst < 1e-6,
+            "cft {cft}: worst relative node mismatch {worst:.2e}"
+        );
+    }
+}
+
+#[test]
+fn objective_converges_under_mesh_refinement() {
+    let coarse = common::problem(
+        "min-time-charge",
+        &["mesh.slip_intervals=40", "mesh.locked_intervals=40"],
+    );
+    let fine = common::problem(
+        "min-time-charge",
+        &["mesh.slip_intervals=80", "mesh.locked_intervals=80"],
+    );
+    let a = solve_one(&coarse, 3).objective.expect("coarse solved");
+    let b = solve_one(&fine, 3).objective.expect("fine solved");
+    assert!(((a - b) / b).abs() < 1e-3, "N: {a}, 2N: {b}");
+}
+
+#[test]
+fn min_time_dominates_every_baseline() {
+    let p = common::problem("min-time-charge", &[]);
+    for cft in [0, 3] {
+        let c = solve_one(&p, cft);
+        let t = c.objective.expect("solved");
+        for spec in [
+            "p:10",
+            "p:25",
+            "p:50",
+            "p:100",
+            "pi:50,1",
+            "const:2500",
+            "const:5000",
+            "const:10000",
+        ] {
+            let r = common::run(&p, Some(cft), &spec.parse().unwrap());
+            if r.end_reason.name() == "full_charge" {
+                // Within the mesh error of the transcription (1e-4; the N -> 2N change
+                // is checked below it).
+                assert!(
+                    t <= r.end_time_s * (1.0 + 1e-4),
+                    "cft {cft}: optimum {t} s vs {spec} {} s",
+                    r.end_time_s
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn min_dissipation_beats_p50_at_its_lockup_time() {
+    let p = common::problem("min-dissipation-charge", &[]);
+    let c = solve_one(&p, 0);
+    assert_eq!(c.status, "solved", "{:?}", c.reason);
+    let base = common::run(&p, Some(0), &Controller::p(50.0));
+    assert!(c.lockup_time_s <= base.lockup_time_s.unwrap() + 1e-9);
+    assert!(
+        c.clutch_loss_j < base.slip_loss_j,
+        "{} vs p:50 {}",
+        c.clutch_loss_j,
+        base.slip_loss_j
+    );
+}
+
+#[test]
+fn min_time_within_p50_slip_loss_is_faster() {
+    let p = common::problem(
+        "min-time-charge",
+        &["constraints.clutch_energy_budget_j=\"baseline\""],
+    );
+    let c = solve_one(&p, 0);
+    assert_eq!(c.status, "solved", "{:?}", c.reason);
+    let base = common::run(&p, Some(0), &Controller::p(50.0));
+    assert!(c.clutch_loss_j <= base.slip_loss_j * (1.0 + 1e-6));
+    assert!(
+        c.objective.unwrap() < base.end_time_s,
+        "{:?} vs {}",
+        c.objective,
+        base.end_time_s
+    );
+}
+
+#[test]
+fn unreachable_targets_are_infeasible_with_a_reason() {
+    let p = common::problem("min-time-charge", &[]);
+    let s = solve_problem(&p, None, None).unwrap();
+    let top = s.combinations.iter().find(|c| c.cft_index == 7).unwrap();
+    assert_eq!(top.status, "infeasible");
+    assert!(
+        top.reason.as_deref().unwrap_or("").contains("tau_min"),
+        "{:?}",
+        top.reason
+    );
+    for c in &s.combinations {
+        if c.status == "solved" {
+            assert!(
+                c.constraint_violation < 1e-7,
+                "solved with violation {}",
+                c.constraint_violation
+            );
+        }
+    }
+    assert_eq!(s.best.as_ref().unwrap().status, "solved");
+}
+
+#[test]
+fn zero_length_slip_when_tau_kin_starts_in_range() {
+    let p = common::problem("min-time-discharge", &[]);
+    let s = solve_problem(&p, Some(Choice::One(4)), Some(Choice::One(7))).unwrap();
+    let c = &s.combinations[0];
+    assert!((c.tau_k - 0.328).abs() < 1e-3);
+    assert_eq!(c.status, "solved", "{:?}", c.reason);
+    assert_eq!(c.phase_durations_s[0], 0.0);
+}

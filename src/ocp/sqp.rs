@@ -282,9 +282,9 @@ impl QpWork {
                 .presolve_enable(false)
                 .input_sparse_dropzeros(false)
                 .max_iter(200)
-                .tol_gap_abs(1e-10)
-                .tol_gap_rel(1e-10)
-                .tol_feas(1e-10)
+                .tol_gap_abs(1e-9)
+                .tol_gap_rel(1e-9)
+                .tol_feas(1e-9)
                 .build()
                 .expect("static clarabel settings are valid"); // invariant
             match DefaultSolver::new(&p, &self.q, &a, &self.b, &self.cones, settings) {

@@ -419,6 +419,32 @@ impl Transcription {
         y
     }
 
+    /// Decision-variable indices and scales that one phase-1 interval depends on:
+    /// (w_w, w_f, Q) at its start, F_N at both ends, T1.
+    fn slip_interval_vars(&self, i: usize) -> ([usize; 6], [f64; 6]) {
+        let (l, sc) = (&self.layout, &self.sc);
+        (
+            [
+                l.x1(i, 0),
+                l.x1(i, 1),
+                l.x1(i, 2),
+                l.f1 + i,
+                l.f1 + i + 1,
+                l.t1,
+            ],
+            [sc.w_w, sc.w_f, sc.q, sc.force, sc.force, sc.time],
+        )
+    }
+
+    /// The same for a phase-2 interval: (w_w, w_f) at its start, T_kw, T2.
+    fn locked_interval_vars(&self, i: usize) -> ([usize; 4], [f64; 4]) {
+        let (l, sc) = (&self.layout, &self.sc);
+        (
+            [l.x2(i, 0), l.x2(i, 1), l.u2 + i, l.t2],
+            [sc.w_w, sc.w_f, sc.torque, sc.time],
+        )
+    }
+
     /// Physical values of the decision vector.
     pub fn unscale(&self, z: &[f64]) -> Vec<f64> {
         z.iter()
@@ -495,15 +521,7 @@ impl Nlp for Transcription {
                     if comp != 0 {
                         continue;
                     }
-                    let ix = [
-                        l.x1(i, 0),
-                        l.x1(i, 1),
-                        l.x1(i, 2),
-                        l.f1 + i,
-                        l.f1 + i + 1,
-                        l.t1,
-                    ];
-                    let xs = [sc.w_w, sc.w_f, sc.q, sc.force, sc.force, sc.time];
+                    let (ix, xs) = self.slip_interval_vars(i);
                     let v: [Dual<6>; 6] = std::array::from_fn(|k| Dual::var(z[ix[k]] * xs[k], k));
                     let dt = v[5] / l.n1 as f64;
                     let y = self.slip_interval([v[0], v[1], v[2]], v[3], v[4], dt);
@@ -521,8 +539,7 @@ impl Nlp for Transcription {
                     if comp != 0 {
                         continue;
                     }
-                    let ix = [l.x2(i, 0), l.x2(i, 1), l.u2 + i, l.t2];
-                    let xs = [sc.w_w, sc.w_f, sc.torque, sc.time];
+                    let (ix, xs) = self.locked_interval_vars(i);
                     let v: [Dual<4>; 4] = std::array::from_fn(|k| Dual::var(z[ix[k]] * xs[k], k));
                     let dt = v[3] / l.n2 as f64;
                     let y = self.locked_interval([v[0], v[1]], v[2], dt);
@@ -642,15 +659,7 @@ impl Nlp for Transcription {
         for (r, row) in rows.enumerate() {
             match *row {
                 Row::Continuity1(i, 0) => {
-                    let ix = [
-                        l.x1(i, 0),
-                        l.x1(i, 1),
-                        l.x1(i, 2),
-                        l.f1 + i,
-                        l.f1 + i + 1,
-                        l.t1,
-                    ];
-                    let xs = [sc.w_w, sc.w_f, sc.q, sc.force, sc.force, sc.time];
+                    let (ix, xs) = self.slip_interval_vars(i);
                     let v: [Dual2<6>; 6] = std::array::from_fn(|k| Dual2::var(z[ix[k]] * xs[k], k));
                     let out =
                         self.slip_interval([v[0], v[1], v[2]], v[3], v[4], v[5] / l.n1 as f64);
@@ -667,8 +676,7 @@ impl Nlp for Transcription {
                     push_block(hess, &ix, &project_psd(&b));
                 }
                 Row::Continuity2(i, 0) => {
-                    let ix = [l.x2(i, 0), l.x2(i, 1), l.u2 + i, l.t2];
-                    let xs = [sc.w_w, sc.w_f, sc.torque, sc.time];
+                    let (ix, xs) = self.locked_interval_vars(i);
                     let v: [Dual2<4>; 4] = std::array::from_fn(|k| Dual2::var(z[ix[k]] * xs[k], k));
                     let out = self.locked_interval([v[0], v[1]], v[2], v[3] / l.n2 as f64);
                     let ys = [sc.w_w, sc.w_f];

@@ -62,7 +62,7 @@ enum Command {
   kers-opt simulate my-problem.json --set scenario.initial_speed_kmh=250
 
 PROBLEM is a built-in name (see `kers-opt problems`) or a JSON file.
-Controllers: p:KP, pi:KP,KI, pid:KP,KI,KD, const:FN (N), p2:KP, p3:KP (error s^2, s^3).
+Controllers: p:KP, pi:KP,KI, pid:KP,KI,KD, const:FN (N), p2:KP, p3:KP (error s|s|, s^3).
 Writes results/<problem>/simulate/: summary.json, trajectory.csv, plate_speeds.svg,
 vehicle_speed.svg, flywheel_rpm.svg, normal_force.svg, tau_cvt.svg, energy_ledger.svg.")]
     Simulate {

@@ -110,3 +110,31 @@ proptest! {
         prop_assert!(r.ledger.imbalance_rel.abs() < TOL, "imbalance {:.3e}", r.ledger.imbalance_rel);
     }
 }
+
+#[test]
+fn a_lock_up_exactly_on_a_cvt_bound_ends_the_event_at_once() {
+    // Found by the property test: the car locks at the trigger with the CVT at
+    // tau_max, and tau_kin then moves outward. The end event sits at the start of the
+    // segment (within roundoff) and must fire there, not be missed.
+    let p = common::problem(
+        "discharge",
+        &[
+            "params.mass_kg=500",
+            "params.inertia.flywheel_kgm2=0.01",
+            "params.inertia.clutch_plate_kgm2=0.001",
+            "params.clutch.friction_coefficient=0.2",
+            "params.clutch.normal_force_max_n=2000",
+            "scenario.initial_speed_kmh=338.1380792664888",
+            "scenario.initial_flywheel_rpm=57017.4",
+            "scenario.gear=5",
+        ],
+    );
+    let r = common::run(&p, Some(0), &Controller::p(5.0));
+    assert_eq!(r.end_reason.name(), "cvt_ratio_limit");
+    assert!(r.end_time_s < 1e-9);
+    assert!(
+        r.ledger.imbalance_rel.abs() < TOL,
+        "{:.3e}",
+        r.ledger.imbalance_rel
+    );
+}

@@ -331,11 +331,7 @@ fn solve_one(
 }
 
 /// Initial guess from the baseline simulation: states, F_N and T_kw at the mesh nodes.
-pub fn initial_guess_pub(tr: &Transcription, r: &SimResult, horizon: f64, goal: Goal) -> Vec<f64> {
-    initial_guess(tr, r, horizon, goal)
-}
-
-fn initial_guess(tr: &Transcription, r: &SimResult, horizon: f64, goal: Goal) -> Vec<f64> {
+pub fn initial_guess(tr: &Transcription, r: &SimResult, horizon: f64, goal: Goal) -> Vec<f64> {
     let l = tr.layout;
     let mut z = vec![0.0; l.n];
     let s = &r.samples;

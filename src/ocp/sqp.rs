@@ -523,13 +523,7 @@ pub fn solve<P: Nlp>(
         if pred <= 1e-14 * (1.0 + dot(g, &z).abs() + nu * l1) && dnorm < 1e-12 {
             // No model progress: stationary for the merit function.
             if linf > settings.tol_feasibility {
-                let worst = (0..m)
-                    .max_by(|&a, &b| {
-                        let va = if a < me { c[a].abs() } else { c[a].max(0.0) };
-                        let vb = if b < me { c[b].abs() } else { c[b].max(0.0) };
-                        va.total_cmp(&vb)
-                    })
-                    .unwrap_or(0);
+                let worst = worst_row(&c, me);
                 status = SqpStatus::Infeasible(nlp.describe_row(worst, &z));
                 break;
             }

@@ -154,6 +154,26 @@ pub struct Transcription {
     ineq_rows: Vec<Row>,
 }
 
+/// Σ_c y_c ∇²c_c of one shooting interval in scaled variables, where the continuity
+/// row c is x_{i+1}/ys_c - Φ_c(v)/ys_c and v_k = xs_k ẑ_k.
+fn lagrangian_block<const K: usize, const C: usize>(
+    out: &[Dual2<K>; C],
+    y: &[f64],
+    ys: &[f64; C],
+    xs: &[f64; K],
+) -> [[f64; K]; K] {
+    let mut b = [[0.0; K]; K];
+    for (cc, o) in out.iter().enumerate() {
+        let w = -y[cc] / ys[cc];
+        for a in 0..K {
+            for c in 0..K {
+                b[a][c] += w * o.h[a][c] * xs[a] * xs[c];
+            }
+        }
+    }
+    b
+}
+
 /// Appends the upper triangle of a dense block at global indices `ix`.
 fn push_block<const K: usize>(
     hess: &mut Vec<(usize, usize, f64)>,
@@ -511,7 +531,6 @@ impl Nlp for Transcription {
         let l = &self.layout;
         let sc = &self.sc;
         let p = &self.plant;
-        let me = self.eq_rows.len();
         let rows = self.eq_rows.iter().chain(self.ineq_rows.iter());
         let (sa, sb) = self.slip_coeffs();
         for (r, row) in rows.enumerate() {
@@ -645,7 +664,6 @@ impl Nlp for Transcription {
                     jac.push((r, j, 1.0));
                 }
             }
-            let _ = me;
         }
     }
 
@@ -663,32 +681,14 @@ impl Nlp for Transcription {
                     let v: [Dual2<6>; 6] = std::array::from_fn(|k| Dual2::var(z[ix[k]] * xs[k], k));
                     let out =
                         self.slip_interval([v[0], v[1], v[2]], v[3], v[4], v[5] / l.n1 as f64);
-                    let ys = [sc.w_w, sc.w_f, sc.q];
-                    let mut b = [[0.0; 6]; 6];
-                    for (cc, o) in out.iter().enumerate() {
-                        let w = -y[r + cc] / ys[cc];
-                        for a in 0..6 {
-                            for c in 0..6 {
-                                b[a][c] += w * o.h[a][c] * xs[a] * xs[c];
-                            }
-                        }
-                    }
+                    let b = lagrangian_block(&out, &y[r..r + 3], &[sc.w_w, sc.w_f, sc.q], &xs);
                     push_block(hess, &ix, &project_psd(&b));
                 }
                 Row::Continuity2(i, 0) => {
                     let (ix, xs) = self.locked_interval_vars(i);
                     let v: [Dual2<4>; 4] = std::array::from_fn(|k| Dual2::var(z[ix[k]] * xs[k], k));
                     let out = self.locked_interval([v[0], v[1]], v[2], v[3] / l.n2 as f64);
-                    let ys = [sc.w_w, sc.w_f];
-                    let mut b = [[0.0; 4]; 4];
-                    for (cc, o) in out.iter().enumerate() {
-                        let w = -y[r + cc] / ys[cc];
-                        for a in 0..4 {
-                            for c in 0..4 {
-                                b[a][c] += w * o.h[a][c] * xs[a] * xs[c];
-                            }
-                        }
-                    }
+                    let b = lagrangian_block(&out, &y[r..r + 2], &[sc.w_w, sc.w_f], &xs);
                     push_block(hess, &ix, &project_psd(&b));
                 }
                 Row::PowerCap(i) => {

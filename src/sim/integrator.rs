@@ -39,6 +39,10 @@ pub enum IntegrationError {
     NonFinite(f64),
 }
 
+/// An event function this close below zero at the start of a step counts as on its
+/// surface (roundoff of a state set exactly onto it).
+const EVENT_ZERO: f64 = 1e-9;
+
 /// Counters for benchmarks and reports.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct Counters {
@@ -359,7 +363,14 @@ impl<const N: usize> Dp5<N> {
             // The earliest event whose function went from positive to <= 0.
             let mut first: Option<(usize, f64)> = None;
             for j in 0..M {
-                if g_old[j] > 0.0 && g_new[j] <= 0.0 {
+                if g_old[j] <= 0.0 && g_old[j] >= -EVENT_ZERO && g_new[j] < g_old[j] {
+                    // The step started on the event surface (within roundoff, e.g. right
+                    // after a jump onto a CVT bound) and leaves it outward: the event is
+                    // at the start of the step, not missed.
+                    if first.is_none_or(|(_, tf)| t < tf) {
+                        first = Some((j, t));
+                    }
+                } else if g_old[j] > 0.0 && g_new[j] <= 0.0 {
                     let tj = locate(events, &dense, j, t, g_old[j], t_new, g_new[j]);
                     if first.is_none_or(|(_, tf)| tj < tf) {
                         first = Some((j, tj));

@@ -31,7 +31,7 @@ const WHEEL_STOP_RAD_S: f64 = 0.01;
 /// Bound on actuator-clamp switches in one run (a command chattering on a bound).
 const MAX_SEGMENTS: usize = 10_000;
 /// Absolute tolerance of the ledger quadratures, in units of rtol × E(0).
-const LEDGER_ATOL: f64 = 0.1;
+const LEDGER_ATOL: f64 = 0.01;
 
 /// The scenario of one run, in SI.
 #[derive(Debug, Clone, PartialEq)]

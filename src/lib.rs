@@ -15,6 +15,8 @@ pub mod problem;
 pub mod report;
 pub mod sim;
 pub mod statics;
+pub mod study;
+pub mod tune;
 pub mod units;
 
 pub use error::{InputError, KersError};

@@ -14,6 +14,11 @@ use kers_opt::report::{self, simulation, OutDir};
 use kers_opt::sim::{simulate, Controller};
 use kers_opt::statics;
 
+#[path = "cli/study.rs"]
+mod study;
+#[path = "cli/tuning.rs"]
+mod tuning;
+
 const EXIT_CODES: &str =
     "Exit codes: 0 success; 2 bad usage or bad input (the message names the field, \
 the value and what is allowed); 3 a solver that did not converge or an infeasible problem (results \
@@ -147,8 +152,195 @@ flywheel_energy.svg, objective_by_cft.svg. Exit code 3 when the best combination
         #[arg(long)]
         json: bool,
     },
+    /// Tune P/PI/PID gains with argmin (Nelder–Mead or particle swarm) against the
+    /// simulator, on the problem's own objective and constraints.
+    #[command(after_help = "Examples:
+  kers-opt tune min-time-charge --controller pi            # gap to the optimum printed
+  kers-opt tune charge --controller p --method pso --seed 7
+  kers-opt tune min-dissipation-charge --controller pid --json
+  kers-opt tune min-time-charge --controller p --robust    # worst case over mu_d, mass, v0
+  kers-opt tune discharge --controller p --metric final-speed
+
+The cost is the problem's objective with its constraints (lock-up deadline, clutch-energy
+budget, target, smooth lock-up) as penalties; the actuator limits, rate limit included, are
+in the simulator. A scenario without an objective (charge, discharge) is tuned on --metric,
+by default event-time (time to full charge, or to 30 % left on discharge). Metrics:
+objective, event-time, lockup-time, slip-loss, energy-exchanged, final-speed.
+Gains stay in K_p [1, 2000], K_i [0.01, 2000], K_d [1e-4, 10]; the start is the report's
+p:50 / pi:50,1 (pid: 50,1,0.01). The ratio is the optimum's (solved first) unless --cft.
+--robust: the worst case over mu_d ±20 %, mass ±5 %, v0 ±10 % (27 scenarios), and how the
+nominal tuning fares on the same set.
+Writes results/<problem>/tune/tune.json (and robust.csv).")]
+    Tune {
+        /// Built-in problem name or path to a problem JSON file.
+        problem: String,
+        /// Controller family: p, pi or pid.
+        #[arg(long)]
+        controller: String,
+        /// nelder-mead (bounded log-gains) or pso (seeded, bounds on log-gains).
+        #[arg(long, default_value = "nelder-mead")]
+        method: String,
+        /// Minimise the worst case over the robust scenario set.
+        #[arg(long)]
+        robust: bool,
+        /// Cost for a problem without an objective (see below); default event-time.
+        #[arg(long)]
+        metric: Option<String>,
+        /// CFT ratio index 0..7; default: the optimum's, or the scenario's.
+        #[arg(long)]
+        cft: Option<usize>,
+        /// Gear 1..7; default: the optimum's, or the scenario's.
+        #[arg(long)]
+        gear: Option<usize>,
+        /// PSO seed (the run is deterministic for a seed).
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Iteration limit of the argmin solver (default 200 for nelder-mead, 40 for pso).
+        #[arg(long)]
+        max_iterations: Option<u64>,
+        /// Override a problem field by its JSON path.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+        /// Output folder; default results/<problem>/tune.
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Print tune.json on stdout.
+        #[arg(long)]
+        json: bool,
+        /// No progress display on stderr.
+        #[arg(long)]
+        quiet: bool,
+    },
+    /// Evaluate a grid of gains in parallel (rayon): CSV of every point and an SVG (line
+    /// in one gain, heatmap in two) with the best point and the baseline marked.
+    #[command(after_help = "Examples:
+  kers-opt sweep charge --controller p --kp 5:200:40
+  kers-opt sweep charge --controller pi --kp 10:200:100 --ki 0.1:100:100:log
+  kers-opt sweep min-time-charge --controller p --kp 1:2000:60:log --json
+  kers-opt sweep charge --controller p --kp 5:200:1000 --shard 2/4   # one part of four
+
+Ranges: A:B:N (N evenly spaced values from A to B) or A:B:N:log (geometric). A controller's
+gains without a range stay at the start values (K_i = 1, K_d = 0.01). Results do not depend
+on the number of threads (RAYON_NUM_THREADS). The progress bar shows on a terminal only.
+Writes results/<problem>/sweep/: sweep.csv, sweep.json, sweep.svg (not for a shard).")]
+    Sweep {
+        /// Built-in problem name or path to a problem JSON file.
+        problem: String,
+        /// Controller family: p, pi or pid.
+        #[arg(long)]
+        controller: String,
+        /// K_p range A:B:N[:log].
+        #[arg(long)]
+        kp: String,
+        /// K_i range (pi, pid).
+        #[arg(long)]
+        ki: Option<String>,
+        /// K_d range (pid).
+        #[arg(long)]
+        kd: Option<String>,
+        /// What to rank by (default: the objective, or event-time).
+        #[arg(long)]
+        metric: Option<String>,
+        #[arg(long)]
+        cft: Option<usize>,
+        #[arg(long)]
+        gear: Option<usize>,
+        /// Run part K of N of the grid (deterministic contiguous blocks).
+        #[arg(long, value_name = "K/N")]
+        shard: Option<String>,
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+        /// Output folder; default results/<problem>/sweep.
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Print sweep.json on stdout.
+        #[arg(long)]
+        json: bool,
+        /// No progress bar.
+        #[arg(long)]
+        quiet: bool,
+    },
+    /// Compare the optimum, the report's baselines and the tuned P, PI, PID on one problem.
+    #[command(after_help = "Examples:
+  kers-opt compare min-time-charge
+  kers-opt compare min-dissipation-charge --cft 0
+  kers-opt compare max-boost-discharge --json
+
+Runs the OCP (on the problem's choices, or --cft/--gear), then on the optimum's ratio and gear:
+the report's baselines p:50, pi:50,1, const 2.5/5/10 kN, p2:10, p3:10, and P, PI, PID tuned
+by Nelder-Mead on the same objective. Columns: time to lock-up, time to target, slip loss,
+energy exchanged, peak F_N, the acceleration step at lock-up, the objective and the gap.
+Writes results/<problem>/compare/: table.md, table.csv, compare.json, normal_force.svg,
+plate_speeds.svg, vehicle_speed.svg, flywheel_energy.svg, slip.svg.")]
+    Compare {
+        problem: String,
+        #[arg(long)]
+        cft: Option<usize>,
+        #[arg(long)]
+        gear: Option<usize>,
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+        /// Output folder; default results/<problem>/compare.
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Print compare.json on stdout.
+        #[arg(long)]
+        json: bool,
+    },
+    /// The lock-up-time versus slip-loss front (epsilon constraint on the lock-up
+    /// deadline), with every baseline and tuned controller on the same axes.
+    #[command(after_help = "Examples:
+  kers-opt pareto min-time-charge --points 8
+  kers-opt pareto min-dissipation-charge --points 12 --cft 0
+
+Each point is a min-dissipation solve with lock-up by the deadline, on the ratio the
+problem's optimum chose (or --cft). The deadlines run from just after the fastest possible
+lock-up (F_N,max through the actuator) to the latest baseline lock-up, plus every
+controller's own lock-up time, so each controller is checked against the front at exactly
+its lock-up time. Writes results/<problem>/pareto/: front.json, front.csv, controllers.csv,
+pareto.svg. Exit code 3 if a point does not solve or the front is not monotone.")]
+    Pareto {
+        problem: String,
+        /// Grid points on the deadline axis (2 to 200).
+        #[arg(long, default_value_t = 8)]
+        points: usize,
+        #[arg(long)]
+        cft: Option<usize>,
+        #[arg(long)]
+        gear: Option<usize>,
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+        /// Output folder; default results/<problem>/pareto.
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Print front.json on stdout.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Reproduce the report's figures.
+    #[command(after_help = "Examples:
+  kers-opt report seed
+  kers-opt report seed --out /tmp/figs
+
+Re-runs the report's comparison figures on the seed preset and formulation, each as an SVG
+named after the figure: fig24 (with/without KERS), fig25/fig27 (constant force against P),
+fig26 (K_p series), fig28/fig29 (K_i series and effort), fig30 (nonlinear errors), fig35-37
+(discharge). The minimum-time optimum on the same scenario and ratio is added, dashed.
+Writes results/report-seed/.")]
+    Report {
+        /// Which report: seed.
+        #[arg(value_enum)]
+        which: ReportArg,
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
     /// List the built-in problems.
     Problems,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum ReportArg {
+    Seed,
 }
 
 fn main() -> ExitCode {
@@ -207,6 +399,84 @@ fn run(cli: Cli) -> Result<ExitCode, KersError> {
             out,
             json,
         } => cmd_solve(&problem, cft, gear, intervals, set, out, json),
+        Command::Tune {
+            problem,
+            controller,
+            method,
+            robust,
+            metric,
+            cft,
+            gear,
+            seed,
+            max_iterations,
+            set,
+            out,
+            json,
+            quiet,
+        } => tuning::cmd_tune(tuning::TuneArgs {
+            problem,
+            controller,
+            method,
+            robust,
+            metric,
+            cft,
+            gear,
+            seed,
+            max_iterations,
+            set,
+            out,
+            json,
+            quiet,
+        }),
+        Command::Sweep {
+            problem,
+            controller,
+            kp,
+            ki,
+            kd,
+            metric,
+            cft,
+            gear,
+            shard,
+            set,
+            out,
+            json,
+            quiet,
+        } => tuning::cmd_sweep(tuning::SweepArgs {
+            problem,
+            controller,
+            kp,
+            ki,
+            kd,
+            metric,
+            cft,
+            gear,
+            shard,
+            set,
+            out,
+            json,
+            quiet,
+        }),
+        Command::Compare {
+            problem,
+            cft,
+            gear,
+            set,
+            out,
+            json,
+        } => study::cmd_compare(&problem, cft, gear, &set, out, json),
+        Command::Pareto {
+            problem,
+            points,
+            cft,
+            gear,
+            set,
+            out,
+            json,
+        } => study::cmd_pareto(&problem, points, cft, gear, &set, out, json),
+        Command::Report { which, out } => match which {
+            ReportArg::Seed => study::cmd_report_seed(out),
+        },
         Command::Problems => {
             for (name, desc, _) in problem::BUILTIN {
                 println!("{name:<28} {desc}");

@@ -12,7 +12,7 @@ use crate::ocp::sqp::{self, SqpResult, SqpSettings, SqpStatus, SqpTiming};
 use crate::ocp::transcription::{Goal, Limits, Mesh, Transcription};
 use crate::problem::{Choice, Limit, Objective, Problem};
 use crate::sim::controller::{Controller, ForceProfile};
-use crate::sim::simulate::{simulate, state_at_trigger, Sample, SimResult, SimSetup};
+use crate::sim::simulate::{simulate, state_at_trigger, Sample, SimOptions, SimResult, SimSetup};
 use crate::units::{m_s_to_kmh, rad_s_to_rpm};
 
 /// One row of an optimal profile (phase-1 and phase-2 nodes), SI plus edge units.
@@ -170,9 +170,9 @@ fn interp(samples: &[Sample], t: f64, f: impl Fn(&Sample) -> f64) -> f64 {
     f(a) + w * (f(b) - f(a))
 }
 
-/// The baseline's value of the problem's objective (None: it misses the target, the
-/// deadline or the budget).
-fn baseline_objective(goal: Goal, limits: &Limits, r: &SimResult, p: &Plant) -> Option<f64> {
+/// A simulation's value of the problem's objective (None: it misses the target, the
+/// deadline or the budget). Window objectives read the recorded samples at the window.
+pub fn simulated_objective(goal: Goal, limits: &Limits, r: &SimResult, p: &Plant) -> Option<f64> {
     let target_ok = r.end_reason.completed()
         && match p.direction {
             Direction::Charge => matches!(r.end_reason.name(), "full_charge"),
@@ -223,6 +223,20 @@ pub fn combinations(
         .collect()
 }
 
+/// Resolves the "baseline" deadline and budget (MODEL.md §7) from a run of the baseline
+/// controller on the same combination.
+pub fn resolve_baseline_limits(problem: &Problem, limits: &Limits, baseline: &SimResult) -> Limits {
+    let mut limits = *limits;
+    let bl = &problem.file.constraints;
+    if matches!(bl.lockup_deadline_s, Some(Limit::Baseline(_))) {
+        limits.lockup_deadline_s = baseline.lockup_time_s;
+    }
+    if matches!(bl.clutch_energy_budget_j, Some(Limit::Baseline(_))) {
+        limits.clutch_energy_budget_j = Some(baseline.slip_loss_j);
+    }
+    limits
+}
+
 /// Solves one combination.
 fn solve_one(
     problem: &Problem,
@@ -240,16 +254,8 @@ fn solve_one(
     let num = |e: crate::sim::integrator::IntegrationError| KersError::Numerical(e.to_string());
     let baseline = simulate(&setup, &problem.controller, &opts).map_err(num)?;
     let entry = state_at_trigger(&setup, &opts).map_err(num)?;
-    let mut limits = *limits_in;
-    // "baseline" limits are resolved per combination, from the baseline on it.
-    let bl = &problem.file.constraints;
-    if matches!(bl.lockup_deadline_s, Some(Limit::Baseline(_))) {
-        limits.lockup_deadline_s = baseline.lockup_time_s;
-    }
-    if matches!(bl.clutch_energy_budget_j, Some(Limit::Baseline(_))) {
-        limits.clutch_energy_budget_j = Some(baseline.slip_loss_j);
-    }
-    let base_obj = baseline_objective(goal, &limits, &baseline, &plant);
+    let limits = resolve_baseline_limits(problem, limits_in, &baseline);
+    let base_obj = simulated_objective(goal, &limits, &baseline, &plant);
     let mut comb = Combination {
         cft_index: cft,
         tau_k: plant.tau_k,
@@ -317,7 +323,11 @@ fn solve_one(
         w_w0.max(1.0),
     );
     debug_assert_eq!(tr.layout.has_slip, phase == Phase::Slip);
-    let z0 = initial_guess(&tr, &baseline, horizon, goal);
+    let guess_run = match (goal, limits.lockup_deadline_s) {
+        (Goal::MinDissipation, Some(d)) => delayed_clamp_run(&setup, &opts, d).unwrap_or(baseline),
+        _ => baseline,
+    };
+    let z0 = initial_guess(&tr, &guess_run, horizon, goal);
     let settings = SqpSettings {
         max_iterations: problem.file.solver.max_iterations,
         tol_stationarity: problem.file.solver.tol,
@@ -328,6 +338,44 @@ fn solve_one(
     comb.solve_time_s = ts.elapsed().as_secs_f64();
     fill(&mut comb, &tr, &res, goal);
     Ok(comb)
+}
+
+/// Bisection steps on the clamp time of [`delayed_clamp_run`] (resolves the deadline to
+/// 2^-40 of itself).
+const CLAMP_BISECTIONS: usize = 40;
+
+/// The structure of a least-dissipation engagement with a deadline: no force while the
+/// brakes (charge) or the engine (discharge) close the slip for free, then F_N,max
+/// (through the actuator) timed to lock up just inside the deadline. A simulation of it
+/// is a much better start for the SQP than the baseline controller, which clamps early.
+/// None when even clamping at once misses the deadline or the run misses the target.
+pub fn delayed_clamp_run(setup: &SimSetup, opts: &SimOptions, deadline: f64) -> Option<SimResult> {
+    let f_max = setup.plant.f_max;
+    let run = |ts: f64| {
+        let mut s = setup.clone();
+        s.breakpoints = vec![ts];
+        let c = Controller::Profile(ForceProfile {
+            times: vec![0.0, ts, ts, setup.horizon_s.max(ts)],
+            forces: vec![0.0, 0.0, f_max, f_max],
+        });
+        simulate(&s, &c, opts).ok()
+    };
+    let target = deadline * (1.0 - 1e-3);
+    let lock = |r: &SimResult| r.lockup_time_s.unwrap_or(f64::INFINITY);
+    let first = run(0.0)?;
+    if lock(&first) > target {
+        return None;
+    }
+    let (mut lo, mut hi) = (0.0, target);
+    for _ in 0..CLAMP_BISECTIONS {
+        let mid = 0.5 * (lo + hi);
+        match run(mid) {
+            Some(r) if lock(&r) <= target => lo = mid,
+            _ => hi = mid,
+        }
+    }
+    let r = run(lo)?;
+    r.end_reason.completed().then_some(r)
 }
 
 /// Initial guess from the baseline simulation: states, F_N and T_kw at the mesh nodes.

@@ -46,6 +46,23 @@ pub struct SqpSettings {
     /// Stationarity (KKT) tolerance, relative to 1 + ‖g‖∞.
     pub tol_stationarity: f64,
     pub initial_trust_radius: f64,
+    pub curvature: Curvature,
+}
+
+/// The curvature of the QP model.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Curvature {
+    /// Sequential linear programming with a trust region (plus a tiny proximal term):
+    /// the QP has no Lagrangian curvature. Converges in a few iterations when the
+    /// optimum is a vertex of the linearised constraints, which is the bang-bang or
+    /// constraint-bound structure of clutch engagements (min-dissipation, max-recovery).
+    Linear,
+    /// The exact Lagrangian Hessian, each shooting block projected onto the PSD cone.
+    /// Keeps curvature where the optimum lies inside a face. On the built-in problems
+    /// it converged on no combination that `Linear` missed, and crawled (stationarity
+    /// stuck near 1e-4 for 100 iterations) on min-dissipation, because the block
+    /// projection over-estimates the curvature: kept as an option, not the default.
+    Convexified,
 }
 
 impl Default for SqpSettings {
@@ -55,6 +72,7 @@ impl Default for SqpSettings {
             tol_feasibility: 1e-8,
             tol_stationarity: 1e-6,
             initial_trust_radius: 0.5,
+            curvature: Curvature::Linear,
         }
     }
 }
@@ -79,6 +97,16 @@ pub struct SqpTiming {
     pub assembly_s: f64,
     pub qp_s: f64,
     pub qp_iterations: u32,
+}
+
+impl SqpTiming {
+    /// Adds another run's time (a fallback solve).
+    pub fn add(&mut self, o: &SqpTiming) {
+        self.evaluation_s += o.evaluation_s;
+        self.assembly_s += o.assembly_s;
+        self.qp_s += o.qp_s;
+        self.qp_iterations += o.qp_iterations;
+    }
 }
 
 /// The result of a solve.
@@ -553,7 +581,9 @@ pub fn solve<P: Nlp>(
                 radius = (2.0 * radius).min(1e3);
             }
             let th = Instant::now();
-            nlp.hessian(&z, &y, &mut hess);
+            if settings.curvature == Curvature::Convexified {
+                nlp.hessian(&z, &y, &mut hess);
+            }
             timing.evaluation_s += th.elapsed().as_secs_f64();
             stalled = 0;
         } else {

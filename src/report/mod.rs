@@ -5,6 +5,8 @@ pub mod plot;
 pub mod simulation;
 pub mod solution;
 pub mod statics;
+pub mod study;
+pub mod tuning;
 
 use std::io::Write;
 use std::path::{Path, PathBuf};

@@ -289,3 +289,137 @@ impl BarChart {
         Ok(out)
     }
 }
+
+/// A heatmap over a grid of two gains (cells in index space, ticks show the values).
+#[derive(Debug, Clone, Default)]
+pub struct Heatmap {
+    pub title: String,
+    pub x_label: String,
+    pub y_label: String,
+    pub x_values: Vec<f64>,
+    pub y_values: Vec<f64>,
+    /// z[iy][ix]; None: no value (drawn grey, e.g. the target was missed).
+    pub z: Vec<Vec<Option<f64>>>,
+    /// Markers in value space: (x, y, label).
+    pub marks: Vec<(f64, f64, String)>,
+    /// Colour scale label, e.g. "event time [s]".
+    pub z_label: String,
+}
+
+/// Fractional index of `v` on a sorted axis (linear between grid values), for markers.
+fn index_on(axis: &[f64], v: f64) -> f64 {
+    if axis.len() < 2 {
+        return 0.5;
+    }
+    let i = axis.partition_point(|&a| a < v).clamp(1, axis.len() - 1);
+    let (a, b) = (axis[i - 1], axis[i]);
+    let w = if b > a {
+        ((v - a) / (b - a)).clamp(-1.0, 2.0)
+    } else {
+        0.0
+    };
+    (i - 1) as f64 + w + 0.5
+}
+
+impl Heatmap {
+    pub fn to_svg(&self) -> Result<String, KersError> {
+        let mut out = String::new();
+        {
+            let root = SVGBackend::with_string(&mut out, (900, 620)).into_drawing_area();
+            root.fill(&WHITE).map_err(err)?;
+            let (main, bar) = root.split_horizontally(790);
+            let nx = self.x_values.len().max(1);
+            let ny = self.y_values.len().max(1);
+            let (z0, z1) = range_of(self.z.iter().flatten().flatten().copied());
+            let mut chart = ChartBuilder::on(&main)
+                .caption(&self.title, ("sans-serif", 22))
+                .margin(12)
+                .x_label_area_size(48)
+                .y_label_area_size(78)
+                .build_cartesian_2d(0f64..nx as f64, 0f64..ny as f64)
+                .map_err(err)?;
+            let xv = self.x_values.clone();
+            let yv = self.y_values.clone();
+            let tick = |axis: &Vec<f64>, x: f64| {
+                let i = (x - 0.5).round();
+                if (x - 0.5 - i).abs() < 1e-6 && i >= 0.0 && (i as usize) < axis.len() {
+                    format!("{:.4}", axis[i as usize])
+                        .trim_end_matches('0')
+                        .trim_end_matches('.')
+                        .to_string()
+                } else {
+                    String::new()
+                }
+            };
+            chart
+                .configure_mesh()
+                .disable_mesh()
+                .x_labels(nx.min(10) * 2 + 1)
+                .y_labels(ny.min(10) * 2 + 1)
+                .x_label_formatter(&|x: &f64| tick(&xv, *x))
+                .y_label_formatter(&|y: &f64| tick(&yv, *y))
+                .x_desc(&self.x_label)
+                .y_desc(&self.y_label)
+                .label_style(("sans-serif", 14))
+                .draw()
+                .map_err(err)?;
+            let cell = |v: Option<f64>| match v {
+                Some(v) if v.is_finite() => {
+                    let h = if z1 > z0 { (v - z0) / (z1 - z0) } else { 0.5 };
+                    ViridisRGB::get_color(h)
+                }
+                _ => RGBColor(200, 200, 200),
+            };
+            chart
+                .draw_series(self.z.iter().enumerate().flat_map(|(iy, row)| {
+                    row.iter().enumerate().map(move |(ix, v)| {
+                        Rectangle::new(
+                            [(ix as f64, iy as f64), (ix as f64 + 1.0, iy as f64 + 1.0)],
+                            cell(*v).filled(),
+                        )
+                    })
+                }))
+                .map_err(err)?;
+            for (i, (x, y, label)) in self.marks.iter().enumerate() {
+                let p = (index_on(&self.x_values, *x), index_on(&self.y_values, *y));
+                let c = if i == 0 { RGBColor(230, 30, 30) } else { WHITE };
+                chart
+                    .draw_series(std::iter::once(Cross::new(p, 8, c.stroke_width(3))))
+                    .map_err(err)?;
+                chart
+                    .draw_series(std::iter::once(Text::new(
+                        label.clone(),
+                        (p.0 + 0.3, p.1 + 0.3),
+                        ("sans-serif", 15).into_font().color(&c),
+                    )))
+                    .map_err(err)?;
+            }
+            // Colour bar.
+            let mut cb = ChartBuilder::on(&bar)
+                .margin_top(46)
+                .margin_bottom(60)
+                .y_label_area_size(56)
+                .build_cartesian_2d(0f64..1.0, z0..z1)
+                .map_err(err)?;
+            cb.configure_mesh()
+                .disable_mesh()
+                .disable_x_axis()
+                .y_desc(&self.z_label)
+                .label_style(("sans-serif", 12))
+                .draw()
+                .map_err(err)?;
+            let steps = 100;
+            cb.draw_series((0..steps).map(|k| {
+                let a = z0 + (z1 - z0) * k as f64 / steps as f64;
+                let b = z0 + (z1 - z0) * (k + 1) as f64 / steps as f64;
+                Rectangle::new(
+                    [(0.0, a), (1.0, b)],
+                    ViridisRGB::get_color(k as f64 / steps as f64).filled(),
+                )
+            }))
+            .map_err(err)?;
+            root.present().map_err(err)?;
+        }
+        Ok(out)
+    }
+}

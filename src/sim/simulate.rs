@@ -162,6 +162,10 @@ pub struct SimResult {
     pub peak_normal_force_n: f64,
     /// F_N just before lock-up (smooth lock-up metric).
     pub lockup_force_n: Option<f64>,
+    /// |a_after - a_before| of the vehicle at lock-up, m/s²: the step in deceleration the
+    /// driver feels when the clutch torque switches from k F_N to the locked torque (a
+    /// jerk impulse; 0 when the clutch locks with matched torque).
+    pub lockup_accel_step_m_s2: Option<f64>,
     pub ledger: Ledger,
     pub initial_energy_j: f64,
     pub steps: usize,
@@ -459,6 +463,7 @@ pub fn simulate<C: ClutchController>(
     let mut peak_force = 0.0f64;
     let mut lockup_time = None;
     let mut lockup_force = None;
+    let mut lockup_accel_step = None;
     let mut speed_at_1s = None;
     let mut end: Option<(f64, EndReason)> = None;
     let mut slip_loss = 0.0;
@@ -496,6 +501,7 @@ pub fn simulate<C: ClutchController>(
                     if phase == Phase::Locked {
                         lockup_time = Some(0.0);
                         lockup_force = Some(0.0);
+                        lockup_accel_step = Some(0.0);
                     } else {
                         if setup.rate_limit.is_some() {
                             y[F_ACT] = 0.0;
@@ -595,6 +601,8 @@ pub fn simulate<C: ClutchController>(
             }
             Stop::Event(2) if mode.phase == Phase::Slip => {
                 lockup_force = Some(ctx.control(mode, t, &y).0);
+                let mut dy_before = [0.0; N];
+                ctx.rhs(mode, t, &y, &mut dy_before);
                 let (ww, wf, loss) = lockup_jump(p, mode.tau, y[W_W], y[W_F]);
                 y[W_W] = ww;
                 y[W_F] = wf;
@@ -602,6 +610,9 @@ pub fn simulate<C: ClutchController>(
                 slip_loss = y[Q_CL];
                 mode.phase = Phase::Locked;
                 lockup_time = Some(t - trigger);
+                let mut dy_after = [0.0; N];
+                ctx.rhs(mode, t, &y, &mut dy_after);
+                lockup_accel_step = Some((dy_after[W_W] - dy_before[W_W]).abs() * r_w);
                 dp.reset_step();
             }
             Stop::Event(_) => {
@@ -639,6 +650,7 @@ pub fn simulate<C: ClutchController>(
         slip_loss_j: slip_loss,
         peak_normal_force_n: peak_force,
         lockup_force_n: lockup_force,
+        lockup_accel_step_m_s2: lockup_accel_step,
         ledger,
         initial_energy_j: e0,
         steps: dp.counters.steps,

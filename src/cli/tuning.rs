@@ -1,0 +1,286 @@
+//! `tune` and `sweep`: argument handling, progress bars (observers) and printing.
+
+use std::io::IsTerminal;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::sync::Arc;
+use std::time::Instant;
+
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+
+use kers_opt::error::KersError;
+use kers_opt::problem::{self, Problem};
+use kers_opt::report::tuning::{
+    tune_line, write_sweep, write_tune, AxisSummary, BaselinePoint, SweepBest, SweepSummary,
+    SweepTiming, GAIN_NAMES,
+};
+use kers_opt::report::{self, OutDir};
+use kers_opt::sim::Controller;
+use kers_opt::tune::job::{run_tune, TuneJob};
+use kers_opt::tune::optimise::TuneObserver;
+use kers_opt::tune::sweep::{self, parse_range, Grid, Shard, SweepObserver};
+use kers_opt::tune::{ControllerKind, Evaluator, Method, Metric, TuneSettings};
+
+fn bar(len: Option<u64>, quiet: bool, msg: &str) -> ProgressBar {
+    let pb = match len {
+        Some(n) => ProgressBar::new(n),
+        None => ProgressBar::new_spinner(),
+    };
+    if quiet || !std::io::stderr().is_terminal() {
+        pb.set_draw_target(ProgressDrawTarget::hidden());
+    }
+    let style = match len {
+        Some(_) => "{msg} [{bar:40}] {pos}/{len} ({per_sec}, eta {eta})",
+        None => "{spinner} {msg} {wide_msg}",
+    };
+    if let Ok(s) = ProgressStyle::with_template(style) {
+        pb.set_style(s.progress_chars("=> "));
+    }
+    pb.set_message(msg.to_string());
+    pb
+}
+
+struct BarObserver(ProgressBar);
+
+impl SweepObserver for BarObserver {
+    fn point_done(&self) {
+        self.0.inc(1);
+    }
+}
+
+impl TuneObserver for BarObserver {
+    fn iteration(&self, iteration: u64, best_cost: f64, simulations: usize) {
+        self.0.set_message(format!(
+            "iteration {iteration}: best cost {best_cost:.6}, {simulations} simulations"
+        ));
+        self.0.tick();
+    }
+}
+
+pub struct TuneArgs {
+    pub problem: String,
+    pub controller: String,
+    pub method: String,
+    pub robust: bool,
+    pub metric: Option<String>,
+    pub cft: Option<usize>,
+    pub gear: Option<usize>,
+    pub seed: u64,
+    pub max_iterations: Option<u64>,
+    pub set: Vec<String>,
+    pub out: Option<PathBuf>,
+    pub json: bool,
+    pub quiet: bool,
+}
+
+fn check_ratio_and_gear(
+    p: &Problem,
+    cft: Option<usize>,
+    gear: Option<usize>,
+) -> Result<(), KersError> {
+    crate::check_index("--cft", cft, 0, p.file.params.cft_ratios.len())?;
+    crate::check_index("--gear", gear, 1, p.file.params.gear_ratios.len())?;
+    Ok(())
+}
+
+pub fn cmd_tune(a: TuneArgs) -> Result<ExitCode, KersError> {
+    let problem = problem::load_problem(&a.problem, &a.set)?;
+    let kind: ControllerKind = a.controller.parse()?;
+    let method: Method = a.method.parse()?;
+    let metric: Option<Metric> = a.metric.as_deref().map(str::parse).transpose()?;
+    check_ratio_and_gear(&problem, a.cft, a.gear)?;
+    let max_iterations = a.max_iterations.unwrap_or(match method {
+        Method::NelderMead => 200,
+        Method::Pso => 40,
+    });
+    if max_iterations == 0 {
+        return Err(kers_opt::InputError::new("--max-iterations", "0", "at least 1").into());
+    }
+    let out = OutDir::create(
+        a.out
+            .unwrap_or_else(|| PathBuf::from("results").join(problem.name()).join("tune")),
+    )?;
+    let job = TuneJob {
+        kind,
+        settings: TuneSettings {
+            method,
+            seed: a.seed,
+            max_iterations,
+            ..TuneSettings::default()
+        },
+        metric,
+        cft: a.cft,
+        gear: a.gear,
+        robust: a.robust,
+    };
+    let pb = bar(None, a.quiet, &format!("tuning {kind} with {method}"));
+    let r = run_tune(&problem, &job, Arc::new(BarObserver(pb.clone())))?;
+    pb.finish_and_clear();
+    write_tune(&out, &r)?;
+    if a.json {
+        print!("{}", report::to_json(&r)?);
+    } else {
+        println!("{}", tune_line(&r));
+        println!(
+            "ratio cft {} (tau_k = {:.4}), gear {}; {} simulations, {} iterations ({}), {:.2} s",
+            r.cft_index,
+            r.tau_k,
+            r.gear,
+            r.simulations,
+            r.iterations,
+            r.termination,
+            r.timing.wall_time_s
+        );
+        if let Some(rr) = &r.robust_report {
+            println!(
+                "robust set ({} scenarios: mu_d ±20 %, mass ±5 %, v0 ±10 %): worst case {:.6} {} with the robust tuning ({}), {:.6} {} with the nominal tuning ({})",
+                rr.scenarios.len(),
+                rr.robust_tuning_worst_cost,
+                r.unit,
+                rr.robust_gains,
+                rr.nominal_tuning_worst_cost,
+                r.unit,
+                rr.nominal_gains
+            );
+        }
+        println!("wrote {}", out.path.display());
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+pub struct SweepArgs {
+    pub problem: String,
+    pub controller: String,
+    pub kp: String,
+    pub ki: Option<String>,
+    pub kd: Option<String>,
+    pub metric: Option<String>,
+    pub cft: Option<usize>,
+    pub gear: Option<usize>,
+    pub shard: Option<String>,
+    pub set: Vec<String>,
+    pub out: Option<PathBuf>,
+    pub json: bool,
+    pub quiet: bool,
+}
+
+pub fn cmd_sweep(a: SweepArgs) -> Result<ExitCode, KersError> {
+    let t0 = Instant::now();
+    let problem = problem::load_problem(&a.problem, &a.set)?;
+    let kind: ControllerKind = a.controller.parse()?;
+    let metric: Option<Metric> = a.metric.as_deref().map(str::parse).transpose()?;
+    check_ratio_and_gear(&problem, a.cft, a.gear)?;
+    let start = kind.start();
+    let mut axes = vec![parse_range("--kp", &a.kp)?];
+    for (k, (flag, v)) in [("--ki", &a.ki), ("--kd", &a.kd)].into_iter().enumerate() {
+        match (v, k + 1 < kind.dim()) {
+            (Some(s), true) => axes.push(parse_range(flag, s)?),
+            (None, true) => axes.push(vec![start[k + 1]]),
+            (Some(s), false) => {
+                return Err(kers_opt::InputError::new(
+                    flag,
+                    s.as_str(),
+                    format!("only with a controller that has that gain (this is {kind})"),
+                )
+                .into())
+            }
+            (None, false) => {}
+        }
+    }
+    let grid = Grid { kind, axes };
+    if grid.len() > sweep::MAX_POINTS {
+        return Err(kers_opt::InputError::new(
+            "--kp/--ki/--kd",
+            grid.len().to_string(),
+            format!("at most {} grid points", sweep::MAX_POINTS),
+        )
+        .into());
+    }
+    let shard = a.shard.as_deref().map(Shard::parse).transpose()?;
+    let ev = Evaluator::new(&problem, a.cft, a.gear, metric)?;
+    let out = OutDir::create(
+        a.out
+            .unwrap_or_else(|| PathBuf::from("results").join(problem.name()).join("sweep")),
+    )?;
+    let n_run = shard.map_or(grid.len(), |s| s.range(grid.len()).len());
+    let pb = bar(Some(n_run as u64), a.quiet, "sweep");
+    let ts = Instant::now();
+    let rows = sweep::sweep(&ev, &grid, shard, &BarObserver(pb.clone()))?;
+    let sweep_s = ts.elapsed().as_secs_f64();
+    pb.finish_and_clear();
+    let best = sweep::best(&rows, ev.spec.minimise).map(|b| SweepBest {
+        index: b.index,
+        gains: kind.gains(&b.gains()),
+        value: b.value,
+        cost: b.cost,
+    });
+    let base_c = problem.controller.clone();
+    let base_e = ev.evaluate(&base_c)?;
+    let base_g = match &base_c {
+        Controller::Pid(p) => vec![p.kp, p.ki, p.kd],
+        _ => vec![f64::NAN; 3],
+    };
+    let p = ev.plant();
+    let summary = SweepSummary {
+        problem: problem.name().to_string(),
+        controller: kind.name(),
+        metric: ev.spec.label,
+        unit: ev.spec.unit,
+        sense: if ev.spec.minimise {
+            "minimise"
+        } else {
+            "maximise"
+        },
+        cft_index: p.cft_index,
+        gear: p.gear,
+        axes: grid
+            .axes
+            .iter()
+            .enumerate()
+            .map(|(k, ax)| AxisSummary {
+                gain: GAIN_NAMES[k],
+                from: ax[0],
+                to: ax[ax.len() - 1],
+                n: ax.len(),
+            })
+            .collect(),
+        points: rows.len(),
+        shard,
+        best,
+        baseline: BaselinePoint {
+            controller: base_c.to_string(),
+            value: base_e.value,
+            cost: base_e.cost,
+        },
+        timing: SweepTiming {
+            wall_time_s: t0.elapsed().as_secs_f64(),
+            threads: rayon::current_num_threads(),
+            simulations_per_s: rows.len() as f64 / sweep_s.max(1e-9),
+        },
+    };
+    write_sweep(&out, &grid, &rows, &summary, (&base_g, &base_e))?;
+    if a.json {
+        print!("{}", report::to_json(&summary)?);
+    } else {
+        match &summary.best {
+            Some(b) => println!(
+                "best of {} points: {} = {:.6} {} at {}; {} gives {:.6} {}",
+                summary.points,
+                summary.metric,
+                b.value,
+                summary.unit,
+                b.gains,
+                summary.baseline.controller,
+                summary.baseline.value,
+                summary.unit
+            ),
+            None => println!("no points"),
+        }
+        println!(
+            "{:.3} s on {} threads ({:.0} simulations/s)",
+            summary.timing.wall_time_s, summary.timing.threads, summary.timing.simulations_per_s
+        );
+        println!("wrote {}", out.path.display());
+    }
+    Ok(ExitCode::SUCCESS)
+}

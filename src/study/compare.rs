@@ -1,0 +1,192 @@
+//! `compare`: the optimum, the report's baselines and the tuned P, PI and PID on one
+//! problem and one (ratio, gear), measured the same way by the simulator.
+
+use std::sync::Arc;
+
+use rayon::prelude::*;
+use serde::Serialize;
+
+use crate::error::KersError;
+use crate::ocp::solve::{force_profile, resimulation_setup, Combination, Solution};
+use crate::problem::Problem;
+use crate::sim::controller::Controller;
+use crate::sim::simulate::{Sample, SimResult};
+use crate::tune::cost::{Evaluation, Evaluator};
+use crate::tune::gains::ControllerKind;
+use crate::tune::job::optimum_for;
+use crate::tune::optimise::{tune, Silent, TuneSettings};
+
+/// The report's baselines (report §7.1.1, §7.2.1; MODEL.md §6).
+pub const REPORT_BASELINES: [&str; 7] = [
+    "p:50",
+    "pi:50,1",
+    "const:2500",
+    "const:5000",
+    "const:10000",
+    "p2:10",
+    "p3:10",
+];
+
+/// Samples per run for the overlay plots.
+const PLOT_SAMPLES: f64 = 2000.0;
+
+/// One row of the comparison table.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct CompareRow {
+    pub name: String,
+    /// optimum, baseline or tuned.
+    pub kind: &'static str,
+    pub controller: String,
+    pub end_reason: String,
+    pub lockup_time_s: Option<f64>,
+    /// Time to the target (full charge / discharge end), None when it is not reached.
+    pub time_to_target_s: Option<f64>,
+    pub slip_loss_j: f64,
+    /// Flywheel energy gained (charge) or released (discharge).
+    pub energy_exchanged_j: f64,
+    pub peak_normal_force_n: f64,
+    /// Step in vehicle acceleration at lock-up, m/s² (the jerk the driver feels).
+    pub lockup_accel_step_m_s2: Option<f64>,
+    /// The problem's objective with constraint penalties (the OCP's value for the optimum).
+    pub objective: f64,
+    pub feasible: bool,
+    pub gap_to_optimum_rel: Option<f64>,
+}
+
+/// A row and its trajectory.
+#[derive(Debug, Clone)]
+pub struct CompareRun {
+    pub row: CompareRow,
+    pub samples: Vec<Sample>,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct Comparison {
+    pub problem: String,
+    pub objective_name: &'static str,
+    pub unit: &'static str,
+    pub sense: &'static str,
+    pub cft_index: usize,
+    pub tau_k: f64,
+    pub gear: usize,
+    pub optimum_status: &'static str,
+    pub rows: Vec<CompareRow>,
+    #[serde(skip)]
+    pub runs: Vec<CompareRun>,
+    #[serde(skip)]
+    pub solution: Solution,
+}
+
+fn row_of(name: &str, kind: &'static str, c: &str, e: &Evaluation) -> CompareRow {
+    CompareRow {
+        name: name.into(),
+        kind,
+        controller: c.into(),
+        end_reason: e.end_reason.name().into(),
+        lockup_time_s: e.lockup_time_s,
+        time_to_target_s: e.reached_target.then_some(e.event_time_s),
+        slip_loss_j: e.slip_loss_j,
+        energy_exchanged_j: e.energy_exchanged_j,
+        peak_normal_force_n: e.peak_normal_force_n,
+        lockup_accel_step_m_s2: e.lockup_accel_step_m_s2,
+        objective: e.cost,
+        feasible: e.violation == 0.0,
+        gap_to_optimum_rel: None,
+    }
+}
+
+/// Runs the comparison. `cft`/`gear` None: the optimum's choice over the problem's.
+pub fn compare(
+    problem: &Problem,
+    cft: Option<usize>,
+    gear: Option<usize>,
+) -> Result<Comparison, KersError> {
+    let sol = optimum_for(problem, cft, gear)?.ok_or_else(|| {
+        KersError::Input(crate::error::InputError::new(
+            "objective",
+            "null",
+            "compare needs a problem with an objective (min-time-charge, ...)",
+        ))
+    })?;
+    let best = sol
+        .best
+        .clone()
+        .ok_or_else(|| KersError::Numerical("no combination to compare".into()))?;
+    let comb: &Combination = sol
+        .combinations
+        .iter()
+        .find(|c| c.cft_index == best.cft_index && c.gear == best.gear)
+        .ok_or_else(|| KersError::Numerical("best combination missing".into()))?;
+    let ev = Evaluator::new(problem, Some(best.cft_index), Some(best.gear), None)?;
+    let dt = ev.setup.horizon_s / PLOT_SAMPLES;
+    let mut runs = Vec::new();
+    let opt_value = (best.status == "solved")
+        .then_some(best.objective)
+        .flatten();
+    if !comb.profile.is_empty() {
+        let setup = resimulation_setup(&ev.setup, comb);
+        let (e, r) = ev.run_recorded(&setup, &force_profile(comb), dt)?;
+        let mut row = row_of("optimum", "optimum", &format!("OCP ({})", best.status), &e);
+        if let Some(v) = opt_value {
+            row.objective = v;
+        }
+        row.feasible = best.status == "solved";
+        runs.push(CompareRun {
+            row,
+            samples: r.samples,
+        });
+    }
+    let mut named: Vec<(String, &'static str, Controller)> = REPORT_BASELINES
+        .iter()
+        .map(|s| Ok((s.to_string(), "baseline", s.parse::<Controller>()?)))
+        .collect::<Result<_, KersError>>()?;
+    let tuned: Vec<(String, &'static str, Controller)> =
+        [ControllerKind::P, ControllerKind::Pi, ControllerKind::Pid]
+            .par_iter()
+            .map(|&k| {
+                let run = tune(&ev, k, &[], &TuneSettings::default(), Arc::new(Silent))?;
+                Ok((
+                    format!("tuned {k}"),
+                    "tuned",
+                    k.controller(&run.gain_vector),
+                ))
+            })
+            .collect::<Result<_, KersError>>()?;
+    named.extend(tuned);
+    let sims: Vec<(String, &'static str, String, Evaluation, SimResult)> = named
+        .par_iter()
+        .map(|(n, k, c)| {
+            let (e, r) = ev.run_recorded(&ev.setup, c, dt)?;
+            Ok((n.clone(), *k, c.to_string(), e, r))
+        })
+        .collect::<Result<_, KersError>>()?;
+    for (n, k, c, e, r) in sims {
+        runs.push(CompareRun {
+            row: row_of(&n, k, &c, &e),
+            samples: r.samples,
+        });
+    }
+    if let Some(o) = opt_value {
+        for run in &mut runs {
+            run.row.gap_to_optimum_rel = Some(ev.gap(run.row.objective, o));
+        }
+    }
+    let p = ev.plant();
+    Ok(Comparison {
+        problem: problem.name().into(),
+        objective_name: ev.spec.label,
+        unit: ev.spec.unit,
+        sense: if ev.spec.minimise {
+            "minimise"
+        } else {
+            "maximise"
+        },
+        cft_index: p.cft_index,
+        tau_k: p.tau_k,
+        gear: p.gear,
+        optimum_status: best.status,
+        rows: runs.iter().map(|r| r.row.clone()).collect(),
+        runs,
+        solution: sol,
+    })
+}

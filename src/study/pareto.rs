@@ -1,0 +1,222 @@
+//! `pareto`: the lock-up-time versus slip-loss front by the epsilon-constraint method
+//! (MODEL.md §7): min-dissipation solves with the lock-up deadline swept, on one ratio,
+//! with every baseline and tuned controller placed on the same axes.
+//!
+//! Each baseline's own lock-up time is added to the swept deadlines, so "the baseline
+//! lies on or above the front" is checked against an optimum solved at exactly that
+//! deadline, not against an interpolation.
+
+use std::sync::Arc;
+
+use rayon::prelude::*;
+use serde::Serialize;
+
+use crate::error::{InputError, KersError};
+use crate::problem::{Choice, Limit, Objective, Problem};
+use crate::sim::controller::Controller;
+use crate::tune::cost::Evaluator;
+use crate::tune::gains::ControllerKind;
+use crate::tune::job::optimum_for;
+use crate::tune::optimise::{tune, Silent, TuneSettings};
+
+/// Baselines placed on the front plot (MODEL.md §6, report §7.1.1).
+pub const FRONT_BASELINES: [&str; 10] = [
+    "p:10",
+    "p:25",
+    "p:50",
+    "p:100",
+    "pi:50,1",
+    "const:2500",
+    "const:5000",
+    "const:10000",
+    "p2:10",
+    "p3:10",
+];
+
+/// Latest deadline swept, as a multiple of the fastest possible lock-up, when no
+/// baseline locks up later.
+const DEFAULT_SPAN: f64 = 3.0;
+
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct FrontPoint {
+    pub deadline_s: f64,
+    pub status: &'static str,
+    pub reason: Option<String>,
+    pub lockup_time_s: f64,
+    /// Minimum slip loss with lock-up by the deadline, J (null unless solved).
+    pub slip_loss_j: Option<f64>,
+    /// The swept grid (true) or a baseline's lock-up time (false).
+    pub grid: bool,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ControllerPoint {
+    pub name: String,
+    pub controller: String,
+    pub lockup_time_s: Option<f64>,
+    pub slip_loss_j: f64,
+    pub reached_target: bool,
+    /// The front's loss at this controller's lock-up time (solved at that deadline).
+    pub front_slip_loss_j: Option<f64>,
+    /// (controller − front)/front: how far above the front it sits.
+    pub above_front_rel: Option<f64>,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Front {
+    pub problem: String,
+    pub cft_index: usize,
+    pub tau_k: f64,
+    pub gear: usize,
+    /// Fastest lock-up possible (F_N,max through the actuator), s.
+    pub fastest_lockup_s: f64,
+    pub points: Vec<FrontPoint>,
+    /// Slip loss never rises with a later deadline (within the solver tolerance), over
+    /// the solved points.
+    pub monotone: bool,
+    pub controllers: Vec<ControllerPoint>,
+    pub timing: FrontTiming,
+}
+
+/// Kept apart so that the rest compares byte for byte.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct FrontTiming {
+    pub wall_time_s: f64,
+}
+
+/// Relative slack for "on or above" and "monotone": the optimiser's mesh and tolerance.
+pub const FRONT_TOLERANCE: f64 = 1e-4;
+
+pub fn pareto(
+    problem: &Problem,
+    n_points: usize,
+    cft: Option<usize>,
+    gear: Option<usize>,
+) -> Result<Front, KersError> {
+    let t0 = std::time::Instant::now();
+    if n_points < 2 {
+        return Err(InputError::new("--points", n_points.to_string(), "at least 2").into());
+    }
+    // The min-dissipation version of the problem: same scenario, target and constraints.
+    let mut base = problem.clone();
+    base.file.objective = Some(Objective::MinDissipation);
+    base.file.window_s = None;
+    let (cft, gear) = match (cft, gear) {
+        (Some(j), g) => (j, g.unwrap_or(base.file.scenario.gear)),
+        _ => {
+            let sol = optimum_for(problem, cft, gear)?
+                .and_then(|s| s.best)
+                .ok_or_else(|| KersError::Numerical("no optimum to take the ratio from".into()))?;
+            (sol.cft_index, gear.unwrap_or(sol.gear))
+        }
+    };
+    base.file.choices.cft = Choice::One(cft);
+    base.file.choices.gear = Choice::One(gear);
+    base.file.constraints.lockup_deadline_s = None;
+    let ev = Evaluator::new(
+        &base,
+        Some(cft),
+        Some(gear),
+        Some(crate::tune::Metric::SlipLoss),
+    )?;
+    let fastest = ev
+        .evaluate(&Controller::Constant(ev.plant().f_max))?
+        .lockup_time_s
+        .ok_or_else(|| {
+            KersError::Numerical("the clutch does not lock up even at F_N,max".into())
+        })?;
+    // Baselines and tuned controllers, as points.
+    let mut named: Vec<(String, Controller)> = FRONT_BASELINES
+        .iter()
+        .map(|s| Ok((s.to_string(), s.parse::<Controller>()?)))
+        .collect::<Result<_, KersError>>()?;
+    let mut tuned_problem = base.clone();
+    tuned_problem.file.constraints.lockup_deadline_s =
+        Some(Limit::Baseline(crate::problem::BaselineTag::Baseline));
+    let tev = Evaluator::new(&tuned_problem, Some(cft), Some(gear), None)?;
+    for k in [ControllerKind::P, ControllerKind::Pi] {
+        let run = tune(&tev, k, &[], &TuneSettings::default(), Arc::new(Silent))?;
+        named.push((format!("tuned {k}"), k.controller(&run.gain_vector)));
+    }
+    let evals: Vec<_> = named
+        .par_iter()
+        .map(|(_, c)| ev.evaluate(c))
+        .collect::<Result<_, KersError>>()?;
+    let latest = evals
+        .iter()
+        .filter(|e| e.reached_target)
+        .filter_map(|e| e.lockup_time_s)
+        .fold(fastest * DEFAULT_SPAN, f64::max);
+    let lo = fastest * (1.0 + 1e-3);
+    let mut deadlines: Vec<(f64, bool)> = (0..n_points)
+        .map(|i| (lo + (latest - lo) * i as f64 / (n_points - 1) as f64, true))
+        .collect();
+    for e in &evals {
+        if let (true, Some(t)) = (e.reached_target, e.lockup_time_s) {
+            if t >= lo {
+                deadlines.push((t, false));
+            }
+        }
+    }
+    deadlines.sort_by(|a, b| a.0.total_cmp(&b.0));
+    deadlines.dedup_by(|a, b| a.0 == b.0);
+    let points: Vec<FrontPoint> = deadlines
+        .par_iter()
+        .map(|&(d, grid)| {
+            let mut p = base.clone();
+            p.file.constraints.lockup_deadline_s = Some(Limit::Value(d));
+            let sol = crate::ocp::solve_problem(&p, None, None)?;
+            let c = &sol.combinations[0];
+            Ok(FrontPoint {
+                deadline_s: d,
+                status: c.status,
+                reason: c.reason.clone(),
+                lockup_time_s: c.lockup_time_s,
+                slip_loss_j: (c.status == "solved").then_some(c.objective).flatten(),
+                grid,
+            })
+        })
+        .collect::<Result<_, KersError>>()?;
+    let solved: Vec<(f64, f64)> = points
+        .iter()
+        .filter_map(|p| p.slip_loss_j.map(|q| (p.deadline_s, q)))
+        .collect();
+    let monotone = solved
+        .windows(2)
+        .all(|w| w[1].1 <= w[0].1 * (1.0 + FRONT_TOLERANCE));
+    let controllers = named
+        .iter()
+        .zip(&evals)
+        .map(|((n, c), e)| {
+            let front = e.lockup_time_s.and_then(|t| {
+                points
+                    .iter()
+                    .find(|p| p.deadline_s == t)
+                    .and_then(|p| p.slip_loss_j)
+            });
+            ControllerPoint {
+                name: n.clone(),
+                controller: c.to_string(),
+                lockup_time_s: e.lockup_time_s,
+                slip_loss_j: e.slip_loss_j,
+                reached_target: e.reached_target,
+                front_slip_loss_j: front,
+                above_front_rel: front.map(|f| (e.slip_loss_j - f) / f),
+            }
+        })
+        .collect();
+    let p = ev.plant();
+    Ok(Front {
+        problem: problem.name().into(),
+        cft_index: p.cft_index,
+        tau_k: p.tau_k,
+        gear: p.gear,
+        fastest_lockup_s: fastest,
+        points,
+        monotone,
+        controllers,
+        timing: FrontTiming {
+            wall_time_s: t0.elapsed().as_secs_f64(),
+        },
+    })
+}

@@ -1,0 +1,366 @@
+//! What a tuned controller is judged by: the problem's own objective (MODEL.md §7) with
+//! its constraints as penalties, or, for a scenario without an objective, a named metric.
+//! One [`Evaluator`] per (problem, ratio, gear) holds the simulator set-up; evaluating a
+//! controller is one simulation, allocation-free.
+
+use std::fmt;
+use std::str::FromStr;
+
+use serde::Serialize;
+
+use crate::error::{InputError, KersError};
+use crate::model::plant::{Direction, Plant};
+use crate::ocp::solve::{goal_and_limits, resolve_baseline_limits};
+use crate::ocp::transcription::{Goal, Limits};
+use crate::problem::Problem;
+use crate::sim::controller::Controller;
+use crate::sim::simulate::{simulate, EndReason, SimOptions, SimResult, SimSetup};
+
+/// Weight of a constraint violation, in units of the objective's scale (the baseline's
+/// value): large enough that a feasible controller always beats an infeasible one of
+/// similar objective, small enough to keep the cost surface usable for Nelder–Mead.
+const PENALTY_WEIGHT: f64 = 10.0;
+/// Step added to any violation, so that "barely infeasible" is never "almost free".
+const PENALTY_STEP: f64 = 0.1;
+
+/// A summary metric of one simulation, by name.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Metric {
+    /// The problem's objective (with its constraints as penalties).
+    Objective,
+    /// Time from the trigger to the end of the KERS event (full charge, or the discharge
+    /// end fraction left), s. Minimised.
+    EventTime,
+    /// Time from the trigger to lock-up, s. Minimised.
+    LockupTime,
+    /// Clutch slip loss up to lock-up, J. Minimised.
+    SlipLoss,
+    /// Flywheel energy gained (charge) or released (discharge) by the end of the horizon,
+    /// J. Maximised.
+    EnergyExchanged,
+    /// Vehicle speed at the end of the horizon, km/h. Maximised.
+    FinalSpeed,
+}
+
+pub const METRIC_NAMES: &str =
+    "objective, event-time, lockup-time, slip-loss, energy-exchanged, final-speed";
+
+impl Metric {
+    pub fn name(self) -> &'static str {
+        match self {
+            Metric::Objective => "objective",
+            Metric::EventTime => "event-time",
+            Metric::LockupTime => "lockup-time",
+            Metric::SlipLoss => "slip-loss",
+            Metric::EnergyExchanged => "energy-exchanged",
+            Metric::FinalSpeed => "final-speed",
+        }
+    }
+}
+
+impl fmt::Display for Metric {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl FromStr for Metric {
+    type Err = InputError;
+    fn from_str(s: &str) -> Result<Self, InputError> {
+        Ok(match s {
+            "objective" => Metric::Objective,
+            "event-time" => Metric::EventTime,
+            "lockup-time" => Metric::LockupTime,
+            "slip-loss" => Metric::SlipLoss,
+            "energy-exchanged" => Metric::EnergyExchanged,
+            "final-speed" => Metric::FinalSpeed,
+            _ => {
+                return Err(InputError::new(
+                    "--metric",
+                    s,
+                    format!("one of {METRIC_NAMES}"),
+                ))
+            }
+        })
+    }
+}
+
+/// What the cost is: an objective with a sense, a unit and constraints.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CostSpec {
+    pub metric: Metric,
+    /// The OCP goal when the metric is the problem's objective.
+    pub goal: Option<Goal>,
+    pub limits: Limits,
+    pub minimise: bool,
+    pub unit: &'static str,
+    /// Name shown to the user ("min-time", "event-time", ...).
+    pub label: &'static str,
+}
+
+/// One simulation, summarised.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Evaluation {
+    pub end_reason: EndReason,
+    pub reached_target: bool,
+    pub lockup_time_s: Option<f64>,
+    pub event_time_s: f64,
+    pub slip_loss_j: f64,
+    pub flywheel_energy_j: f64,
+    pub energy_exchanged_j: f64,
+    pub final_speed_kmh: f64,
+    pub peak_speed_kmh: f64,
+    pub peak_normal_force_n: f64,
+    pub lockup_accel_step_m_s2: Option<f64>,
+    /// The metric's raw value, in its unit.
+    pub value: f64,
+    /// Total constraint violation (relative, 0 when feasible).
+    pub violation: f64,
+    /// The value with the penalty applied in the bad direction (what the tuner ranks).
+    pub cost: f64,
+}
+
+/// The simulator set-up and cost of one (problem, ratio, gear).
+#[derive(Debug, Clone)]
+pub struct Evaluator {
+    pub setup: SimSetup,
+    pub opts: SimOptions,
+    pub spec: CostSpec,
+    /// Magnitude of the objective used to scale penalties (the baseline's value).
+    pub scale: f64,
+    /// Terminal flywheel speed the event must reach, rad/s (None: no target).
+    pub target_w_f: Option<f64>,
+}
+
+impl Evaluator {
+    /// The evaluator of `problem` on ratio `cft` and gear `gear` (None: the scenario's).
+    /// `metric` None: the problem's objective, or `event-time` when it has none.
+    pub fn new(
+        problem: &Problem,
+        cft: Option<usize>,
+        gear: Option<usize>,
+        metric: Option<Metric>,
+    ) -> Result<Evaluator, KersError> {
+        let plant = problem.plant(cft, gear)?;
+        let mut setup = problem.sim_setup(plant.clone());
+        let opts = problem.sim_options(None);
+        let metric = metric.unwrap_or(if problem.file.objective.is_some() {
+            Metric::Objective
+        } else {
+            Metric::EventTime
+        });
+        let num = |e: crate::sim::integrator::IntegrationError| KersError::Numerical(e.to_string());
+        let baseline = simulate(&setup, &problem.controller, &opts).map_err(num)?;
+        let (goal, limits) = match metric {
+            Metric::Objective => {
+                let (goal, limits) = goal_and_limits(problem)?;
+                (
+                    Some(goal),
+                    resolve_baseline_limits(problem, &limits, &baseline),
+                )
+            }
+            _ => (None, Limits::default()),
+        };
+        if let Some(Goal::MaxRecovery { window_s } | Goal::MaxBoost { window_s }) = goal {
+            // The value is read at the end of the run: run exactly to the window.
+            setup.horizon_s = window_s;
+        }
+        let target_w_f = match goal {
+            Some(Goal::MinTime | Goal::MinDissipation) => limits.target_w_f,
+            Some(_) => None,
+            None => Some(event_end_w_f(&plant)),
+        };
+        if let Some(wt) = target_w_f {
+            let sim_end = event_end_w_f(&plant);
+            if (wt - sim_end).abs() > 1e-9 * sim_end.max(1.0) {
+                return Err(InputError::new(
+                    "target_flywheel_fraction",
+                    format!("{}", wt / plant.wf_max),
+                    format!(
+                        "the simulator ends the KERS event at {} of w_f,max; tune and sweep need the \
+                         target to be that end (set it to null)",
+                        sim_end / plant.wf_max
+                    ),
+                )
+                .into());
+            }
+        }
+        let (minimise, unit, label) = match (metric, goal) {
+            (Metric::Objective, Some(Goal::MinTime)) => (true, "s", "min-time"),
+            (Metric::Objective, Some(Goal::MinDissipation)) => (true, "J", "min-dissipation"),
+            (Metric::Objective, Some(Goal::MaxRecovery { .. })) => (false, "J", "max-recovery"),
+            (Metric::Objective, _) => (false, "km/h", "max-boost"),
+            (Metric::EventTime, _) => (true, "s", "event-time"),
+            (Metric::LockupTime, _) => (true, "s", "lockup-time"),
+            (Metric::SlipLoss, _) => (true, "J", "slip-loss"),
+            (Metric::EnergyExchanged, _) => (false, "J", "energy-exchanged"),
+            (Metric::FinalSpeed, _) => (false, "km/h", "final-speed"),
+        };
+        let mut ev = Evaluator {
+            setup,
+            opts,
+            spec: CostSpec {
+                metric,
+                goal,
+                limits,
+                minimise,
+                unit,
+                label,
+            },
+            scale: 1.0,
+            target_w_f,
+        };
+        let base = ev.summarise(&simulate(&ev.setup, &problem.controller, &ev.opts).map_err(num)?);
+        ev.scale = if base.value.abs() > 0.0 && base.value.is_finite() {
+            base.value.abs()
+        } else {
+            1.0
+        };
+        Ok(ev)
+    }
+
+    pub fn plant(&self) -> &Plant {
+        &self.setup.plant
+    }
+
+    /// Simulates one controller and scores it.
+    pub fn evaluate(&self, controller: &Controller) -> Result<Evaluation, KersError> {
+        let r = simulate(&self.setup, controller, &self.opts)
+            .map_err(|e| KersError::Numerical(format!("{controller}: {e}")))?;
+        Ok(self.summarise(&r))
+    }
+
+    /// The same evaluation on another set-up (robust scenarios), keeping this cost.
+    pub fn evaluate_on(
+        &self,
+        setup: &SimSetup,
+        controller: &Controller,
+    ) -> Result<Evaluation, KersError> {
+        let r = simulate(setup, controller, &self.opts)
+            .map_err(|e| KersError::Numerical(format!("{controller}: {e}")))?;
+        Ok(self.summarise_on(&setup.plant, setup.w_f0, &r))
+    }
+
+    /// One run on `setup` with samples every `record_dt` s (for plots), scored.
+    pub fn run_recorded(
+        &self,
+        setup: &SimSetup,
+        controller: &Controller,
+        record_dt: f64,
+    ) -> Result<(Evaluation, SimResult), KersError> {
+        let opts = SimOptions {
+            record_dt: Some(record_dt),
+            ..self.opts
+        };
+        let r = simulate(setup, controller, &opts)
+            .map_err(|e| KersError::Numerical(format!("{controller}: {e}")))?;
+        Ok((self.summarise_on(&setup.plant, setup.w_f0, &r), r))
+    }
+
+    fn summarise(&self, r: &SimResult) -> Evaluation {
+        self.summarise_on(&self.setup.plant, self.setup.w_f0, r)
+    }
+
+    fn summarise_on(&self, p: &Plant, w_f0: f64, r: &SimResult) -> Evaluation {
+        let reached = match p.direction {
+            Direction::Charge => r.end_reason == EndReason::FullCharge,
+            Direction::Discharge => r.end_reason == EndReason::Discharged,
+        };
+        let exchanged = match p.direction {
+            Direction::Charge => r.flywheel_energy_j - r.flywheel_energy_start_j,
+            Direction::Discharge => r.flywheel_energy_start_j - r.flywheel_energy_j,
+        };
+        let s = &self.spec;
+        let value = match (s.metric, s.goal) {
+            (Metric::Objective, Some(Goal::MinTime)) | (Metric::EventTime, _) => r.end_time_s,
+            (Metric::Objective, Some(Goal::MinDissipation)) | (Metric::SlipLoss, _) => {
+                r.slip_loss_j
+            }
+            (Metric::Objective, Some(Goal::MaxRecovery { .. })) => r.flywheel_energy_j,
+            (Metric::Objective, _) | (Metric::FinalSpeed, _) => r.final_speed_kmh,
+            (Metric::LockupTime, _) => r.lockup_time_s.unwrap_or(r.end_time_s),
+            (Metric::EnergyExchanged, _) => exchanged,
+        };
+        // Relative violations (0 when satisfied).
+        let mut violation = 0.0;
+        let mut add = |rel: f64| {
+            if rel > 0.0 {
+                violation += PENALTY_STEP + rel;
+            }
+        };
+        if let Some(wt) = self.target_w_f {
+            if !reached {
+                let w_end = (2.0 * r.flywheel_energy_j / p.j_f).sqrt();
+                let span = (wt - w_f0).abs().max(1.0);
+                add(((wt - w_end).abs() / span).clamp(1e-6, 1.0));
+            }
+        }
+        let horizon = self.setup.horizon_s;
+        if matches!(s.metric, Metric::LockupTime) && r.lockup_time_s.is_none() {
+            add(1.0);
+        }
+        if let Some(d) = s.limits.lockup_deadline_s {
+            let lock = r.lockup_time_s.unwrap_or(horizon + d);
+            add((lock - d) / d.max(1e-3) - 1e-9);
+        }
+        if let Some(b) = s.limits.clutch_energy_budget_j {
+            add((r.slip_loss_j - b) / b.max(1.0) - 1e-9);
+        }
+        if let Some(fs) = s.limits.smooth_lockup_force_n {
+            if let Some(fl) = r.lockup_force_n {
+                add((fl - fs) / p.f_max);
+            }
+        }
+        let penalty = PENALTY_WEIGHT * violation * self.scale;
+        let cost = if s.minimise {
+            value + penalty
+        } else {
+            value - penalty
+        };
+        Evaluation {
+            end_reason: r.end_reason,
+            reached_target: reached,
+            lockup_time_s: r.lockup_time_s,
+            event_time_s: r.end_time_s,
+            slip_loss_j: r.slip_loss_j,
+            flywheel_energy_j: r.flywheel_energy_j,
+            energy_exchanged_j: exchanged,
+            final_speed_kmh: r.final_speed_kmh,
+            peak_speed_kmh: r.peak_speed_kmh,
+            peak_normal_force_n: r.peak_normal_force_n,
+            lockup_accel_step_m_s2: r.lockup_accel_step_m_s2,
+            value,
+            violation,
+            cost,
+        }
+    }
+
+    /// `cost` as a quantity to minimise.
+    pub fn minimised(&self, e: &Evaluation) -> f64 {
+        if self.spec.minimise {
+            e.cost
+        } else {
+            -e.cost
+        }
+    }
+
+    /// Relative gap of `cost` behind `optimum` (>= 0 when the optimum is better).
+    pub fn gap(&self, cost: f64, optimum: f64) -> f64 {
+        let d = if self.spec.minimise {
+            cost - optimum
+        } else {
+            optimum - cost
+        };
+        d / optimum.abs().max(f64::MIN_POSITIVE)
+    }
+}
+
+/// Where the simulator ends a KERS event: w_f,max on charge, the discharge end speed on
+/// discharge, rad/s.
+fn event_end_w_f(p: &Plant) -> f64 {
+    match p.direction {
+        Direction::Charge => p.wf_max,
+        Direction::Discharge => p.wf_discharge_end,
+    }
+}

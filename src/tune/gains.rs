@@ -1,0 +1,183 @@
+//! Controller families the tuner and the sweeps search over, their gain vectors, bounds
+//! and the maps that keep Nelder–Mead inside the bounds.
+
+use std::fmt;
+use std::str::FromStr;
+
+use serde::Serialize;
+
+use crate::error::InputError;
+use crate::sim::controller::Controller;
+
+/// P, PI or PID with the linear error e = s (MODEL.md §6).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ControllerKind {
+    P,
+    Pi,
+    Pid,
+}
+
+impl ControllerKind {
+    pub fn name(self) -> &'static str {
+        match self {
+            ControllerKind::P => "p",
+            ControllerKind::Pi => "pi",
+            ControllerKind::Pid => "pid",
+        }
+    }
+    pub fn dim(self) -> usize {
+        match self {
+            ControllerKind::P => 1,
+            ControllerKind::Pi => 2,
+            ControllerKind::Pid => 3,
+        }
+    }
+    /// The report's gains as the start: K_p = 50, K_i = 1 (report §7.1.1), and a small
+    /// K_d for the PID.
+    pub fn start(self) -> Vec<f64> {
+        [50.0, 1.0, 0.01][..self.dim()].to_vec()
+    }
+    /// Search bounds, (lower, upper). K_p in N s/rad: 1 N per rad/s of slip up to F_N,max
+    /// at 5 rad/s of slip. K_i in N/rad, K_d in N s²/rad (the slip rate of a charge is
+    /// ~10³ rad/s², so K_d = 10 is a full-scale derivative action).
+    pub fn bounds(self) -> (Vec<f64>, Vec<f64>) {
+        let lo = [1.0, 1e-2, 1e-4];
+        let hi = [2000.0, 2000.0, 10.0];
+        (lo[..self.dim()].to_vec(), hi[..self.dim()].to_vec())
+    }
+    pub fn controller(self, g: &[f64]) -> Controller {
+        match self {
+            ControllerKind::P => Controller::p(g[0]),
+            ControllerKind::Pi => Controller::pi(g[0], g[1]),
+            ControllerKind::Pid => Controller::pid(g[0], g[1], g[2]),
+        }
+    }
+    pub fn gains(self, g: &[f64]) -> Gains {
+        Gains {
+            kp: g[0],
+            ki: g.get(1).copied(),
+            kd: g.get(2).copied(),
+        }
+    }
+}
+
+impl fmt::Display for ControllerKind {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl FromStr for ControllerKind {
+    type Err = InputError;
+    fn from_str(s: &str) -> Result<Self, InputError> {
+        match s.to_ascii_lowercase().as_str() {
+            "p" => Ok(ControllerKind::P),
+            "pi" => Ok(ControllerKind::Pi),
+            "pid" => Ok(ControllerKind::Pid),
+            _ => Err(InputError::new("--controller", s, "one of p, pi, pid")),
+        }
+    }
+}
+
+/// Gains as the JSON shows them, e.g. `{"kp": 61.2, "ki": 0.8}`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Gains {
+    pub kp: f64,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub ki: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub kd: Option<f64>,
+}
+
+impl Gains {
+    pub fn to_vec(self) -> Vec<f64> {
+        let mut v = vec![self.kp];
+        v.extend(self.ki);
+        v.extend(self.kd);
+        v
+    }
+}
+
+impl fmt::Display for Gains {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "kp = {:.4}", self.kp)?;
+        if let Some(ki) = self.ki {
+            write!(f, ", ki = {ki:.4}")?;
+        }
+        if let Some(kd) = self.kd {
+            write!(f, ", kd = {kd:.5}")?;
+        }
+        Ok(())
+    }
+}
+
+/// Unbounded coordinates for Nelder–Mead: g = lo (hi/lo)^σ(x), σ the logistic function.
+/// Every x maps strictly inside the bounds, and equal steps in x are equal factors in g
+/// near the middle of the range (gains matter by ratio, not by difference).
+#[derive(Debug, Clone, PartialEq)]
+pub struct BoundedLog {
+    pub lo: Vec<f64>,
+    pub hi: Vec<f64>,
+}
+
+impl BoundedLog {
+    pub fn to_gains(&self, x: &[f64]) -> Vec<f64> {
+        x.iter()
+            .zip(self.lo.iter().zip(&self.hi))
+            .map(|(&x, (&lo, &hi))| {
+                let s = 1.0 / (1.0 + (-x).exp());
+                (lo * (hi / lo).powf(s)).clamp(lo, hi)
+            })
+            .collect()
+    }
+    pub fn from_gains(&self, g: &[f64]) -> Vec<f64> {
+        g.iter()
+            .zip(self.lo.iter().zip(&self.hi))
+            .map(|(&g, (&lo, &hi))| {
+                let s = ((g / lo).ln() / (hi / lo).ln()).clamp(1e-9, 1.0 - 1e-9);
+                (s / (1.0 - s)).ln()
+            })
+            .collect()
+    }
+}
+
+/// Checks user-given gains against the bounds, naming the field.
+pub fn check_gains(kind: ControllerKind, g: &[f64], field: &str) -> Result<(), InputError> {
+    let (lo, hi) = kind.bounds();
+    for (i, (&v, (&l, &h))) in g.iter().zip(lo.iter().zip(&hi)).enumerate() {
+        if !(v.is_finite() && v >= l && v <= h) {
+            return Err(InputError::new(
+                format!("{field}[{i}]"),
+                format!("{v}"),
+                format!("a gain within [{l}, {h}]"),
+            ));
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn bounded_log_round_trips_and_stays_inside() {
+        let (lo, hi) = ControllerKind::Pid.bounds();
+        let m = BoundedLog {
+            lo: lo.clone(),
+            hi: hi.clone(),
+        };
+        let g = vec![50.0, 1.0, 0.01];
+        let back = m.to_gains(&m.from_gains(&g));
+        for (a, b) in g.iter().zip(&back) {
+            assert!((a - b).abs() < 1e-9 * a, "{a} {b}");
+        }
+        for x in [-1e3, -30.0, 0.0, 30.0, 1e3] {
+            let g = m.to_gains(&[x, x, x]);
+            for i in 0..3 {
+                assert!(g[i] >= lo[i] && g[i] <= hi[i]);
+            }
+        }
+    }
+}

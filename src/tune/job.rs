@@ -1,0 +1,231 @@
+//! `tune` as one job: find the ratio (from the optimum when the problem has one), tune,
+//! and measure the gap to the optimum; with `robust`, tune the worst case over the
+//! scenario set and show how the nominal tuning fares on the same set.
+
+use std::sync::Arc;
+use std::time::Instant;
+
+use rayon::prelude::*;
+use serde::Serialize;
+
+use crate::error::KersError;
+use crate::ocp::solve::{solve_problem, Solution};
+use crate::problem::{Choice, Problem};
+use crate::sim::simulate::SimSetup;
+use crate::tune::cost::{Evaluation, Evaluator, Metric};
+use crate::tune::gains::{ControllerKind, Gains};
+use crate::tune::optimise::{
+    robust_scenarios, tune, Method, RobustScenario, TuneObserver, TuneRun, TuneSettings,
+};
+
+/// The optimum a tuned controller is measured against.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Optimum {
+    pub cft_index: usize,
+    pub gear: usize,
+    pub status: &'static str,
+    pub objective: Option<f64>,
+}
+
+/// One robust scenario with the two tunings' costs on it.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RobustRow {
+    #[serde(flatten)]
+    pub scenario: RobustScenario,
+    pub nominal_tuning_cost: f64,
+    pub robust_tuning_cost: f64,
+}
+
+/// How the nominal and the robust tunings compare over the scenario set.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RobustReport {
+    pub nominal_gains: Gains,
+    pub robust_gains: Gains,
+    /// Worst case over the set.
+    pub nominal_tuning_worst_cost: f64,
+    pub robust_tuning_worst_cost: f64,
+    /// On the nominal scenario.
+    pub nominal_tuning_nominal_cost: f64,
+    pub robust_tuning_nominal_cost: f64,
+    pub scenarios: Vec<RobustRow>,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct TuneTiming {
+    pub wall_time_s: f64,
+    pub optimum_solve_s: f64,
+    pub tune_s: f64,
+}
+
+/// Everything `tune` reports.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct TuneReport {
+    pub problem: String,
+    pub controller: ControllerKind,
+    pub method: Method,
+    pub metric: &'static str,
+    pub unit: &'static str,
+    pub sense: &'static str,
+    pub cft_index: usize,
+    pub tau_k: f64,
+    pub gear: usize,
+    pub robust: bool,
+    pub gains: Gains,
+    pub start_gains: Gains,
+    /// Tuned cost (the worst case when robust), penalties included.
+    pub cost: f64,
+    pub start_cost: f64,
+    pub simulations: usize,
+    pub iterations: u64,
+    pub termination: String,
+    /// The tuned controller on the nominal scenario.
+    pub evaluation: Evaluation,
+    pub optimum: Option<Optimum>,
+    /// The optimum's objective (null when there is none, it did not solve, or the metric
+    /// is not the problem's objective).
+    pub optimum_cost: Option<f64>,
+    /// (tuned − optimum)/|optimum| on the nominal scenario, in the bad direction.
+    pub gap_to_optimum_rel: Option<f64>,
+    pub robust_report: Option<RobustReport>,
+    pub timing: TuneTiming,
+}
+
+/// Options of a tune job.
+#[derive(Debug, Clone)]
+pub struct TuneJob {
+    pub kind: ControllerKind,
+    pub settings: TuneSettings,
+    pub metric: Option<Metric>,
+    pub cft: Option<usize>,
+    pub gear: Option<usize>,
+    pub robust: bool,
+}
+
+/// The optimum on the given (or every) ratio and gear; None without an objective.
+pub fn optimum_for(
+    problem: &Problem,
+    cft: Option<usize>,
+    gear: Option<usize>,
+) -> Result<Option<Solution>, KersError> {
+    if problem.file.objective.is_none() {
+        return Ok(None);
+    }
+    solve_problem(problem, cft.map(Choice::One), gear.map(Choice::One)).map(Some)
+}
+
+pub fn run_tune(
+    problem: &Problem,
+    job: &TuneJob,
+    observer: Arc<dyn TuneObserver>,
+) -> Result<TuneReport, KersError> {
+    let t0 = Instant::now();
+    let metric_is_objective = matches!(job.metric, None | Some(Metric::Objective));
+    let sol = if metric_is_objective {
+        optimum_for(problem, job.cft, job.gear)?
+    } else {
+        None
+    };
+    let optimum_solve_s = t0.elapsed().as_secs_f64();
+    let best = sol.as_ref().and_then(|s| s.best.clone());
+    let cft = job.cft.or(best.as_ref().map(|b| b.cft_index));
+    let gear = job.gear.or(best.as_ref().map(|b| b.gear));
+    let ev = Evaluator::new(problem, cft, gear, job.metric)?;
+    let t1 = Instant::now();
+    let scen = if job.robust {
+        robust_scenarios(problem, &ev)?
+    } else {
+        Vec::new()
+    };
+    let setups: Vec<SimSetup> = scen.iter().map(|s| s.setup.clone()).collect();
+    let run = tune(&ev, job.kind, &setups, &job.settings, observer.clone())?;
+    let robust_report = if job.robust {
+        let nominal = tune(&ev, job.kind, &[], &job.settings, observer)?;
+        Some(robust_comparison(&ev, job.kind, &scen, &nominal, &run)?)
+    } else {
+        None
+    };
+    let tune_s = t1.elapsed().as_secs_f64();
+    let evaluation = ev.evaluate(&job.kind.controller(&run.gain_vector))?;
+    let optimum_cost = best
+        .as_ref()
+        .filter(|b| b.status == "solved")
+        .and_then(|b| b.objective);
+    let gap = optimum_cost.map(|o| ev.gap(evaluation.cost, o));
+    let p = ev.plant();
+    Ok(TuneReport {
+        problem: problem.name().to_string(),
+        controller: job.kind,
+        method: job.settings.method,
+        metric: ev.spec.label,
+        unit: ev.spec.unit,
+        sense: if ev.spec.minimise {
+            "minimise"
+        } else {
+            "maximise"
+        },
+        cft_index: p.cft_index,
+        tau_k: p.tau_k,
+        gear: p.gear,
+        robust: job.robust,
+        gains: run.gains,
+        start_gains: run.start_gains,
+        cost: run.cost,
+        start_cost: run.start_cost,
+        simulations: run.simulations,
+        iterations: run.iterations,
+        termination: run.termination.clone(),
+        evaluation,
+        optimum: best.map(|b| Optimum {
+            cft_index: b.cft_index,
+            gear: b.gear,
+            status: b.status,
+            objective: b.objective,
+        }),
+        optimum_cost,
+        gap_to_optimum_rel: gap,
+        robust_report,
+        timing: TuneTiming {
+            wall_time_s: t0.elapsed().as_secs_f64(),
+            optimum_solve_s,
+            tune_s,
+        },
+    })
+}
+
+fn robust_comparison(
+    ev: &Evaluator,
+    kind: ControllerKind,
+    scen: &[RobustScenario],
+    nominal: &TuneRun,
+    robust: &TuneRun,
+) -> Result<RobustReport, KersError> {
+    let cn = kind.controller(&nominal.gain_vector);
+    let cr = kind.controller(&robust.gain_vector);
+    let rows: Vec<RobustRow> = scen
+        .par_iter()
+        .map(|s| {
+            Ok(RobustRow {
+                scenario: s.clone(),
+                nominal_tuning_cost: ev.evaluate_on(&s.setup, &cn)?.cost,
+                robust_tuning_cost: ev.evaluate_on(&s.setup, &cr)?.cost,
+            })
+        })
+        .collect::<Result<_, KersError>>()?;
+    let worst = |f: fn(&RobustRow) -> f64| {
+        let it = rows.iter().map(f);
+        if ev.spec.minimise {
+            it.fold(f64::NEG_INFINITY, f64::max)
+        } else {
+            it.fold(f64::INFINITY, f64::min)
+        }
+    };
+    Ok(RobustReport {
+        nominal_gains: nominal.gains,
+        robust_gains: robust.gains,
+        nominal_tuning_worst_cost: worst(|r| r.nominal_tuning_cost),
+        robust_tuning_worst_cost: worst(|r| r.robust_tuning_cost),
+        nominal_tuning_nominal_cost: ev.evaluate(&cn)?.cost,
+        robust_tuning_nominal_cost: ev.evaluate(&cr)?.cost,
+        scenarios: rows,
+    })
+}

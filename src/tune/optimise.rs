@@ -1,0 +1,338 @@
+//! Gain tuning with argmin against the simulator: Nelder–Mead in bounded-log
+//! coordinates, or particle swarm on the log-gain box, optionally minimising the worst
+//! case over a set of parameter scenarios.
+//!
+//! The cost function ([`TuneCost`]) is the problem; the argmin solver and `Executor` run
+//! it; progress is reported by an argmin observer that forwards to a [`TuneObserver`],
+//! so the library itself prints nothing.
+
+use std::fmt;
+use std::str::FromStr;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::Arc;
+
+use argmin::core::observers::{Observe, ObserverMode};
+use argmin::core::{CostFunction, Error as ArgminError, Executor, State, KV};
+use argmin::solver::neldermead::NelderMead;
+use argmin::solver::particleswarm::ParticleSwarm;
+use rand_xoshiro::rand_core::SeedableRng;
+use rand_xoshiro::Xoshiro256PlusPlus;
+use rayon::prelude::*;
+use serde::Serialize;
+
+use crate::error::{InputError, KersError};
+use crate::problem::Problem;
+use crate::sim::simulate::SimSetup;
+use crate::tune::cost::{Evaluation, Evaluator};
+use crate::tune::gains::{BoundedLog, ControllerKind, Gains};
+
+/// Cost of a simulation that failed numerically: worse than any real outcome.
+const FAILED_COST: f64 = 1e30;
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Method {
+    NelderMead,
+    Pso,
+}
+
+impl Method {
+    pub fn name(self) -> &'static str {
+        match self {
+            Method::NelderMead => "nelder-mead",
+            Method::Pso => "pso",
+        }
+    }
+}
+
+impl fmt::Display for Method {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl FromStr for Method {
+    type Err = InputError;
+    fn from_str(s: &str) -> Result<Self, InputError> {
+        match s {
+            "nelder-mead" | "nm" => Ok(Method::NelderMead),
+            "pso" => Ok(Method::Pso),
+            _ => Err(InputError::new("--method", s, "nelder-mead or pso")),
+        }
+    }
+}
+
+/// Tuner settings.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TuneSettings {
+    pub method: Method,
+    /// Iteration limit of the argmin solver.
+    pub max_iterations: u64,
+    /// Nelder–Mead: stop when the standard deviation of the simplex costs falls below
+    /// this fraction of the objective's scale.
+    pub rel_tolerance: f64,
+    /// PSO: swarm size and seed (the run is deterministic for a given seed).
+    pub particles: usize,
+    pub seed: u64,
+    /// Start gains (None: the report's, [`ControllerKind::start`]).
+    pub start: Option<Vec<f64>>,
+}
+
+impl Default for TuneSettings {
+    fn default() -> Self {
+        TuneSettings {
+            method: Method::NelderMead,
+            max_iterations: 200,
+            rel_tolerance: 1e-7,
+            particles: 20,
+            seed: 1,
+            start: None,
+        }
+    }
+}
+
+/// Watches a tuning run (progress bars, logs). Called once per solver iteration.
+pub trait TuneObserver: Send + Sync {
+    fn iteration(&self, iteration: u64, best_cost: f64, simulations: usize);
+}
+
+/// An observer that does nothing.
+pub struct Silent;
+impl TuneObserver for Silent {
+    fn iteration(&self, _: u64, _: f64, _: usize) {}
+}
+
+/// One parameter scenario of a robust set.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RobustScenario {
+    /// mu_d (hence k) relative to nominal.
+    pub friction_factor: f64,
+    /// Vehicle mass relative to nominal.
+    pub mass_factor: f64,
+    /// Initial speed relative to nominal.
+    pub speed_factor: f64,
+    #[serde(skip)]
+    pub setup: SimSetup,
+}
+
+/// The robust set: mu_d ± 20 %, mass ± 5 %, initial speed ± 10 %, every combination
+/// (27 scenarios, nominal among them).
+pub fn robust_scenarios(
+    problem: &Problem,
+    ev: &Evaluator,
+) -> Result<Vec<RobustScenario>, KersError> {
+    let mut out = Vec::new();
+    for &fk in &[0.8, 1.0, 1.2] {
+        for &fm in &[0.95, 1.0, 1.05] {
+            for &fv in &[0.9, 1.0, 1.1] {
+                let mut p = problem.clone();
+                p.file.params.clutch.friction_coefficient *= fk;
+                p.file.params.mass_kg *= fm;
+                p.file.scenario.initial_speed_kmh *= fv;
+                p.file.params.validate()?;
+                let plant = p.plant(Some(ev.plant().cft_index), Some(ev.plant().gear))?;
+                let mut setup = p.sim_setup(plant);
+                setup.horizon_s = ev.setup.horizon_s;
+                out.push(RobustScenario {
+                    friction_factor: fk,
+                    mass_factor: fm,
+                    speed_factor: fv,
+                    setup,
+                });
+            }
+        }
+    }
+    Ok(out)
+}
+
+/// The argmin problem: gains (in the solver's coordinates) → minimised cost, the worst
+/// over the scenarios when there are several.
+pub struct TuneCost<'a> {
+    pub ev: &'a Evaluator,
+    pub kind: ControllerKind,
+    /// None: the parameter is the gain vector itself (PSO on log-gains: exp applied).
+    pub map: Option<BoundedLog>,
+    pub scenarios: &'a [SimSetup],
+    pub simulations: Arc<AtomicUsize>,
+}
+
+impl TuneCost<'_> {
+    pub fn gains_of(&self, x: &[f64]) -> Vec<f64> {
+        match &self.map {
+            Some(m) => m.to_gains(x),
+            None => x.iter().map(|v| v.exp()).collect(),
+        }
+    }
+
+    /// Minimised cost of a gain vector (worst case over the scenarios).
+    pub fn of_gains(&self, g: &[f64]) -> f64 {
+        let c = self.kind.controller(g);
+        let score = |r: Result<Evaluation, KersError>| match r {
+            Ok(e) => self.ev.minimised(&e),
+            Err(_) => FAILED_COST,
+        };
+        let worst = if self.scenarios.is_empty() {
+            self.simulations.fetch_add(1, Ordering::Relaxed);
+            score(self.ev.evaluate(&c))
+        } else {
+            self.simulations
+                .fetch_add(self.scenarios.len(), Ordering::Relaxed);
+            self.scenarios
+                .par_iter()
+                .map(|s| score(self.ev.evaluate_on(s, &c)))
+                .collect::<Vec<f64>>()
+                .into_iter()
+                .fold(f64::NEG_INFINITY, f64::max)
+        };
+        if worst.is_finite() {
+            worst
+        } else {
+            FAILED_COST
+        }
+    }
+}
+
+impl CostFunction for TuneCost<'_> {
+    type Param = Vec<f64>;
+    type Output = f64;
+    fn cost(&self, x: &Vec<f64>) -> Result<f64, ArgminError> {
+        Ok(self.of_gains(&self.gains_of(x)))
+    }
+}
+
+struct Forward {
+    obs: Arc<dyn TuneObserver>,
+    sims: Arc<AtomicUsize>,
+    sign: f64,
+}
+
+impl<I: State<Float = f64>> Observe<I> for Forward {
+    fn observe_iter(&mut self, state: &I, _kv: &KV) -> Result<(), ArgminError> {
+        self.obs.iteration(
+            state.get_iter(),
+            self.sign * state.get_best_cost(),
+            self.sims.load(Ordering::Relaxed),
+        );
+        Ok(())
+    }
+}
+
+/// What a tuning run found.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct TuneRun {
+    pub gains: Gains,
+    pub start_gains: Gains,
+    /// The cost in the objective's unit and sense (worst case when robust).
+    pub cost: f64,
+    pub start_cost: f64,
+    pub simulations: usize,
+    pub iterations: u64,
+    /// argmin's termination status.
+    pub termination: String,
+    #[serde(skip)]
+    pub gain_vector: Vec<f64>,
+}
+
+fn num(e: ArgminError) -> KersError {
+    KersError::Numerical(format!("argmin: {e}"))
+}
+
+/// Tunes `kind` on the evaluator (and, when `scenarios` is not empty, the worst case over
+/// them).
+pub fn tune(
+    ev: &Evaluator,
+    kind: ControllerKind,
+    scenarios: &[SimSetup],
+    settings: &TuneSettings,
+    observer: Arc<dyn TuneObserver>,
+) -> Result<TuneRun, KersError> {
+    let (lo, hi) = kind.bounds();
+    let start = settings.start.clone().unwrap_or_else(|| kind.start());
+    crate::tune::gains::check_gains(kind, &start, "start gains")?;
+    let sims = Arc::new(AtomicUsize::new(0));
+    let sign = if ev.spec.minimise { 1.0 } else { -1.0 };
+    let forward = Forward {
+        obs: observer,
+        sims: sims.clone(),
+        sign,
+    };
+    let mut problem = TuneCost {
+        ev,
+        kind,
+        map: None,
+        scenarios,
+        simulations: sims.clone(),
+    };
+    let start_cost = problem.of_gains(&start);
+    let (best, best_cost, iterations, termination) = match settings.method {
+        Method::NelderMead => {
+            let map = BoundedLog { lo, hi };
+            let x0 = map.from_gains(&start);
+            // Initial simplex: the start and one step of 0.5 along each axis (about a
+            // factor 3 in the gain in the middle of the range).
+            let mut simplex = vec![x0.clone()];
+            for i in 0..x0.len() {
+                let mut v = x0.clone();
+                v[i] += 0.5;
+                simplex.push(v);
+            }
+            problem.map = Some(map.clone());
+            let solver = NelderMead::new(simplex)
+                .with_sd_tolerance(settings.rel_tolerance * ev.scale)
+                .map_err(num)?;
+            let res = Executor::new(problem, solver)
+                .configure(|s| s.max_iters(settings.max_iterations))
+                .add_observer(forward, ObserverMode::Always)
+                .run()
+                .map_err(num)?;
+            let st = res.state();
+            let x = st.get_best_param().cloned().unwrap_or(x0);
+            (
+                map.to_gains(&x),
+                st.get_best_cost(),
+                st.get_iter(),
+                st.get_termination_status().to_string(),
+            )
+        }
+        Method::Pso => {
+            let bounds = (
+                lo.iter().map(|v| v.ln()).collect::<Vec<f64>>(),
+                hi.iter().map(|v| v.ln()).collect::<Vec<f64>>(),
+            );
+            let solver = ParticleSwarm::new(bounds, settings.particles.max(2))
+                .with_rng_generator(Xoshiro256PlusPlus::seed_from_u64(settings.seed));
+            let res = Executor::new(problem, solver)
+                .configure(|s| s.max_iters(settings.max_iterations))
+                .add_observer(forward, ObserverMode::Always)
+                .run()
+                .map_err(num)?;
+            let st = res.state();
+            let (x, c) = st
+                .get_best_param()
+                .map(|p| (p.position.clone(), p.cost))
+                .unwrap_or_else(|| (start.iter().map(|v| v.ln()).collect(), f64::INFINITY));
+            (
+                x.iter().map(|v| v.exp()).collect(),
+                c,
+                st.get_iter(),
+                st.get_termination_status().to_string(),
+            )
+        }
+    };
+    // The swarm does not contain the start: keep the start if nothing beat it.
+    let (best, best_cost) = if best_cost <= start_cost {
+        (best, best_cost)
+    } else {
+        (start.clone(), start_cost)
+    };
+    Ok(TuneRun {
+        gains: kind.gains(&best),
+        start_gains: kind.gains(&start),
+        cost: sign * best_cost,
+        start_cost: sign * start_cost,
+        simulations: sims.load(Ordering::Relaxed),
+        iterations,
+        termination,
+        gain_vector: best,
+    })
+}

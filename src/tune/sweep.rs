@@ -1,0 +1,273 @@
+//! Parallel gain sweeps: a grid over K_p (and K_i, K_d), every point one simulation,
+//! evaluated with rayon. The result does not depend on the number of threads: each point
+//! is computed alone and the rows are kept in grid order.
+
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::error::{InputError, KersError};
+use crate::tune::cost::{Evaluation, Evaluator};
+use crate::tune::gains::ControllerKind;
+
+/// Largest grid one sweep accepts (a typo such as `1:100:1e9` must not run for days).
+pub const MAX_POINTS: usize = 10_000_000;
+
+/// Values `A:B:N` (N evenly spaced from A to B) or `A:B:N:log` (geometric).
+pub fn parse_range(field: &str, s: &str) -> Result<Vec<f64>, InputError> {
+    let allowed =
+        "A:B:N with 0 <= A <= B, N >= 1 points (N = 1 needs A = B), or A:B:N:log with A > 0";
+    let bad = |why: &str| InputError::new(field, s, format!("{allowed}; {why}"));
+    let parts: Vec<&str> = s.split(':').collect();
+    if parts.len() != 3 && !(parts.len() == 4 && parts[3] == "log") {
+        return Err(bad("expected three fields separated by ':'"));
+    }
+    let a: f64 = parts[0]
+        .trim()
+        .parse()
+        .map_err(|_| bad("A is not a number"))?;
+    let b: f64 = parts[1]
+        .trim()
+        .parse()
+        .map_err(|_| bad("B is not a number"))?;
+    let n: usize = parts[2]
+        .trim()
+        .parse()
+        .map_err(|_| bad("N is not a whole number"))?;
+    let log = parts.len() == 4;
+    if !(a.is_finite() && b.is_finite()) {
+        return Err(bad("A and B must be finite"));
+    }
+    if a < 0.0 || b < 0.0 {
+        return Err(bad("gains are >= 0"));
+    }
+    if b < a {
+        return Err(bad("B is below A"));
+    }
+    if n == 0 {
+        return Err(bad("N must be at least 1"));
+    }
+    if n == 1 && a != b {
+        return Err(bad("one point needs A = B"));
+    }
+    if n > MAX_POINTS {
+        return Err(bad("too many points"));
+    }
+    if log && a <= 0.0 {
+        return Err(bad("a log range needs A > 0"));
+    }
+    Ok((0..n)
+        .map(|i| {
+            if n == 1 {
+                return a;
+            }
+            let w = i as f64 / (n - 1) as f64;
+            if log {
+                a * (b / a).powf(w)
+            } else {
+                a + w * (b - a)
+            }
+        })
+        .collect())
+}
+
+/// One grid point and its simulation summary (a CSV row).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SweepRow {
+    pub index: usize,
+    pub kp: f64,
+    pub ki: Option<f64>,
+    pub kd: Option<f64>,
+    pub end_reason: String,
+    pub reached_target: bool,
+    pub lockup_time_s: Option<f64>,
+    pub event_time_s: f64,
+    pub slip_loss_j: f64,
+    pub flywheel_energy_j: f64,
+    pub energy_exchanged_j: f64,
+    pub final_speed_kmh: f64,
+    pub peak_speed_kmh: f64,
+    pub peak_normal_force_n: f64,
+    pub lockup_accel_step_m_s2: Option<f64>,
+    /// The metric's raw value.
+    pub value: f64,
+    pub violation: f64,
+    /// The value with constraint penalties (what `best` ranks).
+    pub cost: f64,
+}
+
+impl SweepRow {
+    pub fn new(index: usize, g: &[f64], e: &Evaluation) -> Self {
+        SweepRow {
+            index,
+            kp: g[0],
+            ki: g.get(1).copied(),
+            kd: g.get(2).copied(),
+            end_reason: e.end_reason.name().to_string(),
+            reached_target: e.reached_target,
+            lockup_time_s: e.lockup_time_s,
+            event_time_s: e.event_time_s,
+            slip_loss_j: e.slip_loss_j,
+            flywheel_energy_j: e.flywheel_energy_j,
+            energy_exchanged_j: e.energy_exchanged_j,
+            final_speed_kmh: e.final_speed_kmh,
+            peak_speed_kmh: e.peak_speed_kmh,
+            peak_normal_force_n: e.peak_normal_force_n,
+            lockup_accel_step_m_s2: e.lockup_accel_step_m_s2,
+            value: e.value,
+            violation: e.violation,
+            cost: e.cost,
+        }
+    }
+    pub fn gains(&self) -> Vec<f64> {
+        let mut g = vec![self.kp];
+        g.extend(self.ki);
+        g.extend(self.kd);
+        g
+    }
+}
+
+/// The grid: one axis per gain of the controller family, K_p outermost.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Grid {
+    pub kind: ControllerKind,
+    pub axes: Vec<Vec<f64>>,
+}
+
+impl Grid {
+    pub fn len(&self) -> usize {
+        self.axes.iter().map(Vec::len).product()
+    }
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+    /// The gains of point `i` (K_p outermost, the last gain fastest).
+    pub fn point(&self, mut i: usize) -> Vec<f64> {
+        let mut g = vec![0.0; self.axes.len()];
+        for (k, axis) in self.axes.iter().enumerate().rev() {
+            g[k] = axis[i % axis.len()];
+            i /= axis.len();
+        }
+        g
+    }
+    /// The axes that vary (more than one value), for plots.
+    pub fn varying(&self) -> Vec<usize> {
+        (0..self.axes.len())
+            .filter(|&k| self.axes[k].len() > 1)
+            .collect()
+    }
+}
+
+/// A deterministic partition of a grid: shard `k` of `n` (1-based) takes a contiguous
+/// block of indices, so that concatenating the shards in order gives the whole.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub struct Shard {
+    pub k: usize,
+    pub n: usize,
+}
+
+impl Shard {
+    pub fn parse(s: &str) -> Result<Shard, InputError> {
+        let bad = || InputError::new("--shard", s, "K/N with 1 <= K <= N, e.g. 3/8");
+        let (k, n) = s.split_once('/').ok_or_else(bad)?;
+        let k: usize = k.trim().parse().map_err(|_| bad())?;
+        let n: usize = n.trim().parse().map_err(|_| bad())?;
+        if n == 0 || k == 0 || k > n {
+            return Err(bad());
+        }
+        Ok(Shard { k, n })
+    }
+    pub fn range(self, len: usize) -> std::ops::Range<usize> {
+        let a = (self.k - 1) * len / self.n;
+        let b = self.k * len / self.n;
+        a..b
+    }
+}
+
+/// Watches a sweep (a progress bar). Called from worker threads.
+pub trait SweepObserver: Sync {
+    fn point_done(&self);
+}
+
+impl SweepObserver for () {
+    fn point_done(&self) {}
+}
+
+/// Evaluates the grid (or one shard of it) in parallel; rows in index order.
+pub fn sweep(
+    ev: &Evaluator,
+    grid: &Grid,
+    shard: Option<Shard>,
+    observer: &dyn SweepObserver,
+) -> Result<Vec<SweepRow>, KersError> {
+    let range = shard.map_or(0..grid.len(), |s| s.range(grid.len()));
+    range
+        .into_par_iter()
+        .map(|i| {
+            let g = grid.point(i);
+            let e = ev.evaluate(&grid.kind.controller(&g))?;
+            observer.point_done();
+            Ok(SweepRow::new(i, &g, &e))
+        })
+        .collect()
+}
+
+/// The best row: lowest penalised cost in the metric's sense, ties to the lower index.
+pub fn best(rows: &[SweepRow], minimise: bool) -> Option<&SweepRow> {
+    let key = |r: &SweepRow| if minimise { r.cost } else { -r.cost };
+    rows.iter()
+        .min_by(|a, b| key(a).total_cmp(&key(b)).then(a.index.cmp(&b.index)))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ranges_parse_and_reject() {
+        assert_eq!(
+            parse_range("--kp", "1:5:5").unwrap(),
+            vec![1.0, 2.0, 3.0, 4.0, 5.0]
+        );
+        let g = parse_range("--kp", "1:100:3:log").unwrap();
+        assert!((g[1] - 10.0).abs() < 1e-12);
+        for bad in [
+            "5:1:3",
+            "5:1:0",
+            "1:5:0",
+            "-1:5:3",
+            "1:5",
+            "a:5:3",
+            "1:5:2.5",
+            "0:5:3:log",
+            "1:5:1",
+        ] {
+            assert!(parse_range("--kp", bad).is_err(), "{bad}");
+        }
+    }
+
+    #[test]
+    fn shards_partition_the_grid() {
+        for len in [0, 1, 7, 100] {
+            for n in 1..6 {
+                let mut all = Vec::new();
+                for k in 1..=n {
+                    all.extend(Shard { k, n }.range(len));
+                }
+                assert_eq!(all, (0..len).collect::<Vec<_>>());
+            }
+        }
+        assert!(Shard::parse("0/3").is_err() && Shard::parse("4/3").is_err());
+    }
+
+    #[test]
+    fn grid_points_run_kp_outermost() {
+        let g = Grid {
+            kind: ControllerKind::Pi,
+            axes: vec![vec![1.0, 2.0], vec![10.0, 20.0, 30.0]],
+        };
+        assert_eq!(g.len(), 6);
+        assert_eq!(g.point(0), vec![1.0, 10.0]);
+        assert_eq!(g.point(2), vec![1.0, 30.0]);
+        assert_eq!(g.point(3), vec![2.0, 10.0]);
+    }
+}

@@ -64,6 +64,10 @@ pub struct LinePlot {
     pub vlines: Vec<(f64, String)>,
     /// Horizontal lines: (y, label).
     pub hlines: Vec<(f64, String)>,
+    /// Text next to a point: (x, y, label), for labelling markers without a legend.
+    pub annotations: Vec<(f64, f64, String)>,
+    /// Put the legend at the lower left instead of the upper right.
+    pub legend_lower_left: bool,
 }
 
 fn range_of(values: impl Iterator<Item = f64>) -> (f64, f64) {
@@ -184,13 +188,26 @@ impl LinePlot {
                     });
                 }
             }
+            for (x, y, label) in &self.annotations {
+                chart
+                    .draw_series(std::iter::once(Text::new(
+                        label.clone(),
+                        (*x + (x1 - x0) * 0.006, *y + (y1 - y0) * 0.012),
+                        ("sans-serif", 12).into_font().color(&BLACK),
+                    )))
+                    .map_err(err)?;
+            }
             if self.series.iter().any(|s| !s.name.is_empty()) {
                 chart
                     .configure_series_labels()
                     .background_style(WHITE.mix(0.85))
                     .border_style(BLACK.mix(0.3))
                     .label_font(("sans-serif", 14))
-                    .position(SeriesLabelPosition::UpperRight)
+                    .position(if self.legend_lower_left {
+                        SeriesLabelPosition::LowerLeft
+                    } else {
+                        SeriesLabelPosition::UpperRight
+                    })
                     .draw()
                     .map_err(err)?;
             }
@@ -309,7 +326,7 @@ pub struct Heatmap {
 /// Fractional index of `v` on a sorted axis (linear between grid values), for markers.
 fn index_on(axis: &[f64], v: f64) -> f64 {
     if axis.len() < 2 {
-        return 0.5;
+        return 0.0;
     }
     let i = axis.partition_point(|&a| a < v).clamp(1, axis.len() - 1);
     let (a, b) = (axis[i - 1], axis[i]);
@@ -318,7 +335,7 @@ fn index_on(axis: &[f64], v: f64) -> f64 {
     } else {
         0.0
     };
-    (i - 1) as f64 + w + 0.5
+    (i - 1) as f64 + w
 }
 
 impl Heatmap {
@@ -336,17 +353,20 @@ impl Heatmap {
                 .margin(12)
                 .x_label_area_size(48)
                 .y_label_area_size(78)
-                .build_cartesian_2d(0f64..nx as f64, 0f64..ny as f64)
+                .build_cartesian_2d(-0.5f64..nx as f64 - 0.5, -0.5f64..ny as f64 - 0.5)
                 .map_err(err)?;
             let xv = self.x_values.clone();
             let yv = self.y_values.clone();
             let tick = |axis: &Vec<f64>, x: f64| {
-                let i = (x - 0.5).round();
-                if (x - 0.5 - i).abs() < 1e-6 && i >= 0.0 && (i as usize) < axis.len() {
-                    format!("{:.4}", axis[i as usize])
-                        .trim_end_matches('0')
-                        .trim_end_matches('.')
-                        .to_string()
+                let i = x.round();
+                if (x - i).abs() < 1e-6 && i >= 0.0 && (i as usize) < axis.len() {
+                    let v = axis[i as usize];
+                    match v.abs() {
+                        a if a >= 100.0 => format!("{v:.0}"),
+                        a if a >= 10.0 => format!("{v:.1}"),
+                        a if a >= 1.0 => format!("{v:.2}"),
+                        _ => format!("{v:.3}"),
+                    }
                 } else {
                     String::new()
                 }
@@ -354,8 +374,8 @@ impl Heatmap {
             chart
                 .configure_mesh()
                 .disable_mesh()
-                .x_labels(nx.min(10) * 2 + 1)
-                .y_labels(ny.min(10) * 2 + 1)
+                .x_labels(nx.min(8))
+                .y_labels(ny.min(8))
                 .x_label_formatter(&|x: &f64| tick(&xv, *x))
                 .y_label_formatter(&|y: &f64| tick(&yv, *y))
                 .x_desc(&self.x_label)
@@ -374,7 +394,10 @@ impl Heatmap {
                 .draw_series(self.z.iter().enumerate().flat_map(|(iy, row)| {
                     row.iter().enumerate().map(move |(ix, v)| {
                         Rectangle::new(
-                            [(ix as f64, iy as f64), (ix as f64 + 1.0, iy as f64 + 1.0)],
+                            [
+                                (ix as f64 - 0.5, iy as f64 - 0.5),
+                                (ix as f64 + 0.5, iy as f64 + 0.5),
+                            ],
                             cell(*v).filled(),
                         )
                     })
@@ -389,7 +412,7 @@ impl Heatmap {
                 chart
                     .draw_series(std::iter::once(Text::new(
                         label.clone(),
-                        (p.0 + 0.3, p.1 + 0.3),
+                        (p.0 + 0.8, p.1 + 0.8),
                         ("sans-serif", 15).into_font().color(&c),
                     )))
                     .map_err(err)?;

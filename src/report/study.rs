@@ -14,6 +14,23 @@ fn opt_num(v: Option<f64>, digits: usize) -> String {
     v.map_or("–".into(), |v| format!("{v:.digits$}"))
 }
 
+/// A controller spec with its gains to 4 significant digits (the JSON keeps them all).
+fn pretty_spec(spec: &str) -> String {
+    match spec.split_once(':') {
+        Some((kind, args)) if kind != "OCP (solved)" => {
+            let nums: Vec<String> = args
+                .split(',')
+                .map(|a| match a.parse::<f64>() {
+                    Ok(v) => format!("{}", format!("{v:.4e}").parse::<f64>().unwrap_or(v)),
+                    Err(_) => a.to_string(),
+                })
+                .collect();
+            format!("{kind}:{}", nums.join(","))
+        }
+        _ => spec.to_string(),
+    }
+}
+
 /// The comparison as a Markdown table.
 pub fn compare_table(c: &Comparison) -> String {
     let mut s = format!(
@@ -28,7 +45,7 @@ pub fn compare_table(c: &Comparison) -> String {
         s.push_str(&format!(
             "| {} | {} | {} | {} | {:.2} | {:.2} | {:.0} | {} | {:.6}{} | {} |\n",
             r.name,
-            r.controller,
+            pretty_spec(&r.controller),
             opt_num(r.lockup_time_s, 4),
             opt_num(r.time_to_target_s, 4),
             r.slip_loss_j / 1e3,
@@ -171,16 +188,27 @@ pub fn write_pareto(out: &OutDir, f: &Front) -> Result<Vec<PathBuf>, KersError> 
         0,
     ));
     p.series.push(Series::line("", front, 0).markers());
-    for (i, c) in f.controllers.iter().enumerate() {
+    let (mut base, mut tuned) = (Vec::new(), Vec::new());
+    for c in &f.controllers {
         if let (Some(t), true) = (c.lockup_time_s, c.reached_target) {
+            let pt = (t, c.slip_loss_j / 1e3);
             let label = match c.above_front_rel {
-                Some(a) => format!("{} (+{:.1} %)", c.name, 100.0 * a),
+                Some(a) => format!("{} {:+.1} %", c.name, 100.0 * a),
                 None => c.name.clone(),
             };
-            p.series
-                .push(Series::line(label, vec![(t, c.slip_loss_j / 1e3)], i + 1).markers());
+            p.annotations.push((pt.0, pt.1, label));
+            if c.name.starts_with("tuned") {
+                tuned.push(pt);
+            } else {
+                base.push(pt);
+            }
         }
     }
+    p.series
+        .push(Series::line("report baselines (percent above the front)", base, 1).markers());
+    p.series
+        .push(Series::line("tuned P and PI", tuned, 2).markers());
+    p.legend_lower_left = true;
     p.vlines
         .push((f.fastest_lockup_s, "fastest lock-up (F_N,max)".into()));
     files.push(out.write("pareto.svg", p.to_svg()?.as_bytes())?);

@@ -167,7 +167,7 @@ pub fn compare(
         });
     }
     if let Some(o) = opt_value {
-        for run in &mut runs {
+        for run in runs.iter_mut().filter(|r| r.row.feasible) {
             run.row.gap_to_optimum_rel = Some(ev.gap(run.row.objective, o));
         }
     }

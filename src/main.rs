@@ -334,6 +334,22 @@ Writes results/report-seed/.")]
         #[arg(long)]
         out: Option<PathBuf>,
     },
+    /// Join the outputs of `sweep --shard K/N` runs into the whole sweep.
+    #[command(after_help = "Examples:
+  for k in 1 2 3 4; do kers-opt sweep charge --controller p --kp 5:200:1000 --shard $k/4 --out part$k; done
+  kers-opt merge whole part1 part2 part3 part4
+
+The merged sweep.csv is byte-identical to the one a single run of the whole grid writes;
+sweep.json too, apart from its timing section. Every grid point must appear exactly once.")]
+    Merge {
+        /// Output folder for the merged sweep.
+        out: PathBuf,
+        /// The shard folders (each with sweep.csv and sweep.json).
+        #[arg(required = true)]
+        shards: Vec<PathBuf>,
+        #[arg(long)]
+        json: bool,
+    },
     /// List the built-in problems.
     Problems,
 }
@@ -477,6 +493,7 @@ fn run(cli: Cli) -> Result<ExitCode, KersError> {
         Command::Report { which, out } => match which {
             ReportArg::Seed => study::cmd_report_seed(out),
         },
+        Command::Merge { out, shards, json } => tuning::cmd_merge(out, &shards, json),
         Command::Problems => {
             for (name, desc, _) in problem::BUILTIN {
                 println!("{name:<28} {desc}");

@@ -421,3 +421,49 @@ fn compare_dominance_on_every_problem() {
         }
     }
 }
+
+#[test]
+fn merged_shards_equal_the_whole_sweep() {
+    let base = common::temp_dir("shards");
+    let dir = |n: &str| base.join(n).to_str().unwrap().to_string();
+    let grid = ["--kp", "5:200:9", "--ki", "0.1:10:4:log"];
+    let sweep_to = |out: &str, shard: Option<&str>| {
+        let mut a = vec![
+            "sweep",
+            "charge",
+            "--controller",
+            "pi",
+            "--quiet",
+            "--out",
+            out,
+        ];
+        a.extend(grid);
+        if let Some(s) = shard {
+            a.extend(["--shard", s]);
+        }
+        let o = kers(&a, &[]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    };
+    for k in 1..=4 {
+        sweep_to(&dir(&format!("part{k}")), Some(&format!("{k}/4")));
+    }
+    sweep_to(&dir("single"), None);
+    let parts: Vec<String> = (1..=4).map(|k| dir(&format!("part{k}"))).collect();
+    let mut a = vec!["merge".to_string(), dir("whole")];
+    a.extend(parts.iter().cloned());
+    let a: Vec<&str> = a.iter().map(String::as_str).collect();
+    assert!(kers(&a, &[]).status.success());
+    let read = |d: &str, f: &str| std::fs::read(base.join(d).join(f)).unwrap();
+    assert_eq!(read("whole", "sweep.csv"), read("single", "sweep.csv"));
+    let strip = |d: &str| {
+        let mut v: serde_json::Value = serde_json::from_slice(&read(d, "sweep.json")).unwrap();
+        v.as_object_mut().unwrap().remove("timing");
+        v
+    };
+    assert_eq!(strip("whole"), strip("single"));
+    // A missing shard is an error naming the missing point, not a short file.
+    let o = kers(&["merge", &dir("broken"), &parts[0], &parts[2]], &[]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("missing"));
+    assert!(!base.join("broken").exists());
+}

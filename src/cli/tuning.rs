@@ -284,3 +284,84 @@ pub fn cmd_sweep(a: SweepArgs) -> Result<ExitCode, KersError> {
     }
     Ok(ExitCode::SUCCESS)
 }
+
+/// `merge OUT SHARD...`: joins the `sweep.csv`/`sweep.json` of shard folders.
+pub fn cmd_merge(out: PathBuf, shards: &[PathBuf], json: bool) -> Result<ExitCode, KersError> {
+    use kers_opt::tune::sweep::{merge_rows, SweepRow};
+    if shards.is_empty() {
+        return Err(kers_opt::InputError::new("SHARD", "none", "one or more shard folders").into());
+    }
+    let io = |p: &std::path::Path, e: String| KersError::Parse(format!("{}: {e}", p.display()));
+    let mut parts = Vec::new();
+    let mut head: Option<serde_json::Value> = None;
+    let mut wall = 0.0;
+    for d in shards {
+        let csv_path = d.join("sweep.csv");
+        let mut rd = csv::Reader::from_path(&csv_path).map_err(|e| io(&csv_path, e.to_string()))?;
+        let rows: Vec<SweepRow> = rd
+            .deserialize()
+            .collect::<Result<_, _>>()
+            .map_err(|e| io(&csv_path, e.to_string()))?;
+        parts.push(rows);
+        let jp = d.join("sweep.json");
+        let text = std::fs::read_to_string(&jp).map_err(|e| io(&jp, e.to_string()))?;
+        let v: serde_json::Value =
+            serde_json::from_str(&text).map_err(|e| io(&jp, e.to_string()))?;
+        wall += v["timing"]["wall_time_s"].as_f64().unwrap_or(0.0);
+        let key = |v: &serde_json::Value| {
+            [
+                "problem",
+                "controller",
+                "metric",
+                "cft_index",
+                "gear",
+                "axes",
+                "baseline",
+            ]
+            .map(|k| v[k].clone())
+        };
+        match &head {
+            None => head = Some(v),
+            Some(h) if key(h) != key(&v) => {
+                return Err(kers_opt::InputError::new(
+                    "SHARD",
+                    d.display().to_string(),
+                    "shards of one sweep (same problem, controller, metric, ratio and grid)",
+                )
+                .into())
+            }
+            _ => {}
+        }
+    }
+    let rows = merge_rows(parts)?;
+    let mut summary = head.unwrap_or_default();
+    let minimise = summary["sense"] == "minimise";
+    let best = sweep::best(&rows, minimise).map(|b| {
+        let mut g = serde_json::json!({ "kp": b.kp });
+        if let Some(ki) = b.ki {
+            g["ki"] = ki.into();
+        }
+        if let Some(kd) = b.kd {
+            g["kd"] = kd.into();
+        }
+        serde_json::json!({ "index": b.index, "gains": g, "value": b.value, "cost": b.cost })
+    });
+    summary["points"] = rows.len().into();
+    summary["shard"] = serde_json::Value::Null;
+    summary["best"] = best.unwrap_or(serde_json::Value::Null);
+    summary["timing"]["wall_time_s"] = wall.into();
+    let out = OutDir::create(out)?;
+    out.write_csv("sweep.csv", &rows)?;
+    out.write_json("sweep.json", &summary)?;
+    if json {
+        print!("{}", report::to_json(&summary)?);
+    } else {
+        println!(
+            "merged {} shards, {} points; wrote {}",
+            shards.len(),
+            rows.len(),
+            out.path.display()
+        );
+    }
+    Ok(ExitCode::SUCCESS)
+}

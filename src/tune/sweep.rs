@@ -211,6 +211,31 @@ pub fn sweep(
         .collect()
 }
 
+/// Joins shard outputs into the whole grid: rows sorted by index, which must then run
+/// 0, 1, ..., n−1 with no gap and no repeat (the shards of one sweep, all of them).
+pub fn merge_rows(parts: Vec<Vec<SweepRow>>) -> Result<Vec<SweepRow>, InputError> {
+    let mut rows: Vec<SweepRow> = parts.into_iter().flatten().collect();
+    rows.sort_by_key(|r| r.index);
+    for (i, r) in rows.iter().enumerate() {
+        if r.index != i {
+            let what = if r.index < i {
+                "appears twice"
+            } else {
+                "is missing"
+            };
+            return Err(InputError::new(
+                "merge",
+                format!("grid point {}", r.index.min(i)),
+                format!(
+                    "every point of the grid exactly once: point {} {what}",
+                    r.index.min(i)
+                ),
+            ));
+        }
+    }
+    Ok(rows)
+}
+
 /// The best row: lowest penalised cost in the metric's sense, ties to the lower index.
 pub fn best(rows: &[SweepRow], minimise: bool) -> Option<&SweepRow> {
     let key = |r: &SweepRow| if minimise { r.cost } else { -r.cost };

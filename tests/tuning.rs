@@ -467,3 +467,32 @@ fn merged_shards_equal_the_whole_sweep() {
     assert!(String::from_utf8_lossy(&o.stderr).contains("missing"));
     assert!(!base.join("broken").exists());
 }
+
+#[test]
+fn robust_tuning_reports_both_tunings_on_the_set() {
+    let out = common::temp_dir("robust");
+    let o = kers(
+        &[
+            "tune",
+            "charge",
+            "--controller",
+            "pi",
+            "--robust",
+            "--json",
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        &[],
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let rr = &v["robust_report"];
+    assert_eq!(rr["scenarios"].as_array().unwrap().len(), 27);
+    // The robust tuning minimises the worst case: no worse there than the nominal one,
+    // which in turn is no worse on the nominal scenario.
+    let w = |k: &str| rr[k].as_f64().unwrap();
+    assert!(w("robust_tuning_worst_cost") <= w("nominal_tuning_worst_cost") * (1.0 + 1e-9));
+    assert!(w("nominal_tuning_nominal_cost") <= w("robust_tuning_nominal_cost") * (1.0 + 1e-9));
+    assert_eq!(v["cost"].as_f64().unwrap(), w("robust_tuning_worst_cost"));
+    assert!(out.join("robust.csv").exists() && out.join("tune.json").exists());
+}

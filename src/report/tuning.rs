@@ -14,11 +14,40 @@ use crate::tune::sweep::{Grid, Shard, SweepRow};
 
 /// Writes `tune.json` (and `robust.csv` for a robust run).
 pub fn write_tune(out: &OutDir, r: &TuneReport) -> Result<Vec<PathBuf>, KersError> {
-    let mut files = vec![out.write_json("tune.json", r)?];
-    if let Some(rr) = &r.robust_report {
-        files.push(out.write_csv("robust.csv", &rr.scenarios)?);
+    // The CSV first: if it fails, nothing is written.
+    let robust = match &r.robust_report {
+        Some(rr) => {
+            let rows: Vec<RobustCsvRow> = rr
+                .scenarios
+                .iter()
+                .map(|s| RobustCsvRow {
+                    friction_factor: s.scenario.friction_factor,
+                    mass_factor: s.scenario.mass_factor,
+                    speed_factor: s.scenario.speed_factor,
+                    nominal_tuning_cost: s.nominal_tuning_cost,
+                    robust_tuning_cost: s.robust_tuning_cost,
+                })
+                .collect();
+            Some(crate::report::to_csv(&rows)?)
+        }
+        None => None,
+    };
+    let mut files = Vec::new();
+    if let Some(bytes) = robust {
+        files.push(out.write("robust.csv", &bytes)?);
     }
+    files.push(out.write_json("tune.json", r)?);
     Ok(files)
+}
+
+/// One robust scenario as a CSV row.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+struct RobustCsvRow {
+    friction_factor: f64,
+    mass_factor: f64,
+    speed_factor: f64,
+    nominal_tuning_cost: f64,
+    robust_tuning_cost: f64,
 }
 
 /// The one-line answer: "tuned pi: 1.31 s, optimum 1.12 s, +17 %".

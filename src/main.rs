@@ -171,46 +171,7 @@ p:50 / pi:50,1 (pid: 50,1,0.01). The ratio is the optimum's (solved first) unles
 --robust: the worst case over mu_d ±20 %, mass ±5 %, v0 ±10 % (27 scenarios), and how the
 nominal tuning fares on the same set.
 Writes results/<problem>/tune/tune.json (and robust.csv).")]
-    Tune {
-        /// Built-in problem name or path to a problem JSON file.
-        problem: String,
-        /// Controller family: p, pi or pid.
-        #[arg(long)]
-        controller: String,
-        /// nelder-mead (bounded log-gains) or pso (seeded, bounds on log-gains).
-        #[arg(long, default_value = "nelder-mead")]
-        method: String,
-        /// Minimise the worst case over the robust scenario set.
-        #[arg(long)]
-        robust: bool,
-        /// Cost for a problem without an objective (see below); default event-time.
-        #[arg(long)]
-        metric: Option<String>,
-        /// CFT ratio index 0..7; default: the optimum's, or the scenario's.
-        #[arg(long)]
-        cft: Option<usize>,
-        /// Gear 1..7; default: the optimum's, or the scenario's.
-        #[arg(long)]
-        gear: Option<usize>,
-        /// PSO seed (the run is deterministic for a seed).
-        #[arg(long, default_value_t = 1)]
-        seed: u64,
-        /// Iteration limit of the argmin solver (default 200 for nelder-mead, 40 for pso).
-        #[arg(long)]
-        max_iterations: Option<u64>,
-        /// Override a problem field by its JSON path.
-        #[arg(long = "set", value_name = "KEY=VALUE")]
-        set: Vec<String>,
-        /// Output folder; default results/<problem>/tune.
-        #[arg(long)]
-        out: Option<PathBuf>,
-        /// Print tune.json on stdout.
-        #[arg(long)]
-        json: bool,
-        /// No progress display on stderr.
-        #[arg(long)]
-        quiet: bool,
-    },
+    Tune(tuning::TuneArgs),
     /// Evaluate a grid of gains in parallel (rayon): CSV of every point and an SVG (line
     /// in one gain, heatmap in two) with the best point and the baseline marked.
     #[command(after_help = "Examples:
@@ -223,43 +184,7 @@ Ranges: A:B:N (N evenly spaced values from A to B) or A:B:N:log (geometric). A c
 gains without a range stay at the start values (K_i = 1, K_d = 0.01). Results do not depend
 on the number of threads (RAYON_NUM_THREADS). The progress bar shows on a terminal only.
 Writes results/<problem>/sweep/: sweep.csv, sweep.json, sweep.svg (not for a shard).")]
-    Sweep {
-        /// Built-in problem name or path to a problem JSON file.
-        problem: String,
-        /// Controller family: p, pi or pid.
-        #[arg(long)]
-        controller: String,
-        /// K_p range A:B:N[:log].
-        #[arg(long)]
-        kp: String,
-        /// K_i range (pi, pid).
-        #[arg(long)]
-        ki: Option<String>,
-        /// K_d range (pid).
-        #[arg(long)]
-        kd: Option<String>,
-        /// What to rank by (default: the objective, or event-time).
-        #[arg(long)]
-        metric: Option<String>,
-        #[arg(long)]
-        cft: Option<usize>,
-        #[arg(long)]
-        gear: Option<usize>,
-        /// Run part K of N of the grid (deterministic contiguous blocks).
-        #[arg(long, value_name = "K/N")]
-        shard: Option<String>,
-        #[arg(long = "set", value_name = "KEY=VALUE")]
-        set: Vec<String>,
-        /// Output folder; default results/<problem>/sweep.
-        #[arg(long)]
-        out: Option<PathBuf>,
-        /// Print sweep.json on stdout.
-        #[arg(long)]
-        json: bool,
-        /// No progress bar.
-        #[arg(long)]
-        quiet: bool,
-    },
+    Sweep(tuning::SweepArgs),
     /// Compare the optimum, the report's baselines and the tuned P, PI, PID on one problem.
     #[command(after_help = "Examples:
   kers-opt compare min-time-charge
@@ -415,64 +340,8 @@ fn run(cli: Cli) -> Result<ExitCode, KersError> {
             out,
             json,
         } => cmd_solve(&problem, cft, gear, intervals, set, out, json),
-        Command::Tune {
-            problem,
-            controller,
-            method,
-            robust,
-            metric,
-            cft,
-            gear,
-            seed,
-            max_iterations,
-            set,
-            out,
-            json,
-            quiet,
-        } => tuning::cmd_tune(tuning::TuneArgs {
-            problem,
-            controller,
-            method,
-            robust,
-            metric,
-            cft,
-            gear,
-            seed,
-            max_iterations,
-            set,
-            out,
-            json,
-            quiet,
-        }),
-        Command::Sweep {
-            problem,
-            controller,
-            kp,
-            ki,
-            kd,
-            metric,
-            cft,
-            gear,
-            shard,
-            set,
-            out,
-            json,
-            quiet,
-        } => tuning::cmd_sweep(tuning::SweepArgs {
-            problem,
-            controller,
-            kp,
-            ki,
-            kd,
-            metric,
-            cft,
-            gear,
-            shard,
-            set,
-            out,
-            json,
-            quiet,
-        }),
+        Command::Tune(a) => tuning::cmd_tune(a),
+        Command::Sweep(a) => tuning::cmd_sweep(a),
         Command::Compare {
             problem,
             cft,
@@ -503,6 +372,19 @@ fn run(cli: Cli) -> Result<ExitCode, KersError> {
     }
 }
 
+/// Loads a problem and checks `--cft`/`--gear` against its ratio and gear lists.
+fn load_with_choice(
+    spec: &str,
+    set: &[String],
+    cft: Option<usize>,
+    gear: Option<usize>,
+) -> Result<Problem, KersError> {
+    let problem = problem::load_problem(spec, set)?;
+    check_index("--cft", cft, 0, problem.file.params.cft_ratios.len())?;
+    check_index("--gear", gear, 1, problem.file.params.gear_ratios.len())?;
+    Ok(problem)
+}
+
 fn check_index(flag: &str, v: Option<usize>, lo: usize, n: usize) -> Result<(), InputError> {
     match v {
         Some(i) if i < lo || i >= lo + n => Err(InputError::new(
@@ -525,7 +407,7 @@ fn cmd_simulate(
     out: Option<PathBuf>,
     json: bool,
 ) -> Result<ExitCode, KersError> {
-    let mut problem: Problem = problem::load_problem(spec, set)?;
+    let mut problem = load_with_choice(spec, set, cft, gear)?;
     if let Some(f) = formulation {
         problem.file.formulation = match f {
             FormulationArg::Seed => Formulation::Seed,
@@ -536,8 +418,6 @@ fn cmd_simulate(
         Some(s) => s.parse()?,
         None => problem.controller.clone(),
     };
-    check_index("--cft", cft, 0, problem.file.params.cft_ratios.len())?;
-    check_index("--gear", gear, 1, problem.file.params.gear_ratios.len())?;
     let plant = problem.plant(cft, gear)?;
     let setup = problem.sim_setup(plant.clone());
     let total = setup.trigger_s + setup.horizon_s;

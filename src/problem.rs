@@ -186,6 +186,26 @@ impl Objective {
             Objective::MaxBoost => "max-boost",
         }
     }
+    /// The objective's unit as reported (s, J, J, km/h).
+    pub fn unit(self) -> &'static str {
+        match self {
+            Objective::MinTime => "s",
+            Objective::MinDissipation | Objective::MaxRecovery => "J",
+            Objective::MaxBoost => "km/h",
+        }
+    }
+    pub fn minimises(self) -> bool {
+        matches!(self, Objective::MinTime | Objective::MinDissipation)
+    }
+}
+
+/// "minimise" or "maximise", as every report states the sense.
+pub fn sense_name(minimise: bool) -> &'static str {
+    if minimise {
+        "minimise"
+    } else {
+        "maximise"
+    }
 }
 
 /// A number, or "baseline": computed from the problem's baseline controller (MODEL.md §7).
@@ -346,6 +366,7 @@ impl Problem {
             locked_torque: sc.locked_torque_nm,
             locked_torque_profile: None,
             breakpoints: Vec::new(),
+            kers_enabled: true,
             plant,
         }
     }

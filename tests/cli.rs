@@ -4,23 +4,8 @@
 mod common;
 
 use std::path::Path;
-use std::process::{Command, Output};
 
-fn kers(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_kers-opt"))
-        .args(args)
-        .output()
-        .expect("binary runs")
-}
-
-fn json(o: &Output) -> serde_json::Value {
-    assert!(
-        o.status.success(),
-        "stderr: {}",
-        String::from_utf8_lossy(&o.stderr)
-    );
-    serde_json::from_slice(&o.stdout).expect("stdout is JSON")
-}
+use common::{json, kers};
 
 #[test]
 fn simulate_json_has_the_documented_keys() {

@@ -108,3 +108,72 @@ fn seed_imbalance_is_the_unbooked_slip_loss_of_the_braking_torque() {
         r.ledger.imbalance_j
     );
 }
+
+#[test]
+fn report_seed_draws_every_figure_with_the_optimum() {
+    use kers_opt::study::seed_figures::seed_figures;
+    let charge = common::problem("seed-charge", &[]);
+    let discharge = common::problem("seed-discharge", &[]);
+    let figs = seed_figures(&charge, &discharge).unwrap();
+    let names: Vec<&str> = figs.iter().map(|f| f.name.as_str()).collect();
+    assert_eq!(
+        names,
+        [
+            "fig24_with_without_kers",
+            "fig25_const_vs_p_speed",
+            "fig26_kp_series",
+            "fig27_const_vs_p_charge",
+            "fig28_ki_series",
+            "fig29_ki_effort",
+            "fig30_nonlinear_errors",
+            "fig35_with_without_kers",
+            "fig36a_flywheel",
+            "fig36b_vehicle",
+            "fig37a_flywheel",
+            "fig37b_vehicle",
+        ]
+    );
+    for f in &figs {
+        assert!(f.curves.iter().all(|c| c.points.len() > 100), "{}", f.name);
+        assert!(
+            f.curves.iter().any(|c| c.label.starts_with("optimum")),
+            "{}: the optimum is added",
+            f.name
+        );
+    }
+    // Fig. 24: the KERS adds braking torque (additive braking), so without it the car
+    // is faster after 1 s.
+    let at_1s = |label: &str| {
+        let c = figs[0].curves.iter().find(|c| c.label == label).unwrap();
+        c.points.iter().find(|p| p.0 >= 1.0).unwrap().1
+    };
+    let gain = at_1s("without KERS") - at_1s("p:50");
+    assert!(
+        gain > 5.0,
+        "deceleration gain of the KERS after 1 s: {gain} km/h"
+    );
+}
+
+#[test]
+fn without_kers_the_flywheel_is_untouched() {
+    // A zero clutch force is not "no KERS" in the seed formulation (its plates still
+    // lock); `kers_enabled = false` is.
+    let p = common::problem("seed-charge", &[]);
+    let mut s = common::setup(&p, None);
+    s.kers_enabled = false;
+    let r = kers_opt::sim::simulate(
+        &s,
+        &kers_opt::sim::Controller::p(50.0),
+        &p.sim_options(None),
+    )
+    .unwrap();
+    assert_eq!(r.end_reason, kers_opt::sim::simulate::EndReason::NoKers);
+    assert_eq!(r.lockup_time_s, None);
+    assert_eq!(r.flywheel_energy_j, r.flywheel_energy_start_j);
+    // With the clutch never engaged even the seed formulation conserves energy.
+    assert!(
+        r.ledger.imbalance_rel.abs() < 1e-9,
+        "{}",
+        r.ledger.imbalance_rel
+    );
+}

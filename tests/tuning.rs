@@ -4,8 +4,9 @@
 
 mod common;
 
-use std::process::{Command, Output};
 use std::sync::Arc;
+
+use common::{json, kers, kers_env};
 
 use kers_opt::ocp::solve_problem;
 use kers_opt::study::compare::compare;
@@ -18,15 +19,6 @@ use kers_opt::tune::{ControllerKind, Evaluator, Method, Metric, TuneSettings};
 /// the OCP's mesh error, measured at ~2e-5 on min-time-charge (tests/ocp.rs keeps the
 /// N → 2N change below 1e-3).
 const MESH_TOL: f64 = 1e-4;
-
-fn kers(args: &[&str], env: &[(&str, &str)]) -> Output {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_kers-opt"));
-    c.args(args);
-    for (k, v) in env {
-        c.env(k, v);
-    }
-    c.output().expect("binary runs")
-}
 
 fn settings(method: Method) -> TuneSettings {
     TuneSettings {
@@ -159,20 +151,16 @@ fn tuned_controllers_never_beat_the_optimum() {
 #[test]
 fn tune_prints_the_gap_to_the_optimum() {
     let out = common::temp_dir("tune-gap");
-    let o = kers(
-        &[
-            "tune",
-            "min-time-charge",
-            "--controller",
-            "pi",
-            "--json",
-            "--out",
-            out.to_str().unwrap(),
-        ],
-        &[],
-    );
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let o = kers(&[
+        "tune",
+        "min-time-charge",
+        "--controller",
+        "pi",
+        "--json",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let v = json(&o);
     for k in [
         "controller",
         "method",
@@ -191,18 +179,15 @@ fn tune_prints_the_gap_to_the_optimum() {
     assert!(v["optimum_cost"].is_number());
     assert!(v["gap_to_optimum_rel"].as_f64().unwrap() >= -MESH_TOL);
     assert!(v["timing"]["wall_time_s"].is_number());
-    let o = kers(
-        &[
-            "tune",
-            "min-time-charge",
-            "--controller",
-            "pi",
-            "--quiet",
-            "--out",
-            out.to_str().unwrap(),
-        ],
-        &[],
-    );
+    let o = kers(&[
+        "tune",
+        "min-time-charge",
+        "--controller",
+        "pi",
+        "--quiet",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
     let text = String::from_utf8_lossy(&o.stdout);
     assert!(text.contains("optimum") && text.contains('%'), "{text}");
 }
@@ -211,7 +196,7 @@ fn tune_prints_the_gap_to_the_optimum() {
 fn pso_is_deterministic_for_a_seed() {
     let out = common::temp_dir("pso");
     let run = |threads: &str| {
-        let o = kers(
+        let o = kers_env(
             &[
                 "tune",
                 "charge",
@@ -239,7 +224,7 @@ fn pso_is_deterministic_for_a_seed() {
 fn sweep_csv_is_identical_on_one_and_two_threads() {
     let read = |threads: &str| {
         let out = common::temp_dir(&format!("sweep-{threads}"));
-        let o = kers(
+        let o = kers_env(
             &[
                 "sweep",
                 "charge",
@@ -255,8 +240,7 @@ fn sweep_csv_is_identical_on_one_and_two_threads() {
             ],
             &[("RAYON_NUM_THREADS", threads)],
         );
-        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-        let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        let v = json(&o);
         assert_eq!(v["points"], 108);
         assert_eq!(
             v["timing"]["threads"].as_u64().unwrap().to_string(),
@@ -337,7 +321,7 @@ fn bad_ranges_and_metrics_fail_cleanly() {
     ] {
         let mut a = args.clone();
         a.extend(["--out", out.to_str().unwrap()]);
-        let o = kers(&a, &[]);
+        let o = kers(&a);
         let err = String::from_utf8_lossy(&o.stderr);
         assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
         assert!(err.contains(needle), "{args:?}: {err}");
@@ -441,7 +425,7 @@ fn merged_shards_equal_the_whole_sweep() {
         if let Some(s) = shard {
             a.extend(["--shard", s]);
         }
-        let o = kers(&a, &[]);
+        let o = kers(&a);
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     };
     for k in 1..=4 {
@@ -452,9 +436,10 @@ fn merged_shards_equal_the_whole_sweep() {
     let mut a = vec!["merge".to_string(), dir("whole")];
     a.extend(parts.iter().cloned());
     let a: Vec<&str> = a.iter().map(String::as_str).collect();
-    assert!(kers(&a, &[]).status.success());
+    assert!(kers(&a).status.success());
     let read = |d: &str, f: &str| std::fs::read(base.join(d).join(f)).unwrap();
     assert_eq!(read("whole", "sweep.csv"), read("single", "sweep.csv"));
+    assert_eq!(read("whole", "sweep.svg"), read("single", "sweep.svg"));
     let strip = |d: &str| {
         let mut v: serde_json::Value = serde_json::from_slice(&read(d, "sweep.json")).unwrap();
         v.as_object_mut().unwrap().remove("timing");
@@ -462,7 +447,7 @@ fn merged_shards_equal_the_whole_sweep() {
     };
     assert_eq!(strip("whole"), strip("single"));
     // A missing shard is an error naming the missing point, not a short file.
-    let o = kers(&["merge", &dir("broken"), &parts[0], &parts[2]], &[]);
+    let o = kers(&["merge", &dir("broken"), &parts[0], &parts[2]]);
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("missing"));
     assert!(!base.join("broken").exists());
@@ -471,21 +456,17 @@ fn merged_shards_equal_the_whole_sweep() {
 #[test]
 fn robust_tuning_reports_both_tunings_on_the_set() {
     let out = common::temp_dir("robust");
-    let o = kers(
-        &[
-            "tune",
-            "charge",
-            "--controller",
-            "pi",
-            "--robust",
-            "--json",
-            "--out",
-            out.to_str().unwrap(),
-        ],
-        &[],
-    );
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let o = kers(&[
+        "tune",
+        "charge",
+        "--controller",
+        "pi",
+        "--robust",
+        "--json",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let v = json(&o);
     let rr = &v["robust_report"];
     assert_eq!(rr["scenarios"].as_array().unwrap().len(), 27);
     // The robust tuning minimises the worst case: no worse there than the nominal one,

@@ -19,9 +19,7 @@ pub fn cmd_compare(
     out: Option<PathBuf>,
     json: bool,
 ) -> Result<ExitCode, KersError> {
-    let problem = problem::load_problem(spec, set)?;
-    crate::check_index("--cft", cft, 0, problem.file.params.cft_ratios.len())?;
-    crate::check_index("--gear", gear, 1, problem.file.params.gear_ratios.len())?;
+    let problem = crate::load_with_choice(spec, set, cft, gear)?;
     kers_opt::ocp::solve::goal_and_limits(&problem)?;
     let out = OutDir::create(out.unwrap_or_else(|| {
         PathBuf::from("results")
@@ -56,9 +54,7 @@ pub fn cmd_pareto(
     out: Option<PathBuf>,
     json: bool,
 ) -> Result<ExitCode, KersError> {
-    let problem = problem::load_problem(spec, set)?;
-    crate::check_index("--cft", cft, 0, problem.file.params.cft_ratios.len())?;
-    crate::check_index("--gear", gear, 1, problem.file.params.gear_ratios.len())?;
+    let problem = crate::load_with_choice(spec, set, cft, gear)?;
     if !(2..=200).contains(&points) {
         return Err(kers_opt::InputError::new("--points", points.to_string(), "2 to 200").into());
     }

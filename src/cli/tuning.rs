@@ -9,13 +9,11 @@ use std::time::Instant;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
 use kers_opt::error::KersError;
-use kers_opt::problem::{self, Problem};
 use kers_opt::report::tuning::{
     tune_line, write_sweep, write_tune, AxisSummary, BaselinePoint, SweepBest, SweepSummary,
     SweepTiming, GAIN_NAMES,
 };
 use kers_opt::report::{self, OutDir};
-use kers_opt::sim::Controller;
 use kers_opt::tune::job::{run_tune, TuneJob};
 use kers_opt::tune::optimise::TuneObserver;
 use kers_opt::tune::sweep::{self, parse_range, Grid, Shard, SweepObserver};
@@ -57,38 +55,53 @@ impl TuneObserver for BarObserver {
     }
 }
 
+#[derive(clap::Args)]
 pub struct TuneArgs {
+    /// Built-in problem name or path to a problem JSON file.
     pub problem: String,
+    /// Controller family: p, pi or pid.
+    #[arg(long)]
     pub controller: String,
+    /// nelder-mead (bounded log-gains) or pso (seeded, bounds on log-gains).
+    #[arg(long, default_value = "nelder-mead")]
     pub method: String,
+    /// Minimise the worst case over the robust scenario set.
+    #[arg(long)]
     pub robust: bool,
+    /// Cost for a problem without an objective (see below); default event-time.
+    #[arg(long)]
     pub metric: Option<String>,
+    /// CFT ratio index 0..7; default: the optimum's, or the scenario's.
+    #[arg(long)]
     pub cft: Option<usize>,
+    /// Gear 1..7; default: the optimum's, or the scenario's.
+    #[arg(long)]
     pub gear: Option<usize>,
+    /// PSO seed (the run is deterministic for a seed).
+    #[arg(long, default_value_t = 1)]
     pub seed: u64,
+    /// Iteration limit of the argmin solver (default 200 for nelder-mead, 40 for pso).
+    #[arg(long)]
     pub max_iterations: Option<u64>,
+    /// Override a problem field by its JSON path.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
     pub set: Vec<String>,
+    /// Output folder; default results/<problem>/tune.
+    #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Print tune.json on stdout.
+    #[arg(long)]
     pub json: bool,
+    /// No progress display on stderr.
+    #[arg(long)]
     pub quiet: bool,
 }
 
-fn check_ratio_and_gear(
-    p: &Problem,
-    cft: Option<usize>,
-    gear: Option<usize>,
-) -> Result<(), KersError> {
-    crate::check_index("--cft", cft, 0, p.file.params.cft_ratios.len())?;
-    crate::check_index("--gear", gear, 1, p.file.params.gear_ratios.len())?;
-    Ok(())
-}
-
 pub fn cmd_tune(a: TuneArgs) -> Result<ExitCode, KersError> {
-    let problem = problem::load_problem(&a.problem, &a.set)?;
+    let problem = crate::load_with_choice(&a.problem, &a.set, a.cft, a.gear)?;
     let kind: ControllerKind = a.controller.parse()?;
     let method: Method = a.method.parse()?;
     let metric: Option<Metric> = a.metric.as_deref().map(str::parse).transpose()?;
-    check_ratio_and_gear(&problem, a.cft, a.gear)?;
     let max_iterations = a.max_iterations.unwrap_or(match method {
         Method::NelderMead => 200,
         Method::Pso => 40,
@@ -148,28 +161,50 @@ pub fn cmd_tune(a: TuneArgs) -> Result<ExitCode, KersError> {
     Ok(ExitCode::SUCCESS)
 }
 
+#[derive(clap::Args)]
 pub struct SweepArgs {
+    /// Built-in problem name or path to a problem JSON file.
     pub problem: String,
+    /// Controller family: p, pi or pid.
+    #[arg(long)]
     pub controller: String,
+    /// K_p range A:B:N[:log].
+    #[arg(long)]
     pub kp: String,
+    /// K_i range (pi, pid).
+    #[arg(long)]
     pub ki: Option<String>,
+    /// K_d range (pid).
+    #[arg(long)]
     pub kd: Option<String>,
+    /// What to rank by (default: the objective, or event-time).
+    #[arg(long)]
     pub metric: Option<String>,
+    #[arg(long)]
     pub cft: Option<usize>,
+    #[arg(long)]
     pub gear: Option<usize>,
+    /// Run part K of N of the grid (deterministic contiguous blocks).
+    #[arg(long, value_name = "K/N")]
     pub shard: Option<String>,
+    #[arg(long = "set", value_name = "KEY=VALUE")]
     pub set: Vec<String>,
+    /// Output folder; default results/<problem>/sweep.
+    #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Print sweep.json on stdout.
+    #[arg(long)]
     pub json: bool,
+    /// No progress bar.
+    #[arg(long)]
     pub quiet: bool,
 }
 
 pub fn cmd_sweep(a: SweepArgs) -> Result<ExitCode, KersError> {
     let t0 = Instant::now();
-    let problem = problem::load_problem(&a.problem, &a.set)?;
+    let problem = crate::load_with_choice(&a.problem, &a.set, a.cft, a.gear)?;
     let kind: ControllerKind = a.controller.parse()?;
     let metric: Option<Metric> = a.metric.as_deref().map(str::parse).transpose()?;
-    check_ratio_and_gear(&problem, a.cft, a.gear)?;
     let start = kind.start();
     let mut axes = vec![parse_range("--kp", &a.kp)?];
     for (k, (flag, v)) in [("--ki", &a.ki), ("--kd", &a.kd)].into_iter().enumerate() {
@@ -208,29 +243,14 @@ pub fn cmd_sweep(a: SweepArgs) -> Result<ExitCode, KersError> {
     let rows = sweep::sweep(&ev, &grid, shard, &BarObserver(pb.clone()))?;
     let sweep_s = ts.elapsed().as_secs_f64();
     pb.finish_and_clear();
-    let best = sweep::best(&rows, ev.spec.minimise).map(|b| SweepBest {
-        index: b.index,
-        gains: kind.gains(&b.gains()),
-        value: b.value,
-        cost: b.cost,
-    });
-    let base_c = problem.controller.clone();
-    let base_e = ev.evaluate(&base_c)?;
-    let base_g = match &base_c {
-        Controller::Pid(p) => vec![p.kp, p.ki, p.kd],
-        _ => vec![f64::NAN; 3],
-    };
+    let base_e = *ev.baseline();
     let p = ev.plant();
     let summary = SweepSummary {
         problem: problem.name().to_string(),
-        controller: kind.name(),
-        metric: ev.spec.label,
-        unit: ev.spec.unit,
-        sense: if ev.spec.minimise {
-            "minimise"
-        } else {
-            "maximise"
-        },
+        controller: kind.name().into(),
+        metric: ev.spec.label.into(),
+        unit: ev.spec.unit.into(),
+        sense: ev.sense().into(),
         cft_index: p.cft_index,
         gear: p.gear,
         axes: grid
@@ -238,7 +258,7 @@ pub fn cmd_sweep(a: SweepArgs) -> Result<ExitCode, KersError> {
             .iter()
             .enumerate()
             .map(|(k, ax)| AxisSummary {
-                gain: GAIN_NAMES[k],
+                gain: GAIN_NAMES[k].into(),
                 from: ax[0],
                 to: ax[ax.len() - 1],
                 n: ax.len(),
@@ -246,9 +266,9 @@ pub fn cmd_sweep(a: SweepArgs) -> Result<ExitCode, KersError> {
             .collect(),
         points: rows.len(),
         shard,
-        best,
+        best: SweepBest::of(&rows, ev.spec.minimise),
         baseline: BaselinePoint {
-            controller: base_c.to_string(),
+            controller: problem.controller.to_string(),
             value: base_e.value,
             cost: base_e.cost,
         },
@@ -258,7 +278,7 @@ pub fn cmd_sweep(a: SweepArgs) -> Result<ExitCode, KersError> {
             simulations_per_s: rows.len() as f64 / sweep_s.max(1e-9),
         },
     };
-    write_sweep(&out, &grid, &rows, &summary, (&base_g, &base_e))?;
+    write_sweep(&out, &grid, &rows, &summary)?;
     if a.json {
         print!("{}", report::to_json(&summary)?);
     } else {
@@ -288,71 +308,29 @@ pub fn cmd_sweep(a: SweepArgs) -> Result<ExitCode, KersError> {
 /// `merge OUT SHARD...`: joins the `sweep.csv`/`sweep.json` of shard folders.
 pub fn cmd_merge(out: PathBuf, shards: &[PathBuf], json: bool) -> Result<ExitCode, KersError> {
     use kers_opt::tune::sweep::{merge_rows, SweepRow};
-    if shards.is_empty() {
-        return Err(kers_opt::InputError::new("SHARD", "none", "one or more shard folders").into());
-    }
-    let io = |p: &std::path::Path, e: String| KersError::Parse(format!("{}: {e}", p.display()));
+    let bad = |p: &std::path::Path, e: String| KersError::Parse(format!("{}: {e}", p.display()));
     let mut parts = Vec::new();
-    let mut head: Option<serde_json::Value> = None;
-    let mut wall = 0.0;
+    let mut summaries = Vec::new();
     for d in shards {
         let csv_path = d.join("sweep.csv");
-        let mut rd = csv::Reader::from_path(&csv_path).map_err(|e| io(&csv_path, e.to_string()))?;
+        let mut rd =
+            csv::Reader::from_path(&csv_path).map_err(|e| bad(&csv_path, e.to_string()))?;
         let rows: Vec<SweepRow> = rd
             .deserialize()
             .collect::<Result<_, _>>()
-            .map_err(|e| io(&csv_path, e.to_string()))?;
+            .map_err(|e| bad(&csv_path, e.to_string()))?;
         parts.push(rows);
         let jp = d.join("sweep.json");
-        let text = std::fs::read_to_string(&jp).map_err(|e| io(&jp, e.to_string()))?;
-        let v: serde_json::Value =
-            serde_json::from_str(&text).map_err(|e| io(&jp, e.to_string()))?;
-        wall += v["timing"]["wall_time_s"].as_f64().unwrap_or(0.0);
-        let key = |v: &serde_json::Value| {
-            [
-                "problem",
-                "controller",
-                "metric",
-                "cft_index",
-                "gear",
-                "axes",
-                "baseline",
-            ]
-            .map(|k| v[k].clone())
-        };
-        match &head {
-            None => head = Some(v),
-            Some(h) if key(h) != key(&v) => {
-                return Err(kers_opt::InputError::new(
-                    "SHARD",
-                    d.display().to_string(),
-                    "shards of one sweep (same problem, controller, metric, ratio and grid)",
-                )
-                .into())
-            }
-            _ => {}
-        }
+        let text = std::fs::read_to_string(&jp).map_err(|e| bad(&jp, e.to_string()))?;
+        summaries.push(
+            serde_json::from_str::<SweepSummary>(&text).map_err(|e| bad(&jp, e.to_string()))?,
+        );
     }
     let rows = merge_rows(parts)?;
-    let mut summary = head.unwrap_or_default();
-    let minimise = summary["sense"] == "minimise";
-    let best = sweep::best(&rows, minimise).map(|b| {
-        let mut g = serde_json::json!({ "kp": b.kp });
-        if let Some(ki) = b.ki {
-            g["ki"] = ki.into();
-        }
-        if let Some(kd) = b.kd {
-            g["kd"] = kd.into();
-        }
-        serde_json::json!({ "index": b.index, "gains": g, "value": b.value, "cost": b.cost })
-    });
-    summary["points"] = rows.len().into();
-    summary["shard"] = serde_json::Value::Null;
-    summary["best"] = best.unwrap_or(serde_json::Value::Null);
-    summary["timing"]["wall_time_s"] = wall.into();
+    let summary = SweepSummary::merged(&summaries, &rows)?;
+    let grid = summary.grid(&rows)?;
     let out = OutDir::create(out)?;
-    out.write_csv("sweep.csv", &rows)?;
-    out.write_json("sweep.json", &summary)?;
+    write_sweep(&out, &grid, &rows, &summary)?;
     if json {
         print!("{}", report::to_json(&summary)?);
     } else {

@@ -10,7 +10,7 @@ use crate::error::{InputError, KersError};
 use crate::model::plant::{Direction, Phase, Plant};
 use crate::ocp::sqp::{self, SqpResult, SqpSettings, SqpStatus, SqpTiming};
 use crate::ocp::transcription::{Goal, Limits, Mesh, Transcription};
-use crate::problem::{Choice, Limit, Objective, Problem};
+use crate::problem::{sense_name, Choice, Limit, Objective, Problem};
 use crate::sim::controller::{Controller, ForceProfile};
 use crate::sim::simulate::{simulate, state_at_trigger, Sample, SimOptions, SimResult, SimSetup};
 use crate::units::{m_s_to_kmh, rad_s_to_rpm};
@@ -143,10 +143,6 @@ fn objective_of(goal: Goal, t1: f64, t2: f64, q: f64, w_w: f64, w_f: f64, p: &Pl
         Goal::MaxRecovery { .. } => 0.5 * p.j_f * w_f * w_f,
         Goal::MaxBoost { .. } => m_s_to_kmh(w_w * p.wheel_radius),
     }
-}
-
-fn minimise(goal: Goal) -> bool {
-    matches!(goal, Goal::MinTime | Goal::MinDissipation)
 }
 
 /// Linear interpolation of a sample field at time `t` since the trigger.
@@ -351,13 +347,20 @@ const CLAMP_BISECTIONS: usize = 40;
 /// None when even clamping at once misses the deadline or the run misses the target.
 pub fn delayed_clamp_run(setup: &SimSetup, opts: &SimOptions, deadline: f64) -> Option<SimResult> {
     let f_max = setup.plant.f_max;
-    let run = |ts: f64| {
-        let mut s = setup.clone();
-        s.breakpoints = vec![ts];
-        let c = Controller::Profile(ForceProfile {
-            times: vec![0.0, ts, ts, setup.horizon_s.max(ts)],
-            forces: vec![0.0, 0.0, f_max, f_max],
-        });
+    // One set-up and one profile, moved by each bisection step.
+    let mut s = setup.clone();
+    s.breakpoints = vec![0.0];
+    let mut c = Controller::Profile(ForceProfile {
+        times: vec![0.0, 0.0, 0.0, setup.horizon_s],
+        forces: vec![0.0, 0.0, f_max, f_max],
+    });
+    let mut run = |ts: f64| {
+        s.breakpoints[0] = ts;
+        if let Controller::Profile(p) = &mut c {
+            p.times[1] = ts;
+            p.times[2] = ts;
+            p.times[3] = setup.horizon_s.max(ts);
+        }
         simulate(&s, &c, opts).ok()
     };
     let target = deadline * (1.0 - 1e-3);
@@ -630,7 +633,7 @@ pub fn solve_problem(
         .map(|&(j, g)| solve_one(problem, j, g, goal, &limits, mesh))
         .collect::<Result<_, _>>()?;
     // Rank: solved first by objective, then the rest in index order (stable).
-    let min = minimise(goal);
+    let min = goal.objective().minimises();
     let key = |c: &Combination| match c.objective {
         Some(v) if c.status == "solved" => {
             if min {
@@ -655,12 +658,6 @@ pub fn solve_problem(
         status: c.status,
     });
     let f = &problem.file;
-    let (name, unit) = match goal {
-        Goal::MinTime => ("min-time", "s"),
-        Goal::MinDissipation => ("min-dissipation", "J"),
-        Goal::MaxRecovery { .. } => ("max-recovery", "J"),
-        Goal::MaxBoost { .. } => ("max-boost", "km/h"),
-    };
     let timing = SolveTiming {
         wall_time_s: t0.elapsed().as_secs_f64(),
         combinations: results
@@ -679,9 +676,9 @@ pub fn solve_problem(
     let c = &f.constraints;
     Ok(Solution {
         problem: f.name.clone(),
-        objective_name: name,
-        objective_unit: unit,
-        sense: if min { "minimise" } else { "maximise" },
+        objective_name: goal.objective().name(),
+        objective_unit: goal.objective().unit(),
+        sense: sense_name(min),
         baseline_controller: problem.controller.to_string(),
         imposed: ImposedLimits {
             rate_limit_n_per_s: c.rate_limit,

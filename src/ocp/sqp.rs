@@ -414,7 +414,11 @@ pub fn solve<P: Nlp>(
     nlp.eval(&z, &mut c, &mut jac);
     let mut y = vec![0.0; m];
     let mut y_box = vec![0.0; n];
-    nlp.hessian(&z, &y, &mut hess);
+    if settings.curvature == Curvature::Convexified {
+        // At y = 0 the values are zero; the call fixes the sparsity pattern of P. The
+        // linear model keeps P diagonal (the proximal term only).
+        nlp.hessian(&z, &y, &mut hess);
+    }
     timing.evaluation_s += t0.elapsed().as_secs_f64();
     let mut work = QpWork::new(n, me, mi, &jac, &hess);
     let gnorm = g.iter().fold(0.0f64, |a, v| a.max(v.abs()));

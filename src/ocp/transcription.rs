@@ -27,6 +27,19 @@ pub enum Goal {
     MaxBoost { window_s: f64 },
 }
 
+impl Goal {
+    /// The problem-file objective this goal transcribes.
+    pub fn objective(self) -> crate::problem::Objective {
+        use crate::problem::Objective;
+        match self {
+            Goal::MinTime => Objective::MinTime,
+            Goal::MinDissipation => Objective::MinDissipation,
+            Goal::MaxRecovery { .. } => Objective::MaxRecovery,
+            Goal::MaxBoost { .. } => Objective::MaxBoost,
+        }
+    }
+}
+
 /// Constraints beyond dynamics and bounds (all optional).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Limits {

@@ -14,23 +14,6 @@ fn opt_num(v: Option<f64>, digits: usize) -> String {
     v.map_or("–".into(), |v| format!("{v:.digits$}"))
 }
 
-/// A controller spec with its gains to 4 significant digits (the JSON keeps them all).
-fn pretty_spec(spec: &str) -> String {
-    match spec.split_once(':') {
-        Some((kind, args)) if kind != "OCP (solved)" => {
-            let nums: Vec<String> = args
-                .split(',')
-                .map(|a| match a.parse::<f64>() {
-                    Ok(v) => format!("{}", format!("{v:.4e}").parse::<f64>().unwrap_or(v)),
-                    Err(_) => a.to_string(),
-                })
-                .collect();
-            format!("{kind}:{}", nums.join(","))
-        }
-        _ => spec.to_string(),
-    }
-}
-
 /// The comparison as a Markdown table.
 pub fn compare_table(c: &Comparison) -> String {
     let mut s = format!(
@@ -45,7 +28,7 @@ pub fn compare_table(c: &Comparison) -> String {
         s.push_str(&format!(
             "| {} | {} | {} | {} | {:.2} | {:.2} | {:.0} | {} | {:.6}{} | {} |\n",
             r.name,
-            pretty_spec(&r.controller),
+            r.controller_short,
             opt_num(r.lockup_time_s, 4),
             opt_num(r.time_to_target_s, 4),
             r.slip_loss_j / 1e3,

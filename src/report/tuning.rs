@@ -3,14 +3,15 @@
 
 use std::path::PathBuf;
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
-use crate::error::KersError;
+use crate::error::{InputError, KersError};
 use crate::report::plot::{Heatmap, LinePlot, Series};
 use crate::report::OutDir;
-use crate::tune::cost::Evaluation;
+use crate::sim::controller::Controller;
+use crate::tune::gains::{ControllerKind, Gains};
 use crate::tune::job::TuneReport;
-use crate::tune::sweep::{Grid, Shard, SweepRow};
+use crate::tune::sweep::{best, Grid, Shard, SweepRow};
 
 /// Writes `tune.json` (and `robust.csv` for a robust run).
 pub fn write_tune(out: &OutDir, r: &TuneReport) -> Result<Vec<PathBuf>, KersError> {
@@ -77,14 +78,14 @@ pub fn tune_line(r: &TuneReport) -> String {
     s
 }
 
-/// What `sweep --json` prints and `sweep.json` holds.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+/// What `sweep --json` prints and `sweep.json` holds (read back by `merge`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SweepSummary {
     pub problem: String,
-    pub controller: &'static str,
-    pub metric: &'static str,
-    pub unit: &'static str,
-    pub sense: &'static str,
+    pub controller: String,
+    pub metric: String,
+    pub unit: String,
+    pub sense: String,
     pub cft_index: usize,
     pub gear: usize,
     pub axes: Vec<AxisSummary>,
@@ -96,30 +97,46 @@ pub struct SweepSummary {
     pub timing: SweepTiming,
 }
 
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct AxisSummary {
-    pub gain: &'static str,
+    pub gain: String,
     pub from: f64,
     pub to: f64,
     pub n: usize,
 }
 
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SweepBest {
     pub index: usize,
-    pub gains: crate::tune::gains::Gains,
+    pub gains: Gains,
     pub value: f64,
     pub cost: f64,
 }
 
-#[derive(Debug, Clone, PartialEq, Serialize)]
+impl SweepBest {
+    /// The best row of `rows` in the metric's sense.
+    pub fn of(rows: &[SweepRow], minimise: bool) -> Option<SweepBest> {
+        best(rows, minimise).map(|b| SweepBest {
+            index: b.index,
+            gains: Gains {
+                kp: b.kp,
+                ki: b.ki,
+                kd: b.kd,
+            },
+            value: b.value,
+            cost: b.cost,
+        })
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct BaselinePoint {
     pub controller: String,
     pub value: f64,
     pub cost: f64,
 }
 
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SweepTiming {
     pub wall_time_s: f64,
     pub threads: usize,
@@ -128,35 +145,108 @@ pub struct SweepTiming {
 
 pub const GAIN_NAMES: [&str; 3] = ["kp", "ki", "kd"];
 
-/// Writes `sweep.csv`, `sweep.json` and `sweep.svg`.
+impl SweepSummary {
+    /// The summary of the whole sweep from the summaries of its shards and the merged
+    /// rows: the shards must come from one sweep (same problem, controller, cost, ratio,
+    /// grid and baseline). The wall time is the sum over the shards.
+    pub fn merged(parts: &[SweepSummary], rows: &[SweepRow]) -> Result<SweepSummary, InputError> {
+        let first = parts
+            .first()
+            .ok_or_else(|| InputError::new("SHARD", "none", "one or more shard folders"))?;
+        let key = |s: &SweepSummary| {
+            (
+                s.problem.clone(),
+                s.controller.clone(),
+                s.metric.clone(),
+                s.cft_index,
+                s.gear,
+                s.axes.clone(),
+                s.baseline.clone(),
+            )
+        };
+        if let Some(odd) = parts.iter().find(|s| key(s) != key(first)) {
+            return Err(InputError::new(
+                "SHARD",
+                format!("{} ({}, {})", odd.problem, odd.controller, odd.metric),
+                format!(
+                    "shards of one sweep: same problem, controller, metric, ratio and grid as the first ({}, {}, {})",
+                    first.problem, first.controller, first.metric
+                ),
+            ));
+        }
+        let expected: usize = first.axes.iter().map(|a| a.n).product();
+        if rows.len() != expected {
+            return Err(InputError::new(
+                "SHARD",
+                format!("{} points", rows.len()),
+                format!(
+                    "all shards of the grid ({expected} points; {} are missing)",
+                    expected.saturating_sub(rows.len())
+                ),
+            ));
+        }
+        Ok(SweepSummary {
+            points: rows.len(),
+            shard: None,
+            best: SweepBest::of(rows, first.sense == "minimise"),
+            timing: SweepTiming {
+                wall_time_s: parts.iter().map(|s| s.timing.wall_time_s).sum(),
+                ..first.timing.clone()
+            },
+            ..first.clone()
+        })
+    }
+
+    /// The grid the rows were computed on (each axis's values in grid order).
+    pub fn grid(&self, rows: &[SweepRow]) -> Result<Grid, InputError> {
+        let kind: ControllerKind = self.controller.parse()?;
+        let mut axes: Vec<Vec<f64>> = vec![Vec::new(); self.axes.len()];
+        let mut stride = 1;
+        for (k, a) in self.axes.iter().enumerate().rev() {
+            axes[k] = (0..a.n)
+                .map(|i| rows.get(i * stride).map_or(f64::NAN, |r| r.gains()[k]))
+                .collect();
+            stride *= a.n;
+        }
+        Ok(Grid { kind, axes })
+    }
+}
+
+/// Writes `sweep.csv`, `sweep.json` and `sweep.svg` (not for a shard).
 pub fn write_sweep(
     out: &OutDir,
     grid: &Grid,
     rows: &[SweepRow],
     summary: &SweepSummary,
-    baseline: (&[f64], &Evaluation),
 ) -> Result<Vec<PathBuf>, KersError> {
+    let svg = match summary.shard {
+        None => Some(sweep_plot(grid, rows, summary)?),
+        Some(_) => None,
+    };
     let mut files = vec![
         out.write_csv("sweep.csv", rows)?,
         out.write_json("sweep.json", summary)?,
     ];
-    if summary.shard.is_none() {
-        let svg = sweep_plot(grid, rows, summary, baseline)?;
+    if let Some(svg) = svg {
         files.push(out.write("sweep.svg", svg.as_bytes())?);
     }
     Ok(files)
+}
+
+/// K_p, K_i, K_d of a PID-family baseline (NaN for others: not placed on the plot).
+fn baseline_gains(spec: &str) -> [f64; 3] {
+    match spec.parse::<Controller>() {
+        Ok(Controller::Pid(p)) => [p.kp, p.ki, p.kd],
+        _ => [f64::NAN; 3],
+    }
 }
 
 fn shown(r: &SweepRow) -> Option<f64> {
     (r.violation == 0.0).then_some(r.value)
 }
 
-fn sweep_plot(
-    grid: &Grid,
-    rows: &[SweepRow],
-    s: &SweepSummary,
-    (bg, _be): (&[f64], &Evaluation),
-) -> Result<String, KersError> {
+fn sweep_plot(grid: &Grid, rows: &[SweepRow], s: &SweepSummary) -> Result<String, KersError> {
+    let bg = baseline_gains(&s.baseline.controller);
     let varying = grid.varying();
     let label = |k: usize| match k {
         0 => "K_p [N s/rad]",

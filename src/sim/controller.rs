@@ -94,7 +94,16 @@ impl ClutchController for Pid {
         self.kd != 0.0
     }
     fn spec(&self) -> String {
-        let g = |v: f64| format!("{v}");
+        self.spec_with(|v| format!("{v}"))
+    }
+}
+
+impl Pid {
+    /// The spec with each number written by `g` (full precision for [`spec`], rounded
+    /// for tables).
+    ///
+    /// [`spec`]: ClutchController::spec
+    fn spec_with(&self, g: impl Fn(f64) -> String) -> String {
         match (self.error_power, self.ki, self.kd) {
             (2, _, _) => format!("p2:{}", g(self.kp)),
             (3, _, _) => format!("p3:{}", g(self.kp)),
@@ -218,6 +227,18 @@ impl ClutchController for Controller {
         match self {
             Controller::Pid(p) => p.needs_slip_rate(),
             _ => false,
+        }
+    }
+}
+
+impl Controller {
+    /// The spec with numbers to 5 significant digits, for tables (`spec` round-trips).
+    pub fn short_spec(&self) -> String {
+        let g = |v: f64| format!("{}", format!("{v:.4e}").parse::<f64>().unwrap_or(v));
+        match self {
+            Controller::Pid(p) => p.spec_with(g),
+            Controller::Constant(f) => format!("const:{}", g(*f)),
+            Controller::Profile(_) => self.spec(),
         }
     }
 }

@@ -57,6 +57,10 @@ pub struct SimSetup {
     /// Times since the trigger at which integration segments are split, where an
     /// open-loop input has a kink or a step.
     pub breakpoints: Vec<f64>,
+    /// false: the KERS is never triggered and the vehicle runs alone, the "without KERS"
+    /// runs of report Figs 24 and 35. (A zero clutch force is not the same: in the seed
+    /// formulation the plates still lock.)
+    pub kers_enabled: bool,
 }
 
 /// Integrator and output options.
@@ -79,7 +83,7 @@ impl Default for SimOptions {
 }
 
 /// Why the KERS event ended.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum EndReason {
     /// w_f reached w_f,max (charge).
@@ -96,6 +100,8 @@ pub enum EndReason {
     VehicleStopped,
     /// The KERS could not engage at the trigger: the plate speeds lie on the wrong side.
     CannotEngage,
+    /// The KERS was not used (`kers_enabled` false).
+    NoKers,
 }
 
 impl EndReason {
@@ -108,6 +114,7 @@ impl EndReason {
             EndReason::HorizonWhileLocked => "horizon_while_locked",
             EndReason::VehicleStopped => "vehicle_stopped",
             EndReason::CannotEngage => "cannot_engage",
+            EndReason::NoKers => "no_kers",
         }
     }
     /// Did the KERS event complete (target reached or kinematic end)?
@@ -480,6 +487,9 @@ pub fn simulate<C: ClutchController>(
     // The loop runs segment by segment: up to the next checkpoint (trigger, trigger + 1 s,
     // horizon) or event, then applies the phase logic.
     loop {
+        if t >= trigger && !mode.kers_live && end.is_none() && !setup.kers_enabled {
+            end = Some((0.0, EndReason::NoKers));
+        }
         if t >= trigger && !mode.kers_live && end.is_none() {
             // The trigger: choose the entry phase (MODEL.md §1, §4.1).
             fw_start = 0.5 * p.j_f * y[W_F] * y[W_F];

@@ -10,7 +10,7 @@ use crate::error::KersError;
 use crate::ocp::solve::{force_profile, resimulation_setup, Combination, Solution};
 use crate::problem::Problem;
 use crate::sim::controller::Controller;
-use crate::sim::simulate::{Sample, SimResult};
+use crate::sim::simulate::{EndReason, Sample, SimResult};
 use crate::tune::cost::{Evaluation, Evaluator};
 use crate::tune::gains::ControllerKind;
 use crate::tune::job::optimum_for;
@@ -36,8 +36,12 @@ pub struct CompareRow {
     pub name: String,
     /// optimum, baseline or tuned.
     pub kind: &'static str,
+    /// The full spec (round-trips through `--controller`).
     pub controller: String,
-    pub end_reason: String,
+    /// The spec with gains rounded, for the table.
+    #[serde(skip)]
+    pub controller_short: String,
+    pub end_reason: EndReason,
     pub lockup_time_s: Option<f64>,
     /// Time to the target (full charge / discharge end), None when it is not reached.
     pub time_to_target_s: Option<f64>,
@@ -77,12 +81,17 @@ pub struct Comparison {
     pub solution: Solution,
 }
 
-fn row_of(name: &str, kind: &'static str, c: &str, e: &Evaluation) -> CompareRow {
+/// A controller's full spec and its rounded form for the table.
+type Specs = (String, String);
+
+/// One row from an evaluation.
+fn row_of(name: &str, kind: &'static str, c: Specs, e: &Evaluation) -> CompareRow {
     CompareRow {
         name: name.into(),
         kind,
-        controller: c.into(),
-        end_reason: e.end_reason.name().into(),
+        controller: c.0,
+        controller_short: c.1,
+        end_reason: e.end_reason,
         lockup_time_s: e.lockup_time_s,
         time_to_target_s: e.reached_target.then_some(e.event_time_s),
         slip_loss_j: e.slip_loss_j,
@@ -126,7 +135,8 @@ pub fn compare(
     if !comb.profile.is_empty() {
         let setup = resimulation_setup(&ev.setup, comb);
         let (e, r) = ev.run_recorded(&setup, &force_profile(comb), dt)?;
-        let mut row = row_of("optimum", "optimum", &format!("OCP ({})", best.status), &e);
+        let spec = format!("OCP ({})", best.status);
+        let mut row = row_of("optimum", "optimum", (spec.clone(), spec), &e);
         if let Some(v) = opt_value {
             row.objective = v;
         }
@@ -153,16 +163,16 @@ pub fn compare(
             })
             .collect::<Result<_, KersError>>()?;
     named.extend(tuned);
-    let sims: Vec<(String, &'static str, String, Evaluation, SimResult)> = named
+    let sims: Vec<(String, &'static str, Specs, Evaluation, SimResult)> = named
         .par_iter()
         .map(|(n, k, c)| {
             let (e, r) = ev.run_recorded(&ev.setup, c, dt)?;
-            Ok((n.clone(), *k, c.to_string(), e, r))
+            Ok((n.clone(), *k, (c.to_string(), c.short_spec()), e, r))
         })
         .collect::<Result<_, KersError>>()?;
     for (n, k, c, e, r) in sims {
         runs.push(CompareRun {
-            row: row_of(&n, k, &c, &e),
+            row: row_of(&n, k, c, &e),
             samples: r.samples,
         });
     }
@@ -176,11 +186,7 @@ pub fn compare(
         problem: problem.name().into(),
         objective_name: ev.spec.label,
         unit: ev.spec.unit,
-        sense: if ev.spec.minimise {
-            "minimise"
-        } else {
-            "maximise"
-        },
+        sense: ev.sense(),
         cft_index: p.cft_index,
         tau_k: p.tau_k,
         gear: p.gear,

@@ -105,190 +105,196 @@ fn optimum_spec(
     }
     let base = p.sim_setup(p.plant(None, None)?);
     Ok(Some((
-        "optimum (min-time)".to_string(),
+        OPTIMUM.to_string(),
         force_profile(c),
         Some(resimulation_setup(&base, c)),
     )))
 }
 
-fn controllers(specs: &[&str]) -> Result<Vec<(String, Controller, Option<SimSetup>)>, KersError> {
-    specs
-        .iter()
-        .map(|s| Ok((s.to_string(), s.parse::<Controller>()?, None)))
-        .collect()
+/// The label a curve shows.
+fn label(spec: &str) -> String {
+    match spec {
+        "p2:10" => "e = s|s| (p2:10)".into(),
+        "p3:10" => "e = s^3 (p3:10)".into(),
+        _ => spec.into(),
+    }
 }
 
-fn figure(
-    runs: &Runs,
-    name: &str,
-    title: &str,
-    q: Quantity,
-    labels: &[&str],
-    rename: &dyn Fn(&str) -> String,
-) -> Figure {
-    Figure {
-        name: name.into(),
-        title: title.into(),
-        x_label: "time [s]".into(),
-        y_label: q.label().into(),
-        curves: labels
-            .iter()
-            .map(|l| Curve {
-                label: rename(l),
-                points: runs.get(l).iter().map(|s| (s.t_s, q.of(s))).collect(),
-                dashed: l.starts_with("optimum"),
+/// One report figure: file stem, title, what it plots, and the controllers it shows
+/// ([`NO_KERS`] is the car alone: the KERS is never triggered).
+struct FigureSpec {
+    name: &'static str,
+    title: &'static str,
+    quantity: Quantity,
+    controllers: &'static [&'static str],
+}
+
+const KP_SERIES: &[&str] = &["p:10", "p:25", "p:50", "p:100"];
+const CONST_VS_P: &[&str] = &["p:50", "const:2500", "const:5000", "const:10000"];
+const KI_SERIES: &[&str] = &["pi:50,1", "pi:50,50", "pi:50,200", "pi:50,1000"];
+
+/// Report §7.1.1.
+const CHARGE_FIGURES: &[FigureSpec] = &[
+    FigureSpec {
+        name: "fig24_with_without_kers",
+        title: "Fig. 24: vehicle speed during braking, with and without KERS (p:50)",
+        quantity: Quantity::Speed,
+        controllers: &[NO_KERS, "p:50"],
+    },
+    FigureSpec {
+        name: "fig25_const_vs_p_speed",
+        title: "Fig. 25: vehicle speed, P control against constant force",
+        quantity: Quantity::Speed,
+        controllers: CONST_VS_P,
+    },
+    FigureSpec {
+        name: "fig26_kp_series",
+        title: "Fig. 26: KERS charge with different proportional gains",
+        quantity: Quantity::FlywheelRpm,
+        controllers: KP_SERIES,
+    },
+    FigureSpec {
+        name: "fig27_const_vs_p_charge",
+        title: "Fig. 27: KERS charge, P control against constant force",
+        quantity: Quantity::FlywheelRpm,
+        controllers: CONST_VS_P,
+    },
+    FigureSpec {
+        name: "fig28_ki_series",
+        title: "Fig. 28: KERS charge with different integral gains",
+        quantity: Quantity::FlywheelRpm,
+        controllers: KI_SERIES,
+    },
+    FigureSpec {
+        name: "fig29_ki_effort",
+        title: "Fig. 29: control effort with different integral gains",
+        quantity: Quantity::NormalForce,
+        controllers: KI_SERIES,
+    },
+    FigureSpec {
+        name: "fig30_nonlinear_errors",
+        title: "Fig. 30: KERS charge with the error s, s|s| and s^3 (K_p = 10)",
+        quantity: Quantity::FlywheelRpm,
+        controllers: &["p:10", "p2:10", "p3:10"],
+    },
+];
+
+/// Report §7.2.1.
+const DISCHARGE_FIGURES: &[FigureSpec] = &[
+    FigureSpec {
+        name: "fig35_with_without_kers",
+        title: "Fig. 35: vehicle speed with and without the KERS boost (p:50)",
+        quantity: Quantity::Speed,
+        controllers: &[NO_KERS, "p:50"],
+    },
+    FigureSpec {
+        name: "fig36a_flywheel",
+        title: "Fig. 36: discharge with different proportional gains (a) flywheel speed",
+        quantity: Quantity::FlywheelRpm,
+        controllers: KP_SERIES,
+    },
+    FigureSpec {
+        name: "fig36b_vehicle",
+        title: "Fig. 36: discharge with different proportional gains (b) vehicle speed",
+        quantity: Quantity::Speed,
+        controllers: KP_SERIES,
+    },
+    FigureSpec {
+        name: "fig37a_flywheel",
+        title: "Fig. 37: discharge with constant forces (a) flywheel speed",
+        quantity: Quantity::FlywheelRpm,
+        controllers: CONST_VS_P,
+    },
+    FigureSpec {
+        name: "fig37b_vehicle",
+        title: "Fig. 37: discharge with constant forces (b) vehicle speed",
+        quantity: Quantity::Speed,
+        controllers: CONST_VS_P,
+    },
+];
+
+const OPTIMUM: &str = "optimum (min-time)";
+/// The run without KERS (report Figs 24, 35).
+const NO_KERS: &str = "without KERS";
+
+/// Runs every controller the figures name (once each) and the optimum, then draws them.
+fn figures_of(
+    problem: &Problem,
+    specs: &[FigureSpec],
+    record_dt: f64,
+) -> Result<Vec<Figure>, KersError> {
+    let setup = problem.sim_setup(problem.plant(None, None)?);
+    let opts = problem.sim_options(Some(record_dt));
+    let mut names: Vec<&str> = specs
+        .iter()
+        .flat_map(|f| f.controllers.iter().copied())
+        .collect();
+    names.sort_unstable();
+    names.dedup();
+    let mut runs: Vec<(String, Controller, Option<SimSetup>)> = names
+        .iter()
+        .map(|&s| {
+            Ok(if s == NO_KERS {
+                let alone = SimSetup {
+                    kers_enabled: false,
+                    ..setup.clone()
+                };
+                (s.to_string(), Controller::Constant(0.0), Some(alone))
+            } else {
+                (s.to_string(), s.parse::<Controller>()?, None)
             })
-            .collect(),
-    }
+        })
+        .collect::<Result<_, KersError>>()?;
+    let has_optimum = match optimum_spec(problem)? {
+        Some(o) => {
+            runs.push(o);
+            true
+        }
+        None => false,
+    };
+    let runs = run_all(&setup, &opts, &runs)?;
+    Ok(specs
+        .iter()
+        .map(|f| {
+            let mut curves: Vec<&str> = f.controllers.to_vec();
+            if has_optimum {
+                curves.push(OPTIMUM);
+            }
+            Figure {
+                name: f.name.into(),
+                title: f.title.into(),
+                x_label: "time [s]".into(),
+                y_label: f.quantity.label().into(),
+                curves: curves
+                    .iter()
+                    .map(|l| Curve {
+                        label: label(l),
+                        points: runs
+                            .get(l)
+                            .iter()
+                            .map(|s| (s.t_s, f.quantity.of(s)))
+                            .collect(),
+                        dashed: *l == OPTIMUM,
+                    })
+                    .collect(),
+            }
+        })
+        .collect())
 }
 
 /// Every figure of `report seed`, from the seed-charge and seed-discharge problems.
 pub fn seed_figures(charge: &Problem, discharge: &Problem) -> Result<Vec<Figure>, KersError> {
-    let mut figs = Vec::new();
-    // Charge, report §7.1.1.
-    let setup = charge.sim_setup(charge.plant(None, None)?);
-    let opts = charge.sim_options(Some(setup.horizon_s / 1500.0));
-    let mut specs = controllers(&[
-        "const:0",
-        "p:10",
-        "p:25",
-        "p:50",
-        "p:100",
-        "const:2500",
-        "const:5000",
-        "const:10000",
-        "pi:50,1",
-        "pi:50,50",
-        "pi:50,200",
-        "pi:50,1000",
-        "p2:10",
-        "p3:10",
-    ])?;
-    let opt = optimum_spec(charge)?;
-    specs.extend(opt.clone());
-    let runs = run_all(&setup, &opts, &specs)?;
-    let o: Vec<&str> = opt.iter().map(|_| "optimum (min-time)").collect();
-    let with_opt =
-        |v: &[&'static str]| -> Vec<&str> { v.iter().copied().chain(o.iter().copied()).collect() };
-    let kers_label = |l: &str| match l {
-        "const:0" => "without KERS".to_string(),
-        "p:50" => "with KERS (p:50)".to_string(),
-        _ => l.to_string(),
-    };
-    figs.push(figure(
-        &runs,
-        "fig24_with_without_kers",
-        "Fig. 24: vehicle speed during braking, with and without KERS",
-        Quantity::Speed,
-        &with_opt(&["const:0", "p:50"]),
-        &kers_label,
-    ));
-    figs.push(figure(
-        &runs,
-        "fig25_const_vs_p_speed",
-        "Fig. 25: vehicle speed, P control against constant force",
-        Quantity::Speed,
-        &with_opt(&["p:50", "const:2500", "const:5000", "const:10000"]),
-        &|l| l.to_string(),
-    ));
-    figs.push(figure(
-        &runs,
-        "fig26_kp_series",
-        "Fig. 26: KERS charge with different proportional gains",
-        Quantity::FlywheelRpm,
-        &with_opt(&["p:10", "p:25", "p:50", "p:100"]),
-        &|l| l.to_string(),
-    ));
-    figs.push(figure(
-        &runs,
-        "fig27_const_vs_p_charge",
-        "Fig. 27: KERS charge, P control against constant force",
-        Quantity::FlywheelRpm,
-        &with_opt(&["p:50", "const:2500", "const:5000", "const:10000"]),
-        &|l| l.to_string(),
-    ));
-    let ki = ["pi:50,1", "pi:50,50", "pi:50,200", "pi:50,1000"];
-    figs.push(figure(
-        &runs,
-        "fig28_ki_series",
-        "Fig. 28: KERS charge with different integral gains",
-        Quantity::FlywheelRpm,
-        &with_opt(&ki),
-        &|l| l.to_string(),
-    ));
-    figs.push(figure(
-        &runs,
-        "fig29_ki_effort",
-        "Fig. 29: control effort with different integral gains",
-        Quantity::NormalForce,
-        &with_opt(&ki),
-        &|l| l.to_string(),
-    ));
-    figs.push(figure(
-        &runs,
-        "fig30_nonlinear_errors",
-        "Fig. 30: KERS charge with the error s, s|s| and s^3 (K_p = 10)",
-        Quantity::FlywheelRpm,
-        &with_opt(&["p:10", "p2:10", "p3:10"]),
-        &|l| match l {
-            "p:10" => "e = s (p:10)".into(),
-            "p2:10" => "e = s|s| (p2:10)".into(),
-            "p3:10" => "e = s^3 (p3:10)".into(),
-            _ => l.into(),
-        },
-    ));
-    // Discharge, report §7.2.1.
-    let setup = discharge.sim_setup(discharge.plant(None, None)?);
-    let opts = discharge.sim_options(Some((setup.trigger_s + setup.horizon_s) / 3000.0));
-    let mut specs = controllers(&[
-        "const:0",
-        "p:10",
-        "p:25",
-        "p:50",
-        "p:100",
-        "const:2500",
-        "const:5000",
-        "const:10000",
-    ])?;
-    let opt = optimum_spec(discharge)?;
-    specs.extend(opt.clone());
-    let runs = run_all(&setup, &opts, &specs)?;
-    figs.push(figure(
-        &runs,
-        "fig35_with_without_kers",
-        "Fig. 35: vehicle speed with and without the KERS boost",
-        Quantity::Speed,
-        &with_opt(&["const:0", "p:50"]),
-        &kers_label,
-    ));
-    for (name, title, set) in [
-        (
-            "fig36",
-            "Fig. 36: discharge with different proportional gains",
-            ["p:10", "p:25", "p:50", "p:100"],
-        ),
-        (
-            "fig37",
-            "Fig. 37: discharge with constant forces",
-            ["p:50", "const:2500", "const:5000", "const:10000"],
-        ),
-    ] {
-        figs.push(figure(
-            &runs,
-            &format!("{name}a_flywheel"),
-            &format!("{title} (a) flywheel speed"),
-            Quantity::FlywheelRpm,
-            &with_opt(&set),
-            &|l| l.to_string(),
-        ));
-        figs.push(figure(
-            &runs,
-            &format!("{name}b_vehicle"),
-            &format!("{title} (b) vehicle speed"),
-            Quantity::Speed,
-            &with_opt(&set),
-            &|l| l.to_string(),
-        ));
-    }
+    let sc = &charge.file.scenario;
+    let sd = &discharge.file.scenario;
+    let mut figs = figures_of(
+        charge,
+        CHARGE_FIGURES,
+        (sc.trigger_time_s + sc.horizon_s) / 1500.0,
+    )?;
+    figs.extend(figures_of(
+        discharge,
+        DISCHARGE_FIGURES,
+        (sd.trigger_time_s + sd.horizon_s) / 3000.0,
+    )?);
     Ok(figs)
 }

@@ -131,6 +131,8 @@ pub struct Evaluator {
     pub scale: f64,
     /// Terminal flywheel speed the event must reach, rad/s (None: no target).
     pub target_w_f: Option<f64>,
+    /// The problem's baseline controller (the report's p:50), scored on this cost.
+    baseline: Option<Evaluation>,
 }
 
 impl Evaluator {
@@ -162,6 +164,7 @@ impl Evaluator {
             }
             _ => (None, Limits::default()),
         };
+        let full_horizon = setup.horizon_s;
         if let Some(Goal::MaxRecovery { window_s } | Goal::MaxBoost { window_s }) = goal {
             // The value is read at the end of the run: run exactly to the window.
             setup.horizon_s = window_s;
@@ -187,11 +190,11 @@ impl Evaluator {
             }
         }
         let (minimise, unit, label) = match (metric, goal) {
-            (Metric::Objective, Some(Goal::MinTime)) => (true, "s", "min-time"),
-            (Metric::Objective, Some(Goal::MinDissipation)) => (true, "J", "min-dissipation"),
-            (Metric::Objective, Some(Goal::MaxRecovery { .. })) => (false, "J", "max-recovery"),
-            (Metric::Objective, _) => (false, "km/h", "max-boost"),
-            (Metric::EventTime, _) => (true, "s", "event-time"),
+            (Metric::Objective, Some(g)) => {
+                let o = g.objective();
+                (o.minimises(), o.unit(), o.name())
+            }
+            (Metric::Objective, None) | (Metric::EventTime, _) => (true, "s", "event-time"),
             (Metric::LockupTime, _) => (true, "s", "lockup-time"),
             (Metric::SlipLoss, _) => (true, "J", "slip-loss"),
             (Metric::EnergyExchanged, _) => (false, "J", "energy-exchanged"),
@@ -210,14 +213,27 @@ impl Evaluator {
             },
             scale: 1.0,
             target_w_f,
+            baseline: None,
         };
-        let base = ev.summarise(&simulate(&ev.setup, &problem.controller, &ev.opts).map_err(num)?);
-        ev.scale = if base.value.abs() > 0.0 && base.value.is_finite() {
-            base.value.abs()
+        // The limits came from the full horizon; the cost needs the run to the window.
+        let base_run = if ev.setup.horizon_s == full_horizon {
+            baseline
         } else {
-            1.0
+            simulate(&ev.setup, &problem.controller, &ev.opts).map_err(num)?
         };
+        let value = ev.summarise(&base_run).value;
+        if value.abs() > 0.0 && value.is_finite() {
+            ev.scale = value.abs();
+        }
+        ev.baseline = Some(ev.summarise(&base_run));
         Ok(ev)
+    }
+
+    /// The baseline controller's evaluation (computed once, in [`Evaluator::new`]).
+    pub fn baseline(&self) -> &Evaluation {
+        self.baseline
+            .as_ref()
+            .expect("Evaluator::new scores the baseline")
     }
 
     pub fn plant(&self) -> &Plant {
@@ -226,9 +242,7 @@ impl Evaluator {
 
     /// Simulates one controller and scores it.
     pub fn evaluate(&self, controller: &Controller) -> Result<Evaluation, KersError> {
-        let r = simulate(&self.setup, controller, &self.opts)
-            .map_err(|e| KersError::Numerical(format!("{controller}: {e}")))?;
-        Ok(self.summarise(&r))
+        self.evaluate_on(&self.setup, controller)
     }
 
     /// The same evaluation on another set-up (robust scenarios), keeping this cost.
@@ -237,9 +251,7 @@ impl Evaluator {
         setup: &SimSetup,
         controller: &Controller,
     ) -> Result<Evaluation, KersError> {
-        let r = simulate(setup, controller, &self.opts)
-            .map_err(|e| KersError::Numerical(format!("{controller}: {e}")))?;
-        Ok(self.summarise_on(&setup.plant, setup.w_f0, &r))
+        self.run(setup, controller, &self.opts).map(|(e, _)| e)
     }
 
     /// One run on `setup` with samples every `record_dt` s (for plots), scored.
@@ -253,7 +265,16 @@ impl Evaluator {
             record_dt: Some(record_dt),
             ..self.opts
         };
-        let r = simulate(setup, controller, &opts)
+        self.run(setup, controller, &opts)
+    }
+
+    fn run(
+        &self,
+        setup: &SimSetup,
+        controller: &Controller,
+        opts: &SimOptions,
+    ) -> Result<(Evaluation, SimResult), KersError> {
+        let r = simulate(setup, controller, opts)
             .map_err(|e| KersError::Numerical(format!("{controller}: {e}")))?;
         Ok((self.summarise_on(&setup.plant, setup.w_f0, &r), r))
     }
@@ -334,6 +355,11 @@ impl Evaluator {
             violation,
             cost,
         }
+    }
+
+    /// "minimise" or "maximise".
+    pub fn sense(&self) -> &'static str {
+        crate::problem::sense_name(self.spec.minimise)
     }
 
     /// `cost` as a quantity to minimise.

@@ -81,7 +81,7 @@ impl FromStr for ControllerKind {
 }
 
 /// Gains as the JSON shows them, e.g. `{"kp": 61.2, "ki": 0.8}`.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, serde::Deserialize)]
 pub struct Gains {
     pub kp: f64,
     #[serde(skip_serializing_if = "Option::is_none")]

@@ -158,11 +158,7 @@ pub fn run_tune(
         method: job.settings.method,
         metric: ev.spec.label,
         unit: ev.spec.unit,
-        sense: if ev.spec.minimise {
-            "minimise"
-        } else {
-            "maximise"
-        },
+        sense: ev.sense(),
         cft_index: p.cft_index,
         tau_k: p.tau_k,
         gear: p.gear,

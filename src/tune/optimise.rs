@@ -177,12 +177,11 @@ impl TuneCost<'_> {
         } else {
             self.simulations
                 .fetch_add(self.scenarios.len(), Ordering::Relaxed);
+            // max is exact and order-free, so the parallel reduction is deterministic.
             self.scenarios
                 .par_iter()
                 .map(|s| score(self.ev.evaluate_on(s, &c)))
-                .collect::<Vec<f64>>()
-                .into_iter()
-                .fold(f64::NEG_INFINITY, f64::max)
+                .reduce(|| f64::NEG_INFINITY, f64::max)
         };
         if worst.is_finite() {
             worst

@@ -6,6 +6,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{InputError, KersError};
+use crate::sim::simulate::EndReason;
 use crate::tune::cost::{Evaluation, Evaluator};
 use crate::tune::gains::ControllerKind;
 
@@ -77,7 +78,7 @@ pub struct SweepRow {
     pub kp: f64,
     pub ki: Option<f64>,
     pub kd: Option<f64>,
-    pub end_reason: String,
+    pub end_reason: EndReason,
     pub reached_target: bool,
     pub lockup_time_s: Option<f64>,
     pub event_time_s: f64,
@@ -102,7 +103,7 @@ impl SweepRow {
             kp: g[0],
             ki: g.get(1).copied(),
             kd: g.get(2).copied(),
-            end_reason: e.end_reason.name().to_string(),
+            end_reason: e.end_reason,
             reached_target: e.reached_target,
             lockup_time_s: e.lockup_time_s,
             event_time_s: e.event_time_s,
@@ -140,9 +141,10 @@ impl Grid {
     pub fn is_empty(&self) -> bool {
         self.len() == 0
     }
-    /// The gains of point `i` (K_p outermost, the last gain fastest).
-    pub fn point(&self, mut i: usize) -> Vec<f64> {
-        let mut g = vec![0.0; self.axes.len()];
+    /// The gains of point `i` (K_p outermost, the last gain fastest); the first
+    /// `axes.len()` entries are used. An array, so that a sweep does not allocate per point.
+    pub fn point(&self, mut i: usize) -> [f64; 3] {
+        let mut g = [0.0; 3];
         for (k, axis) in self.axes.iter().enumerate().rev() {
             g[k] = axis[i % axis.len()];
             i /= axis.len();
@@ -159,7 +161,7 @@ impl Grid {
 
 /// A deterministic partition of a grid: shard `k` of `n` (1-based) takes a contiguous
 /// block of indices, so that concatenating the shards in order gives the whole.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Shard {
     pub k: usize,
     pub n: usize,
@@ -204,9 +206,10 @@ pub fn sweep(
         .into_par_iter()
         .map(|i| {
             let g = grid.point(i);
-            let e = ev.evaluate(&grid.kind.controller(&g))?;
+            let g = &g[..grid.axes.len()];
+            let e = ev.evaluate(&grid.kind.controller(g))?;
             observer.point_done();
-            Ok(SweepRow::new(i, &g, &e))
+            Ok(SweepRow::new(i, g, &e))
         })
         .collect()
 }
@@ -291,8 +294,8 @@ mod tests {
             axes: vec![vec![1.0, 2.0], vec![10.0, 20.0, 30.0]],
         };
         assert_eq!(g.len(), 6);
-        assert_eq!(g.point(0), vec![1.0, 10.0]);
-        assert_eq!(g.point(2), vec![1.0, 30.0]);
-        assert_eq!(g.point(3), vec![2.0, 10.0]);
+        assert_eq!(g.point(0)[..2], [1.0, 10.0]);
+        assert_eq!(g.point(2)[..2], [1.0, 30.0]);
+        assert_eq!(g.point(3)[..2], [2.0, 10.0]);
     }
 }

@@ -3,7 +3,10 @@
 //! Layers, each depending only on those above it:
 //! [`model`] (physics, MODEL.md §1–4) → [`statics`] (§3) and [`sim`] (integrators,
 //! controllers, the hybrid simulator) → [`problem`] (problem files and validation) →
-//! [`report`] (CSV, SVG, atomic writes). The library prints nothing.
+//! [`ocp`] (multiple shooting, SQP on clarabel, §7) → [`tune`] (argmin tuning, rayon
+//! sweeps) → [`study`] (comparisons, the Pareto front, the report's figures) →
+//! [`report`] (CSV, SVG, atomic writes); [`template`] writes starting problem files.
+//! The library prints nothing.
 
 // Index loops over small fixed-size state arrays read like the equations they implement.
 #![allow(clippy::needless_range_loop)]
@@ -16,6 +19,7 @@ pub mod report;
 pub mod sim;
 pub mod statics;
 pub mod study;
+pub mod template;
 pub mod tune;
 pub mod units;
 

@@ -275,8 +275,45 @@ sweep.json too, apart from its timing section. Every grid point must appear exac
         #[arg(long)]
         json: bool,
     },
-    /// List the built-in problems.
+    /// List the built-in problems, one line each.
+    #[command(after_help = "Examples:
+  kers-opt problems
+  kers-opt init my-charge --from min-time-charge     # then edit my-charge.json
+
+Every name works wherever a PROBLEM is asked for (simulate, solve, tune, sweep, compare, pareto).
+The files are in problems/ of the source tree and embedded in the binary.")]
     Problems,
+    /// Write a new problem file NAME.json, every field written out, copied from a
+    /// built-in problem (or a file), with NAME.md describing each field.
+    #[command(after_help = "Examples:
+  kers-opt init my-charge --from min-time-charge
+  kers-opt init wet-track --from charge --out problems-local
+  kers-opt simulate my-charge.json --set params.clutch.friction_coefficient=0.3
+
+The JSON loads back to the same problem; edit any value. JSON has no comments, so the
+field guide (path, value, meaning, from the schema) is written next to it as NAME.md.
+Existing files are not overwritten unless --force.")]
+    Init {
+        /// Name of the new problem (letters, digits, '-' and '_'); names the results folder.
+        name: String,
+        /// Built-in problem name or path to a problem JSON file to copy.
+        #[arg(long, default_value = "min-time-charge")]
+        from: String,
+        /// Folder for NAME.json and NAME.md; default the current folder.
+        #[arg(long, default_value = ".")]
+        out: PathBuf,
+        /// Overwrite existing files.
+        #[arg(long)]
+        force: bool,
+    },
+    /// Print the JSON Schema of problem files (the same as problems/schema.json).
+    #[command(after_help = "Examples:
+  kers-opt schema > schema.json
+  kers-opt schema | python3 -c 'import json,sys; print(list(json.load(sys.stdin)[\"properties\"]))'
+
+Editors that read JSON Schema (VS Code: \"$schema\" or json.schemas) then complete and check
+problem files. Field descriptions are the documentation of the Rust types.")]
+    Schema,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -363,6 +400,16 @@ fn run(cli: Cli) -> Result<ExitCode, KersError> {
             ReportArg::Seed => study::cmd_report_seed(out),
         },
         Command::Merge { out, shards, json } => tuning::cmd_merge(out, &shards, json),
+        Command::Init {
+            name,
+            from,
+            out,
+            force,
+        } => cmd_init(&name, &from, &out, force),
+        Command::Schema => {
+            print!("{}", report::to_json(&problem::schema())?);
+            Ok(ExitCode::SUCCESS)
+        }
         Command::Problems => {
             for (name, desc, _) in problem::BUILTIN {
                 println!("{name:<28} {desc}");
@@ -422,7 +469,7 @@ fn cmd_simulate(
     let setup = problem.sim_setup(plant.clone());
     let total = setup.trigger_s + setup.horizon_s;
     let opts = problem.sim_options(Some(total / 2000.0));
-    let out = OutDir::create(out.unwrap_or_else(|| {
+    let mut out = OutDir::create(out.unwrap_or_else(|| {
         PathBuf::from("results")
             .join(problem.name())
             .join("simulate")
@@ -431,6 +478,7 @@ fn cmd_simulate(
         simulate(&setup, &controller, &opts).map_err(|e| KersError::Numerical(e.to_string()))?;
     let summary = simulation::SimSummary::new(&problem, &plant, &controller.to_string(), &r);
     simulation::write_simulation(&out, &summary, &r, setup.trigger_s)?;
+    out.commit()?;
     if json {
         print!("{}", report::to_json(&summary)?);
     } else {
@@ -472,10 +520,11 @@ fn cmd_static(
     };
     let params = Params::preset(preset);
     let a = statics::analyse(&params, direction, gear, 181)?;
-    let out = OutDir::create(out.unwrap_or_else(|| {
+    let mut out = OutDir::create(out.unwrap_or_else(|| {
         PathBuf::from("results").join(format!("static-{}-{}", direction.name(), preset.name()))
     }))?;
     let files = report::statics::write_static(&out, &a, preset.name())?;
+    out.commit()?;
     if json {
         let j = StaticJson {
             mode: direction.name(),
@@ -565,11 +614,12 @@ fn cmd_solve(
     let cft = parse_choice("--cft", cft, 0, problem.file.params.cft_ratios.len())?;
     let gear = parse_choice("--gear", gear, 1, problem.file.params.gear_ratios.len())?;
     ocp::solve::goal_and_limits(&problem)?;
-    let out = OutDir::create(
+    let mut out = OutDir::create(
         out.unwrap_or_else(|| PathBuf::from("results").join(problem.name()).join("solve")),
     )?;
     let sol = ocp::solve_problem(&problem, cft, gear)?;
     report::solution::write_solution(&out, &sol)?;
+    out.commit()?;
     if json {
         print!("{}", report::to_json(&sol)?);
     } else {
@@ -582,4 +632,39 @@ fn cmd_solve(
         eprintln!("error: the best combination is not solved (results written, marked as such)");
         Ok(ExitCode::from(3))
     }
+}
+
+fn cmd_init(
+    name: &str,
+    from: &str,
+    out: &std::path::Path,
+    force: bool,
+) -> Result<ExitCode, KersError> {
+    let t = kers_opt::template::template(name, from)?;
+    let json_path = out.join(format!("{name}.json"));
+    let guide_path = out.join(format!("{name}.md"));
+    for p in [&json_path, &guide_path] {
+        if p.exists() && !force {
+            return Err(InputError::new(
+                "NAME",
+                name,
+                format!(
+                    "{} exists; choose another name or pass --force",
+                    p.display()
+                ),
+            )
+            .into());
+        }
+    }
+    let mut dir = OutDir::create(out)?;
+    dir.write(&format!("{name}.json"), t.json.as_bytes())?;
+    dir.write(&format!("{name}.md"), t.guide.as_bytes())?;
+    dir.commit()?;
+    println!(
+        "wrote {} and {} (from {from}); try: kers-opt simulate {}",
+        json_path.display(),
+        guide_path.display(),
+        json_path.display()
+    );
+    Ok(ExitCode::SUCCESS)
 }

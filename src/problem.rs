@@ -75,7 +75,7 @@ pub const BUILTIN: &[(&str, &str, &str)] = &[
 ];
 
 /// The scenario of MODEL.md §5, in the units of the edges.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct Scenario {
     pub direction: Direction,
@@ -104,7 +104,7 @@ fn default_braking() -> Braking {
 }
 
 /// Integrator settings of a problem.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct IntegratorSettings {
     /// Relative tolerance of Dormand–Prince 5(4); the absolute tolerances scale with it.
@@ -123,17 +123,24 @@ impl Default for IntegratorSettings {
 }
 
 /// A problem file as written (after the preset merge).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct ProblemFile {
+    /// Names the results folder: results/<name>/<command>/.
     pub name: String,
+    /// One line for `kers-opt problems` and the reports.
     #[serde(default)]
     pub description: String,
+    /// Parameter set the `params` overrides apply to (MODEL.md §2 default, or the
+    /// report's seed values).
     #[serde(default = "default_preset")]
     pub preset: Preset,
+    /// Model formulation (MODEL.md §4): the report's seed equations or the consistent one.
     #[serde(default = "default_formulation")]
     pub formulation: Formulation,
+    /// Overrides of the preset's parameters; any subset, nested as in the preset.
     pub params: Params,
+    /// The event: direction, start speeds, gear, CFT ratio, trigger and horizon.
     pub scenario: Scenario,
     /// Baseline controller spec, e.g. `p:50` (MODEL.md §6).
     #[serde(default = "default_controller")]
@@ -164,7 +171,7 @@ pub struct ProblemFile {
 }
 
 /// Objectives of MODEL.md §7.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(rename_all = "kebab-case")]
 pub enum Objective {
     /// Minimise the time to the target.
@@ -209,35 +216,35 @@ pub fn sense_name(minimise: bool) -> &'static str {
 }
 
 /// A number, or "baseline": computed from the problem's baseline controller (MODEL.md §7).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(untagged)]
 pub enum Limit {
     Value(f64),
     Baseline(BaselineTag),
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(rename_all = "lowercase")]
 pub enum BaselineTag {
     Baseline,
 }
 
 /// "all", or one index.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(untagged)]
 pub enum Choice {
     One(usize),
     All(AllTag),
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(rename_all = "lowercase")]
 pub enum AllTag {
     All,
 }
 
 /// Constraints of the optimal-control problem (MODEL.md §7).
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct Constraints {
     /// Actuator rate limit Fdot_max, N/s, with F_N(trigger) = 0; `null`: none.
@@ -258,11 +265,12 @@ pub struct Constraints {
 }
 
 /// Which CFT ratios and gears `solve` tries.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct Choices {
+    /// CFT ratio index (0 = the smallest ratio), or "all".
     pub cft: Choice,
-    /// Discharge only; a charge keeps the scenario's gear.
+    /// Gear 1..7 or "all"; discharge only, a charge keeps the scenario's gear.
     pub gear: Choice,
 }
 
@@ -276,10 +284,12 @@ impl Default for Choices {
 }
 
 /// Mesh of the multiple-shooting transcription.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct MeshSettings {
+    /// Shooting intervals of phase 1 (slip, control F_N).
     pub slip_intervals: usize,
+    /// Shooting intervals of phase 2 (locked, control T_kw).
     pub locked_intervals: usize,
     /// RK4 sub-steps per interval.
     pub substeps: usize,
@@ -296,11 +306,12 @@ impl Default for MeshSettings {
 }
 
 /// SQP settings.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct SolverSettings {
     /// KKT (stationarity) tolerance; feasibility is held to 1e-8 of the scales.
     pub tol: f64,
+    /// SQP iteration limit; reaching it is reported as max_iterations, never as solved.
     pub max_iterations: usize,
 }
 
@@ -626,6 +637,9 @@ pub fn parse_problem(text: &str, origin: &str, overrides: &[String]) -> Result<P
     if !v.is_object() {
         return Err(InputError::new("", short(&v), "a problem file is a JSON object").into());
     }
+    if let Some(o) = v.as_object_mut() {
+        o.remove("$schema");
+    }
     for o in overrides {
         apply_override(&mut v, o)?;
     }
@@ -729,4 +743,42 @@ pub fn apply_override(v: &mut Value, spec: &str) -> Result<(), InputError> {
             .or_insert_with(|| Value::Object(Default::default()));
     }
     Ok(())
+}
+
+/// The JSON Schema of problem files. `params` holds overrides of the preset, so no
+/// parameter is required there.
+pub fn schema() -> Value {
+    let mut s = serde_json::to_value(schemars::schema_for!(ProblemFile))
+        .expect("a schema serialises to JSON");
+    if let Some(req) = s.get_mut("required").and_then(Value::as_array_mut) {
+        req.retain(|r| r != "params");
+    }
+    if let Some(props) = s.get_mut("properties").and_then(Value::as_object_mut) {
+        props.insert(
+            "$schema".into(),
+            serde_json::json!({
+                "description": "Optional: where editors find this schema (problems/schema.json); ignored by kers-opt.",
+                "type": "string"
+            }),
+        );
+    }
+    if let Some(defs) = s.get_mut("$defs").and_then(Value::as_object_mut) {
+        let names: Vec<String> = defs.keys().cloned().collect();
+        for n in names {
+            if is_params_type(&n) {
+                if let Some(o) = defs.get_mut(&n).and_then(Value::as_object_mut) {
+                    o.remove("required");
+                }
+            }
+        }
+    }
+    s
+}
+
+/// The schema types that sit under `params` (merged onto the preset).
+fn is_params_type(name: &str) -> bool {
+    matches!(
+        name,
+        "Params" | "Inertias" | "Clutch" | "Aero" | "EngineCurve" | "Actuator"
+    )
 }

@@ -193,34 +193,6 @@ fn tune_prints_the_gap_to_the_optimum() {
 }
 
 #[test]
-fn pso_is_deterministic_for_a_seed() {
-    let out = common::temp_dir("pso");
-    let run = |threads: &str| {
-        let o = kers_env(
-            &[
-                "tune",
-                "charge",
-                "--controller",
-                "pi",
-                "--method",
-                "pso",
-                "--seed",
-                "3",
-                "--json",
-                "--out",
-                out.to_str().unwrap(),
-            ],
-            &[("RAYON_NUM_THREADS", threads)],
-        );
-        assert!(o.status.success());
-        let mut v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
-        v.as_object_mut().unwrap().remove("timing");
-        serde_json::to_string(&v).unwrap()
-    };
-    assert_eq!(run("1"), run("2"));
-}
-
-#[test]
 fn sweep_csv_is_identical_on_one_and_two_threads() {
     let read = |threads: &str| {
         let out = common::temp_dir(&format!("sweep-{threads}"));

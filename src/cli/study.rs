@@ -21,13 +21,14 @@ pub fn cmd_compare(
 ) -> Result<ExitCode, KersError> {
     let problem = crate::load_with_choice(spec, set, cft, gear)?;
     kers_opt::ocp::solve::goal_and_limits(&problem)?;
-    let out = OutDir::create(out.unwrap_or_else(|| {
+    let mut out = OutDir::create(out.unwrap_or_else(|| {
         PathBuf::from("results")
             .join(problem.name())
             .join("compare")
     }))?;
     let c = compare(&problem, cft, gear)?;
     write_compare(&out, &c)?;
+    out.commit()?;
     if json {
         print!("{}", report::to_json(&c)?);
     } else {
@@ -58,11 +59,12 @@ pub fn cmd_pareto(
     if !(2..=200).contains(&points) {
         return Err(kers_opt::InputError::new("--points", points.to_string(), "2 to 200").into());
     }
-    let out = OutDir::create(
+    let mut out = OutDir::create(
         out.unwrap_or_else(|| PathBuf::from("results").join(problem.name()).join("pareto")),
     )?;
     let f = pareto(&problem, points, cft, gear)?;
     write_pareto(&out, &f)?;
+    out.commit()?;
     if json {
         print!("{}", report::to_json(&f)?);
     } else {
@@ -113,9 +115,11 @@ pub fn cmd_pareto(
 pub fn cmd_report_seed(out: Option<PathBuf>) -> Result<ExitCode, KersError> {
     let charge = problem::load_problem("seed-charge", &[])?;
     let discharge = problem::load_problem("seed-discharge", &[])?;
-    let out = OutDir::create(out.unwrap_or_else(|| PathBuf::from("results").join("report-seed")))?;
+    let mut out =
+        OutDir::create(out.unwrap_or_else(|| PathBuf::from("results").join("report-seed")))?;
     let figs = seed_figures(&charge, &discharge)?;
     let files = write_figures(&out, &figs)?;
+    out.commit()?;
     for f in &files {
         println!("wrote {}", f.display());
     }

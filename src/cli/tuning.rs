@@ -109,7 +109,7 @@ pub fn cmd_tune(a: TuneArgs) -> Result<ExitCode, KersError> {
     if max_iterations == 0 {
         return Err(kers_opt::InputError::new("--max-iterations", "0", "at least 1").into());
     }
-    let out = OutDir::create(
+    let mut out = OutDir::create(
         a.out
             .unwrap_or_else(|| PathBuf::from("results").join(problem.name()).join("tune")),
     )?;
@@ -130,6 +130,7 @@ pub fn cmd_tune(a: TuneArgs) -> Result<ExitCode, KersError> {
     let r = run_tune(&problem, &job, Arc::new(BarObserver(pb.clone())))?;
     pb.finish_and_clear();
     write_tune(&out, &r)?;
+    out.commit()?;
     if a.json {
         print!("{}", report::to_json(&r)?);
     } else {
@@ -233,7 +234,7 @@ pub fn cmd_sweep(a: SweepArgs) -> Result<ExitCode, KersError> {
     }
     let shard = a.shard.as_deref().map(Shard::parse).transpose()?;
     let ev = Evaluator::new(&problem, a.cft, a.gear, metric)?;
-    let out = OutDir::create(
+    let mut out = OutDir::create(
         a.out
             .unwrap_or_else(|| PathBuf::from("results").join(problem.name()).join("sweep")),
     )?;
@@ -279,6 +280,7 @@ pub fn cmd_sweep(a: SweepArgs) -> Result<ExitCode, KersError> {
         },
     };
     write_sweep(&out, &grid, &rows, &summary)?;
+    out.commit()?;
     if a.json {
         print!("{}", report::to_json(&summary)?);
     } else {
@@ -329,8 +331,9 @@ pub fn cmd_merge(out: PathBuf, shards: &[PathBuf], json: bool) -> Result<ExitCod
     let rows = merge_rows(parts)?;
     let summary = SweepSummary::merged(&summaries, &rows)?;
     let grid = summary.grid(&rows)?;
-    let out = OutDir::create(out)?;
+    let mut out = OutDir::create(out)?;
     write_sweep(&out, &grid, &rows, &summary)?;
+    out.commit()?;
     if json {
         print!("{}", report::to_json(&summary)?);
     } else {

@@ -10,7 +10,7 @@ use crate::error::InputError;
 use crate::units::rpm_to_rad_s;
 
 /// Which set of defaults a problem starts from.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(rename_all = "lowercase")]
 pub enum Preset {
     /// MODEL.md §2 tables: J_c = 0.01 kg m², J_veh with wheels and engine.
@@ -30,7 +30,7 @@ impl Preset {
 }
 
 /// Rotational inertias, kg m².
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct Inertias {
     /// J_w, one wheel (the car has four). Report Table 1.
@@ -49,7 +49,7 @@ pub struct Inertias {
 }
 
 /// Clutch (report eq 36, MODEL.md §2).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct Clutch {
     /// R_cl, plate radius, m (authors' model files).
@@ -64,27 +64,33 @@ pub struct Clutch {
 }
 
 /// Aerodynamic drag, T_aero = d w_w² with d = 1/2 rho C_x S_f R_w³ (report eq 37).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct Aero {
+    /// rho, air density, kg/m³.
     pub air_density_kg_m3: f64,
+    /// C_x, drag coefficient.
     pub drag_coefficient: f64,
+    /// S_f, frontal area, m².
     pub frontal_area_m2: f64,
 }
 
 /// Engine torque at the crankshaft, T_e = a0 + a1 w_e + a2 w_e², clamped at >= 0 (eq 40).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct EngineCurve {
+    /// a0, N m.
     pub a0_nm: f64,
+    /// a1, N m s (per rad/s of engine speed).
     pub a1_nm_s: f64,
+    /// a2, N m s² (per (rad/s)² of engine speed).
     pub a2_nm_s2: f64,
 }
 
 /// Clutch actuator dynamics. Used only where a problem asks for a rate limit
 /// (`constraints.rate_limit`, Fdot_max; MODEL.md §2 takes 200 kN/s, a hydraulic actuator
 /// reaching full force in 50 ms).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct Actuator {
     /// Time constant of the force loop, s, behind the rate limit in the simulator. The
@@ -95,7 +101,7 @@ pub struct Actuator {
 }
 
 /// All model parameters, SI. Every one can be overridden in a problem file.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct Params {
     /// M, vehicle mass, kg. Report Table 1.

@@ -9,7 +9,7 @@ use crate::model::params::Params;
 use crate::model::scalar::Scalar;
 
 /// Charge (regenerative braking, report §6.2.1) or discharge (boost, §6.2.2).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(rename_all = "lowercase")]
 pub enum Direction {
     Charge,
@@ -26,7 +26,7 @@ impl Direction {
 }
 
 /// The two model formulations of MODEL.md §4.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(rename_all = "lowercase")]
 pub enum Formulation {
     /// §4.1: plates on both sides, friction brakes in parallel, energy conserved exactly.
@@ -45,7 +45,7 @@ impl Formulation {
 }
 
 /// How the friction brakes share the braking demand with a slipping clutch (§4.1).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(rename_all = "lowercase")]
 pub enum Braking {
     /// The brakes carry the whole demand and the clutch torque comes on top (the report).
@@ -55,7 +55,7 @@ pub enum Braking {
 }
 
 /// Clutch state of the hybrid model.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(rename_all = "lowercase")]
 pub enum Phase {
     /// Plates slipping, CVT held at the bound (tau_max charge, tau_min discharge).

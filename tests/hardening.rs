@@ -1,0 +1,445 @@
+//! Hardening (issue #5): exit codes, help texts, the schema, `init`, atomic results and
+//! determinism across thread counts.
+
+mod common;
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::Duration;
+
+use common::{kers, kers_env};
+use kers_opt::problem::{load_problem, schema, BUILTIN};
+use kers_opt::template::{field_docs, template};
+
+const SUBCOMMANDS: &[&str] = &[
+    "simulate", "static", "solve", "tune", "sweep", "compare", "pareto", "report", "merge",
+    "problems", "init", "schema",
+];
+
+fn code(args: &[&str]) -> Option<i32> {
+    kers(args).status.code()
+}
+
+#[test]
+fn every_exit_code_is_what_the_help_says() {
+    let d = common::temp_dir("codes");
+    let out = d.to_str().unwrap();
+    // 0: success.
+    assert_eq!(code(&["simulate", "charge", "--out", out]), Some(0));
+    // 2: bad usage (clap) and bad input (the library's checks).
+    assert_eq!(code(&["simulate"]), Some(2));
+    assert_eq!(
+        code(&["solve", "min-time-charge", "--no-such-flag"]),
+        Some(2)
+    );
+    assert_eq!(
+        code(&[
+            "simulate",
+            "charge",
+            "--set",
+            "params.mass_kg=-1",
+            "--out",
+            out
+        ]),
+        Some(2)
+    );
+    assert_eq!(
+        code(&["simulate", "no-such-problem", "--out", out]),
+        Some(2)
+    );
+    // 3: an infeasible combination; results are still written, marked as such.
+    let inf = d.join("infeasible");
+    assert_eq!(
+        code(&[
+            "solve",
+            "min-time-charge",
+            "--cft",
+            "7",
+            "--out",
+            inf.to_str().unwrap()
+        ]),
+        Some(3)
+    );
+    let sol = std::fs::read_to_string(inf.join("solution.json")).unwrap();
+    assert!(sol.contains("\"status\": \"infeasible\""), "{sol}");
+    // 3: a solver stopped by its iteration limit says so, with results written.
+    let lim = d.join("limit");
+    let o = kers(&[
+        "solve",
+        "min-time-charge",
+        "--cft",
+        "3",
+        "--set",
+        "solver.max_iterations=1",
+        "--out",
+        lim.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(3));
+    let sol = std::fs::read_to_string(lim.join("solution.json")).unwrap();
+    assert!(sol.contains("\"status\": \"max_iterations\""), "{sol}");
+    // 1: anything else, e.g. an output folder that cannot be created.
+    assert_eq!(
+        code(&["simulate", "charge", "--out", "/proc/kers-opt-no/such"]),
+        Some(1)
+    );
+    let top = String::from_utf8_lossy(&kers(&["--help"]).stdout).to_string();
+    for needle in ["0 success", "2 bad usage", "3 a solver", "1 anything else"] {
+        assert!(top.contains(needle), "top-level --help lacks {needle:?}");
+    }
+    let _ = std::fs::remove_dir_all(d);
+}
+
+#[test]
+fn every_subcommand_help_has_an_example() {
+    for sc in SUBCOMMANDS {
+        let o = kers(&[sc, "--help"]);
+        assert!(o.status.success(), "{sc} --help failed");
+        let h = String::from_utf8_lossy(&o.stdout);
+        assert!(
+            h.contains("Examples:") && h.contains(&format!("kers-opt {sc}")),
+            "{sc} --help has no example:\n{h}"
+        );
+    }
+}
+
+#[test]
+fn the_checked_in_schema_is_current_and_documents_every_field() {
+    let printed = kers(&["schema"]);
+    assert!(printed.status.success());
+    let checked_in =
+        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("problems/schema.json"))
+            .unwrap();
+    assert_eq!(
+        String::from_utf8_lossy(&printed.stdout),
+        checked_in,
+        "problems/schema.json is stale: run `kers-opt schema > problems/schema.json`"
+    );
+    let s = schema();
+    assert_eq!(
+        s["additionalProperties"], false,
+        "unknown fields are refused"
+    );
+    for (name, _, _) in BUILTIN {
+        let p = load_problem(name, &[]).unwrap();
+        let v = serde_json::to_value(&p.file).unwrap();
+        for d in field_docs(&v) {
+            assert!(
+                !d.description.trim().is_empty(),
+                "{name}: field {} has no description",
+                d.path
+            );
+        }
+    }
+}
+
+#[test]
+fn init_templates_load_back_to_the_same_problem() {
+    let d = common::temp_dir("init");
+    std::fs::create_dir_all(&d).unwrap();
+    for (name, _, _) in BUILTIN {
+        let t = template("copy", name).unwrap();
+        let f = d.join(format!("{name}.json"));
+        std::fs::write(&f, &t.json).unwrap();
+        let back = load_problem(f.to_str().unwrap(), &[]).unwrap();
+        let orig = load_problem(name, &[]).unwrap();
+        assert_eq!(back.file.name, "copy");
+        let mut b = back.file.clone();
+        b.name = orig.file.name.clone();
+        b.description = orig.file.description.clone();
+        assert_eq!(b, orig.file, "{name}: the template does not load back");
+        assert!(t.guide.contains("`params.mass_kg`"));
+    }
+    let out = d.to_str().unwrap();
+    assert_eq!(
+        code(&["init", "mine", "--from", "charge", "--out", out]),
+        Some(0)
+    );
+    assert!(d.join("mine.json").exists() && d.join("mine.md").exists());
+    // Not overwritten without --force; a bad name is refused.
+    let o = kers(&["init", "mine", "--from", "charge", "--out", out]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--force"));
+    assert_eq!(
+        code(&["init", "mine", "--from", "charge", "--out", out, "--force"]),
+        Some(0)
+    );
+    assert_eq!(code(&["init", "a/b", "--out", out]), Some(2));
+    assert_eq!(
+        code(&["init", "x", "--from", "nope", "--out", out]),
+        Some(2)
+    );
+    let sim = kers(&[
+        "simulate",
+        d.join("mine.json").to_str().unwrap(),
+        "--out",
+        d.join("run").to_str().unwrap(),
+    ]);
+    assert!(sim.status.success());
+    let _ = std::fs::remove_dir_all(d);
+}
+
+/// Every file of a folder (staging folders included), by name; JSON files without their
+/// wall-clock `timing` section.
+fn snapshot(dir: &Path) -> BTreeMap<String, Vec<u8>> {
+    let mut m = BTreeMap::new();
+    if let Ok(entries) = std::fs::read_dir(dir) {
+        for e in entries.flatten() {
+            let p = e.path();
+            let name = e.file_name().to_string_lossy().to_string();
+            if p.is_file() {
+                let bytes = std::fs::read(&p).unwrap();
+                let bytes = match std::str::from_utf8(&bytes) {
+                    Ok(t) if name.ends_with(".json") => {
+                        match serde_json::from_str::<serde_json::Value>(t) {
+                            Ok(_) => without_timing(t).to_string().into_bytes(),
+                            Err(_) => bytes,
+                        }
+                    }
+                    _ => bytes,
+                };
+                m.insert(name, bytes);
+            } else {
+                m.insert(format!("{name}/"), Vec::new());
+            }
+        }
+    }
+    m
+}
+
+#[test]
+fn bad_input_and_failed_runs_leave_previous_results_whole() {
+    let d = common::temp_dir("atomic");
+    let out = d.to_str().unwrap();
+    assert_eq!(code(&["simulate", "charge", "--out", out]), Some(0));
+    let before = snapshot(&d);
+    assert!(before.contains_key("summary.json") && before.len() >= 8);
+    assert!(
+        !before.keys().any(|k| k.starts_with('.')),
+        "no temporary or staging files remain: {:?}",
+        before.keys()
+    );
+    // Bad input: nothing changes.
+    for bad in [
+        "params.inertia.flywheel_kgm2=0",
+        "params.cvt_ratio_min=3",
+        "scenario.initial_speed_kmh=NaN",
+    ] {
+        let o = kers(&["simulate", "charge", "--set", bad, "--out", out]);
+        assert_eq!(o.status.code(), Some(2), "{bad}");
+        assert_eq!(snapshot(&d), before, "{bad} touched the results");
+    }
+    // A run that fails after the folder is created (the integrator's step budget) leaves
+    // them whole too.
+    let o = kers(&[
+        "simulate",
+        "charge",
+        "--set",
+        "integrator.max_steps=3",
+        "--out",
+        out,
+    ]);
+    assert_ne!(o.status.code(), Some(0));
+    assert_eq!(snapshot(&d), before);
+    let _ = std::fs::remove_dir_all(d);
+}
+
+#[test]
+fn an_interrupted_run_leaves_the_old_results_or_the_new_ones() {
+    let d = common::temp_dir("interrupt");
+    let new_dir = common::temp_dir("interrupt-new");
+    let args = |out: &Path, extra: &[&str]| -> Vec<String> {
+        let mut a: Vec<String> = ["solve", "min-time-charge", "--out"]
+            .iter()
+            .map(|s| s.to_string())
+            .collect();
+        a.push(out.to_str().unwrap().to_string());
+        a.extend(extra.iter().map(|s| s.to_string()));
+        a
+    };
+    let old_extra = ["--cft", "2", "--intervals", "30"];
+    let new_extra: [&str; 0] = [];
+    let run = |a: &[String]| {
+        let s = Command::new(env!("CARGO_BIN_EXE_kers-opt"))
+            .args(a)
+            .stdout(Stdio::null())
+            .status()
+            .unwrap();
+        assert!(s.success());
+    };
+    run(&args(&new_dir, &new_extra));
+    let new = snapshot(&new_dir);
+    let files_of = |m: &BTreeMap<String, Vec<u8>>| -> Vec<String> {
+        m.keys().filter(|k| !k.starts_with('.')).cloned().collect()
+    };
+    let mut saw_old = false;
+    // Kill at fixed delays, and the moment the k-th file is being written (polled), so
+    // that some kills land inside the short write phase at the end.
+    let kills: Vec<Kill> = [0u64, 100, 300]
+        .iter()
+        .map(|&ms| Kill::After(Duration::from_millis(ms)))
+        .chain([1usize, 3, 6, 10].iter().map(|&k| Kill::AtFile(k)))
+        .collect();
+    for kill in kills {
+        let when = format!("{kill:?}");
+        let _ = std::fs::remove_dir_all(&d);
+        run(&args(&d, &old_extra));
+        let old = snapshot(&d);
+        let baseline = count_files(&d);
+        let mut child = Command::new(env!("CARGO_BIN_EXE_kers-opt"))
+            .args(args(&d, &new_extra))
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap();
+        match kill {
+            Kill::After(t) => std::thread::sleep(t),
+            Kill::AtFile(k) => loop {
+                if count_files(&d) >= baseline + k || child.try_wait().unwrap().is_some() {
+                    break;
+                }
+                std::thread::sleep(Duration::from_micros(100));
+            },
+        }
+        let _ = child.kill();
+        let _ = child.wait();
+        let after = snapshot(&d);
+        // Each result file is whole: the old run's or the new run's, byte for byte.
+        let mut n_old = 0;
+        let mut n_new = 0;
+        for name in files_of(&after) {
+            let bytes = &after[&name];
+            if old.get(&name) == Some(bytes) {
+                n_old += 1;
+            } else if new.get(&name) == Some(bytes) {
+                n_new += 1;
+            } else {
+                panic!("{name} is neither the old nor the new file after kill {when}");
+            }
+        }
+        // No old file went missing unless the new set replaced the whole lot.
+        let old_files = files_of(&old);
+        if n_new == 0 {
+            saw_old = true;
+            assert_eq!(
+                files_of(&after)
+                    .iter()
+                    .filter(|n| old_files.contains(n))
+                    .count(),
+                old_files.len(),
+                "an old result vanished (kill {when})"
+            );
+        } else {
+            // Moved in together at the end: a solution.json from the new run means its
+            // profiles and plots are there too.
+            assert!(
+                new.keys()
+                    .filter(|k| !k.starts_with('.'))
+                    .all(|k| after.get(k) == new.get(k)),
+                "a mix of old ({n_old}) and new ({n_new}) results after kill {when}"
+            );
+        }
+        // The next run clears a killed run's staging folder.
+        run(&args(&d, &old_extra));
+        assert!(
+            !snapshot(&d).keys().any(|k| k.starts_with(".staging")),
+            "a stale staging folder survived the next run"
+        );
+    }
+    assert!(
+        saw_old,
+        "no kill landed before the end: the test did not test anything"
+    );
+    let _ = std::fs::remove_dir_all(d);
+    let _ = std::fs::remove_dir_all(new_dir);
+}
+
+#[derive(Debug, Clone, Copy)]
+enum Kill {
+    After(Duration),
+    /// When the folder holds k more files (at any depth) than before the run.
+    AtFile(usize),
+}
+
+fn count_files(dir: &Path) -> usize {
+    let mut n = 0;
+    if let Ok(entries) = std::fs::read_dir(dir) {
+        for e in entries.flatten() {
+            let p = e.path();
+            n += if p.is_dir() { count_files(&p) } else { 1 };
+        }
+    }
+    n
+}
+
+fn without_timing(text: &str) -> serde_json::Value {
+    let mut v: serde_json::Value = serde_json::from_str(text).unwrap();
+    if let Some(o) = v.as_object_mut() {
+        o.remove("timing");
+    }
+    v
+}
+
+/// Runs the same command on 1 and 2 threads; every output file must agree byte for byte
+/// (JSON apart from its `timing` section).
+fn same_on_one_and_two_threads(tag: &str, args: &[&str]) {
+    let mut outputs: Vec<BTreeMap<String, Vec<u8>>> = Vec::new();
+    for threads in ["1", "2"] {
+        let d: PathBuf = common::temp_dir(&format!("{tag}-{threads}"));
+        let mut a: Vec<&str> = args.to_vec();
+        let ds = d.to_str().unwrap().to_string();
+        a.extend(["--out", &ds, "--quiet"].iter().filter(|s| {
+            // --quiet only for the commands that take it.
+            **s != "--quiet" || args[0] == "tune" || args[0] == "sweep"
+        }));
+        let o = kers_env(&a, &[("RAYON_NUM_THREADS", threads)]);
+        assert!(
+            o.status.success(),
+            "{tag}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        outputs.push(snapshot(&d));
+        let _ = std::fs::remove_dir_all(d);
+    }
+    assert_eq!(
+        outputs[0].keys().collect::<Vec<_>>(),
+        outputs[1].keys().collect::<Vec<_>>()
+    );
+    for (name, one) in &outputs[0] {
+        let two = &outputs[1][name];
+        assert!(one == two, "{tag}: {name} differs between 1 and 2 threads");
+    }
+}
+
+#[test]
+fn results_do_not_depend_on_the_thread_count() {
+    same_on_one_and_two_threads("det-solve", &["solve", "min-time-charge"]);
+    same_on_one_and_two_threads(
+        "det-sweep",
+        &[
+            "sweep",
+            "charge",
+            "--controller",
+            "pi",
+            "--kp",
+            "10:200:12",
+            "--ki",
+            "0.1:50:9:log",
+        ],
+    );
+    same_on_one_and_two_threads(
+        "det-pso",
+        &[
+            "tune",
+            "charge",
+            "--controller",
+            "pi",
+            "--method",
+            "pso",
+            "--seed",
+            "3",
+            "--max-iterations",
+            "8",
+        ],
+    );
+}

@@ -28,7 +28,7 @@ fn bench(c: &mut Criterion) {
             .build()
             .unwrap();
         g.bench_function(format!("{threads}_threads"), |b| {
-            b.iter(|| pool.install(|| sweep(&ev, &grid, None, &()).unwrap().len()))
+            b.iter(|| pool.install(|| sweep(&ev, &grid, None, &[], &()).unwrap().len()))
         });
     }
     g.finish();

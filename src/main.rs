@@ -179,10 +179,14 @@ Writes results/<problem>/tune/tune.json (and robust.csv).")]
   kers-opt sweep charge --controller pi --kp 10:200:100 --ki 0.1:100:100:log
   kers-opt sweep min-time-charge --controller p --kp 1:2000:60:log --json
   kers-opt sweep charge --controller p --kp 5:200:1000 --shard 2/4   # one part of four
+  kers-opt sweep charge --controller pi --kp 10:200:30 --ki 0.1:100:30:log --robust --shard 1/8
 
 Ranges: A:B:N (N evenly spaced values from A to B) or A:B:N:log (geometric). A controller's
 gains without a range stay at the start values (K_i = 1, K_d = 0.01). Results do not depend
 on the number of threads (RAYON_NUM_THREADS). The progress bar shows on a terminal only.
+--robust scores every point by its worst case over the scenario set of `tune --robust`
+(mu_d ±20 %, mass ±5 %, v0 ±10 %; 27 runs per point; sweep.csv names the worst scenario).
+Shards (--shard K/N, robust or not) are joined by `kers-opt merge`, byte-identical to one run.
 Writes results/<problem>/sweep/: sweep.csv, sweep.json, sweep.svg (not for a shard).")]
     Sweep(tuning::SweepArgs),
     /// Compare the optimum, the report's baselines and the tuned P, PI, PID on one problem.

@@ -126,7 +126,7 @@ impl Default for IntegratorSettings {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct ProblemFile {
-    /// Names the results folder: results/<name>/<command>/.
+    /// Names the results folder: `results/<name>/<command>/`.
     pub name: String,
     /// One line for `kers-opt problems` and the reports.
     #[serde(default)]
@@ -217,7 +217,7 @@ pub fn sense_name(minimise: bool) -> &'static str {
 
 /// A number, or "baseline": computed from the problem's baseline controller (MODEL.md §7).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
-#[serde(untagged)]
+#[serde(untagged, expecting = "a number > 0, \"baseline\", or null")]
 pub enum Limit {
     Value(f64),
     Baseline(BaselineTag),
@@ -231,7 +231,7 @@ pub enum BaselineTag {
 
 /// "all", or one index.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
-#[serde(untagged)]
+#[serde(untagged, expecting = "an index (a whole number >= 0) or \"all\"")]
 pub enum Choice {
     One(usize),
     All(AllTag),
@@ -334,6 +334,9 @@ fn default_controller() -> String {
     "p:50".to_string()
 }
 
+/// Shortest horizon or window, s: ten lock-up transients of the actuator's 2 ms loop.
+pub const MIN_DURATION_S: f64 = 0.01;
+
 /// A loaded, validated problem.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Problem {
@@ -342,6 +345,18 @@ pub struct Problem {
 }
 
 impl Problem {
+    /// A problem built in code: the controller spec parsed and every value validated,
+    /// exactly as for a file.
+    pub fn from_file(file: ProblemFile) -> Result<Problem, KersError> {
+        let controller: Controller = file
+            .controller
+            .parse()
+            .map_err(|e: InputError| InputError::new("controller", e.value, e.allowed))?;
+        let problem = Problem { file, controller };
+        problem.validate()?;
+        Ok(problem)
+    }
+
     pub fn name(&self) -> &str {
         &self.file.name
     }
@@ -451,11 +466,11 @@ impl Problem {
             ));
         }
         finite("scenario.horizon_s", sc.horizon_s)?;
-        if !(sc.horizon_s > 0.0 && sc.horizon_s <= 3600.0) {
+        if !(MIN_DURATION_S..=3600.0).contains(&sc.horizon_s) {
             return Err(InputError::range(
                 "scenario.horizon_s",
                 sc.horizon_s,
-                "must be in (0, 3600] s",
+                &format!("must be in [{MIN_DURATION_S}, 3600] s"),
             ));
         }
         if let Some(t) = sc.locked_torque_nm {
@@ -472,7 +487,6 @@ impl Problem {
             ("constraints.rate_limit", c.rate_limit),
             ("constraints.smooth_lockup_force_n", c.smooth_lockup_force_n),
             ("constraints.power_cap_w", c.power_cap_w),
-            ("window_s", f.window_s),
         ] {
             if let Some(v) = v {
                 if !(v.is_finite() && v > 0.0) {
@@ -482,6 +496,18 @@ impl Problem {
                         "must be a finite number > 0, or null",
                     ));
                 }
+            }
+        }
+        if let Some(w) = f.window_s {
+            if !(w.is_finite() && (MIN_DURATION_S..=sc.horizon_s).contains(&w)) {
+                return Err(InputError::range(
+                    "window_s",
+                    w,
+                    &format!(
+                        "must be in [{MIN_DURATION_S}, scenario.horizon_s = {}] s, or null",
+                        sc.horizon_s
+                    ),
+                ));
             }
         }
         for (path, v) in [
@@ -668,13 +694,7 @@ pub fn parse_problem(text: &str, origin: &str, overrides: &[String]) -> Result<P
             inner,
         ))
     })?;
-    let controller: Controller = file
-        .controller
-        .parse()
-        .map_err(|e: InputError| InputError::new("controller", e.value, e.allowed))?;
-    let problem = Problem { file, controller };
-    problem.validate()?;
-    Ok(problem)
+    Problem::from_file(file)
 }
 
 /// Loads PROBLEM (built-in name or path) with overrides.
@@ -723,7 +743,19 @@ pub fn apply_override(v: &mut Value, spec: &str) -> Result<(), InputError> {
             "KEY is a dotted path such as scenario.gear",
         ));
     }
-    let value: Value = serde_json::from_str(raw).unwrap_or_else(|_| Value::String(raw.to_string()));
+    let value: Value = match serde_json::from_str(raw) {
+        Ok(v) => v,
+        // NaN, inf and 1e400 are numbers to Rust but not to JSON: refuse them here, with
+        // the key, rather than as a string where a number was expected.
+        Err(_) if raw.trim().parse::<f64>().is_ok_and(|x| !x.is_finite()) => {
+            return Err(InputError::new(
+                key,
+                raw,
+                "must be a finite number (JSON has no NaN or infinity)",
+            ))
+        }
+        Err(_) => Value::String(raw.to_string()),
+    };
     let mut cur = v;
     let parts: Vec<&str> = key.split('.').collect();
     for (i, part) in parts.iter().enumerate() {

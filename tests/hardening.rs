@@ -443,3 +443,22 @@ fn results_do_not_depend_on_the_thread_count() {
         ],
     );
 }
+
+/// Found by the fuzzer: a 3e-10 s horizon after a 30 s lead-in asked the simulator for
+/// 4e14 samples (10 GB). Such a horizon is now refused, and a recorded run never keeps
+/// more than MAX_SAMPLES samples whatever `record_dt` asks.
+#[test]
+fn a_tiny_record_step_cannot_exhaust_memory() {
+    let p = common::problem("discharge", &[]);
+    let setup = common::setup(&p, None);
+    let mut opts = p.sim_options(Some(1e-15));
+    opts.rtol = 1e-8;
+    let r = kers_opt::sim::simulate(&setup, &p.controller, &opts).unwrap();
+    assert!(
+        (r.samples.len() as f64) < kers_opt::sim::simulate::MAX_SAMPLES + 100.0,
+        "{} samples",
+        r.samples.len()
+    );
+    let e = load_problem("discharge", &["scenario.horizon_s=3e-10".into()]).unwrap_err();
+    assert!(e.to_string().contains("scenario.horizon_s"), "{e}");
+}

@@ -94,7 +94,7 @@ fn nelder_mead_and_pso_agree_on_the_p_gain_for_charge() {
             kind: ControllerKind::P,
             axes: vec![kers_opt::tune::sweep::parse_range("--kp", "1:2000:400:log").unwrap()],
         };
-        let rows = sweep(&ev, &grid, None, &()).unwrap();
+        let rows = sweep(&ev, &grid, None, &[], &()).unwrap();
         let s = best(&rows, true).unwrap();
         assert!(
             nm.cost <= s.cost * (1.0 + 1e-6),
@@ -380,7 +380,50 @@ fn compare_dominance_on_every_problem() {
 
 #[test]
 fn merged_shards_equal_the_whole_sweep() {
-    let base = common::temp_dir("shards");
+    check_shards_merge("shards", &[]);
+    check_shards_merge("shards-robust", &["--robust"]);
+}
+
+#[test]
+fn a_robust_sweep_scores_the_worst_case_of_a_set_with_the_nominal_in_it() {
+    let base = common::temp_dir("robust-sweep");
+    let run = |extra: &[&str], out: &str| {
+        let mut a = vec!["sweep", "charge", "--controller", "p", "--kp", "5:300:15"];
+        a.extend(extra);
+        a.extend(["--quiet", "--out", out]);
+        let o = kers(&a);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let rows: Vec<kers_opt::tune::sweep::SweepRow> =
+            csv::Reader::from_path(std::path::Path::new(out).join("sweep.csv"))
+                .unwrap()
+                .deserialize()
+                .map(Result::unwrap)
+                .collect();
+        rows
+    };
+    let nominal = run(&[], base.join("n").to_str().unwrap());
+    let robust = run(&["--robust"], base.join("r").to_str().unwrap());
+    let mut strictly = 0;
+    for (n, r) in nominal.iter().zip(&robust) {
+        // event-time is minimised: the worst case is never better than the nominal run.
+        assert!(
+            r.cost >= n.cost,
+            "point {}: {} < {}",
+            n.index,
+            r.cost,
+            n.cost
+        );
+        assert!(r.worst_scenario.is_some_and(|w| w < 27) && n.worst_scenario.is_none());
+        if r.cost > n.cost * (1.0 + 1e-9) {
+            strictly += 1;
+        }
+    }
+    assert!(strictly > 0, "the scenario set changed nothing");
+    let _ = std::fs::remove_dir_all(base);
+}
+
+fn check_shards_merge(tag: &str, extra: &'static [&'static str]) {
+    let base = common::temp_dir(tag);
     let dir = |n: &str| base.join(n).to_str().unwrap().to_string();
     let grid = ["--kp", "5:200:9", "--ki", "0.1:10:4:log"];
     let sweep_to = |out: &str, shard: Option<&str>| {
@@ -394,6 +437,7 @@ fn merged_shards_equal_the_whole_sweep() {
             out,
         ];
         a.extend(grid);
+        a.extend(extra);
         if let Some(s) = shard {
             a.extend(["--shard", s]);
         }

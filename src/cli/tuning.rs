@@ -15,7 +15,7 @@ use kers_opt::report::tuning::{
 };
 use kers_opt::report::{self, OutDir};
 use kers_opt::tune::job::{run_tune, TuneJob};
-use kers_opt::tune::optimise::TuneObserver;
+use kers_opt::tune::optimise::{robust_scenarios, TuneObserver};
 use kers_opt::tune::sweep::{self, parse_range, Grid, Shard, SweepObserver};
 use kers_opt::tune::{ControllerKind, Evaluator, Method, Metric, TuneSettings};
 
@@ -188,6 +188,10 @@ pub struct SweepArgs {
     /// Run part K of N of the grid (deterministic contiguous blocks).
     #[arg(long, value_name = "K/N")]
     pub shard: Option<String>,
+    /// Score each point by its worst case over the robust scenario set of `tune --robust`
+    /// (mu_d ±20 %, mass ±5 %, v0 ±10 %: 27 runs per point).
+    #[arg(long)]
+    pub robust: bool,
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub set: Vec<String>,
     /// Output folder; default results/<problem>/sweep.
@@ -234,6 +238,12 @@ pub fn cmd_sweep(a: SweepArgs) -> Result<ExitCode, KersError> {
     }
     let shard = a.shard.as_deref().map(Shard::parse).transpose()?;
     let ev = Evaluator::new(&problem, a.cft, a.gear, metric)?;
+    let robust = if a.robust {
+        robust_scenarios(&problem, &ev)?
+    } else {
+        Vec::new()
+    };
+    let robust_setups: Vec<_> = robust.iter().map(|s| s.setup.clone()).collect();
     let mut out = OutDir::create(
         a.out
             .unwrap_or_else(|| PathBuf::from("results").join(problem.name()).join("sweep")),
@@ -241,10 +251,14 @@ pub fn cmd_sweep(a: SweepArgs) -> Result<ExitCode, KersError> {
     let n_run = shard.map_or(grid.len(), |s| s.range(grid.len()).len());
     let pb = bar(Some(n_run as u64), a.quiet, "sweep");
     let ts = Instant::now();
-    let rows = sweep::sweep(&ev, &grid, shard, &BarObserver(pb.clone()))?;
+    let rows = sweep::sweep(&ev, &grid, shard, &robust_setups, &BarObserver(pb.clone()))?;
     let sweep_s = ts.elapsed().as_secs_f64();
     pb.finish_and_clear();
-    let base_e = *ev.baseline();
+    let base_e = if robust_setups.is_empty() {
+        *ev.baseline()
+    } else {
+        ev.worst_on(&robust_setups, &problem.controller)?.1
+    };
     let p = ev.plant();
     let summary = SweepSummary {
         problem: problem.name().to_string(),
@@ -267,6 +281,10 @@ pub fn cmd_sweep(a: SweepArgs) -> Result<ExitCode, KersError> {
             .collect(),
         points: rows.len(),
         shard,
+        robust_set: robust
+            .iter()
+            .map(|s| [s.friction_factor, s.mass_factor, s.speed_factor])
+            .collect(),
         best: SweepBest::of(&rows, ev.spec.minimise),
         baseline: BaselinePoint {
             controller: problem.controller.to_string(),
@@ -276,7 +294,7 @@ pub fn cmd_sweep(a: SweepArgs) -> Result<ExitCode, KersError> {
         timing: SweepTiming {
             wall_time_s: t0.elapsed().as_secs_f64(),
             threads: rayon::current_num_threads(),
-            simulations_per_s: rows.len() as f64 / sweep_s.max(1e-9),
+            simulations_per_s: (rows.len() * robust_setups.len().max(1)) as f64 / sweep_s.max(1e-9),
         },
     };
     write_sweep(&out, &grid, &rows, &summary)?;

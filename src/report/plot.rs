@@ -315,11 +315,11 @@ pub struct Heatmap {
     pub y_label: String,
     pub x_values: Vec<f64>,
     pub y_values: Vec<f64>,
-    /// z[iy][ix]; None: no value (drawn grey, e.g. the target was missed).
+    /// `z[iy][ix]`; None: no value (drawn grey, e.g. the target was missed).
     pub z: Vec<Vec<Option<f64>>>,
     /// Markers in value space: (x, y, label).
     pub marks: Vec<(f64, f64, String)>,
-    /// Colour scale label, e.g. "event time [s]".
+    /// Colour scale label, e.g. `"event time [s]"`.
     pub z_label: String,
 }
 

@@ -91,6 +91,9 @@ pub struct SweepSummary {
     pub axes: Vec<AxisSummary>,
     pub points: usize,
     pub shard: Option<Shard>,
+    /// Robust sweep: the scenario set, as (friction, mass, initial-speed) factors; each
+    /// point is scored by its worst case over it. Empty for a nominal sweep.
+    pub robust_set: Vec<[f64; 3]>,
     pub best: Option<SweepBest>,
     /// The problem's baseline controller (the report's p:50) on the same cost.
     pub baseline: BaselinePoint,
@@ -162,6 +165,7 @@ impl SweepSummary {
                 s.gear,
                 s.axes.clone(),
                 s.baseline.clone(),
+                s.robust_set.clone(),
             )
         };
         if let Some(odd) = parts.iter().find(|s| key(s) != key(first)) {
@@ -169,7 +173,7 @@ impl SweepSummary {
                 "SHARD",
                 format!("{} ({}, {})", odd.problem, odd.controller, odd.metric),
                 format!(
-                    "shards of one sweep: same problem, controller, metric, ratio and grid as the first ({}, {}, {})",
+                    "shards of one sweep: same problem, controller, metric, ratio, grid and robust set as the first ({}, {}, {})",
                     first.problem, first.controller, first.metric
                 ),
             ));

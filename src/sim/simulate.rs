@@ -63,12 +63,16 @@ pub struct SimSetup {
     pub kers_enabled: bool,
 }
 
+/// Most samples one recorded run keeps (its `record_dt` is widened to stay below).
+pub const MAX_SAMPLES: f64 = 200_000.0;
+
 /// Integrator and output options.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SimOptions {
     pub rtol: f64,
     pub max_steps: usize,
-    /// Record a [`Sample`] every `record_dt` seconds (plus at every event).
+    /// Record a [`Sample`] every `record_dt` seconds (plus at every event); never more
+    /// often than [`MAX_SAMPLES`] over the run.
     pub record_dt: Option<f64>,
 }
 
@@ -464,7 +468,12 @@ pub fn simulate<C: ClutchController>(
     };
 
     let mut samples = Vec::new();
-    let record_dt = opts.record_dt;
+    // Samples are for plots and tables: at most MAX_SAMPLES over the run, whatever the
+    // caller asked for (a tiny horizon must not ask for 1e14 samples of the lead-in).
+    let record_dt = opts.record_dt.map(|dt| {
+        dt.max((setup.trigger_s + setup.horizon_s) / MAX_SAMPLES)
+            .max(f64::MIN_POSITIVE)
+    });
     let mut next_record = 0.0;
     let mut peak_speed = 0.0f64;
     let mut peak_force = 0.0f64;

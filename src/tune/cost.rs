@@ -254,6 +254,32 @@ impl Evaluator {
         self.run(setup, controller, &self.opts).map(|(e, _)| e)
     }
 
+    /// The worst evaluation over `setups` (the highest minimised cost; ties to the first)
+    /// and its index. A failed run on any set-up is an error.
+    pub fn worst_on(
+        &self,
+        setups: &[SimSetup],
+        controller: &Controller,
+    ) -> Result<(usize, Evaluation), KersError> {
+        let mut worst: Option<(usize, Evaluation)> = None;
+        for (i, s) in setups.iter().enumerate() {
+            let e = self.evaluate_on(s, controller)?;
+            if worst
+                .as_ref()
+                .is_none_or(|(_, w)| self.minimised(&e) > self.minimised(w))
+            {
+                worst = Some((i, e));
+            }
+        }
+        worst.ok_or_else(|| {
+            KersError::Input(crate::InputError::new(
+                "scenarios",
+                "none",
+                "one or more scenarios",
+            ))
+        })
+    }
+
     /// One run on `setup` with samples every `record_dt` s (for plots), scored.
     pub fn run_recorded(
         &self,

@@ -6,7 +6,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{InputError, KersError};
-use crate::sim::simulate::EndReason;
+use crate::sim::simulate::{EndReason, SimSetup};
 use crate::tune::cost::{Evaluation, Evaluator};
 use crate::tune::gains::ControllerKind;
 
@@ -94,6 +94,9 @@ pub struct SweepRow {
     pub violation: f64,
     /// The value with constraint penalties (what `best` ranks).
     pub cost: f64,
+    /// Robust sweep: the index of the worst scenario of the set (whose run the row
+    /// shows); empty for a nominal sweep.
+    pub worst_scenario: Option<usize>,
 }
 
 impl SweepRow {
@@ -117,6 +120,7 @@ impl SweepRow {
             value: e.value,
             violation: e.violation,
             cost: e.cost,
+            worst_scenario: None,
         }
     }
     pub fn gains(&self) -> Vec<f64> {
@@ -194,11 +198,14 @@ impl SweepObserver for () {
     fn point_done(&self) {}
 }
 
-/// Evaluates the grid (or one shard of it) in parallel; rows in index order.
+/// Evaluates the grid (or one shard of it) in parallel; rows in index order. With
+/// `robust` scenarios each point is scored by its worst case over them (the cost
+/// `tune --robust` minimises).
 pub fn sweep(
     ev: &Evaluator,
     grid: &Grid,
     shard: Option<Shard>,
+    robust: &[SimSetup],
     observer: &dyn SweepObserver,
 ) -> Result<Vec<SweepRow>, KersError> {
     let range = shard.map_or(0..grid.len(), |s| s.range(grid.len()));
@@ -207,9 +214,18 @@ pub fn sweep(
         .map(|i| {
             let g = grid.point(i);
             let g = &g[..grid.axes.len()];
-            let e = ev.evaluate(&grid.kind.controller(g))?;
+            let c = grid.kind.controller(g);
+            let row = if robust.is_empty() {
+                SweepRow::new(i, g, &ev.evaluate(&c)?)
+            } else {
+                let (w, e) = ev.worst_on(robust, &c)?;
+                SweepRow {
+                    worst_scenario: Some(w),
+                    ..SweepRow::new(i, g, &e)
+                }
+            };
             observer.point_done();
-            Ok(SweepRow::new(i, g, &e))
+            Ok(row)
         })
         .collect()
 }

@@ -112,10 +112,14 @@ proptest! {
 }
 
 #[test]
-fn a_lock_up_exactly_on_a_cvt_bound_ends_the_event_at_once() {
-    // Found by the property test: the car locks at the trigger with the CVT at
-    // tau_max, and tau_kin then moves outward. The end event sits at the start of the
-    // segment (within roundoff) and must fire there, not be missed.
+fn a_trigger_inside_the_cvt_range_starts_locked_without_loss() {
+    // MODEL.md §5: with tau_kin inside the range at the trigger the CVT matches the
+    // speeds and the run starts locked; the vehicle pays for spinning its plate up, the
+    // flywheel is untouched, nothing is lost. (Found by the property test in an earlier
+    // form: this car sped up for 30 s before the trigger, so the CVT ratio frozen at
+    // t = 0 no longer matched the plates. It used to be resolved by a collision at that
+    // stale ratio, with a loss, that also locked exactly on tau_max and exposed an
+    // event-location bug; the end event now comes 37 ms later, inside the run.)
     let p = common::problem(
         "discharge",
         &[
@@ -129,9 +133,20 @@ fn a_lock_up_exactly_on_a_cvt_bound_ends_the_event_at_once() {
             "scenario.gear=5",
         ],
     );
+    let setup = common::setup(&p, Some(0));
+    let e = kers_opt::sim::simulate::state_at_trigger(&setup, &p.sim_options(None)).unwrap();
+    assert_eq!(e.phase, Some(kers_opt::model::plant::Phase::Locked));
+    assert_eq!(e.loss, 0.0);
+    assert_eq!(
+        e.w_f, setup.w_f0,
+        "the flywheel keeps its speed at a no-slip entry"
+    );
+    let tk = setup.plant.tau_kin(e.w_w, e.w_f);
+    assert!((e.tau - tk).abs() < 1e-12 * tk, "the CVT is at tau_kin");
     let r = common::run(&p, Some(0), &Controller::p(5.0));
     assert_eq!(r.end_reason.name(), "cvt_ratio_limit");
-    assert!(r.end_time_s < 1e-9);
+    assert_eq!(r.lockup_time_s, Some(0.0));
+    assert_eq!(r.slip_loss_j, 0.0);
     assert!(
         r.ledger.imbalance_rel.abs() < TOL,
         "{:.3e}",

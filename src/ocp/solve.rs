@@ -333,6 +333,15 @@ fn solve_one(
     let res = sqp::solve(&tr, &z0, &settings, &mut ());
     comb.solve_time_s = ts.elapsed().as_secs_f64();
     fill(&mut comb, &tr, &res, goal);
+    if let (SqpStatus::Infeasible(why), Some(b)) = (&res.status, comb.baseline_objective) {
+        // A feasible simulation exists, so "infeasible" would be a false claim: the SQP
+        // stalled at a point of local infeasibility.
+        comb.status = status_name(&SqpStatus::NumericalError(String::new()));
+        comb.reason = Some(format!(
+            "not converged: {why}; but the baseline {} is feasible here ({b:.6})",
+            problem.controller
+        ));
+    }
     Ok(comb)
 }
 

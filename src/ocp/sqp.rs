@@ -388,6 +388,14 @@ pub trait SqpObserver {
 
 impl SqpObserver for () {}
 
+/// Largest l1 penalty, relative to 1 + ‖g‖∞. Past about 1e7 clarabel misreads the
+/// elastic QP (always bounded) as dual infeasible; the violation decides long before.
+const NU_CAP: f64 = 1e4;
+
+/// SQP iterations without a 0.1 % fall of the violation, at the penalty cap, after which
+/// the iterate is taken as a point of local infeasibility.
+const LOCAL_INFEASIBILITY_WINDOW: usize = 8;
+
 /// Runs the SQP from `z0` (projected onto the bounds).
 pub fn solve<P: Nlp>(
     nlp: &P,
@@ -423,6 +431,9 @@ pub fn solve<P: Nlp>(
     let mut work = QpWork::new(n, me, mi, &jac, &hess);
     let gnorm = g.iter().fold(0.0f64, |a, v| a.max(v.abs()));
     let mut nu = 10.0 * (1.0 + gnorm);
+    let nu_cap = NU_CAP * (1.0 + gnorm);
+    let mut best_l1 = f64::INFINITY;
+    let mut since_progress = 0usize;
     let mu = 1e-6 * (1.0 + gnorm);
     let mut radius = settings.initial_trust_radius;
     let mut lo = vec![0.0; n];
@@ -581,7 +592,9 @@ pub fn solve<P: Nlp>(
                 };
                 y_box[j] = up - dn;
             }
-            if rho > 0.25 && dnorm > 0.9 * radius_used {
+            // Grow only on close agreement of model and merit; shrink gently on a
+            // rejection (a quarter of the step wasted every other iteration before).
+            if rho > 0.75 && dnorm > 0.9 * radius_used {
                 radius = (2.0 * radius).min(1e3);
             }
             let th = Instant::now();
@@ -591,7 +604,7 @@ pub fn solve<P: Nlp>(
             timing.evaluation_s += th.elapsed().as_secs_f64();
             stalled = 0;
         } else {
-            radius = 0.25 * dnorm.max(1e-12);
+            radius = 0.7 * dnorm.max(1e-12);
             if radius < 1e-12 {
                 let (_, linf) = violation(&c, me);
                 status = if linf > settings.tol_feasibility {
@@ -602,9 +615,30 @@ pub fn solve<P: Nlp>(
                 break;
             }
         }
-        // The penalty must dominate the multipliers for the l1 merit to be exact.
-        if ymax > 0.5 * nu {
+        // The penalty must dominate the multipliers for the l1 merit to be exact. With
+        // elastic slack in the QP its multipliers sit at nu by construction, so raise
+        // nu only when the step also fails to cut the linearised violation (steering:
+        // otherwise nu would double every iteration and wreck the QP's scaling).
+        let elastic = lin_viol > 1e-9 * (1.0 + l1);
+        if !elastic && ymax > 0.5 * nu {
             nu = 2.0 * ymax;
+        } else if elastic && l1 - lin_viol < 0.1 * l1 {
+            nu = (2.0 * nu).min(nu_cap);
+        }
+        // Local infeasibility: the penalty is at its cap, the QP still needs elastic
+        // slack, and the violation has not fallen by 0.1 % for a while.
+        if l1 < best_l1 * (1.0 - 1e-3) {
+            best_l1 = l1;
+            since_progress = 0;
+        } else {
+            since_progress += 1;
+        }
+        if elastic && nu >= nu_cap && since_progress >= LOCAL_INFEASIBILITY_WINDOW {
+            status = SqpStatus::Infeasible(format!(
+                "no feasible point found (the violation stalls at {linf:.1e}; a point of local infeasibility): {}",
+                nlp.describe_row(worst_row(&c, me), &z)
+            ));
+            break;
         }
         // Elastic slack that stays while the step vanishes: a minimum of the violation.
         if stalled > 3 {

@@ -708,13 +708,35 @@ pub struct Entry {
 }
 
 /// The entry phase at the trigger, from the CVT ratio `tau_pre` the car ran with.
-/// tau_kin inside the CVT range: the clutch locks at once (a momentum-conserving jump at
-/// `tau_pre` removes any residual plate-speed difference). Otherwise the CVT moves to the
+/// tau_kin inside the CVT range: the CVT moves to tau_kin and the clutch locks at once,
+/// losslessly (the vehicle spins its plate up to the flywheel side's speed; a collision
+/// at `tau_pre` only if that would leave the range). Otherwise the CVT moves to the
 /// slip bound; that ratio change with the clutch open is lossless, so it conserves the
 /// vehicle side's kinetic energy (the plate inertia reflected to the wheel changes).
 pub fn trigger_entry(p: &Plant, tau_pre: f64, w_w: f64, w_f: f64) -> Entry {
     let tk = p.tau_kin(w_w, w_f);
     if (p.tau_min..=p.tau_max).contains(&tk) {
+        // MODEL.md §5: the CVT matches the speeds and the run starts locked, no slip.
+        // The CVT spins the vehicle-side plate from its speed at tau_pre to the
+        // flywheel side's; the energy comes from the vehicle, w_f is untouched, so
+        // nothing is lost (a collision at tau_pre would book a loss, and could push w_f
+        // past w_f,max when the car sped up before the trigger).
+        let (jv0, jk0) = p.inertias(Phase::Off, tau_pre);
+        let (jv1, jk1) = p.inertias(Phase::Locked, tk);
+        let e_v = jv0 * w_w * w_w + (jk0 - jk1) * w_f * w_f;
+        if e_v > 0.0 {
+            let ww = (e_v / jv1).sqrt();
+            let tau = p.tau_kin(ww, w_f);
+            if (p.tau_min..=p.tau_max).contains(&tau) {
+                return Entry {
+                    phase: Some(Phase::Locked),
+                    tau,
+                    w_w: ww,
+                    w_f,
+                    loss: 0.0,
+                };
+            }
+        }
         let (ww, wf, loss) = lockup_jump(p, tau_pre, w_w, w_f);
         return Entry {
             phase: Some(Phase::Locked),

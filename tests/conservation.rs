@@ -107,7 +107,14 @@ proptest! {
         o.push(&wf);
         let p = common::problem(if discharge { "discharge" } else { "charge" }, &o);
         let r = common::run(&p, Some(cft), &Controller::pi(kp, ki));
-        prop_assert!(r.ledger.imbalance_rel.abs() < TOL, "imbalance {:.3e}", r.ledger.imbalance_rel);
+        // Against the energy that flowed (the initial energy plus every booked term):
+        // a discharge from a low speed takes 30 s of engine work, ten times E(0), before
+        // the trigger, and the integrator's relative state error acts on that.
+        let l = &r.ledger;
+        let throughput = r.initial_energy_j + l.clutch_loss_j.abs() + l.brake_work_j.abs()
+            + l.aero_work_j.abs() + l.engine_work_j.abs();
+        let rel = l.imbalance_j / throughput;
+        prop_assert!(rel.abs() < TOL, "imbalance {:.3e} of the throughput ({:.3e} of E0)", rel, l.imbalance_rel);
     }
 }
 

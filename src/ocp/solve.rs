@@ -79,6 +79,8 @@ pub struct CombinationTiming {
     pub qp_assembly_s: f64,
     pub qp_solve_s: f64,
     pub qp_iterations: u32,
+    pub qp_solves: u32,
+    pub qp_plain_solves: u32,
 }
 
 /// The best combination.
@@ -679,6 +681,8 @@ pub fn solve_problem(
                 qp_assembly_s: c.timing.assembly_s,
                 qp_solve_s: c.timing.qp_s,
                 qp_iterations: c.timing.qp_iterations,
+                qp_solves: c.timing.qp_solves,
+                qp_plain_solves: c.timing.qp_plain_solves,
             })
             .collect(),
     };

@@ -96,7 +96,12 @@ pub struct SqpTiming {
     pub evaluation_s: f64,
     pub assembly_s: f64,
     pub qp_s: f64,
+    /// Interior-point iterations of clarabel, over all QPs.
     pub qp_iterations: u32,
+    /// QPs solved (second-order corrections and plain-QP attempts included).
+    pub qp_solves: u32,
+    /// Of those, in the plain form (no elastic slack).
+    pub qp_plain_solves: u32,
 }
 
 impl SqpTiming {
@@ -106,6 +111,8 @@ impl SqpTiming {
         self.assembly_s += o.assembly_s;
         self.qp_s += o.qp_s;
         self.qp_iterations += o.qp_iterations;
+        self.qp_solves += o.qp_solves;
+        self.qp_plain_solves += o.qp_plain_solves;
     }
 }
 
@@ -170,11 +177,14 @@ impl CscPattern {
 }
 
 /// The QP workspace: patterns, value buffers and the clarabel solver, reused across
-/// iterations (and across solves of the same NLP structure).
+/// iterations (and across solves of the same NLP structure). `elastic` adds the l1
+/// slacks (always feasible); the plain form has the step only, half the size, for
+/// iterations whose linearisation is consistent.
 struct QpWork {
     n: usize,
     me: usize,
     mi: usize,
+    elastic: bool,
     nv: usize,
     rows: usize,
     a: CscPattern,
@@ -201,20 +211,24 @@ impl QpWork {
         mi: usize,
         jac: &[(usize, usize, f64)],
         hess: &[(usize, usize, f64)],
+        elastic: bool,
     ) -> Self {
         let n = nlp_n;
-        // Variables: d (n), p (me), nn (me), t (mi).
-        let nv = n + 2 * me + mi;
+        // Variables: d (n), then if elastic p (me), nn (me), t (mi).
+        let n_slack = if elastic { 2 * me + mi } else { 0 };
+        let nv = n + n_slack;
         // Rows: eq (me) | ineq (mi) | d <= u (n) | -d <= -l (n) | -p,-nn,-t <= 0.
-        let rows = me + mi + 2 * n + 2 * me + mi;
+        let rows = me + mi + 2 * n + n_slack;
         let mut e: Vec<(usize, usize)> = Vec::with_capacity(jac.len() + 6 * n + 4 * me + 2 * mi);
         e.extend(jac.iter().map(|&(r, c, _)| (r, c)));
-        for i in 0..me {
-            e.push((i, n + i));
-            e.push((i, n + me + i));
-        }
-        for i in 0..mi {
-            e.push((me + i, n + 2 * me + i));
+        if elastic {
+            for i in 0..me {
+                e.push((i, n + i));
+                e.push((i, n + me + i));
+            }
+            for i in 0..mi {
+                e.push((me + i, n + 2 * me + i));
+            }
         }
         let box0 = me + mi;
         for j in 0..n {
@@ -222,7 +236,7 @@ impl QpWork {
             e.push((box0 + n + j, j));
         }
         let s0 = box0 + 2 * n;
-        for k in 0..(2 * me + mi) {
+        for k in 0..n_slack {
             e.push((s0 + k, n + k));
         }
         let a = CscPattern::new(rows, nv, &e);
@@ -231,6 +245,7 @@ impl QpWork {
             n,
             me,
             mi,
+            elastic,
             nv,
             rows,
             a_nz: vec![0.0; a.nnz],
@@ -260,13 +275,14 @@ impl QpWork {
         hi: &[f64],
     ) {
         let (n, me, mi) = (self.n, self.me, self.mi);
+        let (ne, ni) = if self.elastic { (me, mi) } else { (0, 0) };
         let vals = jac
             .iter()
             .map(|t| t.2)
-            .chain((0..me).flat_map(|_| [-1.0, 1.0]))
-            .chain((0..mi).map(|_| -1.0))
+            .chain((0..ne).flat_map(|_| [-1.0, 1.0]))
+            .chain((0..ni).map(|_| -1.0))
             .chain((0..n).flat_map(|_| [1.0, -1.0]))
-            .chain((0..(2 * me + mi)).map(|_| -1.0));
+            .chain((0..(2 * ne + ni)).map(|_| -1.0));
         self.a.scatter(vals, &mut self.a_nz);
         self.p.scatter(
             hess.iter().map(|t| t.2).chain((0..n).map(|_| mu)),
@@ -428,7 +444,9 @@ pub fn solve<P: Nlp>(
         nlp.hessian(&z, &y, &mut hess);
     }
     timing.evaluation_s += t0.elapsed().as_secs_f64();
-    let mut work = QpWork::new(n, me, mi, &jac, &hess);
+    let mut elastic_qp = QpWork::new(n, me, mi, &jac, &hess, true);
+    let mut plain = QpWork::new(n, me, mi, &jac, &hess, false);
+    let mut try_plain = false;
     let gnorm = g.iter().fold(0.0f64, |a, v| a.max(v.abs()));
     let mut nu = 10.0 * (1.0 + gnorm);
     let nu_cap = NU_CAP * (1.0 + gnorm);
@@ -470,16 +488,41 @@ pub fn solve<P: Nlp>(
             lo[j] = (lb[j] - z[j]).max(-radius);
             hi[j] = (ub[j] - z[j]).min(radius);
         }
-        work.fill(&jac, &hess, &c, g, mu, nu, &lo, &hi);
         timing.assembly_s += ta.elapsed().as_secs_f64();
-        let tq = Instant::now();
-        let (qs, qit) = work.solve();
-        timing.qp_s += tq.elapsed().as_secs_f64();
-        timing.qp_iterations += qit;
-        if !matches!(qs, SolverStatus::Solved | SolverStatus::AlmostSolved) {
-            status = SqpStatus::NumericalError(format!("clarabel: {qs:?}"));
-            break;
+        // The plain QP while the linearisation stays consistent; the elastic one when
+        // it is not (clarabel then reports the plain QP infeasible) or was not.
+        let mut plain_ok = false;
+        if try_plain {
+            let ta = Instant::now();
+            plain.fill(&jac, &hess, &c, g, mu, nu, &lo, &hi);
+            timing.assembly_s += ta.elapsed().as_secs_f64();
+            let tq = Instant::now();
+            let (qs, qit) = plain.solve();
+            timing.qp_s += tq.elapsed().as_secs_f64();
+            timing.qp_iterations += qit;
+            timing.qp_solves += 1;
+            timing.qp_plain_solves += 1;
+            plain_ok = matches!(qs, SolverStatus::Solved | SolverStatus::AlmostSolved);
         }
+        if !plain_ok {
+            let ta = Instant::now();
+            elastic_qp.fill(&jac, &hess, &c, g, mu, nu, &lo, &hi);
+            timing.assembly_s += ta.elapsed().as_secs_f64();
+            let tq = Instant::now();
+            let (qs, qit) = elastic_qp.solve();
+            timing.qp_s += tq.elapsed().as_secs_f64();
+            timing.qp_iterations += qit;
+            timing.qp_solves += 1;
+            if !matches!(qs, SolverStatus::Solved | SolverStatus::AlmostSolved) {
+                status = SqpStatus::NumericalError(format!("clarabel: {qs:?}"));
+                break;
+            }
+        }
+        let work = if plain_ok {
+            &mut plain
+        } else {
+            &mut elastic_qp
+        };
         let sol = match work.solver.as_ref() {
             Some(s) => &s.solution,
             None => break,
@@ -543,6 +586,8 @@ pub fn solve<P: Nlp>(
             let (qs2, qit2) = work.solve();
             timing.qp_s += tq.elapsed().as_secs_f64();
             timing.qp_iterations += qit2;
+            timing.qp_solves += 1;
+            timing.qp_plain_solves += u32::from(!work.elastic);
             if matches!(qs2, SolverStatus::Solved | SolverStatus::AlmostSolved) {
                 if let Some(s2) = work.solver.as_ref() {
                     for j in 0..n {
@@ -620,6 +665,7 @@ pub fn solve<P: Nlp>(
         // nu only when the step also fails to cut the linearised violation (steering:
         // otherwise nu would double every iteration and wreck the QP's scaling).
         let elastic = lin_viol > 1e-9 * (1.0 + l1);
+        try_plain = !elastic;
         if !elastic && ymax > 0.5 * nu {
             nu = 2.0 * ymax;
         } else if elastic && l1 - lin_viol < 0.1 * l1 {

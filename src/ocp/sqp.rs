@@ -176,6 +176,18 @@ impl CscPattern {
     }
 }
 
+/// The linearisation one SQP iteration's QPs share (the constraint values differ between
+/// the QP and its second-order correction).
+struct QpModel<'a> {
+    jac: &'a [(usize, usize, f64)],
+    hess: &'a [(usize, usize, f64)],
+    g: &'a [f64],
+    mu: f64,
+    nu: f64,
+    lo: &'a [f64],
+    hi: &'a [f64],
+}
+
 /// The QP workspace: patterns, value buffers and the clarabel solver, reused across
 /// iterations (and across solves of the same NLP structure). `elastic` adds the l1
 /// slacks (always feasible); the plain form has the step only, half the size, for
@@ -303,6 +315,23 @@ impl QpWork {
         }
         let s0 = box0 + 2 * n;
         self.b[s0..].iter_mut().for_each(|v| *v = 0.0);
+    }
+
+    /// Fills the QP at the linearisation `model` with constraint values `c`, solves it,
+    /// and books the time and the counts.
+    fn run(&mut self, model: &QpModel, c: &[f64], timing: &mut SqpTiming) -> SolverStatus {
+        let ta = Instant::now();
+        self.fill(
+            model.jac, model.hess, c, model.g, model.mu, model.nu, model.lo, model.hi,
+        );
+        timing.assembly_s += ta.elapsed().as_secs_f64();
+        let tq = Instant::now();
+        let (qs, qit) = self.solve();
+        timing.qp_s += tq.elapsed().as_secs_f64();
+        timing.qp_iterations += qit;
+        timing.qp_solves += 1;
+        timing.qp_plain_solves += u32::from(!self.elastic);
+        qs
     }
 
     fn solve(&mut self) -> (SolverStatus, u32) {
@@ -492,27 +521,21 @@ pub fn solve<P: Nlp>(
         // The plain QP while the linearisation stays consistent; the elastic one when
         // it is not (clarabel then reports the plain QP infeasible) or was not.
         let mut plain_ok = false;
+        let model = QpModel {
+            jac: &jac,
+            hess: &hess,
+            g,
+            mu,
+            nu,
+            lo: &lo,
+            hi: &hi,
+        };
         if try_plain {
-            let ta = Instant::now();
-            plain.fill(&jac, &hess, &c, g, mu, nu, &lo, &hi);
-            timing.assembly_s += ta.elapsed().as_secs_f64();
-            let tq = Instant::now();
-            let (qs, qit) = plain.solve();
-            timing.qp_s += tq.elapsed().as_secs_f64();
-            timing.qp_iterations += qit;
-            timing.qp_solves += 1;
-            timing.qp_plain_solves += 1;
+            let qs = plain.run(&model, &c, &mut timing);
             plain_ok = matches!(qs, SolverStatus::Solved | SolverStatus::AlmostSolved);
         }
         if !plain_ok {
-            let ta = Instant::now();
-            elastic_qp.fill(&jac, &hess, &c, g, mu, nu, &lo, &hi);
-            timing.assembly_s += ta.elapsed().as_secs_f64();
-            let tq = Instant::now();
-            let (qs, qit) = elastic_qp.solve();
-            timing.qp_s += tq.elapsed().as_secs_f64();
-            timing.qp_iterations += qit;
-            timing.qp_solves += 1;
+            let qs = elastic_qp.run(&model, &c, &mut timing);
             if !matches!(qs, SolverStatus::Solved | SolverStatus::AlmostSolved) {
                 status = SqpStatus::NumericalError(format!("clarabel: {qs:?}"));
                 break;
@@ -579,15 +602,7 @@ pub fn solve<P: Nlp>(
             for &(i, j, v) in &jac {
                 csoc[i] -= v * d[j];
             }
-            let ta = Instant::now();
-            work.fill(&jac, &hess, &csoc, g, mu, nu, &lo, &hi);
-            timing.assembly_s += ta.elapsed().as_secs_f64();
-            let tq = Instant::now();
-            let (qs2, qit2) = work.solve();
-            timing.qp_s += tq.elapsed().as_secs_f64();
-            timing.qp_iterations += qit2;
-            timing.qp_solves += 1;
-            timing.qp_plain_solves += u32::from(!work.elastic);
+            let qs2 = work.run(&model, &csoc, &mut timing);
             if matches!(qs2, SolverStatus::Solved | SolverStatus::AlmostSolved) {
                 if let Some(s2) = work.solver.as_ref() {
                     for j in 0..n {

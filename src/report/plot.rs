@@ -222,8 +222,8 @@ impl LinePlot {
 pub struct BarChart {
     pub title: String,
     pub y_label: String,
-    /// (label, value; None = no bar, e.g. an infeasible combination).
-    pub bars: Vec<(String, Option<f64>)>,
+    /// (label, value, or why there is none: "infeasible", "max iterations", ...).
+    pub bars: Vec<(String, Result<f64, String>)>,
     /// Index of a bar to highlight (the best).
     pub highlight: Option<usize>,
 }
@@ -238,8 +238,8 @@ impl BarChart {
             let ymax = self
                 .bars
                 .iter()
-                .filter_map(|b| b.1)
-                .fold(0.0f64, |a, v| a.max(v))
+                .filter_map(|b| b.1.as_ref().ok())
+                .fold(0.0f64, |a, v| a.max(*v))
                 .max(1e-12)
                 * 1.1;
             let labels: Vec<String> = self.bars.iter().map(|b| b.0.clone()).collect();
@@ -248,15 +248,16 @@ impl BarChart {
                 .margin(12)
                 .x_label_area_size(48)
                 .y_label_area_size(78)
-                .build_cartesian_2d(0f64..n as f64, 0f64..ymax)
+                .build_cartesian_2d(-0.5f64..n as f64 - 0.5, 0f64..ymax)
                 .map_err(err)?;
+            // Bars centred on the integers, so that the ticks label them.
             chart
                 .configure_mesh()
                 .disable_x_mesh()
-                .x_labels(n + 1)
+                .x_labels(n)
                 .x_label_formatter(&|x: &f64| {
-                    let i = (x - 0.5).round();
-                    if (x - 0.5 - i).abs() < 0.01 && i >= 0.0 && (i as usize) < labels.len() {
+                    let i = x.round();
+                    if (x - i).abs() < 0.01 && i >= 0.0 && (i as usize) < labels.len() {
                         labels[i as usize].clone()
                     } else {
                         String::new()
@@ -266,10 +267,10 @@ impl BarChart {
                 .label_style(("sans-serif", 14))
                 .draw()
                 .map_err(err)?;
-            for (i, (label, v)) in self.bars.iter().enumerate() {
-                let x = i as f64;
+            for (i, (_, v)) in self.bars.iter().enumerate() {
+                let x = i as f64 - 0.5;
                 match v {
-                    Some(v) => {
+                    Ok(v) => {
                         let c = if Some(i) == self.highlight {
                             color(1)
                         } else {
@@ -289,17 +290,16 @@ impl BarChart {
                             )))
                             .map_err(err)?;
                     }
-                    None => {
+                    Err(why) => {
                         chart
                             .draw_series(std::iter::once(Text::new(
-                                "infeasible".to_string(),
+                                why.clone(),
                                 (x + 0.15, ymax * 0.03),
                                 ("sans-serif", 13).into_font().color(&color(1)),
                             )))
                             .map_err(err)?;
                     }
                 }
-                let _ = label;
             }
             root.present().map_err(err)?;
         }

@@ -129,7 +129,15 @@ pub fn write_solution(out: &OutDir, sol: &Solution) -> Result<Vec<String>, KersE
     let mut bars = Vec::new();
     for j in 0..n_cft {
         let best_of_j = sol.combinations.iter().find(|c| c.cft_index == j);
-        bars.push((format!("j={j}"), best_of_j.and_then(|c| c.objective)));
+        let value = match best_of_j {
+            Some(c) => c.objective.ok_or_else(|| c.status.replace('_', " ")),
+            None => Err("not solved".to_string()),
+        };
+        let label = match best_of_j {
+            Some(c) => format!("j={j} ({:.3})", c.tau_k),
+            None => format!("j={j}"),
+        };
+        bars.push((label, value));
     }
     let chart = BarChart {
         title: format!(

@@ -199,3 +199,58 @@ fn zero_length_slip_when_tau_kin_starts_in_range() {
     assert_eq!(c.status, "solved", "{:?}", c.reason);
     assert_eq!(c.phase_durations_s[0], 0.0);
 }
+
+#[test]
+fn every_problem_solves_its_best_and_claims_infeasibility_only_where_the_baseline_fails() {
+    // All combinations of every built-in OCP (8 ratios on charge, 8 × 7 on discharge).
+    // "infeasible" is a claim about the problem: it must never stand where the baseline
+    // controller's own simulation is feasible, since that simulation is a feasible point
+    // (up to the mesh). And no combination is "solved" with a violated constraint.
+    for name in [
+        "min-time-charge",
+        "min-dissipation-charge",
+        "max-recovery-charge",
+        "min-time-discharge",
+        "min-dissipation-discharge",
+        "max-boost-discharge",
+    ] {
+        let p = common::problem(name, &[]);
+        let s = solve_problem(&p, None, None).unwrap();
+        assert_eq!(
+            s.best.as_ref().map(|b| b.status),
+            Some("solved"),
+            "{name}: the best combination is not solved"
+        );
+        let mut solved = 0;
+        for c in &s.combinations {
+            if c.status == "infeasible" {
+                assert!(
+                    c.baseline_objective.is_none(),
+                    "{name} j={} gear {}: infeasible, yet the baseline gives {:?}",
+                    c.cft_index,
+                    c.gear,
+                    c.baseline_objective
+                );
+                assert!(c.reason.is_some());
+            }
+            if c.status == "solved" {
+                solved += 1;
+                assert!(
+                    c.constraint_violation < 1e-7,
+                    "{name}: solved with violation"
+                );
+                assert!(c.objective.is_some());
+            }
+        }
+        // More than half of the combinations that the baseline can drive solve.
+        let feasible_baseline = s
+            .combinations
+            .iter()
+            .filter(|c| c.baseline_objective.is_some())
+            .count();
+        assert!(
+            2 * solved > feasible_baseline,
+            "{name}: {solved} solved of {feasible_baseline} with a feasible baseline"
+        );
+    }
+}

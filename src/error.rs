@@ -38,7 +38,7 @@ impl InputError {
 
     /// A numeric value out of its allowed range.
     pub fn range(path: &str, value: f64, allowed: &str) -> Self {
-        Self::new(path, format!("{value}"), allowed)
+        Self::new(path, short_number(value), allowed)
     }
 
     /// The same error, its path placed below `prefix`.
@@ -77,5 +77,15 @@ impl KersError {
             context: context.into(),
             source,
         }
+    }
+}
+
+/// A number as a person would write it: 1e300, not three hundred digits.
+fn short_number(v: f64) -> String {
+    let a = v.abs();
+    if v != 0.0 && a.is_finite() && !(1e-4..1e6).contains(&a) {
+        format!("{v:e}")
+    } else {
+        format!("{v}")
     }
 }

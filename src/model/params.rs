@@ -237,45 +237,86 @@ impl Params {
     /// Checks every field: finite, in range, consistent. The first problem found is
     /// returned with its JSON path below `params`.
     pub fn validate(&self) -> Result<(), InputError> {
-        let positive = [
-            ("mass_kg", self.mass_kg),
-            ("wheel_radius_m", self.wheel_radius_m),
-            ("inertia.flywheel_kgm2", self.inertia.flywheel_kgm2),
-            ("final_drive_ratio", self.final_drive_ratio),
-            ("cvt_ratio_min", self.cvt_ratio_min),
-            ("cvt_ratio_max", self.cvt_ratio_max),
-            ("flywheel_max_rpm", self.flywheel_max_rpm),
-            ("clutch.plate_radius_m", self.clutch.plate_radius_m),
+        // Physical ranges, generous (a kart to a truck, a toy flywheel to a bus's), so
+        // that a typo such as 7.7e5 kg is refused instead of silently simulated; outside
+        // them the integrator would still run, on numbers that mean nothing.
+        let ranged = [
+            ("mass_kg", self.mass_kg, 1.0, 1e5),
+            ("wheel_radius_m", self.wheel_radius_m, 0.01, 5.0),
+            (
+                "inertia.flywheel_kgm2",
+                self.inertia.flywheel_kgm2,
+                1e-4,
+                100.0,
+            ),
+            ("inertia.wheel_kgm2", self.inertia.wheel_kgm2, 0.0, 1e3),
+            ("inertia.engine_kgm2", self.inertia.engine_kgm2, 0.0, 1e3),
+            (
+                "inertia.clutch_plate_kgm2",
+                self.inertia.clutch_plate_kgm2,
+                0.0,
+                10.0,
+            ),
+            ("final_drive_ratio", self.final_drive_ratio, 1e-3, 100.0),
+            ("cvt_ratio_min", self.cvt_ratio_min, 1e-3, 100.0),
+            ("cvt_ratio_max", self.cvt_ratio_max, 1e-3, 100.0),
+            ("flywheel_max_rpm", self.flywheel_max_rpm, 100.0, 2e5),
+            (
+                "clutch.plate_radius_m",
+                self.clutch.plate_radius_m,
+                1e-3,
+                2.0,
+            ),
             (
                 "clutch.friction_coefficient",
                 self.clutch.friction_coefficient,
+                1e-3,
+                2.0,
             ),
-            ("clutch.normal_force_max_n", self.clutch.normal_force_max_n),
-            ("clutch.lock_band_rad_s", self.clutch.lock_band_rad_s),
-            ("gravity_m_s2", self.gravity_m_s2),
-            ("actuator.time_constant_s", self.actuator.time_constant_s),
-        ];
-        for (path, v) in positive {
-            check_positive(path, v)?;
-        }
-        let non_negative = [
-            ("inertia.wheel_kgm2", self.inertia.wheel_kgm2),
-            ("inertia.engine_kgm2", self.inertia.engine_kgm2),
-            ("inertia.clutch_plate_kgm2", self.inertia.clutch_plate_kgm2),
-            ("aero.air_density_kg_m3", self.aero.air_density_kg_m3),
-            ("aero.drag_coefficient", self.aero.drag_coefficient),
-            ("aero.frontal_area_m2", self.aero.frontal_area_m2),
+            // Up to 1e9 N: a huge force makes the engagement the instantaneous
+            // collision of the static analysis (report §8), a test of both.
+            (
+                "clutch.normal_force_max_n",
+                self.clutch.normal_force_max_n,
+                1.0,
+                1e9,
+            ),
+            (
+                "clutch.lock_band_rad_s",
+                self.clutch.lock_band_rad_s,
+                1e-9,
+                100.0,
+            ),
+            (
+                "aero.air_density_kg_m3",
+                self.aero.air_density_kg_m3,
+                0.0,
+                10.0,
+            ),
+            (
+                "aero.drag_coefficient",
+                self.aero.drag_coefficient,
+                0.0,
+                5.0,
+            ),
+            ("aero.frontal_area_m2", self.aero.frontal_area_m2, 0.0, 20.0),
+            ("gravity_m_s2", self.gravity_m_s2, 0.1, 100.0),
             (
                 "braking_fraction_of_weight",
                 self.braking_fraction_of_weight,
+                0.0,
+                5.0,
             ),
-            ("kers_torque_nm", self.kers_torque_nm),
+            ("kers_torque_nm", self.kers_torque_nm, 0.0, 1e5),
+            (
+                "actuator.time_constant_s",
+                self.actuator.time_constant_s,
+                1e-5,
+                10.0,
+            ),
         ];
-        for (path, v) in non_negative {
-            check_finite(path, v)?;
-            if v < 0.0 {
-                return Err(InputError::range(path, v, "must be >= 0"));
-            }
+        for (path, v, lo, hi) in ranged {
+            check_range(path, v, lo, hi)?;
         }
         for (path, v) in [
             ("engine.a0_nm", self.engine.a0_nm),
@@ -285,10 +326,10 @@ impl Params {
             check_finite(path, v)?;
         }
         if let Some(j) = self.inertia.vehicle_override_kgm2 {
-            check_positive("inertia.vehicle_override_kgm2", j)?;
+            check_range("inertia.vehicle_override_kgm2", j, 1e-3, 1e7)?;
         }
         if let Some(tb) = self.braking_torque_override_nm {
-            check_finite("braking_torque_override_nm", tb)?;
+            check_range("braking_torque_override_nm", tb, -1e6, 0.0)?;
             if tb > 0.0 {
                 return Err(InputError::range(
                     "braking_torque_override_nm",
@@ -327,12 +368,23 @@ fn check_finite(path: &str, v: f64) -> Result<(), InputError> {
     }
 }
 
-fn check_positive(path: &str, v: f64) -> Result<(), InputError> {
+/// `v` in [lo, hi]; a zero lower end reads "must be >= 0", a positive one "in [lo, hi]".
+fn check_range(path: &str, v: f64, lo: f64, hi: f64) -> Result<(), InputError> {
     check_finite(path, v)?;
-    if v > 0.0 {
+    if (lo..=hi).contains(&v) {
         Ok(())
+    } else if v <= 0.0 && lo > 0.0 {
+        Err(InputError::range(
+            path,
+            v,
+            &format!("must be > 0 (at least {lo}, at most {hi})"),
+        ))
     } else {
-        Err(InputError::range(path, v, "must be > 0"))
+        Err(InputError::range(
+            path,
+            v,
+            &format!("must be in [{lo}, {hi}]"),
+        ))
     }
 }
 
@@ -341,7 +393,7 @@ fn check_ratio_list(path: &str, ratios: &[f64]) -> Result<(), InputError> {
         return Err(InputError::new(path, "[]", "needs at least one ratio"));
     }
     for (i, &r) in ratios.iter().enumerate() {
-        check_positive(&format!("{path}[{i}]"), r)?;
+        check_range(&format!("{path}[{i}]"), r, 1e-3, 100.0)?;
     }
     Ok(())
 }

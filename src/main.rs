@@ -22,7 +22,15 @@ mod tuning;
 const EXIT_CODES: &str =
     "Exit codes: 0 success; 2 bad usage or bad input (the message names the field, \
 the value and what is allowed); 3 a solver that did not converge or an infeasible problem (results \
-still written, marked as such); 1 anything else (for example an unwritable --out).";
+still written, marked as such); 1 anything else (for example an unwritable --out). \
+A panic (101) would be a bug: please report it with the problem file.
+
+First steps:
+  kers-opt problems                              # the built-in problems
+  kers-opt solve min-time-charge                 # the main job: optimal F_N and CFT ratio
+  kers-opt simulate seed-charge                  # the report's charge, plotted
+  kers-opt init my-charge --from charge          # a problem file of your own, every field explained
+  kers-opt <command> --help                      # each command, with examples";
 
 #[derive(Parser)]
 #[command(

@@ -71,7 +71,7 @@ impl Default for SqpSettings {
             max_iterations: 100,
             tol_feasibility: 1e-8,
             tol_stationarity: 1e-6,
-            initial_trust_radius: 0.5,
+            initial_trust_radius: 0.25,
             curvature: Curvature::Linear,
         }
     }

@@ -433,6 +433,9 @@ pub trait SqpObserver {
 
 impl SqpObserver for () {}
 
+/// A step is accepted when the merit falls by at least this share of the predicted fall.
+const ACCEPT_RHO: f64 = 0.1;
+
 /// Largest l1 penalty, relative to 1 + ‖g‖∞. Past about 1e7 clarabel misreads the
 /// elastic QP (always bounded) as dual infeasible; the violation decides long before.
 const NU_CAP: f64 = 1e4;
@@ -595,9 +598,10 @@ pub fn solve<P: Nlp>(
             }
         };
         let mut rho = ratio(ared);
-        if rho < 0.25 && dnorm > 1e-10 {
-            // Second-order correction (against the Maratos effect): the same QP with
-            // the constraints shifted by their curvature along d, c(z + d) - J d.
+        if rho < ACCEPT_RHO && dnorm > 1e-10 {
+            // Second-order correction (against the Maratos effect), only for a step that
+            // would be rejected: the same QP with the constraints shifted by their
+            // curvature along d, c(z + d) - J d.
             csoc.copy_from_slice(&c_try);
             for &(i, j, v) in &jac {
                 csoc[i] -= v * d[j];
@@ -632,7 +636,7 @@ pub fn solve<P: Nlp>(
             }
             stalled += 1;
         }
-        if rho > 0.1 && ared > -1e-14 {
+        if rho > ACCEPT_RHO && ared > -1e-14 {
             z.copy_from_slice(&z_try);
             std::mem::swap(&mut c, &mut c_try);
             std::mem::swap(&mut jac, &mut jac_try);

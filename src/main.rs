@@ -79,23 +79,14 @@ Controllers: p:KP, pi:KP,KI, pid:KP,KI,KD, const:FN (N), p2:KP, p3:KP (error s|s
 Writes results/<problem>/simulate/: summary.json, trajectory.csv, plate_speeds.svg,
 vehicle_speed.svg, flywheel_rpm.svg, normal_force.svg, tau_cvt.svg, energy_ledger.svg.")]
     Simulate {
-        /// Built-in problem name or path to a problem JSON file.
-        problem: String,
+        #[command(flatten)]
+        target: ProblemChoice,
         /// Controller spec; default: the problem's (the report's p:50).
         #[arg(long)]
         controller: Option<String>,
-        /// CFT ratio index 0..7 (0 = 1/12); default: the problem's.
-        #[arg(long)]
-        cft: Option<usize>,
-        /// Gear 1..7; default: the problem's.
-        #[arg(long)]
-        gear: Option<usize>,
         /// Model formulation; default: the problem's.
         #[arg(long, value_enum)]
         formulation: Option<FormulationArg>,
-        /// Override a problem field by its JSON path, e.g. --set scenario.horizon_s=8
-        #[arg(long = "set", value_name = "KEY=VALUE")]
-        set: Vec<String>,
         /// Output folder; default results/<problem>/simulate.
         #[arg(long)]
         out: Option<PathBuf>,
@@ -204,19 +195,14 @@ Writes results/<problem>/sweep/: sweep.csv, sweep.json, sweep.svg (not for a sha
   kers-opt compare max-boost-discharge --json
 
 Runs the OCP (on the problem's choices, or --cft/--gear), then on the optimum's ratio and gear:
-the report's baselines p:50, pi:50,1, const 2.5/5/10 kN, p2:10, p3:10, and P, PI, PID tuned
+the baselines p:10, p:25, p:50, p:100, pi:50,1, const 2.5/5/10 kN, p2:10, p3:10, and P, PI, PID tuned
 by Nelder-Mead on the same objective. Columns: time to lock-up, time to target, slip loss,
 energy exchanged, peak F_N, the acceleration step at lock-up, the objective and the gap.
 Writes results/<problem>/compare/: table.md, table.csv, compare.json, normal_force.svg,
 plate_speeds.svg, vehicle_speed.svg, flywheel_energy.svg, slip.svg.")]
     Compare {
-        problem: String,
-        #[arg(long)]
-        cft: Option<usize>,
-        #[arg(long)]
-        gear: Option<usize>,
-        #[arg(long = "set", value_name = "KEY=VALUE")]
-        set: Vec<String>,
+        #[command(flatten)]
+        target: ProblemChoice,
         /// Output folder; default results/<problem>/compare.
         #[arg(long)]
         out: Option<PathBuf>,
@@ -237,16 +223,11 @@ controller's own lock-up time, so each controller is checked against the front a
 its lock-up time. Writes results/<problem>/pareto/: front.json, front.csv, controllers.csv,
 pareto.svg. Exit code 3 if a point does not solve or the front is not monotone.")]
     Pareto {
-        problem: String,
+        #[command(flatten)]
+        target: ProblemChoice,
         /// Grid points on the deadline axis (2 to 200).
         #[arg(long, default_value_t = 8)]
         points: usize,
-        #[arg(long)]
-        cft: Option<usize>,
-        #[arg(long)]
-        gear: Option<usize>,
-        #[arg(long = "set", value_name = "KEY=VALUE")]
-        set: Vec<String>,
         /// Output folder; default results/<problem>/pareto.
         #[arg(long)]
         out: Option<PathBuf>,
@@ -355,24 +336,12 @@ fn exit_code(e: &KersError) -> u8 {
 fn run(cli: Cli) -> Result<ExitCode, KersError> {
     match cli.command {
         Command::Simulate {
-            problem,
+            target,
             controller,
-            cft,
-            gear,
             formulation,
-            set,
             out,
             json,
-        } => cmd_simulate(
-            &problem,
-            controller,
-            cft,
-            gear,
-            formulation,
-            &set,
-            out,
-            json,
-        ),
+        } => cmd_simulate(&target, controller, formulation, out, json),
         Command::Static {
             mode,
             preset,
@@ -391,23 +360,13 @@ fn run(cli: Cli) -> Result<ExitCode, KersError> {
         } => cmd_solve(&problem, cft, gear, intervals, set, out, json),
         Command::Tune(a) => tuning::cmd_tune(a),
         Command::Sweep(a) => tuning::cmd_sweep(a),
-        Command::Compare {
-            problem,
-            cft,
-            gear,
-            set,
-            out,
-            json,
-        } => study::cmd_compare(&problem, cft, gear, &set, out, json),
+        Command::Compare { target, out, json } => study::cmd_compare(&target, out, json),
         Command::Pareto {
-            problem,
+            target,
             points,
-            cft,
-            gear,
-            set,
             out,
             json,
-        } => study::cmd_pareto(&problem, points, cft, gear, &set, out, json),
+        } => study::cmd_pareto(&target, points, out, json),
         Command::Report { which, out } => match which {
             ReportArg::Seed => study::cmd_report_seed(out),
         },
@@ -431,17 +390,32 @@ fn run(cli: Cli) -> Result<ExitCode, KersError> {
     }
 }
 
-/// Loads a problem and checks `--cft`/`--gear` against its ratio and gear lists.
-fn load_with_choice(
-    spec: &str,
-    set: &[String],
-    cft: Option<usize>,
-    gear: Option<usize>,
-) -> Result<Problem, KersError> {
-    let problem = problem::load_problem(spec, set)?;
-    check_index("--cft", cft, 0, problem.file.params.cft_ratios.len())?;
-    check_index("--gear", gear, 1, problem.file.params.gear_ratios.len())?;
-    Ok(problem)
+/// PROBLEM and the ratio and gear to run it on: the arguments every command that runs
+/// one combination shares (solve, which ranks them, takes "all" instead).
+#[derive(clap::Args)]
+pub struct ProblemChoice {
+    /// Built-in problem name (see `kers-opt problems`) or path to a problem JSON file.
+    pub problem: String,
+    /// CFT ratio index 0..7 (0 = 1/12); default: the problem's, or the optimum's.
+    #[arg(long)]
+    pub cft: Option<usize>,
+    /// Gear 1..7; default: the problem's, or the optimum's.
+    #[arg(long)]
+    pub gear: Option<usize>,
+    /// Override a problem field by its JSON path, e.g. --set scenario.horizon_s=8
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+}
+
+impl ProblemChoice {
+    /// Loads the problem and checks `--cft`/`--gear` against its ratio and gear lists.
+    pub fn load(&self) -> Result<Problem, KersError> {
+        let problem = problem::load_problem(&self.problem, &self.set)?;
+        let p = &problem.file.params;
+        check_index("--cft", self.cft, 0, p.cft_ratios.len())?;
+        check_index("--gear", self.gear, 1, p.gear_ratios.len())?;
+        Ok(problem)
+    }
 }
 
 fn check_index(flag: &str, v: Option<usize>, lo: usize, n: usize) -> Result<(), InputError> {
@@ -455,18 +429,15 @@ fn check_index(flag: &str, v: Option<usize>, lo: usize, n: usize) -> Result<(), 
     }
 }
 
-#[allow(clippy::too_many_arguments)]
 fn cmd_simulate(
-    spec: &str,
+    target: &ProblemChoice,
     controller: Option<String>,
-    cft: Option<usize>,
-    gear: Option<usize>,
     formulation: Option<FormulationArg>,
-    set: &[String],
     out: Option<PathBuf>,
     json: bool,
 ) -> Result<ExitCode, KersError> {
-    let mut problem = load_with_choice(spec, set, cft, gear)?;
+    let mut problem = target.load()?;
+    let (cft, gear) = (target.cft, target.gear);
     if let Some(f) = formulation {
         problem.file.formulation = match f {
             FormulationArg::Seed => Formulation::Seed,

@@ -794,23 +794,48 @@ pub fn schema() -> Value {
             }),
         );
     }
+    // Every type reachable from `Params` (its sub-structs, whatever they are called).
+    let params_types = s
+        .get("$defs")
+        .map(|defs| reachable_defs(defs, "Params"))
+        .unwrap_or_default();
     if let Some(defs) = s.get_mut("$defs").and_then(Value::as_object_mut) {
-        let names: Vec<String> = defs.keys().cloned().collect();
-        for n in names {
-            if is_params_type(&n) {
-                if let Some(o) = defs.get_mut(&n).and_then(Value::as_object_mut) {
-                    o.remove("required");
-                }
+        for n in &params_types {
+            if let Some(o) = defs.get_mut(n).and_then(Value::as_object_mut) {
+                o.remove("required");
             }
         }
     }
     s
 }
 
-/// The schema types that sit under `params` (merged onto the preset).
-fn is_params_type(name: &str) -> bool {
-    matches!(
-        name,
-        "Params" | "Inertias" | "Clutch" | "Aero" | "EngineCurve" | "Actuator"
-    )
+/// `root` and every `$defs` entry its definition refers to, directly or not.
+fn reachable_defs(defs: &Value, root: &str) -> Vec<String> {
+    fn refs(v: &Value, out: &mut Vec<String>) {
+        match v {
+            Value::Object(m) => {
+                if let Some(r) = m.get("$ref").and_then(Value::as_str) {
+                    out.push(r.trim_start_matches("#/$defs/").to_string());
+                }
+                m.values().for_each(|c| refs(c, out));
+            }
+            Value::Array(a) => a.iter().for_each(|c| refs(c, out)),
+            _ => {}
+        }
+    }
+    let mut seen = vec![root.to_string()];
+    let mut i = 0;
+    while i < seen.len() {
+        let mut found = Vec::new();
+        if let Some(d) = defs.get(&seen[i]) {
+            refs(d, &mut found);
+        }
+        for f in found {
+            if !seen.contains(&f) {
+                seen.push(f);
+            }
+        }
+        i += 1;
+    }
+    seen
 }

@@ -12,14 +12,12 @@ use kers_opt::study::pareto::pareto;
 use kers_opt::study::seed_figures::seed_figures;
 
 pub fn cmd_compare(
-    spec: &str,
-    cft: Option<usize>,
-    gear: Option<usize>,
-    set: &[String],
+    target: &crate::ProblemChoice,
     out: Option<PathBuf>,
     json: bool,
 ) -> Result<ExitCode, KersError> {
-    let problem = crate::load_with_choice(spec, set, cft, gear)?;
+    let problem = target.load()?;
+    let (cft, gear) = (target.cft, target.gear);
     kers_opt::ocp::solve::goal_and_limits(&problem)?;
     let mut out = OutDir::create(out.unwrap_or_else(|| {
         PathBuf::from("results")
@@ -47,15 +45,13 @@ pub fn cmd_compare(
 }
 
 pub fn cmd_pareto(
-    spec: &str,
+    target: &crate::ProblemChoice,
     points: usize,
-    cft: Option<usize>,
-    gear: Option<usize>,
-    set: &[String],
     out: Option<PathBuf>,
     json: bool,
 ) -> Result<ExitCode, KersError> {
-    let problem = crate::load_with_choice(spec, set, cft, gear)?;
+    let problem = target.load()?;
+    let (cft, gear) = (target.cft, target.gear);
     if !(2..=200).contains(&points) {
         return Err(kers_opt::InputError::new("--points", points.to_string(), "2 to 200").into());
     }

@@ -57,8 +57,8 @@ impl TuneObserver for BarObserver {
 
 #[derive(clap::Args)]
 pub struct TuneArgs {
-    /// Built-in problem name or path to a problem JSON file.
-    pub problem: String,
+    #[command(flatten)]
+    pub target: crate::ProblemChoice,
     /// Controller family: p, pi or pid.
     #[arg(long)]
     pub controller: String,
@@ -71,21 +71,12 @@ pub struct TuneArgs {
     /// Cost for a problem without an objective (see below); default event-time.
     #[arg(long)]
     pub metric: Option<String>,
-    /// CFT ratio index 0..7; default: the optimum's, or the scenario's.
-    #[arg(long)]
-    pub cft: Option<usize>,
-    /// Gear 1..7; default: the optimum's, or the scenario's.
-    #[arg(long)]
-    pub gear: Option<usize>,
     /// PSO seed (the run is deterministic for a seed).
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
     /// Iteration limit of the argmin solver (default 200 for nelder-mead, 40 for pso).
     #[arg(long)]
     pub max_iterations: Option<u64>,
-    /// Override a problem field by its JSON path.
-    #[arg(long = "set", value_name = "KEY=VALUE")]
-    pub set: Vec<String>,
     /// Output folder; default results/<problem>/tune.
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -98,7 +89,7 @@ pub struct TuneArgs {
 }
 
 pub fn cmd_tune(a: TuneArgs) -> Result<ExitCode, KersError> {
-    let problem = crate::load_with_choice(&a.problem, &a.set, a.cft, a.gear)?;
+    let problem = a.target.load()?;
     let kind: ControllerKind = a.controller.parse()?;
     let method: Method = a.method.parse()?;
     let metric: Option<Metric> = a.metric.as_deref().map(str::parse).transpose()?;
@@ -122,8 +113,8 @@ pub fn cmd_tune(a: TuneArgs) -> Result<ExitCode, KersError> {
             ..TuneSettings::default()
         },
         metric,
-        cft: a.cft,
-        gear: a.gear,
+        cft: a.target.cft,
+        gear: a.target.gear,
         robust: a.robust,
     };
     let pb = bar(None, a.quiet, &format!("tuning {kind} with {method}"));
@@ -140,9 +131,9 @@ pub fn cmd_tune(a: TuneArgs) -> Result<ExitCode, KersError> {
             r.cft_index,
             r.tau_k,
             r.gear,
-            r.simulations,
-            r.iterations,
-            r.termination,
+            r.run.simulations,
+            r.run.iterations,
+            r.run.termination,
             r.timing.wall_time_s
         );
         if let Some(rr) = &r.robust_report {
@@ -164,8 +155,8 @@ pub fn cmd_tune(a: TuneArgs) -> Result<ExitCode, KersError> {
 
 #[derive(clap::Args)]
 pub struct SweepArgs {
-    /// Built-in problem name or path to a problem JSON file.
-    pub problem: String,
+    #[command(flatten)]
+    pub target: crate::ProblemChoice,
     /// Controller family: p, pi or pid.
     #[arg(long)]
     pub controller: String,
@@ -181,10 +172,6 @@ pub struct SweepArgs {
     /// What to rank by (default: the objective, or event-time).
     #[arg(long)]
     pub metric: Option<String>,
-    #[arg(long)]
-    pub cft: Option<usize>,
-    #[arg(long)]
-    pub gear: Option<usize>,
     /// Run part K of N of the grid (deterministic contiguous blocks).
     #[arg(long, value_name = "K/N")]
     pub shard: Option<String>,
@@ -192,8 +179,6 @@ pub struct SweepArgs {
     /// (mu_d ±20 %, mass ±5 %, v0 ±10 %: 27 runs per point).
     #[arg(long)]
     pub robust: bool,
-    #[arg(long = "set", value_name = "KEY=VALUE")]
-    pub set: Vec<String>,
     /// Output folder; default results/<problem>/sweep.
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -207,7 +192,7 @@ pub struct SweepArgs {
 
 pub fn cmd_sweep(a: SweepArgs) -> Result<ExitCode, KersError> {
     let t0 = Instant::now();
-    let problem = crate::load_with_choice(&a.problem, &a.set, a.cft, a.gear)?;
+    let problem = a.target.load()?;
     let kind: ControllerKind = a.controller.parse()?;
     let metric: Option<Metric> = a.metric.as_deref().map(str::parse).transpose()?;
     let start = kind.start();
@@ -237,7 +222,7 @@ pub fn cmd_sweep(a: SweepArgs) -> Result<ExitCode, KersError> {
         .into());
     }
     let shard = a.shard.as_deref().map(Shard::parse).transpose()?;
-    let ev = Evaluator::new(&problem, a.cft, a.gear, metric)?;
+    let ev = Evaluator::new(&problem, a.target.cft, a.target.gear, metric)?;
     let robust = if a.robust {
         robust_scenarios(&problem, &ev)?
     } else {

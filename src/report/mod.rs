@@ -1,4 +1,4 @@
-//! Output: atomic file writes, CSV tables, JSON, and SVG plots.
+//! Output: atomic result folders, CSV tables, JSON, and SVG plots.
 //! Nothing here computes physics; everything here only writes.
 
 pub mod plot;
@@ -15,30 +15,12 @@ use serde::Serialize;
 
 use crate::error::KersError;
 
-/// Writes `bytes` to `path` atomically: a temporary file in the same folder, flushed
-/// to disk, then renamed over the target. A reader sees the old file or the new one,
-/// never a part.
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), KersError> {
-    let dir = path
-        .parent()
-        .filter(|p| !p.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().to_string())
-        .unwrap_or_else(|| "out".into());
-    let tmp = dir.join(format!(".{name}.tmp-{}", std::process::id()));
-    let ctx = |what: &str| format!("{what} {}", path.display());
-    let mut f = std::fs::File::create(&tmp).map_err(|e| KersError::io(ctx("cannot write"), e))?;
-    let res = f.write_all(bytes).and_then(|_| f.sync_all());
-    if let Err(e) = res {
-        let _ = std::fs::remove_file(&tmp);
-        return Err(KersError::io(ctx("cannot write"), e));
-    }
-    std::fs::rename(&tmp, path).map_err(|e| {
-        let _ = std::fs::remove_file(&tmp);
-        KersError::io(ctx("cannot move into place"), e)
-    })
+/// Writes `bytes` to `path` and flushes it to disk. Only for the private staging folder:
+/// the atomicity comes from [`OutDir::commit`]'s renames.
+fn write_synced(path: &Path, bytes: &[u8]) -> Result<(), KersError> {
+    let err = |e| KersError::io(format!("cannot write {}", path.display()), e);
+    let mut f = std::fs::File::create(path).map_err(err)?;
+    f.write_all(bytes).and_then(|_| f.sync_all()).map_err(err)
 }
 
 const STAGING_PREFIX: &str = ".staging-";
@@ -109,7 +91,7 @@ impl OutDir {
 
     /// Stages `name`; returns its final path.
     pub fn write(&self, name: &str, bytes: &[u8]) -> Result<PathBuf, KersError> {
-        write_atomic(&self.staging.join(name), bytes)?;
+        write_synced(&self.staging.join(name), bytes)?;
         let mut w = self.written.lock().unwrap_or_else(|e| e.into_inner());
         if !w.iter().any(|n| n == name) {
             w.push(name.to_string());

@@ -59,10 +59,10 @@ pub fn tune_line(r: &TuneReport) -> String {
         r.method,
         r.metric,
         if r.robust { "worst case" } else { "cost" },
-        r.cost,
+        r.run.cost,
         r.unit,
-        r.start_cost,
-        r.gains
+        r.run.start_cost,
+        r.run.gains
     );
     match (r.optimum_cost, r.gap_to_optimum_rel) {
         (Some(o), Some(g)) => s.push_str(&format!(

@@ -1,31 +1,17 @@
 //! `compare`: the optimum, the report's baselines and the tuned P, PI and PID on one
 //! problem and one (ratio, gear), measured the same way by the simulator.
 
-use std::sync::Arc;
-
 use rayon::prelude::*;
 use serde::Serialize;
 
 use crate::error::KersError;
 use crate::ocp::solve::{force_profile, resimulation_setup, Combination, Solution};
 use crate::problem::Problem;
-use crate::sim::controller::Controller;
 use crate::sim::simulate::{EndReason, Sample, SimResult};
+use crate::study::study_controllers;
 use crate::tune::cost::{Evaluation, Evaluator};
 use crate::tune::gains::ControllerKind;
 use crate::tune::job::optimum_for;
-use crate::tune::optimise::{tune, Silent, TuneSettings};
-
-/// The report's baselines (report §7.1.1, §7.2.1; MODEL.md §6).
-pub const REPORT_BASELINES: [&str; 7] = [
-    "p:50",
-    "pi:50,1",
-    "const:2500",
-    "const:5000",
-    "const:10000",
-    "p2:10",
-    "p3:10",
-];
 
 /// Samples per run for the overlay plots.
 const PLOT_SAMPLES: f64 = 2000.0;
@@ -146,28 +132,22 @@ pub fn compare(
             samples: r.samples,
         });
     }
-    let mut named: Vec<(String, &'static str, Controller)> = REPORT_BASELINES
-        .iter()
-        .map(|s| Ok((s.to_string(), "baseline", s.parse::<Controller>()?)))
-        .collect::<Result<_, KersError>>()?;
-    let tuned: Vec<(String, &'static str, Controller)> =
-        [ControllerKind::P, ControllerKind::Pi, ControllerKind::Pid]
-            .par_iter()
-            .map(|&k| {
-                let run = tune(&ev, k, &[], &TuneSettings::default(), Arc::new(Silent))?;
-                Ok((
-                    format!("tuned {k}"),
-                    "tuned",
-                    k.controller(&run.gain_vector),
-                ))
-            })
-            .collect::<Result<_, KersError>>()?;
-    named.extend(tuned);
+    let named = study_controllers(
+        &ev,
+        &[ControllerKind::P, ControllerKind::Pi, ControllerKind::Pid],
+    )?;
     let sims: Vec<(String, &'static str, Specs, Evaluation, SimResult)> = named
         .par_iter()
-        .map(|(n, k, c)| {
+        .map(|n| {
+            let c = &n.controller;
             let (e, r) = ev.run_recorded(&ev.setup, c, dt)?;
-            Ok((n.clone(), *k, (c.to_string(), c.short_spec()), e, r))
+            Ok((
+                n.name.clone(),
+                n.kind,
+                (c.to_string(), c.short_spec()),
+                e,
+                r,
+            ))
         })
         .collect::<Result<_, KersError>>()?;
     for (n, k, c, e, r) in sims {

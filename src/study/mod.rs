@@ -5,3 +5,68 @@
 pub mod compare;
 pub mod pareto;
 pub mod seed_figures;
+
+use std::sync::Arc;
+
+use rayon::prelude::*;
+
+use crate::error::KersError;
+use crate::sim::controller::Controller;
+use crate::tune::cost::Evaluator;
+use crate::tune::gains::ControllerKind;
+use crate::tune::optimise::{tune, Silent, TuneSettings};
+
+/// The baselines every study sets against the optimum: the P, PI and constant-force
+/// controllers the optimum must dominate, and the report's nonlinear errors (report
+/// §7.1.1, §7.2.1; MODEL.md §6).
+pub const BASELINES: [&str; 10] = [
+    "p:10",
+    "p:25",
+    "p:50",
+    "p:100",
+    "pi:50,1",
+    "const:2500",
+    "const:5000",
+    "const:10000",
+    "p2:10",
+    "p3:10",
+];
+
+/// A controller shown next to the optimum.
+#[derive(Debug, Clone)]
+pub struct Named {
+    pub name: String,
+    /// "baseline" or "tuned".
+    pub kind: &'static str,
+    pub controller: Controller,
+}
+
+/// [`BASELINES`], then each of `kinds` tuned by Nelder–Mead on `tuner` (in parallel).
+pub fn study_controllers(
+    tuner: &Evaluator,
+    kinds: &[ControllerKind],
+) -> Result<Vec<Named>, KersError> {
+    let mut named: Vec<Named> = BASELINES
+        .iter()
+        .map(|s| {
+            Ok(Named {
+                name: s.to_string(),
+                kind: "baseline",
+                controller: s.parse::<Controller>()?,
+            })
+        })
+        .collect::<Result<_, KersError>>()?;
+    let tuned: Vec<Named> = kinds
+        .par_iter()
+        .map(|&k| {
+            let run = tune(tuner, k, &[], &TuneSettings::default(), Arc::new(Silent))?;
+            Ok(Named {
+                name: format!("tuned {k}"),
+                kind: "tuned",
+                controller: k.controller(&run.gain_vector),
+            })
+        })
+        .collect::<Result<_, KersError>>()?;
+    named.extend(tuned);
+    Ok(named)
+}

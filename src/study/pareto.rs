@@ -6,32 +6,16 @@
 //! lies on or above the front" is checked against an optimum solved at exactly that
 //! deadline, not against an interpolation.
 
-use std::sync::Arc;
-
 use rayon::prelude::*;
 use serde::Serialize;
 
 use crate::error::{InputError, KersError};
 use crate::problem::{Choice, Limit, Objective, Problem};
 use crate::sim::controller::Controller;
+use crate::study::study_controllers;
 use crate::tune::cost::Evaluator;
 use crate::tune::gains::ControllerKind;
 use crate::tune::job::optimum_for;
-use crate::tune::optimise::{tune, Silent, TuneSettings};
-
-/// Baselines placed on the front plot (MODEL.md §6, report §7.1.1).
-pub const FRONT_BASELINES: [&str; 10] = [
-    "p:10",
-    "p:25",
-    "p:50",
-    "p:100",
-    "pi:50,1",
-    "const:2500",
-    "const:5000",
-    "const:10000",
-    "p2:10",
-    "p3:10",
-];
 
 /// Latest deadline swept, as a multiple of the fastest possible lock-up, when no
 /// baseline locks up later.
@@ -126,21 +110,14 @@ pub fn pareto(
             KersError::Numerical("the clutch does not lock up even at F_N,max".into())
         })?;
     // Baselines and tuned controllers, as points.
-    let mut named: Vec<(String, Controller)> = FRONT_BASELINES
-        .iter()
-        .map(|s| Ok((s.to_string(), s.parse::<Controller>()?)))
-        .collect::<Result<_, KersError>>()?;
     let mut tuned_problem = base.clone();
     tuned_problem.file.constraints.lockup_deadline_s =
         Some(Limit::Baseline(crate::problem::BaselineTag::Baseline));
     let tev = Evaluator::new(&tuned_problem, Some(cft), Some(gear), None)?;
-    for k in [ControllerKind::P, ControllerKind::Pi] {
-        let run = tune(&tev, k, &[], &TuneSettings::default(), Arc::new(Silent))?;
-        named.push((format!("tuned {k}"), k.controller(&run.gain_vector)));
-    }
+    let named = study_controllers(&tev, &[ControllerKind::P, ControllerKind::Pi])?;
     let evals: Vec<_> = named
         .par_iter()
-        .map(|(_, c)| ev.evaluate(c))
+        .map(|n| ev.evaluate(&n.controller))
         .collect::<Result<_, KersError>>()?;
     let latest = evals
         .iter()
@@ -187,7 +164,7 @@ pub fn pareto(
     let controllers = named
         .iter()
         .zip(&evals)
-        .map(|((n, c), e)| {
+        .map(|(n, e)| {
             let front = e.lockup_time_s.and_then(|t| {
                 points
                     .iter()
@@ -195,8 +172,8 @@ pub fn pareto(
                     .and_then(|p| p.slip_loss_j)
             });
             ControllerPoint {
-                name: n.clone(),
-                controller: c.to_string(),
+                name: n.name.clone(),
+                controller: n.controller.to_string(),
                 lockup_time_s: e.lockup_time_s,
                 slip_loss_j: e.slip_loss_j,
                 reached_target: e.reached_target,

@@ -6,6 +6,7 @@
 use std::fmt;
 use std::str::FromStr;
 
+use rayon::prelude::*;
 use serde::Serialize;
 
 use crate::error::{InputError, KersError};
@@ -254,30 +255,35 @@ impl Evaluator {
         self.run(setup, controller, &self.opts).map(|(e, _)| e)
     }
 
-    /// The worst evaluation over `setups` (the highest minimised cost; ties to the first)
-    /// and its index. A failed run on any set-up is an error.
+    /// The worst evaluation over `setups` (the highest minimised cost; ties to the
+    /// lower index, so the parallel reduction is deterministic) and its index. A failed
+    /// run on any set-up is an error. The one worst-case rule of robust tuning and of
+    /// robust sweeps.
     pub fn worst_on(
         &self,
         setups: &[SimSetup],
         controller: &Controller,
     ) -> Result<(usize, Evaluation), KersError> {
-        let mut worst: Option<(usize, Evaluation)> = None;
-        for (i, s) in setups.iter().enumerate() {
-            let e = self.evaluate_on(s, controller)?;
-            if worst
-                .as_ref()
-                .is_none_or(|(_, w)| self.minimised(&e) > self.minimised(w))
-            {
-                worst = Some((i, e));
-            }
-        }
-        worst.ok_or_else(|| {
-            KersError::Input(crate::InputError::new(
-                "scenarios",
-                "none",
-                "one or more scenarios",
-            ))
-        })
+        let worse = |a: (usize, Evaluation), b: (usize, Evaluation)| match self
+            .minimised(&b.1)
+            .total_cmp(&self.minimised(&a.1))
+        {
+            std::cmp::Ordering::Greater => b,
+            std::cmp::Ordering::Equal if b.0 < a.0 => b,
+            _ => a,
+        };
+        setups
+            .par_iter()
+            .enumerate()
+            .map(|(i, s)| self.evaluate_on(s, controller).map(|e| (i, e)))
+            .try_reduce_with(|a, b| Ok(worse(a, b)))
+            .unwrap_or_else(|| {
+                Err(KersError::Input(InputError::new(
+                    "scenarios",
+                    "none",
+                    "one or more scenarios",
+                )))
+            })
     }
 
     /// One run on `setup` with samples every `record_dt` s (for plots), scored.

@@ -70,14 +70,10 @@ pub struct TuneReport {
     pub tau_k: f64,
     pub gear: usize,
     pub robust: bool,
-    pub gains: Gains,
-    pub start_gains: Gains,
-    /// Tuned cost (the worst case when robust), penalties included.
-    pub cost: f64,
-    pub start_cost: f64,
-    pub simulations: usize,
-    pub iterations: u64,
-    pub termination: String,
+    /// Gains, cost (the worst case when robust, penalties included), effort and
+    /// argmin's termination, as the tuner reports them.
+    #[serde(flatten)]
+    pub run: TuneRun,
     /// The tuned controller on the nominal scenario.
     pub evaluation: Evaluation,
     pub optimum: Option<Optimum>,
@@ -163,13 +159,7 @@ pub fn run_tune(
         tau_k: p.tau_k,
         gear: p.gear,
         robust: job.robust,
-        gains: run.gains,
-        start_gains: run.start_gains,
-        cost: run.cost,
-        start_cost: run.start_cost,
-        simulations: run.simulations,
-        iterations: run.iterations,
-        termination: run.termination.clone(),
+        run,
         evaluation,
         optimum: best.map(|b| Optimum {
             cft_index: b.cft_index,

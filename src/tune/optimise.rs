@@ -17,13 +17,12 @@ use argmin::solver::neldermead::NelderMead;
 use argmin::solver::particleswarm::ParticleSwarm;
 use rand_xoshiro::rand_core::SeedableRng;
 use rand_xoshiro::Xoshiro256PlusPlus;
-use rayon::prelude::*;
 use serde::Serialize;
 
 use crate::error::{InputError, KersError};
 use crate::problem::Problem;
 use crate::sim::simulate::SimSetup;
-use crate::tune::cost::{Evaluation, Evaluator};
+use crate::tune::cost::Evaluator;
 use crate::tune::gains::{BoundedLog, ControllerKind, Gains};
 
 /// Cost of a simulation that failed numerically: worse than any real outcome.
@@ -164,29 +163,21 @@ impl TuneCost<'_> {
         }
     }
 
-    /// Minimised cost of a gain vector (worst case over the scenarios).
+    /// Minimised cost of a gain vector (worst case over the scenarios); a failed run
+    /// costs FAILED_COST, so the optimiser steps away from it instead of stopping.
     pub fn of_gains(&self, g: &[f64]) -> f64 {
         let c = self.kind.controller(g);
-        let score = |r: Result<Evaluation, KersError>| match r {
-            Ok(e) => self.ev.minimised(&e),
-            Err(_) => FAILED_COST,
-        };
-        let worst = if self.scenarios.is_empty() {
+        let result = if self.scenarios.is_empty() {
             self.simulations.fetch_add(1, Ordering::Relaxed);
-            score(self.ev.evaluate(&c))
+            self.ev.evaluate(&c)
         } else {
             self.simulations
                 .fetch_add(self.scenarios.len(), Ordering::Relaxed);
-            // max is exact and order-free, so the parallel reduction is deterministic.
-            self.scenarios
-                .par_iter()
-                .map(|s| score(self.ev.evaluate_on(s, &c)))
-                .reduce(|| f64::NEG_INFINITY, f64::max)
+            self.ev.worst_on(self.scenarios, &c).map(|(_, e)| e)
         };
-        if worst.is_finite() {
-            worst
-        } else {
-            FAILED_COST
+        match result.map(|e| self.ev.minimised(&e)) {
+            Ok(v) if v.is_finite() => v,
+            _ => FAILED_COST,
         }
     }
 }

@@ -462,3 +462,181 @@ fn a_tiny_record_step_cannot_exhaust_memory() {
     let e = load_problem("discharge", &["scenario.horizon_s=3e-10".into()]).unwrap_err();
     assert!(e.to_string().contains("scenario.horizon_s"), "{e}");
 }
+
+/// Every bad input of `results/robustness.md`: the exit code, and a message that names
+/// the field (or the option, or the line and column). `--nocapture` prints the table.
+#[test]
+fn every_recorded_bad_input_is_refused_by_name() {
+    let d = common::temp_dir("bad-inputs");
+    std::fs::create_dir_all(&d).unwrap();
+    let file = |name: &str, text: &str| {
+        let p = d.join(name);
+        std::fs::write(&p, text).unwrap();
+        p.to_str().unwrap().to_string()
+    };
+    let scenario = r#""scenario":{"direction":"charge","initial_speed_kmh":300,"initial_flywheel_rpm":0,"gear":7,"cft_index":0,"trigger_time_s":0"#;
+    let files = [
+        (
+            file("trunc.json", r#"{"name": "x", "scenario": {"#),
+            "line 1, column 27",
+        ),
+        (
+            file("comma.json", r#"{"name": "x",, }"#),
+            "line 1, column 14",
+        ),
+        (
+            file("array.json", "[1,2]"),
+            "a problem file is a JSON object",
+        ),
+        (
+            file(
+                "huge.json",
+                r#"{"name":"x","params":{"mass_kg":1e999},"scenario":{}}"#,
+            ),
+            "number out of range",
+        ),
+        (
+            file(
+                "unknown.json",
+                &format!(r#"{{"name":"x",{scenario},"horizon_s":5}},"colour":"red"}}"#),
+            ),
+            "colour",
+        ),
+        (
+            file("missing.json", &format!(r#"{{"name":"x",{scenario}}}}}"#)),
+            "horizon_s",
+        ),
+    ];
+    let mut cases: Vec<(Vec<String>, i32, String)> = files
+        .iter()
+        .map(|(f, needle)| (vec!["simulate".into(), f.clone()], 2, needle.to_string()))
+        .collect();
+    let sets = [
+        ("params.mass_kg=-770", "params.mass_kg"),
+        ("params.mass_kg=1e300", "params.mass_kg = 1e300"),
+        ("params.mass_kg=NaN", "params.mass_kg"),
+        (
+            "params.inertia.flywheel_kgm2=0",
+            "params.inertia.flywheel_kgm2",
+        ),
+        (
+            "params.inertia.engine_kgm2=-1",
+            "params.inertia.engine_kgm2",
+        ),
+        ("params.cvt_ratio_min=3", "params.cvt_ratio_min"),
+        ("params.cft_ratios=[]", "params.cft_ratios"),
+        ("params.gear_ratios=[]", "params.gear_ratios"),
+        ("params.cft_ratios=[0.1,-0.2]", "params.cft_ratios[1]"),
+        (
+            "params.clutch.friction_coefficient=1e6",
+            "params.clutch.friction_coefficient",
+        ),
+        (
+            "params.clutch.lock_band_rad_s=0",
+            "params.clutch.lock_band_rad_s",
+        ),
+        ("params.wheel_radius_m=1e6", "params.wheel_radius_m"),
+        (
+            "params.discharge_end_fraction=1",
+            "params.discharge_end_fraction",
+        ),
+        (
+            "params.braking_torque_override_nm=100",
+            "params.braking_torque_override_nm",
+        ),
+        ("params=7", "params"),
+        ("params.mass=800", "params.mass"),
+        ("mass_kg=800", "mass_kg"),
+        ("scenario.initial_speed_kmh=0", "scenario.initial_speed_kmh"),
+        (
+            "scenario.initial_flywheel_rpm=70000",
+            "scenario.initial_flywheel_rpm",
+        ),
+        ("scenario.gear=8", "scenario.gear"),
+        ("scenario.cft_index=8", "scenario.cft_index"),
+        ("scenario.horizon_s=1e-9", "scenario.horizon_s"),
+        ("scenario.direction=sideways", "scenario.direction"),
+        ("target_flywheel_fraction=1.2", "target_flywheel_fraction"),
+        ("constraints.rate_limit=-5", "constraints.rate_limit"),
+        (
+            "constraints.clutch_energy_budget_j=cheap",
+            "constraints.clutch_energy_budget_j",
+        ),
+        ("integrator.rtol=0.5", "integrator.rtol"),
+        ("mesh.slip_intervals=0", "mesh.slip_intervals"),
+        ("solver.tol=2", "solver.tol"),
+        ("controller=fuzzy:3", "controller"),
+        ("preset=wet", "preset"),
+        ("window_s=100", "window_s"),
+        ("=5", "--set"),
+        ("params.mass_kg", "--set"),
+    ];
+    for (s, needle) in sets {
+        cases.push((
+            vec!["simulate".into(), "charge".into(), "--set".into(), s.into()],
+            2,
+            needle.into(),
+        ));
+    }
+    for (args, needle) in [
+        (&["simulate", "charge", "--cft", "9"][..], "--cft"),
+        (
+            &["simulate", "charge", "--controller", "p:abc"],
+            "--controller",
+        ),
+        (&["simulate", "no-such"], "PROBLEM"),
+        (&["solve", "charge"], "objective"),
+        (&["solve", "min-time-charge", "--cft", "x"], "--cft"),
+        (
+            &["solve", "min-time-charge", "--intervals", "0"],
+            "--intervals",
+        ),
+        (&["tune", "charge", "--controller", "pq"], "--controller"),
+        (
+            &["tune", "charge", "--controller", "p", "--metric", "speed"],
+            "--metric",
+        ),
+        (
+            &["sweep", "charge", "--controller", "p", "--kp", "5:1:3"],
+            "--kp",
+        ),
+        (
+            &[
+                "sweep",
+                "charge",
+                "--controller",
+                "p",
+                "--kp",
+                "1:5:3",
+                "--shard",
+                "5/4",
+            ],
+            "--shard",
+        ),
+        (&["pareto", "min-time-charge", "--points", "1"], "--points"),
+        (&["init", "a b"], "NAME"),
+        (&["static", "charge", "--gear", "9"], "--gear"),
+    ] {
+        cases.push((
+            args.iter().map(|s| s.to_string()).collect(),
+            2,
+            needle.into(),
+        ));
+    }
+    for (args, code, needle) in &cases {
+        let out = d.join("out");
+        let mut a: Vec<&str> = args.iter().map(String::as_str).collect();
+        a.extend(["--out", out.to_str().unwrap()]);
+        let o = kers(&a);
+        let err = String::from_utf8_lossy(&o.stderr);
+        let first = err.lines().next().unwrap_or("");
+        eprintln!("| `{}` | {:?} | {first} |", args.join(" "), o.status.code());
+        assert_eq!(o.status.code(), Some(*code), "{args:?}: {err}");
+        assert!(
+            err.contains(needle.as_str()),
+            "{args:?} does not name {needle:?}: {err}"
+        );
+        assert!(!out.exists(), "{args:?} wrote results");
+    }
+    let _ = std::fs::remove_dir_all(d);
+}

@@ -313,6 +313,10 @@ pub struct SolverSettings {
     pub tol: f64,
     /// SQP iteration limit; reaching it is reported as max_iterations, never as solved.
     pub max_iterations: usize,
+    /// Solve a QP first by the previous QP's active set (one sparse LDL solve, kept only
+    /// when it passes the QP's KKT tests) and run clarabel only when that fails. false:
+    /// clarabel on every QP (same results to the tolerances, about twice the time).
+    pub active_set_prediction: bool,
 }
 
 impl Default for SolverSettings {
@@ -320,6 +324,7 @@ impl Default for SolverSettings {
         SolverSettings {
             tol: 1e-6,
             max_iterations: 100,
+            active_set_prediction: true,
         }
     }
 }

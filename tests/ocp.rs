@@ -254,3 +254,55 @@ fn every_problem_solves_its_best_and_claims_infeasibility_only_where_the_baselin
         );
     }
 }
+
+/// The active-set prediction is a faster way to the same QP solutions: with it and
+/// without it (clarabel on every QP) each combination ends with the same status and the
+/// same objective to the solver's tolerance; and on min-time-charge it takes most QPs.
+#[test]
+fn the_active_set_prediction_changes_no_result() {
+    for name in [
+        "min-time-charge",
+        "max-recovery-charge",
+        "min-dissipation-charge",
+    ] {
+        let with = solve_problem(&common::problem(name, &[]), None, None).unwrap();
+        let without = solve_problem(
+            &common::problem(name, &["solver.active_set_prediction=false"]),
+            None,
+            None,
+        )
+        .unwrap();
+        for (a, b) in with.combinations.iter().zip(&without.combinations) {
+            assert_eq!(a.status, b.status, "{name} cft {}", a.cft_index);
+            if let (Some(x), Some(y)) = (a.objective, b.objective) {
+                assert!(
+                    (x - y).abs() <= 1e-6 * (1.0 + y.abs()),
+                    "{name} cft {}: {x} with, {y} without",
+                    a.cft_index
+                );
+            }
+        }
+        let t = |s: &kers_opt::ocp::solve::Solution| {
+            s.timing
+                .combinations
+                .iter()
+                .map(|c| c.qp_active_set_solves)
+                .sum::<u32>()
+        };
+        assert_eq!(t(&without), 0, "{name}: switched off means off");
+        if name == "min-time-charge" {
+            let j3 = with
+                .timing
+                .combinations
+                .iter()
+                .find(|c| c.cft_index == 3)
+                .unwrap();
+            assert!(
+                2 * j3.qp_active_set_solves > j3.qp_solves,
+                "j = 3: {} of {} QPs by prediction",
+                j3.qp_active_set_solves,
+                j3.qp_solves
+            );
+        }
+    }
+}

@@ -81,6 +81,7 @@ pub struct CombinationTiming {
     pub qp_iterations: u32,
     pub qp_solves: u32,
     pub qp_plain_solves: u32,
+    pub qp_active_set_solves: u32,
 }
 
 /// The best combination.
@@ -329,6 +330,7 @@ fn solve_one(
     let settings = SqpSettings {
         max_iterations: problem.file.solver.max_iterations,
         tol_stationarity: problem.file.solver.tol,
+        active_set_prediction: problem.file.solver.active_set_prediction,
         ..SqpSettings::default()
     };
     let ts = Instant::now();
@@ -683,6 +685,7 @@ pub fn solve_problem(
                 qp_iterations: c.timing.qp_iterations,
                 qp_solves: c.timing.qp_solves,
                 qp_plain_solves: c.timing.qp_plain_solves,
+                qp_active_set_solves: c.timing.qp_active_set_solves,
             })
             .collect(),
     };

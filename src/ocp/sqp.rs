@@ -11,6 +11,13 @@
 //! (from the problem, convexified) plus a proximal term; steps are accepted on the l1
 //! merit g'z + ν‖violation‖₁ by the ratio of actual to predicted reduction.
 //! The QP's sparsity is fixed: clarabel is set up once and then only updated.
+//!
+//! While the linearisation stays consistent the QP is solved in its plain form (no
+//! slack, half the size), and first by the active-set prediction of
+//! [`super::active_set`]: the previous QP's active set, one LDL solve, accepted only when
+//! it passes the full QP's KKT tests. Second-order corrections share their QP's matrix and
+//! the last iterations share their active set, so on min-time-charge (j = 3) 11 of 15 QPs
+//! take that path and 4 go to clarabel.
 
 use std::time::Instant;
 
@@ -18,6 +25,8 @@ use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
     DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
 };
+
+use super::active_set::ActiveSetQp;
 
 /// The nonlinear program, evaluated in place (no allocation once warmed up).
 pub trait Nlp {
@@ -47,6 +56,9 @@ pub struct SqpSettings {
     pub tol_stationarity: f64,
     pub initial_trust_radius: f64,
     pub curvature: Curvature,
+    /// Try the previous QP's active set (one LDL solve, certified by the KKT tests)
+    /// before clarabel on plain QPs; only with [`Curvature::Linear`].
+    pub active_set_prediction: bool,
 }
 
 /// The curvature of the QP model.
@@ -73,6 +85,7 @@ impl Default for SqpSettings {
             tol_stationarity: 1e-6,
             initial_trust_radius: 0.25,
             curvature: Curvature::Linear,
+            active_set_prediction: true,
         }
     }
 }
@@ -102,6 +115,9 @@ pub struct SqpTiming {
     pub qp_solves: u32,
     /// Of those, in the plain form (no elastic slack).
     pub qp_plain_solves: u32,
+    /// Of the plain ones, solved by the active-set prediction (one LDL solve, no
+    /// interior-point run).
+    pub qp_active_set_solves: u32,
 }
 
 impl SqpTiming {
@@ -113,6 +129,7 @@ impl SqpTiming {
         self.qp_iterations += o.qp_iterations;
         self.qp_solves += o.qp_solves;
         self.qp_plain_solves += o.qp_plain_solves;
+        self.qp_active_set_solves += o.qp_active_set_solves;
     }
 }
 
@@ -131,16 +148,16 @@ pub struct SqpResult {
 }
 
 /// Maps triplets into a fixed CSC pattern: built once, then values are scattered.
-struct CscPattern {
-    colptr: Vec<usize>,
-    rowval: Vec<usize>,
+pub(super) struct CscPattern {
+    pub(super) colptr: Vec<usize>,
+    pub(super) rowval: Vec<usize>,
     /// Position in nzval of each triplet slot.
     slot: Vec<usize>,
-    nnz: usize,
+    pub(super) nnz: usize,
 }
 
 impl CscPattern {
-    fn new(m: usize, n: usize, entries: &[(usize, usize)]) -> CscPattern {
+    pub(super) fn new(m: usize, n: usize, entries: &[(usize, usize)]) -> CscPattern {
         let mut order: Vec<usize> = (0..entries.len()).collect();
         order.sort_by_key(|&k| (entries[k].1, entries[k].0));
         let mut colptr = vec![0usize; n + 1];
@@ -168,7 +185,7 @@ impl CscPattern {
             nnz,
         }
     }
-    fn scatter(&self, values: impl Iterator<Item = f64>, nz: &mut [f64]) {
+    pub(super) fn scatter(&self, values: impl Iterator<Item = f64>, nz: &mut [f64]) {
         nz.iter_mut().for_each(|v| *v = 0.0);
         for (k, v) in values.enumerate() {
             nz[self.slot[k]] += v;
@@ -334,6 +351,18 @@ impl QpWork {
         qs
     }
 
+    /// Copies the last solution's step and multipliers (eq | ineq | box rows); returns
+    /// the linearised violation Σ slack (0 for the plain form).
+    fn read(&self, d: &mut [f64], y: &mut [f64]) -> f64 {
+        let Some(s) = self.solver.as_ref() else {
+            return 0.0;
+        };
+        let x = &s.solution.x;
+        d.copy_from_slice(&x[..self.n]);
+        y.copy_from_slice(&s.solution.z[..y.len()]);
+        x[self.n..].iter().map(|v| v.max(0.0)).sum()
+    }
+
     fn solve(&mut self) -> (SolverStatus, u32) {
         if self.solver.is_none() {
             let a = CscMatrix::new(
@@ -358,6 +387,9 @@ impl QpWork {
                 .tol_gap_abs(1e-9)
                 .tol_gap_rel(1e-9)
                 .tol_feas(1e-9)
+                // Halves the time per interior-point iteration on these well-scaled
+                // QPs; the SQP checks stationarity and feasibility itself.
+                .iterative_refinement_enable(false)
                 .build()
                 .expect("static clarabel settings are valid"); // invariant
             match DefaultSolver::new(&p, &self.q, &a, &self.b, &self.cones, settings) {
@@ -381,6 +413,47 @@ impl QpWork {
             None => (SolverStatus::NumericalError, 0),
         }
     }
+}
+
+fn solved(s: SolverStatus) -> bool {
+    matches!(s, SolverStatus::Solved | SolverStatus::AlmostSolved)
+}
+
+/// The plain QP: the active-set prediction first, clarabel when it is not certified
+/// (clarabel's active set then becomes the next prediction). False when clarabel finds
+/// the plain QP infeasible (or fails): the caller goes elastic.
+#[allow(clippy::too_many_arguments)]
+fn plain_step(
+    active_set: &mut Option<ActiveSetQp>,
+    plain: &mut QpWork,
+    lin_id: u64,
+    model: &QpModel,
+    c: &[f64],
+    timing: &mut SqpTiming,
+    d: &mut [f64],
+    y: &mut [f64],
+) -> bool {
+    if let Some(a) = active_set.as_mut() {
+        let t = Instant::now();
+        let ok = a.solve(lin_id, model.jac, model.g, model.mu, c, model.lo, model.hi);
+        timing.qp_s += t.elapsed().as_secs_f64();
+        if ok {
+            timing.qp_solves += 1;
+            timing.qp_plain_solves += 1;
+            timing.qp_active_set_solves += 1;
+            d.copy_from_slice(&a.d);
+            y.copy_from_slice(&a.z);
+            return true;
+        }
+    }
+    if !solved(plain.run(model, c, timing)) {
+        return false;
+    }
+    plain.read(d, y);
+    if let (Some(a), Some(s)) = (active_set.as_mut(), plain.solver.as_ref()) {
+        a.learn(&s.solution.s, &s.solution.z, model.lo, model.hi);
+    }
+    true
 }
 
 fn violation(c: &[f64], me: usize) -> (f64, f64) {
@@ -478,7 +551,15 @@ pub fn solve<P: Nlp>(
     timing.evaluation_s += t0.elapsed().as_secs_f64();
     let mut elastic_qp = QpWork::new(n, me, mi, &jac, &hess, true);
     let mut plain = QpWork::new(n, me, mi, &jac, &hess, false);
-    let mut try_plain = false;
+    let mut try_plain = true;
+    // The active-set prediction needs the plain QP's P = μI (no Lagrangian curvature).
+    let mut active_set = (settings.active_set_prediction
+        && settings.curvature == Curvature::Linear)
+        .then(|| ActiveSetQp::new(n, me, mi, &jac));
+    // Names the linearisation (J) the QPs of an iteration share.
+    let mut lin_id: u64 = 0;
+    let mut dsoc = vec![0.0; n];
+    let mut ysoc = vec![0.0; m + 2 * n];
     let gnorm = g.iter().fold(0.0f64, |a, v| a.max(v.abs()));
     let mut nu = 10.0 * (1.0 + gnorm);
     let nu_cap = NU_CAP * (1.0 + gnorm);
@@ -523,7 +604,6 @@ pub fn solve<P: Nlp>(
         timing.assembly_s += ta.elapsed().as_secs_f64();
         // The plain QP while the linearisation stays consistent; the elastic one when
         // it is not (clarabel then reports the plain QP infeasible) or was not.
-        let mut plain_ok = false;
         let model = QpModel {
             jac: &jac,
             hess: &hess,
@@ -533,29 +613,28 @@ pub fn solve<P: Nlp>(
             lo: &lo,
             hi: &hi,
         };
+        let mut plain_ok = false;
+        let mut lin_viol = 0.0;
         if try_plain {
-            let qs = plain.run(&model, &c, &mut timing);
-            plain_ok = matches!(qs, SolverStatus::Solved | SolverStatus::AlmostSolved);
+            plain_ok = plain_step(
+                &mut active_set,
+                &mut plain,
+                lin_id,
+                &model,
+                &c,
+                &mut timing,
+                &mut dbuf,
+                &mut ybuf,
+            );
         }
         if !plain_ok {
             let qs = elastic_qp.run(&model, &c, &mut timing);
-            if !matches!(qs, SolverStatus::Solved | SolverStatus::AlmostSolved) {
+            if !solved(qs) {
                 status = SqpStatus::NumericalError(format!("clarabel: {qs:?}"));
                 break;
             }
+            lin_viol = elastic_qp.read(&mut dbuf, &mut ybuf);
         }
-        let work = if plain_ok {
-            &mut plain
-        } else {
-            &mut elastic_qp
-        };
-        let sol = match work.solver.as_ref() {
-            Some(s) => &s.solution,
-            None => break,
-        };
-        dbuf.copy_from_slice(&sol.x[..n]);
-        ybuf.copy_from_slice(&sol.z[..m + 2 * n]);
-        let lin_viol = sol.x[n..].iter().map(|v| v.max(0.0)).sum::<f64>();
         let d = &dbuf[..];
         let dnorm = d.iter().fold(0.0f64, |a, v| a.max(v.abs()));
         // Multipliers of this QP (estimates at the next point).
@@ -606,24 +685,39 @@ pub fn solve<P: Nlp>(
             for &(i, j, v) in &jac {
                 csoc[i] -= v * d[j];
             }
-            let qs2 = work.run(&model, &csoc, &mut timing);
-            if matches!(qs2, SolverStatus::Solved | SolverStatus::AlmostSolved) {
-                if let Some(s2) = work.solver.as_ref() {
-                    for j in 0..n {
-                        z_soc[j] = (z[j] + s2.solution.x[j]).clamp(lb[j], ub[j]);
-                    }
-                    let te = Instant::now();
-                    nlp.eval(&z_soc, &mut c_soc, &mut jac_soc);
-                    timing.evaluation_s += te.elapsed().as_secs_f64();
-                    let (l1_soc, _) = violation(&c_soc, me);
-                    let ared2 = (dot(g, &z) + nu * l1) - (dot(g, &z_soc) + nu * l1_soc);
-                    if ratio(ared2) > rho {
-                        std::mem::swap(&mut z_try, &mut z_soc);
-                        std::mem::swap(&mut c_try, &mut c_soc);
-                        std::mem::swap(&mut jac_try, &mut jac_soc);
-                        ared = ared2;
-                        rho = ratio(ared2);
-                    }
+            let soc_ok = if plain_ok {
+                plain_step(
+                    &mut active_set,
+                    &mut plain,
+                    lin_id,
+                    &model,
+                    &csoc,
+                    &mut timing,
+                    &mut dsoc,
+                    &mut ysoc,
+                )
+            } else {
+                let qs2 = elastic_qp.run(&model, &csoc, &mut timing);
+                solved(qs2) && {
+                    elastic_qp.read(&mut dsoc, &mut ysoc);
+                    true
+                }
+            };
+            if soc_ok {
+                for j in 0..n {
+                    z_soc[j] = (z[j] + dsoc[j]).clamp(lb[j], ub[j]);
+                }
+                let te = Instant::now();
+                nlp.eval(&z_soc, &mut c_soc, &mut jac_soc);
+                timing.evaluation_s += te.elapsed().as_secs_f64();
+                let (l1_soc, _) = violation(&c_soc, me);
+                let ared2 = (dot(g, &z) + nu * l1) - (dot(g, &z_soc) + nu * l1_soc);
+                if ratio(ared2) > rho {
+                    std::mem::swap(&mut z_try, &mut z_soc);
+                    std::mem::swap(&mut c_try, &mut c_soc);
+                    std::mem::swap(&mut jac_try, &mut jac_soc);
+                    ared = ared2;
+                    rho = ratio(ared2);
                 }
             }
         }
@@ -640,6 +734,7 @@ pub fn solve<P: Nlp>(
             z.copy_from_slice(&z_try);
             std::mem::swap(&mut c, &mut c_try);
             std::mem::swap(&mut jac, &mut jac_try);
+            lin_id += 1;
             y.copy_from_slice(ynew);
             // Box duals count only where the box is a bound of z, not the trust region:
             // a trust-region dual says nothing about stationarity.

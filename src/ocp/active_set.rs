@@ -1,0 +1,624 @@
+//! Active-set prediction for the SQP's plain QP: one sparse LDL solve instead of an
+//! interior-point run when the active set of the previous QP still holds.
+//!
+//! The plain QP of the linear-curvature SQP is
+//!   min g'd + ½ μ‖d‖² s.t. J_E d = -c_E, J_I d <= -c_I, lo <= d <= hi,
+//! strictly convex (μ > 0), so its solution is unique and the KKT conditions are
+//! sufficient. Given a guess of the active rows W and the variables at a bound B, the
+//! equality-constrained QP is one linear solve with the quasi-definite matrix
+//!   [D   J'] [d]   [-g on free variables, the bound value on B]
+//!   [J  -E ] [z] = [-c - J_B d_B on W, 0 elsewhere           ],
+//! where D = μ on free variables and 1 on B, the entries of J are kept on W × free
+//! variables and zeroed elsewhere, and E = δ on W (a regularisation that refinement
+//! removes) and 1 elsewhere (which makes z = 0 off W). The pattern is that of the full
+//! KKT matrix whatever the guess, so clarabel's QDLDL orders and analyses it once per
+//! solve and then only refactors numbers.
+//!
+//! The result is returned only when it passes every KKT test of the full QP (primal
+//! feasibility of every row and bound, signs of the multipliers of active rows and
+//! bounds, stationarity): then it *is* the QP's solution, to the tolerance of clarabel's.
+//! Otherwise the caller runs clarabel. Second-order corrections (same matrix, shifted
+//! right-hand side) and the last SQP iterations, where the active set has settled, are
+//! the cases this catches.
+
+use clarabel::algebra::CscMatrix;
+use clarabel::qdldl::{QDLDLFactorisation, QDLDLSettingsBuilder};
+
+use super::sqp::CscPattern;
+
+/// Relative tolerance of the KKT tests, as clarabel's own (1e-9 on gap and feasibility).
+const KKT_TOL: f64 = 1e-9;
+
+/// The regularisation δ of the active rows; refinement against the exact matrix
+/// removes it.
+const REGULARISATION: f64 = 1e-8;
+/// At most; refinement stops once the residual is at rounding level.
+const REFINEMENT_STEPS: usize = 3;
+
+/// Changes a guess may undergo before it is given up for clarabel.
+const MAX_CHANGES: usize = 6;
+
+/// Where a variable sits in the guessed active set.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Bound {
+    Free,
+    Lower,
+    Upper,
+    /// lo = hi: the step is fixed and the bound multiplier has either sign.
+    Fixed,
+}
+
+/// What the KKT tests found.
+enum Verdict {
+    Optimal,
+    Fails,
+    /// Only a multiplier has the wrong sign: drop that constraint and try again.
+    DropRow(usize),
+    FreeBound(usize),
+    /// An inactive row is violated: it joins, and the bounds of its variables leave
+    /// (they are what it now determines; if not, the next test puts them back).
+    AddRow(usize),
+    AddBound(usize, Bound),
+}
+
+/// The workspace: the guess, the full KKT matrix with its factorisation, and the
+/// solution buffers; allocated once per SQP run.
+pub(super) struct ActiveSetQp {
+    n: usize,
+    me: usize,
+    mi: usize,
+    /// J' pattern: column i lists the variables of row i.
+    jt: CscPattern,
+    jt_nz: Vec<f64>,
+    ineq_active: Vec<bool>,
+    bound: Vec<Bound>,
+    have_guess: bool,
+    /// Linearisation the Jacobian values belong to.
+    values_for: Option<u64>,
+    /// The factorisation holds the current guess at the current linearisation.
+    factor_current: bool,
+    kkt: CscMatrix<f64>,
+    factor: Option<QDLDLFactorisation<f64>>,
+    /// 0..nnz(kkt), for QDLDL's value update.
+    all_entries: Vec<usize>,
+    rhs: Vec<f64>,
+    sol: Vec<f64>,
+    corr: Vec<f64>,
+    resid: Vec<f64>,
+    /// The certified step and the multipliers in clarabel's row order: eq | ineq |
+    /// d <= hi | -d <= -lo.
+    pub d: Vec<f64>,
+    pub z: Vec<f64>,
+}
+
+/// y = K x for a symmetric matrix stored as its upper triangle.
+fn symv(k: &CscMatrix<f64>, x: &[f64], y: &mut [f64]) {
+    y.iter_mut().for_each(|v| *v = 0.0);
+    for col in 0..k.n {
+        for e in k.colptr[col]..k.colptr[col + 1] {
+            let (row, v) = (k.rowval[e], k.nzval[e]);
+            y[row] += v * x[col];
+            if row != col {
+                y[col] += v * x[row];
+            }
+        }
+    }
+}
+
+impl ActiveSetQp {
+    pub(super) fn new(n: usize, me: usize, mi: usize, jac: &[(usize, usize, f64)]) -> Self {
+        let m = me + mi;
+        let e: Vec<(usize, usize)> = jac.iter().map(|&(r, c, _)| (c, r)).collect();
+        let jt = CscPattern::new(n, m, &e);
+        // Upper triangle: the diagonal of the variables, then per row its variables
+        // (ascending) and its diagonal.
+        let mut colptr = Vec::with_capacity(n + m + 1);
+        let mut rowval = Vec::with_capacity(n + jt.nnz + m);
+        colptr.push(0);
+        for j in 0..n {
+            rowval.push(j);
+            colptr.push(rowval.len());
+        }
+        for i in 0..m {
+            rowval.extend_from_slice(&jt.rowval[jt.colptr[i]..jt.colptr[i + 1]]);
+            rowval.push(n + i);
+            colptr.push(rowval.len());
+        }
+        let nnz = rowval.len();
+        ActiveSetQp {
+            n,
+            me,
+            mi,
+            jt_nz: vec![0.0; jt.nnz],
+            jt,
+            ineq_active: vec![false; mi],
+            bound: vec![Bound::Free; n],
+            have_guess: false,
+            values_for: None,
+            factor_current: false,
+            kkt: CscMatrix::new(n + m, n + m, colptr, rowval, vec![0.0; nnz]),
+            factor: None,
+            all_entries: (0..nnz).collect(),
+            rhs: vec![0.0; n + m],
+            sol: vec![0.0; n + m],
+            corr: vec![0.0; n + m],
+            resid: vec![0.0; n],
+            d: vec![0.0; n],
+            z: vec![0.0; m + 2 * n],
+        }
+    }
+
+    /// Takes the active set of a QP solution in clarabel's row layout (s slacks, z duals):
+    /// a row is active where its dual exceeds its slack.
+    pub(super) fn learn(&mut self, s: &[f64], z: &[f64], lo: &[f64], hi: &[f64]) {
+        let (n, me, mi) = (self.n, self.me, self.mi);
+        let m = me + mi;
+        let mut changed = !self.have_guess;
+        for i in 0..mi {
+            let a = z[me + i] > s[me + i];
+            changed |= a != self.ineq_active[i];
+            self.ineq_active[i] = a;
+        }
+        for j in 0..n {
+            let b = if hi[j] - lo[j] <= 1e-12 {
+                Bound::Fixed
+            } else if z[m + j] > s[m + j] {
+                Bound::Upper
+            } else if z[m + n + j] > s[m + n + j] {
+                Bound::Lower
+            } else {
+                Bound::Free
+            };
+            changed |= b != self.bound[j];
+            self.bound[j] = b;
+        }
+        self.factor_current &= !changed;
+        self.have_guess = true;
+    }
+
+    /// Solves the QP by the guessed active set; true when the result passes the KKT tests
+    /// of the full QP (then `d` and `z` hold its solution). `model_id` names the
+    /// linearisation (J, μ): the factorisation is reused while it and the guess stand.
+    /// A guess that is off by a few constraints is repaired, at most [`MAX_CHANGES`]
+    /// times: a violated constraint joins (the ramp of a rate-limited force that grows by
+    /// a node per iteration), a multiplier of the wrong sign drops its constraint (a
+    /// degenerate vertex, e.g. a CVT bound implied by lock-up).
+    #[allow(clippy::too_many_arguments)]
+    pub(super) fn solve(
+        &mut self,
+        model_id: u64,
+        jac: &[(usize, usize, f64)],
+        g: &[f64],
+        mu: f64,
+        c: &[f64],
+        lo: &[f64],
+        hi: &[f64],
+    ) -> bool {
+        if !self.have_guess {
+            return false;
+        }
+        if self.values_for != Some(model_id) {
+            self.jt.scatter(jac.iter().map(|t| t.2), &mut self.jt_nz);
+            self.values_for = Some(model_id);
+            self.factor_current = false;
+        }
+        for _ in 0..=MAX_CHANGES {
+            if !self.factor_current {
+                if !self.factorise(mu) {
+                    return false;
+                }
+                self.factor_current = true;
+            }
+            if !self.solve_guess(g, c, lo, hi) {
+                return false;
+            }
+            match self.certify(g, mu, c, lo, hi) {
+                Verdict::Optimal => return true,
+                Verdict::Fails => return false,
+                Verdict::DropRow(i) => self.ineq_active[i] = false,
+                Verdict::FreeBound(j) => self.bound[j] = Bound::Free,
+                Verdict::AddRow(i) => {
+                    self.ineq_active[i] = true;
+                    let r = self.me + i;
+                    for k in self.jt.colptr[r]..self.jt.colptr[r + 1] {
+                        let j = self.jt.rowval[k];
+                        if matches!(self.bound[j], Bound::Lower | Bound::Upper) {
+                            self.bound[j] = Bound::Free;
+                        }
+                    }
+                }
+                Verdict::AddBound(j, b) => self.bound[j] = b,
+            }
+            self.factor_current = false;
+        }
+        false
+    }
+
+    fn on_w(&self, i: usize) -> bool {
+        i < self.me || self.ineq_active[i - self.me]
+    }
+
+    /// Writes the values of the current guess into the KKT matrix and factors it (the
+    /// ordering and analysis only the first time).
+    fn factorise(&mut self, mu: f64) -> bool {
+        let (n, m) = (self.n, self.me + self.mi);
+        for j in 0..n {
+            self.kkt.nzval[self.kkt.colptr[j]] = if self.bound[j] == Bound::Free {
+                mu
+            } else {
+                1.0
+            };
+        }
+        for i in 0..m {
+            let on_w = self.on_w(i);
+            let col = n + i;
+            let (start, end) = (self.kkt.colptr[col], self.kkt.colptr[col + 1]);
+            for (e, k) in (start..end - 1).zip(self.jt.colptr[i]..self.jt.colptr[i + 1]) {
+                let free = self.bound[self.jt.rowval[k]] == Bound::Free;
+                self.kkt.nzval[e] = if on_w && free { self.jt_nz[k] } else { 0.0 };
+            }
+            self.kkt.nzval[end - 1] = if on_w { -REGULARISATION } else { -1.0 };
+        }
+        if let Some(f) = self.factor.as_mut() {
+            f.update_values(&self.all_entries, &self.kkt.nzval);
+            return f.refactor().is_ok();
+        }
+        let mut signs = vec![1i8; n + m];
+        signs[n..].iter_mut().for_each(|s| *s = -1);
+        let settings = QDLDLSettingsBuilder::default()
+            .Dsigns(signs)
+            .build()
+            .expect("static QDLDL settings are valid"); // invariant
+        match QDLDLFactorisation::new(&self.kkt, Some(settings)) {
+            Ok(f) => {
+                self.factor = Some(f);
+                true
+            }
+            Err(_) => false,
+        }
+    }
+
+    /// d and z of the equality-constrained QP of the current guess.
+    fn solve_guess(&mut self, g: &[f64], c: &[f64], lo: &[f64], hi: &[f64]) -> bool {
+        let (n, m) = (self.n, self.me + self.mi);
+        for j in 0..n {
+            self.d[j] = match self.bound[j] {
+                Bound::Upper | Bound::Fixed => hi[j],
+                Bound::Lower => lo[j],
+                Bound::Free => 0.0,
+            };
+            self.rhs[j] = if self.bound[j] == Bound::Free {
+                -g[j]
+            } else {
+                self.d[j]
+            };
+        }
+        for i in 0..m {
+            self.rhs[n + i] = if self.on_w(i) {
+                let mut b = -c[i];
+                for k in self.jt.colptr[i]..self.jt.colptr[i + 1] {
+                    let j = self.jt.rowval[k];
+                    if self.bound[j] != Bound::Free {
+                        b -= self.jt_nz[k] * self.d[j];
+                    }
+                }
+                b
+            } else {
+                0.0
+            };
+        }
+        let Some(f) = self.factor.as_mut() else {
+            return false;
+        };
+        // x = K_δ⁻¹ b, then x += K_δ⁻¹ (b - K x) against the exact K (no δ on W).
+        self.sol.copy_from_slice(&self.rhs);
+        f.solve(&mut self.sol);
+        for _ in 0..REFINEMENT_STEPS {
+            symv(&self.kkt, &self.sol, &mut self.corr);
+            for p in 0..n + m {
+                let reg = if p >= n && (p - n < self.me || self.ineq_active[p - n - self.me]) {
+                    REGULARISATION * self.sol[p]
+                } else {
+                    0.0
+                };
+                self.corr[p] = self.rhs[p] - (self.corr[p] + reg);
+            }
+            let rn = self.corr.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+            if rn <= 1e-12 * (1.0 + self.rhs.iter().fold(0.0f64, |a, v| a.max(v.abs()))) {
+                break;
+            }
+            f.solve(&mut self.corr);
+            for (x, dx) in self.sol.iter_mut().zip(&self.corr) {
+                *x += dx;
+            }
+        }
+        if self.sol.iter().any(|v| !v.is_finite()) {
+            return false;
+        }
+        for j in 0..n {
+            if self.bound[j] == Bound::Free {
+                self.d[j] = self.sol[j];
+            }
+        }
+        self.z.iter_mut().for_each(|v| *v = 0.0);
+        for i in 0..m {
+            if self.on_w(i) {
+                self.z[i] = self.sol[n + i];
+            }
+        }
+        true
+    }
+
+    /// The KKT tests of the full QP at (d, z); fills the bound multipliers. A primal or
+    /// stationarity failure condemns the guess; otherwise the most negative multiplier of
+    /// an inequality or a bound, if any, names the constraint to drop.
+    fn certify(&mut self, g: &[f64], mu: f64, c: &[f64], lo: &[f64], hi: &[f64]) -> Verdict {
+        let (n, me, mi) = (self.n, self.me, self.mi);
+        let m = me + mi;
+        let gn = g.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        let dual_tol = KKT_TOL * (1.0 + gn);
+        let mut worst: Option<(f64, Verdict)> = None;
+        let mut consider = |v: f64, what: Verdict| {
+            if v < -dual_tol && worst.as_ref().is_none_or(|(w, _)| v < *w) {
+                worst = Some((v, what));
+            }
+        };
+        let mut worst_primal: Option<(f64, Verdict)> = None;
+        let mut violated = |excess: f64, what: Verdict| {
+            if worst_primal.as_ref().is_none_or(|(w, _)| excess > *w) {
+                worst_primal = Some((excess, what));
+            }
+        };
+        // Primal feasibility of every row (J d + c = 0 on W, <= 0 elsewhere).
+        for i in 0..m {
+            let mut r = c[i];
+            for k in self.jt.colptr[i]..self.jt.colptr[i + 1] {
+                r += self.jt_nz[k] * self.d[self.jt.rowval[k]];
+            }
+            let tol = KKT_TOL * (1.0 + c[i].abs());
+            let on_w = self.on_w(i);
+            if on_w && r.abs() > tol {
+                return Verdict::Fails;
+            }
+            if r > tol {
+                violated(r / (1.0 + c[i].abs()), Verdict::AddRow(i - me));
+            }
+            if i >= me && on_w {
+                consider(self.z[i], Verdict::DropRow(i - me));
+            }
+        }
+        for j in 0..n {
+            let scale = 1.0 + lo[j].abs().max(hi[j].abs()).min(1.0);
+            let tol = KKT_TOL * scale;
+            if self.d[j] < lo[j] - tol {
+                violated(
+                    (lo[j] - self.d[j]) / scale,
+                    Verdict::AddBound(j, Bound::Lower),
+                );
+            } else if self.d[j] > hi[j] + tol {
+                violated(
+                    (self.d[j] - hi[j]) / scale,
+                    Verdict::AddBound(j, Bound::Upper),
+                );
+            }
+        }
+        if let Some((_, v)) = worst_primal {
+            return v;
+        }
+        // Stationarity: r_j = g_j + μ d_j + (J'z)_j must vanish on free variables and
+        // give bound multipliers of the right sign elsewhere.
+        let r = &mut self.resid;
+        for j in 0..n {
+            r[j] = g[j] + mu * self.d[j];
+        }
+        for i in 0..m {
+            if self.z[i] != 0.0 {
+                for k in self.jt.colptr[i]..self.jt.colptr[i + 1] {
+                    r[self.jt.rowval[k]] += self.jt_nz[k] * self.z[i];
+                }
+            }
+        }
+        for j in 0..n {
+            let (up, dn) = match self.bound[j] {
+                Bound::Free => {
+                    if r[j].abs() > dual_tol {
+                        return Verdict::Fails;
+                    }
+                    (0.0, 0.0)
+                }
+                // Row d_j <= hi_j (coefficient +1): z_up = -r_j >= 0.
+                Bound::Upper => (-r[j], 0.0),
+                // Row -d_j <= -lo_j: z_dn = r_j >= 0.
+                Bound::Lower => (0.0, r[j]),
+                Bound::Fixed => ((-r[j]).max(0.0), r[j].max(0.0)),
+            };
+            consider(up.min(dn), Verdict::FreeBound(j));
+            self.z[m + j] = up;
+            self.z[m + n + j] = dn;
+        }
+        worst.map_or(Verdict::Optimal, |(_, v)| v)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clarabel::solver::{DefaultSettingsBuilder, DefaultSolver, IPSolver, SupportedConeT};
+    use proptest::prelude::*;
+
+    /// A feasible plain QP: J (dense triplets), g, c, box, with a known feasible step d0.
+    struct Qp {
+        n: usize,
+        me: usize,
+        mi: usize,
+        jac: Vec<(usize, usize, f64)>,
+        g: Vec<f64>,
+        mu: f64,
+        c: Vec<f64>,
+        lo: Vec<f64>,
+        hi: Vec<f64>,
+    }
+
+    /// Numbers in [-1, 1] from a seed (xorshift), so a case is reproducible.
+    fn numbers(seed: u64, k: usize) -> Vec<f64> {
+        let mut x = seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1;
+        (0..k)
+            .map(|_| {
+                x ^= x << 13;
+                x ^= x >> 7;
+                x ^= x << 17;
+                (x >> 11) as f64 / (1u64 << 52) as f64 - 1.0
+            })
+            .collect()
+    }
+
+    fn qp(seed: u64, mu: f64, shift: f64) -> Qp {
+        let (n, me, mi) = (8, 2, 5);
+        let m = me + mi;
+        let r = numbers(seed, m * n + 3 * n + 2 * m);
+        let mut jac = Vec::new();
+        for i in 0..m {
+            for j in 0..n {
+                let v = r[i * n + j];
+                // About half the entries, and every row keeps one.
+                if v.abs() > 0.4 || j == i % n {
+                    jac.push((i, j, v));
+                }
+            }
+        }
+        let o = m * n;
+        let g: Vec<f64> = r[o..o + n].to_vec();
+        let d0: Vec<f64> = r[o + n..o + 2 * n].iter().map(|v| 0.3 * v).collect();
+        let mut lo = vec![-0.5; n];
+        let mut hi = vec![0.5; n];
+        // One fixed variable, as the SQP's initial state.
+        lo[n - 1] = d0[n - 1];
+        hi[n - 1] = d0[n - 1];
+        let mut jd0 = vec![0.0; m];
+        for &(i, j, v) in &jac {
+            jd0[i] += v * d0[j];
+        }
+        let slack = &r[o + 3 * n..o + 3 * n + m];
+        let c: Vec<f64> = (0..m)
+            .map(|i| {
+                let s = if i < me { 0.0 } else { slack[i].max(0.0) * 0.2 };
+                -jd0[i] - s + shift * r[o + 3 * n + m + i] * if i < me { 0.0 } else { 1.0 }
+            })
+            .collect();
+        Qp {
+            n,
+            me,
+            mi,
+            jac,
+            g,
+            mu,
+            c,
+            lo,
+            hi,
+        }
+    }
+
+    /// clarabel's solution: (x, s, z) in the SQP's plain-QP layout.
+    fn clarabel(q: &Qp) -> Option<(Vec<f64>, Vec<f64>, Vec<f64>)> {
+        let (n, m) = (q.n, q.me + q.mi);
+        let mut a = vec![vec![0.0; n]; m + 2 * n];
+        for &(i, j, v) in &q.jac {
+            a[i][j] += v;
+        }
+        for j in 0..n {
+            a[m + j][j] = 1.0;
+            a[m + n + j][j] = -1.0;
+        }
+        let a = CscMatrix::from(&a);
+        let p = CscMatrix::from(
+            &(0..n)
+                .map(|i| (0..n).map(|j| if i == j { q.mu } else { 0.0 }).collect())
+                .collect::<Vec<Vec<f64>>>(),
+        );
+        let mut b: Vec<f64> = q.c.iter().map(|v| -v).collect();
+        b.extend_from_slice(&q.hi);
+        b.extend(q.lo.iter().map(|v| -v));
+        let cones = [
+            SupportedConeT::ZeroConeT(q.me),
+            SupportedConeT::NonnegativeConeT(q.mi + 2 * n),
+        ];
+        let settings = DefaultSettingsBuilder::default()
+            .verbose(false)
+            .tol_gap_abs(1e-11)
+            .tol_gap_rel(1e-11)
+            .tol_feas(1e-11)
+            .build()
+            .unwrap();
+        let mut s = DefaultSolver::new(&p.to_triu(), &q.g, &a, &b, &cones, settings).ok()?;
+        s.solve();
+        matches!(s.solution.status, clarabel::solver::SolverStatus::Solved).then(|| {
+            (
+                s.solution.x.clone(),
+                s.solution.s.clone(),
+                s.solution.z.clone(),
+            )
+        })
+    }
+
+    fn max_diff(a: &[f64], b: &[f64]) -> f64 {
+        a.iter()
+            .zip(b)
+            .fold(0.0f64, |m, (x, y)| m.max((x - y).abs()))
+    }
+
+    fn predict(a: &mut ActiveSetQp, id: u64, q: &Qp) -> bool {
+        a.solve(id, &q.jac, &q.g, q.mu, &q.c, &q.lo, &q.hi)
+    }
+
+    #[test]
+    fn the_active_set_of_a_solution_reproduces_that_solution() {
+        let mut certified = 0;
+        for seed in 1..40 {
+            for mu in [1e-6, 1e-2] {
+                let q = qp(seed, mu, 0.0);
+                let Some((x, s, z)) = clarabel(&q) else {
+                    continue;
+                };
+                let mut a = ActiveSetQp::new(q.n, q.me, q.mi, &q.jac);
+                assert!(!predict(&mut a, 0, &q), "no guess yet: nothing to certify");
+                a.learn(&s, &z, &q.lo, &q.hi);
+                if predict(&mut a, 0, &q) {
+                    certified += 1;
+                    assert!(max_diff(&a.d, &x) < 1e-6, "seed {seed}: step differs");
+                }
+            }
+        }
+        // Degenerate vertices may refuse; most must not.
+        assert!(certified >= 70, "only {certified} of 78 certified");
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(300))]
+        /// Learned on one QP, asked about a shifted one (a different active set, often):
+        /// whatever it certifies is clarabel's solution.
+        #[test]
+        fn a_certified_prediction_is_the_qp_solution(seed in 1u64..10_000, shift in 0.0f64..0.5, small_mu in any::<bool>()) {
+            let mu = if small_mu { 1e-6 } else { 1e-2 };
+            let q0 = qp(seed, mu, 0.0);
+            let q1 = qp(seed, mu, shift);
+            let (Some((_, s0, z0)), Some((x1, _, z1))) = (clarabel(&q0), clarabel(&q1)) else {
+                return Ok(());
+            };
+            let mut a = ActiveSetQp::new(q0.n, q0.me, q0.mi, &q0.jac);
+            a.learn(&s0, &z0, &q0.lo, &q0.hi);
+            if predict(&mut a, 7, &q1) {
+                prop_assert!(max_diff(&a.d, &x1) < 1e-6, "step {:?} vs clarabel {:?}", a.d, x1);
+                // Multipliers agree where the solution is nondegenerate (mu = 1e-2): those
+                // of the rows, and the net ones of the bounds (a fixed variable's two
+                // bound rows split theirs arbitrarily).
+                if !small_mu {
+                    let (n, m) = (q1.n, q1.me + q1.mi);
+                    let net = |z: &[f64]| -> Vec<f64> {
+                        z[..m].iter().copied().chain((0..n).map(|j| z[m + j] - z[m + n + j])).collect()
+                    };
+                    prop_assert!(max_diff(&net(&a.z), &net(&z1)) < 1e-5, "z {:?} vs {:?}", a.z, z1);
+                }
+            }
+        }
+    }
+}

@@ -83,7 +83,7 @@ impl Default for SqpSettings {
             max_iterations: 100,
             tol_feasibility: 1e-8,
             tol_stationarity: 1e-6,
-            initial_trust_radius: 0.25,
+            initial_trust_radius: 0.175,
             curvature: Curvature::Linear,
             active_set_prediction: true,
         }
@@ -549,7 +549,8 @@ pub fn solve<P: Nlp>(
         nlp.hessian(&z, &y, &mut hess);
     }
     timing.evaluation_s += t0.elapsed().as_secs_f64();
-    let mut elastic_qp = QpWork::new(n, me, mi, &jac, &hess, true);
+    // Built on first need: consistent linearisations never need the slack.
+    let mut elastic_work: Option<QpWork> = None;
     let mut plain = QpWork::new(n, me, mi, &jac, &hess, false);
     let mut try_plain = true;
     // The active-set prediction needs the plain QP's P = μI (no Lagrangian curvature).
@@ -628,6 +629,8 @@ pub fn solve<P: Nlp>(
             );
         }
         if !plain_ok {
+            let elastic_qp = elastic_work
+                .get_or_insert_with(|| QpWork::new(n, me, mi, model.jac, model.hess, true));
             let qs = elastic_qp.run(&model, &c, &mut timing);
             if !solved(qs) {
                 status = SqpStatus::NumericalError(format!("clarabel: {qs:?}"));
@@ -697,11 +700,13 @@ pub fn solve<P: Nlp>(
                     &mut ysoc,
                 )
             } else {
-                let qs2 = elastic_qp.run(&model, &csoc, &mut timing);
-                solved(qs2) && {
-                    elastic_qp.read(&mut dsoc, &mut ysoc);
-                    true
-                }
+                // The main QP of this iteration was elastic, so the workspace exists.
+                elastic_work.as_mut().is_some_and(|e| {
+                    solved(e.run(&model, &csoc, &mut timing)) && {
+                        e.read(&mut dsoc, &mut ysoc);
+                        true
+                    }
+                })
             };
             if soc_ok {
                 for j in 0..n {

@@ -2,12 +2,16 @@
 //! interior-point run when the active set of the previous QP still holds.
 //!
 //! The plain QP of the linear-curvature SQP is
-//!   min g'd + ½ μ‖d‖² s.t. J_E d = -c_E, J_I d <= -c_I, lo <= d <= hi,
+//! min g'd + ½ μ‖d‖² s.t. J_E d = -c_E, J_I d <= -c_I, lo <= d <= hi,
 //! strictly convex (μ > 0), so its solution is unique and the KKT conditions are
 //! sufficient. Given a guess of the active rows W and the variables at a bound B, the
 //! equality-constrained QP is one linear solve with the quasi-definite matrix
+//!
+//! ```text
 //!   [D   J'] [d]   [-g on free variables, the bound value on B]
-//!   [J  -E ] [z] = [-c - J_B d_B on W, 0 elsewhere           ],
+//!   [J  -E ] [z] = [-c - J_B d_B on W, 0 elsewhere           ]
+//! ```
+//!
 //! where D = μ on free variables and 1 on B, the entries of J are kept on W × free
 //! variables and zeroed elsewhere, and E = δ on W (a regularisation that refinement
 //! removes) and 1 elsewhere (which makes z = 0 off W). The pattern is that of the full

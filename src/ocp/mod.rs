@@ -2,7 +2,7 @@
 //! ([`transcription`]), SQP on clarabel ([`sqp`]), and the ranking of every CFT ratio and
 //! gear ([`solve`]).
 
-mod active_set;
+pub mod active_set;
 pub mod solve;
 pub mod sqp;
 pub mod transcription;

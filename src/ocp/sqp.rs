@@ -16,8 +16,8 @@
 //! slack, half the size), and first by the active-set prediction of
 //! [`super::active_set`]: the previous QP's active set, one LDL solve, accepted only when
 //! it passes the full QP's KKT tests. Second-order corrections share their QP's matrix and
-//! the last iterations share their active set, so on min-time-charge (j = 3) 11 of 15 QPs
-//! take that path and 4 go to clarabel.
+//! the last iterations share their active set, so on min-time-charge (j = 3) 11 of 13 QPs
+//! take that path and 2 go to clarabel.
 
 use std::time::Instant;
 
@@ -54,6 +54,9 @@ pub struct SqpSettings {
     pub tol_feasibility: f64,
     /// Stationarity (KKT) tolerance, relative to 1 + ‖g‖∞.
     pub tol_stationarity: f64,
+    /// ∞-norm radius of the first step, in scaled variables (0.175 of each scale: 0.25
+    /// made the first step of min-time-charge fail and the second repeat it at 0.7 × 0.25;
+    /// results/performance.md has the comparison over all built-in problems).
     pub initial_trust_radius: f64,
     pub curvature: Curvature,
     /// Try the previous QP's active set (one LDL solve, certified by the KKT tests)
@@ -108,7 +111,10 @@ pub enum SqpStatus {
 pub struct SqpTiming {
     pub evaluation_s: f64,
     pub assembly_s: f64,
+    /// QP time, clarabel and the active-set prediction together.
     pub qp_s: f64,
+    /// Of `qp_s`, the time in the active-set prediction (failed attempts included).
+    pub qp_active_set_s: f64,
     /// Interior-point iterations of clarabel, over all QPs.
     pub qp_iterations: u32,
     /// QPs solved (second-order corrections and plain-QP attempts included).
@@ -126,6 +132,7 @@ impl SqpTiming {
         self.evaluation_s += o.evaluation_s;
         self.assembly_s += o.assembly_s;
         self.qp_s += o.qp_s;
+        self.qp_active_set_s += o.qp_active_set_s;
         self.qp_iterations += o.qp_iterations;
         self.qp_solves += o.qp_solves;
         self.qp_plain_solves += o.qp_plain_solves;
@@ -436,7 +443,9 @@ fn plain_step(
     if let Some(a) = active_set.as_mut() {
         let t = Instant::now();
         let ok = a.solve(lin_id, model.jac, model.g, model.mu, c, model.lo, model.hi);
-        timing.qp_s += t.elapsed().as_secs_f64();
+        let spent = t.elapsed().as_secs_f64();
+        timing.qp_s += spent;
+        timing.qp_active_set_s += spent;
         if ok {
             timing.qp_solves += 1;
             timing.qp_plain_solves += 1;

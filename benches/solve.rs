@@ -5,33 +5,28 @@
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use kers_opt::ocp::solve_problem;
-use kers_opt::problem::{load_problem, Choice};
+use kers_opt::problem::{load_problem, Choice, Problem};
+
+fn one_ratio(p: &Problem) -> Option<f64> {
+    solve_problem(p, Some(Choice::One(3)), None)
+        .unwrap()
+        .combinations[0]
+        .objective
+}
 
 fn bench(c: &mut Criterion) {
     let p = load_problem("min-time-charge", &[]).unwrap();
-    let mut g = c.benchmark_group("min_time_charge_50x50");
-    g.sample_size(10);
-    g.bench_function("one_ratio_j3", |b| {
-        b.iter(|| {
-            solve_problem(&p, Some(Choice::One(3)), None)
-                .unwrap()
-                .combinations[0]
-                .objective
-        })
-    });
-    // The same with clarabel on every QP (no active-set prediction), for the ratio.
+    // The same problem with clarabel on every QP (no active-set prediction), for the ratio.
     let clarabel_only = load_problem(
         "min-time-charge",
         &["solver.active_set_prediction=false".to_string()],
     )
     .unwrap();
+    let mut g = c.benchmark_group("min_time_charge_50x50");
+    g.sample_size(10);
+    g.bench_function("one_ratio_j3", |b| b.iter(|| one_ratio(&p)));
     g.bench_function("one_ratio_j3_clarabel_only", |b| {
-        b.iter(|| {
-            solve_problem(&clarabel_only, Some(Choice::One(3)), None)
-                .unwrap()
-                .combinations[0]
-                .objective
-        })
+        b.iter(|| one_ratio(&clarabel_only))
     });
     g.bench_function("all_eight_ratios", |b| {
         b.iter(|| {

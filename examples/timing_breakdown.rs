@@ -1,9 +1,12 @@
 //! Where one combination's solve time goes, as the median of 41 in-process solves (the
 //! first, cold one included in the 41): wall, SQP, sensitivities, QP assembly, clarabel
-//! and the active-set prediction, with the iteration and QP counts.
+//! and the active-set prediction, with the iteration and QP counts. For discharge every
+//! gear of the problem's choices is solved (the wall time) and the first is broken down:
+//! `choices.gear=G` picks one.
 //!
 //! `cargo run --release --example timing_breakdown -- [PROBLEM] [CFT] [KEY=VALUE ...]`,
-//! e.g. `-- min-time-charge 3 solver.active_set_prediction=false`.
+//! e.g. `-- min-time-charge 3 solver.active_set_prediction=false` or
+//! `-- min-time-discharge 7 choices.gear=2`.
 
 use kers_opt::ocp::solve_problem;
 use kers_opt::problem::{load_problem, Choice};
@@ -25,7 +28,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let t = &timing.combinations[0];
     let ms = |s: f64| s * 1e3;
     println!(
-        "{name}, j = {cft}: the run with the median wall time of {}",
+        "{name}, j = {cft}, gear {}: the run with the median wall time of {}",
+        t.gear,
         runs.len()
     );
     println!("  wall            {:8.3} ms", ms(timing.wall_time_s));

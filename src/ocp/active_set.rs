@@ -353,9 +353,11 @@ impl ActiveSetQp {
         true
     }
 
-    /// The KKT tests of the full QP at (d, z); fills the bound multipliers. A primal or
-    /// stationarity failure condemns the guess; otherwise the most negative multiplier of
-    /// an inequality or a bound, if any, names the constraint to drop.
+    /// The KKT tests of the full QP at (d, z); fills the bound multipliers. A residual on
+    /// W or on the stationarity of a free variable condemns the guess (the linear algebra
+    /// failed, or the system is overdetermined); the most violated inactive row or bound
+    /// names the constraint to add; failing that, the most negative multiplier of an
+    /// inequality or a bound names the one to drop.
     fn certify(&mut self, g: &[f64], mu: f64, c: &[f64], lo: &[f64], hi: &[f64]) -> Verdict {
         let (n, me, mi) = (self.n, self.me, self.mi);
         let m = me + mi;

@@ -25,15 +25,16 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     }
     runs.sort_by(|a, b| a.0.wall_time_s.total_cmp(&b.0.wall_time_s));
     let (timing, iterations) = &runs[runs.len() / 2];
-    let t = &timing.combinations[0];
+    let c = &timing.combinations[0];
+    let t = &c.sqp;
     let ms = |s: f64| s * 1e3;
     println!(
         "{name}, j = {cft}, gear {}: the run with the median wall time of {}",
-        t.gear,
+        c.gear,
         runs.len()
     );
     println!("  wall            {:8.3} ms", ms(timing.wall_time_s));
-    println!("  SQP             {:8.3} ms", ms(t.solve_time_s));
+    println!("  SQP             {:8.3} ms", ms(c.solve_time_s));
     println!("  sensitivities   {:8.3} ms", ms(t.evaluation_s));
     println!("  QP assembly     {:8.3} ms", ms(t.qp_assembly_s));
     println!(

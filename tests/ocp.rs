@@ -110,16 +110,9 @@ fn min_time_dominates_every_baseline() {
     for cft in [0, 3] {
         let c = solve_one(&p, cft);
         let t = c.objective.expect("solved");
-        for spec in [
-            "p:10",
-            "p:25",
-            "p:50",
-            "p:100",
-            "pi:50,1",
-            "const:2500",
-            "const:5000",
-            "const:10000",
-        ] {
+        // The baselines and the report's nonlinear errors: the list every
+        // study compares against.
+        for spec in kers_opt::study::BASELINES {
             let r = common::run(&p, Some(cft), &spec.parse().unwrap());
             if r.end_reason.name() == "full_charge" {
                 // Within the mesh error of the transcription (1e-4; the N -> 2N change
@@ -286,7 +279,7 @@ fn the_active_set_prediction_changes_no_result() {
             s.timing
                 .combinations
                 .iter()
-                .map(|c| c.qp_active_set_solves)
+                .map(|c| c.sqp.qp_active_set_solves)
                 .sum::<u32>()
         };
         assert_eq!(t(&without), 0, "{name}: switched off means off");
@@ -298,10 +291,10 @@ fn the_active_set_prediction_changes_no_result() {
                 .find(|c| c.cft_index == 3)
                 .unwrap();
             assert!(
-                2 * j3.qp_active_set_solves > j3.qp_solves,
+                2 * j3.sqp.qp_active_set_solves > j3.sqp.qp_solves,
                 "j = 3: {} of {} QPs by prediction",
-                j3.qp_active_set_solves,
-                j3.qp_solves
+                j3.sqp.qp_active_set_solves,
+                j3.sqp.qp_solves
             );
         }
     }

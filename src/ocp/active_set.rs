@@ -28,16 +28,16 @@
 use clarabel::algebra::CscMatrix;
 use clarabel::qdldl::{QDLDLFactorisation, QDLDLSettingsBuilder};
 
-use super::sqp::CscPattern;
-
-/// Relative tolerance of the KKT tests, as clarabel's own (1e-9 on gap and feasibility).
-const KKT_TOL: f64 = 1e-9;
+use super::sqp::{CscPattern, QP_TOL as KKT_TOL};
 
 /// The regularisation δ of the active rows; refinement against the exact matrix
 /// removes it.
 const REGULARISATION: f64 = 1e-8;
 /// At most; refinement stops once the residual is at rounding level.
 const REFINEMENT_STEPS: usize = 3;
+
+/// Bounds closer than this are one fixed value (the initial state, F_N(0) = 0).
+const FIXED_WIDTH: f64 = 1e-12;
 
 /// Changes a guess may undergo before it is given up for clarabel.
 const MAX_CHANGES: usize = 6;
@@ -164,7 +164,7 @@ impl ActiveSetQp {
             self.ineq_active[i] = a;
         }
         for j in 0..n {
-            let b = if hi[j] - lo[j] <= 1e-12 {
+            let b = if hi[j] - lo[j] <= FIXED_WIDTH {
                 Bound::Fixed
             } else if z[m + j] > s[m + j] {
                 Bound::Upper

@@ -75,14 +75,8 @@ pub struct CombinationTiming {
     pub cft_index: usize,
     pub gear: usize,
     pub solve_time_s: f64,
-    pub evaluation_s: f64,
-    pub qp_assembly_s: f64,
-    pub qp_solve_s: f64,
-    pub qp_active_set_s: f64,
-    pub qp_iterations: u32,
-    pub qp_solves: u32,
-    pub qp_plain_solves: u32,
-    pub qp_active_set_solves: u32,
+    #[serde(flatten)]
+    pub sqp: SqpTiming,
 }
 
 /// The best combination.
@@ -680,14 +674,7 @@ pub fn solve_problem(
                 cft_index: c.cft_index,
                 gear: c.gear,
                 solve_time_s: c.solve_time_s,
-                evaluation_s: c.timing.evaluation_s,
-                qp_assembly_s: c.timing.assembly_s,
-                qp_solve_s: c.timing.qp_s,
-                qp_active_set_s: c.timing.qp_active_set_s,
-                qp_iterations: c.timing.qp_iterations,
-                qp_solves: c.timing.qp_solves,
-                qp_plain_solves: c.timing.qp_plain_solves,
-                qp_active_set_solves: c.timing.qp_active_set_solves,
+                sqp: c.timing,
             })
             .collect(),
     };

@@ -106,14 +106,15 @@ pub enum SqpStatus {
     NumericalError(String),
 }
 
-/// Where the time went.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
+/// Where the time went (also the per-combination timing of `solve --json`).
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
 pub struct SqpTiming {
+    /// Constraint values and exact Jacobians (the RK4 sensitivities).
     pub evaluation_s: f64,
-    pub assembly_s: f64,
+    pub qp_assembly_s: f64,
     /// QP time, clarabel and the active-set prediction together.
-    pub qp_s: f64,
-    /// Of `qp_s`, the time in the active-set prediction (failed attempts included).
+    pub qp_solve_s: f64,
+    /// Of `qp_solve_s`, the time in the active-set prediction (failed attempts included).
     pub qp_active_set_s: f64,
     /// Interior-point iterations of clarabel, over all QPs.
     pub qp_iterations: u32,
@@ -130,8 +131,8 @@ impl SqpTiming {
     /// Adds another run's time (a fallback solve).
     pub fn add(&mut self, o: &SqpTiming) {
         self.evaluation_s += o.evaluation_s;
-        self.assembly_s += o.assembly_s;
-        self.qp_s += o.qp_s;
+        self.qp_assembly_s += o.qp_assembly_s;
+        self.qp_solve_s += o.qp_solve_s;
         self.qp_active_set_s += o.qp_active_set_s;
         self.qp_iterations += o.qp_iterations;
         self.qp_solves += o.qp_solves;
@@ -348,10 +349,10 @@ impl QpWork {
         self.fill(
             model.jac, model.hess, c, model.g, model.mu, model.nu, model.lo, model.hi,
         );
-        timing.assembly_s += ta.elapsed().as_secs_f64();
+        timing.qp_assembly_s += ta.elapsed().as_secs_f64();
         let tq = Instant::now();
         let (qs, qit) = self.solve();
-        timing.qp_s += tq.elapsed().as_secs_f64();
+        timing.qp_solve_s += tq.elapsed().as_secs_f64();
         timing.qp_iterations += qit;
         timing.qp_solves += 1;
         timing.qp_plain_solves += u32::from(!self.elastic);
@@ -391,9 +392,9 @@ impl QpWork {
                 .presolve_enable(false)
                 .input_sparse_dropzeros(false)
                 .max_iter(200)
-                .tol_gap_abs(1e-9)
-                .tol_gap_rel(1e-9)
-                .tol_feas(1e-9)
+                .tol_gap_abs(QP_TOL)
+                .tol_gap_rel(QP_TOL)
+                .tol_feas(QP_TOL)
                 // Halves the time per interior-point iteration on these well-scaled
                 // QPs; the SQP checks stationarity and feasibility itself.
                 .iterative_refinement_enable(false)
@@ -444,7 +445,7 @@ fn plain_step(
         let t = Instant::now();
         let ok = a.solve(lin_id, model.jac, model.g, model.mu, c, model.lo, model.hi);
         let spent = t.elapsed().as_secs_f64();
-        timing.qp_s += spent;
+        timing.qp_solve_s += spent;
         timing.qp_active_set_s += spent;
         if ok {
             timing.qp_solves += 1;
@@ -514,6 +515,10 @@ pub trait SqpObserver {
 }
 
 impl SqpObserver for () {}
+
+/// Tolerance of every QP solution: clarabel's gap and feasibility, and the KKT tests
+/// of the active-set prediction, so that both paths answer to the same accuracy.
+pub(super) const QP_TOL: f64 = 1e-9;
 
 /// A step is accepted when the merit falls by at least this share of the predicted fall.
 const ACCEPT_RHO: f64 = 0.1;
@@ -611,7 +616,7 @@ pub fn solve<P: Nlp>(
             lo[j] = (lb[j] - z[j]).max(-radius);
             hi[j] = (ub[j] - z[j]).min(radius);
         }
-        timing.assembly_s += ta.elapsed().as_secs_f64();
+        timing.qp_assembly_s += ta.elapsed().as_secs_f64();
         // The plain QP while the linearisation stays consistent; the elastic one when
         // it is not (clarabel then reports the plain QP infeasible) or was not.
         let model = QpModel {

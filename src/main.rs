@@ -448,8 +448,26 @@ fn cmd_simulate(
         Some(s) => s.parse()?,
         None => problem.controller.clone(),
     };
-    let plant = problem.plant(cft, gear)?;
-    let setup = problem.sim_setup(plant.clone());
+    let at = problem.trigger_state()?;
+    let plant = problem.admissible_plant(cft, gear, &at)?;
+    // The scenario's own gear runs as written, lead-in included (the report's runs);
+    // another gear starts its event from the same trigger state (MODEL.md §5).
+    let own_gear = plant.gear == problem.file.scenario.gear;
+    let (setup, start) = if own_gear || problem.file.scenario.trigger_time_s == 0.0 {
+        (
+            problem.sim_setup(plant.clone()),
+            "the scenario as written".to_string(),
+        )
+    } else {
+        (
+            problem.event_setup(plant.clone(), &at),
+            format!(
+                "the event from the trigger state of the lead-in in gear {} ({:.1} km/h)",
+                problem.file.scenario.gear,
+                kers_opt::units::m_s_to_kmh(at.w_w * plant.wheel_radius)
+            ),
+        )
+    };
     let total = setup.trigger_s + setup.horizon_s;
     let opts = problem.sim_options(Some(total / 2000.0));
     let mut out = OutDir::create(out.unwrap_or_else(|| {
@@ -457,9 +475,23 @@ fn cmd_simulate(
             .join(problem.name())
             .join("simulate")
     }))?;
-    let r =
-        simulate(&setup, &controller, &opts).map_err(|e| KersError::Numerical(e.to_string()))?;
-    let summary = simulation::SimSummary::new(&problem, &plant, &controller.to_string(), &r);
+    let num = |e: kers_opt::sim::integrator::IntegrationError| KersError::Numerical(e.to_string());
+    let r = simulate(&setup, &controller, &opts).map_err(num)?;
+    let baseline = if problem.needs_baseline() {
+        Some(simulate(&setup, &problem.controller, &opts).map_err(num)?)
+    } else {
+        None
+    };
+    let set = problem.constraint_set(problem.goal().ok(), baseline.as_ref());
+    let verdict = set.judge(&plant, &r, kers_opt::problem::constraints::SIM_TOLERANCE);
+    let summary = simulation::SimSummary::new(
+        &problem,
+        &plant,
+        &controller.to_string(),
+        &r,
+        verdict,
+        start,
+    );
     simulation::write_simulation(&out, &summary, &r, setup.trigger_s)?;
     out.commit()?;
     if json {
@@ -596,7 +628,7 @@ fn cmd_solve(
     })?;
     let cft = parse_choice("--cft", cft, 0, problem.file.params.cft_ratios.len())?;
     let gear = parse_choice("--gear", gear, 1, problem.file.params.gear_ratios.len())?;
-    ocp::solve::goal_and_limits(&problem)?;
+    problem.goal()?;
     let mut out = OutDir::create(
         out.unwrap_or_else(|| PathBuf::from("results").join(problem.name()).join("solve")),
     )?;

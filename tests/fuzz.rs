@@ -279,7 +279,7 @@ fn arbitrary_problems_survive_a_short_solve() {
                     solved_runs.set(solved_runs.get() + 1);
                     for c in &sol.combinations {
                         // Honest status: "solved" only with the constraints met.
-                        if c.status == "solved" {
+                        if c.status.is_solved() {
                             prop_assert!(
                                 c.constraint_violation.is_finite()
                                     && c.objective.is_some_and(f64::is_finite)

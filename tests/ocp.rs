@@ -4,7 +4,7 @@
 mod common;
 
 use kers_opt::model::plant::Phase;
-use kers_opt::ocp::solve::{force_profile, resimulation_setup, solve_problem, Combination};
+use kers_opt::ocp::solve::{force_profile, resimulation_setup, solve_problem, Combination, Status};
 use kers_opt::problem::{Choice, Problem};
 use kers_opt::sim::{simulate, Controller};
 
@@ -18,7 +18,7 @@ fn without_rate_limit_min_time_engagement_is_full_force() {
     let p = common::problem("min-time-charge", &["constraints.rate_limit=null"]);
     for cft in [0, 3] {
         let c = solve_one(&p, cft);
-        assert_eq!(c.status, "solved", "{:?}", c.reason);
+        assert!(c.status.is_solved(), "{:?}", c.reason);
         let fmax = p.file.params.clutch.normal_force_max_n;
         for r in c.profile.iter().filter(|r| r.phase == Phase::Slip) {
             assert!(
@@ -44,7 +44,7 @@ fn resimulating_the_optimal_controls_reproduces_the_nodes() {
     let p = common::problem("min-time-charge", &["params.clutch.lock_band_rad_s=1e-7"]);
     for cft in [0, 3] {
         let c = solve_one(&p, cft);
-        assert_eq!(c.status, "solved", "{:?}", c.reason);
+        assert!(c.status.is_solved(), "{:?}", c.reason);
         let setup = resimulation_setup(&common::setup(&p, Some(cft)), &c);
         let r = simulate(&setup, &force_profile(&c), &p.sim_options(Some(1e-3))).unwrap();
         let mut worst = 0.0f64;
@@ -131,7 +131,7 @@ fn min_time_dominates_every_baseline() {
 fn min_dissipation_beats_p50_at_its_lockup_time() {
     let p = common::problem("min-dissipation-charge", &[]);
     let c = solve_one(&p, 0);
-    assert_eq!(c.status, "solved", "{:?}", c.reason);
+    assert!(c.status.is_solved(), "{:?}", c.reason);
     let base = common::run(&p, Some(0), &Controller::p(50.0));
     assert!(c.lockup_time_s <= base.lockup_time_s.unwrap() + 1e-9);
     assert!(
@@ -149,7 +149,7 @@ fn min_time_within_p50_slip_loss_is_faster() {
         &["constraints.clutch_energy_budget_j=\"baseline\""],
     );
     let c = solve_one(&p, 0);
-    assert_eq!(c.status, "solved", "{:?}", c.reason);
+    assert!(c.status.is_solved(), "{:?}", c.reason);
     let base = common::run(&p, Some(0), &Controller::p(50.0));
     assert!(c.clutch_loss_j <= base.slip_loss_j * (1.0 + 1e-6));
     assert!(
@@ -165,14 +165,14 @@ fn unreachable_targets_are_infeasible_with_a_reason() {
     let p = common::problem("min-time-charge", &[]);
     let s = solve_problem(&p, None, None).unwrap();
     let top = s.combinations.iter().find(|c| c.cft_index == 7).unwrap();
-    assert_eq!(top.status, "infeasible");
+    assert_eq!(top.status, Status::Infeasible);
     assert!(
         top.reason.as_deref().unwrap_or("").contains("tau_min"),
         "{:?}",
         top.reason
     );
     for c in &s.combinations {
-        if c.status == "solved" {
+        if c.status.is_solved() {
             assert!(
                 c.constraint_violation < 1e-7,
                 "solved with violation {}",
@@ -180,7 +180,7 @@ fn unreachable_targets_are_infeasible_with_a_reason() {
             );
         }
     }
-    assert_eq!(s.best.as_ref().unwrap().status, "solved");
+    assert!(s.best.as_ref().unwrap().status.is_solved());
 }
 
 #[test]
@@ -189,7 +189,7 @@ fn zero_length_slip_when_tau_kin_starts_in_range() {
     let s = solve_problem(&p, Some(Choice::One(4)), Some(Choice::One(7))).unwrap();
     let c = &s.combinations[0];
     assert!((c.tau_k - 0.328).abs() < 1e-3);
-    assert_eq!(c.status, "solved", "{:?}", c.reason);
+    assert!(c.status.is_solved(), "{:?}", c.reason);
     assert_eq!(c.phase_durations_s[0], 0.0);
 }
 
@@ -211,12 +211,12 @@ fn every_problem_solves_its_best_and_claims_infeasibility_only_where_the_baselin
         let s = solve_problem(&p, None, None).unwrap();
         assert_eq!(
             s.best.as_ref().map(|b| b.status),
-            Some("solved"),
+            Some(Status::Solved),
             "{name}: the best combination is not solved"
         );
         let mut solved = 0;
         for c in &s.combinations {
-            if c.status == "infeasible" {
+            if c.status == Status::Infeasible {
                 assert!(
                     c.baseline_objective.is_none(),
                     "{name} j={} gear {}: infeasible, yet the baseline gives {:?}",
@@ -226,7 +226,7 @@ fn every_problem_solves_its_best_and_claims_infeasibility_only_where_the_baselin
                 );
                 assert!(c.reason.is_some());
             }
-            if c.status == "solved" {
+            if c.status.is_solved() {
                 solved += 1;
                 assert!(
                     c.constraint_violation < 1e-7,

@@ -111,7 +111,7 @@ fn check_bounds_each_other(problem: &str, kind: ControllerKind) -> (f64, f64) {
     let p = common::problem(problem, &[]);
     let sol = solve_problem(&p, None, None).unwrap();
     let b = sol.best.clone().unwrap();
-    assert_eq!(b.status, "solved", "{problem}: optimum solved");
+    assert!(b.status.is_solved(), "{problem}: optimum solved");
     let opt = b.objective.unwrap();
     let ev = Evaluator::new(&p, Some(b.cft_index), Some(b.gear), None).unwrap();
     let r = tune(
@@ -306,7 +306,7 @@ fn bad_ranges_and_metrics_fail_cleanly() {
 fn the_front_is_monotone_and_every_baseline_sits_on_or_above_it() {
     let p = common::problem("min-time-charge", &[]);
     let f = pareto(&p, 5, Some(3), None).unwrap();
-    let solved: Vec<_> = f.points.iter().filter(|p| p.status == "solved").collect();
+    let solved: Vec<_> = f.points.iter().filter(|p| p.status.is_solved()).collect();
     assert_eq!(solved.len(), f.points.len(), "every front point solves");
     assert!(f.monotone);
     for w in solved.windows(2) {
@@ -346,11 +346,11 @@ fn compare_dominance_on_every_problem() {
         ("max-recovery-charge", 2, None),
         ("min-time-discharge", 7, Some(7)),
         ("max-boost-discharge", 6, Some(6)),
-        ("min-dissipation-discharge", 1, Some(1)),
+        ("min-dissipation-discharge", 5, Some(7)),
     ] {
         let p = common::problem(name, &[]);
         let c = compare(&p, Some(cft), gear).unwrap();
-        assert_eq!(c.optimum_status, "solved", "{name}");
+        assert!(c.optimum_status.is_solved(), "{name}");
         assert_eq!(c.rows[0].name, "optimum");
         let mut n = 0;
         for r in c.rows.iter().filter(|r| r.feasible && r.kind != "optimum") {

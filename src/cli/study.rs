@@ -18,7 +18,7 @@ pub fn cmd_compare(
 ) -> Result<ExitCode, KersError> {
     let problem = target.load()?;
     let (cft, gear) = (target.cft, target.gear);
-    kers_opt::ocp::solve::goal_and_limits(&problem)?;
+    problem.goal()?;
     let mut out = OutDir::create(out.unwrap_or_else(|| {
         PathBuf::from("results")
             .join(problem.name())
@@ -33,7 +33,7 @@ pub fn cmd_compare(
         print!("{}", compare_table(&c));
         println!("wrote {}", out.path.display());
     }
-    Ok(if c.optimum_status == "solved" {
+    Ok(if c.optimum_status.is_solved() {
         ExitCode::SUCCESS
     } else {
         eprintln!(
@@ -99,7 +99,7 @@ pub fn cmd_pareto(
         }
         println!("wrote {}", out.path.display());
     }
-    let all_solved = f.points.iter().all(|p| p.status == "solved");
+    let all_solved = f.points.iter().all(|p| p.status.is_solved());
     Ok(if all_solved && f.monotone {
         ExitCode::SUCCESS
     } else {

@@ -137,6 +137,15 @@ pub struct Params {
     /// The discharge ends when w_f falls to this fraction of w_f,max (report §6.2.2).
     pub discharge_end_fraction: f64,
     pub actuator: Actuator,
+    /// Engine rev limit, rpm (MODEL.md §2: the 2009–2013 F1 limit, 18 000 rpm). A gear is
+    /// admissible at a speed only if its engine speed w_w / (tau_f tau_gb) lies within
+    /// it (§5); during an event the engine gives no torque above it (a rev limiter).
+    #[serde(default = "default_rev_limit_rpm")]
+    pub engine_rev_limit_rpm: f64,
+}
+
+fn default_rev_limit_rpm() -> f64 {
+    18_000.0
 }
 
 impl Params {
@@ -187,6 +196,7 @@ impl Params {
             actuator: Actuator {
                 time_constant_s: 0.002,
             },
+            engine_rev_limit_rpm: default_rev_limit_rpm(),
         }
     }
 
@@ -232,6 +242,11 @@ impl Params {
 
     pub fn flywheel_max_rad_s(&self) -> f64 {
         rpm_to_rad_s(self.flywheel_max_rpm)
+    }
+
+    /// The engine rev limit, rad/s.
+    pub fn engine_rev_limit_rad_s(&self) -> f64 {
+        rpm_to_rad_s(self.engine_rev_limit_rpm)
     }
 
     /// Checks every field: finite, in range, consistent. The first problem found is
@@ -308,6 +323,12 @@ impl Params {
                 5.0,
             ),
             ("kers_torque_nm", self.kers_torque_nm, 0.0, 1e5),
+            (
+                "engine_rev_limit_rpm",
+                self.engine_rev_limit_rpm,
+                100.0,
+                1e5,
+            ),
             (
                 "actuator.time_constant_s",
                 self.actuator.time_constant_s,

@@ -8,6 +8,9 @@ use crate::error::InputError;
 use crate::model::params::Params;
 use crate::model::scalar::Scalar;
 
+/// Width of the rev limiter's torque fade below the limit, as a fraction of the limit.
+pub const REV_LIMITER_RAMP: f64 = 0.01;
+
 /// Charge (regenerative braking, report §6.2.1) or discharge (boost, §6.2.2).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(rename_all = "lowercase")]
@@ -110,6 +113,8 @@ pub struct Plant {
     /// w_f at which a discharge ends.
     pub wf_discharge_end: f64,
     pub engine: [f64; 3],
+    /// Engine rev limit, rad/s of engine speed (MODEL.md §2).
+    pub engine_speed_max: f64,
     /// R_w, m (for speeds at the edges).
     pub wheel_radius: f64,
 }
@@ -171,6 +176,7 @@ impl Plant {
                 params.engine.a1_nm_s,
                 params.engine.a2_nm_s2,
             ],
+            engine_speed_max: params.engine_rev_limit_rad_s(),
             wheel_radius: params.wheel_radius_m,
         })
     }
@@ -239,14 +245,32 @@ impl Plant {
         (0.5 * j_v * w_w * w_w, 0.5 * j_k * w_f * w_f)
     }
 
-    /// Engine torque at the wheels, T_e(w_e)/(tau_f tau_gb), T_e of eq 40 clamped at 0.
+    /// Engine torque at the wheels, T_e(w_e)/(tau_f tau_gb), T_e of eq 40 clamped at 0,
+    /// times the rev limiter (MODEL.md §5): no torque at or above the limit, a linear
+    /// fade over the last [`REV_LIMITER_RAMP`] of it. (The eq-40 curve of the default
+    /// preset is already zero there.) A continuous limiter holds the engine at the limit
+    /// where a hard cut would chatter.
     #[inline]
     pub fn engine_torque_at_wheels<S: Scalar>(&self, w_w: S) -> S {
         let r = self.tau_f * self.tau_gb;
         let w_e = w_w / r;
         let [a0, a1, a2] = self.engine;
         let t_e = (w_e * w_e * a2 + w_e * a1 + a0).max_s(S::cst(0.0));
-        t_e / r
+        let ramp = REV_LIMITER_RAMP * self.engine_speed_max;
+        let limiter = ((-w_e + self.engine_speed_max) / ramp)
+            .max_s(S::cst(0.0))
+            .min_s(S::cst(1.0));
+        t_e * limiter / r
+    }
+
+    /// Engine speed w_e = w_w / (tau_f tau_gb), rad/s (eqs 1–4).
+    pub fn engine_speed(&self, w_w: f64) -> f64 {
+        w_w / (self.tau_f * self.tau_gb)
+    }
+
+    /// The wheel speed at which the engine reaches its rev limit in this gear, rad/s.
+    pub fn rev_limit_wheel_speed(&self) -> f64 {
+        self.engine_speed_max * self.tau_f * self.tau_gb
     }
 
     /// Capacity limit on the KERS torque at the wheels while locked (§4.1):

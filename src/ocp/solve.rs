@@ -1,25 +1,72 @@
-//! Solving a problem: every (CFT ratio, gear) combination in parallel, each from a
-//! simulation of the baseline controller, then ranked (MODEL.md §7).
+//! Solving a problem: every (CFT ratio, gear) combination in parallel, each from the
+//! same trigger state and a simulation of the baseline controller, then ranked
+//! (MODEL.md §5, §7).
 
 use std::time::Instant;
 
 use rayon::prelude::*;
 use serde::Serialize;
 
-use crate::error::{InputError, KersError};
+use crate::error::KersError;
 use crate::model::plant::{Direction, Phase, Plant};
 use crate::ocp::sqp::{self, SqpResult, SqpSettings, SqpStatus, SqpTiming};
-use crate::ocp::transcription::{Goal, Limits, Mesh, Transcription};
-use crate::problem::{sense_name, Choice, Limit, Objective, Problem};
+use crate::ocp::transcription::{Mesh, Transcription};
+use crate::problem::bounds;
+use crate::problem::constraints::{ConstraintSet, Verdict, RESIMULATION_TOLERANCE, SIM_TOLERANCE};
+use crate::problem::{sense_name, Choice, Goal, Limit, Problem, Provenance, TriggerState};
 use crate::sim::controller::{Controller, ForceProfile};
-use crate::sim::simulate::{simulate, state_at_trigger, Sample, SimOptions, SimResult, SimSetup};
+use crate::sim::simulate::{simulate, trigger_entry, Sample, SimOptions, SimResult, SimSetup};
 use crate::units::{m_s_to_kmh, rad_s_to_rpm};
+
+/// How a combination ended (the statuses of Clarabel's `SolverStatus`, plus the two a
+/// problem adds: no SQP was needed to know).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Status {
+    /// Feasible and KKT-stationary to the tolerances, and its profile re-simulated meets
+    /// every constraint.
+    Solved,
+    /// The SQP iteration limit came first.
+    MaxIterations,
+    /// No feasible point: a physical bound rules the request out, or the SQP found no
+    /// feasible point (a local statement, said so in the reason).
+    Infeasible,
+    /// The SQP or the QP solver failed, or an optimum did not survive its re-simulation.
+    NumericalError,
+    /// The gear is not one the car can be in at the trigger speed (MODEL.md §5): never
+    /// solved, never ranked.
+    Inadmissible,
+}
+
+impl Status {
+    /// The snake_case name, as in the JSON.
+    pub fn name(self) -> &'static str {
+        match self {
+            Status::Solved => "solved",
+            Status::MaxIterations => "max_iterations",
+            Status::Infeasible => "infeasible",
+            Status::NumericalError => "numerical_error",
+            Status::Inadmissible => "inadmissible",
+        }
+    }
+    pub fn is_solved(self) -> bool {
+        self == Status::Solved
+    }
+}
+
+impl std::fmt::Display for Status {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.pad(self.name())
+    }
+}
 
 /// One row of an optimal profile (phase-1 and phase-2 nodes), SI plus edge units.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct ProfileRow {
     pub t_s: f64,
     pub phase: Phase,
+    /// The clamping force: the optimal F_N while slipping, F_N,max while locked (the
+    /// actuator clamps fully at lock-up, MODEL.md §4.1).
     pub normal_force_n: f64,
     pub kers_torque_nm: f64,
     pub w_w_rad_s: f64,
@@ -33,17 +80,48 @@ pub struct ProfileRow {
     pub flywheel_energy_j: f64,
 }
 
+/// The limits one combination ran under, with "baseline" resolved on it.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct ImposedLimits {
+    pub rate_limit_n_per_s: Option<f64>,
+    pub clutch_energy_budget_j: Option<f64>,
+    pub lockup_deadline_s: Option<f64>,
+    pub smooth_lockup_force_n: Option<f64>,
+    pub power_cap_w: Option<f64>,
+    pub target_flywheel_rpm: Option<f64>,
+    pub horizon_s: f64,
+}
+
+impl ImposedLimits {
+    fn of(set: &ConstraintSet) -> Self {
+        ImposedLimits {
+            rate_limit_n_per_s: set.rate_limit,
+            clutch_energy_budget_j: set.clutch_energy_budget_j,
+            lockup_deadline_s: set.lockup_deadline_s,
+            smooth_lockup_force_n: set.smooth_lockup_force_n,
+            power_cap_w: set.power_cap_w,
+            target_flywheel_rpm: set.target_w_f.map(rad_s_to_rpm),
+            horizon_s: set.horizon_s,
+        }
+    }
+}
+
 /// The result of one combination.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Combination {
     pub cft_index: usize,
     pub tau_k: f64,
     pub gear: usize,
-    /// solved, max_iterations, infeasible, numerical_error.
-    pub status: &'static str,
+    pub status: Status,
     pub reason: Option<String>,
     /// The objective in its own unit (s, J, J, km/h); null unless solved.
     pub objective: Option<f64>,
+    /// Vehicle speed at the trigger, the same for every combination (MODEL.md §5).
+    pub trigger_speed_kmh: f64,
+    /// Engine speed at the trigger in this gear.
+    pub trigger_engine_rpm: f64,
+    /// The limits this combination ran under ("baseline" resolved on it).
+    pub imposed: ImposedLimits,
     pub phase_durations_s: [f64; 2],
     pub lockup_time_s: f64,
     pub clutch_loss_j: f64,
@@ -51,8 +129,14 @@ pub struct Combination {
     pub iterations: usize,
     pub constraint_violation: f64,
     pub stationarity: f64,
-    /// The baseline controller on the same combination, and its objective value.
+    /// The baseline controller on the same combination, and its objective value (null
+    /// when it misses a constraint).
     pub baseline_objective: Option<f64>,
+    /// The baseline's constraints: which it misses and by how much.
+    pub baseline_constraints: Option<Verdict>,
+    /// The optimal profile re-simulated by the simulator and judged by the constraint
+    /// set (at the mesh tolerance); null when there is no profile.
+    pub resimulated_constraints: Option<Verdict>,
     #[serde(skip)]
     pub profile: Vec<ProfileRow>,
     #[serde(skip)]
@@ -86,54 +170,78 @@ pub struct Best {
     pub tau_k: f64,
     pub gear: usize,
     pub objective: Option<f64>,
-    pub status: &'static str,
+    pub status: Status,
+}
+
+/// A limit as the problem states it: a number, or "baseline" (resolved per combination,
+/// see each combination's `imposed`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[serde(untagged)]
+pub enum Stated {
+    Value(f64),
+    Baseline(&'static str),
+}
+
+/// The limits as the problem states them (after `--set`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct StatedLimits {
+    pub rate_limit_n_per_s: Option<f64>,
+    pub clutch_energy_budget_j: Option<Stated>,
+    pub lockup_deadline_s: Option<Stated>,
+    pub smooth_lockup_force_n: Option<f64>,
+    pub power_cap_w: Option<f64>,
+    pub target_flywheel_rpm: Option<f64>,
+    pub window_s: Option<f64>,
+    pub horizon_s: f64,
 }
 
 /// Everything `solve` reports.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Solution {
     pub problem: String,
+    /// The `--set` overrides and the content hash of the problem solved.
+    pub provenance: Provenance,
     pub objective_name: &'static str,
     pub objective_unit: &'static str,
     pub sense: &'static str,
     pub baseline_controller: String,
-    /// Constraint values actually imposed (after "baseline" was computed).
-    pub imposed: ImposedLimits,
+    /// The limits as stated; "baseline" ones are resolved per combination (`imposed`).
+    pub imposed: StatedLimits,
+    /// The state every combination's event starts from (MODEL.md §5).
+    pub trigger_speed_kmh: f64,
+    pub trigger_flywheel_rpm: f64,
     pub mesh: [usize; 3],
+    /// The best admissible combination (solved first, by objective).
     pub best: Option<Best>,
     pub combinations: Vec<Combination>,
     pub timing: SolveTiming,
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
-pub struct ImposedLimits {
-    pub rate_limit_n_per_s: Option<f64>,
-    pub clutch_energy_budget_j: Option<f64>,
-    pub lockup_deadline_s: Option<f64>,
-    pub smooth_lockup_force_n: Option<f64>,
-    pub power_cap_w: Option<f64>,
-    pub target_flywheel_rpm: Option<f64>,
-    pub window_s: Option<f64>,
-}
-
 impl Solution {
-    /// Did every combination end honestly (solved or proven infeasible)? The best one
-    /// must be solved.
+    /// Is the best combination solved?
     pub fn converged(&self) -> bool {
-        matches!(&self.best, Some(b) if b.status == "solved")
+        matches!(&self.best, Some(b) if b.status.is_solved())
+    }
+
+    /// The combination `best` names.
+    pub fn best_combination(&self) -> Option<&Combination> {
+        let b = self.best.as_ref()?;
+        self.combinations
+            .iter()
+            .find(|c| c.cft_index == b.cft_index && c.gear == b.gear)
     }
 }
 
-fn status_name(s: &SqpStatus) -> &'static str {
+fn status_of(s: &SqpStatus) -> Status {
     match s {
-        SqpStatus::Solved => "solved",
-        SqpStatus::MaxIterations => "max_iterations",
-        SqpStatus::Infeasible(_) => "infeasible",
-        SqpStatus::NumericalError(_) => "numerical_error",
+        SqpStatus::Solved => Status::Solved,
+        SqpStatus::MaxIterations => Status::MaxIterations,
+        SqpStatus::Infeasible(_) => Status::Infeasible,
+        SqpStatus::NumericalError(_) => Status::NumericalError,
     }
 }
 
-/// The objective of a problem, in its unit; `minimise` tells the sense.
+/// The objective of a problem at the end of the transcription, in its unit.
 fn objective_of(goal: Goal, t1: f64, t2: f64, q: f64, w_w: f64, w_f: f64, p: &Plant) -> f64 {
     match goal {
         Goal::MinTime => t1 + t2,
@@ -164,28 +272,21 @@ fn interp(samples: &[Sample], t: f64, f: impl Fn(&Sample) -> f64) -> f64 {
     f(a) + w * (f(b) - f(a))
 }
 
-/// A simulation's value of the problem's objective (None: it misses the target, the
-/// deadline or the budget). Window objectives read the recorded samples at the window.
-pub fn simulated_objective(goal: Goal, limits: &Limits, r: &SimResult, p: &Plant) -> Option<f64> {
-    let target_ok = r.end_reason.completed()
-        && match p.direction {
-            Direction::Charge => matches!(r.end_reason.name(), "full_charge"),
-            Direction::Discharge => matches!(r.end_reason.name(), "discharged"),
-        };
-    let lock = r.lockup_time_s?;
-    if let Some(d) = limits.lockup_deadline_s {
-        if lock > d + 1e-9 {
-            return None;
-        }
-    }
-    if let Some(b) = limits.clutch_energy_budget_j {
-        if r.slip_loss_j > b * (1.0 + 1e-9) {
-            return None;
-        }
+/// A simulation's value of the problem's objective, None when it misses a constraint of
+/// `set` (the one constraint set). Window objectives read the recorded samples at the
+/// window.
+pub fn simulated_objective(
+    goal: Goal,
+    set: &ConstraintSet,
+    r: &SimResult,
+    p: &Plant,
+) -> Option<f64> {
+    if !set.judge(p, r, SIM_TOLERANCE).met {
+        return None;
     }
     match goal {
-        Goal::MinTime => target_ok.then_some(r.end_time_s),
-        Goal::MinDissipation => target_ok.then_some(r.slip_loss_j),
+        Goal::MinTime => Some(r.extremes.target_time_s.unwrap_or(r.end_time_s)),
+        Goal::MinDissipation => Some(r.slip_loss_j),
         Goal::MaxRecovery { window_s } => Some(interp(&r.samples, window_s, |s| {
             0.5 * p.j_f * s.w_f_rad_s * s.w_f_rad_s
         })),
@@ -193,7 +294,8 @@ pub fn simulated_objective(goal: Goal, limits: &Limits, r: &SimResult, p: &Plant
     }
 }
 
-/// The combinations a problem asks for, with CLI overrides.
+/// The combinations a problem asks for, with CLI overrides. `--gear` means the same for
+/// charge and discharge: the gear the event runs in.
 pub fn combinations(
     problem: &Problem,
     cft: Option<Choice>,
@@ -206,10 +308,9 @@ pub fn combinations(
         Choice::All(_) => (0..n_cft).collect(),
         Choice::One(j) => vec![j],
     };
-    let gears: Vec<usize> = match (f.scenario.direction, gear.unwrap_or(f.choices.gear)) {
-        (Direction::Charge, Choice::All(_)) => vec![f.scenario.gear],
-        (_, Choice::All(_)) => (1..=n_gear).collect(),
-        (_, Choice::One(g)) => vec![g],
+    let gears: Vec<usize> = match gear.unwrap_or(f.choices.gear) {
+        Choice::All(_) => (1..=n_gear).collect(),
+        Choice::One(g) => vec![g],
     };
     gears
         .iter()
@@ -217,46 +318,18 @@ pub fn combinations(
         .collect()
 }
 
-/// Resolves the "baseline" deadline and budget (MODEL.md §7) from a run of the baseline
-/// controller on the same combination.
-pub fn resolve_baseline_limits(problem: &Problem, limits: &Limits, baseline: &SimResult) -> Limits {
-    let mut limits = *limits;
-    let bl = &problem.file.constraints;
-    if matches!(bl.lockup_deadline_s, Some(Limit::Baseline(_))) {
-        limits.lockup_deadline_s = baseline.lockup_time_s;
-    }
-    if matches!(bl.clutch_energy_budget_j, Some(Limit::Baseline(_))) {
-        limits.clutch_energy_budget_j = Some(baseline.slip_loss_j);
-    }
-    limits
-}
-
-/// Solves one combination.
-fn solve_one(
-    problem: &Problem,
-    cft: usize,
-    gear: usize,
-    goal: Goal,
-    limits_in: &Limits,
-    mesh: Mesh,
-) -> Result<Combination, KersError> {
-    let t_start = Instant::now();
-    let plant = problem.plant(Some(cft), Some(gear))?;
-    let setup = problem.sim_setup(plant.clone());
-    let horizon = setup.horizon_s;
-    let opts = problem.sim_options(Some(horizon / 4000.0));
-    let num = |e: crate::sim::integrator::IntegrationError| KersError::Numerical(e.to_string());
-    let baseline = simulate(&setup, &problem.controller, &opts).map_err(num)?;
-    let entry = state_at_trigger(&setup, &opts).map_err(num)?;
-    let limits = resolve_baseline_limits(problem, limits_in, &baseline);
-    let base_obj = simulated_objective(goal, &limits, &baseline, &plant);
-    let mut comb = Combination {
-        cft_index: cft,
+/// A combination with nothing solved yet.
+fn blank(plant: &Plant, at: &TriggerState, set: &ConstraintSet, status: Status) -> Combination {
+    Combination {
+        cft_index: plant.cft_index,
         tau_k: plant.tau_k,
-        gear,
-        status: "infeasible",
+        gear: plant.gear,
+        status,
         reason: None,
         objective: None,
+        trigger_speed_kmh: m_s_to_kmh(at.w_w * plant.wheel_radius),
+        trigger_engine_rpm: rad_s_to_rpm(plant.engine_speed(at.w_w)),
+        imposed: ImposedLimits::of(set),
         phase_durations_s: [0.0, 0.0],
         lockup_time_s: 0.0,
         clutch_loss_j: 0.0,
@@ -264,64 +337,85 @@ fn solve_one(
         iterations: 0,
         constraint_violation: 0.0,
         stationarity: 0.0,
-        baseline_objective: base_obj,
+        baseline_objective: None,
+        baseline_constraints: None,
+        resimulated_constraints: None,
         profile: Vec::new(),
         timing: SqpTiming::default(),
         solve_time_s: 0.0,
-        baseline: Some(baseline.clone()),
+        baseline: None,
+    }
+}
+
+/// What every combination shares: the problem, its goal, the trigger state and mesh.
+struct Job<'a> {
+    problem: &'a Problem,
+    goal: Goal,
+    at: TriggerState,
+    mesh: Mesh,
+}
+
+/// Solves one combination.
+fn solve_one(job: &Job, cft: usize, gear: usize) -> Result<Combination, KersError> {
+    let t_start = Instant::now();
+    let problem = job.problem;
+    let plant = problem.plant(Some(cft), Some(gear))?;
+    let stated = problem.constraint_set(Some(job.goal), None);
+    if let Err(e) = Problem::admissible(&plant, job.at.w_w) {
+        let mut comb = blank(&plant, &job.at, &stated, Status::Inadmissible);
+        comb.reason = Some(e.to_string());
+        return Ok(comb);
+    }
+    let setup = problem.event_setup(plant.clone(), &job.at);
+    let horizon = setup.horizon_s;
+    let opts = problem.sim_options(Some(horizon / 4000.0));
+    let num = |e: crate::sim::integrator::IntegrationError| KersError::Numerical(e.to_string());
+    let baseline = simulate(&setup, &problem.controller, &opts).map_err(num)?;
+    let set = problem.constraint_set(Some(job.goal), Some(&baseline));
+    let mut comb = blank(&plant, &job.at, &set, Status::Infeasible);
+    comb.baseline_objective = simulated_objective(job.goal, &set, &baseline, &plant);
+    comb.baseline_constraints = Some(set.judge(&plant, &baseline, SIM_TOLERANCE));
+    comb.baseline = Some(baseline.clone());
+    let tau_pre = plant
+        .tau_kin(setup.w_w0, setup.w_f0)
+        .clamp(plant.tau_min, plant.tau_max);
+    let entry = trigger_entry(&plant, tau_pre, setup.w_w0, setup.w_f0);
+    let Some(phase) = entry.phase else {
+        comb.reason = Some(
+            "the KERS cannot engage: the plate speeds lie on the wrong side at the trigger".into(),
+        );
+        return Ok(comb);
     };
-    let (phase, w_w0, w_f0) = match entry.phase {
-        Some(ph) => (ph, entry.w_w, entry.w_f),
-        None => {
-            comb.reason = Some(
-                "the KERS cannot engage: the plate speeds lie on the wrong side at the trigger"
-                    .into(),
-            );
+    if let (Direction::Discharge, Some(wt)) = (plant.direction, set.target_w_f) {
+        if entry.w_f <= wt {
+            comb.reason = Some("the flywheel starts below the discharge target".into());
             return Ok(comb);
         }
-    };
-    // A priori kinematic infeasibility of the target (tau_kin saturates first).
-    if let Some(wt) = limits.target_w_f {
-        match plant.direction {
-            Direction::Charge => {
-                // w_w only falls during a charge, so tau_kin >= tau_min needs
-                // w_f <= w_w(0) / (tau_f tau_k tau_min).
-                let wf_reach = w_w0 / (plant.tau_f * plant.tau_k * plant.tau_min);
-                if wf_reach < wt {
-                    comb.reason = Some(format!(
-                        "terminal flywheel speed unreachable: tau_kin hits tau_min = {} before w_f reaches {:.0} rpm \
-                         (at most {:.0} rpm with this ratio from {:.1} km/h)",
-                        plant.tau_min,
-                        rad_s_to_rpm(wt),
-                        rad_s_to_rpm(wf_reach),
-                        m_s_to_kmh(w_w0 * plant.wheel_radius)
-                    ));
-                    comb.solve_time_s = t_start.elapsed().as_secs_f64();
-                    return Ok(comb);
-                }
-            }
-            Direction::Discharge => {
-                if w_f0 <= wt {
-                    comb.reason = Some("the flywheel starts below the discharge target".into());
-                    return Ok(comb);
-                }
-            }
-        }
+    }
+    if let Some(why) = bounds::explain(&plant, &setup, &opts, &set).map_err(num)? {
+        comb.reason = Some(why);
+        comb.solve_time_s = t_start.elapsed().as_secs_f64();
+        return Ok(comb);
     }
     let tr = Transcription::new(
         plant.clone(),
-        goal,
-        limits,
-        mesh,
-        [w_w0, w_f0],
-        w_w0.max(1.0),
+        job.goal,
+        set,
+        job.mesh,
+        [entry.w_w, entry.w_f],
+        entry.w_w.max(1.0),
+        setup
+            .locked_torque
+            .unwrap_or_else(|| plant.locked_torque_demand()),
     );
     debug_assert_eq!(tr.layout.has_slip, phase == Phase::Slip);
-    let guess_run = match (goal, limits.lockup_deadline_s) {
-        (Goal::MinDissipation, Some(d)) => delayed_clamp_run(&setup, &opts, d).unwrap_or(baseline),
+    let guess_run = match (job.goal, set.lockup_deadline_s) {
+        (Goal::MinDissipation, Some(d)) => {
+            bounds::least_loss_run(&setup, &opts, Some(d), true).unwrap_or(baseline)
+        }
         _ => baseline,
     };
-    let z0 = initial_guess(&tr, &guess_run, horizon, goal);
+    let z0 = initial_guess(&tr, &guess_run, horizon, job.goal);
     let settings = SqpSettings {
         max_iterations: problem.file.solver.max_iterations,
         tol_stationarity: problem.file.solver.tol,
@@ -331,62 +425,46 @@ fn solve_one(
     let ts = Instant::now();
     let res = sqp::solve(&tr, &z0, &settings, &mut ());
     comb.solve_time_s = ts.elapsed().as_secs_f64();
-    fill(&mut comb, &tr, &res, goal);
+    fill(&mut comb, &tr, &res, job.goal);
     if let (SqpStatus::Infeasible(why), Some(b)) = (&res.status, comb.baseline_objective) {
         // A feasible simulation exists, so "infeasible" would be a false claim: the SQP
         // stalled at a point of local infeasibility.
-        comb.status = status_name(&SqpStatus::NumericalError(String::new()));
+        comb.status = Status::NumericalError;
         comb.reason = Some(format!(
             "not converged: {why}; but the baseline {} is feasible here ({b:.6})",
             problem.controller
         ));
     }
+    check_by_resimulation(&mut comb, &setup, &opts, &set)?;
     Ok(comb)
 }
 
-/// Bisection steps on the clamp time of [`delayed_clamp_run`] (resolves the deadline to
-/// 2^-40 of itself).
-const CLAMP_BISECTIONS: usize = 40;
-
-/// The structure of a least-dissipation engagement with a deadline: no force while the
-/// brakes (charge) or the engine (discharge) close the slip for free, then F_N,max
-/// (through the actuator) timed to lock up just inside the deadline. A simulation of it
-/// is a much better start for the SQP than the baseline controller, which clamps early.
-/// None when even clamping at once misses the deadline or the run misses the target.
-pub fn delayed_clamp_run(setup: &SimSetup, opts: &SimOptions, deadline: f64) -> Option<SimResult> {
-    let f_max = setup.plant.f_max;
-    // One set-up and one profile, moved by each bisection step.
-    let mut s = setup.clone();
-    s.breakpoints = vec![0.0];
-    let mut c = Controller::Profile(ForceProfile {
-        times: vec![0.0, 0.0, 0.0, setup.horizon_s],
-        forces: vec![0.0, 0.0, f_max, f_max],
-    });
-    let mut run = |ts: f64| {
-        s.breakpoints[0] = ts;
-        if let Controller::Profile(p) = &mut c {
-            p.times[1] = ts;
-            p.times[2] = ts;
-            p.times[3] = setup.horizon_s.max(ts);
-        }
-        simulate(&s, &c, opts).ok()
-    };
-    let target = deadline * (1.0 - 1e-3);
-    let lock = |r: &SimResult| r.lockup_time_s.unwrap_or(f64::INFINITY);
-    let first = run(0.0)?;
-    if lock(&first) > target {
-        return None;
+/// Re-simulates the optimal controls and judges them by the one constraint set at the
+/// mesh tolerance: an optimum that misses a constraint in the simulator is not reported
+/// solved.
+fn check_by_resimulation(
+    comb: &mut Combination,
+    setup: &SimSetup,
+    opts: &SimOptions,
+    set: &ConstraintSet,
+) -> Result<(), KersError> {
+    if comb.profile.is_empty() {
+        return Ok(());
     }
-    let (mut lo, mut hi) = (0.0, target);
-    for _ in 0..CLAMP_BISECTIONS {
-        let mid = 0.5 * (lo + hi);
-        match run(mid) {
-            Some(r) if lock(&r) <= target => lo = mid,
-            _ => hi = mid,
-        }
+    let s = resimulation_setup(setup, comb);
+    let r = simulate(&s, &force_profile(comb), opts)
+        .map_err(|e| KersError::Numerical(format!("re-simulating the optimum: {e}")))?;
+    let verdict = set.judge(&s.plant, &r, RESIMULATION_TOLERANCE);
+    if comb.status.is_solved() && !verdict.met {
+        comb.status = Status::NumericalError;
+        comb.reason = Some(format!(
+            "the optimum re-simulated misses a constraint: {}",
+            verdict.summary()
+        ));
+        comb.objective = None;
     }
-    let r = run(lo)?;
-    r.end_reason.completed().then_some(r)
+    comb.resimulated_constraints = Some(verdict);
+    Ok(())
 }
 
 /// Initial guess from the baseline simulation: states, F_N and T_kw at the mesh nodes.
@@ -444,7 +522,7 @@ fn fill(comb: &mut Combination, tr: &Transcription, res: &SqpResult, goal: Goal)
     let l = tr.layout;
     let z = tr.unscale(&res.z);
     let p = &tr.plant;
-    comb.status = status_name(&res.status);
+    comb.status = status_of(&res.status);
     comb.reason = match &res.status {
         SqpStatus::Infeasible(why) => Some(why.clone()),
         SqpStatus::NumericalError(why) => Some(why.clone()),
@@ -520,7 +598,7 @@ fn fill(comb: &mut Combination, tr: &Transcription, res: &SqpResult, goal: Goal)
         rows.push(row(
             t1 + t2 * i as f64 / l.n2 as f64,
             Phase::Locked,
-            0.0,
+            p.f_max,
             u,
             z[l.x2(i, 0)],
             z[l.x2(i, 1)],
@@ -580,92 +658,56 @@ pub fn force_profile(comb: &Combination) -> Controller {
     })
 }
 
-/// The goal and limits of a problem (before "baseline" limits are resolved).
-pub fn goal_and_limits(problem: &Problem) -> Result<(Goal, Limits), InputError> {
-    let f = &problem.file;
-    let obj = f.objective.ok_or_else(|| {
-        InputError::new(
-            "objective",
-            "null",
-            "this problem has no objective: use min-time, min-dissipation, max-recovery or max-boost \
-             (or one of the built-in min-time-charge, ...)",
-        )
-    })?;
-    let wf_max = f.params.flywheel_max_rpm * crate::units::RAD_S_PER_RPM;
-    let frac = f
-        .target_flywheel_fraction
-        .unwrap_or(match f.scenario.direction {
-            Direction::Charge => 1.0,
-            Direction::Discharge => f.params.discharge_end_fraction,
-        });
-    let window = f.window_s.unwrap_or(0.0);
-    let goal = match obj {
-        Objective::MinTime => Goal::MinTime,
-        Objective::MinDissipation => Goal::MinDissipation,
-        Objective::MaxRecovery => Goal::MaxRecovery { window_s: window },
-        Objective::MaxBoost => Goal::MaxBoost { window_s: window },
-    };
-    let c = &f.constraints;
-    let value = |l: Option<Limit>| match l {
-        Some(Limit::Value(v)) => Some(v),
-        _ => None,
-    };
-    let limits = Limits {
-        rate_limit: c.rate_limit,
-        clutch_energy_budget_j: value(c.clutch_energy_budget_j),
-        lockup_deadline_s: value(c.lockup_deadline_s),
-        smooth_lockup_force_n: c.smooth_lockup_force_n,
-        power_cap_w: c.power_cap_w,
-        target_w_f: matches!(goal, Goal::MinTime | Goal::MinDissipation).then_some(frac * wf_max),
-    };
-    Ok((goal, limits))
-}
-
-/// Solves every combination (in parallel) and ranks them.
+/// Solves every combination (in parallel) and ranks them: solved ones by objective,
+/// then the rest in index order, inadmissible gears last and never best.
 pub fn solve_problem(
     problem: &Problem,
     cft: Option<Choice>,
     gear: Option<Choice>,
 ) -> Result<Solution, KersError> {
     let t0 = Instant::now();
-    let (goal, limits) = goal_and_limits(problem)?;
+    let goal = problem.goal()?;
     let m = &problem.file.mesh;
     let mesh = Mesh {
         slip_intervals: m.slip_intervals,
         locked_intervals: m.locked_intervals,
         substeps: m.substeps,
     };
+    let at = problem.trigger_state()?;
+    let job = Job {
+        problem,
+        goal,
+        at,
+        mesh,
+    };
     let combos = combinations(problem, cft, gear);
     let mut results: Vec<Combination> = combos
         .par_iter()
-        .map(|&(j, g)| solve_one(problem, j, g, goal, &limits, mesh))
+        .map(|&(j, g)| solve_one(&job, j, g))
         .collect::<Result<_, _>>()?;
-    // Rank: solved first by objective, then the rest in index order (stable).
     let min = goal.objective().minimises();
-    let key = |c: &Combination| match c.objective {
-        Some(v) if c.status == "solved" => {
-            if min {
-                v
-            } else {
-                -v
-            }
-        }
-        _ => f64::INFINITY,
+    let key = |c: &Combination| match (c.status, c.objective) {
+        (Status::Solved, Some(v)) => (0, if min { v } else { -v }),
+        (Status::Inadmissible, _) => (2, 0.0),
+        _ => (1, 0.0),
     };
     results.sort_by(|a, b| {
-        key(a)
-            .total_cmp(&key(b))
+        let (ka, kb) = (key(a), key(b));
+        ka.0.cmp(&kb.0)
+            .then(ka.1.total_cmp(&kb.1))
             .then(a.gear.cmp(&b.gear))
             .then(a.cft_index.cmp(&b.cft_index))
     });
-    let best = results.first().map(|c| Best {
-        cft_index: c.cft_index,
-        tau_k: c.tau_k,
-        gear: c.gear,
-        objective: c.objective,
-        status: c.status,
-    });
-    let f = &problem.file;
+    let best = results
+        .iter()
+        .find(|c| c.status != Status::Inadmissible)
+        .map(|c| Best {
+            cft_index: c.cft_index,
+            tau_k: c.tau_k,
+            gear: c.gear,
+            objective: c.objective,
+            status: c.status,
+        });
     let timing = SolveTiming {
         wall_time_s: t0.elapsed().as_secs_f64(),
         combinations: results
@@ -678,25 +720,44 @@ pub fn solve_problem(
             })
             .collect(),
     };
-    let c = &f.constraints;
+    let f = &problem.file;
+    let wheel = f.params.wheel_radius_m;
     Ok(Solution {
         problem: f.name.clone(),
+        provenance: problem.provenance.clone(),
         objective_name: goal.objective().name(),
         objective_unit: goal.objective().unit(),
         sense: sense_name(min),
         baseline_controller: problem.controller.to_string(),
-        imposed: ImposedLimits {
-            rate_limit_n_per_s: c.rate_limit,
-            clutch_energy_budget_j: limits.clutch_energy_budget_j,
-            lockup_deadline_s: limits.lockup_deadline_s,
-            smooth_lockup_force_n: c.smooth_lockup_force_n,
-            power_cap_w: c.power_cap_w,
-            target_flywheel_rpm: limits.target_w_f.map(rad_s_to_rpm),
-            window_s: f.window_s,
-        },
+        imposed: stated_limits(problem, goal),
+        trigger_speed_kmh: m_s_to_kmh(at.w_w * wheel),
+        trigger_flywheel_rpm: rad_s_to_rpm(at.w_f),
         mesh: [mesh.slip_intervals, mesh.locked_intervals, mesh.substeps],
         best,
         combinations: results,
         timing,
     })
+}
+
+/// The limits as the problem states them, "baseline" kept as such.
+fn stated_limits(problem: &Problem, goal: Goal) -> StatedLimits {
+    let f = &problem.file;
+    let c = &f.constraints;
+    let stated = |l: Option<Limit>| match l {
+        Some(Limit::Value(v)) => Some(Stated::Value(v)),
+        Some(Limit::Baseline(_)) => Some(Stated::Baseline("baseline")),
+        None => None,
+    };
+    StatedLimits {
+        rate_limit_n_per_s: c.rate_limit,
+        clutch_energy_budget_j: stated(c.clutch_energy_budget_j),
+        lockup_deadline_s: stated(c.lockup_deadline_s),
+        smooth_lockup_force_n: c.smooth_lockup_force_n,
+        power_cap_w: c.power_cap_w,
+        target_flywheel_rpm: goal
+            .has_target()
+            .then(|| rad_s_to_rpm(problem.target_w_f())),
+        window_s: f.window_s,
+        horizon_s: f.scenario.horizon_s,
+    }
 }

@@ -14,48 +14,8 @@ use crate::model::plant::{Direction, Formulation, Phase, Plant};
 use crate::model::scalar::{project_psd, Dual, Dual2, Scalar};
 use crate::ocp::sqp::Nlp;
 
-/// What is optimised (MODEL.md §7).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum Goal {
-    /// Minimise T1 + T2 to the target.
-    MinTime,
-    /// Minimise the slip loss Q(T1) subject to the target.
-    MinDissipation,
-    /// Fixed window T1 + T2 = window: maximise w_f(T) (charge) ...
-    MaxRecovery { window_s: f64 },
-    /// ... or w_w(T) (discharge).
-    MaxBoost { window_s: f64 },
-}
-
-impl Goal {
-    /// The problem-file objective this goal transcribes.
-    pub fn objective(self) -> crate::problem::Objective {
-        use crate::problem::Objective;
-        match self {
-            Goal::MinTime => Objective::MinTime,
-            Goal::MinDissipation => Objective::MinDissipation,
-            Goal::MaxRecovery { .. } => Objective::MaxRecovery,
-            Goal::MaxBoost { .. } => Objective::MaxBoost,
-        }
-    }
-}
-
-/// Constraints beyond dynamics and bounds (all optional).
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct Limits {
-    /// |dF_N/dt| <= Fdot_max, N/s, with F_N(0) = 0.
-    pub rate_limit: Option<f64>,
-    /// Q(T1) <= budget, J.
-    pub clutch_energy_budget_j: Option<f64>,
-    /// T1 <= deadline, s.
-    pub lockup_deadline_s: Option<f64>,
-    /// F_N(T1) <= level, N.
-    pub smooth_lockup_force_n: Option<f64>,
-    /// T_kw w_w <= P_max, W.
-    pub power_cap_w: Option<f64>,
-    /// Terminal flywheel speed, rad/s (for goals with a target).
-    pub target_w_f: Option<f64>,
-}
+pub use crate::problem::constraints::ConstraintSet;
+pub use crate::problem::Goal;
 
 /// Mesh of the transcription.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -137,6 +97,7 @@ enum Row {
     Junction(usize),
     Target,
     Window,
+    Horizon,
     SlipNonNegative(usize),
     TauMin(usize),
     TauMax(usize),
@@ -151,7 +112,7 @@ enum Row {
 pub struct Transcription {
     pub plant: Plant,
     pub goal: Goal,
-    pub limits: Limits,
+    pub limits: ConstraintSet,
     pub mesh: Mesh,
     pub layout: Layout,
     pub sc: Scales,
@@ -227,18 +188,21 @@ fn rk4<S: Scalar, const K: usize>(x: [S; K], h: S, f: impl Fn([S; K], f64) -> [S
 }
 
 impl Transcription {
+    /// The NLP of `plant` from the trigger state `x0` (after the entry). `torque_max`:
+    /// the locked phase's torque demand, the upper bound of T_kw (the scenario's
+    /// `locked_torque_nm`, or |T_b| / T_a).
     pub fn new(
         plant: Plant,
         goal: Goal,
-        limits: Limits,
+        limits: ConstraintSet,
         mesh: Mesh,
         x0: [f64; 2],
         w_scale: f64,
+        torque_max: f64,
     ) -> Transcription {
         let tau_kin0 = plant.tau_kin(x0[0], x0[1]);
         let has_slip = !(plant.tau_min..=plant.tau_max).contains(&tau_kin0);
         let layout = Layout::new(mesh.slip_intervals, mesh.locked_intervals, has_slip);
-        let torque_max = plant.locked_torque_demand();
         let tau_slip = plant.slip_ratio();
         let (jv, jk) = plant.clutch_axis_inertias(tau_slip);
         let s0 = plant.slip(x0[0], x0[1], tau_slip).abs();
@@ -299,8 +263,11 @@ impl Transcription {
         let mut ub = vec![inf; n];
         let p = &self.plant;
         let wf_cap = p.wf_max / self.sc.w_f;
+        // The rev limit (MODEL.md §5) as a bound on the wheel speed of every node.
+        let ww_cap = p.rev_limit_wheel_speed() / self.sc.w_w;
         if l.has_slip {
             for i in 0..=l.n1 {
+                ub[l.x1(i, 0)] = ww_cap;
                 lb[l.x1(i, 0)] = 0.0;
                 lb[l.x1(i, 1)] = 0.0;
                 ub[l.x1(i, 1)] = wf_cap;
@@ -325,6 +292,7 @@ impl Transcription {
         }
         for i in 0..=l.n2 {
             lb[l.x2(i, 0)] = 0.0;
+            ub[l.x2(i, 0)] = ww_cap;
             lb[l.x2(i, 1)] = 1e-6;
             ub[l.x2(i, 1)] = wf_cap;
         }
@@ -381,6 +349,8 @@ impl Transcription {
         }
         if matches!(self.goal, Goal::MaxRecovery { .. } | Goal::MaxBoost { .. }) {
             eq.push(Row::Window);
+        } else {
+            ineq.push(Row::Horizon);
         }
         if l.has_slip {
             for i in 1..l.n1 {
@@ -440,11 +410,16 @@ impl Transcription {
         let mut y = x;
         let capped = p.formulation == Formulation::Consistent;
         let kc = p.k * p.f_max * p.tau_k;
+        let power_cap = self.limits.power_cap_w;
         for _ in 0..m {
             y = rk4(y, h, |s, _| {
-                // As in the simulator: T_kw = min(u, k F_max / (tau_f tau_kin)), the clutch
-                // capacity (MODEL.md §4.1), so that the cap holds inside every interval.
-                let u_eff = if capped { u.min_s(s[1] * kc / s[0]) } else { u };
+                // As in the simulator: T_kw = min(u, k F_max / (tau_f tau_kin), P_max / w_w),
+                // the clutch capacity (MODEL.md §4.1) and the power cap (§5), so that both
+                // hold inside every interval.
+                let mut u_eff = if capped { u.min_s(s[1] * kc / s[0]) } else { u };
+                if let Some(cap) = power_cap {
+                    u_eff = u_eff.min_s(S::cst(cap) / s[0]);
+                }
                 let r = rates(p, Phase::Locked, 0.0, s[0], s[1], u_eff);
                 [r.dw_w, r.dw_f]
             });
@@ -623,6 +598,16 @@ impl Nlp for Transcription {
                     }
                     c[r] = v;
                 }
+                Row::Horizon => {
+                    // T1 + T2 <= horizon: the event completes within the scenario's time.
+                    let mut v = z[l.t2] * sc.time - self.limits.horizon_s;
+                    jac.push((r, l.t2, sc.time));
+                    if l.has_slip {
+                        v += z[l.t1] * sc.time;
+                        jac.push((r, l.t1, sc.time));
+                    }
+                    c[r] = v;
+                }
                 Row::SlipNonNegative(i) => {
                     // -s_i <= 0.
                     let (j0, j1) = (l.x1(i, 0), l.x1(i, 1));
@@ -725,31 +710,81 @@ impl Nlp for Transcription {
             0.0
         };
         let t2 = z[l.t2] * self.sc.time;
+        let at_node = |k: usize| t1 + t2 * k as f64 / l.n2 as f64;
+        let lim = &self.limits;
+        let q = crate::problem::constraints::quantity;
         match row {
             Some(Row::Target) => format!(
-                "terminal flywheel speed unreachable: w_f(T) = {:.0} rpm against a target of {:.0} rpm",
+                "the target flywheel speed: w_f ends at {:.0} rpm against a target of {:.0} rpm",
                 crate::units::rad_s_to_rpm(z[l.x2(l.n2, 1)] * self.sc.w_f),
-                crate::units::rad_s_to_rpm(self.limits.target_w_f.unwrap_or(0.0))
+                crate::units::rad_s_to_rpm(lim.target_w_f.unwrap_or(0.0))
             ),
             Some(Row::TauMin(k)) => format!(
-                "tau_kin hits tau_min = {} at t = {:.3} s",
+                "the CVT range: tau_kin reaches tau_min = {} at t = {:.3} s",
                 self.plant.tau_min,
-                t1 + t2 * *k as f64 / l.n2 as f64
+                at_node(*k)
             ),
             Some(Row::TauMax(k)) => format!(
-                "tau_kin hits tau_max = {} at t = {:.3} s",
+                "the CVT range: tau_kin reaches tau_max = {} at t = {:.3} s",
                 self.plant.tau_max,
-                t1 + t2 * *k as f64 / l.n2 as f64
+                at_node(*k)
             ),
-            Some(Row::LockUp) => "lock-up (zero slip at the end of phase 1) cannot be reached".into(),
             Some(Row::Budget) => format!(
-                "clutch-energy budget of {:.0} J cannot be met",
-                self.limits.clutch_energy_budget_j.unwrap_or(0.0)
+                "the clutch-energy budget {}: the engagement loses {} here",
+                q(lim.clutch_energy_budget_j.unwrap_or(0.0), "J"),
+                q(z[l.x1(l.n1, 2)] * self.sc.q + self.jump_loss(), "J")
             ),
-            Some(Row::PowerCap(k)) => format!("power cap exceeded in locked interval {k}"),
-            Some(Row::Window) => "the fixed time window cannot be met".into(),
-            Some(r) => format!("{r:?} cannot be satisfied"),
-            None => "unknown constraint".into(),
+            Some(Row::PowerCap(k)) => format!(
+                "the power cap {} on the locked KERS torque at t = {:.3} s",
+                q(lim.power_cap_w.unwrap_or(0.0), "W"),
+                at_node(*k)
+            ),
+            Some(Row::RateUp(_) | Row::RateDown(_)) => format!(
+                "the actuator rate limit {}",
+                q(lim.rate_limit.unwrap_or(0.0), "N/s")
+            ),
+            Some(Row::Window) => "the fixed time window (window_s)".into(),
+            Some(Row::Horizon) => format!(
+                "the horizon: the event takes {:.3} s against scenario.horizon_s = {} s",
+                t1 + t2,
+                lim.horizon_s
+            ),
+            // The dynamics themselves (continuity, lock-up, the jump, positive slip): say
+            // which of the user's limits hold the engagement back.
+            Some(_) => format!(
+                "the clutch engagement cannot be completed{}",
+                self.active_limits(z)
+            ),
+            None => "an unknown constraint".into(),
+        }
+    }
+}
+
+impl Transcription {
+    /// The user's limits that sit at their bound at z, as " under ...", for a diagnosis.
+    fn active_limits(&self, z: &[f64]) -> String {
+        let l = &self.layout;
+        let lim = &self.limits;
+        let q = crate::problem::constraints::quantity;
+        let mut v = Vec::new();
+        if let (true, Some(d)) = (l.has_slip, lim.lockup_deadline_s) {
+            if z[l.t1] * self.sc.time >= d * (1.0 - 1e-6) {
+                v.push(format!("the lock-up deadline {}", q(d, "s")));
+            }
+        }
+        if let Some(b) = lim.clutch_energy_budget_j {
+            v.push(format!("the clutch-energy budget {}", q(b, "J")));
+        }
+        if let Some(rl) = lim.rate_limit {
+            v.push(format!("the actuator rate limit {}", q(rl, "N/s")));
+        }
+        if let Some(f) = lim.smooth_lockup_force_n {
+            v.push(format!("the smooth lock-up force {}", q(f, "N")));
+        }
+        if v.is_empty() {
+            " within the actuator range".into()
+        } else {
+            format!(" under {}", v.join(", "))
         }
     }
 }

@@ -5,9 +5,11 @@ use serde::Serialize;
 use crate::error::KersError;
 use crate::model::ledger::Ledger;
 use crate::model::plant::{Direction, Plant};
-use crate::problem::Problem;
+use crate::problem::constraints::Verdict;
+use crate::problem::{Problem, Provenance};
 use crate::report::plot::{LinePlot, Series};
 use crate::report::OutDir;
+use crate::sim::simulate::Extremes;
 use crate::sim::simulate::{Sample, SimResult};
 
 /// Integrator figures of a run.
@@ -23,6 +25,8 @@ pub struct IntegratorReport {
 #[derive(Debug, Clone, Serialize)]
 pub struct SimSummary {
     pub problem: String,
+    /// The `--set` overrides and the content hash of the problem run.
+    pub provenance: Provenance,
     pub preset: &'static str,
     pub formulation: &'static str,
     pub direction: &'static str,
@@ -47,14 +51,30 @@ pub struct SimSummary {
     pub lockup_normal_force_n: Option<f64>,
     pub initial_energy_j: f64,
     pub ledger: Ledger,
+    /// The trigger state, peaks and binding limits of the event.
+    pub extremes: Extremes,
+    /// Every constraint of the problem, judged on this run: met or missed, by how much
+    /// and when (MODEL.md §5).
+    pub constraints: Verdict,
+    /// How the run starts: the scenario as written (with its lead-in), or the event from
+    /// the trigger state when another gear than the scenario's is asked for.
+    pub start: String,
     pub integrator: IntegratorReport,
 }
 
 impl SimSummary {
-    pub fn new(problem: &Problem, plant: &Plant, controller: &str, r: &SimResult) -> Self {
+    pub fn new(
+        problem: &Problem,
+        plant: &Plant,
+        controller: &str,
+        r: &SimResult,
+        constraints: Verdict,
+        start: String,
+    ) -> Self {
         let f = &problem.file;
         SimSummary {
             problem: f.name.clone(),
+            provenance: problem.provenance.clone(),
             preset: f.preset.name(),
             formulation: plant.formulation.name(),
             direction: plant.direction.name(),
@@ -76,6 +96,9 @@ impl SimSummary {
             lockup_normal_force_n: r.lockup_force_n,
             initial_energy_j: r.initial_energy_j,
             ledger: r.ledger,
+            extremes: r.extremes,
+            constraints,
+            start,
             integrator: IntegratorReport {
                 method: "dormand-prince-5(4)",
                 rtol: f.integrator.rtol,
@@ -165,8 +188,18 @@ pub fn write_simulation(
         "time [s]",
         "F_N [N]",
     );
-    p.series
-        .push(Series::line("F_N", series(s, |x| x.normal_force_n), 3));
+    p.series.push(Series::line(
+        "F_N applied (F_N,max held while locked)",
+        series(s, |x| x.normal_force_n),
+        3,
+    ));
+    if s.iter().any(|x| {
+        (x.normal_force_command_n - x.normal_force_n).abs() > 1e-6 * x.normal_force_n.abs().max(1.0)
+    }) {
+        p.series.push(
+            Series::line("F_N commanded", series(s, |x| x.normal_force_command_n), 1).dashed(),
+        );
+    }
     p.vlines = vl.clone();
     plots.push(("normal_force.svg", p));
 
@@ -262,5 +295,29 @@ pub fn headline(summary: &SimSummary) -> String {
         summary.peak_speed_kmh,
         summary.final_speed_kmh,
         summary.ledger.imbalance_rel
-    )
+    ) + &constraint_line(&summary.constraints)
+}
+
+/// "; constraints: all met" or what each missed constraint misses by.
+pub fn constraint_line(v: &Verdict) -> String {
+    let binding: Vec<String> = v
+        .checks
+        .iter()
+        .filter(|c| c.met)
+        .filter_map(|c| {
+            c.note
+                .as_ref()
+                .map(|n| format!("{}: {n}", c.constraint.label()))
+        })
+        .collect();
+    let binding = if binding.is_empty() {
+        String::new()
+    } else {
+        format!(" ({})", binding.join("; "))
+    };
+    if v.met {
+        format!("; constraints: all met{binding}")
+    } else {
+        format!("\nconstraints missed: {}{binding}", v.summary())
+    }
 }

@@ -130,7 +130,7 @@ pub fn write_solution(out: &OutDir, sol: &Solution) -> Result<Vec<String>, KersE
     for j in 0..n_cft {
         let best_of_j = sol.combinations.iter().find(|c| c.cft_index == j);
         let value = match best_of_j {
-            Some(c) => c.objective.ok_or_else(|| c.status.replace('_', " ")),
+            Some(c) => c.objective.ok_or_else(|| c.status.name().replace('_', " ")),
             None => Err("not solved".to_string()),
         };
         let label = match best_of_j {

@@ -6,5 +6,6 @@ pub mod simulate;
 
 pub use controller::{ClutchController, Controller, ForceProfile};
 pub use simulate::{
-    simulate, state_at_trigger, EndReason, Sample, SimOptions, SimResult, SimSetup,
+    lead_in, simulate, state_at_trigger, EndReason, Extremes, Sample, SimOptions, SimResult,
+    SimSetup,
 };

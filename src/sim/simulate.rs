@@ -10,7 +10,7 @@ use serde::Serialize;
 
 use crate::model::dynamics::{lockup_jump, rates, Rates};
 use crate::model::ledger::Ledger;
-use crate::model::plant::{Direction, Formulation, Phase, Plant};
+use crate::model::plant::{Direction, Formulation, Phase, Plant, REV_LIMITER_RAMP};
 use crate::sim::controller::{ClutchController, ControlInput, ForceProfile};
 use crate::sim::integrator::{Dense, Dp5, IntegrationError, Stop, Tolerances};
 use crate::units::{m_s_to_kmh, rad_s_to_rpm};
@@ -24,7 +24,27 @@ const Q_CL: usize = 4;
 const W_BR: usize = 5;
 const W_AE: usize = 6;
 const W_EN: usize = 7;
-const M: usize = 5;
+
+// Event functions, each positive until its event (MODEL.md §4.1, §5).
+/// The car stops.
+const EV_STOP: usize = 0;
+/// w_f reaches w_f,max (charge) or the discharge end (discharge).
+const EV_FLYWHEEL_END: usize = 1;
+/// The slip falls into the lock band (slip phase).
+const EV_LOCKUP: usize = 2;
+/// The force command crosses F_N,max (slip phase).
+const EV_SAT_HIGH: usize = 3;
+/// The force command crosses 0 (slip phase).
+const EV_SAT_LOW: usize = 4;
+/// tau_kin reaches tau_min (locked).
+const EV_TAU_MIN: usize = 5;
+/// tau_kin reaches tau_max (locked).
+const EV_TAU_MAX: usize = 6;
+/// The engine speed crosses the rev limit (either way: the limiter switches the torque).
+const EV_REV_LIMIT: usize = 7;
+/// w_f crosses the problem's target flywheel speed.
+const EV_TARGET: usize = 8;
+const M: usize = 9;
 /// Below this wheel speed (rad/s) the car counts as stopped and the run ends: the
 /// braking model does not hold at rest.
 const WHEEL_STOP_RAD_S: f64 = 0.01;
@@ -47,6 +67,13 @@ pub struct SimSetup {
     pub rate_limit: Option<f64>,
     /// Actuator time constant behind the rate limit, s.
     pub actuator_time_constant_s: f64,
+    /// Power cap on the locked KERS path, W: the plant limits T_kw w_w to it, as the
+    /// clutch capacity limits T_kw (MODEL.md §5).
+    pub power_cap_w: Option<f64>,
+    /// A target flywheel speed, rad/s, whose crossing time is recorded
+    /// ([`SimResult::target_time_s`]); the event itself still ends at w_f,max (charge) or
+    /// the discharge end.
+    pub target_w_f: Option<f64>,
     /// KERS torque at the wheels while locked; `None`: |T_b| on charge, T_a on
     /// discharge (MODEL.md §4.1). In the consistent formulation it is capped by the
     /// clutch capacity k F_N,max / (tau_f tau_kin).
@@ -143,8 +170,20 @@ pub struct Sample {
     pub slip_rad_s: f64,
     pub speed_kmh: f64,
     pub flywheel_rpm: f64,
+    /// Clamping force the actuator applies, N: the controller's (or actuator's) force
+    /// while slipping, F_N,max while locked (the actuator clamps fully at lock-up,
+    /// MODEL.md §4.1), 0 with the clutch open.
     pub normal_force_n: f64,
+    /// The force the controller commands, N (differs from the applied force behind a
+    /// rate-limited actuator; F_N,max while locked).
+    pub normal_force_command_n: f64,
+    /// Torque through the clutch, N m on the clutch axis: k F_N while slipping,
+    /// T_kw tau_f tau_kin while locked.
+    pub clutch_torque_nm: f64,
     pub kers_torque_nm: f64,
+    /// Power of the locked KERS path T_kw w_w, W (0 otherwise).
+    pub kers_power_w: f64,
+    pub engine_rpm: f64,
     pub tau_cvt: f64,
     pub e_vehicle_j: f64,
     pub e_kers_j: f64,
@@ -153,6 +192,38 @@ pub struct Sample {
     pub aero_work_j: f64,
     pub engine_work_j: f64,
     pub imbalance_j: f64,
+}
+
+/// The extremes of a KERS event that its constraints are judged by (MODEL.md §5: one
+/// constraint set), from the trigger on. Times are from the trigger.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
+pub struct Extremes {
+    /// Vehicle speed at the trigger (before the engagement), km/h.
+    pub trigger_speed_kmh: f64,
+    /// Engine speed at the trigger, rpm.
+    pub trigger_engine_rpm: f64,
+    /// Flywheel speed at the trigger, rpm.
+    pub trigger_flywheel_rpm: f64,
+    /// Highest engine speed during the event, rpm.
+    pub peak_engine_rpm: f64,
+    /// When the engine first reached the rev limit (the limiter then cuts its torque).
+    pub rev_limit_reached_s: Option<f64>,
+    /// Highest flywheel speed during the event, rpm.
+    pub peak_flywheel_rpm: f64,
+    /// When w_f crossed [`SimSetup::target_w_f`] (or ended the event there).
+    pub target_time_s: Option<f64>,
+    /// Highest power of the locked KERS path T_kw w_w, W.
+    pub peak_kers_power_w: f64,
+    /// Highest power the locked phase asked for before the power cap, W.
+    pub peak_kers_power_demand_w: f64,
+    /// When the power cap first limited the KERS torque.
+    pub power_cap_binding_s: Option<f64>,
+    /// Highest rate of the applied clamping force while slipping, N/s (from the force at
+    /// the ends of the integrator's steps, which never cross a kink of an open-loop
+    /// profile).
+    pub peak_force_rate_n_per_s: f64,
+    /// When that rate occurred.
+    pub peak_force_rate_at_s: f64,
 }
 
 /// What a run gives. Times are measured from the trigger.
@@ -179,6 +250,9 @@ pub struct SimResult {
     pub lockup_accel_step_m_s2: Option<f64>,
     pub ledger: Ledger,
     pub initial_energy_j: f64,
+    pub extremes: Extremes,
+    /// The actuator was rate-limited (a state of its own behind Fdot_max).
+    pub rate_limited: bool,
     pub steps: usize,
     pub rhs_evals: usize,
     pub samples: Vec<Sample>,
@@ -197,6 +271,10 @@ struct Mode {
     /// Start of the current segment (time since the trigger): piecewise inputs are
     /// taken on the piece that contains it.
     seg_start: f64,
+    /// The rev limiter has engaged once (its event is disarmed).
+    rev_hit: bool,
+    /// The target flywheel speed has been crossed (its event is disarmed).
+    target_hit: bool,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -232,6 +310,19 @@ struct Ctx<'a, C: ClutchController> {
     c: &'a C,
 }
 
+/// The control of one instant: what the clutch does and what the plant takes.
+#[derive(Debug, Clone, Copy, Default)]
+struct Control {
+    /// The right-hand side's input: F_N (slip), T_kw (locked), 0 (off).
+    u: f64,
+    /// dF/dt of a rate-limited actuator (slip).
+    df: f64,
+    /// The commanded force after the clamp (slip).
+    cmd: f64,
+    /// T_kw before the power cap (locked; for the report).
+    demand: f64,
+}
+
 impl<C: ClutchController> Ctx<'_, C> {
     fn p(&self) -> &Plant {
         &self.s.plant
@@ -263,29 +354,37 @@ impl<C: ClutchController> Ctx<'_, C> {
         (applied.unwrap_or(cmd), cmd, raw)
     }
 
-    /// T_kw while locked: the demand, capped by the clutch capacity (consistent only).
+    /// T_kw while locked, before the caps: the profile, the scenario's torque or the
+    /// default demand.
     #[inline]
-    fn locked_torque(&self, seg_start: f64, t: f64, y: &[f64; N]) -> f64 {
-        let p = self.p();
-        let demand = match &self.s.locked_torque_profile {
+    fn locked_demand(&self, seg_start: f64, t: f64) -> f64 {
+        match &self.s.locked_torque_profile {
             Some(prof) => prof.at_in_piece(t - self.s.trigger_s, seg_start),
             None => self
                 .s
                 .locked_torque
-                .unwrap_or_else(|| p.locked_torque_demand()),
-        };
-        match p.formulation {
-            Formulation::Consistent => {
-                demand.min(p.locked_torque_capacity(p.tau_kin(y[W_W], y[W_F])))
-            }
-            Formulation::Seed => demand,
+                .unwrap_or_else(|| self.p().locked_torque_demand()),
         }
     }
 
-    /// The control of `mode` at (t, y): F_N (slip), T_kw (locked), 0 (off); with the
-    /// actuator rate dF/dt and the commanded force.
+    /// T_kw the plant takes: the demand capped by the clutch capacity (consistent
+    /// formulation) and by the power cap (MODEL.md §4.1, §5).
     #[inline]
-    fn control(&self, mode: Mode, t: f64, y: &[f64; N]) -> (f64, f64, f64) {
+    fn locked_torque(&self, demand: f64, y: &[f64; N]) -> f64 {
+        let p = self.p();
+        let mut u = demand;
+        if p.formulation == Formulation::Consistent {
+            u = u.min(p.locked_torque_capacity(p.tau_kin(y[W_W], y[W_F])));
+        }
+        if let Some(cap) = self.s.power_cap_w {
+            u = u.min(cap / y[W_W].max(f64::MIN_POSITIVE));
+        }
+        u
+    }
+
+    /// The control of `mode` at (t, y).
+    #[inline]
+    fn control(&self, mode: Mode, t: f64, y: &[f64; N]) -> Control {
         match mode.phase {
             Phase::Slip => {
                 let (f, cmd, _) = self.slip_force(mode.tau, mode.sat, t, y);
@@ -293,16 +392,28 @@ impl<C: ClutchController> Ctx<'_, C> {
                     Some(rl) => ((cmd - y[F_ACT]) / self.s.actuator_time_constant_s).clamp(-rl, rl),
                     None => 0.0,
                 };
-                (f, df, cmd)
+                Control {
+                    u: f,
+                    df,
+                    cmd,
+                    demand: 0.0,
+                }
             }
-            Phase::Locked if mode.kers_live => (self.locked_torque(mode.seg_start, t, y), 0.0, 0.0),
-            _ => (0.0, 0.0, 0.0),
+            Phase::Locked if mode.kers_live => {
+                let demand = self.locked_demand(mode.seg_start, t);
+                Control {
+                    u: self.locked_torque(demand, y),
+                    demand,
+                    ..Control::default()
+                }
+            }
+            _ => Control::default(),
         }
     }
 
     fn rhs(&self, mode: Mode, t: f64, y: &[f64; N], dy: &mut [f64; N]) {
-        let (u, df, _) = self.control(mode, t, y);
-        let r = rates(self.p(), mode.phase, mode.tau, y[W_W], y[W_F], u);
+        let ctl = self.control(mode, t, y);
+        let r = rates(self.p(), mode.phase, mode.tau, y[W_W], y[W_F], ctl.u);
         dy[W_W] = r.dw_w;
         dy[W_F] = r.dw_f;
         dy[INTEGRAL] = if mode.phase == Phase::Slip {
@@ -310,41 +421,55 @@ impl<C: ClutchController> Ctx<'_, C> {
         } else {
             0.0
         };
-        dy[F_ACT] = df;
+        dy[F_ACT] = ctl.df;
         dy[Q_CL] = r.p_clutch;
         dy[W_BR] = r.p_brake;
         dy[W_AE] = r.p_aero;
         dy[W_EN] = r.p_engine;
     }
 
+    /// The wheel speed at which the rev limiter starts to cut the engine torque.
+    fn limiter_wheel_speed(&self) -> f64 {
+        (1.0 - REV_LIMITER_RAMP) * self.p().rev_limit_wheel_speed()
+    }
+
     fn events(&self, mode: Mode, t: f64, y: &[f64; N], g: &mut [f64; M]) {
         let p = self.p();
         *g = [1.0; M];
-        g[0] = y[W_W] - WHEEL_STOP_RAD_S;
+        g[EV_STOP] = y[W_W] - WHEEL_STOP_RAD_S;
         if !mode.kers_live {
             return;
         }
-        g[1] = match p.direction {
+        if !mode.rev_hit {
+            g[EV_REV_LIMIT] = self.limiter_wheel_speed() - y[W_W];
+        }
+        g[EV_FLYWHEEL_END] = match p.direction {
             Direction::Charge => p.wf_max - y[W_F],
             Direction::Discharge => y[W_F] - p.wf_discharge_end,
         };
+        if let (Some(wt), false) = (self.s.target_w_f, mode.target_hit) {
+            g[EV_TARGET] = match p.direction {
+                Direction::Charge => wt - y[W_F],
+                Direction::Discharge => y[W_F] - wt,
+            };
+        }
         match mode.phase {
             Phase::Slip => {
-                g[2] = p.slip(y[W_W], y[W_F], mode.tau) - p.lock_band;
+                g[EV_LOCKUP] = p.slip(y[W_W], y[W_F], mode.tau) - p.lock_band;
                 let (_, _, raw) = self.slip_force(mode.tau, mode.sat, t, y);
                 match mode.sat {
-                    Sat::High => g[3] = raw - p.f_max,
-                    Sat::Low => g[3] = -raw,
+                    Sat::High => g[EV_SAT_HIGH] = raw - p.f_max,
+                    Sat::Low => g[EV_SAT_LOW] = -raw,
                     Sat::Mid => {
-                        g[3] = p.f_max - raw;
-                        g[4] = raw;
+                        g[EV_SAT_HIGH] = p.f_max - raw;
+                        g[EV_SAT_LOW] = raw;
                     }
                 }
             }
             Phase::Locked => {
                 let tk = p.tau_kin(y[W_W], y[W_F]);
-                g[2] = tk - p.tau_min;
-                g[3] = p.tau_max - tk;
+                g[EV_TAU_MIN] = tk - p.tau_min;
+                g[EV_TAU_MAX] = p.tau_max - tk;
             }
             Phase::Off => {}
         }
@@ -363,12 +488,12 @@ impl<C: ClutchController> Ctx<'_, C> {
             mode.tau
         };
         let (w_cv, w_ck) = p.plate_speeds(y[W_W], y[W_F], tau);
-        let (u, _, _) = self.control(mode, t, y);
+        let ctl = self.control(mode, t, y);
         let (ev, ek) = self.kinetic(mode, y);
-        let (f_n, t_kw) = match mode.phase {
-            Phase::Slip => (u, 0.0),
-            Phase::Locked => (0.0, u),
-            Phase::Off => (0.0, 0.0),
+        let (f_n, f_cmd, t_kw, t_c) = match mode.phase {
+            Phase::Slip => (ctl.u, ctl.cmd, 0.0, p.k * ctl.u),
+            Phase::Locked => (p.f_max, p.f_max, ctl.u, ctl.u * p.tau_f * tau),
+            Phase::Off => (0.0, 0.0, 0.0, 0.0),
         };
         Sample {
             t_s: t,
@@ -386,7 +511,11 @@ impl<C: ClutchController> Ctx<'_, C> {
             speed_kmh: m_s_to_kmh(y[W_W] * self.p().wheel_radius),
             flywheel_rpm: rad_s_to_rpm(y[W_F]),
             normal_force_n: f_n,
+            normal_force_command_n: f_cmd,
+            clutch_torque_nm: t_c,
             kers_torque_nm: t_kw,
+            kers_power_w: t_kw * y[W_W],
+            engine_rpm: rad_s_to_rpm(p.engine_speed(y[W_W])),
             tau_cvt: tau,
             e_vehicle_j: ev,
             e_kers_j: ek,
@@ -410,6 +539,163 @@ pub fn slip_rate<S: crate::model::scalar::Scalar>(p: &Plant, tau: f64, r: &Rates
     }
 }
 
+/// The integrator of a run, with the absolute tolerances scaled to its states and energy.
+fn integrator_for(setup: &SimSetup, opts: &SimOptions) -> Dp5<N> {
+    let p = &setup.plant;
+    let e_scale = {
+        let (ev, ek) = p.kinetic_energy(Phase::Off, p.slip_ratio(), setup.w_w0, setup.w_f0);
+        (ev + ek).max(1.0)
+    };
+    let w_scale = setup.w_w0.max(setup.w_f0 * p.tau_k).max(1.0);
+    let ledger_atol = LEDGER_ATOL * opts.rtol * e_scale;
+    Dp5::new(Tolerances {
+        rtol: opts.rtol,
+        atol: [
+            opts.rtol * w_scale,
+            opts.rtol * p.wf_max,
+            opts.rtol * w_scale,
+            opts.rtol * p.f_max,
+            ledger_atol,
+            ledger_atol,
+            ledger_atol,
+            ledger_atol,
+        ],
+        // The ledger terms are held to an absolute error against the initial energy, so
+        // that a long run with a large energy throughput (engine work) still closes.
+        rel_weight: [1.0, 1.0, 1.0, 1.0, 0.0, 0.0, 0.0, 0.0],
+        h_max: 0.5,
+        max_steps: opts.max_steps,
+    })
+}
+
+/// The mutable record of one run: what has happened so far and what was recorded.
+struct Run {
+    samples: Vec<Sample>,
+    record_dt: Option<f64>,
+    next_record: f64,
+    peak_speed: f64,
+    peak_force: f64,
+    lockup_time: Option<f64>,
+    lockup_force: Option<f64>,
+    lockup_accel_step: Option<f64>,
+    speed_at_1s: Option<f64>,
+    end: Option<(f64, EndReason)>,
+    slip_loss: f64,
+    fw_start: f64,
+    segments: usize,
+    x: Extremes,
+    /// The applied force at the end of the last slip step (t since the trigger, F).
+    last_force: Option<(f64, f64)>,
+}
+
+impl Run {
+    fn new(setup: &SimSetup, opts: &SimOptions) -> Run {
+        // Samples are for plots and tables: at most MAX_SAMPLES over the run, whatever the
+        // caller asked for (a tiny horizon must not ask for 1e14 samples of the lead-in).
+        let record_dt = opts.record_dt.map(|dt| {
+            dt.max((setup.trigger_s + setup.horizon_s) / MAX_SAMPLES)
+                .max(f64::MIN_POSITIVE)
+        });
+        let p = &setup.plant;
+        Run {
+            samples: Vec::new(),
+            record_dt,
+            next_record: 0.0,
+            peak_speed: 0.0,
+            peak_force: 0.0,
+            lockup_time: None,
+            lockup_force: None,
+            lockup_accel_step: None,
+            speed_at_1s: None,
+            end: None,
+            slip_loss: 0.0,
+            fw_start: 0.5 * p.j_f * setup.w_f0 * setup.w_f0,
+            segments: 0,
+            x: Extremes::default(),
+            last_force: None,
+        }
+    }
+
+    /// Records a sample at an event or segment end.
+    fn record_now<C: ClutchController>(
+        &mut self,
+        ctx: &Ctx<C>,
+        mode: Mode,
+        t: f64,
+        y: &[f64; N],
+        e0: f64,
+    ) {
+        if let Some(dt) = self.record_dt {
+            self.samples.push(ctx.sample(mode, t, y, e0));
+            self.next_record = self.next_record.max(t + dt * 1e-6);
+        }
+    }
+
+    /// What one accepted step shows: peaks, the force rate, the power cap, samples.
+    fn observe<C: ClutchController>(
+        &mut self,
+        ctx: &Ctx<C>,
+        m: Mode,
+        d: &Dense<N>,
+        y_end: &[f64; N],
+        e0: f64,
+    ) {
+        let trigger = ctx.s.trigger_s;
+        let t_end = d.t0 + d.h;
+        if t_end > trigger - 1e-12 {
+            self.peak_speed = self.peak_speed.max(y_end[W_W]);
+            // Interior maxima of w_w and w_f (a peak inside the step).
+            for k in 1..4 {
+                let tk = d.t0 + d.h * k as f64 / 4.0;
+                if tk >= trigger {
+                    self.peak_speed = self.peak_speed.max(d.component(tk, W_W));
+                }
+            }
+            let wf = rad_s_to_rpm(y_end[W_F]);
+            self.x.peak_flywheel_rpm = self.x.peak_flywheel_rpm.max(wf);
+            match m.phase {
+                Phase::Slip => self.observe_slip(ctx, m, t_end - trigger, y_end),
+                Phase::Locked if m.kers_live => self.observe_locked(ctx, m, t_end, y_end),
+                _ => {}
+            }
+        }
+        if let Some(dt) = self.record_dt {
+            while self.next_record < t_end {
+                let yr = d.at(self.next_record);
+                self.samples.push(ctx.sample(m, self.next_record, &yr, e0));
+                self.next_record += dt;
+            }
+        }
+    }
+
+    fn observe_slip<C: ClutchController>(&mut self, ctx: &Ctx<C>, m: Mode, t: f64, y: &[f64; N]) {
+        let f = ctx.control(m, t + ctx.s.trigger_s, y).u;
+        self.peak_force = self.peak_force.max(f);
+        if let Some((t0, f0)) = self.last_force {
+            if t > t0 {
+                let rate = (f - f0).abs() / (t - t0);
+                if rate > self.x.peak_force_rate_n_per_s {
+                    self.x.peak_force_rate_n_per_s = rate;
+                    self.x.peak_force_rate_at_s = t;
+                }
+            }
+        }
+        self.last_force = Some((t, f));
+    }
+
+    fn observe_locked<C: ClutchController>(&mut self, ctx: &Ctx<C>, m: Mode, t: f64, y: &[f64; N]) {
+        let ctl = ctx.control(m, t, y);
+        let w = y[W_W];
+        self.x.peak_kers_power_w = self.x.peak_kers_power_w.max(ctl.u * w);
+        self.x.peak_kers_power_demand_w = self.x.peak_kers_power_demand_w.max(ctl.demand * w);
+        if let Some(cap) = ctx.s.power_cap_w {
+            if ctl.demand * w > cap * (1.0 + 1e-12) && self.x.power_cap_binding_s.is_none() {
+                self.x.power_cap_binding_s = Some(t - ctx.s.trigger_s);
+            }
+        }
+    }
+}
+
 /// Runs one scenario with one controller. Errors only when the integrator fails (step
 /// budget, non-finite state); every physical outcome is a result.
 pub fn simulate<C: ClutchController>(
@@ -422,43 +708,10 @@ pub fn simulate<C: ClutchController>(
         c: controller,
     };
     let p = &setup.plant;
-    let e_scale = {
-        let (ev, ek) = p.kinetic_energy(Phase::Off, p.slip_ratio(), setup.w_w0, setup.w_f0);
-        (ev + ek).max(1.0)
-    };
-    let w_scale = setup.w_w0.max(setup.w_f0 * p.tau_k).max(1.0);
-    let atol = [
-        opts.rtol * w_scale,
-        opts.rtol * p.wf_max,
-        opts.rtol * w_scale,
-        opts.rtol * p.f_max,
-        LEDGER_ATOL * opts.rtol * e_scale,
-        LEDGER_ATOL * opts.rtol * e_scale,
-        LEDGER_ATOL * opts.rtol * e_scale,
-        LEDGER_ATOL * opts.rtol * e_scale,
-    ];
-    let mut dp = Dp5::new(Tolerances {
-        rtol: opts.rtol,
-        atol,
-        // The ledger terms are held to an absolute error against the initial energy, so
-        // that a long run with a large energy throughput (engine work) still closes.
-        rel_weight: [1.0, 1.0, 1.0, 1.0, 0.0, 0.0, 0.0, 0.0],
-        h_max: 0.5,
-        max_steps: opts.max_steps,
-    });
-
+    let mut dp = integrator_for(setup, opts);
     let trigger = setup.trigger_s;
     let t_final = trigger + setup.horizon_s;
-    let tau_pre = p
-        .tau_kin(setup.w_w0, setup.w_f0)
-        .clamp(p.tau_min, p.tau_max);
-    let mut mode = Mode {
-        phase: Phase::Off,
-        tau: tau_pre,
-        kers_live: false,
-        sat: Sat::Mid,
-        seg_start: 0.0,
-    };
+    let mut mode = Mode::pre_trigger(p, setup.w_w0, setup.w_f0);
     let mut y = [0.0; N];
     y[W_W] = setup.w_w0;
     y[W_F] = setup.w_f0;
@@ -466,216 +719,276 @@ pub fn simulate<C: ClutchController>(
         let (ev, ek) = ctx.kinetic(mode, &y);
         ev + ek
     };
-
-    let mut samples = Vec::new();
-    // Samples are for plots and tables: at most MAX_SAMPLES over the run, whatever the
-    // caller asked for (a tiny horizon must not ask for 1e14 samples of the lead-in).
-    let record_dt = opts.record_dt.map(|dt| {
-        dt.max((setup.trigger_s + setup.horizon_s) / MAX_SAMPLES)
-            .max(f64::MIN_POSITIVE)
-    });
-    let mut next_record = 0.0;
-    let mut peak_speed = 0.0f64;
-    let mut peak_force = 0.0f64;
-    let mut lockup_time = None;
-    let mut lockup_force = None;
-    let mut lockup_accel_step = None;
-    let mut speed_at_1s = None;
-    let mut end: Option<(f64, EndReason)> = None;
-    let mut slip_loss = 0.0;
-    let mut fw_start = 0.5 * p.j_f * setup.w_f0 * setup.w_f0;
+    let mut run = Run::new(setup, opts);
     let r_w = p.wheel_radius;
     let mut t = 0.0;
-    let mut segments = 0usize;
-
-    if let Some(dt) = record_dt {
-        samples.push(ctx.sample(mode, t, &y, e0));
-        next_record = dt;
+    if let Some(dt) = run.record_dt {
+        run.samples.push(ctx.sample(mode, t, &y, e0));
+        run.next_record = dt;
     }
 
     // The loop runs segment by segment: up to the next checkpoint (trigger, trigger + 1 s,
     // horizon) or event, then applies the phase logic.
     loop {
-        if t >= trigger && !mode.kers_live && end.is_none() && !setup.kers_enabled {
-            end = Some((0.0, EndReason::NoKers));
-        }
-        if t >= trigger && !mode.kers_live && end.is_none() {
-            // The trigger: choose the entry phase (MODEL.md §1, §4.1).
-            fw_start = 0.5 * p.j_f * y[W_F] * y[W_F];
-            peak_speed = peak_speed.max(y[W_W]);
-            let entry = trigger_entry(p, mode.tau, y[W_W], y[W_F]);
-            y[W_W] = entry.w_w;
-            y[W_F] = entry.w_f;
-            y[Q_CL] += entry.loss;
-            slip_loss += entry.loss;
-            match entry.phase {
-                Some(phase) => {
-                    mode = Mode {
-                        phase,
-                        tau: entry.tau,
-                        kers_live: true,
-                        sat: Sat::Mid,
-                        seg_start: 0.0,
-                    };
-                    if phase == Phase::Locked {
-                        lockup_time = Some(0.0);
-                        lockup_force = Some(0.0);
-                        lockup_accel_step = Some(0.0);
-                    } else {
-                        if setup.rate_limit.is_some() {
-                            y[F_ACT] = 0.0;
-                        }
-                        mode.sat = Sat::of(ctx.slip_force(mode.tau, Sat::Mid, t, &y).2, p.f_max);
-                        peak_force = peak_force.max(ctx.control(mode, t, &y).0);
-                    }
-                }
-                None => end = Some((0.0, EndReason::CannotEngage)),
-            }
+        if t >= trigger && !mode.kers_live && run.end.is_none() {
+            mode = start_event(&ctx, &mut run, mode, t, &mut y);
             dp.reset_step();
-            if let Some(dt) = record_dt {
-                samples.push(ctx.sample(mode, t, &y, e0));
-                next_record = next_record.max(t + dt);
-            }
+            run.record_now(&ctx, mode, t, &y, e0);
         }
         if t >= t_final {
             break;
         }
-        let mut next_stop = if t < trigger {
-            trigger
-        } else if t < trigger + 1.0 {
-            (trigger + 1.0).min(t_final)
-        } else {
-            t_final
-        };
-        if t >= trigger {
-            if let Some(&b) = setup.breakpoints.iter().find(|&&b| trigger + b > t + 1e-12) {
-                next_stop = next_stop.min(trigger + b);
-            }
-        }
+        let next_stop = next_checkpoint(setup, t, t_final);
         mode.seg_start = t - trigger;
         let m = mode;
         let mut f = |tt: f64, yy: &[f64; N], dy: &mut [f64; N]| ctx.rhs(m, tt, yy, dy);
         let mut g = |tt: f64, yy: &[f64; N], gg: &mut [f64; M]| ctx.events(m, tt, yy, gg);
-        let mut obs = |d: &Dense<N>, y_end: &[f64; N]| {
-            let t_end = d.t0 + d.h;
-            if t_end > trigger - 1e-12 {
-                peak_speed = peak_speed.max(y_end[W_W]);
-                // Interior maximum of w_w (a peak inside the step).
-                for k in 1..4 {
-                    let tk = d.t0 + d.h * k as f64 / 4.0;
-                    if tk >= trigger {
-                        peak_speed = peak_speed.max(d.component(tk, W_W));
-                    }
-                }
-                if m.phase == Phase::Slip {
-                    peak_force = peak_force.max(ctx.control(m, t_end, y_end).0);
-                }
-            }
-            if let Some(dt) = record_dt {
-                while next_record < t_end {
-                    let yr = d.at(next_record);
-                    samples.push(ctx.sample(m, next_record, &yr, e0));
-                    next_record += dt;
-                }
-            }
-        };
+        let mut obs = |d: &Dense<N>, y_end: &[f64; N]| run.observe(&ctx, m, d, y_end, e0);
         let (t_new, stop) = dp.integrate(&mut f, &mut g, &mut obs, t, &mut y, next_stop)?;
         t = t_new;
-        if let Some(dt) = record_dt {
-            samples.push(ctx.sample(mode, t, &y, e0));
-            next_record = next_record.max(t + dt * 1e-6);
+        if let Some(dt) = run.record_dt {
+            run.samples.push(ctx.sample(mode, t, &y, e0));
+            run.next_record = run.next_record.max(t + dt * 1e-6);
         }
-        if (t - (trigger + 1.0)).abs() < 1e-12 && speed_at_1s.is_none() && stop == Stop::End {
-            speed_at_1s = Some(m_s_to_kmh(y[W_W] * r_w));
+        if (t - (trigger + 1.0)).abs() < 1e-12 && run.speed_at_1s.is_none() && stop == Stop::End {
+            run.speed_at_1s = Some(m_s_to_kmh(y[W_W] * r_w));
         }
-        match stop {
-            Stop::End => {}
-            Stop::Event(0) => {
-                if end.is_none() && t >= trigger {
-                    end = Some((t - trigger, EndReason::VehicleStopped));
-                }
-                break;
+        let Stop::Event(j) = stop else { continue };
+        if j == EV_STOP {
+            if run.end.is_none() && t >= trigger {
+                run.end = Some((t - trigger, EndReason::VehicleStopped));
             }
-            Stop::Event(1) => {
-                // Flywheel limit (charge) or discharge end.
-                let reason = match p.direction {
-                    Direction::Charge => EndReason::FullCharge,
-                    Direction::Discharge => EndReason::Discharged,
-                };
-                end = Some((t - trigger, reason));
-                mode = open_clutch(p, mode, &y);
-                dp.reset_step();
-            }
-            Stop::Event(j @ (3 | 4)) if mode.phase == Phase::Slip => {
-                // The command crossed an actuator bound.
-                mode.sat = match (mode.sat, j) {
-                    (Sat::Mid, 3) => Sat::High,
-                    (Sat::Mid, _) => Sat::Low,
-                    _ => Sat::Mid,
-                };
-                segments += 1;
-                if segments > MAX_SEGMENTS {
-                    return Err(IntegrationError::StepBudget(MAX_SEGMENTS, t));
-                }
-            }
-            Stop::Event(2) if mode.phase == Phase::Slip => {
-                lockup_force = Some(ctx.control(mode, t, &y).0);
-                let mut dy_before = [0.0; N];
-                ctx.rhs(mode, t, &y, &mut dy_before);
-                let (ww, wf, loss) = lockup_jump(p, mode.tau, y[W_W], y[W_F]);
-                y[W_W] = ww;
-                y[W_F] = wf;
-                y[Q_CL] += loss;
-                slip_loss = y[Q_CL];
-                mode.phase = Phase::Locked;
-                lockup_time = Some(t - trigger);
-                let mut dy_after = [0.0; N];
-                ctx.rhs(mode, t, &y, &mut dy_after);
-                lockup_accel_step = Some((dy_after[W_W] - dy_before[W_W]).abs() * r_w);
-                dp.reset_step();
-            }
-            Stop::Event(_) => {
-                end = Some((t - trigger, EndReason::CvtRatioLimit));
-                mode = open_clutch(p, mode, &y);
-                dp.reset_step();
-            }
+            break;
         }
-        if stop != Stop::End {
-            if let Some(dt) = record_dt {
-                samples.push(ctx.sample(mode, t, &y, e0));
-                next_record = next_record.max(t + dt * 1e-6);
-            }
-        }
+        mode = on_event(&ctx, &mut run, mode, j, t, &mut y)?;
+        dp.reset_step();
+        run.record_now(&ctx, mode, t, &y, e0);
     }
+    Ok(finish(&ctx, run, mode, t, &y, e0, &dp))
+}
 
-    if lockup_time.is_none() {
-        slip_loss = y[Q_CL];
+/// The next segment end: the trigger, 1 s after it (the speed the report quotes), the
+/// horizon, or the next breakpoint of an open-loop input.
+fn next_checkpoint(setup: &SimSetup, t: f64, t_final: f64) -> f64 {
+    let trigger = setup.trigger_s;
+    let mut next = if t < trigger {
+        trigger
+    } else if t < trigger + 1.0 {
+        (trigger + 1.0).min(t_final)
+    } else {
+        t_final
+    };
+    if t >= trigger {
+        if let Some(&b) = setup.breakpoints.iter().find(|&&b| trigger + b > t + 1e-12) {
+            next = next.min(trigger + b);
+        }
     }
-    let end = end.unwrap_or(match mode.phase {
+    next
+}
+
+/// The trigger: choose the entry phase (MODEL.md §1, §4.1) and record the trigger state.
+fn start_event<C: ClutchController>(
+    ctx: &Ctx<C>,
+    run: &mut Run,
+    mode: Mode,
+    t: f64,
+    y: &mut [f64; N],
+) -> Mode {
+    let p = ctx.p();
+    run.x.trigger_speed_kmh = m_s_to_kmh(y[W_W] * p.wheel_radius);
+    run.x.trigger_engine_rpm = rad_s_to_rpm(p.engine_speed(y[W_W]));
+    run.x.trigger_flywheel_rpm = rad_s_to_rpm(y[W_F]);
+    run.x.peak_flywheel_rpm = run.x.trigger_flywheel_rpm;
+    run.fw_start = 0.5 * p.j_f * y[W_F] * y[W_F];
+    run.peak_speed = run.peak_speed.max(y[W_W]);
+    if !ctx.s.kers_enabled {
+        run.end = Some((0.0, EndReason::NoKers));
+        return mode;
+    }
+    let entry = trigger_entry(p, mode.tau, y[W_W], y[W_F]);
+    y[W_W] = entry.w_w;
+    y[W_F] = entry.w_f;
+    y[Q_CL] += entry.loss;
+    run.slip_loss += entry.loss;
+    let Some(phase) = entry.phase else {
+        run.end = Some((0.0, EndReason::CannotEngage));
+        return mode;
+    };
+    let mut m = Mode {
+        phase,
+        tau: entry.tau,
+        kers_live: true,
+        sat: Sat::Mid,
+        seg_start: 0.0,
+        rev_hit: false,
+        target_hit: false,
+    };
+    if phase == Phase::Locked {
+        run.lockup_time = Some(0.0);
+        run.lockup_force = Some(0.0);
+        run.lockup_accel_step = Some(0.0);
+    } else {
+        if ctx.s.rate_limit.is_some() {
+            y[F_ACT] = 0.0;
+        }
+        m.sat = Sat::of(ctx.slip_force(m.tau, Sat::Mid, t, y).2, p.f_max);
+        let f = ctx.control(m, t, y).u;
+        run.peak_force = run.peak_force.max(f);
+        run.last_force = Some((0.0, f));
+    }
+    m
+}
+
+/// The phase logic of one event; returns the new mode.
+fn on_event<C: ClutchController>(
+    ctx: &Ctx<C>,
+    run: &mut Run,
+    mut mode: Mode,
+    j: usize,
+    t: f64,
+    y: &mut [f64; N],
+) -> Result<Mode, IntegrationError> {
+    let p = ctx.p();
+    let since = t - ctx.s.trigger_s;
+    match j {
+        EV_FLYWHEEL_END => {
+            let reason = match p.direction {
+                Direction::Charge => EndReason::FullCharge,
+                Direction::Discharge => EndReason::Discharged,
+            };
+            run.end = Some((since, reason));
+            if let (Some(wt), false) = (ctx.s.target_w_f, mode.target_hit) {
+                // A target at the event's end (or past it) is reached here: the two
+                // event functions coincide and the end comes first.
+                let reached = match p.direction {
+                    Direction::Charge => wt >= p.wf_max * (1.0 - 1e-9),
+                    Direction::Discharge => wt <= p.wf_discharge_end * (1.0 + 1e-9),
+                };
+                if reached {
+                    run.x.target_time_s = Some(since);
+                }
+            }
+            Ok(open_clutch(p, mode, y))
+        }
+        EV_TARGET => {
+            run.x.target_time_s = Some(since);
+            mode.target_hit = true;
+            Ok(mode)
+        }
+        EV_REV_LIMIT => {
+            run.x.rev_limit_reached_s.get_or_insert(since);
+            mode.rev_hit = true;
+            Ok(mode)
+        }
+        EV_SAT_HIGH | EV_SAT_LOW => {
+            // The command crossed an actuator bound.
+            mode.sat = match (mode.sat, j) {
+                (Sat::Mid, EV_SAT_HIGH) => Sat::High,
+                (Sat::Mid, _) => Sat::Low,
+                _ => Sat::Mid,
+            };
+            run.segments += 1;
+            if run.segments > MAX_SEGMENTS {
+                return Err(IntegrationError::StepBudget(MAX_SEGMENTS, t));
+            }
+            Ok(mode)
+        }
+        EV_LOCKUP => {
+            lock_up(ctx, run, &mut mode, t, y);
+            Ok(mode)
+        }
+        _ => {
+            // tau_kin left the CVT range while locked.
+            run.end = Some((since, EndReason::CvtRatioLimit));
+            Ok(open_clutch(p, mode, y))
+        }
+    }
+}
+
+/// Lock-up: the momentum-conserving jump and the switch to the locked phase.
+fn lock_up<C: ClutchController>(
+    ctx: &Ctx<C>,
+    run: &mut Run,
+    mode: &mut Mode,
+    t: f64,
+    y: &mut [f64; N],
+) {
+    let p = ctx.p();
+    run.lockup_force = Some(ctx.control(*mode, t, y).u);
+    let mut dy_before = [0.0; N];
+    ctx.rhs(*mode, t, y, &mut dy_before);
+    let (ww, wf, loss) = lockup_jump(p, mode.tau, y[W_W], y[W_F]);
+    y[W_W] = ww;
+    y[W_F] = wf;
+    y[Q_CL] += loss;
+    run.slip_loss = y[Q_CL];
+    mode.phase = Phase::Locked;
+    run.lockup_time = Some(t - ctx.s.trigger_s);
+    let mut dy_after = [0.0; N];
+    ctx.rhs(*mode, t, y, &mut dy_after);
+    run.lockup_accel_step = Some((dy_after[W_W] - dy_before[W_W]).abs() * p.wheel_radius);
+}
+
+/// The result of a finished run.
+fn finish<C: ClutchController>(
+    ctx: &Ctx<C>,
+    mut run: Run,
+    mode: Mode,
+    t: f64,
+    y: &[f64; N],
+    e0: f64,
+    dp: &Dp5<N>,
+) -> SimResult {
+    let p = ctx.p();
+    let trigger = ctx.s.trigger_s;
+    if run.lockup_time.is_none() {
+        run.slip_loss = y[Q_CL];
+    }
+    let end = run.end.unwrap_or(match mode.phase {
         Phase::Slip => (t - trigger, EndReason::HorizonWhileSlipping),
         _ => (t - trigger, EndReason::HorizonWhileLocked),
     });
-    let (ev, ek) = ctx.kinetic(mode, &y);
+    let (ev, ek) = ctx.kinetic(mode, y);
     let ledger = Ledger::closed(y[Q_CL], y[W_BR], y[W_AE], y[W_EN], ev + ek, e0);
-    Ok(SimResult {
-        lockup_time_s: lockup_time,
+    let r_w = p.wheel_radius;
+    run.x.peak_engine_rpm = rad_s_to_rpm(p.engine_speed(run.peak_speed));
+    SimResult {
+        lockup_time_s: run.lockup_time,
         end_time_s: end.0,
         end_reason: end.1,
-        speed_kmh_at_1s: speed_at_1s,
+        speed_kmh_at_1s: run.speed_at_1s,
         final_speed_kmh: m_s_to_kmh(y[W_W] * r_w),
-        peak_speed_kmh: m_s_to_kmh(peak_speed * r_w),
+        peak_speed_kmh: m_s_to_kmh(run.peak_speed * r_w),
         flywheel_energy_j: 0.5 * p.j_f * y[W_F] * y[W_F],
-        flywheel_energy_start_j: fw_start,
-        slip_loss_j: slip_loss,
-        peak_normal_force_n: peak_force,
-        lockup_force_n: lockup_force,
-        lockup_accel_step_m_s2: lockup_accel_step,
+        flywheel_energy_start_j: run.fw_start,
+        slip_loss_j: run.slip_loss,
+        peak_normal_force_n: run.peak_force,
+        lockup_force_n: run.lockup_force,
+        lockup_accel_step_m_s2: run.lockup_accel_step,
         ledger,
         initial_energy_j: e0,
+        extremes: run.x,
+        rate_limited: ctx.s.rate_limit.is_some(),
         steps: dp.counters.steps,
         rhs_evals: dp.counters.rhs_evals,
-        samples,
-    })
+        samples: run.samples,
+    }
+}
+
+impl Mode {
+    /// Before the trigger: clutch open, the CVT at the kinematic ratio clamped to its
+    /// range (MODEL.md §4.1, decided in docs/model.md).
+    fn pre_trigger(p: &Plant, w_w: f64, w_f: f64) -> Mode {
+        Mode {
+            phase: Phase::Off,
+            tau: p.tau_kin(w_w, w_f).clamp(p.tau_min, p.tau_max),
+            kers_live: false,
+            sat: Sat::Mid,
+            seg_start: 0.0,
+            rev_hit: false,
+            target_hit: false,
+        }
+    }
 }
 
 /// End of the KERS event: the clutch opens and the CVT ratio is frozen at its last value
@@ -686,11 +999,12 @@ fn open_clutch(p: &Plant, mode: Mode, y: &[f64; N]) -> Mode {
         _ => mode.tau,
     };
     Mode {
-        phase: Phase::Off,
         tau,
+        phase: Phase::Off,
         kers_live: false,
         sat: Sat::Mid,
         seg_start: 0.0,
+        ..mode
     }
 }
 
@@ -779,40 +1093,35 @@ pub fn trigger_entry(p: &Plant, tau_pre: f64, w_w: f64, w_f: f64) -> Entry {
     }
 }
 
-/// The vehicle alone from t = 0 to the trigger (MODEL.md §5), then the entry of
-/// [`trigger_entry`]: the state the KERS event starts from.
-pub fn state_at_trigger(setup: &SimSetup, opts: &SimOptions) -> Result<Entry, IntegrationError> {
-    let p = &setup.plant;
-    let tau_pre = p
-        .tau_kin(setup.w_w0, setup.w_f0)
-        .clamp(p.tau_min, p.tau_max);
+/// The vehicle alone from t = 0 to the trigger (MODEL.md §5, the lead-in): (w_w, w_f)
+/// just before the trigger. The same integrator as [`simulate`], so the state is the one
+/// a full run reaches.
+pub fn lead_in(setup: &SimSetup, opts: &SimOptions) -> Result<(f64, f64), IntegrationError> {
     if setup.trigger_s <= 0.0 {
-        return Ok(trigger_entry(p, tau_pre, setup.w_w0, setup.w_f0));
+        return Ok((setup.w_w0, setup.w_f0));
     }
     let c = crate::sim::controller::Controller::Constant(0.0);
     let ctx = Ctx { s: setup, c: &c };
-    let mode = Mode {
-        phase: Phase::Off,
-        tau: p
-            .tau_kin(setup.w_w0, setup.w_f0)
-            .clamp(p.tau_min, p.tau_max),
-        kers_live: false,
-        sat: Sat::Mid,
-        seg_start: 0.0,
-    };
-    let scale = setup.w_w0.max(1.0);
-    let mut dp = Dp5::new(Tolerances {
-        rtol: opts.rtol,
-        atol: [opts.rtol * scale; N],
-        rel_weight: [1.0; N],
-        h_max: 0.5,
-        max_steps: opts.max_steps,
-    });
+    let mode = Mode::pre_trigger(&setup.plant, setup.w_w0, setup.w_f0);
+    let mut dp = integrator_for(setup, opts);
     let mut y = [0.0; N];
     y[W_W] = setup.w_w0;
     y[W_F] = setup.w_f0;
     let mut f = |tt: f64, yy: &[f64; N], dy: &mut [f64; N]| ctx.rhs(mode, tt, yy, dy);
     let mut g = |tt: f64, yy: &[f64; N], gg: &mut [f64; M]| ctx.events(mode, tt, yy, gg);
-    dp.integrate(&mut f, &mut g, &mut |_, _| {}, 0.0, &mut y, setup.trigger_s)?;
-    Ok(trigger_entry(p, tau_pre, y[W_W], y[W_F]))
+    let (t, _) = dp.integrate(&mut f, &mut g, &mut |_, _| {}, 0.0, &mut y, setup.trigger_s)?;
+    if t < setup.trigger_s {
+        // The car stopped before the trigger.
+        y[W_W] = 0.0;
+    }
+    Ok((y[W_W], y[W_F]))
+}
+
+/// The lead-in, then the entry of [`trigger_entry`]: the state the KERS event starts
+/// from.
+pub fn state_at_trigger(setup: &SimSetup, opts: &SimOptions) -> Result<Entry, IntegrationError> {
+    let p = &setup.plant;
+    let tau_pre = Mode::pre_trigger(p, setup.w_w0, setup.w_f0).tau;
+    let (w_w, w_f) = lead_in(setup, opts)?;
+    Ok(trigger_entry(p, tau_pre, w_w, w_f))
 }

@@ -5,7 +5,7 @@ use rayon::prelude::*;
 use serde::Serialize;
 
 use crate::error::KersError;
-use crate::ocp::solve::{force_profile, resimulation_setup, Combination, Solution};
+use crate::ocp::solve::{force_profile, resimulation_setup, Combination, Solution, Status};
 use crate::problem::Problem;
 use crate::sim::simulate::{EndReason, Sample, SimResult};
 use crate::study::study_controllers;
@@ -59,7 +59,7 @@ pub struct Comparison {
     pub cft_index: usize,
     pub tau_k: f64,
     pub gear: usize,
-    pub optimum_status: &'static str,
+    pub optimum_status: Status,
     pub rows: Vec<CompareRow>,
     #[serde(skip)]
     pub runs: Vec<CompareRun>,
@@ -96,6 +96,10 @@ pub fn compare(
     cft: Option<usize>,
     gear: Option<usize>,
 ) -> Result<Comparison, KersError> {
+    if let (Some(_), _) | (_, Some(_)) = (cft, gear) {
+        // A ratio or gear asked for must be one the car can be in (MODEL.md §5).
+        problem.admissible_plant(cft, gear, &problem.trigger_state()?)?;
+    }
     let sol = optimum_for(problem, cft, gear)?.ok_or_else(|| {
         KersError::Input(crate::error::InputError::new(
             "objective",
@@ -115,9 +119,7 @@ pub fn compare(
     let ev = Evaluator::new(problem, Some(best.cft_index), Some(best.gear), None)?;
     let dt = ev.setup.horizon_s / PLOT_SAMPLES;
     let mut runs = Vec::new();
-    let opt_value = (best.status == "solved")
-        .then_some(best.objective)
-        .flatten();
+    let opt_value = best.status.is_solved().then_some(best.objective).flatten();
     if !comb.profile.is_empty() {
         let setup = resimulation_setup(&ev.setup, comb);
         let (e, r) = ev.run_recorded(&setup, &force_profile(comb), dt)?;
@@ -126,7 +128,7 @@ pub fn compare(
         if let Some(v) = opt_value {
             row.objective = v;
         }
-        row.feasible = best.status == "solved";
+        row.feasible = best.status.is_solved();
         runs.push(CompareRun {
             row,
             samples: r.samples,

@@ -10,6 +10,7 @@ use rayon::prelude::*;
 use serde::Serialize;
 
 use crate::error::{InputError, KersError};
+use crate::ocp::solve::Status;
 use crate::problem::{Choice, Limit, Objective, Problem};
 use crate::sim::controller::Controller;
 use crate::study::study_controllers;
@@ -24,7 +25,7 @@ const DEFAULT_SPAN: f64 = 3.0;
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct FrontPoint {
     pub deadline_s: f64,
-    pub status: &'static str,
+    pub status: Status,
     pub reason: Option<String>,
     pub lockup_time_s: f64,
     /// Minimum slip loss with lock-up by the deadline, J (null unless solved).
@@ -149,7 +150,7 @@ pub fn pareto(
                 status: c.status,
                 reason: c.reason.clone(),
                 lockup_time_s: c.lockup_time_s,
-                slip_loss_j: (c.status == "solved").then_some(c.objective).flatten(),
+                slip_loss_j: c.status.is_solved().then_some(c.objective).flatten(),
                 grid,
             })
         })

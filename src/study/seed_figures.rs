@@ -100,7 +100,7 @@ fn optimum_spec(
     p.file.choices.gear = Choice::One(p.file.scenario.gear);
     let sol = solve_problem(&p, None, None)?;
     let c = &sol.combinations[0];
-    if c.status != "solved" {
+    if !c.status.is_solved() {
         return Ok(None);
     }
     let base = p.sim_setup(p.plant(None, None)?);

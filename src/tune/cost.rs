@@ -11,9 +11,8 @@ use serde::Serialize;
 
 use crate::error::{InputError, KersError};
 use crate::model::plant::{Direction, Plant};
-use crate::ocp::solve::{goal_and_limits, resolve_baseline_limits};
-use crate::ocp::transcription::{Goal, Limits};
-use crate::problem::Problem;
+use crate::problem::constraints::{ConstraintSet, Verdict, SIM_TOLERANCE};
+use crate::problem::{Goal, Problem, TriggerState};
 use crate::sim::controller::Controller;
 use crate::sim::simulate::{simulate, EndReason, SimOptions, SimResult, SimSetup};
 
@@ -93,7 +92,8 @@ pub struct CostSpec {
     pub metric: Metric,
     /// The OCP goal when the metric is the problem's objective.
     pub goal: Option<Goal>,
-    pub limits: Limits,
+    /// The problem's one constraint set, "baseline" resolved on this combination.
+    pub limits: ConstraintSet,
     pub minimise: bool,
     pub unit: &'static str,
     /// Name shown to the user ("min-time", "event-time", ...).
@@ -114,12 +114,21 @@ pub struct Evaluation {
     pub peak_speed_kmh: f64,
     pub peak_normal_force_n: f64,
     pub lockup_accel_step_m_s2: Option<f64>,
-    /// The metric's raw value, in its unit.
+    /// The metric's raw value, in its unit: the objective, without any penalty.
     pub value: f64,
     /// Total constraint violation (relative, 0 when feasible).
     pub violation: f64,
+    /// The penalty for the violation, in the metric's unit (0 when feasible).
+    pub penalty: f64,
     /// The value with the penalty applied in the bad direction (what the tuner ranks).
     pub cost: f64,
+}
+
+impl Evaluation {
+    /// Does the run meet every constraint?
+    pub fn feasible(&self) -> bool {
+        self.violation == 0.0
+    }
 }
 
 /// The simulator set-up and cost of one (problem, ratio, gear).
@@ -130,8 +139,8 @@ pub struct Evaluator {
     pub spec: CostSpec,
     /// Magnitude of the objective used to scale penalties (the baseline's value).
     pub scale: f64,
-    /// Terminal flywheel speed the event must reach, rad/s (None: no target).
-    pub target_w_f: Option<f64>,
+    /// The state every run starts from (MODEL.md §5).
+    pub trigger: TriggerState,
     /// The problem's baseline controller (the report's p:50), scored on this cost.
     baseline: Option<Evaluation>,
 }
@@ -145,8 +154,9 @@ impl Evaluator {
         gear: Option<usize>,
         metric: Option<Metric>,
     ) -> Result<Evaluator, KersError> {
-        let plant = problem.plant(cft, gear)?;
-        let mut setup = problem.sim_setup(plant.clone());
+        let trigger = problem.trigger_state()?;
+        let plant = problem.admissible_plant(cft, gear, &trigger)?;
+        let mut setup = problem.event_setup(plant.clone(), &trigger);
         let opts = problem.sim_options(None);
         let metric = metric.unwrap_or(if problem.file.objective.is_some() {
             Metric::Objective
@@ -155,40 +165,15 @@ impl Evaluator {
         });
         let num = |e: crate::sim::integrator::IntegrationError| KersError::Numerical(e.to_string());
         let baseline = simulate(&setup, &problem.controller, &opts).map_err(num)?;
-        let (goal, limits) = match metric {
-            Metric::Objective => {
-                let (goal, limits) = goal_and_limits(problem)?;
-                (
-                    Some(goal),
-                    resolve_baseline_limits(problem, &limits, &baseline),
-                )
-            }
-            _ => (None, Limits::default()),
+        let goal = match metric {
+            Metric::Objective => Some(problem.goal()?),
+            _ => None,
         };
+        let limits = problem.constraint_set(goal, Some(&baseline));
         let full_horizon = setup.horizon_s;
         if let Some(Goal::MaxRecovery { window_s } | Goal::MaxBoost { window_s }) = goal {
             // The value is read at the end of the run: run exactly to the window.
             setup.horizon_s = window_s;
-        }
-        let target_w_f = match goal {
-            Some(Goal::MinTime | Goal::MinDissipation) => limits.target_w_f,
-            Some(_) => None,
-            None => Some(event_end_w_f(&plant)),
-        };
-        if let Some(wt) = target_w_f {
-            let sim_end = event_end_w_f(&plant);
-            if (wt - sim_end).abs() > 1e-9 * sim_end.max(1.0) {
-                return Err(InputError::new(
-                    "target_flywheel_fraction",
-                    format!("{}", wt / plant.wf_max),
-                    format!(
-                        "the simulator ends the KERS event at {} of w_f,max; tune and sweep need the \
-                         target to be that end (set it to null)",
-                        sim_end / plant.wf_max
-                    ),
-                )
-                .into());
-            }
         }
         let (minimise, unit, label) = match (metric, goal) {
             (Metric::Objective, Some(g)) => {
@@ -213,7 +198,7 @@ impl Evaluator {
                 label,
             },
             scale: 1.0,
-            target_w_f,
+            trigger,
             baseline: None,
         };
         // The limits came from the full horizon; the cost needs the run to the window.
@@ -308,14 +293,14 @@ impl Evaluator {
     ) -> Result<(Evaluation, SimResult), KersError> {
         let r = simulate(setup, controller, opts)
             .map_err(|e| KersError::Numerical(format!("{controller}: {e}")))?;
-        Ok((self.summarise_on(&setup.plant, setup.w_f0, &r), r))
+        Ok((self.summarise_on(&setup.plant, &r), r))
     }
 
     fn summarise(&self, r: &SimResult) -> Evaluation {
-        self.summarise_on(&self.setup.plant, self.setup.w_f0, r)
+        self.summarise_on(&self.setup.plant, r)
     }
 
-    fn summarise_on(&self, p: &Plant, w_f0: f64, r: &SimResult) -> Evaluation {
+    fn summarise_on(&self, p: &Plant, r: &SimResult) -> Evaluation {
         let reached = match p.direction {
             Direction::Charge => r.end_reason == EndReason::FullCharge,
             Direction::Discharge => r.end_reason == EndReason::Discharged,
@@ -326,7 +311,9 @@ impl Evaluator {
         };
         let s = &self.spec;
         let value = match (s.metric, s.goal) {
-            (Metric::Objective, Some(Goal::MinTime)) | (Metric::EventTime, _) => r.end_time_s,
+            (Metric::Objective, Some(Goal::MinTime)) | (Metric::EventTime, _) => {
+                r.extremes.target_time_s.unwrap_or(r.end_time_s)
+            }
             (Metric::Objective, Some(Goal::MinDissipation)) | (Metric::SlipLoss, _) => {
                 r.slip_loss_j
             }
@@ -335,35 +322,18 @@ impl Evaluator {
             (Metric::LockupTime, _) => r.lockup_time_s.unwrap_or(r.end_time_s),
             (Metric::EnergyExchanged, _) => exchanged,
         };
-        // Relative violations (0 when satisfied).
-        let mut violation = 0.0;
-        let mut add = |rel: f64| {
-            if rel > 0.0 {
-                violation += PENALTY_STEP + rel;
-            }
-        };
-        if let Some(wt) = self.target_w_f {
-            if !reached {
-                let w_end = (2.0 * r.flywheel_energy_j / p.j_f).sqrt();
-                let span = (wt - w_f0).abs().max(1.0);
-                add(((wt - w_end).abs() / span).clamp(1e-6, 1.0));
-            }
-        }
-        let horizon = self.setup.horizon_s;
+        // The one constraint set's relative violations (0 when satisfied), each with a
+        // step so that "barely infeasible" is never "almost free".
+        let mut violation: f64 = s
+            .limits
+            .judge(p, r, SIM_TOLERANCE)
+            .checks
+            .iter()
+            .filter(|c| !c.met)
+            .map(|c| PENALTY_STEP + c.relative_violation)
+            .sum();
         if matches!(s.metric, Metric::LockupTime) && r.lockup_time_s.is_none() {
-            add(1.0);
-        }
-        if let Some(d) = s.limits.lockup_deadline_s {
-            let lock = r.lockup_time_s.unwrap_or(horizon + d);
-            add((lock - d) / d.max(1e-3) - 1e-9);
-        }
-        if let Some(b) = s.limits.clutch_energy_budget_j {
-            add((r.slip_loss_j - b) / b.max(1.0) - 1e-9);
-        }
-        if let Some(fs) = s.limits.smooth_lockup_force_n {
-            if let Some(fl) = r.lockup_force_n {
-                add((fl - fs) / p.f_max);
-            }
+            violation += PENALTY_STEP + 1.0;
         }
         let penalty = PENALTY_WEIGHT * violation * self.scale;
         let cost = if s.minimise {
@@ -385,8 +355,14 @@ impl Evaluator {
             lockup_accel_step_m_s2: r.lockup_accel_step_m_s2,
             value,
             violation,
+            penalty,
             cost,
         }
+    }
+
+    /// The one constraint set's verdict on a run of this evaluator.
+    pub fn verdict(&self, plant: &Plant, r: &SimResult) -> Verdict {
+        self.spec.limits.judge(plant, r, SIM_TOLERANCE)
     }
 
     /// "minimise" or "maximise".
@@ -411,14 +387,5 @@ impl Evaluator {
             optimum - cost
         };
         d / optimum.abs().max(f64::MIN_POSITIVE)
-    }
-}
-
-/// Where the simulator ends a KERS event: w_f,max on charge, the discharge end speed on
-/// discharge, rad/s.
-fn event_end_w_f(p: &Plant) -> f64 {
-    match p.direction {
-        Direction::Charge => p.wf_max,
-        Direction::Discharge => p.wf_discharge_end,
     }
 }

@@ -9,7 +9,7 @@ use rayon::prelude::*;
 use serde::Serialize;
 
 use crate::error::KersError;
-use crate::ocp::solve::{solve_problem, Solution};
+use crate::ocp::solve::{solve_problem, Solution, Status};
 use crate::problem::{Choice, Problem};
 use crate::sim::simulate::SimSetup;
 use crate::tune::cost::{Evaluation, Evaluator, Metric};
@@ -23,7 +23,7 @@ use crate::tune::optimise::{
 pub struct Optimum {
     pub cft_index: usize,
     pub gear: usize,
-    pub status: &'static str,
+    pub status: Status,
     pub objective: Option<f64>,
 }
 
@@ -144,7 +144,7 @@ pub fn run_tune(
     let evaluation = ev.evaluate(&job.kind.controller(&run.gain_vector))?;
     let optimum_cost = best
         .as_ref()
-        .filter(|b| b.status == "solved")
+        .filter(|b| b.status.is_solved())
         .and_then(|b| b.objective);
     let gap = optimum_cost.map(|o| ev.gap(evaluation.cost, o));
     let p = ev.plant();

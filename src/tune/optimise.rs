@@ -127,10 +127,16 @@ pub fn robust_scenarios(
                 let mut p = problem.clone();
                 p.file.params.clutch.friction_coefficient *= fk;
                 p.file.params.mass_kg *= fm;
-                p.file.scenario.initial_speed_kmh *= fv;
                 p.file.params.validate()?;
                 let plant = p.plant(Some(ev.plant().cft_index), Some(ev.plant().gear))?;
-                let mut setup = p.sim_setup(plant);
+                // The speed factor scales the speed at the trigger (MODEL.md §5: every run
+                // starts its event from the trigger state).
+                let mut at = ev.trigger;
+                at.w_w *= fv;
+                Problem::admissible(&plant, at.w_w).map_err(|e| {
+                    InputError::new("--robust", format!("speed factor {fv}"), e.to_string())
+                })?;
+                let mut setup = p.event_setup(plant, &at);
                 setup.horizon_s = ev.setup.horizon_s;
                 out.push(RobustScenario {
                     friction_factor: fk,

@@ -5,6 +5,9 @@
 //! overrides → `params` merged onto the chosen preset → typed structs with unknown fields
 //! refused (errors carry the JSON path) → validation of every value.
 
+pub mod bounds;
+pub mod constraints;
+
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
 
@@ -12,65 +15,67 @@ use crate::error::{InputError, KersError};
 use crate::model::params::{Params, Preset};
 use crate::model::plant::{Braking, Direction, Formulation, Plant};
 use crate::sim::controller::Controller;
-use crate::sim::simulate::{SimOptions, SimSetup};
-use crate::units::{kmh_to_m_s, rpm_to_rad_s};
+use crate::sim::simulate::{lead_in, SimOptions, SimResult, SimSetup};
+use crate::units::{kmh_to_m_s, m_s_to_kmh, rad_s_to_rpm, rpm_to_rad_s};
+
+pub use constraints::{ConstraintCheck, ConstraintKind, ConstraintSet, Verdict};
 
 /// The built-in problems: (name, one-line description, file text).
 pub const BUILTIN: &[(&str, &str, &str)] = &[
     (
         "seed-charge",
         "the report's charge (eq 38, seed preset): 300 km/h, tau_k = 1/12, p:50",
-        include_str!("../problems/seed-charge.json"),
+        include_str!("../../problems/seed-charge.json"),
     ),
     (
         "seed-discharge",
         "the report's discharge (eq 41, seed preset): 315 km/h, 64 000 rpm, tau_k = 11/12, p:50",
-        include_str!("../problems/seed-discharge.json"),
+        include_str!("../../problems/seed-discharge.json"),
     ),
     (
         "charge",
         "consistent-formulation charge from 300 km/h with an empty flywheel, tau_k = 1/12",
-        include_str!("../problems/charge.json"),
+        include_str!("../../problems/charge.json"),
     ),
     (
         "charge-warm",
         "charge from 300 km/h with the flywheel left at 0.3 w_f,max by the last discharge",
-        include_str!("../problems/charge-warm.json"),
+        include_str!("../../problems/charge-warm.json"),
     ),
     (
         "discharge",
         "consistent-formulation discharge at 315 km/h, 64 000 rpm, tau_k = 11/12, trigger at 30 s",
-        include_str!("../problems/discharge.json"),
+        include_str!("../../problems/discharge.json"),
     ),
     (
         "min-time-charge",
         "fastest full charge from 300 km/h, every CFT ratio, actuator rate limit 200 kN/s (the main job)",
-        include_str!("../problems/min-time-charge.json"),
+        include_str!("../../problems/min-time-charge.json"),
     ),
     (
         "min-dissipation-charge",
         "least slip loss for a full charge, locking up no later than p:50",
-        include_str!("../problems/min-dissipation-charge.json"),
+        include_str!("../../problems/min-dissipation-charge.json"),
     ),
     (
         "max-recovery-charge",
         "most flywheel energy stored in a 2 s window of braking from 300 km/h",
-        include_str!("../problems/max-recovery-charge.json"),
+        include_str!("../../problems/max-recovery-charge.json"),
     ),
     (
         "min-time-discharge",
         "fastest discharge to 30 % at 315 km/h, every CFT ratio and gear",
-        include_str!("../problems/min-time-discharge.json"),
+        include_str!("../../problems/min-time-discharge.json"),
     ),
     (
         "min-dissipation-discharge",
         "least slip loss for a discharge, locking up no later than p:50",
-        include_str!("../problems/min-dissipation-discharge.json"),
+        include_str!("../../problems/min-dissipation-discharge.json"),
     ),
     (
         "max-boost-discharge",
         "highest speed 2 s after the trigger at 315 km/h, every CFT ratio and gear",
-        include_str!("../problems/max-boost-discharge.json"),
+        include_str!("../../problems/max-boost-discharge.json"),
     ),
 ];
 
@@ -206,6 +211,36 @@ impl Objective {
     }
 }
 
+/// What is optimised, with the window of the fixed-window objectives (MODEL.md §7).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Goal {
+    /// Minimise T1 + T2 to the target.
+    MinTime,
+    /// Minimise the slip loss Q(T1) subject to the target.
+    MinDissipation,
+    /// Fixed window T1 + T2 = window: maximise w_f(T) (charge) ...
+    MaxRecovery { window_s: f64 },
+    /// ... or w_w(T) (discharge).
+    MaxBoost { window_s: f64 },
+}
+
+impl Goal {
+    /// The problem-file objective this goal transcribes.
+    pub fn objective(self) -> Objective {
+        match self {
+            Goal::MinTime => Objective::MinTime,
+            Goal::MinDissipation => Objective::MinDissipation,
+            Goal::MaxRecovery { .. } => Objective::MaxRecovery,
+            Goal::MaxBoost { .. } => Objective::MaxBoost,
+        }
+    }
+
+    /// Does the goal ask for a target flywheel speed (min-time, min-dissipation)?
+    pub fn has_target(self) -> bool {
+        matches!(self, Goal::MinTime | Goal::MinDissipation)
+    }
+}
+
 /// "minimise" or "maximise", as every report states the sense.
 pub fn sense_name(minimise: bool) -> &'static str {
     if minimise {
@@ -270,7 +305,9 @@ pub struct Constraints {
 pub struct Choices {
     /// CFT ratio index (0 = the smallest ratio), or "all".
     pub cft: Choice,
-    /// Gear 1..7 or "all"; discharge only, a charge keeps the scenario's gear.
+    /// Gear 1..7 or "all": the gears the event runs in, on charge and discharge alike
+    /// (`--gear` means the same). Gears past the rev limit at the trigger speed are
+    /// listed as inadmissible, never solved (MODEL.md §5).
     pub gear: Choice,
 }
 
@@ -342,11 +379,53 @@ fn default_controller() -> String {
 /// Shortest horizon or window, s: ten lock-up transients of the actuator's 2 ms loop.
 pub const MIN_DURATION_S: f64 = 0.01;
 
+/// Where a problem came from, for every summary: the `--set` overrides and a hash of
+/// the problem's content after them (FNV-1a 64 of its canonical JSON), so that two
+/// results can be told apart or matched.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Provenance {
+    pub content_hash: String,
+    pub overrides: Vec<String>,
+}
+
+/// The state the KERS event starts from (MODEL.md §5): the scenario's speeds, or where
+/// the lead-in before the trigger left the car in the scenario's own gear. Every
+/// (ratio, gear) combination starts its event from it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TriggerState {
+    /// Wheel speed, rad/s.
+    pub w_w: f64,
+    /// Flywheel speed, rad/s.
+    pub w_f: f64,
+}
+
+/// A gear the car cannot be in at the trigger speed: the engine would be past its rev
+/// limit (MODEL.md §5).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Inadmissible {
+    pub gear: usize,
+    pub speed_kmh: f64,
+    pub engine_rpm: f64,
+    pub limit_rpm: f64,
+}
+
+impl std::fmt::Display for Inadmissible {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "gear {} at {:.1} km/h puts the engine at {:.0} rpm, above the {:.0} rpm rev limit \
+             (params.engine_rev_limit_rpm)",
+            self.gear, self.speed_kmh, self.engine_rpm, self.limit_rpm
+        )
+    }
+}
+
 /// A loaded, validated problem.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Problem {
     pub file: ProblemFile,
     pub controller: Controller,
+    pub provenance: Provenance,
 }
 
 impl Problem {
@@ -357,7 +436,15 @@ impl Problem {
             .controller
             .parse()
             .map_err(|e: InputError| InputError::new("controller", e.value, e.allowed))?;
-        let problem = Problem { file, controller };
+        let provenance = Provenance {
+            content_hash: content_hash(&file),
+            overrides: Vec::new(),
+        };
+        let problem = Problem {
+            file,
+            controller,
+            provenance,
+        };
         problem.validate()?;
         Ok(problem)
     }
@@ -383,7 +470,9 @@ impl Problem {
         )
     }
 
-    /// The simulator set-up of this problem.
+    /// The simulator set-up of this problem as written: from t = 0, with the lead-in
+    /// before the trigger (in `plant`'s gear). For the scenario's own gear this is the
+    /// report's run; combinations are compared from [`Problem::event_setup`].
     pub fn sim_setup(&self, plant: Plant) -> SimSetup {
         let sc = &self.file.scenario;
         let p = &self.file.params;
@@ -394,11 +483,162 @@ impl Problem {
             horizon_s: sc.horizon_s,
             rate_limit: self.file.constraints.rate_limit,
             actuator_time_constant_s: p.actuator.time_constant_s,
+            power_cap_w: self.file.constraints.power_cap_w,
+            target_w_f: Some(self.target_w_f()),
             locked_torque: sc.locked_torque_nm,
             locked_torque_profile: None,
             breakpoints: Vec::new(),
             kers_enabled: true,
             plant,
+        }
+    }
+
+    /// The set-up of the event alone, from the trigger state (no lead-in; t = 0 is the
+    /// trigger): what every combination of `solve`, `tune` and `compare` runs.
+    pub fn event_setup(&self, plant: Plant, at: &TriggerState) -> SimSetup {
+        SimSetup {
+            w_w0: at.w_w,
+            w_f0: at.w_f,
+            trigger_s: 0.0,
+            ..self.sim_setup(plant)
+        }
+    }
+
+    /// The state at the trigger (MODEL.md §5): the lead-in, if there is one, is run in
+    /// the scenario's own gear and ratio, once; every combination starts from it.
+    pub fn trigger_state(&self) -> Result<TriggerState, KersError> {
+        let setup = self.sim_setup(self.plant(None, None)?);
+        let (w_w, w_f) = lead_in(&setup, &self.sim_options(None))
+            .map_err(|e| KersError::Numerical(format!("the lead-in before the trigger: {e}")))?;
+        Ok(TriggerState { w_w, w_f })
+    }
+
+    /// Whether `plant`'s gear is admissible at wheel speed `w_w` (MODEL.md §5).
+    pub fn admissible(plant: &Plant, w_w: f64) -> Result<(), Inadmissible> {
+        let w_e = plant.engine_speed(w_w);
+        if w_e <= plant.engine_speed_max * (1.0 + 1e-12) {
+            return Ok(());
+        }
+        Err(Inadmissible {
+            gear: plant.gear,
+            speed_kmh: m_s_to_kmh(w_w * plant.wheel_radius),
+            engine_rpm: rad_s_to_rpm(w_e),
+            limit_rpm: rad_s_to_rpm(plant.engine_speed_max),
+        })
+    }
+
+    /// The gears admissible at wheel speed `w_w`, as "4–7" for a message.
+    pub fn admissible_gears(&self, w_w: f64) -> String {
+        let ok: Vec<usize> = (1..=self.file.params.gear_ratios.len())
+            .filter(|&g| {
+                self.plant(None, Some(g))
+                    .is_ok_and(|p| Self::admissible(&p, w_w).is_ok())
+            })
+            .collect();
+        match (ok.first(), ok.last()) {
+            (Some(a), Some(b)) if a == b => format!("gear {a}"),
+            (Some(a), Some(b)) if b - a + 1 == ok.len() => format!("gears {a} to {b}"),
+            (Some(_), Some(_)) => format!(
+                "gears {}",
+                ok.iter()
+                    .map(|g| g.to_string())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ),
+            _ => "no gear".into(),
+        }
+    }
+
+    /// The plant of (`cft`, `gear`), refused as bad input when the gear is not admissible
+    /// at the trigger speed: what `simulate` runs.
+    pub fn admissible_plant(
+        &self,
+        cft: Option<usize>,
+        gear: Option<usize>,
+        at: &TriggerState,
+    ) -> Result<Plant, InputError> {
+        let plant = self.plant(cft, gear)?;
+        Self::admissible(&plant, at.w_w).map_err(|e| {
+            InputError::new(
+                if gear.is_some() {
+                    "--gear"
+                } else {
+                    "scenario.gear"
+                },
+                plant.gear.to_string(),
+                format!(
+                    "{e}; at this speed the admissible gears are {}",
+                    self.admissible_gears(at.w_w)
+                ),
+            )
+        })?;
+        Ok(plant)
+    }
+
+    /// The target flywheel speed of the event, rad/s: `target_flywheel_fraction` of
+    /// w_f,max, by default full charge or the discharge end (MODEL.md §7).
+    pub fn target_w_f(&self) -> f64 {
+        let f = &self.file;
+        let frac = f
+            .target_flywheel_fraction
+            .unwrap_or(match f.scenario.direction {
+                Direction::Charge => 1.0,
+                Direction::Discharge => f.params.discharge_end_fraction,
+            });
+        frac * f.params.flywheel_max_rad_s()
+    }
+
+    /// The goal of the problem's objective; an error naming `objective` when it has none.
+    pub fn goal(&self) -> Result<Goal, InputError> {
+        let f = &self.file;
+        let obj = f.objective.ok_or_else(|| {
+            InputError::new(
+                "objective",
+                "null",
+                "this problem has no objective: use min-time, min-dissipation, max-recovery or \
+                 max-boost (or one of the built-in min-time-charge, ...)",
+            )
+        })?;
+        let window = f.window_s.unwrap_or(0.0);
+        Ok(match obj {
+            Objective::MinTime => Goal::MinTime,
+            Objective::MinDissipation => Goal::MinDissipation,
+            Objective::MaxRecovery => Goal::MaxRecovery { window_s: window },
+            Objective::MaxBoost => Goal::MaxBoost { window_s: window },
+        })
+    }
+
+    /// Does a constraint of this problem read "baseline" (computed from a run of the
+    /// baseline controller, MODEL.md §7)?
+    pub fn needs_baseline(&self) -> bool {
+        let c = &self.file.constraints;
+        matches!(c.lockup_deadline_s, Some(Limit::Baseline(_)))
+            || matches!(c.clutch_energy_budget_j, Some(Limit::Baseline(_)))
+    }
+
+    /// The one constraint set (MODEL.md §5): every constraint the problem states, with
+    /// "baseline" resolved from `baseline`, the run of the baseline controller on the
+    /// same combination (a "baseline" limit without it is left out). `goal` None: the
+    /// event's own target (a problem without an objective still has one).
+    pub fn constraint_set(
+        &self,
+        goal: Option<Goal>,
+        baseline: Option<&SimResult>,
+    ) -> ConstraintSet {
+        let c = &self.file.constraints;
+        let resolve = |l: Option<Limit>, from: fn(&SimResult) -> Option<f64>| match l {
+            Some(Limit::Value(v)) => Some(v),
+            Some(Limit::Baseline(_)) => baseline.and_then(from),
+            None => None,
+        };
+        ConstraintSet {
+            rate_limit: c.rate_limit,
+            clutch_energy_budget_j: resolve(c.clutch_energy_budget_j, |r| Some(r.slip_loss_j)),
+            lockup_deadline_s: resolve(c.lockup_deadline_s, |r| r.lockup_time_s),
+            smooth_lockup_force_n: c.smooth_lockup_force_n,
+            power_cap_w: c.power_cap_w,
+            target_w_f: goal.is_none_or(Goal::has_target).then(|| self.target_w_f()),
+            horizon_s: self.file.scenario.horizon_s,
         }
     }
 
@@ -614,6 +854,21 @@ impl Problem {
                 "must be 1 to 100000000",
             ));
         }
+        // The lead-in (or the event, without one) starts in the scenario's gear: it
+        // must be one the car can be in at the initial speed (MODEL.md §5).
+        let plant = self.plant(None, None)?;
+        let w_w0 = kmh_to_m_s(sc.initial_speed_kmh) / p.wheel_radius_m;
+        Self::admissible(&plant, w_w0).map_err(|e| {
+            InputError::new(
+                "scenario.gear",
+                sc.gear.to_string(),
+                format!(
+                    "{e}; at scenario.initial_speed_kmh = {} the admissible gears are {}",
+                    sc.initial_speed_kmh,
+                    self.admissible_gears(w_w0)
+                ),
+            )
+        })?;
         Ok(())
     }
 }
@@ -699,7 +954,21 @@ pub fn parse_problem(text: &str, origin: &str, overrides: &[String]) -> Result<P
             inner,
         ))
     })?;
-    Problem::from_file(file)
+    let mut problem = Problem::from_file(file)?;
+    problem.provenance.overrides = overrides.to_vec();
+    Ok(problem)
+}
+
+/// FNV-1a 64 of the problem's canonical JSON (after overrides and the preset merge), as
+/// 16 hex digits: the same content gives the same hash on every machine.
+pub fn content_hash(file: &ProblemFile) -> String {
+    let text = serde_json::to_string(file).unwrap_or_default();
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for b in text.bytes() {
+        h ^= u64::from(b);
+        h = h.wrapping_mul(0x0000_0100_0000_01b3);
+    }
+    format!("{h:016x}")
 }
 
 /// Loads PROBLEM (built-in name or path) with overrides.

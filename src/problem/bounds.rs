@@ -1,0 +1,197 @@
+//! Physical bounds of one (ratio, gear) combination, computed by the simulator, that
+//! explain an impossible request in the user's terms (MODEL.md §5, §7): the fastest
+//! possible lock-up, the highest reachable flywheel speed, the least slip loss of a
+//! lock-up, the least power cap that still reaches the target.
+//!
+//! The fastest engagement is F_N,max as early as the rate limit allows (the slip rate is
+//! ds/dt = a - b F_N with b > 0 independent of F_N, so more force never locks later),
+//! then the full locked torque within the clutch capacity and the power cap. The least
+//! slip loss is the structure of the min-dissipation optimum: no force while the brakes
+//! (or the engine) close the slip for free, then F_N,max timed to lock up as late as the
+//! deadline and the target allow.
+
+use crate::model::plant::{Direction, Plant};
+use crate::problem::constraints::{quantity, ConstraintSet};
+use crate::sim::controller::{Controller, ForceProfile};
+use crate::sim::integrator::IntegrationError;
+use crate::sim::simulate::{simulate, EndReason, SimOptions, SimResult, SimSetup};
+use crate::units::rad_s_to_rpm;
+
+/// Bisection steps on a clamp time or a power cap (2^-40 of the bracket).
+const BISECTIONS: usize = 40;
+
+/// A request is called impossible a priori only when it misses a bound by more than this
+/// share: the bounds come from simulated strategies, the optimum from a mesh.
+const MARGIN: f64 = 0.02;
+
+/// The fastest engagement: F_N,max through the actuator from the trigger, then the full
+/// locked torque (capped by the plant).
+pub fn fastest_run(setup: &SimSetup, opts: &SimOptions) -> Result<SimResult, IntegrationError> {
+    simulate(setup, &Controller::Constant(setup.plant.f_max), opts)
+}
+
+/// A run of "no force until `t_clamp`, then F_N,max" (through the actuator).
+fn clamp_run(setup: &SimSetup, opts: &SimOptions, t_clamp: f64) -> Option<SimResult> {
+    let f_max = setup.plant.f_max;
+    let mut s = setup.clone();
+    s.breakpoints = vec![t_clamp];
+    let end = setup.horizon_s.max(t_clamp);
+    let c = Controller::Profile(ForceProfile {
+        times: vec![0.0, t_clamp, t_clamp, end],
+        forces: vec![0.0, 0.0, f_max, f_max],
+    });
+    simulate(&s, &c, opts).ok()
+}
+
+/// The least-loss engagement: the latest clamp at F_N,max that still locks up by
+/// `deadline` (when given) and still reaches the target (when `needs_target`). None when
+/// even clamping at once misses them.
+pub fn least_loss_run(
+    setup: &SimSetup,
+    opts: &SimOptions,
+    deadline: Option<f64>,
+    needs_target: bool,
+) -> Option<SimResult> {
+    let ok = |r: &SimResult| {
+        let lock_ok = match (deadline, r.lockup_time_s) {
+            (Some(d), Some(t)) => t <= d * (1.0 - 1e-3),
+            (Some(_), None) => false,
+            (None, l) => l.is_some(),
+        };
+        lock_ok && (!needs_target || r.extremes.target_time_s.is_some())
+    };
+    let first = clamp_run(setup, opts, 0.0)?;
+    if !ok(&first) {
+        return None;
+    }
+    let hi0 = deadline.unwrap_or(setup.horizon_s).min(setup.horizon_s);
+    let (mut lo, mut hi) = (0.0, hi0);
+    for _ in 0..BISECTIONS {
+        let mid = 0.5 * (lo + hi);
+        match clamp_run(setup, opts, mid) {
+            Some(r) if ok(&r) => lo = mid,
+            _ => hi = mid,
+        }
+    }
+    clamp_run(setup, opts, lo)
+}
+
+/// The least power cap with which the fastest engagement still reaches the target, W;
+/// None when it does not reach it even without a cap.
+pub fn least_power_cap(setup: &SimSetup, opts: &SimOptions) -> Option<f64> {
+    let mut s = setup.clone();
+    s.power_cap_w = None;
+    let free = fastest_run(&s, opts).ok()?;
+    free.extremes.target_time_s?;
+    let (mut lo, mut hi) = (0.0, free.extremes.peak_kers_power_demand_w.max(1.0));
+    for _ in 0..BISECTIONS {
+        let mid = 0.5 * (lo + hi);
+        s.power_cap_w = Some(mid);
+        match fastest_run(&s, opts) {
+            Ok(r) if r.extremes.target_time_s.is_some() => hi = mid,
+            _ => lo = mid,
+        }
+    }
+    Some(hi)
+}
+
+/// How a run's KERS event ended, in words.
+pub fn why_it_ended(plant: &Plant, r: &SimResult) -> String {
+    match r.end_reason {
+        EndReason::CvtRatioLimit => {
+            let (name, v) = match plant.direction {
+                Direction::Charge => ("tau_min", plant.tau_min),
+                Direction::Discharge => ("tau_max", plant.tau_max),
+            };
+            format!("the event ends when tau_kin reaches the end of the CVT range, {name} = {v},")
+        }
+        EndReason::HorizonWhileLocked | EndReason::HorizonWhileSlipping => {
+            "the horizon (scenario.horizon_s) ends the run".into()
+        }
+        EndReason::VehicleStopped => "the car stops".into(),
+        e => format!("the event ends by {}", e.name().replace('_', " ")),
+    }
+}
+
+/// Why a combination cannot meet its constraints, in the user's terms, when a physical
+/// bound shows it before any optimisation; None when no bound rules it out.
+pub fn explain(
+    plant: &Plant,
+    setup: &SimSetup,
+    opts: &SimOptions,
+    set: &ConstraintSet,
+) -> Result<Option<String>, IntegrationError> {
+    let fast = fastest_run(setup, opts)?;
+    let on = format!("on j = {} (tau_k = {:.4})", plant.cft_index, plant.tau_k);
+    let how = "F_N,max as early as the actuator allows, then the full locked torque";
+    if let Some(wt) = set.target_w_f {
+        if fast.extremes.target_time_s.is_none() {
+            let reach = rad_s_to_rpm((2.0 * fast.flywheel_energy_j / plant.j_f).sqrt());
+            if let (Some(cap), Some(need)) = (set.power_cap_w, least_power_cap(setup, opts)) {
+                return Ok(Some(format!(
+                    "the power cap {} is below the {} the locked phase needs to reach the target \
+                     flywheel speed {:.0} rpm {on} (the least cap with which {how} reaches it); \
+                     with the cap the flywheel reaches at most {reach:.0} rpm",
+                    quantity(cap, "W"),
+                    quantity(need, "W"),
+                    rad_s_to_rpm(wt)
+                )));
+            }
+            let side = match plant.direction {
+                Direction::Charge => "above the highest",
+                Direction::Discharge => "below the lowest",
+            };
+            return Ok(Some(format!(
+                "the target flywheel speed {:.0} rpm is {side} flywheel speed reachable {on}, \
+                 {reach:.0} rpm ({how}; {} at {:.3} s)",
+                rad_s_to_rpm(wt),
+                why_it_ended(plant, &fast),
+                fast.end_time_s
+            )));
+        }
+    }
+    if let Some(d) = set.lockup_deadline_s {
+        match fast.lockup_time_s {
+            Some(t) if d < t * (1.0 - MARGIN) => {
+                return Ok(Some(format!(
+                    "the lock-up deadline {} is earlier than the fastest possible lock-up {on}, \
+                     {} (F_N,max as early as the actuator allows)",
+                    quantity(d, "s"),
+                    quantity(t, "s")
+                )))
+            }
+            None => {
+                return Ok(Some(format!(
+                    "the clutch does not lock up {on} even at F_N,max, so no lock-up deadline \
+                     can be met"
+                )))
+            }
+            _ => {}
+        }
+    }
+    if let (Some(t), true) = (fast.extremes.target_time_s, set.target_w_f.is_some()) {
+        if set.horizon_s < t * (1.0 - MARGIN) {
+            return Ok(Some(format!(
+                "the horizon scenario.horizon_s = {} s is shorter than the fastest event {on}, \
+                 about {} ({how})",
+                set.horizon_s,
+                quantity(t, "s")
+            )));
+        }
+    }
+    if let Some(b) = set.clutch_energy_budget_j {
+        let least = least_loss_run(setup, opts, set.lockup_deadline_s, set.target_w_f.is_some());
+        if let Some(r) = least.filter(|r| b < r.slip_loss_j * (1.0 - MARGIN)) {
+            let by = set.lockup_deadline_s.map_or(String::new(), |d| {
+                format!(" by the deadline {}", quantity(d, "s"))
+            });
+            return Ok(Some(format!(
+                "the clutch-energy budget {} is below the least slip loss of a lock-up{by} {on}, \
+                 {} (no force, then F_N,max timed to lock up as late as the target allows)",
+                quantity(b, "J"),
+                quantity(r.slip_loss_j, "J")
+            )));
+        }
+    }
+    Ok(None)
+}

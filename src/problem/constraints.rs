@@ -1,0 +1,392 @@
+//! The one constraint set of a problem (MODEL.md §5): every constraint it states, with
+//! "baseline" resolved to numbers, and the judgement of any simulated trajectory against
+//! it. The simulator's summary, the baselines of `solve` and `compare`, the tuner's cost
+//! and the optimiser's transcription all read this one type, so a constraint means the
+//! same to each of them.
+
+use serde::Serialize;
+
+use crate::model::plant::{Direction, Plant};
+use crate::sim::simulate::{Sample, SimResult};
+use crate::units::rad_s_to_rpm;
+
+/// Relative slack of a simulated run against a limit: the integrator's tolerance.
+pub const SIM_TOLERANCE: f64 = 1e-9;
+
+/// Least relative slack of a limit held against a state the simulator reached by an
+/// event (w_f at the end of the event, a peak speed): the dense output that locates the
+/// event is 4th order whatever the tolerance, about 1e-8 of the state.
+pub const STATE_TOLERANCE: f64 = 1e-6;
+
+/// Relative slack of a re-simulated optimal profile: the transcription's mesh error (RK4
+/// on 50 intervals against Dormand–Prince at 1e-10; results/performance.md).
+pub const RESIMULATION_TOLERANCE: f64 = 2e-3;
+
+/// Every constraint of a problem, in SI, with "baseline" resolved (MODEL.md §5, §7).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ConstraintSet {
+    /// |dF_N/dt| <= Fdot_max, N/s, with F_N(trigger) = 0.
+    pub rate_limit: Option<f64>,
+    /// Q (slip loss up to lock-up) <= budget, J.
+    pub clutch_energy_budget_j: Option<f64>,
+    /// Lock-up no later than this, s after the trigger.
+    pub lockup_deadline_s: Option<f64>,
+    /// F_N at lock-up at most this, N.
+    pub smooth_lockup_force_n: Option<f64>,
+    /// T_kw w_w <= P_max on the locked KERS path, W.
+    pub power_cap_w: Option<f64>,
+    /// The event must bring w_f to this, rad/s (min-time and min-dissipation).
+    pub target_w_f: Option<f64>,
+    /// The event must reach its target within this time after the trigger, s.
+    pub horizon_s: f64,
+}
+
+/// Which constraint a check is about.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ConstraintKind {
+    RateLimit,
+    PowerCap,
+    ClutchEnergyBudget,
+    LockupDeadline,
+    SmoothLockup,
+    Target,
+    FlywheelSpeedLimit,
+    RevLimit,
+}
+
+impl ConstraintKind {
+    /// The name a user reads ("lock-up deadline").
+    pub fn label(self) -> &'static str {
+        match self {
+            ConstraintKind::RateLimit => "actuator rate limit",
+            ConstraintKind::PowerCap => "power cap",
+            ConstraintKind::ClutchEnergyBudget => "clutch-energy budget",
+            ConstraintKind::LockupDeadline => "lock-up deadline",
+            ConstraintKind::SmoothLockup => "smooth lock-up force",
+            ConstraintKind::Target => "target flywheel speed",
+            ConstraintKind::FlywheelSpeedLimit => "flywheel speed limit",
+            ConstraintKind::RevLimit => "engine rev limit",
+        }
+    }
+
+    /// The unit its limit and value are given in.
+    pub fn unit(self) -> &'static str {
+        match self {
+            ConstraintKind::RateLimit => "N/s",
+            ConstraintKind::PowerCap => "W",
+            ConstraintKind::ClutchEnergyBudget => "J",
+            ConstraintKind::LockupDeadline => "s",
+            ConstraintKind::SmoothLockup => "N",
+            ConstraintKind::Target
+            | ConstraintKind::FlywheelSpeedLimit
+            | ConstraintKind::RevLimit => "rpm",
+        }
+    }
+
+    /// The column name of tables (`lockup_deadline`).
+    pub fn key(self) -> &'static str {
+        match self {
+            ConstraintKind::RateLimit => "rate_limit",
+            ConstraintKind::PowerCap => "power_cap",
+            ConstraintKind::ClutchEnergyBudget => "clutch_energy_budget",
+            ConstraintKind::LockupDeadline => "lockup_deadline",
+            ConstraintKind::SmoothLockup => "smooth_lockup",
+            ConstraintKind::Target => "target",
+            ConstraintKind::FlywheelSpeedLimit => "flywheel_speed_limit",
+            ConstraintKind::RevLimit => "rev_limit",
+        }
+    }
+}
+
+/// One constraint's verdict on a run.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ConstraintCheck {
+    pub constraint: ConstraintKind,
+    /// The limit, in `unit`.
+    pub limit: f64,
+    pub unit: &'static str,
+    /// The run's value that the limit is held against (its worst), in `unit`; null where
+    /// it has none (a run that never locks up has no lock-up time).
+    pub value: Option<f64>,
+    pub met: bool,
+    /// By how much the limit is missed, in `unit` (0 when met).
+    pub violation: f64,
+    /// The violation relative to the limit's scale (0 when met).
+    pub relative_violation: f64,
+    /// When it was missed (or the value taken), s after the trigger.
+    pub at_s: Option<f64>,
+    /// The simulated plant holds this limit itself (actuator, power cap, the event's end
+    /// at w_f,max): it can bind, not be broken.
+    pub enforced_by_plant: bool,
+    /// What happened, in words, where the numbers do not say it.
+    pub note: Option<String>,
+}
+
+impl ConstraintCheck {
+    fn new(kind: ConstraintKind, limit: f64, value: Option<f64>) -> Self {
+        ConstraintCheck {
+            constraint: kind,
+            limit,
+            unit: kind.unit(),
+            value,
+            met: true,
+            violation: 0.0,
+            relative_violation: 0.0,
+            at_s: None,
+            enforced_by_plant: false,
+            note: None,
+        }
+    }
+
+    /// Upper limit: `value <= limit` within `tol` of `scale`.
+    fn upper(mut self, scale: f64, tol: f64) -> Self {
+        if let Some(v) = self.value {
+            let excess = v - self.limit;
+            if excess > tol * scale.abs().max(f64::MIN_POSITIVE) {
+                self.met = false;
+                self.violation = excess;
+                self.relative_violation = excess / scale.abs().max(f64::MIN_POSITIVE);
+            }
+        }
+        self
+    }
+
+    fn at(mut self, t: Option<f64>) -> Self {
+        self.at_s = t;
+        self
+    }
+
+    fn plant(mut self) -> Self {
+        self.enforced_by_plant = true;
+        self
+    }
+
+    /// "met", or what was missed and by how much, for a table cell or a message.
+    pub fn describe(&self) -> String {
+        if self.met {
+            return "met".into();
+        }
+        if let Some(n) = &self.note {
+            return n.clone();
+        }
+        format!(
+            "missed by {}{}",
+            quantity(self.violation, self.unit),
+            self.at_s
+                .map_or(String::new(), |t| format!(" (at {t:.3} s)"))
+        )
+    }
+
+    /// A sentence naming the constraint, its limit and the miss.
+    pub fn sentence(&self) -> String {
+        format!(
+            "the {} {} is {}",
+            self.constraint.label(),
+            quantity(self.limit, self.unit),
+            if self.met {
+                "met".to_string()
+            } else {
+                self.describe()
+            }
+        )
+    }
+}
+
+/// A value with its unit, written as a race engineer reads it (kJ, kW, kN/s).
+pub fn quantity(v: f64, unit: &str) -> String {
+    match unit {
+        "J" if v.abs() >= 1e3 => format!("{:.2} kJ", v / 1e3),
+        "W" if v.abs() >= 1e3 => format!("{:.1} kW", v / 1e3),
+        "N/s" if v.abs() >= 1e3 => format!("{:.1} kN/s", v / 1e3),
+        "s" => format!("{v:.3} s"),
+        "rpm" => format!("{v:.0} rpm"),
+        "N" => format!("{v:.0} N"),
+        _ => format!("{v:.4} {unit}"),
+    }
+}
+
+/// Every check of one run.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Verdict {
+    pub met: bool,
+    pub checks: Vec<ConstraintCheck>,
+}
+
+impl Verdict {
+    /// The checks that are missed, worst (largest relative violation) first.
+    pub fn missed(&self) -> Vec<&ConstraintCheck> {
+        let mut v: Vec<&ConstraintCheck> = self.checks.iter().filter(|c| !c.met).collect();
+        v.sort_by(|a, b| b.relative_violation.total_cmp(&a.relative_violation));
+        v
+    }
+
+    /// The check of `kind`, if the problem states it.
+    pub fn get(&self, kind: ConstraintKind) -> Option<&ConstraintCheck> {
+        self.checks.iter().find(|c| c.constraint == kind)
+    }
+
+    /// The missed constraints as one sentence; empty when all are met.
+    pub fn summary(&self) -> String {
+        self.missed()
+            .iter()
+            .map(|c| c.sentence())
+            .collect::<Vec<_>>()
+            .join("; ")
+    }
+}
+
+impl ConstraintSet {
+    /// Judges a simulated run on `plant` against every constraint, each met within `tol`
+    /// (relative; [`SIM_TOLERANCE`] for a simulation, [`RESIMULATION_TOLERANCE`] for a
+    /// re-simulated optimum).
+    pub fn judge(&self, plant: &Plant, r: &SimResult, tol: f64) -> Verdict {
+        let mut checks = Vec::new();
+        if let Some(wt) = self.target_w_f {
+            checks.push(self.target_check(plant, r, wt, tol));
+        }
+        if let Some(d) = self.lockup_deadline_s {
+            checks.push(deadline_check(r, d, tol));
+        }
+        if let Some(b) = self.clutch_energy_budget_j {
+            let at = crossing_time(&r.samples, b, |s| s.clutch_loss_j).or(r.lockup_time_s);
+            checks.push(
+                ConstraintCheck::new(ConstraintKind::ClutchEnergyBudget, b, Some(r.slip_loss_j))
+                    .upper(b.max(1.0), tol)
+                    .at(at),
+            );
+        }
+        if let Some(fs) = self.smooth_lockup_force_n {
+            checks.push(
+                ConstraintCheck::new(ConstraintKind::SmoothLockup, fs, r.lockup_force_n)
+                    .upper(plant.f_max, tol)
+                    .at(r.lockup_time_s),
+            );
+        }
+        if let Some(rl) = self.rate_limit {
+            let x = &r.extremes;
+            let mut c = ConstraintCheck::new(
+                ConstraintKind::RateLimit,
+                rl,
+                Some(x.peak_force_rate_n_per_s),
+            )
+            .upper(rl, tol.max(1e-6))
+            .at(Some(x.peak_force_rate_at_s));
+            c.enforced_by_plant = r.rate_limited;
+            checks.push(c);
+        }
+        if let Some(cap) = self.power_cap_w {
+            checks.push(power_cap_check(r, cap, tol));
+        }
+        checks.push(flywheel_check(plant, r, tol));
+        checks.push(rev_check(plant, r, tol));
+        Verdict {
+            met: checks.iter().all(|c| c.met),
+            checks,
+        }
+    }
+
+    fn target_check(&self, plant: &Plant, r: &SimResult, wt: f64, tol: f64) -> ConstraintCheck {
+        let w_end = (2.0 * r.flywheel_energy_j / plant.j_f).max(0.0).sqrt();
+        let w_start = (2.0 * r.flywheel_energy_start_j / plant.j_f)
+            .max(0.0)
+            .sqrt();
+        let span = (wt - w_start).abs().max(1.0);
+        let short = match plant.direction {
+            Direction::Charge => wt - w_end,
+            Direction::Discharge => w_end - wt,
+        };
+        let mut c = ConstraintCheck::new(
+            ConstraintKind::Target,
+            rad_s_to_rpm(wt),
+            Some(rad_s_to_rpm(w_end)),
+        );
+        let crossed = r.extremes.target_time_s;
+        let late = crossed.is_some_and(|t| t > self.horizon_s * (1.0 + tol));
+        let short_of_it = crossed.is_none() && short > tol.max(STATE_TOLERANCE) * span;
+        if short_of_it || late {
+            c.met = false;
+            c.violation = rad_s_to_rpm(short.max(0.0));
+            c.relative_violation = (short / span).clamp(1e-6, 1.0);
+            c.at_s = Some(r.end_time_s);
+            c.note = Some(format!(
+                "not reached: w_f ends at {:.0} rpm ({}, {:.3} s after the trigger)",
+                rad_s_to_rpm(w_end),
+                r.end_reason.name().replace('_', " "),
+                r.end_time_s
+            ));
+        } else {
+            c.at_s = r.extremes.target_time_s.or(Some(r.end_time_s));
+        }
+        c
+    }
+}
+
+fn deadline_check(r: &SimResult, d: f64, tol: f64) -> ConstraintCheck {
+    let c = ConstraintCheck::new(ConstraintKind::LockupDeadline, d, r.lockup_time_s);
+    match r.lockup_time_s {
+        Some(t) => c.upper(d.max(1e-3), tol).at(Some(t)),
+        None => {
+            // A run that never locks up misses the deadline by more than its length.
+            let mut c = c;
+            c.met = false;
+            c.violation = r.end_time_s.max(d);
+            c.relative_violation = c.violation / d.max(1e-3);
+            c.at_s = Some(d);
+            c.note = Some(format!("never locked up ({:.3} s run)", r.end_time_s));
+            c
+        }
+    }
+}
+
+fn power_cap_check(r: &SimResult, cap: f64, tol: f64) -> ConstraintCheck {
+    let x = &r.extremes;
+    let mut c = ConstraintCheck::new(ConstraintKind::PowerCap, cap, Some(x.peak_kers_power_w))
+        .upper(cap, tol.max(STATE_TOLERANCE))
+        .at(x.power_cap_binding_s)
+        .plant();
+    if c.met && x.power_cap_binding_s.is_some() {
+        c.note = Some(format!(
+            "binding: the plant held T_kw w_w at the cap from {:.3} s (the demand peaked at {})",
+            x.power_cap_binding_s.unwrap_or(0.0),
+            quantity(x.peak_kers_power_demand_w, "W")
+        ));
+    }
+    c
+}
+
+fn flywheel_check(plant: &Plant, r: &SimResult, tol: f64) -> ConstraintCheck {
+    let lim = rad_s_to_rpm(plant.wf_max);
+    ConstraintCheck::new(
+        ConstraintKind::FlywheelSpeedLimit,
+        lim,
+        Some(r.extremes.peak_flywheel_rpm),
+    )
+    .upper(lim, tol.max(STATE_TOLERANCE))
+    .plant()
+}
+
+fn rev_check(plant: &Plant, r: &SimResult, tol: f64) -> ConstraintCheck {
+    let lim = rad_s_to_rpm(plant.engine_speed_max);
+    let x = &r.extremes;
+    ConstraintCheck::new(ConstraintKind::RevLimit, lim, Some(x.peak_engine_rpm))
+        .upper(lim, tol.max(STATE_TOLERANCE))
+        .at(x.rev_limit_reached_s)
+}
+
+/// The first time a recorded quantity rises above `level` (linear between samples);
+/// None without samples or without a crossing.
+fn crossing_time(samples: &[Sample], level: f64, f: impl Fn(&Sample) -> f64) -> Option<f64> {
+    let i = samples.iter().position(|s| f(s) > level)?;
+    if i == 0 {
+        return Some(samples[0].t_since_trigger_s);
+    }
+    let (a, b) = (&samples[i - 1], &samples[i]);
+    let (fa, fb) = (f(a), f(b));
+    let w = if fb > fa {
+        (level - fa) / (fb - fa)
+    } else {
+        1.0
+    };
+    Some(a.t_since_trigger_s + w * (b.t_since_trigger_s - a.t_since_trigger_s))
+}

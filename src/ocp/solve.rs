@@ -392,7 +392,8 @@ fn solve_one(job: &Job, cft: usize, gear: usize) -> Result<Combination, KersErro
             return Ok(comb);
         }
     }
-    if let Some(why) = bounds::explain(&plant, &setup, &opts, &set).map_err(num)? {
+    let (why, facts) = bounds::explain(&plant, &setup, &opts, &set).map_err(num)?;
+    if let Some(why) = why {
         comb.reason = Some(why);
         comb.solve_time_s = t_start.elapsed().as_secs_f64();
         return Ok(comb);
@@ -436,6 +437,10 @@ fn solve_one(job: &Job, cft: usize, gear: usize) -> Result<Combination, KersErro
         ));
     }
     check_by_resimulation(&mut comb, &setup, &opts, &set)?;
+    if !comb.status.is_solved() {
+        let why = comb.reason.take().unwrap_or_default();
+        comb.reason = Some(format!("{why} ({})", facts.context(&plant)));
+    }
     Ok(comb)
 }
 

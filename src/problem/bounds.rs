@@ -20,6 +20,9 @@ use crate::units::rad_s_to_rpm;
 /// Bisection steps on a clamp time or a power cap (2^-40 of the bracket).
 const BISECTIONS: usize = 40;
 
+/// Length of the runs behind the bounds, s: every built-in event ends well within it.
+const BOUND_HORIZON_S: f64 = 60.0;
+
 /// A request is called impossible a priori only when it misses a bound by more than this
 /// share: the bounds come from simulated strategies, the optimum from a mesh.
 const MARGIN: f64 = 0.02;
@@ -113,70 +116,130 @@ pub fn why_it_ended(plant: &Plant, r: &SimResult) -> String {
     }
 }
 
+/// What the fastest engagement of a combination shows: the bounds a diagnosis quotes.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Facts {
+    /// Fastest possible lock-up, s after the trigger (None: no lock-up even at F_N,max).
+    pub fastest_lockup_s: Option<f64>,
+    /// When the fastest engagement reaches the target (None: never).
+    pub fastest_target_s: Option<f64>,
+    /// Flywheel speed the fastest engagement ends at, rpm.
+    pub reachable_rpm: f64,
+}
+
+impl Facts {
+    /// The bounds in one clause, to put after a failed optimisation's reason.
+    pub fn context(&self, plant: &Plant) -> String {
+        let mut v = vec![match self.fastest_lockup_s {
+            Some(t) => format!("fastest lock-up {}", quantity(t, "s")),
+            None => "no lock-up even at F_N,max".into(),
+        }];
+        match self.fastest_target_s {
+            Some(t) => v.push(format!("fastest event to the target {}", quantity(t, "s"))),
+            None => v.push(format!("flywheel at most {:.0} rpm", self.reachable_rpm)),
+        }
+        format!(
+            "physical bounds on j = {} (F_N,max as early as the actuator allows): {}",
+            plant.cft_index,
+            v.join(", ")
+        )
+    }
+}
+
 /// Why a combination cannot meet its constraints, in the user's terms, when a physical
-/// bound shows it before any optimisation; None when no bound rules it out.
+/// bound shows it before any optimisation (None when no bound rules it out), and the
+/// bounds themselves.
 pub fn explain(
     plant: &Plant,
     setup: &SimSetup,
     opts: &SimOptions,
     set: &ConstraintSet,
-) -> Result<Option<String>, IntegrationError> {
+) -> Result<(Option<String>, Facts), IntegrationError> {
+    // The bounds are properties of the car, not of the horizon: run them long enough
+    // that the event ends by itself, and hold the horizon against them apart.
+    let opts = &SimOptions {
+        record_dt: None,
+        ..*opts
+    };
+    let mut long = setup.clone();
+    long.horizon_s = setup.horizon_s.max(BOUND_HORIZON_S);
+    let setup = &long;
     let fast = fastest_run(setup, opts)?;
+    let facts = Facts {
+        fastest_lockup_s: fast.lockup_time_s,
+        fastest_target_s: fast.extremes.target_time_s,
+        reachable_rpm: rad_s_to_rpm((2.0 * fast.flywheel_energy_j / plant.j_f).sqrt()),
+    };
     let on = format!("on j = {} (tau_k = {:.4})", plant.cft_index, plant.tau_k);
     let how = "F_N,max as early as the actuator allows, then the full locked torque";
     if let Some(wt) = set.target_w_f {
         if fast.extremes.target_time_s.is_none() {
             let reach = rad_s_to_rpm((2.0 * fast.flywheel_energy_j / plant.j_f).sqrt());
             if let (Some(cap), Some(need)) = (set.power_cap_w, least_power_cap(setup, opts)) {
-                return Ok(Some(format!(
+                return Ok((
+                    Some(format!(
                     "the power cap {} is below the {} the locked phase needs to reach the target \
                      flywheel speed {:.0} rpm {on} (the least cap with which {how} reaches it); \
                      with the cap the flywheel reaches at most {reach:.0} rpm",
                     quantity(cap, "W"),
                     quantity(need, "W"),
                     rad_s_to_rpm(wt)
-                )));
+                )),
+                    facts,
+                ));
             }
             let side = match plant.direction {
                 Direction::Charge => "above the highest",
                 Direction::Discharge => "below the lowest",
             };
-            return Ok(Some(format!(
-                "the target flywheel speed {:.0} rpm is {side} flywheel speed reachable {on}, \
+            return Ok((
+                Some(format!(
+                    "the target flywheel speed {:.0} rpm is {side} flywheel speed reachable {on}, \
                  {reach:.0} rpm ({how}; {} at {:.3} s)",
-                rad_s_to_rpm(wt),
-                why_it_ended(plant, &fast),
-                fast.end_time_s
-            )));
+                    rad_s_to_rpm(wt),
+                    why_it_ended(plant, &fast),
+                    fast.end_time_s
+                )),
+                facts,
+            ));
         }
     }
     if let Some(d) = set.lockup_deadline_s {
         match fast.lockup_time_s {
             Some(t) if d < t * (1.0 - MARGIN) => {
-                return Ok(Some(format!(
+                return Ok((
+                    Some(format!(
                     "the lock-up deadline {} is earlier than the fastest possible lock-up {on}, \
                      {} (F_N,max as early as the actuator allows)",
                     quantity(d, "s"),
                     quantity(t, "s")
-                )))
+                )),
+                    facts,
+                ))
             }
             None => {
-                return Ok(Some(format!(
-                    "the clutch does not lock up {on} even at F_N,max, so no lock-up deadline \
+                return Ok((
+                    Some(format!(
+                        "the clutch does not lock up {on} even at F_N,max, so no lock-up deadline \
                      can be met"
-                )))
+                    )),
+                    facts,
+                ))
             }
             _ => {}
         }
     }
     if let (Some(t), true) = (fast.extremes.target_time_s, set.target_w_f.is_some()) {
         if set.horizon_s < t * (1.0 - MARGIN) {
-            return Ok(Some(format!(
+            return Ok((
+                Some(format!(
                 "the horizon scenario.horizon_s = {} s is shorter than the fastest event {on}, \
-                 about {} ({how})",
+                 which reaches the target after about {} ({how})",
                 set.horizon_s,
                 quantity(t, "s")
-            )));
+            )),
+                facts,
+            ));
         }
     }
     if let Some(b) = set.clutch_energy_budget_j {
@@ -185,13 +248,16 @@ pub fn explain(
             let by = set.lockup_deadline_s.map_or(String::new(), |d| {
                 format!(" by the deadline {}", quantity(d, "s"))
             });
-            return Ok(Some(format!(
+            return Ok((
+                Some(format!(
                 "the clutch-energy budget {} is below the least slip loss of a lock-up{by} {on}, \
                  {} (no force, then F_N,max timed to lock up as late as the target allows)",
                 quantity(b, "J"),
                 quantity(r.slip_loss_j, "J")
-            )));
+            )),
+                facts,
+            ));
         }
     }
-    Ok(None)
+    Ok((None, facts))
 }

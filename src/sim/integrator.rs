@@ -265,6 +265,11 @@ impl<const N: usize> Dp5<N> {
         if t_end <= t {
             return Ok((t, Stop::End));
         }
+        if t_end - t <= 1e-14 * t.abs().max(1.0) {
+            // A span below roundoff (an event a hair before a checkpoint): nothing to
+            // integrate, and no step could resolve it.
+            return Ok((t_end, Stop::End));
+        }
         let mut k1 = [0.0; N];
         f(t, y, &mut k1);
         self.counters.rhs_evals += 1;
@@ -357,7 +362,8 @@ impl<const N: usize> Dp5<N> {
                     * (D1 * k1[i] + D3 * k3[i] + D4 * k4[i] + D5 * k5[i] + D6 * k6[i] + D7 * k7[i]);
             }
             let dense = Dense { t0: t, h, r };
-            let t_new = t + h;
+            // The last step lands on t_end exactly (t + (t_end - t) need not equal t_end).
+            let t_new = if last { t_end } else { t + h };
             let mut g_new = [0.0; M];
             events(t_new, &y_new, &mut g_new);
             // The earliest event whose function went from positive to <= 0.

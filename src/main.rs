@@ -165,8 +165,13 @@ budget, target, smooth lock-up) as penalties; the actuator limits, rate limit in
 in the simulator. A scenario without an objective (charge, discharge) is tuned on --metric,
 by default event-time (time to full charge, or to 30 % left on discharge). Metrics:
 objective, event-time, lockup-time, slip-loss, energy-exchanged, final-speed.
-Gains stay in K_p [1, 2000], K_i [0.01, 2000], K_d [1e-4, 10]; the start is the report's
-p:50 / pi:50,1 (pid: 50,1,0.01). The ratio is the optimum's (solved first) unless --cft.
+Gains stay in K_p [1, 2000], K_i [0.01, 2000], K_d [1e-4, 10] unless --bounds widens or
+narrows them (e.g. --bounds kp=1:20000); a gain that ends on a bound is flagged, and the
+range of each gain with the cost within 0.1 % of the best is printed (a flat optimum). The
+start is the report's p:50 / pi:50,1 (pid: 50,1,0.01). The printed objective is the
+problem's own (no penalty); when the tuned gains miss a constraint, the constraint and the
+miss are printed, with the physical bound behind it, and the exit code is 3.
+The ratio is the optimum's (solved first) unless --cft.
 --robust: the worst case over mu_d ±20 %, mass ±5 %, v0 ±10 % (27 scenarios), and how the
 nominal tuning fares on the same set.
 Writes results/<problem>/tune/tune.json (and robust.csv).")]

@@ -37,8 +37,11 @@ pub fn cmd_compare(
         ExitCode::SUCCESS
     } else {
         eprintln!(
-            "error: the optimum did not solve (status {}); the table is written, marked as such",
-            c.optimum_status
+            "error: the optimum did not solve (status {}{}); the table is written, marked as such",
+            c.optimum_status,
+            c.optimum_reason
+                .as_ref()
+                .map_or(String::new(), |r| format!(": {r}"))
         );
         ExitCode::from(3)
     })

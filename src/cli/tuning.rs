@@ -77,6 +77,10 @@ pub struct TuneArgs {
     /// Iteration limit of the argmin solver (default 200 for nelder-mead, 40 for pso).
     #[arg(long)]
     pub max_iterations: Option<u64>,
+    /// Search bounds, e.g. kp=1:5000,ki=0.01:100 (default kp 1:2000, ki 0.01:2000,
+    /// kd 1e-4:10). A gain that ends on a bound is flagged: widen the bound and tune again.
+    #[arg(long, value_name = "GAIN=LO:HI,...")]
+    pub bounds: Option<String>,
     /// Output folder; default results/<problem>/tune.
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -104,12 +108,18 @@ pub fn cmd_tune(a: TuneArgs) -> Result<ExitCode, KersError> {
         a.out
             .unwrap_or_else(|| PathBuf::from("results").join(problem.name()).join("tune")),
     )?;
+    let bounds = a
+        .bounds
+        .as_deref()
+        .map(|b| kers_opt::tune::gains::parse_bounds(kind, b))
+        .transpose()?;
     let job = TuneJob {
         kind,
         settings: TuneSettings {
             method,
             seed: a.seed,
             max_iterations,
+            bounds,
             ..TuneSettings::default()
         },
         metric,
@@ -150,7 +160,18 @@ pub fn cmd_tune(a: TuneArgs) -> Result<ExitCode, KersError> {
         }
         println!("wrote {}", out.path.display());
     }
-    Ok(ExitCode::SUCCESS)
+    if r.feasible {
+        Ok(ExitCode::SUCCESS)
+    } else {
+        eprintln!(
+            "error: no gains meet the constraints: {}{} (results written, marked as such)",
+            r.constraints.summary(),
+            r.diagnosis
+                .as_ref()
+                .map_or(String::new(), |d| format!("; {d}"))
+        );
+        Ok(ExitCode::from(3))
+    }
 }
 
 #[derive(clap::Args)]

@@ -15,7 +15,9 @@ use crate::problem::bounds;
 use crate::problem::constraints::{ConstraintSet, Verdict, RESIMULATION_TOLERANCE, SIM_TOLERANCE};
 use crate::problem::{sense_name, Choice, Goal, Limit, Problem, Provenance, TriggerState};
 use crate::sim::controller::{Controller, ForceProfile};
-use crate::sim::simulate::{simulate, trigger_entry, Sample, SimOptions, SimResult, SimSetup};
+use crate::sim::simulate::{
+    simulate, trigger_entry, Entry, Sample, SimOptions, SimResult, SimSetup,
+};
 use crate::units::{m_s_to_kmh, rad_s_to_rpm};
 
 /// How a combination ended (the statuses of Clarabel's `SolverStatus`, plus the two a
@@ -355,68 +357,138 @@ struct Job<'a> {
     mesh: Mesh,
 }
 
+/// One admissible combination set up for the optimiser: the event from the trigger
+/// state, the baseline's run, the constraint set resolved on it, and the entry state.
+struct Prepared {
+    plant: Plant,
+    setup: SimSetup,
+    opts: SimOptions,
+    baseline: SimResult,
+    set: ConstraintSet,
+    entry: Entry,
+}
+
+fn num(e: crate::sim::integrator::IntegrationError) -> KersError {
+    KersError::Numerical(e.to_string())
+}
+
+impl Job<'_> {
+    fn prepare(&self, plant: Plant) -> Result<Prepared, KersError> {
+        let problem = self.problem;
+        let setup = problem.event_setup(plant.clone(), &self.at);
+        let opts = problem.sim_options(Some(setup.horizon_s / 4000.0));
+        let baseline = simulate(&setup, &problem.controller, &opts).map_err(num)?;
+        let set = problem.constraint_set(Some(self.goal), Some(&baseline));
+        let tau_pre = plant
+            .tau_kin(setup.w_w0, setup.w_f0)
+            .clamp(plant.tau_min, plant.tau_max);
+        let entry = trigger_entry(&plant, tau_pre, setup.w_w0, setup.w_f0);
+        Ok(Prepared {
+            plant,
+            setup,
+            opts,
+            baseline,
+            set,
+            entry,
+        })
+    }
+
+    /// The NLP of a prepared combination and its initial guess: the baseline's run, or
+    /// for min-dissipation with a deadline the least-loss engagement's.
+    fn nlp(&self, pr: &Prepared) -> (Transcription, Vec<f64>) {
+        let tr = Transcription::new(
+            pr.plant.clone(),
+            self.goal,
+            pr.set,
+            self.mesh,
+            [pr.entry.w_w, pr.entry.w_f],
+            pr.entry.w_w.max(1.0),
+            pr.setup
+                .locked_torque
+                .unwrap_or_else(|| pr.plant.locked_torque_demand()),
+        );
+        let least = match (self.goal, pr.set.lockup_deadline_s) {
+            (Goal::MinDissipation, Some(d)) => {
+                bounds::least_loss_run(&pr.setup, &pr.opts, Some(d), true)
+            }
+            _ => None,
+        };
+        let guess_run = least.as_ref().unwrap_or(&pr.baseline);
+        let z0 = initial_guess(&tr, guess_run, pr.setup.horizon_s, self.goal);
+        (tr, z0)
+    }
+}
+
+/// The NLP of one combination as `solve` builds it, and its initial guess (scaled), for
+/// tests and studies of the transcription. An error for an inadmissible gear.
+pub fn combination_nlp(
+    problem: &Problem,
+    cft: usize,
+    gear: usize,
+) -> Result<(Transcription, Vec<f64>), KersError> {
+    let job = Job::new(problem)?;
+    let plant = problem.admissible_plant(Some(cft), Some(gear), &job.at)?;
+    let pr = job.prepare(plant)?;
+    Ok(job.nlp(&pr))
+}
+
+impl<'a> Job<'a> {
+    fn new(problem: &'a Problem) -> Result<Job<'a>, KersError> {
+        let m = &problem.file.mesh;
+        Ok(Job {
+            problem,
+            goal: problem.goal()?,
+            at: problem.trigger_state()?,
+            mesh: Mesh {
+                slip_intervals: m.slip_intervals,
+                locked_intervals: m.locked_intervals,
+                substeps: m.substeps,
+            },
+        })
+    }
+}
+
+/// Why a prepared combination needs no SQP to be refused: it cannot engage, starts below
+/// a discharge target, or a physical bound rules the request out.
+fn refusal(pr: &Prepared) -> Result<(Option<String>, bounds::Facts), KersError> {
+    let p = &pr.plant;
+    let early = match (pr.entry.phase, p.direction, pr.set.target_w_f) {
+        (None, _, _) => Some(
+            "the KERS cannot engage: the plate speeds lie on the wrong side at the trigger".into(),
+        ),
+        (_, Direction::Discharge, Some(wt)) if pr.entry.w_f <= wt => {
+            Some("the flywheel starts below the discharge target".into())
+        }
+        _ => None,
+    };
+    let (why, facts) = bounds::explain(p, &pr.setup, &pr.opts, &pr.set).map_err(num)?;
+    Ok((early.or(why), facts))
+}
+
 /// Solves one combination.
 fn solve_one(job: &Job, cft: usize, gear: usize) -> Result<Combination, KersError> {
     let t_start = Instant::now();
     let problem = job.problem;
     let plant = problem.plant(Some(cft), Some(gear))?;
-    let stated = problem.constraint_set(Some(job.goal), None);
     if let Err(e) = Problem::admissible(&plant, job.at.w_w) {
+        let stated = problem.constraint_set(Some(job.goal), None);
         let mut comb = blank(&plant, &job.at, &stated, Status::Inadmissible);
         comb.reason = Some(e.to_string());
         return Ok(comb);
     }
-    let setup = problem.event_setup(plant.clone(), &job.at);
-    let horizon = setup.horizon_s;
-    let opts = problem.sim_options(Some(horizon / 4000.0));
-    let num = |e: crate::sim::integrator::IntegrationError| KersError::Numerical(e.to_string());
-    let baseline = simulate(&setup, &problem.controller, &opts).map_err(num)?;
-    let set = problem.constraint_set(Some(job.goal), Some(&baseline));
-    let mut comb = blank(&plant, &job.at, &set, Status::Infeasible);
-    comb.baseline_objective = simulated_objective(job.goal, &set, &baseline, &plant);
-    comb.baseline_constraints = Some(set.judge(&plant, &baseline, SIM_TOLERANCE));
-    comb.baseline = Some(baseline.clone());
-    let tau_pre = plant
-        .tau_kin(setup.w_w0, setup.w_f0)
-        .clamp(plant.tau_min, plant.tau_max);
-    let entry = trigger_entry(&plant, tau_pre, setup.w_w0, setup.w_f0);
-    let Some(phase) = entry.phase else {
-        comb.reason = Some(
-            "the KERS cannot engage: the plate speeds lie on the wrong side at the trigger".into(),
-        );
-        return Ok(comb);
-    };
-    if let (Direction::Discharge, Some(wt)) = (plant.direction, set.target_w_f) {
-        if entry.w_f <= wt {
-            comb.reason = Some("the flywheel starts below the discharge target".into());
-            return Ok(comb);
-        }
-    }
-    let (why, facts) = bounds::explain(&plant, &setup, &opts, &set).map_err(num)?;
+    let pr = job.prepare(plant)?;
+    let (plant, set) = (&pr.plant, &pr.set);
+    let mut comb = blank(plant, &job.at, set, Status::Infeasible);
+    comb.baseline_objective = simulated_objective(job.goal, set, &pr.baseline, plant);
+    comb.baseline_constraints = Some(set.judge(plant, &pr.baseline, SIM_TOLERANCE));
+    comb.baseline = Some(pr.baseline.clone());
+    let (why, facts) = refusal(&pr)?;
     if let Some(why) = why {
         comb.reason = Some(why);
         comb.solve_time_s = t_start.elapsed().as_secs_f64();
         return Ok(comb);
     }
-    let tr = Transcription::new(
-        plant.clone(),
-        job.goal,
-        set,
-        job.mesh,
-        [entry.w_w, entry.w_f],
-        entry.w_w.max(1.0),
-        setup
-            .locked_torque
-            .unwrap_or_else(|| plant.locked_torque_demand()),
-    );
-    debug_assert_eq!(tr.layout.has_slip, phase == Phase::Slip);
-    let guess_run = match (job.goal, set.lockup_deadline_s) {
-        (Goal::MinDissipation, Some(d)) => {
-            bounds::least_loss_run(&setup, &opts, Some(d), true).unwrap_or(baseline)
-        }
-        _ => baseline,
-    };
-    let z0 = initial_guess(&tr, &guess_run, horizon, job.goal);
+    let (tr, z0) = job.nlp(&pr);
     let settings = SqpSettings {
         max_iterations: problem.file.solver.max_iterations,
         tol_stationarity: problem.file.solver.tol,
@@ -436,10 +508,10 @@ fn solve_one(job: &Job, cft: usize, gear: usize) -> Result<Combination, KersErro
             problem.controller
         ));
     }
-    check_by_resimulation(&mut comb, &setup, &opts, &set)?;
+    check_by_resimulation(&mut comb, &pr.setup, &pr.opts, set)?;
     if !comb.status.is_solved() {
         let why = comb.reason.take().unwrap_or_default();
-        comb.reason = Some(format!("{why} ({})", facts.context(&plant)));
+        comb.reason = Some(format!("{why} ({})", facts.context(plant)));
     }
     Ok(comb)
 }
@@ -671,20 +743,8 @@ pub fn solve_problem(
     gear: Option<Choice>,
 ) -> Result<Solution, KersError> {
     let t0 = Instant::now();
-    let goal = problem.goal()?;
-    let m = &problem.file.mesh;
-    let mesh = Mesh {
-        slip_intervals: m.slip_intervals,
-        locked_intervals: m.locked_intervals,
-        substeps: m.substeps,
-    };
-    let at = problem.trigger_state()?;
-    let job = Job {
-        problem,
-        goal,
-        at,
-        mesh,
-    };
+    let job = Job::new(problem)?;
+    let (goal, at, mesh) = (job.goal, job.at, job.mesh);
     let combos = combinations(problem, cft, gear);
     let mut results: Vec<Combination> = combos
         .par_iter()

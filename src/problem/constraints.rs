@@ -178,6 +178,17 @@ impl ConstraintCheck {
         )
     }
 
+    /// A table cell: "met", or the miss ("+0.113 s", "not reached", "never locked").
+    pub fn cell(&self) -> String {
+        match (self.met, self.constraint, self.value) {
+            (true, _, _) if self.note.is_some() && self.enforced_by_plant => "met (binding)".into(),
+            (true, _, _) => "met".into(),
+            (false, ConstraintKind::LockupDeadline, None) => "never locked".into(),
+            (false, ConstraintKind::Target, Some(v)) => format!("not reached ({v:.0} rpm)"),
+            (false, _, _) => format!("+{}", quantity(self.violation, self.unit)),
+        }
+    }
+
     /// A sentence naming the constraint, its limit and the miss.
     pub fn sentence(&self) -> String {
         format!(

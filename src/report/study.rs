@@ -1,5 +1,6 @@
 //! Output of `compare`, `pareto` and `report seed`.
 
+use crate::problem::constraints::{quantity, ConstraintKind};
 use std::path::PathBuf;
 
 use crate::error::KersError;
@@ -20,13 +21,21 @@ pub fn compare_table(c: &Comparison) -> String {
         "{}: {} [{}], cft {} (tau_k = {:.4}), gear {}; optimum {}\n\n",
         c.problem, c.objective_name, c.unit, c.cft_index, c.tau_k, c.gear, c.optimum_status
     );
-    s.push_str(
-        "| controller | spec | lock-up [s] | to target [s] | slip loss [kJ] | energy [kJ] | peak F_N [N] | accel step at lock-up [m/s²] | objective | gap to optimum |\n",
+    let kinds = constraint_columns(c);
+    let mut head = format!(
+        "| controller | spec | lock-up [s] | to target [s] | slip loss [kJ] | energy [kJ] | peak F_N [N] | accel step at lock-up [m/s²] | {} [{}] | gap to optimum |",
+        c.objective_name, c.unit
     );
-    s.push_str("|---|---|---|---|---|---|---|---|---|---|\n");
+    for k in &kinds {
+        head.push_str(&format!(" {} [{}] |", k.label(), limit_of(c, *k)));
+    }
+    s.push_str(&head);
+    s.push('\n');
+    s.push_str(&"|---".repeat(10 + kinds.len()));
+    s.push_str("|\n");
     for r in &c.rows {
         s.push_str(&format!(
-            "| {} | {} | {} | {} | {:.2} | {:.2} | {:.0} | {} | {:.6}{} | {} |\n",
+            "| {} | {} | {} | {} | {:.2} | {:.2} | {:.0} | {} | {:.6} | {} |",
             r.name,
             r.controller_short,
             opt_num(r.lockup_time_s, 4),
@@ -36,12 +45,114 @@ pub fn compare_table(c: &Comparison) -> String {
             r.peak_normal_force_n,
             opt_num(r.lockup_accel_step_m_s2, 2),
             r.objective,
-            if r.feasible { "" } else { " (infeasible)" },
             r.gap_to_optimum_rel
                 .map_or("–".into(), |g| format!("{:+.2} %", 100.0 * g)),
         ));
+        for k in &kinds {
+            let cell = r
+                .constraints
+                .iter()
+                .find(|x| x.constraint == *k)
+                .map_or("–".into(), |x| x.cell());
+            s.push_str(&format!(" {cell} |"));
+        }
+        s.push('\n');
+    }
+    let notes: Vec<String> = c
+        .rows
+        .iter()
+        .filter_map(|r| r.note.as_ref().map(|n| format!("- {}: {n}", r.name)))
+        .collect();
+    if !notes.is_empty() {
+        s.push_str(&format!("\nNotes:\n{}\n", notes.join("\n")));
     }
     s
+}
+
+/// The constraints the table shows a column for: every one the problem states, and the
+/// plant's own limits where some row misses them.
+fn constraint_columns(c: &Comparison) -> Vec<ConstraintKind> {
+    let mut kinds: Vec<ConstraintKind> = Vec::new();
+    for r in &c.rows {
+        for x in &r.constraints {
+            let plant_limit = matches!(
+                x.constraint,
+                ConstraintKind::FlywheelSpeedLimit | ConstraintKind::RevLimit
+            );
+            if (!plant_limit || !x.met) && !kinds.contains(&x.constraint) {
+                kinds.push(x.constraint);
+            }
+        }
+    }
+    kinds
+}
+
+/// The limit of a constraint column, for its header ("0.237 s").
+fn limit_of(c: &Comparison, k: ConstraintKind) -> String {
+    c.rows
+        .iter()
+        .flat_map(|r| r.constraints.iter())
+        .find(|x| x.constraint == k)
+        .map_or(String::new(), |x| quantity(x.limit, x.unit))
+}
+
+/// `table.csv`: the table's columns, one per constraint after the fixed ones.
+pub fn compare_csv(c: &Comparison) -> Result<Vec<u8>, KersError> {
+    let kinds = constraint_columns(c);
+    let mut w = csv::Writer::from_writer(Vec::new());
+    let err = |e: csv::Error| KersError::Parse(e.to_string());
+    let mut head: Vec<String> = [
+        "name",
+        "kind",
+        "controller",
+        "end_reason",
+        "lockup_time_s",
+        "time_to_target_s",
+        "slip_loss_j",
+        "energy_exchanged_j",
+        "peak_normal_force_n",
+        "lockup_accel_step_m_s2",
+        "objective",
+        "feasible",
+        "gap_to_optimum_rel",
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .collect();
+    for k in &kinds {
+        head.push(format!("{}_met", k.key()));
+        head.push(format!(
+            "{}_violation_{}",
+            k.key(),
+            k.unit().replace('/', "_per_")
+        ));
+    }
+    w.write_record(&head).map_err(err)?;
+    let o = |v: Option<f64>| v.map_or(String::new(), |x| x.to_string());
+    for r in &c.rows {
+        let mut rec = vec![
+            r.name.clone(),
+            r.kind.to_string(),
+            r.controller.clone(),
+            r.end_reason.name().to_string(),
+            o(r.lockup_time_s),
+            o(r.time_to_target_s),
+            r.slip_loss_j.to_string(),
+            r.energy_exchanged_j.to_string(),
+            r.peak_normal_force_n.to_string(),
+            o(r.lockup_accel_step_m_s2),
+            r.objective.to_string(),
+            r.feasible.to_string(),
+            o(r.gap_to_optimum_rel),
+        ];
+        for k in &kinds {
+            let x = r.constraints.iter().find(|x| x.constraint == *k);
+            rec.push(x.map_or(String::new(), |x| x.met.to_string()));
+            rec.push(x.map_or(String::new(), |x| x.violation.to_string()));
+        }
+        w.write_record(&rec).map_err(err)?;
+    }
+    w.into_inner().map_err(|e| KersError::Parse(e.to_string()))
 }
 
 fn overlay(
@@ -78,7 +189,7 @@ fn overlay(
 pub fn write_compare(out: &OutDir, c: &Comparison) -> Result<Vec<PathBuf>, KersError> {
     let mut files = vec![
         out.write("table.md", compare_table(c).as_bytes())?,
-        out.write_csv("table.csv", &c.rows)?,
+        out.write("table.csv", &compare_csv(c)?)?,
         out.write_json("compare.json", c)?,
     ];
     let plots = [

@@ -51,29 +51,63 @@ struct RobustCsvRow {
     robust_tuning_cost: f64,
 }
 
-/// The one-line answer: "tuned pi: 1.31 s, optimum 1.12 s, +17 %".
+/// The answer: "tuned pi: 1.31 s, optimum 1.12 s, +17 %", then what to know about it
+/// (missed constraints, gains on a bound, flat optima), a line each.
 pub fn tune_line(r: &TuneReport) -> String {
     let mut s = format!(
-        "tuned {} ({}, {}): {} {:.6} {} (start {:.6}) with {}",
+        "tuned {} ({}, {}): {} {:.6} {} with {}",
         r.controller,
         r.method,
         r.metric,
-        if r.robust { "worst case" } else { "cost" },
-        r.run.cost,
+        if r.robust {
+            "worst-case objective"
+        } else {
+            "objective"
+        },
+        r.objective,
         r.unit,
-        r.run.start_cost,
         r.run.gains
     );
-    match (r.optimum_cost, r.gap_to_optimum_rel) {
-        (Some(o), Some(g)) => s.push_str(&format!(
-            "; nominal {:.6} {}, optimum {:.6} {}, {:+.2} %",
-            r.evaluation.cost,
-            r.unit,
-            o,
-            r.unit,
-            100.0 * g
-        )),
-        _ => s.push_str("; no optimum to compare with"),
+    if r.feasible {
+        match (r.optimum_cost, r.gap_to_optimum_rel) {
+            (Some(o), Some(g)) => s.push_str(&format!(
+                "; nominal {:.6} {}, optimum {:.6} {}, {:+.2} %",
+                r.evaluation.value,
+                r.unit,
+                o,
+                r.unit,
+                100.0 * g
+            )),
+            _ => s.push_str("; no optimum to compare with"),
+        }
+    } else {
+        s.push_str(&format!(
+            " (infeasible: + a penalty of {:.6} in the tuner's cost)\nmissed: {}",
+            r.penalty,
+            r.constraints.summary()
+        ));
+        if let Some(d) = &r.diagnosis {
+            s.push_str(&format!("\nwhy: {d}"));
+        }
+    }
+    for b in &r.run.at_bounds {
+        s.push_str(&format!(
+            "\nnote: {} = {} is on the {} bound {} of the search: the best may lie beyond it \
+             (widen it with --bounds {}=LO:HI)",
+            b.gain, b.value, b.side, b.bound, b.gain
+        ));
+    }
+    let flat: Vec<String> = r
+        .run
+        .flat_ranges
+        .iter()
+        .map(|f| format!("{} {:.4}..{:.4}", f.gain, f.from, f.to))
+        .collect();
+    if !flat.is_empty() {
+        s.push_str(&format!(
+            "\nwithin 0.1 % of the best (one gain at a time): {}",
+            flat.join(", ")
+        ));
     }
     s
 }
@@ -146,7 +180,7 @@ pub struct SweepTiming {
     pub simulations_per_s: f64,
 }
 
-pub const GAIN_NAMES: [&str; 3] = ["kp", "ki", "kd"];
+pub use crate::tune::gains::GAIN_NAMES;
 
 impl SweepSummary {
     /// The summary of the whole sweep from the summaries of its shards and the merged

@@ -6,9 +6,10 @@ use serde::Serialize;
 
 use crate::error::KersError;
 use crate::ocp::solve::{force_profile, resimulation_setup, Combination, Solution, Status};
+use crate::problem::constraints::{ConstraintCheck, Verdict, RESIMULATION_TOLERANCE};
 use crate::problem::Problem;
 use crate::sim::simulate::{EndReason, Sample, SimResult};
-use crate::study::study_controllers;
+use crate::study::{study_controllers, Named};
 use crate::tune::cost::{Evaluation, Evaluator};
 use crate::tune::gains::ControllerKind;
 use crate::tune::job::optimum_for;
@@ -37,10 +38,17 @@ pub struct CompareRow {
     pub peak_normal_force_n: f64,
     /// Step in vehicle acceleration at lock-up, m/s² (the jerk the driver feels).
     pub lockup_accel_step_m_s2: Option<f64>,
-    /// The problem's objective with constraint penalties (the OCP's value for the optimum).
+    /// The problem's objective, in its unit, without any penalty (the OCP's value for the
+    /// optimum).
     pub objective: f64,
+    /// Meets every constraint of the problem (the optimum: solved, and its profile
+    /// re-simulated meets them at the mesh tolerance).
     pub feasible: bool,
     pub gap_to_optimum_rel: Option<f64>,
+    /// The one constraint set's verdict, one check per constraint.
+    pub constraints: Vec<ConstraintCheck>,
+    /// What to know about the row (a tuned gain on a bound of the search).
+    pub note: Option<String>,
 }
 
 /// A row and its trajectory.
@@ -60,6 +68,8 @@ pub struct Comparison {
     pub tau_k: f64,
     pub gear: usize,
     pub optimum_status: Status,
+    /// Why the optimum is not solved, in the user's terms (null when it is).
+    pub optimum_reason: Option<String>,
     pub rows: Vec<CompareRow>,
     #[serde(skip)]
     pub runs: Vec<CompareRun>,
@@ -70,8 +80,8 @@ pub struct Comparison {
 /// A controller's full spec and its rounded form for the table.
 type Specs = (String, String);
 
-/// One row from an evaluation.
-fn row_of(name: &str, kind: &'static str, c: Specs, e: &Evaluation) -> CompareRow {
+/// One row from an evaluation and the verdict on its run.
+fn row_of(name: &str, kind: &'static str, c: Specs, e: &Evaluation, v: Verdict) -> CompareRow {
     CompareRow {
         name: name.into(),
         kind,
@@ -84,9 +94,11 @@ fn row_of(name: &str, kind: &'static str, c: Specs, e: &Evaluation) -> CompareRo
         energy_exchanged_j: e.energy_exchanged_j,
         peak_normal_force_n: e.peak_normal_force_n,
         lockup_accel_step_m_s2: e.lockup_accel_step_m_s2,
-        objective: e.cost,
-        feasible: e.violation == 0.0,
+        objective: e.value,
+        feasible: v.met,
         gap_to_optimum_rel: None,
+        constraints: v.checks,
+        note: None,
     }
 }
 
@@ -124,11 +136,15 @@ pub fn compare(
         let setup = resimulation_setup(&ev.setup, comb);
         let (e, r) = ev.run_recorded(&setup, &force_profile(comb), dt)?;
         let spec = format!("OCP ({})", best.status);
-        let mut row = row_of("optimum", "optimum", (spec.clone(), spec), &e);
+        let verdict = ev
+            .spec
+            .limits
+            .judge(&setup.plant, &r, RESIMULATION_TOLERANCE);
+        let mut row = row_of("optimum", "optimum", (spec.clone(), spec), &e, verdict);
         if let Some(v) = opt_value {
             row.objective = v;
         }
-        row.feasible = best.status.is_solved();
+        row.feasible = best.status.is_solved() && row.feasible;
         runs.push(CompareRun {
             row,
             samples: r.samples,
@@ -138,23 +154,30 @@ pub fn compare(
         &ev,
         &[ControllerKind::P, ControllerKind::Pi, ControllerKind::Pid],
     )?;
-    let sims: Vec<(String, &'static str, Specs, Evaluation, SimResult)> = named
+    let sims: Vec<(&Named, Specs, Evaluation, SimResult)> = named
         .par_iter()
         .map(|n| {
             let c = &n.controller;
             let (e, r) = ev.run_recorded(&ev.setup, c, dt)?;
-            Ok((
-                n.name.clone(),
-                n.kind,
-                (c.to_string(), c.short_spec()),
-                e,
-                r,
-            ))
+            Ok((n, (c.to_string(), c.short_spec()), e, r))
         })
         .collect::<Result<_, KersError>>()?;
-    for (n, k, c, e, r) in sims {
+    for (n, c, e, r) in sims {
+        let verdict = ev.verdict(ev.plant(), &r);
+        let mut row = row_of(&n.name, n.kind, c, &e, verdict);
+        let notes: Vec<String> = n
+            .at_bounds
+            .iter()
+            .map(|b| {
+                format!(
+                    "{} = {:.4} is on the {} bound {} of the tuner's search (tune --bounds widens it)",
+                    b.gain, b.value, b.side, b.bound
+                )
+            })
+            .collect();
+        row.note = (!notes.is_empty()).then(|| notes.join("; "));
         runs.push(CompareRun {
-            row: row_of(&n, k, c, &e),
+            row,
             samples: r.samples,
         });
     }
@@ -173,6 +196,7 @@ pub fn compare(
         tau_k: p.tau_k,
         gear: p.gear,
         optimum_status: best.status,
+        optimum_reason: comb.reason.clone(),
         rows: runs.iter().map(|r| r.row.clone()).collect(),
         runs,
         solution: sol,

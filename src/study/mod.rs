@@ -14,7 +14,7 @@ use crate::error::KersError;
 use crate::sim::controller::Controller;
 use crate::tune::cost::Evaluator;
 use crate::tune::gains::ControllerKind;
-use crate::tune::optimise::{tune, Silent, TuneSettings};
+use crate::tune::optimise::{tune, GainAtBound, Silent, TuneSettings};
 
 /// The baselines every study sets against the optimum: the P, PI and constant-force
 /// controllers the optimum must dominate, and the report's nonlinear errors (report
@@ -39,6 +39,8 @@ pub struct Named {
     /// "baseline" or "tuned".
     pub kind: &'static str,
     pub controller: Controller,
+    /// A tuned controller's gains that ended on a bound of the search box.
+    pub at_bounds: Vec<GainAtBound>,
 }
 
 /// [`BASELINES`], then each of `kinds` tuned by Nelder–Mead on `tuner` (in parallel).
@@ -53,6 +55,7 @@ pub fn study_controllers(
                 name: s.to_string(),
                 kind: "baseline",
                 controller: s.parse::<Controller>()?,
+                at_bounds: Vec::new(),
             })
         })
         .collect::<Result<_, KersError>>()?;
@@ -64,6 +67,7 @@ pub fn study_controllers(
                 name: format!("tuned {k}"),
                 kind: "tuned",
                 controller: k.controller(&run.gain_vector),
+                at_bounds: run.at_bounds,
             })
         })
         .collect::<Result<_, KersError>>()?;

@@ -271,6 +271,16 @@ impl Evaluator {
             })
     }
 
+    /// One run on `setup`, scored and judged by the one constraint set.
+    pub fn judge(
+        &self,
+        setup: &SimSetup,
+        controller: &Controller,
+    ) -> Result<(Evaluation, Verdict), KersError> {
+        let (e, r) = self.run(setup, controller, &self.opts)?;
+        Ok((e, self.verdict(&setup.plant, &r)))
+    }
+
     /// One run on `setup` with samples every `record_dt` s (for plots), scored.
     pub fn run_recorded(
         &self,

@@ -142,10 +142,60 @@ impl BoundedLog {
     }
 }
 
-/// Checks user-given gains against the bounds, naming the field.
+/// Gain names in order.
+pub const GAIN_NAMES: [&str; 3] = ["kp", "ki", "kd"];
+
+/// Parses `--bounds kp=LO:HI,ki=LO:HI,kd=LO:HI` (any subset) over `kind`'s defaults.
+pub fn parse_bounds(kind: ControllerKind, s: &str) -> Result<(Vec<f64>, Vec<f64>), InputError> {
+    let (mut lo, mut hi) = kind.bounds();
+    let bad = |why: String| InputError::new("--bounds", s, why);
+    for part in s.split(',').map(str::trim).filter(|p| !p.is_empty()) {
+        let (name, range) = part
+            .split_once('=')
+            .ok_or_else(|| bad("GAIN=LO:HI, e.g. kp=1:5000,ki=0.01:100".into()))?;
+        let i = GAIN_NAMES[..kind.dim()]
+            .iter()
+            .position(|g| g.eq_ignore_ascii_case(name.trim()))
+            .ok_or_else(|| {
+                bad(format!(
+                    "a gain of {kind} ({})",
+                    GAIN_NAMES[..kind.dim()].join(", ")
+                ))
+            })?;
+        let nums: Vec<f64> = range
+            .split(':')
+            .map(|v| v.trim().parse::<f64>())
+            .collect::<Result<_, _>>()
+            .map_err(|_| bad("LO:HI as two numbers, e.g. kp=1:5000".into()))?;
+        match nums[..] {
+            [l, h] if l.is_finite() && h.is_finite() && l > 0.0 && h > l && h <= 1e9 => {
+                lo[i] = l;
+                hi[i] = h;
+            }
+            _ => {
+                return Err(bad(
+                    "0 < LO < HI <= 1e9 (the search runs on log-gains, so LO > 0)".into(),
+                ))
+            }
+        }
+    }
+    Ok((lo, hi))
+}
+
+/// Checks user-given gains against the default bounds, naming the field.
 pub fn check_gains(kind: ControllerKind, g: &[f64], field: &str) -> Result<(), InputError> {
     let (lo, hi) = kind.bounds();
-    for (i, (&v, (&l, &h))) in g.iter().zip(lo.iter().zip(&hi)).enumerate() {
+    check_gains_within(g, &lo, &hi, field)
+}
+
+/// Checks gains against explicit bounds, naming the field.
+pub fn check_gains_within(
+    g: &[f64],
+    lo: &[f64],
+    hi: &[f64],
+    field: &str,
+) -> Result<(), InputError> {
+    for (i, (&v, (&l, &h))) in g.iter().zip(lo.iter().zip(hi)).enumerate() {
         if !(v.is_finite() && v >= l && v <= h) {
             return Err(InputError::new(
                 format!("{field}[{i}]"),

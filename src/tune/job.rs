@@ -10,6 +10,8 @@ use serde::Serialize;
 
 use crate::error::KersError;
 use crate::ocp::solve::{solve_problem, Solution, Status};
+use crate::problem::bounds;
+use crate::problem::constraints::Verdict;
 use crate::problem::{Choice, Problem};
 use crate::sim::simulate::SimSetup;
 use crate::tune::cost::{Evaluation, Evaluator, Metric};
@@ -76,6 +78,18 @@ pub struct TuneReport {
     pub run: TuneRun,
     /// The tuned controller on the nominal scenario.
     pub evaluation: Evaluation,
+    /// The problem's objective for the tuned gains, in its unit, without any penalty (the
+    /// worst case when robust).
+    pub objective: f64,
+    /// The penalty for missed constraints inside `cost` (0 when feasible).
+    pub penalty: f64,
+    /// Do the tuned gains meet every constraint (on the worst scenario when robust)?
+    pub feasible: bool,
+    /// The one constraint set's verdict on the tuned gains (the worst scenario when
+    /// robust): which constraints are missed, by how much and when.
+    pub constraints: Verdict,
+    /// When no gains can meet the constraints, the physical bound that says so.
+    pub diagnosis: Option<String>,
     pub optimum: Option<Optimum>,
     /// The optimum's objective (null when there is none, it did not solve, or the metric
     /// is not the problem's objective).
@@ -141,7 +155,22 @@ pub fn run_tune(
         None
     };
     let tune_s = t1.elapsed().as_secs_f64();
-    let evaluation = ev.evaluate(&job.kind.controller(&run.gain_vector))?;
+    let tuned = job.kind.controller(&run.gain_vector);
+    let evaluation = ev.evaluate(&tuned)?;
+    // Judged where the cost was: the nominal run, or the worst robust scenario.
+    let judged_setup = if setups.is_empty() {
+        ev.setup.clone()
+    } else {
+        setups[ev.worst_on(&setups, &tuned)?.0].clone()
+    };
+    let (judged, verdict) = ev.judge(&judged_setup, &tuned)?;
+    let diagnosis = if verdict.met {
+        None
+    } else {
+        bounds::explain(ev.plant(), &judged_setup, &ev.opts, &ev.spec.limits)
+            .map_err(|e| KersError::Numerical(e.to_string()))?
+            .0
+    };
     let optimum_cost = best
         .as_ref()
         .filter(|b| b.status.is_solved())
@@ -161,6 +190,11 @@ pub fn run_tune(
         robust: job.robust,
         run,
         evaluation,
+        objective: judged.value,
+        penalty: judged.penalty,
+        feasible: verdict.met,
+        constraints: verdict,
+        diagnosis,
         optimum: best.map(|b| Optimum {
             cft_index: b.cft_index,
             gear: b.gear,

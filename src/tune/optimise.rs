@@ -75,6 +75,8 @@ pub struct TuneSettings {
     pub seed: u64,
     /// Start gains (None: the report's, [`ControllerKind::start`]).
     pub start: Option<Vec<f64>>,
+    /// Search bounds (lower, upper) per gain (None: [`ControllerKind::bounds`]).
+    pub bounds: Option<(Vec<f64>, Vec<f64>)>,
 }
 
 impl Default for TuneSettings {
@@ -86,6 +88,7 @@ impl Default for TuneSettings {
             particles: 20,
             seed: 1,
             start: None,
+            bounds: None,
         }
     }
 }
@@ -225,6 +228,13 @@ pub struct TuneRun {
     pub iterations: u64,
     /// argmin's termination status.
     pub termination: String,
+    /// The search box.
+    pub lower_bounds: Gains,
+    pub upper_bounds: Gains,
+    /// Gains that ended on a bound of the box (widen it with `--bounds`).
+    pub at_bounds: Vec<GainAtBound>,
+    /// Per gain, the range with the cost within 0.1 % of the best (others held).
+    pub flat_ranges: Vec<FlatRange>,
     #[serde(skip)]
     pub gain_vector: Vec<f64>,
 }
@@ -242,9 +252,22 @@ pub fn tune(
     settings: &TuneSettings,
     observer: Arc<dyn TuneObserver>,
 ) -> Result<TuneRun, KersError> {
-    let (lo, hi) = kind.bounds();
-    let start = settings.start.clone().unwrap_or_else(|| kind.start());
-    crate::tune::gains::check_gains(kind, &start, "start gains")?;
+    let (lo, hi) = settings.bounds.clone().unwrap_or_else(|| kind.bounds());
+    let start: Vec<f64> = settings
+        .start
+        .clone()
+        .unwrap_or_else(|| kind.start())
+        .iter()
+        .zip(lo.iter().zip(&hi))
+        .map(|(g, (l, h))| {
+            if settings.start.is_some() {
+                *g
+            } else {
+                g.clamp(*l, *h)
+            }
+        })
+        .collect();
+    crate::tune::gains::check_gains_within(&start, &lo, &hi, "start gains")?;
     let sims = Arc::new(AtomicUsize::new(0));
     let sign = if ev.spec.minimise { 1.0 } else { -1.0 };
     let forward = Forward {
@@ -259,6 +282,7 @@ pub fn tune(
         scenarios,
         simulations: sims.clone(),
     };
+    let bounds = (lo.clone(), hi.clone());
     let start_cost = problem.of_gains(&start);
     let (best, best_cost, iterations, termination) = match settings.method {
         Method::NelderMead => {
@@ -321,6 +345,16 @@ pub fn tune(
     } else {
         (start.clone(), start_cost)
     };
+    let at_bounds = gains_at_bounds(&best, &bounds);
+    // The flat-range probes are analysis, not the tuner's effort: counted apart.
+    let probe = TuneCost {
+        ev,
+        kind,
+        map: None,
+        scenarios,
+        simulations: Arc::new(AtomicUsize::new(0)),
+    };
+    let flat = flat_ranges(&probe, &best, best_cost, &bounds);
     Ok(TuneRun {
         gains: kind.gains(&best),
         start_gains: kind.gains(&start),
@@ -329,6 +363,106 @@ pub fn tune(
         simulations: sims.load(Ordering::Relaxed),
         iterations,
         termination,
+        lower_bounds: kind.gains(&bounds.0),
+        upper_bounds: kind.gains(&bounds.1),
+        at_bounds,
+        flat_ranges: flat,
         gain_vector: best,
     })
+}
+
+/// Share of the log-range within which a gain counts as on its bound.
+const AT_BOUND_LOG_SHARE: f64 = 1e-3;
+
+/// A flat optimum: the cost within this share of the best counts as the same.
+pub const FLAT_TOLERANCE: f64 = 1e-3;
+
+/// A tuned gain on a bound of the search box: the optimum may lie beyond it.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct GainAtBound {
+    pub gain: &'static str,
+    pub value: f64,
+    pub bound: f64,
+    /// "lower" or "upper".
+    pub side: &'static str,
+}
+
+/// How far one gain can move, the others held, with the cost within
+/// [`FLAT_TOLERANCE`] of the best: a wide range is a flat optimum.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct FlatRange {
+    pub gain: &'static str,
+    pub best: f64,
+    pub from: f64,
+    pub to: f64,
+    pub tolerance_rel: f64,
+}
+
+fn gains_at_bounds(g: &[f64], (lo, hi): &(Vec<f64>, Vec<f64>)) -> Vec<GainAtBound> {
+    let names = crate::tune::gains::GAIN_NAMES;
+    let mut v = Vec::new();
+    for i in 0..g.len() {
+        let span = (hi[i] / lo[i]).ln();
+        let s = (g[i] / lo[i]).ln() / span;
+        let (side, bound) = if s <= AT_BOUND_LOG_SHARE {
+            ("lower", lo[i])
+        } else if s >= 1.0 - AT_BOUND_LOG_SHARE {
+            ("upper", hi[i])
+        } else {
+            continue;
+        };
+        v.push(GainAtBound {
+            gain: names[i],
+            value: g[i],
+            bound,
+            side,
+        });
+    }
+    v
+}
+
+/// Bisection steps (in log-gain) on each side of a flat range.
+const FLAT_BISECTIONS: usize = 24;
+
+fn flat_ranges(
+    cost: &TuneCost,
+    best: &[f64],
+    best_cost: f64,
+    (lo, hi): &(Vec<f64>, Vec<f64>),
+) -> Vec<FlatRange> {
+    let limit = best_cost + FLAT_TOLERANCE * best_cost.abs();
+    let names = crate::tune::gains::GAIN_NAMES;
+    (0..best.len())
+        .map(|i| {
+            let within = |v: f64| {
+                let mut g = best.to_vec();
+                g[i] = v;
+                cost.of_gains(&g) <= limit
+            };
+            // The farthest gain towards `end` that stays within (the set taken as an
+            // interval around the best).
+            let edge = |end: f64| {
+                if within(end) {
+                    return end;
+                }
+                let (mut a, mut b) = (best[i].ln(), end.ln());
+                for _ in 0..FLAT_BISECTIONS {
+                    let m = 0.5 * (a + b);
+                    if within(m.exp()) {
+                        a = m;
+                    } else {
+                        b = m;
+                    }
+                }
+                a.exp()
+            };
+            FlatRange {
+                gain: names[i],
+                best: best[i],
+                from: edge(lo[i]),
+                to: edge(hi[i]),
+                tolerance_rel: FLAT_TOLERANCE,
+            }
+        })
+        .collect()
 }

@@ -7,7 +7,7 @@
 use serde::Serialize;
 
 use crate::model::plant::{Direction, Plant};
-use crate::sim::simulate::{Sample, SimResult};
+use crate::sim::simulate::SimResult;
 use crate::units::rad_s_to_rpm;
 
 /// Relative slack of a simulated run against a limit: the integrator's tolerance.
@@ -260,7 +260,7 @@ impl ConstraintSet {
             checks.push(deadline_check(r, d, tol));
         }
         if let Some(b) = self.clutch_energy_budget_j {
-            let at = crossing_time(&r.samples, b, |s| s.clutch_loss_j).or(r.lockup_time_s);
+            let at = r.extremes.budget_exceeded_s.or(r.lockup_time_s);
             checks.push(
                 ConstraintCheck::new(ConstraintKind::ClutchEnergyBudget, b, Some(r.slip_loss_j))
                     .upper(b.max(1.0), tol)
@@ -383,21 +383,4 @@ fn rev_check(plant: &Plant, r: &SimResult, tol: f64) -> ConstraintCheck {
     ConstraintCheck::new(ConstraintKind::RevLimit, lim, Some(x.peak_engine_rpm))
         .upper(lim, tol.max(STATE_TOLERANCE))
         .at(x.rev_limit_reached_s)
-}
-
-/// The first time a recorded quantity rises above `level` (linear between samples);
-/// None without samples or without a crossing.
-fn crossing_time(samples: &[Sample], level: f64, f: impl Fn(&Sample) -> f64) -> Option<f64> {
-    let i = samples.iter().position(|s| f(s) > level)?;
-    if i == 0 {
-        return Some(samples[0].t_since_trigger_s);
-    }
-    let (a, b) = (&samples[i - 1], &samples[i]);
-    let (fa, fb) = (f(a), f(b));
-    let w = if fb > fa {
-        (level - fa) / (fb - fa)
-    } else {
-        1.0
-    };
-    Some(a.t_since_trigger_s + w * (b.t_since_trigger_s - a.t_since_trigger_s))
 }

@@ -485,6 +485,10 @@ impl Problem {
             actuator_time_constant_s: p.actuator.time_constant_s,
             power_cap_w: self.file.constraints.power_cap_w,
             target_w_f: Some(self.target_w_f()),
+            budget_j: match self.file.constraints.clutch_energy_budget_j {
+                Some(Limit::Value(b)) => Some(b),
+                _ => None,
+            },
             locked_torque: sc.locked_torque_nm,
             locked_torque_profile: None,
             breakpoints: Vec::new(),

@@ -44,7 +44,9 @@ const EV_TAU_MAX: usize = 6;
 const EV_REV_LIMIT: usize = 7;
 /// w_f crosses the problem's target flywheel speed.
 const EV_TARGET: usize = 8;
-const M: usize = 9;
+/// The clutch loss crosses the problem's clutch-energy budget.
+const EV_BUDGET: usize = 9;
+const M: usize = 10;
 /// Below this wheel speed (rad/s) the car counts as stopped and the run ends: the
 /// braking model does not hold at rest.
 const WHEEL_STOP_RAD_S: f64 = 0.01;
@@ -74,6 +76,9 @@ pub struct SimSetup {
     /// ([`SimResult::target_time_s`]); the event itself still ends at w_f,max (charge) or
     /// the discharge end.
     pub target_w_f: Option<f64>,
+    /// A clutch-energy budget, J, whose crossing time is recorded
+    /// ([`Extremes::budget_exceeded_s`]).
+    pub budget_j: Option<f64>,
     /// KERS torque at the wheels while locked; `None`: |T_b| on charge, T_a on
     /// discharge (MODEL.md §4.1). In the consistent formulation it is capped by the
     /// clutch capacity k F_N,max / (tau_f tau_kin).
@@ -212,6 +217,8 @@ pub struct Extremes {
     pub peak_flywheel_rpm: f64,
     /// When w_f crossed [`SimSetup::target_w_f`] (or ended the event there).
     pub target_time_s: Option<f64>,
+    /// When the clutch loss rose past [`SimSetup::budget_j`].
+    pub budget_exceeded_s: Option<f64>,
     /// Highest power of the locked KERS path T_kw w_w, W.
     pub peak_kers_power_w: f64,
     /// Highest power the locked phase asked for before the power cap, W.
@@ -275,6 +282,8 @@ struct Mode {
     rev_hit: bool,
     /// The target flywheel speed has been crossed (its event is disarmed).
     target_hit: bool,
+    /// The budget has been exceeded (its event is disarmed).
+    budget_hit: bool,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -447,6 +456,9 @@ impl<C: ClutchController> Ctx<'_, C> {
             Direction::Charge => p.wf_max - y[W_F],
             Direction::Discharge => y[W_F] - p.wf_discharge_end,
         };
+        if let (Some(b), false) = (self.s.budget_j, mode.budget_hit) {
+            g[EV_BUDGET] = b - y[Q_CL];
+        }
         if let (Some(wt), false) = (self.s.target_w_f, mode.target_hit) {
             g[EV_TARGET] = match p.direction {
                 Direction::Charge => wt - y[W_F],
@@ -822,6 +834,7 @@ fn start_event<C: ClutchController>(
         seg_start: 0.0,
         rev_hit: false,
         target_hit: false,
+        budget_hit: false,
     };
     if phase == Phase::Locked {
         run.lockup_time = Some(0.0);
@@ -878,6 +891,11 @@ fn on_event<C: ClutchController>(
         EV_REV_LIMIT => {
             run.x.rev_limit_reached_s.get_or_insert(since);
             mode.rev_hit = true;
+            Ok(mode)
+        }
+        EV_BUDGET => {
+            run.x.budget_exceeded_s.get_or_insert(since);
+            mode.budget_hit = true;
             Ok(mode)
         }
         EV_SAT_HIGH | EV_SAT_LOW => {
@@ -987,6 +1005,7 @@ impl Mode {
             seg_start: 0.0,
             rev_hit: false,
             target_hit: false,
+            budget_hit: false,
         }
     }
 }

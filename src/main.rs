@@ -1,6 +1,6 @@
 //! kers-opt command line. Only argument handling, printing and exit codes live here.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand, ValueEnum};
@@ -10,9 +10,20 @@ use kers_opt::model::params::{Params, Preset};
 use kers_opt::model::plant::{Direction, Formulation};
 use kers_opt::ocp;
 use kers_opt::problem::{self, AllTag, Choice, Problem};
-use kers_opt::report::{self, simulation, OutDir};
+use kers_opt::report::{self, simulation, OutDir, OutPolicy};
 use kers_opt::sim::{simulate, Controller};
 use kers_opt::statics;
+
+/// The paragraph on the results folder at the end of every such command's --help.
+macro_rules! results_note {
+    () => {
+        "The folder (or --out) is replaced whole by a run that writes its results (exit code 0
+or 3): no file of an earlier run is left beside the new ones. It carries a .kers-opt
+marker file. A run that fails or is killed leaves the previous folder as it was. A
+non-empty folder without the marker is refused (exit code 2, nothing written) unless
+--force; the root, home and current folders (or one holding them) are always refused."
+    };
+}
 
 #[path = "cli/study.rs"]
 mod study;
@@ -21,7 +32,8 @@ mod tuning;
 
 const EXIT_CODES: &str =
     "Exit codes: 0 success; 2 bad usage or bad input (the message names the field, \
-the value and what is allowed); 3 a solver that did not converge or an infeasible problem (results \
+the value and what is allowed; nothing is written), an --out folder kers-opt may not replace \
+included; 3 a solver that did not converge or an infeasible problem (results \
 still written, marked as such); 1 anything else (for example an unwritable --out). \
 A panic (101) would be a bug: please report it with the problem file.
 
@@ -68,7 +80,7 @@ enum FormulationArg {
 #[derive(Subcommand)]
 enum Command {
     /// Simulate a charge or discharge event with a clutch controller.
-    #[command(after_help = "Examples:
+    #[command(after_help = concat!("Examples:
   kers-opt simulate seed-charge                 # the report's Fig. 20-23 run
   kers-opt simulate charge --controller pi:50,1 --cft 2
   kers-opt simulate discharge --controller const:5000 --json
@@ -77,7 +89,8 @@ enum Command {
 PROBLEM is a built-in name (see `kers-opt problems`) or a JSON file.
 Controllers: p:KP, pi:KP,KI, pid:KP,KI,KD, const:FN (N), p2:KP, p3:KP (error s|s|, s^3).
 Writes results/<problem>/simulate/: summary.json, trajectory.csv, plate_speeds.svg,
-vehicle_speed.svg, flywheel_rpm.svg, normal_force.svg, tau_cvt.svg, energy_ledger.svg.")]
+vehicle_speed.svg, flywheel_rpm.svg, normal_force.svg, tau_cvt.svg, energy_ledger.svg.
+", results_note!()))]
     Simulate {
         #[command(flatten)]
         target: ProblemChoice,
@@ -87,19 +100,19 @@ vehicle_speed.svg, flywheel_rpm.svg, normal_force.svg, tau_cvt.svg, energy_ledge
         /// Model formulation; default: the problem's.
         #[arg(long, value_enum)]
         formulation: Option<FormulationArg>,
-        /// Output folder; default results/<problem>/simulate.
-        #[arg(long)]
-        out: Option<PathBuf>,
+        #[command(flatten)]
+        out: OutArgs,
         /// Print the summary as JSON on stdout.
         #[arg(long)]
         json: bool,
     },
     /// Static analysis of the engagement as an inelastic collision (report §5, Figs 16-19).
-    #[command(after_help = "Examples:
+    #[command(after_help = concat!("Examples:
   kers-opt static charge --preset seed          # the report's 70 % recharge
   kers-opt static discharge --gear 5 --json
 
-Writes results/static-<mode>-<preset>/: curves.csv, bivariate.csv and the figures.")]
+Writes results/static-<mode>-<preset>/: curves.csv, bivariate.csv and the figures.
+", results_note!()))]
     Static {
         #[arg(value_enum)]
         mode: Mode,
@@ -108,16 +121,15 @@ Writes results/static-<mode>-<preset>/: curves.csv, bivariate.csv and the figure
         /// Gear 1..7 (the engine inertia depends on it).
         #[arg(long, default_value_t = 7)]
         gear: usize,
-        /// Output folder; default results/static-<mode>-<preset>.
-        #[arg(long)]
-        out: Option<PathBuf>,
+        #[command(flatten)]
+        out: OutArgs,
         /// Print the conclusions as JSON on stdout.
         #[arg(long)]
         json: bool,
     },
     /// Optimal clutch normal-force profile and CFT ratio (and gear): two-phase multiple
     /// shooting, SQP on clarabel, every combination in parallel, ranked.
-    #[command(after_help = "Examples:
+    #[command(after_help = concat!("Examples:
   kers-opt solve min-time-charge                      # the main job
   kers-opt solve min-time-charge --cft 3 --intervals 100
   kers-opt solve min-time-charge --set constraints.rate_limit=null   # analytic case: F_N = F_max
@@ -128,7 +140,8 @@ Problems: min-time-charge, min-dissipation-charge, max-recovery-charge, min-time
 min-dissipation-discharge, max-boost-discharge, or a JSON file with an \"objective\".
 Writes results/<problem>/solve/: solution.json, profile_cft<J>_gear<G>.csv per combination,
 normal_force.svg (optimal F_N with the baseline overlaid), plate_speeds.svg, vehicle_speed.svg,
-flywheel_energy.svg, objective_by_cft.svg. Exit code 3 when the best combination is not solved.")]
+flywheel_energy.svg, objective_by_cft.svg. Exit code 3 when the best combination is not solved.
+", results_note!()))]
     Solve {
         /// Built-in problem name or path to a problem JSON file.
         problem: String,
@@ -144,16 +157,15 @@ flywheel_energy.svg, objective_by_cft.svg. Exit code 3 when the best combination
         /// Override a problem field by its JSON path, e.g. --set constraints.rate_limit=null
         #[arg(long = "set", value_name = "KEY=VALUE")]
         set: Vec<String>,
-        /// Output folder; default results/<problem>/solve.
-        #[arg(long)]
-        out: Option<PathBuf>,
+        #[command(flatten)]
+        out: OutArgs,
         /// Print solution.json on stdout.
         #[arg(long)]
         json: bool,
     },
     /// Tune P/PI/PID gains with argmin (Nelder–Mead or particle swarm) against the
     /// simulator, on the problem's own objective and constraints.
-    #[command(after_help = "Examples:
+    #[command(after_help = concat!("Examples:
   kers-opt tune min-time-charge --controller pi            # gap to the optimum printed
   kers-opt tune charge --controller p --method pso --seed 7
   kers-opt tune min-dissipation-charge --controller pid --json
@@ -169,11 +181,12 @@ Gains stay in K_p [1, 2000], K_i [0.01, 2000], K_d [1e-4, 10]; the start is the 
 p:50 / pi:50,1 (pid: 50,1,0.01). The ratio is the optimum's (solved first) unless --cft.
 --robust: the worst case over mu_d ±20 %, mass ±5 %, v0 ±10 % (27 scenarios), and how the
 nominal tuning fares on the same set.
-Writes results/<problem>/tune/tune.json (and robust.csv).")]
+Writes results/<problem>/tune/: tune.json (and robust.csv).
+", results_note!()))]
     Tune(tuning::TuneArgs),
     /// Evaluate a grid of gains in parallel (rayon): CSV of every point and an SVG (line
     /// in one gain, heatmap in two) with the best point and the baseline marked.
-    #[command(after_help = "Examples:
+    #[command(after_help = concat!("Examples:
   kers-opt sweep charge --controller p --kp 5:200:40
   kers-opt sweep charge --controller pi --kp 10:200:100 --ki 0.1:100:100:log
   kers-opt sweep min-time-charge --controller p --kp 1:2000:60:log --json
@@ -186,10 +199,11 @@ on the number of threads (RAYON_NUM_THREADS). The progress bar shows on a termin
 --robust scores every point by its worst case over the scenario set of `tune --robust`
 (mu_d ±20 %, mass ±5 %, v0 ±10 %; 27 runs per point; sweep.csv names the worst scenario).
 Shards (--shard K/N, robust or not) are joined by `kers-opt merge`, byte-identical to one run.
-Writes results/<problem>/sweep/: sweep.csv, sweep.json, sweep.svg (not for a shard).")]
+Writes results/<problem>/sweep/: sweep.csv, sweep.json, sweep.svg (not for a shard).
+", results_note!()))]
     Sweep(tuning::SweepArgs),
     /// Compare the optimum, the report's baselines and the tuned P, PI, PID on one problem.
-    #[command(after_help = "Examples:
+    #[command(after_help = concat!("Examples:
   kers-opt compare min-time-charge
   kers-opt compare min-dissipation-charge --cft 0
   kers-opt compare max-boost-discharge --json
@@ -199,20 +213,20 @@ the baselines p:10, p:25, p:50, p:100, pi:50,1, const 2.5/5/10 kN, p2:10, p3:10,
 by Nelder-Mead on the same objective. Columns: time to lock-up, time to target, slip loss,
 energy exchanged, peak F_N, the acceleration step at lock-up, the objective and the gap.
 Writes results/<problem>/compare/: table.md, table.csv, compare.json, normal_force.svg,
-plate_speeds.svg, vehicle_speed.svg, flywheel_energy.svg, slip.svg.")]
+plate_speeds.svg, vehicle_speed.svg, flywheel_energy.svg, slip.svg.
+", results_note!()))]
     Compare {
         #[command(flatten)]
         target: ProblemChoice,
-        /// Output folder; default results/<problem>/compare.
-        #[arg(long)]
-        out: Option<PathBuf>,
+        #[command(flatten)]
+        out: OutArgs,
         /// Print compare.json on stdout.
         #[arg(long)]
         json: bool,
     },
     /// The lock-up-time versus slip-loss front (epsilon constraint on the lock-up
     /// deadline), with every baseline and tuned controller on the same axes.
-    #[command(after_help = "Examples:
+    #[command(after_help = concat!("Examples:
   kers-opt pareto min-time-charge --points 8
   kers-opt pareto min-dissipation-charge --points 12 --cft 0
 
@@ -221,22 +235,22 @@ problem's optimum chose (or --cft). The deadlines run from just after the fastes
 lock-up (F_N,max through the actuator) to the latest baseline lock-up, plus every
 controller's own lock-up time, so each controller is checked against the front at exactly
 its lock-up time. Writes results/<problem>/pareto/: front.json, front.csv, controllers.csv,
-pareto.svg. Exit code 3 if a point does not solve or the front is not monotone.")]
+pareto.svg. Exit code 3 if a point does not solve or the front is not monotone.
+", results_note!()))]
     Pareto {
         #[command(flatten)]
         target: ProblemChoice,
         /// Grid points on the deadline axis (2 to 200).
         #[arg(long, default_value_t = 8)]
         points: usize,
-        /// Output folder; default results/<problem>/pareto.
-        #[arg(long)]
-        out: Option<PathBuf>,
+        #[command(flatten)]
+        out: OutArgs,
         /// Print front.json on stdout.
         #[arg(long)]
         json: bool,
     },
     /// Reproduce the report's figures.
-    #[command(after_help = "Examples:
+    #[command(after_help = concat!("Examples:
   kers-opt report seed
   kers-opt report seed --out /tmp/figs
 
@@ -244,29 +258,36 @@ Re-runs the report's comparison figures on the seed preset and formulation, each
 named after the figure: fig24 (with/without KERS), fig25/fig27 (constant force against P),
 fig26 (K_p series), fig28/fig29 (K_i series and effort), fig30 (nonlinear errors), fig35-37
 (discharge). The minimum-time optimum on the same scenario and ratio is added, dashed.
-Writes results/report-seed/.")]
+Writes results/report-seed/.
+", results_note!()))]
     Report {
         /// Which report: seed.
         #[arg(value_enum)]
         which: ReportArg,
-        #[arg(long)]
-        out: Option<PathBuf>,
+        #[command(flatten)]
+        out: OutArgs,
     },
     /// Join the outputs of `sweep --shard K/N` runs into the whole sweep.
-    #[command(after_help = "Examples:
+    #[command(after_help = concat!("Examples:
   for k in 1 2 3 4; do kers-opt sweep charge --controller p --kp 5:200:1000 --shard $k/4 --out part$k; done
   kers-opt merge whole part1 part2 part3 part4
 
 The merged sweep.csv is byte-identical to the one a single run of the whole grid writes;
-sweep.json too, apart from its timing section. Every grid point must appear exactly once.")]
+sweep.json too, apart from its timing section. Every grid point must appear exactly once.
+OUT gets sweep.csv, sweep.json and sweep.svg; like --out of the other commands:
+", results_note!()))]
     Merge {
-        /// Output folder for the merged sweep.
+        /// Output folder for the merged sweep (replaced whole, like --out of the other
+        /// commands; it may not hold a shard folder).
         out: PathBuf,
         /// The shard folders (each with sweep.csv and sweep.json).
         #[arg(required = true)]
         shards: Vec<PathBuf>,
+        /// Print the merged sweep.json on stdout.
         #[arg(long)]
         json: bool,
+        #[command(flatten)]
+        force: ForceArg,
     },
     /// List the built-in problems, one line each.
     #[command(after_help = "Examples:
@@ -292,10 +313,11 @@ Existing files are not overwritten unless --force.")]
         /// Built-in problem name or path to a problem JSON file to copy.
         #[arg(long, default_value = "min-time-charge")]
         from: String,
-        /// Folder for NAME.json and NAME.md; default the current folder.
+        /// Folder for NAME.json and NAME.md (created if missing; its other files are left
+        /// alone: this folder is not replaced); default the current folder.
         #[arg(long, default_value = ".")]
         out: PathBuf,
-        /// Overwrite existing files.
+        /// Overwrite existing NAME.json and NAME.md.
         #[arg(long)]
         force: bool,
     },
@@ -341,14 +363,14 @@ fn run(cli: Cli) -> Result<ExitCode, KersError> {
             formulation,
             out,
             json,
-        } => cmd_simulate(&target, controller, formulation, out, json),
+        } => cmd_simulate(&target, controller, formulation, &out, json),
         Command::Static {
             mode,
             preset,
             gear,
             out,
             json,
-        } => cmd_static(mode, preset, gear, out, json),
+        } => cmd_static(mode, preset, gear, &out, json),
         Command::Solve {
             problem,
             cft,
@@ -357,20 +379,25 @@ fn run(cli: Cli) -> Result<ExitCode, KersError> {
             set,
             out,
             json,
-        } => cmd_solve(&problem, cft, gear, intervals, set, out, json),
+        } => cmd_solve(&problem, cft, gear, intervals, set, &out, json),
         Command::Tune(a) => tuning::cmd_tune(a),
         Command::Sweep(a) => tuning::cmd_sweep(a),
-        Command::Compare { target, out, json } => study::cmd_compare(&target, out, json),
+        Command::Compare { target, out, json } => study::cmd_compare(&target, &out, json),
         Command::Pareto {
             target,
             points,
             out,
             json,
-        } => study::cmd_pareto(&target, points, out, json),
+        } => study::cmd_pareto(&target, points, &out, json),
         Command::Report { which, out } => match which {
-            ReportArg::Seed => study::cmd_report_seed(out),
+            ReportArg::Seed => study::cmd_report_seed(&out),
         },
-        Command::Merge { out, shards, json } => tuning::cmd_merge(out, &shards, json),
+        Command::Merge {
+            out,
+            shards,
+            json,
+            force,
+        } => tuning::cmd_merge(out, &shards, json, force.force),
         Command::Init {
             name,
             from,
@@ -387,6 +414,84 @@ fn run(cli: Cli) -> Result<ExitCode, KersError> {
             }
             Ok(ExitCode::SUCCESS)
         }
+    }
+}
+
+/// `--force`, declared once for every command that writes a results folder.
+#[derive(clap::Args)]
+pub struct ForceArg {
+    /// Replace the output folder even if it is not empty and kers-opt did not write it (it
+    /// has no .kers-opt marker): everything in it is deleted. Never the root, home or
+    /// current folder, nor one that holds them.
+    #[arg(long)]
+    pub force: bool,
+}
+
+/// The results folder of a command: `--out` and `--force`.
+#[derive(clap::Args)]
+pub struct OutArgs {
+    /// Output folder, replaced whole by a successful run; default: the folder named at the
+    /// end of this help (results/...).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    #[command(flatten)]
+    pub force: ForceArg,
+}
+
+impl OutArgs {
+    /// Checks and stages the results folder of `command`: `--out`, or `default()`. Before
+    /// any work; refusals are bad input and write nothing (see [`OutDir::create`]).
+    /// `inputs` are the files the run reads, which the folder may not hold.
+    pub fn open(
+        &self,
+        command: &str,
+        default: impl FnOnce() -> Result<PathBuf, KersError>,
+        inputs: &[&Path],
+    ) -> Result<OutDir, KersError> {
+        let path = match &self.out {
+            Some(p) => p.clone(),
+            None => default()?,
+        };
+        OutDir::create(
+            path,
+            &OutPolicy {
+                option: "--out",
+                command,
+                force: self.force.force,
+                inputs,
+            },
+        )
+    }
+}
+
+/// `results/<name>/<command>`, the default folder of a command on a problem. The name
+/// comes from the problem file, so it must be one plain folder name: a name such as
+/// `../..` or `/` would put the results somewhere the user did not mean.
+pub fn results_dir(name: &str, command: &str) -> Result<PathBuf, KersError> {
+    let mut parts = Path::new(name).components();
+    match (parts.next(), parts.next()) {
+        (Some(std::path::Component::Normal(n)), None) if n == name && !name.contains('\0') => {
+            Ok(PathBuf::from("results").join(name).join(command))
+        }
+        _ => Err(InputError::new(
+            "name",
+            name,
+            format!(
+                "a plain folder name (no '/', not '.' or '..') for the default folder \
+                 results/<name>/{command}; or pass --out"
+            ),
+        )
+        .into()),
+    }
+}
+
+/// PROBLEM as a path the run reads, if it is a file rather than a built-in name.
+pub fn problem_input(spec: &str) -> Vec<&Path> {
+    let p = Path::new(spec);
+    if problem::builtin_text(spec).is_none() && p.exists() {
+        vec![p]
+    } else {
+        Vec::new()
     }
 }
 
@@ -433,7 +538,7 @@ fn cmd_simulate(
     target: &ProblemChoice,
     controller: Option<String>,
     formulation: Option<FormulationArg>,
-    out: Option<PathBuf>,
+    out: &OutArgs,
     json: bool,
 ) -> Result<ExitCode, KersError> {
     let mut problem = target.load()?;
@@ -452,11 +557,11 @@ fn cmd_simulate(
     let setup = problem.sim_setup(plant.clone());
     let total = setup.trigger_s + setup.horizon_s;
     let opts = problem.sim_options(Some(total / 2000.0));
-    let mut out = OutDir::create(out.unwrap_or_else(|| {
-        PathBuf::from("results")
-            .join(problem.name())
-            .join("simulate")
-    }))?;
+    let mut out = out.open(
+        "simulate",
+        || results_dir(problem.name(), "simulate"),
+        &problem_input(&target.problem),
+    )?;
     let r =
         simulate(&setup, &controller, &opts).map_err(|e| KersError::Numerical(e.to_string()))?;
     let summary = simulation::SimSummary::new(&problem, &plant, &controller.to_string(), &r);
@@ -490,7 +595,7 @@ fn cmd_static(
     mode: Mode,
     preset: PresetArg,
     gear: usize,
-    out: Option<PathBuf>,
+    out: &OutArgs,
     json: bool,
 ) -> Result<ExitCode, KersError> {
     let preset = match preset {
@@ -502,10 +607,18 @@ fn cmd_static(
         Mode::Discharge => Direction::Discharge,
     };
     let params = Params::preset(preset);
+    let mut out = out.open(
+        "static",
+        || {
+            Ok(PathBuf::from("results").join(format!(
+                "static-{}-{}",
+                direction.name(),
+                preset.name()
+            )))
+        },
+        &[],
+    )?;
     let a = statics::analyse(&params, direction, gear, 181)?;
-    let mut out = OutDir::create(out.unwrap_or_else(|| {
-        PathBuf::from("results").join(format!("static-{}-{}", direction.name(), preset.name()))
-    }))?;
     let files = report::statics::write_static(&out, &a, preset.name())?;
     out.commit()?;
     if json {
@@ -580,7 +693,7 @@ fn cmd_solve(
     gear: Option<String>,
     intervals: Option<usize>,
     mut set: Vec<String>,
-    out: Option<PathBuf>,
+    out: &OutArgs,
     json: bool,
 ) -> Result<ExitCode, KersError> {
     if let Some(n) = intervals {
@@ -597,8 +710,10 @@ fn cmd_solve(
     let cft = parse_choice("--cft", cft, 0, problem.file.params.cft_ratios.len())?;
     let gear = parse_choice("--gear", gear, 1, problem.file.params.gear_ratios.len())?;
     ocp::solve::goal_and_limits(&problem)?;
-    let mut out = OutDir::create(
-        out.unwrap_or_else(|| PathBuf::from("results").join(problem.name()).join("solve")),
+    let mut out = out.open(
+        "solve",
+        || results_dir(problem.name(), "solve"),
+        &problem_input(spec),
     )?;
     let sol = ocp::solve_problem(&problem, cft, gear)?;
     report::solution::write_solution(&out, &sol)?;
@@ -639,10 +754,13 @@ fn cmd_init(
             .into());
         }
     }
-    let mut dir = OutDir::create(out)?;
-    dir.write(&format!("{name}.json"), t.json.as_bytes())?;
-    dir.write(&format!("{name}.md"), t.guide.as_bytes())?;
-    dir.commit()?;
+    report::write_files_into(
+        out,
+        &[
+            (format!("{name}.json"), t.json.as_bytes()),
+            (format!("{name}.md"), t.guide.as_bytes()),
+        ],
+    )?;
     println!(
         "wrote {} and {} (from {from}); try: kers-opt simulate {}",
         json_path.display(),

@@ -5,25 +5,25 @@ use std::process::ExitCode;
 
 use kers_opt::error::KersError;
 use kers_opt::problem;
+use kers_opt::report;
 use kers_opt::report::study::{compare_table, write_compare, write_figures, write_pareto};
-use kers_opt::report::{self, OutDir};
 use kers_opt::study::compare::compare;
 use kers_opt::study::pareto::pareto;
 use kers_opt::study::seed_figures::seed_figures;
 
 pub fn cmd_compare(
     target: &crate::ProblemChoice,
-    out: Option<PathBuf>,
+    out: &crate::OutArgs,
     json: bool,
 ) -> Result<ExitCode, KersError> {
     let problem = target.load()?;
     let (cft, gear) = (target.cft, target.gear);
     kers_opt::ocp::solve::goal_and_limits(&problem)?;
-    let mut out = OutDir::create(out.unwrap_or_else(|| {
-        PathBuf::from("results")
-            .join(problem.name())
-            .join("compare")
-    }))?;
+    let mut out = out.open(
+        "compare",
+        || crate::results_dir(problem.name(), "compare"),
+        &crate::problem_input(&target.problem),
+    )?;
     let c = compare(&problem, cft, gear)?;
     write_compare(&out, &c)?;
     out.commit()?;
@@ -47,7 +47,7 @@ pub fn cmd_compare(
 pub fn cmd_pareto(
     target: &crate::ProblemChoice,
     points: usize,
-    out: Option<PathBuf>,
+    out: &crate::OutArgs,
     json: bool,
 ) -> Result<ExitCode, KersError> {
     let problem = target.load()?;
@@ -55,8 +55,10 @@ pub fn cmd_pareto(
     if !(2..=200).contains(&points) {
         return Err(kers_opt::InputError::new("--points", points.to_string(), "2 to 200").into());
     }
-    let mut out = OutDir::create(
-        out.unwrap_or_else(|| PathBuf::from("results").join(problem.name()).join("pareto")),
+    let mut out = out.open(
+        "pareto",
+        || crate::results_dir(problem.name(), "pareto"),
+        &crate::problem_input(&target.problem),
     )?;
     let f = pareto(&problem, points, cft, gear)?;
     write_pareto(&out, &f)?;
@@ -108,11 +110,14 @@ pub fn cmd_pareto(
     })
 }
 
-pub fn cmd_report_seed(out: Option<PathBuf>) -> Result<ExitCode, KersError> {
+pub fn cmd_report_seed(out: &crate::OutArgs) -> Result<ExitCode, KersError> {
     let charge = problem::load_problem("seed-charge", &[])?;
     let discharge = problem::load_problem("seed-discharge", &[])?;
-    let mut out =
-        OutDir::create(out.unwrap_or_else(|| PathBuf::from("results").join("report-seed")))?;
+    let mut out = out.open(
+        "report seed",
+        || Ok(PathBuf::from("results").join("report-seed")),
+        &[],
+    )?;
     let figs = seed_figures(&charge, &discharge)?;
     let files = write_figures(&out, &figs)?;
     out.commit()?;

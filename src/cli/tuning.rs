@@ -13,7 +13,7 @@ use kers_opt::report::tuning::{
     tune_line, write_sweep, write_tune, AxisSummary, BaselinePoint, SweepBest, SweepSummary,
     SweepTiming, GAIN_NAMES,
 };
-use kers_opt::report::{self, OutDir};
+use kers_opt::report::{self, OutDir, OutPolicy};
 use kers_opt::tune::job::{run_tune, TuneJob};
 use kers_opt::tune::optimise::{robust_scenarios, TuneObserver};
 use kers_opt::tune::sweep::{self, parse_range, Grid, Shard, SweepObserver};
@@ -77,9 +77,8 @@ pub struct TuneArgs {
     /// Iteration limit of the argmin solver (default 200 for nelder-mead, 40 for pso).
     #[arg(long)]
     pub max_iterations: Option<u64>,
-    /// Output folder; default results/<problem>/tune.
-    #[arg(long)]
-    pub out: Option<PathBuf>,
+    #[command(flatten)]
+    pub out: crate::OutArgs,
     /// Print tune.json on stdout.
     #[arg(long)]
     pub json: bool,
@@ -100,9 +99,10 @@ pub fn cmd_tune(a: TuneArgs) -> Result<ExitCode, KersError> {
     if max_iterations == 0 {
         return Err(kers_opt::InputError::new("--max-iterations", "0", "at least 1").into());
     }
-    let mut out = OutDir::create(
-        a.out
-            .unwrap_or_else(|| PathBuf::from("results").join(problem.name()).join("tune")),
+    let mut out = a.out.open(
+        "tune",
+        || crate::results_dir(problem.name(), "tune"),
+        &crate::problem_input(&a.target.problem),
     )?;
     let job = TuneJob {
         kind,
@@ -179,9 +179,8 @@ pub struct SweepArgs {
     /// (mu_d ±20 %, mass ±5 %, v0 ±10 %: 27 runs per point).
     #[arg(long)]
     pub robust: bool,
-    /// Output folder; default results/<problem>/sweep.
-    #[arg(long)]
-    pub out: Option<PathBuf>,
+    #[command(flatten)]
+    pub out: crate::OutArgs,
     /// Print sweep.json on stdout.
     #[arg(long)]
     pub json: bool,
@@ -222,6 +221,11 @@ pub fn cmd_sweep(a: SweepArgs) -> Result<ExitCode, KersError> {
         .into());
     }
     let shard = a.shard.as_deref().map(Shard::parse).transpose()?;
+    let mut out = a.out.open(
+        "sweep",
+        || crate::results_dir(problem.name(), "sweep"),
+        &crate::problem_input(&a.target.problem),
+    )?;
     let ev = Evaluator::new(&problem, a.target.cft, a.target.gear, metric)?;
     let robust = if a.robust {
         robust_scenarios(&problem, &ev)?
@@ -229,10 +233,6 @@ pub fn cmd_sweep(a: SweepArgs) -> Result<ExitCode, KersError> {
         Vec::new()
     };
     let robust_setups: Vec<_> = robust.iter().map(|s| s.setup.clone()).collect();
-    let mut out = OutDir::create(
-        a.out
-            .unwrap_or_else(|| PathBuf::from("results").join(problem.name()).join("sweep")),
-    )?;
     let n_run = shard.map_or(grid.len(), |s| s.range(grid.len()).len());
     let pb = bar(Some(n_run as u64), a.quiet, "sweep");
     let ts = Instant::now();
@@ -311,8 +311,23 @@ pub fn cmd_sweep(a: SweepArgs) -> Result<ExitCode, KersError> {
 }
 
 /// `merge OUT SHARD...`: joins the `sweep.csv`/`sweep.json` of shard folders.
-pub fn cmd_merge(out: PathBuf, shards: &[PathBuf], json: bool) -> Result<ExitCode, KersError> {
+pub fn cmd_merge(
+    out: PathBuf,
+    shards: &[PathBuf],
+    json: bool,
+    force: bool,
+) -> Result<ExitCode, KersError> {
     use kers_opt::tune::sweep::{merge_rows, SweepRow};
+    let inputs: Vec<&std::path::Path> = shards.iter().map(PathBuf::as_path).collect();
+    let mut out = OutDir::create(
+        out,
+        &OutPolicy {
+            option: "OUT",
+            command: "merge",
+            force,
+            inputs: &inputs,
+        },
+    )?;
     let bad = |p: &std::path::Path, e: String| KersError::Parse(format!("{}: {e}", p.display()));
     let mut parts = Vec::new();
     let mut summaries = Vec::new();
@@ -334,7 +349,6 @@ pub fn cmd_merge(out: PathBuf, shards: &[PathBuf], json: bool) -> Result<ExitCod
     let rows = merge_rows(parts)?;
     let summary = SweepSummary::merged(&summaries, &rows)?;
     let grid = summary.grid(&rows)?;
-    let mut out = OutDir::create(out)?;
     write_sweep(&out, &grid, &rows, &summary)?;
     out.commit()?;
     if json {

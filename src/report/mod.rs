@@ -1,4 +1,4 @@
-//! Output: atomic result folders, CSV tables, JSON, and SVG plots.
+//! Output: result folders replaced whole, CSV tables, JSON, and SVG plots.
 //! Nothing here computes physics; everything here only writes.
 
 pub mod plot;
@@ -8,80 +8,305 @@ pub mod statics;
 pub mod study;
 pub mod tuning;
 
+use std::ffi::OsString;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use serde::Serialize;
 
-use crate::error::KersError;
+use crate::error::{InputError, KersError};
 
-/// Writes `bytes` to `path` and flushes it to disk. Only for the private staging folder:
-/// the atomicity comes from [`OutDir::commit`]'s renames.
+/// The marker file kers-opt writes into every result folder. A non-empty folder
+/// without it is not replaced unless the user says `--force`.
+pub const MARKER: &str = ".kers-opt";
+
+/// Writes `bytes` to `path` and flushes it to disk. Only for private staging paths: the
+/// atomicity comes from the renames that move them into place.
 fn write_synced(path: &Path, bytes: &[u8]) -> Result<(), KersError> {
     let err = |e| KersError::io(format!("cannot write {}", path.display()), e);
     let mut f = std::fs::File::create(path).map_err(err)?;
     f.write_all(bytes).and_then(|_| f.sync_all()).map_err(err)
 }
 
-const STAGING_PREFIX: &str = ".staging-";
+/// Flushes a folder's entries (the renames in it) to disk; best effort.
+fn sync_dir(dir: &Path) {
+    if let Ok(f) = std::fs::File::open(dir) {
+        let _ = f.sync_all();
+    }
+}
 
-/// Removes staging folders left by killed runs (Linux: their process no longer exists).
-fn remove_stale_staging(dir: &Path) {
-    let proc_fs = Path::new("/proc/self");
-    let Ok(entries) = std::fs::read_dir(dir) else {
-        return;
-    };
-    if !proc_fs.exists() {
+/// `.<name><tag><pid>`: the sibling of folder `name` that a run with that pid uses.
+fn sibling(name: &std::ffi::OsStr, tag: &str, pid: u32) -> OsString {
+    let mut s = OsString::from(".");
+    s.push(name);
+    s.push(format!("{tag}{pid}"));
+    s
+}
+
+const STAGING_TAG: &str = ".staging-";
+const ASIDE_TAG: &str = ".old-";
+
+/// Whether another process with this id is running (Linux: /proc). Our own id counts as
+/// not running: a folder named after it is a dead run's whose id we reuse.
+fn other_process_alive(pid: u32) -> bool {
+    pid != std::process::id() && Path::new("/proc").join(pid.to_string()).exists()
+}
+
+/// Cleans up after runs on `dir` that were killed: their staging folders are removed,
+/// and a folder set aside in the middle of a swap is put back if nothing replaced it
+/// (or removed if something did). Only where /proc tells which processes are alive.
+fn recover_dead_runs(parent: &Path, name: &std::ffi::OsStr, dir: &Path) {
+    if !Path::new("/proc/self").exists() {
         return;
     }
+    let Ok(entries) = std::fs::read_dir(parent) else {
+        return;
+    };
+    let prefix = format!(".{}", name.to_string_lossy());
     for e in entries.flatten() {
-        let name = e.file_name().to_string_lossy().to_string();
-        let Some(pid) = name.strip_prefix(STAGING_PREFIX) else {
+        let file = e.file_name().to_string_lossy().to_string();
+        let Some(rest) = file.strip_prefix(&prefix) else {
             continue;
         };
-        if pid.parse::<u32>().is_ok() && !Path::new("/proc").join(pid).exists() {
+        let (aside, pid) = if let Some(p) = rest.strip_prefix(STAGING_TAG) {
+            (false, p)
+        } else if let Some(p) = rest.strip_prefix(ASIDE_TAG) {
+            (true, p)
+        } else {
+            continue;
+        };
+        let Ok(pid) = pid.parse::<u32>() else {
+            continue;
+        };
+        if other_process_alive(pid) {
+            continue;
+        }
+        if aside && std::fs::symlink_metadata(dir).is_err() {
+            let _ = std::fs::rename(e.path(), dir);
+        } else {
             let _ = std::fs::remove_dir_all(e.path());
         }
     }
 }
 
-/// A folder of results. Files are written into a hidden staging folder inside it and
-/// moved into place together by [`OutDir::commit`], so a run that fails or is killed
-/// before the end leaves the previous results whole (other files in the folder are
-/// never touched). Dropping an uncommitted `OutDir` removes the staging folder.
+/// The folders `create_dir_all(dir)` would create, deepest first.
+fn missing_folders(dir: &Path) -> Vec<PathBuf> {
+    dir.ancestors()
+        .take_while(|a| !a.as_os_str().is_empty() && std::fs::symlink_metadata(a).is_err())
+        .map(Path::to_path_buf)
+        .collect()
+}
+
+/// Removes these folders, deepest first, where they are empty.
+fn remove_empty(dirs: &[PathBuf]) {
+    for d in dirs {
+        if std::fs::remove_dir(d).is_err() {
+            break;
+        }
+    }
+}
+
+/// Exchanges two paths in one step (Linux `renameat2(RENAME_EXCHANGE)`), so that
+/// neither is ever missing. Fails where the system or the file system cannot.
+#[cfg(target_os = "linux")]
+fn exchange(a: &Path, b: &Path) -> std::io::Result<()> {
+    use std::ffi::CString;
+    use std::os::unix::ffi::OsStrExt;
+    let ca = CString::new(a.as_os_str().as_bytes())?;
+    let cb = CString::new(b.as_os_str().as_bytes())?;
+    // SAFETY: both pointers are valid NUL-terminated strings that outlive the call; the
+    // system call only reads them.
+    let r = unsafe {
+        libc::syscall(
+            libc::SYS_renameat2,
+            libc::AT_FDCWD,
+            ca.as_ptr(),
+            libc::AT_FDCWD,
+            cb.as_ptr(),
+            libc::RENAME_EXCHANGE,
+        )
+    };
+    if r == 0 {
+        Ok(())
+    } else {
+        Err(std::io::Error::last_os_error())
+    }
+}
+
+#[cfg(not(target_os = "linux"))]
+fn exchange(_: &Path, _: &Path) -> std::io::Result<()> {
+    Err(std::io::ErrorKind::Unsupported.into())
+}
+
+/// What a run may do with the folder it is asked to write; see [`OutDir::create`].
+#[derive(Debug, Clone, Copy)]
+pub struct OutPolicy<'a> {
+    /// The option that named the folder, for messages: `--out`, or `OUT` for `merge`.
+    pub option: &'a str,
+    /// The command writing the folder, recorded in its marker.
+    pub command: &'a str,
+    /// Replace a non-empty folder that has no marker (its files are deleted).
+    pub force: bool,
+    /// What the run reads (a problem file, shard folders): the folder must not contain
+    /// any of it, since replacing the folder would delete it.
+    pub inputs: &'a [&'a Path],
+}
+
+/// Why a folder may not be replaced whatever `--force` says: it is (or contains) the
+/// root, the home folder or the current folder.
+fn protected(real: &Path) -> Option<&'static str> {
+    if real.parent().is_none() {
+        return Some("the root folder");
+    }
+    let canon = |p: Option<PathBuf>| p.and_then(|p| std::fs::canonicalize(p).ok());
+    let home = canon(std::env::var_os("HOME").map(PathBuf::from));
+    let cwd = canon(std::env::current_dir().ok());
+    for (p, same, inside) in [
+        (
+            home,
+            "your home folder",
+            "a folder that contains your home folder",
+        ),
+        (
+            cwd,
+            "the current folder",
+            "a folder that contains the current folder",
+        ),
+    ] {
+        match p {
+            Some(p) if p == real => return Some(same),
+            Some(p) if p.starts_with(real) => return Some(inside),
+            _ => {}
+        }
+    }
+    None
+}
+
+/// A folder of results, replaced whole by a successful run. Files are written into a
+/// hidden sibling staging folder (`<parent>/.<name>.staging-<pid>`, with the
+/// [`MARKER`]), which [`OutDir::commit`] swaps in for the old folder; the old one is then
+/// removed. A run that fails or is killed before the swap leaves the previous folder
+/// exactly as it was, and a successful one leaves only its own files. Dropping an
+/// uncommitted `OutDir` removes the staging folder; the next run on the same folder
+/// removes those of killed runs.
 #[derive(Debug)]
 pub struct OutDir {
+    /// The folder as the user named it.
     pub path: PathBuf,
+    /// The same folder, absolute with symbolic links resolved: where the swap happens.
+    real: PathBuf,
     staging: PathBuf,
-    written: std::sync::Mutex<Vec<String>>,
+    /// The parent folders this run created, deepest first: removed again (if still
+    /// empty) when the run fails, so that a failed run leaves nothing behind.
+    created: Vec<PathBuf>,
     committed: bool,
 }
 
 impl OutDir {
-    /// Creates the folder (and parents) and its staging folder before any work is done,
-    /// so that an unwritable `--out` fails early and leaves nothing.
-    pub fn create(path: impl Into<PathBuf>) -> Result<OutDir, KersError> {
+    /// Checks that the folder may be replaced, then creates its parents and the staging
+    /// folder, before any work is done (so an unwritable folder fails early and leaves
+    /// nothing). Refused, as bad input and with nothing written: a path that is not a
+    /// folder, a non-empty folder without the [`MARKER`] (unless `policy.force`), the
+    /// root, home or current folder or one containing them (even with `force`), and a
+    /// folder that contains one of `policy.inputs`.
+    pub fn create(path: impl Into<PathBuf>, policy: &OutPolicy) -> Result<OutDir, KersError> {
         let path = path.into();
-        std::fs::create_dir_all(&path).map_err(|e| {
-            KersError::io(format!("cannot create output folder {}", path.display()), e)
-        })?;
-        remove_stale_staging(&path);
-        let staging = path.join(format!("{STAGING_PREFIX}{}", std::process::id()));
-        if staging.exists() {
+        let shown = path.display().to_string();
+        let refuse =
+            |allowed: String| KersError::Input(InputError::new(policy.option, &shown, allowed));
+        let mut created = Vec::new();
+        let real = match std::fs::metadata(&path) {
+            Ok(meta) => {
+                let real = std::fs::canonicalize(&path).map_err(|e| {
+                    KersError::io(format!("cannot resolve output folder {shown}"), e)
+                })?;
+                if let Some(what) = protected(&real) {
+                    return Err(refuse(format!(
+                        "this is {what}, which kers-opt never replaces, not even with --force \
+                         (a results folder is replaced whole, so everything in it would be \
+                         deleted); name a new sub-folder instead"
+                    )));
+                }
+                if !meta.is_dir() {
+                    return Err(refuse(
+                        "is not a folder; name an empty or new folder, or one kers-opt wrote"
+                            .into(),
+                    ));
+                }
+                let empty = std::fs::read_dir(&real)
+                    .map_err(|e| KersError::io(format!("cannot read output folder {shown}"), e))?
+                    .next()
+                    .is_none();
+                if !empty && !real.join(MARKER).is_file() && !policy.force {
+                    return Err(refuse(format!(
+                        "a non-empty folder that kers-opt did not write; allowed: an empty or \
+                         new folder, or one kers-opt wrote (it has a {MARKER} marker); pass \
+                         --force to replace it (everything in it is then deleted)"
+                    )));
+                }
+                for input in policy.inputs {
+                    if let Ok(i) = std::fs::canonicalize(input) {
+                        if i.starts_with(&real) {
+                            return Err(refuse(format!(
+                                "a folder that does not hold the input {} (replacing the \
+                                 folder whole would delete it)",
+                                input.display()
+                            )));
+                        }
+                    }
+                }
+                real
+            }
+            Err(_) => {
+                let Some(name) = path.file_name() else {
+                    return Err(refuse("a folder path that ends in a name".into()));
+                };
+                let parent = match path.parent() {
+                    Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+                    _ => PathBuf::from("."),
+                };
+                created = missing_folders(&parent);
+                if let Err(e) = std::fs::create_dir_all(&parent) {
+                    remove_empty(&created);
+                    return Err(KersError::io(
+                        format!("cannot create output folder {shown}"),
+                        e,
+                    ));
+                }
+                std::fs::canonicalize(&parent)
+                    .map_err(|e| KersError::io(format!("cannot create output folder {shown}"), e))?
+                    .join(name)
+            }
+        };
+        let (Some(parent), Some(name)) = (real.parent(), real.file_name()) else {
+            return Err(refuse("a folder path that ends in a name".into()));
+        };
+        recover_dead_runs(parent, name, &real);
+        let staging = parent.join(sibling(name, STAGING_TAG, std::process::id()));
+        if std::fs::symlink_metadata(&staging).is_ok() {
             let _ = std::fs::remove_dir_all(&staging);
         }
-        std::fs::create_dir(&staging).map_err(|e| {
-            KersError::io(
-                format!("output folder {} is not writable", path.display()),
+        if let Err(e) = std::fs::create_dir(&staging) {
+            remove_empty(&created);
+            return Err(KersError::io(
+                format!("output folder {shown} is not writable"),
                 e,
-            )
-        })?;
-        Ok(OutDir {
+            ));
+        }
+        let dir = OutDir {
             path,
+            real,
             staging,
-            written: std::sync::Mutex::new(Vec::new()),
+            created,
             committed: false,
-        })
+        };
+        let marker = format!(
+            "written by kers-opt {} {}: the next run that writes here replaces this folder whole\n",
+            env!("CARGO_PKG_VERSION"),
+            policy.command
+        );
+        write_synced(&dir.staging.join(MARKER), marker.as_bytes())?;
+        Ok(dir)
     }
 
     /// Where `name` will be once the results are committed.
@@ -92,10 +317,6 @@ impl OutDir {
     /// Stages `name`; returns its final path.
     pub fn write(&self, name: &str, bytes: &[u8]) -> Result<PathBuf, KersError> {
         write_synced(&self.staging.join(name), bytes)?;
-        let mut w = self.written.lock().unwrap_or_else(|e| e.into_inner());
-        if !w.iter().any(|n| n == name) {
-            w.push(name.to_string());
-        }
         Ok(self.file(name))
     }
 
@@ -107,21 +328,50 @@ impl OutDir {
         self.write(name, &to_csv(rows)?)
     }
 
-    /// Moves every staged file into place (each by one rename, so each file is always
-    /// whole) and removes the staging folder.
+    /// Swaps the staging folder in for the old folder and removes the old one. On Linux
+    /// one `renameat2(RENAME_EXCHANGE)` does the swap, so the folder is never missing;
+    /// elsewhere (or where the file system cannot) the old folder is renamed aside and the
+    /// new one into its place, and a run killed between the two renames has its folder
+    /// put back by the next run.
     pub fn commit(&mut self) -> Result<(), KersError> {
-        let names = std::mem::take(&mut *self.written.lock().unwrap_or_else(|e| e.into_inner()));
-        for n in &names {
-            std::fs::rename(self.staging.join(n), self.path.join(n)).map_err(|e| {
-                KersError::io(
-                    format!("cannot move {} into place", self.file(n).display()),
-                    e,
-                )
-            })?;
+        self.commit_by(exchange)
+    }
+
+    /// [`OutDir::commit`] with the exchange given (the tests pass one that fails, to run
+    /// the two-rename fallback).
+    fn commit_by(
+        &mut self,
+        exchange: fn(&Path, &Path) -> std::io::Result<()>,
+    ) -> Result<(), KersError> {
+        sync_dir(&self.staging);
+        let fail = |e| KersError::io(format!("cannot move {} into place", self.path.display()), e);
+        let parent = self.real.parent().unwrap_or(Path::new("/")).to_path_buf();
+        let exists = std::fs::symlink_metadata(&self.real).is_ok();
+        if !exists {
+            std::fs::rename(&self.staging, &self.real).map_err(fail)?;
+        } else if exchange(&self.staging, &self.real).is_ok() {
+            // The staging path now holds the old folder.
+            let _ = std::fs::remove_dir_all(&self.staging);
+        } else {
+            let name = self.real.file_name().unwrap_or_default();
+            let aside = parent.join(sibling(name, ASIDE_TAG, std::process::id()));
+            if std::fs::symlink_metadata(&aside).is_ok() {
+                let _ = std::fs::remove_dir_all(&aside);
+            }
+            match std::fs::rename(&self.real, &aside) {
+                Ok(()) => {}
+                Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+                Err(e) => return Err(fail(e)),
+            }
+            if let Err(e) = std::fs::rename(&self.staging, &self.real) {
+                let _ = std::fs::rename(&aside, &self.real);
+                return Err(fail(e));
+            }
+            let _ = std::fs::remove_dir_all(&aside);
         }
         self.committed = true;
-        std::fs::remove_dir_all(&self.staging)
-            .map_err(|e| KersError::io(format!("cannot remove {}", self.staging.display()), e))
+        sync_dir(&parent);
+        Ok(())
     }
 }
 
@@ -129,8 +379,35 @@ impl Drop for OutDir {
     fn drop(&mut self) {
         if !self.committed {
             let _ = std::fs::remove_dir_all(&self.staging);
+            remove_empty(&self.created);
         }
     }
+}
+
+/// Writes files into an existing or new folder, each moved into place by a rename at the
+/// end (each file is always whole), without touching the folder's other files: for
+/// `init`, whose folder is the user's (often `.`), not a results folder.
+pub fn write_files_into(dir: &Path, files: &[(String, &[u8])]) -> Result<Vec<PathBuf>, KersError> {
+    std::fs::create_dir_all(dir)
+        .map_err(|e| KersError::io(format!("cannot create output folder {}", dir.display()), e))?;
+    let tmp = |n: &str| dir.join(format!(".{n}.tmp-{}", std::process::id()));
+    let staged: Result<(), KersError> =
+        files.iter().try_for_each(|(n, b)| write_synced(&tmp(n), b));
+    if let Err(e) = staged {
+        for (n, _) in files {
+            let _ = std::fs::remove_file(tmp(n));
+        }
+        return Err(e);
+    }
+    let mut done = Vec::new();
+    for (n, _) in files {
+        let to = dir.join(n);
+        std::fs::rename(tmp(n), &to)
+            .map_err(|e| KersError::io(format!("cannot move {} into place", to.display()), e))?;
+        done.push(to);
+    }
+    sync_dir(dir);
+    Ok(done)
 }
 
 /// Pretty JSON with a final newline. Deterministic: struct fields in declaration order.
@@ -148,4 +425,103 @@ pub fn to_csv<T: Serialize>(rows: &[T]) -> Result<Vec<u8>, KersError> {
             .map_err(|e| KersError::Parse(e.to_string()))?;
     }
     w.into_inner().map_err(|e| KersError::Parse(e.to_string()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn temp(tag: &str) -> PathBuf {
+        let d = std::env::temp_dir().join(format!("kers-opt-unit-{}-{tag}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        std::fs::create_dir_all(&d).unwrap();
+        d
+    }
+
+    /// A run killed between the two renames of the fallback swap left the old folder
+    /// aside and none in place: the next run puts it back. (Our own pid stands for a dead
+    /// run's: a folder named after it cannot belong to a live one.)
+    #[test]
+    fn a_folder_set_aside_by_a_killed_swap_is_put_back() {
+        let base = temp("aside");
+        let pid = std::process::id();
+        let dir = base.join("out");
+        let aside = base.join(sibling(dir.file_name().unwrap(), ASIDE_TAG, pid));
+        std::fs::create_dir(&aside).unwrap();
+        std::fs::write(aside.join("old.csv"), "old").unwrap();
+        let staging = base.join(sibling(dir.file_name().unwrap(), STAGING_TAG, pid));
+        std::fs::create_dir(&staging).unwrap();
+        recover_dead_runs(&base, dir.file_name().unwrap(), &dir);
+        assert_eq!(std::fs::read_to_string(dir.join("old.csv")).unwrap(), "old");
+        assert!(!aside.exists() && !staging.exists());
+        // Once the new folder is in place, a leftover aside folder is only removed.
+        std::fs::create_dir(&aside).unwrap();
+        recover_dead_runs(&base, dir.file_name().unwrap(), &dir);
+        assert!(!aside.exists() && dir.join("old.csv").exists());
+        // Another folder's siblings are not touched.
+        let other = base.join(sibling("out.b".as_ref(), STAGING_TAG, pid));
+        std::fs::create_dir(&other).unwrap();
+        recover_dead_runs(&base, dir.file_name().unwrap(), &dir);
+        assert!(other.exists());
+        let _ = std::fs::remove_dir_all(base);
+    }
+
+    #[test]
+    fn commit_replaces_the_folder_whole() {
+        commit_replaces_whole(false);
+    }
+
+    /// The same by rename aside + rename into place, where the exchange is not available.
+    #[test]
+    fn the_fallback_commit_replaces_the_folder_whole() {
+        commit_replaces_whole(true);
+    }
+
+    fn commit_replaces_whole(fallback: bool) {
+        let base = temp(if fallback { "fallback" } else { "commit" });
+        let dir = base.join("out");
+        let policy = OutPolicy {
+            option: "--out",
+            command: "test",
+            force: false,
+            inputs: &[],
+        };
+        let mut a = OutDir::create(&dir, &policy).unwrap();
+        a.write("a.txt", b"1").unwrap();
+        a.write("b.txt", b"1").unwrap();
+        assert!(!dir.exists(), "nothing in place before the commit");
+        a.commit().unwrap();
+        let b = OutDir::create(&dir, &policy).unwrap();
+        b.write("b.txt", b"2").unwrap();
+        drop(b);
+        assert_eq!(
+            std::fs::read(dir.join("b.txt")).unwrap(),
+            b"1",
+            "an uncommitted run changes nothing"
+        );
+        let mut c = OutDir::create(&dir, &policy).unwrap();
+        c.write("b.txt", b"3").unwrap();
+        if fallback {
+            c.commit_by(|_, _| Err(std::io::ErrorKind::Unsupported.into()))
+                .unwrap();
+        } else {
+            c.commit().unwrap();
+        }
+        let mut names: Vec<String> = std::fs::read_dir(&base)
+            .unwrap()
+            .flatten()
+            .map(|e| e.file_name().to_string_lossy().to_string())
+            .collect();
+        names.sort();
+        assert_eq!(names, ["out"]);
+        let mut names: Vec<String> = std::fs::read_dir(&dir)
+            .unwrap()
+            .flatten()
+            .map(|e| e.file_name().to_string_lossy().to_string())
+            .collect();
+        names.sort();
+        assert_eq!(names, [MARKER, "b.txt"]);
+        assert_eq!(std::fs::read(dir.join("b.txt")).unwrap(), b"3");
+        let _ = std::fs::remove_dir_all(base);
+    }
 }

@@ -215,9 +215,30 @@ fn bad_input_and_failed_runs_leave_previous_results_whole() {
     let before = snapshot(&d);
     assert!(before.contains_key("summary.json") && before.len() >= 8);
     assert!(
-        !before.keys().any(|k| k.starts_with('.')),
+        before.contains_key(".kers-opt"),
+        "the marker is written: {:?}",
+        before.keys()
+    );
+    assert!(
+        !before
+            .keys()
+            .any(|k| k.starts_with('.') && k != ".kers-opt"),
         "no temporary or staging files remain: {:?}",
         before.keys()
+    );
+    let parent = d.parent().unwrap().to_path_buf();
+    let siblings = || -> Vec<String> {
+        std::fs::read_dir(&parent)
+            .unwrap()
+            .flatten()
+            .map(|e| e.file_name().to_string_lossy().to_string())
+            .filter(|n| n.starts_with(&format!(".{}", d.file_name().unwrap().to_string_lossy())))
+            .collect()
+    };
+    assert_eq!(
+        siblings(),
+        Vec::<String>::new(),
+        "no staging folder remains"
     );
     // Bad input: nothing changes.
     for bad in [
@@ -241,12 +262,19 @@ fn bad_input_and_failed_runs_leave_previous_results_whole() {
     ]);
     assert_ne!(o.status.code(), Some(0));
     assert_eq!(snapshot(&d), before);
+    assert_eq!(
+        siblings(),
+        Vec::<String>::new(),
+        "a failed run left its staging folder"
+    );
     let _ = std::fs::remove_dir_all(d);
 }
 
 #[test]
 fn an_interrupted_run_leaves_the_old_results_or_the_new_ones() {
-    let d = common::temp_dir("interrupt");
+    // The results folder is base/out; its staging sibling is in base.
+    let base = common::temp_dir("interrupt");
+    let d = base.join("out");
     let new_dir = common::temp_dir("interrupt-new");
     let args = |out: &Path, extra: &[&str]| -> Vec<String> {
         let mut a: Vec<String> = ["solve", "min-time-charge", "--out"]
@@ -257,6 +285,8 @@ fn an_interrupted_run_leaves_the_old_results_or_the_new_ones() {
         a.extend(extra.iter().map(|s| s.to_string()));
         a
     };
+    // The old run writes a profile (j = 2 at 30 intervals) the new one writes differently,
+    // and fewer files.
     let old_extra = ["--cft", "2", "--intervals", "30"];
     let new_extra: [&str; 0] = [];
     let run = |a: &[String]| {
@@ -269,12 +299,10 @@ fn an_interrupted_run_leaves_the_old_results_or_the_new_ones() {
     };
     run(&args(&new_dir, &new_extra));
     let new = snapshot(&new_dir);
-    let files_of = |m: &BTreeMap<String, Vec<u8>>| -> Vec<String> {
-        m.keys().filter(|k| !k.starts_with('.')).cloned().collect()
-    };
     let mut saw_old = false;
-    // Kill at fixed delays, and the moment the k-th file is being written (polled), so
-    // that some kills land inside the short write phase at the end.
+    let mut saw_new = false;
+    // Kill at fixed delays, and the moment the k-th file of the new run is written
+    // (polled), so that some kills land inside the short write phase at the end.
     let kills: Vec<Kill> = [0u64, 100, 300]
         .iter()
         .map(|&ms| Kill::After(Duration::from_millis(ms)))
@@ -282,10 +310,12 @@ fn an_interrupted_run_leaves_the_old_results_or_the_new_ones() {
         .collect();
     for kill in kills {
         let when = format!("{kill:?}");
-        let _ = std::fs::remove_dir_all(&d);
+        let _ = std::fs::remove_dir_all(&base);
+        std::fs::create_dir_all(&base).unwrap();
         run(&args(&d, &old_extra));
         let old = snapshot(&d);
-        let baseline = count_files(&d);
+        assert_ne!(old, new);
+        let baseline = count_files(&base);
         let mut child = Command::new(env!("CARGO_BIN_EXE_kers-opt"))
             .args(args(&d, &new_extra))
             .stdout(Stdio::null())
@@ -295,7 +325,7 @@ fn an_interrupted_run_leaves_the_old_results_or_the_new_ones() {
         match kill {
             Kill::After(t) => std::thread::sleep(t),
             Kill::AtFile(k) => loop {
-                if count_files(&d) >= baseline + k || child.try_wait().unwrap().is_some() {
+                if count_files(&base) >= baseline + k || child.try_wait().unwrap().is_some() {
                     break;
                 }
                 std::thread::sleep(Duration::from_micros(100));
@@ -304,45 +334,41 @@ fn an_interrupted_run_leaves_the_old_results_or_the_new_ones() {
         let _ = child.kill();
         let _ = child.wait();
         let after = snapshot(&d);
-        // Each result file is whole: the old run's or the new run's, byte for byte.
-        let mut n_old = 0;
-        let mut n_new = 0;
-        for name in files_of(&after) {
-            let bytes = &after[&name];
-            if old.get(&name) == Some(bytes) {
-                n_old += 1;
-            } else if new.get(&name) == Some(bytes) {
-                n_new += 1;
-            } else {
-                panic!("{name} is neither the old nor the new file after kill {when}");
-            }
-        }
-        // No old file went missing unless the new set replaced the whole lot.
-        let old_files = files_of(&old);
-        if n_new == 0 {
+        // The folder is the old run's or the new run's, whole and byte for byte: no file
+        // missing, none of the other run's, none left over from the old run.
+        if after == old {
             saw_old = true;
-            assert_eq!(
-                files_of(&after)
-                    .iter()
-                    .filter(|n| old_files.contains(n))
-                    .count(),
-                old_files.len(),
-                "an old result vanished (kill {when})"
-            );
+        } else if after == new {
+            saw_new = true;
         } else {
-            // Moved in together at the end: a solution.json from the new run means its
-            // profiles and plots are there too.
-            assert!(
-                new.keys()
-                    .filter(|k| !k.starts_with('.'))
-                    .all(|k| after.get(k) == new.get(k)),
-                "a mix of old ({n_old}) and new ({n_new}) results after kill {when}"
+            let of = |m: &BTreeMap<String, Vec<u8>>| -> Vec<&String> {
+                after
+                    .keys()
+                    .filter(|k| m.get(*k) == after.get(*k))
+                    .collect()
+            };
+            let neither: Vec<&String> = after
+                .keys()
+                .filter(|k| old.get(*k) != after.get(*k) && new.get(*k) != after.get(*k))
+                .collect();
+            panic!(
+                "after kill {when} the folder is neither the old nor the new one: the old \
+                 run's {:?}, the new run's {:?}, neither {:?}",
+                of(&old),
+                of(&new),
+                neither
             );
         }
         // The next run clears a killed run's staging folder.
         run(&args(&d, &old_extra));
-        assert!(
-            !snapshot(&d).keys().any(|k| k.starts_with(".staging")),
+        let left: Vec<String> = std::fs::read_dir(&base)
+            .unwrap()
+            .flatten()
+            .map(|e| e.file_name().to_string_lossy().to_string())
+            .collect();
+        assert_eq!(
+            left,
+            ["out"],
             "a stale staging folder survived the next run"
         );
     }
@@ -350,14 +376,15 @@ fn an_interrupted_run_leaves_the_old_results_or_the_new_ones() {
         saw_old,
         "no kill landed before the end: the test did not test anything"
     );
-    let _ = std::fs::remove_dir_all(d);
+    eprintln!("interrupted runs: old folder seen {saw_old}, new folder seen {saw_new}");
+    let _ = std::fs::remove_dir_all(base);
     let _ = std::fs::remove_dir_all(new_dir);
 }
 
 #[derive(Debug, Clone, Copy)]
 enum Kill {
     After(Duration),
-    /// When the folder holds k more files (at any depth) than before the run.
+    /// When the folder's parent holds k more files (at any depth) than before the run.
     AtFile(usize),
 }
 

@@ -1,0 +1,372 @@
+//! Result folders are replaced whole, and never written where the user did not mean:
+//! no stale file of an earlier run survives, a folder kers-opt did not write is refused
+//! unless --force, and the root, home and current folders are refused even with it.
+
+mod common;
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use common::kers;
+
+/// Every file and folder below `dir`, by relative path, with the files' bytes.
+fn tree(dir: &Path) -> BTreeMap<PathBuf, Option<Vec<u8>>> {
+    fn walk(root: &Path, dir: &Path, m: &mut BTreeMap<PathBuf, Option<Vec<u8>>>) {
+        for e in std::fs::read_dir(dir).unwrap().flatten() {
+            let p = e.path();
+            let rel = p.strip_prefix(root).unwrap().to_path_buf();
+            if p.is_dir() {
+                m.insert(rel, None);
+                walk(root, &p, m);
+            } else {
+                m.insert(rel, Some(std::fs::read(&p).unwrap()));
+            }
+        }
+    }
+    let mut m = BTreeMap::new();
+    walk(dir, dir, &mut m);
+    m
+}
+
+/// The names in a folder (not recursive).
+fn names(dir: &Path) -> Vec<String> {
+    let mut v: Vec<String> = std::fs::read_dir(dir)
+        .unwrap()
+        .flatten()
+        .map(|e| e.file_name().to_string_lossy().to_string())
+        .collect();
+    v.sort();
+    v
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).to_string()
+}
+
+/// A folder with the user's own files: one at the top, a dotfile, and a sub-folder.
+fn users_folder(d: &Path) {
+    std::fs::create_dir_all(d.join("notes")).unwrap();
+    std::fs::write(d.join("thesis.tex"), "my thesis\n").unwrap();
+    std::fs::write(d.join(".hidden"), "keep me\n").unwrap();
+    std::fs::write(d.join("notes/todo.txt"), "write chapter 3\n").unwrap();
+}
+
+#[test]
+fn a_second_run_with_fewer_outputs_leaves_no_file_of_the_first() {
+    let base = common::temp_dir("stale");
+    let out = base.join("solve");
+    let fresh = base.join("fresh");
+    let solve = |dir: &Path, extra: &[&str]| {
+        let mut a = vec!["solve", "min-time-charge", "--out", dir.to_str().unwrap()];
+        a.extend(extra);
+        let o = kers(&a);
+        assert!(o.status.success(), "{}", stderr(&o));
+    };
+    // All ratios: a profile for every solved ratio.
+    solve(&out, &[]);
+    let first = names(&out);
+    assert!(
+        first.iter().any(|n| n == "profile_cft0_gear7.csv")
+            && first.iter().any(|n| n == "profile_cft3_gear7.csv"),
+        "{first:?}"
+    );
+    // Then ratio 3 only: the folder holds what a fresh run of that writes, nothing else.
+    solve(&out, &["--cft", "3"]);
+    solve(&fresh, &["--cft", "3"]);
+    let second = names(&out);
+    assert_eq!(second, names(&fresh), "stale files of the first run remain");
+    assert!(
+        !second.iter().any(|n| n == "profile_cft0_gear7.csv"),
+        "{second:?}"
+    );
+    assert!(second.iter().any(|n| n == ".kers-opt"), "{second:?}");
+    // No staging folder is left beside it.
+    assert_eq!(names(&base), ["fresh", "solve"]);
+    let _ = std::fs::remove_dir_all(base);
+}
+
+/// Every command that writes a results folder, with arguments that make it quick (the
+/// refusals come before any work, so even `compare` and `report seed` return at once).
+fn results_commands(out: &str, shard: &str) -> Vec<Vec<String>> {
+    let with_out = |a: &[&str]| -> Vec<String> {
+        let mut v: Vec<String> = a.iter().map(|s| s.to_string()).collect();
+        v.extend(["--out".to_string(), out.to_string()]);
+        v
+    };
+    vec![
+        with_out(&["simulate", "charge"]),
+        with_out(&["static", "charge"]),
+        with_out(&["solve", "min-time-charge", "--cft", "3"]),
+        with_out(&["tune", "charge", "--controller", "p", "--quiet"]),
+        with_out(&[
+            "sweep",
+            "charge",
+            "--controller",
+            "p",
+            "--kp",
+            "5:200:3",
+            "--quiet",
+        ]),
+        with_out(&["compare", "min-time-charge", "--cft", "3"]),
+        with_out(&["pareto", "min-time-charge", "--cft", "3", "--points", "2"]),
+        with_out(&["report", "seed"]),
+        vec!["merge".into(), out.into(), shard.into()],
+    ]
+}
+
+#[test]
+fn a_folder_kers_opt_did_not_write_is_refused_and_left_byte_identical() {
+    let base = common::temp_dir("unmarked");
+    let d = base.join("mine");
+    users_folder(&d);
+    let before = tree(&d);
+    let listing = names(&base);
+    let shard = base.join("no-such-shard");
+    let ds = d.to_str().unwrap();
+    for args in results_commands(ds, shard.to_str().unwrap()) {
+        let a: Vec<&str> = args.iter().map(String::as_str).collect();
+        let o = kers(&a);
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        let option = if args[0] == "merge" { "OUT" } else { "--out" };
+        for needle in [
+            option,
+            ds,
+            "an empty or new folder, or one kers-opt wrote (it has a .kers-opt marker)",
+            "pass --force to replace it",
+        ] {
+            assert!(err.contains(needle), "{args:?}: {needle:?} not in {err}");
+        }
+        assert_eq!(tree(&d), before, "{args:?} touched the folder");
+        assert_eq!(names(&base), listing, "{args:?} left something beside it");
+    }
+    let _ = std::fs::remove_dir_all(base);
+}
+
+#[test]
+fn force_replaces_a_folder_kers_opt_did_not_write() {
+    let base = common::temp_dir("force");
+    let d = base.join("mine");
+    users_folder(&d);
+    let fresh = base.join("fresh");
+    for dir in [&d, &fresh] {
+        let o = kers(&[
+            "static",
+            "charge",
+            "--out",
+            dir.to_str().unwrap(),
+            "--force",
+        ]);
+        assert!(o.status.success(), "{}", stderr(&o));
+    }
+    // Only the run's files, byte for byte what a fresh run writes; the user's are gone.
+    assert_eq!(tree(&d), tree(&fresh));
+    assert!(!d.join("thesis.tex").exists() && d.join(".kers-opt").is_file());
+    let marker = std::fs::read_to_string(d.join(".kers-opt")).unwrap();
+    assert!(marker.contains("static"), "{marker}");
+    // A folder with the marker needs no --force; an empty folder neither.
+    let o = kers(&["static", "charge", "--out", d.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let empty = base.join("empty");
+    std::fs::create_dir_all(&empty).unwrap();
+    let o = kers(&["static", "charge", "--out", empty.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(names(&base), ["empty", "fresh", "mine"]);
+    let _ = std::fs::remove_dir_all(base);
+}
+
+/// Runs `static charge --out OUT --force` in `cwd` with HOME set to `home`.
+fn static_in(cwd: &Path, home: &Path, out: &str) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_kers-opt"))
+        .args(["static", "charge", "--out", out, "--force"])
+        .current_dir(cwd)
+        .env("HOME", home)
+        .output()
+        .unwrap()
+}
+
+#[test]
+fn root_home_and_current_folder_are_refused_even_with_force() {
+    let base = common::temp_dir("protected");
+    let home = base.join("home");
+    let cwd = home.join("work").join("project");
+    users_folder(&cwd);
+    std::fs::write(home.join(".profile"), "# mine\n").unwrap();
+    let before = tree(&base);
+    let root_before = names(Path::new("/"));
+    for (out, what) in [
+        ("/", "the root folder"),
+        (home.to_str().unwrap(), "your home folder"),
+        (".", "the current folder"),
+        (cwd.to_str().unwrap(), "the current folder"),
+        ("..", "a folder that contains the current folder"),
+    ] {
+        let o = static_in(&cwd, &home, out);
+        let err = stderr(&o);
+        // Clean up first, should a regression have written into `/`.
+        let root_now = names(Path::new("/"));
+        for n in root_now.iter().filter(|n| !root_before.contains(n)) {
+            let p = Path::new("/").join(n);
+            if p.is_file() {
+                let _ = std::fs::remove_file(&p);
+            }
+        }
+        assert_eq!(o.status.code(), Some(2), "--out {out}: {err}");
+        assert!(
+            err.contains("--out") && err.contains(what) && err.contains("not even with --force"),
+            "--out {out}: {err}"
+        );
+        assert_eq!(root_now, root_before, "--out {out} wrote into /");
+        assert_eq!(tree(&base), before, "--out {out} touched the files");
+    }
+    // The same without --force, on a non-empty current folder.
+    let o = Command::new(env!("CARGO_BIN_EXE_kers-opt"))
+        .args(["simulate", "charge", "--out", "."])
+        .current_dir(&cwd)
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert_eq!(tree(&base), before);
+    let _ = std::fs::remove_dir_all(base);
+}
+
+#[test]
+fn a_folder_holding_the_runs_inputs_is_not_replaced() {
+    let base = common::temp_dir("inputs");
+    let d = base.join("run");
+    // A problem file inside a kers-opt folder: replacing the folder would delete it.
+    let o = kers(&["simulate", "charge", "--out", d.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = kers(&[
+        "init",
+        "mine",
+        "--from",
+        "charge",
+        "--out",
+        d.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let before = tree(&d);
+    let problem = d.join("mine.json");
+    let o = kers(&[
+        "simulate",
+        problem.to_str().unwrap(),
+        "--out",
+        d.to_str().unwrap(),
+        "--force",
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("mine.json"), "{}", stderr(&o));
+    assert_eq!(tree(&d), before);
+    // merge into a folder that holds a shard.
+    let shards = base.join("shards");
+    let part = shards.join("1");
+    let o = kers(&[
+        "sweep",
+        "charge",
+        "--controller",
+        "p",
+        "--kp",
+        "5:200:3",
+        "--quiet",
+        "--out",
+        part.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let before = tree(&shards);
+    let o = kers(&[
+        "merge",
+        shards.to_str().unwrap(),
+        part.to_str().unwrap(),
+        "--force",
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert_eq!(tree(&shards), before);
+    let _ = std::fs::remove_dir_all(base);
+}
+
+#[test]
+fn init_writes_its_two_files_and_leaves_the_folder_alone() {
+    let d = common::temp_dir("init-folder");
+    users_folder(&d);
+    let before = tree(&d);
+    let o = kers(&[
+        "init",
+        "mine",
+        "--from",
+        "charge",
+        "--out",
+        d.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let mut after = tree(&d);
+    assert!(after.remove(Path::new("mine.json")).is_some());
+    assert!(after.remove(Path::new("mine.md")).is_some());
+    assert_eq!(after, before, "init touched the folder's other files");
+    let _ = std::fs::remove_dir_all(d);
+}
+
+#[test]
+fn a_problem_name_cannot_send_the_default_folder_elsewhere() {
+    let base = common::temp_dir("name");
+    std::fs::create_dir_all(&base).unwrap();
+    let t = kers_opt::template::template("x", "charge").unwrap();
+    for name in ["../../escaped", "/", "a/b", "..", ""] {
+        let mut v: serde_json::Value = serde_json::from_str(&t.json).unwrap();
+        v["name"] = name.into();
+        let f = base.join("p.json");
+        std::fs::write(&f, v.to_string()).unwrap();
+        let cwd = base.join("cwd");
+        std::fs::create_dir_all(&cwd).unwrap();
+        let o = Command::new(env!("CARGO_BIN_EXE_kers-opt"))
+            .args(["simulate".as_ref(), f.as_os_str()])
+            .current_dir(&cwd)
+            .output()
+            .unwrap();
+        assert_eq!(o.status.code(), Some(2), "name {name:?}: {}", stderr(&o));
+        assert!(stderr(&o).contains("name"), "{}", stderr(&o));
+        assert_eq!(names(&cwd), Vec::<String>::new(), "name {name:?}");
+        assert_eq!(names(&base), ["cwd", "p.json"], "name {name:?}");
+    }
+    let _ = std::fs::remove_dir_all(base);
+}
+
+#[test]
+fn every_results_command_documents_force() {
+    for args in results_commands("x", "y") {
+        let o = kers(&[args[0].as_str(), "--help"]);
+        let h = String::from_utf8_lossy(&o.stdout);
+        assert!(
+            h.contains("--force") && h.contains(".kers-opt") && h.contains("replaced whole"),
+            "{} --help does not explain --force:\n{h}",
+            args[0]
+        );
+    }
+}
+
+#[test]
+fn a_failed_run_into_a_new_folder_leaves_nothing_not_even_its_parents() {
+    let base = common::temp_dir("failed-new");
+    std::fs::create_dir_all(&base).unwrap();
+    let out = base.join("a/b/run");
+    // The integrator's step budget runs out after the folder was staged.
+    let o = kers(&[
+        "simulate",
+        "charge",
+        "--set",
+        "integrator.max_steps=3",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
+    // A merge whose shard is missing.
+    let o = kers(&[
+        "merge",
+        out.to_str().unwrap(),
+        base.join("no-shard").to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert_eq!(names(&base), Vec::<String>::new());
+    let _ = std::fs::remove_dir_all(base);
+}

@@ -80,6 +80,21 @@ impl KersError {
     }
 }
 
+/// `s` shortened to at most `max` chars for a message, the rest replaced by "...". Counts
+/// and cuts chars, not bytes, so that user text (any Unicode) is never cut inside a
+/// multi-byte char.
+pub fn ellipsize(s: &str, max: usize) -> String {
+    match s.char_indices().nth(max) {
+        None => s.to_string(),
+        Some(_) => {
+            let keep = max.saturating_sub(3);
+            let mut out: String = s.chars().take(keep).collect();
+            out.push_str("...");
+            out
+        }
+    }
+}
+
 /// A number as a person would write it: 1e300, not three hundred digits.
 fn short_number(v: f64) -> String {
     let a = v.abs();
@@ -87,5 +102,24 @@ fn short_number(v: f64) -> String {
         format!("{v:e}")
     } else {
         format!("{v}")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::ellipsize;
+
+    #[test]
+    fn ellipsize_cuts_between_chars() {
+        assert_eq!(ellipsize("short", 60), "short");
+        let exactly: String = "日".repeat(60);
+        assert_eq!(ellipsize(&exactly, 60), exactly);
+        for c in ["é", "日", "😀", "e\u{301}", "\u{202E}"] {
+            let long = format!("\"{}\"", c.repeat(70));
+            let s = ellipsize(&long, 60);
+            assert!(s.ends_with("...") && s.chars().count() == 60, "{s}");
+            assert!(long.starts_with(s.trim_end_matches("...")));
+        }
+        assert_eq!(ellipsize("abcdef", 2), "...");
     }
 }

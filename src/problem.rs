@@ -710,12 +710,7 @@ pub fn load_problem(spec: &str, overrides: &[String]) -> Result<Problem, KersErr
 
 /// A JSON value, shortened for an error message.
 fn short(v: &Value) -> String {
-    let s = v.to_string();
-    if s.len() > 60 {
-        format!("{}...", &s[..57])
-    } else {
-        s
-    }
+    crate::error::ellipsize(&v.to_string(), 60)
 }
 
 /// Deep merge: objects merge key by key, anything else replaces.

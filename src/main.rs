@@ -306,7 +306,8 @@ The files are in problems/ of the source tree and embedded in the binary.")]
 
 The JSON loads back to the same problem; edit any value. JSON has no comments, so the
 field guide (path, value, meaning, from the schema) is written next to it as NAME.md.
-Existing files are not overwritten unless --force.")]
+Existing files are not overwritten unless --force. Unlike the results folders of the other
+commands, the --out folder of init is not replaced: its other files are left alone.")]
     Init {
         /// Name of the new problem (letters, digits, '-' and '_'); names the results folder.
         name: String,

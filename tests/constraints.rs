@@ -110,7 +110,10 @@ fn the_power_cap_binds_in_the_plant_and_is_reported_alike() {
     assert_eq!(c["enforced_by_plant"], true);
     assert!(c["note"].as_str().unwrap().contains("binding"));
     let peak = c["value"].as_f64().unwrap();
-    assert!((peak - 150_000.0).abs() <= 1e-6 * 150_000.0, "peak {peak} W");
+    assert!(
+        (peak - 150_000.0).abs() <= 1e-6 * 150_000.0,
+        "peak {peak} W"
+    );
     // And its consequence, the target, is judged alike too.
     same_everywhere(&v, "target");
 }

@@ -9,7 +9,6 @@ mod common;
 use common::{json, kers};
 use kers_opt::units::{kmh_to_m_s, rad_s_to_rpm};
 
-
 /// One impossible request: what to run and what the diagnosis must say.
 struct Case {
     tag: &'static str,
@@ -83,7 +82,10 @@ fn assert_physical(text: &str, who: &str) {
         "TauMin(",
         "PowerCap(",
     ] {
-        assert!(!text.contains(row), "{who} names an internal row {row}: {text}");
+        assert!(
+            !text.contains(row),
+            "{who} names an internal row {row}: {text}"
+        );
     }
 }
 
@@ -114,9 +116,17 @@ fn solve_tune_and_compare_explain_impossible_requests_in_physical_terms() {
         assert!(reason.contains(c.says), "{}: solve says {reason}", c.tag);
         assert_physical(reason, c.tag);
         let status = comb["status"].as_str().unwrap();
-        let want = if c.code == 2 { "inadmissible" } else { "infeasible" };
+        let want = if c.code == 2 {
+            "inadmissible"
+        } else {
+            "infeasible"
+        };
         assert_eq!(status, want, "{}", c.tag);
-        assert!(sol["best"].is_null() || c.code != 2, "{}: an inadmissible best", c.tag);
+        assert!(
+            sol["best"].is_null() || c.code != 2,
+            "{}: an inadmissible best",
+            c.tag
+        );
         // tune and compare: the same diagnosis, the exit code of the case.
         for cmd in ["tune", "compare"] {
             let out = dir.join(cmd);
@@ -181,13 +191,21 @@ fn the_quoted_bounds_agree_with_a_second_method() {
         out.to_str().unwrap(),
     ]));
     let lock = sim["lockup_time_s"].as_f64().unwrap();
-    assert!((quoted - lock).abs() < 1e-3, "fastest lock-up {quoted} vs {lock}");
+    assert!(
+        (quoted - lock).abs() < 1e-3,
+        "fastest lock-up {quoted} vs {lock}"
+    );
 
     // Least slip loss of a lock-up that still reaches the target: the min-dissipation
     // optimum with no deadline, solved by the OCP.
     let r = solve_reason(
         "min-time-charge",
-        &["--cft", "3", "--set", "constraints.clutch_energy_budget_j=1"],
+        &[
+            "--cft",
+            "3",
+            "--set",
+            "constraints.clutch_energy_budget_j=1",
+        ],
     );
     let least_kj = number_after(&r, "least slip loss of a lock-up on j = 3 (tau_k = 0.2329)");
     let o = kers(&[
@@ -236,7 +254,9 @@ fn the_quoted_bounds_agree_with_a_second_method() {
         out.to_str().unwrap(),
     ]);
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
-    let e = v["best"]["objective"].as_f64().expect("max-recovery solves");
+    let e = v["best"]["objective"]
+        .as_f64()
+        .expect("max-recovery solves");
     let j_f = 0.026;
     let ocp_rpm = rad_s_to_rpm((2.0 * e / j_f).sqrt());
     assert!(

@@ -22,6 +22,8 @@
 //!     cargo test --release --test fuzz -- --nocapture
 //! ```
 
+mod common;
+
 use std::cell::Cell;
 
 use proptest::prelude::*;
@@ -438,12 +440,16 @@ fn arbitrary_problems_survive_a_short_solve() {
                 Ok(sol) => {
                     solved_runs.set(solved_runs.get() + 1);
                     for c in &sol.combinations {
-                        // Honest status: "solved" only with the constraints met.
+                        // Honest status: "solved" only with the constraints met, also
+                        // when its profile is re-simulated and judged by the one
+                        // constraint set rebuilt from what the combination reports.
                         if c.status.is_solved() {
                             prop_assert!(
                                 c.constraint_violation.is_finite()
                                     && c.objective.is_some_and(f64::is_finite)
                             );
+                            let verdict = common::resimulated_verdict(&p, c);
+                            prop_assert!(verdict.met, "solved but {}", verdict.summary());
                         }
                     }
                 }

@@ -59,3 +59,30 @@ pub fn json(o: &std::process::Output) -> serde_json::Value {
     );
     serde_json::from_slice(&o.stdout).expect("stdout is JSON")
 }
+
+/// A solved combination's profile re-simulated from the trigger state and judged by the
+/// constraint set rebuilt from the limits it reports it ran under (`imposed`), at the
+/// mesh tolerance: a second look at "solved", independent of the solver's own check.
+pub fn resimulated_verdict(
+    p: &Problem,
+    c: &kers_opt::ocp::solve::Combination,
+) -> kers_opt::problem::Verdict {
+    use kers_opt::ocp::solve::{force_profile, resimulation_setup};
+    use kers_opt::problem::constraints::{ConstraintSet, RESIMULATION_TOLERANCE};
+    let at = p.trigger_state().expect("the trigger state");
+    let plant = p.plant(Some(c.cft_index), Some(c.gear)).expect("plant");
+    let setup = resimulation_setup(&p.event_setup(plant.clone(), &at), c);
+    let opts = p.sim_options(Some(setup.horizon_s / 4000.0));
+    let r = simulate(&setup, &force_profile(c), &opts).expect("the optimum re-simulates");
+    let i = &c.imposed;
+    let set = ConstraintSet {
+        rate_limit: i.rate_limit_n_per_s,
+        clutch_energy_budget_j: i.clutch_energy_budget_j,
+        lockup_deadline_s: i.lockup_deadline_s,
+        smooth_lockup_force_n: i.smooth_lockup_force_n,
+        power_cap_w: i.power_cap_w,
+        target_w_f: i.target_flywheel_rpm.map(kers_opt::units::rpm_to_rad_s),
+        horizon_s: i.horizon_s,
+    };
+    set.judge(&plant, &r, RESIMULATION_TOLERANCE)
+}

@@ -268,6 +268,7 @@ pub fn cmd_sweep(a: SweepArgs) -> Result<ExitCode, KersError> {
     let p = ev.plant();
     let summary = SweepSummary {
         problem: problem.name().to_string(),
+        provenance: problem.provenance.clone(),
         controller: kind.name().into(),
         metric: ev.spec.label.into(),
         unit: ev.spec.unit.into(),

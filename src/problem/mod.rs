@@ -382,7 +382,7 @@ pub const MIN_DURATION_S: f64 = 0.01;
 /// Where a problem came from, for every summary: the `--set` overrides and a hash of
 /// the problem's content after them (FNV-1a 64 of its canonical JSON), so that two
 /// results can be told apart or matched.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Provenance {
     pub content_hash: String,
     pub overrides: Vec<String>,
@@ -899,6 +899,14 @@ pub fn read_problem_text(spec: &str) -> Result<(String, String), KersError> {
         return Ok((text.to_string(), format!("built-in problem '{spec}'")));
     }
     let path = std::path::Path::new(spec);
+    if path.is_dir() {
+        return Err(InputError::new(
+            "PROBLEM",
+            spec,
+            "a folder, not a problem file: name a .json file or a built-in problem",
+        )
+        .into());
+    }
     if path.exists() {
         let text = std::fs::read_to_string(path)
             .map_err(|e| KersError::io(format!("reading {spec}"), e))?;

@@ -8,6 +8,7 @@ use serde::{Deserialize, Serialize};
 use crate::error::{InputError, KersError};
 use crate::report::plot::{Heatmap, LinePlot, Series};
 use crate::report::OutDir;
+use crate::problem::Provenance;
 use crate::sim::controller::Controller;
 use crate::tune::gains::{ControllerKind, Gains};
 use crate::tune::job::TuneReport;
@@ -116,6 +117,8 @@ pub fn tune_line(r: &TuneReport) -> String {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SweepSummary {
     pub problem: String,
+    /// The `--set` overrides and the content hash of the problem swept.
+    pub provenance: Provenance,
     pub controller: String,
     pub metric: String,
     pub unit: String,
@@ -200,6 +203,7 @@ impl SweepSummary {
                 s.axes.clone(),
                 s.baseline.clone(),
                 s.robust_set.clone(),
+                s.provenance.clone(),
             )
         };
         if let Some(odd) = parts.iter().find(|s| key(s) != key(first)) {

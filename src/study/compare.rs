@@ -7,7 +7,7 @@ use serde::Serialize;
 use crate::error::KersError;
 use crate::ocp::solve::{force_profile, resimulation_setup, Combination, Solution, Status};
 use crate::problem::constraints::{ConstraintCheck, Verdict, RESIMULATION_TOLERANCE};
-use crate::problem::Problem;
+use crate::problem::{Problem, Provenance};
 use crate::sim::simulate::{EndReason, Sample, SimResult};
 use crate::study::{study_controllers, Named};
 use crate::tune::cost::{Evaluation, Evaluator};
@@ -61,6 +61,8 @@ pub struct CompareRun {
 #[derive(Debug, Clone, Serialize)]
 pub struct Comparison {
     pub problem: String,
+    /// The `--set` overrides and the content hash of the problem compared.
+    pub provenance: Provenance,
     pub objective_name: &'static str,
     pub unit: &'static str,
     pub sense: &'static str,
@@ -189,6 +191,7 @@ pub fn compare(
     let p = ev.plant();
     Ok(Comparison {
         problem: problem.name().into(),
+        provenance: problem.provenance.clone(),
         objective_name: ev.spec.label,
         unit: ev.spec.unit,
         sense: ev.sense(),

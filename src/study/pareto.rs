@@ -11,7 +11,7 @@ use serde::Serialize;
 
 use crate::error::{InputError, KersError};
 use crate::ocp::solve::Status;
-use crate::problem::{Choice, Limit, Objective, Problem};
+use crate::problem::{Choice, Limit, Objective, Problem, Provenance};
 use crate::sim::controller::Controller;
 use crate::study::study_controllers;
 use crate::tune::cost::Evaluator;
@@ -50,6 +50,8 @@ pub struct ControllerPoint {
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Front {
     pub problem: String,
+    /// The `--set` overrides and the content hash of the problem.
+    pub provenance: Provenance,
     pub cft_index: usize,
     pub tau_k: f64,
     pub gear: usize,
@@ -186,6 +188,7 @@ pub fn pareto(
     let p = ev.plant();
     Ok(Front {
         problem: problem.name().into(),
+        provenance: problem.provenance.clone(),
         cft_index: p.cft_index,
         tau_k: p.tau_k,
         gear: p.gear,

@@ -12,7 +12,7 @@ use crate::error::KersError;
 use crate::ocp::solve::{solve_problem, Solution, Status};
 use crate::problem::bounds;
 use crate::problem::constraints::Verdict;
-use crate::problem::{Choice, Problem};
+use crate::problem::{Choice, Problem, Provenance};
 use crate::sim::simulate::SimSetup;
 use crate::tune::cost::{Evaluation, Evaluator, Metric};
 use crate::tune::gains::{ControllerKind, Gains};
@@ -63,6 +63,8 @@ pub struct TuneTiming {
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct TuneReport {
     pub problem: String,
+    /// The `--set` overrides and the content hash of the problem tuned.
+    pub provenance: Provenance,
     pub controller: ControllerKind,
     pub method: Method,
     pub metric: &'static str,
@@ -179,6 +181,7 @@ pub fn run_tune(
     let p = ev.plant();
     Ok(TuneReport {
         problem: problem.name().to_string(),
+        provenance: problem.provenance.clone(),
         controller: job.kind,
         method: job.settings.method,
         metric: ev.spec.label,

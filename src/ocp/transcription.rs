@@ -591,10 +591,10 @@ impl Nlp for Transcription {
                         _ => 0.0,
                     };
                     let mut v = z[l.t2] * sc.time - w;
-                    jac.push((r, l.t2, 1.0));
+                    jac.push((r, l.t2, sc.time));
                     if l.has_slip {
                         v += z[l.t1] * sc.time;
-                        jac.push((r, l.t1, 1.0));
+                        jac.push((r, l.t1, sc.time));
                     }
                     c[r] = v;
                 }

@@ -103,7 +103,11 @@ enum Row {
     TauMax(usize),
     RateUp(usize),
     RateDown(usize),
-    PowerCap(usize),
+    /// T_kw of an interval against w_w at one of its two nodes.
+    PowerCap {
+        interval: usize,
+        node: usize,
+    },
     Budget,
 }
 
@@ -370,9 +374,20 @@ impl Transcription {
             ineq.push(Row::TauMin(i));
             ineq.push(Row::TauMax(i));
         }
+        // The power cap at both ends of every locked interval: w_w is monotone within one
+        // (it only falls on charge, only rises on discharge while the KERS pushes), so
+        // T_kw w_w <= P_max then holds throughout and the plant's cap never binds on the
+        // optimum (a cap inside the dynamics would put a kink on every binding node).
         for i in 0..l.n2 {
             if self.limits.power_cap_w.is_some() {
-                ineq.push(Row::PowerCap(i));
+                ineq.push(Row::PowerCap {
+                    interval: i,
+                    node: i,
+                });
+                ineq.push(Row::PowerCap {
+                    interval: i,
+                    node: i + 1,
+                });
             }
         }
         self.lb = lb;
@@ -410,16 +425,12 @@ impl Transcription {
         let mut y = x;
         let capped = p.formulation == Formulation::Consistent;
         let kc = p.k * p.f_max * p.tau_k;
-        let power_cap = self.limits.power_cap_w;
         for _ in 0..m {
             y = rk4(y, h, |s, _| {
-                // As in the simulator: T_kw = min(u, k F_max / (tau_f tau_kin), P_max / w_w),
-                // the clutch capacity (MODEL.md §4.1) and the power cap (§5), so that both
-                // hold inside every interval.
-                let mut u_eff = if capped { u.min_s(s[1] * kc / s[0]) } else { u };
-                if let Some(cap) = power_cap {
-                    u_eff = u_eff.min_s(S::cst(cap) / s[0]);
-                }
+                // As in the simulator: T_kw = min(u, k F_max / (tau_f tau_kin)), the clutch
+                // capacity (MODEL.md §4.1), so that it holds inside every interval. (The
+                // power cap is held by rows at both ends of the interval instead.)
+                let u_eff = if capped { u.min_s(s[1] * kc / s[0]) } else { u };
                 let r = rates(p, Phase::Locked, 0.0, s[0], s[1], u_eff);
                 [r.dw_w, r.dw_f]
             });
@@ -642,10 +653,10 @@ impl Nlp for Transcription {
                     jac.push((r, l.f1 + i, -sgn));
                     jac.push((r, l.t1, -rl));
                 }
-                Row::PowerCap(i) => {
-                    // T_kw w_w <= P_max at the interval's start node. (The clutch capacity
+                Row::PowerCap { interval, node } => {
+                    // T_kw w_w <= P_max at one node of the interval. (The clutch capacity
                     // is inside the dynamics, as in the simulator.)
-                    let (j0, j1, ju) = (l.x2(i, 0), l.x2(i, 1), l.u2 + i);
+                    let (j0, j1, ju) = (l.x2(node, 0), l.x2(node, 1), l.u2 + interval);
                     let u = z[ju] * sc.torque;
                     let ww = z[j0] * sc.w_w;
                     let norm = self.torque_max.max(1.0) * sc.w_w;
@@ -689,12 +700,12 @@ impl Nlp for Transcription {
                     let b = lagrangian_block(&out, &y[r..r + 2], &[sc.w_w, sc.w_f], &xs);
                     push_block(hess, &ix, &project_psd(&b));
                 }
-                Row::PowerCap(i) => {
+                Row::PowerCap { interval, node } => {
                     // c = (T_kw w_w - ...)/norm: the only curvature is the cross term.
                     let norm = self.torque_max.max(1.0) * sc.w_w;
                     let a = y[r] * sc.torque * sc.w_w / norm;
                     let blk = project_psd(&[[0.0, a], [a, 0.0]]);
-                    push_block(hess, &[l.x2(i, 0), l.u2 + i], &blk);
+                    push_block(hess, &[l.x2(node, 0), l.u2 + interval], &blk);
                 }
                 _ => {}
             }
@@ -734,7 +745,7 @@ impl Nlp for Transcription {
                 q(lim.clutch_energy_budget_j.unwrap_or(0.0), "J"),
                 q(z[l.x1(l.n1, 2)] * self.sc.q + self.jump_loss(), "J")
             ),
-            Some(Row::PowerCap(k)) => format!(
+            Some(Row::PowerCap { node: k, .. }) => format!(
                 "the power cap {} on the locked KERS torque at t = {:.3} s",
                 q(lim.power_cap_w.unwrap_or(0.0), "W"),
                 at_node(*k)

@@ -163,101 +163,166 @@ pub fn explain(
     };
     let mut long = setup.clone();
     long.horizon_s = setup.horizon_s.max(BOUND_HORIZON_S);
-    let setup = &long;
-    let fast = fastest_run(setup, opts)?;
+    let fast = fastest_run(&long, opts)?;
     let facts = Facts {
         fastest_lockup_s: fast.lockup_time_s,
         fastest_target_s: fast.extremes.target_time_s,
         reachable_rpm: rad_s_to_rpm((2.0 * fast.flywheel_energy_j / plant.j_f).sqrt()),
     };
-    let on = format!("on j = {} (tau_k = {:.4})", plant.cft_index, plant.tau_k);
-    let how = "F_N,max as early as the actuator allows, then the full locked torque";
-    if let Some(wt) = set.target_w_f {
-        if fast.extremes.target_time_s.is_none() {
-            let reach = rad_s_to_rpm((2.0 * fast.flywheel_energy_j / plant.j_f).sqrt());
-            if let (Some(cap), Some(need)) = (set.power_cap_w, least_power_cap(setup, opts)) {
-                return Ok((
-                    Some(format!(
-                    "the power cap {} is below the {} the locked phase needs to reach the target \
-                     flywheel speed {:.0} rpm {on} (the least cap with which {how} reaches it); \
-                     with the cap the flywheel reaches at most {reach:.0} rpm",
-                    quantity(cap, "W"),
-                    quantity(need, "W"),
-                    rad_s_to_rpm(wt)
-                )),
-                    facts,
-                ));
-            }
-            let side = match plant.direction {
-                Direction::Charge => "above the highest",
-                Direction::Discharge => "below the lowest",
-            };
-            return Ok((
-                Some(format!(
-                    "the target flywheel speed {:.0} rpm is {side} flywheel speed reachable {on}, \
-                 {reach:.0} rpm ({how}; {} at {:.3} s)",
-                    rad_s_to_rpm(wt),
-                    why_it_ended(plant, &fast),
-                    fast.end_time_s
-                )),
-                facts,
-            ));
-        }
+    let why = Why {
+        plant,
+        setup,
+        long: &long,
+        opts,
+        set,
+        fast: &fast,
+        facts,
+    };
+    let reason = why
+        .target()
+        .or_else(|| why.deadline())
+        .or_else(|| why.horizon());
+    let reason = match reason {
+        Some(r) => Some(r),
+        None => why.budget(),
+    };
+    Ok((reason, facts))
+}
+
+/// What [`explain`] weighs: the combination, its fastest engagement and the limits.
+struct Why<'a> {
+    plant: &'a Plant,
+    /// The event as the problem states it, and the same run long enough to end by itself.
+    setup: &'a SimSetup,
+    long: &'a SimSetup,
+    opts: &'a SimOptions,
+    set: &'a ConstraintSet,
+    fast: &'a SimResult,
+    facts: Facts,
+}
+
+/// How the fastest engagement goes, for the messages.
+const HOW: &str = "F_N,max as early as the actuator allows, then the full locked torque";
+
+impl Why<'_> {
+    fn on(&self) -> String {
+        format!(
+            "on j = {} (tau_k = {:.4})",
+            self.plant.cft_index, self.plant.tau_k
+        )
     }
-    if let Some(d) = set.lockup_deadline_s {
-        match fast.lockup_time_s {
-            Some(t) if d < t * (1.0 - MARGIN) => {
-                return Ok((
-                    Some(format!(
-                    "the lock-up deadline {} is earlier than the fastest possible lock-up {on}, \
-                     {} (F_N,max as early as the actuator allows)",
-                    quantity(d, "s"),
-                    quantity(t, "s")
-                )),
-                    facts,
-                ))
-            }
-            None => {
-                return Ok((
-                    Some(format!(
-                        "the clutch does not lock up {on} even at F_N,max, so no lock-up deadline \
-                     can be met"
-                    )),
-                    facts,
-                ))
-            }
-            _ => {}
-        }
+
+    /// The power cap, when it keeps the target out of reach (at all, or within the
+    /// horizon): the least cap with which the fastest engagement reaches it.
+    fn power_cap(&self, wt: f64) -> Option<String> {
+        let cap = self.set.power_cap_w?;
+        let (need, within) = match least_power_cap(self.setup, self.opts) {
+            Some(n) => (
+                n,
+                format!(" within the horizon of {} s", self.set.horizon_s),
+            ),
+            None => (least_power_cap(self.long, self.opts)?, String::new()),
+        };
+        (cap < need * (1.0 - MARGIN)).then(|| {
+            format!(
+                "the power cap {} is below the {} the locked phase needs to reach the target \
+                 flywheel speed {:.0} rpm{within} {} (the least cap with which {HOW} reaches it); \
+                 with the cap the flywheel reaches at most {:.0} rpm",
+                quantity(cap, "W"),
+                quantity(need, "W"),
+                rad_s_to_rpm(wt),
+                self.on(),
+                self.facts.reachable_rpm
+            )
+        })
     }
-    if let (Some(t), true) = (fast.extremes.target_time_s, set.target_w_f.is_some()) {
-        if set.horizon_s < t * (1.0 - MARGIN) {
-            return Ok((
-                Some(format!(
-                "the horizon scenario.horizon_s = {} s is shorter than the fastest event {on}, \
-                 which reaches the target after about {} ({how})",
-                set.horizon_s,
+
+    /// The target beyond what any engagement reaches.
+    fn target(&self) -> Option<String> {
+        let wt = self.set.target_w_f?;
+        let late = self
+            .fast
+            .extremes
+            .target_time_s
+            .is_some_and(|t| t > self.set.horizon_s);
+        if self.fast.extremes.target_time_s.is_some() && !late {
+            return None;
+        }
+        if let Some(r) = self.power_cap(wt) {
+            return Some(r);
+        }
+        if late {
+            return None;
+        }
+        let side = match self.plant.direction {
+            Direction::Charge => "above the highest",
+            Direction::Discharge => "below the lowest",
+        };
+        Some(format!(
+            "the target flywheel speed {:.0} rpm is {side} flywheel speed reachable {}, \
+             {:.0} rpm ({HOW}; {} at {:.3} s)",
+            rad_s_to_rpm(wt),
+            self.on(),
+            self.facts.reachable_rpm,
+            why_it_ended(self.plant, self.fast),
+            self.fast.end_time_s
+        ))
+    }
+
+    /// A lock-up deadline before the fastest lock-up.
+    fn deadline(&self) -> Option<String> {
+        let d = self.set.lockup_deadline_s?;
+        match self.fast.lockup_time_s {
+            Some(t) if d < t * (1.0 - MARGIN) => Some(format!(
+                "the lock-up deadline {} is earlier than the fastest possible lock-up {}, {} \
+                 (F_N,max as early as the actuator allows)",
+                quantity(d, "s"),
+                self.on(),
                 quantity(t, "s")
             )),
-                facts,
-            ));
+            None => Some(format!(
+                "the clutch does not lock up {} even at F_N,max, so no lock-up deadline can be met",
+                self.on()
+            )),
+            _ => None,
         }
     }
-    if let Some(b) = set.clutch_energy_budget_j {
-        let least = least_loss_run(setup, opts, set.lockup_deadline_s, set.target_w_f.is_some());
-        if let Some(r) = least.filter(|r| b < r.slip_loss_j * (1.0 - MARGIN)) {
-            let by = set.lockup_deadline_s.map_or(String::new(), |d| {
+
+    /// A horizon shorter than the fastest event to the target.
+    fn horizon(&self) -> Option<String> {
+        self.set.target_w_f?;
+        let t = self.fast.extremes.target_time_s?;
+        (self.set.horizon_s < t * (1.0 - MARGIN)).then(|| {
+            format!(
+                "the horizon scenario.horizon_s = {} s is shorter than the fastest event {}, \
+                 which reaches the target after about {} ({HOW})",
+                self.set.horizon_s,
+                self.on(),
+                quantity(t, "s")
+            )
+        })
+    }
+
+    /// A clutch-energy budget below the least slip loss of a lock-up.
+    fn budget(&self) -> Option<String> {
+        let b = self.set.clutch_energy_budget_j?;
+        let least = least_loss_run(
+            self.setup,
+            self.opts,
+            self.set.lockup_deadline_s,
+            self.set.target_w_f.is_some(),
+        )?;
+        (b < least.slip_loss_j * (1.0 - MARGIN)).then(|| {
+            let by = self.set.lockup_deadline_s.map_or(String::new(), |d| {
                 format!(" by the deadline {}", quantity(d, "s"))
             });
-            return Ok((
-                Some(format!(
-                "the clutch-energy budget {} is below the least slip loss of a lock-up{by} {on}, \
+            format!(
+                "the clutch-energy budget {} is below the least slip loss of a lock-up{by} {}, \
                  {} (no force, then F_N,max timed to lock up as late as the target allows)",
                 quantity(b, "J"),
-                quantity(r.slip_loss_j, "J")
-            )),
-                facts,
-            ));
-        }
+                self.on(),
+                quantity(least.slip_loss_j, "J")
+            )
+        })
     }
-    Ok((None, facts))
 }

@@ -180,16 +180,19 @@ pub fn table(sol: &Solution) -> String {
     );
     let f = |v: Option<f64>| v.map(|x| format!("{x:.6}")).unwrap_or_else(|| "-".into());
     for c in &sol.combinations {
+        // Durations only where an SQP ran (a refused combination has none).
+        let ran = c.iterations > 0;
+        let d = |v: f64| if ran { format!("{v:.4}") } else { "-".into() };
         s.push_str(&format!(
-            "  {:>3} {:>7.4} {:>4}  {:<15} {:>12} {:>12} {:>8.4} {:>8.4} {:>5}  {}\n",
+            "  {:>3} {:>7.4} {:>4}  {:<15} {:>12} {:>12} {:>8} {:>8} {:>5}  {}\n",
             c.cft_index,
             c.tau_k,
             c.gear,
             c.status,
             f(c.objective),
             f(c.baseline_objective),
-            c.phase_durations_s[0],
-            c.phase_durations_s[1],
+            d(c.phase_durations_s[0]),
+            d(c.phase_durations_s[1]),
             c.iterations,
             c.reason.clone().unwrap_or_default()
         ));

@@ -6,9 +6,9 @@ use std::path::PathBuf;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{InputError, KersError};
+use crate::problem::Provenance;
 use crate::report::plot::{Heatmap, LinePlot, Series};
 use crate::report::OutDir;
-use crate::problem::Provenance;
 use crate::sim::controller::Controller;
 use crate::tune::gains::{ControllerKind, Gains};
 use crate::tune::job::TuneReport;

@@ -1,7 +1,6 @@
 //! `solve` output: solution.json, one CSV per combination, and the plots of the best.
 
 use crate::error::KersError;
-use crate::model::plant::Phase;
 use crate::ocp::solve::{Combination, Solution};
 use crate::report::plot::{BarChart, LinePlot, Series};
 use crate::report::{to_csv, to_json, OutDir};
@@ -51,13 +50,18 @@ pub fn write_solution(out: &OutDir, sol: &Solution) -> Result<Vec<String>, KersE
             "time since trigger [s]",
             "F_N [N]",
         );
-        let slip: Vec<(f64, f64)> = best
+        // The whole profile: the optimal F_N while slipping, then F_N,max held while
+        // locked (the actuator clamps fully at lock-up).
+        let force: Vec<(f64, f64)> = best
             .profile
             .iter()
-            .filter(|r| r.phase == Phase::Slip)
             .map(|r| (r.t_s, r.normal_force_n))
             .collect();
-        p.series.push(Series::line("optimal F_N", slip, 1));
+        p.series.push(Series::line(
+            "optimal F_N (F_N,max held while locked)",
+            force,
+            1,
+        ));
         p.series
             .push(Series::line(bname.clone(), bs(&|s| s.normal_force_n), 0).dashed());
         p.vlines.push(lock.clone());

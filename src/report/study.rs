@@ -185,6 +185,30 @@ fn overlay(
     p
 }
 
+/// F_N of every controller up to its lock-up (the slip phase, where the controllers
+/// differ; each then holds F_N,max, which would bury the curves), the lock-up marked.
+fn slip_overlay(c: &Comparison) -> LinePlot {
+    let mut p = overlay(
+        c,
+        "Clutch normal force until lock-up (F_N,max is held after it)",
+        "F_N [N]",
+        None,
+        &|s| s.normal_force_n,
+    );
+    for (i, run) in c.runs.iter().enumerate() {
+        if let Some(s) = p.series.get_mut(i) {
+            let slip: Vec<(f64, f64)> = run
+                .samples
+                .iter()
+                .filter(|x| x.phase == crate::model::plant::Phase::Slip)
+                .map(|x| (x.t_since_trigger_s, x.normal_force_n))
+                .collect();
+            s.points = slip;
+        }
+    }
+    p
+}
+
 /// Writes `table.md`, `table.csv`, `compare.json` and the overlay plots.
 pub fn write_compare(out: &OutDir, c: &Comparison) -> Result<Vec<PathBuf>, KersError> {
     let mut files = vec![
@@ -193,12 +217,7 @@ pub fn write_compare(out: &OutDir, c: &Comparison) -> Result<Vec<PathBuf>, KersE
         out.write_json("compare.json", c)?,
     ];
     let plots = [
-        (
-            "normal_force.svg",
-            overlay(c, "Clutch normal force", "F_N [N]", None, &|s| {
-                s.normal_force_n
-            }),
-        ),
+        ("normal_force.svg", slip_overlay(c)),
         (
             "vehicle_speed.svg",
             overlay(c, "Vehicle speed", "v [km/h]", None, &|s| s.speed_kmh),

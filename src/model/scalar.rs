@@ -4,6 +4,9 @@
 
 use std::ops::{Add, Div, Mul, Neg, Sub};
 
+use nalgebra::allocator::Allocator;
+use nalgebra::{Const, DefaultAllocator, DimDiff, DimSub, OMatrix, U1};
+
 /// What the right-hand side needs of a number.
 pub trait Scalar:
     Copy
@@ -303,67 +306,24 @@ impl<const N: usize> Div<f64> for Dual2<N> {
     }
 }
 
-/// Projects a symmetric matrix onto the positive semidefinite cone (cyclic Jacobi
-/// eigen-decomposition, negative eigenvalues set to zero). For the small blocks of a
-/// Lagrangian Hessian.
-pub fn project_psd<const N: usize>(a: &[[f64; N]; N]) -> [[f64; N]; N] {
-    let mut m = *a;
-    let mut v = [[0.0; N]; N];
-    for i in 0..N {
-        v[i][i] = 1.0;
+/// Projects a symmetric matrix onto the positive semidefinite cone: its symmetric
+/// eigen-decomposition (nalgebra's `SymmetricEigen`) with the negative eigenvalues set to
+/// zero. For the small blocks of a Lagrangian Hessian.
+pub fn project_psd<const N: usize>(a: &[[f64; N]; N]) -> [[f64; N]; N]
+where
+    Const<N>: DimSub<U1>,
+    DefaultAllocator:
+        Allocator<Const<N>, Const<N>> + Allocator<Const<N>> + Allocator<DimDiff<Const<N>, U1>>,
+{
+    let m = OMatrix::<f64, Const<N>, Const<N>>::from_fn(|i, j| 0.5 * (a[i][j] + a[j][i]));
+    let e = m.symmetric_eigen();
+    // V diag(max(lambda, 0)) V', column k of V scaled by its clipped eigenvalue.
+    let mut scaled = e.eigenvectors.clone();
+    for (k, mut col) in scaled.column_iter_mut().enumerate() {
+        col *= e.eigenvalues[k].max(0.0);
     }
-    for _sweep in 0..30 {
-        let mut off = 0.0;
-        for i in 0..N {
-            for j in (i + 1)..N {
-                off += m[i][j] * m[i][j];
-            }
-        }
-        let scale: f64 = (0..N).map(|i| m[i][i] * m[i][i]).sum::<f64>() + off;
-        if off <= 1e-30 * scale.max(1e-300) {
-            break;
-        }
-        for p in 0..N {
-            for q in (p + 1)..N {
-                if m[p][q].abs() < 1e-300 {
-                    continue;
-                }
-                let theta = (m[q][q] - m[p][p]) / (2.0 * m[p][q]);
-                let t = theta.signum() / (theta.abs() + (theta * theta + 1.0).sqrt());
-                let t = if theta == 0.0 { 1.0 } else { t };
-                let c = 1.0 / (t * t + 1.0).sqrt();
-                let s = t * c;
-                for k in 0..N {
-                    let (mkp, mkq) = (m[k][p], m[k][q]);
-                    m[k][p] = c * mkp - s * mkq;
-                    m[k][q] = s * mkp + c * mkq;
-                }
-                for k in 0..N {
-                    let (mpk, mqk) = (m[p][k], m[q][k]);
-                    m[p][k] = c * mpk - s * mqk;
-                    m[q][k] = s * mpk + c * mqk;
-                }
-                for k in 0..N {
-                    let (vkp, vkq) = (v[k][p], v[k][q]);
-                    v[k][p] = c * vkp - s * vkq;
-                    v[k][q] = s * vkp + c * vkq;
-                }
-            }
-        }
-    }
-    let mut out = [[0.0; N]; N];
-    for k in 0..N {
-        let lam = m[k][k].max(0.0);
-        if lam == 0.0 {
-            continue;
-        }
-        for i in 0..N {
-            for j in 0..N {
-                out[i][j] += lam * v[i][k] * v[j][k];
-            }
-        }
-    }
-    out
+    let p = scaled * e.eigenvectors.transpose();
+    std::array::from_fn(|i| std::array::from_fn(|j| p[(i, j)]))
 }
 
 #[cfg(test)]

@@ -353,7 +353,11 @@ fn compare_dominance_on_every_problem() {
         assert!(c.optimum_status.is_solved(), "{name}");
         assert_eq!(c.rows[0].name, "optimum");
         let mut n = 0;
-        for r in c.rows.iter().filter(|r| r.feasible && r.kind != "optimum") {
+        for r in c
+            .rows
+            .iter()
+            .filter(|r| r.feasible && r.kind != kers_opt::study::RowKind::Optimum)
+        {
             let g = r.gap_to_optimum_rel.unwrap();
             assert!(
                 g >= -MESH_TOL,

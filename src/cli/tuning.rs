@@ -272,7 +272,7 @@ pub fn cmd_sweep(a: SweepArgs) -> Result<ExitCode, KersError> {
         controller: kind.name().into(),
         metric: ev.spec.label.into(),
         unit: ev.spec.unit.into(),
-        sense: ev.sense().into(),
+        sense: ev.sense(),
         cft_index: p.cft_index,
         gear: p.gear,
         axes: grid

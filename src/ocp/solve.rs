@@ -13,7 +13,7 @@ use crate::ocp::sqp::{self, SqpResult, SqpSettings, SqpStatus, SqpTiming};
 use crate::ocp::transcription::{Mesh, Transcription};
 use crate::problem::bounds;
 use crate::problem::constraints::{ConstraintSet, Verdict, RESIMULATION_TOLERANCE, SIM_TOLERANCE};
-use crate::problem::{sense_name, Choice, Goal, Limit, Problem, Provenance, TriggerState};
+use crate::problem::{Choice, Goal, Limit, Problem, Provenance, Sense, TriggerState};
 use crate::sim::controller::{Controller, ForceProfile};
 use crate::sim::simulate::{
     simulate, trigger_entry, Entry, Sample, SimOptions, SimResult, SimSetup,
@@ -205,7 +205,7 @@ pub struct Solution {
     pub provenance: Provenance,
     pub objective_name: &'static str,
     pub objective_unit: &'static str,
-    pub sense: &'static str,
+    pub sense: Sense,
     pub baseline_controller: String,
     /// The limits as stated; "baseline" ones are resolved per combination (`imposed`).
     pub imposed: StatedLimits,
@@ -792,7 +792,7 @@ pub fn solve_problem(
         provenance: problem.provenance.clone(),
         objective_name: goal.objective().name(),
         objective_unit: goal.objective().unit(),
-        sense: sense_name(min),
+        sense: Sense::of(min),
         baseline_controller: problem.controller.to_string(),
         imposed: stated_limits(problem, goal),
         trigger_speed_kmh: m_s_to_kmh(at.w_w * wheel),

@@ -242,12 +242,38 @@ impl Goal {
     }
 }
 
-/// "minimise" or "maximise", as every report states the sense.
-pub fn sense_name(minimise: bool) -> &'static str {
-    if minimise {
-        "minimise"
-    } else {
-        "maximise"
+/// Whether an objective is minimised or maximised (JSON: "minimise", "maximise").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Sense {
+    Minimise,
+    Maximise,
+}
+
+impl Sense {
+    /// The sense of "minimise?".
+    pub fn of(minimise: bool) -> Sense {
+        if minimise {
+            Sense::Minimise
+        } else {
+            Sense::Maximise
+        }
+    }
+    pub fn minimises(self) -> bool {
+        self == Sense::Minimise
+    }
+    /// "minimise" or "maximise".
+    pub fn name(self) -> &'static str {
+        match self {
+            Sense::Minimise => "minimise",
+            Sense::Maximise => "maximise",
+        }
+    }
+}
+
+impl std::fmt::Display for Sense {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.pad(self.name())
     }
 }
 

@@ -9,7 +9,7 @@ use crate::problem::constraints::Verdict;
 use crate::problem::{Problem, Provenance};
 use crate::report::plot::{LinePlot, Series};
 use crate::report::OutDir;
-use crate::sim::simulate::Extremes;
+use crate::sim::simulate::{EndReason, Extremes};
 use crate::sim::simulate::{Sample, SimResult};
 
 /// Integrator figures of a run.
@@ -29,7 +29,7 @@ pub struct SimSummary {
     pub provenance: Provenance,
     pub preset: &'static str,
     pub formulation: &'static str,
-    pub direction: &'static str,
+    pub direction: Direction,
     pub cft_index: usize,
     pub tau_k: f64,
     pub gear: usize,
@@ -37,7 +37,7 @@ pub struct SimSummary {
     pub rate_limited: bool,
     pub lockup_time_s: Option<f64>,
     pub end_time_s: f64,
-    pub end_reason: &'static str,
+    pub end_reason: EndReason,
     pub speed_kmh_at_1s: Option<f64>,
     pub final_speed_kmh: f64,
     pub peak_speed_kmh: f64,
@@ -77,7 +77,7 @@ impl SimSummary {
             provenance: problem.provenance.clone(),
             preset: f.preset.name(),
             formulation: plant.formulation.name(),
-            direction: plant.direction.name(),
+            direction: plant.direction,
             cft_index: plant.cft_index,
             tau_k: plant.tau_k,
             gear: plant.gear,
@@ -85,7 +85,7 @@ impl SimSummary {
             rate_limited: f.constraints.rate_limit.is_some(),
             lockup_time_s: r.lockup_time_s,
             end_time_s: r.end_time_s,
-            end_reason: r.end_reason.name(),
+            end_reason: r.end_reason,
             speed_kmh_at_1s: r.speed_kmh_at_1s,
             final_speed_kmh: r.final_speed_kmh,
             peak_speed_kmh: r.peak_speed_kmh,
@@ -122,12 +122,13 @@ fn markers(summary: &SimSummary, trigger_s: f64) -> Vec<(f64, String)> {
     if let Some(t) = summary.lockup_time_s {
         v.push((trigger_s + t, format!("lock-up {t:.3} s")));
     }
-    if summary.end_reason != "horizon_while_locked"
-        && summary.end_reason != "horizon_while_slipping"
-    {
+    if !matches!(
+        summary.end_reason,
+        EndReason::HorizonWhileLocked | EndReason::HorizonWhileSlipping
+    ) {
         v.push((
             trigger_s + summary.end_time_s,
-            summary.end_reason.replace('_', " "),
+            summary.end_reason.name().replace('_', " "),
         ));
     }
     v
@@ -275,8 +276,8 @@ pub fn headline(summary: &SimSummary) -> String {
         .map(|t| format!("lock-up at {t:.3} s"))
         .unwrap_or_else(|| "never locks".into());
     let what = match summary.direction {
-        d if d == Direction::Charge.name() => "stored",
-        _ => "given up",
+        Direction::Charge => "stored",
+        Direction::Discharge => "given up",
     };
     format!(
         "{} [{} formulation, {}, tau_k = {:.4}, gear {}]: {lock}; KERS event ends at {:.3} s ({}); \

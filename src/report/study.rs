@@ -1,7 +1,8 @@
 //! Output of `compare`, `pareto` and `report seed`.
 
-use crate::problem::constraints::{quantity, ConstraintKind};
 use std::path::PathBuf;
+
+use crate::problem::constraints::{quantity, ConstraintKind};
 
 use crate::error::KersError;
 use crate::report::plot::{LinePlot, Series};
@@ -10,6 +11,8 @@ use crate::sim::simulate::Sample;
 use crate::study::compare::Comparison;
 use crate::study::pareto::Front;
 use crate::study::seed_figures::Figure;
+use crate::study::RowKind;
+use crate::tune::gains::ControllerKind;
 
 fn opt_num(v: Option<f64>, digits: usize) -> String {
     v.map_or("–".into(), |v| format!("{v:.digits$}"))
@@ -132,7 +135,7 @@ pub fn compare_csv(c: &Comparison) -> Result<Vec<u8>, KersError> {
     for r in &c.rows {
         let mut rec = vec![
             r.name.clone(),
-            r.kind.to_string(),
+            r.kind.name().to_string(),
             r.controller.clone(),
             r.end_reason.name().to_string(),
             o(r.lockup_time_s),
@@ -177,7 +180,7 @@ fn overlay(
             .map(|s| (s.t_since_trigger_s, f(s)))
             .collect();
         let mut s = Series::line(run.row.name.clone(), pts, i);
-        if run.row.kind == "baseline" {
+        if run.row.kind == RowKind::Baseline {
             s = s.dashed();
         }
         p.series.push(s);
@@ -253,7 +256,12 @@ pub fn write_compare(out: &OutDir, c: &Comparison) -> Result<Vec<PathBuf>, KersE
         "plate speed [rad/s]",
     );
     for (i, run) in c.runs.iter().enumerate() {
-        if !["optimum", "p:50", "tuned pi"].contains(&run.row.name.as_str()) {
+        // The optimum, the problem's baseline and the tuned PI.
+        let r = &run.row;
+        let shown = r.kind == RowKind::Optimum
+            || (r.kind == RowKind::Baseline && r.controller == c.baseline_controller)
+            || r.tuned == Some(ControllerKind::Pi);
+        if !shown {
             continue;
         }
         let pts = |f: fn(&Sample) -> f64| {
@@ -310,7 +318,7 @@ pub fn write_pareto(out: &OutDir, f: &Front) -> Result<Vec<PathBuf>, KersError> 
                 None => c.name.clone(),
             };
             p.annotations.push((pt.0, pt.1, label));
-            if c.name.starts_with("tuned") {
+            if c.kind == RowKind::Tuned {
                 tuned.push(pt);
             } else {
                 base.push(pt);

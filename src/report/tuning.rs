@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{InputError, KersError};
-use crate::problem::Provenance;
+use crate::problem::{Provenance, Sense};
 use crate::report::plot::{Heatmap, LinePlot, Series};
 use crate::report::OutDir;
 use crate::sim::controller::Controller;
@@ -122,7 +122,7 @@ pub struct SweepSummary {
     pub controller: String,
     pub metric: String,
     pub unit: String,
-    pub sense: String,
+    pub sense: Sense,
     pub cft_index: usize,
     pub gear: usize,
     pub axes: Vec<AxisSummary>,
@@ -230,7 +230,7 @@ impl SweepSummary {
         Ok(SweepSummary {
             points: rows.len(),
             shard: None,
-            best: SweepBest::of(rows, first.sense == "minimise"),
+            best: SweepBest::of(rows, first.sense.minimises()),
             timing: SweepTiming {
                 wall_time_s: parts.iter().map(|s| s.timing.wall_time_s).sum(),
                 ..first.timing.clone()
@@ -311,7 +311,7 @@ fn sweep_plot(grid: &Grid, rows: &[SweepRow], s: &SweepSummary) -> Result<String
             let iy = ys.iter().position(|&v| v == g[ky]).unwrap_or(0);
             if let Some(v) = shown(r) {
                 let better = |old: f64| {
-                    if s.sense == "minimise" {
+                    if s.sense.minimises() {
                         v < old
                     } else {
                         v > old

@@ -140,6 +140,12 @@ pub enum EndReason {
     NoKers,
 }
 
+impl std::fmt::Display for EndReason {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.pad(self.name())
+    }
+}
+
 impl EndReason {
     pub fn name(self) -> &'static str {
         match self {
@@ -153,7 +159,7 @@ impl EndReason {
             EndReason::NoKers => "no_kers",
         }
     }
-    /// Did the KERS event complete (target reached or kinematic end)?
+    /// Did the KERS event complete (the flywheel at its end, or a kinematic end)?
     pub fn completed(self) -> bool {
         matches!(
             self,

@@ -7,9 +7,9 @@ use serde::Serialize;
 use crate::error::KersError;
 use crate::ocp::solve::{force_profile, resimulation_setup, Combination, Solution, Status};
 use crate::problem::constraints::{ConstraintCheck, Verdict, RESIMULATION_TOLERANCE};
-use crate::problem::{Problem, Provenance};
+use crate::problem::{Problem, Provenance, Sense};
 use crate::sim::simulate::{EndReason, Sample, SimResult};
-use crate::study::{study_controllers, Named};
+use crate::study::{study_controllers, Named, RowKind};
 use crate::tune::cost::{Evaluation, Evaluator};
 use crate::tune::gains::ControllerKind;
 use crate::tune::job::optimum_for;
@@ -21,8 +21,10 @@ const PLOT_SAMPLES: f64 = 2000.0;
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct CompareRow {
     pub name: String,
-    /// optimum, baseline or tuned.
-    pub kind: &'static str,
+    pub kind: RowKind,
+    /// The family a tuned row was tuned in.
+    #[serde(skip)]
+    pub tuned: Option<ControllerKind>,
     /// The full spec (round-trips through `--controller`).
     pub controller: String,
     /// The spec with gains rounded, for the table.
@@ -65,10 +67,12 @@ pub struct Comparison {
     pub provenance: Provenance,
     pub objective_name: &'static str,
     pub unit: &'static str,
-    pub sense: &'static str,
+    pub sense: Sense,
     pub cft_index: usize,
     pub tau_k: f64,
     pub gear: usize,
+    /// The problem's baseline controller (the report's p:50).
+    pub baseline_controller: String,
     pub optimum_status: Status,
     /// Why the optimum is not solved, in the user's terms (null when it is).
     pub optimum_reason: Option<String>,
@@ -83,10 +87,11 @@ pub struct Comparison {
 type Specs = (String, String);
 
 /// One row from an evaluation and the verdict on its run.
-fn row_of(name: &str, kind: &'static str, c: Specs, e: &Evaluation, v: Verdict) -> CompareRow {
+fn row_of(name: &str, kind: RowKind, c: Specs, e: &Evaluation, v: Verdict) -> CompareRow {
     CompareRow {
         name: name.into(),
         kind,
+        tuned: None,
         controller: c.0,
         controller_short: c.1,
         end_reason: e.end_reason,
@@ -142,7 +147,13 @@ pub fn compare(
             .spec
             .limits
             .judge(&setup.plant, &r, RESIMULATION_TOLERANCE);
-        let mut row = row_of("optimum", "optimum", (spec.clone(), spec), &e, verdict);
+        let mut row = row_of(
+            "optimum",
+            RowKind::Optimum,
+            (spec.clone(), spec),
+            &e,
+            verdict,
+        );
         if let Some(v) = opt_value {
             row.objective = v;
         }
@@ -167,6 +178,7 @@ pub fn compare(
     for (n, c, e, r) in sims {
         let verdict = ev.verdict(ev.plant(), &r);
         let mut row = row_of(&n.name, n.kind, c, &e, verdict);
+        row.tuned = n.tuned;
         let notes: Vec<String> = n
             .at_bounds
             .iter()
@@ -198,6 +210,7 @@ pub fn compare(
         cft_index: p.cft_index,
         tau_k: p.tau_k,
         gear: p.gear,
+        baseline_controller: problem.controller.to_string(),
         optimum_status: best.status,
         optimum_reason: comb.reason.clone(),
         rows: runs.iter().map(|r| r.row.clone()).collect(),

@@ -32,12 +32,33 @@ pub const BASELINES: [&str; 10] = [
     "p3:10",
 ];
 
+/// What a row of a study is: the optimum, a fixed baseline controller, or a controller
+/// tuned on the problem (JSON: "optimum", "baseline", "tuned").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum RowKind {
+    Optimum,
+    Baseline,
+    Tuned,
+}
+
+impl RowKind {
+    pub fn name(self) -> &'static str {
+        match self {
+            RowKind::Optimum => "optimum",
+            RowKind::Baseline => "baseline",
+            RowKind::Tuned => "tuned",
+        }
+    }
+}
+
 /// A controller shown next to the optimum.
 #[derive(Debug, Clone)]
 pub struct Named {
     pub name: String,
-    /// "baseline" or "tuned".
-    pub kind: &'static str,
+    pub kind: RowKind,
+    /// The family a tuned controller was tuned in.
+    pub tuned: Option<ControllerKind>,
     pub controller: Controller,
     /// A tuned controller's gains that ended on a bound of the search box.
     pub at_bounds: Vec<GainAtBound>,
@@ -53,7 +74,8 @@ pub fn study_controllers(
         .map(|s| {
             Ok(Named {
                 name: s.to_string(),
-                kind: "baseline",
+                kind: RowKind::Baseline,
+                tuned: None,
                 controller: s.parse::<Controller>()?,
                 at_bounds: Vec::new(),
             })
@@ -65,7 +87,8 @@ pub fn study_controllers(
             let run = tune(tuner, k, &[], &TuneSettings::default(), Arc::new(Silent))?;
             Ok(Named {
                 name: format!("tuned {k}"),
-                kind: "tuned",
+                kind: RowKind::Tuned,
+                tuned: Some(k),
                 controller: k.controller(&run.gain_vector),
                 at_bounds: run.at_bounds,
             })

@@ -13,7 +13,7 @@ use crate::error::{InputError, KersError};
 use crate::ocp::solve::Status;
 use crate::problem::{Choice, Limit, Objective, Problem, Provenance};
 use crate::sim::controller::Controller;
-use crate::study::study_controllers;
+use crate::study::{study_controllers, RowKind};
 use crate::tune::cost::Evaluator;
 use crate::tune::gains::ControllerKind;
 use crate::tune::job::optimum_for;
@@ -37,6 +37,7 @@ pub struct FrontPoint {
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct ControllerPoint {
     pub name: String,
+    pub kind: RowKind,
     pub controller: String,
     pub lockup_time_s: Option<f64>,
     pub slip_loss_j: f64,
@@ -176,6 +177,7 @@ pub fn pareto(
             });
             ControllerPoint {
                 name: n.name.clone(),
+                kind: n.kind,
                 controller: n.controller.to_string(),
                 lockup_time_s: e.lockup_time_s,
                 slip_loss_j: e.slip_loss_j,

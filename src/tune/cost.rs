@@ -12,7 +12,7 @@ use serde::Serialize;
 use crate::error::{InputError, KersError};
 use crate::model::plant::{Direction, Plant};
 use crate::problem::constraints::{ConstraintSet, Verdict, SIM_TOLERANCE};
-use crate::problem::{Goal, Problem, TriggerState};
+use crate::problem::{Goal, Problem, Sense, TriggerState};
 use crate::sim::controller::Controller;
 use crate::sim::simulate::{simulate, EndReason, SimOptions, SimResult, SimSetup};
 
@@ -375,9 +375,9 @@ impl Evaluator {
         self.spec.limits.judge(plant, r, SIM_TOLERANCE)
     }
 
-    /// "minimise" or "maximise".
-    pub fn sense(&self) -> &'static str {
-        crate::problem::sense_name(self.spec.minimise)
+    /// Whether the cost is minimised or maximised.
+    pub fn sense(&self) -> Sense {
+        Sense::of(self.spec.minimise)
     }
 
     /// `cost` as a quantity to minimise.

@@ -12,7 +12,7 @@ use crate::error::KersError;
 use crate::ocp::solve::{solve_problem, Solution, Status};
 use crate::problem::bounds;
 use crate::problem::constraints::Verdict;
-use crate::problem::{Choice, Problem, Provenance};
+use crate::problem::{Choice, Problem, Provenance, Sense};
 use crate::sim::simulate::SimSetup;
 use crate::tune::cost::{Evaluation, Evaluator, Metric};
 use crate::tune::gains::{ControllerKind, Gains};
@@ -69,7 +69,7 @@ pub struct TuneReport {
     pub method: Method,
     pub metric: &'static str,
     pub unit: &'static str,
-    pub sense: &'static str,
+    pub sense: Sense,
     pub cft_index: usize,
     pub tau_k: f64,
     pub gear: usize,

@@ -11,7 +11,7 @@ use kers_opt::model::plant::{Direction, Formulation};
 use kers_opt::ocp;
 use kers_opt::problem::{self, AllTag, Choice, Problem};
 use kers_opt::report::{self, simulation, OutDir, OutPolicy};
-use kers_opt::sim::{simulate, Controller};
+use kers_opt::sim::Controller;
 use kers_opt::statics;
 
 /// The paragraph on the results folder at the end of every such command's --help.
@@ -548,62 +548,32 @@ fn cmd_simulate(
     json: bool,
 ) -> Result<ExitCode, KersError> {
     let mut problem = target.load()?;
-    let (cft, gear) = (target.cft, target.gear);
     if let Some(f) = formulation {
-        problem.file.formulation = match f {
+        problem = problem.with_formulation(match f {
             FormulationArg::Seed => Formulation::Seed,
             FormulationArg::Consistent => Formulation::Consistent,
-        };
+        })?;
     }
     let controller: Controller = match controller {
         Some(s) => s.parse()?,
         None => problem.controller.clone(),
     };
-    let at = problem.trigger_state()?;
-    let plant = problem.admissible_plant(cft, gear, &at)?;
-    // The scenario's own gear runs as written, lead-in included (the report's runs);
-    // another gear starts its event from the same trigger state (MODEL.md §5).
-    let own_gear = plant.gear == problem.file.scenario.gear;
-    let (setup, start) = if own_gear || problem.file.scenario.trigger_time_s == 0.0 {
-        (
-            problem.sim_setup(plant.clone()),
-            "the scenario as written".to_string(),
-        )
-    } else {
-        (
-            problem.event_setup(plant.clone(), &at),
-            format!(
-                "the event from the trigger state of the lead-in in gear {} ({:.1} km/h)",
-                problem.file.scenario.gear,
-                kers_opt::units::m_s_to_kmh(at.w_w * plant.wheel_radius)
-            ),
-        )
-    };
-    let total = setup.trigger_s + setup.horizon_s;
-    let opts = problem.sim_options(Some(total / 2000.0));
     let mut out = out.open(
         "simulate",
         || results_dir(problem.name(), "simulate"),
         &problem_input(&target.problem),
     )?;
-    let num = |e: kers_opt::sim::integrator::IntegrationError| KersError::Numerical(e.to_string());
-    let r = simulate(&setup, &controller, &opts).map_err(num)?;
-    let baseline = if problem.needs_baseline() {
-        Some(simulate(&setup, &problem.controller, &opts).map_err(num)?)
-    } else {
-        None
-    };
-    let set = problem.constraint_set(problem.goal().ok(), baseline.as_ref());
-    let verdict = set.judge(&plant, &r, kers_opt::problem::constraints::SIM_TOLERANCE);
+    let run = problem.simulate_event(&controller, target.cft, target.gear, 2000.0)?;
+    let r = &run.result;
     let summary = simulation::SimSummary::new(
         &problem,
-        &plant,
+        &run.plant,
         &controller.to_string(),
-        &r,
-        verdict,
-        start,
+        r,
+        run.verdict.clone(),
+        run.start.clone(),
     );
-    simulation::write_simulation(&out, &summary, &r, setup.trigger_s)?;
+    simulation::write_simulation(&out, &summary, r, run.setup.trigger_s)?;
     out.commit()?;
     if json {
         print!("{}", report::to_json(&summary)?);

@@ -226,8 +226,9 @@ fn the_quoted_bounds_agree_with_a_second_method() {
         "least slip loss {least_kj} kJ vs the OCP's {ocp_kj} kJ"
     );
 
-    // Highest reachable flywheel speed on j = 5: the max-recovery OCP over a window that
-    // ends where the fastest engagement's event ends (tau_kin at tau_min) stores as much.
+    // Highest reachable flywheel speed on j = 5: the max-recovery OCP, with the same
+    // actuator, over a window that ends where the fastest engagement's event ends
+    // (tau_kin at tau_min), stores as much.
     let r = solve_reason("min-time-charge", &["--cft", "5"]);
     let reach = number_after(&r, "reachable on j = 5 (tau_k = 0.4620)");
     let fast = json(&kers(&[
@@ -249,6 +250,9 @@ fn the_quoted_bounds_agree_with_a_second_method() {
         "5",
         "--set",
         &window,
+        // The same actuator as min-time-charge's bound.
+        "--set",
+        "constraints.rate_limit=200000",
         "--json",
         "--out",
         out.to_str().unwrap(),

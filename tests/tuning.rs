@@ -374,8 +374,8 @@ fn compare_dominance_on_every_problem() {
                 .time_to_target_s
                 .expect("the re-simulated optimum reaches the target");
             assert!(
-                (t - o.objective).abs() <= 1e-4 * o.objective,
-                "{name}: {t} vs {}",
+                (t - o.objective.unwrap()).abs() <= 1e-4 * o.objective.unwrap(),
+                "{name}: {t} vs {:?}",
                 o.objective
             );
         }

@@ -24,16 +24,13 @@ pub struct Rates<S> {
 }
 
 /// dx/dt and the ledger powers for `phase`. `tau_cvt` is the held CVT ratio in `Slip`
-/// and `Off`; while `Locked` the CVT follows tau_kin and `tau_cvt` is not used.
+/// and `Off`; while `Locked` the CVT follows tau_kin and `tau_cvt` is not used. While
+/// slipping the CVT sits at a constant bound: only its value is used there (the ratio
+/// frozen at the end of an event, in `Off`, may depend on the state).
 #[inline]
-pub fn rates<S: Scalar>(
-    plant: &Plant,
-    phase: Phase,
-    tau_cvt: f64,
-    w_w: S,
-    w_f: S,
-    u: S,
-) -> Rates<S> {
+pub fn rates<S: Scalar>(plant: &Plant, phase: Phase, tau_cvt: S, w_w: S, w_f: S, u: S) -> Rates<S> {
+    let tau_s = tau_cvt;
+    let tau_cvt = tau_cvt.value();
     let zero = S::cst(0.0);
     let aero = w_w * w_w * plant.d;
     let p_aero = aero * w_w;
@@ -43,7 +40,7 @@ pub fn rates<S: Scalar>(
     };
     let p_engine = engine * w_w;
     let demand = plant.brake_demand;
-    let (j_v, j_k) = plant.inertias(phase, tau_cvt);
+    let (j_v, j_k) = plant.inertias_of(phase, tau_s);
     let seed = plant.formulation == Formulation::Seed;
     let mut r = Rates {
         dw_w: zero,

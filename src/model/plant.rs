@@ -214,19 +214,27 @@ impl Plant {
     /// (J_v, J_k): inertias reflected to the wheel and to the flywheel (MODEL.md §2).
     /// In the seed formulation there are no plates: (J_eq, J_f).
     pub fn inertias(&self, phase: Phase, tau_cvt: f64) -> (f64, f64) {
+        self.inertias_of(phase, tau_cvt)
+    }
+
+    /// [`Plant::inertias`] for a CVT ratio that is itself a variable (the ratio frozen
+    /// when the clutch opens depends on the state there, for the optimiser's Jacobian).
+    #[inline]
+    pub fn inertias_of<S: Scalar>(&self, phase: Phase, tau_cvt: S) -> (S, S) {
+        let c = S::cst;
         match self.formulation {
-            Formulation::Seed => (self.j_veh, self.j_f),
+            Formulation::Seed => (c(self.j_veh), c(self.j_f)),
             Formulation::Consistent => match phase {
                 Phase::Slip | Phase::Off => {
-                    let r = self.tau_f * tau_cvt;
+                    let r = tau_cvt * self.tau_f;
                     (
-                        self.j_veh + self.j_c / (r * r),
-                        self.j_f + self.j_c * self.tau_k * self.tau_k,
+                        c(self.j_c) / (r * r) + self.j_veh,
+                        c(self.j_f + self.j_c * self.tau_k * self.tau_k),
                     )
                 }
                 Phase::Locked => (
-                    self.j_veh,
-                    self.j_f + 2.0 * self.j_c * self.tau_k * self.tau_k,
+                    c(self.j_veh),
+                    c(self.j_f + 2.0 * self.j_c * self.tau_k * self.tau_k),
                 ),
             },
         }

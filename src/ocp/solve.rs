@@ -122,9 +122,12 @@ pub struct Combination {
     pub trigger_speed_kmh: f64,
     /// Engine speed at the trigger in this gear.
     pub trigger_engine_rpm: f64,
-    /// The limits this combination ran under ("baseline" resolved on it).
-    pub imposed: ImposedLimits,
+    /// The limits this combination ran under ("baseline" resolved on it); null for an
+    /// inadmissible gear, which runs nothing.
+    pub imposed: Option<ImposedLimits>,
     pub phase_durations_s: [f64; 2],
+    /// Time after the event with the clutch open, to the end of a max-boost window, s.
+    pub after_event_s: f64,
     pub lockup_time_s: f64,
     pub clutch_loss_j: f64,
     pub flywheel_energy_j: f64,
@@ -139,6 +142,9 @@ pub struct Combination {
     /// The optimal profile re-simulated by the simulator and judged by the constraint
     /// set (at the mesh tolerance); null when there is no profile.
     pub resimulated_constraints: Option<Verdict>,
+    /// The objective of that re-simulation (it must agree with `objective` to the mesh
+    /// tolerance for the combination to count as solved).
+    pub resimulated_objective: Option<f64>,
     #[serde(skip)]
     pub profile: Vec<ProfileRow>,
     #[serde(skip)]
@@ -275,8 +281,8 @@ fn interp(samples: &[Sample], t: f64, f: impl Fn(&Sample) -> f64) -> f64 {
 }
 
 /// A simulation's value of the problem's objective, None when it misses a constraint of
-/// `set` (the one constraint set). Window objectives read the recorded samples at the
-/// window.
+/// `set` (the one constraint set). A window objective's run ends at its window
+/// ([`Problem::event_setup`]).
 pub fn simulated_objective(
     goal: Goal,
     set: &ConstraintSet,
@@ -286,14 +292,8 @@ pub fn simulated_objective(
     if !set.judge(p, r, SIM_TOLERANCE).met {
         return None;
     }
-    match goal {
-        Goal::MinTime => Some(r.extremes.target_time_s.unwrap_or(r.end_time_s)),
-        Goal::MinDissipation => Some(r.slip_loss_j),
-        Goal::MaxRecovery { window_s } => Some(interp(&r.samples, window_s, |s| {
-            0.5 * p.j_f * s.w_f_rad_s * s.w_f_rad_s
-        })),
-        Goal::MaxBoost { window_s } => Some(interp(&r.samples, window_s, |s| s.speed_kmh)),
-    }
+    let _ = p;
+    Some(goal.value_of_run(r))
 }
 
 /// The combinations a problem asks for, with CLI overrides. `--gear` means the same for
@@ -321,7 +321,12 @@ pub fn combinations(
 }
 
 /// A combination with nothing solved yet.
-fn blank(plant: &Plant, at: &TriggerState, set: &ConstraintSet, status: Status) -> Combination {
+fn blank(
+    plant: &Plant,
+    at: &TriggerState,
+    set: Option<&ConstraintSet>,
+    status: Status,
+) -> Combination {
     Combination {
         cft_index: plant.cft_index,
         tau_k: plant.tau_k,
@@ -331,8 +336,9 @@ fn blank(plant: &Plant, at: &TriggerState, set: &ConstraintSet, status: Status) 
         objective: None,
         trigger_speed_kmh: m_s_to_kmh(at.w_w * plant.wheel_radius),
         trigger_engine_rpm: rad_s_to_rpm(plant.engine_speed(at.w_w)),
-        imposed: ImposedLimits::of(set),
+        imposed: set.map(ImposedLimits::of),
         phase_durations_s: [0.0, 0.0],
+        after_event_s: 0.0,
         lockup_time_s: 0.0,
         clutch_loss_j: 0.0,
         flywheel_energy_j: 0.0,
@@ -342,6 +348,7 @@ fn blank(plant: &Plant, at: &TriggerState, set: &ConstraintSet, status: Status) 
         baseline_objective: None,
         baseline_constraints: None,
         resimulated_constraints: None,
+        resimulated_objective: None,
         profile: Vec::new(),
         timing: SqpTiming::default(),
         solve_time_s: 0.0,
@@ -375,10 +382,11 @@ fn num(e: crate::sim::integrator::IntegrationError) -> KersError {
 impl Job<'_> {
     fn prepare(&self, plant: Plant) -> Result<Prepared, KersError> {
         let problem = self.problem;
-        let setup = problem.event_setup(plant.clone(), &self.at);
+        let mut setup = problem.event_setup(plant.clone(), &self.at);
         let opts = problem.sim_options(Some(setup.horizon_s / 4000.0));
         let baseline = simulate(&setup, &problem.controller, &opts).map_err(num)?;
         let set = problem.constraint_set(Some(self.goal), Some(&baseline));
+        set.arm(&mut setup);
         let tau_pre = plant
             .tau_kin(setup.w_w0, setup.w_f0)
             .clamp(plant.tau_min, plant.tau_max);
@@ -471,14 +479,13 @@ fn solve_one(job: &Job, cft: usize, gear: usize) -> Result<Combination, KersErro
     let problem = job.problem;
     let plant = problem.plant(Some(cft), Some(gear))?;
     if let Err(e) = Problem::admissible(&plant, job.at.w_w) {
-        let stated = problem.constraint_set(Some(job.goal), None);
-        let mut comb = blank(&plant, &job.at, &stated, Status::Inadmissible);
+        let mut comb = blank(&plant, &job.at, None, Status::Inadmissible);
         comb.reason = Some(e.to_string());
         return Ok(comb);
     }
     let pr = job.prepare(plant)?;
     let (plant, set) = (&pr.plant, &pr.set);
-    let mut comb = blank(plant, &job.at, set, Status::Infeasible);
+    let mut comb = blank(plant, &job.at, Some(set), Status::Infeasible);
     comb.baseline_objective = simulated_objective(job.goal, set, &pr.baseline, plant);
     comb.baseline_constraints = Some(set.judge(plant, &pr.baseline, SIM_TOLERANCE));
     comb.baseline = Some(pr.baseline.clone());
@@ -499,16 +506,24 @@ fn solve_one(job: &Job, cft: usize, gear: usize) -> Result<Combination, KersErro
     let res = sqp::solve(&tr, &z0, &settings, &mut ());
     comb.solve_time_s = ts.elapsed().as_secs_f64();
     fill(&mut comb, &tr, &res, job.goal);
-    if let (SqpStatus::Infeasible(why), Some(b)) = (&res.status, comb.baseline_objective) {
+    if let SqpStatus::Infeasible(why) = &res.status {
         // A feasible simulation exists, so "infeasible" would be a false claim: the SQP
         // stalled at a point of local infeasibility.
-        comb.status = Status::NumericalError;
-        comb.reason = Some(format!(
-            "not converged: {why}; but the baseline {} is feasible here ({b:.6})",
-            problem.controller
-        ));
+        let witness = match comb.baseline_objective {
+            Some(b) => Some(format!(
+                "the baseline {} is feasible here ({b:.6})",
+                problem.controller
+            )),
+            None => facts
+                .fastest_feasible
+                .then(|| "the fastest engagement meets every constraint here".to_string()),
+        };
+        if let Some(w) = witness {
+            comb.status = Status::NumericalError;
+            comb.reason = Some(format!("not converged: {why}; but {w}"));
+        }
     }
-    check_by_resimulation(&mut comb, &pr.setup, &pr.opts, set)?;
+    check_by_resimulation(&mut comb, job.goal, &pr.setup, &pr.opts, set)?;
     if !comb.status.is_solved() {
         let why = comb.reason.take().unwrap_or_default();
         comb.reason = Some(format!("{why} ({})", facts.context(plant)));
@@ -521,6 +536,7 @@ fn solve_one(job: &Job, cft: usize, gear: usize) -> Result<Combination, KersErro
 /// solved.
 fn check_by_resimulation(
     comb: &mut Combination,
+    goal: Goal,
     setup: &SimSetup,
     opts: &SimOptions,
     set: &ConstraintSet,
@@ -532,15 +548,36 @@ fn check_by_resimulation(
     let r = simulate(&s, &force_profile(comb), opts)
         .map_err(|e| KersError::Numerical(format!("re-simulating the optimum: {e}")))?;
     let verdict = set.judge(&s.plant, &r, RESIMULATION_TOLERANCE);
-    if comb.status.is_solved() && !verdict.met {
+    // The replay must also reach what the optimiser claims, to the mesh's accuracy.
+    let replayed = goal.value_of_run(&r);
+    let claimed = comb.objective;
+    let off = claimed.filter(|&v| {
+        let scale = v
+            .abs()
+            .max(comb.baseline_objective.unwrap_or(0.0).abs())
+            .max(1.0);
+        (replayed - v).abs() > RESIMULATION_TOLERANCE * scale
+    });
+    if comb.status.is_solved() && (!verdict.met || off.is_some()) {
         comb.status = Status::NumericalError;
-        comb.reason = Some(format!(
-            "the optimum re-simulated misses a constraint: {}",
-            verdict.summary()
-        ));
+        comb.reason = Some(match off {
+            Some(v) => format!(
+                "the optimum re-simulated gives {replayed:.6} against the optimiser's {v:.6}{}",
+                if verdict.met {
+                    String::new()
+                } else {
+                    format!(", and misses a constraint: {}", verdict.summary())
+                }
+            ),
+            None => format!(
+                "the optimum re-simulated misses a constraint: {}",
+                verdict.summary()
+            ),
+        });
         comb.objective = None;
     }
     comb.resimulated_constraints = Some(verdict);
+    comb.resimulated_objective = Some(replayed);
     Ok(())
 }
 
@@ -554,16 +591,27 @@ pub fn initial_guess(tr: &Transcription, r: &SimResult, horizon: f64, goal: Goal
     } else {
         0.0
     };
+    let event_end = if r.end_reason.completed() {
+        r.end_time_s
+    } else {
+        horizon
+    };
     let mut t2 = if r.end_reason.completed() {
         (r.end_time_s - t1).max(0.05)
     } else {
         (horizon - t1).max(0.5)
     };
+    let mut t3 = 0.0;
     if let Goal::MaxRecovery { window_s } | Goal::MaxBoost { window_s } = goal {
         if t1 >= window_s {
             t1 = 0.5 * window_s;
         }
-        t2 = window_s - t1;
+        // The event as the baseline ran it, within the window; the rest with the
+        // clutch open (phase 3, where there is one).
+        t2 = (event_end.min(window_s) - t1).max(1e-3);
+        if l.has_off {
+            t3 = (window_s - t1 - t2).max(0.0);
+        }
     }
     if l.has_slip {
         for i in 0..=l.n1 {
@@ -592,6 +640,13 @@ pub fn initial_guess(tr: &Transcription, r: &SimResult, horizon: f64, goal: Goal
         z[l.u2 + i] = interp(s, t, |x| x.kers_torque_nm).max(0.0);
     }
     z[l.t2] = t2;
+    if l.has_off {
+        for i in 0..=l.n3 {
+            let t = t1 + t2 + t3 * i as f64 / l.n3 as f64;
+            z[l.x3(i)] = interp(s, t, |x| x.w_w_rad_s);
+        }
+        z[l.t3] = t3;
+    }
     tr.scale(&z)
 }
 
@@ -617,7 +672,13 @@ fn fill(comb: &mut Combination, tr: &Transcription, res: &SqpResult, goal: Goal)
         0.0
     };
     let (ww_end, wf_end) = (z[l.x2(l.n2, 0)], z[l.x2(l.n2, 1)]);
+    let (t3, ww_final) = if l.has_off {
+        (z[l.t3], z[l.x3(l.n3)])
+    } else {
+        (0.0, ww_end)
+    };
     comb.phase_durations_s = [t1, t2];
+    comb.after_event_s = t3;
     comb.lockup_time_s = t1;
     comb.clutch_loss_j = q;
     comb.flywheel_energy_j = 0.5 * p.j_f * wf_end * wf_end;
@@ -626,7 +687,7 @@ fn fill(comb: &mut Combination, tr: &Transcription, res: &SqpResult, goal: Goal)
     comb.stationarity = res.stationarity;
     comb.timing = res.timing;
     if res.status == SqpStatus::Solved {
-        comb.objective = Some(objective_of(goal, t1, t2, q, ww_end, wf_end, p));
+        comb.objective = Some(objective_of(goal, t1, t2, q, ww_final, wf_end, p));
     }
     let mut rows = Vec::with_capacity(l.n1 + l.n2 + 2);
     let row = |t: f64, phase: Phase, f: f64, u: f64, ww: f64, wf: f64, q: f64| {
@@ -682,6 +743,22 @@ fn fill(comb: &mut Combination, tr: &Transcription, res: &SqpResult, goal: Goal)
             q,
         ));
     }
+    // Phase 3: the clutch open after the event, the flywheel at its last speed.
+    let tau_off = p.tau_kin(ww_end, wf_end).clamp(p.tau_min, p.tau_max);
+    for i in (0..=l.n3).filter(|_| l.has_off) {
+        let ww = z[l.x3(i)];
+        let mut r = row(
+            t1 + t2 + t3 * i as f64 / l.n3 as f64,
+            Phase::Off,
+            0.0,
+            0.0,
+            ww,
+            wf_end,
+            q,
+        );
+        r.w_cv_rad_s = p.plate_speeds(ww, wf_end, tau_off).0;
+        rows.push(r);
+    }
     comb.profile = rows;
 }
 
@@ -718,7 +795,14 @@ pub fn resimulation_setup(base: &SimSetup, comb: &Combination) -> SimSetup {
         .filter(|&t| t > 0.0)
         .collect();
     s.breakpoints.dedup();
+    // The controls are replayed as they are: no actuator, no plant cap on the KERS
+    // power, so that the constraint set judges what the optimiser decided.
     s.rate_limit = None;
+    s.power_cap_w = None;
+    // The event ends where the optimum ends it (a window that outlasts it).
+    if comb.after_event_s > 0.0 || comb.profile.iter().any(|r| r.phase == Phase::Off) {
+        s.kers_off_at = Some(comb.phase_durations_s[0] + comb.phase_durations_s[1]);
+    }
     s
 }
 

@@ -49,12 +49,20 @@ pub struct Layout {
     pub x2: usize,
     pub u2: usize,
     pub t2: usize,
+    /// Intervals of phase 3 (clutch open after the event, w_w only; 0 without it).
+    pub n3: usize,
+    /// Start of phase-3 states (1 per node: w_w), T3.
+    pub x3: usize,
+    pub t3: usize,
     pub n: usize,
     pub has_slip: bool,
+    /// A phase 3 follows the event (max-boost: the speed at the end of a window that
+    /// may outlast the event).
+    pub has_off: bool,
 }
 
 impl Layout {
-    fn new(n1: usize, n2: usize, has_slip: bool) -> Layout {
+    fn new(n1: usize, n2: usize, n3: usize, has_slip: bool) -> Layout {
         let n1 = if has_slip { n1 } else { 0 };
         let (x1, f1, t1, p1) = if has_slip {
             let x1 = 0;
@@ -67,6 +75,8 @@ impl Layout {
         let x2 = p1;
         let u2 = x2 + 2 * (n2 + 1);
         let t2 = u2 + n2;
+        let x3 = t2 + 1;
+        let t3 = if n3 > 0 { x3 + n3 + 1 } else { t2 };
         Layout {
             n1,
             n2,
@@ -76,9 +86,16 @@ impl Layout {
             x2,
             u2,
             t2,
-            n: t2 + 1,
+            n3,
+            x3,
+            t3,
+            n: t3 + 1,
             has_slip,
+            has_off: n3 > 0,
         }
+    }
+    pub fn x3(&self, i: usize) -> usize {
+        self.x3 + i
     }
     pub fn x1(&self, i: usize, c: usize) -> usize {
         self.x1 + 3 * i + c
@@ -93,8 +110,12 @@ impl Layout {
 enum Row {
     Continuity1(usize, usize),
     Continuity2(usize, usize),
+    /// Phase 3: w_w of node i + 1 from node i, the clutch open.
+    Continuity3(usize),
     LockUp,
     Junction(usize),
+    /// Phase 3 starts where phase 2 ends (w_w; w_f is frozen with the clutch open).
+    Junction3,
     Target,
     Window,
     Horizon,
@@ -206,7 +227,13 @@ impl Transcription {
     ) -> Transcription {
         let tau_kin0 = plant.tau_kin(x0[0], x0[1]);
         let has_slip = !(plant.tau_min..=plant.tau_max).contains(&tau_kin0);
-        let layout = Layout::new(mesh.slip_intervals, mesh.locked_intervals, has_slip);
+        // A third phase, the clutch open, where the objective is read at the end of a
+        // window that the KERS event may not last (max-boost: the engine goes on alone).
+        let n3 = match goal {
+            Goal::MaxBoost { .. } => (mesh.locked_intervals / 2).max(2),
+            _ => 0,
+        };
+        let layout = Layout::new(mesh.slip_intervals, mesh.locked_intervals, n3, has_slip);
         let tau_slip = plant.slip_ratio();
         let (jv, jk) = plant.clutch_axis_inertias(tau_slip);
         let s0 = plant.slip(x0[0], x0[1], tau_slip).abs();
@@ -254,6 +281,8 @@ impl Transcription {
             [sc.w_w, sc.w_f][(j - l.x2) % 2]
         } else if j < l.t2 {
             sc.torque
+        } else if l.has_off && j > l.t2 && j < l.t3 {
+            sc.w_w
         } else {
             sc.time
         }
@@ -267,13 +296,19 @@ impl Transcription {
         let mut ub = vec![inf; n];
         let p = &self.plant;
         let wf_cap = p.wf_max / self.sc.w_f;
+        // A discharge ends at its end fraction of w_f,max (the simulator's event), so no
+        // node goes below it.
+        let wf_floor = match p.direction {
+            Direction::Charge => 0.0,
+            Direction::Discharge => p.wf_discharge_end / self.sc.w_f,
+        };
         // The rev limit (MODEL.md §5) as a bound on the wheel speed of every node.
         let ww_cap = p.rev_limit_wheel_speed() / self.sc.w_w;
         if l.has_slip {
             for i in 0..=l.n1 {
                 ub[l.x1(i, 0)] = ww_cap;
                 lb[l.x1(i, 0)] = 0.0;
-                lb[l.x1(i, 1)] = 0.0;
+                lb[l.x1(i, 1)] = wf_floor;
                 ub[l.x1(i, 1)] = wf_cap;
                 lb[l.x1(i, 2)] = 0.0;
                 lb[l.f1 + i] = 0.0;
@@ -297,8 +332,16 @@ impl Transcription {
         for i in 0..=l.n2 {
             lb[l.x2(i, 0)] = 0.0;
             ub[l.x2(i, 0)] = ww_cap;
-            lb[l.x2(i, 1)] = 1e-6;
+            lb[l.x2(i, 1)] = wf_floor.max(1e-6);
             ub[l.x2(i, 1)] = wf_cap;
+        }
+        if l.has_off {
+            for i in 0..=l.n3 {
+                lb[l.x3(i)] = 0.0;
+                ub[l.x3(i)] = ww_cap;
+            }
+            lb[l.t3] = 0.0;
+            ub[l.t3] = self.window().unwrap_or(inf);
         }
         if !l.has_slip {
             for c in 0..2 {
@@ -328,6 +371,7 @@ impl Transcription {
                 }
             }
             Goal::MaxRecovery { .. } => g[l.x2(l.n2, 1)] = -1.0,
+            Goal::MaxBoost { .. } if l.has_off => g[l.x3(l.n3)] = -1.0,
             Goal::MaxBoost { .. } => g[l.x2(l.n2, 0)] = -1.0,
         }
         // Rows.
@@ -348,10 +392,19 @@ impl Transcription {
                 eq.push(Row::Continuity2(i, c));
             }
         }
+        if l.has_off {
+            eq.push(Row::Junction3);
+            for i in 0..l.n3 {
+                eq.push(Row::Continuity3(i));
+            }
+        }
         if self.limits.target_w_f.is_some() {
             eq.push(Row::Target);
         }
-        if matches!(self.goal, Goal::MaxRecovery { .. } | Goal::MaxBoost { .. }) {
+        // The phases fill a window exactly where the objective is read at its end after
+        // a phase 3; otherwise the event lasts no longer than the horizon (or a
+        // max-recovery window: the flywheel keeps its energy once the event ends).
+        if l.has_off {
             eq.push(Row::Window);
         } else {
             ineq.push(Row::Horizon);
@@ -410,11 +463,54 @@ impl Transcription {
             y = rk4(y, h, |s, frac| {
                 let w = a + frac / m as f64;
                 let f = f0 + (f1 - f0) * w;
-                let r = rates(p, Phase::Slip, tau, s[0], s[1], f);
+                let r = rates(p, Phase::Slip, S::cst(tau), s[0], s[1], f);
                 [r.dw_w, r.dw_f, r.p_clutch]
             });
         }
         y
+    }
+
+    /// The fixed window of max-recovery / max-boost, s.
+    fn window(&self) -> Option<f64> {
+        match self.goal {
+            Goal::MaxRecovery { window_s } | Goal::MaxBoost { window_s } => Some(window_s),
+            _ => None,
+        }
+    }
+
+    /// The longest the event may last: the horizon, or a shorter max-recovery window.
+    fn time_limit(&self) -> f64 {
+        self.window()
+            .map_or(self.limits.horizon_s, |w| w.min(self.limits.horizon_s))
+    }
+
+    /// Phase-3 interval map: w_w after dt with the clutch open, the CVT frozen at the
+    /// ratio the event ended with (tau_kin of phase 2's last node, clamped to the range),
+    /// w_f frozen there too.
+    pub fn off_interval<S: Scalar>(&self, w_w: S, end: [S; 2], dt: S) -> S {
+        let m = self.mesh.substeps;
+        let h = dt / m as f64;
+        let p = &self.plant;
+        let tau = (end[0] / (end[1] * (p.tau_f * p.tau_k)))
+            .max_s(S::cst(p.tau_min))
+            .min_s(S::cst(p.tau_max));
+        let mut y = [w_w];
+        for _ in 0..m {
+            y = rk4(y, h, |s, _| {
+                [rates(p, Phase::Off, tau, s[0], end[1], S::cst(0.0)).dw_w]
+            });
+        }
+        y[0]
+    }
+
+    /// Decision variables of one phase-3 interval: w_w at its start, phase 2's last
+    /// state (the frozen ratio and flywheel), T3.
+    fn off_interval_vars(&self, i: usize) -> ([usize; 4], [f64; 4]) {
+        let (l, sc) = (&self.layout, &self.sc);
+        (
+            [l.x3(i), l.x2(l.n2, 0), l.x2(l.n2, 1), l.t3],
+            [sc.w_w, sc.w_w, sc.w_f, sc.time],
+        )
     }
 
     /// Phase-2 interval map with T_kw = u over dt.
@@ -431,7 +527,7 @@ impl Transcription {
                 // capacity (MODEL.md §4.1), so that it holds inside every interval. (The
                 // power cap is held by rows at both ends of the interval instead.)
                 let u_eff = if capped { u.min_s(s[1] * kc / s[0]) } else { u };
-                let r = rates(p, Phase::Locked, 0.0, s[0], s[1], u_eff);
+                let r = rates(p, Phase::Locked, S::cst(0.0), s[0], s[1], u_eff);
                 [r.dw_w, r.dw_f]
             });
         }
@@ -571,6 +667,22 @@ impl Nlp for Transcription {
                         }
                     }
                 }
+                Row::Continuity3(i) => {
+                    let (ix, xs) = self.off_interval_vars(i);
+                    let v: [Dual<4>; 4] = std::array::from_fn(|k| Dual::var(z[ix[k]] * xs[k], k));
+                    let y = self.off_interval(v[0], [v[1], v[2]], v[3] / l.n3 as f64);
+                    c[r] = z[l.x3(i + 1)] - y.v / sc.w_w;
+                    jac.push((r, l.x3(i + 1), 1.0));
+                    for k in 0..4 {
+                        jac.push((r, ix[k], -y.d[k] * xs[k] / sc.w_w));
+                    }
+                }
+                Row::Junction3 => {
+                    // The clutch opens with the plates at one speed: w_w is continuous.
+                    c[r] = z[l.x3(0)] - z[l.x2(l.n2, 0)];
+                    jac.push((r, l.x3(0), 1.0));
+                    jac.push((r, l.x2(l.n2, 0), -1.0));
+                }
                 Row::LockUp => {
                     // s(T1) = lock band (the simulator's lock-up event), scaled by the
                     // wheel-speed scale.
@@ -607,11 +719,15 @@ impl Nlp for Transcription {
                         v += z[l.t1] * sc.time;
                         jac.push((r, l.t1, sc.time));
                     }
+                    if l.has_off {
+                        v += z[l.t3] * sc.time;
+                        jac.push((r, l.t3, sc.time));
+                    }
                     c[r] = v;
                 }
                 Row::Horizon => {
                     // T1 + T2 <= horizon: the event completes within the scenario's time.
-                    let mut v = z[l.t2] * sc.time - self.limits.horizon_s;
+                    let mut v = z[l.t2] * sc.time - self.time_limit();
                     jac.push((r, l.t2, sc.time));
                     if l.has_slip {
                         v += z[l.t1] * sc.time;
@@ -698,6 +814,13 @@ impl Nlp for Transcription {
                     let v: [Dual2<4>; 4] = std::array::from_fn(|k| Dual2::var(z[ix[k]] * xs[k], k));
                     let out = self.locked_interval([v[0], v[1]], v[2], v[3] / l.n2 as f64);
                     let b = lagrangian_block(&out, &y[r..r + 2], &[sc.w_w, sc.w_f], &xs);
+                    push_block(hess, &ix, &project_psd(&b));
+                }
+                Row::Continuity3(i) => {
+                    let (ix, xs) = self.off_interval_vars(i);
+                    let v: [Dual2<4>; 4] = std::array::from_fn(|k| Dual2::var(z[ix[k]] * xs[k], k));
+                    let out = [self.off_interval(v[0], [v[1], v[2]], v[3] / l.n3 as f64)];
+                    let b = lagrangian_block(&out, &y[r..r + 1], &[sc.w_w], &xs);
                     push_block(hess, &ix, &project_psd(&b));
                 }
                 Row::PowerCap { interval, node } => {

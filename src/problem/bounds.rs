@@ -11,7 +11,7 @@
 //! deadline and the target allow.
 
 use crate::model::plant::{Direction, Plant};
-use crate::problem::constraints::{quantity, ConstraintSet};
+use crate::problem::constraints::{quantity, ConstraintSet, SIM_TOLERANCE};
 use crate::sim::controller::{Controller, ForceProfile};
 use crate::sim::integrator::IntegrationError;
 use crate::sim::simulate::{simulate, EndReason, SimOptions, SimResult, SimSetup};
@@ -125,6 +125,16 @@ pub struct Facts {
     pub fastest_target_s: Option<f64>,
     /// Flywheel speed the fastest engagement ends at, rpm.
     pub reachable_rpm: f64,
+    /// The fastest engagement meets every constraint (a feasible point exists, so no
+    /// "infeasible" may stand).
+    pub fastest_feasible: bool,
+    /// The least slip loss of a lock-up, when a budget is stated, J.
+    pub least_loss_j: Option<f64>,
+    /// The least power cap that still reaches the target, when a cap is stated, W:
+    /// within the horizon where any cap can, else with the event left to end by itself.
+    pub least_cap_w: Option<f64>,
+    /// `least_cap_w` reaches the target within the horizon.
+    pub least_cap_within_horizon: bool,
 }
 
 impl Facts {
@@ -137,6 +147,15 @@ impl Facts {
         match self.fastest_target_s {
             Some(t) => v.push(format!("fastest event to the target {}", quantity(t, "s"))),
             None => v.push(format!("flywheel at most {:.0} rpm", self.reachable_rpm)),
+        }
+        if let Some(q) = self.least_loss_j {
+            v.push(format!("least slip loss of a lock-up {}", quantity(q, "J")));
+        }
+        if let Some(c) = self.least_cap_w {
+            v.push(format!(
+                "least power cap that reaches the target {}",
+                quantity(c, "W")
+            ));
         }
         format!(
             "physical bounds on j = {} (F_N,max as early as the actuator allows): {}",
@@ -164,16 +183,21 @@ pub fn explain(
     let mut long = setup.clone();
     long.horizon_s = setup.horizon_s.max(BOUND_HORIZON_S);
     let fast = fastest_run(&long, opts)?;
+    let least = set
+        .clutch_energy_budget_j
+        .and_then(|_| least_loss_run(setup, opts, set.lockup_deadline_s, set.target_w_f.is_some()));
+    let cap_in = set.power_cap_w.and_then(|_| least_power_cap(setup, opts));
     let facts = Facts {
         fastest_lockup_s: fast.lockup_time_s,
         fastest_target_s: fast.extremes.target_time_s,
         reachable_rpm: rad_s_to_rpm((2.0 * fast.flywheel_energy_j / plant.j_f).sqrt()),
+        fastest_feasible: set.judge(plant, &fast, SIM_TOLERANCE).met,
+        least_loss_j: least.as_ref().map(|r| r.slip_loss_j),
+        least_cap_w: cap_in.or_else(|| set.power_cap_w.and_then(|_| least_power_cap(&long, opts))),
+        least_cap_within_horizon: cap_in.is_some(),
     };
     let why = Why {
         plant,
-        setup,
-        long: &long,
-        opts,
         set,
         fast: &fast,
         facts,
@@ -189,13 +213,10 @@ pub fn explain(
     Ok((reason, facts))
 }
 
-/// What [`explain`] weighs: the combination, its fastest engagement and the limits.
+/// What [`explain`] weighs: the combination, its fastest engagement, the bounds and the
+/// limits.
 struct Why<'a> {
     plant: &'a Plant,
-    /// The event as the problem states it, and the same run long enough to end by itself.
-    setup: &'a SimSetup,
-    long: &'a SimSetup,
-    opts: &'a SimOptions,
     set: &'a ConstraintSet,
     fast: &'a SimResult,
     facts: Facts,
@@ -216,12 +237,11 @@ impl Why<'_> {
     /// horizon): the least cap with which the fastest engagement reaches it.
     fn power_cap(&self, wt: f64) -> Option<String> {
         let cap = self.set.power_cap_w?;
-        let (need, within) = match least_power_cap(self.setup, self.opts) {
-            Some(n) => (
-                n,
-                format!(" within the horizon of {} s", self.set.horizon_s),
-            ),
-            None => (least_power_cap(self.long, self.opts)?, String::new()),
+        let need = self.facts.least_cap_w?;
+        let within = if self.facts.least_cap_within_horizon {
+            format!(" within the horizon of {} s", self.set.horizon_s)
+        } else {
+            String::new()
         };
         (cap < need * (1.0 - MARGIN)).then(|| {
             format!(
@@ -251,7 +271,13 @@ impl Why<'_> {
         if let Some(r) = self.power_cap(wt) {
             return Some(r);
         }
-        if late {
+        // Short of the target by more than the margin (closer, the SQP decides).
+        let reach = self.facts.reachable_rpm;
+        let short = match self.plant.direction {
+            Direction::Charge => reach < rad_s_to_rpm(wt) * (1.0 - MARGIN),
+            Direction::Discharge => reach > rad_s_to_rpm(wt) * (1.0 + MARGIN),
+        };
+        if late || !short {
             return None;
         }
         let side = match self.plant.direction {
@@ -306,13 +332,8 @@ impl Why<'_> {
     /// A clutch-energy budget below the least slip loss of a lock-up.
     fn budget(&self) -> Option<String> {
         let b = self.set.clutch_energy_budget_j?;
-        let least = least_loss_run(
-            self.setup,
-            self.opts,
-            self.set.lockup_deadline_s,
-            self.set.target_w_f.is_some(),
-        )?;
-        (b < least.slip_loss_j * (1.0 - MARGIN)).then(|| {
+        let least = self.facts.least_loss_j?;
+        (b < least * (1.0 - MARGIN)).then(|| {
             let by = self.set.lockup_deadline_s.map_or(String::new(), |d| {
                 format!(" by the deadline {}", quantity(d, "s"))
             });
@@ -321,7 +342,7 @@ impl Why<'_> {
                  {} (no force, then F_N,max timed to lock up as late as the target allows)",
                 quantity(b, "J"),
                 self.on(),
-                quantity(least.slip_loss_j, "J")
+                quantity(least, "J")
             )
         })
     }

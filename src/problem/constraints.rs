@@ -7,7 +7,7 @@
 use serde::Serialize;
 
 use crate::model::plant::{Direction, Plant};
-use crate::sim::simulate::SimResult;
+use crate::sim::simulate::{SimResult, SimSetup};
 use crate::units::rad_s_to_rpm;
 
 /// Relative slack of a simulated run against a limit: the integrator's tolerance.
@@ -248,34 +248,75 @@ impl Verdict {
 }
 
 impl ConstraintSet {
+    /// Arms a simulator set-up with this set: the plant's limits (actuator rate, power
+    /// cap) and the crossings to locate (target, budget), so that a run of it is judged
+    /// against exactly these numbers.
+    pub fn arm(&self, setup: &mut SimSetup) {
+        setup.rate_limit = self.rate_limit;
+        setup.power_cap_w = self.power_cap_w;
+        setup.target_w_f = self.target_w_f;
+        setup.budget_j = self.clutch_energy_budget_j;
+    }
+
     /// Judges a simulated run on `plant` against every constraint, each met within `tol`
     /// (relative; [`SIM_TOLERANCE`] for a simulation, [`RESIMULATION_TOLERANCE`] for a
-    /// re-simulated optimum).
+    /// re-simulated optimum), with a note in words where the numbers do not say it.
     pub fn judge(&self, plant: &Plant, r: &SimResult, tol: f64) -> Verdict {
-        let mut checks = Vec::new();
+        let mut checks = Vec::with_capacity(8);
+        self.each_check(plant, r, tol, |c| checks.push(c));
+        for c in &mut checks {
+            c.note = note_of(c, r);
+        }
+        Verdict {
+            met: checks.iter().all(|c| c.met),
+            checks,
+        }
+    }
+
+    /// Σ (step + relative violation) over the missed constraints, and whether the target
+    /// (when there is one) is met: what the tuner's cost needs, without allocating.
+    pub fn violation(&self, plant: &Plant, r: &SimResult, tol: f64, step: f64) -> (f64, bool) {
+        let (mut sum, mut target_met) = (0.0, true);
+        self.each_check(plant, r, tol, |c| {
+            if !c.met {
+                sum += step + c.relative_violation;
+                target_met &= c.constraint != ConstraintKind::Target;
+            }
+        });
+        (sum, target_met)
+    }
+
+    /// Every check of a run, in a fixed order, without notes.
+    fn each_check(
+        &self,
+        plant: &Plant,
+        r: &SimResult,
+        tol: f64,
+        mut f: impl FnMut(ConstraintCheck),
+    ) {
+        let x = &r.extremes;
         if let Some(wt) = self.target_w_f {
-            checks.push(self.target_check(plant, r, wt, tol));
+            f(self.target_check(plant, r, wt, tol));
         }
         if let Some(d) = self.lockup_deadline_s {
-            checks.push(deadline_check(r, d, tol));
+            f(deadline_check(r, d, tol));
         }
         if let Some(b) = self.clutch_energy_budget_j {
-            let at = r.extremes.budget_exceeded_s.or(r.lockup_time_s);
-            checks.push(
+            let at = x.budget_exceeded_s.or(r.lockup_time_s);
+            f(
                 ConstraintCheck::new(ConstraintKind::ClutchEnergyBudget, b, Some(r.slip_loss_j))
                     .upper(b.max(1.0), tol)
                     .at(at),
             );
         }
         if let Some(fs) = self.smooth_lockup_force_n {
-            checks.push(
+            f(
                 ConstraintCheck::new(ConstraintKind::SmoothLockup, fs, r.lockup_force_n)
-                    .upper(plant.f_max, tol)
+                    .upper(fs.max(1.0), tol)
                     .at(r.lockup_time_s),
             );
         }
         if let Some(rl) = self.rate_limit {
-            let x = &r.extremes;
             let mut c = ConstraintCheck::new(
                 ConstraintKind::RateLimit,
                 rl,
@@ -284,17 +325,18 @@ impl ConstraintSet {
             .upper(rl, tol.max(1e-6))
             .at(Some(x.peak_force_rate_at_s));
             c.enforced_by_plant = r.rate_limited;
-            checks.push(c);
+            f(c);
         }
         if let Some(cap) = self.power_cap_w {
-            checks.push(power_cap_check(r, cap, tol));
+            let mut c =
+                ConstraintCheck::new(ConstraintKind::PowerCap, cap, Some(x.peak_kers_power_w))
+                    .upper(cap, tol.max(STATE_TOLERANCE))
+                    .at(x.power_cap_binding_s);
+            c.enforced_by_plant = r.power_capped;
+            f(c);
         }
-        checks.push(flywheel_check(plant, r, tol));
-        checks.push(rev_check(plant, r, tol));
-        Verdict {
-            met: checks.iter().all(|c| c.met),
-            checks,
-        }
+        f(flywheel_check(plant, r, tol));
+        f(rev_check(plant, r, tol));
     }
 
     fn target_check(&self, plant: &Plant, r: &SimResult, wt: f64, tol: f64) -> ConstraintCheck {
@@ -320,16 +362,34 @@ impl ConstraintSet {
             c.violation = rad_s_to_rpm(short.max(0.0));
             c.relative_violation = (short / span).clamp(1e-6, 1.0);
             c.at_s = Some(r.end_time_s);
-            c.note = Some(format!(
-                "not reached: w_f ends at {:.0} rpm ({}, {:.3} s after the trigger)",
-                rad_s_to_rpm(w_end),
-                r.end_reason.name().replace('_', " "),
-                r.end_time_s
-            ));
         } else {
-            c.at_s = r.extremes.target_time_s.or(Some(r.end_time_s));
+            c.at_s = crossed.or(Some(r.end_time_s));
         }
         c
+    }
+}
+
+/// What a check says in words where its numbers do not: a target not reached, a
+/// deadline of a run that never locks up, a power cap the plant held.
+fn note_of(c: &ConstraintCheck, r: &SimResult) -> Option<String> {
+    match (c.constraint, c.met) {
+        (ConstraintKind::Target, false) => Some(format!(
+            "not reached: w_f ends at {:.0} rpm ({}, {:.3} s after the trigger)",
+            c.value.unwrap_or(0.0),
+            r.end_reason.name().replace('_', " "),
+            r.end_time_s
+        )),
+        (ConstraintKind::LockupDeadline, false) if r.lockup_time_s.is_none() => Some(format!(
+            "never locked up ({:.3} s run)",
+            r.end_time_s
+        )),
+        (ConstraintKind::PowerCap, true) => r.extremes.power_cap_binding_s.map(|t| {
+            format!(
+                "binding: the plant held T_kw w_w at the cap from {t:.3} s (the demand peaked at {})",
+                quantity(r.extremes.peak_kers_power_demand_w, "W")
+            )
+        }),
+        _ => None,
     }
 }
 
@@ -344,26 +404,9 @@ fn deadline_check(r: &SimResult, d: f64, tol: f64) -> ConstraintCheck {
             c.violation = r.end_time_s.max(d);
             c.relative_violation = c.violation / d.max(1e-3);
             c.at_s = Some(d);
-            c.note = Some(format!("never locked up ({:.3} s run)", r.end_time_s));
             c
         }
     }
-}
-
-fn power_cap_check(r: &SimResult, cap: f64, tol: f64) -> ConstraintCheck {
-    let x = &r.extremes;
-    let mut c = ConstraintCheck::new(ConstraintKind::PowerCap, cap, Some(x.peak_kers_power_w))
-        .upper(cap, tol.max(STATE_TOLERANCE))
-        .at(x.power_cap_binding_s)
-        .plant();
-    if c.met && x.power_cap_binding_s.is_some() {
-        c.note = Some(format!(
-            "binding: the plant held T_kw w_w at the cap from {:.3} s (the demand peaked at {})",
-            x.power_cap_binding_s.unwrap_or(0.0),
-            quantity(x.peak_kers_power_demand_w, "W")
-        ));
-    }
-    c
 }
 
 fn flywheel_check(plant: &Plant, r: &SimResult, tol: f64) -> ConstraintCheck {

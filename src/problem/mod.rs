@@ -7,6 +7,7 @@
 
 pub mod bounds;
 pub mod constraints;
+pub mod run;
 mod validate;
 
 use serde::{Deserialize, Serialize};
@@ -239,6 +240,19 @@ impl Goal {
     /// Does the goal ask for a target flywheel speed (min-time, min-dissipation)?
     pub fn has_target(self) -> bool {
         matches!(self, Goal::MinTime | Goal::MinDissipation)
+    }
+
+    /// The goal's value for a simulated run, in its unit: the time to the target, the
+    /// slip loss, or the flywheel energy / speed at the end of a run that ends at its
+    /// window ([`Problem::event_setup`]). Whether the run meets the constraints is the
+    /// constraint set's to say.
+    pub fn value_of_run(self, r: &SimResult) -> f64 {
+        match self {
+            Goal::MinTime => r.extremes.target_time_s.unwrap_or(r.end_time_s),
+            Goal::MinDissipation => r.slip_loss_j,
+            Goal::MaxRecovery { .. } => r.flywheel_energy_j,
+            Goal::MaxBoost { .. } => r.final_speed_kmh,
+        }
     }
 }
 
@@ -503,34 +517,46 @@ impl Problem {
     pub fn sim_setup(&self, plant: Plant) -> SimSetup {
         let sc = &self.file.scenario;
         let p = &self.file.params;
-        SimSetup {
+        let mut setup = SimSetup {
             w_w0: kmh_to_m_s(sc.initial_speed_kmh) / p.wheel_radius_m,
             w_f0: rpm_to_rad_s(sc.initial_flywheel_rpm),
             trigger_s: sc.trigger_time_s,
             horizon_s: sc.horizon_s,
-            rate_limit: self.file.constraints.rate_limit,
             actuator_time_constant_s: p.actuator.time_constant_s,
-            power_cap_w: self.file.constraints.power_cap_w,
-            target_w_f: Some(self.target_w_f()),
-            budget_j: match self.file.constraints.clutch_energy_budget_j {
-                Some(Limit::Value(b)) => Some(b),
-                _ => None,
-            },
+            rate_limit: None,
+            power_cap_w: None,
+            target_w_f: None,
+            budget_j: None,
+            kers_off_at: None,
             locked_torque: sc.locked_torque_nm,
             locked_torque_profile: None,
             breakpoints: Vec::new(),
             kers_enabled: true,
             plant,
-        }
+        };
+        // The stated limits ("baseline" ones need a run first: `ConstraintSet::arm`).
+        self.constraint_set(self.goal().ok(), None).arm(&mut setup);
+        setup
     }
 
     /// The set-up of the event alone, from the trigger state (no lead-in; t = 0 is the
     /// trigger): what every combination of `solve`, `tune` and `compare` runs.
+    /// A fixed-window objective (max-recovery, max-boost) runs exactly to its window,
+    /// where its value is read.
     pub fn event_setup(&self, plant: Plant, at: &TriggerState) -> SimSetup {
+        let windowed = matches!(
+            self.file.objective,
+            Some(Objective::MaxRecovery | Objective::MaxBoost)
+        );
+        let horizon_s = match (windowed, self.file.window_s) {
+            (true, Some(w)) => w,
+            _ => self.file.scenario.horizon_s,
+        };
         SimSetup {
             w_w0: at.w_w,
             w_f0: at.w_f,
             trigger_s: 0.0,
+            horizon_s,
             ..self.sim_setup(plant)
         }
     }

@@ -38,7 +38,7 @@ pub fn compare_table(c: &Comparison) -> String {
     s.push_str("|\n");
     for r in &c.rows {
         s.push_str(&format!(
-            "| {} | {} | {} | {} | {:.2} | {:.2} | {:.0} | {} | {:.6} | {} |",
+            "| {} | {} | {} | {} | {:.2} | {:.2} | {:.0} | {} | {} | {} |",
             r.name,
             r.controller_short,
             opt_num(r.lockup_time_s, 4),
@@ -47,7 +47,7 @@ pub fn compare_table(c: &Comparison) -> String {
             r.energy_exchanged_j / 1e3,
             r.peak_normal_force_n,
             opt_num(r.lockup_accel_step_m_s2, 2),
-            r.objective,
+            opt_num(r.objective, 6),
             r.gap_to_optimum_rel
                 .map_or("–".into(), |g| format!("{:+.2} %", 100.0 * g)),
         ));
@@ -144,7 +144,7 @@ pub fn compare_csv(c: &Comparison) -> Result<Vec<u8>, KersError> {
             r.energy_exchanged_j.to_string(),
             r.peak_normal_force_n.to_string(),
             o(r.lockup_accel_step_m_s2),
-            r.objective.to_string(),
+            o(r.objective),
             r.feasible.to_string(),
             o(r.gap_to_optimum_rel),
         ];

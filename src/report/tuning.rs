@@ -56,7 +56,7 @@ struct RobustCsvRow {
 /// (missed constraints, gains on a bound, flat optima), a line each.
 pub fn tune_line(r: &TuneReport) -> String {
     let mut s = format!(
-        "tuned {} ({}, {}): {} {:.6} {} with {}",
+        "tuned {} ({}, {}): {} {} {} with {}",
         r.controller,
         r.method,
         r.metric,
@@ -65,7 +65,10 @@ pub fn tune_line(r: &TuneReport) -> String {
         } else {
             "objective"
         },
-        r.objective,
+        r.objective
+            .map_or("– (the target is not reached)".into(), |v| format!(
+                "{v:.6}"
+            )),
         r.unit,
         r.run.gains
     );

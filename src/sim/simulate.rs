@@ -79,6 +79,9 @@ pub struct SimSetup {
     /// A clutch-energy budget, J, whose crossing time is recorded
     /// ([`Extremes::budget_exceeded_s`]).
     pub budget_j: Option<f64>,
+    /// Switch the KERS off (clutch open) at this time since the trigger, if the event is
+    /// still on: how an optimum that ends its event early is replayed.
+    pub kers_off_at: Option<f64>,
     /// KERS torque at the wheels while locked; `None`: |T_b| on charge, T_a on
     /// discharge (MODEL.md §4.1). In the consistent formulation it is capped by the
     /// clutch capacity k F_N,max / (tau_f tau_kin).
@@ -138,6 +141,8 @@ pub enum EndReason {
     CannotEngage,
     /// The KERS was not used (`kers_enabled` false).
     NoKers,
+    /// The KERS was switched off at [`SimSetup::kers_off_at`].
+    SwitchedOff,
 }
 
 impl std::fmt::Display for EndReason {
@@ -157,13 +162,18 @@ impl EndReason {
             EndReason::VehicleStopped => "vehicle_stopped",
             EndReason::CannotEngage => "cannot_engage",
             EndReason::NoKers => "no_kers",
+            EndReason::SwitchedOff => "switched_off",
         }
     }
-    /// Did the KERS event complete (the flywheel at its end, or a kinematic end)?
+    /// Did the KERS event complete (the flywheel at its end, a kinematic end, or
+    /// switched off by its controller)?
     pub fn completed(self) -> bool {
         matches!(
             self,
-            EndReason::FullCharge | EndReason::Discharged | EndReason::CvtRatioLimit
+            EndReason::FullCharge
+                | EndReason::Discharged
+                | EndReason::CvtRatioLimit
+                | EndReason::SwitchedOff
         )
     }
 }
@@ -266,6 +276,8 @@ pub struct SimResult {
     pub extremes: Extremes,
     /// The actuator was rate-limited (a state of its own behind Fdot_max).
     pub rate_limited: bool,
+    /// The plant capped the locked KERS power ([`SimSetup::power_cap_w`]).
+    pub power_capped: bool,
     pub steps: usize,
     pub rhs_evals: usize,
     pub samples: Vec<Sample>,
@@ -771,6 +783,15 @@ pub fn simulate<C: ClutchController>(
         if (t - (trigger + 1.0)).abs() < 1e-12 && run.speed_at_1s.is_none() && stop == Stop::End {
             run.speed_at_1s = Some(m_s_to_kmh(y[W_W] * r_w));
         }
+        let switch_off = setup
+            .kers_off_at
+            .is_some_and(|o| (t - (trigger + o)).abs() <= 1e-12 * t.abs().max(1.0));
+        if stop == Stop::End && switch_off && mode.kers_live {
+            run.end = Some((t - trigger, EndReason::SwitchedOff));
+            mode = open_clutch(p, mode, &y);
+            dp.reset_step();
+            run.record_now(&ctx, mode, t, &y, e0);
+        }
         let Stop::Event(j) = stop else { continue };
         if j == EV_STOP {
             if run.end.is_none() && t >= trigger {
@@ -799,6 +820,9 @@ fn next_checkpoint(setup: &SimSetup, t: f64, t_final: f64) -> f64 {
     if t >= trigger {
         if let Some(&b) = setup.breakpoints.iter().find(|&&b| trigger + b > t + 1e-12) {
             next = next.min(trigger + b);
+        }
+        if let Some(off) = setup.kers_off_at.filter(|&o| trigger + o > t + 1e-12) {
+            next = next.min(trigger + off);
         }
     }
     next
@@ -853,7 +877,9 @@ fn start_event<C: ClutchController>(
         m.sat = Sat::of(ctx.slip_force(m.tau, Sat::Mid, t, y).2, p.f_max);
         let f = ctx.control(m, t, y).u;
         run.peak_force = run.peak_force.max(f);
-        run.last_force = Some((0.0, f));
+        // The clutch is open up to the trigger: the force starts from 0, so a step at
+        // the trigger counts against a rate limit.
+        run.last_force = Some((0.0, 0.0));
     }
     m
 }
@@ -993,6 +1019,7 @@ fn finish<C: ClutchController>(
         initial_energy_j: e0,
         extremes: run.x,
         rate_limited: ctx.s.rate_limit.is_some(),
+        power_capped: ctx.s.power_cap_w.is_some(),
         steps: dp.counters.steps,
         rhs_evals: dp.counters.rhs_evals,
         samples: run.samples,

@@ -41,8 +41,8 @@ pub struct CompareRow {
     /// Step in vehicle acceleration at lock-up, m/s² (the jerk the driver feels).
     pub lockup_accel_step_m_s2: Option<f64>,
     /// The problem's objective, in its unit, without any penalty (the OCP's value for the
-    /// optimum).
-    pub objective: f64,
+    /// optimum); null for a time to a target the run never reaches.
+    pub objective: Option<f64>,
     /// Meets every constraint of the problem (the optimum: solved, and its profile
     /// re-simulated meets them at the mesh tolerance).
     pub feasible: bool,
@@ -96,12 +96,12 @@ fn row_of(name: &str, kind: RowKind, c: Specs, e: &Evaluation, v: Verdict) -> Co
         controller_short: c.1,
         end_reason: e.end_reason,
         lockup_time_s: e.lockup_time_s,
-        time_to_target_s: e.reached_target.then_some(e.event_time_s),
+        time_to_target_s: e.reached_target.then_some(e.time_to_target_s).flatten(),
         slip_loss_j: e.slip_loss_j,
         energy_exchanged_j: e.energy_exchanged_j,
         peak_normal_force_n: e.peak_normal_force_n,
         lockup_accel_step_m_s2: e.lockup_accel_step_m_s2,
-        objective: e.value,
+        objective: e.objective,
         feasible: v.met,
         gap_to_optimum_rel: None,
         constraints: v.checks,
@@ -155,7 +155,7 @@ pub fn compare(
             verdict,
         );
         if let Some(v) = opt_value {
-            row.objective = v;
+            row.objective = Some(v);
         }
         row.feasible = best.status.is_solved() && row.feasible;
         runs.push(CompareRun {
@@ -197,7 +197,7 @@ pub fn compare(
     }
     if let Some(o) = opt_value {
         for run in runs.iter_mut().filter(|r| r.row.feasible) {
-            run.row.gap_to_optimum_rel = Some(ev.gap(run.row.objective, o));
+            run.row.gap_to_optimum_rel = run.row.objective.map(|v| ev.gap(v, o));
         }
     }
     let p = ev.plant();

@@ -107,6 +107,8 @@ pub struct Evaluation {
     pub reached_target: bool,
     pub lockup_time_s: Option<f64>,
     pub event_time_s: f64,
+    /// When the run reached the target flywheel speed (null: never, or no target).
+    pub time_to_target_s: Option<f64>,
     pub slip_loss_j: f64,
     pub flywheel_energy_j: f64,
     pub energy_exchanged_j: f64,
@@ -114,8 +116,12 @@ pub struct Evaluation {
     pub peak_speed_kmh: f64,
     pub peak_normal_force_n: f64,
     pub lockup_accel_step_m_s2: Option<f64>,
-    /// The metric's raw value, in its unit: the objective, without any penalty.
+    /// The metric's raw value, in its unit, without any penalty (what the tuner ranks,
+    /// with the penalty; a time to the target is the run's end when it misses it).
     pub value: f64,
+    /// The objective as a user reads it: the value, but none for a time to a target the
+    /// run never reaches.
+    pub objective: Option<f64>,
     /// Total constraint violation (relative, 0 when feasible).
     pub violation: f64,
     /// The penalty for the violation, in the metric's unit (0 when feasible).
@@ -170,11 +176,7 @@ impl Evaluator {
             _ => None,
         };
         let limits = problem.constraint_set(goal, Some(&baseline));
-        let full_horizon = setup.horizon_s;
-        if let Some(Goal::MaxRecovery { window_s } | Goal::MaxBoost { window_s }) = goal {
-            // The value is read at the end of the run: run exactly to the window.
-            setup.horizon_s = window_s;
-        }
+        limits.arm(&mut setup);
         let (minimise, unit, label) = match (metric, goal) {
             (Metric::Objective, Some(g)) => {
                 let o = g.objective();
@@ -201,12 +203,8 @@ impl Evaluator {
             trigger,
             baseline: None,
         };
-        // The limits came from the full horizon; the cost needs the run to the window.
-        let base_run = if ev.setup.horizon_s == full_horizon {
-            baseline
-        } else {
-            simulate(&ev.setup, &problem.controller, &ev.opts).map_err(num)?
-        };
+        // A window objective's set-up ends at its window (Problem::event_setup).
+        let base_run = baseline;
         let value = ev.summarise(&base_run).value;
         if value.abs() > 0.0 && value.is_finite() {
             ev.scale = value.abs();
@@ -311,15 +309,21 @@ impl Evaluator {
     }
 
     fn summarise_on(&self, p: &Plant, r: &SimResult) -> Evaluation {
-        let reached = match p.direction {
-            Direction::Charge => r.end_reason == EndReason::FullCharge,
-            Direction::Discharge => r.end_reason == EndReason::Discharged,
+        // The one constraint set's relative violations (0 when satisfied), each with a
+        // step so that "barely infeasible" is never "almost free".
+        let s = &self.spec;
+        let (mut violation, target_met) = s.limits.violation(p, r, SIM_TOLERANCE, PENALTY_STEP);
+        // Reached the target: the constraint set's word when it has one, else the end
+        // of the event.
+        let reached = match (s.limits.target_w_f, p.direction) {
+            (Some(_), _) => target_met,
+            (None, Direction::Charge) => r.end_reason == EndReason::FullCharge,
+            (None, Direction::Discharge) => r.end_reason == EndReason::Discharged,
         };
         let exchanged = match p.direction {
             Direction::Charge => r.flywheel_energy_j - r.flywheel_energy_start_j,
             Direction::Discharge => r.flywheel_energy_start_j - r.flywheel_energy_j,
         };
-        let s = &self.spec;
         let value = match (s.metric, s.goal) {
             (Metric::Objective, Some(Goal::MinTime)) | (Metric::EventTime, _) => {
                 r.extremes.target_time_s.unwrap_or(r.end_time_s)
@@ -332,16 +336,11 @@ impl Evaluator {
             (Metric::LockupTime, _) => r.lockup_time_s.unwrap_or(r.end_time_s),
             (Metric::EnergyExchanged, _) => exchanged,
         };
-        // The one constraint set's relative violations (0 when satisfied), each with a
-        // step so that "barely infeasible" is never "almost free".
-        let mut violation: f64 = s
-            .limits
-            .judge(p, r, SIM_TOLERANCE)
-            .checks
-            .iter()
-            .filter(|c| !c.met)
-            .map(|c| PENALTY_STEP + c.relative_violation)
-            .sum();
+        let to_target = matches!(
+            (s.metric, s.goal),
+            (Metric::Objective, Some(Goal::MinTime)) | (Metric::EventTime, _)
+        );
+        let objective = (!to_target || reached).then_some(value);
         if matches!(s.metric, Metric::LockupTime) && r.lockup_time_s.is_none() {
             violation += PENALTY_STEP + 1.0;
         }
@@ -356,6 +355,7 @@ impl Evaluator {
             reached_target: reached,
             lockup_time_s: r.lockup_time_s,
             event_time_s: r.end_time_s,
+            time_to_target_s: r.extremes.target_time_s,
             slip_loss_j: r.slip_loss_j,
             flywheel_energy_j: r.flywheel_energy_j,
             energy_exchanged_j: exchanged,
@@ -364,6 +364,7 @@ impl Evaluator {
             peak_normal_force_n: r.peak_normal_force_n,
             lockup_accel_step_m_s2: r.lockup_accel_step_m_s2,
             value,
+            objective,
             violation,
             penalty,
             cost,

@@ -82,7 +82,7 @@ pub struct TuneReport {
     pub evaluation: Evaluation,
     /// The problem's objective for the tuned gains, in its unit, without any penalty (the
     /// worst case when robust).
-    pub objective: f64,
+    pub objective: Option<f64>,
     /// The penalty for missed constraints inside `cost` (0 when feasible).
     pub penalty: f64,
     /// Do the tuned gains meet every constraint (on the worst scenario when robust)?
@@ -169,15 +169,22 @@ pub fn run_tune(
     let diagnosis = if verdict.met {
         None
     } else {
-        bounds::explain(ev.plant(), &judged_setup, &ev.opts, &ev.spec.limits)
-            .map_err(|e| KersError::Numerical(e.to_string()))?
-            .0
+        bounds::explain(
+            &judged_setup.plant,
+            &judged_setup,
+            &ev.opts,
+            &ev.spec.limits,
+        )
+        .map_err(|e| KersError::Numerical(e.to_string()))?
+        .0
     };
     let optimum_cost = best
         .as_ref()
         .filter(|b| b.status.is_solved())
         .and_then(|b| b.objective);
-    let gap = optimum_cost.map(|o| ev.gap(evaluation.cost, o));
+    let gap = optimum_cost
+        .zip(evaluation.objective)
+        .map(|(o, v)| ev.gap(v, o));
     let p = ev.plant();
     Ok(TuneReport {
         problem: problem.name().to_string(),
@@ -193,7 +200,7 @@ pub fn run_tune(
         robust: job.robust,
         run,
         evaluation,
-        objective: judged.value,
+        objective: judged.objective,
         penalty: judged.penalty,
         feasible: verdict.met,
         constraints: verdict,

@@ -141,6 +141,7 @@ pub fn robust_scenarios(
                 })?;
                 let mut setup = p.event_setup(plant, &at);
                 setup.horizon_s = ev.setup.horizon_s;
+                ev.spec.limits.arm(&mut setup);
                 out.push(RobustScenario {
                     friction_factor: fk,
                     mass_factor: fm,

@@ -74,7 +74,10 @@ pub fn resimulated_verdict(
     let setup = resimulation_setup(&p.event_setup(plant.clone(), &at), c);
     let opts = p.sim_options(Some(setup.horizon_s / 4000.0));
     let r = simulate(&setup, &force_profile(c), &opts).expect("the optimum re-simulates");
-    let i = &c.imposed;
+    let i = c
+        .imposed
+        .as_ref()
+        .expect("a solved combination ran under limits");
     let set = ConstraintSet {
         rate_limit: i.rate_limit_n_per_s,
         clutch_energy_budget_j: i.clutch_energy_budget_j,

@@ -735,7 +735,15 @@ fn cmd_solve(
     if sol.converged() {
         Ok(ExitCode::SUCCESS)
     } else {
-        eprintln!("error: the best combination is not solved (results written, marked as such)");
+        let why = match (&sol.caveat, &sol.best) {
+            (Some(c), _) => c.clone(),
+            (None, Some(b)) => format!(
+                "the best combination is {} (no combination solved)",
+                b.status.name().replace('_', " ")
+            ),
+            (None, None) => "no combination to rank".into(),
+        };
+        eprintln!("error: {why} (results written, marked as such)");
         Ok(ExitCode::from(3))
     }
 }

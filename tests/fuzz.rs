@@ -416,6 +416,7 @@ fn arbitrary_problems_survive_a_short_solve() {
         0usize..8,
     );
     let solved_runs = Cell::new(0u32);
+    let solved_combinations = Cell::new(0u32);
     runner(cases("KERS_FUZZ_SOLVE_CASES", 300))
         .run(&strategy, |(base, muts, cft)| {
             let text = mutate(base, &muts);
@@ -450,6 +451,7 @@ fn arbitrary_problems_survive_a_short_solve() {
                             );
                             let verdict = common::resimulated_verdict(&p, c);
                             prop_assert!(verdict.met, "solved but {}", verdict.summary());
+                            solved_combinations.set(solved_combinations.get() + 1);
                         }
                     }
                 }
@@ -460,7 +462,13 @@ fn arbitrary_problems_survive_a_short_solve() {
         })
         .unwrap();
     let solved_runs = solved_runs.get();
-    eprintln!("fuzz solve: {solved_runs} solves returned a solution table, zero panics");
+    let solved = solved_combinations.get();
+    eprintln!(
+        "fuzz solve: {solved_runs} solves returned a solution table, {solved} combinations \
+         solved and re-simulated within their constraints, zero panics"
+    );
+    // The re-simulation check must have had something to check.
+    assert!(solved > 0, "no fuzzed solve ended solved");
 }
 
 /// One command line for the binary: which command, the fuzzed strings, which arguments

@@ -104,29 +104,25 @@ fn args<'a>(cmd: &'a str, c: &'a Case, out: &'a str) -> Vec<&'a str> {
 fn solve_tune_and_compare_explain_impossible_requests_in_physical_terms() {
     for c in CASES {
         let dir = common::temp_dir(&format!("impossible-{}", c.tag));
-        // solve: exit 3, the combination refused with the diagnosis in solution.json.
+        // solve: the combination refused with the diagnosis in solution.json (exit 3),
+        // or, when no gear asked for is admissible, the request refused (exit 2).
         let out = dir.join("solve");
         let o = kers(&args("solve", c, out.to_str().unwrap()));
-        assert_eq!(o.status.code(), Some(3), "{}: solve", c.tag);
-        let sol: serde_json::Value =
-            serde_json::from_str(&std::fs::read_to_string(out.join("solution.json")).unwrap())
-                .unwrap();
-        let comb = &sol["combinations"][0];
-        let reason = comb["reason"].as_str().unwrap_or_default();
-        assert!(reason.contains(c.says), "{}: solve says {reason}", c.tag);
-        assert_physical(reason, c.tag);
-        let status = comb["status"].as_str().unwrap();
-        let want = if c.code == 2 {
-            "inadmissible"
+        assert_eq!(o.status.code(), Some(c.code), "{}: solve", c.tag);
+        if c.code == 3 {
+            let sol: serde_json::Value =
+                serde_json::from_str(&std::fs::read_to_string(out.join("solution.json")).unwrap())
+                    .unwrap();
+            let comb = &sol["combinations"][0];
+            let reason = comb["reason"].as_str().unwrap_or_default();
+            assert!(reason.contains(c.says), "{}: solve says {reason}", c.tag);
+            assert_physical(reason, c.tag);
+            assert_eq!(comb["status"], "infeasible", "{}", c.tag);
         } else {
-            "infeasible"
-        };
-        assert_eq!(status, want, "{}", c.tag);
-        assert!(
-            sol["best"].is_null() || c.code != 2,
-            "{}: an inadmissible best",
-            c.tag
-        );
+            let err = String::from_utf8_lossy(&o.stderr);
+            assert!(err.contains(c.says), "{}: solve says {err}", c.tag);
+            assert!(!out.exists(), "{}: nothing written", c.tag);
+        }
         // tune and compare: the same diagnosis, the exit code of the case.
         for cmd in ["tune", "compare"] {
             let out = dir.join(cmd);
@@ -276,7 +272,7 @@ fn the_quoted_bounds_agree_with_a_second_method() {
         "--cft",
         "7",
         "--gear",
-        "2",
+        "all",
         "--json",
         "--out",
         out.to_str().unwrap(),
@@ -284,7 +280,71 @@ fn the_quoted_bounds_agree_with_a_second_method() {
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     let v_kmh = v["trigger_speed_kmh"].as_f64().unwrap();
     let w_e = kmh_to_m_s(v_kmh) / 0.33 / ((1.0 / 4.38) / 2.18);
-    let quoted = v["combinations"][0]["trigger_engine_rpm"].as_f64().unwrap();
+    let gear2 = v["combinations"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|c| c["gear"] == 2)
+        .unwrap();
+    assert_eq!(gear2["status"], "inadmissible");
+    let quoted = gear2["trigger_engine_rpm"].as_f64().unwrap();
     assert!((rad_s_to_rpm(w_e) - quoted).abs() < 1e-6 * quoted);
     let _ = std::fs::remove_dir_all(out);
+}
+
+/// The status and reason of `solve PROBLEM --cft 3 --set KEY=VALUE`.
+fn solve_status(problem: &str, set: &str) -> (String, String) {
+    let out = common::temp_dir(&format!("bracket-{problem}-{}", set.len()));
+    let o = kers(&[
+        "solve",
+        problem,
+        "--cft",
+        "3",
+        "--set",
+        set,
+        "--json",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let _ = std::fs::remove_dir_all(out);
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("solution JSON");
+    let c = &v["combinations"][0];
+    (
+        c["status"].as_str().unwrap().to_string(),
+        c["reason"].as_str().unwrap_or_default().to_string(),
+    )
+}
+
+#[test]
+fn each_quoted_bound_is_tight_the_optimiser_solves_just_beyond_it() {
+    // A bound is only a bound if the optimiser cannot do better and can do as well: a
+    // limit 3 % beyond it is refused, one 1 % on the feasible side solves.
+    let cases: [(&str, &str, &str, f64); 3] = [
+        (
+            "min-dissipation-charge",
+            "constraints.lockup_deadline_s",
+            "fastest possible lock-up on j = 3 (tau_k = 0.2329),",
+            1.0,
+        ),
+        (
+            "min-time-charge",
+            "constraints.clutch_energy_budget_j",
+            "least slip loss of a lock-up on j = 3 (tau_k = 0.2329)",
+            1e3,
+        ),
+        (
+            "min-time-charge",
+            "constraints.power_cap_w",
+            "is below the",
+            1e3,
+        ),
+    ];
+    for (problem, key, needle, unit) in cases {
+        let (_, reason) = solve_status(problem, &format!("{key}=0.001"));
+        let bound = number_after(&reason, needle) * unit;
+        let (status, why) = solve_status(problem, &format!("{key}={}", 0.97 * bound));
+        assert_eq!(status, "infeasible", "{key} at 0.97 x {bound}: {why}");
+        let (status, why) = solve_status(problem, &format!("{key}={}", 1.01 * bound));
+        assert_eq!(status, "solved", "{key} at 1.01 x {bound}: {why}");
+    }
 }

@@ -148,20 +148,29 @@ pub fn cmd_tune(a: TuneArgs) -> Result<ExitCode, KersError> {
         );
         if let Some(rr) = &r.robust_report {
             println!(
-                "robust set ({} scenarios: mu_d ±20 %, mass ±5 %, v0 ±10 %): worst case {:.6} {} with the robust tuning ({}), {:.6} {} with the nominal tuning ({})",
-                rr.scenarios.len(),
-                rr.robust_tuning_worst_cost,
-                r.unit,
+                "robust set ({n} scenarios: mu_d ±20 %, mass ±5 %, v0 ±10 %): the robust tuning ({}) meets every constraint in {} of {n}, the nominal tuning ({}) in {} of {n}; worst-case tuner's cost (objective plus penalties) {:.6} against {:.6} {}",
                 rr.robust_gains,
+                rr.robust_tuning_feasible_scenarios,
+                rr.nominal_gains,
+                rr.nominal_tuning_feasible_scenarios,
+                rr.robust_tuning_worst_cost,
                 rr.nominal_tuning_worst_cost,
                 r.unit,
-                rr.nominal_gains
+                n = rr.scenarios.len(),
             );
         }
         println!("wrote {}", out.path.display());
     }
-    if r.feasible {
+    if r.feasible && r.run.converged {
         Ok(ExitCode::SUCCESS)
+    } else if r.feasible {
+        eprintln!(
+            "error: Nelder–Mead stopped at its iteration limit ({} iterations) before its \
+             simplex converged: the gains may not be the best (raise --max-iterations); \
+             results written, marked as such",
+            r.run.iterations
+        );
+        Ok(ExitCode::from(3))
     } else {
         eprintln!(
             "error: no gains meet the constraints: {}{} (results written, marked as such)",

@@ -7,7 +7,7 @@ use std::time::Instant;
 use rayon::prelude::*;
 use serde::Serialize;
 
-use crate::error::KersError;
+use crate::error::{InputError, KersError};
 use crate::model::plant::{Direction, Phase, Plant};
 use crate::ocp::sqp::{self, SqpResult, SqpSettings, SqpStatus, SqpTiming};
 use crate::ocp::transcription::{Mesh, Transcription};
@@ -221,14 +221,17 @@ pub struct Solution {
     pub mesh: [usize; 3],
     /// The best admissible combination (solved first, by objective).
     pub best: Option<Best>,
+    /// Why the ranking may not be the answer: a combination that did not converge has a
+    /// baseline better than the best solved optimum (null when the ranking is conclusive).
+    pub caveat: Option<String>,
     pub combinations: Vec<Combination>,
     pub timing: SolveTiming,
 }
 
 impl Solution {
-    /// Is the best combination solved?
+    /// Is the best combination solved, and the ranking conclusive?
     pub fn converged(&self) -> bool {
-        matches!(&self.best, Some(b) if b.status.is_solved())
+        matches!(&self.best, Some(b) if b.status.is_solved()) && self.caveat.is_none()
     }
 
     /// The combination `best` names.
@@ -834,6 +837,25 @@ pub fn solve_problem(
         .par_iter()
         .map(|&(j, g)| solve_one(&job, j, g))
         .collect::<Result<_, _>>()?;
+    if results.iter().all(|c| c.status == Status::Inadmissible) {
+        // Nothing the car can be in at the trigger: a request to refuse, as simulate,
+        // tune and compare do.
+        let c = &results[0];
+        return Err(InputError::new(
+            if gear.is_some() {
+                "--gear"
+            } else {
+                "choices.gear"
+            },
+            c.gear.to_string(),
+            format!(
+                "{}; at this speed the admissible gears are {}",
+                c.reason.clone().unwrap_or_default(),
+                problem.admissible_gears(at.w_w)
+            ),
+        )
+        .into());
+    }
     let min = goal.objective().minimises();
     let key = |c: &Combination| match (c.status, c.objective) {
         (Status::Solved, Some(v)) => (0, if min { v } else { -v }),
@@ -857,6 +879,7 @@ pub fn solve_problem(
             objective: c.objective,
             status: c.status,
         });
+    let caveat = best.as_ref().and_then(|b| inconclusive(&results, b, min));
     let timing = SolveTiming {
         wall_time_s: t0.elapsed().as_secs_f64(),
         combinations: results
@@ -883,9 +906,28 @@ pub fn solve_problem(
         trigger_flywheel_rpm: rad_s_to_rpm(at.w_f),
         mesh: [mesh.slip_intervals, mesh.locked_intervals, mesh.substeps],
         best,
+        caveat,
         combinations: results,
         timing,
     })
+}
+
+/// The first combination that did not converge although its baseline beats the best
+/// solved optimum: then the best is not established, whatever the ranking says.
+fn inconclusive(results: &[Combination], best: &Best, minimise: bool) -> Option<String> {
+    let b = best.objective.filter(|_| best.status.is_solved())?;
+    let better = |v: f64| if minimise { v < b } else { v > b };
+    results
+        .iter()
+        .filter(|c| !c.status.is_solved() && c.status != Status::Inadmissible)
+        .find_map(|c| {
+            let v = c.baseline_objective.filter(|&v| better(v))?;
+            Some(format!(
+                "j = {} in gear {} did not converge ({}), and its baseline already reaches \
+                 {v:.6}, beyond the best solved {b:.6}: the ranking is not conclusive",
+                c.cft_index, c.gear, c.status
+            ))
+        })
 }
 
 /// The limits as the problem states them, "baseline" kept as such.

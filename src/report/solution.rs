@@ -210,16 +210,27 @@ pub fn table(sol: &Solution) -> String {
             ),
             _ => String::new(),
         };
-        s.push_str(&format!(
-            "best: j = {} (tau_k = {:.4}), gear {}: {} {} [{}]{gap}; wall time {:.3} s\n",
-            b.cft_index,
-            b.tau_k,
-            b.gear,
-            b.status,
-            f(b.objective),
-            sol.objective_unit,
-            sol.timing.wall_time_s
-        ));
+        let which = format!(
+            "j = {} (tau_k = {:.4}), gear {}",
+            b.cft_index, b.tau_k, b.gear
+        );
+        if b.status.is_solved() {
+            s.push_str(&format!(
+                "best: {which}: solved {} [{}]{gap}; wall time {:.3} s\n",
+                f(b.objective),
+                sol.objective_unit,
+                sol.timing.wall_time_s
+            ));
+        } else {
+            s.push_str(&format!(
+                "no combination solved (first listed: {which}, {}); wall time {:.3} s\n",
+                b.status.name().replace('_', " "),
+                sol.timing.wall_time_s
+            ));
+        }
+    }
+    if let Some(c) = &sol.caveat {
+        s.push_str(&format!("caveat: {c}\n"));
     }
     s
 }

@@ -28,6 +28,8 @@ pub fn write_tune(out: &OutDir, r: &TuneReport) -> Result<Vec<PathBuf>, KersErro
                     speed_factor: s.scenario.speed_factor,
                     nominal_tuning_cost: s.nominal_tuning_cost,
                     robust_tuning_cost: s.robust_tuning_cost,
+                    nominal_tuning_feasible: s.nominal_tuning_feasible,
+                    robust_tuning_feasible: s.robust_tuning_feasible,
                 })
                 .collect();
             Some(crate::report::to_csv(&rows)?)
@@ -50,6 +52,8 @@ struct RobustCsvRow {
     speed_factor: f64,
     nominal_tuning_cost: f64,
     robust_tuning_cost: f64,
+    nominal_tuning_feasible: bool,
+    robust_tuning_feasible: bool,
 }
 
 /// The answer: "tuned pi: 1.31 s, optimum 1.12 s, +17 %", then what to know about it
@@ -96,7 +100,7 @@ pub fn tune_line(r: &TuneReport) -> String {
     }
     for b in &r.run.at_bounds {
         s.push_str(&format!(
-            "\nnote: {} = {} is on the {} bound {} of the search: the best may lie beyond it \
+            "\nnote: {} = {:.4} is on the {} bound {} of the search: the best may lie beyond it \
              (widen it with --bounds {}=LO:HI)",
             b.gain, b.value, b.side, b.bound, b.gain
         ));
@@ -107,7 +111,7 @@ pub fn tune_line(r: &TuneReport) -> String {
         .iter()
         .map(|f| format!("{} {:.4}..{:.4}", f.gain, f.from, f.to))
         .collect();
-    if !flat.is_empty() {
+    if !flat.is_empty() && r.feasible {
         s.push_str(&format!(
             "\nwithin 0.1 % of the best (one gain at a time): {}",
             flat.join(", ")

@@ -34,8 +34,12 @@ pub struct Optimum {
 pub struct RobustRow {
     #[serde(flatten)]
     pub scenario: RobustScenario,
+    /// The tuner's cost (objective plus any penalty) of each tuning on the scenario.
     pub nominal_tuning_cost: f64,
     pub robust_tuning_cost: f64,
+    /// Each tuning meets every constraint on the scenario.
+    pub nominal_tuning_feasible: bool,
+    pub robust_tuning_feasible: bool,
 }
 
 /// How the nominal and the robust tunings compare over the scenario set.
@@ -49,6 +53,9 @@ pub struct RobustReport {
     /// On the nominal scenario.
     pub nominal_tuning_nominal_cost: f64,
     pub robust_tuning_nominal_cost: f64,
+    /// In how many scenarios each tuning meets every constraint.
+    pub nominal_tuning_feasible_scenarios: usize,
+    pub robust_tuning_feasible_scenarios: usize,
     pub scenarios: Vec<RobustRow>,
 }
 
@@ -234,10 +241,16 @@ fn robust_comparison(
     let rows: Vec<RobustRow> = scen
         .par_iter()
         .map(|s| {
+            let (n, r) = (
+                ev.evaluate_on(&s.setup, &cn)?,
+                ev.evaluate_on(&s.setup, &cr)?,
+            );
             Ok(RobustRow {
                 scenario: s.clone(),
-                nominal_tuning_cost: ev.evaluate_on(&s.setup, &cn)?.cost,
-                robust_tuning_cost: ev.evaluate_on(&s.setup, &cr)?.cost,
+                nominal_tuning_cost: n.cost,
+                robust_tuning_cost: r.cost,
+                nominal_tuning_feasible: n.feasible(),
+                robust_tuning_feasible: r.feasible(),
             })
         })
         .collect::<Result<_, KersError>>()?;
@@ -256,6 +269,11 @@ fn robust_comparison(
         robust_tuning_worst_cost: worst(|r| r.robust_tuning_cost),
         nominal_tuning_nominal_cost: ev.evaluate(&cn)?.cost,
         robust_tuning_nominal_cost: ev.evaluate(&cr)?.cost,
+        nominal_tuning_feasible_scenarios: rows
+            .iter()
+            .filter(|r| r.nominal_tuning_feasible)
+            .count(),
+        robust_tuning_feasible_scenarios: rows.iter().filter(|r| r.robust_tuning_feasible).count(),
         scenarios: rows,
     })
 }

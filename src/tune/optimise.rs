@@ -12,7 +12,9 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Arc;
 
 use argmin::core::observers::{Observe, ObserverMode};
-use argmin::core::{CostFunction, Error as ArgminError, Executor, State, KV};
+use argmin::core::{
+    CostFunction, Error as ArgminError, Executor, State, TerminationReason, TerminationStatus, KV,
+};
 use argmin::solver::neldermead::NelderMead;
 use argmin::solver::particleswarm::ParticleSwarm;
 use rand_xoshiro::rand_core::SeedableRng;
@@ -229,6 +231,9 @@ pub struct TuneRun {
     pub iterations: u64,
     /// argmin's termination status.
     pub termination: String,
+    /// Nelder–Mead stopped by its own criterion, not at the iteration limit (always true
+    /// for the swarm, which runs its iterations by design).
+    pub converged: bool,
     /// The search box.
     pub lower_bounds: Gains,
     pub upper_bounds: Gains,
@@ -285,6 +290,9 @@ pub fn tune(
     };
     let bounds = (lo.clone(), hi.clone());
     let start_cost = problem.of_gains(&start);
+    // Nelder–Mead converges when its simplex shrinks; the swarm runs its budget by
+    // design, so only Nelder–Mead can stop short.
+    let mut converged = true;
     let (best, best_cost, iterations, termination) = match settings.method {
         Method::NelderMead => {
             let map = BoundedLog { lo, hi };
@@ -308,6 +316,10 @@ pub fn tune(
                 .map_err(num)?;
             let st = res.state();
             let x = st.get_best_param().cloned().unwrap_or(x0);
+            converged = !matches!(
+                st.get_termination_status(),
+                TerminationStatus::Terminated(TerminationReason::MaxItersReached)
+            );
             (
                 map.to_gains(&x),
                 st.get_best_cost(),
@@ -364,6 +376,7 @@ pub fn tune(
         simulations: sims.load(Ordering::Relaxed),
         iterations,
         termination,
+        converged,
         lower_bounds: kind.gains(&bounds.0),
         upper_bounds: kind.gains(&bounds.1),
         at_bounds,

@@ -30,7 +30,7 @@ pub fn template(name: &str, from: &str) -> Result<Template, KersError> {
     if name.is_empty()
         || !name
             .chars()
-            .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_')
+            .all(|c| c.is_alphanumeric() || c == '-' || c == '_')
     {
         return Err(InputError::new(
             "NAME",

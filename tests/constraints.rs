@@ -21,10 +21,14 @@ fn check<'a>(checks: &'a Value, kind: &str) -> &'a Value {
 /// The verdicts of simulate, compare (the controller's row) and solve (the baseline) for
 /// `controller` on `problem` with `set`.
 fn three_verdicts(tag: &str, problem: &str, controller: &str, set: &[&str]) -> [Value; 3] {
+    verdicts_on(tag, problem, "3", controller, set)
+}
+
+fn verdicts_on(tag: &str, problem: &str, cft: &str, controller: &str, set: &[&str]) -> [Value; 3] {
     let dir = common::temp_dir(&format!("constraints-{tag}"));
     let base = |cmd: &str, extra: &[&str]| {
         let out = dir.join(cmd);
-        let mut a = vec![cmd, problem, "--cft", "3", "--json", "--out"];
+        let mut a = vec![cmd, problem, "--cft", cft, "--json", "--out"];
         let o = out.to_str().unwrap().to_string();
         let mut owned: Vec<String> = a.drain(..).map(String::from).collect();
         owned.push(o);
@@ -88,12 +92,12 @@ fn a_missed_budget_is_the_same_miss_in_simulate_compare_and_solve() {
         "budget",
         "min-time-charge",
         "p:50",
-        &["constraints.clutch_energy_budget_j=44000"],
+        &["constraints.clutch_energy_budget_j=40000"],
     );
     let c = same_everywhere(&v, "clutch_energy_budget");
     assert_eq!(c["met"], false);
     let loss = c["value"].as_f64().unwrap();
-    assert!((c["violation"].as_f64().unwrap() - (loss - 44000.0)).abs() < 1e-9);
+    assert!((c["violation"].as_f64().unwrap() - (loss - 40000.0)).abs() < 1e-9);
 }
 
 #[test]
@@ -116,4 +120,32 @@ fn the_power_cap_binds_in_the_plant_and_is_reported_alike() {
     );
     // And its consequence, the target, is judged alike too.
     same_everywhere(&v, "target");
+}
+
+#[test]
+fn a_discharge_after_its_lead_in_is_judged_alike_to_the_integrators_tolerance() {
+    // simulate runs the report's discharge as written, 30 s of lead-in included; compare
+    // and solve start the event from the lead-in's state at the trigger (the same state,
+    // to the bit). The same miss, to the integrator's accuracy: the two runs take
+    // different steps, and the slowly closing slip of p:25 makes its lock-up time
+    // sensitive (at rtol 1e-10 the two agree to 7e-7 of it; at 1e-12 to 5e-9).
+    let v = verdicts_on(
+        "discharge",
+        "min-dissipation-discharge",
+        "7",
+        "p:25",
+        &["constraints.lockup_deadline_s=0.1", "choices.gear=7"],
+    );
+    let kind = "lockup_deadline";
+    let c: Vec<&Value> = v.iter().map(|x| check(x, kind)).collect();
+    for (who, other) in [("compare", c[1]), ("solve", c[2])] {
+        assert_eq!(c[0]["met"], other["met"], "{who}");
+        let (a, b) = (
+            c[0]["violation"].as_f64().unwrap(),
+            other["violation"].as_f64().unwrap(),
+        );
+        let lock = c[0]["value"].as_f64().unwrap();
+        assert!((a - b).abs() <= 1e-5 * lock, "{who}: {a} vs {b}");
+    }
+    assert_eq!(c[0]["met"], false);
 }

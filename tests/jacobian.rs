@@ -3,8 +3,8 @@
 //! random points near the SQP solution of the best combination (and, on discharge, of one
 //! more combination with a slip phase), to 1e-6 relative to each row's scale.
 //!
-//! The locked dynamics contain `min` (clutch capacity, power cap) and the engine's rev
-//! limiter has kinks, so a point can sit within a step of a kink. An entry that misses at
+//! The locked dynamics contain a `min` (the clutch capacity), the phase-3 CVT ratio is
+//! clamped to its range, and the engine's rev limiter has kinks, so a point can sit within a step of a kink. An entry that misses at
 //! the step h is checked again at h / 100; one that still misses is skipped as a kink only
 //! when its one-sided differences disagree with each other and the exact value matches one
 //! of them. Every such entry is counted, and their share must stay below 1 % of the

@@ -390,9 +390,7 @@ impl Job<'_> {
         let baseline = simulate(&setup, &problem.controller, &opts).map_err(num)?;
         let set = problem.constraint_set(Some(self.goal), Some(&baseline));
         set.arm(&mut setup);
-        let tau_pre = plant
-            .tau_kin(setup.w_w0, setup.w_f0)
-            .clamp(plant.tau_min, plant.tau_max);
+        let tau_pre = setup.pre_trigger_ratio();
         let entry = trigger_entry(&plant, tau_pre, setup.w_w0, setup.w_f0);
         Ok(Prepared {
             plant,

@@ -427,10 +427,12 @@ impl Transcription {
             ineq.push(Row::TauMin(i));
             ineq.push(Row::TauMax(i));
         }
-        // The power cap at both ends of every locked interval: w_w is monotone within one
-        // (it only falls on charge, only rises on discharge while the KERS pushes), so
-        // T_kw w_w <= P_max then holds throughout and the plant's cap never binds on the
-        // optimum (a cap inside the dynamics would put a kink on every binding node).
+        // The power cap at both ends of every locked interval. On charge w_w only falls
+        // (the brakes carry what the KERS does not); on discharge, with T_kw constant on
+        // an interval and the capacity not binding, w_w follows a one-dimensional ODE and
+        // is monotone: T_kw w_w <= P_max then holds throughout. (A cap inside the dynamics
+        // would put a kink on every binding node; the replay of an optimum, without the
+        // plant's cap, checks the rest.)
         for i in 0..l.n2 {
             if self.limits.power_cap_w.is_some() {
                 ineq.push(Row::PowerCap {

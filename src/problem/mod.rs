@@ -528,6 +528,7 @@ impl Problem {
             target_w_f: None,
             budget_j: None,
             kers_off_at: None,
+            pre_trigger_cvt: None,
             locked_torque: sc.locked_torque_nm,
             locked_torque_profile: None,
             breakpoints: Vec::new(),
@@ -552,12 +553,15 @@ impl Problem {
             (true, Some(w)) => w,
             _ => self.file.scenario.horizon_s,
         };
+        let written = self.sim_setup(plant);
         SimSetup {
             w_w0: at.w_w,
             w_f0: at.w_f,
             trigger_s: 0.0,
             horizon_s,
-            ..self.sim_setup(plant)
+            // The ratio the CVT held through the lead-in, as in the run as written.
+            pre_trigger_cvt: Some(written.pre_trigger_ratio()),
+            ..written
         }
     }
 

@@ -144,8 +144,8 @@ pub fn write_simulation(
     let s = &r.samples;
     let vl = markers(summary, trigger_s);
     let who = format!(
-        "{} · {} · tau_k = {:.4}",
-        summary.problem, summary.controller, summary.tau_k
+        "{} · {} · tau_k = {:.4} · gear {}",
+        summary.problem, summary.controller, summary.tau_k, summary.gear
     );
     let mut plots = Vec::new();
 
@@ -279,9 +279,12 @@ pub fn headline(summary: &SimSummary) -> String {
         Direction::Charge => "stored",
         Direction::Discharge => "given up",
     };
+    let after_1s = summary
+        .speed_kmh_at_1s
+        .map_or("– (the run is shorter)".into(), |v| format!("{v:.1}"));
     format!(
         "{} [{} formulation, {}, tau_k = {:.4}, gear {}]: {lock}; KERS event ends at {:.3} s ({}); \
-         flywheel energy {what} {:.1} kJ; slip loss {:.1} kJ; speed {:.1} km/h after 1 s, peak {:.1}, final {:.1}; \
+         flywheel energy {what} {:.1} kJ; slip loss {:.1} kJ; speed {after_1s} km/h after 1 s, peak {:.1}, final {:.1}; \
          ledger imbalance {:.2e} of E0",
         summary.problem,
         summary.formulation,
@@ -289,10 +292,9 @@ pub fn headline(summary: &SimSummary) -> String {
         summary.tau_k,
         summary.gear,
         summary.end_time_s,
-        summary.end_reason,
+        summary.end_reason.name().replace('_', " "),
         summary.flywheel_energy_change_j.abs() / 1e3,
         summary.slip_loss_j / 1e3,
-        summary.speed_kmh_at_1s.unwrap_or(f64::NAN),
         summary.peak_speed_kmh,
         summary.final_speed_kmh,
         summary.ledger.imbalance_rel

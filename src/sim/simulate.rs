@@ -82,6 +82,10 @@ pub struct SimSetup {
     /// Switch the KERS off (clutch open) at this time since the trigger, if the event is
     /// still on: how an optimum that ends its event early is replayed.
     pub kers_off_at: Option<f64>,
+    /// The CVT ratio held before the trigger; `None`: the kinematic ratio of the start
+    /// state clamped to the range. An event started at the trigger from a lead-in's state
+    /// gives the lead-in's ratio, so that it enters as the full run does.
+    pub pre_trigger_cvt: Option<f64>,
     /// KERS torque at the wheels while locked; `None`: |T_b| on charge, T_a on
     /// discharge (MODEL.md §4.1). In the consistent formulation it is capped by the
     /// clutch capacity k F_N,max / (tau_f tau_kin).
@@ -96,6 +100,18 @@ pub struct SimSetup {
     /// runs of report Figs 24 and 35. (A zero clutch force is not the same: in the seed
     /// formulation the plates still lock.)
     pub kers_enabled: bool,
+}
+
+impl SimSetup {
+    /// The CVT ratio held before the trigger: [`SimSetup::pre_trigger_cvt`], or the
+    /// kinematic ratio of the start state clamped to the range (MODEL.md §4.1, decided in
+    /// docs/model.md).
+    pub fn pre_trigger_ratio(&self) -> f64 {
+        let p = &self.plant;
+        self.pre_trigger_cvt
+            .unwrap_or_else(|| p.tau_kin(self.w_w0, self.w_f0))
+            .clamp(p.tau_min, p.tau_max)
+    }
 }
 
 /// Most samples one recorded run keeps (its `record_dt` is widened to stay below).
@@ -741,7 +757,7 @@ pub fn simulate<C: ClutchController>(
     let mut dp = integrator_for(setup, opts);
     let trigger = setup.trigger_s;
     let t_final = trigger + setup.horizon_s;
-    let mut mode = Mode::pre_trigger(p, setup.w_w0, setup.w_f0);
+    let mut mode = Mode::pre_trigger(setup);
     let mut y = [0.0; N];
     y[W_W] = setup.w_w0;
     y[W_F] = setup.w_f0;
@@ -1027,12 +1043,11 @@ fn finish<C: ClutchController>(
 }
 
 impl Mode {
-    /// Before the trigger: clutch open, the CVT at the kinematic ratio clamped to its
-    /// range (MODEL.md §4.1, decided in docs/model.md).
-    fn pre_trigger(p: &Plant, w_w: f64, w_f: f64) -> Mode {
+    /// Before the trigger: clutch open, the CVT at [`SimSetup::pre_trigger_ratio`].
+    fn pre_trigger(setup: &SimSetup) -> Mode {
         Mode {
             phase: Phase::Off,
-            tau: p.tau_kin(w_w, w_f).clamp(p.tau_min, p.tau_max),
+            tau: setup.pre_trigger_ratio(),
             kers_live: false,
             sat: Sat::Mid,
             seg_start: 0.0,
@@ -1154,7 +1169,7 @@ pub fn lead_in(setup: &SimSetup, opts: &SimOptions) -> Result<(f64, f64), Integr
     }
     let c = crate::sim::controller::Controller::Constant(0.0);
     let ctx = Ctx { s: setup, c: &c };
-    let mode = Mode::pre_trigger(&setup.plant, setup.w_w0, setup.w_f0);
+    let mode = Mode::pre_trigger(setup);
     let mut dp = integrator_for(setup, opts);
     let mut y = [0.0; N];
     y[W_W] = setup.w_w0;
@@ -1173,7 +1188,7 @@ pub fn lead_in(setup: &SimSetup, opts: &SimOptions) -> Result<(f64, f64), Integr
 /// from.
 pub fn state_at_trigger(setup: &SimSetup, opts: &SimOptions) -> Result<Entry, IntegrationError> {
     let p = &setup.plant;
-    let tau_pre = Mode::pre_trigger(p, setup.w_w0, setup.w_f0).tau;
+    let tau_pre = Mode::pre_trigger(setup).tau;
     let (w_w, w_f) = lead_in(setup, opts)?;
     Ok(trigger_entry(p, tau_pre, w_w, w_f))
 }

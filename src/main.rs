@@ -522,7 +522,7 @@ impl ProblemChoice {
     /// Loads the problem and checks `--cft`/`--gear` against its ratio and gear lists.
     pub fn load(&self) -> Result<Problem, KersError> {
         let problem = problem::load_problem(&self.problem, &self.set)?;
-        let p = &problem.file.params;
+        let p = &problem.file().params;
         check_index("--cft", self.cft, 0, p.cft_ratios.len())?;
         check_index("--gear", self.gear, 1, p.gear_ratios.len())?;
         Ok(problem)
@@ -556,7 +556,7 @@ fn cmd_simulate(
     }
     let controller: Controller = match controller {
         Some(s) => s.parse()?,
-        None => problem.controller.clone(),
+        None => problem.controller().clone(),
     };
     let mut out = out.open(
         "simulate",
@@ -715,8 +715,8 @@ fn cmd_solve(
         }
         e => e,
     })?;
-    let cft = parse_choice("--cft", cft, 0, problem.file.params.cft_ratios.len())?;
-    let gear = parse_choice("--gear", gear, 1, problem.file.params.gear_ratios.len())?;
+    let cft = parse_choice("--cft", cft, 0, problem.file().params.cft_ratios.len())?;
+    let gear = parse_choice("--gear", gear, 1, problem.file().params.gear_ratios.len())?;
     problem.goal()?;
     let mut out = out.open(
         "solve",

@@ -40,7 +40,7 @@ pub fn template(name: &str, from: &str) -> Result<Template, KersError> {
         .into());
     }
     let problem = load_problem(from, &[])?;
-    let mut file: ProblemFile = problem.file;
+    let mut file: ProblemFile = problem.file().clone();
     file.name = name.to_string();
     file.description = format!("from {from}: {}", file.description);
     let value = serde_json::to_value(&file).map_err(|e| KersError::Parse(e.to_string()))?;

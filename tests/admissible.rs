@@ -49,13 +49,13 @@ fn every_gear_starts_from_the_trigger_state_and_only_admissible_gears_rank() {
             "{name}: trigger speed {} against the lead-in's {v0}",
             s.trigger_speed_kmh
         );
-        let tau_f = p.file.params.final_drive_ratio;
+        let tau_f = p.file().params.final_drive_ratio;
         for c in &s.combinations {
             assert_eq!(
                 c.trigger_speed_kmh, s.trigger_speed_kmh,
                 "{name}: one trigger state"
             );
-            let tau_gb = p.file.params.gear_ratios[c.gear - 1];
+            let tau_gb = p.file().params.gear_ratios[c.gear - 1];
             let rpm = rad_s_to_rpm(kmh_to_m_s(v0) / 0.33 / (tau_f * tau_gb));
             assert!((c.trigger_engine_rpm - rpm).abs() <= 1e-4 * rpm);
             let over = rpm > 18_000.0;

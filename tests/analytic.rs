@@ -66,7 +66,7 @@ fn static_analysis_equals_dynamics_with_a_very_large_force() {
         o.pop();
         o.extend(sets.iter().map(|s| s.as_str()));
         let p = common::problem("charge", &o);
-        let params = &p.file.params;
+        let params = &p.file().params;
         for cft in 0..8 {
             let r = common::run_rtol(&p, Some(cft), &Controller::Constant(1e8), 1e-10, Some(0.05));
             let lock = r.lockup_time_s.expect("locks");

@@ -378,7 +378,7 @@ fn arbitrary_problems_parse_validate_and_simulate_without_panics() {
                         .plant(None, None)
                         .expect("a validated problem builds its plant");
                     let setup = p.sim_setup(plant);
-                    if let Ok(r) = simulate(&setup, &p.controller, &p.sim_options(None)) {
+                    if let Ok(r) = simulate(&setup, p.controller(), &p.sim_options(None)) {
                         prop_assert!(r.end_time_s.is_finite());
                     }
                 }
@@ -406,7 +406,7 @@ fn arbitrary_problems_survive_a_short_solve() {
     let with_objective: Vec<usize> = (0..BUILTIN.len())
         .filter(|&i| {
             parse_problem(BUILTIN[i].2, "", &[])
-                .map(|p| p.file.objective.is_some())
+                .map(|p| p.file().objective.is_some())
                 .unwrap_or(false)
         })
         .collect();
@@ -432,11 +432,11 @@ fn arbitrary_problems_survive_a_short_solve() {
             let Ok(p) = parse_problem(&text, "fuzz", &short) else {
                 return Ok(());
             };
-            if p.file.objective.is_none() {
+            if p.file().objective.is_none() {
                 return Ok(());
             }
-            let j = cft % p.file.params.cft_ratios.len();
-            let g = Choice::One(p.file.scenario.gear);
+            let j = cft % p.file().params.cft_ratios.len();
+            let g = Choice::One(p.file().scenario.gear);
             match ocp::solve_problem(&p, Some(Choice::One(j)), Some(g)) {
                 Ok(sol) => {
                     solved_runs.set(solved_runs.get() + 1);

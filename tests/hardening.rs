@@ -122,7 +122,7 @@ fn the_checked_in_schema_is_current_and_documents_every_field() {
     );
     for (name, _, _) in BUILTIN {
         let p = load_problem(name, &[]).unwrap();
-        let v = serde_json::to_value(&p.file).unwrap();
+        let v = serde_json::to_value(p.file()).unwrap();
         for d in field_docs(&v) {
             assert!(
                 !d.description.trim().is_empty(),
@@ -143,11 +143,11 @@ fn init_templates_load_back_to_the_same_problem() {
         std::fs::write(&f, &t.json).unwrap();
         let back = load_problem(f.to_str().unwrap(), &[]).unwrap();
         let orig = load_problem(name, &[]).unwrap();
-        assert_eq!(back.file.name, "copy");
-        let mut b = back.file.clone();
-        b.name = orig.file.name.clone();
-        b.description = orig.file.description.clone();
-        assert_eq!(b, orig.file, "{name}: the template does not load back");
+        assert_eq!(back.file().name, "copy");
+        let mut b = back.file().clone();
+        b.name = orig.file().name.clone();
+        b.description = orig.file().description.clone();
+        assert_eq!(&b, orig.file(), "{name}: the template does not load back");
         assert!(t.guide.contains("`params.mass_kg`"));
     }
     let out = d.to_str().unwrap();
@@ -480,7 +480,7 @@ fn a_tiny_record_step_cannot_exhaust_memory() {
     let setup = common::setup(&p, None);
     let mut opts = p.sim_options(Some(1e-15));
     opts.rtol = 1e-8;
-    let r = kers_opt::sim::simulate(&setup, &p.controller, &opts).unwrap();
+    let r = kers_opt::sim::simulate(&setup, p.controller(), &opts).unwrap();
     assert!(
         (r.samples.len() as f64) < kers_opt::sim::simulate::MAX_SAMPLES + 100.0,
         "{} samples",

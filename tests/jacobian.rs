@@ -195,7 +195,7 @@ fn check_point(
 
 /// The solver settings `solve` uses for this problem.
 fn settings(p: &Problem) -> SqpSettings {
-    let s = &p.file.solver;
+    let s = &p.file().solver;
     SqpSettings {
         max_iterations: s.max_iterations,
         tol_stationarity: s.tol,

@@ -19,7 +19,7 @@ fn without_rate_limit_min_time_engagement_is_full_force() {
     for cft in [0, 3] {
         let c = solve_one(&p, cft);
         assert!(c.status.is_solved(), "{:?}", c.reason);
-        let fmax = p.file.params.clutch.normal_force_max_n;
+        let fmax = p.file().params.clutch.normal_force_max_n;
         for r in c.profile.iter().filter(|r| r.phase == Phase::Slip) {
             assert!(
                 (r.normal_force_n - fmax).abs() < 1e-4 * fmax,

@@ -272,12 +272,12 @@ pub fn cmd_sweep(a: SweepArgs) -> Result<ExitCode, KersError> {
     let base_e = if robust_setups.is_empty() {
         *ev.baseline()
     } else {
-        ev.worst_on(&robust_setups, &problem.controller)?.1
+        ev.worst_on(&robust_setups, problem.controller())?.1
     };
     let p = ev.plant();
     let summary = SweepSummary {
         problem: problem.name().to_string(),
-        provenance: problem.provenance.clone(),
+        provenance: problem.provenance().clone(),
         controller: kind.name().into(),
         metric: ev.spec.label.into(),
         unit: ev.spec.unit.into(),
@@ -303,7 +303,7 @@ pub fn cmd_sweep(a: SweepArgs) -> Result<ExitCode, KersError> {
             .collect(),
         best: SweepBest::of(&rows, ev.spec.minimise),
         baseline: BaselinePoint {
-            controller: problem.controller.to_string(),
+            controller: problem.controller().to_string(),
             value: base_e.value,
             cost: base_e.cost,
         },

@@ -306,7 +306,7 @@ pub fn combinations(
     cft: Option<Choice>,
     gear: Option<Choice>,
 ) -> Vec<(usize, usize)> {
-    let f = &problem.file;
+    let f = &problem.file();
     let n_cft = f.params.cft_ratios.len();
     let n_gear = f.params.gear_ratios.len();
     let cfts: Vec<usize> = match cft.unwrap_or(f.choices.cft) {
@@ -387,7 +387,7 @@ impl Job<'_> {
         let problem = self.problem;
         let mut setup = problem.event_setup(plant.clone(), &self.at);
         let opts = problem.sim_options(Some(setup.horizon_s / 4000.0));
-        let baseline = simulate(&setup, &problem.controller, &opts).map_err(num)?;
+        let baseline = simulate(&setup, problem.controller(), &opts).map_err(num)?;
         let set = problem.constraint_set(Some(self.goal), Some(&baseline));
         set.arm(&mut setup);
         let tau_pre = setup.pre_trigger_ratio();
@@ -443,7 +443,7 @@ pub fn combination_nlp(
 
 impl<'a> Job<'a> {
     fn new(problem: &'a Problem) -> Result<Job<'a>, KersError> {
-        let m = &problem.file.mesh;
+        let m = &problem.file().mesh;
         Ok(Job {
             problem,
             goal: problem.goal()?,
@@ -498,9 +498,9 @@ fn solve_one(job: &Job, cft: usize, gear: usize) -> Result<Combination, KersErro
     }
     let (tr, z0) = job.nlp(&pr);
     let settings = SqpSettings {
-        max_iterations: problem.file.solver.max_iterations,
-        tol_stationarity: problem.file.solver.tol,
-        active_set_prediction: problem.file.solver.active_set_prediction,
+        max_iterations: problem.file().solver.max_iterations,
+        tol_stationarity: problem.file().solver.tol,
+        active_set_prediction: problem.file().solver.active_set_prediction,
         ..SqpSettings::default()
     };
     let ts = Instant::now();
@@ -513,7 +513,7 @@ fn solve_one(job: &Job, cft: usize, gear: usize) -> Result<Combination, KersErro
         let witness = match comb.baseline_objective {
             Some(b) => Some(format!(
                 "the baseline {} is feasible here ({b:.6})",
-                problem.controller
+                problem.controller()
             )),
             None => facts
                 .fastest_feasible
@@ -890,15 +890,15 @@ pub fn solve_problem(
             })
             .collect(),
     };
-    let f = &problem.file;
+    let f = &problem.file();
     let wheel = f.params.wheel_radius_m;
     Ok(Solution {
         problem: f.name.clone(),
-        provenance: problem.provenance.clone(),
+        provenance: problem.provenance().clone(),
         objective_name: goal.objective().name(),
         objective_unit: goal.objective().unit(),
         sense: Sense::of(min),
-        baseline_controller: problem.controller.to_string(),
+        baseline_controller: problem.controller().to_string(),
         imposed: stated_limits(problem, goal),
         trigger_speed_kmh: m_s_to_kmh(at.w_w * wheel),
         trigger_flywheel_rpm: rad_s_to_rpm(at.w_f),
@@ -930,7 +930,7 @@ fn inconclusive(results: &[Combination], best: &Best, minimise: bool) -> Option<
 
 /// The limits as the problem states them, "baseline" kept as such.
 fn stated_limits(problem: &Problem, goal: Goal) -> StatedLimits {
-    let f = &problem.file;
+    let f = &problem.file();
     let c = &f.constraints;
     let stated = |l: Option<Limit>| match l {
         Some(Limit::Value(v)) => Some(Stated::Value(v)),

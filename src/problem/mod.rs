@@ -461,12 +461,13 @@ impl std::fmt::Display for Inadmissible {
     }
 }
 
-/// A loaded, validated problem.
+/// A loaded, validated problem. Its fields are read through accessors and changed only
+/// through [`Problem::edited`], which validates again: a `Problem` is always valid.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Problem {
-    pub file: ProblemFile,
-    pub controller: Controller,
-    pub provenance: Provenance,
+    file: ProblemFile,
+    controller: Controller,
+    provenance: Provenance,
 }
 
 impl Problem {
@@ -492,6 +493,31 @@ impl Problem {
 
     pub fn name(&self) -> &str {
         &self.file.name
+    }
+
+    /// The problem as written (after the preset merge and the `--set` overrides).
+    pub fn file(&self) -> &ProblemFile {
+        &self.file
+    }
+
+    /// The problem's baseline controller (the report's p:50 by default).
+    pub fn controller(&self) -> &Controller {
+        &self.controller
+    }
+
+    /// Where the problem came from: the overrides and the content hash.
+    pub fn provenance(&self) -> &Provenance {
+        &self.provenance
+    }
+
+    /// A changed copy of the problem, validated again (the changed content gets its own
+    /// hash; the overrides are kept): how studies derive one problem from another.
+    pub fn edited(&self, edit: impl FnOnce(&mut ProblemFile)) -> Result<Problem, KersError> {
+        let mut file = self.file.clone();
+        edit(&mut file);
+        let mut p = Problem::from_file(file)?;
+        p.provenance.overrides = self.provenance.overrides.clone();
+        Ok(p)
     }
 
     /// The plant for this problem's scenario, with optional CFT/gear overrides.

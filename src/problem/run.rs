@@ -25,11 +25,7 @@ pub struct EventRun {
 impl Problem {
     /// The same problem in another formulation (MODEL.md §4), validated again.
     pub fn with_formulation(&self, f: Formulation) -> Result<Problem, KersError> {
-        let mut file = self.file.clone();
-        file.formulation = f;
-        let mut p = Problem::from_file(file)?;
-        p.provenance.overrides = self.provenance.overrides.clone();
-        Ok(p)
+        self.edited(|file| file.formulation = f)
     }
 
     /// Simulates one event with `controller` on (`cft`, `gear`), recording about

@@ -71,10 +71,10 @@ impl SimSummary {
         constraints: Verdict,
         start: String,
     ) -> Self {
-        let f = &problem.file;
+        let f = &problem.file();
         SimSummary {
             problem: f.name.clone(),
-            provenance: problem.provenance.clone(),
+            provenance: problem.provenance().clone(),
             preset: f.preset.name(),
             formulation: plant.formulation.name(),
             direction: plant.direction,

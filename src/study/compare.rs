@@ -203,14 +203,14 @@ pub fn compare(
     let p = ev.plant();
     Ok(Comparison {
         problem: problem.name().into(),
-        provenance: problem.provenance.clone(),
+        provenance: problem.provenance().clone(),
         objective_name: ev.spec.label,
         unit: ev.spec.unit,
         sense: ev.sense(),
         cft_index: p.cft_index,
         tau_k: p.tau_k,
         gear: p.gear,
-        baseline_controller: problem.controller.to_string(),
+        baseline_controller: problem.controller().to_string(),
         optimum_status: best.status,
         optimum_reason: comb.reason.clone(),
         rows: runs.iter().map(|r| r.row.clone()).collect(),

@@ -86,11 +86,8 @@ pub fn pareto(
         return Err(InputError::new("--points", n_points.to_string(), "at least 2").into());
     }
     // The min-dissipation version of the problem: same scenario, target and constraints.
-    let mut base = problem.clone();
-    base.file.objective = Some(Objective::MinDissipation);
-    base.file.window_s = None;
     let (cft, gear) = match (cft, gear) {
-        (Some(j), g) => (j, g.unwrap_or(base.file.scenario.gear)),
+        (Some(j), g) => (j, g.unwrap_or(problem.file().scenario.gear)),
         _ => {
             let sol = optimum_for(problem, cft, gear)?
                 .and_then(|s| s.best)
@@ -98,9 +95,13 @@ pub fn pareto(
             (sol.cft_index, gear.unwrap_or(sol.gear))
         }
     };
-    base.file.choices.cft = Choice::One(cft);
-    base.file.choices.gear = Choice::One(gear);
-    base.file.constraints.lockup_deadline_s = None;
+    let base = problem.edited(|f| {
+        f.objective = Some(Objective::MinDissipation);
+        f.window_s = None;
+        f.choices.cft = Choice::One(cft);
+        f.choices.gear = Choice::One(gear);
+        f.constraints.lockup_deadline_s = None;
+    })?;
     let ev = Evaluator::new(
         &base,
         Some(cft),
@@ -114,9 +115,10 @@ pub fn pareto(
             KersError::Numerical("the clutch does not lock up even at F_N,max".into())
         })?;
     // Baselines and tuned controllers, as points.
-    let mut tuned_problem = base.clone();
-    tuned_problem.file.constraints.lockup_deadline_s =
-        Some(Limit::Baseline(crate::problem::BaselineTag::Baseline));
+    let tuned_problem = base.edited(|f| {
+        f.constraints.lockup_deadline_s =
+            Some(Limit::Baseline(crate::problem::BaselineTag::Baseline))
+    })?;
     let tev = Evaluator::new(&tuned_problem, Some(cft), Some(gear), None)?;
     let named = study_controllers(&tev, &[ControllerKind::P, ControllerKind::Pi])?;
     let evals: Vec<_> = named
@@ -144,8 +146,7 @@ pub fn pareto(
     let points: Vec<FrontPoint> = deadlines
         .par_iter()
         .map(|&(d, grid)| {
-            let mut p = base.clone();
-            p.file.constraints.lockup_deadline_s = Some(Limit::Value(d));
+            let p = base.edited(|f| f.constraints.lockup_deadline_s = Some(Limit::Value(d)))?;
             let sol = crate::ocp::solve_problem(&p, None, None)?;
             let c = &sol.combinations[0];
             Ok(FrontPoint {
@@ -190,7 +191,7 @@ pub fn pareto(
     let p = ev.plant();
     Ok(Front {
         problem: problem.name().into(),
-        provenance: problem.provenance.clone(),
+        provenance: problem.provenance().clone(),
         cft_index: p.cft_index,
         tau_k: p.tau_k,
         gear: p.gear,

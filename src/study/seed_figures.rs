@@ -94,10 +94,11 @@ fn run_all(
 fn optimum_spec(
     problem: &Problem,
 ) -> Result<Option<(String, Controller, Option<SimSetup>)>, KersError> {
-    let mut p = problem.clone();
-    p.file.objective = Some(Objective::MinTime);
-    p.file.choices.cft = Choice::One(p.file.scenario.cft_index);
-    p.file.choices.gear = Choice::One(p.file.scenario.gear);
+    let p = problem.edited(|f| {
+        f.objective = Some(Objective::MinTime);
+        f.choices.cft = Choice::One(f.scenario.cft_index);
+        f.choices.gear = Choice::One(f.scenario.gear);
+    })?;
     let sol = solve_problem(&p, None, None)?;
     let c = &sol.combinations[0];
     if !c.status.is_solved() {
@@ -284,8 +285,8 @@ fn figures_of(
 
 /// Every figure of `report seed`, from the seed-charge and seed-discharge problems.
 pub fn seed_figures(charge: &Problem, discharge: &Problem) -> Result<Vec<Figure>, KersError> {
-    let sc = &charge.file.scenario;
-    let sd = &discharge.file.scenario;
+    let sc = &charge.file().scenario;
+    let sd = &discharge.file().scenario;
     let mut figs = figures_of(
         charge,
         CHARGE_FIGURES,

@@ -164,13 +164,13 @@ impl Evaluator {
         let plant = problem.admissible_plant(cft, gear, &trigger)?;
         let mut setup = problem.event_setup(plant.clone(), &trigger);
         let opts = problem.sim_options(None);
-        let metric = metric.unwrap_or(if problem.file.objective.is_some() {
+        let metric = metric.unwrap_or(if problem.file().objective.is_some() {
             Metric::Objective
         } else {
             Metric::EventTime
         });
         let num = |e: crate::sim::integrator::IntegrationError| KersError::Numerical(e.to_string());
-        let baseline = simulate(&setup, &problem.controller, &opts).map_err(num)?;
+        let baseline = simulate(&setup, problem.controller(), &opts).map_err(num)?;
         let goal = match metric {
             Metric::Objective => Some(problem.goal()?),
             _ => None,

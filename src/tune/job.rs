@@ -126,7 +126,7 @@ pub fn optimum_for(
     cft: Option<usize>,
     gear: Option<usize>,
 ) -> Result<Option<Solution>, KersError> {
-    if problem.file.objective.is_none() {
+    if problem.file().objective.is_none() {
         return Ok(None);
     }
     solve_problem(problem, cft.map(Choice::One), gear.map(Choice::One)).map(Some)
@@ -195,7 +195,7 @@ pub fn run_tune(
     let p = ev.plant();
     Ok(TuneReport {
         problem: problem.name().to_string(),
-        provenance: problem.provenance.clone(),
+        provenance: problem.provenance().clone(),
         controller: job.kind,
         method: job.settings.method,
         metric: ev.spec.label,

@@ -129,10 +129,10 @@ pub fn robust_scenarios(
     for &fk in &[0.8, 1.0, 1.2] {
         for &fm in &[0.95, 1.0, 1.05] {
             for &fv in &[0.9, 1.0, 1.1] {
-                let mut p = problem.clone();
-                p.file.params.clutch.friction_coefficient *= fk;
-                p.file.params.mass_kg *= fm;
-                p.file.params.validate()?;
+                let p = problem.edited(|f| {
+                    f.params.clutch.friction_coefficient *= fk;
+                    f.params.mass_kg *= fm;
+                })?;
                 let plant = p.plant(Some(ev.plant().cft_index), Some(ev.plant().gear))?;
                 // The speed factor scales the speed at the trigger (MODEL.md §5: every run
                 // starts its event from the trigger state).

@@ -110,6 +110,14 @@ fn symv(k: &CscMatrix<f64>, x: &[f64], y: &mut [f64]) {
 }
 
 impl ActiveSetQp {
+    /// Forgets the guess and the Jacobian values of the last solve (their linearisation
+    /// ids restart with every solve); the pattern, the ordering and the buffers stay.
+    pub(super) fn reset(&mut self) {
+        self.have_guess = false;
+        self.values_for = None;
+        self.factor_current = false;
+    }
+
     pub(super) fn new(n: usize, me: usize, mi: usize, jac: &[(usize, usize, f64)]) -> Self {
         let m = me + mi;
         let e: Vec<(usize, usize)> = jac.iter().map(|&(r, c, _)| (c, r)).collect();

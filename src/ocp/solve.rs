@@ -9,7 +9,7 @@ use serde::Serialize;
 
 use crate::error::{InputError, KersError};
 use crate::model::plant::{Direction, Phase, Plant};
-use crate::ocp::sqp::{self, SqpResult, SqpSettings, SqpStatus, SqpTiming};
+use crate::ocp::sqp::{self, SqpResult, SqpSettings, SqpStatus, SqpTiming, SqpWorkspace};
 use crate::ocp::transcription::{Mesh, Transcription};
 use crate::problem::bounds;
 use crate::problem::constraints::{ConstraintSet, Verdict, RESIMULATION_TOLERANCE, SIM_TOLERANCE};
@@ -404,26 +404,27 @@ impl Job<'_> {
 
     /// The NLP of a prepared combination and its initial guess: the baseline's run, or
     /// for min-dissipation with a deadline the least-loss engagement's.
-    fn nlp(&self, pr: &Prepared) -> (Transcription, Vec<f64>) {
+    fn nlp(&self, v: &Variant) -> (Transcription, Vec<f64>) {
+        let pr = v.pr;
         let tr = Transcription::new(
             pr.plant.clone(),
             self.goal,
-            pr.set,
+            v.set,
             self.mesh,
             [pr.entry.w_w, pr.entry.w_f],
             pr.entry.w_w.max(1.0),
-            pr.setup
+            v.setup
                 .locked_torque
                 .unwrap_or_else(|| pr.plant.locked_torque_demand()),
         );
-        let least = match (self.goal, pr.set.lockup_deadline_s) {
+        let least = match (self.goal, v.set.lockup_deadline_s) {
             (Goal::MinDissipation, Some(d)) => {
-                bounds::least_loss_run(&pr.setup, &pr.opts, Some(d), true)
+                bounds::least_loss_run(&v.setup, &pr.opts, Some(d), true)
             }
             _ => None,
         };
         let guess_run = least.as_ref().unwrap_or(&pr.baseline);
-        let z0 = initial_guess(&tr, guess_run, pr.setup.horizon_s, self.goal);
+        let z0 = initial_guess(&tr, guess_run, v.setup.horizon_s, self.goal);
         (tr, z0)
     }
 }
@@ -438,7 +439,7 @@ pub fn combination_nlp(
     let job = Job::new(problem)?;
     let plant = problem.admissible_plant(Some(cft), Some(gear), &job.at)?;
     let pr = job.prepare(plant)?;
-    Ok(job.nlp(&pr))
+    Ok(job.nlp(&Variant::of(&pr, pr.set)))
 }
 
 impl<'a> Job<'a> {
@@ -459,9 +460,10 @@ impl<'a> Job<'a> {
 
 /// Why a prepared combination needs no SQP to be refused: it cannot engage, starts below
 /// a discharge target, or a physical bound rules the request out.
-fn refusal(pr: &Prepared) -> Result<(Option<String>, bounds::Facts), KersError> {
+fn refusal(v: &Variant) -> Result<(Option<String>, bounds::Facts), KersError> {
+    let pr = v.pr;
     let p = &pr.plant;
-    let early = match (pr.entry.phase, p.direction, pr.set.target_w_f) {
+    let early = match (pr.entry.phase, p.direction, v.set.target_w_f) {
         (None, _, _) => Some(
             "the KERS cannot engage: the plate speeds lie on the wrong side at the trigger".into(),
         ),
@@ -470,66 +472,135 @@ fn refusal(pr: &Prepared) -> Result<(Option<String>, bounds::Facts), KersError> 
         }
         _ => None,
     };
-    let (why, facts) = bounds::explain(p, &pr.setup, &pr.opts, &pr.set).map_err(num)?;
+    let (why, facts) = bounds::explain(p, &v.setup, &pr.opts, &v.set).map_err(num)?;
     Ok((early.or(why), facts))
 }
 
-/// Solves one combination.
-fn solve_one(job: &Job, cft: usize, gear: usize) -> Result<Combination, KersError> {
-    let t_start = Instant::now();
-    let problem = job.problem;
-    let plant = problem.plant(Some(cft), Some(gear))?;
+/// A prepared combination under one constraint set (its own, or a study's variant), the
+/// event set-up armed with it.
+struct Variant<'a> {
+    pr: &'a Prepared,
+    set: ConstraintSet,
+    setup: SimSetup,
+}
+
+impl<'a> Variant<'a> {
+    fn of(pr: &'a Prepared, set: ConstraintSet) -> Self {
+        let mut setup = pr.setup.clone();
+        set.arm(&mut setup);
+        Variant { pr, set, setup }
+    }
+}
+
+/// Solves one combination, in the thread's SQP workspace.
+fn solve_one(
+    job: &Job,
+    cft: usize,
+    gear: usize,
+    ws: &mut Option<SqpWorkspace>,
+) -> Result<Combination, KersError> {
+    let plant = job.problem.plant(Some(cft), Some(gear))?;
     if let Err(e) = Problem::admissible(&plant, job.at.w_w) {
         let mut comb = blank(&plant, &job.at, None, Status::Inadmissible);
         comb.reason = Some(e.to_string());
         return Ok(comb);
     }
     let pr = job.prepare(plant)?;
-    let (plant, set) = (&pr.plant, &pr.set);
-    let mut comb = blank(plant, &job.at, Some(set), Status::Infeasible);
-    comb.baseline_objective = simulated_objective(job.goal, set, &pr.baseline, plant);
-    comb.baseline_constraints = Some(set.judge(plant, &pr.baseline, SIM_TOLERANCE));
-    comb.baseline = Some(pr.baseline.clone());
-    let (why, facts) = refusal(&pr)?;
-    if let Some(why) = why {
-        comb.reason = Some(why);
-        comb.solve_time_s = t_start.elapsed().as_secs_f64();
-        return Ok(comb);
-    }
-    let (tr, z0) = job.nlp(&pr);
-    let settings = SqpSettings {
-        max_iterations: problem.file().solver.max_iterations,
-        tol_stationarity: problem.file().solver.tol,
-        active_set_prediction: problem.file().solver.active_set_prediction,
-        ..SqpSettings::default()
-    };
-    let ts = Instant::now();
-    let res = sqp::solve(&tr, &z0, &settings, &mut ());
-    comb.solve_time_s = ts.elapsed().as_secs_f64();
-    fill(&mut comb, &tr, &res, job.goal);
-    if let SqpStatus::Infeasible(why) = &res.status {
-        // A feasible simulation exists, so "infeasible" would be a false claim: the SQP
-        // stalled at a point of local infeasibility.
-        let witness = match comb.baseline_objective {
-            Some(b) => Some(format!(
-                "the baseline {} is feasible here ({b:.6})",
-                problem.controller()
-            )),
-            None => facts
-                .fastest_feasible
-                .then(|| "the fastest engagement meets every constraint here".to_string()),
-        };
-        if let Some(w) = witness {
-            comb.status = Status::NumericalError;
-            comb.reason = Some(format!("not converged: {why}; but {w}"));
+    job.solve_prepared(&pr, pr.set, ws)
+}
+
+impl Job<'_> {
+    /// Solves a prepared combination under `set` (its own constraint set, or a variant).
+    fn solve_prepared(
+        &self,
+        pr: &Prepared,
+        set: ConstraintSet,
+        ws: &mut Option<SqpWorkspace>,
+    ) -> Result<Combination, KersError> {
+        let t_start = Instant::now();
+        let problem = self.problem;
+        let v = Variant::of(pr, set);
+        let plant = &pr.plant;
+        let mut comb = blank(plant, &self.at, Some(&set), Status::Infeasible);
+        comb.baseline_objective = simulated_objective(self.goal, &set, &pr.baseline, plant);
+        comb.baseline_constraints = Some(set.judge(plant, &pr.baseline, SIM_TOLERANCE));
+        comb.baseline = Some(pr.baseline.clone());
+        let (why, facts) = refusal(&v)?;
+        if let Some(why) = why {
+            comb.reason = Some(why);
+            comb.solve_time_s = t_start.elapsed().as_secs_f64();
+            return Ok(comb);
         }
+        let (tr, z0) = self.nlp(&v);
+        let f = problem.file();
+        let settings = SqpSettings {
+            max_iterations: f.solver.max_iterations,
+            tol_stationarity: f.solver.tol,
+            active_set_prediction: f.solver.active_set_prediction,
+            ..SqpSettings::default()
+        };
+        let ts = Instant::now();
+        let ws = ws.get_or_insert_with(|| SqpWorkspace::new(&tr, &z0, &settings));
+        let res = sqp::solve_with(&tr, &z0, &settings, ws, &mut ());
+        comb.solve_time_s = ts.elapsed().as_secs_f64();
+        fill(&mut comb, &tr, &res, self.goal);
+        if let SqpStatus::Infeasible(why) = &res.status {
+            // A feasible simulation exists, so "infeasible" would be a false claim: the
+            // SQP stalled at a point of local infeasibility.
+            let witness = match comb.baseline_objective {
+                Some(b) => Some(format!(
+                    "the baseline {} is feasible here ({b:.6})",
+                    problem.controller()
+                )),
+                None => facts
+                    .fastest_feasible
+                    .then(|| "the fastest engagement meets every constraint here".to_string()),
+            };
+            if let Some(w) = witness {
+                comb.status = Status::NumericalError;
+                comb.reason = Some(format!("not converged: {why}; but {w}"));
+            }
+        }
+        check_by_resimulation(&mut comb, self.goal, &v.setup, &pr.opts, &set)?;
+        if !comb.status.is_solved() {
+            let why = comb.reason.take().unwrap_or_default();
+            comb.reason = Some(format!("{why} ({})", facts.context(plant)));
+        }
+        Ok(comb)
     }
-    check_by_resimulation(&mut comb, job.goal, &pr.setup, &pr.opts, set)?;
-    if !comb.status.is_solved() {
-        let why = comb.reason.take().unwrap_or_default();
-        comb.reason = Some(format!("{why} ({})", facts.context(plant)));
+}
+
+/// One combination prepared once (the trigger state, the baseline's run) and solved for
+/// variants of its constraint set, in a reused SQP workspace: the deadlines of a Pareto
+/// front, a tuner's bound.
+pub struct CombinationSolver<'p> {
+    job: Job<'p>,
+    pr: Prepared,
+}
+
+impl<'p> CombinationSolver<'p> {
+    /// The combination (`cft`, `gear`) of `problem`; bad input for an inadmissible gear.
+    pub fn new(problem: &'p Problem, cft: usize, gear: usize) -> Result<Self, KersError> {
+        let job = Job::new(problem)?;
+        let plant = problem.admissible_plant(Some(cft), Some(gear), &job.at)?;
+        let pr = job.prepare(plant)?;
+        Ok(CombinationSolver { job, pr })
     }
-    Ok(comb)
+
+    /// The combination's own constraint set ("baseline" resolved on it).
+    pub fn constraints(&self) -> ConstraintSet {
+        self.pr.set
+    }
+
+    /// Solves the combination under `set`, reusing `ws` (built on first use) when the
+    /// NLP's structure is the same: only the values change between the variants.
+    pub fn solve(
+        &self,
+        set: ConstraintSet,
+        ws: &mut Option<SqpWorkspace>,
+    ) -> Result<Combination, KersError> {
+        self.job.solve_prepared(&self.pr, set, ws)
+    }
 }
 
 /// Re-simulates the optimal controls and judges them by the one constraint set at the
@@ -831,9 +902,11 @@ pub fn solve_problem(
     let job = Job::new(problem)?;
     let (goal, at, mesh) = (job.goal, job.at, job.mesh);
     let combos = combinations(problem, cft, gear);
+    // One SQP workspace per thread, reused across its combinations (a solve's result never
+    // depends on what its workspace solved before).
     let mut results: Vec<Combination> = combos
         .par_iter()
-        .map(|&(j, g)| solve_one(&job, j, g))
+        .map_init(|| None, |ws, &(j, g)| solve_one(&job, j, g, ws))
         .collect::<Result<_, _>>()?;
     if results.iter().all(|c| c.status == Status::Inadmissible) {
         // Nothing the car can be in at the trigger: a request to refuse, as simulate,

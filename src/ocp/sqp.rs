@@ -430,7 +430,6 @@ fn solved(s: SolverStatus) -> bool {
 /// The plain QP: the active-set prediction first, clarabel when it is not certified
 /// (clarabel's active set then becomes the next prediction). False when clarabel finds
 /// the plain QP infeasible (or fails): the caller goes elastic.
-#[allow(clippy::too_many_arguments)]
 fn plain_step(
     active_set: &mut Option<ActiveSetQp>,
     plain: &mut QpWork,
@@ -438,8 +437,7 @@ fn plain_step(
     model: &QpModel,
     c: &[f64],
     timing: &mut SqpTiming,
-    d: &mut [f64],
-    y: &mut [f64],
+    (d, y): &mut (&mut [f64], &mut [f64]),
 ) -> bool {
     if let Some(a) = active_set.as_mut() {
         let t = Instant::now();
@@ -501,17 +499,10 @@ fn stationarity(
     r.iter().fold(0.0f64, |a, v| a.max(v.abs())) / (1.0 + gn)
 }
 
-/// Observer of SQP iterations (progress, logging); it cannot change the run.
+/// Observer of SQP iterations (progress, logging): it sees the state after each step
+/// and cannot change the run.
 pub trait SqpObserver {
-    fn iteration(
-        &mut self,
-        _k: usize,
-        _objective: f64,
-        _violation: f64,
-        _stationarity: f64,
-        _radius: f64,
-    ) {
-    }
+    fn iteration(&mut self, _state: &SqpState) {}
 }
 
 impl SqpObserver for () {}
@@ -531,157 +522,445 @@ const NU_CAP: f64 = 1e4;
 /// the iterate is taken as a point of local infeasibility.
 const LOCAL_INFEASIBILITY_WINDOW: usize = 8;
 
-/// Runs the SQP from `z0` (projected onto the bounds).
+/// Everything the SQP of one NLP structure needs, built once and reused across solves of
+/// that structure (OpEn's cache): the QP patterns and their clarabel set-ups, the
+/// active-set prediction's ordering, and every buffer of the iteration. A solve resets
+/// what it learns (the predicted active set), so its result never depends on the
+/// workspace's history.
+pub struct SqpWorkspace {
+    /// The Jacobian and Hessian patterns and the options this workspace was built for.
+    jac_pattern: Vec<(usize, usize)>,
+    hess_pattern: Vec<(usize, usize)>,
+    curvature: Curvature,
+    prediction: bool,
+    plain: QpWork,
+    /// Built on first need: consistent linearisations never need the slack.
+    elastic: Option<QpWork>,
+    active_set: Option<ActiveSetQp>,
+    v: Buffers,
+}
+
+/// The vectors of one SQP run: the iterate's values and the trial points'.
+struct Buffers {
+    c: Vec<f64>,
+    jac: Vec<(usize, usize, f64)>,
+    hess: Vec<(usize, usize, f64)>,
+    y: Vec<f64>,
+    y_box: Vec<f64>,
+    lo: Vec<f64>,
+    hi: Vec<f64>,
+    z_try: Vec<f64>,
+    c_try: Vec<f64>,
+    jac_try: Vec<(usize, usize, f64)>,
+    resid: Vec<f64>,
+    z_prev: Vec<f64>,
+    d: Vec<f64>,
+    yq: Vec<f64>,
+    csoc: Vec<f64>,
+    z_soc: Vec<f64>,
+    c_soc: Vec<f64>,
+    jac_soc: Vec<(usize, usize, f64)>,
+    dsoc: Vec<f64>,
+    ysoc: Vec<f64>,
+}
+
+impl Buffers {
+    fn new(
+        n: usize,
+        m: usize,
+        jac: Vec<(usize, usize, f64)>,
+        hess: Vec<(usize, usize, f64)>,
+    ) -> Self {
+        let nz = jac.len();
+        Buffers {
+            c: vec![0.0; m],
+            jac,
+            hess,
+            y: vec![0.0; m],
+            y_box: vec![0.0; n],
+            lo: vec![0.0; n],
+            hi: vec![0.0; n],
+            z_try: vec![0.0; n],
+            c_try: vec![0.0; m],
+            jac_try: Vec::with_capacity(nz),
+            resid: vec![0.0; n],
+            z_prev: vec![0.0; n],
+            d: vec![0.0; n],
+            yq: vec![0.0; m + 2 * n],
+            csoc: vec![0.0; m],
+            z_soc: vec![0.0; n],
+            c_soc: vec![0.0; m],
+            jac_soc: Vec::with_capacity(nz),
+            dsoc: vec![0.0; n],
+            ysoc: vec![0.0; m + 2 * n],
+        }
+    }
+}
+
+impl SqpWorkspace {
+    /// The workspace of `nlp`'s structure, its patterns read at `z`.
+    pub fn new<P: Nlp>(nlp: &P, z: &[f64], settings: &SqpSettings) -> SqpWorkspace {
+        let (n, me, mi) = (nlp.n(), nlp.m_eq(), nlp.m_ineq());
+        let m = me + mi;
+        let mut c = vec![0.0; m];
+        let mut jac = Vec::new();
+        let mut hess = Vec::new();
+        nlp.eval(z, &mut c, &mut jac);
+        if settings.curvature == Curvature::Convexified {
+            // At y = 0 the values are zero; the call fixes the sparsity pattern of P. The
+            // linear model keeps P diagonal (the proximal term only).
+            nlp.hessian(z, &vec![0.0; m], &mut hess);
+        }
+        let prediction = settings.active_set_prediction && settings.curvature == Curvature::Linear;
+        SqpWorkspace {
+            jac_pattern: jac.iter().map(|&(r, c, _)| (r, c)).collect(),
+            hess_pattern: hess.iter().map(|&(r, c, _)| (r, c)).collect(),
+            curvature: settings.curvature,
+            prediction,
+            plain: QpWork::new(n, me, mi, &jac, &hess, false),
+            elastic: None,
+            // The prediction needs the plain QP's P = μI (no Lagrangian curvature).
+            active_set: prediction.then(|| ActiveSetQp::new(n, me, mi, &jac)),
+            v: Buffers::new(n, m, jac, hess),
+        }
+    }
+
+    /// Whether this workspace serves `nlp` at `z` with `settings`: the same Jacobian
+    /// and Hessian patterns and the same QP model.
+    pub fn fits<P: Nlp>(&mut self, nlp: &P, z: &[f64], settings: &SqpSettings) -> bool {
+        let prediction = settings.active_set_prediction && settings.curvature == Curvature::Linear;
+        if self.curvature != settings.curvature
+            || self.prediction != prediction
+            || self.v.c.len() != nlp.m_eq() + nlp.m_ineq()
+            || self.v.y_box.len() != nlp.n()
+            || self.plain.me != nlp.m_eq()
+        {
+            return false;
+        }
+        let v = &mut self.v;
+        nlp.eval(z, &mut v.c, &mut v.jac);
+        let same_jac = v.jac.len() == self.jac_pattern.len()
+            && v.jac
+                .iter()
+                .zip(&self.jac_pattern)
+                .all(|(&(r, c, _), &(pr, pc))| r == pr && c == pc);
+        if settings.curvature == Curvature::Convexified {
+            nlp.hessian(z, &vec![0.0; v.c.len()], &mut v.hess);
+        }
+        let same_hess = v.hess.len() == self.hess_pattern.len()
+            && v.hess
+                .iter()
+                .zip(&self.hess_pattern)
+                .all(|(&(r, c, _), &(pr, pc))| r == pr && c == pc);
+        same_jac && same_hess
+    }
+
+    /// Forgets what the last solve learned: the predicted active set, and clarabel's
+    /// set-up. Clarabel keeps the equilibration of the data it was set up with through
+    /// every update, so a set-up kept across solves would make a solve's numerics depend
+    /// on what the workspace solved before (and a parallel study's results on the thread
+    /// count); it is rebuilt at the first QP of each solve, into the kept patterns.
+    /// (Without equilibration a kept set-up would be history-free, but every built-in
+    /// problem then needs 3 to 15 % more interior-point iterations, more than the
+    /// set-up costs.)
+    fn reset(&mut self) {
+        if let Some(a) = self.active_set.as_mut() {
+            a.reset();
+        }
+        self.plain.solver = None;
+        if let Some(e) = self.elastic.as_mut() {
+            e.solver = None;
+        }
+    }
+}
+
+/// The state of an SQP run between iterations (argmin's iteration state): what an
+/// observer sees after each step.
+#[derive(Debug, Clone)]
+pub struct SqpState {
+    /// Iterations done.
+    pub iteration: usize,
+    /// The iterate, scaled variables.
+    pub z: Vec<f64>,
+    /// The objective g'z.
+    pub objective: f64,
+    /// ∞-norm of the constraint violation.
+    pub violation: f64,
+    /// The KKT residual of the last accepted multipliers.
+    pub stationarity: f64,
+    /// ∞-norm trust-region radius for the next step.
+    pub radius: f64,
+    /// The l1 penalty weight ν.
+    pub penalty: f64,
+    /// Time spent, by part.
+    pub timing: SqpTiming,
+    best_l1: f64,
+    since_progress: usize,
+    stalled: usize,
+    /// Names the linearisation (J) the QPs of an iteration share.
+    lin_id: u64,
+    try_plain: bool,
+}
+
+/// One SQP run: the problem, its settings and the workspace it uses (argmin's solver
+/// with its executor split off: [`Sqp::init`] and [`Sqp::step`] advance an explicit
+/// [`SqpState`]; [`solve_with`] runs them with an observer).
+pub struct Sqp<'a, P: Nlp> {
+    nlp: &'a P,
+    settings: &'a SqpSettings,
+    ws: &'a mut SqpWorkspace,
+    /// The proximal weight μ and the penalty cap, relative to the gradient.
+    mu: f64,
+    nu_cap: f64,
+}
+
+/// Runs the SQP from `z0` (projected onto the bounds) with a workspace of its own.
 pub fn solve<P: Nlp>(
     nlp: &P,
     z0: &[f64],
     settings: &SqpSettings,
     observer: &mut dyn SqpObserver,
 ) -> SqpResult {
-    let n = nlp.n();
-    let me = nlp.m_eq();
-    let mi = nlp.m_ineq();
-    let m = me + mi;
+    let mut ws = SqpWorkspace::new(nlp, &project(nlp, z0), settings);
+    solve_with(nlp, z0, settings, &mut ws, observer)
+}
+
+/// Runs the SQP from `z0` in `ws`, which must [fit](SqpWorkspace::fits) `nlp`'s
+/// structure (a workspace that does not is rebuilt).
+pub fn solve_with<P: Nlp>(
+    nlp: &P,
+    z0: &[f64],
+    settings: &SqpSettings,
+    ws: &mut SqpWorkspace,
+    observer: &mut dyn SqpObserver,
+) -> SqpResult {
+    let z = project(nlp, z0);
+    let t0 = Instant::now();
+    if !ws.fits(nlp, &z, settings) {
+        *ws = SqpWorkspace::new(nlp, &z, settings);
+    }
+    ws.reset();
+    let mut sqp = Sqp::new(nlp, settings, ws);
+    let mut st = sqp.init(z);
+    st.timing.evaluation_s += t0.elapsed().as_secs_f64();
+    let status = loop {
+        if let Some(s) = sqp.converged(&mut st) {
+            observer.iteration(&st);
+            break s;
+        }
+        observer.iteration(&st);
+        if st.iteration >= settings.max_iterations {
+            break SqpStatus::MaxIterations;
+        }
+        if let Some(s) = sqp.step(&mut st) {
+            break s;
+        }
+    };
+    sqp.finish(st, status)
+}
+
+/// `z` projected onto the bounds.
+fn project<P: Nlp>(nlp: &P, z: &[f64]) -> Vec<f64> {
     let (lb, ub) = nlp.bounds();
-    let g = nlp.gradient();
-    let mut timing = SqpTiming::default();
-    let mut z: Vec<f64> = z0
-        .iter()
+    z.iter()
         .zip(lb.iter().zip(ub))
         .map(|(v, (l, u))| v.clamp(*l, *u))
-        .collect();
-    let mut c = vec![0.0; m];
-    let mut jac = Vec::new();
-    let mut hess = Vec::new();
-    let t0 = Instant::now();
-    nlp.eval(&z, &mut c, &mut jac);
-    let mut y = vec![0.0; m];
-    let mut y_box = vec![0.0; n];
-    if settings.curvature == Curvature::Convexified {
-        // At y = 0 the values are zero; the call fixes the sparsity pattern of P. The
-        // linear model keeps P diagonal (the proximal term only).
-        nlp.hessian(&z, &y, &mut hess);
+        .collect()
+}
+
+impl<'a, P: Nlp> Sqp<'a, P> {
+    /// The run of `nlp` in `ws` (built for its structure).
+    pub fn new(nlp: &'a P, settings: &'a SqpSettings, ws: &'a mut SqpWorkspace) -> Self {
+        let gnorm = nlp.gradient().iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        Sqp {
+            nlp,
+            settings,
+            ws,
+            mu: 1e-6 * (1.0 + gnorm),
+            nu_cap: NU_CAP * (1.0 + gnorm),
+        }
     }
-    timing.evaluation_s += t0.elapsed().as_secs_f64();
-    // Built on first need: consistent linearisations never need the slack.
-    let mut elastic_work: Option<QpWork> = None;
-    let mut plain = QpWork::new(n, me, mi, &jac, &hess, false);
-    let mut try_plain = true;
-    // The active-set prediction needs the plain QP's P = μI (no Lagrangian curvature).
-    let mut active_set = (settings.active_set_prediction
-        && settings.curvature == Curvature::Linear)
-        .then(|| ActiveSetQp::new(n, me, mi, &jac));
-    // Names the linearisation (J) the QPs of an iteration share.
-    let mut lin_id: u64 = 0;
-    let mut dsoc = vec![0.0; n];
-    let mut ysoc = vec![0.0; m + 2 * n];
-    let gnorm = g.iter().fold(0.0f64, |a, v| a.max(v.abs()));
-    let mut nu = 10.0 * (1.0 + gnorm);
-    let nu_cap = NU_CAP * (1.0 + gnorm);
-    let mut best_l1 = f64::INFINITY;
-    let mut since_progress = 0usize;
-    let mu = 1e-6 * (1.0 + gnorm);
-    let mut radius = settings.initial_trust_radius;
-    let mut lo = vec![0.0; n];
-    let mut hi = vec![0.0; n];
-    let mut z_try = vec![0.0; n];
-    let mut c_try = vec![0.0; m];
-    let mut jac_try = Vec::with_capacity(jac.len());
-    let mut resid = vec![0.0; n];
-    let mut z_prev = vec![0.0; n];
-    let mut dbuf = vec![0.0; n];
-    let mut ybuf = vec![0.0; m + 2 * n];
-    let mut csoc = vec![0.0; m];
-    let mut z_soc = vec![0.0; n];
-    let mut c_soc = vec![0.0; m];
-    let mut jac_soc = Vec::with_capacity(jac.len());
-    let mut stat = f64::INFINITY;
-    let mut status = SqpStatus::MaxIterations;
-    let mut k = 0;
-    let mut stalled = 0usize;
-    while k < settings.max_iterations {
-        let (_, linf) = violation(&c, me);
-        if k > 0 {
-            stat = stationarity(g, &jac, &y, &y_box, &mut resid);
+
+    fn gnorm(&self) -> f64 {
+        self.nlp
+            .gradient()
+            .iter()
+            .fold(0.0f64, |a, v| a.max(v.abs()))
+    }
+
+    /// The state at `z` (inside the bounds): constraint values, Jacobian and, for the
+    /// convexified model, the Hessian pattern at zero multipliers.
+    pub fn init(&mut self, z: Vec<f64>) -> SqpState {
+        let v = &mut self.ws.v;
+        self.nlp.eval(&z, &mut v.c, &mut v.jac);
+        v.y.iter_mut().for_each(|x| *x = 0.0);
+        v.y_box.iter_mut().for_each(|x| *x = 0.0);
+        if self.settings.curvature == Curvature::Convexified {
+            self.nlp.hessian(&z, &v.y, &mut v.hess);
         }
-        observer.iteration(k, dot(g, &z), linf, stat, radius);
-        if k > 0 && linf <= settings.tol_feasibility && stat <= settings.tol_stationarity {
-            status = SqpStatus::Solved;
-            break;
+        let (_, linf) = violation(&v.c, self.nlp.m_eq());
+        SqpState {
+            iteration: 0,
+            objective: dot(self.nlp.gradient(), &z),
+            z,
+            violation: linf,
+            stationarity: f64::INFINITY,
+            radius: self.settings.initial_trust_radius,
+            penalty: 10.0 * (1.0 + self.gnorm()),
+            timing: SqpTiming::default(),
+            best_l1: f64::INFINITY,
+            since_progress: 0,
+            stalled: 0,
+            lin_id: 0,
+            try_plain: true,
         }
-        k += 1;
-        // QP.
+    }
+
+    /// Updates the violation and the stationarity of `st`; `Solved` when both are
+    /// within the tolerances (never before the first step, which supplies multipliers).
+    pub fn converged(&mut self, st: &mut SqpState) -> Option<SqpStatus> {
+        let v = &mut self.ws.v;
+        let (_, linf) = violation(&v.c, self.nlp.m_eq());
+        st.violation = linf;
+        st.objective = dot(self.nlp.gradient(), &st.z);
+        if st.iteration == 0 {
+            return None;
+        }
+        st.stationarity = stationarity(self.nlp.gradient(), &v.jac, &v.y, &v.y_box, &mut v.resid);
+        (linf <= self.settings.tol_feasibility && st.stationarity <= self.settings.tol_stationarity)
+            .then_some(SqpStatus::Solved)
+    }
+
+    /// One SQP iteration from `st`: the QP (plain, else elastic), the trial point and its
+    /// second-order correction, acceptance or a smaller radius, the penalty update.
+    /// `Some` when the run ends here (infeasibility, a QP failure, a collapsed region).
+    pub fn step(&mut self, st: &mut SqpState) -> Option<SqpStatus> {
+        st.iteration += 1;
+        let me = self.nlp.m_eq();
+        let (l1, _) = violation(&self.ws.v.c, me);
+        let (plain_ok, lin_viol) = match self.qp(st) {
+            Ok(r) => r,
+            Err(s) => return Some(s),
+        };
+        let (pred, dnorm, ymax) = self.predicted(st, l1, lin_viol);
+        let radius_used = st.radius;
+        let (ared, rho) = self.trial(st, plain_ok, l1, pred, dnorm);
+        let (lb, ub) = self.nlp.bounds();
+        let g = self.nlp.gradient();
+        let linf = st.violation;
+        if pred <= 1e-14 * (1.0 + dot(g, &st.z).abs() + st.penalty * l1) && dnorm < 1e-12 {
+            // No model progress: stationary for the merit function.
+            if linf > self.settings.tol_feasibility {
+                return Some(self.infeasible(&st.z));
+            }
+            st.stalled += 1;
+        }
+        if rho > ACCEPT_RHO && ared > -1e-14 {
+            self.accept(st, radius_used, rho, dnorm, lb, ub);
+        } else {
+            st.radius = 0.7 * dnorm.max(1e-12);
+            if st.radius < 1e-12 {
+                return Some(if linf > self.settings.tol_feasibility {
+                    self.infeasible(&st.z)
+                } else {
+                    SqpStatus::NumericalError("trust region collapsed".into())
+                });
+            }
+        }
+        self.update_penalty(st, l1, lin_viol, ymax, linf)
+    }
+
+    /// The SQP's verdict of local infeasibility, named by the worst row.
+    fn infeasible(&self, z: &[f64]) -> SqpStatus {
+        let c = &self.ws.v.c;
+        SqpStatus::Infeasible(self.nlp.describe_row(worst_row(c, self.nlp.m_eq()), z))
+    }
+
+    /// Solves the iteration's QP into the step and multiplier buffers: the plain QP
+    /// while the linearisation stays consistent, the elastic one when it is not (clarabel
+    /// then reports the plain QP infeasible) or was not. (plain?, linearised violation).
+    fn qp(&mut self, st: &mut SqpState) -> Result<(bool, f64), SqpStatus> {
+        let (lb, ub) = self.nlp.bounds();
+        let (n, me, mi) = (self.nlp.n(), self.nlp.m_eq(), self.nlp.m_ineq());
+        let SqpWorkspace {
+            plain,
+            elastic,
+            active_set,
+            v,
+            ..
+        } = &mut *self.ws;
         let ta = Instant::now();
         for j in 0..n {
-            lo[j] = (lb[j] - z[j]).max(-radius);
-            hi[j] = (ub[j] - z[j]).min(radius);
+            v.lo[j] = (lb[j] - st.z[j]).max(-st.radius);
+            v.hi[j] = (ub[j] - st.z[j]).min(st.radius);
         }
-        timing.qp_assembly_s += ta.elapsed().as_secs_f64();
-        // The plain QP while the linearisation stays consistent; the elastic one when
-        // it is not (clarabel then reports the plain QP infeasible) or was not.
+        st.timing.qp_assembly_s += ta.elapsed().as_secs_f64();
         let model = QpModel {
-            jac: &jac,
-            hess: &hess,
-            g,
-            mu,
-            nu,
-            lo: &lo,
-            hi: &hi,
+            jac: &v.jac,
+            hess: &v.hess,
+            g: self.nlp.gradient(),
+            mu: self.mu,
+            nu: st.penalty,
+            lo: &v.lo,
+            hi: &v.hi,
         };
-        let mut plain_ok = false;
-        let mut lin_viol = 0.0;
-        if try_plain {
-            plain_ok = plain_step(
-                &mut active_set,
-                &mut plain,
-                lin_id,
+        let mut buf = (&mut v.d[..], &mut v.yq[..]);
+        if st.try_plain
+            && plain_step(
+                active_set,
+                plain,
+                st.lin_id,
                 &model,
-                &c,
-                &mut timing,
-                &mut dbuf,
-                &mut ybuf,
-            );
-        }
-        if !plain_ok {
-            let elastic_qp = elastic_work
-                .get_or_insert_with(|| QpWork::new(n, me, mi, model.jac, model.hess, true));
-            let qs = elastic_qp.run(&model, &c, &mut timing);
-            if !solved(qs) {
-                status = SqpStatus::NumericalError(format!("clarabel: {qs:?}"));
-                break;
-            }
-            lin_viol = elastic_qp.read(&mut dbuf, &mut ybuf);
-        }
-        let d = &dbuf[..];
-        let dnorm = d.iter().fold(0.0f64, |a, v| a.max(v.abs()));
-        // Multipliers of this QP (estimates at the next point).
-        let ynew = &ybuf[..m];
-        let box0 = m;
-        let ymax = ynew.iter().fold(0.0f64, |a, v| a.max(v.abs()));
-        // Predicted reduction of the merit function; the linearised violation is the
-        // elastic slack Σp + Σn + Σt.
-        let (l1, _) = violation(&c, me);
-        let mut hd = 0.0;
+                &v.c,
+                &mut st.timing,
+                &mut buf,
+            )
         {
-            // d'Hd over the Lagrangian and proximal parts.
-            for &(r, cc, v) in &hess {
-                let w = if r == cc { 1.0 } else { 2.0 };
-                hd += w * v * d[r.min(cc)] * d[r.max(cc)];
-            }
-            hd += mu * dot(d, d);
+            return Ok((true, 0.0));
         }
-        let pred = -dot(g, d) - 0.5 * hd + nu * (l1 - lin_viol);
-        let radius_used = radius;
-        z_prev.copy_from_slice(&z);
-        // Trial point.
-        let te = Instant::now();
-        for j in 0..n {
-            z_try[j] = (z[j] + d[j]).clamp(lb[j], ub[j]);
+        let e = elastic.get_or_insert_with(|| QpWork::new(n, me, mi, model.jac, model.hess, true));
+        let qs = e.run(&model, &v.c, &mut st.timing);
+        if !solved(qs) {
+            return Err(SqpStatus::NumericalError(format!("clarabel: {qs:?}")));
         }
-        nlp.eval(&z_try, &mut c_try, &mut jac_try);
-        timing.evaluation_s += te.elapsed().as_secs_f64();
-        let (l1_try, _) = violation(&c_try, me);
-        let mut ared = (dot(g, &z) + nu * l1) - (dot(g, &z_try) + nu * l1_try);
+        Ok((false, e.read(buf.0, buf.1)))
+    }
+
+    /// The predicted reduction of the l1 merit by the QP's step, the step's ∞-norm and
+    /// the largest QP multiplier.
+    fn predicted(&self, st: &SqpState, l1: f64, lin_viol: f64) -> (f64, f64, f64) {
+        let v = &self.ws.v;
+        let d = &v.d[..];
+        let m = v.c.len();
+        let dnorm = d.iter().fold(0.0f64, |a, x| a.max(x.abs()));
+        let ymax = v.yq[..m].iter().fold(0.0f64, |a, x| a.max(x.abs()));
+        // d'Hd over the Lagrangian and proximal parts.
+        let mut hd = self.mu * dot(d, d);
+        for &(r, cc, h) in &v.hess {
+            let w = if r == cc { 1.0 } else { 2.0 };
+            hd += w * h * d[r.min(cc)] * d[r.max(cc)];
+        }
+        // The linearised violation is the elastic slack Σp + Σn + Σt.
+        let pred = -dot(self.nlp.gradient(), d) - 0.5 * hd + st.penalty * (l1 - lin_viol);
+        (pred, dnorm, ymax)
+    }
+
+    /// Evaluates the trial point z + d and, for a step that would be rejected, its
+    /// second-order correction (against the Maratos effect: the same QP with the
+    /// constraints shifted by their curvature along d, c(z + d) - J d). The better one is
+    /// left in the trial buffers. (actual reduction, ratio to the predicted one).
+    fn trial(
+        &mut self,
+        st: &mut SqpState,
+        plain_ok: bool,
+        l1: f64,
+        pred: f64,
+        dnorm: f64,
+    ) -> (f64, f64) {
+        let (lb, ub) = self.nlp.bounds();
+        let g = self.nlp.gradient();
+        let me = self.nlp.m_eq();
+        let merit = dot(g, &st.z) + st.penalty * l1;
         let ratio = |ared: f64| {
             if pred.abs() < 1e-300 {
                 if ared >= 0.0 {
@@ -693,151 +972,182 @@ pub fn solve<P: Nlp>(
                 ared / pred
             }
         };
+        let SqpWorkspace {
+            plain,
+            elastic,
+            active_set,
+            v,
+            ..
+        } = &mut *self.ws;
+        let te = Instant::now();
+        for j in 0..st.z.len() {
+            v.z_try[j] = (st.z[j] + v.d[j]).clamp(lb[j], ub[j]);
+        }
+        self.nlp.eval(&v.z_try, &mut v.c_try, &mut v.jac_try);
+        st.timing.evaluation_s += te.elapsed().as_secs_f64();
+        let mut ared = merit - (dot(g, &v.z_try) + st.penalty * violation(&v.c_try, me).0);
         let mut rho = ratio(ared);
-        if rho < ACCEPT_RHO && dnorm > 1e-10 {
-            // Second-order correction (against the Maratos effect), only for a step that
-            // would be rejected: the same QP with the constraints shifted by their
-            // curvature along d, c(z + d) - J d.
-            csoc.copy_from_slice(&c_try);
-            for &(i, j, v) in &jac {
-                csoc[i] -= v * d[j];
+        if rho >= ACCEPT_RHO || dnorm <= 1e-10 {
+            return (ared, rho);
+        }
+        v.csoc.copy_from_slice(&v.c_try);
+        for &(i, j, x) in &v.jac {
+            v.csoc[i] -= x * v.d[j];
+        }
+        let model = QpModel {
+            jac: &v.jac,
+            hess: &v.hess,
+            g,
+            mu: self.mu,
+            nu: st.penalty,
+            lo: &v.lo,
+            hi: &v.hi,
+        };
+        let mut buf = (&mut v.dsoc[..], &mut v.ysoc[..]);
+        let soc_ok = if plain_ok {
+            plain_step(
+                active_set,
+                plain,
+                st.lin_id,
+                &model,
+                &v.csoc,
+                &mut st.timing,
+                &mut buf,
+            )
+        } else {
+            // The main QP of this iteration was elastic, so its workspace exists.
+            elastic.as_mut().is_some_and(|e| {
+                solved(e.run(&model, &v.csoc, &mut st.timing)) && {
+                    e.read(buf.0, buf.1);
+                    true
+                }
+            })
+        };
+        if soc_ok {
+            for j in 0..st.z.len() {
+                v.z_soc[j] = (st.z[j] + v.dsoc[j]).clamp(lb[j], ub[j]);
             }
-            let soc_ok = if plain_ok {
-                plain_step(
-                    &mut active_set,
-                    &mut plain,
-                    lin_id,
-                    &model,
-                    &csoc,
-                    &mut timing,
-                    &mut dsoc,
-                    &mut ysoc,
-                )
+            let te = Instant::now();
+            self.nlp.eval(&v.z_soc, &mut v.c_soc, &mut v.jac_soc);
+            st.timing.evaluation_s += te.elapsed().as_secs_f64();
+            let ared2 = merit - (dot(g, &v.z_soc) + st.penalty * violation(&v.c_soc, me).0);
+            if ratio(ared2) > rho {
+                std::mem::swap(&mut v.z_try, &mut v.z_soc);
+                std::mem::swap(&mut v.c_try, &mut v.c_soc);
+                std::mem::swap(&mut v.jac_try, &mut v.jac_soc);
+                ared = ared2;
+                rho = ratio(ared2);
+            }
+        }
+        (ared, rho)
+    }
+
+    /// Moves to the trial point with the QP's multipliers; grows the radius on close
+    /// agreement of model and merit.
+    fn accept(
+        &mut self,
+        st: &mut SqpState,
+        radius_used: f64,
+        rho: f64,
+        dnorm: f64,
+        lb: &[f64],
+        ub: &[f64],
+    ) {
+        let n = st.z.len();
+        let v = &mut self.ws.v;
+        let m = v.c.len();
+        v.z_prev.copy_from_slice(&st.z);
+        st.z.copy_from_slice(&v.z_try);
+        std::mem::swap(&mut v.c, &mut v.c_try);
+        std::mem::swap(&mut v.jac, &mut v.jac_try);
+        st.lin_id += 1;
+        v.y.copy_from_slice(&v.yq[..m]);
+        // Box duals count only where the box is a bound of z, not the trust region: a
+        // trust-region dual says nothing about stationarity.
+        for j in 0..n {
+            let up = if ub[j] - v.z_prev[j] <= radius_used {
+                v.yq[m + j]
             } else {
-                // The main QP of this iteration was elastic, so the workspace exists.
-                elastic_work.as_mut().is_some_and(|e| {
-                    solved(e.run(&model, &csoc, &mut timing)) && {
-                        e.read(&mut dsoc, &mut ysoc);
-                        true
-                    }
-                })
+                0.0
             };
-            if soc_ok {
-                for j in 0..n {
-                    z_soc[j] = (z[j] + dsoc[j]).clamp(lb[j], ub[j]);
-                }
-                let te = Instant::now();
-                nlp.eval(&z_soc, &mut c_soc, &mut jac_soc);
-                timing.evaluation_s += te.elapsed().as_secs_f64();
-                let (l1_soc, _) = violation(&c_soc, me);
-                let ared2 = (dot(g, &z) + nu * l1) - (dot(g, &z_soc) + nu * l1_soc);
-                if ratio(ared2) > rho {
-                    std::mem::swap(&mut z_try, &mut z_soc);
-                    std::mem::swap(&mut c_try, &mut c_soc);
-                    std::mem::swap(&mut jac_try, &mut jac_soc);
-                    ared = ared2;
-                    rho = ratio(ared2);
-                }
-            }
+            let dn = if v.z_prev[j] - lb[j] <= radius_used {
+                v.yq[m + n + j]
+            } else {
+                0.0
+            };
+            v.y_box[j] = up - dn;
         }
-        if pred <= 1e-14 * (1.0 + dot(g, &z).abs() + nu * l1) && dnorm < 1e-12 {
-            // No model progress: stationary for the merit function.
-            if linf > settings.tol_feasibility {
-                let worst = worst_row(&c, me);
-                status = SqpStatus::Infeasible(nlp.describe_row(worst, &z));
-                break;
-            }
-            stalled += 1;
+        // Grow only on close agreement of model and merit (shrink gently on a rejection:
+        // a quarter of the step wasted every other iteration before).
+        if rho > 0.75 && dnorm > 0.9 * radius_used {
+            st.radius = (2.0 * st.radius).min(1e3);
         }
-        if rho > ACCEPT_RHO && ared > -1e-14 {
-            z.copy_from_slice(&z_try);
-            std::mem::swap(&mut c, &mut c_try);
-            std::mem::swap(&mut jac, &mut jac_try);
-            lin_id += 1;
-            y.copy_from_slice(ynew);
-            // Box duals count only where the box is a bound of z, not the trust region:
-            // a trust-region dual says nothing about stationarity.
-            for j in 0..n {
-                let up = if ub[j] - z_prev[j] <= radius_used {
-                    ybuf[box0 + j]
-                } else {
-                    0.0
-                };
-                let dn = if z_prev[j] - lb[j] <= radius_used {
-                    ybuf[box0 + n + j]
-                } else {
-                    0.0
-                };
-                y_box[j] = up - dn;
-            }
-            // Grow only on close agreement of model and merit; shrink gently on a
-            // rejection (a quarter of the step wasted every other iteration before).
-            if rho > 0.75 && dnorm > 0.9 * radius_used {
-                radius = (2.0 * radius).min(1e3);
-            }
-            let th = Instant::now();
-            if settings.curvature == Curvature::Convexified {
-                nlp.hessian(&z, &y, &mut hess);
-            }
-            timing.evaluation_s += th.elapsed().as_secs_f64();
-            stalled = 0;
-        } else {
-            radius = 0.7 * dnorm.max(1e-12);
-            if radius < 1e-12 {
-                let (_, linf) = violation(&c, me);
-                status = if linf > settings.tol_feasibility {
-                    SqpStatus::Infeasible(nlp.describe_row(worst_row(&c, me), &z))
-                } else {
-                    SqpStatus::NumericalError("trust region collapsed".into())
-                };
-                break;
-            }
+        let th = Instant::now();
+        if self.settings.curvature == Curvature::Convexified {
+            self.nlp.hessian(&st.z, &v.y, &mut v.hess);
         }
-        // The penalty must dominate the multipliers for the l1 merit to be exact. With
-        // elastic slack in the QP its multipliers sit at nu by construction, so raise
-        // nu only when the step also fails to cut the linearised violation (steering:
-        // otherwise nu would double every iteration and wreck the QP's scaling).
+        st.timing.evaluation_s += th.elapsed().as_secs_f64();
+        st.stalled = 0;
+    }
+
+    /// The penalty must dominate the multipliers for the l1 merit to be exact. With
+    /// elastic slack in the QP its multipliers sit at ν by construction, so ν is raised
+    /// only when the step also fails to cut the linearised violation (steering: otherwise
+    /// ν would double every iteration and wreck the QP's scaling). Then the local
+    /// infeasibility tests: the penalty at its cap, the QP still elastic and the
+    /// violation not falling by 0.1 % for a while; or slack that stays while the step
+    /// vanishes.
+    fn update_penalty(
+        &mut self,
+        st: &mut SqpState,
+        l1: f64,
+        lin_viol: f64,
+        ymax: f64,
+        linf: f64,
+    ) -> Option<SqpStatus> {
         let elastic = lin_viol > 1e-9 * (1.0 + l1);
-        try_plain = !elastic;
-        if !elastic && ymax > 0.5 * nu {
-            nu = 2.0 * ymax;
+        st.try_plain = !elastic;
+        if !elastic && ymax > 0.5 * st.penalty {
+            st.penalty = 2.0 * ymax;
         } else if elastic && l1 - lin_viol < 0.1 * l1 {
-            nu = (2.0 * nu).min(nu_cap);
+            st.penalty = (2.0 * st.penalty).min(self.nu_cap);
         }
-        // Local infeasibility: the penalty is at its cap, the QP still needs elastic
-        // slack, and the violation has not fallen by 0.1 % for a while.
-        if l1 < best_l1 * (1.0 - 1e-3) {
-            best_l1 = l1;
-            since_progress = 0;
+        if l1 < st.best_l1 * (1.0 - 1e-3) {
+            st.best_l1 = l1;
+            st.since_progress = 0;
         } else {
-            since_progress += 1;
+            st.since_progress += 1;
         }
-        if elastic && nu >= nu_cap && since_progress >= LOCAL_INFEASIBILITY_WINDOW {
-            status = SqpStatus::Infeasible(format!(
+        let z = &st.z;
+        if elastic && st.penalty >= self.nu_cap && st.since_progress >= LOCAL_INFEASIBILITY_WINDOW {
+            let c = &self.ws.v.c;
+            return Some(SqpStatus::Infeasible(format!(
                 "no feasible point found (the violation stalls at {linf:.1e}; a point of local infeasibility): {}",
-                nlp.describe_row(worst_row(&c, me), &z)
-            ));
-            break;
+                self.nlp.describe_row(worst_row(c, self.nlp.m_eq()), z)
+            )));
         }
-        // Elastic slack that stays while the step vanishes: a minimum of the violation.
-        if stalled > 3 {
-            status = SqpStatus::Infeasible(nlp.describe_row(worst_row(&c, me), &z));
-            break;
+        (st.stalled > 3).then(|| self.infeasible(z))
+    }
+
+    /// The result of a finished run.
+    pub fn finish(&mut self, st: SqpState, status: SqpStatus) -> SqpResult {
+        let v = &mut self.ws.v;
+        let (_, linf) = violation(&v.c, self.nlp.m_eq());
+        let stat = if st.iteration > 0 {
+            stationarity(self.nlp.gradient(), &v.jac, &v.y, &v.y_box, &mut v.resid)
+        } else {
+            f64::INFINITY
+        };
+        SqpResult {
+            objective: dot(self.nlp.gradient(), &st.z),
+            z: st.z,
+            status,
+            iterations: st.iteration,
+            constraint_violation: linf,
+            stationarity: stat,
+            multipliers: v.y.clone(),
+            timing: st.timing,
         }
-    }
-    let (_, linf) = violation(&c, me);
-    if status == SqpStatus::MaxIterations && k > 0 {
-        stat = stationarity(g, &jac, &y, &y_box, &mut resid);
-    }
-    SqpResult {
-        objective: dot(g, &z),
-        z,
-        status,
-        iterations: k,
-        constraint_violation: linf,
-        stationarity: stat,
-        multipliers: y,
-        timing,
     }
 }
 

@@ -10,7 +10,7 @@ use rayon::prelude::*;
 use serde::Serialize;
 
 use crate::error::{InputError, KersError};
-use crate::ocp::solve::Status;
+use crate::ocp::solve::{CombinationSolver, Status};
 use crate::problem::{Choice, Limit, Objective, Problem, Provenance};
 use crate::sim::controller::Controller;
 use crate::study::{study_controllers, RowKind};
@@ -143,21 +143,27 @@ pub fn pareto(
     }
     deadlines.sort_by(|a, b| a.0.total_cmp(&b.0));
     deadlines.dedup_by(|a, b| a.0 == b.0);
+    // One combination prepared once (trigger state, baseline run) and solved at every
+    // deadline, an SQP workspace per thread reused across the deadlines.
+    let solver = CombinationSolver::new(&base, cft, gear)?;
     let points: Vec<FrontPoint> = deadlines
         .par_iter()
-        .map(|&(d, grid)| {
-            let p = base.edited(|f| f.constraints.lockup_deadline_s = Some(Limit::Value(d)))?;
-            let sol = crate::ocp::solve_problem(&p, None, None)?;
-            let c = &sol.combinations[0];
-            Ok(FrontPoint {
-                deadline_s: d,
-                status: c.status,
-                reason: c.reason.clone(),
-                lockup_time_s: c.lockup_time_s,
-                slip_loss_j: c.status.is_solved().then_some(c.objective).flatten(),
-                grid,
-            })
-        })
+        .map_init(
+            || None,
+            |ws, &(d, grid)| {
+                let mut set = solver.constraints();
+                set.lockup_deadline_s = Some(d);
+                let c = &solver.solve(set, ws)?;
+                Ok(FrontPoint {
+                    deadline_s: d,
+                    status: c.status,
+                    reason: c.reason.clone(),
+                    lockup_time_s: c.lockup_time_s,
+                    slip_loss_j: c.status.is_solved().then_some(c.objective).flatten(),
+                    grid,
+                })
+            },
+        )
         .collect::<Result<_, KersError>>()?;
     let solved: Vec<(f64, f64)> = points
         .iter()

@@ -2,6 +2,8 @@
 
 use thiserror::Error;
 
+use crate::sim::integrator::IntegrationError;
+
 /// A bad value in a problem file, a command-line option or a `--set` override.
 #[derive(Debug, Clone, PartialEq, Error)]
 pub struct InputError {
@@ -54,21 +56,37 @@ impl InputError {
     }
 }
 
-/// Everything the library can fail with.
+/// Everything the library can fail with, each kind with its source.
 #[derive(Debug, Error)]
 pub enum KersError {
+    /// A bad value in a problem file, an option or an override.
     #[error("invalid input: {0}")]
     Input(#[from] InputError),
+    /// A problem file that is not JSON (with line and column).
     #[error("{0}")]
     Parse(String),
+    /// Reading or writing a file.
     #[error("{context}: {source}")]
     Io {
         context: String,
         #[source]
         source: std::io::Error,
     },
+    /// The integrator failed on a run (step budget, non-finite state); `context` says
+    /// which run.
+    #[error("{context}: {source}")]
+    Integration {
+        context: String,
+        #[source]
+        source: IntegrationError,
+    },
+    /// A solver gave up in a way that is not a result (argmin, a study's missing optimum).
     #[error("{0}")]
     Numerical(String),
+    /// A result could not be written out (a table, a JSON document, a plot): not the
+    /// input's fault.
+    #[error("cannot write {context}: {message}")]
+    Output { context: String, message: String },
 }
 
 impl KersError {
@@ -77,6 +95,38 @@ impl KersError {
             context: context.into(),
             source,
         }
+    }
+
+    /// An integration failure of the run named by `context`.
+    pub fn integration(context: impl Into<String>, source: IntegrationError) -> Self {
+        KersError::Integration {
+            context: context.into(),
+            source,
+        }
+    }
+
+    /// An output that could not be produced (`context`: what was being written).
+    pub fn output(context: impl Into<String>, message: impl std::fmt::Display) -> Self {
+        KersError::Output {
+            context: context.into(),
+            message: message.to_string(),
+        }
+    }
+
+    /// The exit code of the command line for this error (its `--help` documents them):
+    /// 2 bad input, 3 a numerical failure, 1 anything else (files, output).
+    pub fn exit_code(&self) -> u8 {
+        match self {
+            KersError::Input(_) | KersError::Parse(_) => 2,
+            KersError::Numerical(_) | KersError::Integration { .. } => 3,
+            KersError::Io { .. } | KersError::Output { .. } => 1,
+        }
+    }
+}
+
+impl From<IntegrationError> for KersError {
+    fn from(e: IntegrationError) -> Self {
+        KersError::integration("a simulation", e)
     }
 }
 

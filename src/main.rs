@@ -354,11 +354,7 @@ fn main() -> ExitCode {
 }
 
 fn exit_code(e: &KersError) -> u8 {
-    match e {
-        KersError::Input(_) | KersError::Parse(_) => 2,
-        KersError::Numerical(_) => 3,
-        KersError::Io { .. } => 1,
-    }
+    e.exit_code()
 }
 
 fn run(cli: Cli) -> Result<ExitCode, KersError> {

@@ -43,7 +43,7 @@ pub fn template(name: &str, from: &str) -> Result<Template, KersError> {
     let mut file: ProblemFile = problem.file().clone();
     file.name = name.to_string();
     file.description = format!("from {from}: {}", file.description);
-    let value = serde_json::to_value(&file).map_err(|e| KersError::Parse(e.to_string()))?;
+    let value = serde_json::to_value(&file).map_err(|e| KersError::output("the template", e))?;
     let json = crate::report::to_json(&file)?;
     let docs = field_docs(&value);
     let mut guide = format!(

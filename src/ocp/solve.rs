@@ -379,7 +379,7 @@ struct Prepared {
 }
 
 fn num(e: crate::sim::integrator::IntegrationError) -> KersError {
-    KersError::Numerical(e.to_string())
+    KersError::integration("a run of the combination", e)
 }
 
 impl Job<'_> {
@@ -618,7 +618,7 @@ fn check_by_resimulation(
     }
     let s = resimulation_setup(setup, comb);
     let r = simulate(&s, &force_profile(comb), opts)
-        .map_err(|e| KersError::Numerical(format!("re-simulating the optimum: {e}")))?;
+        .map_err(|e| KersError::integration("re-simulating the optimum", e))?;
     let verdict = set.judge(&s.plant, &r, RESIMULATION_TOLERANCE);
     // The replay must also reach what the optimiser claims, to the mesh's accuracy.
     let replayed = goal.value_of_run(&r);

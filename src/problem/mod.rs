@@ -596,7 +596,7 @@ impl Problem {
     pub fn trigger_state(&self) -> Result<TriggerState, KersError> {
         let setup = self.sim_setup(self.plant(None, None)?);
         let (w_w, w_f) = lead_in(&setup, &self.sim_options(None))
-            .map_err(|e| KersError::Numerical(format!("the lead-in before the trigger: {e}")))?;
+            .map_err(|e| KersError::integration("the lead-in before the trigger", e))?;
         Ok(TriggerState { w_w, w_f })
     }
 

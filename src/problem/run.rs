@@ -60,7 +60,7 @@ impl Problem {
             )
         };
         let opts = self.sim_options(Some((setup.trigger_s + setup.horizon_s) / samples));
-        let num = |e: crate::sim::integrator::IntegrationError| KersError::Numerical(e.to_string());
+        let num = |e| KersError::integration("the simulated event", e);
         let baseline = if self.needs_baseline() {
             Some(simulate(&setup, &self.controller, &opts).map_err(num)?)
         } else {

@@ -412,7 +412,7 @@ pub fn write_files_into(dir: &Path, files: &[(String, &[u8])]) -> Result<Vec<Pat
 
 /// Pretty JSON with a final newline. Deterministic: struct fields in declaration order.
 pub fn to_json<T: Serialize>(value: &T) -> Result<String, KersError> {
-    let mut s = serde_json::to_string_pretty(value).map_err(|e| KersError::Parse(e.to_string()))?;
+    let mut s = serde_json::to_string_pretty(value).map_err(|e| KersError::output("JSON", e))?;
     s.push('\n');
     Ok(s)
 }
@@ -421,10 +421,9 @@ pub fn to_json<T: Serialize>(value: &T) -> Result<String, KersError> {
 pub fn to_csv<T: Serialize>(rows: &[T]) -> Result<Vec<u8>, KersError> {
     let mut w = csv::Writer::from_writer(Vec::new());
     for r in rows {
-        w.serialize(r)
-            .map_err(|e| KersError::Parse(e.to_string()))?;
+        w.serialize(r).map_err(|e| KersError::output("CSV", e))?;
     }
-    w.into_inner().map_err(|e| KersError::Parse(e.to_string()))
+    w.into_inner().map_err(|e| KersError::output("CSV", e))
 }
 
 #[cfg(test)]

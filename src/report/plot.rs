@@ -88,7 +88,7 @@ fn range_of(values: impl Iterator<Item = f64>) -> (f64, f64) {
 }
 
 fn err<E: std::fmt::Display>(e: E) -> KersError {
-    KersError::Parse(format!("plot: {e}"))
+    KersError::output("a plot", e)
 }
 
 impl LinePlot {

@@ -103,7 +103,7 @@ fn limit_of(c: &Comparison, k: ConstraintKind) -> String {
 pub fn compare_csv(c: &Comparison) -> Result<Vec<u8>, KersError> {
     let kinds = constraint_columns(c);
     let mut w = csv::Writer::from_writer(Vec::new());
-    let err = |e: csv::Error| KersError::Parse(e.to_string());
+    let err = |e: csv::Error| KersError::output("table.csv", e);
     let mut head: Vec<String> = [
         "name",
         "kind",
@@ -155,7 +155,8 @@ pub fn compare_csv(c: &Comparison) -> Result<Vec<u8>, KersError> {
         }
         w.write_record(&rec).map_err(err)?;
     }
-    w.into_inner().map_err(|e| KersError::Parse(e.to_string()))
+    w.into_inner()
+        .map_err(|e| KersError::output("table.csv", e))
 }
 
 fn overlay(

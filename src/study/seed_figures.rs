@@ -81,7 +81,7 @@ fn run_all(
         .map(|(_, c, s)| {
             simulate(s.as_ref().unwrap_or(setup), c, opts)
                 .map(|r| r.samples)
-                .map_err(|e| KersError::Numerical(format!("{c}: {e}")))
+                .map_err(|e| KersError::integration(format!("the run of {c}"), e))
         })
         .collect::<Result<Vec<_>, _>>()?;
     Ok(Runs {

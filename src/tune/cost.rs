@@ -169,7 +169,7 @@ impl Evaluator {
         } else {
             Metric::EventTime
         });
-        let num = |e: crate::sim::integrator::IntegrationError| KersError::Numerical(e.to_string());
+        let num = |e| KersError::integration("the baseline controller's run", e);
         let baseline = simulate(&setup, problem.controller(), &opts).map_err(num)?;
         let goal = match metric {
             Metric::Objective => Some(problem.goal()?),
@@ -300,7 +300,7 @@ impl Evaluator {
         opts: &SimOptions,
     ) -> Result<(Evaluation, SimResult), KersError> {
         let r = simulate(setup, controller, opts)
-            .map_err(|e| KersError::Numerical(format!("{controller}: {e}")))?;
+            .map_err(|e| KersError::integration(format!("the run of {controller}"), e))?;
         Ok((self.summarise_on(&setup.plant, &r), r))
     }
 

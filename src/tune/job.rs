@@ -182,7 +182,7 @@ pub fn run_tune(
             &ev.opts,
             &ev.spec.limits,
         )
-        .map_err(|e| KersError::Numerical(e.to_string()))?
+        .map_err(|e| KersError::integration("the physical bounds", e))?
         .0
     };
     let optimum_cost = best

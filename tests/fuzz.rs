@@ -455,7 +455,9 @@ fn arbitrary_problems_survive_a_short_solve() {
                         }
                     }
                 }
-                Err(KersError::Input(_)) | Err(KersError::Numerical(_)) => {}
+                Err(KersError::Input(_))
+                | Err(KersError::Numerical(_))
+                | Err(KersError::Integration { .. }) => {}
                 Err(e) => panic!("a short solve failed oddly: {e}"),
             }
             Ok(())

@@ -13,7 +13,7 @@ use crate::ocp::sqp::{self, SqpResult, SqpSettings, SqpStatus, SqpTiming, SqpWor
 use crate::ocp::transcription::{Mesh, Transcription};
 use crate::problem::bounds;
 use crate::problem::constraints::{ConstraintSet, Verdict, RESIMULATION_TOLERANCE, SIM_TOLERANCE};
-use crate::problem::{Choice, Goal, Limit, Problem, Provenance, Sense, TriggerState};
+use crate::problem::{Choice, Limit, Objective, Problem, Provenance, Sense, TriggerState};
 use crate::sim::controller::{Controller, ForceProfile};
 use crate::sim::simulate::{
     simulate, trigger_entry, Entry, Sample, SimOptions, SimResult, SimSetup,
@@ -253,12 +253,12 @@ fn status_of(s: &SqpStatus) -> Status {
 }
 
 /// The objective of a problem at the end of the transcription, in its unit.
-fn objective_of(goal: Goal, t1: f64, t2: f64, q: f64, w_w: f64, w_f: f64, p: &Plant) -> f64 {
+fn objective_of(goal: Objective, t1: f64, t2: f64, q: f64, w_w: f64, w_f: f64, p: &Plant) -> f64 {
     match goal {
-        Goal::MinTime => t1 + t2,
-        Goal::MinDissipation => q,
-        Goal::MaxRecovery { .. } => 0.5 * p.j_f * w_f * w_f,
-        Goal::MaxBoost { .. } => m_s_to_kmh(w_w * p.wheel_radius),
+        Objective::MinTime => t1 + t2,
+        Objective::MinDissipation => q,
+        Objective::MaxRecovery => 0.5 * p.j_f * w_f * w_f,
+        Objective::MaxBoost => m_s_to_kmh(w_w * p.wheel_radius),
     }
 }
 
@@ -287,7 +287,7 @@ fn interp(samples: &[Sample], t: f64, f: impl Fn(&Sample) -> f64) -> f64 {
 /// `set` (the one constraint set). A window objective's run ends at its window
 /// ([`Problem::event_setup`]).
 pub fn simulated_objective(
-    goal: Goal,
+    goal: Objective,
     set: &ConstraintSet,
     r: &SimResult,
     p: &Plant,
@@ -362,7 +362,7 @@ fn blank(
 /// What every combination shares: the problem, its goal, the trigger state and mesh.
 struct Job<'a> {
     problem: &'a Problem,
-    goal: Goal,
+    goal: Objective,
     at: TriggerState,
     mesh: Mesh,
 }
@@ -418,7 +418,7 @@ impl Job<'_> {
                 .unwrap_or_else(|| pr.plant.locked_torque_demand()),
         );
         let least = match (self.goal, v.set.lockup_deadline_s) {
-            (Goal::MinDissipation, Some(d)) => {
+            (Objective::MinDissipation, Some(d)) => {
                 bounds::least_loss_run(&v.setup, &pr.opts, Some(d), true)
             }
             _ => None,
@@ -608,7 +608,7 @@ impl<'p> CombinationSolver<'p> {
 /// solved.
 fn check_by_resimulation(
     comb: &mut Combination,
-    goal: Goal,
+    goal: Objective,
     setup: &SimSetup,
     opts: &SimOptions,
     set: &ConstraintSet,
@@ -654,7 +654,7 @@ fn check_by_resimulation(
 }
 
 /// Initial guess from the baseline simulation: states, F_N and T_kw at the mesh nodes.
-pub fn initial_guess(tr: &Transcription, r: &SimResult, horizon: f64, goal: Goal) -> Vec<f64> {
+pub fn initial_guess(tr: &Transcription, r: &SimResult, horizon: f64, goal: Objective) -> Vec<f64> {
     let l = tr.layout;
     let mut z = vec![0.0; l.n];
     let s = &r.samples;
@@ -674,7 +674,8 @@ pub fn initial_guess(tr: &Transcription, r: &SimResult, horizon: f64, goal: Goal
         (horizon - t1).max(0.5)
     };
     let mut t3 = 0.0;
-    if let Goal::MaxRecovery { window_s } | Goal::MaxBoost { window_s } = goal {
+    if goal.windowed() {
+        let window_s = horizon;
         if t1 >= window_s {
             t1 = 0.5 * window_s;
         }
@@ -722,7 +723,7 @@ pub fn initial_guess(tr: &Transcription, r: &SimResult, horizon: f64, goal: Goal
     tr.scale(&z)
 }
 
-fn fill(comb: &mut Combination, tr: &Transcription, res: &SqpResult, goal: Goal) {
+fn fill(comb: &mut Combination, tr: &Transcription, res: &SqpResult, goal: Objective) {
     let l = tr.layout;
     let z = tr.unscale(&res.z);
     let p = &tr.plant;
@@ -927,7 +928,7 @@ pub fn solve_problem(
         )
         .into());
     }
-    let min = goal.objective().minimises();
+    let min = goal.minimises();
     let key = |c: &Combination| match (c.status, c.objective) {
         (Status::Solved, Some(v)) => (0, if min { v } else { -v }),
         (Status::Inadmissible, _) => (2, 0.0),
@@ -968,8 +969,8 @@ pub fn solve_problem(
     Ok(Solution {
         problem: f.name.clone(),
         provenance: problem.provenance().clone(),
-        objective_name: goal.objective().name(),
-        objective_unit: goal.objective().unit(),
+        objective_name: goal.name(),
+        objective_unit: goal.unit(),
         sense: Sense::of(min),
         baseline_controller: problem.controller().to_string(),
         imposed: stated_limits(problem, goal),
@@ -1002,7 +1003,7 @@ fn inconclusive(results: &[Combination], best: &Best, minimise: bool) -> Option<
 }
 
 /// The limits as the problem states them, "baseline" kept as such.
-fn stated_limits(problem: &Problem, goal: Goal) -> StatedLimits {
+fn stated_limits(problem: &Problem, goal: Objective) -> StatedLimits {
     let f = &problem.file();
     let c = &f.constraints;
     let stated = |l: Option<Limit>| match l {

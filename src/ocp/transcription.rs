@@ -15,7 +15,7 @@ use crate::model::scalar::{project_psd, Dual, Dual2, Scalar};
 use crate::ocp::sqp::Nlp;
 
 pub use crate::problem::constraints::ConstraintSet;
-pub use crate::problem::Goal;
+pub use crate::problem::Objective;
 
 /// Mesh of the transcription.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -136,7 +136,7 @@ enum Row {
 #[derive(Debug, Clone)]
 pub struct Transcription {
     pub plant: Plant,
-    pub goal: Goal,
+    pub goal: Objective,
     pub limits: ConstraintSet,
     pub mesh: Mesh,
     pub layout: Layout,
@@ -218,7 +218,7 @@ impl Transcription {
     /// `locked_torque_nm`, or |T_b| / T_a).
     pub fn new(
         plant: Plant,
-        goal: Goal,
+        goal: Objective,
         limits: ConstraintSet,
         mesh: Mesh,
         x0: [f64; 2],
@@ -230,7 +230,7 @@ impl Transcription {
         // A third phase, the clutch open, where the objective is read at the end of a
         // window that the KERS event may not last (max-boost: the engine goes on alone).
         let n3 = match goal {
-            Goal::MaxBoost { .. } => (mesh.locked_intervals / 2).max(2),
+            Objective::MaxBoost => (mesh.locked_intervals / 2).max(2),
             _ => 0,
         };
         let layout = Layout::new(mesh.slip_intervals, mesh.locked_intervals, n3, has_slip);
@@ -359,20 +359,20 @@ impl Transcription {
         // Objective (linear), in scaled variables.
         let mut g = vec![0.0; n];
         match self.goal {
-            Goal::MinTime => {
+            Objective::MinTime => {
                 if l.has_slip {
                     g[l.t1] = 1.0;
                 }
                 g[l.t2] = 1.0;
             }
-            Goal::MinDissipation => {
+            Objective::MinDissipation => {
                 if l.has_slip {
                     g[l.x1(l.n1, 2)] = 1.0;
                 }
             }
-            Goal::MaxRecovery { .. } => g[l.x2(l.n2, 1)] = -1.0,
-            Goal::MaxBoost { .. } if l.has_off => g[l.x3(l.n3)] = -1.0,
-            Goal::MaxBoost { .. } => g[l.x2(l.n2, 0)] = -1.0,
+            Objective::MaxRecovery => g[l.x2(l.n2, 1)] = -1.0,
+            Objective::MaxBoost if l.has_off => g[l.x3(l.n3)] = -1.0,
+            Objective::MaxBoost => g[l.x2(l.n2, 0)] = -1.0,
         }
         // Rows.
         let mut eq = Vec::new();
@@ -472,18 +472,15 @@ impl Transcription {
         y
     }
 
-    /// The fixed window of max-recovery / max-boost, s.
+    /// The fixed window of max-recovery / max-boost, s: the constraint set's time limit
+    /// for a windowed objective.
     fn window(&self) -> Option<f64> {
-        match self.goal {
-            Goal::MaxRecovery { window_s } | Goal::MaxBoost { window_s } => Some(window_s),
-            _ => None,
-        }
+        self.goal.windowed().then_some(self.limits.horizon_s)
     }
 
-    /// The longest the event may last: the horizon, or a shorter max-recovery window.
+    /// The longest the event may last: the horizon, or the window.
     fn time_limit(&self) -> f64 {
-        self.window()
-            .map_or(self.limits.horizon_s, |w| w.min(self.limits.horizon_s))
+        self.limits.horizon_s
     }
 
     /// Phase-3 interval map: w_w after dt with the clutch open, the CVT frozen at the
@@ -711,10 +708,7 @@ impl Nlp for Transcription {
                     jac.push((r, j, 1.0));
                 }
                 Row::Window => {
-                    let w = match self.goal {
-                        Goal::MaxRecovery { window_s } | Goal::MaxBoost { window_s } => window_s,
-                        _ => 0.0,
-                    };
+                    let w = self.window().unwrap_or(0.0);
                     let mut v = z[l.t2] * sc.time - w;
                     jac.push((r, l.t2, sc.time));
                     if l.has_slip {

@@ -211,47 +211,27 @@ impl Objective {
     pub fn minimises(self) -> bool {
         matches!(self, Objective::MinTime | Objective::MinDissipation)
     }
-}
 
-/// What is optimised, with the window of the fixed-window objectives (MODEL.md §7).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum Goal {
-    /// Minimise T1 + T2 to the target.
-    MinTime,
-    /// Minimise the slip loss Q(T1) subject to the target.
-    MinDissipation,
-    /// Fixed window T1 + T2 = window: maximise w_f(T) (charge) ...
-    MaxRecovery { window_s: f64 },
-    /// ... or w_w(T) (discharge).
-    MaxBoost { window_s: f64 },
-}
-
-impl Goal {
-    /// The problem-file objective this goal transcribes.
-    pub fn objective(self) -> Objective {
-        match self {
-            Goal::MinTime => Objective::MinTime,
-            Goal::MinDissipation => Objective::MinDissipation,
-            Goal::MaxRecovery { .. } => Objective::MaxRecovery,
-            Goal::MaxBoost { .. } => Objective::MaxBoost,
-        }
-    }
-
-    /// Does the goal ask for a target flywheel speed (min-time, min-dissipation)?
+    /// Does the objective ask for a target flywheel speed (min-time, min-dissipation)?
     pub fn has_target(self) -> bool {
-        matches!(self, Goal::MinTime | Goal::MinDissipation)
+        matches!(self, Objective::MinTime | Objective::MinDissipation)
     }
 
-    /// The goal's value for a simulated run, in its unit: the time to the target, the
-    /// slip loss, or the flywheel energy / speed at the end of a run that ends at its
+    /// Is the objective read at the end of a fixed window (max-recovery, max-boost)?
+    pub fn windowed(self) -> bool {
+        !self.has_target()
+    }
+
+    /// The objective's value for a simulated run, in its unit: the time to the target,
+    /// the slip loss, or the flywheel energy / speed at the end of a run that ends at its
     /// window ([`Problem::event_setup`]). Whether the run meets the constraints is the
     /// constraint set's to say.
     pub fn value_of_run(self, r: &SimResult) -> f64 {
         match self {
-            Goal::MinTime => r.extremes.target_time_s.unwrap_or(r.end_time_s),
-            Goal::MinDissipation => r.slip_loss_j,
-            Goal::MaxRecovery { .. } => r.flywheel_energy_j,
-            Goal::MaxBoost { .. } => r.final_speed_kmh,
+            Objective::MinTime => r.extremes.target_time_s.unwrap_or(r.end_time_s),
+            Objective::MinDissipation => r.slip_loss_j,
+            Objective::MaxRecovery => r.flywheel_energy_j,
+            Objective::MaxBoost => r.final_speed_kmh,
         }
     }
 }
@@ -571,14 +551,7 @@ impl Problem {
     /// A fixed-window objective (max-recovery, max-boost) runs exactly to its window,
     /// where its value is read.
     pub fn event_setup(&self, plant: Plant, at: &TriggerState) -> SimSetup {
-        let windowed = matches!(
-            self.file.objective,
-            Some(Objective::MaxRecovery | Objective::MaxBoost)
-        );
-        let horizon_s = match (windowed, self.file.window_s) {
-            (true, Some(w)) => w,
-            _ => self.file.scenario.horizon_s,
-        };
+        let horizon_s = self.event_time_limit(self.file.objective);
         let written = self.sim_setup(plant);
         SimSetup {
             w_w0: at.w_w,
@@ -675,23 +648,24 @@ impl Problem {
         frac * f.params.flywheel_max_rad_s()
     }
 
-    /// The goal of the problem's objective; an error naming `objective` when it has none.
-    pub fn goal(&self) -> Result<Goal, InputError> {
-        let f = &self.file;
-        let obj = f.objective.ok_or_else(|| {
+    /// How long the event may last after the trigger, s: the window of a windowed
+    /// objective (where its value is read), else the scenario's horizon.
+    pub fn event_time_limit(&self, goal: Option<Objective>) -> f64 {
+        match (goal.is_some_and(Objective::windowed), self.file.window_s) {
+            (true, Some(w)) => w,
+            _ => self.file.scenario.horizon_s,
+        }
+    }
+
+    /// The problem's objective; an error naming `objective` when it has none.
+    pub fn goal(&self) -> Result<Objective, InputError> {
+        self.file.objective.ok_or_else(|| {
             InputError::new(
                 "objective",
                 "null",
                 "this problem has no objective: use min-time, min-dissipation, max-recovery or \
                  max-boost (or one of the built-in min-time-charge, ...)",
             )
-        })?;
-        let window = f.window_s.unwrap_or(0.0);
-        Ok(match obj {
-            Objective::MinTime => Goal::MinTime,
-            Objective::MinDissipation => Goal::MinDissipation,
-            Objective::MaxRecovery => Goal::MaxRecovery { window_s: window },
-            Objective::MaxBoost => Goal::MaxBoost { window_s: window },
         })
     }
 
@@ -709,7 +683,7 @@ impl Problem {
     /// event's own target (a problem without an objective still has one).
     pub fn constraint_set(
         &self,
-        goal: Option<Goal>,
+        goal: Option<Objective>,
         baseline: Option<&SimResult>,
     ) -> ConstraintSet {
         let c = &self.file.constraints;
@@ -724,8 +698,10 @@ impl Problem {
             lockup_deadline_s: resolve(c.lockup_deadline_s, |r| r.lockup_time_s),
             smooth_lockup_force_n: c.smooth_lockup_force_n,
             power_cap_w: c.power_cap_w,
-            target_w_f: goal.is_none_or(Goal::has_target).then(|| self.target_w_f()),
-            horizon_s: self.file.scenario.horizon_s,
+            target_w_f: goal
+                .is_none_or(Objective::has_target)
+                .then(|| self.target_w_f()),
+            horizon_s: self.event_time_limit(goal),
         }
     }
 

@@ -12,7 +12,7 @@ use serde::Serialize;
 use crate::error::{InputError, KersError};
 use crate::model::plant::{Direction, Plant};
 use crate::problem::constraints::{ConstraintSet, Verdict, SIM_TOLERANCE};
-use crate::problem::{Goal, Problem, Sense, TriggerState};
+use crate::problem::{Objective, Problem, Sense, TriggerState};
 use crate::sim::controller::Controller;
 use crate::sim::simulate::{simulate, EndReason, SimOptions, SimResult, SimSetup};
 
@@ -91,7 +91,7 @@ impl FromStr for Metric {
 pub struct CostSpec {
     pub metric: Metric,
     /// The OCP goal when the metric is the problem's objective.
-    pub goal: Option<Goal>,
+    pub goal: Option<Objective>,
     /// The problem's one constraint set, "baseline" resolved on this combination.
     pub limits: ConstraintSet,
     pub minimise: bool,
@@ -179,7 +179,7 @@ impl Evaluator {
         limits.arm(&mut setup);
         let (minimise, unit, label) = match (metric, goal) {
             (Metric::Objective, Some(g)) => {
-                let o = g.objective();
+                let o = g;
                 (o.minimises(), o.unit(), o.name())
             }
             (Metric::Objective, None) | (Metric::EventTime, _) => (true, "s", "event-time"),
@@ -325,20 +325,20 @@ impl Evaluator {
             Direction::Discharge => r.flywheel_energy_start_j - r.flywheel_energy_j,
         };
         let value = match (s.metric, s.goal) {
-            (Metric::Objective, Some(Goal::MinTime)) | (Metric::EventTime, _) => {
+            (Metric::Objective, Some(Objective::MinTime)) | (Metric::EventTime, _) => {
                 r.extremes.target_time_s.unwrap_or(r.end_time_s)
             }
-            (Metric::Objective, Some(Goal::MinDissipation)) | (Metric::SlipLoss, _) => {
+            (Metric::Objective, Some(Objective::MinDissipation)) | (Metric::SlipLoss, _) => {
                 r.slip_loss_j
             }
-            (Metric::Objective, Some(Goal::MaxRecovery { .. })) => r.flywheel_energy_j,
+            (Metric::Objective, Some(Objective::MaxRecovery)) => r.flywheel_energy_j,
             (Metric::Objective, _) | (Metric::FinalSpeed, _) => r.final_speed_kmh,
             (Metric::LockupTime, _) => r.lockup_time_s.unwrap_or(r.end_time_s),
             (Metric::EnergyExchanged, _) => exchanged,
         };
         let to_target = matches!(
             (s.metric, s.goal),
-            (Metric::Objective, Some(Goal::MinTime)) | (Metric::EventTime, _)
+            (Metric::Objective, Some(Objective::MinTime)) | (Metric::EventTime, _)
         );
         let objective = (!to_target || reached).then_some(value);
         if matches!(s.metric, Metric::LockupTime) && r.lockup_time_s.is_none() {

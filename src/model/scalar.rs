@@ -306,6 +306,18 @@ impl<const N: usize> Div<f64> for Dual2<N> {
     }
 }
 
+/// num-dual's forward-mode dual numbers as a [`Scalar`], only for the benchmark that
+/// compares them with [`Dual`] (`cargo bench --features num-dual --bench dual`).
+#[cfg(feature = "num-dual")]
+impl<const N: usize> Scalar for num_dual::DualSVec64<N> {
+    fn cst(v: f64) -> Self {
+        num_dual::DualSVec64::from_re(v)
+    }
+    fn value(self) -> f64 {
+        self.re
+    }
+}
+
 /// Projects a symmetric matrix onto the positive semidefinite cone: its symmetric
 /// eigen-decomposition (nalgebra's `SymmetricEigen`) with the negative eigenvalues set to
 /// zero. For the small blocks of a Lagrangian Hessian.

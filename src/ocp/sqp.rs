@@ -203,6 +203,7 @@ impl CscPattern {
 
 /// The linearisation one SQP iteration's QPs share (the constraint values differ between
 /// the QP and its second-order correction).
+#[derive(Clone, Copy)]
 struct QpModel<'a> {
     jac: &'a [(usize, usize, f64)],
     hess: &'a [(usize, usize, f64)],
@@ -299,18 +300,17 @@ impl QpWork {
         }
     }
 
-    #[allow(clippy::too_many_arguments)]
-    fn fill(
-        &mut self,
-        jac: &[(usize, usize, f64)],
-        hess: &[(usize, usize, f64)],
-        c: &[f64],
-        g: &[f64],
-        mu: f64,
-        nu: f64,
-        lo: &[f64],
-        hi: &[f64],
-    ) {
+    /// Writes the QP's data at the linearisation `model` with constraint values `c`.
+    fn fill(&mut self, model: &QpModel, c: &[f64]) {
+        let QpModel {
+            jac,
+            hess,
+            g,
+            mu,
+            nu,
+            lo,
+            hi,
+        } = *model;
         let (n, me, mi) = (self.n, self.me, self.mi);
         let (ne, ni) = if self.elastic { (me, mi) } else { (0, 0) };
         let vals = jac
@@ -346,9 +346,7 @@ impl QpWork {
     /// and books the time and the counts.
     fn run(&mut self, model: &QpModel, c: &[f64], timing: &mut SqpTiming) -> SolverStatus {
         let ta = Instant::now();
-        self.fill(
-            model.jac, model.hess, c, model.g, model.mu, model.nu, model.lo, model.hi,
-        );
+        self.fill(model, c);
         timing.qp_assembly_s += ta.elapsed().as_secs_f64();
         let tq = Instant::now();
         let (qs, qit) = self.solve();

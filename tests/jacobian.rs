@@ -195,13 +195,7 @@ fn check_point(
 
 /// The solver settings `solve` uses for this problem.
 fn settings(p: &Problem) -> SqpSettings {
-    let s = &p.file().solver;
-    SqpSettings {
-        max_iterations: s.max_iterations,
-        tol_stationarity: s.tol,
-        active_set_prediction: s.active_set_prediction,
-        ..SqpSettings::default()
-    }
+    SqpSettings::of(&p.file().solver).expect("a valid problem's solver settings")
 }
 
 /// Random points near the solution of each combination, checked.

@@ -533,12 +533,7 @@ impl Job<'_> {
         }
         let (tr, z0) = self.nlp(&v);
         let f = problem.file();
-        let settings = SqpSettings {
-            max_iterations: f.solver.max_iterations,
-            tol_stationarity: f.solver.tol,
-            active_set_prediction: f.solver.active_set_prediction,
-            ..SqpSettings::default()
-        };
+        let settings = SqpSettings::of(&f.solver)?;
         let ts = Instant::now();
         let ws = ws.get_or_insert_with(|| SqpWorkspace::new(&tr, &z0, &settings));
         let res = sqp::solve_with(&tr, &z0, &settings, ws, &mut ());

@@ -27,6 +27,7 @@ use clarabel::solver::{
 };
 
 use super::active_set::ActiveSetQp;
+use crate::error::InputError;
 
 /// The nonlinear program, evaluated in place (no allocation once warmed up).
 pub trait Nlp {
@@ -46,22 +47,77 @@ pub trait Nlp {
     fn describe_row(&self, i: usize, z: &[f64]) -> String;
 }
 
-/// Settings of the SQP.
+/// Settings of the SQP, valid by construction (Clarabel's settings in spirit): the
+/// defaults, changed only through setters that check their values.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SqpSettings {
-    pub max_iterations: usize,
+    max_iterations: usize,
     /// Constraint violation tolerance (scaled units, ∞-norm).
-    pub tol_feasibility: f64,
+    tol_feasibility: f64,
     /// Stationarity (KKT) tolerance, relative to 1 + ‖g‖∞.
-    pub tol_stationarity: f64,
+    tol_stationarity: f64,
     /// ∞-norm radius of the first step, in scaled variables (0.175 of each scale: 0.25
     /// made the first step of min-time-charge fail and the second repeat it at 0.7 × 0.25;
     /// results/performance.md has the comparison over all built-in problems).
-    pub initial_trust_radius: f64,
-    pub curvature: Curvature,
+    initial_trust_radius: f64,
+    curvature: Curvature,
     /// Try the previous QP's active set (one LDL solve, certified by the KKT tests)
     /// before clarabel on plain QPs; only with [`Curvature::Linear`].
-    pub active_set_prediction: bool,
+    active_set_prediction: bool,
+}
+
+impl SqpSettings {
+    /// The settings of a problem file's `solver` section (validated with the problem).
+    pub fn of(s: &crate::problem::SolverSettings) -> Result<SqpSettings, InputError> {
+        Ok(SqpSettings::default()
+            .with_max_iterations(s.max_iterations)?
+            .with_tolerance(s.tol)?
+            .with_active_set_prediction(s.active_set_prediction))
+    }
+
+    /// The SQP iteration limit, 1 to 100 000.
+    pub fn with_max_iterations(mut self, n: usize) -> Result<Self, InputError> {
+        if !(1..=100_000).contains(&n) {
+            return Err(InputError::new(
+                "solver.max_iterations",
+                n.to_string(),
+                "must be 1 to 100000",
+            ));
+        }
+        self.max_iterations = n;
+        Ok(self)
+    }
+
+    /// The stationarity (KKT) tolerance, in (0, 1).
+    pub fn with_tolerance(mut self, tol: f64) -> Result<Self, InputError> {
+        if !(tol.is_finite() && tol > 0.0 && tol < 1.0) {
+            return Err(InputError::range("solver.tol", tol, "must be in (0, 1)"));
+        }
+        self.tol_stationarity = tol;
+        Ok(self)
+    }
+
+    /// Whether plain QPs are tried by the previous QP's active set first.
+    pub fn with_active_set_prediction(mut self, on: bool) -> Self {
+        self.active_set_prediction = on;
+        self
+    }
+
+    /// The curvature of the QP model.
+    pub fn with_curvature(mut self, c: Curvature) -> Self {
+        self.curvature = c;
+        self
+    }
+
+    pub fn max_iterations(&self) -> usize {
+        self.max_iterations
+    }
+    pub fn tolerance(&self) -> f64 {
+        self.tol_stationarity
+    }
+    pub fn curvature(&self) -> Curvature {
+        self.curvature
+    }
 }
 
 /// The curvature of the QP model.

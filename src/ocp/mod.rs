@@ -7,4 +7,4 @@ pub mod solve;
 pub mod sqp;
 pub mod transcription;
 
-pub use solve::{solve_problem, Combination, Solution};
+pub use solve::{solve_problem, solve_problem_observed, Combination, Solution, SolveObserver};

@@ -820,6 +820,18 @@ pub fn force_profile(comb: &Combination) -> Controller {
     })
 }
 
+/// Watches a [`solve_problem_observed`] run without changing it (a progress bar, a log).
+/// Called from the worker threads, hence `Sync`; every method defaults to nothing.
+pub trait SolveObserver: Sync {
+    /// Once, before the first combination: how many there are.
+    fn started(&self, _total: usize) {}
+    /// After each combination (in the order they finish): `done` of `total`.
+    fn combination_done(&self, _done: usize, _total: usize) {}
+}
+
+/// The observer that watches nothing.
+impl SolveObserver for () {}
+
 /// Solves every combination (in parallel) and ranks them: solved ones by objective,
 /// then the rest in index order, inadmissible gears last and never best.
 pub fn solve_problem(
@@ -827,13 +839,31 @@ pub fn solve_problem(
     cft: Option<Choice>,
     gear: Option<Choice>,
 ) -> Result<Solution, KersError> {
+    solve_problem_observed(problem, cft, gear, &())
+}
+
+/// [`solve_problem`], with `observer` told of each combination as it finishes. The
+/// result is the same whatever the observer.
+pub fn solve_problem_observed(
+    problem: &Problem,
+    cft: Option<Choice>,
+    gear: Option<Choice>,
+    observer: &dyn SolveObserver,
+) -> Result<Solution, KersError> {
     let t0 = Instant::now();
     let job = Job::new(problem)?;
     let (goal, at, mesh) = (job.goal, job.at, job.mesh);
     let combos = combinations(problem, cft, gear);
+    let done = std::sync::atomic::AtomicUsize::new(0);
+    observer.started(combos.len());
     let mut results: Vec<Combination> = combos
         .par_iter()
-        .map(|&(j, g)| solve_one(&job, j, g))
+        .map(|&(j, g)| {
+            let c = solve_one(&job, j, g);
+            let n = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+            observer.combination_done(n, combos.len());
+            c
+        })
         .collect::<Result<_, _>>()?;
     if results.iter().all(|c| c.status == Status::Inadmissible) {
         // Nothing the car can be in at the trigger: a request to refuse, as simulate,

@@ -5,14 +5,16 @@ use rayon::prelude::*;
 use serde::Serialize;
 
 use crate::error::KersError;
-use crate::ocp::solve::{force_profile, resimulation_setup, Combination, Solution, Status};
+use crate::ocp::solve::{
+    force_profile, resimulation_setup, Combination, Solution, SolveObserver, Status,
+};
 use crate::problem::constraints::{ConstraintCheck, Verdict, RESIMULATION_TOLERANCE};
 use crate::problem::{Problem, Provenance, Sense};
 use crate::sim::simulate::{EndReason, Sample, SimResult};
 use crate::study::{study_controllers, Named, RowKind};
 use crate::tune::cost::{Evaluation, Evaluator};
 use crate::tune::gains::ControllerKind;
-use crate::tune::job::optimum_for;
+use crate::tune::job::optimum_for_observed;
 
 /// Samples per run for the overlay plots.
 const PLOT_SAMPLES: f64 = 2000.0;
@@ -109,23 +111,79 @@ fn row_of(name: &str, kind: RowKind, c: Specs, e: &Evaluation, v: Verdict) -> Co
     }
 }
 
+/// The stages of a comparison, in the order they run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum CompareStage {
+    /// The OCP on the problem's (or the asked) ratios and gears.
+    Optimum,
+    /// Nelder–Mead tuning of P, PI and PID on the optimum's ratio and gear.
+    Tuning,
+    /// The optimum re-simulated, the baselines and the tuned controllers simulated.
+    Simulations,
+}
+
+impl CompareStage {
+    /// What the stage does, in a few words.
+    pub fn name(self) -> &'static str {
+        match self {
+            CompareStage::Optimum => "optimum",
+            CompareStage::Tuning => "tuning P, PI, PID",
+            CompareStage::Simulations => "simulations",
+        }
+    }
+}
+
+/// Watches a [`compare_observed`] run without changing it (a progress display). Called
+/// from worker threads; every method defaults to nothing.
+pub trait CompareObserver: Sync {
+    /// A stage begins.
+    fn stage(&self, _stage: CompareStage) {}
+    /// During [`CompareStage::Optimum`]: `done` of `total` combinations solved.
+    fn combination_done(&self, _done: usize, _total: usize) {}
+}
+
+/// The observer that watches nothing.
+impl CompareObserver for () {}
+
+/// The optimum stage's solve, reported to a compare observer.
+struct OptimumStage<'a>(&'a dyn CompareObserver);
+
+impl SolveObserver for OptimumStage<'_> {
+    fn combination_done(&self, done: usize, total: usize) {
+        self.0.combination_done(done, total);
+    }
+}
+
 /// Runs the comparison. `cft`/`gear` None: the optimum's choice over the problem's.
 pub fn compare(
     problem: &Problem,
     cft: Option<usize>,
     gear: Option<usize>,
 ) -> Result<Comparison, KersError> {
+    compare_observed(problem, cft, gear, &())
+}
+
+/// [`compare`], with `observer` told of each stage (and of the optimum's combinations).
+/// The result is the same whatever the observer.
+pub fn compare_observed(
+    problem: &Problem,
+    cft: Option<usize>,
+    gear: Option<usize>,
+    observer: &dyn CompareObserver,
+) -> Result<Comparison, KersError> {
     if let (Some(_), _) | (_, Some(_)) = (cft, gear) {
         // A ratio or gear asked for must be one the car can be in (MODEL.md §5).
         problem.admissible_plant(cft, gear, &problem.trigger_state()?)?;
     }
-    let sol = optimum_for(problem, cft, gear)?.ok_or_else(|| {
-        KersError::Input(crate::error::InputError::new(
-            "objective",
-            "null",
-            "compare needs a problem with an objective (min-time-charge, ...)",
-        ))
-    })?;
+    observer.stage(CompareStage::Optimum);
+    let sol =
+        optimum_for_observed(problem, cft, gear, &OptimumStage(observer))?.ok_or_else(|| {
+            KersError::Input(crate::error::InputError::new(
+                "objective",
+                "null",
+                "compare needs a problem with an objective (min-time-charge, ...)",
+            ))
+        })?;
     let best = sol
         .best
         .clone()
@@ -163,10 +221,12 @@ pub fn compare(
             samples: r.samples,
         });
     }
+    observer.stage(CompareStage::Tuning);
     let named = study_controllers(
         &ev,
         &[ControllerKind::P, ControllerKind::Pi, ControllerKind::Pid],
     )?;
+    observer.stage(CompareStage::Simulations);
     let sims: Vec<(&Named, Specs, Evaluation, SimResult)> = named
         .par_iter()
         .map(|n| {

@@ -75,20 +75,90 @@ pub struct FrontTiming {
 /// Relative slack for "on or above" and "monotone": the optimiser's mesh and tolerance.
 pub const FRONT_TOLERANCE: f64 = 1e-4;
 
+/// The stages of a front, in the order they run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ParetoStage {
+    /// The problem's optimum, for its ratio and gear (skipped with a ratio given).
+    Optimum,
+    /// The fastest lock-up, the baselines and the tuned P and PI.
+    Controllers,
+    /// The min-dissipation solves, one per deadline: `points` of them.
+    Front { points: usize },
+}
+
+/// Watches a [`pareto_observed`] run without changing it (a progress display). Called
+/// from worker threads; every method defaults to nothing.
+pub trait ParetoObserver: Sync {
+    /// A stage begins.
+    fn stage(&self, _stage: ParetoStage) {}
+    /// During [`ParetoStage::Front`]: `done` of `total` front points solved.
+    fn point_done(&self, _done: usize, _total: usize) {}
+}
+
+/// The observer that watches nothing.
+impl ParetoObserver for () {}
+
+/// Most grid points on the deadline axis.
+pub const MAX_POINTS: usize = 200;
+
+/// Refuses a front that cannot be asked for, before any work: `n_points` outside 2 to
+/// [`MAX_POINTS`], or no ratio (`cft` None) on a problem without an objective, whose
+/// optimum would give it.
+pub fn check_request(
+    problem: &Problem,
+    n_points: usize,
+    cft: Option<usize>,
+) -> Result<(), InputError> {
+    if !(2..=MAX_POINTS).contains(&n_points) {
+        return Err(InputError::new(
+            "--points",
+            n_points.to_string(),
+            format!("2 to {MAX_POINTS}"),
+        ));
+    }
+    if cft.is_none() && problem.file().objective.is_none() {
+        return Err(InputError::new(
+            "objective",
+            "null",
+            format!(
+                "{} has no objective, so there is no optimum to take the front's ratio from: \
+                 choose the ratio with --cft J (0 to {}), or use a problem with an objective \
+                 (min-time-charge, min-dissipation-charge, ...)",
+                problem.name(),
+                problem.file().params.cft_ratios.len() - 1
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// The front of `problem` on `n_points` deadlines (see the module documentation);
+/// `cft`/`gear` None: the optimum's ratio and gear.
 pub fn pareto(
     problem: &Problem,
     n_points: usize,
     cft: Option<usize>,
     gear: Option<usize>,
 ) -> Result<Front, KersError> {
+    pareto_observed(problem, n_points, cft, gear, &())
+}
+
+/// [`pareto`], with `observer` told of each stage and each front point. The result is
+/// the same whatever the observer.
+pub fn pareto_observed(
+    problem: &Problem,
+    n_points: usize,
+    cft: Option<usize>,
+    gear: Option<usize>,
+    observer: &dyn ParetoObserver,
+) -> Result<Front, KersError> {
     let t0 = std::time::Instant::now();
-    if n_points < 2 {
-        return Err(InputError::new("--points", n_points.to_string(), "at least 2").into());
-    }
+    check_request(problem, n_points, cft)?;
     // The min-dissipation version of the problem: same scenario, target and constraints.
     let (cft, gear) = match (cft, gear) {
         (Some(j), g) => (j, g.unwrap_or(problem.file().scenario.gear)),
         _ => {
+            observer.stage(ParetoStage::Optimum);
             let sol = optimum_for(problem, cft, gear)?
                 .and_then(|s| s.best)
                 .ok_or_else(|| KersError::Numerical("no optimum to take the ratio from".into()))?;
@@ -102,6 +172,7 @@ pub fn pareto(
         f.choices.gear = Choice::One(gear);
         f.constraints.lockup_deadline_s = None;
     })?;
+    observer.stage(ParetoStage::Controllers);
     let ev = Evaluator::new(
         &base,
         Some(cft),
@@ -143,11 +214,17 @@ pub fn pareto(
     }
     deadlines.sort_by(|a, b| a.0.total_cmp(&b.0));
     deadlines.dedup_by(|a, b| a.0 == b.0);
+    observer.stage(ParetoStage::Front {
+        points: deadlines.len(),
+    });
+    let done = std::sync::atomic::AtomicUsize::new(0);
     let points: Vec<FrontPoint> = deadlines
         .par_iter()
         .map(|&(d, grid)| {
             let p = base.edited(|f| f.constraints.lockup_deadline_s = Some(Limit::Value(d)))?;
             let sol = crate::ocp::solve_problem(&p, None, None)?;
+            let n = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+            observer.point_done(n, deadlines.len());
             let c = &sol.combinations[0];
             Ok(FrontPoint {
                 deadline_s: d,

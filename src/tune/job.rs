@@ -9,7 +9,7 @@ use rayon::prelude::*;
 use serde::Serialize;
 
 use crate::error::KersError;
-use crate::ocp::solve::{solve_problem, Solution, Status};
+use crate::ocp::solve::{solve_problem_observed, Solution, SolveObserver, Status};
 use crate::problem::bounds;
 use crate::problem::constraints::Verdict;
 use crate::problem::{Choice, Problem, Provenance, Sense};
@@ -126,10 +126,26 @@ pub fn optimum_for(
     cft: Option<usize>,
     gear: Option<usize>,
 ) -> Result<Option<Solution>, KersError> {
+    optimum_for_observed(problem, cft, gear, &())
+}
+
+/// [`optimum_for`], its solve watched by `observer`.
+pub fn optimum_for_observed(
+    problem: &Problem,
+    cft: Option<usize>,
+    gear: Option<usize>,
+    observer: &dyn SolveObserver,
+) -> Result<Option<Solution>, KersError> {
     if problem.file().objective.is_none() {
         return Ok(None);
     }
-    solve_problem(problem, cft.map(Choice::One), gear.map(Choice::One)).map(Some)
+    solve_problem_observed(
+        problem,
+        cft.map(Choice::One),
+        gear.map(Choice::One),
+        observer,
+    )
+    .map(Some)
 }
 
 pub fn run_tune(

@@ -1,18 +1,21 @@
 //! Output of `tune` and `sweep`: JSON, CSV and the sweep's SVG (a line in one gain, a
 //! heatmap in two), with the best point and the report's p:50 marked.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
 use crate::error::{InputError, KersError};
-use crate::problem::{Provenance, Sense};
+use crate::problem::{Problem, Provenance, Sense};
 use crate::report::plot::{Heatmap, LinePlot, Series};
 use crate::report::OutDir;
 use crate::sim::controller::Controller;
 use crate::tune::gains::{ControllerKind, Gains};
 use crate::tune::job::TuneReport;
-use crate::tune::sweep::{best, Grid, Shard, SweepRow};
+use crate::tune::optimise::ROBUST_SET;
+use crate::tune::sweep::{
+    best, merge_rows, range_values, Grid, Shard, SweepJob, SweepRow, SweepRun,
+};
 
 /// Writes `tune.json` (and `robust.csv` for a robust run).
 pub fn write_tune(out: &OutDir, r: &TuneReport) -> Result<Vec<PathBuf>, KersError> {
@@ -156,8 +159,13 @@ pub struct AxisSummary {
 pub struct SweepBest {
     pub index: usize,
     pub gains: Gains,
+    /// The metric (robust sweep: on the point's worst scenario).
     pub value: f64,
     pub cost: f64,
+    /// Robust sweep: the point's worst scenario by its factors, e.g. "mu_d ×0.8,
+    /// mass ×1.05, v0 ×1.1" (absent for a nominal sweep).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub worst_scenario_factors: Option<String>,
 }
 
 impl SweepBest {
@@ -172,6 +180,7 @@ impl SweepBest {
             },
             value: b.value,
             cost: b.cost,
+            worst_scenario_factors: b.worst_scenario_factors.clone(),
         })
     }
 }
@@ -179,8 +188,13 @@ impl SweepBest {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct BaselinePoint {
     pub controller: String,
+    /// The metric (robust sweep: on the baseline's worst scenario).
     pub value: f64,
     pub cost: f64,
+    /// Robust sweep: the baseline's worst scenario by its factors (absent for a nominal
+    /// sweep).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub worst_scenario_factors: Option<String>,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -192,7 +206,159 @@ pub struct SweepTiming {
 
 pub use crate::tune::gains::GAIN_NAMES;
 
+/// How two sweep summaries differ: the first field that does, and its two values.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct SweepDifference {
+    /// The field, in words ("controller", "grid", "robust set", ...).
+    pub field: &'static str,
+    /// Its value in the one summary and in the other.
+    pub this: String,
+    pub other: String,
+}
+
+/// What shards of one sweep share.
+const ONE_SWEEP: &str = "the shards of one sweep (the same problem, --set, controller, metric, \
+ratio, gear, grid, robust set and baseline)";
+
 impl SweepSummary {
+    /// The summary of a sweep `run` of `job` on `problem`.
+    pub fn new(problem: &Problem, job: &SweepJob, run: &SweepRun) -> SweepSummary {
+        let ev = &run.evaluator;
+        let p = ev.plant();
+        let grid = job.grid();
+        SweepSummary {
+            problem: problem.name().to_string(),
+            provenance: problem.provenance().clone(),
+            controller: grid.kind.name().into(),
+            metric: ev.spec.label.into(),
+            unit: ev.spec.unit.into(),
+            sense: ev.sense(),
+            cft_index: p.cft_index,
+            gear: p.gear,
+            axes: grid
+                .axes
+                .iter()
+                .enumerate()
+                .map(|(k, ax)| AxisSummary {
+                    gain: GAIN_NAMES[k].into(),
+                    from: ax[0],
+                    to: ax[ax.len() - 1],
+                    n: ax.len(),
+                })
+                .collect(),
+            points: run.rows.len(),
+            shard: job.shard(),
+            robust_set: run
+                .robust
+                .iter()
+                .map(|s| [s.friction_factor, s.mass_factor, s.speed_factor])
+                .collect(),
+            best: SweepBest::of(&run.rows, ev.spec.minimise),
+            baseline: BaselinePoint {
+                controller: problem.controller().to_string(),
+                value: run.baseline.value,
+                cost: run.baseline.cost,
+                worst_scenario_factors: run.baseline_worst_scenario.map(|w| run.robust[w].label()),
+            },
+            timing: SweepTiming {
+                wall_time_s: run.wall_time_s,
+                threads: rayon::current_num_threads(),
+                simulations_per_s: run.simulations_per_s(),
+            },
+        }
+    }
+
+    /// The first way `other` is a different sweep from `self` (None: the same sweep,
+    /// whatever the shard, points, best and timing).
+    pub fn difference(&self, other: &SweepSummary) -> Option<SweepDifference> {
+        let d = |field, a: String, b: String| {
+            (a != b).then_some(SweepDifference {
+                field,
+                this: a,
+                other: b,
+            })
+        };
+        let provenance = |s: &SweepSummary| {
+            let sets = if s.provenance.overrides.is_empty() {
+                "without --set".to_string()
+            } else {
+                format!("with --set {}", s.provenance.overrides.join(" --set "))
+            };
+            format!("hash {} {sets}", s.provenance.content_hash)
+        };
+        let axes = |s: &SweepSummary| {
+            s.axes
+                .iter()
+                .map(|a| format!("{} {}:{}:{}", a.gain, a.from, a.to, a.n))
+                .collect::<Vec<_>>()
+                .join(", ")
+        };
+        let robust = |s: &SweepSummary| match s.robust_set.len() {
+            0 => "none (a nominal sweep)".to_string(),
+            n => {
+                let span = |k: usize, name: &str| {
+                    let f = s.robust_set.iter().map(|f| f[k]);
+                    let lo = f.clone().fold(f64::INFINITY, f64::min);
+                    let hi = f.fold(f64::NEG_INFINITY, f64::max);
+                    format!("{name} ×{lo} to ×{hi}")
+                };
+                format!(
+                    "{n} scenarios ({}, {}, {})",
+                    span(0, "mu_d"),
+                    span(1, "mass"),
+                    span(2, "v0"),
+                )
+            }
+        };
+        let baseline = |s: &SweepSummary| {
+            format!(
+                "{}: {} {} (cost {})",
+                s.baseline.controller, s.baseline.value, s.unit, s.baseline.cost
+            )
+        };
+        d("problem", self.problem.clone(), other.problem.clone())
+            .or_else(|| d("problem content", provenance(self), provenance(other)))
+            .or_else(|| {
+                d(
+                    "controller",
+                    self.controller.clone(),
+                    other.controller.clone(),
+                )
+            })
+            .or_else(|| d("metric", self.metric.clone(), other.metric.clone()))
+            .or_else(|| {
+                d(
+                    "ratio (cft)",
+                    self.cft_index.to_string(),
+                    other.cft_index.to_string(),
+                )
+            })
+            .or_else(|| d("gear", self.gear.to_string(), other.gear.to_string()))
+            .or_else(|| d("grid", axes(self), axes(other)))
+            .or_else(|| d("robust set", robust(self), robust(other)))
+            .or_else(|| d("baseline", baseline(self), baseline(other)))
+            .or_else(|| {
+                // Anything else the summaries hold apart from the shard, its points, best
+                // and timing (the unit and sense follow from the metric).
+                let norm = |s: &SweepSummary| SweepSummary {
+                    points: 0,
+                    shard: None,
+                    best: None,
+                    timing: SweepTiming {
+                        wall_time_s: 0.0,
+                        threads: 0,
+                        simulations_per_s: 0.0,
+                    },
+                    ..s.clone()
+                };
+                (norm(self) != norm(other)).then(|| SweepDifference {
+                    field: "unit or sense",
+                    this: format!("{} ({})", self.unit, self.sense.name()),
+                    other: format!("{} ({})", other.unit, other.sense.name()),
+                })
+            })
+    }
+
     /// The summary of the whole sweep from the summaries of its shards and the merged
     /// rows: the shards must come from one sweep (same problem, controller, cost, ratio,
     /// grid and baseline). The wall time is the sum over the shards.
@@ -200,28 +366,12 @@ impl SweepSummary {
         let first = parts
             .first()
             .ok_or_else(|| InputError::new("SHARD", "none", "one or more shard folders"))?;
-        let key = |s: &SweepSummary| {
-            (
-                s.problem.clone(),
-                s.controller.clone(),
-                s.metric.clone(),
-                s.cft_index,
-                s.gear,
-                s.axes.clone(),
-                s.baseline.clone(),
-                s.robust_set.clone(),
-                s.provenance.clone(),
-            )
-        };
-        if let Some(odd) = parts.iter().find(|s| key(s) != key(first)) {
-            return Err(InputError::new(
-                "SHARD",
-                format!("{} ({}, {})", odd.problem, odd.controller, odd.metric),
-                format!(
-                    "shards of one sweep: same problem, controller, metric, ratio, grid and robust set as the first ({}, {}, {})",
-                    first.problem, first.controller, first.metric
-                ),
-            ));
+        if let Some((i, d)) = parts
+            .iter()
+            .enumerate()
+            .find_map(|(i, s)| first.difference(s).map(|d| (i, d)))
+        {
+            return Err(different_sweep(&format!("shard {}", i + 1), "shard 1", &d));
         }
         let expected: usize = first.axes.iter().map(|a| a.n).product();
         if rows.len() != expected {
@@ -258,6 +408,164 @@ impl SweepSummary {
             stride *= a.n;
         }
         Ok(Grid { kind, axes })
+    }
+}
+
+/// "SHARD = b: a different sweep from a: controller pi in b, p in a; ...".
+fn different_sweep(this: &str, first: &str, d: &SweepDifference) -> InputError {
+    InputError::new(
+        "SHARD",
+        this,
+        format!(
+            "a different sweep from {first}: {field} {other} in {this}, {first_value} in \
+             {first}; merge joins {ONE_SWEEP}",
+            field = d.field,
+            other = d.other,
+            first_value = d.this,
+        ),
+    )
+}
+
+/// A sweep joined from its shards by [`merge_shards`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct MergedSweep {
+    pub grid: Grid,
+    /// Every point of the grid, in index order.
+    pub rows: Vec<SweepRow>,
+    pub summary: SweepSummary,
+}
+
+/// Reads the `sweep.csv` and `sweep.json` a sweep (or shard) wrote into `dir`.
+pub fn read_sweep(dir: &Path) -> Result<(Vec<SweepRow>, SweepSummary), KersError> {
+    let bad = |p: &Path, e: String| KersError::Parse(format!("{}: {e}", p.display()));
+    let csv_path = dir.join("sweep.csv");
+    let mut rd = csv::Reader::from_path(&csv_path).map_err(|e| bad(&csv_path, e.to_string()))?;
+    let rows: Vec<SweepRow> = rd
+        .deserialize()
+        .collect::<Result<_, _>>()
+        .map_err(|e| bad(&csv_path, e.to_string()))?;
+    let jp = dir.join("sweep.json");
+    let text = std::fs::read_to_string(&jp).map_err(|e| bad(&jp, e.to_string()))?;
+    let summary =
+        serde_json::from_str::<SweepSummary>(&text).map_err(|e| bad(&jp, e.to_string()))?;
+    Ok((rows, summary))
+}
+
+/// Joins the shard folders `dirs` (each written by `sweep --shard K/N`) into the whole
+/// sweep: they must be shards of one sweep (else "a different sweep", naming the field
+/// and its two values), together holding every grid point exactly once. The result is
+/// what a single run of the whole grid computes, apart from the timing.
+pub fn merge_shards(dirs: &[PathBuf]) -> Result<MergedSweep, KersError> {
+    let mut parts = Vec::new();
+    let mut summaries = Vec::new();
+    for d in dirs {
+        let (rows, summary) = read_sweep(d)?;
+        parts.push(rows);
+        summaries.push(summary);
+    }
+    let (Some(first), Some(first_dir)) = (summaries.first(), dirs.first()) else {
+        return Err(InputError::new("SHARD", "none", "one or more shard folders").into());
+    };
+    for (s, d) in summaries.iter().zip(dirs) {
+        if let Some(diff) = first.difference(s) {
+            return Err(different_sweep(
+                &d.display().to_string(),
+                &first_dir.display().to_string(),
+                &diff,
+            )
+            .into());
+        }
+    }
+    // The same axes summary can hide different values: a linear against a log range.
+    let mut spacing_of: Vec<Option<(&'static str, &Path)>> = vec![None; first.axes.len()];
+    for (rows, d) in parts.iter().zip(dirs) {
+        for (k, spacing) in spacings(&first.axes, rows).into_iter().enumerate() {
+            match (spacing, spacing_of[k]) {
+                (Some(sp), Some((seen, seen_dir))) if sp != seen => {
+                    let gain = &first.axes[k].gain;
+                    return Err(different_sweep(
+                        &d.display().to_string(),
+                        &seen_dir.display().to_string(),
+                        &SweepDifference {
+                            field: "grid spacing",
+                            this: format!("{gain} {seen}"),
+                            other: format!("{gain} {sp}"),
+                        },
+                    )
+                    .into());
+                }
+                (Some(sp), None) => spacing_of[k] = Some((sp, d.as_path())),
+                _ => {}
+            }
+        }
+    }
+    let rows = merge_rows(parts)?;
+    let summary = SweepSummary::merged(&summaries, &rows)?;
+    let grid = summary.grid(&rows)?;
+    Ok(MergedSweep {
+        grid,
+        rows,
+        summary,
+    })
+}
+
+/// How each axis of `axes` is spaced in `rows` (some points of the grid): "linear",
+/// "log", or None when the rows fit both (or neither: merge then finds the gap).
+fn spacings(axes: &[AxisSummary], rows: &[SweepRow]) -> Vec<Option<&'static str>> {
+    let mut stride = 1;
+    let mut out = vec![None; axes.len()];
+    for (k, a) in axes.iter().enumerate().rev() {
+        let n = a.n.max(1);
+        let lin = range_values(a.from, a.to, n, false);
+        let log = range_values(a.from, a.to, n, true);
+        let fits = |values: &[f64]| {
+            rows.iter()
+                .all(|r| r.gains().get(k) == values.get((r.index / stride) % n))
+        };
+        out[k] = match (fits(&lin), a.from > 0.0 && fits(&log)) {
+            (true, false) => Some("linear"),
+            (false, true) => Some("log"),
+            _ => None,
+        };
+        stride *= n;
+    }
+    out
+}
+
+/// The answer of a sweep in one line: the best point and the baseline on the same cost,
+/// "the worst case over N scenarios" for a robust sweep, naming each worst scenario.
+pub fn sweep_line(s: &SweepSummary) -> String {
+    let robust = !s.robust_set.is_empty();
+    let (what, value) = if robust {
+        (
+            format!(
+                "best of {} points by the worst case over {} scenarios ({ROBUST_SET})",
+                s.points,
+                s.robust_set.len()
+            ),
+            format!("worst-case {}", s.metric),
+        )
+    } else {
+        (format!("best of {} points", s.points), s.metric.clone())
+    };
+    let worst = |w: &Option<String>| {
+        w.as_ref()
+            .map_or(String::new(), |w| format!(" (worst scenario: {w})"))
+    };
+    let gives = if robust { "'s worst case is" } else { " gives" };
+    match &s.best {
+        Some(b) => format!(
+            "{what}: {value} = {:.6} {} at {}{}; {}{gives} {:.6} {}{}",
+            b.value,
+            s.unit,
+            b.gains,
+            worst(&b.worst_scenario_factors),
+            s.baseline.controller,
+            s.baseline.value,
+            s.unit,
+            worst(&s.baseline.worst_scenario_factors),
+        ),
+        None => format!("{what}: no points"),
     }
 }
 

@@ -119,6 +119,23 @@ pub struct RobustScenario {
     pub setup: SimSetup,
 }
 
+impl RobustScenario {
+    /// The scenario by its factors, e.g. "mu_d ×0.8, mass ×1.05, v0 ×1.1".
+    pub fn label(&self) -> String {
+        scenario_label([self.friction_factor, self.mass_factor, self.speed_factor])
+    }
+}
+
+/// A robust scenario named by its (friction, mass, initial-speed) factors, e.g.
+/// "mu_d ×0.8, mass ×1.05, v0 ×1.1" (the nominal one is "mu_d ×1, mass ×1, v0 ×1").
+pub fn scenario_label(factors: [f64; 3]) -> String {
+    let [k, m, v] = factors;
+    format!("mu_d ×{k}, mass ×{m}, v0 ×{v}")
+}
+
+/// What the robust set spans, for messages.
+pub const ROBUST_SET: &str = "mu_d ±20 %, mass ±5 %, v0 ±10 %";
+
 /// The robust set: mu_d ± 20 %, mass ± 5 %, initial speed ± 10 %, every combination
 /// (27 scenarios, nominal among them).
 pub fn robust_scenarios(

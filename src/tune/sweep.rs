@@ -5,10 +5,14 @@
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
+use std::time::Instant;
+
 use crate::error::{InputError, KersError};
+use crate::problem::Problem;
 use crate::sim::simulate::{EndReason, SimSetup};
-use crate::tune::cost::{Evaluation, Evaluator};
+use crate::tune::cost::{Evaluation, Evaluator, Metric};
 use crate::tune::gains::ControllerKind;
+use crate::tune::optimise::{robust_scenarios, RobustScenario};
 
 /// Largest grid one sweep accepts (a typo such as `1:100:1e9` must not run for days).
 pub const MAX_POINTS: usize = 10_000_000;
@@ -56,7 +60,13 @@ pub fn parse_range(field: &str, s: &str) -> Result<Vec<f64>, InputError> {
     if log && a <= 0.0 {
         return Err(bad("a log range needs A > 0"));
     }
-    Ok((0..n)
+    Ok(range_values(a, b, n, log))
+}
+
+/// The `n` values of a range from `a` to `b`, evenly spaced or geometric (`log`): the
+/// values [`parse_range`] gives, bit for bit.
+pub fn range_values(a: f64, b: f64, n: usize, log: bool) -> Vec<f64> {
+    (0..n)
         .map(|i| {
             if n == 1 {
                 return a;
@@ -68,7 +78,7 @@ pub fn parse_range(field: &str, s: &str) -> Result<Vec<f64>, InputError> {
                 a + w * (b - a)
             }
         })
-        .collect())
+        .collect()
 }
 
 /// One grid point and its simulation summary (a CSV row).
@@ -97,6 +107,10 @@ pub struct SweepRow {
     /// Robust sweep: the index of the worst scenario of the set (whose run the row
     /// shows); empty for a nominal sweep.
     pub worst_scenario: Option<usize>,
+    /// Robust sweep: the worst scenario by its factors, e.g. "mu_d ×0.8, mass ×1.05,
+    /// v0 ×1.1"; empty for a nominal sweep.
+    #[serde(default)]
+    pub worst_scenario_factors: Option<String>,
 }
 
 impl SweepRow {
@@ -121,6 +135,7 @@ impl SweepRow {
             violation: e.violation,
             cost: e.cost,
             worst_scenario: None,
+            worst_scenario_factors: None,
         }
     }
     pub fn gains(&self) -> Vec<f64> {
@@ -139,6 +154,43 @@ pub struct Grid {
 }
 
 impl Grid {
+    /// The grid of `kind` from one range per gain, K_p, K_i, K_d in that order (each
+    /// `A:B:N[:log]`, see [`parse_range`]; errors name `--kp`, `--ki`, `--kd`). A gain of
+    /// the family without a range stays at its start value ([`ControllerKind::start`]);
+    /// a range for a gain the family does not have is refused, as is a grid of more than
+    /// [`MAX_POINTS`] points.
+    pub fn from_ranges(
+        kind: ControllerKind,
+        ranges: [Option<&str>; 3],
+    ) -> Result<Grid, InputError> {
+        let start = kind.start();
+        let mut axes = Vec::new();
+        for (k, (flag, range)) in ["--kp", "--ki", "--kd"].into_iter().zip(ranges).enumerate() {
+            match (range, k < kind.dim()) {
+                (Some(s), true) => axes.push(parse_range(flag, s)?),
+                (None, true) => axes.push(vec![start[k]]),
+                (Some(s), false) => {
+                    return Err(InputError::new(
+                        flag,
+                        s,
+                        format!("only with a controller that has that gain (this is {kind})"),
+                    ))
+                }
+                (None, false) => {}
+            }
+        }
+        let grid = Grid { kind, axes };
+        // The product in floating point: the axes may each be near MAX_POINTS.
+        let n: f64 = grid.axes.iter().map(|a| a.len() as f64).product();
+        if n > MAX_POINTS as f64 {
+            return Err(InputError::new(
+                "--kp/--ki/--kd",
+                format!("{n:.0}"),
+                format!("at most {MAX_POINTS} grid points"),
+            ));
+        }
+        Ok(grid)
+    }
     pub fn len(&self) -> usize {
         self.axes.iter().map(Vec::len).product()
     }
@@ -187,6 +239,133 @@ impl Shard {
         let b = self.k * len / self.n;
         a..b
     }
+    /// [`Shard::range`] on a grid of `len` points, refused when there are more shards
+    /// than points (some shards would have none: `--shard 5/20` on 10 points).
+    pub fn checked_range(self, len: usize) -> Result<std::ops::Range<usize>, InputError> {
+        if self.n > len {
+            return Err(InputError::new(
+                "--shard",
+                format!("{}/{}", self.k, self.n),
+                format!(
+                    "at most as many shards as grid points: the grid has {len} point{}, so \
+                     K/N with 1 <= K <= N <= {len}",
+                    if len == 1 { "" } else { "s" }
+                ),
+            ));
+        }
+        Ok(self.range(len))
+    }
+}
+
+/// A sweep as asked: the grid, the part of it to run, the cost and the ratio and gear.
+/// Checked by [`SweepJob::new`]: the shard fits the grid.
+#[derive(Debug, Clone)]
+pub struct SweepJob {
+    grid: Grid,
+    shard: Option<Shard>,
+    /// The metric (None: the problem's objective, or event-time).
+    pub metric: Option<Metric>,
+    pub cft: Option<usize>,
+    pub gear: Option<usize>,
+    /// Score each point by its worst case over the robust scenario set.
+    pub robust: bool,
+}
+
+impl SweepJob {
+    /// The job on `grid` (or one `shard` of it); refuses a shard past the grid.
+    pub fn new(
+        grid: Grid,
+        shard: Option<Shard>,
+        metric: Option<Metric>,
+        cft: Option<usize>,
+        gear: Option<usize>,
+        robust: bool,
+    ) -> Result<SweepJob, InputError> {
+        if let Some(s) = shard {
+            s.checked_range(grid.len())?;
+        }
+        Ok(SweepJob {
+            grid,
+            shard,
+            metric,
+            cft,
+            gear,
+            robust,
+        })
+    }
+    pub fn grid(&self) -> &Grid {
+        &self.grid
+    }
+    pub fn shard(&self) -> Option<Shard> {
+        self.shard
+    }
+    /// The grid indices this job runs (the whole grid, or the shard's block).
+    pub fn indices(&self) -> std::ops::Range<usize> {
+        self.shard
+            .map_or(0..self.grid.len(), |s| s.range(self.grid.len()))
+    }
+}
+
+/// What [`run_sweep`] computed.
+#[derive(Debug, Clone)]
+pub struct SweepRun {
+    /// The cost and the plant (ratio, gear) the points were scored on.
+    pub evaluator: Evaluator,
+    /// One row per point run, in index order.
+    pub rows: Vec<SweepRow>,
+    /// The robust scenario set (empty for a nominal sweep).
+    pub robust: Vec<RobustScenario>,
+    /// The problem's baseline controller on the same cost: its nominal run, or its
+    /// worst case over the robust set.
+    pub baseline: Evaluation,
+    /// Robust sweep: the baseline's worst scenario (index into `robust`).
+    pub baseline_worst_scenario: Option<usize>,
+    /// Seconds in the grid evaluation alone, and in the whole run.
+    pub sweep_s: f64,
+    pub wall_time_s: f64,
+}
+
+impl SweepRun {
+    /// Simulations per second in the grid evaluation (every scenario of every point).
+    pub fn simulations_per_s(&self) -> f64 {
+        (self.rows.len() * self.robust.len().max(1)) as f64 / self.sweep_s.max(1e-9)
+    }
+}
+
+/// Runs `job` on `problem`: the evaluator on the job's ratio and gear, the robust set
+/// when asked, every point of the grid (or shard) and the baseline on the same cost.
+/// `observer` sees each point as it finishes.
+pub fn run_sweep(
+    problem: &Problem,
+    job: &SweepJob,
+    observer: &dyn SweepObserver,
+) -> Result<SweepRun, KersError> {
+    let t0 = Instant::now();
+    let ev = Evaluator::new(problem, job.cft, job.gear, job.metric)?;
+    let robust = if job.robust {
+        robust_scenarios(problem, &ev)?
+    } else {
+        Vec::new()
+    };
+    let ts = Instant::now();
+    let rows = sweep(&ev, &job.grid, job.shard, &robust, observer)?;
+    let sweep_s = ts.elapsed().as_secs_f64();
+    let (baseline, baseline_worst_scenario) = if robust.is_empty() {
+        (*ev.baseline(), None)
+    } else {
+        let setups: Vec<SimSetup> = robust.iter().map(|s| s.setup.clone()).collect();
+        let (w, e) = ev.worst_on(&setups, problem.controller())?;
+        (e, Some(w))
+    };
+    Ok(SweepRun {
+        evaluator: ev,
+        rows,
+        robust,
+        baseline,
+        baseline_worst_scenario,
+        sweep_s,
+        wall_time_s: t0.elapsed().as_secs_f64(),
+    })
 }
 
 /// Watches a sweep (a progress bar). Called from worker threads.
@@ -198,17 +377,21 @@ impl SweepObserver for () {
     fn point_done(&self) {}
 }
 
-/// Evaluates the grid (or one shard of it) in parallel; rows in index order. With
-/// `robust` scenarios each point is scored by its worst case over them (the cost
-/// `tune --robust` minimises).
+/// Evaluates the grid (or one shard of it, refused past the grid) in parallel; rows in
+/// index order. With `robust` scenarios each point is scored by its worst case over them
+/// (the cost `tune --robust` minimises), and its row names the worst scenario.
 pub fn sweep(
     ev: &Evaluator,
     grid: &Grid,
     shard: Option<Shard>,
-    robust: &[SimSetup],
+    robust: &[RobustScenario],
     observer: &dyn SweepObserver,
 ) -> Result<Vec<SweepRow>, KersError> {
-    let range = shard.map_or(0..grid.len(), |s| s.range(grid.len()));
+    let range = match shard {
+        Some(s) => s.checked_range(grid.len())?,
+        None => 0..grid.len(),
+    };
+    let setups: Vec<SimSetup> = robust.iter().map(|s| s.setup.clone()).collect();
     range
         .into_par_iter()
         .map(|i| {
@@ -218,9 +401,10 @@ pub fn sweep(
             let row = if robust.is_empty() {
                 SweepRow::new(i, g, &ev.evaluate(&c)?)
             } else {
-                let (w, e) = ev.worst_on(robust, &c)?;
+                let (w, e) = ev.worst_on(&setups, &c)?;
                 SweepRow {
                     worst_scenario: Some(w),
+                    worst_scenario_factors: Some(robust[w].label()),
                     ..SweepRow::new(i, g, &e)
                 }
             };
@@ -301,6 +485,42 @@ mod tests {
             }
         }
         assert!(Shard::parse("0/3").is_err() && Shard::parse("4/3").is_err());
+    }
+
+    #[test]
+    fn more_shards_than_points_are_refused() {
+        let s = Shard::parse("5/20").unwrap();
+        let e = s.checked_range(10).unwrap_err();
+        assert_eq!(e.path, "--shard");
+        assert!(
+            e.allowed.contains("10 points") && e.allowed.contains("N <= 10"),
+            "{e}"
+        );
+        assert_eq!(
+            Shard::parse("10/10").unwrap().checked_range(10).unwrap(),
+            9..10
+        );
+        let grid = Grid::from_ranges(ControllerKind::P, [Some("1:10:10"), None, None]).unwrap();
+        assert!(SweepJob::new(grid.clone(), Some(s), None, None, None, false).is_err());
+        assert!(SweepJob::new(grid, Some(Shard { k: 5, n: 10 }), None, None, None, false).is_ok());
+    }
+
+    #[test]
+    fn grids_from_ranges() {
+        let g = Grid::from_ranges(ControllerKind::Pi, [Some("1:2:2"), None, None]).unwrap();
+        assert_eq!(
+            g.axes,
+            vec![vec![1.0, 2.0], vec![ControllerKind::Pi.start()[1]]]
+        );
+        let e =
+            Grid::from_ranges(ControllerKind::P, [Some("1:2:2"), Some("1:2:2"), None]).unwrap_err();
+        assert_eq!(e.path, "--ki");
+        let e = Grid::from_ranges(
+            ControllerKind::Pi,
+            [Some("1:2:10000000"), Some("1:2:10"), None],
+        )
+        .unwrap_err();
+        assert_eq!(e.path, "--kp/--ki/--kd");
     }
 
     #[test]

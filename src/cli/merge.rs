@@ -1,0 +1,51 @@
+//! `merge`: joins the outputs of `sweep --shard K/N` runs into the whole sweep.
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use kers_opt::error::KersError;
+use kers_opt::report::tuning::{merge_shards, write_sweep};
+use kers_opt::report::{self, OutDir, OutPolicy};
+
+use crate::cli::{ForceArg, JsonArg};
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// Output folder for the merged sweep (replaced whole, like --out of the other
+    /// commands; it may not hold a shard folder).
+    pub out: PathBuf,
+    /// The shard folders (each with sweep.csv and sweep.json).
+    #[arg(required = true)]
+    pub shards: Vec<PathBuf>,
+    #[command(flatten)]
+    pub json: JsonArg,
+    #[command(flatten)]
+    pub force: ForceArg,
+}
+
+pub fn run(a: Args) -> Result<ExitCode, KersError> {
+    let inputs: Vec<&Path> = a.shards.iter().map(PathBuf::as_path).collect();
+    let mut out = OutDir::create(
+        a.out,
+        &OutPolicy {
+            option: "OUT",
+            command: "merge",
+            force: a.force.force,
+            inputs: &inputs,
+        },
+    )?;
+    let m = merge_shards(&a.shards)?;
+    write_sweep(&out, &m.grid, &m.rows, &m.summary)?;
+    out.commit()?;
+    if a.json.json {
+        print!("{}", report::to_json(&m.summary)?);
+    } else {
+        println!(
+            "merged {} shards, {} points; wrote {}",
+            a.shards.len(),
+            m.rows.len(),
+            out.path.display()
+        );
+    }
+    Ok(ExitCode::SUCCESS)
+}

@@ -1,0 +1,172 @@
+//! The commands, one module each (`run` takes the parsed arguments, calls the library and
+//! prints), and what they share: the output options, PROBLEM with `--cft`/`--gear`, the
+//! default results folder and the progress display.
+
+pub mod compare;
+pub mod init;
+pub mod merge;
+pub mod pareto;
+pub mod problems;
+pub mod progress;
+pub mod report;
+pub mod schema;
+pub mod simulate;
+pub mod solve;
+pub mod r#static;
+pub mod sweep;
+pub mod tune;
+
+use std::path::{Path, PathBuf};
+
+use kers_opt::error::{InputError, KersError};
+use kers_opt::problem::{self, Problem};
+use kers_opt::report::{OutDir, OutPolicy};
+
+/// `--force`, declared once for every command that writes a results folder.
+#[derive(clap::Args)]
+pub struct ForceArg {
+    /// Replace the output folder even if it is not empty and kers-opt did not write it (it
+    /// has no .kers-opt marker): everything in it is deleted. Never the root, home or
+    /// current folder, nor one that holds them.
+    #[arg(long)]
+    pub force: bool,
+}
+
+/// The results folder of a command: `--out` and `--force`.
+#[derive(clap::Args)]
+pub struct OutArgs {
+    /// Output folder, replaced whole by a successful run; default: the folder named at the
+    /// end of this help (results/...).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    #[command(flatten)]
+    pub force: ForceArg,
+}
+
+/// `--json`, declared once for every command that writes a JSON summary.
+#[derive(clap::Args)]
+pub struct JsonArg {
+    /// Print the run's JSON (the .json file it writes, named at the end of this help) on
+    /// stdout instead of the text summary.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// `--quiet`, declared once for every command that can run long.
+#[derive(clap::Args)]
+pub struct QuietArg {
+    /// No progress display on stderr. (It shows only when stderr is a terminal, and only
+    /// once a run has lasted a second; never on a pipe or in a file.)
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+impl OutArgs {
+    /// Checks and stages the results folder of `command`: `--out`, or `default()`. Before
+    /// any work; refusals are bad input and write nothing (see [`OutDir::create`]).
+    /// `inputs` are the files the run reads, which the folder may not hold.
+    pub fn open(
+        &self,
+        command: &str,
+        default: impl FnOnce() -> Result<PathBuf, KersError>,
+        inputs: &[&Path],
+    ) -> Result<OutDir, KersError> {
+        let path = match &self.out {
+            Some(p) => p.clone(),
+            None => default()?,
+        };
+        OutDir::create(
+            path,
+            &OutPolicy {
+                option: "--out",
+                command,
+                force: self.force.force,
+                inputs,
+            },
+        )
+    }
+}
+
+/// `results/<name>/<command>`, the default folder of a command on a problem. The name
+/// comes from the problem file, so it must be one plain folder name: a name such as
+/// `../..` or `/` would put the results somewhere the user did not mean.
+pub fn results_dir(name: &str, command: &str) -> Result<PathBuf, KersError> {
+    let mut parts = Path::new(name).components();
+    match (parts.next(), parts.next()) {
+        (Some(std::path::Component::Normal(n)), None) if n == name && !name.contains('\0') => {
+            Ok(PathBuf::from("results").join(name).join(command))
+        }
+        _ => Err(InputError::new(
+            "name",
+            name,
+            format!(
+                "a plain folder name (no '/', not '.' or '..') for the default folder \
+                 results/<name>/{command}; or pass --out"
+            ),
+        )
+        .into()),
+    }
+}
+
+/// PROBLEM as a path the run reads, if it is a file rather than a built-in name.
+pub fn problem_input(spec: &str) -> Vec<&Path> {
+    let p = Path::new(spec);
+    if problem::builtin_text(spec).is_none() && p.exists() {
+        vec![p]
+    } else {
+        Vec::new()
+    }
+}
+
+/// PROBLEM and the ratio and gear to run it on: the arguments every command that runs
+/// one combination shares (solve, which ranks them, takes "all" instead).
+#[derive(clap::Args)]
+pub struct ProblemChoice {
+    /// Built-in problem name (see `kers-opt problems`) or path to a problem JSON file.
+    pub problem: String,
+    /// CFT ratio index 0..7 (0 = 1/12); default: the problem's, or the optimum's.
+    #[arg(long)]
+    pub cft: Option<usize>,
+    /// Gear 1..7; default: the problem's, or the optimum's.
+    #[arg(long)]
+    pub gear: Option<usize>,
+    /// Override a problem field by its JSON path, e.g. --set scenario.horizon_s=8
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+}
+
+impl ProblemChoice {
+    /// Loads the problem and checks `--cft`/`--gear` against its ratio and gear lists.
+    pub fn load(&self) -> Result<Problem, KersError> {
+        let problem = problem::load_problem(&self.problem, &self.set)?;
+        let p = &problem.file().params;
+        check_index("--cft", self.cft, 0, p.cft_ratios.len())?;
+        check_index("--gear", self.gear, 1, p.gear_ratios.len())?;
+        Ok(problem)
+    }
+
+    /// The default results folder of `command` on `problem`, and the folder opened.
+    pub fn open(
+        &self,
+        out: &OutArgs,
+        command: &str,
+        problem: &Problem,
+    ) -> Result<OutDir, KersError> {
+        out.open(
+            command,
+            || results_dir(problem.name(), command),
+            &problem_input(&self.problem),
+        )
+    }
+}
+
+fn check_index(flag: &str, v: Option<usize>, lo: usize, n: usize) -> Result<(), InputError> {
+    match v {
+        Some(i) if i < lo || i >= lo + n => Err(InputError::new(
+            flag,
+            i.to_string(),
+            format!("must be {lo} to {}", lo + n - 1),
+        )),
+        _ => Ok(()),
+    }
+}

@@ -1,0 +1,52 @@
+//! `report seed`: the report's comparison figures, with the optimum added.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::ValueEnum;
+
+use kers_opt::error::KersError;
+use kers_opt::problem;
+use kers_opt::report::study::write_figures;
+use kers_opt::study::seed_figures::seed_figures;
+
+use crate::cli::OutArgs;
+
+/// Which report.
+#[derive(Clone, Copy, ValueEnum)]
+pub enum ReportArg {
+    /// The design report's runs (seed preset and formulation).
+    Seed,
+}
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// Which report: seed.
+    #[arg(value_enum)]
+    pub which: ReportArg,
+    #[command(flatten)]
+    pub out: OutArgs,
+}
+
+pub fn run(a: Args) -> Result<ExitCode, KersError> {
+    match a.which {
+        ReportArg::Seed => seed(&a.out),
+    }
+}
+
+fn seed(out: &OutArgs) -> Result<ExitCode, KersError> {
+    let charge = problem::load_problem("seed-charge", &[])?;
+    let discharge = problem::load_problem("seed-discharge", &[])?;
+    let mut out = out.open(
+        "report seed",
+        || Ok(PathBuf::from("results").join("report-seed")),
+        &[],
+    )?;
+    let figs = seed_figures(&charge, &discharge)?;
+    let files = write_figures(&out, &figs)?;
+    out.commit()?;
+    for f in &files {
+        println!("wrote {}", f.display());
+    }
+    Ok(ExitCode::SUCCESS)
+}

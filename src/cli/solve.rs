@@ -1,0 +1,110 @@
+//! `solve`: the optimal profile of every (ratio, gear) combination, ranked.
+
+use std::process::ExitCode;
+
+use kers_opt::error::{InputError, KersError};
+use kers_opt::ocp;
+use kers_opt::problem::{self, AllTag, Choice};
+use kers_opt::report;
+
+use crate::cli::progress::Progress;
+use crate::cli::{problem_input, results_dir, JsonArg, OutArgs, QuietArg};
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// Built-in problem name or path to a problem JSON file.
+    pub problem: String,
+    /// CFT ratio index 0..7, or all (default: the problem's choices).
+    #[arg(long)]
+    pub cft: Option<String>,
+    /// Gear 1..7, or all (discharge; default: the problem's choices).
+    #[arg(long)]
+    pub gear: Option<String>,
+    /// Intervals in each phase (slip and locked).
+    #[arg(long)]
+    pub intervals: Option<usize>,
+    /// Override a problem field by its JSON path, e.g. --set constraints.rate_limit=null
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+    #[command(flatten)]
+    pub out: OutArgs,
+    #[command(flatten)]
+    pub json: JsonArg,
+    #[command(flatten)]
+    pub quiet: QuietArg,
+}
+
+/// `--cft`/`--gear` of solve: an index from `lo` (n of them) or `all`.
+fn parse_choice(
+    flag: &str,
+    v: Option<String>,
+    lo: usize,
+    n: usize,
+) -> Result<Option<Choice>, InputError> {
+    let Some(v) = v else { return Ok(None) };
+    if v.eq_ignore_ascii_case("all") {
+        return Ok(Some(Choice::All(AllTag::All)));
+    }
+    match v.parse::<usize>() {
+        Ok(i) if i >= lo && i < lo + n => Ok(Some(Choice::One(i))),
+        _ => Err(InputError::new(
+            flag,
+            v,
+            format!("must be {lo} to {} or all", lo + n - 1),
+        )),
+    }
+}
+
+pub fn run(a: Args) -> Result<ExitCode, KersError> {
+    let mut set = a.set;
+    if let Some(n) = a.intervals {
+        set.push(format!("mesh.slip_intervals={n}"));
+        set.push(format!("mesh.locked_intervals={n}"));
+    }
+    let problem = problem::load_problem(&a.problem, &set).map_err(|e| match e {
+        KersError::Input(mut ie) if a.intervals.is_some() && ie.path.starts_with("mesh.") => {
+            ie.path = "--intervals".into();
+            KersError::Input(ie)
+        }
+        e => e,
+    })?;
+    let params = &problem.file().params;
+    let cft = parse_choice("--cft", a.cft, 0, params.cft_ratios.len())?;
+    let gear = parse_choice("--gear", a.gear, 1, params.gear_ratios.len())?;
+    problem.goal()?;
+    let mut out = a.out.open(
+        "solve",
+        || results_dir(problem.name(), "solve"),
+        &problem_input(&a.problem),
+    )?;
+    let progress = Progress::new(
+        None,
+        a.quiet.quiet,
+        &format!("solve {}", problem.name()),
+        "set-up",
+    );
+    let sol = ocp::solve_problem_observed(&problem, cft, gear, &progress.bar())?;
+    progress.finish();
+    report::solution::write_solution(&out, &sol)?;
+    out.commit()?;
+    if a.json.json {
+        print!("{}", report::to_json(&sol)?);
+    } else {
+        print!("{}", report::solution::table(&sol));
+        println!("wrote {}", out.path.display());
+    }
+    if sol.converged() {
+        Ok(ExitCode::SUCCESS)
+    } else {
+        let why = match (&sol.caveat, &sol.best) {
+            (Some(c), _) => c.clone(),
+            (None, Some(b)) => format!(
+                "the best combination is {} (no combination solved)",
+                b.status.name().replace('_', " ")
+            ),
+            (None, None) => "no combination to rank".into(),
+        };
+        eprintln!("error: {why} (results written, marked as such)");
+        Ok(ExitCode::from(3))
+    }
+}

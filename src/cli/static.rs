@@ -1,0 +1,129 @@
+//! `static`: the engagement as an inelastic collision (report §5, Figs 16–19).
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::ValueEnum;
+
+use kers_opt::error::KersError;
+use kers_opt::model::params::{Params, Preset};
+use kers_opt::model::plant::Direction;
+use kers_opt::report;
+use kers_opt::statics;
+
+use crate::cli::{JsonArg, OutArgs};
+
+/// The event: charge or discharge.
+#[derive(Clone, Copy, ValueEnum)]
+pub enum Mode {
+    Charge,
+    Discharge,
+}
+
+/// `--preset`.
+#[derive(Clone, Copy, ValueEnum)]
+pub enum PresetArg {
+    Default,
+    Seed,
+}
+
+#[derive(clap::Args)]
+pub struct Args {
+    #[arg(value_enum)]
+    pub mode: Mode,
+    #[arg(long, value_enum, default_value = "default")]
+    pub preset: PresetArg,
+    /// Gear 1..7 (the engine inertia depends on it).
+    #[arg(long, default_value_t = 7)]
+    pub gear: usize,
+    #[command(flatten)]
+    pub out: OutArgs,
+    #[command(flatten)]
+    pub json: JsonArg,
+}
+
+/// The JSON `static --json` prints.
+#[derive(serde::Serialize)]
+struct StaticJson<'a> {
+    mode: &'static str,
+    preset: &'static str,
+    gear: usize,
+    feasible_tau_cvt: f64,
+    best_cft_index: usize,
+    best_tau_k: f64,
+    max_recharge_fraction: Option<f64>,
+    max_speed_gain_kmh: Option<f64>,
+    energy_by_cft_j: &'a [f64],
+    files: Vec<String>,
+}
+
+pub fn run(a: Args) -> Result<ExitCode, KersError> {
+    let preset = match a.preset {
+        PresetArg::Default => Preset::Default,
+        PresetArg::Seed => Preset::Seed,
+    };
+    let direction = match a.mode {
+        Mode::Charge => Direction::Charge,
+        Mode::Discharge => Direction::Discharge,
+    };
+    let gear = a.gear;
+    let params = Params::preset(preset);
+    let mut out = a.out.open(
+        "static",
+        || {
+            Ok(PathBuf::from("results").join(format!(
+                "static-{}-{}",
+                direction.name(),
+                preset.name()
+            )))
+        },
+        &[],
+    )?;
+    let s = statics::analyse(&params, direction, gear, 181)?;
+    let files = report::statics::write_static(&out, &s, preset.name())?;
+    out.commit()?;
+    if a.json.json {
+        let j = StaticJson {
+            mode: direction.name(),
+            preset: preset.name(),
+            gear,
+            feasible_tau_cvt: s.feasible_tau_cvt,
+            best_cft_index: s.best_cft_index,
+            best_tau_k: s.best_tau_k,
+            max_recharge_fraction: s.max_recharge_fraction,
+            max_speed_gain_kmh: s.max_speed_gain_kmh,
+            energy_by_cft_j: &s.energy_by_cft_j,
+            files,
+        };
+        print!("{}", report::to_json(&j)?);
+    } else {
+        println!(
+            "static {} ({} preset, gear {}): feasible CVT curve tau_cvt = {} (the bound the \
+             kinematic ratio starts beyond); best CFT ratio j = {} (tau_k = {:.4})",
+            direction.name(),
+            preset.name(),
+            gear,
+            s.feasible_tau_cvt,
+            s.best_cft_index,
+            s.best_tau_k
+        );
+        if let Some(f) = s.max_recharge_fraction {
+            println!(
+                "the engagement alone recharges the flywheel to {:.1} % of full at 360 km/h",
+                100.0 * f
+            );
+        }
+        if let Some(v) = s.max_speed_gain_kmh {
+            println!("the engagement alone takes the car from standstill to {v:.1} km/h (w_f,0 = w_f,max)");
+        }
+        let ranking: Vec<String> = s
+            .energy_by_cft_j
+            .iter()
+            .enumerate()
+            .map(|(j, e)| format!("j={j}: {:.1} kJ", e / 1e3))
+            .collect();
+        println!("energy by CFT ratio: {}", ranking.join(", "));
+        println!("wrote {}", out.path.display());
+    }
+    Ok(ExitCode::SUCCESS)
+}

@@ -333,3 +333,161 @@ fn solve_rejects_bad_choices() {
         "--intervals",
     );
 }
+
+#[test]
+fn a_shard_past_the_grid_is_refused() {
+    // 20 shards of a 10-point grid: some would have no point.
+    let out = common::temp_dir("shard-past");
+    let args = [
+        "sweep",
+        "charge",
+        "--controller",
+        "p",
+        "--kp",
+        "1:10:10",
+        "--shard",
+        "5/20",
+    ];
+    assert_bad(&args, &out, "--shard = 5/20");
+    let o = kers(&[&args[..], &["--out", out.to_str().unwrap()]].concat());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("10 points") && err.contains("N <= 10"),
+        "names the grid size and what is allowed: {err}"
+    );
+    assert!(!String::from_utf8_lossy(&o.stdout).contains("no points"));
+}
+
+#[test]
+fn pareto_without_an_objective_says_so() {
+    let out = common::temp_dir("pareto-no-objective");
+    assert_bad(&["pareto", "charge"], &out, "charge has no objective");
+    let o = kers(&["pareto", "charge", "--out", out.to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("--cft") && err.contains("min-time-charge"),
+        "mentions --cft and a problem with an objective: {err}"
+    );
+    // With the ratio given, the front needs no optimum.
+    let o = kers(&[
+        "pareto",
+        "charge",
+        "--cft",
+        "3",
+        "--points",
+        "2",
+        "--json",
+        "--quiet",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(json(&o)["cft_index"], 3);
+    let _ = std::fs::remove_dir_all(out);
+}
+
+#[test]
+fn merge_of_different_sweeps_names_the_field() {
+    let base = common::temp_dir("merge-different");
+    let dir = |n: &str| base.join(n).to_str().unwrap().to_string();
+    let shard = |name: &str, extra: &[&str]| {
+        let mut a = vec!["sweep", "charge", "--quiet"];
+        a.extend(extra);
+        let d = dir(name);
+        a.extend(["--out", &d]);
+        let o = kers(&a);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    };
+    let p = ["--controller", "p", "--kp", "5:200:6"];
+    shard("first", &[&p[..], &["--shard", "1/2"]].concat());
+    shard("second", &[&p[..], &["--shard", "2/2"]].concat());
+    for (name, extra, field, values) in [
+        (
+            "pi",
+            vec!["--controller", "pi", "--kp", "5:200:6", "--shard", "2/2"],
+            "controller",
+            ["pi in", "p in"],
+        ),
+        (
+            "grid",
+            vec!["--controller", "p", "--kp", "5:200:7", "--shard", "2/2"],
+            "grid",
+            ["kp 5:200:7 in", "kp 5:200:6 in"],
+        ),
+        (
+            "log",
+            vec!["--controller", "p", "--kp", "5:200:6:log", "--shard", "2/2"],
+            "grid spacing",
+            ["kp log in", "kp linear in"],
+        ),
+        (
+            "metric",
+            [&p[..], &["--metric", "slip-loss", "--shard", "2/2"]].concat(),
+            "metric",
+            ["slip-loss in", "event-time in"],
+        ),
+        (
+            "robust",
+            [&p[..], &["--robust", "--shard", "2/2"]].concat(),
+            "robust set",
+            ["27 scenarios", "none (a nominal sweep)"],
+        ),
+        (
+            "problem",
+            [&p[..], &["--set", "scenario.horizon_s=6", "--shard", "2/2"]].concat(),
+            "problem content",
+            ["--set scenario.horizon_s=6", "without --set"],
+        ),
+    ] {
+        shard(name, &extra);
+        let out = base.join("merged");
+        let o = kers(&["merge", out.to_str().unwrap(), &dir("first"), &dir(name)]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{name}: {err}");
+        assert!(
+            err.contains("a different sweep") && err.contains(&format!(": {field} ")),
+            "{name}: says different sweep and names {field}: {err}"
+        );
+        for v in values {
+            assert!(err.contains(v), "{name}: prints {v:?}: {err}");
+        }
+        assert!(!out.exists(), "{name}: nothing written");
+    }
+    // The shards of one sweep still merge.
+    let out = dir("merged");
+    assert!(kers(&["merge", &out, &dir("first"), &dir("second")])
+        .status
+        .success());
+    let _ = std::fs::remove_dir_all(base);
+}
+
+#[test]
+fn no_progress_output_on_a_pipe() {
+    // A solve of over a second (56 combinations): on a terminal it shows a bar; piped, its
+    // stderr holds nothing at all, neither bar characters nor escape codes.
+    let out = common::temp_dir("piped-progress");
+    let t0 = std::time::Instant::now();
+    let o = kers(&[
+        "solve",
+        "min-time-discharge",
+        "--intervals",
+        "100",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let err = String::from_utf8_lossy(&o.stderr);
+    for bar in ["\r", "\u{1b}[", "=>", "combinations", "eta"] {
+        assert!(!err.contains(bar), "{bar:?} on a piped stderr: {err:?}");
+    }
+    assert!(err.is_empty(), "piped stderr: {err:?}");
+    eprintln!("piped solve: {:.2} s", t0.elapsed().as_secs_f64());
+    // --quiet is accepted by every command that can run long.
+    for cmd in ["solve", "compare", "pareto", "tune", "sweep"] {
+        let o = kers(&[cmd, "--help"]);
+        assert!(
+            String::from_utf8_lossy(&o.stdout).contains("--quiet"),
+            "{cmd} takes --quiet"
+        );
+    }
+    let _ = std::fs::remove_dir_all(out);
+}

@@ -416,8 +416,8 @@ fn same_on_one_and_two_threads(tag: &str, args: &[&str]) {
         let mut a: Vec<&str> = args.to_vec();
         let ds = d.to_str().unwrap().to_string();
         a.extend(["--out", &ds, "--quiet"].iter().filter(|s| {
-            // --quiet only for the commands that take it.
-            **s != "--quiet" || args[0] == "tune" || args[0] == "sweep"
+            // --quiet only for the commands that take it (those that can run long).
+            **s != "--quiet" || ["solve", "tune", "sweep", "compare", "pareto"].contains(&args[0])
         }));
         let o = kers_env(&a, &[("RAYON_NUM_THREADS", threads)]);
         assert!(

@@ -73,7 +73,7 @@ pub struct SimSetup {
     /// clutch capacity limits T_kw (MODEL.md §5).
     pub power_cap_w: Option<f64>,
     /// A target flywheel speed, rad/s, whose crossing time is recorded
-    /// ([`SimResult::target_time_s`]); the event itself still ends at w_f,max (charge) or
+    /// ([`Extremes::target_time_s`]); the event itself still ends at w_f,max (charge) or
     /// the discharge end.
     pub target_w_f: Option<f64>,
     /// A clutch-energy budget, J, whose crossing time is recorded

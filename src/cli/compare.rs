@@ -1,0 +1,58 @@
+//! `compare`: the optimum, the report's baselines and the tuned P, PI, PID on one
+//! problem; `table.md`, `table.csv`, `compare.json` and overlay plots.
+
+use std::process::ExitCode;
+
+use kers_opt::error::KersError;
+use kers_opt::report;
+use kers_opt::report::study::{compare_table, write_compare};
+use kers_opt::study::compare::compare_observed;
+
+use crate::cli::progress::Progress;
+use crate::cli::{JsonArg, OutArgs, ProblemChoice, QuietArg};
+
+#[derive(clap::Args)]
+pub struct Args {
+    #[command(flatten)]
+    pub target: ProblemChoice,
+    #[command(flatten)]
+    pub out: OutArgs,
+    #[command(flatten)]
+    pub json: JsonArg,
+    #[command(flatten)]
+    pub quiet: QuietArg,
+}
+
+pub fn run(a: Args) -> Result<ExitCode, KersError> {
+    let problem = a.target.load()?;
+    problem.goal()?;
+    let mut out = a.target.open(&a.out, "compare", &problem)?;
+    let progress = Progress::new(
+        None,
+        a.quiet.quiet,
+        &format!("compare {}", problem.name()),
+        "set-up",
+    );
+    let c = compare_observed(&problem, a.target.cft, a.target.gear, &progress.bar())?;
+    progress.finish();
+    write_compare(&out, &c)?;
+    out.commit()?;
+    if a.json.json {
+        print!("{}", report::to_json(&c)?);
+    } else {
+        print!("{}", compare_table(&c));
+        println!("wrote {}", out.path.display());
+    }
+    Ok(if c.optimum_status.is_solved() {
+        ExitCode::SUCCESS
+    } else {
+        eprintln!(
+            "error: the optimum did not solve (status {}{}); the table is written, marked as such",
+            c.optimum_status,
+            c.optimum_reason
+                .as_ref()
+                .map_or(String::new(), |r| format!(": {r}"))
+        );
+        ExitCode::from(3)
+    })
+}

@@ -35,11 +35,9 @@ fn bench(c: &mut Criterion) {
     let mut g = c.benchmark_group("tune_pi_charge");
     g.sample_size(10);
     for (method, iters) in [(Method::NelderMead, 200), (Method::Pso, 40)] {
-        let s = TuneSettings {
-            method,
-            max_iterations: iters,
-            ..TuneSettings::default()
-        };
+        let s = TuneSettings::new(method)
+            .with_max_iterations(iters)
+            .unwrap();
         let r = tune(&ev, ControllerKind::Pi, &[], &s, Arc::new(Silent)).unwrap();
         eprintln!(
             "{method}: {} simulations, {} iterations, cost {:.6} s (start {:.6})",

@@ -21,11 +21,7 @@ use kers_opt::tune::{ControllerKind, Evaluator, Method, Metric, TuneSettings};
 const MESH_TOL: f64 = 1e-4;
 
 fn settings(method: Method) -> TuneSettings {
-    TuneSettings {
-        method,
-        max_iterations: if method == Method::Pso { 40 } else { 200 },
-        ..TuneSettings::default()
-    }
+    TuneSettings::new(method)
 }
 
 #[test]

@@ -3,7 +3,7 @@
 use std::process::ExitCode;
 use std::sync::Arc;
 
-use kers_opt::error::{InputError, KersError};
+use kers_opt::error::KersError;
 use kers_opt::report;
 use kers_opt::report::tuning::{tune_line, write_tune};
 use kers_opt::tune::job::{run_tune, TuneJob};
@@ -51,28 +51,18 @@ pub fn run(a: Args) -> Result<ExitCode, KersError> {
     let kind: ControllerKind = a.controller.parse()?;
     let method: Method = a.method.parse()?;
     let metric: Option<Metric> = a.metric.as_deref().map(str::parse).transpose()?;
-    let max_iterations = a.max_iterations.unwrap_or(match method {
-        Method::NelderMead => 200,
-        Method::Pso => 40,
-    });
-    if max_iterations == 0 {
-        return Err(InputError::new("--max-iterations", "0", "at least 1").into());
+    let mut settings = TuneSettings::new(method).with_seed(a.seed);
+    if let Some(n) = a.max_iterations {
+        settings = settings.with_max_iterations(n)?;
     }
     let mut out = a.target.open(&a.out, "tune", &problem)?;
-    let bounds = a
-        .bounds
-        .as_deref()
-        .map(|b| kers_opt::tune::gains::parse_bounds(kind, b))
-        .transpose()?;
+    if let Some(b) = a.bounds.as_deref() {
+        let (lo, hi) = kers_opt::tune::gains::parse_bounds(kind, b)?;
+        settings = settings.with_bounds(lo, hi)?;
+    }
     let job = TuneJob {
         kind,
-        settings: TuneSettings {
-            method,
-            seed: a.seed,
-            max_iterations,
-            bounds,
-            ..TuneSettings::default()
-        },
+        settings,
         metric,
         cft: a.target.cft,
         gear: a.target.gear,

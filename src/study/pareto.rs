@@ -185,6 +185,20 @@ pub fn pareto_observed(
         .ok_or_else(|| {
             KersError::Numerical("the clutch does not lock up even at F_N,max".into())
         })?;
+    if fastest <= 0.0 {
+        // tau_kin starts inside the CVT range: the clutch locks at the trigger, with no
+        // slip phase, so lock-up time and slip loss have no trade-off to draw.
+        return Err(InputError::new(
+            "--cft",
+            cft.to_string(),
+            format!(
+                "on j = {cft} in gear {gear} the clutch locks at the trigger (tau_kin starts \
+                 inside the CVT range): there is no slip phase, so no front of lock-up time \
+                 against slip loss; choose a ratio that slips (--cft)"
+            ),
+        )
+        .into());
+    }
     // Baselines and tuned controllers, as points.
     let tuned_problem = base.edited(|f| {
         f.constraints.lockup_deadline_s =

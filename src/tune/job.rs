@@ -213,7 +213,7 @@ pub fn run_tune(
         problem: problem.name().to_string(),
         provenance: problem.provenance().clone(),
         controller: job.kind,
-        method: job.settings.method,
+        method: job.settings.method(),
         metric: ev.spec.label,
         unit: ev.spec.unit,
         sense: ev.sense(),

@@ -63,35 +63,109 @@ impl FromStr for Method {
     }
 }
 
-/// Tuner settings.
+/// Tuner settings, valid by construction: the defaults for a method, changed only
+/// through setters that check their values.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TuneSettings {
-    pub method: Method,
+    method: Method,
     /// Iteration limit of the argmin solver.
-    pub max_iterations: u64,
+    max_iterations: u64,
     /// Nelder–Mead: stop when the standard deviation of the simplex costs falls below
     /// this fraction of the objective's scale.
-    pub rel_tolerance: f64,
+    rel_tolerance: f64,
     /// PSO: swarm size and seed (the run is deterministic for a given seed).
-    pub particles: usize,
-    pub seed: u64,
+    particles: usize,
+    seed: u64,
     /// Start gains (None: the report's, [`ControllerKind::start`]).
-    pub start: Option<Vec<f64>>,
+    start: Option<Vec<f64>>,
     /// Search bounds (lower, upper) per gain (None: [`ControllerKind::bounds`]).
-    pub bounds: Option<(Vec<f64>, Vec<f64>)>,
+    bounds: Option<(Vec<f64>, Vec<f64>)>,
 }
 
 impl Default for TuneSettings {
     fn default() -> Self {
+        TuneSettings::new(Method::NelderMead)
+    }
+}
+
+impl TuneSettings {
+    /// The defaults of `method`: 200 Nelder–Mead iterations, or 40 of a 20-particle
+    /// swarm (seed 1).
+    pub fn new(method: Method) -> Self {
         TuneSettings {
-            method: Method::NelderMead,
-            max_iterations: 200,
+            method,
+            max_iterations: match method {
+                Method::NelderMead => 200,
+                Method::Pso => 40,
+            },
             rel_tolerance: 1e-7,
             particles: 20,
             seed: 1,
             start: None,
             bounds: None,
         }
+    }
+
+    /// The iteration limit of the argmin solver, at least 1.
+    pub fn with_max_iterations(mut self, n: u64) -> Result<Self, InputError> {
+        if n == 0 {
+            return Err(InputError::new("--max-iterations", "0", "at least 1"));
+        }
+        self.max_iterations = n;
+        Ok(self)
+    }
+
+    /// The swarm's seed (the run is deterministic for a seed).
+    pub fn with_seed(mut self, seed: u64) -> Self {
+        self.seed = seed;
+        self
+    }
+
+    /// The swarm's size, at least 2.
+    pub fn with_particles(mut self, n: usize) -> Result<Self, InputError> {
+        if n < 2 {
+            return Err(InputError::new("particles", n.to_string(), "at least 2"));
+        }
+        self.particles = n;
+        Ok(self)
+    }
+
+    /// Search bounds (lower, upper) per gain: each 0 < lower < upper, finite.
+    pub fn with_bounds(mut self, lo: Vec<f64>, hi: Vec<f64>) -> Result<Self, InputError> {
+        let ok = lo.len() == hi.len()
+            && lo
+                .iter()
+                .zip(&hi)
+                .all(|(l, h)| l.is_finite() && h.is_finite() && *l > 0.0 && h > l);
+        if !ok {
+            return Err(InputError::new(
+                "--bounds",
+                format!("{lo:?}..{hi:?}"),
+                "0 < LO < HI, finite, one pair per gain",
+            ));
+        }
+        self.bounds = Some((lo, hi));
+        Ok(self)
+    }
+
+    /// Start gains (checked against the bounds when the tuning runs).
+    pub fn with_start(mut self, g: Vec<f64>) -> Result<Self, InputError> {
+        if g.iter().any(|v| !(v.is_finite() && *v > 0.0)) {
+            return Err(InputError::new(
+                "start gains",
+                format!("{g:?}"),
+                "finite gains > 0",
+            ));
+        }
+        self.start = Some(g);
+        Ok(self)
+    }
+
+    pub fn method(&self) -> Method {
+        self.method
+    }
+    pub fn max_iterations(&self) -> u64 {
+        self.max_iterations
     }
 }
 
@@ -349,7 +423,7 @@ pub fn tune(
                 lo.iter().map(|v| v.ln()).collect::<Vec<f64>>(),
                 hi.iter().map(|v| v.ln()).collect::<Vec<f64>>(),
             );
-            let solver = ParticleSwarm::new(bounds, settings.particles.max(2))
+            let solver = ParticleSwarm::new(bounds, settings.particles)
                 .with_rng_generator(Xoshiro256PlusPlus::seed_from_u64(settings.seed));
             let res = Executor::new(problem, solver)
                 .configure(|s| s.max_iters(settings.max_iterations))

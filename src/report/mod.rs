@@ -1,6 +1,7 @@
 //! Output: result folders replaced whole, CSV tables, JSON, and SVG plots.
 //! Nothing here computes physics; everything here only writes.
 
+pub mod layout;
 pub mod plot;
 pub mod simulation;
 pub mod solution;

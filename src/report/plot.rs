@@ -1,11 +1,28 @@
-//! SVG line plots and bar charts (plotters, SVG backend, no system fonts).
+//! SVG line plots, bar charts and heatmaps (plotters, SVG backend, no system fonts).
+//!
+//! Labels are laid out by [`super::layout`]: annotations and event labels go where their
+//! estimated boxes meet no other label and stay inside the plotting area, and a legend
+//! goes into the corner of the plotting area that has no data under it, or beside the
+//! plotting area when every corner has. Every series has its own colour and dash, and
+//! the legend draws each with its own. Large inputs stay small: a line is thinned to a
+//! few points per pixel column, markers to one per pixel, and a heatmap of more than
+//! [`HEATMAP_MAX_CELLS`] cells is drawn in blocks of grid points.
 
+use std::collections::HashSet;
+
+use plotters::coord::types::RangedCoordf64;
+use plotters::coord::Shift;
+use plotters::element::DashedPathElement;
 use plotters::prelude::*;
 
 use crate::error::KersError;
+use crate::report::layout::{
+    err, fit_font, font_px, label, leader, text_size, Bx, Occupancy, Placer,
+};
 
-/// Palette shared by every plot, so that one series keeps its colour across figures.
-const PALETTE: [RGBColor; 10] = [
+/// Palette shared by every plot, so that one series keeps its colour across figures:
+/// the ten of matplotlib's tab10, then six darker ones (black first).
+const PALETTE: [RGBColor; 16] = [
     RGBColor(31, 119, 180),
     RGBColor(214, 39, 40),
     RGBColor(44, 160, 44),
@@ -16,10 +33,60 @@ const PALETTE: [RGBColor; 10] = [
     RGBColor(127, 127, 127),
     RGBColor(188, 189, 34),
     RGBColor(23, 190, 207),
+    RGBColor(0, 0, 0),
+    RGBColor(0, 0, 139),
+    RGBColor(139, 0, 90),
+    RGBColor(0, 110, 110),
+    RGBColor(128, 110, 0),
+    RGBColor(250, 128, 114),
 ];
 
+/// How many distinct colours [`color`] gives.
+pub const PALETTE_LEN: usize = PALETTE.len();
+
+/// The palette's colour `i` (cyclic).
 pub fn color(i: usize) -> RGBColor {
     PALETTE[i % PALETTE.len()]
+}
+
+/// Canvas of a line plot or bar chart, pixels.
+const W: u32 = 900;
+const H: u32 = 520;
+/// plotters font sizes (SVG size × 1.24).
+const TITLE_FONT: f64 = 22.0;
+const TICK_FONT: f64 = 14.0;
+const LEGEND_FONT: f64 = 13.0;
+const NOTE_FONT: f64 = 12.0;
+
+/// The stroke pattern of a line.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Dash {
+    #[default]
+    Solid,
+    Dashed,
+    LongDash,
+    ShortDash,
+    Dotted,
+}
+
+impl Dash {
+    const ALL: [Dash; 5] = [
+        Dash::Solid,
+        Dash::Dashed,
+        Dash::LongDash,
+        Dash::ShortDash,
+        Dash::Dotted,
+    ];
+    /// (dash, gap) in pixels; None: solid.
+    fn pattern(self) -> Option<(u32, u32)> {
+        match self {
+            Dash::Solid => None,
+            Dash::Dashed => Some((8, 5)),
+            Dash::LongDash => Some((16, 5)),
+            Dash::ShortDash => Some((4, 3)),
+            Dash::Dotted => Some((2, 3)),
+        }
+    }
 }
 
 /// One line of a plot.
@@ -28,9 +95,11 @@ pub struct Series {
     pub name: String,
     pub points: Vec<(f64, f64)>,
     pub color: usize,
-    pub dashed: bool,
+    pub dash: Dash,
     /// Draw markers instead of a line.
     pub markers: bool,
+    /// Drawn last and thickest (the optimum among baselines).
+    pub bold: bool,
 }
 
 impl Series {
@@ -39,17 +108,32 @@ impl Series {
             name: name.into(),
             points,
             color,
-            dashed: false,
+            dash: Dash::Solid,
             markers: false,
+            bold: false,
         }
     }
-    pub fn dashed(mut self) -> Self {
-        self.dashed = true;
+    pub fn dashed(self) -> Self {
+        self.dash(Dash::Dashed)
+    }
+    pub fn dash(mut self, dash: Dash) -> Self {
+        self.dash = dash;
         self
     }
     pub fn markers(mut self) -> Self {
         self.markers = true;
         self
+    }
+    pub fn bold(mut self) -> Self {
+        self.bold = true;
+        self
+    }
+    fn width(&self) -> u32 {
+        if self.bold {
+            4
+        } else {
+            2
+        }
     }
 }
 
@@ -66,8 +150,8 @@ pub struct LinePlot {
     pub hlines: Vec<(f64, String)>,
     /// Text next to a point: (x, y, label), for labelling markers without a legend.
     pub annotations: Vec<(f64, f64, String)>,
-    /// Put the legend at the lower left instead of the upper right.
-    pub legend_lower_left: bool,
+    /// The x axis's span; None: the data's. Lines are cut at its ends.
+    pub x_range: Option<(f64, f64)>,
 }
 
 fn range_of(values: impl Iterator<Item = f64>) -> (f64, f64) {
@@ -87,8 +171,283 @@ fn range_of(values: impl Iterator<Item = f64>) -> (f64, f64) {
     (lo - pad, hi + pad)
 }
 
-fn err<E: std::fmt::Display>(e: E) -> KersError {
-    KersError::Parse(format!("plot: {e}"))
+/// The points of a line within x0..=x1, with the crossings of the ends added.
+fn clip_x(p: &[(f64, f64)], x0: f64, x1: f64) -> Vec<(f64, f64)> {
+    let mut out = Vec::with_capacity(p.len());
+    for (k, &q) in p.iter().enumerate() {
+        if k > 0 {
+            let a = p[k - 1];
+            let mut cuts: Vec<f64> = [x0, x1]
+                .into_iter()
+                .filter(|b| (a.0 - b) * (q.0 - b) < 0.0)
+                .collect();
+            if q.0 < a.0 {
+                cuts.reverse();
+            }
+            for b in cuts {
+                let t = (b - a.0) / (q.0 - a.0);
+                out.push((b, a.1 + t * (q.1 - a.1)));
+            }
+        }
+        if q.0 >= x0 && q.0 <= x1 {
+            out.push(q);
+        }
+    }
+    out
+}
+
+/// A line of many points cut to at most four per pixel column (first, lowest, highest,
+/// last), which draws the same.
+fn thin(p: Vec<(f64, f64)>, x0: f64, x1: f64, columns: usize) -> Vec<(f64, f64)> {
+    if p.len() <= 4 * columns || x1 <= x0 {
+        return p;
+    }
+    let col = |x: f64| ((x - x0) / (x1 - x0) * columns as f64).floor() as i64;
+    let mut out = Vec::new();
+    let mut i = 0;
+    while i < p.len() {
+        let c = col(p[i].0);
+        let (mut j, mut lo, mut hi) = (i, i, i);
+        while j < p.len() && col(p[j].0) == c {
+            if p[j].1 < p[lo].1 {
+                lo = j;
+            }
+            if p[j].1 > p[hi].1 {
+                hi = j;
+            }
+            j += 1;
+        }
+        let mut keep = [i, lo, hi, j - 1];
+        keep.sort_unstable();
+        let mut last = usize::MAX;
+        for k in keep {
+            if k != last {
+                out.push(p[k]);
+                last = k;
+            }
+        }
+        i = j;
+    }
+    out
+}
+
+/// Markers cut to one per pixel.
+fn one_per_pixel(p: Vec<(f64, f64)>, x: (f64, f64), y: (f64, f64)) -> Vec<(f64, f64)> {
+    if p.len() <= 2000 {
+        return p;
+    }
+    let mut seen = HashSet::new();
+    p.into_iter()
+        .filter(|q| {
+            let c = ((q.0 - x.0) / (x.1 - x.0) * W as f64) as i64;
+            let r = ((q.1 - y.0) / (y.1 - y.0) * H as f64) as i64;
+            seen.insert((c, r))
+        })
+        .collect()
+}
+
+/// The dash of each series: its own, unless a series before it has the same colour and
+/// dash, in which case the first pattern that makes it distinct.
+fn distinct_dashes(series: &[Series]) -> Vec<Dash> {
+    let mut used: Vec<(usize, Dash)> = Vec::new();
+    series
+        .iter()
+        .map(|s| {
+            if s.markers || s.name.is_empty() {
+                return s.dash;
+            }
+            let c = s.color % PALETTE.len();
+            let d = std::iter::once(s.dash)
+                .chain(Dash::ALL)
+                .find(|d| !used.contains(&(c, *d)))
+                .unwrap_or(s.dash);
+            used.push((c, d));
+            d
+        })
+        .collect()
+}
+
+/// One row of a legend.
+#[derive(Debug, Clone)]
+struct Entry {
+    name: String,
+    color: RGBColor,
+    dash: Dash,
+    markers: bool,
+    width: u32,
+}
+
+/// A legend: its rows and its size in pixels.
+#[derive(Debug, Clone)]
+struct Legend {
+    entries: Vec<Entry>,
+    w: f64,
+    h: f64,
+}
+
+const ROW: f64 = 15.0;
+const PAD: f64 = 6.0;
+const SWATCH: f64 = 30.0;
+
+impl Legend {
+    fn new(entries: Vec<Entry>) -> Option<Legend> {
+        if entries.is_empty() {
+            return None;
+        }
+        let text_w = entries
+            .iter()
+            .map(|e| text_size(&e.name, LEGEND_FONT).0)
+            .fold(0.0, f64::max);
+        let n = entries.len() as f64;
+        Some(Legend {
+            w: PAD + SWATCH + 6.0 + text_w + PAD,
+            h: 2.0 * PAD + (n - 1.0) * ROW + font_px(LEGEND_FONT),
+            entries,
+        })
+    }
+    /// The first place inside `area` (corners first, then the middles of the sides)
+    /// with no data under it.
+    fn inside(&self, area: Bx, occ: &Occupancy) -> Option<Bx> {
+        let m = 8.0;
+        let (l, r, c) = (
+            area.x0 + m,
+            area.x1 - m - self.w,
+            (area.x0 + area.x1 - self.w) / 2.0,
+        );
+        let (t, b, mid) = (
+            area.y0 + m,
+            area.y1 - m - self.h,
+            (area.y0 + area.y1 - self.h) / 2.0,
+        );
+        [
+            (r, t),
+            (l, t),
+            (r, b),
+            (l, b),
+            (c, t),
+            (c, b),
+            (r, mid),
+            (l, mid),
+        ]
+        .into_iter()
+        .map(|(x, y)| Bx::new(x, y, self.w, self.h))
+        .find(|b| b.within(&area) && occ.cost(&b.grow(4.0)) == 0)
+    }
+    fn draw<DB: DrawingBackend>(
+        &self,
+        root: &DrawingArea<DB, Shift>,
+        at: Bx,
+    ) -> Result<(), KersError> {
+        let px = |x: f64, y: f64| (x.round() as i32, y.round() as i32);
+        root.draw(&Rectangle::new(
+            [px(at.x0, at.y0), px(at.x1, at.y1)],
+            WHITE.mix(0.9).filled(),
+        ))
+        .map_err(err)?;
+        root.draw(&Rectangle::new(
+            [px(at.x0, at.y0), px(at.x1, at.y1)],
+            BLACK.mix(0.3).stroke_width(1),
+        ))
+        .map_err(err)?;
+        let fh = font_px(LEGEND_FONT);
+        for (k, e) in self.entries.iter().enumerate() {
+            let y = at.y0 + PAD + k as f64 * ROW;
+            let mid = y + fh / 2.0;
+            let (a, b) = (at.x0 + PAD, at.x0 + PAD + SWATCH);
+            let style = ShapeStyle::from(&e.color).stroke_width(e.width.max(2));
+            if e.markers {
+                root.draw(&Circle::new(px((a + b) / 2.0, mid), 4, style.filled()))
+                    .map_err(err)?;
+            } else {
+                swatch(root, (a, mid), (b, mid), e.dash, style)?;
+            }
+            label(
+                root,
+                &Bx::new(b + 6.0, y, 0.0, fh),
+                &e.name,
+                LEGEND_FONT,
+                &BLACK,
+                false,
+            )?;
+        }
+        Ok(())
+    }
+}
+
+/// A short line from a to b in a dash pattern (pixels).
+fn swatch<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    a: (f64, f64),
+    b: (f64, f64),
+    dash: Dash,
+    style: ShapeStyle,
+) -> Result<(), KersError> {
+    let px = |p: (f64, f64)| (p.0.round() as i32, p.1.round() as i32);
+    match dash.pattern() {
+        None => root.draw(&PathElement::new(vec![px(a), px(b)], style)),
+        Some((on, off)) => root.draw(&DashedPathElement::new(vec![px(a), px(b)], on, off, style)),
+    }
+    .map_err(err)
+}
+
+/// The plotting area of a chart, in canvas pixels.
+fn area_of<DB: DrawingBackend>(
+    chart: &ChartContext<DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>,
+) -> Bx {
+    let (xr, yr) = chart.plotting_area().get_pixel_range();
+    Bx {
+        x0: xr.start as f64,
+        y0: yr.start as f64,
+        x1: xr.end as f64,
+        y1: yr.end as f64,
+    }
+}
+
+fn to_px<DB: DrawingBackend>(
+    chart: &ChartContext<DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>,
+    p: (f64, f64),
+) -> (f64, f64) {
+    let (x, y) = chart.backend_coord(&p);
+    (x as f64, y as f64)
+}
+
+/// Groups of points (indices) each within `d` pixels of another of its group, in the
+/// order of their first member.
+fn clusters(points: &[(f64, f64)], d: f64) -> Vec<Vec<usize>> {
+    let mut group: Vec<usize> = (0..points.len()).collect();
+    for i in 0..points.len() {
+        for j in 0..i {
+            let (a, b) = (points[i], points[j]);
+            if (a.0 - b.0).hypot(a.1 - b.1) <= d {
+                let (gi, gj) = (group[i], group[j]);
+                for g in group.iter_mut() {
+                    if *g == gi {
+                        *g = gj;
+                    }
+                }
+            }
+        }
+    }
+    let mut out: Vec<Vec<usize>> = Vec::new();
+    for i in 0..points.len() {
+        match out.iter_mut().find(|g| group[g[0]] == group[i]) {
+            Some(g) => g.push(i),
+            None => out.push(vec![i]),
+        }
+    }
+    out
+}
+
+/// A series with the dash it is drawn with and the points drawn.
+type Drawn<'a> = (&'a Series, Dash, Vec<(f64, f64)>);
+
+/// What a line plot draws, ready: points clipped and thinned, dashes made distinct.
+struct Prepared<'a> {
+    series: Vec<Drawn<'a>>,
+    vlines: Vec<&'a (f64, String)>,
+    annotations: Vec<&'a (f64, f64, String)>,
+    x: (f64, f64),
+    y: (f64, f64),
 }
 
 impl LinePlot {
@@ -101,115 +460,244 @@ impl LinePlot {
         }
     }
 
-    /// Renders to SVG text.
-    pub fn to_svg(&self) -> Result<String, KersError> {
-        let mut out = String::new();
-        {
-            let root = SVGBackend::with_string(&mut out, (900, 520)).into_drawing_area();
-            root.fill(&WHITE).map_err(err)?;
-            let (x0, x1) = range_of(
+    fn prepare(&self) -> Prepared<'_> {
+        let (x0, x1) = self.x_range.unwrap_or_else(|| {
+            range_of(
                 self.series
                     .iter()
                     .flat_map(|s| s.points.iter().map(|p| p.0))
                     .chain(self.vlines.iter().map(|v| v.0)),
-            );
-            let (y0, y1) = range_of(
-                self.series
-                    .iter()
-                    .flat_map(|s| s.points.iter().map(|p| p.1))
-                    .chain(self.hlines.iter().map(|h| h.0)),
-            );
-            let mut chart = ChartBuilder::on(&root)
-                .caption(&self.title, ("sans-serif", 22))
-                .margin(12)
-                .x_label_area_size(48)
-                .y_label_area_size(78)
-                .build_cartesian_2d(x0..x1, y0..y1)
-                .map_err(err)?;
-            chart
-                .configure_mesh()
-                .x_desc(&self.x_label)
-                .y_desc(&self.y_label)
-                .label_style(("sans-serif", 14))
-                .light_line_style(RGBColor(235, 235, 235))
-                .draw()
-                .map_err(err)?;
-            for (x, label) in &self.vlines {
-                let style = ShapeStyle::from(&BLACK.mix(0.6)).stroke_width(1);
-                chart
-                    .draw_series(DashedLineSeries::new(vec![(*x, y0), (*x, y1)], 6, 4, style))
-                    .map_err(err)?;
-                chart
-                    .draw_series(std::iter::once(Text::new(
-                        label.clone(),
-                        (*x, y1 - (y1 - y0) * 0.04),
-                        ("sans-serif", 13).into_font().color(&BLACK),
-                    )))
-                    .map_err(err)?;
-            }
-            for (y, label) in &self.hlines {
-                let style = ShapeStyle::from(&BLACK.mix(0.5)).stroke_width(1);
-                chart
-                    .draw_series(DashedLineSeries::new(vec![(x0, *y), (x1, *y)], 6, 4, style))
-                    .map_err(err)?;
-                chart
-                    .draw_series(std::iter::once(Text::new(
-                        label.clone(),
-                        (x0 + (x1 - x0) * 0.01, *y),
-                        ("sans-serif", 13).into_font().color(&BLACK),
-                    )))
-                    .map_err(err)?;
-            }
-            for s in &self.series {
-                let c = color(s.color);
-                let style = ShapeStyle::from(&c).stroke_width(2);
-                let pts: Vec<(f64, f64)> = s
+            )
+        });
+        let finite: Vec<Vec<(f64, f64)>> = self
+            .series
+            .iter()
+            .map(|s| {
+                let p: Vec<(f64, f64)> = s
                     .points
                     .iter()
                     .copied()
                     .filter(|p| p.0.is_finite() && p.1.is_finite())
                     .collect();
-                let anno = if s.markers {
-                    chart
-                        .draw_series(pts.iter().map(|p| Circle::new(*p, 4, style.filled())))
-                        .map_err(err)?
-                } else if s.dashed {
-                    chart
-                        .draw_series(DashedLineSeries::new(pts, 8, 5, style))
-                        .map_err(err)?
+                if s.markers {
+                    p.into_iter().filter(|q| q.0 >= x0 && q.0 <= x1).collect()
                 } else {
-                    chart
-                        .draw_series(LineSeries::new(pts, style))
-                        .map_err(err)?
+                    clip_x(&p, x0, x1)
+                }
+            })
+            .collect();
+        let (y0, y1) = range_of(
+            finite
+                .iter()
+                .flatten()
+                .map(|p| p.1)
+                .chain(self.hlines.iter().map(|h| h.0)),
+        );
+        let dashes = distinct_dashes(&self.series);
+        let series = self
+            .series
+            .iter()
+            .zip(dashes)
+            .zip(finite)
+            .map(|((s, d), p)| {
+                let p = if s.markers {
+                    one_per_pixel(p, (x0, x1), (y0, y1))
+                } else {
+                    thin(p, x0, x1, W as usize)
                 };
-                if !s.name.is_empty() {
-                    anno.label(s.name.clone()).legend(move |(x, y)| {
-                        PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(3))
-                    });
+                (s, d, p)
+            })
+            .collect();
+        let inside = |x: f64| x >= x0 && x <= x1;
+        Prepared {
+            series,
+            vlines: self.vlines.iter().filter(|v| inside(v.0)).collect(),
+            annotations: self.annotations.iter().filter(|a| inside(a.0)).collect(),
+            x: (x0, x1),
+            y: (y0, y1),
+        }
+    }
+
+    fn legend(prep: &Prepared) -> Option<Legend> {
+        Legend::new(
+            prep.series
+                .iter()
+                .filter(|(s, _, _)| !s.name.is_empty())
+                .map(|(s, d, _)| Entry {
+                    name: s.name.clone(),
+                    color: color(s.color),
+                    dash: *d,
+                    markers: s.markers,
+                    width: s.width(),
+                })
+                .collect(),
+        )
+    }
+
+    fn chart<'a, DB: DrawingBackend>(
+        &self,
+        root: &'a DrawingArea<DB, Shift>,
+        prep: &Prepared,
+        right: f64,
+    ) -> Result<ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>, KersError> {
+        let size = fit_font(&self.title, TITLE_FONT, W as f64 - 24.0);
+        ChartBuilder::on(root)
+            .caption(&self.title, ("sans-serif", size))
+            .margin(12)
+            .margin_right(12 + right.ceil() as u32)
+            .x_label_area_size(48)
+            .y_label_area_size(78)
+            .build_cartesian_2d(prep.x.0..prep.x.1, prep.y.0..prep.y.1)
+            .map_err(err)
+    }
+
+    /// Where the data of the plot lies on the canvas.
+    fn occupancy<DB: DrawingBackend>(
+        &self,
+        chart: &ChartContext<DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>,
+        prep: &Prepared,
+    ) -> Occupancy {
+        let mut occ = Occupancy::new(W, H);
+        let (y0, y1) = prep.y;
+        let (x0, x1) = prep.x;
+        for (s, _, p) in &prep.series {
+            let p: Vec<(f64, f64)> = p.iter().map(|q| to_px(chart, *q)).collect();
+            if s.markers {
+                for q in p {
+                    occ.disc(q, 5.0, 8);
+                }
+            } else {
+                for w in p.windows(2) {
+                    occ.segment(w[0], w[1], if s.bold { 2 } else { 1 });
                 }
             }
-            for (x, y, label) in &self.annotations {
+        }
+        for (x, _) in &prep.vlines {
+            occ.segment(to_px(chart, (*x, y0)), to_px(chart, (*x, y1)), 1);
+        }
+        for (y, _) in &self.hlines {
+            occ.segment(to_px(chart, (x0, *y)), to_px(chart, (x1, *y)), 1);
+        }
+        for (x, y, _) in &prep.annotations {
+            occ.disc(to_px(chart, (*x, *y)), 5.0, 8);
+        }
+        occ
+    }
+
+    /// Renders to SVG text.
+    pub fn to_svg(&self) -> Result<String, KersError> {
+        let prep = self.prepare();
+        let legend = Self::legend(&prep);
+        // Where the legend goes: found on a dry run of the same layout.
+        let inside = match &legend {
+            None => None,
+            Some(l) => {
+                let mut dry = String::new();
+                let root = SVGBackend::with_string(&mut dry, (W, H)).into_drawing_area();
+                let chart = self.chart(&root, &prep, 0.0)?;
+                l.inside(area_of(&chart), &self.occupancy(&chart, &prep))
+            }
+        };
+        let right = match (&legend, inside) {
+            (Some(l), None) => l.w + 14.0,
+            _ => 0.0,
+        };
+        let mut out = String::new();
+        {
+            let root = SVGBackend::with_string(&mut out, (W, H)).into_drawing_area();
+            root.fill(&WHITE).map_err(err)?;
+            let mut chart = self.chart(&root, &prep, right)?;
+            chart
+                .configure_mesh()
+                .x_desc(&self.x_label)
+                .y_desc(&self.y_label)
+                .label_style(("sans-serif", TICK_FONT))
+                .light_line_style(RGBColor(235, 235, 235))
+                .draw()
+                .map_err(err)?;
+            let (x0, x1) = prep.x;
+            let (y0, y1) = prep.y;
+            for (x, _) in &prep.vlines {
+                let style = ShapeStyle::from(&BLACK.mix(0.6)).stroke_width(1);
                 chart
-                    .draw_series(std::iter::once(Text::new(
-                        label.clone(),
-                        (*x + (x1 - x0) * 0.006, *y + (y1 - y0) * 0.012),
-                        ("sans-serif", 12).into_font().color(&BLACK),
-                    )))
+                    .draw_series(DashedLineSeries::new(vec![(*x, y0), (*x, y1)], 6, 4, style))
                     .map_err(err)?;
             }
-            if self.series.iter().any(|s| !s.name.is_empty()) {
+            for (y, _) in &self.hlines {
+                let style = ShapeStyle::from(&BLACK.mix(0.5)).stroke_width(1);
                 chart
-                    .configure_series_labels()
-                    .background_style(WHITE.mix(0.85))
-                    .border_style(BLACK.mix(0.3))
-                    .label_font(("sans-serif", 14))
-                    .position(if self.legend_lower_left {
-                        SeriesLabelPosition::LowerLeft
-                    } else {
-                        SeriesLabelPosition::UpperRight
-                    })
-                    .draw()
+                    .draw_series(DashedLineSeries::new(vec![(x0, *y), (x1, *y)], 6, 4, style))
                     .map_err(err)?;
+            }
+            // The bold series last, on top.
+            let order = prep
+                .series
+                .iter()
+                .filter(|s| !s.0.bold)
+                .chain(prep.series.iter().filter(|s| s.0.bold));
+            for (s, dash, pts) in order {
+                let style = ShapeStyle::from(&color(s.color)).stroke_width(s.width());
+                if s.markers {
+                    chart
+                        .draw_series(pts.iter().map(|p| Circle::new(*p, 4, style.filled())))
+                        .map_err(err)?;
+                } else if let Some((on, off)) = dash.pattern() {
+                    chart
+                        .draw_series(DashedLineSeries::new(pts.clone(), on, off, style))
+                        .map_err(err)?;
+                } else {
+                    chart
+                        .draw_series(LineSeries::new(pts.clone(), style))
+                        .map_err(err)?;
+                }
+            }
+            let area = area_of(&chart);
+            let mut placer = Placer::new(area, self.occupancy(&chart, &prep));
+            if let Some(l) = &legend {
+                let at = inside.unwrap_or(Bx::new(area.x1 + 14.0, area.y0, l.w, l.h));
+                placer.take(at);
+                l.draw(&root, at)?;
+            }
+            // Points that lie on one another share one block of labels, a line each.
+            let anchors: Vec<(f64, f64)> = prep
+                .annotations
+                .iter()
+                .map(|(x, y, _)| to_px(&chart, (*x, *y)))
+                .collect();
+            for group in clusters(&anchors, 5.0) {
+                let a = group[0];
+                let lines: Vec<&str> = group
+                    .iter()
+                    .map(|&i| prep.annotations[i].2.as_str())
+                    .collect();
+                let line_h = font_px(NOTE_FONT) + 2.0;
+                let w = lines
+                    .iter()
+                    .map(|t| text_size(t, NOTE_FONT).0)
+                    .fold(0.0, f64::max);
+                let h = line_h * lines.len() as f64 - 2.0;
+                let anchor = anchors[a];
+                if let Some((b, tied)) = placer.near(anchor, (w, h)) {
+                    if tied {
+                        leader(&root, anchor, &b)?;
+                    }
+                    for (k, t) in lines.iter().enumerate() {
+                        let line = Bx::new(b.x0, b.y0 + k as f64 * line_h, w, font_px(NOTE_FONT));
+                        label(&root, &line, t, NOTE_FONT, &BLACK, true)?;
+                    }
+                }
+            }
+            for (x, text) in &prep.vlines {
+                let (px, _) = to_px(&chart, (*x, y0));
+                if let Some(b) = placer.beside_vline(px, text_size(text, LEGEND_FONT)) {
+                    label(&root, &b, text, LEGEND_FONT, &BLACK, true)?;
+                }
+            }
+            for (y, text) in &self.hlines {
+                let (_, py) = to_px(&chart, (x0, *y));
+                if let Some(b) = placer.on_hline(py, text_size(text, LEGEND_FONT)) {
+                    label(&root, &b, text, LEGEND_FONT, &BLACK, true)?;
+                }
             }
             root.present().map_err(err)?;
         }
@@ -217,94 +705,225 @@ impl LinePlot {
     }
 }
 
-/// A bar chart of labelled values (e.g. the objective per CFT ratio).
+/// A bar of a [`BarChart`].
+#[derive(Debug, Clone)]
+pub struct Bar {
+    /// Under the bar, first line (e.g. `j = 3 (0.233)`).
+    pub label: String,
+    /// Under the bar, second line (e.g. `gear 7`); may be empty.
+    pub note: String,
+    /// The value, or why there is none ("infeasible", "iteration limit", ...).
+    pub value: Result<f64, String>,
+}
+
+/// A bar chart of labelled values (e.g. the objective per CFT ratio), with one bar
+/// highlighted and a legend that says what the highlight means.
 #[derive(Debug, Clone, Default)]
 pub struct BarChart {
     pub title: String,
+    pub x_label: String,
     pub y_label: String,
-    /// (label, value, or why there is none: "infeasible", "max iterations", ...).
-    pub bars: Vec<(String, Result<f64, String>)>,
+    pub bars: Vec<Bar>,
     /// Index of a bar to highlight (the best).
     pub highlight: Option<usize>,
+    /// The legend's text for the highlighted bar (e.g. "best: j = 3, gear 7").
+    pub highlight_label: String,
+    /// The legend's text for the other bars.
+    pub others_label: String,
+}
+
+/// A value for a label, to six significant digits.
+fn short(v: f64) -> String {
+    if v == 0.0 || !v.is_finite() {
+        return format!("{v}");
+    }
+    let digits = (5 - v.abs().log10().floor() as i32).clamp(0, 6) as usize;
+    if v.abs() < 1e-3 {
+        format!("{v:.3e}")
+    } else {
+        format!("{v:.digits$}")
+    }
+}
+
+/// Words of `text` in lines of at most `width` pixels at font `size`.
+fn wrap(text: &str, size: f64, width: f64) -> Vec<String> {
+    let mut lines: Vec<String> = Vec::new();
+    for w in text.split_whitespace() {
+        match lines.last_mut() {
+            Some(l) if text_size(&format!("{l} {w}"), size).0 <= width => {
+                l.push(' ');
+                l.push_str(w);
+            }
+            _ => lines.push(w.to_string()),
+        }
+    }
+    lines
 }
 
 impl BarChart {
     pub fn to_svg(&self) -> Result<String, KersError> {
         let mut out = String::new();
         {
-            let root = SVGBackend::with_string(&mut out, (900, 520)).into_drawing_area();
+            let root = SVGBackend::with_string(&mut out, (W, H)).into_drawing_area();
             root.fill(&WHITE).map_err(err)?;
             let n = self.bars.len().max(1);
-            let ymax = self
-                .bars
-                .iter()
-                .filter_map(|b| b.1.as_ref().ok())
-                .fold(0.0f64, |a, v| a.max(*v))
-                .max(1e-12)
-                * 1.1;
-            let labels: Vec<String> = self.bars.iter().map(|b| b.0.clone()).collect();
-            let mut chart = ChartBuilder::on(&root)
-                .caption(&self.title, ("sans-serif", 22))
-                .margin(12)
-                .x_label_area_size(48)
-                .y_label_area_size(78)
-                .build_cartesian_2d(-0.5f64..n as f64 - 0.5, 0f64..ymax)
+            let values = self.bars.iter().filter_map(|b| b.value.as_ref().ok());
+            let (lo, hi) = values.fold((0.0f64, 0.0f64), |(a, b), v| (a.min(*v), b.max(*v)));
+            let (lo, hi) = if hi - lo > 0.0 {
+                (lo * 1.12, hi * 1.12)
+            } else {
+                (0.0, 1.0)
+            };
+            let size = fit_font(&self.title, TITLE_FONT, W as f64 - 24.0);
+            let below_title = root
+                .titled(&self.title, ("sans-serif", size))
                 .map_err(err)?;
-            // Bars centred on the integers, so that the ticks label them.
+            let (strip, rest) = below_title.split_vertically(22);
+            let mut chart = ChartBuilder::on(&rest)
+                .margin(12)
+                .margin_top(4)
+                .x_label_area_size(62)
+                .y_label_area_size(78)
+                .build_cartesian_2d(-0.5f64..n as f64 - 0.5, lo..hi)
+                .map_err(err)?;
+            // Bars centred on the integers; their labels are drawn below, in two lines.
             chart
                 .configure_mesh()
                 .disable_x_mesh()
-                .x_labels(n)
-                .x_label_formatter(&|x: &f64| {
-                    let i = x.round();
-                    if (x - i).abs() < 0.01 && i >= 0.0 && (i as usize) < labels.len() {
-                        labels[i as usize].clone()
-                    } else {
-                        String::new()
-                    }
-                })
+                .x_labels(0)
+                .x_desc(&self.x_label)
                 .y_desc(&self.y_label)
-                .label_style(("sans-serif", 14))
+                .label_style(("sans-serif", TICK_FONT))
                 .draw()
                 .map_err(err)?;
-            for (i, (_, v)) in self.bars.iter().enumerate() {
-                let x = i as f64 - 0.5;
-                match v {
+            let area = area_of(&chart);
+            let slot = area.width() / n as f64;
+            let (best, other) = (color(1), color(0));
+            for (i, bar) in self.bars.iter().enumerate() {
+                let x = i as f64;
+                let (cx, _) = to_px(&chart, (x, 0.0));
+                for (k, line) in [&bar.label, &bar.note].into_iter().enumerate() {
+                    if line.is_empty() {
+                        continue;
+                    }
+                    let (w, h) = text_size(line, TICK_FONT);
+                    let b = Bx::new(cx - w / 2.0, area.y1 + 6.0 + k as f64 * (h + 3.0), w, h);
+                    label(&root, &b, line, TICK_FONT, &BLACK, false)?;
+                }
+                match &bar.value {
                     Ok(v) => {
                         let c = if Some(i) == self.highlight {
-                            color(1)
+                            best
                         } else {
-                            color(0)
+                            other
                         };
                         chart
                             .draw_series(std::iter::once(Rectangle::new(
-                                [(x + 0.15, 0.0), (x + 0.85, *v)],
+                                [(x - 0.35, 0.0), (x + 0.35, *v)],
                                 c.filled(),
                             )))
                             .map_err(err)?;
-                        chart
-                            .draw_series(std::iter::once(Text::new(
-                                format!("{v:.4}"),
-                                (x + 0.2, *v + ymax * 0.01),
-                                ("sans-serif", 13).into_font().color(&BLACK),
-                            )))
-                            .map_err(err)?;
+                        // The value above the bar's top (below it for a negative bar).
+                        let text = short(*v);
+                        let (w, h) = text_size(&text, NOTE_FONT);
+                        let (_, top) = to_px(&chart, (x, *v));
+                        let y = if *v >= 0.0 { top - 3.0 - h } else { top + 3.0 };
+                        label(
+                            &root,
+                            &Bx::new(cx - w / 2.0, y, w, h),
+                            &text,
+                            NOTE_FONT,
+                            &BLACK,
+                            false,
+                        )?;
                     }
                     Err(why) => {
-                        chart
-                            .draw_series(std::iter::once(Text::new(
-                                why.clone(),
-                                (x + 0.15, ymax * 0.03),
-                                ("sans-serif", 13).into_font().color(&color(1)),
-                            )))
-                            .map_err(err)?;
+                        let lines = wrap(why, NOTE_FONT, slot - 8.0);
+                        let h = font_px(NOTE_FONT) + 2.0;
+                        let (_, zero) = to_px(&chart, (x, 0.0));
+                        let base = zero.min(area.y1) - 6.0 - lines.len() as f64 * h;
+                        for (k, line) in lines.iter().enumerate() {
+                            let (w, fh) = text_size(line, NOTE_FONT);
+                            let b = Bx::new(cx - w / 2.0, base + k as f64 * h, w, fh);
+                            label(&root, &b, line, NOTE_FONT, &color(1), false)?;
+                        }
                     }
                 }
+            }
+            // The legend, in one row between the title and the chart.
+            let mut entries = Vec::new();
+            if self.highlight.is_some() && !self.highlight_label.is_empty() {
+                entries.push((best, self.highlight_label.as_str()));
+            }
+            if !self.others_label.is_empty() {
+                entries.push((other, self.others_label.as_str()));
+            }
+            let widths: Vec<f64> = entries
+                .iter()
+                .map(|(_, t)| 18.0 + text_size(t, LEGEND_FONT).0)
+                .collect();
+            let total = widths.iter().sum::<f64>() + 24.0 * (entries.len().max(1) - 1) as f64;
+            let (sx, sy) = strip.get_base_pixel();
+            let mut x = sx as f64 + (W as f64 - total) / 2.0;
+            let y = sy as f64 + 4.0;
+            for ((c, t), w) in entries.iter().zip(widths) {
+                let fh = font_px(LEGEND_FONT);
+                root.draw(&Rectangle::new(
+                    [
+                        (x.round() as i32, y.round() as i32),
+                        ((x + 12.0).round() as i32, (y + fh).round() as i32),
+                    ],
+                    c.filled(),
+                ))
+                .map_err(err)?;
+                label(
+                    &root,
+                    &Bx::new(x + 18.0, y, w - 18.0, fh),
+                    t,
+                    LEGEND_FONT,
+                    &BLACK,
+                    false,
+                )?;
+                x += w + 24.0;
             }
             root.present().map_err(err)?;
         }
         Ok(out)
     }
+}
+
+/// How a heatmap too large to draw cell by cell joins the grid points of a block.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Aggregate {
+    /// The mean of the block's values.
+    #[default]
+    Mean,
+    /// The lowest value of the block (the best, when lower is better).
+    Min,
+    /// The highest value of the block.
+    Max,
+}
+
+/// A heatmap draws at most this many cells along an axis...
+pub const HEATMAP_MAX_AXIS: usize = 200;
+/// ...and at most this many in all (about 85 bytes of SVG each): larger grids are drawn
+/// in blocks of grid points.
+pub const HEATMAP_MAX_CELLS: usize = 16_384;
+
+/// The block of grid points (along x, along y) one drawn cell of an `nx` × `ny`
+/// heatmap stands for.
+pub fn heatmap_blocks(nx: usize, ny: usize) -> (usize, usize) {
+    let (nx, ny) = (nx.max(1), ny.max(1));
+    let mut fx = nx.div_ceil(HEATMAP_MAX_AXIS);
+    let mut fy = ny.div_ceil(HEATMAP_MAX_AXIS);
+    while nx.div_ceil(fx) * ny.div_ceil(fy) > HEATMAP_MAX_CELLS {
+        if nx.div_ceil(fx) >= ny.div_ceil(fy) {
+            fx += 1;
+        } else {
+            fy += 1;
+        }
+    }
+    (fx, fy)
 }
 
 /// A heatmap over a grid of two gains (cells in index space, ticks show the values).
@@ -317,10 +936,13 @@ pub struct Heatmap {
     pub y_values: Vec<f64>,
     /// `z[iy][ix]`; None: no value (drawn grey, e.g. the target was missed).
     pub z: Vec<Vec<Option<f64>>>,
-    /// Markers in value space: (x, y, label).
+    /// Markers in value space: (x, y, label); the first is the highlighted one (the
+    /// best). A marker off the grid is drawn at its edge.
     pub marks: Vec<(f64, f64, String)>,
     /// Colour scale label, e.g. `"event time [s]"`.
     pub z_label: String,
+    /// How grid points join when the grid is drawn in blocks.
+    pub aggregate: Aggregate,
 }
 
 /// Fractional index of `v` on a sorted axis (linear between grid values), for markers.
@@ -335,21 +957,76 @@ fn index_on(axis: &[f64], v: f64) -> f64 {
     } else {
         0.0
     };
-    (i - 1) as f64 + w
+    ((i - 1) as f64 + w).clamp(-0.5, axis.len() as f64 - 0.5)
 }
 
 impl Heatmap {
+    /// The drawn cells: (ix0, ix1, iy0, iy1, value) with index ranges ix0..ix1, iy0..iy1.
+    fn blocks(&self) -> (usize, usize, Vec<Vec<Option<f64>>>) {
+        let (nx, ny) = (self.x_values.len(), self.y_values.len());
+        let (fx, fy) = heatmap_blocks(nx, ny);
+        if fx == 1 && fy == 1 {
+            return (1, 1, self.z.clone());
+        }
+        let (bx, by) = (nx.div_ceil(fx), ny.div_ceil(fy));
+        let mut acc = vec![vec![(0usize, 0.0f64, f64::INFINITY, f64::NEG_INFINITY); bx]; by];
+        for (iy, row) in self.z.iter().enumerate() {
+            for (ix, v) in row.iter().enumerate() {
+                if let Some(v) = v.filter(|v| v.is_finite()) {
+                    let a = &mut acc[(iy / fy).min(by - 1)][(ix / fx).min(bx - 1)];
+                    a.0 += 1;
+                    a.1 += v;
+                    a.2 = a.2.min(v);
+                    a.3 = a.3.max(v);
+                }
+            }
+        }
+        let z = acc
+            .into_iter()
+            .map(|row| {
+                row.into_iter()
+                    .map(|(n, s, lo, hi)| {
+                        (n > 0).then(|| match self.aggregate {
+                            Aggregate::Mean => s / n as f64,
+                            Aggregate::Min => lo,
+                            Aggregate::Max => hi,
+                        })
+                    })
+                    .collect()
+            })
+            .collect();
+        (fx, fy, z)
+    }
+
     pub fn to_svg(&self) -> Result<String, KersError> {
+        let (fw, fh) = (900u32, 620u32);
+        let (fx, fy, cells) = self.blocks();
+        let title = if fx * fy > 1 {
+            let how = match self.aggregate {
+                Aggregate::Mean => "mean",
+                Aggregate::Min => "lowest",
+                Aggregate::Max => "highest",
+            };
+            format!(
+                "{} (a cell: the {how} of {fx} × {fy} grid points)",
+                self.title
+            )
+        } else {
+            self.title.clone()
+        };
         let mut out = String::new();
         {
-            let root = SVGBackend::with_string(&mut out, (900, 620)).into_drawing_area();
+            let root = SVGBackend::with_string(&mut out, (fw, fh)).into_drawing_area();
             root.fill(&WHITE).map_err(err)?;
             let (main, bar) = root.split_horizontally(790);
             let nx = self.x_values.len().max(1);
             let ny = self.y_values.len().max(1);
             let (z0, z1) = range_of(self.z.iter().flatten().flatten().copied());
+            let size = fit_font(&title, TITLE_FONT, fw as f64 - 24.0);
+            let below_title = root.titled(&title, ("sans-serif", size)).map_err(err)?;
+            let (_, top) = below_title.get_base_pixel();
+            let (_, main) = main.split_vertically(top);
             let mut chart = ChartBuilder::on(&main)
-                .caption(&self.title, ("sans-serif", 22))
                 .margin(12)
                 .x_label_area_size(48)
                 .y_label_area_size(78)
@@ -380,7 +1057,7 @@ impl Heatmap {
                 .y_label_formatter(&|y: &f64| tick(&yv, *y))
                 .x_desc(&self.x_label)
                 .y_desc(&self.y_label)
-                .label_style(("sans-serif", 14))
+                .label_style(("sans-serif", TICK_FONT))
                 .draw()
                 .map_err(err)?;
             let cell = |v: Option<f64>| match v {
@@ -390,36 +1067,76 @@ impl Heatmap {
                 }
                 _ => RGBColor(200, 200, 200),
             };
-            chart
-                .draw_series(self.z.iter().enumerate().flat_map(|(iy, row)| {
-                    row.iter().enumerate().map(move |(ix, v)| {
-                        Rectangle::new(
-                            [
-                                (ix as f64 - 0.5, iy as f64 - 0.5),
-                                (ix as f64 + 0.5, iy as f64 + 0.5),
-                            ],
-                            cell(*v).filled(),
-                        )
-                    })
-                }))
-                .map_err(err)?;
-            for (i, (x, y, label)) in self.marks.iter().enumerate() {
-                let p = (index_on(&self.x_values, *x), index_on(&self.y_values, *y));
-                let c = if i == 0 { RGBColor(230, 30, 30) } else { WHITE };
-                chart
-                    .draw_series(std::iter::once(Cross::new(p, 8, c.stroke_width(3))))
+            // One rectangle per run of equal colour along a row of blocks.
+            let mut rects = Vec::new();
+            for (by, row) in cells.iter().enumerate() {
+                let y0 = (by * fy) as f64 - 0.5;
+                let y1 = ((by + 1) * fy).min(ny) as f64 - 0.5;
+                let mut bx = 0;
+                while bx < row.len() {
+                    let c = cell(row[bx]);
+                    let mut end = bx + 1;
+                    while end < row.len() && cell(row[end]) == c {
+                        end += 1;
+                    }
+                    let x0 = (bx * fx) as f64 - 0.5;
+                    let x1 = (end * fx).min(nx) as f64 - 0.5;
+                    rects.push(Rectangle::new([(x0, y0), (x1, y1)], c.filled()));
+                    bx = end;
+                }
+            }
+            chart.draw_series(rects).map_err(err)?;
+            // The markers: the best as a white-and-black ring around a red dot, the
+            // others as a white cross edged in black; readable on any colour.
+            let area = area_of(&chart);
+            let mut occ = Occupancy::new(fw, fh);
+            let spots: Vec<(f64, f64)> = self
+                .marks
+                .iter()
+                .map(|(x, y, _)| {
+                    to_px(
+                        &chart,
+                        (index_on(&self.x_values, *x), index_on(&self.y_values, *y)),
+                    )
+                })
+                .collect();
+            for (i, p) in spots.iter().enumerate() {
+                let q = (p.0.round() as i32, p.1.round() as i32);
+                if i == 0 {
+                    root.draw(&Circle::new(q, 9, BLACK.stroke_width(5)))
+                        .map_err(err)?;
+                    root.draw(&Circle::new(q, 9, WHITE.stroke_width(3)))
+                        .map_err(err)?;
+                    root.draw(&Circle::new(q, 3, RGBColor(230, 30, 30).filled()))
+                        .map_err(err)?;
+                } else {
+                    root.draw(&Cross::new(q, 7, BLACK.stroke_width(5)))
+                        .map_err(err)?;
+                    root.draw(&Cross::new(q, 7, WHITE.stroke_width(2)))
+                        .map_err(err)?;
+                }
+                occ.disc(*p, 12.0, 8);
+            }
+            let mut placer = Placer::new(area, occ);
+            for (p, (_, _, text)) in spots.iter().zip(&self.marks) {
+                if let Some((b, tied)) = placer.near(*p, text_size(text, TICK_FONT)) {
+                    if tied {
+                        leader(&root, *p, &b)?;
+                    }
+                    root.draw(&Rectangle::new(
+                        [
+                            ((b.x0 - 3.0).round() as i32, (b.y0 - 2.0).round() as i32),
+                            ((b.x1 + 3.0).round() as i32, (b.y1 + 2.0).round() as i32),
+                        ],
+                        BLACK.mix(0.6).stroke_width(1),
+                    ))
                     .map_err(err)?;
-                chart
-                    .draw_series(std::iter::once(Text::new(
-                        label.clone(),
-                        (p.0 + 0.8, p.1 + 0.8),
-                        ("sans-serif", 15).into_font().color(&c),
-                    )))
-                    .map_err(err)?;
+                    label(&root, &b, text, TICK_FONT, &BLACK, true)?;
+                }
             }
             // Colour bar.
             let mut cb = ChartBuilder::on(&bar)
-                .margin_top(46)
+                .margin_top(top as u32 + 12)
                 .margin_bottom(60)
                 .y_label_area_size(56)
                 .build_cartesian_2d(0f64..1.0, z0..z1)
@@ -444,5 +1161,46 @@ impl Heatmap {
             root.present().map_err(err)?;
         }
         Ok(out)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn blocks_keep_large_heatmaps_small() {
+        assert_eq!(heatmap_blocks(100, 100), (1, 1));
+        let (fx, fy) = heatmap_blocks(1000, 1000);
+        assert!(1000usize.div_ceil(fx) * 1000usize.div_ceil(fy) <= HEATMAP_MAX_CELLS);
+        assert!(1000usize.div_ceil(fx) <= HEATMAP_MAX_AXIS);
+        let (fx, fy) = heatmap_blocks(5000, 3);
+        assert_eq!(fy, 1);
+        assert!(5000usize.div_ceil(fx) <= HEATMAP_MAX_AXIS);
+    }
+
+    #[test]
+    fn repeated_styles_become_distinct() {
+        let s = |c| Series::line("a", vec![(0.0, 0.0)], c);
+        let d = distinct_dashes(&[s(1), s(1), s(1).dashed(), s(2)]);
+        assert_eq!(d[0], Dash::Solid);
+        assert_ne!(d[1], Dash::Solid);
+        assert_ne!(d[2], d[1]);
+        assert_eq!(d[3], Dash::Solid);
+    }
+
+    #[test]
+    fn clipping_and_thinning_keep_the_shape() {
+        let p: Vec<(f64, f64)> = (0..=10).map(|i| (i as f64, i as f64)).collect();
+        let c = clip_x(&p, 2.5, 7.5);
+        assert_eq!(c.first(), Some(&(2.5, 2.5)));
+        assert_eq!(c.last(), Some(&(7.5, 7.5)));
+        let many: Vec<(f64, f64)> = (0..100_000)
+            .map(|i| (i as f64, (i as f64 * 0.01).sin()))
+            .collect();
+        let t = thin(many, 0.0, 100_000.0, 900);
+        assert!(t.len() <= 4 * 901);
+        let hi = t.iter().map(|p| p.1).fold(f64::MIN, f64::max);
+        assert!(hi > 0.9999);
     }
 }

@@ -1,8 +1,8 @@
 //! `solve` output: solution.json, one CSV per combination, and the plots of the best.
 
 use crate::error::KersError;
-use crate::ocp::solve::{Combination, Solution};
-use crate::report::plot::{BarChart, LinePlot, Series};
+use crate::ocp::solve::{Combination, Solution, Status};
+use crate::report::plot::{Bar, BarChart, LinePlot, Series};
 use crate::report::{to_csv, to_json, OutDir};
 
 fn pts(c: &Combination, f: impl Fn(&crate::ocp::solve::ProfileRow) -> f64) -> Vec<(f64, f64)> {
@@ -123,36 +123,10 @@ pub fn write_solution(out: &OutDir, sol: &Solution) -> Result<Vec<String>, KersE
             files.push((n.to_string(), p.to_svg()?.into_bytes()));
         }
     }
-    // Objective per CFT ratio (best gear of each ratio).
-    let n_cft = sol
-        .combinations
-        .iter()
-        .map(|c| c.cft_index + 1)
-        .max()
-        .unwrap_or(0);
-    let mut bars = Vec::new();
-    for j in 0..n_cft {
-        let best_of_j = sol.combinations.iter().find(|c| c.cft_index == j);
-        let value = match best_of_j {
-            Some(c) => c.objective.ok_or_else(|| c.status.name().replace('_', " ")),
-            None => Err("not solved".to_string()),
-        };
-        let label = match best_of_j {
-            Some(c) => format!("j={j} ({:.3})", c.tau_k),
-            None => format!("j={j}"),
-        };
-        bars.push((label, value));
-    }
-    let chart = BarChart {
-        title: format!(
-            "{}: {} [{}] by CFT ratio",
-            sol.problem, sol.objective_name, sol.objective_unit
-        ),
-        y_label: format!("{} [{}]", sol.objective_name, sol.objective_unit),
-        highlight: sol.best.as_ref().map(|b| b.cft_index),
-        bars,
-    };
-    files.push(("objective_by_cft.svg".into(), chart.to_svg()?.into_bytes()));
+    files.push((
+        "objective_by_cft.svg".into(),
+        objective_chart(sol).to_svg()?.into_bytes(),
+    ));
     files.push(("solution.json".into(), to_json(sol)?.into_bytes()));
     let mut names = Vec::new();
     for (n, bytes) in files {
@@ -160,6 +134,72 @@ pub fn write_solution(out: &OutDir, sol: &Solution) -> Result<Vec<String>, KersE
         names.push(n);
     }
     Ok(names)
+}
+
+/// The objective of each CFT ratio in its best gear, the best combination highlighted.
+fn objective_chart(sol: &Solution) -> BarChart {
+    let n_cft = sol
+        .combinations
+        .iter()
+        .map(|c| c.cft_index + 1)
+        .max()
+        .unwrap_or(0);
+    let mut gears: Vec<usize> = sol
+        .combinations
+        .iter()
+        .filter(|c| c.status != Status::Inadmissible)
+        .map(|c| c.gear)
+        .collect();
+    gears.sort_unstable();
+    gears.dedup();
+    let unit = &sol.objective_unit;
+    // The combinations are ranked, so the first of a ratio is its best gear.
+    let bars = (0..n_cft)
+        .map(|j| {
+            let first = sol.combinations.iter().find(|c| c.cft_index == j);
+            let label = first.map_or(format!("j = {j}"), |c| format!("j = {j} ({:.3})", c.tau_k));
+            let (value, note) = match first {
+                Some(c) if c.status.is_solved() && c.objective.is_some() => (
+                    Ok(c.objective.unwrap_or_default()),
+                    format!("gear {}", c.gear),
+                ),
+                Some(c) => (Err(c.status.name().replace('_', " ")), String::new()),
+                None => (Err("not solved".to_string()), String::new()),
+            };
+            Bar { label, note, value }
+        })
+        .collect();
+    let best = sol.best.as_ref().filter(|b| b.status.is_solved());
+    BarChart {
+        title: format!(
+            "{}: {} [{}] by CFT ratio",
+            sol.problem, sol.objective_name, unit
+        ),
+        x_label: "CFT ratio j (tau_k), and the gear of its bar".into(),
+        y_label: format!("{} [{}]", sol.objective_name, unit),
+        highlight: best.map(|b| b.cft_index),
+        highlight_label: best.map_or(String::new(), |b| {
+            format!(
+                "best: j = {}, gear {} ({} {unit})",
+                b.cft_index,
+                b.gear,
+                b.objective.map_or("–".into(), |v| format!("{v:.6}"))
+            )
+        }),
+        others_label: if gears.len() > 1 {
+            format!(
+                "other ratios, each in its best gear (of gears {})",
+                gears
+                    .iter()
+                    .map(|g| g.to_string())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            )
+        } else {
+            "other ratios".into()
+        },
+        bars,
+    }
 }
 
 /// The table `solve` prints.

@@ -5,10 +5,11 @@ use std::path::PathBuf;
 use crate::problem::constraints::{quantity, ConstraintKind};
 
 use crate::error::KersError;
-use crate::report::plot::{LinePlot, Series};
+use crate::model::plant::Phase;
+use crate::report::plot::{Dash, LinePlot, Series, PALETTE_LEN};
 use crate::report::OutDir;
 use crate::sim::simulate::Sample;
-use crate::study::compare::Comparison;
+use crate::study::compare::{CompareRun, Comparison};
 use crate::study::pareto::Front;
 use crate::study::seed_figures::Figure;
 use crate::study::RowKind;
@@ -158,58 +159,120 @@ pub fn compare_csv(c: &Comparison) -> Result<Vec<u8>, KersError> {
     w.into_inner().map_err(|e| KersError::Parse(e.to_string()))
 }
 
+/// The colour, dash and weight of each run in the comparison plots: the optimum black,
+/// thickest and drawn last; the report's baselines dashed, each in its own colour; the
+/// tuned controllers solid, in colours no baseline has.
+fn run_styles(c: &Comparison) -> Vec<(usize, Dash, bool)> {
+    const BASELINE_DASHES: [Dash; 4] =
+        [Dash::Dashed, Dash::ShortDash, Dash::LongDash, Dash::Dotted];
+    let (mut nb, mut nt) = (0, 0);
+    c.runs
+        .iter()
+        .map(|run| match run.row.kind {
+            RowKind::Optimum => (10, Dash::Solid, true),
+            RowKind::Baseline => {
+                nb += 1;
+                ((nb - 1) % 10, BASELINE_DASHES[((nb - 1) / 10) % 4], false)
+            }
+            RowKind::Tuned => {
+                nt += 1;
+                let k = (nt - 1) % (PALETTE_LEN - 11);
+                (11 + k, Dash::Solid, false)
+            }
+        })
+        .collect()
+}
+
+/// When a run's event ends: the last sample with the clutch engaged (or the target, if
+/// later).
+fn event_end(run: &CompareRun) -> f64 {
+    let engaged = run
+        .samples
+        .iter()
+        .rev()
+        .find(|s| s.phase != Phase::Off)
+        .map_or(0.0, |s| s.t_since_trigger_s);
+    engaged.max(run.row.time_to_target_s.unwrap_or(0.0))
+}
+
+/// The time the comparison plots show: 1.25 × the latest event end among the runs,
+/// within the recorded horizon (a discharge records 30 s, its slip phase lasts 0.1 s).
+fn shown_span(c: &Comparison) -> f64 {
+    let horizon = c
+        .runs
+        .iter()
+        .filter_map(|r| r.samples.last())
+        .map(|s| s.t_since_trigger_s)
+        .fold(0.0, f64::max);
+    let end = c.runs.iter().map(event_end).fold(0.0, f64::max);
+    if end > 0.0 {
+        (1.25 * end).min(horizon)
+    } else {
+        horizon
+    }
+}
+
+/// The time the slip plots show: 1.25 × the latest lock-up (the whole span when some
+/// run never locks up or none slips).
+fn slip_span(c: &Comparison) -> f64 {
+    let all = shown_span(c);
+    let locks: Option<Vec<f64>> = c.rows.iter().map(|r| r.lockup_time_s).collect();
+    match locks.map(|l| l.into_iter().fold(0.0, f64::max)) {
+        Some(t) if t > 0.0 => (1.25 * t).min(all),
+        _ => all,
+    }
+}
+
 fn overlay(
     c: &Comparison,
     title: &str,
     y: &str,
-    only: Option<&[&str]>,
-    f: &dyn Fn(&Sample) -> f64,
+    span: f64,
+    f: &dyn Fn(&CompareRun) -> Vec<(f64, f64)>,
 ) -> LinePlot {
     let mut p = LinePlot::new(
         &format!("{title} ({}, cft {})", c.problem, c.cft_index),
         "time since trigger [s]",
         y,
     );
-    for (i, run) in c.runs.iter().enumerate() {
-        if only.is_some_and(|o| !o.contains(&run.row.name.as_str())) {
-            continue;
-        }
-        let pts = run
-            .samples
-            .iter()
-            .map(|s| (s.t_since_trigger_s, f(s)))
-            .collect();
-        let mut s = Series::line(run.row.name.clone(), pts, i);
-        if run.row.kind == RowKind::Baseline {
-            s = s.dashed();
+    for (run, (color, dash, bold)) in c.runs.iter().zip(run_styles(c)) {
+        let mut s = Series::line(run.row.name.clone(), f(run), color).dash(dash);
+        if bold {
+            s = s.bold();
         }
         p.series.push(s);
     }
+    p.x_range = Some((0.0, span));
     p
 }
 
+/// A sample quantity over time, from the trigger on.
+fn trace(f: fn(&Sample) -> f64) -> impl Fn(&CompareRun) -> Vec<(f64, f64)> {
+    move |run| {
+        run.samples
+            .iter()
+            .filter(|s| s.t_since_trigger_s >= 0.0)
+            .map(|s| (s.t_since_trigger_s, f(s)))
+            .collect()
+    }
+}
+
 /// F_N of every controller up to its lock-up (the slip phase, where the controllers
-/// differ; each then holds F_N,max, which would bury the curves), the lock-up marked.
+/// differ; each then holds F_N,max, which would bury the curves).
 fn slip_overlay(c: &Comparison) -> LinePlot {
-    let mut p = overlay(
+    overlay(
         c,
         "Clutch normal force until lock-up (F_N,max is held after it)",
         "F_N [N]",
-        None,
-        &|s| s.normal_force_n,
-    );
-    for (i, run) in c.runs.iter().enumerate() {
-        if let Some(s) = p.series.get_mut(i) {
-            let slip: Vec<(f64, f64)> = run
-                .samples
+        slip_span(c),
+        &|run| {
+            run.samples
                 .iter()
-                .filter(|x| x.phase == crate::model::plant::Phase::Slip)
+                .filter(|x| x.phase == Phase::Slip)
                 .map(|x| (x.t_since_trigger_s, x.normal_force_n))
-                .collect();
-            s.points = slip;
-        }
-    }
-    p
+                .collect()
+        },
+    )
 }
 
 /// Writes `table.md`, `table.csv`, `compare.json` and the overlay plots.
@@ -219,11 +282,18 @@ pub fn write_compare(out: &OutDir, c: &Comparison) -> Result<Vec<PathBuf>, KersE
         out.write("table.csv", &compare_csv(c)?)?,
         out.write_json("compare.json", c)?,
     ];
+    let span = shown_span(c);
     let plots = [
         ("normal_force.svg", slip_overlay(c)),
         (
             "vehicle_speed.svg",
-            overlay(c, "Vehicle speed", "v [km/h]", None, &|s| s.speed_kmh),
+            overlay(
+                c,
+                "Vehicle speed",
+                "v [km/h]",
+                span,
+                &trace(|s| s.speed_kmh),
+            ),
         ),
         (
             "flywheel_energy.svg",
@@ -231,8 +301,8 @@ pub fn write_compare(out: &OutDir, c: &Comparison) -> Result<Vec<PathBuf>, KersE
                 c,
                 "KERS-side kinetic energy (flywheel, CFT, plate)",
                 "E_kers [kJ]",
-                None,
-                &|s| s.e_kers_j / 1e3,
+                span,
+                &trace(|s| s.e_kers_j / 1e3),
             ),
         ),
         (
@@ -241,8 +311,8 @@ pub fn write_compare(out: &OutDir, c: &Comparison) -> Result<Vec<PathBuf>, KersE
                 c,
                 "Clutch slip (plate speed difference)",
                 "s [rad/s]",
-                None,
-                &|s| s.slip_rad_s,
+                slip_span(c),
+                &trace(|s| s.slip_rad_s),
             ),
         ),
     ];
@@ -255,7 +325,7 @@ pub fn write_compare(out: &OutDir, c: &Comparison) -> Result<Vec<PathBuf>, KersE
         "time since trigger [s]",
         "plate speed [rad/s]",
     );
-    for (i, run) in c.runs.iter().enumerate() {
+    for (run, (color, _, bold)) in c.runs.iter().zip(run_styles(c)) {
         // The optimum, the problem's baseline and the tuned PI.
         let r = &run.row;
         let shown = r.kind == RowKind::Optimum
@@ -264,21 +334,23 @@ pub fn write_compare(out: &OutDir, c: &Comparison) -> Result<Vec<PathBuf>, KersE
         if !shown {
             continue;
         }
-        let pts = |f: fn(&Sample) -> f64| {
-            run.samples
-                .iter()
-                .map(|s| (s.t_since_trigger_s, f(s)))
-                .collect()
-        };
-        p.series.push(Series::line(
-            format!("{} w_cv", run.row.name),
-            pts(|s| s.w_cv_rad_s),
-            i,
-        ));
-        p.series.push(
-            Series::line(format!("{} w_ck", run.row.name), pts(|s| s.w_ck_rad_s), i).dashed(),
-        );
+        for (plate, f, dash) in [
+            (
+                "w_cv",
+                (|s: &Sample| s.w_cv_rad_s) as fn(&Sample) -> f64,
+                Dash::Solid,
+            ),
+            ("w_ck", |s: &Sample| s.w_ck_rad_s, Dash::Dashed),
+        ] {
+            let mut s =
+                Series::line(format!("{} {plate}", r.name), trace(f)(run), color).dash(dash);
+            if bold {
+                s = s.bold();
+            }
+            p.series.push(s);
+        }
     }
+    p.x_range = Some((0.0, span));
     files.push(out.write("plate_speeds.svg", p.to_svg()?.as_bytes())?);
     Ok(files)
 }
@@ -329,7 +401,6 @@ pub fn write_pareto(out: &OutDir, f: &Front) -> Result<Vec<PathBuf>, KersError> 
         .push(Series::line("report baselines (percent above the front)", base, 1).markers());
     p.series
         .push(Series::line("tuned P and PI", tuned, 2).markers());
-    p.legend_lower_left = true;
     p.vlines
         .push((f.fastest_lockup_s, "fastest lock-up (F_N,max)".into()));
     files.push(out.write("pareto.svg", p.to_svg()?.as_bytes())?);

@@ -7,7 +7,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{InputError, KersError};
 use crate::problem::{Provenance, Sense};
-use crate::report::plot::{Heatmap, LinePlot, Series};
+use crate::report::plot::{Aggregate, Heatmap, LinePlot, Series};
 use crate::report::OutDir;
 use crate::sim::controller::Controller;
 use crate::tune::gains::{ControllerKind, Gains};
@@ -269,7 +269,7 @@ pub fn write_sweep(
     summary: &SweepSummary,
 ) -> Result<Vec<PathBuf>, KersError> {
     let svg = match summary.shard {
-        None => Some(sweep_plot(grid, rows, summary)?),
+        None => Some(sweep_svg(grid, rows, summary)?),
         Some(_) => None,
     };
     let mut files = vec![
@@ -294,7 +294,14 @@ fn shown(r: &SweepRow) -> Option<f64> {
     (r.violation == 0.0).then_some(r.value)
 }
 
-fn sweep_plot(grid: &Grid, rows: &[SweepRow], s: &SweepSummary) -> Result<String, KersError> {
+fn short_name(k: usize) -> &'static str {
+    ["K_p", "K_i", "K_d"][k.min(2)]
+}
+
+/// The sweep's SVG: a heatmap over the first two gains that vary (the best over any
+/// third at each cell; a large grid drawn in blocks, each its best point), or a line
+/// over the one gain that varies; the best point and the problem's baseline marked.
+pub fn sweep_svg(grid: &Grid, rows: &[SweepRow], s: &SweepSummary) -> Result<String, KersError> {
     let bg = baseline_gains(&s.baseline.controller);
     let varying = grid.varying();
     let label = |k: usize| match k {
@@ -310,12 +317,16 @@ fn sweep_plot(grid: &Grid, rows: &[SweepRow], s: &SweepSummary) -> Result<String
     if varying.len() >= 2 {
         let (kx, ky) = (varying[0], varying[1]);
         let (xs, ys) = (&grid.axes[kx], &grid.axes[ky]);
-        // Best over the other gains at each (x, y) cell.
+        // Best over the other gains at each (x, y) cell; a row's grid indices from its
+        // index (K_p outermost, the last gain fastest).
+        let mut stride = vec![1usize; grid.axes.len()];
+        for k in (0..grid.axes.len().saturating_sub(1)).rev() {
+            stride[k] = stride[k + 1] * grid.axes[k + 1].len();
+        }
+        let at = |r: &SweepRow, k: usize| (r.index / stride[k]) % grid.axes[k].len();
         let mut z = vec![vec![None::<f64>; xs.len()]; ys.len()];
         for r in rows {
-            let g = r.gains();
-            let ix = xs.iter().position(|&v| v == g[kx]).unwrap_or(0);
-            let iy = ys.iter().position(|&v| v == g[ky]).unwrap_or(0);
+            let (ix, iy) = (at(r, kx), at(r, ky));
             if let Some(v) = shown(r) {
                 let better = |old: f64| {
                     if s.sense.minimises() {
@@ -334,11 +345,21 @@ fn sweep_plot(grid: &Grid, rows: &[SweepRow], s: &SweepSummary) -> Result<String
             let g = b.gains.to_vec();
             marks.push((g[kx], g[ky], format!("best {:.4}", b.value)));
         }
-        marks.push((
-            bg[kx],
-            *bg.get(ky).unwrap_or(&0.0),
-            s.baseline.controller.clone(),
-        ));
+        // The baseline, said to lie off the grid where it does (p:50 has K_i = 0).
+        let mut name = s.baseline.controller.clone();
+        let off: Vec<String> = [kx, ky]
+            .into_iter()
+            .filter(|&k| {
+                let a = &grid.axes[k];
+                let (lo, hi) = (a[0].min(a[a.len() - 1]), a[0].max(a[a.len() - 1]));
+                !(bg[k] >= lo && bg[k] <= hi)
+            })
+            .map(|k| format!("{} = {}", short_name(k), bg[k]))
+            .collect();
+        if !off.is_empty() {
+            name.push_str(&format!(" ({}: off the grid)", off.join(", ")));
+        }
+        marks.push((bg[kx], bg[ky], name));
         return Heatmap {
             title,
             x_label: label(kx).into(),
@@ -348,6 +369,11 @@ fn sweep_plot(grid: &Grid, rows: &[SweepRow], s: &SweepSummary) -> Result<String
             z,
             marks,
             z_label: format!("{z_label} (grey: constraint or target missed)"),
+            aggregate: if s.sense.minimises() {
+                Aggregate::Min
+            } else {
+                Aggregate::Max
+            },
         }
         .to_svg();
     }

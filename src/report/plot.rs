@@ -961,7 +961,8 @@ fn index_on(axis: &[f64], v: f64) -> f64 {
 }
 
 impl Heatmap {
-    /// The drawn cells: (ix0, ix1, iy0, iy1, value) with index ranges ix0..ix1, iy0..iy1.
+    /// The block size (fx, fy) and the drawn cells, `z[by][bx]` over blocks of fx × fy
+    /// grid points (the grid itself when it is small enough).
     fn blocks(&self) -> (usize, usize, Vec<Vec<Option<f64>>>) {
         let (nx, ny) = (self.x_values.len(), self.y_values.len());
         let (fx, fy) = heatmap_blocks(nx, ny);

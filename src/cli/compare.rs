@@ -8,36 +8,28 @@ use kers_opt::report;
 use kers_opt::report::study::{compare_table, write_compare};
 use kers_opt::study::compare::compare_observed;
 
-use crate::cli::progress::Progress;
-use crate::cli::{JsonArg, OutArgs, ProblemChoice, QuietArg};
+use crate::cli::{ProblemChoice, RunArgs};
 
 #[derive(clap::Args)]
 pub struct Args {
     #[command(flatten)]
     pub target: ProblemChoice,
     #[command(flatten)]
-    pub out: OutArgs,
-    #[command(flatten)]
-    pub json: JsonArg,
-    #[command(flatten)]
-    pub quiet: QuietArg,
+    pub run: RunArgs,
 }
 
 pub fn run(a: Args) -> Result<ExitCode, KersError> {
     let problem = a.target.load()?;
     problem.goal()?;
-    let mut out = a.target.open(&a.out, "compare", &problem)?;
-    let progress = Progress::new(
-        None,
-        a.quiet.quiet,
-        &format!("compare {}", problem.name()),
-        "set-up",
-    );
+    let mut out = a.target.open(&a.run.out, "compare", &problem)?;
+    let progress = a
+        .run
+        .progress(None, &format!("compare {}", problem.name()), "set-up");
     let c = compare_observed(&problem, a.target.cft, a.target.gear, &progress.bar())?;
     progress.finish();
     write_compare(&out, &c)?;
     out.commit()?;
-    if a.json.json {
+    if a.run.json.json {
         print!("{}", report::to_json(&c)?);
     } else {
         print!("{}", compare_table(&c));

@@ -61,6 +61,26 @@ pub struct QuietArg {
     pub quiet: bool,
 }
 
+/// The output options of a command that writes a results folder and can run long
+/// (solve, compare, pareto, tune, sweep): `--out`, `--force`, `--json`, `--quiet`.
+#[derive(clap::Args)]
+pub struct RunArgs {
+    #[command(flatten)]
+    pub out: OutArgs,
+    #[command(flatten)]
+    pub json: JsonArg,
+    #[command(flatten)]
+    pub quiet: QuietArg,
+}
+
+impl RunArgs {
+    /// The progress display of `label`, hidden with `--quiet` (`len`: a bar of that many
+    /// steps; `None`: a spinner showing `what` is under way).
+    pub fn progress(&self, len: Option<u64>, label: &str, what: &str) -> progress::Progress {
+        progress::Progress::new(len, self.quiet.quiet, label, what)
+    }
+}
+
 impl OutArgs {
     /// Checks and stages the results folder of `command`: `--out`, or `default()`. Before
     /// any work; refusals are bad input and write nothing (see [`OutDir::create`]).

@@ -8,8 +8,7 @@ use kers_opt::report;
 use kers_opt::report::study::write_pareto;
 use kers_opt::study::pareto::{check_request, pareto_observed};
 
-use crate::cli::progress::Progress;
-use crate::cli::{JsonArg, OutArgs, ProblemChoice, QuietArg};
+use crate::cli::{ProblemChoice, RunArgs};
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -19,24 +18,17 @@ pub struct Args {
     #[arg(long, default_value_t = 8)]
     pub points: usize,
     #[command(flatten)]
-    pub out: OutArgs,
-    #[command(flatten)]
-    pub json: JsonArg,
-    #[command(flatten)]
-    pub quiet: QuietArg,
+    pub run: RunArgs,
 }
 
 pub fn run(a: Args) -> Result<ExitCode, KersError> {
     let problem = a.target.load()?;
     let points = a.points;
     check_request(&problem, points, a.target.cft)?;
-    let mut out = a.target.open(&a.out, "pareto", &problem)?;
-    let progress = Progress::new(
-        None,
-        a.quiet.quiet,
-        &format!("pareto {}", problem.name()),
-        "set-up",
-    );
+    let mut out = a.target.open(&a.run.out, "pareto", &problem)?;
+    let progress = a
+        .run
+        .progress(None, &format!("pareto {}", problem.name()), "set-up");
     let f = pareto_observed(
         &problem,
         points,
@@ -47,7 +39,7 @@ pub fn run(a: Args) -> Result<ExitCode, KersError> {
     progress.finish();
     write_pareto(&out, &f)?;
     out.commit()?;
-    if a.json.json {
+    if a.run.json.json {
         print!("{}", report::to_json(&f)?);
     } else {
         println!(

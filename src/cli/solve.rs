@@ -7,8 +7,7 @@ use kers_opt::ocp;
 use kers_opt::problem::{self, AllTag, Choice};
 use kers_opt::report;
 
-use crate::cli::progress::Progress;
-use crate::cli::{problem_input, results_dir, JsonArg, OutArgs, QuietArg};
+use crate::cli::{problem_input, results_dir, RunArgs};
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -27,11 +26,7 @@ pub struct Args {
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub set: Vec<String>,
     #[command(flatten)]
-    pub out: OutArgs,
-    #[command(flatten)]
-    pub json: JsonArg,
-    #[command(flatten)]
-    pub quiet: QuietArg,
+    pub run: RunArgs,
 }
 
 /// `--cft`/`--gear` of solve: an index from `lo` (n of them) or `all`.
@@ -72,22 +67,19 @@ pub fn run(a: Args) -> Result<ExitCode, KersError> {
     let cft = parse_choice("--cft", a.cft, 0, params.cft_ratios.len())?;
     let gear = parse_choice("--gear", a.gear, 1, params.gear_ratios.len())?;
     problem.goal()?;
-    let mut out = a.out.open(
+    let mut out = a.run.out.open(
         "solve",
         || results_dir(problem.name(), "solve"),
         &problem_input(&a.problem),
     )?;
-    let progress = Progress::new(
-        None,
-        a.quiet.quiet,
-        &format!("solve {}", problem.name()),
-        "set-up",
-    );
+    let progress = a
+        .run
+        .progress(None, &format!("solve {}", problem.name()), "set-up");
     let sol = ocp::solve_problem_observed(&problem, cft, gear, &progress.bar())?;
     progress.finish();
     report::solution::write_solution(&out, &sol)?;
     out.commit()?;
-    if a.json.json {
+    if a.run.json.json {
         print!("{}", report::to_json(&sol)?);
     } else {
         print!("{}", report::solution::table(&sol));

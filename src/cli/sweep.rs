@@ -8,8 +8,7 @@ use kers_opt::report::tuning::{sweep_line, write_sweep, SweepSummary};
 use kers_opt::tune::sweep::{run_sweep, Grid, Shard, SweepJob};
 use kers_opt::tune::{ControllerKind, Metric};
 
-use crate::cli::progress::Progress;
-use crate::cli::{JsonArg, OutArgs, ProblemChoice, QuietArg};
+use crate::cli::{ProblemChoice, RunArgs};
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -39,11 +38,7 @@ pub struct Args {
     #[arg(long)]
     pub robust: bool,
     #[command(flatten)]
-    pub out: OutArgs,
-    #[command(flatten)]
-    pub json: JsonArg,
-    #[command(flatten)]
-    pub quiet: QuietArg,
+    pub run: RunArgs,
 }
 
 pub fn run(a: Args) -> Result<ExitCode, KersError> {
@@ -56,10 +51,9 @@ pub fn run(a: Args) -> Result<ExitCode, KersError> {
     )?;
     let shard = a.shard.as_deref().map(Shard::parse).transpose()?;
     let job = SweepJob::new(grid, shard, metric, a.target.cft, a.target.gear, a.robust)?;
-    let mut out = a.target.open(&a.out, "sweep", &problem)?;
-    let progress = Progress::new(
+    let mut out = a.target.open(&a.run.out, "sweep", &problem)?;
+    let progress = a.run.progress(
         Some(job.indices().len() as u64),
-        a.quiet.quiet,
         &format!("sweep {}", problem.name()),
         "points",
     );
@@ -68,7 +62,7 @@ pub fn run(a: Args) -> Result<ExitCode, KersError> {
     let summary = SweepSummary::new(&problem, &job, &run);
     write_sweep(&out, job.grid(), &run.rows, &summary)?;
     out.commit()?;
-    if a.json.json {
+    if a.run.json.json {
         print!("{}", report::to_json(&summary)?);
     } else {
         println!("{}", sweep_line(&summary));

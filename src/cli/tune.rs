@@ -9,8 +9,7 @@ use kers_opt::report::tuning::{tune_line, write_tune};
 use kers_opt::tune::job::{run_tune, TuneJob};
 use kers_opt::tune::{ControllerKind, Method, Metric, TuneSettings};
 
-use crate::cli::progress::Progress;
-use crate::cli::{JsonArg, OutArgs, ProblemChoice, QuietArg};
+use crate::cli::{ProblemChoice, RunArgs};
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -39,11 +38,7 @@ pub struct Args {
     #[arg(long, value_name = "GAIN=LO:HI,...")]
     pub bounds: Option<String>,
     #[command(flatten)]
-    pub out: OutArgs,
-    #[command(flatten)]
-    pub json: JsonArg,
-    #[command(flatten)]
-    pub quiet: QuietArg,
+    pub run: RunArgs,
 }
 
 pub fn run(a: Args) -> Result<ExitCode, KersError> {
@@ -55,7 +50,7 @@ pub fn run(a: Args) -> Result<ExitCode, KersError> {
     if let Some(n) = a.max_iterations {
         settings = settings.with_max_iterations(n)?;
     }
-    let mut out = a.target.open(&a.out, "tune", &problem)?;
+    let mut out = a.target.open(&a.run.out, "tune", &problem)?;
     if let Some(b) = a.bounds.as_deref() {
         let (lo, hi) = kers_opt::tune::gains::parse_bounds(kind, b)?;
         settings = settings.with_bounds(lo, hi)?;
@@ -68,17 +63,14 @@ pub fn run(a: Args) -> Result<ExitCode, KersError> {
         gear: a.target.gear,
         robust: a.robust,
     };
-    let progress = Progress::new(
-        None,
-        a.quiet.quiet,
-        &format!("tune {kind} with {method}"),
-        "starting",
-    );
+    let progress = a
+        .run
+        .progress(None, &format!("tune {kind} with {method}"), "starting");
     let r = run_tune(&problem, &job, Arc::new(progress.bar()))?;
     progress.finish();
     write_tune(&out, &r)?;
     out.commit()?;
-    if a.json.json {
+    if a.run.json.json {
         print!("{}", report::to_json(&r)?);
     } else {
         println!("{}", tune_line(&r));

@@ -10,14 +10,7 @@ use kers_opt::problem::{AllTag, Choice};
 use kers_opt::sim::simulate;
 use kers_opt::units::{kmh_to_m_s, rad_s_to_rpm};
 
-const PROBLEMS: [&str; 6] = [
-    "min-time-charge",
-    "min-dissipation-charge",
-    "max-recovery-charge",
-    "min-time-discharge",
-    "min-dissipation-discharge",
-    "max-boost-discharge",
-];
+use common::OCP_PROBLEMS as PROBLEMS;
 
 /// The speed at the trigger by a second method: the car alone (no KERS) over the
 /// lead-in at a tighter tolerance, read from its recorded samples.

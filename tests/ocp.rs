@@ -199,14 +199,7 @@ fn every_problem_solves_its_best_and_claims_infeasibility_only_where_the_baselin
     // "infeasible" is a claim about the problem: it must never stand where the baseline
     // controller's own simulation is feasible, since that simulation is a feasible point
     // (up to the mesh). And no combination is "solved" with a violated constraint.
-    for name in [
-        "min-time-charge",
-        "min-dissipation-charge",
-        "max-recovery-charge",
-        "min-time-discharge",
-        "min-dissipation-discharge",
-        "max-boost-discharge",
-    ] {
+    for name in common::OCP_PROBLEMS {
         let p = common::problem(name, &[]);
         let s = solve_problem(&p, None, None).unwrap();
         assert_eq!(

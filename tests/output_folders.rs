@@ -45,6 +45,19 @@ fn stderr(o: &Output) -> String {
 }
 
 /// A folder with the user's own files: one at the top, a dotfile, and a sub-folder.
+/// `init mine --from charge --out d`, which must succeed.
+fn init_mine(d: &Path) {
+    let o = kers(&[
+        "init",
+        "mine",
+        "--from",
+        "charge",
+        "--out",
+        d.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+}
+
 fn users_folder(d: &Path) {
     std::fs::create_dir_all(d.join("notes")).unwrap();
     std::fs::write(d.join("thesis.tex"), "my thesis\n").unwrap();
@@ -238,15 +251,7 @@ fn a_folder_holding_the_runs_inputs_is_not_replaced() {
     // A problem file inside a kers-opt folder: replacing the folder would delete it.
     let o = kers(&["simulate", "charge", "--out", d.to_str().unwrap()]);
     assert!(o.status.success(), "{}", stderr(&o));
-    let o = kers(&[
-        "init",
-        "mine",
-        "--from",
-        "charge",
-        "--out",
-        d.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", stderr(&o));
+    init_mine(&d);
     let before = tree(&d);
     let problem = d.join("mine.json");
     let o = kers(&[
@@ -291,15 +296,7 @@ fn init_writes_its_two_files_and_leaves_the_folder_alone() {
     let d = common::temp_dir("init-folder");
     users_folder(&d);
     let before = tree(&d);
-    let o = kers(&[
-        "init",
-        "mine",
-        "--from",
-        "charge",
-        "--out",
-        d.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", stderr(&o));
+    init_mine(&d);
     let mut after = tree(&d);
     assert!(after.remove(Path::new("mine.json")).is_some());
     assert!(after.remove(Path::new("mine.md")).is_some());

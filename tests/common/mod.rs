@@ -89,3 +89,13 @@ pub fn resimulated_verdict(
     };
     set.judge(&plant, &r, RESIMULATION_TOLERANCE)
 }
+
+/// The six built-in optimal-control problems (MODEL.md §5), by name.
+pub const OCP_PROBLEMS: [&str; 6] = [
+    "min-time-charge",
+    "min-dissipation-charge",
+    "max-recovery-charge",
+    "min-time-discharge",
+    "min-dissipation-discharge",
+    "max-boost-discharge",
+];

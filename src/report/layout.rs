@@ -37,13 +37,18 @@ pub fn fit_font(text: &str, size: f64, width: f64) -> f64 {
 /// An axis-aligned box in pixels (y down).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Bx {
+    /// Left edge, pixels.
     pub x0: f64,
+    /// Top edge, pixels.
     pub y0: f64,
+    /// Right edge, pixels.
     pub x1: f64,
+    /// Bottom edge, pixels.
     pub y1: f64,
 }
 
 impl Bx {
+    /// The box with top left corner (`x0`, `y0`), width `w` and height `h`.
     pub fn new(x0: f64, y0: f64, w: f64, h: f64) -> Bx {
         Bx {
             x0,
@@ -52,9 +57,11 @@ impl Bx {
             y1: y0 + h,
         }
     }
+    /// The box of width `w` and height `h` centred on (`cx`, `cy`).
     pub fn centred(cx: f64, cy: f64, w: f64, h: f64) -> Bx {
         Bx::new(cx - w / 2.0, cy - h / 2.0, w, h)
     }
+    /// The box widened by `d` pixels on every side.
     pub fn grow(self, d: f64) -> Bx {
         Bx {
             x0: self.x0 - d,
@@ -63,15 +70,19 @@ impl Bx {
             y1: self.y1 + d,
         }
     }
+    /// Whether the two boxes share interior (touching edges do not count).
     pub fn overlaps(&self, o: &Bx) -> bool {
         self.x0 < o.x1 && o.x0 < self.x1 && self.y0 < o.y1 && o.y0 < self.y1
     }
+    /// Whether this box lies inside `o` (edges may touch).
     pub fn within(&self, o: &Bx) -> bool {
         self.x0 >= o.x0 && self.y0 >= o.y0 && self.x1 <= o.x1 && self.y1 <= o.y1
     }
+    /// Width, pixels.
     pub fn width(&self) -> f64 {
         self.x1 - self.x0
     }
+    /// Height, pixels.
     pub fn height(&self) -> f64 {
         self.y1 - self.y0
     }
@@ -112,6 +123,7 @@ pub struct Occupancy {
 }
 
 impl Occupancy {
+    /// An empty map of a `width` × `height` pixel canvas.
     pub fn new(width: u32, height: u32) -> Occupancy {
         let cols = (width as f64 / CELL).ceil() as usize;
         let rows = (height as f64 / CELL).ceil() as usize;
@@ -121,6 +133,8 @@ impl Occupancy {
             cells: vec![0; cols * rows],
         }
     }
+    /// Marks the cell under `p` with `weight` (a cell keeps its heaviest); a point off
+    /// the canvas is ignored.
     pub fn point(&mut self, p: (f64, f64), weight: u8) {
         if !(p.0.is_finite() && p.1.is_finite()) || p.0 < 0.0 || p.1 < 0.0 {
             return;
@@ -184,12 +198,16 @@ pub const LEADER: f64 = 10.0;
 /// placed before it, inside the area, covering the least data.
 #[derive(Debug, Clone)]
 pub struct Placer {
+    /// The plotting area every label must stay inside.
     pub area: Bx,
+    /// The boxes of the labels placed so far.
     pub taken: Vec<Bx>,
+    /// Where the data lies.
     pub occ: Occupancy,
 }
 
 impl Placer {
+    /// A placer with no label placed yet.
     pub fn new(area: Bx, occ: Occupancy) -> Placer {
         Placer {
             area,
@@ -201,6 +219,8 @@ impl Placer {
     pub fn fits(&self, b: &Bx) -> bool {
         b.within(&self.area) && !self.taken.iter().any(|t| t.overlaps(&b.grow(GAP)))
     }
+    /// Marks `b` as taken (a legend placed by other means): later labels keep clear of
+    /// it.
     pub fn take(&mut self, b: Bx) {
         self.taken.push(b);
     }
@@ -358,7 +378,8 @@ pub fn leader<DB: DrawingBackend>(
     .map_err(err)
 }
 
-pub fn err<E: std::fmt::Display>(e: E) -> KersError {
+/// A plotting error as a [`KersError::Output`] of "a plot".
+pub(crate) fn err<E: std::fmt::Display>(e: E) -> KersError {
     KersError::output("a plot", e)
 }
 

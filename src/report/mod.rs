@@ -321,10 +321,14 @@ impl OutDir {
         Ok(self.file(name))
     }
 
+    /// Stages `name` holding `value` as pretty JSON ([`to_json`]); returns its final
+    /// path.
     pub fn write_json<T: Serialize>(&self, name: &str, value: &T) -> Result<PathBuf, KersError> {
         self.write(name, to_json(value)?.as_bytes())
     }
 
+    /// Stages `name` holding `rows` as CSV with a header row ([`to_csv`]); returns its
+    /// final path.
     pub fn write_csv<T: Serialize>(&self, name: &str, rows: &[T]) -> Result<PathBuf, KersError> {
         self.write(name, &to_csv(rows)?)
     }

@@ -61,11 +61,16 @@ const NOTE_FONT: f64 = 12.0;
 /// The stroke pattern of a line.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Dash {
+    /// An unbroken line.
     #[default]
     Solid,
+    /// Dashes of 8 pixels, gaps of 5.
     Dashed,
+    /// Dashes of 16 pixels, gaps of 5.
     LongDash,
+    /// Dashes of 4 pixels, gaps of 3.
     ShortDash,
+    /// Dots of 2 pixels, gaps of 3.
     Dotted,
 }
 
@@ -92,9 +97,14 @@ impl Dash {
 /// One line of a plot.
 #[derive(Debug, Clone)]
 pub struct Series {
+    /// Legend text; an empty name leaves the series out of the legend.
     pub name: String,
+    /// (x, y) in the axes' units; points that are not finite are left out.
     pub points: Vec<(f64, f64)>,
+    /// Index into the palette ([`color`], cyclic).
     pub color: usize,
+    /// The stroke pattern (changed to a free one when an earlier named series has the
+    /// same colour and pattern).
     pub dash: Dash,
     /// Draw markers instead of a line.
     pub markers: bool,
@@ -103,6 +113,7 @@ pub struct Series {
 }
 
 impl Series {
+    /// A solid line of `points` in palette colour `color`.
     pub fn line(name: impl Into<String>, points: Vec<(f64, f64)>, color: usize) -> Self {
         Series {
             name: name.into(),
@@ -113,17 +124,21 @@ impl Series {
             bold: false,
         }
     }
+    /// The same series, dashed.
     pub fn dashed(self) -> Self {
         self.dash(Dash::Dashed)
     }
+    /// The same series in stroke pattern `dash`.
     pub fn dash(mut self, dash: Dash) -> Self {
         self.dash = dash;
         self
     }
+    /// The same series drawn as markers.
     pub fn markers(mut self) -> Self {
         self.markers = true;
         self
     }
+    /// The same series drawn last and thickest.
     pub fn bold(mut self) -> Self {
         self.bold = true;
         self
@@ -140,9 +155,13 @@ impl Series {
 /// A line plot with optional vertical markers (events such as lock-up).
 #[derive(Debug, Clone, Default)]
 pub struct LinePlot {
+    /// Title above the plot (its font shrunk to fit the width).
     pub title: String,
+    /// The x axis's label, with its unit.
     pub x_label: String,
+    /// The y axis's label, with its unit.
     pub y_label: String,
+    /// The lines and marker sets, drawn in order (bold ones last).
     pub series: Vec<Series>,
     /// Vertical lines: (x, label).
     pub vlines: Vec<(f64, String)>,
@@ -451,6 +470,7 @@ struct Prepared<'a> {
 }
 
 impl LinePlot {
+    /// An empty plot with this title and these axis labels.
     pub fn new(title: &str, x_label: &str, y_label: &str) -> Self {
         LinePlot {
             title: title.into(),
@@ -720,9 +740,13 @@ pub struct Bar {
 /// highlighted and a legend that says what the highlight means.
 #[derive(Debug, Clone, Default)]
 pub struct BarChart {
+    /// Title above the chart (its font shrunk to fit the width).
     pub title: String,
+    /// The category axis's label, under the bars' own labels.
     pub x_label: String,
+    /// The value axis's label, with its unit.
     pub y_label: String,
+    /// The bars, left to right.
     pub bars: Vec<Bar>,
     /// Index of a bar to highlight (the best).
     pub highlight: Option<usize>,
@@ -761,6 +785,7 @@ fn wrap(text: &str, size: f64, width: f64) -> Vec<String> {
 }
 
 impl BarChart {
+    /// Renders to SVG text.
     pub fn to_svg(&self) -> Result<String, KersError> {
         let mut out = String::new();
         {
@@ -929,10 +954,16 @@ pub fn heatmap_blocks(nx: usize, ny: usize) -> (usize, usize) {
 /// A heatmap over a grid of two gains (cells in index space, ticks show the values).
 #[derive(Debug, Clone, Default)]
 pub struct Heatmap {
+    /// Title above the heatmap (with the block size added when the grid is drawn in
+    /// blocks).
     pub title: String,
+    /// The x axis's label, with its unit.
     pub x_label: String,
+    /// The y axis's label, with its unit.
     pub y_label: String,
+    /// Grid values along x, in increasing order (the ticks show them).
     pub x_values: Vec<f64>,
+    /// Grid values along y, in increasing order.
     pub y_values: Vec<f64>,
     /// `z[iy][ix]`; None: no value (drawn grey, e.g. the target was missed).
     pub z: Vec<Vec<Option<f64>>>,
@@ -999,6 +1030,7 @@ impl Heatmap {
         (fx, fy, z)
     }
 
+    /// Renders to SVG text.
     pub fn to_svg(&self) -> Result<String, KersError> {
         let (fw, fh) = (900u32, 620u32);
         let (fx, fy, cells) = self.blocks();

@@ -15,41 +15,69 @@ use crate::sim::simulate::{Sample, SimResult};
 /// Integrator figures of a run.
 #[derive(Debug, Clone, Serialize)]
 pub struct IntegratorReport {
+    /// The integrator: `dormand-prince-5(4)`, adaptive with dense output (MODEL.md §4).
     pub method: &'static str,
+    /// Its relative tolerance (the problem file's `integrator.rtol`).
     pub rtol: f64,
+    /// Accepted steps (rejected ones not counted).
     pub steps: usize,
+    /// Evaluations of the right-hand side.
     pub rhs_evals: usize,
 }
 
 /// `summary.json` of `simulate`. Times are from the trigger.
 #[derive(Debug, Clone, Serialize)]
 pub struct SimSummary {
+    /// The problem's name.
     pub problem: String,
     /// The `--set` overrides and the content hash of the problem run.
     pub provenance: Provenance,
+    /// Parameter preset: `default` or `seed` (MODEL.md §2).
     pub preset: &'static str,
+    /// Model formulation: `consistent` (MODEL.md §4.1) or `seed` (§4.2).
     pub formulation: &'static str,
+    /// Charge or discharge.
     pub direction: Direction,
+    /// The CFT ratio index j of the run.
     pub cft_index: usize,
+    /// Its CFT ratio tau_k,j (−).
     pub tau_k: f64,
+    /// The gear of the run.
     pub gear: usize,
+    /// The controller's spec, as `--controller` takes it.
     pub controller: String,
+    /// The problem states an actuator rate limit, so F_N follows the command behind
+    /// Fdot_max.
     pub rate_limited: bool,
+    /// Time from the trigger to lock-up, s (0: locked at the trigger; null: never).
     pub lockup_time_s: Option<f64>,
+    /// Time from the trigger to the end of the KERS event, s (the horizon when it is
+    /// still on there).
     pub end_time_s: f64,
+    /// Why the KERS event ended.
     pub end_reason: EndReason,
+    /// Vehicle speed 1 s after the trigger, km/h (null when the run is shorter).
     pub speed_kmh_at_1s: Option<f64>,
+    /// Vehicle speed at the end of the run, km/h.
     pub final_speed_kmh: f64,
+    /// Highest vehicle speed from the trigger on, km/h.
     pub peak_speed_kmh: f64,
-    /// 1/2 J_f w_f² at the end of the run.
+    /// 1/2 J_f w_f² at the end of the run, J.
     pub flywheel_energy_j: f64,
-    /// Flywheel energy gained (charge) or given up (discharge) since the trigger.
+    /// Flywheel energy at the end of the run minus at the trigger, J: positive when
+    /// charged, negative when given up (discharge).
     pub flywheel_energy_change_j: f64,
-    /// Clutch loss of the slip phase (up to lock-up).
+    /// Clutch loss of the slip phase (up to lock-up), J.
     pub slip_loss_j: f64,
+    /// Highest clamping force F_N applied while slipping, N.
     pub peak_normal_force_n: f64,
+    /// F_N just before lock-up, N (the smooth-lock-up measure; 0 when locked at the
+    /// trigger, null when it never locks).
     pub lockup_normal_force_n: Option<f64>,
+    /// Kinetic energy at the start of the run, vehicle side plus KERS side, J: the E(0)
+    /// the ledger closes against (MODEL.md §4.3).
     pub initial_energy_j: f64,
+    /// The energy ledger at the end of the run, J, and its imbalance (MODEL.md §4.3).
     pub ledger: Ledger,
     /// The trigger state, peaks and binding limits of the event.
     pub extremes: Extremes,
@@ -59,10 +87,13 @@ pub struct SimSummary {
     /// How the run starts: the scenario as written (with its lead-in), or the event from
     /// the trigger state when another gear than the scenario's is asked for.
     pub start: String,
+    /// Integrator figures.
     pub integrator: IntegratorReport,
 }
 
 impl SimSummary {
+    /// The summary of run `r` of `problem` on `plant` with `controller` (its spec), the
+    /// verdict of its constraint set and how it started (`start`).
     pub fn new(
         problem: &Problem,
         plant: &Plant,

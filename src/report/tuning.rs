@@ -126,41 +126,63 @@ pub fn tune_line(r: &TuneReport) -> String {
 /// What `sweep --json` prints and `sweep.json` holds (read back by `merge`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SweepSummary {
+    /// The problem's name.
     pub problem: String,
     /// The `--set` overrides and the content hash of the problem swept.
     pub provenance: Provenance,
+    /// The controller family swept: `p`, `pi` or `pid`.
     pub controller: String,
+    /// What each point is scored by: the objective's name (`min-time`, ...) or a metric's
+    /// (`event-time`, ...).
     pub metric: String,
+    /// Unit of `value` and `cost` (here and in `sweep.csv`): "s", "J" or "km/h".
     pub unit: String,
+    /// Whether the metric is minimised or maximised.
     pub sense: Sense,
+    /// The CFT ratio index j swept on.
     pub cft_index: usize,
+    /// The gear swept in.
     pub gear: usize,
+    /// The grid: one axis per gain of the family, K_p, K_i, K_d in that order.
     pub axes: Vec<AxisSummary>,
+    /// Points in this output: the shard's, or the whole grid's after `merge`.
     pub points: usize,
+    /// The shard this output holds (null: the whole grid).
     pub shard: Option<Shard>,
     /// Robust sweep: the scenario set, as (friction, mass, initial-speed) factors; each
     /// point is scored by its worst case over it. Empty for a nominal sweep.
     pub robust_set: Vec<[f64; 3]>,
+    /// The best point of this output by penalised cost (null when it has no points).
     pub best: Option<SweepBest>,
     /// The problem's baseline controller (the report's p:50) on the same cost.
     pub baseline: BaselinePoint,
+    /// Where the time went.
     pub timing: SweepTiming,
 }
 
+/// One axis of a sweep's grid.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct AxisSummary {
+    /// The gain: `kp`, `ki` or `kd`.
     pub gain: String,
+    /// Its first value (unit of the gain: N s/rad, N/rad, N s²/rad).
     pub from: f64,
+    /// Its last value, in the same unit.
     pub to: f64,
+    /// Number of values (1: one value, the start value when no range was given).
     pub n: usize,
 }
 
+/// The best point of a sweep.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SweepBest {
+    /// Its index in the grid.
     pub index: usize,
+    /// Its gains.
     pub gains: Gains,
     /// The metric (robust sweep: on the point's worst scenario).
     pub value: f64,
+    /// The value with constraint penalties, what the ranking uses.
     pub cost: f64,
     /// Robust sweep: the point's worst scenario by its factors, e.g. "mu_d ×0.8,
     /// mass ×1.05, v0 ×1.1" (absent for a nominal sweep).
@@ -185,11 +207,14 @@ impl SweepBest {
     }
 }
 
+/// The problem's baseline controller scored on the sweep's cost.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct BaselinePoint {
+    /// Its spec (the report's `p:50` by default).
     pub controller: String,
     /// The metric (robust sweep: on the baseline's worst scenario).
     pub value: f64,
+    /// The value with constraint penalties.
     pub cost: f64,
     /// Robust sweep: the baseline's worst scenario by its factors (absent for a nominal
     /// sweep).
@@ -197,10 +222,15 @@ pub struct BaselinePoint {
     pub worst_scenario_factors: Option<String>,
 }
 
+/// Where the time of a sweep went.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SweepTiming {
+    /// The whole run, s (after `merge`: the sum over the shards).
     pub wall_time_s: f64,
+    /// Worker threads (after `merge`: the first shard's).
     pub threads: usize,
+    /// Simulations per second in the grid evaluation, every robust scenario counted
+    /// (after `merge`: the first shard's).
     pub simulations_per_s: f64,
 }
 
@@ -211,8 +241,9 @@ pub use crate::tune::gains::GAIN_NAMES;
 pub struct SweepDifference {
     /// The field, in words ("controller", "grid", "robust set", ...).
     pub field: &'static str,
-    /// Its value in the one summary and in the other.
+    /// Its value in this summary.
     pub this: String,
+    /// Its value in the other summary.
     pub other: String,
 }
 
@@ -429,9 +460,11 @@ fn different_sweep(this: &str, first: &str, d: &SweepDifference) -> InputError {
 /// A sweep joined from its shards by [`merge_shards`].
 #[derive(Debug, Clone, PartialEq)]
 pub struct MergedSweep {
+    /// The grid the rows were computed on, read back from the rows.
     pub grid: Grid,
     /// Every point of the grid, in index order.
     pub rows: Vec<SweepRow>,
+    /// The whole sweep's summary: the shards' shared fields, the best over all points.
     pub summary: SweepSummary,
 }
 

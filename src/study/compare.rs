@@ -22,7 +22,10 @@ const PLOT_SAMPLES: f64 = 2000.0;
 /// One row of the comparison table.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct CompareRow {
+    /// The row's name: `optimum`, the baseline's spec (`p:50`), or `tuned p`, `tuned pi`,
+    /// `tuned pid`.
     pub name: String,
+    /// What the row is.
     pub kind: RowKind,
     /// The family a tuned row was tuned in.
     #[serde(skip)]
@@ -32,13 +35,17 @@ pub struct CompareRow {
     /// The spec with gains rounded, for the table.
     #[serde(skip)]
     pub controller_short: String,
+    /// Why the KERS event ended.
     pub end_reason: EndReason,
+    /// Time from the trigger to lock-up, s (null: it never locks).
     pub lockup_time_s: Option<f64>,
     /// Time to the target (full charge / discharge end), None when it is not reached.
     pub time_to_target_s: Option<f64>,
+    /// Clutch slip loss up to lock-up (to the end of the run if it never locks), J.
     pub slip_loss_j: f64,
     /// Flywheel energy gained (charge) or released (discharge).
     pub energy_exchanged_j: f64,
+    /// Highest clamping force F_N applied while slipping, N.
     pub peak_normal_force_n: f64,
     /// Step in vehicle acceleration at lock-up, m/s² (the jerk the driver feels).
     pub lockup_accel_step_m_s2: Option<f64>,
@@ -48,6 +55,8 @@ pub struct CompareRow {
     /// Meets every constraint of the problem (the optimum: solved, and its profile
     /// re-simulated meets them at the mesh tolerance).
     pub feasible: bool,
+    /// (row − optimum)/|optimum| of the objective, in the bad direction (>= 0 when the
+    /// optimum is better); null unless the row is feasible and the optimum solved.
     pub gap_to_optimum_rel: Option<f64>,
     /// The one constraint set's verdict, one check per constraint.
     pub constraints: Vec<ConstraintCheck>,
@@ -58,29 +67,45 @@ pub struct CompareRow {
 /// A row and its trajectory.
 #[derive(Debug, Clone)]
 pub struct CompareRun {
+    /// The row of the table.
     pub row: CompareRow,
+    /// Its trajectory, a sample every 1/2000 of the horizon (for the overlay plots).
     pub samples: Vec<Sample>,
 }
 
+/// Everything `compare` reports: the optimum, the baselines and the tuned controllers on
+/// the optimum's (or the asked) ratio and gear.
 #[derive(Debug, Clone, Serialize)]
 pub struct Comparison {
+    /// The problem's name.
     pub problem: String,
     /// The `--set` overrides and the content hash of the problem compared.
     pub provenance: Provenance,
+    /// The objective's name (`min-time`, `min-dissipation`, ...).
     pub objective_name: &'static str,
+    /// Unit of the objective: "s", "J" or "km/h".
     pub unit: &'static str,
+    /// Whether the objective is minimised or maximised.
     pub sense: Sense,
+    /// The CFT ratio index j every row runs on.
     pub cft_index: usize,
+    /// Its CFT ratio tau_k,j (−).
     pub tau_k: f64,
+    /// The gear every row runs in.
     pub gear: usize,
     /// The problem's baseline controller (the report's p:50).
     pub baseline_controller: String,
+    /// The OCP's status on that ratio and gear.
     pub optimum_status: Status,
     /// Why the optimum is not solved, in the user's terms (null when it is).
     pub optimum_reason: Option<String>,
+    /// The rows, the optimum first (when it has a profile), then the baselines and the
+    /// tuned.
     pub rows: Vec<CompareRow>,
+    /// The rows with their trajectories (not in the JSON).
     #[serde(skip)]
     pub runs: Vec<CompareRun>,
+    /// The OCP's solution the optimum was taken from (not in the JSON).
     #[serde(skip)]
     pub solution: Solution,
 }

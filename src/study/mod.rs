@@ -37,12 +37,16 @@ pub const BASELINES: [&str; 10] = [
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum RowKind {
+    /// The OCP's optimal profile, re-simulated by the simulator.
     Optimum,
+    /// One of the fixed controllers of [`BASELINES`].
     Baseline,
+    /// A P, PI or PID controller tuned on the problem by Nelder–Mead.
     Tuned,
 }
 
 impl RowKind {
+    /// The kind's name, as in the JSON: `optimum`, `baseline` or `tuned`.
     pub fn name(self) -> &'static str {
         match self {
             RowKind::Optimum => "optimum",
@@ -55,10 +59,14 @@ impl RowKind {
 /// A controller shown next to the optimum.
 #[derive(Debug, Clone)]
 pub struct Named {
+    /// The row's name: the spec for a baseline (`p:50`), `tuned p`, `tuned pi`, ... for a
+    /// tuned one.
     pub name: String,
+    /// Baseline or tuned.
     pub kind: RowKind,
     /// The family a tuned controller was tuned in.
     pub tuned: Option<ControllerKind>,
+    /// The controller to simulate.
     pub controller: Controller,
     /// A tuned controller's gains that ended on a bound of the search box.
     pub at_bounds: Vec<GainAtBound>,

@@ -22,11 +22,17 @@ use crate::tune::job::optimum_for;
 /// baseline locks up later.
 const DEFAULT_SPAN: f64 = 3.0;
 
+/// One point of the front: the min-dissipation optimum at one lock-up deadline.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct FrontPoint {
+    /// The lock-up deadline imposed, s after the trigger.
     pub deadline_s: f64,
+    /// The min-dissipation solve's status at that deadline.
     pub status: Status,
+    /// Why it did not solve, in the user's terms (null when solved).
     pub reason: Option<String>,
+    /// The optimum's lock-up time T1, s (the last SQP iterate's when not solved; 0 when
+    /// the solve was refused before any iteration).
     pub lockup_time_s: f64,
     /// Minimum slip loss with lock-up by the deadline, J (null unless solved).
     pub slip_loss_j: Option<f64>,
@@ -34,13 +40,20 @@ pub struct FrontPoint {
     pub grid: bool,
 }
 
+/// A baseline or tuned controller placed against the front.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct ControllerPoint {
+    /// The controller's name: its spec for a baseline (`p:50`), `tuned p` or `tuned pi`.
     pub name: String,
+    /// Baseline or tuned.
     pub kind: RowKind,
+    /// The full controller spec (round-trips through `--controller`).
     pub controller: String,
+    /// Its lock-up time after the trigger, s (null: it never locks).
     pub lockup_time_s: Option<f64>,
+    /// Its clutch slip loss up to lock-up (to the end of the run if it never locks), J.
     pub slip_loss_j: f64,
+    /// Its run reaches the problem's target flywheel speed.
     pub reached_target: bool,
     /// The front's loss at this controller's lock-up time (solved at that deadline).
     pub front_slip_loss_j: Option<f64>,
@@ -48,27 +61,38 @@ pub struct ControllerPoint {
     pub above_front_rel: Option<f64>,
 }
 
+/// What `pareto` reports: the lock-up-time versus slip-loss front on one ratio and gear,
+/// and the controllers placed against it.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Front {
+    /// The problem's name.
     pub problem: String,
     /// The `--set` overrides and the content hash of the problem.
     pub provenance: Provenance,
+    /// The CFT ratio index j of the front.
     pub cft_index: usize,
+    /// Its CFT ratio tau_k,j (−).
     pub tau_k: f64,
+    /// The gear of the front.
     pub gear: usize,
     /// Fastest lock-up possible (F_N,max through the actuator), s.
     pub fastest_lockup_s: f64,
+    /// The front, one point per deadline in increasing order: the swept grid and the
+    /// lock-up times of the controllers that reach the target.
     pub points: Vec<FrontPoint>,
     /// Slip loss never rises with a later deadline (within the solver tolerance), over
     /// the solved points.
     pub monotone: bool,
+    /// The baselines and the tuned P and PI, each against the front.
     pub controllers: Vec<ControllerPoint>,
+    /// Where the time went.
     pub timing: FrontTiming,
 }
 
 /// Kept apart so that the rest compares byte for byte.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct FrontTiming {
+    /// The whole front, s.
     pub wall_time_s: f64,
 }
 
@@ -83,7 +107,10 @@ pub enum ParetoStage {
     /// The fastest lock-up, the baselines and the tuned P and PI.
     Controllers,
     /// The min-dissipation solves, one per deadline: `points` of them.
-    Front { points: usize },
+    Front {
+        /// How many deadlines: the swept grid's and the controllers' own lock-up times.
+        points: usize,
+    },
 }
 
 /// Watches a [`pareto_observed`] run without changing it (a progress display). Called

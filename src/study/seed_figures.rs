@@ -17,8 +17,13 @@ use crate::sim::simulate::{simulate, Sample, SimSetup};
 /// One curve of a figure: label, (x, y) points, dashed.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Curve {
+    /// Legend text: the controller's spec (with its error for p2 and p3), `without KERS`,
+    /// or `optimum (min-time)`.
     pub label: String,
+    /// (x, y): the time since the start of the run, s, and the figure's quantity (km/h,
+    /// rpm or N, as its `y_label` says).
     pub points: Vec<(f64, f64)>,
+    /// Drawn dashed (the minimum-time optimum).
     pub dashed: bool,
 }
 
@@ -27,9 +32,14 @@ pub struct Curve {
 pub struct Figure {
     /// File stem, e.g. `fig26_kp_series`.
     pub name: String,
+    /// The report's caption, e.g. "Fig. 26: KERS charge with different proportional
+    /// gains".
     pub title: String,
+    /// The x axis's label, with its unit.
     pub x_label: String,
+    /// The y axis's label, with its unit.
     pub y_label: String,
+    /// One curve per controller shown.
     pub curves: Vec<Curve>,
 }
 

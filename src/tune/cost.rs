@@ -29,8 +29,9 @@ const PENALTY_STEP: f64 = 0.1;
 pub enum Metric {
     /// The problem's objective (with its constraints as penalties).
     Objective,
-    /// Time from the trigger to the end of the KERS event (full charge, or the discharge
-    /// end fraction left), s. Minimised.
+    /// Time from the trigger to the problem's target flywheel speed (by default full
+    /// charge, or the discharge end fraction left), or to the end of the KERS event when
+    /// the run never reaches it, s. Minimised.
     EventTime,
     /// Time from the trigger to lock-up, s. Minimised.
     LockupTime,
@@ -43,10 +44,12 @@ pub enum Metric {
     FinalSpeed,
 }
 
+/// The names `--metric` accepts, for messages.
 pub const METRIC_NAMES: &str =
     "objective, event-time, lockup-time, slip-loss, energy-exchanged, final-speed";
 
 impl Metric {
+    /// The metric's name as `--metric` takes it and the JSON shows it (kebab-case).
     pub fn name(self) -> &'static str {
         match self {
             Metric::Objective => "objective",
@@ -89,12 +92,16 @@ impl FromStr for Metric {
 /// What the cost is: an objective with a sense, a unit and constraints.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct CostSpec {
+    /// What is measured: the problem's objective or a named metric.
     pub metric: Metric,
     /// The OCP goal when the metric is the problem's objective.
     pub goal: Option<Objective>,
     /// The problem's one constraint set, "baseline" resolved on this combination.
     pub limits: ConstraintSet,
+    /// True when lower is better (the objective's sense, or the metric's).
     pub minimise: bool,
+    /// Unit of the value, the penalty and the cost: "s", "J" or "km/h" (the objective's
+    /// unit for [`Metric::Objective`]).
     pub unit: &'static str,
     /// Name shown to the user ("min-time", "event-time", ...).
     pub label: &'static str,
@@ -103,18 +110,34 @@ pub struct CostSpec {
 /// One simulation, summarised.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Evaluation {
+    /// Why the KERS event ended.
     pub end_reason: EndReason,
+    /// The run reached the target flywheel speed (the constraint set's target when there
+    /// is one, else the event's own end: full charge, or the discharge end fraction).
     pub reached_target: bool,
+    /// Time from the trigger to lock-up, s (0 when the clutch locks at the trigger; null:
+    /// it never locks).
     pub lockup_time_s: Option<f64>,
+    /// Time from the trigger to the end of the KERS event, s (the horizon when the event
+    /// is still on there).
     pub event_time_s: f64,
     /// When the run reached the target flywheel speed (null: never, or no target).
     pub time_to_target_s: Option<f64>,
+    /// Clutch slip loss up to lock-up (to the end of the run if it never locks), J.
     pub slip_loss_j: f64,
+    /// Flywheel energy 1/2 J_f w_f² at the end of the run, J.
     pub flywheel_energy_j: f64,
+    /// Flywheel energy gained (charge) or released (discharge) between the trigger and
+    /// the end of the run, J: positive when the KERS did its work.
     pub energy_exchanged_j: f64,
+    /// Vehicle speed at the end of the run, km/h.
     pub final_speed_kmh: f64,
+    /// Highest vehicle speed from the trigger on, km/h.
     pub peak_speed_kmh: f64,
+    /// Highest clamping force F_N applied while slipping, N.
     pub peak_normal_force_n: f64,
+    /// Step in vehicle acceleration at lock-up, |a_after − a_before|, m/s² (null: no
+    /// lock-up).
     pub lockup_accel_step_m_s2: Option<f64>,
     /// The metric's raw value, in its unit, without any penalty (what the tuner ranks,
     /// with the penalty; a time to the target is the run's end when it misses it).
@@ -140,8 +163,13 @@ impl Evaluation {
 /// The simulator set-up and cost of one (problem, ratio, gear).
 #[derive(Debug, Clone)]
 pub struct Evaluator {
+    /// The simulator set-up of the nominal run: the event from the trigger state on this
+    /// ratio and gear, with the constraint set armed (rate limit, power cap, target,
+    /// budget).
     pub setup: SimSetup,
+    /// Integrator options (the problem file's tolerance and step budget).
     pub opts: SimOptions,
+    /// What a run is scored by.
     pub spec: CostSpec,
     /// Magnitude of the objective used to scale penalties (the baseline's value).
     pub scale: f64,
@@ -220,6 +248,7 @@ impl Evaluator {
             .expect("Evaluator::new scores the baseline")
     }
 
+    /// The plant (CFT ratio, gear, parameters) of the nominal set-up.
     pub fn plant(&self) -> &Plant {
         &self.setup.plant
     }

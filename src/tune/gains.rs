@@ -13,12 +13,17 @@ use crate::sim::controller::Controller;
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum ControllerKind {
+    /// Proportional: F_N = K_p s.
     P,
+    /// Proportional-integral: F_N = K_p s + K_i ∫s dt.
     Pi,
+    /// Proportional-integral-derivative: F_N = K_p s + K_i ∫s dt + K_d ds/dt.
     Pid,
 }
 
 impl ControllerKind {
+    /// The family's name as `--controller` takes it and the JSON shows it: `p`, `pi`,
+    /// `pid`.
     pub fn name(self) -> &'static str {
         match self {
             ControllerKind::P => "p",
@@ -26,6 +31,7 @@ impl ControllerKind {
             ControllerKind::Pid => "pid",
         }
     }
+    /// Number of gains: 1 (K_p), 2 (K_p, K_i) or 3 (K_p, K_i, K_d).
     pub fn dim(self) -> usize {
         match self {
             ControllerKind::P => 1,
@@ -46,6 +52,8 @@ impl ControllerKind {
         let hi = [2000.0, 2000.0, 10.0];
         (lo[..self.dim()].to_vec(), hi[..self.dim()].to_vec())
     }
+    /// The controller with gains `g` (K_p, K_i, K_d in that order; at least [`Self::dim`]
+    /// of them), its force clamped to 0 … F_N,max (MODEL.md §6).
     pub fn controller(self, g: &[f64]) -> Controller {
         match self {
             ControllerKind::P => Controller::p(g[0]),
@@ -53,6 +61,7 @@ impl ControllerKind {
             ControllerKind::Pid => Controller::pid(g[0], g[1], g[2]),
         }
     }
+    /// The gains `g` (K_p, K_i, K_d in that order) as the JSON shows them.
     pub fn gains(self, g: &[f64]) -> Gains {
         Gains {
             kp: g[0],
@@ -83,14 +92,19 @@ impl FromStr for ControllerKind {
 /// Gains as the JSON shows them, e.g. `{"kp": 61.2, "ki": 0.8}`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, serde::Deserialize)]
 pub struct Gains {
+    /// K_p, N s/rad: clamping force per rad/s of slip.
     pub kp: f64,
+    /// K_i, N/rad (absent for P).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub ki: Option<f64>,
+    /// K_d, N s²/rad (absent for P and PI).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub kd: Option<f64>,
 }
 
 impl Gains {
+    /// [K_p, K_i, K_d] without the absent gains, as [`ControllerKind::controller`] takes
+    /// them.
     pub fn to_vec(self) -> Vec<f64> {
         let mut v = vec![self.kp];
         v.extend(self.ki);
@@ -117,11 +131,14 @@ impl fmt::Display for Gains {
 /// near the middle of the range (gains matter by ratio, not by difference).
 #[derive(Debug, Clone, PartialEq)]
 pub struct BoundedLog {
+    /// Lower bound of each gain, > 0.
     pub lo: Vec<f64>,
+    /// Upper bound of each gain, above its lower bound.
     pub hi: Vec<f64>,
 }
 
 impl BoundedLog {
+    /// The gains of solver coordinates `x`, each within its bounds.
     pub fn to_gains(&self, x: &[f64]) -> Vec<f64> {
         x.iter()
             .zip(self.lo.iter().zip(&self.hi))
@@ -131,6 +148,8 @@ impl BoundedLog {
             })
             .collect()
     }
+    /// The solver coordinates of gains `g` (the inverse of [`Self::to_gains`]); a gain on
+    /// or beyond a bound maps just inside it.
     pub fn from_gains(&self, g: &[f64]) -> Vec<f64> {
         g.iter()
             .zip(self.lo.iter().zip(&self.hi))

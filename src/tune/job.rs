@@ -23,63 +23,96 @@ use crate::tune::optimise::{
 /// The optimum a tuned controller is measured against.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Optimum {
+    /// Its CFT ratio index j.
     pub cft_index: usize,
+    /// Its gear.
     pub gear: usize,
+    /// The OCP's status on it (only a solved optimum is compared with).
     pub status: Status,
+    /// Its objective, in the problem's objective unit; null unless solved.
     pub objective: Option<f64>,
 }
 
 /// One robust scenario with the two tunings' costs on it.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct RobustRow {
+    /// The scenario's friction, mass and initial-speed factors (flattened into the row).
     #[serde(flatten)]
     pub scenario: RobustScenario,
-    /// The tuner's cost (objective plus any penalty) of each tuning on the scenario.
+    /// The nominal tuning's cost on the scenario: the tuner's cost (the metric plus any
+    /// penalty), in the report's unit.
     pub nominal_tuning_cost: f64,
+    /// The robust tuning's cost on the scenario, in the same unit.
     pub robust_tuning_cost: f64,
-    /// Each tuning meets every constraint on the scenario.
+    /// The nominal tuning meets every constraint on the scenario.
     pub nominal_tuning_feasible: bool,
+    /// The robust tuning meets every constraint on the scenario.
     pub robust_tuning_feasible: bool,
 }
 
 /// How the nominal and the robust tunings compare over the scenario set.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct RobustReport {
+    /// Gains tuned on the nominal scenario alone.
     pub nominal_gains: Gains,
+    /// Gains tuned for the worst case over the set.
     pub robust_gains: Gains,
-    /// Worst case over the set.
+    /// The nominal tuning's worst cost over the set (the highest when minimised, the
+    /// lowest when maximised), penalties included, in the report's unit.
     pub nominal_tuning_worst_cost: f64,
+    /// The robust tuning's worst cost over the set.
     pub robust_tuning_worst_cost: f64,
-    /// On the nominal scenario.
+    /// The nominal tuning's cost on the nominal scenario.
     pub nominal_tuning_nominal_cost: f64,
+    /// The robust tuning's cost on the nominal scenario.
     pub robust_tuning_nominal_cost: f64,
-    /// In how many scenarios each tuning meets every constraint.
+    /// In how many scenarios the nominal tuning meets every constraint.
     pub nominal_tuning_feasible_scenarios: usize,
+    /// In how many scenarios the robust tuning meets every constraint.
     pub robust_tuning_feasible_scenarios: usize,
+    /// Each scenario of the set with both tunings' costs on it.
     pub scenarios: Vec<RobustRow>,
 }
 
+/// Where the wall time of a `tune` went.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct TuneTiming {
+    /// The whole job, s.
     pub wall_time_s: f64,
+    /// Solving the OCP for the optimum, s (about 0 when there is none to solve).
     pub optimum_solve_s: f64,
+    /// The tuning: the robust scenario set, the tuner's runs (both tunings when robust)
+    /// and their flat ranges, s.
     pub tune_s: f64,
 }
 
 /// Everything `tune` reports.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct TuneReport {
+    /// The problem's name.
     pub problem: String,
     /// The `--set` overrides and the content hash of the problem tuned.
     pub provenance: Provenance,
+    /// The controller family tuned.
     pub controller: ControllerKind,
+    /// The tuner's method.
     pub method: Method,
+    /// What the gains were tuned for: the objective's name ("min-time", ...) or a
+    /// metric's ("event-time", ...).
     pub metric: &'static str,
+    /// Unit of `objective`, `penalty`, the costs and `optimum_cost`: "s", "J" or "km/h".
     pub unit: &'static str,
+    /// Whether the metric is minimised or maximised.
     pub sense: Sense,
+    /// The CFT ratio index j tuned on: the one asked for, else the optimum's, else the
+    /// scenario's.
     pub cft_index: usize,
+    /// Its CFT ratio tau_k,j (−).
     pub tau_k: f64,
+    /// The gear tuned in, chosen as the ratio is.
     pub gear: usize,
+    /// Tuned for the worst case over the robust scenario set (`robust_report` then
+    /// compares).
     pub robust: bool,
     /// Gains, cost (the worst case when robust, penalties included), effort and
     /// argmin's termination, as the tuner reports them.
@@ -99,24 +132,37 @@ pub struct TuneReport {
     pub constraints: Verdict,
     /// When no gains can meet the constraints, the physical bound that says so.
     pub diagnosis: Option<String>,
+    /// The best admissible combination of the OCP over the asked (or every) ratio and
+    /// gear; null when the metric is not the problem's objective or the problem has none.
     pub optimum: Option<Optimum>,
     /// The optimum's objective (null when there is none, it did not solve, or the metric
     /// is not the problem's objective).
     pub optimum_cost: Option<f64>,
     /// (tuned − optimum)/|optimum| on the nominal scenario, in the bad direction.
     pub gap_to_optimum_rel: Option<f64>,
+    /// How the nominal and the robust tunings compare over the scenario set (null unless
+    /// robust).
     pub robust_report: Option<RobustReport>,
+    /// Where the time went.
     pub timing: TuneTiming,
 }
 
 /// Options of a tune job.
 #[derive(Debug, Clone)]
 pub struct TuneJob {
+    /// The controller family to tune.
     pub kind: ControllerKind,
+    /// Method, iteration limit, bounds and start gains of the tuner.
     pub settings: TuneSettings,
+    /// What to tune for (None: the problem's objective, or event-time when it has none).
     pub metric: Option<Metric>,
+    /// The CFT ratio index j to tune on (None: the optimum's when there is one, else the
+    /// scenario's).
     pub cft: Option<usize>,
+    /// The gear to tune in (None: chosen as the ratio is).
     pub gear: Option<usize>,
+    /// Tune for the worst case over the robust scenario set ([`robust_scenarios`]), and
+    /// compare with the nominal tuning.
     pub robust: bool,
 }
 
@@ -148,6 +194,16 @@ pub fn optimum_for_observed(
     .map(Some)
 }
 
+/// Runs `job` on `problem`: solves for the optimum when the metric is the problem's
+/// objective (and takes its ratio and gear unless the job names them), tunes, judges the
+/// tuned gains by the constraint set (on the worst robust scenario when robust) and
+/// measures the gap to the optimum. `observer` watches the tuner.
+///
+/// # Errors
+///
+/// Bad input (a ratio or gear the car cannot be in at the trigger, start gains outside
+/// the bounds, a robust speed factor that leaves the admissible gears) or a failed
+/// integration or solve.
 pub fn run_tune(
     problem: &Problem,
     job: &TuneJob,

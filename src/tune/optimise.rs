@@ -30,14 +30,21 @@ use crate::tune::gains::{BoundedLog, ControllerKind, Gains};
 /// Cost of a simulation that failed numerically: worse than any real outcome.
 const FAILED_COST: f64 = 1e30;
 
+/// The tuner's search method (`--method`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Method {
+    /// Nelder–Mead in bounded-log coordinates ([`BoundedLog`]) from the start gains;
+    /// stops when the simplex costs agree, or at the iteration limit.
     NelderMead,
+    /// Particle swarm on the box of log-gains; runs every iteration, deterministic for
+    /// its seed.
     Pso,
 }
 
 impl Method {
+    /// The method's name as `--method` takes it and the JSON shows it: `nelder-mead`,
+    /// `pso`.
     pub fn name(self) -> &'static str {
         match self {
             Method::NelderMead => "nelder-mead",
@@ -161,9 +168,11 @@ impl TuneSettings {
         Ok(self)
     }
 
+    /// The search method.
     pub fn method(&self) -> Method {
         self.method
     }
+    /// The iteration limit of the argmin solver.
     pub fn max_iterations(&self) -> u64 {
         self.max_iterations
     }
@@ -171,6 +180,9 @@ impl TuneSettings {
 
 /// Watches a tuning run (progress bars, logs). Called once per solver iteration.
 pub trait TuneObserver: Send + Sync {
+    /// Solver iteration `iteration` is done: `best_cost` is the best cost so far (in the
+    /// metric's unit and sense, penalties included), `simulations` the runs so far (every
+    /// robust scenario counted).
     fn iteration(&self, iteration: u64, best_cost: f64, simulations: usize);
 }
 
@@ -189,6 +201,8 @@ pub struct RobustScenario {
     pub mass_factor: f64,
     /// Initial speed relative to nominal.
     pub speed_factor: f64,
+    /// The simulator set-up with the factors applied: the event from the scaled trigger
+    /// state, the nominal horizon, the constraint set armed (not in the JSON).
     #[serde(skip)]
     pub setup: SimSetup,
 }
@@ -250,15 +264,20 @@ pub fn robust_scenarios(
 /// The argmin problem: gains (in the solver's coordinates) → minimised cost, the worst
 /// over the scenarios when there are several.
 pub struct TuneCost<'a> {
+    /// The cost and the nominal set-up.
     pub ev: &'a Evaluator,
+    /// The controller family whose gains the parameter holds.
     pub kind: ControllerKind,
     /// None: the parameter is the gain vector itself (PSO on log-gains: exp applied).
     pub map: Option<BoundedLog>,
+    /// The robust scenarios' set-ups (empty: the evaluator's nominal set-up alone).
     pub scenarios: &'a [SimSetup],
+    /// Simulations run so far, shared with the progress observer.
     pub simulations: Arc<AtomicUsize>,
 }
 
 impl TuneCost<'_> {
+    /// The gains of solver parameter `x`: through `map`, or exp of log-gains.
     pub fn gains_of(&self, x: &[f64]) -> Vec<f64> {
         match &self.map {
             Some(m) => m.to_gains(x),
@@ -313,25 +332,34 @@ impl<I: State<Float = f64>> Observe<I> for Forward {
 /// What a tuning run found.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct TuneRun {
+    /// The tuned gains (the start gains when nothing beat them).
     pub gains: Gains,
+    /// The gains the search started from.
     pub start_gains: Gains,
     /// The cost in the objective's unit and sense (worst case when robust).
     pub cost: f64,
+    /// The start gains' cost, in the same unit and sense.
     pub start_cost: f64,
+    /// Simulations the search ran (every robust scenario counted; the flat-range probes
+    /// not).
     pub simulations: usize,
+    /// argmin iterations run.
     pub iterations: u64,
     /// argmin's termination status.
     pub termination: String,
     /// Nelder–Mead stopped by its own criterion, not at the iteration limit (always true
     /// for the swarm, which runs its iterations by design).
     pub converged: bool,
-    /// The search box.
+    /// Lower bounds of the search box.
     pub lower_bounds: Gains,
+    /// Upper bounds of the search box.
     pub upper_bounds: Gains,
     /// Gains that ended on a bound of the box (widen it with `--bounds`).
     pub at_bounds: Vec<GainAtBound>,
     /// Per gain, the range with the cost within 0.1 % of the best (others held).
     pub flat_ranges: Vec<FlatRange>,
+    /// The tuned gains as a vector (K_p, K_i, K_d as the family has them; not in the
+    /// JSON).
     #[serde(skip)]
     pub gain_vector: Vec<f64>,
 }
@@ -485,8 +513,11 @@ pub const FLAT_TOLERANCE: f64 = 1e-3;
 /// A tuned gain on a bound of the search box: the optimum may lie beyond it.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct GainAtBound {
+    /// The gain's name: `kp`, `ki` or `kd`.
     pub gain: &'static str,
+    /// Its tuned value (unit of the gain: N s/rad, N/rad, N s²/rad).
     pub value: f64,
+    /// The bound it sits on, in the same unit.
     pub bound: f64,
     /// "lower" or "upper".
     pub side: &'static str,
@@ -496,10 +527,17 @@ pub struct GainAtBound {
 /// [`FLAT_TOLERANCE`] of the best: a wide range is a flat optimum.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct FlatRange {
+    /// The gain's name: `kp`, `ki` or `kd`.
     pub gain: &'static str,
+    /// Its tuned value (unit of the gain: N s/rad, N/rad, N s²/rad).
     pub best: f64,
+    /// Lowest value within the tolerance (at most the tuned value; the lower bound at
+    /// least).
     pub from: f64,
+    /// Highest value within the tolerance (at least the tuned value; the upper bound at
+    /// most).
     pub to: f64,
+    /// The tolerance, relative to the best cost ([`FLAT_TOLERANCE`]).
     pub tolerance_rel: f64,
 }
 

@@ -84,23 +84,41 @@ pub fn range_values(a: f64, b: f64, n: usize, log: bool) -> Vec<f64> {
 /// One grid point and its simulation summary (a CSV row).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SweepRow {
+    /// The point's index in the grid (K_p outermost, the last gain fastest).
     pub index: usize,
+    /// K_p, N s/rad.
     pub kp: f64,
+    /// K_i, N/rad (empty for P).
     pub ki: Option<f64>,
+    /// K_d, N s²/rad (empty for P and PI).
     pub kd: Option<f64>,
+    /// Why the KERS event ended.
     pub end_reason: EndReason,
+    /// The run reached the target flywheel speed (see [`Evaluation::reached_target`]).
     pub reached_target: bool,
+    /// Time from the trigger to lock-up, s (empty: it never locks).
     pub lockup_time_s: Option<f64>,
+    /// Time from the trigger to the end of the KERS event, s (the horizon if it is still
+    /// on).
     pub event_time_s: f64,
+    /// Clutch slip loss up to lock-up (to the end of the run if it never locks), J.
     pub slip_loss_j: f64,
+    /// Flywheel energy 1/2 J_f w_f² at the end of the run, J.
     pub flywheel_energy_j: f64,
+    /// Flywheel energy gained (charge) or released (discharge) by the end of the run, J.
     pub energy_exchanged_j: f64,
+    /// Vehicle speed at the end of the run, km/h.
     pub final_speed_kmh: f64,
+    /// Highest vehicle speed from the trigger on, km/h.
     pub peak_speed_kmh: f64,
+    /// Highest clamping force F_N applied while slipping, N.
     pub peak_normal_force_n: f64,
+    /// Step in vehicle acceleration at lock-up, m/s² (empty: no lock-up).
     pub lockup_accel_step_m_s2: Option<f64>,
-    /// The metric's raw value.
+    /// The metric's raw value in its unit (the summary's `unit`), without penalties.
     pub value: f64,
+    /// Total relative constraint violation: per missed constraint a step of 0.1 plus its
+    /// relative violation (0 when feasible).
     pub violation: f64,
     /// The value with constraint penalties (what `best` ranks).
     pub cost: f64,
@@ -114,6 +132,8 @@ pub struct SweepRow {
 }
 
 impl SweepRow {
+    /// The row of grid point `index` with gains `g` (K_p, K_i, K_d as the family has
+    /// them).
     pub fn new(index: usize, g: &[f64], e: &Evaluation) -> Self {
         SweepRow {
             index,
@@ -138,6 +158,7 @@ impl SweepRow {
             worst_scenario_factors: None,
         }
     }
+    /// The row's gains as a vector (K_p, then K_i and K_d where present).
     pub fn gains(&self) -> Vec<f64> {
         let mut g = vec![self.kp];
         g.extend(self.ki);
@@ -149,7 +170,9 @@ impl SweepRow {
 /// The grid: one axis per gain of the controller family, K_p outermost.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Grid {
+    /// The controller family swept.
     pub kind: ControllerKind,
+    /// The values of each gain of the family, K_p, K_i, K_d in that order.
     pub axes: Vec<Vec<f64>>,
 }
 
@@ -191,9 +214,11 @@ impl Grid {
         }
         Ok(grid)
     }
+    /// Number of points: the product of the axes' lengths.
     pub fn len(&self) -> usize {
         self.axes.iter().map(Vec::len).product()
     }
+    /// Whether the grid has no points.
     pub fn is_empty(&self) -> bool {
         self.len() == 0
     }
@@ -219,11 +244,15 @@ impl Grid {
 /// block of indices, so that concatenating the shards in order gives the whole.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Shard {
+    /// This shard's number, 1 to `n`.
     pub k: usize,
+    /// How many shards the grid is cut into.
     pub n: usize,
 }
 
 impl Shard {
+    /// Parses `--shard K/N`, 1 <= K <= N; anything else is an [`InputError`] naming
+    /// `--shard`.
     pub fn parse(s: &str) -> Result<Shard, InputError> {
         let bad = || InputError::new("--shard", s, "K/N with 1 <= K <= N, e.g. 3/8");
         let (k, n) = s.split_once('/').ok_or_else(bad)?;
@@ -234,6 +263,8 @@ impl Shard {
         }
         Ok(Shard { k, n })
     }
+    /// The block of indices of this shard on a grid of `len` points (empty when there are
+    /// more shards than points; see [`Shard::checked_range`]).
     pub fn range(self, len: usize) -> std::ops::Range<usize> {
         let a = (self.k - 1) * len / self.n;
         let b = self.k * len / self.n;
@@ -265,7 +296,9 @@ pub struct SweepJob {
     shard: Option<Shard>,
     /// The metric (None: the problem's objective, or event-time).
     pub metric: Option<Metric>,
+    /// The CFT ratio index j to sweep on (None: the scenario's).
     pub cft: Option<usize>,
+    /// The gear to sweep in (None: the scenario's).
     pub gear: Option<usize>,
     /// Score each point by its worst case over the robust scenario set.
     pub robust: bool,
@@ -293,9 +326,11 @@ impl SweepJob {
             robust,
         })
     }
+    /// The grid to sweep.
     pub fn grid(&self) -> &Grid {
         &self.grid
     }
+    /// The shard to run (None: the whole grid).
     pub fn shard(&self) -> Option<Shard> {
         self.shard
     }
@@ -320,8 +355,9 @@ pub struct SweepRun {
     pub baseline: Evaluation,
     /// Robust sweep: the baseline's worst scenario (index into `robust`).
     pub baseline_worst_scenario: Option<usize>,
-    /// Seconds in the grid evaluation alone, and in the whole run.
+    /// Seconds in the grid evaluation alone.
     pub sweep_s: f64,
+    /// Seconds in the whole run (evaluator, robust set, baseline and grid).
     pub wall_time_s: f64,
 }
 
@@ -370,6 +406,7 @@ pub fn run_sweep(
 
 /// Watches a sweep (a progress bar). Called from worker threads.
 pub trait SweepObserver: Sync {
+    /// One grid point has been evaluated.
     fn point_done(&self);
 }
 

@@ -140,7 +140,7 @@ pub struct Evaluation {
     /// lock-up).
     pub lockup_accel_step_m_s2: Option<f64>,
     /// The metric's raw value, in its unit, without any penalty (what the tuner ranks,
-    /// with the penalty; a time to the target is the run's end when it misses it).
+    /// with the penalty; a time to the target is the event's end when it misses it).
     pub value: f64,
     /// The objective as a user reads it: the value, but none for a time to a target the
     /// run never reaches.

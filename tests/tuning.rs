@@ -313,7 +313,7 @@ fn the_front_is_monotone_and_every_baseline_sits_on_or_above_it() {
             "later deadline, more loss: {a} -> {b}"
         );
         // The optimum locks up by its deadline.
-        assert!(w[1].lockup_time_s <= w[1].deadline_s * (1.0 + 1e-9));
+        assert!(w[1].lockup_time_s.unwrap() <= w[1].deadline_s * (1.0 + 1e-9));
     }
     let mut checked = 0;
     for c in &f.controllers {

@@ -227,11 +227,26 @@ pub struct BaselinePoint {
 pub struct SweepTiming {
     /// The whole run, s (after `merge`: the sum over the shards).
     pub wall_time_s: f64,
-    /// Worker threads (after `merge`: the first shard's).
+    /// Worker threads (after `merge`: the most any shard had).
     pub threads: usize,
     /// Simulations per second in the grid evaluation, every robust scenario counted
-    /// (after `merge`: the first shard's).
+    /// (after `merge`: all the shards' simulations over the sum of their evaluation
+    /// times).
     pub simulations_per_s: f64,
+}
+
+/// The timing of merged shards: wall times summed, the rate over all shards' work.
+fn merged_timing(parts: &[SweepSummary]) -> SweepTiming {
+    let runs = |s: &SweepSummary| (s.points * s.robust_set.len().max(1)) as f64;
+    let seconds: f64 = parts
+        .iter()
+        .map(|s| runs(s) / s.timing.simulations_per_s.max(1e-300))
+        .sum();
+    SweepTiming {
+        wall_time_s: parts.iter().map(|s| s.timing.wall_time_s).sum(),
+        threads: parts.iter().map(|s| s.timing.threads).max().unwrap_or(1),
+        simulations_per_s: parts.iter().map(runs).sum::<f64>() / seconds.max(1e-9),
+    }
 }
 
 pub use crate::tune::gains::GAIN_NAMES;
@@ -419,10 +434,7 @@ impl SweepSummary {
             points: rows.len(),
             shard: None,
             best: SweepBest::of(rows, first.sense.minimises()),
-            timing: SweepTiming {
-                wall_time_s: parts.iter().map(|s| s.timing.wall_time_s).sum(),
-                ..first.timing.clone()
-            },
+            timing: merged_timing(parts),
             ..first.clone()
         })
     }

@@ -31,9 +31,9 @@ pub struct FrontPoint {
     pub status: Status,
     /// Why it did not solve, in the user's terms (null when solved).
     pub reason: Option<String>,
-    /// The optimum's lock-up time T1, s (the last SQP iterate's when not solved; 0 when
-    /// the solve was refused before any iteration).
-    pub lockup_time_s: f64,
+    /// The optimum's lock-up time T1, s (null unless solved: an unconverged iterate's T1
+    /// is no result).
+    pub lockup_time_s: Option<f64>,
     /// Minimum slip loss with lock-up by the deadline, J (null unless solved).
     pub slip_loss_j: Option<f64>,
     /// The swept grid (true) or a baseline's lock-up time (false).
@@ -276,7 +276,7 @@ pub fn pareto_observed(
                     deadline_s: d,
                     status: c.status,
                     reason: c.reason.clone(),
-                    lockup_time_s: c.lockup_time_s,
+                    lockup_time_s: c.status.is_solved().then_some(c.lockup_time_s),
                     slip_loss_j: c.status.is_solved().then_some(c.objective).flatten(),
                     grid,
                 })

@@ -26,6 +26,8 @@ impl std::fmt::Display for InputError {
 }
 
 impl InputError {
+    /// `value` at `path` refused, with what would be `allowed`. The message leaves out an
+    /// empty value, and is `allowed` alone when the path is empty.
     pub fn new(
         path: impl Into<String>,
         value: impl Into<String>,
@@ -68,7 +70,9 @@ pub enum KersError {
     /// Reading or writing a file.
     #[error("{context}: {source}")]
     Io {
+        /// What was being done, with the path (`cannot write results/x.csv`).
         context: String,
+        /// The operating system's error.
         #[source]
         source: std::io::Error,
     },
@@ -76,7 +80,10 @@ pub enum KersError {
     /// which run.
     #[error("{context}: {source}")]
     Integration {
+        /// What was being integrated (`the baseline controller's run`; `a simulation` when
+        /// converted by `?`).
         context: String,
+        /// What the integrator ran into.
         #[source]
         source: IntegrationError,
     },
@@ -86,10 +93,16 @@ pub enum KersError {
     /// A result could not be written out (a table, a JSON document, a plot): not the
     /// input's fault.
     #[error("cannot write {context}: {message}")]
-    Output { context: String, message: String },
+    Output {
+        /// What was being written.
+        context: String,
+        /// Why it could not be.
+        message: String,
+    },
 }
 
 impl KersError {
+    /// A failed read or write; `context` says what was being done, with the path.
     pub fn io(context: impl Into<String>, source: std::io::Error) -> Self {
         KersError::Io {
             context: context.into(),

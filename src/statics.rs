@@ -24,8 +24,11 @@ pub const DISCHARGE_WF_MIN_FRACTION: f64 = 0.3;
 pub struct StaticPoint {
     /// Discharge: w_f,0 in rpm. Charge: v_0 in km/h.
     pub x: f64,
+    /// The CVT ratio of the curve.
     pub tau_cvt: f64,
+    /// Index of the CFT ratio, 0 = the smallest.
     pub cft_index: usize,
+    /// tau_k, the CFT ratio of `cft_index`.
     pub tau_k: f64,
     /// Discharge: vehicle energy gained (eq 19). Charge: flywheel energy gained (eq 26). J.
     pub energy_j: f64,
@@ -39,7 +42,9 @@ pub struct StaticPoint {
 /// Everything `kers-opt static` prints and plots.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct StaticAnalysis {
+    /// Charge (flywheel at rest, over v_0) or discharge (car at standstill, over w_f,0).
     pub mode: Direction,
+    /// The gear whose engine inertia J_veh includes (eq 8), 1-based.
     pub gear: usize,
     /// The CVT curve the engagement can really use: the bound nearer to the kinematic
     /// ratio at the start (tau_kin = 0 from standstill, infinite from a flywheel at rest).
@@ -47,6 +52,7 @@ pub struct StaticAnalysis {
     /// Best CFT ratio on the feasible curve (largest energy transfer; the ranking does
     /// not depend on w_f,0 or v_0 since the energy scales with their square).
     pub best_cft_index: usize,
+    /// tau_k of `best_cft_index`.
     pub best_tau_k: f64,
     /// Charge: the recharge fraction at 360 km/h on the feasible curve with the best ratio.
     pub max_recharge_fraction: Option<f64>,

@@ -9,7 +9,9 @@ use crate::problem::{load_problem, schema, ProblemFile};
 /// A template: the JSON text and its field guide (Markdown).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Template {
+    /// The problem file, pretty-printed, every field written out.
     pub json: String,
+    /// The field guide: a Markdown table of every leaf's path, value and meaning.
     pub guide: String,
 }
 
@@ -20,6 +22,8 @@ pub struct FieldDoc {
     pub path: String,
     /// The template's value, as JSON.
     pub value: String,
+    /// What the field means: its description in the JSON Schema, or its type's when the
+    /// field has none.
     pub description: String,
 }
 

@@ -8,15 +8,19 @@ pub const RAD_S_PER_RPM: f64 = 2.0 * PI / 60.0;
 /// m/s per km/h.
 pub const M_S_PER_KMH: f64 = 1.0 / 3.6;
 
+/// rpm to rad/s.
 pub fn rpm_to_rad_s(rpm: f64) -> f64 {
     rpm * RAD_S_PER_RPM
 }
+/// rad/s to rpm.
 pub fn rad_s_to_rpm(w: f64) -> f64 {
     w / RAD_S_PER_RPM
 }
+/// km/h to m/s.
 pub fn kmh_to_m_s(kmh: f64) -> f64 {
     kmh * M_S_PER_KMH
 }
+/// m/s to km/h.
 pub fn m_s_to_kmh(v: f64) -> f64 {
     v / M_S_PER_KMH
 }

@@ -11,7 +11,9 @@ use crate::model::scalar::Scalar;
 /// Time derivatives and the power terms of the energy ledger (§4.3), W.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Rates<S> {
+    /// dw_w/dt, the wheel's angular acceleration, rad/s².
     pub dw_w: S,
+    /// dw_f/dt, the flywheel's angular acceleration, rad/s².
     pub dw_f: S,
     /// Clutch slip loss k F_N |w_cv - w_ck|.
     pub p_clutch: S,

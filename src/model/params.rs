@@ -16,11 +16,13 @@ pub enum Preset {
     /// MODEL.md §2 tables: J_c = 0.01 kg m², J_veh with wheels and engine.
     Default,
     /// The values behind the report's figures (MODEL.md §4.2): J_c = 0.1 kg m²,
-    /// J_f = 0.025 kg m², J_eq = M R_w², T_b = -2457 N m, w_f(0) = 1e-4 rad/s.
+    /// J_f = 0.025 kg m², J_eq = M R_w², T_b = -2457 N m (the seed-charge problem also starts
+    /// the flywheel at 1e-4 rad/s, in its scenario).
     Seed,
 }
 
 impl Preset {
+    /// The preset as a problem file names it: `default` or `seed`.
     pub fn name(self) -> &'static str {
         match self {
             Preset::Default => "default",
@@ -108,6 +110,7 @@ pub struct Params {
     pub mass_kg: f64,
     /// R_w, wheel radius, m. Report Table 1.
     pub wheel_radius_m: f64,
+    /// Rotational inertias of the wheels, engine, clutch plates and flywheel.
     pub inertia: Inertias,
     /// tau_f, final drive (output over input speed). Report Table 1: 1/4.38.
     pub final_drive_ratio: f64,
@@ -122,8 +125,12 @@ pub struct Params {
     pub cvt_ratio_max: f64,
     /// w_f,max, flywheel speed limit, rpm (report §5.1).
     pub flywheel_max_rpm: f64,
+    /// The dry clutch: plate, friction, actuator range and lock band (report eq 36).
     pub clutch: Clutch,
+    /// Aerodynamic drag (report eq 37).
     pub aero: Aero,
+    /// Engine torque curve (report eq 40). The engine drives the car only on discharge;
+    /// on charge it gives no torque.
     pub engine: EngineCurve,
     /// g, m/s².
     pub gravity_m_s2: f64,
@@ -136,6 +143,7 @@ pub struct Params {
     pub kers_torque_nm: f64,
     /// The discharge ends when w_f falls to this fraction of w_f,max (report §6.2.2).
     pub discharge_end_fraction: f64,
+    /// Clutch actuator dynamics, used only where a problem asks for a rate limit.
     pub actuator: Actuator,
     /// Engine rev limit, rpm (MODEL.md §2: the 2009–2013 F1 limit, 18 000 rpm). A gear is
     /// admissible at a speed only if its engine speed w_w / (tau_f tau_gb) lies within
@@ -210,6 +218,7 @@ impl Params {
         p
     }
 
+    /// The parameters of `preset`: [`Params::default_preset`] or [`Params::seed_preset`].
     pub fn preset(preset: Preset) -> Self {
         match preset {
             Preset::Default => Self::default_preset(),
@@ -240,6 +249,7 @@ impl Params {
         )
     }
 
+    /// w_f,max, the flywheel speed limit, rad/s.
     pub fn flywheel_max_rad_s(&self) -> f64 {
         rpm_to_rad_s(self.flywheel_max_rpm)
     }

@@ -15,11 +15,14 @@ pub const REV_LIMITER_RAMP: f64 = 0.01;
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(rename_all = "lowercase")]
 pub enum Direction {
+    /// Regenerative braking: the clutch slows the car and spins the flywheel up.
     Charge,
+    /// Boost: the flywheel drives the car, the engine at full throttle in its gear.
     Discharge,
 }
 
 impl Direction {
+    /// The direction as problem files and reports write it: `charge` or `discharge`.
     pub fn name(self) -> &'static str {
         match self {
             Direction::Charge => "charge",
@@ -39,6 +42,7 @@ pub enum Formulation {
 }
 
 impl Formulation {
+    /// The formulation as problem files and reports write it: `consistent` or `seed`.
     pub fn name(self) -> &'static str {
         match self {
             Formulation::Consistent => "consistent",
@@ -70,6 +74,7 @@ pub enum Phase {
 }
 
 impl Phase {
+    /// The phase as trajectories write it: `slip`, `locked` or `off`.
     pub fn name(self) -> &'static str {
         match self {
             Phase::Slip => "slip",
@@ -82,16 +87,26 @@ impl Phase {
 /// One configuration: every constant the right-hand side needs, in SI.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Plant {
+    /// Charge or discharge: which way the clutch passes the energy.
     pub direction: Direction,
+    /// Which right-hand side: both plates modelled (§4.1) or the report's equations (§4.2).
     pub formulation: Formulation,
+    /// How the brakes share the demand with a slipping clutch (used only on charge, in the
+    /// consistent formulation).
     pub braking: Braking,
+    /// Index of the CFT ratio in `Params::cft_ratios`, 0 = the smallest.
     pub cft_index: usize,
     /// Gear, 1-based as on the steering wheel.
     pub gear: usize,
+    /// tau_f, the final drive ratio.
     pub tau_f: f64,
+    /// tau_gb, the gearbox ratio of `gear`.
     pub tau_gb: f64,
+    /// tau_k, the CFT ratio of `cft_index`.
     pub tau_k: f64,
+    /// tau_min, lower end of the CVT range (the slip bound on discharge).
     pub tau_min: f64,
+    /// tau_max, upper end of the CVT range (the slip bound on charge).
     pub tau_max: f64,
     /// J_veh at the wheel axis, plates excluded (or the override).
     pub j_veh: f64,
@@ -107,11 +122,15 @@ pub struct Plant {
     pub brake_demand: f64,
     /// T_a (eq 39).
     pub kers_torque: f64,
+    /// F_N,max, upper end of the actuator range, N.
     pub f_max: f64,
+    /// Slip lock band, rad/s: lock-up is declared once the slip falls inside it.
     pub lock_band: f64,
+    /// w_f,max, the flywheel speed limit, rad/s (a charge ends there).
     pub wf_max: f64,
     /// w_f at which a discharge ends.
     pub wf_discharge_end: f64,
+    /// Engine curve (a0, a1, a2) of eq 40 at the crankshaft: N m, N m s, N m s².
     pub engine: [f64; 3],
     /// Engine rev limit, rad/s of engine speed (MODEL.md §2).
     pub engine_speed_max: f64,
@@ -120,6 +139,9 @@ pub struct Plant {
 }
 
 impl Plant {
+    /// The configuration of `params` with the CFT ratio `cft_index` (0-based) and `gear`
+    /// (1-based). Fails with an [`InputError`] on `cft_index` or `gear` when either is out
+    /// of range.
     pub fn new(
         params: &Params,
         direction: Direction,

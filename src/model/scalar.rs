@@ -19,7 +19,9 @@ pub trait Scalar:
     + Mul<f64, Output = Self>
     + Div<f64, Output = Self>
 {
+    /// A constant: the value `v` with zero derivatives.
     fn cst(v: f64) -> Self;
+    /// The value, derivatives dropped.
     fn value(self) -> f64;
     /// max(self, other) by value; the derivative follows the larger branch.
     fn max_s(self, other: Self) -> Self {
@@ -29,6 +31,7 @@ pub trait Scalar:
             other
         }
     }
+    /// min(self, other) by value; the derivative follows the smaller branch.
     fn min_s(self, other: Self) -> Self {
         if self.value() <= other.value() {
             self
@@ -52,7 +55,9 @@ impl Scalar for f64 {
 /// A value with its gradient with respect to N inputs.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Dual<const N: usize> {
+    /// The value (what the same computation in `f64` gives).
     pub v: f64,
+    /// The gradient: `d[i]` is the derivative with respect to input i.
     pub d: [f64; N],
 }
 
@@ -181,12 +186,17 @@ mod tests {
 /// forward mode), for the optimiser's Lagrangian Hessians.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Dual2<const N: usize> {
+    /// The value (what the same computation in `f64` gives).
     pub v: f64,
+    /// The gradient: `d[i]` is the derivative with respect to input i.
     pub d: [f64; N],
+    /// The Hessian, symmetric: `h[i][j]` is the second derivative with respect to inputs
+    /// i and j.
     pub h: [[f64; N]; N],
 }
 
 impl<const N: usize> Dual2<N> {
+    /// The i-th input variable with value `v` (unit gradient, zero Hessian).
     pub fn var(v: f64, i: usize) -> Self {
         let mut d = [0.0; N];
         d[i] = 1.0;

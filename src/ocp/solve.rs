@@ -51,6 +51,7 @@ impl Status {
             Status::Inadmissible => "inadmissible",
         }
     }
+    /// Is it [`Status::Solved`]?
     pub fn is_solved(self) -> bool {
         self == Status::Solved
     }
@@ -65,32 +66,57 @@ impl std::fmt::Display for Status {
 /// One row of an optimal profile (phase-1 and phase-2 nodes), SI plus edge units.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct ProfileRow {
+    /// Time of the node, s after the trigger.
     pub t_s: f64,
+    /// The phase the node belongs to (`off` for the clutch-open phase of max-boost).
     pub phase: Phase,
     /// The clamping force: the optimal F_N while slipping, F_N,max while locked (the
     /// actuator clamps fully at lock-up, MODEL.md §4.1).
     pub normal_force_n: f64,
+    /// T_kw, the KERS torque at the wheels on the locked interval that starts at this
+    /// node (the last node repeats the last interval's), N m; 0 while slipping or open.
     pub kers_torque_nm: f64,
+    /// w_w, wheel speed, rad/s.
     pub w_w_rad_s: f64,
+    /// w_f, flywheel speed, rad/s.
     pub w_f_rad_s: f64,
+    /// Vehicle speed R_w w_w, km/h.
     pub speed_kmh: f64,
+    /// Flywheel speed, rpm.
     pub flywheel_rpm: f64,
+    /// Slip s at the CVT's slip bound, rad/s, positive while slipping; 0 when locked or
+    /// open.
     pub slip_rad_s: f64,
+    /// w_cv, speed of the vehicle-side plate, rad/s (equal to `w_ck_rad_s` when locked).
     pub w_cv_rad_s: f64,
+    /// w_ck = tau_k w_f, speed of the KERS-side plate, rad/s.
     pub w_ck_rad_s: f64,
+    /// Clutch loss Q since the trigger, J: the slip loss so far on the slip nodes; Q(T1),
+    /// the lock-up jump included, on the nodes after lock-up.
     pub clutch_loss_j: f64,
+    /// 1/2 J_f w_f², J (the flywheel alone, without the plates).
     pub flywheel_energy_j: f64,
 }
 
 /// The limits one combination ran under, with "baseline" resolved on it.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct ImposedLimits {
+    /// Actuator rate limit Fdot_max, N/s; null: none.
     pub rate_limit_n_per_s: Option<f64>,
+    /// Largest slip loss to lock-up, J (a "baseline" budget: the baseline's slip loss).
     pub clutch_energy_budget_j: Option<f64>,
+    /// Latest lock-up, s after the trigger (a "baseline" deadline: the baseline's
+    /// lock-up time).
     pub lockup_deadline_s: Option<f64>,
+    /// Largest F_N at lock-up, N.
     pub smooth_lockup_force_n: Option<f64>,
+    /// P_max on the locked KERS path T_kw w_w, W.
     pub power_cap_w: Option<f64>,
+    /// The w_f the event must reach, rpm (min-time, min-dissipation); null for a
+    /// windowed objective.
     pub target_flywheel_rpm: Option<f64>,
+    /// The time the event may take after the trigger, s: the horizon, or the window of a
+    /// windowed objective.
     pub horizon_s: f64,
 }
 
@@ -111,10 +137,16 @@ impl ImposedLimits {
 /// The result of one combination.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Combination {
+    /// Index of the CFT ratio, 0 = the smallest.
     pub cft_index: usize,
+    /// tau_k, the CFT ratio of `cft_index`.
     pub tau_k: f64,
+    /// The gear the event runs in, 1-based.
     pub gear: usize,
+    /// How the combination ended.
     pub status: Status,
+    /// Why it is not solved (the SQP's message or the physical bound in the way, with
+    /// the bounds' numbers; the rev limit for an inadmissible gear); null when solved.
     pub reason: Option<String>,
     /// The objective in its own unit (s, J, J, km/h); null unless solved.
     pub objective: Option<f64>,
@@ -125,14 +157,23 @@ pub struct Combination {
     /// The limits this combination ran under ("baseline" resolved on it); null for an
     /// inadmissible gear, which runs nothing.
     pub imposed: Option<ImposedLimits>,
+    /// [T1, T2]: durations of the slip and the locked phase at the SQP's last iterate, s
+    /// (T1 = 0 when the clutch locks at the trigger).
     pub phase_durations_s: [f64; 2],
     /// Time after the event with the clutch open, to the end of a max-boost window, s.
     pub after_event_s: f64,
+    /// T1, the lock-up time, s after the trigger (0 when no SQP ran).
     pub lockup_time_s: f64,
+    /// Q(T1), the slip loss to lock-up with the lock-up jump, J.
     pub clutch_loss_j: f64,
+    /// 1/2 J_f w_f² at the end of the locked phase, J.
     pub flywheel_energy_j: f64,
+    /// SQP iterations (0 when no SQP ran).
     pub iterations: usize,
+    /// ∞-norm of the NLP's constraint violation at the last iterate, in the scaled rows
+    /// of the transcription (0 when no SQP ran).
     pub constraint_violation: f64,
+    /// KKT stationarity at the last iterate, relative to 1 + ‖g‖∞ (0 when no SQP ran).
     pub stationarity: f64,
     /// The baseline controller on the same combination, and its objective value (null
     /// when it misses a constraint).
@@ -145,12 +186,19 @@ pub struct Combination {
     /// The objective of that re-simulation (it must agree with `objective` to the mesh
     /// tolerance for the combination to count as solved).
     pub resimulated_objective: Option<f64>,
+    /// The optimal profile at the mesh nodes (its own CSV, not in the JSON); empty when
+    /// no SQP ran.
     #[serde(skip)]
     pub profile: Vec<ProfileRow>,
+    /// Where the SQP's time went (in the JSON under the solution's `timing`, not here).
     #[serde(skip)]
     pub timing: SqpTiming,
+    /// Wall time of the SQP, s; for a combination refused before any SQP, the time the
+    /// refusal took.
     #[serde(skip)]
     pub solve_time_s: f64,
+    /// The baseline controller's run on this combination; `None` for an inadmissible
+    /// gear.
     #[serde(skip)]
     pub baseline: Option<SimResult>,
 }
@@ -158,15 +206,22 @@ pub struct Combination {
 /// Timing of a whole solve, kept apart so the rest compares byte for byte.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct SolveTiming {
+    /// Wall time of the whole solve, s (every combination, in parallel).
     pub wall_time_s: f64,
+    /// Each combination's, in the ranking's order.
     pub combinations: Vec<CombinationTiming>,
 }
 
+/// Timing of one combination.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct CombinationTiming {
+    /// Index of the CFT ratio.
     pub cft_index: usize,
+    /// The gear, 1-based.
     pub gear: usize,
+    /// [`Combination::solve_time_s`], s.
     pub solve_time_s: f64,
+    /// The SQP's time by part (flattened into this object in the JSON).
     #[serde(flatten)]
     pub sqp: SqpTiming,
 }
@@ -174,10 +229,15 @@ pub struct CombinationTiming {
 /// The best combination.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Best {
+    /// Index of its CFT ratio.
     pub cft_index: usize,
+    /// tau_k, its CFT ratio.
     pub tau_k: f64,
+    /// Its gear, 1-based.
     pub gear: usize,
+    /// Its objective, in the objective's unit; null unless solved.
     pub objective: Option<f64>,
+    /// Its status: not `solved` when no admissible combination was.
     pub status: Status,
 }
 
@@ -186,45 +246,66 @@ pub struct Best {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 #[serde(untagged)]
 pub enum Stated {
+    /// A number, in the limit's unit.
     Value(f64),
+    /// The word "baseline" (always that string).
     Baseline(&'static str),
 }
 
 /// The limits as the problem states them (after `--set`).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct StatedLimits {
+    /// Actuator rate limit Fdot_max, N/s; null: none.
     pub rate_limit_n_per_s: Option<f64>,
+    /// Largest slip loss to lock-up, J, or "baseline".
     pub clutch_energy_budget_j: Option<Stated>,
+    /// Latest lock-up, s after the trigger, or "baseline".
     pub lockup_deadline_s: Option<Stated>,
+    /// Largest F_N at lock-up, N.
     pub smooth_lockup_force_n: Option<f64>,
+    /// P_max on the locked KERS path T_kw w_w, W.
     pub power_cap_w: Option<f64>,
+    /// The w_f the event must reach, rpm; null for a windowed objective.
     pub target_flywheel_rpm: Option<f64>,
+    /// The problem's `window_s`, s (read only by max-recovery and max-boost).
     pub window_s: Option<f64>,
+    /// The scenario's horizon, s.
     pub horizon_s: f64,
 }
 
 /// Everything `solve` reports.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Solution {
+    /// The problem's name.
     pub problem: String,
     /// The `--set` overrides and the content hash of the problem solved.
     pub provenance: Provenance,
+    /// The objective as problem files write it (`min-time`, ...).
     pub objective_name: &'static str,
+    /// The objective's unit: `s`, `J` or `km/h`.
     pub objective_unit: &'static str,
+    /// Whether the objective is minimised or maximised.
     pub sense: Sense,
+    /// The problem's controller spec (`p:50`): the baseline of every combination.
     pub baseline_controller: String,
     /// The limits as stated; "baseline" ones are resolved per combination (`imposed`).
     pub imposed: StatedLimits,
     /// The state every combination's event starts from (MODEL.md §5).
     pub trigger_speed_kmh: f64,
+    /// Flywheel speed at the trigger, rpm.
     pub trigger_flywheel_rpm: f64,
+    /// The transcription's mesh: [slip intervals, locked intervals, RK4 sub-steps].
     pub mesh: [usize; 3],
     /// The best admissible combination (solved first, by objective).
     pub best: Option<Best>,
     /// Why the ranking may not be the answer: a combination that did not converge has a
     /// baseline better than the best solved optimum (null when the ranking is conclusive).
     pub caveat: Option<String>,
+    /// Every combination, ranked: the solved ones by objective, then the rest by gear and
+    /// ratio, inadmissible gears last.
     pub combinations: Vec<Combination>,
+    /// Wall times, in an object of their own at the end so that the rest of two
+    /// solutions compares byte for byte.
     pub timing: SolveTiming,
 }
 

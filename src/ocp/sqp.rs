@@ -31,9 +31,13 @@ use crate::error::InputError;
 
 /// The nonlinear program, evaluated in place (no allocation once warmed up).
 pub trait Nlp {
+    /// Number of variables.
     fn n(&self) -> usize;
+    /// Number of equality rows c_E(z) = 0.
     fn m_eq(&self) -> usize;
+    /// Number of inequality rows c_I(z) <= 0.
     fn m_ineq(&self) -> usize;
+    /// The bounds (lb, ub) of the variables, each of length [`Nlp::n`].
     fn bounds(&self) -> (&[f64], &[f64]);
     /// Gradient of the (linear) objective.
     fn gradient(&self) -> &[f64];
@@ -109,12 +113,15 @@ impl SqpSettings {
         self
     }
 
+    /// The SQP iteration limit.
     pub fn max_iterations(&self) -> usize {
         self.max_iterations
     }
+    /// The stationarity (KKT) tolerance.
     pub fn tolerance(&self) -> f64 {
         self.tol_stationarity
     }
+    /// The curvature of the QP model.
     pub fn curvature(&self) -> Curvature {
         self.curvature
     }
@@ -154,6 +161,7 @@ impl Default for SqpSettings {
 pub enum SqpStatus {
     /// Feasible and KKT-stationary to the tolerances.
     Solved,
+    /// The iteration limit came first, neither converged nor found infeasible.
     MaxIterations,
     /// The violation could not be driven to zero: the elastic QP settles at a minimum of
     /// the violation. Carries the row that is violated most.
@@ -167,6 +175,7 @@ pub enum SqpStatus {
 pub struct SqpTiming {
     /// Constraint values and exact Jacobians (the RK4 sensitivities).
     pub evaluation_s: f64,
+    /// Filling the QPs' data (the linearisation, the trust-region bounds), s.
     pub qp_assembly_s: f64,
     /// QP time, clarabel and the active-set prediction together.
     pub qp_solve_s: f64,
@@ -200,14 +209,22 @@ impl SqpTiming {
 /// The result of a solve.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SqpResult {
+    /// The last iterate, scaled variables.
     pub z: Vec<f64>,
+    /// How the run ended.
     pub status: SqpStatus,
+    /// Iterations done.
     pub iterations: usize,
+    /// The objective g'z at `z`.
     pub objective: f64,
+    /// ∞-norm of the constraint violation at `z` (inequalities only where positive).
     pub constraint_violation: f64,
+    /// The KKT residual ‖g + J'y + y_box‖∞ / (1 + ‖g‖∞) with the last accepted
+    /// multipliers; infinite when no iteration was done.
     pub stationarity: f64,
     /// Multipliers of the constraint rows (c_E then c_I).
     pub multipliers: Vec<f64>,
+    /// Where the time went.
     pub timing: SqpTiming,
 }
 
@@ -556,6 +573,8 @@ fn stationarity(
 /// Observer of SQP iterations (progress, logging): it sees the state after each step
 /// and cannot change the run.
 pub trait SqpObserver {
+    /// Sees the state before the first step and after each step that does not end the
+    /// run by itself (infeasibility, a QP failure).
     fn iteration(&mut self, _state: &SqpState) {}
 }
 

@@ -20,41 +20,60 @@ pub use crate::problem::Objective;
 /// Mesh of the transcription.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Mesh {
+    /// N1, shooting intervals of the slip phase.
     pub slip_intervals: usize,
+    /// N2, shooting intervals of the locked phase (the clutch-open phase of max-boost
+    /// gets half as many, at least 2).
     pub locked_intervals: usize,
+    /// M, RK4 sub-steps per interval.
     pub substeps: usize,
 }
 
 /// Variable scales (physical = scale × scaled).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Scales {
+    /// Wheel speed, rad/s: the `w_scale` of [`Transcription::new`].
     pub w_w: f64,
+    /// Flywheel speed, rad/s: w_f,max.
     pub w_f: f64,
+    /// Clutch loss, J: the loss of a lock-up jump from the trigger's slip, at least 1 kJ.
     pub q: f64,
+    /// F_N, N: F_N,max.
     pub force: f64,
+    /// T_kw, N m: the torque bound, at least 1.
     pub torque: f64,
+    /// Time, s: 1 (durations are not scaled).
     pub time: f64,
 }
 
 /// Index layout of the decision vector.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Layout {
+    /// Intervals of phase 1 (0 without it).
     pub n1: usize,
+    /// Intervals of phase 2.
     pub n2: usize,
     /// Start of phase-1 states (3 per node), forces (1 per node), T1.
     pub x1: usize,
+    /// Start of the phase-1 forces F_N, one per node.
     pub f1: usize,
+    /// Index of T1, the duration of phase 1.
     pub t1: usize,
     /// Start of phase-2 states (2 per node), torques (1 per interval), T2.
     pub x2: usize,
+    /// Start of the phase-2 torques T_kw, one per interval.
     pub u2: usize,
+    /// Index of T2, the duration of phase 2.
     pub t2: usize,
     /// Intervals of phase 3 (clutch open after the event, w_w only; 0 without it).
     pub n3: usize,
     /// Start of phase-3 states (1 per node: w_w), T3.
     pub x3: usize,
+    /// Index of T3, the duration of phase 3 (the same as `t2` without phase 3).
     pub t3: usize,
+    /// Number of decision variables.
     pub n: usize,
+    /// Phase 1 exists: tau_kin lies outside the CVT range at the trigger.
     pub has_slip: bool,
     /// A phase 3 follows the event (max-boost: the speed at the end of a window that
     /// may outlast the event).
@@ -94,12 +113,15 @@ impl Layout {
             has_off: n3 > 0,
         }
     }
+    /// Index of w_w at phase-3 node `i`.
     pub fn x3(&self, i: usize) -> usize {
         self.x3 + i
     }
+    /// Index of component `c` (0 w_w, 1 w_f, 2 Q) at phase-1 node `i`.
     pub fn x1(&self, i: usize, c: usize) -> usize {
         self.x1 + 3 * i + c
     }
+    /// Index of component `c` (0 w_w, 1 w_f) at phase-2 node `i`.
     pub fn x2(&self, i: usize, c: usize) -> usize {
         self.x2 + 2 * i + c
     }
@@ -135,11 +157,17 @@ enum Row {
 /// The NLP of one (CFT ratio, gear) combination.
 #[derive(Debug, Clone)]
 pub struct Transcription {
+    /// The combination's configuration.
     pub plant: Plant,
+    /// The objective.
     pub goal: Objective,
+    /// The constraint set, "baseline" resolved.
     pub limits: ConstraintSet,
+    /// The mesh the NLP is built on.
     pub mesh: Mesh,
+    /// Where each variable sits in the decision vector.
     pub layout: Layout,
+    /// The variable scales.
     pub sc: Scales,
     /// State at the trigger (w_w, w_f).
     pub x0: [f64; 2],
@@ -566,6 +594,8 @@ impl Transcription {
             .map(|(j, v)| v * self.scale_of(j))
             .collect()
     }
+    /// Scaled values of a physical decision vector (the inverse of
+    /// [`Transcription::unscale`]).
     pub fn scale(&self, phys: &[f64]) -> Vec<f64> {
         phys.iter()
             .enumerate()

@@ -45,13 +45,21 @@ pub struct ConstraintSet {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum ConstraintKind {
+    /// |dF_N/dt| within the actuator rate limit Fdot_max, N/s.
     RateLimit,
+    /// T_kw w_w within the power cap P_max on the locked KERS path, W.
     PowerCap,
+    /// The slip loss to lock-up within the clutch-energy budget, J.
     ClutchEnergyBudget,
+    /// Lock-up by the deadline, s after the trigger.
     LockupDeadline,
+    /// F_N at lock-up at most the smooth lock-up force, N.
     SmoothLockup,
+    /// w_f brought to the target within the horizon, rpm.
     Target,
+    /// w_f never above w_f,max, rpm (held by the event's end). Every run is judged by it.
     FlywheelSpeedLimit,
+    /// The peak engine speed within the rev limit, rpm. Every run is judged by it.
     RevLimit,
 }
 
@@ -102,13 +110,16 @@ impl ConstraintKind {
 /// One constraint's verdict on a run.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct ConstraintCheck {
+    /// Which constraint.
     pub constraint: ConstraintKind,
     /// The limit, in `unit`.
     pub limit: f64,
+    /// The unit of `limit`, `value` and `violation`: N/s, W, J, s, N or rpm.
     pub unit: &'static str,
     /// The run's value that the limit is held against (its worst), in `unit`; null where
     /// it has none (a run that never locks up has no lock-up time).
     pub value: Option<f64>,
+    /// Whether the run meets the limit, within the tolerance it was judged at.
     pub met: bool,
     /// By how much the limit is missed, in `unit` (0 when met).
     pub violation: f64,
@@ -220,7 +231,10 @@ pub fn quantity(v: f64, unit: &str) -> String {
 /// Every check of one run.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Verdict {
+    /// Every check is met.
     pub met: bool,
+    /// One check per constraint the problem states, then the flywheel speed limit and
+    /// the rev limit, which every run is judged by.
     pub checks: Vec<ConstraintCheck>,
 }
 

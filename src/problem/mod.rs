@@ -85,6 +85,8 @@ pub const BUILTIN: &[(&str, &str, &str)] = &[
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct Scenario {
+    /// Which way the event goes: charge (regenerative braking, report §6.2.1) or
+    /// discharge (boost, §6.2.2).
     pub direction: Direction,
     /// v_0, km/h.
     pub initial_speed_kmh: f64,
@@ -152,6 +154,7 @@ pub struct ProblemFile {
     /// Baseline controller spec, e.g. `p:50` (MODEL.md §6).
     #[serde(default = "default_controller")]
     pub controller: String,
+    /// Tolerance and step budget of every simulation.
     #[serde(default)]
     pub integrator: IntegratorSettings,
     /// What `solve` optimises (MODEL.md §7); `null` for a scenario without an objective.
@@ -171,8 +174,10 @@ pub struct ProblemFile {
     /// Discrete choices `solve` ranks.
     #[serde(default)]
     pub choices: Choices,
+    /// Mesh of the optimiser's transcription (`solve`).
     #[serde(default)]
     pub mesh: MeshSettings,
+    /// Settings of the SQP (`solve`).
     #[serde(default)]
     pub solver: SolverSettings,
 }
@@ -192,6 +197,7 @@ pub enum Objective {
 }
 
 impl Objective {
+    /// The objective as problem files and outputs write it: `min-time`, ...
     pub fn name(self) -> &'static str {
         match self {
             Objective::MinTime => "min-time",
@@ -208,6 +214,7 @@ impl Objective {
             Objective::MaxBoost => "km/h",
         }
     }
+    /// Is the objective minimised (min-time, min-dissipation)? The others are maximised.
     pub fn minimises(self) -> bool {
         matches!(self, Objective::MinTime | Objective::MinDissipation)
     }
@@ -240,7 +247,9 @@ impl Objective {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Sense {
+    /// Smaller is better (min-time, min-dissipation).
     Minimise,
+    /// Larger is better (max-recovery, max-boost).
     Maximise,
 }
 
@@ -253,6 +262,7 @@ impl Sense {
             Sense::Maximise
         }
     }
+    /// Is it [`Sense::Minimise`]?
     pub fn minimises(self) -> bool {
         self == Sense::Minimise
     }
@@ -275,13 +285,17 @@ impl std::fmt::Display for Sense {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(untagged, expecting = "a number > 0, \"baseline\", or null")]
 pub enum Limit {
+    /// A number, in the unit of the field.
     Value(f64),
+    /// "baseline": the baseline controller's value on each combination.
     Baseline(BaselineTag),
 }
 
+/// The word "baseline" of a `Limit`, its only value.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(rename_all = "lowercase")]
 pub enum BaselineTag {
+    /// Written `"baseline"`.
     Baseline,
 }
 
@@ -289,13 +303,17 @@ pub enum BaselineTag {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(untagged, expecting = "an index (a whole number >= 0) or \"all\"")]
 pub enum Choice {
+    /// One index: a CFT ratio index (0-based) or a gear (1-based).
     One(usize),
+    /// "all": every CFT ratio or every gear.
     All(AllTag),
 }
 
+/// The word "all" of a `Choice`, its only value.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(rename_all = "lowercase")]
 pub enum AllTag {
+    /// Written `"all"`.
     All,
 }
 
@@ -405,7 +423,9 @@ pub const MIN_DURATION_S: f64 = 0.01;
 /// results can be told apart or matched.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Provenance {
+    /// [`content_hash`] of the problem: 16 hex digits.
     pub content_hash: String,
+    /// The `--set KEY=VALUE` overrides, in the order they were applied.
     pub overrides: Vec<String>,
 }
 
@@ -424,9 +444,13 @@ pub struct TriggerState {
 /// limit (MODEL.md §5).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Inadmissible {
+    /// The gear, 1-based.
     pub gear: usize,
+    /// Vehicle speed it was checked at (the trigger's), km/h.
     pub speed_kmh: f64,
+    /// Engine speed the gear would give there, rpm.
     pub engine_rpm: f64,
+    /// The engine rev limit, rpm.
     pub limit_rpm: f64,
 }
 
@@ -471,6 +495,7 @@ impl Problem {
         Ok(problem)
     }
 
+    /// The problem's name, which names its results folder.
     pub fn name(&self) -> &str {
         &self.file.name
     }
@@ -705,6 +730,8 @@ impl Problem {
         }
     }
 
+    /// The simulator options of the problem's `integrator` section, recording a sample
+    /// every `record_dt` s (`None`: no trajectory).
     pub fn sim_options(&self, record_dt: Option<f64>) -> SimOptions {
         SimOptions {
             rtol: self.file.integrator.rtol,

@@ -12,8 +12,11 @@ use crate::units::m_s_to_kmh;
 /// A simulated event and its verdict.
 #[derive(Debug, Clone)]
 pub struct EventRun {
+    /// The configuration simulated: the CFT ratio and gear asked for.
     pub plant: Plant,
+    /// The simulator set-up, armed with the constraint set.
     pub setup: SimSetup,
+    /// The run.
     pub result: SimResult,
     /// Every constraint of the problem judged on the run (MODEL.md §5).
     pub verdict: Verdict,

@@ -45,8 +45,11 @@ pub trait ClutchController: Sync + Send {
 /// F_N = clamp(K_p e + K_i ∫e dt + K_d de/dt, 0, F_N,max) with e = s, s|s| or s³.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Pid {
+    /// K_p, N per unit of the error e (N s/rad for the linear e = s).
     pub kp: f64,
+    /// K_i, N per unit of ∫e dt (N/rad for e = s).
     pub ki: f64,
+    /// K_d, N per unit of de/dt (N s²/rad for e = s).
     pub kd: f64,
     /// n in e = s^n (1 for the report's linear error; 2, 3 for Fig. 30).
     pub error_power: u8,
@@ -118,7 +121,10 @@ impl Pid {
 /// Held at the end values outside the samples. Used to re-simulate optimal profiles.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ForceProfile {
+    /// Sample times, s since the trigger, ascending.
     pub times: Vec<f64>,
+    /// The values at `times`: F_N, N (T_kw at the wheels, N m, when the profile is a
+    /// locked-phase torque).
     pub forces: Vec<f64>,
 }
 
@@ -144,6 +150,8 @@ impl ForceProfile {
         self.forces[i - 1] + w * (self.forces[i] - self.forces[i - 1])
     }
 
+    /// The value at `t`, s since the trigger: linear between samples, the end values
+    /// outside them, 0 for an empty profile.
     pub fn at(&self, t: f64) -> f64 {
         let ts = &self.times;
         if ts.is_empty() {
@@ -166,13 +174,16 @@ impl ForceProfile {
 /// The controllers kers-opt knows, by value (static dispatch in the hot loop).
 #[derive(Debug, Clone, PartialEq)]
 pub enum Controller {
+    /// Feedback on the slip: P, PI, PID, or P on s|s| or s³ (`p2:`, `p3:`).
     Pid(Pid),
     /// Constant force, N.
     Constant(f64),
+    /// Open-loop F_N(t), to re-simulate an optimal profile.
     Profile(ForceProfile),
 }
 
 impl Controller {
+    /// P control on the linear error, F_N = K_p s (`p:KP`).
     pub fn p(kp: f64) -> Self {
         Controller::Pid(Pid {
             kp,
@@ -181,6 +192,7 @@ impl Controller {
             error_power: 1,
         })
     }
+    /// PI control on the linear error (`pi:KP,KI`).
     pub fn pi(kp: f64, ki: f64) -> Self {
         Controller::Pid(Pid {
             kp,
@@ -189,6 +201,7 @@ impl Controller {
             error_power: 1,
         })
     }
+    /// PID control on the linear error (`pid:KP,KI,KD`).
     pub fn pid(kp: f64, ki: f64, kd: f64) -> Self {
         Controller::Pid(Pid {
             kp,

@@ -5,6 +5,7 @@
 /// Tolerances and limits of the adaptive integrator.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Tolerances<const N: usize> {
+    /// Relative tolerance, applied to each component times its `rel_weight`.
     pub rtol: f64,
     /// Absolute tolerance per component.
     pub atol: [f64; N],
@@ -29,12 +30,16 @@ pub enum Stop {
 /// Failures of the adaptive integrator.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum IntegrationError {
+    /// `max_steps` steps, accepted or rejected, used up in one call: the budget and the
+    /// time reached, s.
     #[error("integrator step budget of {0} steps exhausted at t = {1} s")]
     StepBudget(usize, f64),
     #[error(
         "step size underflow at t = {0} s (the right-hand side is not smooth enough or not finite)"
     )]
+    /// The step fell to roundoff (1e-14 of t) before the end or an event: the time, s.
     StepUnderflow(f64),
+    /// The state became non-finite even with a step under 1e-10 s: the time, s.
     #[error("non-finite state at t = {0} s")]
     NonFinite(f64),
 }
@@ -46,8 +51,11 @@ const EVENT_ZERO: f64 = 1e-9;
 /// Counters for benchmarks and reports.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct Counters {
+    /// Accepted steps.
     pub steps: usize,
+    /// Rejected steps (error estimate too large, or a non-finite trial state).
     pub rejected: usize,
+    /// Evaluations of the right-hand side, the first-step estimates included.
     pub rhs_evals: usize,
 }
 
@@ -92,7 +100,9 @@ const D7: f64 = 69997945.0 / 29380423.0;
 /// The continuous extension of the last accepted step (4th order).
 #[derive(Debug, Clone, Copy)]
 pub struct Dense<const N: usize> {
+    /// Time at the start of the step.
     pub t0: f64,
+    /// Length of the step.
     pub h: f64,
     r: [[f64; N]; 5],
 }
@@ -124,7 +134,9 @@ impl<const N: usize> Dense<N> {
 /// Dormand–Prince 5(4) integrator. Holds its stage storage; reusable across calls.
 #[derive(Debug, Clone)]
 pub struct Dp5<const N: usize> {
+    /// Tolerances and limits, read on every call.
     pub tol: Tolerances<N>,
+    /// Work done, accumulated over every call since [`Dp5::new`].
     pub counters: Counters,
     /// Step size carried over between calls (a good first guess after an event).
     h_next: f64,
@@ -143,6 +155,7 @@ fn axpy<const N: usize>(y: &[f64; N], h: f64, terms: &[(&[f64; N], f64)]) -> [f6
 }
 
 impl<const N: usize> Dp5<N> {
+    /// An integrator with these tolerances, counters at zero and no step size carried over.
     pub fn new(tol: Tolerances<N>) -> Self {
         Dp5 {
             tol,

@@ -58,8 +58,11 @@ const LEDGER_ATOL: f64 = 0.01;
 /// The scenario of one run, in SI.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SimSetup {
+    /// The configuration: direction, formulation, CFT ratio, gear and every constant.
     pub plant: Plant,
+    /// Wheel speed at t = 0, rad/s (at the start of the lead-in, if there is one).
     pub w_w0: f64,
+    /// Flywheel speed at t = 0, rad/s.
     pub w_f0: f64,
     /// Trigger time of the KERS event, s (the vehicle runs alone before it).
     pub trigger_s: f64,
@@ -120,7 +123,11 @@ pub const MAX_SAMPLES: f64 = 200_000.0;
 /// Integrator and output options.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SimOptions {
+    /// Relative tolerance of the integrator; the absolute tolerances are scaled from it
+    /// (to the speeds, F_N,max, and the initial energy for the ledger terms).
     pub rtol: f64,
+    /// Step budget of one integration segment (between two events or checkpoints);
+    /// running out is an error.
     pub max_steps: usize,
     /// Record a [`Sample`] every `record_dt` seconds (plus at every event); never more
     /// often than [`MAX_SAMPLES`] over the run.
@@ -168,6 +175,7 @@ impl std::fmt::Display for EndReason {
 }
 
 impl EndReason {
+    /// The reason as the JSON outputs write it: `full_charge`, `discharged`, ...
     pub fn name(self) -> &'static str {
         match self {
             EndReason::FullCharge => "full_charge",
@@ -197,15 +205,25 @@ impl EndReason {
 /// One recorded row of a trajectory (SI plus edge units).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Sample {
+    /// Time since the start of the run, s.
     pub t_s: f64,
+    /// Time since the trigger, s (negative during a lead-in).
     pub t_since_trigger_s: f64,
+    /// Clutch state.
     pub phase: Phase,
+    /// w_w, wheel speed, rad/s.
     pub w_w_rad_s: f64,
+    /// w_f, flywheel speed, rad/s.
     pub w_f_rad_s: f64,
+    /// w_cv, speed of the vehicle-side clutch plate, rad/s.
     pub w_cv_rad_s: f64,
+    /// w_ck, speed of the KERS-side clutch plate, rad/s.
     pub w_ck_rad_s: f64,
+    /// Slip s, rad/s, positive while slipping (MODEL.md §4); 0 when locked or open.
     pub slip_rad_s: f64,
+    /// Vehicle speed R_w w_w, km/h.
     pub speed_kmh: f64,
+    /// Flywheel speed, rpm.
     pub flywheel_rpm: f64,
     /// Clamping force the actuator applies, N: the controller's (or actuator's) force
     /// while slipping, F_N,max while locked (the actuator clamps fully at lock-up,
@@ -217,17 +235,30 @@ pub struct Sample {
     /// Torque through the clutch, N m on the clutch axis: k F_N while slipping,
     /// T_kw tau_f tau_kin while locked.
     pub clutch_torque_nm: f64,
+    /// T_kw, the KERS torque at the wheels the plant takes while locked (after its caps),
+    /// N m; 0 while slipping or open.
     pub kers_torque_nm: f64,
     /// Power of the locked KERS path T_kw w_w, W (0 otherwise).
     pub kers_power_w: f64,
+    /// Engine speed w_w / (tau_f tau_gb), rpm (the engine stays in gear on charge too).
     pub engine_rpm: f64,
+    /// CVT ratio: tau_kin while locked, the held ratio otherwise.
     pub tau_cvt: f64,
+    /// Kinetic energy of the vehicle side, 1/2 J_v w_w², J (J_v of the phase, MODEL.md §2).
     pub e_vehicle_j: f64,
+    /// Kinetic energy of the KERS side, 1/2 J_k w_f², J (flywheel and plates; the
+    /// flywheel alone in the seed formulation).
     pub e_kers_j: f64,
+    /// Clutch loss since t = 0, J (slip loss plus lock-up jumps).
     pub clutch_loss_j: f64,
+    /// Work absorbed by the friction brakes since t = 0, J.
     pub brake_work_j: f64,
+    /// Aerodynamic drag work since t = 0, J.
     pub aero_work_j: f64,
+    /// Engine work delivered to the wheels since t = 0, J.
     pub engine_work_j: f64,
+    /// Energy ledger imbalance at this instant against E(0), J (MODEL.md §4.3): the
+    /// integrator's error in the consistent formulation.
     pub imbalance_j: f64,
 }
 
@@ -268,11 +299,19 @@ pub struct Extremes {
 /// What a run gives. Times are measured from the trigger.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SimResult {
+    /// When the clutch locked, s (0 when it locks at the trigger); `None`: it never did.
     pub lockup_time_s: Option<f64>,
+    /// When the event ended, s: at `end_reason`, or the end of the run for the horizon
+    /// or a stop; 0 when the KERS never engaged.
     pub end_time_s: f64,
+    /// Why the event ended.
     pub end_reason: EndReason,
+    /// Vehicle speed 1 s after the trigger, km/h (the figure the report quotes); `None`
+    /// when the run ends sooner.
     pub speed_kmh_at_1s: Option<f64>,
+    /// Vehicle speed at the end of the run, km/h.
     pub final_speed_kmh: f64,
+    /// Highest vehicle speed from the trigger to the end of the run, km/h.
     pub peak_speed_kmh: f64,
     /// 1/2 J_f w_f² at the end of the run.
     pub flywheel_energy_j: f64,
@@ -280,6 +319,7 @@ pub struct SimResult {
     pub flywheel_energy_start_j: f64,
     /// Clutch loss up to and including lock-up (slip phase only).
     pub slip_loss_j: f64,
+    /// Highest applied F_N while slipping, N (the F_N,max of the locked phase not counted).
     pub peak_normal_force_n: f64,
     /// F_N just before lock-up (smooth lock-up metric).
     pub lockup_force_n: Option<f64>,
@@ -287,15 +327,22 @@ pub struct SimResult {
     /// driver feels when the clutch torque switches from k F_N to the locked torque (a
     /// jerk impulse; 0 when the clutch locks with matched torque).
     pub lockup_accel_step_m_s2: Option<f64>,
+    /// The energy ledger at the end of the run, integrated from t = 0.
     pub ledger: Ledger,
+    /// E(0), the kinetic energy of both sides at t = 0, J: the ledger's reference.
     pub initial_energy_j: f64,
+    /// What the event's constraints are judged by.
     pub extremes: Extremes,
     /// The actuator was rate-limited (a state of its own behind Fdot_max).
     pub rate_limited: bool,
     /// The plant capped the locked KERS power ([`SimSetup::power_cap_w`]).
     pub power_capped: bool,
+    /// Accepted integrator steps over the whole run.
     pub steps: usize,
+    /// Evaluations of the right-hand side over the whole run.
     pub rhs_evals: usize,
+    /// The trajectory, every [`SimOptions::record_dt`] and at every event; empty when
+    /// `record_dt` is `None`.
     pub samples: Vec<Sample>,
 }
 
@@ -1082,7 +1129,10 @@ pub struct Entry {
     pub phase: Option<Phase>,
     /// CVT ratio held (slip) or at lock-up.
     pub tau: f64,
+    /// Wheel speed after the entry, rad/s (the CVT's ratio change or a lock-up jump
+    /// changes it).
     pub w_w: f64,
+    /// Flywheel speed after the entry, rad/s.
     pub w_f: f64,
     /// Energy of a lock-up jump at the trigger, booked as clutch loss.
     pub loss: f64,

@@ -10,6 +10,8 @@
 
 // Index loops over small fixed-size state arrays read like the equations they implement.
 #![allow(clippy::needless_range_loop)]
+// Every public item says what it is (CI: RUSTDOCFLAGS="-D missing_docs" cargo doc).
+#![warn(missing_docs)]
 
 pub mod error;
 pub mod model;

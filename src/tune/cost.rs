@@ -62,6 +62,21 @@ impl Metric {
     }
 }
 
+impl Metric {
+    /// (minimised, unit, name) of the metric; for [`Metric::Objective`] those of the
+    /// problem's objective `goal` (event-time's when it has none).
+    pub fn scoring(self, goal: Option<Objective>) -> (bool, &'static str, &'static str) {
+        match (self, goal) {
+            (Metric::Objective, Some(g)) => (g.minimises(), g.unit(), g.name()),
+            (Metric::Objective, None) | (Metric::EventTime, _) => (true, "s", "event-time"),
+            (Metric::LockupTime, _) => (true, "s", "lockup-time"),
+            (Metric::SlipLoss, _) => (true, "J", "slip-loss"),
+            (Metric::EnergyExchanged, _) => (false, "J", "energy-exchanged"),
+            (Metric::FinalSpeed, _) => (false, "km/h", "final-speed"),
+        }
+    }
+}
+
 impl fmt::Display for Metric {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.write_str(self.name())
@@ -205,17 +220,7 @@ impl Evaluator {
         };
         let limits = problem.constraint_set(goal, Some(&baseline));
         limits.arm(&mut setup);
-        let (minimise, unit, label) = match (metric, goal) {
-            (Metric::Objective, Some(g)) => {
-                let o = g;
-                (o.minimises(), o.unit(), o.name())
-            }
-            (Metric::Objective, None) | (Metric::EventTime, _) => (true, "s", "event-time"),
-            (Metric::LockupTime, _) => (true, "s", "lockup-time"),
-            (Metric::SlipLoss, _) => (true, "J", "slip-loss"),
-            (Metric::EnergyExchanged, _) => (false, "J", "energy-exchanged"),
-            (Metric::FinalSpeed, _) => (false, "km/h", "final-speed"),
-        };
+        let (minimise, unit, label) = metric.scoring(goal);
         let mut ev = Evaluator {
             setup,
             opts,

@@ -17,10 +17,24 @@ use crate::tune::optimise::{robust_scenarios, RobustScenario};
 /// Largest grid one sweep accepts (a typo such as `1:100:1e9` must not run for days).
 pub const MAX_POINTS: usize = 10_000_000;
 
-/// Values `A:B:N` (N evenly spaced from A to B) or `A:B:N:log` (geometric).
+/// Values `A:B:N` (N evenly spaced from A to B) or `A:B:N:log` (geometric), of a gain
+/// (A >= 0).
 pub fn parse_range(field: &str, s: &str) -> Result<Vec<f64>, InputError> {
-    let allowed =
-        "A:B:N with 0 <= A <= B, N >= 1 points (N = 1 needs A = B), or A:B:N:log with A > 0";
+    parse_values(field, s, true)
+}
+
+/// Values `A:B:N[:log]` of any finite quantity (a design study's axis: the problem's
+/// validation then says which values the field allows).
+pub fn parse_axis_range(field: &str, s: &str) -> Result<Vec<f64>, InputError> {
+    parse_values(field, s, false)
+}
+
+fn parse_values(field: &str, s: &str, gains: bool) -> Result<Vec<f64>, InputError> {
+    let allowed = if gains {
+        "A:B:N with 0 <= A <= B, N >= 1 points (N = 1 needs A = B), or A:B:N:log with A > 0"
+    } else {
+        "A:B:N with A <= B, N >= 1 points (N = 1 needs A = B), or A:B:N:log with A > 0"
+    };
     let bad = |why: &str| InputError::new(field, s, format!("{allowed}; {why}"));
     let parts: Vec<&str> = s.split(':').collect();
     if parts.len() != 3 && !(parts.len() == 4 && parts[3] == "log") {
@@ -42,7 +56,7 @@ pub fn parse_range(field: &str, s: &str) -> Result<Vec<f64>, InputError> {
     if !(a.is_finite() && b.is_finite()) {
         return Err(bad("A and B must be finite"));
     }
-    if a < 0.0 || b < 0.0 {
+    if gains && (a < 0.0 || b < 0.0) {
         return Err(bad("gains are >= 0"));
     }
     if b < a {

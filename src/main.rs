@@ -179,6 +179,38 @@ second shows its progress (front points solved) on a terminal; never on a pipe, 
 ", results_note!()))]
     #[command(mut_arg("json", |a| a.help("Print front.json on stdout")))]
     Pareto(cli::pareto::Args),
+    /// A design study: one or two problem fields varied over a grid (which flywheel,
+    /// clutch, ratios), every point solved, tuned or simulated, in parallel.
+    #[command(after_help = concat!("Examples:
+  kers-opt design min-time-charge --vary params.inertia.flywheel_kgm2=0.015:0.04:6 \\
+      --vary params.clutch.normal_force_max_n=5000:15000:5      # best ratio and time over J_f, F_N,max
+  kers-opt design min-time-charge --vary params.clutch.normal_force_max_n=5000:15000:11 --compare-cold
+  kers-opt design min-dissipation-charge --vary scenario.initial_speed_kmh=200:320:7 --cft all
+  kers-opt design charge --vary params.clutch.friction_coefficient=0.2:0.5:7 --run tune --controller pi
+  kers-opt design charge --vary params.mass_kg=650:800:16 --run simulate --controller p:50
+  kers-opt design min-time-charge --vary params.inertia.flywheel_kgm2=0.015:0.04:20 --shard 1/2
+
+PATH is any problem field as --set takes it (params..., scenario..., constraints..., mesh...);
+every value of every axis is validated before anything runs, and an error names the axis and
+the value. A point is the problem with --set PATH=VALUE for each axis: it equals the single
+`solve --set` (or tune, simulate) run with the same values, its content hash too.
+--run solve: at each point every asked ratio (and gear) is solved and ranked; each
+combination starts from its own optimum at the previous point of the first axis
+(continuation, chains of up to 10 points, the first cold); a warm start that does not solve
+is solved again cold. --compare-cold solves every point cold as well and reports the SQP
+iterations continuation saved and any status it changed.
+--run tune: the tuned gains (--controller p, pi or pid; --method) at each point.
+--run simulate: one controller (--controller SPEC, default the problem's) scored by --metric.
+Results do not depend on the number of threads. Shards (--shard K/N: whole chains) are joined
+by `kers-opt merge`, byte-identical to one run apart from the timing.
+Writes results/<problem>/design/: design.json (every point), design.csv (a row per point and
+combination), objective.svg (one axis: each ratio's objective, the best bold; two axes: a
+heatmap of the best with its ratio in each cell), best_ratio.svg (solve: the best ratio over
+the axis, or the regions where each ratio is best), gain_k*.svg (tune). A run over a second
+shows its progress (points done) on a terminal; never on a pipe, nor with --quiet.
+", results_note!()))]
+    #[command(mut_arg("json", |a| a.help("Print design.json on stdout")))]
+    Design(cli::design::Args),
     /// Reproduce the report's figures.
     #[command(after_help = concat!("Examples:
   kers-opt report seed
@@ -196,7 +228,8 @@ Writes results/report-seed/.
          default results/report-seed/"
     )))]
     Report(cli::report::Args),
-    /// Join the outputs of `sweep --shard K/N` runs into the whole sweep.
+    /// Join the outputs of `sweep --shard K/N` (or `design --shard K/N`) runs into the
+    /// whole sweep (or study).
     #[command(after_help = concat!("Examples:
   for k in 1 2 3 4; do kers-opt sweep charge --controller p --kp 5:200:1000 --shard $k/4 --out part$k; done
   kers-opt merge whole part1 part2 part3 part4
@@ -206,7 +239,9 @@ sweep.json too, apart from its timing section. Every grid point must appear exac
 the shards must be of one sweep: the same problem (and --set), controller, metric, ratio,
 gear, grid, robust set and baseline; otherwise merge says \"a different sweep\" and names
 the field and its two values.
-OUT gets sweep.csv, sweep.json and sweep.svg; like --out of the other commands:
+OUT gets sweep.csv, sweep.json and sweep.svg. Shards of `design` (folders with design.json)
+merge the same way into design.json, design.csv and the study's plots.
+Like --out of the other commands:
 ", results_note!()))]
     #[command(mut_arg("json", |a| a.help("Print the merged sweep.json on stdout: the whole sweep's summary (grid, best point, baseline, robust set), as `sweep --json` prints it for one run")))]
     Merge(cli::merge::Args),
@@ -264,6 +299,7 @@ fn run(cli: Cli) -> Result<ExitCode, KersError> {
         Command::Sweep(a) => cli::sweep::run(a),
         Command::Compare(a) => cli::compare::run(a),
         Command::Pareto(a) => cli::pareto::run(a),
+        Command::Design(a) => cli::design::run(a),
         Command::Report(a) => cli::report::run(a),
         Command::Merge(a) => cli::merge::run(a),
         Command::Problems => Ok(cli::problems::run()),

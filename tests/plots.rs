@@ -450,6 +450,7 @@ fn a_large_heatmap_from_the_library_stays_small() {
         marks: vec![(500.0, 500.0, "centre".into())],
         z_label: "z".into(),
         aggregate: Aggregate::Mean,
+        ..Heatmap::default()
     };
     check_svg("1000 × 1000 heatmap", h.to_svg().unwrap().as_bytes());
 }

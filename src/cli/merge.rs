@@ -4,6 +4,7 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use kers_opt::error::KersError;
+use kers_opt::report::design::{read_design, write_design, DesignSummary};
 use kers_opt::report::tuning::{merge_shards, write_sweep};
 use kers_opt::report::{self, OutDir, OutPolicy};
 
@@ -14,7 +15,7 @@ pub struct Args {
     /// Output folder for the merged sweep (replaced whole, like --out of the other
     /// commands; it may not hold a shard folder).
     pub out: PathBuf,
-    /// The shard folders (each with sweep.csv and sweep.json).
+    /// The shard folders (each with sweep.csv and sweep.json, or design.json).
     #[arg(required = true)]
     pub shards: Vec<PathBuf>,
     #[command(flatten)]
@@ -25,8 +26,8 @@ pub struct Args {
 
 pub fn run(a: Args) -> Result<ExitCode, KersError> {
     let inputs: Vec<&Path> = a.shards.iter().map(PathBuf::as_path).collect();
-    let mut out = OutDir::create(
-        a.out,
+    let out = OutDir::create(
+        a.out.clone(),
         &OutPolicy {
             option: "OUT",
             command: "merge",
@@ -34,6 +35,10 @@ pub fn run(a: Args) -> Result<ExitCode, KersError> {
             inputs: &inputs,
         },
     )?;
+    if a.shards.iter().any(|d| d.join("design.json").exists()) {
+        return merge_design(&a, out);
+    }
+    let mut out = out;
     let m = merge_shards(&a.shards)?;
     write_sweep(&out, &m.grid, &m.rows, &m.summary)?;
     out.commit()?;
@@ -44,6 +49,29 @@ pub fn run(a: Args) -> Result<ExitCode, KersError> {
             "merged {} shards, {} points; wrote {}",
             a.shards.len(),
             m.rows.len(),
+            out.path.display()
+        );
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Shards of a design study (folders with design.json) into the whole study.
+fn merge_design(a: &Args, mut out: OutDir) -> Result<ExitCode, KersError> {
+    let parts = a
+        .shards
+        .iter()
+        .map(|d| read_design(d))
+        .collect::<Result<Vec<_>, _>>()?;
+    let s = DesignSummary::merged(parts)?;
+    write_design(&out, &s)?;
+    out.commit()?;
+    if a.json.json {
+        print!("{}", report::to_json(&s)?);
+    } else {
+        println!(
+            "merged {} shards, {} points; wrote {}",
+            a.shards.len(),
+            s.points.len(),
             out.path.display()
         );
     }

@@ -3,6 +3,7 @@
 //! default results folder and the progress display.
 
 pub mod compare;
+pub mod design;
 pub mod init;
 pub mod merge;
 pub mod pareto;
@@ -19,7 +20,7 @@ pub mod tune;
 use std::path::{Path, PathBuf};
 
 use kers_opt::error::{InputError, KersError};
-use kers_opt::problem::{self, Problem};
+use kers_opt::problem::{self, AllTag, Choice, Problem};
 use kers_opt::report::{OutDir, OutPolicy};
 
 /// `--force`, declared once for every command that writes a results folder.
@@ -188,5 +189,26 @@ fn check_index(flag: &str, v: Option<usize>, lo: usize, n: usize) -> Result<(), 
             format!("must be {lo} to {}", lo + n - 1),
         )),
         _ => Ok(()),
+    }
+}
+
+/// `--cft`/`--gear` of solve and design: an index from `lo` (n of them) or `all`.
+pub fn parse_choice(
+    flag: &str,
+    v: Option<String>,
+    lo: usize,
+    n: usize,
+) -> Result<Option<Choice>, InputError> {
+    let Some(v) = v else { return Ok(None) };
+    if v.eq_ignore_ascii_case("all") {
+        return Ok(Some(Choice::All(AllTag::All)));
+    }
+    match v.parse::<usize>() {
+        Ok(i) if i >= lo && i < lo + n => Ok(Some(Choice::One(i))),
+        _ => Err(InputError::new(
+            flag,
+            v,
+            format!("must be {lo} to {} or all", lo + n - 1),
+        )),
     }
 }

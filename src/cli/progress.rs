@@ -11,6 +11,7 @@ use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
 use kers_opt::ocp::SolveObserver;
 use kers_opt::study::compare::{CompareObserver, CompareStage};
+use kers_opt::study::design::DesignObserver;
 use kers_opt::study::pareto::{ParetoObserver, ParetoStage};
 use kers_opt::tune::optimise::TuneObserver;
 use kers_opt::tune::sweep::SweepObserver;
@@ -140,6 +141,12 @@ impl Bar {
 }
 
 impl SweepObserver for Bar {
+    fn point_done(&self) {
+        self.pb.inc(1);
+    }
+}
+
+impl DesignObserver for Bar {
     fn point_done(&self) {
         self.pb.inc(1);
     }

@@ -2,12 +2,12 @@
 
 use std::process::ExitCode;
 
-use kers_opt::error::{InputError, KersError};
+use kers_opt::error::KersError;
 use kers_opt::ocp;
-use kers_opt::problem::{self, AllTag, Choice};
+use kers_opt::problem;
 use kers_opt::report;
 
-use crate::cli::{problem_input, results_dir, RunArgs};
+use crate::cli::{parse_choice, problem_input, results_dir, RunArgs};
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -27,27 +27,6 @@ pub struct Args {
     pub set: Vec<String>,
     #[command(flatten)]
     pub run: RunArgs,
-}
-
-/// `--cft`/`--gear` of solve: an index from `lo` (n of them) or `all`.
-fn parse_choice(
-    flag: &str,
-    v: Option<String>,
-    lo: usize,
-    n: usize,
-) -> Result<Option<Choice>, InputError> {
-    let Some(v) = v else { return Ok(None) };
-    if v.eq_ignore_ascii_case("all") {
-        return Ok(Some(Choice::All(AllTag::All)));
-    }
-    match v.parse::<usize>() {
-        Ok(i) if i >= lo && i < lo + n => Ok(Some(Choice::One(i))),
-        _ => Err(InputError::new(
-            flag,
-            v,
-            format!("must be {lo} to {} or all", lo + n - 1),
-        )),
-    }
 }
 
 pub fn run(a: Args) -> Result<ExitCode, KersError> {

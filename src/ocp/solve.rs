@@ -5,7 +5,7 @@
 use std::time::Instant;
 
 use rayon::prelude::*;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::error::{InputError, KersError};
 use crate::model::plant::{Direction, Phase, Plant};
@@ -22,7 +22,7 @@ use crate::units::{m_s_to_kmh, rad_s_to_rpm};
 
 /// How a combination ended (the statuses of Clarabel's `SolverStatus`, plus the two a
 /// problem adds: no SQP was needed to know).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Status {
     /// Feasible and KKT-stationary to the tolerances, and its profile re-simulated meets
@@ -227,7 +227,7 @@ pub struct CombinationTiming {
 }
 
 /// The best combination.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Best {
     /// Index of its CFT ratio.
     pub cft_index: usize,
@@ -485,7 +485,7 @@ impl Job<'_> {
 
     /// The NLP of a prepared combination and its initial guess: the baseline's run, or
     /// for min-dissipation with a deadline the least-loss engagement's.
-    fn nlp(&self, v: &Variant) -> (Transcription, Vec<f64>) {
+    fn nlp(&self, v: &Variant, warm: Option<&WarmStart>) -> (Transcription, Vec<f64>, bool) {
         let pr = v.pr;
         let tr = Transcription::new(
             pr.plant.clone(),
@@ -498,6 +498,10 @@ impl Job<'_> {
                 .locked_torque
                 .unwrap_or_else(|| pr.plant.locked_torque_demand()),
         );
+        if let Some(w) = warm.filter(|w| w.layout == tr.layout) {
+            let z0 = tr.scale(&w.z);
+            return (tr, z0, true);
+        }
         let least = match (self.goal, v.set.lockup_deadline_s) {
             (Objective::MinDissipation, Some(d)) => {
                 bounds::least_loss_run(&v.setup, &pr.opts, Some(d), true)
@@ -506,7 +510,7 @@ impl Job<'_> {
         };
         let guess_run = least.as_ref().unwrap_or(&pr.baseline);
         let z0 = initial_guess(&tr, guess_run, v.setup.horizon_s, self.goal);
-        (tr, z0)
+        (tr, z0, false)
     }
 }
 
@@ -520,7 +524,8 @@ pub fn combination_nlp(
     let job = Job::new(problem)?;
     let plant = problem.admissible_plant(Some(cft), Some(gear), &job.at)?;
     let pr = job.prepare(plant)?;
-    Ok(job.nlp(&Variant::of(&pr, pr.set)))
+    let (tr, z0, _) = job.nlp(&Variant::of(&pr, pr.set), None);
+    Ok((tr, z0))
 }
 
 impl<'a> Job<'a> {
@@ -580,14 +585,38 @@ fn solve_one(
     gear: usize,
     ws: &mut Option<SqpWorkspace>,
 ) -> Result<Combination, KersError> {
+    solve_one_from(job, cft, gear, ws, None).map(|s| s.combination)
+}
+
+/// A combination solved, and what a neighbouring solve may start from.
+struct Solved {
+    combination: Combination,
+    /// The SQP started from the given warm start.
+    warm_started: bool,
+    /// The optimum, when solved, as the next point's warm start.
+    next: Option<WarmStart>,
+}
+
+/// [`solve_one`] from `warm` when it fits the combination's NLP.
+fn solve_one_from(
+    job: &Job,
+    cft: usize,
+    gear: usize,
+    ws: &mut Option<SqpWorkspace>,
+    warm: Option<&WarmStart>,
+) -> Result<Solved, KersError> {
     let plant = job.problem.plant(Some(cft), Some(gear))?;
     if let Err(e) = Problem::admissible(&plant, job.at.w_w) {
         let mut comb = blank(&plant, &job.at, None, Status::Inadmissible);
         comb.reason = Some(e.to_string());
-        return Ok(comb);
+        return Ok(Solved {
+            combination: comb,
+            warm_started: false,
+            next: None,
+        });
     }
     let pr = job.prepare(plant)?;
-    job.solve_prepared(&pr, pr.set, ws)
+    job.solve_prepared_from(&pr, pr.set, ws, warm)
 }
 
 impl Job<'_> {
@@ -598,6 +627,18 @@ impl Job<'_> {
         set: ConstraintSet,
         ws: &mut Option<SqpWorkspace>,
     ) -> Result<Combination, KersError> {
+        self.solve_prepared_from(pr, set, ws, None)
+            .map(|s| s.combination)
+    }
+
+    /// [`Job::solve_prepared`], the SQP started from `warm` when its layout fits.
+    fn solve_prepared_from(
+        &self,
+        pr: &Prepared,
+        set: ConstraintSet,
+        ws: &mut Option<SqpWorkspace>,
+        warm: Option<&WarmStart>,
+    ) -> Result<Solved, KersError> {
         let t_start = Instant::now();
         let problem = self.problem;
         let v = Variant::of(pr, set);
@@ -610,9 +651,13 @@ impl Job<'_> {
         if let Some(why) = why {
             comb.reason = Some(why);
             comb.solve_time_s = t_start.elapsed().as_secs_f64();
-            return Ok(comb);
+            return Ok(Solved {
+                combination: comb,
+                warm_started: false,
+                next: None,
+            });
         }
-        let (tr, z0) = self.nlp(&v);
+        let (tr, z0, warm_started) = self.nlp(&v, warm);
         let f = problem.file();
         let settings = SqpSettings::of(&f.solver)?;
         let ts = Instant::now();
@@ -642,8 +687,25 @@ impl Job<'_> {
             let why = comb.reason.take().unwrap_or_default();
             comb.reason = Some(format!("{why} ({})", facts.context(plant)));
         }
-        Ok(comb)
+        let next = comb.status.is_solved().then(|| WarmStart {
+            layout: tr.layout,
+            z: tr.unscale(&res.z),
+        });
+        Ok(Solved {
+            combination: comb,
+            warm_started,
+            next,
+        })
     }
+}
+
+/// A solved combination's optimum in physical units: where the same combination of a
+/// neighbouring problem (a design study's next point) starts its SQP. It is used only
+/// when the NLP's layout is the same.
+#[derive(Debug, Clone)]
+pub struct WarmStart {
+    layout: crate::ocp::transcription::Layout,
+    z: Vec<f64>,
 }
 
 /// One combination prepared once (the trigger state, the baseline's run) and solved for
@@ -1000,13 +1062,12 @@ pub fn solve_problem_observed(
 ) -> Result<Solution, KersError> {
     let t0 = Instant::now();
     let job = Job::new(problem)?;
-    let (goal, at, mesh) = (job.goal, job.at, job.mesh);
     let combos = combinations(problem, cft, gear);
     // One SQP workspace per thread, reused across its combinations (a solve's result never
     // depends on what its workspace solved before).
     let done = std::sync::atomic::AtomicUsize::new(0);
     observer.started(combos.len());
-    let mut results: Vec<Combination> = combos
+    let results: Vec<Combination> = combos
         .par_iter()
         .map_init(
             || None,
@@ -1018,25 +1079,97 @@ pub fn solve_problem_observed(
             },
         )
         .collect::<Result<_, _>>()?;
-    if results.iter().all(|c| c.status == Status::Inadmissible) {
+    if let Some(why) = nothing_admissible(problem, &job, &results) {
         // Nothing the car can be in at the trigger: a request to refuse, as simulate,
         // tune and compare do.
         let c = &results[0];
-        return Err(InputError::new(
-            if gear.is_some() {
-                "--gear"
-            } else {
-                "choices.gear"
-            },
-            c.gear.to_string(),
-            format!(
-                "{}; at this speed the admissible gears are {}",
-                c.reason.clone().unwrap_or_default(),
-                problem.admissible_gears(at.w_w)
-            ),
-        )
-        .into());
+        let field = if gear.is_some() {
+            "--gear"
+        } else {
+            "choices.gear"
+        };
+        return Err(InputError::new(field, c.gear.to_string(), why).into());
     }
+    Ok(ranked(problem, &job, results, t0))
+}
+
+/// Why no combination can run when every one is inadmissible (None otherwise).
+fn nothing_admissible(problem: &Problem, job: &Job, results: &[Combination]) -> Option<String> {
+    if !results.iter().all(|c| c.status == Status::Inadmissible) {
+        return None;
+    }
+    Some(format!(
+        "{}; at this speed the admissible gears are {}",
+        results
+            .first()
+            .and_then(|c| c.reason.clone())
+            .unwrap_or_default(),
+        problem.admissible_gears(job.at.w_w)
+    ))
+}
+
+/// What [`solve_point`] computed: the ranked solution, or why nothing could run, and
+/// the warm starts for the next point.
+#[derive(Debug, Clone)]
+pub struct PointSolve {
+    /// The ranked solution (None when no combination is admissible).
+    pub solution: Option<Solution>,
+    /// Why nothing could run, in the user's terms, when no combination is admissible.
+    pub refusal: Option<String>,
+    /// The (CFT index, gear) of the combinations whose reported result came from a
+    /// warm start.
+    pub warm_started: Vec<(usize, usize)>,
+    /// Each combination's optimum as a warm start (None: not solved), in the order of
+    /// [`combinations`]: what the next point takes as `warm`.
+    pub next: Vec<Option<WarmStart>>,
+}
+
+/// Solves every combination of `problem` one after another in `ws`, each from its warm
+/// start in `warm` (in the order of [`combinations`]; missing or None: the cold start),
+/// for a design study's continuation. A warm start that does not solve is solved again
+/// from the cold start and that result stands, so a warm start never turns a solved
+/// combination into an unsolved one.
+pub fn solve_point(
+    problem: &Problem,
+    cft: Option<Choice>,
+    gear: Option<Choice>,
+    warm: &[Option<WarmStart>],
+    ws: &mut Option<SqpWorkspace>,
+) -> Result<PointSolve, KersError> {
+    let t0 = Instant::now();
+    let job = Job::new(problem)?;
+    let combos = combinations(problem, cft, gear);
+    let mut results = Vec::with_capacity(combos.len());
+    let mut warm_started = Vec::new();
+    let mut next = Vec::with_capacity(combos.len());
+    for (k, &(j, g)) in combos.iter().enumerate() {
+        let w = warm.get(k).and_then(Option::as_ref);
+        let mut s = solve_one_from(&job, j, g, ws, w)?;
+        if s.warm_started && !s.combination.status.is_solved() {
+            s = solve_one_from(&job, j, g, ws, None)?;
+        }
+        if s.warm_started {
+            warm_started.push((j, g));
+        }
+        results.push(s.combination);
+        next.push(s.next);
+    }
+    let refusal = nothing_admissible(problem, &job, &results);
+    let solution = refusal
+        .is_none()
+        .then(|| ranked(problem, &job, results, t0));
+    Ok(PointSolve {
+        solution,
+        refusal,
+        warm_started,
+        next,
+    })
+}
+
+/// The combinations ranked into a [`Solution`]: solved ones by objective, then the rest,
+/// inadmissible gears last and never best.
+fn ranked(problem: &Problem, job: &Job, mut results: Vec<Combination>, t0: Instant) -> Solution {
+    let (goal, at, mesh) = (job.goal, job.at, job.mesh);
     let min = goal.minimises();
     let key = |c: &Combination| match (c.status, c.objective) {
         (Status::Solved, Some(v)) => (0, if min { v } else { -v }),
@@ -1075,7 +1208,7 @@ pub fn solve_problem_observed(
     };
     let f = &problem.file();
     let wheel = f.params.wheel_radius_m;
-    Ok(Solution {
+    Solution {
         problem: f.name.clone(),
         provenance: problem.provenance().clone(),
         objective_name: goal.name(),
@@ -1090,7 +1223,7 @@ pub fn solve_problem_observed(
         caveat,
         combinations: results,
         timing,
-    })
+    }
 }
 
 /// The first combination that did not converge although its baseline beats the best

@@ -974,6 +974,13 @@ pub struct Heatmap {
     pub z_label: String,
     /// How grid points join when the grid is drawn in blocks.
     pub aggregate: Aggregate,
+    /// Categories (name, palette colour): when not empty, `z` holds indices into them,
+    /// each cell is drawn in its category's colour and a legend of the names replaces the
+    /// colour bar (a block of a large grid takes its most common category).
+    pub categories: Vec<(String, usize)>,
+    /// Text written in each cell, `cell_text[iy][ix]` (empty: none); drawn only when the
+    /// grid is drawn cell by cell and the text fits its cell.
+    pub cell_text: Vec<Vec<String>>,
 }
 
 /// Fractional index of `v` on a sorted axis (linear between grid values), for markers.
@@ -1001,6 +1008,9 @@ impl Heatmap {
             return (1, 1, self.z.clone());
         }
         let (bx, by) = (nx.div_ceil(fx), ny.div_ceil(fy));
+        if !self.categories.is_empty() {
+            return (fx, fy, self.category_blocks(fx, fy, bx, by));
+        }
         let mut acc = vec![vec![(0usize, 0.0f64, f64::INFINITY, f64::NEG_INFINITY); bx]; by];
         for (iy, row) in self.z.iter().enumerate() {
             for (ix, v) in row.iter().enumerate() {
@@ -1028,6 +1038,49 @@ impl Heatmap {
             })
             .collect();
         (fx, fy, z)
+    }
+
+    /// Blocks of a categorical grid: each the most common category of its points (ties
+    /// to the lower index).
+    fn category_blocks(&self, fx: usize, fy: usize, bx: usize, by: usize) -> Vec<Vec<Option<f64>>> {
+        let k = self.categories.len();
+        let mut count = vec![vec![vec![0usize; k]; bx]; by];
+        for (iy, row) in self.z.iter().enumerate() {
+            for (ix, v) in row.iter().enumerate() {
+                if let Some(c) = v.filter(|c| *c >= 0.0 && (*c as usize) < k) {
+                    count[(iy / fy).min(by - 1)][(ix / fx).min(bx - 1)][c as usize] += 1;
+                }
+            }
+        }
+        count
+            .into_iter()
+            .map(|row| {
+                row.into_iter()
+                    .map(|n| {
+                        let (c, m) = n
+                            .iter()
+                            .enumerate()
+                            .max_by(|a, b| a.1.cmp(b.1).then(b.0.cmp(&a.0)))?;
+                        (*m > 0).then_some(c as f64)
+                    })
+                    .collect()
+            })
+            .collect()
+    }
+
+    /// The colour of a drawn cell (grey: no value).
+    fn cell_colour(&self, v: Option<f64>, z0: f64, z1: f64) -> RGBColor {
+        match v {
+            Some(c) if !self.categories.is_empty() && c >= 0.0 => self
+                .categories
+                .get(c as usize)
+                .map_or(RGBColor(200, 200, 200), |k| color(k.1)),
+            Some(v) if v.is_finite() && self.categories.is_empty() => {
+                let h = if z1 > z0 { (v - z0) / (z1 - z0) } else { 0.5 };
+                ViridisRGB::get_color(h)
+            }
+            _ => RGBColor(200, 200, 200),
+        }
     }
 
     /// Renders to SVG text.
@@ -1085,7 +1138,11 @@ impl Heatmap {
                 .configure_mesh()
                 .disable_mesh()
                 .x_labels(nx.min(8))
-                .y_labels(ny.min(8))
+                .y_labels(if self.y_label.is_empty() {
+                    0
+                } else {
+                    ny.min(8)
+                })
                 .x_label_formatter(&|x: &f64| tick(&xv, *x))
                 .y_label_formatter(&|y: &f64| tick(&yv, *y))
                 .x_desc(&self.x_label)
@@ -1093,13 +1150,7 @@ impl Heatmap {
                 .label_style(("sans-serif", TICK_FONT))
                 .draw()
                 .map_err(err)?;
-            let cell = |v: Option<f64>| match v {
-                Some(v) if v.is_finite() => {
-                    let h = if z1 > z0 { (v - z0) / (z1 - z0) } else { 0.5 };
-                    ViridisRGB::get_color(h)
-                }
-                _ => RGBColor(200, 200, 200),
-            };
+            let cell = |v: Option<f64>| self.cell_colour(v, z0, z1);
             // One rectangle per run of equal colour along a row of blocks.
             let mut rects = Vec::new();
             for (by, row) in cells.iter().enumerate() {
@@ -1119,6 +1170,9 @@ impl Heatmap {
                 }
             }
             chart.draw_series(rects).map_err(err)?;
+            if fx * fy == 1 {
+                self.draw_cell_text(&root, &chart, z0, z1)?;
+            }
             // The markers: the best as a white-and-black ring around a red dot, the
             // others as a white cross edged in black; readable on any colour.
             let area = area_of(&chart);
@@ -1151,7 +1205,11 @@ impl Heatmap {
                 occ.disc(*p, 12.0, 8);
             }
             let mut placer = Placer::new(area, occ);
-            for (p, (_, _, text)) in spots.iter().zip(&self.marks) {
+            for (p, (_, _, text)) in spots
+                .iter()
+                .zip(&self.marks)
+                .filter(|(_, m)| !m.2.is_empty())
+            {
                 if let Some((b, tied)) = placer.near(*p, text_size(text, TICK_FONT)) {
                     if tied {
                         leader(&root, *p, &b)?;
@@ -1167,33 +1225,136 @@ impl Heatmap {
                     label(&root, &b, text, TICK_FONT, &BLACK, true)?;
                 }
             }
-            // Colour bar.
-            let mut cb = ChartBuilder::on(&bar)
-                .margin_top(top as u32 + 12)
-                .margin_bottom(60)
-                .y_label_area_size(56)
-                .build_cartesian_2d(0f64..1.0, z0..z1)
-                .map_err(err)?;
-            cb.configure_mesh()
-                .disable_mesh()
-                .disable_x_axis()
-                .y_desc(&self.z_label)
-                .label_style(("sans-serif", 12))
-                .draw()
-                .map_err(err)?;
-            let steps = 100;
-            cb.draw_series((0..steps).map(|k| {
-                let a = z0 + (z1 - z0) * k as f64 / steps as f64;
-                let b = z0 + (z1 - z0) * (k + 1) as f64 / steps as f64;
-                Rectangle::new(
-                    [(0.0, a), (1.0, b)],
-                    ViridisRGB::get_color(k as f64 / steps as f64).filled(),
-                )
-            }))
-            .map_err(err)?;
+            if self.categories.is_empty() {
+                self.draw_colour_bar(&bar, top as u32 + 12, z0, z1)?;
+            } else {
+                self.draw_categories(&root, 790.0, top as f64 + 12.0)?;
+            }
             root.present().map_err(err)?;
         }
         Ok(out)
+    }
+
+    /// The colour bar of a continuous heatmap, in the area right of the cells.
+    fn draw_colour_bar<DB: DrawingBackend>(
+        &self,
+        bar: &DrawingArea<DB, Shift>,
+        top: u32,
+        z0: f64,
+        z1: f64,
+    ) -> Result<(), KersError> {
+        let mut cb = ChartBuilder::on(bar)
+            .margin_top(top)
+            .margin_bottom(60)
+            .y_label_area_size(56)
+            .build_cartesian_2d(0f64..1.0, z0..z1)
+            .map_err(err)?;
+        cb.configure_mesh()
+            .disable_mesh()
+            .disable_x_axis()
+            .y_desc(&self.z_label)
+            .label_style(("sans-serif", 12))
+            .draw()
+            .map_err(err)?;
+        let steps = 100;
+        cb.draw_series((0..steps).map(|k| {
+            let a = z0 + (z1 - z0) * k as f64 / steps as f64;
+            let b = z0 + (z1 - z0) * (k + 1) as f64 / steps as f64;
+            Rectangle::new(
+                [(0.0, a), (1.0, b)],
+                ViridisRGB::get_color(k as f64 / steps as f64).filled(),
+            )
+        }))
+        .map_err(err)?;
+        Ok(())
+    }
+
+    /// The legend of a categorical heatmap: a swatch and a name per category, from
+    /// pixel row `top` down, at `x0` (as many as fit; the rest counted).
+    fn draw_categories<DB: DrawingBackend>(
+        &self,
+        root: &DrawingArea<DB, Shift>,
+        x0: f64,
+        top: f64,
+    ) -> Result<(), KersError> {
+        let row = 22.0;
+        let room = ((560.0 - top) / row).floor().max(1.0) as usize;
+        let shown = if self.categories.len() > room {
+            room - 1
+        } else {
+            self.categories.len()
+        };
+        let font = LEGEND_FONT - 1.0;
+        for (k, (name, c)) in self.categories.iter().take(shown).enumerate() {
+            let y = top + k as f64 * row;
+            root.draw(&Rectangle::new(
+                [(x0 as i32, y as i32), (x0 as i32 + 14, y as i32 + 14)],
+                color(*c).filled(),
+            ))
+            .map_err(err)?;
+            let size = fit_font(name, font, 900.0 - x0 - 26.0);
+            label(
+                root,
+                &Bx::new(x0 + 20.0, y, 0.0, 0.0),
+                name,
+                size,
+                &BLACK,
+                false,
+            )?;
+        }
+        if shown < self.categories.len() {
+            let more = format!("+{} more", self.categories.len() - shown);
+            let y = top + shown as f64 * row;
+            label(root, &Bx::new(x0, y, 0.0, 0.0), &more, font, &BLACK, false)?;
+        }
+        Ok(())
+    }
+
+    /// The text of each cell, centred, black or white to stand out from the cell, in
+    /// the largest font up to the tick font at which every text fits its cell.
+    fn draw_cell_text<DB: DrawingBackend>(
+        &self,
+        root: &DrawingArea<DB, Shift>,
+        chart: &ChartContext<DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>,
+        z0: f64,
+        z1: f64,
+    ) -> Result<(), KersError> {
+        let (nx, ny) = (self.x_values.len(), self.y_values.len());
+        if self.cell_text.is_empty() || nx == 0 || ny == 0 {
+            return Ok(());
+        }
+        let a = to_px(chart, (0.0, 0.0));
+        let b = to_px(chart, (1.0, 1.0));
+        let (cw, ch) = ((b.0 - a.0).abs() - 4.0, (b.1 - a.1).abs() - 2.0);
+        let longest = self
+            .cell_text
+            .iter()
+            .flatten()
+            .max_by_key(|t| t.chars().count())
+            .cloned()
+            .unwrap_or_default();
+        let size = fit_font(&longest, TICK_FONT, cw);
+        if font_px(size) > ch || text_size(&longest, size).0 > cw {
+            return Ok(());
+        }
+        for (iy, row) in self.cell_text.iter().enumerate().take(ny) {
+            for (ix, text) in row
+                .iter()
+                .enumerate()
+                .take(nx)
+                .filter(|(_, t)| !t.is_empty())
+            {
+                let v = self.z.get(iy).and_then(|r| r.get(ix)).copied().flatten();
+                let c = self.cell_colour(v, z0, z1);
+                let light = 0.299 * c.0 as f64 + 0.587 * c.1 as f64 + 0.114 * c.2 as f64 > 140.0;
+                let ink = if light { BLACK } else { WHITE };
+                let p = to_px(chart, (ix as f64, iy as f64));
+                let (w, h) = text_size(text, size);
+                let bx = Bx::centred(p.0, p.1, w, h);
+                label(root, &bx, text, size, &ink, false)?;
+            }
+        }
+        Ok(())
     }
 }
 

@@ -727,6 +727,7 @@ pub fn sweep_svg(grid: &Grid, rows: &[SweepRow], s: &SweepSummary) -> Result<Str
             } else {
                 Aggregate::Max
             },
+            ..Heatmap::default()
         }
         .to_svg();
     }

@@ -3,6 +3,7 @@
 //! comparison figures ([`seed_figures`]).
 
 pub mod compare;
+pub mod design;
 pub mod pareto;
 pub mod seed_figures;
 

@@ -1,0 +1,160 @@
+//! `design`: a design study, one or two problem fields varied over a grid, every point
+//! run through solve, tune or simulate.
+
+use std::process::ExitCode;
+
+use kers_opt::error::{InputError, KersError};
+use kers_opt::report;
+use kers_opt::report::design::{design_lines, write_design, DesignSummary};
+use kers_opt::study::design::{run_design, Axis, DesignJob, DesignRun, DesignStudy};
+use kers_opt::tune::job::TuneJob;
+use kers_opt::tune::sweep::Shard;
+use kers_opt::tune::{ControllerKind, Method, Metric, TuneSettings};
+
+use crate::cli::{parse_choice, problem_input, results_dir, RunArgs};
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// Built-in problem name (see `kers-opt problems`) or path to a problem JSON file.
+    pub problem: String,
+    /// An axis: PATH=A:B:N[:log], PATH a problem field as --set takes it (once or twice).
+    #[arg(long, value_name = "PATH=A:B:N[:log]", required = true)]
+    pub vary: Vec<String>,
+    /// What each point runs: solve (the OCP over the ratios), tune (argmin on the gains)
+    /// or simulate (one controller).
+    #[arg(long, default_value = "solve", value_parser = ["solve", "tune", "simulate"])]
+    pub run: String,
+    /// CFT ratio index 0..7 (solve: or all; default: the problem's choices).
+    #[arg(long)]
+    pub cft: Option<String>,
+    /// Gear 1..7 (solve: or all; default: the problem's choices).
+    #[arg(long)]
+    pub gear: Option<String>,
+    /// tune: the family (p, pi, pid; default pi). simulate: the controller, e.g. p:50
+    /// (default: the problem's).
+    #[arg(long)]
+    pub controller: Option<String>,
+    /// tune: nelder-mead or pso.
+    #[arg(long, default_value = "nelder-mead")]
+    pub method: String,
+    /// tune and simulate: what a point is scored by (default: the objective, or
+    /// event-time).
+    #[arg(long)]
+    pub metric: Option<String>,
+    /// Run part K of N of the study (whole chains, in order; N at most the number of
+    /// chains).
+    #[arg(long, value_name = "K/N")]
+    pub shard: Option<String>,
+    /// solve: also solve every point from the cold start, to measure what continuation
+    /// saved and check that it changed no status (twice the work).
+    #[arg(long)]
+    pub compare_cold: bool,
+    /// Override a problem field by its JSON path, for every point, e.g. --set
+    /// constraints.rate_limit=null
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+    #[command(flatten)]
+    pub output: RunArgs,
+}
+
+pub fn run(a: Args) -> Result<ExitCode, KersError> {
+    let axes: Vec<Axis> = a
+        .vary
+        .iter()
+        .map(|s| Axis::parse(s))
+        .collect::<Result<_, _>>()?;
+    let base = kers_opt::problem::load_problem(&a.problem, &a.set)?;
+    let params = &base.file().params;
+    let (n_cft, n_gear) = (params.cft_ratios.len(), params.gear_ratios.len());
+    let run = match a.run.as_str() {
+        "solve" => {
+            refuse_unused("--controller", a.controller.is_some(), "solve")?;
+            refuse_unused("--metric", a.metric.is_some(), "solve")?;
+            DesignRun::Solve {
+                cft: parse_choice("--cft", a.cft.clone(), 0, n_cft)?,
+                gear: parse_choice("--gear", a.gear.clone(), 1, n_gear)?,
+            }
+        }
+        "tune" => DesignRun::Tune(TuneJob {
+            kind: a
+                .controller
+                .as_deref()
+                .unwrap_or("pi")
+                .parse::<ControllerKind>()?,
+            settings: TuneSettings::new(a.method.parse::<Method>()?),
+            metric: metric(&a)?,
+            cft: one("--cft", a.cft.as_deref(), 0, n_cft)?,
+            gear: one("--gear", a.gear.as_deref(), 1, n_gear)?,
+            robust: false,
+        }),
+        _ => DesignRun::Simulate {
+            controller: match &a.controller {
+                Some(c) => c.parse()?,
+                None => base.controller().clone(),
+            },
+            metric: metric(&a)?,
+            cft: one("--cft", a.cft.as_deref(), 0, n_cft)?,
+            gear: one("--gear", a.gear.as_deref(), 1, n_gear)?,
+        },
+    };
+    let shard = a.shard.as_deref().map(Shard::parse).transpose()?;
+    let job = DesignJob::new(axes, run, shard, a.compare_cold)?;
+    let study = DesignStudy::new(&a.problem, &a.set, job)?;
+    let mut out = a.output.out.open(
+        "design",
+        || results_dir(base.name(), "design"),
+        &problem_input(&a.problem),
+    )?;
+    let progress = a.output.progress(
+        Some(study.points() as u64),
+        &format!("design {}", base.name()),
+        "points",
+    );
+    let result = run_design(&study, &progress.bar())?;
+    progress.finish();
+    let summary = DesignSummary::new(&study, result)?;
+    write_design(&out, &summary)?;
+    out.commit()?;
+    if a.output.json.json {
+        print!("{}", report::to_json(&summary)?);
+    } else {
+        for l in design_lines(&summary) {
+            println!("{l}");
+        }
+        println!(
+            "{:.3} s on {} threads; wrote {}",
+            summary.timing.wall_time_s,
+            summary.timing.threads,
+            out.path.display()
+        );
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn metric(a: &Args) -> Result<Option<Metric>, InputError> {
+    a.metric.as_deref().map(str::parse).transpose()
+}
+
+/// `--cft`/`--gear` of tune and simulate: one index (no `all`).
+fn one(flag: &str, v: Option<&str>, lo: usize, n: usize) -> Result<Option<usize>, InputError> {
+    let Some(v) = v else { return Ok(None) };
+    match v.parse::<usize>() {
+        Ok(i) if i >= lo && i < lo + n => Ok(Some(i)),
+        _ => Err(InputError::new(
+            flag,
+            v,
+            format!("must be {lo} to {} (all only with --run solve)", lo + n - 1),
+        )),
+    }
+}
+
+fn refuse_unused(flag: &str, given: bool, run: &str) -> Result<(), InputError> {
+    if given {
+        return Err(InputError::new(
+            flag,
+            "given",
+            format!("not with --run {run} (tune and simulate take it)"),
+        ));
+    }
+    Ok(())
+}

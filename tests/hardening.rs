@@ -13,8 +13,8 @@ use kers_opt::problem::{load_problem, schema, BUILTIN};
 use kers_opt::template::{field_docs, template};
 
 const SUBCOMMANDS: &[&str] = &[
-    "simulate", "static", "solve", "tune", "sweep", "compare", "pareto", "report", "merge",
-    "problems", "init", "schema",
+    "simulate", "static", "solve", "tune", "sweep", "compare", "pareto", "design", "report",
+    "merge", "problems", "init", "schema",
 ];
 
 fn code(args: &[&str]) -> Option<i32> {
@@ -417,7 +417,8 @@ fn same_on_one_and_two_threads(tag: &str, args: &[&str]) {
         let ds = d.to_str().unwrap().to_string();
         a.extend(["--out", &ds, "--quiet"].iter().filter(|s| {
             // --quiet only for the commands that take it (those that can run long).
-            **s != "--quiet" || ["solve", "tune", "sweep", "compare", "pareto"].contains(&args[0])
+            **s != "--quiet"
+                || ["solve", "tune", "sweep", "compare", "pareto", "design"].contains(&args[0])
         }));
         let o = kers_env(&a, &[("RAYON_NUM_THREADS", threads)]);
         assert!(

@@ -124,6 +124,15 @@ fn results_commands(out: &str, shard: &str) -> Vec<Vec<String>> {
         with_out(&["compare", "min-time-charge", "--cft", "3"]),
         with_out(&["pareto", "min-time-charge", "--cft", "3", "--points", "2"]),
         with_out(&["report", "seed"]),
+        with_out(&[
+            "design",
+            "min-time-charge",
+            "--cft",
+            "3",
+            "--vary",
+            "params.mass_kg=700:800:2",
+            "--quiet",
+        ]),
         vec!["merge".into(), out.into(), shard.into()],
     ]
 }

@@ -101,6 +101,22 @@ fn pareto_json_keeps_its_keys() {
 }
 
 #[test]
+fn design_json_keeps_its_keys() {
+    check(
+        "design",
+        &[
+            "design",
+            "min-time-charge",
+            "--cft",
+            "3",
+            "--vary",
+            "params.mass_kg=700:800:2",
+            "--quiet",
+        ],
+    );
+}
+
+#[test]
 fn sweep_json_keeps_its_keys() {
     check(
         "sweep",

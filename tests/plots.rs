@@ -53,6 +53,41 @@ const COMMANDS: &[(&str, &[&str])] = &[
     ("compare-max-boost", &["compare", "max-boost-discharge"]),
     ("pareto", &["pareto", "min-time-charge", "--points", "8"]),
     ("report-seed", &["report", "seed"]),
+    (
+        "design-line",
+        &[
+            "design",
+            "min-time-charge",
+            "--vary",
+            "params.clutch.normal_force_max_n=5000:15000:11",
+        ],
+    ),
+    (
+        "design-heatmap",
+        &[
+            "design",
+            "min-time-charge",
+            "--vary",
+            "params.inertia.flywheel_kgm2=0.015:0.04:20",
+            "--vary",
+            "params.clutch.normal_force_max_n=5000:15000:20",
+        ],
+    ),
+    (
+        "design-tune",
+        &[
+            "design",
+            "charge",
+            "--vary",
+            "params.clutch.friction_coefficient=0.3:0.5:3",
+            "--run",
+            "tune",
+            "--controller",
+            "pi",
+            "--cft",
+            "0",
+        ],
+    ),
 ];
 
 /// A file a command wrote: (command tag, file name, contents).

@@ -63,7 +63,13 @@ pub fn least_loss_run(
         };
         lock_ok && (!needs_target || r.extremes.target_time_s.is_some())
     };
-    let first = clamp_run(setup, opts, 0.0)?;
+    // The probes need no trajectory (recording reads the dense output and does not
+    // change the steps), only the last run does.
+    let probe = SimOptions {
+        record_dt: None,
+        ..*opts
+    };
+    let first = clamp_run(setup, &probe, 0.0)?;
     if !ok(&first) {
         return None;
     }
@@ -71,7 +77,7 @@ pub fn least_loss_run(
     let (mut lo, mut hi) = (0.0, hi0);
     for _ in 0..BISECTIONS {
         let mid = 0.5 * (lo + hi);
-        match clamp_run(setup, opts, mid) {
+        match clamp_run(setup, &probe, mid) {
             Some(r) if ok(&r) => lo = mid,
             _ => hi = mid,
         }
@@ -84,6 +90,10 @@ pub fn least_loss_run(
 pub fn least_power_cap(setup: &SimSetup, opts: &SimOptions) -> Option<f64> {
     let mut s = setup.clone();
     s.power_cap_w = None;
+    let opts = &SimOptions {
+        record_dt: None,
+        ..*opts
+    };
     let free = fastest_run(&s, opts).ok()?;
     free.extremes.target_time_s?;
     let (mut lo, mut hi) = (0.0, free.extremes.peak_kers_power_demand_w.max(1.0));

@@ -86,6 +86,22 @@ fn every_point_equals_the_single_solve_with_the_same_overrides() {
 }
 
 #[test]
+fn min_dissipation_under_a_deadline_starts_from_the_least_loss_engagement() {
+    // Its cold start is the least-loss clamp, closer to the optimum than the neighbour's
+    // optimum at the neighbour's force limit: continuation must not be used there, so
+    // every point costs exactly its cold iterations.
+    let vary = ["params.clutch.normal_force_max_n=7000:11000:3"];
+    let cft = DesignRun::Solve {
+        cft: Some(Choice::One(3)),
+        gear: None,
+    };
+    let s = study("min-dissipation-charge", &vary, cft, true);
+    let c = s.continuation.unwrap();
+    assert_eq!(c.warm_started, 0);
+    assert_eq!(Some(c.sqp_iterations), c.cold_sqp_iterations);
+}
+
+#[test]
 fn continuation_cuts_the_sqp_iterations_and_changes_no_status() {
     // Two lines of six points along J_f: each chain starts cold, the rest warm.
     let vary = [

@@ -498,16 +498,19 @@ impl Job<'_> {
                 .locked_torque
                 .unwrap_or_else(|| pr.plant.locked_torque_demand()),
         );
-        if let Some(w) = warm.filter(|w| w.layout == tr.layout) {
-            let z0 = tr.scale(&w.z);
-            return (tr, z0, true);
-        }
+        // The least-loss engagement is already close to a min-dissipation optimum
+        // (measured: 3 SQP iterations from it against 4-5 from the neighbour's optimum,
+        // which sits at the neighbour's force limit), so it beats continuation.
         let least = match (self.goal, v.set.lockup_deadline_s) {
             (Objective::MinDissipation, Some(d)) => {
                 bounds::least_loss_run(&v.setup, &pr.opts, Some(d), true)
             }
             _ => None,
         };
+        if let Some(w) = warm.filter(|w| least.is_none() && w.layout == tr.layout) {
+            let z0 = tr.scale(&w.z);
+            return (tr, z0, true);
+        }
         let guess_run = least.as_ref().unwrap_or(&pr.baseline);
         let z0 = initial_guess(&tr, guess_run, v.setup.horizon_s, self.goal);
         (tr, z0, false)
@@ -701,7 +704,8 @@ impl Job<'_> {
 
 /// A solved combination's optimum in physical units: where the same combination of a
 /// neighbouring problem (a design study's next point) starts its SQP. It is used only
-/// when the NLP's layout is the same.
+/// when the NLP's layout is the same, and not where the cold start is the least-loss
+/// engagement (min-dissipation with a deadline), which starts closer to the optimum.
 #[derive(Debug, Clone)]
 pub struct WarmStart {
     layout: crate::ocp::transcription::Layout,

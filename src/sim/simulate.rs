@@ -796,77 +796,193 @@ pub fn simulate<C: ClutchController>(
     controller: &C,
     opts: &SimOptions,
 ) -> Result<SimResult, IntegrationError> {
-    let ctx = Ctx {
-        s: setup,
-        c: controller,
-    };
-    let p = &setup.plant;
-    let mut dp = integrator_for(setup, opts);
-    let trigger = setup.trigger_s;
-    let t_final = trigger + setup.horizon_s;
-    let mut mode = Mode::pre_trigger(setup);
-    let mut y = [0.0; N];
-    y[W_W] = setup.w_w0;
-    y[W_F] = setup.w_f0;
-    let e0 = {
-        let (ev, ek) = ctx.kinetic(mode, &y);
-        ev + ek
-    };
-    let mut run = Run::new(setup, opts);
-    let r_w = p.wheel_radius;
-    let mut t = 0.0;
-    if let Some(dt) = run.record_dt {
-        run.samples.push(ctx.sample(mode, t, &y, e0));
-        run.next_record = dt;
+    let mut sim = Simulation::new(setup, controller, opts);
+    sim.advance_to(f64::INFINITY)?;
+    Ok(sim.finish())
+}
+
+/// The plant's state at one instant of a [`Simulation`], as sensors would see it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Snapshot {
+    /// Time since the trigger, s.
+    pub t: f64,
+    /// Clutch state.
+    pub phase: Phase,
+    /// The KERS event is on (false before the trigger and after its end).
+    pub event_live: bool,
+    /// w_w, rad/s.
+    pub w_w: f64,
+    /// w_f, rad/s.
+    pub w_f: f64,
+    /// The CVT ratio held while slipping (tau_kin while locked).
+    pub tau: f64,
+    /// The force the actuator applies, N, when it is a state of its own (rate-limited
+    /// actuator); `None` when the command acts directly.
+    pub applied_force: Option<f64>,
+    /// Clutch loss since t = 0, J.
+    pub clutch_loss_j: f64,
+}
+
+/// A run advanced in steps, for a controller outside the simulator (a sampled feedback
+/// loop): [`Simulation::advance_to`] integrates up to a time, with every event and phase
+/// change on the way, and [`Simulation::finish`] gives the same [`SimResult`] as
+/// [`simulate`], which is this with one step to the end.
+pub struct Simulation<'a, C: ClutchController> {
+    ctx: Ctx<'a, C>,
+    dp: Dp5<N>,
+    mode: Mode,
+    y: [f64; N],
+    t: f64,
+    e0: f64,
+    run: Run,
+    done: bool,
+}
+
+impl<'a, C: ClutchController> Simulation<'a, C> {
+    /// The run at t = 0 (the start of the lead-in, if there is one).
+    pub fn new(setup: &'a SimSetup, controller: &'a C, opts: &SimOptions) -> Self {
+        let ctx = Ctx {
+            s: setup,
+            c: controller,
+        };
+        let mode = Mode::pre_trigger(setup);
+        let mut y = [0.0; N];
+        y[W_W] = setup.w_w0;
+        y[W_F] = setup.w_f0;
+        let e0 = {
+            let (ev, ek) = ctx.kinetic(mode, &y);
+            ev + ek
+        };
+        let mut run = Run::new(setup, opts);
+        if let Some(dt) = run.record_dt {
+            run.samples.push(ctx.sample(mode, 0.0, &y, e0));
+            run.next_record = dt;
+        }
+        Simulation {
+            dp: integrator_for(setup, opts),
+            ctx,
+            mode,
+            y,
+            t: 0.0,
+            e0,
+            run,
+            done: false,
+        }
     }
 
-    // The loop runs segment by segment: up to the next checkpoint (trigger, trigger + 1 s,
-    // horizon) or event, then applies the phase logic.
-    loop {
-        if t >= trigger && !mode.kers_live && run.end.is_none() {
-            mode = start_event(&ctx, &mut run, mode, t, &mut y);
-            dp.reset_step();
-            run.record_now(&ctx, mode, t, &y, e0);
+    /// The run has reached its horizon or the car stopped: nothing more to integrate.
+    pub fn is_done(&self) -> bool {
+        self.done
+    }
+
+    /// The state now.
+    pub fn snapshot(&self) -> Snapshot {
+        let p = self.ctx.p();
+        let tau = if self.mode.phase == Phase::Locked {
+            p.tau_kin(self.y[W_W], self.y[W_F])
+        } else {
+            self.mode.tau
+        };
+        Snapshot {
+            t: self.t - self.ctx.s.trigger_s,
+            phase: self.mode.phase,
+            event_live: self.mode.kers_live,
+            w_w: self.y[W_W],
+            w_f: self.y[W_F],
+            tau,
+            applied_force: self.ctx.s.rate_limit.map(|_| self.y[F_ACT]),
+            clutch_loss_j: self.y[Q_CL],
         }
-        if t >= t_final {
-            break;
+    }
+
+    /// Integrates up to `until` seconds since the trigger (or the end of the run),
+    /// segment by segment: up to the next checkpoint (trigger, trigger + 1 s, horizon)
+    /// or event, then the phase logic.
+    pub fn advance_to(&mut self, until: f64) -> Result<(), IntegrationError> {
+        let setup = self.ctx.s;
+        let trigger = setup.trigger_s;
+        let t_final = trigger + setup.horizon_s;
+        let t_until = (trigger + until).min(t_final);
+        loop {
+            if self.t >= trigger && !self.mode.kers_live && self.run.end.is_none() {
+                self.mode = start_event(&self.ctx, &mut self.run, self.mode, self.t, &mut self.y);
+                self.dp.reset_step();
+                self.record();
+            }
+            if self.t >= t_final {
+                self.done = true;
+                return Ok(());
+            }
+            if self.done || self.t >= t_until {
+                return Ok(());
+            }
+            self.segment(next_checkpoint(setup, self.t, t_final).min(t_until))?;
         }
-        let next_stop = next_checkpoint(setup, t, t_final);
-        mode.seg_start = t - trigger;
-        let m = mode;
+    }
+
+    /// One integration segment up to `next_stop` or the first event, and what follows it.
+    fn segment(&mut self, next_stop: f64) -> Result<(), IntegrationError> {
+        let (ctx, e0) = (&self.ctx, self.e0);
+        let trigger = ctx.s.trigger_s;
+        self.mode.seg_start = self.t - trigger;
+        let m = self.mode;
+        let run = &mut self.run;
         let mut f = |tt: f64, yy: &[f64; N], dy: &mut [f64; N]| ctx.rhs(m, tt, yy, dy);
         let mut g = |tt: f64, yy: &[f64; N], gg: &mut [f64; M]| ctx.events(m, tt, yy, gg);
-        let mut obs = |d: &Dense<N>, y_end: &[f64; N]| run.observe(&ctx, m, d, y_end, e0);
-        let (t_new, stop) = dp.integrate(&mut f, &mut g, &mut obs, t, &mut y, next_stop)?;
-        t = t_new;
-        if let Some(dt) = run.record_dt {
-            run.samples.push(ctx.sample(mode, t, &y, e0));
-            run.next_record = run.next_record.max(t + dt * 1e-6);
+        let mut obs = |d: &Dense<N>, y_end: &[f64; N]| run.observe(ctx, m, d, y_end, e0);
+        let (t_new, stop) =
+            self.dp
+                .integrate(&mut f, &mut g, &mut obs, self.t, &mut self.y, next_stop)?;
+        self.t = t_new;
+        let t = t_new;
+        if let Some(dt) = self.run.record_dt {
+            self.run.samples.push(ctx.sample(self.mode, t, &self.y, e0));
+            self.run.next_record = self.run.next_record.max(t + dt * 1e-6);
         }
-        if (t - (trigger + 1.0)).abs() < 1e-12 && run.speed_at_1s.is_none() && stop == Stop::End {
-            run.speed_at_1s = Some(m_s_to_kmh(y[W_W] * r_w));
+        let r_w = ctx.p().wheel_radius;
+        if (t - (trigger + 1.0)).abs() < 1e-12
+            && self.run.speed_at_1s.is_none()
+            && stop == Stop::End
+        {
+            self.run.speed_at_1s = Some(m_s_to_kmh(self.y[W_W] * r_w));
         }
-        let switch_off = setup
+        let switch_off = ctx
+            .s
             .kers_off_at
             .is_some_and(|o| (t - (trigger + o)).abs() <= 1e-12 * t.abs().max(1.0));
-        if stop == Stop::End && switch_off && mode.kers_live {
-            run.end = Some((t - trigger, EndReason::SwitchedOff));
-            mode = open_clutch(p, mode, &y);
-            dp.reset_step();
-            run.record_now(&ctx, mode, t, &y, e0);
+        if stop == Stop::End && switch_off && self.mode.kers_live {
+            self.run.end = Some((t - trigger, EndReason::SwitchedOff));
+            self.mode = open_clutch(ctx.p(), self.mode, &self.y);
+            self.dp.reset_step();
+            self.record();
         }
-        let Stop::Event(j) = stop else { continue };
+        let Stop::Event(j) = stop else {
+            return Ok(());
+        };
         if j == EV_STOP {
-            if run.end.is_none() && t >= trigger {
-                run.end = Some((t - trigger, EndReason::VehicleStopped));
+            if self.run.end.is_none() && t >= trigger {
+                self.run.end = Some((t - trigger, EndReason::VehicleStopped));
             }
-            break;
+            self.done = true;
+            return Ok(());
         }
-        mode = on_event(&ctx, &mut run, mode, j, t, &mut y)?;
-        dp.reset_step();
-        run.record_now(&ctx, mode, t, &y, e0);
+        self.mode = on_event(&self.ctx, &mut self.run, self.mode, j, t, &mut self.y)?;
+        self.dp.reset_step();
+        self.record();
+        Ok(())
     }
-    Ok(finish(&ctx, run, mode, t, &y, e0, &dp))
+
+    fn record(&mut self) {
+        self.run
+            .record_now(&self.ctx, self.mode, self.t, &self.y, self.e0);
+    }
+
+    /// The result of the run so far (normally once [`Simulation::is_done`]).
+    pub fn finish(self) -> SimResult {
+        finish(
+            &self.ctx, self.run, self.mode, self.t, &self.y, self.e0, &self.dp,
+        )
+    }
 }
 
 /// The next segment end: the trigger, 1 s after it (the speed the report quotes), the

@@ -13,6 +13,7 @@
 // Every public item says what it is (CI: RUSTDOCFLAGS="-D missing_docs" cargo doc).
 #![warn(missing_docs)]
 
+pub mod control;
 pub mod error;
 pub mod model;
 pub mod ocp;

@@ -729,6 +729,22 @@ impl<'p> CombinationSolver<'p> {
         Ok(CombinationSolver { job, pr })
     }
 
+    /// The combination (`cft`, `gear`) of `problem` with its event started from `at`
+    /// instead of the problem's own trigger state: a closed loop's clairvoyant
+    /// reference, whose true plant reaches the trigger at another speed.
+    pub fn from_trigger(
+        problem: &'p Problem,
+        cft: usize,
+        gear: usize,
+        at: TriggerState,
+    ) -> Result<Self, KersError> {
+        let mut job = Job::new(problem)?;
+        job.at = at;
+        let plant = problem.admissible_plant(Some(cft), Some(gear), &job.at)?;
+        let pr = job.prepare(plant)?;
+        Ok(CombinationSolver { job, pr })
+    }
+
     /// The combination's own constraint set ("baseline" resolved on it).
     pub fn constraints(&self) -> ConstraintSet {
         self.pr.set

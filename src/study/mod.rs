@@ -2,6 +2,7 @@
 //! table ([`compare`]), the time-versus-loss front ([`pareto`]) and the report's
 //! comparison figures ([`seed_figures`]).
 
+pub mod closed_loop;
 pub mod compare;
 pub mod design;
 pub mod pareto;

@@ -1,0 +1,229 @@
+//! The sampled closed loop: a clutch controller outside the simulator that sees noisy,
+//! sampled measurements and commands F_N at a fixed rate, held between samples (zero-order
+//! hold), against a plant whose parameters differ from the controller's model.
+//!
+//! The plant is the one simulator ([`crate::sim::simulate::Simulation`], advanced sample by
+//! sample) with the scenario's true parameters, so every phase, event and constraint means
+//! what it means everywhere else (MODEL.md §4–5). The controller's model keeps the nominal
+//! parameters.
+
+pub mod controllers;
+pub mod noise;
+pub mod scenarios;
+
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::Instant;
+
+use serde::Serialize;
+
+use crate::error::{InputError, KersError};
+use crate::model::plant::Phase;
+use crate::problem::constraints::{ConstraintSet, Verdict, SIM_TOLERANCE};
+use crate::problem::Objective;
+use crate::sim::controller::{ClutchController, ControlInput};
+use crate::sim::simulate::{SimOptions, SimResult, Simulation};
+
+pub use scenarios::{LoopScenario, ScenarioSet};
+
+/// The default sample period of the loop, s (1 kHz).
+pub const DEFAULT_SAMPLE_S: f64 = 1e-3;
+
+/// Settings of the sampled loop, valid by construction.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LoopSettings {
+    sample_s: f64,
+    delay: bool,
+    seed: u64,
+}
+
+impl Default for LoopSettings {
+    fn default() -> Self {
+        LoopSettings {
+            sample_s: DEFAULT_SAMPLE_S,
+            delay: false,
+            seed: 1,
+        }
+    }
+}
+
+impl LoopSettings {
+    /// The sample period, s: from 10 µs to 50 ms.
+    pub fn with_sample_s(mut self, sample_s: f64) -> Result<Self, InputError> {
+        if !(1e-5..=0.05).contains(&sample_s) {
+            return Err(InputError::new(
+                "--sample-ms",
+                format!("{}", sample_s * 1e3),
+                "a sample period from 0.01 to 50 ms",
+            ));
+        }
+        self.sample_s = sample_s;
+        Ok(self)
+    }
+    /// A one-sample computation delay: the command computed from the measurement at
+    /// sample k acts from sample k + 1 (the first period holds 0 N).
+    pub fn with_delay(mut self, delay: bool) -> Self {
+        self.delay = delay;
+        self
+    }
+    /// The seed of the sensor noise (each scenario draws its own stream from it).
+    pub fn with_seed(mut self, seed: u64) -> Self {
+        self.seed = seed;
+        self
+    }
+    /// The sample period, s.
+    pub fn sample_s(&self) -> f64 {
+        self.sample_s
+    }
+    /// Whether the command acts one sample late.
+    pub fn delay(&self) -> bool {
+        self.delay
+    }
+    /// The noise seed.
+    pub fn seed(&self) -> u64 {
+        self.seed
+    }
+}
+
+/// What the controller measures at a sample.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Measurement {
+    /// Time since the trigger, s.
+    pub t: f64,
+    /// Wheel speed w_w, rad/s, with the sensor's noise.
+    pub w_w: f64,
+    /// Flywheel speed w_f, rad/s, with the sensor's noise.
+    pub w_f: f64,
+    /// The force the actuator reports, N, when it is a state of its own (a lagging or
+    /// rate-limited actuator); `None` when the command acts directly.
+    pub applied_force: Option<f64>,
+}
+
+/// A controller run at the sample rate: one command per measurement, held until the
+/// next. It acts only while the clutch slips; the plant clamps fully once it locks.
+pub trait SampledController: Send {
+    /// The F_N command for the coming sample period, N (clamped to [0, F_N,max] by the
+    /// actuator).
+    fn command(&mut self, m: &Measurement) -> f64;
+}
+
+/// The held command the simulator sees: a constant between samples.
+struct Held {
+    bits: AtomicU64,
+}
+
+impl Held {
+    fn new(v: f64) -> Held {
+        Held {
+            bits: AtomicU64::new(v.to_bits()),
+        }
+    }
+    fn set(&self, v: f64) {
+        self.bits.store(v.to_bits(), Ordering::Relaxed);
+    }
+    fn get(&self) -> f64 {
+        f64::from_bits(self.bits.load(Ordering::Relaxed))
+    }
+}
+
+impl ClutchController for Held {
+    fn command(&self, _input: &ControlInput, _f_max: f64) -> f64 {
+        self.get()
+    }
+    fn error(&self, _slip: f64) -> f64 {
+        0.0
+    }
+    fn spec(&self) -> String {
+        "sampled".into()
+    }
+}
+
+/// One sample of a closed-loop run.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct LoopSample {
+    /// Time since the trigger, s.
+    pub t_s: f64,
+    /// The command held from this sample on, N (after the actuator's clamp).
+    pub command_n: f64,
+    /// The true slip at the sample, rad/s.
+    pub slip_rad_s: f64,
+    /// The slip the controller's nominal model computes from the noisy measurement, rad/s.
+    pub measured_slip_rad_s: f64,
+}
+
+/// A closed-loop run: the plant's result judged by the constraint set, and what the
+/// controller did at each sample.
+#[derive(Debug, Clone)]
+pub struct LoopRun {
+    /// The plant's run (the simulator's result).
+    pub result: SimResult,
+    /// Every constraint judged on it.
+    pub verdict: Verdict,
+    /// The problem's objective on the run (lock-up time for min-time, slip loss for
+    /// min-dissipation, ...).
+    pub objective: f64,
+    /// One entry per sample while the clutch slipped.
+    pub samples: Vec<LoopSample>,
+    /// Wall time of each sample's controller step, s (the measurement is not counted).
+    pub compute_s: Vec<f64>,
+}
+
+/// Runs `controller` in the sampled loop on `scenario`'s true plant from the trigger to
+/// the end of the event, judged by `set` and scored by `goal`.
+pub fn run_loop(
+    scenario: &LoopScenario,
+    controller: &mut dyn SampledController,
+    settings: &LoopSettings,
+    set: &ConstraintSet,
+    goal: Objective,
+) -> Result<LoopRun, KersError> {
+    let num = |e| KersError::integration("the closed-loop plant", e);
+    let held = Held::new(0.0);
+    let opts = SimOptions::default();
+    let mut sim = Simulation::new(&scenario.setup, &held, &opts);
+    sim.advance_to(0.0).map_err(num)?;
+    let mut noise = scenario.noise(settings.seed());
+    let f_max = scenario.setup.plant.f_max;
+    let model = &scenario.model;
+    let (mut samples, mut compute_s) = (Vec::new(), Vec::new());
+    let mut pending = 0.0;
+    for k in 1.. {
+        let snap = sim.snapshot();
+        if sim.is_done() || !snap.event_live || snap.phase != Phase::Slip {
+            break;
+        }
+        let (n_w, n_f) = noise.draw();
+        let m = Measurement {
+            t: snap.t,
+            w_w: snap.w_w + n_w,
+            w_f: snap.w_f + n_f,
+            applied_force: snap.applied_force,
+        };
+        let t0 = Instant::now();
+        let u = controller.command(&m).clamp(0.0, f_max);
+        compute_s.push(t0.elapsed().as_secs_f64());
+        let acting = if settings.delay() {
+            std::mem::replace(&mut pending, u)
+        } else {
+            u
+        };
+        held.set(if acting.is_finite() { acting } else { 0.0 });
+        samples.push(LoopSample {
+            t_s: snap.t,
+            command_n: held.get(),
+            slip_rad_s: scenario.setup.plant.slip(snap.w_w, snap.w_f, snap.tau),
+            measured_slip_rad_s: model.slip(m.w_w, m.w_f, model.slip_ratio()),
+        });
+        sim.advance_to(k as f64 * settings.sample_s())
+            .map_err(num)?;
+    }
+    sim.advance_to(f64::INFINITY).map_err(num)?;
+    let result = sim.finish();
+    let verdict = set.judge(&scenario.setup.plant, &result, SIM_TOLERANCE);
+    Ok(LoopRun {
+        objective: goal.value_of_run(&result),
+        result,
+        verdict,
+        samples,
+        compute_s,
+    })
+}

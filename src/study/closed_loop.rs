@@ -1,0 +1,638 @@
+//! Which feedback controller to ship: every controller in the same sampled loop
+//! ([`crate::control`]) against each true plant of a scenario set, judged by the
+//! problem's one constraint set and measured against the clairvoyant optimum (a solve
+//! with the scenario's true parameters, which no causal controller can beat).
+
+use std::fmt;
+use std::str::FromStr;
+use std::sync::Arc;
+
+use argmin::core::{CostFunction, Error as ArgminError, Executor, State};
+use argmin::solver::neldermead::NelderMead;
+use rayon::prelude::*;
+use serde::Serialize;
+
+use crate::control::controllers::{FeedforwardPi, FfPiGains, Replay, SampledPid};
+use crate::control::{
+    run_loop, LoopRun, LoopScenario, LoopSettings, SampledController, ScenarioSet,
+};
+use crate::error::{InputError, KersError};
+use crate::model::plant::Phase;
+use crate::ocp::solve::{Combination, CombinationSolver, Status};
+use crate::problem::constraints::ConstraintSet;
+use crate::problem::{Objective, Problem};
+use crate::sim::controller::{Controller, ForceProfile};
+use crate::tune::cost::Evaluator;
+use crate::tune::gains::ControllerKind;
+use crate::tune::optimise::{robust_scenarios, tune, Silent, TuneSettings};
+
+/// A controller of the study, as `--controller` names it.
+#[derive(Debug, Clone, PartialEq)]
+pub enum LoopControllerSpec {
+    /// A fixed law (`p:50`, `pi:KP,KI`, ...) run at the sample rate.
+    Fixed(Controller),
+    /// P, PI or PID tuned on the nominal plant (continuous time, as `tune` does).
+    Tuned(ControllerKind),
+    /// PI tuned for the worst case over the robust set (as `tune --robust` does).
+    RobustPi,
+    /// The nominal optimum's F_N(t) plus a PI on the error to its slip, the PI tuned in
+    /// this loop for the worst case over the scenario set.
+    FfPi,
+    /// The nominal optimum replayed.
+    OpenLoop,
+}
+
+impl fmt::Display for LoopControllerSpec {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            LoopControllerSpec::Fixed(c) => write!(f, "{c}"),
+            LoopControllerSpec::Tuned(k) => write!(f, "tuned-{k}"),
+            LoopControllerSpec::RobustPi => f.write_str("robust-pi"),
+            LoopControllerSpec::FfPi => f.write_str("ff+pi"),
+            LoopControllerSpec::OpenLoop => f.write_str("open-loop"),
+        }
+    }
+}
+
+/// Every controller `all` stands for, in table order.
+pub fn all_controllers(problem: &Problem) -> Vec<LoopControllerSpec> {
+    vec![
+        LoopControllerSpec::OpenLoop,
+        LoopControllerSpec::Fixed(problem.controller().clone()),
+        LoopControllerSpec::Tuned(ControllerKind::P),
+        LoopControllerSpec::Tuned(ControllerKind::Pi),
+        LoopControllerSpec::Tuned(ControllerKind::Pid),
+        LoopControllerSpec::RobustPi,
+        LoopControllerSpec::FfPi,
+    ]
+}
+
+const SPEC_HELP: &str = "all, open-loop, ff+pi, tuned-p, tuned-pi, tuned-pid, robust-pi, or a \
+                         fixed law such as p:50 or pi:50,1 (comma-separate several with ';')";
+
+impl FromStr for LoopControllerSpec {
+    type Err = InputError;
+    fn from_str(s: &str) -> Result<Self, InputError> {
+        Ok(match s.trim() {
+            "open-loop" => LoopControllerSpec::OpenLoop,
+            "ff+pi" => LoopControllerSpec::FfPi,
+            "tuned-p" => LoopControllerSpec::Tuned(ControllerKind::P),
+            "tuned-pi" => LoopControllerSpec::Tuned(ControllerKind::Pi),
+            "tuned-pid" => LoopControllerSpec::Tuned(ControllerKind::Pid),
+            "robust-pi" => LoopControllerSpec::RobustPi,
+            "mpc" | "mpc+estimator" => {
+                return Err(InputError::new(
+                    "--controller",
+                    s,
+                    format!("not available yet (the real-time MPC is in progress); {SPEC_HELP}"),
+                ))
+            }
+            other => match other.parse::<Controller>() {
+                Ok(c @ Controller::Pid(_)) | Ok(c @ Controller::Constant(_)) => {
+                    LoopControllerSpec::Fixed(c)
+                }
+                _ => return Err(InputError::new("--controller", other, SPEC_HELP)),
+            },
+        })
+    }
+}
+
+/// Parses `--controller`: `all`, or specs separated by `;`.
+pub fn parse_controllers(
+    problem: &Problem,
+    s: &str,
+) -> Result<Vec<LoopControllerSpec>, InputError> {
+    if s.trim() == "all" {
+        return Ok(all_controllers(problem));
+    }
+    s.split(';').map(str::parse).collect()
+}
+
+/// What the study runs.
+#[derive(Debug, Clone)]
+pub struct ClosedLoopJob {
+    /// The controllers, in table order.
+    pub controllers: Vec<LoopControllerSpec>,
+    /// The CFT ratio (None: the nominal optimum's best).
+    pub cft: Option<usize>,
+    /// The gear (None: the nominal optimum's best).
+    pub gear: Option<usize>,
+    /// The true plants.
+    pub scenarios: ScenarioSet,
+    /// Sample period, delay, noise seed.
+    pub settings: LoopSettings,
+}
+
+/// One controller on one scenario.
+#[derive(Debug, Clone, Serialize)]
+pub struct ScenarioResult {
+    /// The scenario's position in the set.
+    pub scenario: usize,
+    /// Lock-up time, s after the trigger (None: never locked).
+    pub lockup_time_s: Option<f64>,
+    /// Clutch slip loss, J.
+    pub slip_loss_j: f64,
+    /// The problem's objective on the run.
+    pub objective: f64,
+    /// Every constraint met (the target among them).
+    pub feasible: bool,
+    /// The missed constraints in words ("" when all are met).
+    pub missed: String,
+    /// Each constraint: met or missed by how much.
+    pub constraints: crate::problem::constraints::Verdict,
+    /// (objective - clairvoyant) / |clairvoyant| in the objective's sense (positive:
+    /// worse); None without a solved reference.
+    pub gap_to_clairvoyant_rel: Option<f64>,
+    /// Samples the controller ran.
+    pub samples: usize,
+}
+
+/// A controller over the whole set.
+#[derive(Debug, Clone, Serialize)]
+pub struct ControllerSummary {
+    /// Its name (`--controller` spelling).
+    pub name: String,
+    /// The law it ran: gains included.
+    pub law: String,
+    /// One entry per scenario, in the set's order.
+    pub results: Vec<ScenarioResult>,
+    /// Scenarios where every constraint was met.
+    pub feasible_scenarios: usize,
+    /// Mean objective over the scenarios.
+    pub mean_objective: f64,
+    /// Worst objective over the scenarios (in the objective's sense).
+    pub worst_objective: f64,
+    /// Mean gap to the clairvoyant optimum over the scenarios that have one.
+    pub mean_gap_rel: Option<f64>,
+    /// Worst gap to the clairvoyant optimum.
+    pub worst_gap_rel: Option<f64>,
+}
+
+/// A scenario of the set, and its clairvoyant optimum.
+#[derive(Debug, Clone, Serialize)]
+pub struct ScenarioInfo {
+    /// Its name.
+    pub name: String,
+    /// True mu_d over nominal.
+    pub friction_factor: f64,
+    /// True mass over nominal.
+    pub mass_factor: f64,
+    /// True trigger speed over nominal.
+    pub speed_factor: f64,
+    /// Actuator time constant, s, when it differs from the problem's.
+    pub actuator_time_constant_s: Option<f64>,
+    /// Speed-sensor noise (wheel, flywheel), rad/s.
+    pub sensor_noise_rad_s: [f64; 2],
+    /// The clairvoyant optimum's status.
+    pub clairvoyant_status: Status,
+    /// Its objective (None unless solved).
+    pub clairvoyant_objective: Option<f64>,
+}
+
+/// The study: every controller on every scenario.
+#[derive(Debug, Clone, Serialize)]
+pub struct ClosedLoopStudy {
+    /// The problem's name.
+    pub problem: String,
+    /// The objective's name and unit.
+    pub objective_name: &'static str,
+    /// Its unit.
+    pub unit: &'static str,
+    /// Minimised or maximised.
+    pub minimise: bool,
+    /// The combination run.
+    pub cft_index: usize,
+    /// Its gear.
+    pub gear: usize,
+    /// Sample period, ms.
+    pub sample_ms: f64,
+    /// A one-sample computation delay.
+    pub delay: bool,
+    /// The noise seed.
+    pub seed: u64,
+    /// The nominal optimum's objective.
+    pub nominal_optimum: Option<f64>,
+    /// The scenarios, with their clairvoyant optima.
+    pub scenarios: Vec<ScenarioInfo>,
+    /// The controllers, in the order asked.
+    pub controllers: Vec<ControllerSummary>,
+    /// The index of the scenario with the largest worst gap over the feedback
+    /// controllers (the one the time plots show).
+    pub worst_scenario: usize,
+    /// Traces of every controller on the worst scenario (not in the JSON).
+    #[serde(skip)]
+    pub worst_runs: Vec<LoopRun>,
+    /// Every sample's compute time per controller, s (not in the JSON: they vary).
+    #[serde(skip)]
+    pub compute_s: Vec<Vec<f64>>,
+}
+
+/// A controller built for the loop: its name, law, and how to make a fresh instance.
+struct Built {
+    name: String,
+    law: String,
+    make: Arc<dyn Fn() -> Box<dyn SampledController> + Send + Sync>,
+}
+
+/// The nominal optimum's slip phase as feedforward F_opt(t) and reference s_opt(t).
+fn optimum_references(comb: &Combination) -> (ForceProfile, ForceProfile) {
+    let slip: Vec<_> = comb
+        .profile
+        .iter()
+        .filter(|r| r.phase == Phase::Slip)
+        .collect();
+    let times: Vec<f64> = slip.iter().map(|r| r.t_s).collect();
+    (
+        ForceProfile {
+            times: times.clone(),
+            forces: slip.iter().map(|r| r.normal_force_n).collect(),
+        },
+        ForceProfile {
+            times,
+            forces: slip.iter().map(|r| r.slip_rad_s).collect(),
+        },
+    )
+}
+
+/// Everything the study shares: the problem, the combination, the constraint set, the
+/// scenarios and the nominal optimum.
+struct Context<'a> {
+    problem: &'a Problem,
+    goal: Objective,
+    set: ConstraintSet,
+    scenarios: Vec<LoopScenario>,
+    optimum: Combination,
+    settings: LoopSettings,
+}
+
+impl Context<'_> {
+    fn score(&self, run: &LoopRun) -> f64 {
+        let scale = self.optimum.objective.map_or(1.0, |v| v.abs().max(1e-9));
+        let sign = if self.goal.minimises() { 1.0 } else { -1.0 };
+        let plant = &self.scenarios[0].setup.plant;
+        // A small step and a steep slope: a missed constraint costs more than any gain
+        // in the objective, and the cost still slopes towards meeting it.
+        let (violation, _) = self.set.violation(plant, &run.result, 1e-6, 0.01);
+        sign * run.objective / scale + 100.0 * violation
+    }
+
+    fn run_all(
+        &self,
+        make: &(dyn Fn() -> Box<dyn SampledController> + Send + Sync),
+    ) -> Result<Vec<LoopRun>, KersError> {
+        self.scenarios
+            .par_iter()
+            .map(|sc| run_loop(sc, make().as_mut(), &self.settings, &self.set, self.goal))
+            .collect()
+    }
+}
+
+/// The worst case over the scenarios of the ff+pi loop, for argmin (log10 gains).
+struct FfPiCost<'a> {
+    cx: &'a Context<'a>,
+    refs: (ForceProfile, ForceProfile),
+}
+
+impl FfPiCost<'_> {
+    fn make(&self, g: FfPiGains) -> impl Fn() -> Box<dyn SampledController> + Send + Sync + '_ {
+        // A fresh controller per run: its integral starts at 0.
+        move || -> Box<dyn SampledController> {
+            Box::new(FeedforwardPi::new(
+                self.refs.0.clone(),
+                self.refs.1.clone(),
+                g,
+                self.cx.scenarios[0].model.clone(),
+                self.cx.settings.sample_s(),
+            ))
+        }
+    }
+}
+
+fn ffpi_gains(x: &[f64]) -> FfPiGains {
+    FfPiGains {
+        kp: 10f64.powf(x[0].clamp(-3.0, 5.0)),
+        ki: 10f64.powf(x[1].clamp(-3.0, 6.0)),
+    }
+}
+
+impl CostFunction for FfPiCost<'_> {
+    type Param = Vec<f64>;
+    type Output = f64;
+    fn cost(&self, x: &Vec<f64>) -> Result<f64, ArgminError> {
+        let runs = self.cx.run_all(&self.make(ffpi_gains(x)))?;
+        Ok(runs
+            .iter()
+            .map(|r| self.cx.score(r))
+            .fold(f64::NEG_INFINITY, f64::max))
+    }
+}
+
+/// Back-offs of the lock-up deadline the ff+pi reference may be computed with: the
+/// nominal optimum rides the deadline, so tracking it leaves no margin for a plant that
+/// slips longer than the model.
+const BACKOFFS: [f64; 6] = [0.0, 0.02, 0.05, 0.1, 0.15, 0.2];
+
+/// The nominal optimum's references with the deadline tightened by `backoff` (a
+/// fraction); None when that tightened problem does not solve.
+fn references(
+    cx: &Context,
+    backoff: f64,
+) -> Result<Option<(ForceProfile, ForceProfile)>, KersError> {
+    if backoff == 0.0 {
+        return Ok(Some(optimum_references(&cx.optimum)));
+    }
+    let mut set = cx.set;
+    set.lockup_deadline_s = set.lockup_deadline_s.map(|d| d * (1.0 - backoff));
+    let solver = CombinationSolver::new(cx.problem, cx.optimum.cft_index, cx.optimum.gear)?;
+    let comb = solver.solve(set, &mut None)?;
+    Ok(comb.status.is_solved().then(|| optimum_references(&comb)))
+}
+
+/// The ff+pi design: for each back-off, the PI gains that minimise the worst case over
+/// the scenarios (Nelder–Mead on log10 gains); the best of them.
+fn tune_ffpi(cx: &Context) -> Result<(FfPiGains, f64, (ForceProfile, ForceProfile)), KersError> {
+    let backoffs: &[f64] = if cx.set.lockup_deadline_s.is_some() {
+        &BACKOFFS
+    } else {
+        &BACKOFFS[..1]
+    };
+    let mut best: Option<(f64, FfPiGains, f64, (ForceProfile, ForceProfile))> = None;
+    for &b in backoffs {
+        let Some(refs) = references(cx, b)? else {
+            continue;
+        };
+        let cost = FfPiCost { cx, refs };
+        // log10 gains: K_p 10 N s/rad, K_i 10 N/rad, and a decade and a half along each.
+        let simplex = vec![vec![1.0, 1.0], vec![2.5, 1.0], vec![1.0, 2.5]];
+        let solver = NelderMead::new(simplex)
+            .with_sd_tolerance(1e-4)
+            .map_err(|e| KersError::Numerical(e.to_string()))?;
+        let res = Executor::new(cost, solver)
+            .configure(|s| s.max_iters(40))
+            .run()
+            .map_err(|e| KersError::Numerical(format!("tuning ff+pi: {e}")))?;
+        let st = res.state();
+        let x = st.get_best_param().cloned().unwrap_or(vec![1.0, 1.0]);
+        let c = st.get_best_cost();
+        let refs = res.problem.problem.as_ref().map(|p| p.refs.clone());
+        if best.as_ref().is_none_or(|(bc, ..)| c < *bc) {
+            if let Some(r) = refs {
+                best = Some((c, ffpi_gains(&x), b, r));
+            }
+        }
+    }
+    let (_, g, b, r) =
+        best.ok_or_else(|| KersError::Numerical("ff+pi: no reference solved".into()))?;
+    Ok((g, b, r))
+}
+
+fn sampled_law(c: Controller, cx: &Context) -> Result<Built, KersError> {
+    let model = cx.scenarios[0].model.clone();
+    let ts = cx.settings.sample_s();
+    let law = c.to_string();
+    let make: Arc<dyn Fn() -> Box<dyn SampledController> + Send + Sync> = match c {
+        Controller::Pid(pid) => Arc::new(move || Box::new(SampledPid::new(pid, model.clone(), ts))),
+        Controller::Constant(f) => Arc::new(move || {
+            Box::new(Replay::new(ForceProfile {
+                times: vec![0.0],
+                forces: vec![f],
+            }))
+        }),
+        Controller::Profile(p) => Arc::new(move || Box::new(Replay::new(p.clone()))),
+    };
+    Ok(Built {
+        name: law.clone(),
+        law,
+        make,
+    })
+}
+
+fn build(spec: &LoopControllerSpec, cx: &Context, ev: &Evaluator) -> Result<Built, KersError> {
+    let named = |name: String, mut b: Built| {
+        b.name = name;
+        b
+    };
+    Ok(match spec {
+        LoopControllerSpec::Fixed(c) => sampled_law(c.clone(), cx)?,
+        LoopControllerSpec::Tuned(k) => {
+            let run = tune(ev, *k, &[], &TuneSettings::default(), Arc::new(Silent))?;
+            named(
+                spec.to_string(),
+                sampled_law(k.controller(&run.gain_vector), cx)?,
+            )
+        }
+        LoopControllerSpec::RobustPi => {
+            let setups: Vec<_> = robust_scenarios(cx.problem, ev)?
+                .into_iter()
+                .map(|s| s.setup)
+                .collect();
+            let k = ControllerKind::Pi;
+            let run = tune(ev, k, &setups, &TuneSettings::default(), Arc::new(Silent))?;
+            named(
+                spec.to_string(),
+                sampled_law(k.controller(&run.gain_vector), cx)?,
+            )
+        }
+        LoopControllerSpec::OpenLoop => {
+            let (ff, _) = optimum_references(&cx.optimum);
+            let mut b = sampled_law(Controller::Profile(ff), cx)?;
+            b.law = "the nominal optimum's F_N(t)".into();
+            named(spec.to_string(), b)
+        }
+        LoopControllerSpec::FfPi => {
+            let (g, backoff, (ff, sref)) = tune_ffpi(cx)?;
+            let (model, ts) = (cx.scenarios[0].model.clone(), cx.settings.sample_s());
+            Built {
+                name: spec.to_string(),
+                law: format!(
+                    "F_opt(t) + {:.6} (s - s_opt(t)) + {:.6} int(s - s_opt) dt, the optimum for the deadline backed off by {:.0} %",
+                    g.kp, g.ki, backoff * 100.0
+                ),
+                make: Arc::new(move || {
+                    Box::new(FeedforwardPi::new(ff.clone(), sref.clone(), g, model.clone(), ts))
+                }),
+            }
+        }
+    })
+}
+
+/// The clairvoyant optimum of each scenario: the same combination solved with the true
+/// parameters from the true trigger state, under the nominal constraint set.
+fn clairvoyant(cx: &Context) -> Result<Vec<Combination>, KersError> {
+    let (j, g) = (cx.optimum.cft_index, cx.optimum.gear);
+    cx.scenarios
+        .par_iter()
+        .map(|sc| {
+            let solver = CombinationSolver::from_trigger(&sc.problem, j, g, sc.at)?;
+            solver.solve(cx.set, &mut None)
+        })
+        .collect()
+}
+
+fn gap(goal: Objective, v: f64, reference: Option<f64>) -> Option<f64> {
+    let r = reference?;
+    let d = if goal.minimises() { v - r } else { r - v };
+    Some(d / r.abs().max(1e-9))
+}
+
+fn summarise(
+    b: &Built,
+    runs: &[LoopRun],
+    refs: &[Option<f64>],
+    goal: Objective,
+) -> ControllerSummary {
+    let results: Vec<ScenarioResult> = runs
+        .iter()
+        .enumerate()
+        .map(|(i, r)| ScenarioResult {
+            scenario: i,
+            lockup_time_s: r.result.lockup_time_s,
+            slip_loss_j: r.result.slip_loss_j,
+            objective: r.objective,
+            feasible: r.verdict.met,
+            missed: r.verdict.summary(),
+            constraints: r.verdict.clone(),
+            // A run that misses a constraint has no gap: it did not solve the problem.
+            gap_to_clairvoyant_rel: gap(goal, r.objective, refs[i]).filter(|_| r.verdict.met),
+            samples: r.samples.len(),
+        })
+        .collect();
+    let n = results.len().max(1) as f64;
+    let worse = |a: f64, b: f64| if goal.minimises() { a.max(b) } else { a.min(b) };
+    let gaps: Vec<f64> = results
+        .iter()
+        .filter_map(|r| r.gap_to_clairvoyant_rel)
+        .collect();
+    ControllerSummary {
+        name: b.name.clone(),
+        law: b.law.clone(),
+        feasible_scenarios: results.iter().filter(|r| r.feasible).count(),
+        mean_objective: results.iter().map(|r| r.objective).sum::<f64>() / n,
+        worst_objective: results
+            .iter()
+            .map(|r| r.objective)
+            .reduce(worse)
+            .unwrap_or(f64::NAN),
+        mean_gap_rel: (!gaps.is_empty()).then(|| gaps.iter().sum::<f64>() / gaps.len() as f64),
+        worst_gap_rel: gaps.iter().copied().reduce(f64::max),
+        results,
+    }
+}
+
+/// Runs the study: the nominal optimum, the scenarios and their clairvoyant optima,
+/// each controller built (tuned where asked) and run on every scenario.
+pub fn run_closed_loop(
+    problem: &Problem,
+    job: &ClosedLoopJob,
+) -> Result<ClosedLoopStudy, KersError> {
+    let goal = problem.goal()?;
+    let sol = crate::tune::job::optimum_for(problem, job.cft, job.gear)?.ok_or_else(|| {
+        KersError::Input(InputError::new(
+            "objective",
+            "null",
+            "a problem with an objective",
+        ))
+    })?;
+    let optimum = sol
+        .best_combination()
+        .filter(|c| c.status.is_solved())
+        .cloned()
+        .ok_or_else(|| {
+            KersError::Numerical(format!(
+                "the nominal optimum did not solve ({}): the closed loop needs its profile",
+                sol.caveat.clone().unwrap_or_default()
+            ))
+        })?;
+    let (j, g) = (optimum.cft_index, optimum.gear);
+    let set = CombinationSolver::new(problem, j, g)?.constraints();
+    let at = problem.trigger_state()?;
+    let scenarios = job.scenarios.build(problem, j, g, &at, &set)?;
+    let cx = Context {
+        problem,
+        goal,
+        set,
+        scenarios,
+        optimum,
+        settings: job.settings,
+    };
+    let refs: Vec<Combination> = clairvoyant(&cx)?;
+    let ref_obj: Vec<Option<f64>> = refs
+        .iter()
+        .map(|c| c.objective.filter(|_| c.status.is_solved()))
+        .collect();
+    let ev = Evaluator::new(problem, Some(j), Some(g), None)?;
+    let mut controllers = Vec::new();
+    let mut all_runs = Vec::new();
+    for spec in &job.controllers {
+        let b = build(spec, &cx, &ev)?;
+        let runs = cx.run_all(b.make.as_ref())?;
+        controllers.push(summarise(&b, &runs, &ref_obj, goal));
+        all_runs.push(runs);
+    }
+    let worst_scenario = worst_scenario(&controllers, &job.controllers);
+    let compute_s = all_runs
+        .iter()
+        .map(|runs| {
+            runs.iter()
+                .flat_map(|r| r.compute_s.iter().copied())
+                .collect()
+        })
+        .collect();
+    let worst_runs = all_runs
+        .iter()
+        .map(|runs| runs[worst_scenario].clone())
+        .collect();
+    Ok(ClosedLoopStudy {
+        problem: problem.name().to_string(),
+        objective_name: goal.name(),
+        unit: goal.unit(),
+        minimise: goal.minimises(),
+        cft_index: j,
+        gear: g,
+        sample_ms: job.settings.sample_s() * 1e3,
+        delay: job.settings.delay(),
+        seed: job.settings.seed(),
+        nominal_optimum: cx.optimum.objective,
+        scenarios: cx
+            .scenarios
+            .iter()
+            .zip(&refs)
+            .map(|(sc, r)| ScenarioInfo {
+                name: sc.name.clone(),
+                friction_factor: sc.spec.friction_factor,
+                mass_factor: sc.spec.mass_factor,
+                speed_factor: sc.spec.speed_factor,
+                actuator_time_constant_s: sc.spec.actuator_time_constant_s,
+                sensor_noise_rad_s: [
+                    sc.spec.wheel_speed_noise_rad_s,
+                    sc.spec.flywheel_speed_noise_rad_s,
+                ],
+                clairvoyant_status: r.status,
+                clairvoyant_objective: r.objective.filter(|_| r.status.is_solved()),
+            })
+            .collect(),
+        controllers,
+        worst_scenario,
+        worst_runs,
+        compute_s,
+    })
+}
+
+/// The scenario with the largest gap (or, without references, the most missed
+/// constraints) over the feedback controllers.
+fn worst_scenario(cs: &[ControllerSummary], specs: &[LoopControllerSpec]) -> usize {
+    let n = cs.first().map_or(0, |c| c.results.len());
+    let badness = |i: usize| {
+        cs.iter()
+            .zip(specs)
+            .filter(|(_, s)| **s != LoopControllerSpec::OpenLoop)
+            .map(|(c, _)| {
+                let r = &c.results[i];
+                r.gap_to_clairvoyant_rel.unwrap_or(0.0) + if r.feasible { 0.0 } else { 1.0 }
+            })
+            .fold(f64::NEG_INFINITY, f64::max)
+    };
+    (0..n)
+        .max_by(|&a, &b| badness(a).total_cmp(&badness(b)).then(b.cmp(&a)))
+        .unwrap_or(0)
+}

@@ -394,3 +394,33 @@ fn a_tune_study_reports_the_tuned_gains_at_each_point() {
         last = v;
     }
 }
+
+#[test]
+fn a_study_with_no_point_solved_exits_3_and_marks_no_row_best() {
+    // j = 6 cannot reach the target at any of these inertias: solve alone exits 3 too.
+    let dir = std::env::temp_dir().join(format!("kers-design-none-{}", std::process::id()));
+    let o = kers(&[
+        "design",
+        "min-time-charge",
+        "--vary",
+        "params.inertia.flywheel_kgm2=0.02:0.03:3",
+        "--cft",
+        "6",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert_eq!(
+        o.status.code(),
+        Some(3),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let csv = std::fs::read_to_string(dir.join("design.csv")).unwrap();
+    let head: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+    let best = head.iter().position(|&h| h == "best").unwrap();
+    for line in csv.lines().skip(1) {
+        // The reason holds commas inside quotes; "best" comes before it.
+        assert_eq!(line.split(',').nth(best), Some("false"), "{line}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}

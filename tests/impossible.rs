@@ -348,3 +348,44 @@ fn each_quoted_bound_is_tight_the_optimiser_solves_just_beyond_it() {
         assert_eq!(status, "solved", "{key} at 1.01 x {bound}: {why}");
     }
 }
+
+#[test]
+fn a_trigger_after_the_car_has_stopped_is_refused_as_bad_input() {
+    // From 300 km/h the car brakes to rest in about 8 s: a trigger at 10 or 50 s finds it
+    // stopped, and there is nothing to recover.
+    let dir = std::env::temp_dir().join(format!("kers-late-trigger-{}", std::process::id()));
+    for (cmd, t) in [("simulate", "10"), ("solve", "50")] {
+        let set = format!("scenario.trigger_time_s={t}");
+        let o = kers(&[
+            cmd,
+            "min-time-charge",
+            "--set",
+            &set,
+            "--out",
+            dir.to_str().unwrap(),
+        ]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{cmd}: {err}");
+        assert!(
+            err.contains("scenario.trigger_time_s = ") && err.contains("stops"),
+            "{err}"
+        );
+        assert!(!dir.exists(), "{cmd} wrote {}", dir.display());
+    }
+    // A trigger while the car still runs is fine.
+    let o = kers(&[
+        "simulate",
+        "min-time-charge",
+        "--set",
+        "scenario.trigger_time_s=2",
+        "--json",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    let v = json(&o);
+    assert!(
+        v["extremes"]["trigger_speed_kmh"].as_f64().unwrap() > 100.0,
+        "{v}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}

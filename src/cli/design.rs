@@ -6,7 +6,7 @@ use std::process::ExitCode;
 use kers_opt::error::{InputError, KersError};
 use kers_opt::report;
 use kers_opt::report::design::{design_lines, write_design, DesignSummary};
-use kers_opt::study::design::{run_design, Axis, DesignJob, DesignRun, DesignStudy};
+use kers_opt::study::design::{run_design, Axis, DesignJob, DesignRun, DesignStudy, RunKind};
 use kers_opt::tune::job::TuneJob;
 use kers_opt::tune::sweep::Shard;
 use kers_opt::tune::{ControllerKind, Method, Metric, TuneSettings};
@@ -127,6 +127,18 @@ pub fn run(a: Args) -> Result<ExitCode, KersError> {
             summary.timing.threads,
             out.path.display()
         );
+    }
+    // As solve and tune: nothing solved (or no gains met the constraints) is exit 3,
+    // with the results written and marked as such.
+    if summary.best.is_none() && summary.run != RunKind::Simulate {
+        eprintln!(
+            "error: no point {} (results written, marked as such)",
+            match summary.run {
+                RunKind::Solve => "solved",
+                _ => "met the constraints",
+            }
+        );
+        return Ok(ExitCode::from(3));
     }
     Ok(ExitCode::SUCCESS)
 }

@@ -595,6 +595,19 @@ impl Problem {
         let setup = self.sim_setup(self.plant(None, None)?);
         let (w_w, w_f) = lead_in(&setup, &self.sim_options(None))
             .map_err(|e| KersError::integration("the lead-in before the trigger", e))?;
+        if w_w <= 0.0 && self.file.scenario.trigger_time_s > 0.0 {
+            // Nothing to recover or boost: the car is at rest when the KERS would engage.
+            let sc = &self.file.scenario;
+            return Err(KersError::Input(InputError::range(
+                "scenario.trigger_time_s",
+                sc.trigger_time_s,
+                &format!(
+                    "a trigger before the car stops: from {:.1} km/h in gear {} the lead-in \
+                     brings it to rest first (an earlier trigger, or a higher initial speed)",
+                    sc.initial_speed_kmh, sc.gear
+                ),
+            )));
+        }
         Ok(TriggerState { w_w, w_f })
     }
 

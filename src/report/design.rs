@@ -351,6 +351,7 @@ pub fn design_csv(s: &DesignSummary) -> Result<Vec<u8>, KersError> {
             "cold_iterations",
             "cold_status",
             "reason",
+            "caveat",
         ],
         RunKind::Tune => &[
             "cft_index",
@@ -384,10 +385,14 @@ pub fn design_csv(s: &DesignSummary) -> Result<Vec<u8>, KersError> {
     head.extend(tail.iter().map(|t| t.to_string()));
     let csv_err = |e: csv::Error| KersError::output("design.csv", e);
     w.write_record(&head).map_err(csv_err)?;
+    let reason_col = tail
+        .iter()
+        .position(|&t| t == "reason")
+        .unwrap_or(tail.len() - 1);
     for p in &s.points {
         let mut lead = vec![p.index.to_string()];
         lead.extend(p.values.iter().map(|v| v.to_string()));
-        for rec in point_records(p, tail.len()) {
+        for rec in point_records(p, tail.len(), reason_col) {
             let row: Vec<String> = lead.iter().cloned().chain(rec).collect();
             w.write_record(&row).map_err(csv_err)?;
         }
@@ -397,17 +402,18 @@ pub fn design_csv(s: &DesignSummary) -> Result<Vec<u8>, KersError> {
 }
 
 /// The CSV fields after the axes of one point (one record per combination of a solve).
-fn point_records(p: &DesignPoint, width: usize) -> Vec<Vec<String>> {
+fn point_records(p: &DesignPoint, width: usize, reason_col: usize) -> Vec<Vec<String>> {
     let b = |x: bool| x.to_string();
     match &p.outcome {
         Outcome::Solve(s) => s
             .combinations
             .iter()
             .map(|c| {
-                let best = s
-                    .best
-                    .as_ref()
-                    .is_some_and(|b| b.cft_index == c.cft_index && b.gear == c.gear);
+                // Only a solved combination is best: the ranking puts an unsolved one
+                // first when nothing solved.
+                let best = s.best.as_ref().is_some_and(|b| {
+                    b.status.is_solved() && b.cft_index == c.cft_index && b.gear == c.gear
+                });
                 vec![
                     c.cft_index.to_string(),
                     c.tau_k.to_string(),
@@ -422,6 +428,7 @@ fn point_records(p: &DesignPoint, width: usize) -> Vec<Vec<String>> {
                         .map(|s| s.name().to_string())
                         .unwrap_or_default(),
                     c.reason.clone().unwrap_or_default(),
+                    s.caveat.clone().unwrap_or_default(),
                 ]
             })
             .collect(),
@@ -455,9 +462,7 @@ fn point_records(p: &DesignPoint, width: usize) -> Vec<Vec<String>> {
         ]],
         Outcome::Refused(why) => {
             let mut row = vec![String::new(); width];
-            if let Some(last) = row.last_mut() {
-                last.clone_from(why);
-            }
+            row[reason_col].clone_from(why);
             vec![row]
         }
     }
@@ -871,6 +876,18 @@ pub fn design_lines(s: &DesignSummary) -> Vec<String> {
         lines.push(format!(
             "{refused} point{} refused (see design.csv's reason)",
             if refused == 1 { "" } else { "s" }
+        ));
+    }
+    let inconclusive = s
+        .points
+        .iter()
+        .filter(|p| matches!(&p.outcome, Outcome::Solve(sp) if sp.caveat.is_some()))
+        .count();
+    if inconclusive > 0 {
+        lines.push(format!(
+            "warning: the ranking of {inconclusive} point{} is not conclusive: a combination that \
+             did not converge has a baseline beyond the best solved (design.csv's caveat)",
+            if inconclusive == 1 { "" } else { "s" }
         ));
     }
     lines

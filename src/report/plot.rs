@@ -21,7 +21,8 @@ use crate::report::layout::{
 };
 
 /// Palette shared by every plot, so that one series keeps its colour across figures:
-/// the ten of matplotlib's tab10, then six darker ones (black first).
+/// the ten of matplotlib's tab10 with indigo for its grey (grey means "no value" in the
+/// heatmaps), then six darker ones (black first).
 const PALETTE: [RGBColor; 16] = [
     RGBColor(31, 119, 180),
     RGBColor(214, 39, 40),
@@ -30,7 +31,7 @@ const PALETTE: [RGBColor; 16] = [
     RGBColor(148, 103, 189),
     RGBColor(140, 86, 75),
     RGBColor(227, 119, 194),
-    RGBColor(127, 127, 127),
+    RGBColor(75, 0, 130),
     RGBColor(188, 189, 34),
     RGBColor(23, 190, 207),
     RGBColor(0, 0, 0),

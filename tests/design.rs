@@ -251,6 +251,15 @@ fn bad_requests_are_refused_before_anything_runs() {
         (&["--vary", "params.mass_kg"], "PATH=A:B:N"),
         (&["--vary", "params.mass_kg=800:700:3"], "B is below A"),
         (
+            &[
+                "--vary",
+                "params.mass_kg=700:800:3",
+                "--set",
+                "params.mass_kg=750",
+            ],
+            "is varied by --vary",
+        ),
+        (
             &["--vary", "params.inertia.flywheel_kgm2=-0.01:0.03:3"],
             "params.inertia.flywheel_kgm2",
         ),

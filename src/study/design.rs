@@ -419,6 +419,18 @@ impl DesignStudy {
     /// Loads PROBLEM with `sets`, then every point the job runs: each axis alone over
     /// its whole range first, so that an error names the axis and the value.
     pub fn new(spec: &str, sets: &[String], job: DesignJob) -> Result<DesignStudy, KersError> {
+        for a in &job.axes {
+            let clash = sets
+                .iter()
+                .find(|s| s.split('=').next() == Some(a.path.as_str()));
+            if let Some(s) = clash {
+                return Err(KersError::Input(InputError::new(
+                    "--set",
+                    s.as_str(),
+                    format!("{} is varied by --vary: set it in one of them", a.path),
+                )));
+            }
+        }
         let (text, origin) = problem::read_problem_text(spec)?;
         let load = |extra: &[String]| {
             let all: Vec<String> = sets.iter().chain(extra).cloned().collect();

@@ -99,6 +99,10 @@ pub enum KersError {
         /// Why it could not be.
         message: String,
     },
+    /// The run was stopped by its caller before it finished (an observer's
+    /// `cancelled`, e.g. Ctrl-C in Python): no result.
+    #[error("cancelled before the run finished")]
+    Cancelled,
 }
 
 impl KersError {
@@ -132,7 +136,7 @@ impl KersError {
         match self {
             KersError::Input(_) | KersError::Parse(_) => 2,
             KersError::Numerical(_) | KersError::Integration { .. } => 3,
-            KersError::Io { .. } | KersError::Output { .. } => 1,
+            KersError::Io { .. } | KersError::Output { .. } | KersError::Cancelled => 1,
         }
     }
 }

@@ -11,7 +11,9 @@ use kers_opt::tune::job::TuneJob;
 use kers_opt::tune::sweep::Shard;
 use kers_opt::tune::{ControllerKind, Method, Metric, TuneSettings};
 
-use crate::cli::{parse_choice, problem_input, results_dir, RunArgs};
+use kers_opt::problem::choice::parse_choice;
+
+use crate::cli::{problem_input, results_dir, RunArgs};
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -71,8 +73,8 @@ pub fn run(a: Args) -> Result<ExitCode, KersError> {
             refuse_unused("--controller", a.controller.is_some(), "solve")?;
             refuse_unused("--metric", a.metric.is_some(), "solve")?;
             DesignRun::Solve {
-                cft: parse_choice("--cft", a.cft.clone(), 0, n_cft)?,
-                gear: parse_choice("--gear", a.gear.clone(), 1, n_gear)?,
+                cft: parse_choice("--cft", a.cft.as_deref(), 0, n_cft)?,
+                gear: parse_choice("--gear", a.gear.as_deref(), 1, n_gear)?,
             }
         }
         "tune" => DesignRun::Tune(TuneJob {

@@ -20,7 +20,7 @@ pub mod tune;
 use std::path::{Path, PathBuf};
 
 use kers_opt::error::{InputError, KersError};
-use kers_opt::problem::{self, AllTag, Choice, Problem};
+use kers_opt::problem::{self, Problem};
 use kers_opt::report::{OutDir, OutPolicy};
 
 /// `--force`, declared once for every command that writes a results folder.
@@ -160,9 +160,7 @@ impl ProblemChoice {
     /// Loads the problem and checks `--cft`/`--gear` against its ratio and gear lists.
     pub fn load(&self) -> Result<Problem, KersError> {
         let problem = problem::load_problem(&self.problem, &self.set)?;
-        let p = &problem.file().params;
-        check_index("--cft", self.cft, 0, p.cft_ratios.len())?;
-        check_index("--gear", self.gear, 1, p.gear_ratios.len())?;
+        problem.check_cft_gear(["--cft", "--gear"], self.cft, self.gear)?;
         Ok(problem)
     }
 
@@ -178,37 +176,5 @@ impl ProblemChoice {
             || results_dir(problem.name(), command),
             &problem_input(&self.problem),
         )
-    }
-}
-
-fn check_index(flag: &str, v: Option<usize>, lo: usize, n: usize) -> Result<(), InputError> {
-    match v {
-        Some(i) if i < lo || i >= lo + n => Err(InputError::new(
-            flag,
-            i.to_string(),
-            format!("must be {lo} to {}", lo + n - 1),
-        )),
-        _ => Ok(()),
-    }
-}
-
-/// `--cft`/`--gear` of solve and design: an index from `lo` (n of them) or `all`.
-pub fn parse_choice(
-    flag: &str,
-    v: Option<String>,
-    lo: usize,
-    n: usize,
-) -> Result<Option<Choice>, InputError> {
-    let Some(v) = v else { return Ok(None) };
-    if v.eq_ignore_ascii_case("all") {
-        return Ok(Some(Choice::All(AllTag::All)));
-    }
-    match v.parse::<usize>() {
-        Ok(i) if i >= lo && i < lo + n => Ok(Some(Choice::One(i))),
-        _ => Err(InputError::new(
-            flag,
-            v,
-            format!("must be {lo} to {} or all", lo + n - 1),
-        )),
     }
 }

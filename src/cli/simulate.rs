@@ -47,16 +47,9 @@ pub fn run(a: Args) -> Result<ExitCode, KersError> {
         None => problem.controller().clone(),
     };
     let mut out = a.target.open(&a.out, "simulate", &problem)?;
-    let run = problem.simulate_event(&controller, a.target.cft, a.target.gear, 2000.0)?;
+    let (run, summary) =
+        simulation::simulate_summary(&problem, &controller, a.target.cft, a.target.gear)?;
     let r = &run.result;
-    let summary = simulation::SimSummary::new(
-        &problem,
-        &run.plant,
-        &controller.to_string(),
-        r,
-        run.verdict.clone(),
-        run.start.clone(),
-    );
     simulation::write_simulation(&out, &summary, r, run.setup.trigger_s)?;
     out.commit()?;
     if a.json.json {

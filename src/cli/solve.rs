@@ -4,10 +4,10 @@ use std::process::ExitCode;
 
 use kers_opt::error::KersError;
 use kers_opt::ocp;
-use kers_opt::problem;
+use kers_opt::problem::{self, choice};
 use kers_opt::report;
 
-use crate::cli::{parse_choice, problem_input, results_dir, RunArgs};
+use crate::cli::{problem_input, results_dir, RunArgs};
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -30,21 +30,11 @@ pub struct Args {
 }
 
 pub fn run(a: Args) -> Result<ExitCode, KersError> {
-    let mut set = a.set;
-    if let Some(n) = a.intervals {
-        set.push(format!("mesh.slip_intervals={n}"));
-        set.push(format!("mesh.locked_intervals={n}"));
-    }
-    let problem = problem::load_problem(&a.problem, &set).map_err(|e| match e {
-        KersError::Input(mut ie) if a.intervals.is_some() && ie.path.starts_with("mesh.") => {
-            ie.path = "--intervals".into();
-            KersError::Input(ie)
-        }
-        e => e,
-    })?;
-    let params = &problem.file().params;
-    let cft = parse_choice("--cft", a.cft, 0, params.cft_ratios.len())?;
-    let gear = parse_choice("--gear", a.gear, 1, params.gear_ratios.len())?;
+    let (text, origin) = problem::read_problem_text(&a.problem)?;
+    let problem =
+        choice::parse_problem_with_intervals(&text, &origin, &a.set, a.intervals, "--intervals")?;
+    let (cft, gear) =
+        problem.parse_cft_gear(["--cft", "--gear"], a.cft.as_deref(), a.gear.as_deref())?;
     problem.goal()?;
     let mut out = a.run.out.open(
         "solve",

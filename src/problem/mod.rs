@@ -6,6 +6,7 @@
 //! refused (errors carry the JSON path) → validation of every value.
 
 pub mod bounds;
+pub mod choice;
 pub mod constraints;
 pub mod run;
 mod validate;

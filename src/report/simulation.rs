@@ -6,11 +6,13 @@ use crate::error::KersError;
 use crate::model::ledger::Ledger;
 use crate::model::plant::{Direction, Plant};
 use crate::problem::constraints::Verdict;
+use crate::problem::run::EventRun;
 use crate::problem::{Problem, Provenance};
 use crate::report::plot::{LinePlot, Series};
 use crate::report::OutDir;
 use crate::sim::simulate::{EndReason, Extremes};
 use crate::sim::simulate::{Sample, SimResult};
+use crate::sim::Controller;
 
 /// Integrator figures of a run.
 #[derive(Debug, Clone, Serialize)]
@@ -138,6 +140,30 @@ impl SimSummary {
             },
         }
     }
+}
+
+/// Samples `simulate` records over the run (its trajectory and plots).
+pub const SIM_SAMPLES: f64 = 2000.0;
+
+/// The run of `simulate` (the command line's and the Python package's): one event of
+/// `problem` with `controller` on (`cft`, `gear`), [`SIM_SAMPLES`] samples recorded, and
+/// its summary (`summary.json`).
+pub fn simulate_summary(
+    problem: &Problem,
+    controller: &Controller,
+    cft: Option<usize>,
+    gear: Option<usize>,
+) -> Result<(EventRun, SimSummary), KersError> {
+    let run = problem.simulate_event(controller, cft, gear, SIM_SAMPLES)?;
+    let summary = SimSummary::new(
+        problem,
+        &run.plant,
+        &controller.to_string(),
+        &run.result,
+        run.verdict.clone(),
+        run.start.clone(),
+    );
+    Ok((run, summary))
 }
 
 fn series(samples: &[Sample], f: impl Fn(&Sample) -> f64) -> Vec<(f64, f64)> {

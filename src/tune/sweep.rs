@@ -418,10 +418,15 @@ pub fn run_sweep(
     })
 }
 
-/// Watches a sweep (a progress bar). Called from worker threads.
+/// Watches a sweep (a progress bar), and may stop it. Called from worker threads.
 pub trait SweepObserver: Sync {
     /// One grid point has been evaluated.
     fn point_done(&self);
+    /// Asked before each point: true stops the sweep with [`KersError::Cancelled`]
+    /// (Ctrl-C in the Python package). Never true by default.
+    fn cancelled(&self) -> bool {
+        false
+    }
 }
 
 impl SweepObserver for () {
@@ -446,6 +451,9 @@ pub fn sweep(
     range
         .into_par_iter()
         .map(|i| {
+            if observer.cancelled() {
+                return Err(KersError::Cancelled);
+            }
             let g = grid.point(i);
             let g = &g[..grid.axes.len()];
             let c = grid.kind.controller(g);

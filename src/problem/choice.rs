@@ -1,0 +1,94 @@
+//! The run options every front end shares: a CFT ratio index and a gear checked against
+//! the problem's lists, `all` where a command ranks combinations, and the mesh size of a
+//! solve. The command line and the Python package both call these, each naming the
+//! options its own way (`--cft`, `cft`) so that an error names what the user typed.
+
+use crate::error::{InputError, KersError};
+use crate::problem::{parse_problem, AllTag, Choice, Problem};
+
+/// `v` (when given) must be an index from `lo`, `n` of them; `flag` names the option.
+pub fn check_index(flag: &str, v: Option<usize>, lo: usize, n: usize) -> Result<(), InputError> {
+    match v {
+        Some(i) if i < lo || i >= lo + n => Err(InputError::new(
+            flag,
+            i.to_string(),
+            format!("must be {lo} to {}", lo + n - 1),
+        )),
+        _ => Ok(()),
+    }
+}
+
+/// An index from `lo` (n of them) or `all`, as written (`flag` names the option).
+pub fn parse_choice(
+    flag: &str,
+    v: Option<&str>,
+    lo: usize,
+    n: usize,
+) -> Result<Option<Choice>, InputError> {
+    let Some(v) = v else { return Ok(None) };
+    if v.eq_ignore_ascii_case("all") {
+        return Ok(Some(Choice::All(AllTag::All)));
+    }
+    match v.parse::<usize>() {
+        Ok(i) if i >= lo && i < lo + n => Ok(Some(Choice::One(i))),
+        _ => Err(InputError::new(
+            flag,
+            v,
+            format!("must be {lo} to {} or all", lo + n - 1),
+        )),
+    }
+}
+
+impl Problem {
+    /// Checks a ratio index and a gear (when given) against the problem's lists;
+    /// `flags` name the two options in errors (`["--cft", "--gear"]`).
+    pub fn check_cft_gear(
+        &self,
+        flags: [&str; 2],
+        cft: Option<usize>,
+        gear: Option<usize>,
+    ) -> Result<(), InputError> {
+        let p = &self.file().params;
+        check_index(flags[0], cft, 0, p.cft_ratios.len())?;
+        check_index(flags[1], gear, 1, p.gear_ratios.len())
+    }
+
+    /// A solve's ratio and gear choices as written (an index or `all`), checked against
+    /// the problem's lists; `flags` name the two options in errors.
+    pub fn parse_cft_gear(
+        &self,
+        flags: [&str; 2],
+        cft: Option<&str>,
+        gear: Option<&str>,
+    ) -> Result<(Option<Choice>, Option<Choice>), InputError> {
+        let p = &self.file().params;
+        Ok((
+            parse_choice(flags[0], cft, 0, p.cft_ratios.len())?,
+            parse_choice(flags[1], gear, 1, p.gear_ratios.len())?,
+        ))
+    }
+}
+
+/// [`parse_problem`] with a solve's mesh size: `intervals` in each phase, applied after
+/// `overrides` as `mesh.slip_intervals` and `mesh.locked_intervals`. A refused mesh size
+/// is reported under `flag` (the option the user gave), not under the mesh fields.
+pub fn parse_problem_with_intervals(
+    text: &str,
+    origin: &str,
+    overrides: &[String],
+    intervals: Option<usize>,
+    flag: &str,
+) -> Result<Problem, KersError> {
+    let mut set = overrides.to_vec();
+    if let Some(n) = intervals {
+        set.push(format!("mesh.slip_intervals={n}"));
+        set.push(format!("mesh.locked_intervals={n}"));
+    }
+    parse_problem(text, origin, &set).map_err(|e| match e {
+        KersError::Input(mut ie) if intervals.is_some() && ie.path.starts_with("mesh.") => {
+            ie.path = flag.into();
+            KersError::Input(ie)
+        }
+        e => e,
+    })
+}

@@ -1,0 +1,299 @@
+//! `kers_opt._native`: the native half of the Python package `kers_opt`.
+//!
+//! Each function calls the library functions the command's CLI module calls, in the same
+//! order, and returns the command's JSON as text (`kers_opt::report::to_json`, the very
+//! string `--json` prints) with the time series as columns; `kers_opt/__init__.py` turns
+//! them into result objects. Nothing is computed here that the CLI computes elsewhere.
+
+mod args;
+mod columns;
+mod errors;
+mod problem;
+mod run;
+
+use std::sync::atomic::AtomicBool;
+use std::sync::Arc;
+
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+use kers_opt::error::KersError;
+use kers_opt::model::plant::Formulation;
+use kers_opt::ocp;
+use kers_opt::report::{self, simulation, to_csv, to_json};
+use kers_opt::sim::Controller;
+use kers_opt::study::compare::compare_observed;
+use kers_opt::study::pareto::{check_request, pareto_observed};
+use kers_opt::tune::job::{run_tune, TuneJob};
+use kers_opt::tune::optimise::Silent;
+use kers_opt::tune::sweep::{run_sweep, Grid, Shard, SweepJob};
+use kers_opt::tune::{ControllerKind, Method, Metric, TuneSettings};
+
+use args::{choice, whole};
+use columns::columns;
+use errors::OrPy;
+use problem::NativeProblem;
+use run::{released, Cancellable};
+
+/// Columns of one (ratio, gear) combination: (cft_index, gear, CSV).
+type Tables = Vec<(usize, usize, Vec<u8>)>;
+
+/// One event: (summary JSON, trajectory CSV as columns).
+#[pyfunction]
+#[pyo3(signature = (problem, controller=None, cft=None, gear=None, formulation=None))]
+fn simulate<'py>(
+    py: Python<'py>,
+    problem: &NativeProblem,
+    controller: Option<String>,
+    cft: Option<Bound<'py, PyAny>>,
+    gear: Option<Bound<'py, PyAny>>,
+    formulation: Option<String>,
+) -> PyResult<(String, Bound<'py, PyDict>)> {
+    let (cft, gear) = args::cft_gear(py, &problem.problem, cft, gear)?;
+    let mut p = problem.problem.clone();
+    if let Some(f) = formulation {
+        let f = match f.as_str() {
+            "seed" => Formulation::Seed,
+            "consistent" => Formulation::Consistent,
+            _ => {
+                return Err(args::bad(
+                    py,
+                    "formulation",
+                    &f,
+                    "\"seed\" or \"consistent\"",
+                ))
+            }
+        };
+        p = p.with_formulation(f).or_py(py)?;
+    }
+    let controller: Controller = match controller {
+        Some(s) => s.parse::<Controller>().or_py(py)?,
+        None => p.controller().clone(),
+    };
+    let cancel = AtomicBool::new(false);
+    let (json, csv) = released(py, &cancel, || -> Result<_, KersError> {
+        let (run, summary) = simulation::simulate_summary(&p, &controller, cft, gear)?;
+        Ok((to_json(&summary)?, to_csv(&run.result.samples)?))
+    })?
+    .or_py(py)?;
+    Ok((json, columns(py, &csv)?))
+}
+
+/// Every combination solved and ranked: (solution JSON, converged, profiles, baselines),
+/// the last two as (cft_index, gear, columns).
+#[pyfunction]
+#[pyo3(signature = (problem, cft=None, gear=None, intervals=None))]
+#[allow(clippy::type_complexity)]
+fn solve<'py>(
+    py: Python<'py>,
+    problem: &NativeProblem,
+    cft: Option<Bound<'py, PyAny>>,
+    gear: Option<Bound<'py, PyAny>>,
+    intervals: Option<Bound<'py, PyAny>>,
+) -> PyResult<(
+    String,
+    bool,
+    Vec<(usize, usize, Bound<'py, PyDict>)>,
+    Vec<(usize, usize, Bound<'py, PyDict>)>,
+)> {
+    let intervals = intervals.map(|n| whole(py, "intervals", &n)).transpose()?;
+    let p = problem.with_intervals(py, intervals)?;
+    let cft = cft.map(|v| choice(py, "cft", &v)).transpose()?;
+    let gear = gear.map(|v| choice(py, "gear", &v)).transpose()?;
+    let (cft, gear) = p
+        .parse_cft_gear(["cft", "gear"], cft.as_deref(), gear.as_deref())
+        .or_py(py)?;
+    p.goal().or_py(py)?;
+    let cancel = AtomicBool::new(false);
+    let (json, converged, profiles, baselines) = released(
+        py,
+        &cancel,
+        || -> Result<(String, bool, Tables, Tables), KersError> {
+            let sol = ocp::solve_problem_observed(&p, cft, gear, &())?;
+            let mut profiles = Vec::new();
+            let mut baselines = Vec::new();
+            for c in &sol.combinations {
+                if !c.profile.is_empty() {
+                    profiles.push((c.cft_index, c.gear, to_csv(&c.profile)?));
+                }
+                if let Some(b) = &c.baseline {
+                    baselines.push((c.cft_index, c.gear, to_csv(&b.samples)?));
+                }
+            }
+            Ok((to_json(&sol)?, sol.converged(), profiles, baselines))
+        },
+    )?
+    .or_py(py)?;
+    Ok((
+        json,
+        converged,
+        tables(py, profiles)?,
+        tables(py, baselines)?,
+    ))
+}
+
+fn tables<'py>(py: Python<'py>, t: Tables) -> PyResult<Vec<(usize, usize, Bound<'py, PyDict>)>> {
+    t.into_iter()
+        .map(|(j, g, csv)| Ok((j, g, columns(py, &csv)?)))
+        .collect()
+}
+
+/// Gains tuned by argmin: the tune JSON.
+#[pyfunction]
+#[pyo3(signature = (problem, controller, method="nelder-mead", robust=false, metric=None,
+                    seed=None, max_iterations=None, bounds=None, cft=None, gear=None))]
+#[allow(clippy::too_many_arguments)]
+fn tune<'py>(
+    py: Python<'py>,
+    problem: &NativeProblem,
+    controller: &str,
+    method: &str,
+    robust: bool,
+    metric: Option<&str>,
+    seed: Option<Bound<'py, PyAny>>,
+    max_iterations: Option<Bound<'py, PyAny>>,
+    bounds: Option<&str>,
+    cft: Option<Bound<'py, PyAny>>,
+    gear: Option<Bound<'py, PyAny>>,
+) -> PyResult<String> {
+    // The order of the CLI's `tune`: problem and ratio, controller, method, metric,
+    // settings, bounds.
+    let (cft, gear) = args::cft_gear(py, &problem.problem, cft, gear)?;
+    let kind = controller.parse::<ControllerKind>().or_py(py)?;
+    let method = method.parse::<Method>().or_py(py)?;
+    let metric = metric.map(str::parse::<Metric>).transpose().or_py(py)?;
+    let seed = seed
+        .map(|s| whole(py, "seed", &s))
+        .transpose()?
+        .unwrap_or(1);
+    let mut settings = TuneSettings::new(method).with_seed(seed as u64);
+    if let Some(n) = max_iterations {
+        settings = settings
+            .with_max_iterations(whole(py, "max_iterations", &n)? as u64)
+            .or_py(py)?;
+    }
+    if let Some(b) = bounds {
+        let (lo, hi) = kers_opt::tune::gains::parse_bounds(kind, b).or_py(py)?;
+        settings = settings.with_bounds(lo, hi).or_py(py)?;
+    }
+    let job = TuneJob {
+        kind,
+        settings,
+        metric,
+        cft,
+        gear,
+        robust,
+    };
+    let p = &problem.problem;
+    let cancel = AtomicBool::new(false);
+    released(py, &cancel, || -> Result<String, KersError> {
+        to_json(&run_tune(p, &job, Arc::new(Silent))?)
+    })?
+    .or_py(py)
+}
+
+/// A gain grid: (sweep JSON, grid points as columns). Ctrl-C stops it between points.
+#[pyfunction]
+#[pyo3(signature = (problem, controller, kp, ki=None, kd=None, metric=None, robust=false,
+                    shard=None, cft=None, gear=None))]
+#[allow(clippy::too_many_arguments)]
+fn sweep<'py>(
+    py: Python<'py>,
+    problem: &NativeProblem,
+    controller: &str,
+    kp: &str,
+    ki: Option<&str>,
+    kd: Option<&str>,
+    metric: Option<&str>,
+    robust: bool,
+    shard: Option<&str>,
+    cft: Option<Bound<'py, PyAny>>,
+    gear: Option<Bound<'py, PyAny>>,
+) -> PyResult<(String, Bound<'py, PyDict>)> {
+    let (cft, gear) = args::cft_gear(py, &problem.problem, cft, gear)?;
+    let kind = controller.parse::<ControllerKind>().or_py(py)?;
+    let metric = metric.map(str::parse::<Metric>).transpose().or_py(py)?;
+    let grid = Grid::from_ranges(kind, [Some(kp), ki, kd]).or_py(py)?;
+    let shard = shard.map(Shard::parse).transpose().or_py(py)?;
+    let job = SweepJob::new(grid, shard, metric, cft, gear, robust).or_py(py)?;
+    let p = &problem.problem;
+    let cancel = AtomicBool::new(false);
+    let watch = Cancellable(&cancel);
+    let (json, csv) = released(py, &cancel, || -> Result<_, KersError> {
+        let run = run_sweep(p, &job, &watch)?;
+        let summary = report::tuning::SweepSummary::new(p, &job, &run);
+        Ok((to_json(&summary)?, to_csv(&run.rows)?))
+    })?
+    .or_py(py)?;
+    Ok((json, columns(py, &csv)?))
+}
+
+/// The optimum, the baselines and the tuned controllers: (compare JSON, [(row name,
+/// trajectory columns)]).
+#[pyfunction]
+#[pyo3(signature = (problem, cft=None, gear=None))]
+fn compare<'py>(
+    py: Python<'py>,
+    problem: &NativeProblem,
+    cft: Option<Bound<'py, PyAny>>,
+    gear: Option<Bound<'py, PyAny>>,
+) -> PyResult<(String, Vec<(String, Bound<'py, PyDict>)>)> {
+    let (cft, gear) = args::cft_gear(py, &problem.problem, cft, gear)?;
+    let p = &problem.problem;
+    p.goal().or_py(py)?;
+    let cancel = AtomicBool::new(false);
+    let (json, runs) = released(py, &cancel, || -> Result<_, KersError> {
+        let c = compare_observed(p, cft, gear, &())?;
+        let runs = c
+            .runs
+            .iter()
+            .map(|r| Ok((r.row.name.clone(), to_csv(&r.samples)?)))
+            .collect::<Result<Vec<_>, KersError>>()?;
+        Ok((to_json(&c)?, runs))
+    })?
+    .or_py(py)?;
+    let runs = runs
+        .into_iter()
+        .map(|(n, csv)| Ok((n, columns(py, &csv)?)))
+        .collect::<PyResult<_>>()?;
+    Ok((json, runs))
+}
+
+/// The lock-up-time vs slip-loss front: the pareto JSON.
+#[pyfunction]
+#[pyo3(signature = (problem, points=None, cft=None, gear=None))]
+fn pareto<'py>(
+    py: Python<'py>,
+    problem: &NativeProblem,
+    points: Option<Bound<'py, PyAny>>,
+    cft: Option<Bound<'py, PyAny>>,
+    gear: Option<Bound<'py, PyAny>>,
+) -> PyResult<String> {
+    let (cft, gear) = args::cft_gear(py, &problem.problem, cft, gear)?;
+    let points = points
+        .map(|n| whole(py, "points", &n))
+        .transpose()?
+        .unwrap_or(8);
+    let p = &problem.problem;
+    check_request(p, points, cft).or_py(py)?;
+    let cancel = AtomicBool::new(false);
+    released(py, &cancel, || -> Result<String, KersError> {
+        to_json(&pareto_observed(p, points, cft, gear, &())?)
+    })?
+    .or_py(py)
+}
+
+/// The native module.
+#[pymodule]
+fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<NativeProblem>()?;
+    m.add_function(wrap_pyfunction!(problem::builtins, m)?)?;
+    m.add_function(wrap_pyfunction!(simulate, m)?)?;
+    m.add_function(wrap_pyfunction!(solve, m)?)?;
+    m.add_function(wrap_pyfunction!(tune, m)?)?;
+    m.add_function(wrap_pyfunction!(sweep, m)?)?;
+    m.add_function(wrap_pyfunction!(compare, m)?)?;
+    m.add_function(wrap_pyfunction!(pareto, m)?)?;
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    Ok(())
+}

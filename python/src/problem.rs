@@ -1,0 +1,253 @@
+//! `Problem` on the native side: the problem's text, where it came from and the `--set`
+//! overrides, and the validated library problem they give. Every change re-parses from
+//! the text with all overrides, as the command line would with the same `--set`s, so a
+//! problem here is the CLI's problem, provenance and content hash included.
+
+use pyo3::prelude::*;
+use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
+use serde_json::{Map, Value};
+
+use kers_opt::error::{InputError, KersError};
+use kers_opt::problem::{self, Problem};
+
+use crate::errors::{input_error, OrPy};
+
+/// A validated problem (`kers_opt.Problem` wraps it).
+#[pyclass(frozen, module = "kers_opt._native")]
+pub struct NativeProblem {
+    text: String,
+    origin: String,
+    overrides: Vec<String>,
+    pub problem: Problem,
+}
+
+impl NativeProblem {
+    fn parse(
+        py: Python<'_>,
+        text: String,
+        origin: String,
+        overrides: Vec<String>,
+    ) -> PyResult<Self> {
+        let problem = problem::parse_problem(&text, &origin, &overrides).or_py(py)?;
+        Ok(NativeProblem {
+            text,
+            origin,
+            overrides,
+            problem,
+        })
+    }
+
+    /// The problem with a solve's mesh size (`intervals`, reported under that name).
+    pub fn with_intervals(&self, py: Python<'_>, intervals: Option<usize>) -> PyResult<Problem> {
+        match intervals {
+            None => Ok(self.problem.clone()),
+            Some(_) => problem::choice::parse_problem_with_intervals(
+                &self.text,
+                &self.origin,
+                &self.overrides,
+                intervals,
+                "intervals",
+            )
+            .or_py(py),
+        }
+    }
+}
+
+#[pymethods]
+impl NativeProblem {
+    /// A built-in problem by name.
+    #[staticmethod]
+    fn builtin(py: Python<'_>, name: &str) -> PyResult<Self> {
+        match problem::builtin_text(name) {
+            Some(text) => Self::parse(
+                py,
+                text.into(),
+                format!("built-in problem '{name}'"),
+                vec![],
+            ),
+            None => Err(input_error(
+                py,
+                InputError::new("name", name, format!("one of {}", builtin_names())),
+            )),
+        }
+    }
+
+    /// A problem file (read as the command line reads a PROBLEM path).
+    #[staticmethod]
+    fn from_file(py: Python<'_>, path: std::path::PathBuf) -> PyResult<Self> {
+        let shown = path.display().to_string();
+        if !path.is_file() {
+            let why = if path.is_dir() {
+                "a file, not a folder"
+            } else {
+                "an existing problem file (.json)"
+            };
+            return Err(input_error(py, InputError::new("path", shown, why)));
+        }
+        let text = std::fs::read_to_string(&path)
+            .map_err(|e| KersError::io(format!("reading {shown}"), e))
+            .or_py(py)?;
+        Self::parse(py, text, shown, vec![])
+    }
+
+    /// A problem from a JSON-like value (dict of dicts, lists, str, numbers, bools, None).
+    #[staticmethod]
+    fn from_value(py: Python<'_>, value: &Bound<'_, PyAny>) -> PyResult<Self> {
+        let v = to_json(py, value, "")?;
+        Self::parse(py, v.to_string(), "a dict".into(), vec![])
+    }
+
+    /// The problem with `key` (a dotted JSON path, as `--set` takes) set to `value`.
+    fn with_set(&self, py: Python<'_>, key: &str, value: &Bound<'_, PyAny>) -> PyResult<Self> {
+        let v = to_json(py, value, key)?;
+        let mut overrides = self.overrides.clone();
+        overrides.push(format!("{key}={}", set_text(&v)));
+        let e = match problem::parse_problem(&self.text, &self.origin, &overrides) {
+            Ok(problem) => {
+                return Ok(NativeProblem {
+                    text: self.text.clone(),
+                    origin: self.origin.clone(),
+                    overrides,
+                    problem,
+                })
+            }
+            Err(e) => e,
+        };
+        // The library names a malformed key "--set"; here it is the argument `key`.
+        Err(match e {
+            KersError::Input(ie) if ie.path == "--set" => input_error(
+                py,
+                InputError {
+                    path: "key".into(),
+                    ..ie
+                },
+            ),
+            e => crate::errors::to_py(py, e),
+        })
+    }
+
+    /// The problem's name (it names the CLI's results folder).
+    #[getter]
+    fn name(&self) -> String {
+        self.problem.name().to_string()
+    }
+
+    /// Where the text came from: a built-in name, a path or "a dict".
+    #[getter]
+    fn origin(&self) -> String {
+        self.origin.clone()
+    }
+
+    /// The overrides, as `--set KEY=VALUE` would give them.
+    #[getter]
+    fn overrides(&self) -> Vec<String> {
+        self.overrides.clone()
+    }
+
+    /// The problem as loaded (preset merged, overrides applied), as JSON text.
+    fn file_json(&self, py: Python<'_>) -> PyResult<String> {
+        kers_opt::report::to_json(self.problem.file()).or_py(py)
+    }
+}
+
+/// The built-in problems: (name, one-line description).
+#[pyfunction]
+pub fn builtins() -> Vec<(&'static str, &'static str)> {
+    problem::BUILTIN.iter().map(|(n, d, _)| (*n, *d)).collect()
+}
+
+fn builtin_names() -> String {
+    problem::BUILTIN
+        .iter()
+        .map(|(n, _, _)| *n)
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// VALUE of `KEY=VALUE` as a user would type it after `--set`: JSON, except that a
+/// string which would not parse as JSON goes as written (`controller=p:60`), as the
+/// command line takes it; a string that would (`"123"`, `"null"`) stays quoted so that
+/// it remains a string.
+fn set_text(v: &Value) -> String {
+    match v {
+        Value::String(s)
+            if serde_json::from_str::<Value>(s).is_err() && s.trim().parse::<f64>().is_err() =>
+        {
+            s.clone()
+        }
+        v => v.to_string(),
+    }
+}
+
+/// A Python value as JSON; `path` names where it sits, for errors.
+pub fn to_json(py: Python<'_>, obj: &Bound<'_, PyAny>, path: &str) -> PyResult<Value> {
+    let bad = |value: String, allowed: &str| input_error(py, InputError::new(path, value, allowed));
+    if obj.is_none() {
+        return Ok(Value::Null);
+    }
+    if obj.is_instance_of::<PyBool>() {
+        return Ok(Value::Bool(obj.extract()?));
+    }
+    if obj.is_instance_of::<PyInt>() {
+        return match (obj.extract::<i64>(), obj.extract::<u64>()) {
+            (Ok(i), _) => Ok(Value::from(i)),
+            (_, Ok(u)) => Ok(Value::from(u)),
+            _ => Err(bad(obj.str()?.to_string(), "an integer within 64 bits")),
+        };
+    }
+    if obj.is_instance_of::<PyFloat>() {
+        return finite(obj.extract::<f64>()?).ok_or_else(|| {
+            bad(
+                obj.repr().map(|r| r.to_string()).unwrap_or_default(),
+                FINITE,
+            )
+        });
+    }
+    if obj.is_instance_of::<PyString>() {
+        return Ok(Value::String(obj.extract()?));
+    }
+    if let Ok(d) = obj.cast::<PyDict>() {
+        let mut m = Map::new();
+        for (k, v) in d.iter() {
+            let Ok(key) = k.extract::<String>() else {
+                return Err(bad(k.repr()?.to_string(), "object keys are str"));
+            };
+            let below = if path.is_empty() {
+                key.clone()
+            } else {
+                format!("{path}.{key}")
+            };
+            m.insert(key, to_json(py, &v, &below)?);
+        }
+        return Ok(Value::Object(m));
+    }
+    if obj.is_instance_of::<PyList>() || obj.is_instance_of::<PyTuple>() {
+        let mut a = Vec::new();
+        for (i, v) in obj.try_iter()?.enumerate() {
+            a.push(to_json(py, &v?, &format!("{path}[{i}]"))?);
+        }
+        return Ok(Value::Array(a));
+    }
+    // numpy scalars and other numbers: integers through __index__, reals through __float__.
+    if obj.hasattr("__index__")? {
+        if let Ok(i) = obj.extract::<i64>() {
+            return Ok(Value::from(i));
+        }
+    }
+    if obj.hasattr("__float__")? {
+        if let Ok(x) = obj.extract::<f64>() {
+            return finite(x).ok_or_else(|| bad(x.to_string(), FINITE));
+        }
+    }
+    let type_name = obj.get_type().name()?.to_string();
+    Err(bad(
+        type_name,
+        "a JSON value: None, bool, int, float, str, a list or a dict of them",
+    ))
+}
+
+const FINITE: &str = "must be a finite number (JSON has no NaN or infinity)";
+
+fn finite(x: f64) -> Option<Value> {
+    serde_json::Number::from_f64(x).map(Value::Number)
+}

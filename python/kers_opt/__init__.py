@@ -1,0 +1,68 @@
+"""kers_opt: optimal control and controller tuning for the clutch of a flywheel KERS.
+
+The Python front end of the kers-opt command line, built from the same Rust crate: each
+function runs what its CLI command runs, and its result's ``to_dict()`` is the command's
+``--json`` output. Time series are numpy arrays; results have ``to_dataframe()`` where
+pandas is installed.
+
+Problems:   Problem.builtin(name), Problem.from_file(path), Problem.from_dict(d),
+            problem.with_set(key, value)   (the paths of --set), builtins()
+Functions:  simulate, solve, tune, sweep, compare, pareto
+Errors:     KersInputError (path, value, allowed), KersParseError, KersNumericalError,
+            KersIOError, KersOutputError; all are KersError.
+
+Example::
+
+    import kers_opt
+    sol = kers_opt.solve("min-time-charge")            # the main job
+    print(sol.best.cft_index, sol.best.objective)      # 3 1.4509... (s)
+    f = sol.profile()                                  # numpy columns: t_s, normal_force_n, ...
+
+Long calls release the GIL and Ctrl-C interrupts them. help(kers_opt.solve) and the
+other functions' help say what each computes, with units.
+"""
+
+from ._api import Problem, builtins, compare, pareto, simulate, solve, sweep, tune
+from ._errors import (
+    KersError,
+    KersInputError,
+    KersIOError,
+    KersNumericalError,
+    KersOutputError,
+    KersParseError,
+)
+from ._native import __version__
+from ._results import (
+    Comparison,
+    ParetoFront,
+    Record,
+    SimResult,
+    Solution,
+    SweepResult,
+    TuneResult,
+)
+
+__all__ = [
+    "Problem",
+    "builtins",
+    "simulate",
+    "solve",
+    "tune",
+    "sweep",
+    "compare",
+    "pareto",
+    "KersError",
+    "KersInputError",
+    "KersParseError",
+    "KersNumericalError",
+    "KersIOError",
+    "KersOutputError",
+    "Record",
+    "SimResult",
+    "Solution",
+    "TuneResult",
+    "SweepResult",
+    "Comparison",
+    "ParetoFront",
+    "__version__",
+]

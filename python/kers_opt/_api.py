@@ -1,0 +1,430 @@
+"""Problems and the commands, as Python functions over the kers-opt library.
+
+Every function runs the library functions its CLI command runs, with the same
+arguments, so that ``r.to_dict()`` equals ``json.loads`` of ``kers-opt <command> ...
+--json`` for the same problem and options (timing fields aside). Nothing is written to
+disk. Long calls release the GIL (other Python threads run) and Ctrl-C interrupts them.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from typing import Any, Sequence, Union
+
+from . import _native
+from ._results import Comparison, ParetoFront, SimResult, Solution, SweepResult, TuneResult
+
+__all__ = [
+    "Problem",
+    "builtins",
+    "simulate",
+    "solve",
+    "tune",
+    "sweep",
+    "compare",
+    "pareto",
+]
+
+
+class Problem:
+    """A validated kers-opt problem: parameters, scenario, objective and constraints.
+
+    Make one with :meth:`builtin`, :meth:`from_file` or :meth:`from_dict`, and change
+    fields with :meth:`with_set`, which returns a new problem (a Problem never changes,
+    and is always valid: every change is checked as a problem file is). The CLI's
+    ``PROBLEM`` argument and a Problem are interchangeable: every function also takes a
+    built-in name or a file path in its place.
+
+    Example::
+
+        p = Problem.builtin("min-time-charge").with_set("constraints.rate_limit", None)
+        p.name                       # 'min-time-charge'
+        p.overrides                  # ['constraints.rate_limit=null'], as --set writes it
+        p.to_dict()["scenario"]["initial_speed_kmh"]   # 300.0
+    """
+
+    __slots__ = ("_native",)
+
+    def __init__(self, native: _native.NativeProblem):
+        self._native = native
+
+    @classmethod
+    def builtin(cls, name: str) -> Problem:
+        """The built-in problem ``name`` (see :func:`builtins`): seed-charge,
+        seed-discharge, charge, charge-warm, discharge, min-time-charge,
+        min-dissipation-charge, max-recovery-charge, min-time-discharge,
+        min-dissipation-discharge, max-boost-discharge.
+
+        Raises KersInputError(path="name") for an unknown name."""
+        return cls(_native.NativeProblem.builtin(name))
+
+    @classmethod
+    def from_file(cls, path: Union[str, os.PathLike]) -> Problem:
+        """A problem file (JSON, as ``kers-opt init`` writes; see ``kers-opt schema``).
+
+        Raises KersInputError(path="path") for a missing file, KersParseError for text
+        that is not JSON (with line and column), KersInputError with the field's path
+        for a bad value (``path="params.mass_kg"``)."""
+        return cls(_native.NativeProblem.from_file(os.fspath(path)))
+
+    @classmethod
+    def from_dict(cls, d: dict) -> Problem:
+        """A problem from a dict shaped as a problem file (``json.load`` of one, or
+        ``Problem.to_dict()`` edited). Values: None, bool, int, float (finite), str,
+        lists and dicts of them. Raises KersInputError naming the field of a bad value."""
+        return cls(_native.NativeProblem.from_value(d))
+
+    def with_set(self, key: str, value: Any) -> Problem:
+        """A copy with the field at ``key`` set to ``value``: what ``--set KEY=VALUE``
+        does on the command line, with the same dotted paths, e.g.
+        ``with_set("params.clutch.friction_coefficient", 0.3)``,
+        ``with_set("constraints.rate_limit", None)`` (JSON null),
+        ``with_set("controller", "pi:50,1")``. ``value`` is any JSON-like value (a dict
+        sets a whole section). The problem is validated again; a bad value raises
+        KersInputError with the field's path, e.g. ``path="scenario.cft_index"``."""
+        return Problem(self._native.with_set(key, value))
+
+    @property
+    def name(self) -> str:
+        """The problem's name (the CLI's results folder, results/<name>/)."""
+        return self._native.name
+
+    @property
+    def overrides(self) -> list[str]:
+        """The overrides applied, as ``--set KEY=VALUE`` strings, in order."""
+        return self._native.overrides
+
+    @property
+    def origin(self) -> str:
+        """Where the problem came from: "built-in problem 'NAME'", a path, or "a dict"."""
+        return self._native.origin
+
+    def to_dict(self) -> dict:
+        """The problem as loaded (the preset's parameters merged, the overrides applied),
+        shaped as a problem file: ``Problem.from_dict(p.to_dict())`` is the same problem."""
+        return json.loads(self._native.file_json())
+
+    def __repr__(self) -> str:
+        sets = f", overrides={self.overrides!r}" if self.overrides else ""
+        return f"Problem({self.name!r}, origin={self.origin!r}{sets})"
+
+
+ProblemLike = Union[Problem, str, os.PathLike]
+
+
+def builtins() -> list[tuple[str, str]]:
+    """The built-in problems as (name, one-line description), as ``kers-opt problems``."""
+    return list(_native.builtins())
+
+
+def _problem(p: ProblemLike) -> _native.NativeProblem:
+    """PROBLEM as the CLI takes it: a Problem, a built-in name, or a file path."""
+    if isinstance(p, Problem):
+        return p._native
+    if isinstance(p, str) and p in {n for n, _ in _native.builtins()}:
+        return _native.NativeProblem.builtin(p)
+    if isinstance(p, (str, os.PathLike)):
+        return _native.NativeProblem.from_file(os.fspath(p))
+    raise TypeError(f"problem must be a Problem, a built-in name or a path, not {type(p).__name__}")
+
+
+def _by_combination(tables: list) -> dict:
+    return {(j, g): cols for j, g, cols in tables}
+
+
+def simulate(
+    problem: ProblemLike,
+    controller: str | None = None,
+    *,
+    cft: int | None = None,
+    gear: int | None = None,
+    formulation: str | None = None,
+) -> SimResult:
+    """Simulate one charge or discharge event with a clutch controller.
+
+    The same run as ``kers-opt simulate PROBLEM [--controller SPEC] [--cft J] [--gear G]
+    [--formulation F] --json``: the hybrid simulator (Dormand-Prince 5(4) with located
+    events) from the trigger to the end of the event, every constraint of the problem
+    judged on the run.
+
+    Args:
+        problem: a Problem, a built-in name (``"seed-charge"``) or a problem file path.
+        controller: the controller spec: ``p:KP``, ``pi:KP,KI``, ``pid:KP,KI,KD``
+            (F_N = K_p s + ..., s the slip in rad/s, F_N in N), ``const:FN`` (N),
+            ``p2:KP``, ``p3:KP`` (error s|s|, s^3). Default: the problem's (the report's
+            ``p:50``).
+        cft: CFT ratio index 0..7 (0 = 1/12); default: the problem's.
+        gear: gear 1..7; default: the problem's. Another gear than the scenario's starts
+            the event from the same trigger state; a gear past the rev limit there is
+            refused (KersInputError).
+        formulation: ``"consistent"`` (energy conserved exactly) or ``"seed"`` (the
+            report's equations as printed); default: the problem's.
+
+    Returns:
+        SimResult: the CLI's summary.json as typed attributes (``lockup_time_s``,
+        ``end_time_s``, ``final_speed_kmh``, ``slip_loss_j``, ``constraints``, ...;
+        ``to_dict()`` for all), and ``trajectory``: the columns of trajectory.csv as
+        numpy arrays (``t_s``, ``speed_kmh``, ``w_cv_rad_s``, ``w_ck_rad_s``,
+        ``normal_force_n``, ...). ``to_dataframe()`` gives the trajectory as a DataFrame.
+
+    Raises:
+        KersInputError: a bad controller spec, index or gear (``path="controller"``,
+        ``"cft"``, ``"gear"``). KersNumericalError: the integrator failed.
+
+    Example::
+
+        r = kers_opt.simulate("seed-charge")              # the report's Figs 20-23 run
+        r.lockup_time_s, r.speed_kmh_at_1s                 # (0.6389..., 233.79...)
+        t, w = r.trajectory["t_s"], r.trajectory["w_cv_rad_s"]
+    """
+    d, cols = _native.simulate(_problem(problem), controller, cft, gear, formulation)
+    return SimResult(json.loads(d), cols)
+
+
+def solve(
+    problem: ProblemLike,
+    *,
+    cft: int | str | None = None,
+    gear: int | str | None = None,
+    intervals: int | None = None,
+) -> Solution:
+    """Optimal clutch normal-force profile and CFT ratio (and gear).
+
+    The same run as ``kers-opt solve PROBLEM [--cft J|all] [--gear G|all] [--intervals
+    N] --json``: two-phase multiple shooting, SQP on clarabel, every (ratio, gear)
+    combination in parallel, ranked. A ratio that cannot reach the target is refused
+    before any optimisation with the physical bound that rules it out; a gear past the
+    rev limit is listed as inadmissible, never ranked.
+
+    Args:
+        problem: a Problem with an objective (min-time-charge, min-dissipation-charge,
+            max-recovery-charge, min-time-discharge, min-dissipation-discharge,
+            max-boost-discharge, or a file with an "objective"), or its name or path.
+        cft: CFT ratio index 0..7, or ``"all"``; default: the problem's choices.
+        gear: gear 1..7, or ``"all"``; default: the problem's choices.
+        intervals: shooting intervals in each phase (slip and locked); default: the
+            problem's mesh.
+
+    Returns:
+        Solution: ``best`` (cft_index, tau_k, gear, objective, status),
+        ``combinations`` (ranked, each with status, objective, lockup_time_s,
+        clutch_loss_j, constraints, ...), ``converged`` (False: the best combination
+        is not solved, the CLI's exit code 3), ``profile(cft, gear)`` (the optimal
+        F_N(t) and states as numpy columns; default the best) and ``baseline(cft,
+        gear)`` (the p:50 run on the same combination). ``to_dataframe()``: the ranking.
+
+    Raises:
+        KersInputError: a problem without an objective (``path="objective"``), a bad
+        ``cft``/``gear``/``intervals``. KersNumericalError: a failed integration.
+
+    Example::
+
+        sol = kers_opt.solve("min-time-charge")
+        sol.best.cft_index, sol.best.objective      # (3, 1.4509...)  seconds
+        f = sol.profile()                            # numpy columns of the best
+        f["t_s"], f["normal_force_n"]
+    """
+    d, converged, profiles, baselines = _native.solve(_problem(problem), cft, gear, intervals)
+    return Solution(json.loads(d), converged, _by_combination(profiles), _by_combination(baselines))
+
+
+def _bounds_text(bounds: str | dict | None) -> str | None:
+    if bounds is None or isinstance(bounds, str):
+        return bounds
+    return ",".join(f"{g}={float(lo)!r}:{float(hi)!r}" for g, (lo, hi) in bounds.items())
+
+
+def tune(
+    problem: ProblemLike,
+    controller: str,
+    *,
+    method: str = "nelder-mead",
+    robust: bool = False,
+    metric: str | None = None,
+    seed: int = 1,
+    max_iterations: int | None = None,
+    bounds: str | dict[str, tuple[float, float]] | None = None,
+    cft: int | None = None,
+    gear: int | None = None,
+) -> TuneResult:
+    """Tune P, PI or PID gains with argmin against the simulator.
+
+    The same run as ``kers-opt tune PROBLEM --controller C [--method M] [--robust]
+    [--metric NAME] [--seed S] [--max-iterations N] [--bounds B] [--cft J] [--gear G]
+    --json``. The cost is the problem's objective with its constraints as penalties; a
+    problem without an objective (charge, discharge) is tuned on ``metric``. The ratio
+    is the optimum's (solved first) unless ``cft``.
+
+    Args:
+        problem: a Problem, a built-in name or a problem file path.
+        controller: ``"p"``, ``"pi"`` or ``"pid"``.
+        method: ``"nelder-mead"`` (bounded log-gains) or ``"pso"`` (particle swarm,
+            deterministic for a seed).
+        robust: minimise the worst case over mu_d +-20 %, mass +-5 %, v0 +-10 % (27
+            scenarios), and report how the nominal tuning fares on the same set.
+        metric: for a problem without an objective: objective, event-time (default),
+            lockup-time, slip-loss, energy-exchanged, final-speed.
+        seed: the PSO seed.
+        max_iterations: the solver's iteration limit (default 200 Nelder-Mead, 40 PSO).
+        bounds: search bounds, ``"kp=1:5000,ki=0.01:100"`` or ``{"kp": (1, 5000)}``
+            (default kp 1..2000, ki 0.01..2000, kd 1e-4..10). A gain that ends on a bound
+            is listed in ``at_bounds``: widen it and tune again.
+        cft, gear: the ratio index 0..7 and gear 1..7 (default: the optimum's).
+
+    Returns:
+        TuneResult: ``gains`` (kp, ki, kd), ``objective``, ``cost``, ``feasible``,
+        ``converged``, ``gap_to_optimum_rel``, ``at_bounds``, ``flat_ranges``,
+        ``robust_report``, ... (``to_dict()``: the CLI's tune.json).
+
+    Example::
+
+        t = kers_opt.tune("min-time-charge", "pi")
+        t.gains.kp, t.gains.ki, t.gap_to_optimum_rel
+    """
+    d = _native.tune(
+        _problem(problem), controller, method, robust, metric, seed, max_iterations,
+        _bounds_text(bounds), cft, gear,
+    )
+    return TuneResult(json.loads(d))
+
+
+Range = Union[str, Sequence[Any]]
+
+
+def _range_text(r: Range | None, name: str) -> str | None:
+    if r is None or isinstance(r, str):
+        return r
+    parts = list(r)
+    if len(parts) == 4 and parts[3] == "log":
+        return f"{float(parts[0])!r}:{float(parts[1])!r}:{int(parts[2])}:log"
+    if len(parts) == 3:
+        return f"{float(parts[0])!r}:{float(parts[1])!r}:{int(parts[2])}"
+    from ._errors import KersInputError
+
+    raise KersInputError(
+        f"{name} = {r!r}: (A, B, N) or (A, B, N, 'log'), or the text A:B:N[:log]",
+        name, repr(r), "(A, B, N) or (A, B, N, 'log'), or the text A:B:N[:log]",
+    )
+
+
+def _shard_text(s: str | tuple[int, int] | None) -> str | None:
+    if s is None or isinstance(s, str):
+        return s
+    k, n = s
+    return f"{int(k)}/{int(n)}"
+
+
+def sweep(
+    problem: ProblemLike,
+    controller: str,
+    kp: Range,
+    ki: Range | None = None,
+    kd: Range | None = None,
+    *,
+    metric: str | None = None,
+    robust: bool = False,
+    shard: str | tuple[int, int] | None = None,
+    cft: int | None = None,
+    gear: int | None = None,
+) -> SweepResult:
+    """Evaluate a grid of gains in parallel (every point one simulation).
+
+    The same run as ``kers-opt sweep PROBLEM --controller C --kp A:B:N[:log] [--ki ...]
+    [--kd ...] [--metric NAME] [--robust] [--shard K/N] [--cft J] [--gear G] --json``.
+    The result does not depend on the number of threads (RAYON_NUM_THREADS). Ctrl-C
+    stops a long sweep between points (KeyboardInterrupt; no result).
+
+    Args:
+        problem: a Problem, a built-in name or a problem file path.
+        controller: ``"p"``, ``"pi"`` or ``"pid"``.
+        kp, ki, kd: the ranges: ``"A:B:N"`` (N evenly spaced values from A to B) or
+            ``"A:B:N:log"`` (geometric), or the tuples ``(A, B, N)``, ``(A, B, N,
+            "log")``. A gain without a range stays at its start value (K_i = 1, K_d =
+            0.01). At most 10 000 000 points.
+        metric: what to rank by (default: the objective, or event-time).
+        robust: score each point by its worst case over the robust set of ``tune``
+            (27 runs per point).
+        shard: part K of N of the grid, ``"K/N"`` or ``(K, N)``.
+        cft, gear: the ratio index 0..7 and gear 1..7 (default: the problem's).
+
+    Returns:
+        SweepResult: ``best`` (index, gains, value, cost), ``baseline``, ``axes``,
+        ``timing`` and ``rows`` (every point: the CLI's sweep.csv columns as numpy
+        arrays); ``grid("cost")`` shapes a column as the grid (kp outermost) for a
+        heatmap, ``axis("ki")`` gives a gain's values; ``to_dataframe()``.
+
+    Example::
+
+        s = kers_opt.sweep("charge", "pi", kp="10:200:100", ki=(0.1, 100, 100, "log"))
+        s.best.gains.kp, s.best.value          # the best point, event time in s
+        plt.pcolormesh(s.axis("kp"), s.axis("ki"), s.grid("value").T)
+    """
+    d, rows = _native.sweep(
+        _problem(problem), controller, _range_text(kp, "kp"), _range_text(ki, "ki"),
+        _range_text(kd, "kd"), metric, robust, _shard_text(shard), cft, gear,
+    )
+    return SweepResult(json.loads(d), rows)
+
+
+def compare(
+    problem: ProblemLike, *, cft: int | None = None, gear: int | None = None
+) -> Comparison:
+    """The optimum against the report's baselines and the tuned P, PI, PID.
+
+    The same run as ``kers-opt compare PROBLEM [--cft J] [--gear G] --json``: the OCP
+    (on the problem's choices, or cft/gear), then on the optimum's ratio and gear the
+    baselines p:10, p:25, p:50, p:100, pi:50,1, const 2.5/5/10 kN, p2:10, p3:10 and P,
+    PI, PID tuned by Nelder-Mead on the same objective.
+
+    Args:
+        problem: a Problem with an objective, or its name or path.
+        cft, gear: the ratio index 0..7 and gear 1..7 (default: the optimum's).
+
+    Returns:
+        Comparison: ``rows`` (name, kind, controller, lockup_time_s, time_to_target_s,
+        slip_loss_j, objective, gap_to_optimum_rel, constraints, ...), ``optimum_status``
+        and ``trajectories`` (each row's run as numpy columns, by row name);
+        ``to_dataframe()``: the table.
+
+    Example::
+
+        c = kers_opt.compare("min-time-charge")
+        c.to_dataframe()[["name", "objective", "gap_to_optimum_rel"]]
+    """
+    d, runs = _native.compare(_problem(problem), cft, gear)
+    return Comparison(json.loads(d), dict(runs))
+
+
+def pareto(
+    problem: ProblemLike,
+    *,
+    points: int = 8,
+    cft: int | None = None,
+    gear: int | None = None,
+) -> ParetoFront:
+    """The lock-up-time vs slip-loss front, every controller on the same axes.
+
+    The same run as ``kers-opt pareto PROBLEM [--points N] [--cft J] [--gear G]
+    --json``. Each point is a min-dissipation solve with lock-up by the deadline, on the
+    ratio the problem's optimum chose (or ``cft``; a problem without an objective, such
+    as charge, needs ``cft``). The deadlines run from just after the fastest possible
+    lock-up to the latest baseline lock-up, plus every controller's own lock-up time.
+
+    Args:
+        problem: a Problem, a built-in name or a problem file path.
+        points: grid points on the deadline axis, 2 to 200.
+        cft, gear: the ratio index 0..7 and gear 1..7.
+
+    Returns:
+        ParetoFront: ``points`` (deadline_s, status, lockup_time_s, slip_loss_j, grid),
+        ``controllers`` (lockup_time_s, slip_loss_j, above_front_rel), ``monotone``,
+        ``fastest_lockup_s``; ``column("slip_loss_j")`` as a numpy array;
+        ``to_dataframe()``.
+
+    Example::
+
+        f = kers_opt.pareto("min-time-charge", points=8)
+        plt.plot(f.column("lockup_time_s"), f.column("slip_loss_j") / 1e3)
+    """
+    return ParetoFront(json.loads(_native.pareto(_problem(problem), points, cft, gear)))

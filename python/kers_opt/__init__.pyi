@@ -1,0 +1,185 @@
+# Type stubs of the kers_opt package: the signatures of kers_opt/_api.py and the result
+# classes of kers_opt/_results.py (tests/test_api.py checks that they match).
+import os
+from typing import Any, Iterator, Sequence, Union
+
+import numpy as np
+import numpy.typing as npt
+
+__version__: str
+
+Columns = dict[str, Union[npt.NDArray[np.float64], npt.NDArray[np.bool_], list[str | None]]]
+ProblemLike = Union[Problem, str, os.PathLike[str]]
+Range = Union[str, Sequence[Any]]
+
+class KersError(Exception):
+    exit_code: int
+
+class KersInputError(KersError, ValueError):
+    path: str
+    value: str
+    allowed: str
+    def __init__(self, message: str, path: str = ..., value: str = ..., allowed: str = ...) -> None: ...
+
+class KersParseError(KersError, ValueError): ...
+class KersNumericalError(KersError, RuntimeError): ...
+class KersIOError(KersError, OSError): ...
+class KersOutputError(KersError): ...
+
+class Problem:
+    @classmethod
+    def builtin(cls, name: str) -> Problem: ...
+    @classmethod
+    def from_file(cls, path: Union[str, os.PathLike[str]]) -> Problem: ...
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> Problem: ...
+    def with_set(self, key: str, value: Any) -> Problem: ...
+    @property
+    def name(self) -> str: ...
+    @property
+    def overrides(self) -> list[str]: ...
+    @property
+    def origin(self) -> str: ...
+    def to_dict(self) -> dict[str, Any]: ...
+
+class Record:
+    def __init__(self, d: dict[str, Any]) -> None: ...
+    def __getattr__(self, name: str) -> Any: ...
+    def __getitem__(self, key: str) -> Any: ...
+    def __contains__(self, key: object) -> bool: ...
+    def __iter__(self) -> Iterator[str]: ...
+    def __len__(self) -> int: ...
+    def keys(self) -> list[str]: ...
+    def to_dict(self) -> dict[str, Any]: ...
+
+class SimResult(Record):
+    trajectory: Columns
+    problem: str
+    controller: str
+    cft_index: int
+    tau_k: float
+    gear: int
+    lockup_time_s: float | None
+    end_time_s: float
+    end_reason: str
+    final_speed_kmh: float
+    flywheel_energy_j: float
+    slip_loss_j: float
+    constraints: Record
+    def __init__(self, d: dict[str, Any], trajectory: Columns) -> None: ...
+    def to_dataframe(self) -> Any: ...
+
+class Solution(Record):
+    converged: bool
+    profiles: dict[tuple[int, int], Columns]
+    baselines: dict[tuple[int, int], Columns]
+    problem: str
+    objective_name: str
+    objective_unit: str
+    sense: str
+    best: Record | None
+    caveat: str | None
+    combinations: list[Record]
+    def __init__(self, d: dict[str, Any], converged: bool, profiles: dict[tuple[int, int], Columns], baselines: dict[tuple[int, int], Columns]) -> None: ...
+    def profile(self, cft: int | None = None, gear: int | None = None) -> Columns: ...
+    def baseline(self, cft: int | None = None, gear: int | None = None) -> Columns: ...
+    def to_dataframe(self) -> Any: ...
+
+class TuneResult(Record):
+    problem: str
+    controller: str
+    gains: Record
+    cost: float
+    objective: float
+    feasible: bool
+    converged: bool
+    gap_to_optimum_rel: float | None
+    at_bounds: list[Any]
+    def to_dataframe(self) -> Any: ...
+
+class SweepResult(Record):
+    rows: Columns
+    problem: str
+    controller: str
+    metric: str
+    axes: list[Record]
+    points: int
+    best: Record | None
+    baseline: Record
+    timing: Record
+    def __init__(self, d: dict[str, Any], rows: Columns) -> None: ...
+    def grid(self, column: str = "cost") -> npt.NDArray[Any]: ...
+    def axis(self, gain: str) -> npt.NDArray[np.float64]: ...
+    def to_dataframe(self) -> Any: ...
+
+class Comparison(Record):
+    trajectories: dict[str, Columns]
+    problem: str
+    cft_index: int
+    gear: int
+    optimum_status: str
+    rows: list[Record]
+    def __init__(self, d: dict[str, Any], trajectories: dict[str, Columns]) -> None: ...
+    def to_dataframe(self) -> Any: ...
+
+class ParetoFront(Record):
+    problem: str
+    cft_index: int
+    gear: int
+    fastest_lockup_s: float
+    points: list[Record]
+    monotone: bool
+    controllers: list[Record]
+    def column(self, key: str, of: str = "points") -> npt.NDArray[np.float64]: ...
+    def to_dataframe(self) -> Any: ...
+
+def builtins() -> list[tuple[str, str]]: ...
+def simulate(
+    problem: ProblemLike,
+    controller: str | None = None,
+    *,
+    cft: int | None = None,
+    gear: int | None = None,
+    formulation: str | None = None,
+) -> SimResult: ...
+def solve(
+    problem: ProblemLike,
+    *,
+    cft: int | str | None = None,
+    gear: int | str | None = None,
+    intervals: int | None = None,
+) -> Solution: ...
+def tune(
+    problem: ProblemLike,
+    controller: str,
+    *,
+    method: str = "nelder-mead",
+    robust: bool = False,
+    metric: str | None = None,
+    seed: int = 1,
+    max_iterations: int | None = None,
+    bounds: str | dict[str, tuple[float, float]] | None = None,
+    cft: int | None = None,
+    gear: int | None = None,
+) -> TuneResult: ...
+def sweep(
+    problem: ProblemLike,
+    controller: str,
+    kp: Range,
+    ki: Range | None = None,
+    kd: Range | None = None,
+    *,
+    metric: str | None = None,
+    robust: bool = False,
+    shard: str | tuple[int, int] | None = None,
+    cft: int | None = None,
+    gear: int | None = None,
+) -> SweepResult: ...
+def compare(problem: ProblemLike, *, cft: int | None = None, gear: int | None = None) -> Comparison: ...
+def pareto(
+    problem: ProblemLike,
+    *,
+    points: int = 8,
+    cft: int | None = None,
+    gear: int | None = None,
+) -> ParetoFront: ...

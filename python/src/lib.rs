@@ -20,7 +20,7 @@ use pyo3::types::PyDict;
 use kers_opt::error::KersError;
 use kers_opt::model::plant::Formulation;
 use kers_opt::ocp;
-use kers_opt::report::{self, simulation, to_csv, to_json};
+use kers_opt::report::{self, simulation, to_json};
 use kers_opt::sim::Controller;
 use kers_opt::study::compare::compare_observed;
 use kers_opt::study::pareto::{check_request, pareto_observed};
@@ -30,13 +30,13 @@ use kers_opt::tune::sweep::{run_sweep, Grid, Shard, SweepJob};
 use kers_opt::tune::{ControllerKind, Method, Metric, TuneSettings};
 
 use args::{choice, whole};
-use columns::columns;
+use columns::{table, Table};
 use errors::OrPy;
 use problem::NativeProblem;
 use run::{released, Cancellable};
 
-/// Columns of one (ratio, gear) combination: (cft_index, gear, CSV).
-type Tables = Vec<(usize, usize, Vec<u8>)>;
+/// Columns of each (ratio, gear) combination: (cft_index, gear, columns).
+type Tables = Vec<(usize, usize, Table)>;
 
 /// One event: (summary JSON, trajectory CSV as columns).
 #[pyfunction]
@@ -73,10 +73,10 @@ fn simulate<'py>(
     let cancel = AtomicBool::new(false);
     let (json, csv) = released(py, &cancel, || -> Result<_, KersError> {
         let (run, summary) = simulation::simulate_summary(&p, &controller, cft, gear)?;
-        Ok((to_json(&summary)?, to_csv(&run.result.samples)?))
+        Ok((to_json(&summary)?, table(&run.result.samples)?))
     })?
     .or_py(py)?;
-    Ok((json, columns(py, &csv)?))
+    Ok((json, csv.into_py(py)?))
 }
 
 /// Every combination solved and ranked: (solution JSON, converged, profiles, baselines),
@@ -114,10 +114,10 @@ fn solve<'py>(
             let mut baselines = Vec::new();
             for c in &sol.combinations {
                 if !c.profile.is_empty() {
-                    profiles.push((c.cft_index, c.gear, to_csv(&c.profile)?));
+                    profiles.push((c.cft_index, c.gear, table(&c.profile)?));
                 }
                 if let Some(b) = &c.baseline {
-                    baselines.push((c.cft_index, c.gear, to_csv(&b.samples)?));
+                    baselines.push((c.cft_index, c.gear, table(&b.samples)?));
                 }
             }
             Ok((to_json(&sol)?, sol.converged(), profiles, baselines))
@@ -134,7 +134,7 @@ fn solve<'py>(
 
 fn tables<'py>(py: Python<'py>, t: Tables) -> PyResult<Vec<(usize, usize, Bound<'py, PyDict>)>> {
     t.into_iter()
-        .map(|(j, g, csv)| Ok((j, g, columns(py, &csv)?)))
+        .map(|(j, g, cols)| Ok((j, g, cols.into_py(py)?)))
         .collect()
 }
 
@@ -222,10 +222,10 @@ fn sweep<'py>(
     let (json, csv) = released(py, &cancel, || -> Result<_, KersError> {
         let run = run_sweep(p, &job, &watch)?;
         let summary = report::tuning::SweepSummary::new(p, &job, &run);
-        Ok((to_json(&summary)?, to_csv(&run.rows)?))
+        Ok((to_json(&summary)?, table(&run.rows)?))
     })?
     .or_py(py)?;
-    Ok((json, columns(py, &csv)?))
+    Ok((json, csv.into_py(py)?))
 }
 
 /// The optimum, the baselines and the tuned controllers: (compare JSON, [(row name,
@@ -247,14 +247,14 @@ fn compare<'py>(
         let runs = c
             .runs
             .iter()
-            .map(|r| Ok((r.row.name.clone(), to_csv(&r.samples)?)))
+            .map(|r| Ok((r.row.name.clone(), table(&r.samples)?)))
             .collect::<Result<Vec<_>, KersError>>()?;
         Ok((to_json(&c)?, runs))
     })?
     .or_py(py)?;
     let runs = runs
         .into_iter()
-        .map(|(n, csv)| Ok((n, columns(py, &csv)?)))
+        .map(|(n, cols)| Ok((n, cols.into_py(py)?)))
         .collect::<PyResult<_>>()?;
     Ok((json, runs))
 }

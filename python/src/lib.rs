@@ -38,6 +38,12 @@ use run::{released, Cancellable};
 /// Columns of each (ratio, gear) combination: (cft_index, gear, columns).
 type Tables = Vec<(usize, usize, Table)>;
 
+/// A dict of numpy columns.
+type Cols<'py> = Bound<'py, PyDict>;
+
+/// [`Tables`] on the Python side.
+type PyTables<'py> = Vec<(usize, usize, Cols<'py>)>;
+
 /// One event: (summary JSON, trajectory CSV as columns).
 #[pyfunction]
 #[pyo3(signature = (problem, controller=None, cft=None, gear=None, formulation=None))]
@@ -48,7 +54,7 @@ fn simulate<'py>(
     cft: Option<Bound<'py, PyAny>>,
     gear: Option<Bound<'py, PyAny>>,
     formulation: Option<String>,
-) -> PyResult<(String, Bound<'py, PyDict>)> {
+) -> PyResult<(String, Cols<'py>)> {
     let (cft, gear) = args::cft_gear(py, &problem.problem, cft, gear)?;
     let mut p = problem.problem.clone();
     if let Some(f) = formulation {
@@ -83,19 +89,13 @@ fn simulate<'py>(
 /// the last two as (cft_index, gear, columns).
 #[pyfunction]
 #[pyo3(signature = (problem, cft=None, gear=None, intervals=None))]
-#[allow(clippy::type_complexity)]
 fn solve<'py>(
     py: Python<'py>,
     problem: &NativeProblem,
     cft: Option<Bound<'py, PyAny>>,
     gear: Option<Bound<'py, PyAny>>,
     intervals: Option<Bound<'py, PyAny>>,
-) -> PyResult<(
-    String,
-    bool,
-    Vec<(usize, usize, Bound<'py, PyDict>)>,
-    Vec<(usize, usize, Bound<'py, PyDict>)>,
-)> {
+) -> PyResult<(String, bool, PyTables<'py>, PyTables<'py>)> {
     let intervals = intervals.map(|n| whole(py, "intervals", &n)).transpose()?;
     let p = problem.with_intervals(py, intervals)?;
     let cft = cft.map(|v| choice(py, "cft", &v)).transpose()?;
@@ -132,7 +132,7 @@ fn solve<'py>(
     ))
 }
 
-fn tables<'py>(py: Python<'py>, t: Tables) -> PyResult<Vec<(usize, usize, Bound<'py, PyDict>)>> {
+fn tables<'py>(py: Python<'py>, t: Tables) -> PyResult<PyTables<'py>> {
     t.into_iter()
         .map(|(j, g, cols)| Ok((j, g, cols.into_py(py)?)))
         .collect()
@@ -209,7 +209,7 @@ fn sweep<'py>(
     shard: Option<&str>,
     cft: Option<Bound<'py, PyAny>>,
     gear: Option<Bound<'py, PyAny>>,
-) -> PyResult<(String, Bound<'py, PyDict>)> {
+) -> PyResult<(String, Cols<'py>)> {
     let (cft, gear) = args::cft_gear(py, &problem.problem, cft, gear)?;
     let kind = controller.parse::<ControllerKind>().or_py(py)?;
     let metric = metric.map(str::parse::<Metric>).transpose().or_py(py)?;
@@ -237,7 +237,7 @@ fn compare<'py>(
     problem: &NativeProblem,
     cft: Option<Bound<'py, PyAny>>,
     gear: Option<Bound<'py, PyAny>>,
-) -> PyResult<(String, Vec<(String, Bound<'py, PyDict>)>)> {
+) -> PyResult<(String, Vec<(String, Cols<'py>)>)> {
     let (cft, gear) = args::cft_gear(py, &problem.problem, cft, gear)?;
     let p = &problem.problem;
     p.goal().or_py(py)?;

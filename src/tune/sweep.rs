@@ -583,6 +583,25 @@ mod tests {
     }
 
     #[test]
+    fn a_cancelling_observer_stops_the_sweep() {
+        struct Stop;
+        impl SweepObserver for Stop {
+            fn point_done(&self) {}
+            fn cancelled(&self) -> bool {
+                true
+            }
+        }
+        let p = crate::problem::load_problem("charge", &[]).unwrap();
+        let grid = Grid::from_ranges(ControllerKind::P, [Some("1:10:10"), None, None]).unwrap();
+        let job = SweepJob::new(grid, None, None, None, None, false).unwrap();
+        assert!(matches!(
+            run_sweep(&p, &job, &Stop),
+            Err(KersError::Cancelled)
+        ));
+        assert_eq!(run_sweep(&p, &job, &()).unwrap().rows.len(), 10);
+    }
+
+    #[test]
     fn grid_points_run_kp_outermost() {
         let g = Grid {
             kind: ControllerKind::Pi,

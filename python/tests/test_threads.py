@@ -78,11 +78,13 @@ def test_a_python_thread_runs_during_a_long_call():
 def test_two_solves_in_two_threads_take_about_the_time_of_one():
     """Wall time of N solves in each of two threads against N solves in one: about 1
     on 2 free cores, 2 if the calls were serialised by the GIL. The machine is shared
-    and noisy, so the ratio is the best of five trials (each trial measures both ways
-    back to back), and the bound is 1.5, halfway between."""
+    and noisy (other jobs' builds take cores away: measured 1.05 on a quiet machine,
+    1.5 to 2.2 while two other builds ran), so each trial measures both ways back to
+    back, the best of up to ten trials counts, and the bound is 1.5, halfway between.
+    test_two_threads_solve_at_once is the load-independent check of the same thing."""
     ko.solve(P, cft=3)
     ratios = []
-    for _ in range(5):
+    for _ in range(10):
         t0 = time.perf_counter()
         _solves(N)
         one = time.perf_counter() - t0

@@ -17,7 +17,7 @@ class KersError(Exception):
 
 class KersInputError(KersError, ValueError):
     path: str
-    value: str
+    value: int | float | str
     allowed: str
     def __init__(self, message: str, path: str = ..., value: str = ..., allowed: str = ...) -> None: ...
 

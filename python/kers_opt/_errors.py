@@ -15,13 +15,27 @@ class KersError(Exception):
     exit_code: int = 1
 
 
+def _typed(value: str):
+    """``"9"`` -> 9, ``"0.5"`` -> 0.5; any other text unchanged."""
+    try:
+        return int(value)
+    except ValueError:
+        pass
+    try:
+        v = float(value)
+    except ValueError:
+        return value
+    return v if value.strip().lower() not in ("nan", "inf", "-inf", "infinity") else value
+
+
 class KersInputError(KersError, ValueError):
     """Bad input: a problem field, a ``with_set`` override or a keyword argument.
 
     Attributes:
         path: the field's JSON path (``"params.mass_kg"``, ``"scenario.cft_index"``) or
             the argument's name (``"cft"``, ``"kp"``); empty for the problem as a whole.
-        value: the offending value as written (a str, ``""`` when not shown).
+        value: the offending value: an int or float when it was written as a number
+            (``9``, ``1e-3``), else the text as written (``""`` when not shown).
         allowed: what would be accepted.
 
     Example::
@@ -37,14 +51,14 @@ class KersInputError(KersError, ValueError):
     def __init__(self, message: str, path: str = "", value: str = "", allowed: str = ""):
         super().__init__(message)
         self.path = path
-        self.value = value
+        self.value = _typed(value)
         self.allowed = allowed
 
     def __repr__(self) -> str:
         return f"KersInputError(path={self.path!r}, value={self.value!r}, allowed={self.allowed!r})"
 
     def __reduce__(self):
-        return (type(self), (str(self), self.path, self.value, self.allowed))
+        return (type(self), (str(self), self.path, str(self.value), self.allowed))
 
 
 class KersParseError(KersError, ValueError):

@@ -77,7 +77,7 @@ def test_bad_input_names_the_field(cli, tmp_path, call, path, value, cli_args):
     e = info.value
     assert isinstance(e, ValueError) and isinstance(e, ko.KersError) and e.exit_code == 2
     assert e.path == path, repr(e)
-    assert (value in e.value) if value else True, repr(e)
+    assert (value in str(e.value)) if value else True, repr(e)
     assert e.allowed, repr(e)
     assert e.path in str(e) and e.allowed in str(e)
     if cli_args is not None:
@@ -100,13 +100,13 @@ def test_malformed_json_is_a_parse_error(tmp_path):
 
 def test_the_example_of_the_issue():
     """KersInputError(path="scenario.cft_index", value=9, allowed="0..7"), as the issue
-    shows it (the value is a str: the value as written)."""
+    shows it (a value written as a number is a number)."""
     try:
         CHARGE.with_set("scenario.cft_index", 9)
     except ko.KersInputError as e:
-        assert (e.path, e.value) == ("scenario.cft_index", "9")
+        assert (e.path, e.value) == ("scenario.cft_index", 9)
         assert "0 to 7" in e.allowed
-        assert repr(e).startswith("KersInputError(path='scenario.cft_index', value='9'")
+        assert repr(e).startswith("KersInputError(path='scenario.cft_index', value=9,")
     else:
         pytest.fail("no exception")
 

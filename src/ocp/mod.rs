@@ -3,6 +3,7 @@
 //! gear ([`solve`]).
 
 pub mod active_set;
+pub mod ocpqp;
 pub mod solve;
 pub mod sqp;
 pub mod transcription;

@@ -1,0 +1,721 @@
+//! The structured QP solver (Riccati interior point, `kers_opt::ocp::ocpqp`) against
+//! independent references: clarabel on the same QP, an LQR solved by the discrete
+//! Riccati recursion, and KKT conditions evaluated here from the raw data.
+//!
+//! Instances are generated from seeds (proptest with a fixed RNG seed, so every run is
+//! the same): feasible by construction around a reference trajectory, with strictly
+//! convex or singular costs, active and inactive bounds, lb = ub rows, and infeasible
+//! or unbounded instances built so for a known reason.
+
+use kers_opt::ocp::ocpqp::{
+    solve_with_clarabel, IpmSettings, OcpQp, OcpQpError, OcpQpSolution, RiccatiIpm, SolvedBy,
+    Stage, Status,
+};
+use nalgebra::{DMatrix, DVector};
+use proptest::prelude::*;
+use proptest::test_runner::RngSeed;
+
+/// SplitMix64: numbers from a seed, so an instance is reproducible from its seed alone.
+struct Rng(u64);
+
+impl Rng {
+    fn next(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+    /// Uniform in [0, 1).
+    fn unif(&mut self) -> f64 {
+        (self.next() >> 11) as f64 / (1u64 << 53) as f64
+    }
+    /// Uniform in [-1, 1).
+    fn sym(&mut self) -> f64 {
+        2.0 * self.unif() - 1.0
+    }
+    fn int(&mut self, lo: usize, hi: usize) -> usize {
+        lo + (self.next() % (hi - lo + 1) as u64) as usize
+    }
+    fn chance(&mut self, p: f64) -> bool {
+        self.unif() < p
+    }
+    fn matrix(&mut self, r: usize, c: usize, scale: f64) -> DMatrix<f64> {
+        DMatrix::from_fn(r, c, |_, _| scale * self.sym())
+    }
+    fn vector(&mut self, n: usize, scale: f64) -> DVector<f64> {
+        DVector::from_fn(n, |_, _| scale * self.sym())
+    }
+}
+
+/// One stage's raw data, kept here so the KKT checks read the data, not the solver.
+#[derive(Debug, Clone)]
+struct Raw {
+    nx: usize,
+    nu: usize,
+    a: DMatrix<f64>,
+    b: DMatrix<f64>,
+    b_off: DVector<f64>,
+    /// Hessian of [x; u]: [Q Sᵀ; S R].
+    h: DMatrix<f64>,
+    ql: DVector<f64>,
+    rl: DVector<f64>,
+    c: DMatrix<f64>,
+    d: DMatrix<f64>,
+    lg: DVector<f64>,
+    ug: DVector<f64>,
+    lbx: DVector<f64>,
+    ubx: DVector<f64>,
+    lbu: DVector<f64>,
+    ubu: DVector<f64>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Kind {
+    /// Strictly convex cost: unique primal, unique dual where LICQ holds.
+    Regular,
+    /// Singular Q, zero or singular R (sometimes an LP); finite boxes keep it bounded.
+    Degenerate,
+    /// A bound on x_{k+1} beyond what the boxes of x_k and u_k can reach.
+    UnreachableBound,
+    /// x_k, u_k and x_{k+1} all fixed by lb = ub, inconsistently with the dynamics.
+    InconsistentEqualities,
+    /// A control with zero cost curvature, no effect and no bound, but a linear cost.
+    Unbounded,
+}
+
+impl Raw {
+    fn stage(&self) -> Stage {
+        let (nx, nu) = (self.nx, self.nu);
+        let q = self.h.view((0, 0), (nx, nx)).into_owned();
+        let s = self.h.view((nx, 0), (nu, nx)).into_owned();
+        let r = self.h.view((nx, nx), (nu, nu)).into_owned();
+        let mut st = Stage::new(nx, nu)
+            .with_cost(q, s, r)
+            .with_linear_cost(self.ql.clone(), self.rl.clone())
+            .with_constraints(self.c.clone(), self.d.clone(), self.lg.clone(), self.ug.clone())
+            .with_state_bounds(self.lbx.clone(), self.ubx.clone())
+            .with_control_bounds(self.lbu.clone(), self.ubu.clone());
+        if self.a.nrows() > 0 {
+            st = st.with_dynamics(self.a.clone(), self.b.clone(), self.b_off.clone());
+        }
+        st
+    }
+}
+
+fn build(raw: &[Raw]) -> OcpQp {
+    OcpQp::new(raw.iter().map(Raw::stage).collect()).expect("generated QPs are valid")
+}
+
+/// Bounds around a reference value v: each side absent, at v (lb = ub when both are) or
+/// a random distance away.
+fn bounds_around(rng: &mut Rng, v: f64, p_inf: f64, p_eq: f64) -> (f64, f64) {
+    if rng.chance(p_eq) {
+        return (v, v);
+    }
+    let lo = if rng.chance(p_inf) { f64::NEG_INFINITY } else { v - 0.5 * rng.unif() };
+    let hi = if rng.chance(p_inf) { f64::INFINITY } else { v + 0.5 * rng.unif() };
+    (lo, hi)
+}
+
+/// Stage dimensions: one or two "phases" of constant (nx, nu), or random per stage.
+fn dimensions(rng: &mut Rng, n: usize) -> Vec<(usize, usize)> {
+    let pick = |rng: &mut Rng| {
+        let nx = if rng.chance(0.1) { rng.int(1, 8) } else { rng.int(1, 5) };
+        let nu = if rng.chance(0.1) { rng.int(0, 4) } else { rng.int(0, 2) };
+        (nx, nu)
+    };
+    if rng.chance(0.2) {
+        return (0..n).map(|_| pick(rng)).collect();
+    }
+    let first = pick(rng);
+    let second = pick(rng);
+    let switch = rng.int(0, n);
+    (0..n).map(|k| if k < switch { first } else { second }).collect()
+}
+
+/// A positive semidefinite Hessian of order n: LLᵀ (+0.1 I when strictly convex), rank
+/// n − 1 or less when singular.
+fn hessian(rng: &mut Rng, n: usize, strict: bool) -> DMatrix<f64> {
+    if strict {
+        let l = rng.matrix(n, n, 0.7);
+        &l * l.transpose() + DMatrix::identity(n, n) * 0.1
+    } else if n == 0 || rng.chance(0.2) {
+        DMatrix::zeros(n, n)
+    } else {
+        let rank = rng.int(0, n - 1);
+        let l = rng.matrix(n, rank, 0.7);
+        &l * l.transpose()
+    }
+}
+
+/// A QP feasible by construction: bounds and rows are placed around a trajectory of the
+/// dynamics, which therefore satisfies them.
+fn generate(seed: u64, kind: Kind) -> Vec<Raw> {
+    let mut rng = Rng(seed);
+    let n = rng.int(1, 60);
+    let dims = dimensions(&mut rng, n);
+    let strict = kind != Kind::Degenerate;
+    let boxed = kind == Kind::Degenerate;
+    let (p_inf, p_eq) = if boxed { (0.0, 0.03) } else { (0.2, 0.03) };
+    let mut x = rng.vector(dims[0].0, 1.0);
+    let fix_x0 = rng.chance(0.5);
+    let mut raw = Vec::with_capacity(n);
+    for k in 0..n {
+        let (nx, nu) = dims[k];
+        let u = rng.vector(nu, 1.0);
+        let mut stage = Raw {
+            nx,
+            nu,
+            a: DMatrix::zeros(0, nx),
+            b: DMatrix::zeros(0, nu),
+            b_off: DVector::zeros(0),
+            h: hessian(&mut rng, nx + nu, strict),
+            ql: rng.vector(nx, 3.0),
+            rl: rng.vector(nu, 3.0),
+            c: DMatrix::zeros(0, nx),
+            d: DMatrix::zeros(0, nu),
+            lg: DVector::zeros(0),
+            ug: DVector::zeros(0),
+            lbx: DVector::from_element(nx, f64::NEG_INFINITY),
+            ubx: DVector::from_element(nx, f64::INFINITY),
+            lbu: DVector::from_element(nu, f64::NEG_INFINITY),
+            ubu: DVector::from_element(nu, f64::INFINITY),
+        };
+        for i in 0..nx {
+            if k == 0 && fix_x0 {
+                (stage.lbx[i], stage.ubx[i]) = (x[i], x[i]);
+            } else if boxed || rng.chance(0.4) {
+                (stage.lbx[i], stage.ubx[i]) = bounds_around(&mut rng, x[i], p_inf, p_eq);
+            }
+        }
+        for i in 0..nu {
+            if boxed || rng.chance(0.6) {
+                (stage.lbu[i], stage.ubu[i]) = bounds_around(&mut rng, u[i], p_inf, p_eq);
+            }
+        }
+        if rng.chance(0.4) {
+            let m = rng.int(1, 2);
+            stage.c = rng.matrix(m, nx, 1.0);
+            stage.d = rng.matrix(m, nu, 1.0);
+            let v = &stage.c * &x + &stage.d * &u;
+            let (lg, ug): (Vec<f64>, Vec<f64>) =
+                v.iter().map(|&vi| bounds_around(&mut rng, vi, 0.3, 0.05)).unzip();
+            stage.lg = DVector::from_vec(lg);
+            stage.ug = DVector::from_vec(ug);
+        }
+        if k + 1 < n {
+            let nn = dims[k + 1].0;
+            let mut a = rng.matrix(nn, nx, 0.4 / (nx as f64).sqrt());
+            for i in 0..nn.min(nx) {
+                a[(i, i)] += 0.8;
+            }
+            stage.a = a;
+            stage.b = rng.matrix(nn, nu, 0.5);
+            stage.b_off = rng.vector(nn, 0.2);
+            x = &stage.a * &x + &stage.b * &u + &stage.b_off;
+        }
+        raw.push(stage);
+    }
+    match kind {
+        Kind::UnreachableBound => make_unreachable(&mut rng, &mut raw),
+        Kind::InconsistentEqualities => make_inconsistent(&mut rng, &mut raw),
+        Kind::Unbounded => make_unbounded(&mut rng, &mut raw),
+        Kind::Regular | Kind::Degenerate => {}
+    }
+    raw
+}
+
+/// Boxes [-1, 1] on x_k and u_k make |x_{k+1,i} − b_i| ≤ Σ_j |A_ij| + Σ_j |B_ij|; a lower
+/// bound one above that on x_{k+1,i} cannot be met.
+fn make_unreachable(rng: &mut Rng, raw: &mut Vec<Raw>) {
+    if raw.len() < 2 {
+        raw.push(Raw { ..raw[0].clone() });
+        let nx = raw[0].nx;
+        raw[0].a = DMatrix::identity(nx, nx);
+        raw[0].b = DMatrix::zeros(nx, raw[0].nu);
+        raw[0].b_off = DVector::zeros(nx);
+    }
+    let k = rng.int(0, raw.len() - 2);
+    let st = &mut raw[k];
+    st.lbx.fill(-1.0);
+    st.ubx.fill(1.0);
+    st.lbu.fill(-1.0);
+    st.ubu.fill(1.0);
+    let i = rng.int(0, st.a.nrows() - 1);
+    let reach: f64 = st.a.row(i).abs().sum() + st.b.row(i).abs().sum();
+    let bound = st.b_off[i] + reach + 1.0;
+    let next = &mut raw[k + 1];
+    next.lbx[i] = bound;
+    next.ubx[i] = next.ubx[i].max(bound + 1.0);
+}
+
+/// x_k = 0, u_k = 0 and x_{k+1,i} = b_i + 1 by lb = ub: the dynamics give b_i.
+fn make_inconsistent(rng: &mut Rng, raw: &mut Vec<Raw>) {
+    if raw.len() < 2 {
+        make_unreachable(rng, raw);
+        return;
+    }
+    let k = rng.int(0, raw.len() - 2);
+    let st = &mut raw[k];
+    st.lbx.fill(0.0);
+    st.ubx.fill(0.0);
+    st.lbu.fill(0.0);
+    st.ubu.fill(0.0);
+    // Rows on this stage could contradict the fixing first; drop them.
+    st.c = DMatrix::zeros(0, st.nx);
+    st.d = DMatrix::zeros(0, st.nu);
+    st.lg = DVector::zeros(0);
+    st.ug = DVector::zeros(0);
+    let i = rng.int(0, st.a.nrows() - 1);
+    let v = st.b_off[i] + 1.0;
+    raw[k + 1].lbx[i] = v;
+    raw[k + 1].ubx[i] = v;
+}
+
+/// A new control on a stage: no curvature, no coupling, no bound, cost 1·u → −∞.
+fn make_unbounded(rng: &mut Rng, raw: &mut [Raw]) {
+    let candidates: Vec<usize> = (0..raw.len()).filter(|&k| raw[k].nu < 4).collect();
+    let k = candidates[rng.int(0, candidates.len() - 1)];
+    let st = &mut raw[k];
+    let (nx, nu) = (st.nx, st.nu);
+    let mut h = DMatrix::zeros(nx + nu + 1, nx + nu + 1);
+    h.view_mut((0, 0), (nx + nu, nx + nu)).copy_from(&st.h);
+    st.h = h;
+    st.nu += 1;
+    st.rl = st.rl.clone().insert_row(nu, 1.0);
+    st.b = st.b.clone().insert_column(nu, 0.0);
+    st.d = st.d.clone().insert_column(nu, 0.0);
+    st.lbu = st.lbu.clone().insert_row(nu, f64::NEG_INFINITY);
+    st.ubu = st.ubu.clone().insert_row(nu, f64::INFINITY);
+}
+
+/// ∞-norm residuals of the KKT conditions of a solution, from the raw data:
+/// (stationarity, dynamics, bound violation, complementarity, wrong-signed multiplier).
+fn kkt(raw: &[Raw], s: &OcpQpSolution) -> [f64; 5] {
+    let mut r = [0.0f64; 5];
+    for (k, st) in raw.iter().enumerate() {
+        let (x, u) = (&s.x()[k], &s.u()[k]);
+        let xu = DVector::from_iterator(st.nx + st.nu, x.iter().chain(u.iter()).copied());
+        // [Q Sᵀ; S R][x; u] + [q; r] + [A B]ᵀπ_k − [π_{k−1}; 0] − [Cᵀ; Dᵀ]λ_g − λ_box.
+        let mut grad = &st.h * &xu;
+        grad.rows_mut(0, st.nx).add_assign(&st.ql);
+        grad.rows_mut(st.nx, st.nu).add_assign(&st.rl);
+        if k + 1 < raw.len() {
+            let pi = &s.pi()[k];
+            grad.rows_mut(0, st.nx).add_assign(&(st.a.transpose() * pi));
+            grad.rows_mut(st.nx, st.nu).add_assign(&(st.b.transpose() * pi));
+            let next = &s.x()[k + 1];
+            let dyn_res = &st.a * x + &st.b * u + &st.b_off - next;
+            r[1] = r[1].max(dyn_res.amax());
+        }
+        if k > 0 {
+            grad.rows_mut(0, st.nx).sub_assign(&s.pi()[k - 1]);
+        }
+        let lg = &s.lam_g()[k];
+        grad.rows_mut(0, st.nx).sub_assign(&(st.c.transpose() * lg));
+        grad.rows_mut(st.nx, st.nu).sub_assign(&(st.d.transpose() * lg));
+        grad.rows_mut(0, st.nx).sub_assign(&s.lam_x()[k]);
+        grad.rows_mut(st.nx, st.nu).sub_assign(&s.lam_u()[k]);
+        r[0] = r[0].max(grad.amax());
+        let gv = &st.c * x + &st.d * u;
+        let rows = [
+            (x.clone(), st.lbx.clone(), st.ubx.clone(), s.lam_x()[k].clone()),
+            (u.clone(), st.lbu.clone(), st.ubu.clone(), s.lam_u()[k].clone()),
+            (gv, st.lg.clone(), st.ug.clone(), lg.clone()),
+        ];
+        for (v, lo, hi, lam) in rows {
+            for i in 0..v.len() {
+                r[2] = r[2].max(lo[i] - v[i]).max(v[i] - hi[i]);
+                if lam[i] > 0.0 {
+                    r[3] = r[3].max(lam[i] * (v[i] - lo[i]));
+                    if lo[i] == f64::NEG_INFINITY {
+                        r[4] = r[4].max(lam[i]);
+                    }
+                } else if lam[i] < 0.0 {
+                    r[3] = r[3].max(-lam[i] * (hi[i] - v[i]));
+                    if hi[i] == f64::INFINITY {
+                        r[4] = r[4].max(-lam[i]);
+                    }
+                }
+            }
+        }
+    }
+    r
+}
+
+trait AddSub {
+    fn add_assign(&mut self, v: &DVector<f64>);
+    fn sub_assign(&mut self, v: &DVector<f64>);
+}
+
+impl AddSub for nalgebra::DVectorViewMut<'_, f64> {
+    fn add_assign(&mut self, v: &DVector<f64>) {
+        *self += v;
+    }
+    fn sub_assign(&mut self, v: &DVector<f64>) {
+        *self -= v;
+    }
+}
+
+/// Largest |a − b| / max(1, |b|) over stages.
+fn rel_diff(a: &[DVector<f64>], b: &[DVector<f64>]) -> f64 {
+    a.iter()
+        .zip(b)
+        .flat_map(|(a, b)| a.iter().zip(b.iter()))
+        .map(|(a, b)| (a - b).abs() / b.abs().max(1.0))
+        .fold(0.0, f64::max)
+}
+
+/// Every side of every row is either clearly active (multiplier > 1e-6) or clearly
+/// inactive (distance > 1e-6) in clarabel's solution.
+fn strictly_complementary(raw: &[Raw], s: &OcpQpSolution) -> bool {
+    raw.iter().enumerate().all(|(k, st)| {
+        let gv = &st.c * &s.x()[k] + &st.d * &s.u()[k];
+        let rows = [
+            (&s.x()[k], &st.lbx, &st.ubx, &s.lam_x()[k]),
+            (&s.u()[k], &st.lbu, &st.ubu, &s.lam_u()[k]),
+            (&gv, &st.lg, &st.ug, &s.lam_g()[k]),
+        ];
+        rows.iter().all(|(v, lo, hi, lam)| {
+            (0..v.len()).all(|i| {
+                let clear = |dist: f64| dist > 1e-6 || lam[i].abs() > 1e-6;
+                lo[i] == hi[i] || (clear(v[i] - lo[i]) && clear(hi[i] - v[i]))
+            })
+        })
+    })
+}
+
+/// The gradients of the dynamics and of the active rows (clarabel's solution) are
+/// linearly independent (LICQ): the multipliers are unique. Dense SVD, only called
+/// when the multipliers of the two solvers differ.
+fn licq(raw: &[Raw], s: &OcpQpSolution) -> bool {
+    let offsets: Vec<usize> = raw
+        .iter()
+        .scan(0, |o, st| {
+            let v = *o;
+            *o += st.nx + st.nu;
+            Some(v)
+        })
+        .collect();
+    let n: usize = raw.iter().map(|st| st.nx + st.nu).sum();
+    let mut rows: Vec<Vec<f64>> = Vec::new();
+    for (k, st) in raw.iter().enumerate() {
+        let off = offsets[k];
+        for i in 0..st.a.nrows() {
+            let mut r = vec![0.0; n];
+            (0..st.nx).for_each(|j| r[off + j] = st.a[(i, j)]);
+            (0..st.nu).for_each(|j| r[off + st.nx + j] = st.b[(i, j)]);
+            r[offsets[k + 1] + i] = -1.0;
+            rows.push(r);
+        }
+        let gv = &st.c * &s.x()[k] + &st.d * &s.u()[k];
+        let active = |v: f64, lo: f64, hi: f64| (v - lo).abs() < 1e-7 || (hi - v).abs() < 1e-7;
+        for i in 0..st.nx {
+            if active(s.x()[k][i], st.lbx[i], st.ubx[i]) {
+                let mut r = vec![0.0; n];
+                r[off + i] = 1.0;
+                rows.push(r);
+            }
+        }
+        for i in 0..st.nu {
+            if active(s.u()[k][i], st.lbu[i], st.ubu[i]) {
+                let mut r = vec![0.0; n];
+                r[off + st.nx + i] = 1.0;
+                rows.push(r);
+            }
+        }
+        for i in 0..st.c.nrows() {
+            if active(gv[i], st.lg[i], st.ug[i]) {
+                let mut r = vec![0.0; n];
+                (0..st.nx).for_each(|j| r[off + j] = st.c[(i, j)]);
+                (0..st.nu).for_each(|j| r[off + st.nx + j] = st.d[(i, j)]);
+                rows.push(r);
+            }
+        }
+    }
+    if rows.len() > n {
+        return false;
+    }
+    let m = DMatrix::from_fn(rows.len(), n, |i, j| rows[i][j]);
+    let sv = m.transpose().svd(false, false).singular_values;
+    sv.min() > 1e-9 * sv.max().max(1.0)
+}
+
+fn tight() -> IpmSettings {
+    IpmSettings::default()
+        .with_tolerance(1e-11)
+        .unwrap()
+        .with_max_iterations(100)
+        .unwrap()
+}
+
+const CLARABEL_TOL: f64 = 1e-12;
+
+/// Ours without fallback (the Riccati method alone) and clarabel.
+fn both(raw: &[Raw]) -> (OcpQpSolution, OcpQpSolution) {
+    let qp = build(raw);
+    let mut ipm = RiccatiIpm::new(&qp, tight().with_fallback(false));
+    ipm.solve(&qp).unwrap();
+    (ipm.solution().clone(), solve_with_clarabel(&qp, CLARABEL_TOL, 400))
+}
+
+fn check_feasible(seed: u64, kind: Kind) -> Result<(), TestCaseError> {
+    let raw = generate(seed, kind);
+    let (ours, reference) = both(&raw);
+    prop_assert_eq!(reference.status(), Status::Solved, "clarabel on a feasible QP");
+    prop_assert_eq!(ours.status(), Status::Solved, "{:?} {}", kind, ours.iterations());
+    prop_assert_eq!(ours.solved_by(), SolvedBy::Riccati);
+    let res = kkt(&raw, &ours);
+    prop_assert!(res.iter().all(|&v| v < 1e-9), "KKT residuals {:?}", res);
+    let scale = reference.objective().abs().max(1.0);
+    prop_assert!(
+        (ours.objective() - reference.objective()).abs() < 1e-8 * scale,
+        "objective {} vs clarabel {}",
+        ours.objective(),
+        reference.objective()
+    );
+    if kind == Kind::Degenerate {
+        // Neither the primal nor the dual need be unique: objective and KKT suffice.
+        return Ok(());
+    }
+    let dx = rel_diff(ours.x(), reference.x()).max(rel_diff(ours.u(), reference.u()));
+    prop_assert!(dx < 1e-8, "primal differs from clarabel's by {:e}", dx);
+    if strictly_complementary(&raw, &reference) {
+        let dl = [
+            rel_diff(ours.pi(), reference.pi()),
+            rel_diff(ours.lam_x(), reference.lam_x()),
+            rel_diff(ours.lam_u(), reference.lam_u()),
+            rel_diff(ours.lam_g(), reference.lam_g()),
+        ];
+        let worst = dl.iter().copied().fold(0.0, f64::max);
+        prop_assert!(
+            worst < 1e-8 || !licq(&raw, &reference),
+            "dual differs from clarabel's by {:?} though LICQ holds",
+            dl
+        );
+    }
+    Ok(())
+}
+
+fn check_infeasible(seed: u64, kind: Kind, expected: Status) -> Result<(), TestCaseError> {
+    let raw = generate(seed, kind);
+    let (ours, reference) = both(&raw);
+    prop_assert_eq!(reference.status(), expected, "clarabel on a {:?} QP", kind);
+    prop_assert!(ours.status() != Status::Solved, "the Riccati method alone claims a solution");
+    // With the fallback, the wrapper reports clarabel's certificate.
+    let qp = build(&raw);
+    let mut ipm = RiccatiIpm::new(&qp, tight());
+    prop_assert_eq!(ipm.solve(&qp).unwrap(), expected);
+    prop_assert_eq!(ipm.solution().solved_by(), SolvedBy::Clarabel);
+    Ok(())
+}
+
+fn config(cases: u32, seed: u64) -> ProptestConfig {
+    ProptestConfig {
+        cases,
+        rng_seed: RngSeed::Fixed(seed),
+        failure_persistence: None,
+        ..ProptestConfig::default()
+    }
+}
+
+proptest! {
+    #![proptest_config(config(700, 1))]
+    #[test]
+    fn regular_qps_agree_with_clarabel(seed in any::<u64>()) {
+        check_feasible(seed, Kind::Regular)?;
+    }
+}
+
+proptest! {
+    #![proptest_config(config(200, 2))]
+    #[test]
+    fn degenerate_qps_reach_clarabels_objective(seed in any::<u64>()) {
+        check_feasible(seed, Kind::Degenerate)?;
+    }
+}
+
+proptest! {
+    #![proptest_config(config(60, 3))]
+    #[test]
+    fn unreachable_bounds_are_infeasible(seed in any::<u64>()) {
+        check_infeasible(seed, Kind::UnreachableBound, Status::PrimalInfeasible)?;
+    }
+}
+
+proptest! {
+    #![proptest_config(config(60, 4))]
+    #[test]
+    fn inconsistent_equalities_are_infeasible(seed in any::<u64>()) {
+        check_infeasible(seed, Kind::InconsistentEqualities, Status::PrimalInfeasible)?;
+    }
+}
+
+proptest! {
+    #![proptest_config(config(40, 5))]
+    #[test]
+    fn unbounded_costs_are_dual_infeasible(seed in any::<u64>()) {
+        check_infeasible(seed, Kind::Unbounded, Status::DualInfeasible)?;
+    }
+}
+
+/// An unconstrained LQR with a fixed initial state: the solution is u_k = K_k x_k with
+/// the gains of the discrete Riccati recursion P_k = Q + AᵀP A − AᵀP B (R + BᵀP B)⁻¹ BᵀP A,
+/// π_k = P_{k+1} x_{k+1} and the cost ½ x_0ᵀ P_0 x_0, computed here with nalgebra.
+#[test]
+fn an_unconstrained_lqr_matches_the_discrete_riccati_recursion() {
+    let mut rng = Rng(7);
+    let (nx, nu, n) = (3, 2, 30);
+    let a = DMatrix::identity(nx, nx) + rng.matrix(nx, nx, 0.3);
+    let b = rng.matrix(nx, nu, 1.0);
+    let m = rng.matrix(nx, nx, 1.0);
+    let q = &m * m.transpose() + DMatrix::identity(nx, nx);
+    let r = DMatrix::identity(nu, nu) * 0.5;
+    let qn = &q * 10.0;
+    let x0 = rng.vector(nx, 1.0);
+    // Backward recursion for the gains.
+    let mut p = qn.clone();
+    let mut gains = vec![DMatrix::zeros(nu, nx); n];
+    let mut costs = vec![qn.clone(); n + 1];
+    for k in (0..n).rev() {
+        let rb = &r + b.transpose() * &p * &b;
+        let kk = -rb.clone().cholesky().unwrap().solve(&(b.transpose() * &p * &a));
+        p = &q + a.transpose() * &p * &a + a.transpose() * &p * &b * &kk;
+        p = (&p + p.transpose()) * 0.5;
+        gains[k] = kk;
+        costs[k] = p.clone();
+    }
+    let mut xs = vec![x0.clone()];
+    let mut us = Vec::new();
+    for k in 0..n {
+        us.push(&gains[k] * &xs[k]);
+        xs.push(&a * &xs[k] + &b * &us[k]);
+    }
+    us.push(DVector::zeros(0));
+    let zero = |r, c| DMatrix::zeros(r, c);
+    let mut stages: Vec<Stage> = (0..n)
+        .map(|_| {
+            Stage::new(nx, nu)
+                .with_cost(q.clone(), zero(nu, nx), r.clone())
+                .with_dynamics(a.clone(), b.clone(), DVector::zeros(nx))
+        })
+        .collect();
+    stages[0] = stages[0].clone().with_state_bounds(x0.clone(), x0.clone());
+    stages.push(Stage::new(nx, 0).with_cost(qn.clone(), zero(0, nx), zero(0, 0)));
+    let qp = OcpQp::new(stages).unwrap();
+    let mut ipm = RiccatiIpm::new(&qp, tight().with_fallback(false));
+    assert_eq!(ipm.solve(&qp).unwrap(), Status::Solved);
+    let s = ipm.solution();
+    assert!(rel_diff(s.x(), &xs) < 1e-9, "states {:e}", rel_diff(s.x(), &xs));
+    assert!(rel_diff(s.u(), &us) < 1e-9, "controls {:e}", rel_diff(s.u(), &us));
+    let pis: Vec<DVector<f64>> = (0..n).map(|k| &costs[k + 1] * &xs[k + 1]).collect();
+    assert!(rel_diff(s.pi(), &pis) < 1e-9, "costates {:e}", rel_diff(s.pi(), &pis));
+    let cost = 0.5 * x0.dot(&(&costs[0] * &x0));
+    assert!((s.objective() - cost).abs() < 1e-9 * cost.max(1.0));
+}
+
+/// Counts this thread's heap allocations, to show a solve on a built workspace makes none.
+mod counting {
+    use std::alloc::{GlobalAlloc, Layout, System};
+    use std::cell::Cell;
+
+    pub struct Counting;
+
+    thread_local!(static ALLOCATIONS: Cell<usize> = const { Cell::new(0) });
+
+    fn count() {
+        let _ = ALLOCATIONS.try_with(|c| c.set(c.get() + 1));
+    }
+
+    pub fn allocations() -> usize {
+        ALLOCATIONS.with(Cell::get)
+    }
+
+    unsafe impl GlobalAlloc for Counting {
+        unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+            count();
+            unsafe { System.alloc(layout) }
+        }
+        unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+            unsafe { System.dealloc(ptr, layout) }
+        }
+        unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new: usize) -> *mut u8 {
+            count();
+            unsafe { System.realloc(ptr, layout, new) }
+        }
+    }
+}
+
+#[global_allocator]
+static COUNTING: counting::Counting = counting::Counting;
+
+#[test]
+fn a_solve_on_a_built_workspace_allocates_nothing() {
+    let raw = generate(11, Kind::Regular);
+    let qp = build(&raw);
+    let mut ipm = RiccatiIpm::new(&qp, tight().with_fallback(false));
+    assert_eq!(ipm.solve(&qp).unwrap(), Status::Solved);
+    let previous = ipm.solution().clone();
+    let before = counting::allocations();
+    assert_eq!(ipm.solve(&qp).unwrap(), Status::Solved);
+    assert_eq!(ipm.solve_warm(&qp, &previous).unwrap(), Status::Solved);
+    assert_eq!(counting::allocations(), before, "allocations during the solves");
+}
+
+#[test]
+fn a_warm_start_from_a_neighbouring_qp_reaches_clarabels_solution() {
+    let raw = generate(21, Kind::Regular);
+    let qp = build(&raw);
+    let mut ipm = RiccatiIpm::new(&qp, tight().with_fallback(false));
+    assert_eq!(ipm.solve(&qp).unwrap(), Status::Solved);
+    let previous = ipm.solution().clone();
+    let mut shifted = raw.clone();
+    for st in &mut shifted {
+        st.ql.iter_mut().for_each(|v| *v += 0.01);
+    }
+    let qp2 = build(&shifted);
+    assert_eq!(ipm.solve_warm(&qp2, &previous).unwrap(), Status::Solved);
+    let reference = solve_with_clarabel(&qp2, CLARABEL_TOL, 400);
+    assert!(rel_diff(ipm.solution().x(), reference.x()) < 1e-8);
+    assert!(rel_diff(ipm.solution().u(), reference.u()) < 1e-8);
+}
+
+#[test]
+fn invalid_qps_and_settings_are_refused_with_the_reason() {
+    let ok = || Stage::new(2, 1).with_dynamics(DMatrix::identity(2, 2), DMatrix::zeros(2, 1), DVector::zeros(2));
+    let last = || Stage::new(2, 0);
+    assert_eq!(OcpQp::new(vec![]).unwrap_err(), OcpQpError::NoStages);
+    let wrong_b = Stage::new(2, 1).with_dynamics(DMatrix::identity(2, 2), DMatrix::zeros(3, 1), DVector::zeros(2));
+    assert!(matches!(OcpQp::new(vec![wrong_b, last()]), Err(OcpQpError::Shape { stage: 0, what: "B", .. })));
+    let missing = Stage::new(2, 1);
+    assert!(matches!(OcpQp::new(vec![missing, last()]), Err(OcpQpError::Dynamics { stage: 0, .. })));
+    let nan = ok().with_linear_cost(DVector::from_vec(vec![f64::NAN, 0.0]), DVector::zeros(1));
+    assert!(matches!(OcpQp::new(vec![nan, last()]), Err(OcpQpError::NotFinite { stage: 0, what: "q" })));
+    let empty = last().with_state_bounds(DVector::from_vec(vec![1.0, 0.0]), DVector::from_vec(vec![0.0, 0.0]));
+    assert!(matches!(OcpQp::new(vec![ok(), empty]), Err(OcpQpError::Bounds { stage: 1, row: 0, .. })));
+    let concave = last().with_cost(-DMatrix::identity(2, 2), DMatrix::zeros(0, 2), DMatrix::zeros(0, 0));
+    assert!(matches!(OcpQp::new(vec![ok(), concave]), Err(OcpQpError::NotConvex { stage: 1, .. })));
+    let big = Stage::new(9, 0);
+    assert!(matches!(OcpQp::new(vec![big]), Err(OcpQpError::TooLarge { what: "nx", .. })));
+    assert!(IpmSettings::default().with_tolerance(0.0).is_err());
+    assert!(IpmSettings::default().with_tolerance(f64::NAN).is_err());
+    assert!(IpmSettings::default().with_max_iterations(0).is_err());
+    assert!(IpmSettings::default().with_regularization(1.0).is_err());
+    let qp = OcpQp::new(vec![ok(), last()]).unwrap();
+    let other = OcpQp::new(vec![last()]).unwrap();
+    let mut ipm = RiccatiIpm::new(&qp, IpmSettings::default());
+    assert_eq!(ipm.solve(&other).unwrap_err(), OcpQpError::StructureMismatch);
+}
+
+#[test]
+fn debug_seed() {
+    let Ok(seed) = std::env::var("SEED") else { return };
+    let kind = match std::env::var("KIND").as_deref() { Ok("d") => Kind::Degenerate, _ => Kind::Regular };
+    let raw = generate(seed.parse().unwrap(), kind);
+    for (k, st) in raw.iter().enumerate() {
+        eprintln!("stage {k}: nx {} nu {} ng {} lbx {:?} ubx {:?} lbu {:?} ubu {:?}", st.nx, st.nu, st.c.nrows(), st.lbx.as_slice(), st.ubx.as_slice(), st.lbu.as_slice(), st.ubu.as_slice());
+    }
+    let (ours, reference) = both(&raw);
+    eprintln!("{:?} {:?} {} {}", ours.status(), reference.status(), ours.objective(), reference.objective());
+}

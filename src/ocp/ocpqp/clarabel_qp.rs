@@ -115,8 +115,19 @@ fn push_hessian(st: &Stage, off: usize, p: &mut Rows) {
     }
 }
 
+/// How rows with lb = ub reach clarabel.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum EqualityRows {
+    /// As equalities (zero cone): unique multipliers, clarabel's usual form.
+    ZeroCone,
+    /// As two inequalities: clarabel certifies inconsistent equalities this way, where
+    /// the zero-cone form can end in a numerical error (its equality block is then rank
+    /// deficient), but solves feasible QPs with them less reliably.
+    InequalityPair,
+}
+
 /// Converts the QP to clarabel's form (see [`ClarabelQp`]).
-pub fn to_clarabel(qp: &OcpQp) -> ClarabelQp {
+pub fn to_clarabel(qp: &OcpQp, equalities: EqualityRows) -> ClarabelQp {
     let st = qp.stages();
     let mut offsets = Vec::with_capacity(st.len() + 1);
     let mut n = 0;
@@ -144,7 +155,7 @@ pub fn to_clarabel(qp: &OcpQp) -> ClarabelQp {
             eq.push(&e, -s.b_off[i], Target::Dynamics(k, i), 1.0);
         }
         for (e, lo, hi, t) in stage_rows(k, s, off) {
-            if lo == hi {
+            if lo == hi && equalities == EqualityRows::ZeroCone {
                 eq.push(&e, lo, t, -1.0);
                 continue;
             }
@@ -241,9 +252,16 @@ impl ClarabelQp {
     }
 }
 
-/// Solves the QP with clarabel alone (allocating; the reference of the tests).
+/// Solves the QP with clarabel alone (allocating; the reference of the tests and the
+/// fallback): with the lb = ub rows as equalities, and if that ends in a numerical
+/// error, as pairs of inequalities.
 pub fn solve_with_clarabel(qp: &OcpQp, tol: f64, max_iter: u32) -> OcpQpSolution {
     let mut out = OcpQpSolution::zeros(qp);
-    to_clarabel(qp).solve(qp, tol, max_iter, &mut out);
+    to_clarabel(qp, EqualityRows::ZeroCone).solve(qp, tol, max_iter, &mut out);
+    if out.status == Status::NumericalError {
+        let first = out.iterations;
+        to_clarabel(qp, EqualityRows::InequalityPair).solve(qp, tol, max_iter, &mut out);
+        out.iterations += first;
+    }
     out
 }

@@ -25,9 +25,15 @@ use super::solution::{IpmSettings, OcpQpSolution, SolvedBy, Status};
 /// failure): the method stops and, with the fallback, hands the QP to clarabel.
 const DIVERGENCE: f64 = 1e12;
 
+/// Prints the residuals of every iteration (for development).
+const TRACE: bool = false;
+
 /// Iterative refinement steps on the corrector's direction at most (each one vector
 /// pass): the Newton matrix grows ill-conditioned as slacks vanish, as in every IPM.
 const REFINEMENT_STEPS: usize = 2;
+
+/// The centring target's floor, as a fraction of the complementarity tolerance.
+const MU_FLOOR: f64 = 0.1;
 
 /// Iterations without a 10 % decrease of the largest residual before the method gives
 /// up as stalled.
@@ -248,7 +254,9 @@ impl RiccatiIpm {
     }
 
     fn check(&self, qp: &OcpQp) -> Result<(), super::OcpQpError> {
-        if qp.shape() == self.shape {
+        let same = qp.blocks().len() == self.shape.len()
+            && qp.blocks().iter().zip(&self.shape).all(|(b, &(nx, nu, m))| (b.nx, b.nu, b.lo.len()) == (nx, nu, m));
+        if same {
             Ok(())
         } else {
             Err(super::OcpQpError::StructureMismatch)
@@ -317,7 +325,7 @@ impl RiccatiIpm {
         let (mut best, mut since_best) = (f64::INFINITY, 0);
         for it in 0..=s.max_iterations {
             let res = self.residuals(qp);
-            if std::env::var("IPM_DEBUG").is_ok() {
+            if TRACE {
                 eprintln!("it {it} {res:?}");
             }
             if self.converged(&res) && self.verified(qp) {
@@ -349,7 +357,7 @@ impl RiccatiIpm {
         self.finish(qp, status, iterations);
         if status != Status::Solved && s.fallback {
             let riccati_iterations = self.solution.iterations;
-            super::clarabel_qp::to_clarabel(qp).solve(qp, s.clarabel_tolerance, 200, &mut self.solution);
+            self.solution = super::clarabel_qp::solve_with_clarabel(qp, s.clarabel_tolerance, 200);
             self.solution.iterations += riccati_iterations;
         }
         self.solution.status
@@ -363,19 +371,23 @@ impl RiccatiIpm {
             && r.mu <= s.tol_complementarity
     }
 
-    /// The point itself (not the slacks) satisfies the bounds, and each multiplier times
-    /// the distance of its row to the bound is within tolerance: with stationarity and
-    /// the dynamics (already tested) these are the QP's KKT conditions.
+    /// The point itself (not the slacks) satisfies the bounds, and the net multiplier
+    /// λ = λ_l − λ_h of each row, the one stationarity and the solution use, times the
+    /// distance to the bound it belongs to is within tolerance: with stationarity and the
+    /// dynamics (tested before) these are the QP's KKT conditions. (Per side, λ_l and λ_h
+    /// of a row with lb = ub both grow like μ/t; only their difference is meaningful.)
     fn verified(&self, qp: &OcpQp) -> bool {
         let s = &self.settings;
         self.work.iter().zip(qp.blocks()).all(|(ws, b)| {
             (0..b.lo.len()).all(|i| {
                 let below = if ws.onl[i] > 0.0 { ws.gw[i] - b.lo[i] } else { 0.0 };
                 let above = if ws.onh[i] > 0.0 { b.hi[i] - ws.gw[i] } else { 0.0 };
-                below >= -s.tol_feasibility
-                    && above >= -s.tol_feasibility
-                    && (ws.ll[i] * below).abs() <= s.tol_complementarity
-                    && (ws.lh[i] * above).abs() <= s.tol_complementarity
+                let lam = ws.ll[i] - ws.lh[i];
+                let gap = if lam > 0.0 { lam * below } else { -lam * above };
+                if TRACE && !(below >= -s.tol_feasibility && above >= -s.tol_feasibility && gap <= s.tol_complementarity) {
+                    eprintln!("row {i}: below {below:e} above {above:e} lam {lam:e} ll {:e} lh {:e}", ws.ll[i], ws.lh[i]);
+                }
+                below >= -s.tol_feasibility && above >= -s.tol_feasibility && gap <= s.tol_complementarity
             })
         })
     }
@@ -457,11 +469,15 @@ impl RiccatiIpm {
         }
         let mu_aff = if sides > 0.0 { comp / sides } else { 0.0 };
         let sigma = if mu > 0.0 { (mu_aff / mu).clamp(0.0, 1.0).powi(3) } else { 0.0 };
-        // Corrector: centring σμ and Mehrotra's second-order term Δt_aff∘Δλ_aff.
+        // Corrector: centring σμ and Mehrotra's second-order term Δt_aff∘Δλ_aff. The
+        // centring target stays above a tenth of the complementarity tolerance: every
+        // product t_i·λ_i then approaches that target together (the verification is per
+        // row), and the Newton matrix is not driven to the condition of μ → 0.
+        let target = (sigma * mu).max(MU_FLOOR * self.settings.tol_complementarity);
         for ws in &mut self.work {
             for i in 0..ws.tl.len() {
-                ws.rcl[i] = ws.onl[i] * (ws.tl[i] * ws.ll[i] + ws.dtl[i] * ws.dll[i] - sigma * mu);
-                ws.rch[i] = ws.onh[i] * (ws.th[i] * ws.lh[i] + ws.dth[i] * ws.dlh[i] - sigma * mu);
+                ws.rcl[i] = ws.onl[i] * (ws.tl[i] * ws.ll[i] + ws.dtl[i] * ws.dll[i] - target);
+                ws.rch[i] = ws.onh[i] * (ws.th[i] * ws.lh[i] + ws.dth[i] * ws.dlh[i] - target);
             }
         }
         self.step_direction(qp);

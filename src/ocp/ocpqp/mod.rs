@@ -28,7 +28,7 @@ mod ipm;
 mod problem;
 mod solution;
 
-pub use clarabel_qp::{solve_with_clarabel, to_clarabel, ClarabelQp};
+pub use clarabel_qp::{solve_with_clarabel, to_clarabel, ClarabelQp, EqualityRows};
 pub use ipm::RiccatiIpm;
 pub use problem::{OcpQp, OcpQpError, Stage, MAX_NU, MAX_NX};
 pub use solution::{IpmSettings, OcpQpSolution, SolvedBy, Status};

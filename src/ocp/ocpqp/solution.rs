@@ -95,6 +95,15 @@ impl IpmSettings {
         Ok(self)
     }
 
+    /// Tolerance on each complementarity product λ_i·slack_i alone (≤ 1e-2): tighter
+    /// than the others when the multipliers must be accurate, since a product ε on a
+    /// row with a small multiplier leaves the point ε/λ_i off its bound.
+    pub fn with_complementarity_tolerance(mut self, tol: f64) -> Result<Self, OcpQpError> {
+        positive("complementarity_tolerance", tol, 1e-2)?;
+        self.tol_complementarity = tol;
+        Ok(self)
+    }
+
     /// Diagonal added to the Newton matrix only (the residuals stay exact), so that the
     /// Riccati factorisation exists when the cost is singular (≤ 1e-4).
     pub fn with_regularization(mut self, reg: f64) -> Result<Self, OcpQpError> {

@@ -93,7 +93,12 @@ impl Raw {
         let mut st = Stage::new(nx, nu)
             .with_cost(q, s, r)
             .with_linear_cost(self.ql.clone(), self.rl.clone())
-            .with_constraints(self.c.clone(), self.d.clone(), self.lg.clone(), self.ug.clone())
+            .with_constraints(
+                self.c.clone(),
+                self.d.clone(),
+                self.lg.clone(),
+                self.ug.clone(),
+            )
             .with_state_bounds(self.lbx.clone(), self.ubx.clone())
             .with_control_bounds(self.lbu.clone(), self.ubu.clone());
         if self.a.nrows() > 0 {
@@ -113,16 +118,32 @@ fn bounds_around(rng: &mut Rng, v: f64, p_inf: f64, p_eq: f64) -> (f64, f64) {
     if rng.chance(p_eq) {
         return (v, v);
     }
-    let lo = if rng.chance(p_inf) { f64::NEG_INFINITY } else { v - 0.5 * rng.unif() };
-    let hi = if rng.chance(p_inf) { f64::INFINITY } else { v + 0.5 * rng.unif() };
+    let lo = if rng.chance(p_inf) {
+        f64::NEG_INFINITY
+    } else {
+        v - 0.5 * rng.unif()
+    };
+    let hi = if rng.chance(p_inf) {
+        f64::INFINITY
+    } else {
+        v + 0.5 * rng.unif()
+    };
     (lo, hi)
 }
 
 /// Stage dimensions: one or two "phases" of constant (nx, nu), or random per stage.
 fn dimensions(rng: &mut Rng, n: usize) -> Vec<(usize, usize)> {
     let pick = |rng: &mut Rng| {
-        let nx = if rng.chance(0.1) { rng.int(1, 8) } else { rng.int(1, 5) };
-        let nu = if rng.chance(0.1) { rng.int(0, 4) } else { rng.int(0, 2) };
+        let nx = if rng.chance(0.1) {
+            rng.int(1, 8)
+        } else {
+            rng.int(1, 5)
+        };
+        let nu = if rng.chance(0.1) {
+            rng.int(0, 4)
+        } else {
+            rng.int(0, 2)
+        };
         (nx, nu)
     };
     if rng.chance(0.2) {
@@ -131,7 +152,9 @@ fn dimensions(rng: &mut Rng, n: usize) -> Vec<(usize, usize)> {
     let first = pick(rng);
     let second = pick(rng);
     let switch = rng.int(0, n);
-    (0..n).map(|k| if k < switch { first } else { second }).collect()
+    (0..n)
+        .map(|k| if k < switch { first } else { second })
+        .collect()
 }
 
 /// A positive semidefinite Hessian of order n: LLᵀ (+0.1 I when strictly convex), rank
@@ -199,8 +222,10 @@ fn generate(seed: u64, kind: Kind) -> Vec<Raw> {
             stage.c = rng.matrix(m, nx, 1.0);
             stage.d = rng.matrix(m, nu, 1.0);
             let v = &stage.c * &x + &stage.d * &u;
-            let (lg, ug): (Vec<f64>, Vec<f64>) =
-                v.iter().map(|&vi| bounds_around(&mut rng, vi, 0.3, 0.05)).unzip();
+            let (lg, ug): (Vec<f64>, Vec<f64>) = v
+                .iter()
+                .map(|&vi| bounds_around(&mut rng, vi, 0.3, 0.05))
+                .unzip();
             stage.lg = DVector::from_vec(lg);
             stage.ug = DVector::from_vec(ug);
         }
@@ -317,7 +342,8 @@ fn kkt(raw: &[Raw], s: &OcpQpSolution) -> [f64; 5] {
         if k + 1 < raw.len() {
             let pi = &s.pi()[k];
             grad.rows_mut(0, st.nx).add_assign(&(st.a.transpose() * pi));
-            grad.rows_mut(st.nx, st.nu).add_assign(&(st.b.transpose() * pi));
+            grad.rows_mut(st.nx, st.nu)
+                .add_assign(&(st.b.transpose() * pi));
             let next = &s.x()[k + 1];
             let dyn_res = &st.a * x + &st.b * u + &st.b_off - next;
             r[1] = r[1].max(dyn_res.amax());
@@ -327,14 +353,25 @@ fn kkt(raw: &[Raw], s: &OcpQpSolution) -> [f64; 5] {
         }
         let lg = &s.lam_g()[k];
         grad.rows_mut(0, st.nx).sub_assign(&(st.c.transpose() * lg));
-        grad.rows_mut(st.nx, st.nu).sub_assign(&(st.d.transpose() * lg));
+        grad.rows_mut(st.nx, st.nu)
+            .sub_assign(&(st.d.transpose() * lg));
         grad.rows_mut(0, st.nx).sub_assign(&s.lam_x()[k]);
         grad.rows_mut(st.nx, st.nu).sub_assign(&s.lam_u()[k]);
         r[0] = r[0].max(grad.amax());
         let gv = &st.c * x + &st.d * u;
         let rows = [
-            (x.clone(), st.lbx.clone(), st.ubx.clone(), s.lam_x()[k].clone()),
-            (u.clone(), st.lbu.clone(), st.ubu.clone(), s.lam_u()[k].clone()),
+            (
+                x.clone(),
+                st.lbx.clone(),
+                st.ubx.clone(),
+                s.lam_x()[k].clone(),
+            ),
+            (
+                u.clone(),
+                st.lbu.clone(),
+                st.ubu.clone(),
+                s.lam_u()[k].clone(),
+            ),
             (gv, st.lg.clone(), st.ug.clone(), lg.clone()),
         ];
         for (v, lo, hi, lam) in rows {
@@ -520,7 +557,10 @@ fn check_feasible(seed: u64, kind: Kind) -> Result<bool, TestCaseError> {
         return Ok(ours.status() == Status::Solved);
     }
     if ours.status() != Status::Solved {
-        prop_assert!(matches!(ours.status(), Status::MaxIterations | Status::NumericalError));
+        prop_assert!(matches!(
+            ours.status(),
+            Status::MaxIterations | Status::NumericalError
+        ));
         let qp = build(&raw);
         let mut wrapped = RiccatiIpm::new(&qp, settings(kind == Kind::Regular));
         prop_assert_eq!(wrapped.solve(&qp).unwrap(), Status::Solved);
@@ -546,7 +586,11 @@ fn check_feasible(seed: u64, kind: Kind) -> Result<bool, TestCaseError> {
     let reference_accurate = kkt(&raw, &reference).iter().all(|&v| v <= 2e-12);
     let dx = rel_diff(ours.x(), reference.x()).max(rel_diff(ours.u(), reference.u()));
     let primal_tol = if reference_accurate { 1e-8 } else { 1e-6 };
-    prop_assert!(dx < primal_tol, "primal differs from clarabel's by {:e}", dx);
+    prop_assert!(
+        dx < primal_tol,
+        "primal differs from clarabel's by {:e}",
+        dx
+    );
     if reference_accurate && strictly_complementary(&raw, &reference) {
         let dl = [
             rel_diff(ours.pi(), reference.pi()),
@@ -575,7 +619,10 @@ fn check_feasible(seed: u64, kind: Kind) -> Result<bool, TestCaseError> {
 fn check_infeasible(seed: u64, kind: Kind, expected: Status) -> Result<bool, TestCaseError> {
     let raw = generate(seed, kind);
     let (ours, reference) = both(&raw, false);
-    prop_assert!(ours.status() != Status::Solved, "the Riccati method alone claims a solution");
+    prop_assert!(
+        ours.status() != Status::Solved,
+        "the Riccati method alone claims a solution"
+    );
     let certified = reference.status() == expected;
     if !certified {
         prop_assert_eq!(kind, Kind::Unbounded, "clarabel: {:?}", reference.status());
@@ -614,7 +661,11 @@ fn feasible_suite(cases: u32, seed: u64, kind: Kind, min_share: f64) {
         solved.get(),
         DUALS_COMPARED.load(std::sync::atomic::Ordering::Relaxed)
     );
-    assert!(share >= min_share, "{kind:?}: only {} of {cases} solved without clarabel", solved.get());
+    assert!(
+        share >= min_share,
+        "{kind:?}: only {} of {cases} solved without clarabel",
+        solved.get()
+    );
 }
 
 #[test]
@@ -638,9 +689,16 @@ fn infeasible_suite(cases: u32, seed: u64, kind: Kind, expected: Status, min_sha
             Ok(())
         })
         .unwrap();
-    eprintln!("{kind:?}: clarabel certified {} of {cases}", certified.get());
+    eprintln!(
+        "{kind:?}: clarabel certified {} of {cases}",
+        certified.get()
+    );
     let share = f64::from(certified.get()) / f64::from(cases);
-    assert!(share >= min_share, "{kind:?}: {} of {cases} certified", certified.get());
+    assert!(
+        share >= min_share,
+        "{kind:?}: {} of {cases} certified",
+        certified.get()
+    );
 }
 
 #[test]
@@ -650,7 +708,13 @@ fn unreachable_bounds_are_infeasible() {
 
 #[test]
 fn inconsistent_equalities_are_infeasible() {
-    infeasible_suite(60, 4, Kind::InconsistentEqualities, Status::PrimalInfeasible, 1.0);
+    infeasible_suite(
+        60,
+        4,
+        Kind::InconsistentEqualities,
+        Status::PrimalInfeasible,
+        1.0,
+    );
 }
 
 #[test]
@@ -678,7 +742,11 @@ fn an_unconstrained_lqr_matches_the_discrete_riccati_recursion() {
     let mut costs = vec![qn.clone(); n + 1];
     for k in (0..n).rev() {
         let rb = &r + b.transpose() * &p * &b;
-        let kk = -rb.clone().cholesky().unwrap().solve(&(b.transpose() * &p * &a));
+        let kk = -rb
+            .clone()
+            .cholesky()
+            .unwrap()
+            .solve(&(b.transpose() * &p * &a));
         p = &q + a.transpose() * &p * &a + a.transpose() * &p * &b * &kk;
         p = (&p + p.transpose()) * 0.5;
         gains[k] = kk;
@@ -705,10 +773,22 @@ fn an_unconstrained_lqr_matches_the_discrete_riccati_recursion() {
     let mut ipm = RiccatiIpm::new(&qp, tight().with_fallback(false));
     assert_eq!(ipm.solve(&qp).unwrap(), Status::Solved);
     let s = ipm.solution();
-    assert!(rel_diff(s.x(), &xs) < 1e-9, "states {:e}", rel_diff(s.x(), &xs));
-    assert!(rel_diff(s.u(), &us) < 1e-9, "controls {:e}", rel_diff(s.u(), &us));
+    assert!(
+        rel_diff(s.x(), &xs) < 1e-9,
+        "states {:e}",
+        rel_diff(s.x(), &xs)
+    );
+    assert!(
+        rel_diff(s.u(), &us) < 1e-9,
+        "controls {:e}",
+        rel_diff(s.u(), &us)
+    );
     let pis: Vec<DVector<f64>> = (0..n).map(|k| &costs[k + 1] * &xs[k + 1]).collect();
-    assert!(rel_diff(s.pi(), &pis) < 1e-9, "costates {:e}", rel_diff(s.pi(), &pis));
+    assert!(
+        rel_diff(s.pi(), &pis) < 1e-9,
+        "costates {:e}",
+        rel_diff(s.pi(), &pis)
+    );
     let cost = 0.5 * x0.dot(&(&costs[0] * &x0));
     assert!((s.objective() - cost).abs() < 1e-9 * cost.max(1.0));
 }
@@ -758,7 +838,11 @@ fn a_solve_on_a_built_workspace_allocates_nothing() {
     let before = counting::allocations();
     assert_eq!(ipm.solve(&qp).unwrap(), Status::Solved);
     assert_eq!(ipm.solve_warm(&qp, &previous).unwrap(), Status::Solved);
-    assert_eq!(counting::allocations(), before, "allocations during the solves");
+    assert_eq!(
+        counting::allocations(),
+        before,
+        "allocations during the solves"
+    );
 }
 
 #[test]
@@ -781,21 +865,67 @@ fn a_warm_start_from_a_neighbouring_qp_reaches_clarabels_solution() {
 
 #[test]
 fn invalid_qps_and_settings_are_refused_with_the_reason() {
-    let ok = || Stage::new(2, 1).with_dynamics(DMatrix::identity(2, 2), DMatrix::zeros(2, 1), DVector::zeros(2));
+    let ok = || {
+        Stage::new(2, 1).with_dynamics(
+            DMatrix::identity(2, 2),
+            DMatrix::zeros(2, 1),
+            DVector::zeros(2),
+        )
+    };
     let last = || Stage::new(2, 0);
     assert_eq!(OcpQp::new(vec![]).unwrap_err(), OcpQpError::NoStages);
-    let wrong_b = Stage::new(2, 1).with_dynamics(DMatrix::identity(2, 2), DMatrix::zeros(3, 1), DVector::zeros(2));
-    assert!(matches!(OcpQp::new(vec![wrong_b, last()]), Err(OcpQpError::Shape { stage: 0, what: "B", .. })));
+    let wrong_b = Stage::new(2, 1).with_dynamics(
+        DMatrix::identity(2, 2),
+        DMatrix::zeros(3, 1),
+        DVector::zeros(2),
+    );
+    assert!(matches!(
+        OcpQp::new(vec![wrong_b, last()]),
+        Err(OcpQpError::Shape {
+            stage: 0,
+            what: "B",
+            ..
+        })
+    ));
     let missing = Stage::new(2, 1);
-    assert!(matches!(OcpQp::new(vec![missing, last()]), Err(OcpQpError::Dynamics { stage: 0, .. })));
+    assert!(matches!(
+        OcpQp::new(vec![missing, last()]),
+        Err(OcpQpError::Dynamics { stage: 0, .. })
+    ));
     let nan = ok().with_linear_cost(DVector::from_vec(vec![f64::NAN, 0.0]), DVector::zeros(1));
-    assert!(matches!(OcpQp::new(vec![nan, last()]), Err(OcpQpError::NotFinite { stage: 0, what: "q" })));
-    let empty = last().with_state_bounds(DVector::from_vec(vec![1.0, 0.0]), DVector::from_vec(vec![0.0, 0.0]));
-    assert!(matches!(OcpQp::new(vec![ok(), empty]), Err(OcpQpError::Bounds { stage: 1, row: 0, .. })));
-    let concave = last().with_cost(-DMatrix::identity(2, 2), DMatrix::zeros(0, 2), DMatrix::zeros(0, 0));
-    assert!(matches!(OcpQp::new(vec![ok(), concave]), Err(OcpQpError::NotConvex { stage: 1, .. })));
+    assert!(matches!(
+        OcpQp::new(vec![nan, last()]),
+        Err(OcpQpError::NotFinite {
+            stage: 0,
+            what: "q"
+        })
+    ));
+    let empty = last().with_state_bounds(
+        DVector::from_vec(vec![1.0, 0.0]),
+        DVector::from_vec(vec![0.0, 0.0]),
+    );
+    assert!(matches!(
+        OcpQp::new(vec![ok(), empty]),
+        Err(OcpQpError::Bounds {
+            stage: 1,
+            row: 0,
+            ..
+        })
+    ));
+    let concave = last().with_cost(
+        -DMatrix::identity(2, 2),
+        DMatrix::zeros(0, 2),
+        DMatrix::zeros(0, 0),
+    );
+    assert!(matches!(
+        OcpQp::new(vec![ok(), concave]),
+        Err(OcpQpError::NotConvex { stage: 1, .. })
+    ));
     let big = Stage::new(9, 0);
-    assert!(matches!(OcpQp::new(vec![big]), Err(OcpQpError::TooLarge { what: "nx", .. })));
+    assert!(matches!(
+        OcpQp::new(vec![big]),
+        Err(OcpQpError::TooLarge { what: "nx", .. })
+    ));
     assert!(IpmSettings::default().with_tolerance(0.0).is_err());
     assert!(IpmSettings::default().with_tolerance(f64::NAN).is_err());
     assert!(IpmSettings::default().with_max_iterations(0).is_err());
@@ -803,20 +933,8 @@ fn invalid_qps_and_settings_are_refused_with_the_reason() {
     let qp = OcpQp::new(vec![ok(), last()]).unwrap();
     let other = OcpQp::new(vec![last()]).unwrap();
     let mut ipm = RiccatiIpm::new(&qp, IpmSettings::default());
-    assert_eq!(ipm.solve(&other).unwrap_err(), OcpQpError::StructureMismatch);
-}
-
-#[test]
-fn debug_seed() {
-    let Ok(seed) = std::env::var("SEED") else { return };
-    let kind = match std::env::var("KIND").as_deref() { Ok("d") => Kind::Degenerate, Ok("i") => Kind::InconsistentEqualities, Ok("u") => Kind::UnreachableBound, Ok("b") => Kind::Unbounded, _ => Kind::Regular };
-    let raw = generate(seed.parse().unwrap(), kind);
-    for (k, st) in raw.iter().enumerate() {
-        eprintln!("stage {k}: nx {} nu {} ng {} lbx {:?} ubx {:?} lbu {:?} ubu {:?}", st.nx, st.nu, st.c.nrows(), st.lbx.as_slice(), st.ubx.as_slice(), st.lbu.as_slice(), st.ubu.as_slice());
-    }
-    let (ours, reference) = both(&raw, true);
-    eprintln!("{:?} {:?} {} {}", ours.status(), reference.status(), ours.objective(), reference.objective());
-    for tol in [1e-6, 1e-8, 1e-10, 1e-12] {
-        eprintln!("clarabel {tol}: {:?}", solve_with_clarabel(&build(&raw), tol, 400).status());
-    }
+    assert_eq!(
+        ipm.solve(&other).unwrap_err(),
+        OcpQpError::StructureMismatch
+    );
 }

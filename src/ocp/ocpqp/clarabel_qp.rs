@@ -70,15 +70,28 @@ impl Rows {
     }
 }
 
-/// (entries over v, lower, upper, target) of every bound and general row of stage k.
-fn stage_rows(k: usize, st: &Stage, off: usize) -> Vec<(Vec<(usize, f64)>, f64, f64, Target)> {
+/// A row over v as (column, value) entries, its lower and upper bound, its multiplier.
+type BoundedRow = (Vec<(usize, f64)>, f64, f64, Target);
+
+/// Every bound and general row of stage k.
+fn stage_rows(k: usize, st: &Stage, off: usize) -> Vec<BoundedRow> {
     let (nx, nu) = (st.nx, st.nu);
     let mut rows = Vec::new();
     for i in 0..nx {
-        rows.push((vec![(off + i, 1.0)], st.lbx[i], st.ubx[i], Target::State(k, i)));
+        rows.push((
+            vec![(off + i, 1.0)],
+            st.lbx[i],
+            st.ubx[i],
+            Target::State(k, i),
+        ));
     }
     for i in 0..nu {
-        rows.push((vec![(off + nx + i, 1.0)], st.lbu[i], st.ubu[i], Target::Control(k, i)));
+        rows.push((
+            vec![(off + nx + i, 1.0)],
+            st.lbu[i],
+            st.ubu[i],
+            Target::Control(k, i),
+        ));
     }
     for i in 0..st.c.nrows() {
         let e = (0..nx)
@@ -242,7 +255,9 @@ impl ClarabelQp {
             .tol_ktratio(tol.sqrt().min(1e-6))
             .build()
             .expect("clarabel settings from a validated tolerance"); // invariant
-        let Ok(mut solver) = DefaultSolver::new(&self.p, &self.q, &self.a, &self.b, &self.cones, settings) else {
+        let Ok(mut solver) =
+            DefaultSolver::new(&self.p, &self.q, &self.a, &self.b, &self.cones, settings)
+        else {
             out.status = Status::NumericalError;
             out.solved_by = SolvedBy::Clarabel;
             return;

@@ -255,7 +255,11 @@ impl RiccatiIpm {
 
     fn check(&self, qp: &OcpQp) -> Result<(), super::OcpQpError> {
         let same = qp.blocks().len() == self.shape.len()
-            && qp.blocks().iter().zip(&self.shape).all(|(b, &(nx, nu, m))| (b.nx, b.nu, b.lo.len()) == (nx, nu, m));
+            && qp
+                .blocks()
+                .iter()
+                .zip(&self.shape)
+                .all(|(b, &(nx, nu, m))| (b.nx, b.nu, b.lo.len()) == (nx, nu, m));
         if same {
             Ok(())
         } else {
@@ -279,8 +283,16 @@ impl RiccatiIpm {
             ws.pi.fill(0.0);
             ws.gw.gemv(1.0, &b.rows, &ws.w, 0.0);
             for i in 0..b.lo.len() {
-                ws.tl[i] = if ws.onl[i] > 0.0 { (ws.gw[i] - b.lo[i]).max(1.0) } else { 1.0 };
-                ws.th[i] = if ws.onh[i] > 0.0 { (b.hi[i] - ws.gw[i]).max(1.0) } else { 1.0 };
+                ws.tl[i] = if ws.onl[i] > 0.0 {
+                    (ws.gw[i] - b.lo[i]).max(1.0)
+                } else {
+                    1.0
+                };
+                ws.th[i] = if ws.onh[i] > 0.0 {
+                    (b.hi[i] - ws.gw[i]).max(1.0)
+                } else {
+                    1.0
+                };
                 ws.ll[i] = ws.onl[i];
                 ws.lh[i] = ws.onh[i];
             }
@@ -337,7 +349,11 @@ impl RiccatiIpm {
                 iterations = it;
                 break;
             }
-            let worst = res.stationarity.max(res.dynamics).max(res.inequality).max(res.mu);
+            let worst = res
+                .stationarity
+                .max(res.dynamics)
+                .max(res.inequality)
+                .max(res.mu);
             if worst < 0.9 * best {
                 (best, since_best) = (worst, 0);
             } else {
@@ -380,14 +396,31 @@ impl RiccatiIpm {
         let s = &self.settings;
         self.work.iter().zip(qp.blocks()).all(|(ws, b)| {
             (0..b.lo.len()).all(|i| {
-                let below = if ws.onl[i] > 0.0 { ws.gw[i] - b.lo[i] } else { 0.0 };
-                let above = if ws.onh[i] > 0.0 { b.hi[i] - ws.gw[i] } else { 0.0 };
+                let below = if ws.onl[i] > 0.0 {
+                    ws.gw[i] - b.lo[i]
+                } else {
+                    0.0
+                };
+                let above = if ws.onh[i] > 0.0 {
+                    b.hi[i] - ws.gw[i]
+                } else {
+                    0.0
+                };
                 let lam = ws.ll[i] - ws.lh[i];
                 let gap = if lam > 0.0 { lam * below } else { -lam * above };
-                if TRACE && !(below >= -s.tol_feasibility && above >= -s.tol_feasibility && gap <= s.tol_complementarity) {
-                    eprintln!("row {i}: below {below:e} above {above:e} lam {lam:e} ll {:e} lh {:e}", ws.ll[i], ws.lh[i]);
+                if TRACE
+                    && !(below >= -s.tol_feasibility
+                        && above >= -s.tol_feasibility
+                        && gap <= s.tol_complementarity)
+                {
+                    eprintln!(
+                        "row {i}: below {below:e} above {above:e} lam {lam:e} ll {:e} lh {:e}",
+                        ws.ll[i], ws.lh[i]
+                    );
                 }
-                below >= -s.tol_feasibility && above >= -s.tol_feasibility && gap <= s.tol_complementarity
+                below >= -s.tol_feasibility
+                    && above >= -s.tol_feasibility
+                    && gap <= s.tol_complementarity
             })
         })
     }
@@ -425,8 +458,16 @@ impl RiccatiIpm {
             ws.gw.gemv(1.0, &b.rows, &ws.w, 0.0);
             for i in 0..b.lo.len() {
                 // Infinite sides by branch: 0·∞ would be NaN.
-                ws.rl[i] = if ws.onl[i] > 0.0 { ws.gw[i] - b.lo[i] - ws.tl[i] } else { 0.0 };
-                ws.rh[i] = if ws.onh[i] > 0.0 { b.hi[i] - ws.gw[i] - ws.th[i] } else { 0.0 };
+                ws.rl[i] = if ws.onl[i] > 0.0 {
+                    ws.gw[i] - b.lo[i] - ws.tl[i]
+                } else {
+                    0.0
+                };
+                ws.rh[i] = if ws.onh[i] > 0.0 {
+                    b.hi[i] - ws.gw[i] - ws.th[i]
+                } else {
+                    0.0
+                };
                 comp += ws.tl[i] * ws.ll[i] + ws.th[i] * ws.lh[i];
                 sides += ws.onl[i] + ws.onh[i];
                 r.inequality = r.inequality.max(ws.rl[i].abs()).max(ws.rh[i].abs());
@@ -462,13 +503,21 @@ impl RiccatiIpm {
         let mut sides = 0.0;
         for ws in &self.work {
             for i in 0..ws.tl.len() {
-                comp += (ws.tl[i] + alpha_aff * ws.dtl[i]) * (ws.ll[i] + alpha_aff * ws.dll[i]) * ws.onl[i];
-                comp += (ws.th[i] + alpha_aff * ws.dth[i]) * (ws.lh[i] + alpha_aff * ws.dlh[i]) * ws.onh[i];
+                comp += (ws.tl[i] + alpha_aff * ws.dtl[i])
+                    * (ws.ll[i] + alpha_aff * ws.dll[i])
+                    * ws.onl[i];
+                comp += (ws.th[i] + alpha_aff * ws.dth[i])
+                    * (ws.lh[i] + alpha_aff * ws.dlh[i])
+                    * ws.onh[i];
                 sides += ws.onl[i] + ws.onh[i];
             }
         }
         let mu_aff = if sides > 0.0 { comp / sides } else { 0.0 };
-        let sigma = if mu > 0.0 { (mu_aff / mu).clamp(0.0, 1.0).powi(3) } else { 0.0 };
+        let sigma = if mu > 0.0 {
+            (mu_aff / mu).clamp(0.0, 1.0).powi(3)
+        } else {
+            0.0
+        };
         // Corrector: centring σμ and Mehrotra's second-order term Δt_aff∘Δλ_aff. The
         // centring target stays above a tenth of the complementarity tolerance: every
         // product t_i·λ_i then approaches that target together (the verification is per
@@ -487,7 +536,9 @@ impl RiccatiIpm {
             }
             self.refine(qp);
         }
-        let alpha = (self.settings.step_fraction * self.step_length(1.0 / self.settings.step_fraction)).min(1.0);
+        let alpha = (self.settings.step_fraction
+            * self.step_length(1.0 / self.settings.step_fraction))
+        .min(1.0);
         self.take_step(alpha);
         true
     }
@@ -674,7 +725,8 @@ impl RiccatiIpm {
                 dx.copy_from(&ws.re);
                 dx.gemv(1.0, &b.ba, &ws.dw, 1.0);
                 ws.dpi.copy_from(&next.pv);
-                ws.dpi.gemv(1.0, &next.p, &next.dw.rows(next.nu, next.nx), 1.0);
+                ws.dpi
+                    .gemv(1.0, &next.p, &next.dw.rows(next.nu, next.nx), 1.0);
             }
             ws.gw.gemv(1.0, &b.rows, &ws.dw, 0.0);
             for i in 0..b.lo.len() {

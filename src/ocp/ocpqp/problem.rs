@@ -442,7 +442,13 @@ fn check_convex(k: usize, h: &DMatrix<f64>) -> Result<(), OcpQpError> {
     Ok(())
 }
 
-fn push_row(rows: &mut Vec<(Vec<f64>, f64, f64, RowSource)>, w: Vec<f64>, lo: f64, hi: f64, src: RowSource) {
+fn push_row(
+    rows: &mut Vec<(Vec<f64>, f64, f64, RowSource)>,
+    w: Vec<f64>,
+    lo: f64,
+    hi: f64,
+    src: RowSource,
+) {
     if lo.is_finite() || hi.is_finite() {
         rows.push((w, lo, hi, src));
     }
@@ -471,7 +477,10 @@ fn stage_block(st: &Stage) -> Block {
         push_row(&mut rows, w, st.lbx[i], st.ubx[i], RowSource::State(i));
     }
     for i in 0..st.c.nrows() {
-        let w: Vec<f64> = (0..nu).map(|j| st.d[(i, j)]).chain((0..nx).map(|j| st.c[(i, j)])).collect();
+        let w: Vec<f64> = (0..nu)
+            .map(|j| st.d[(i, j)])
+            .chain((0..nx).map(|j| st.c[(i, j)]))
+            .collect();
         push_row(&mut rows, w, st.lg[i], st.ug[i], RowSource::General(i));
     }
     let m = rows.len();
@@ -551,6 +560,9 @@ impl OcpQp {
 
     /// The stage dimensions (nx, nu, inequality rows) the solver's workspace depends on.
     pub(crate) fn shape(&self) -> Vec<(usize, usize, usize)> {
-        self.blocks.iter().map(|b| (b.nx, b.nu, b.lo.len())).collect()
+        self.blocks
+            .iter()
+            .map(|b| (b.nx, b.nu, b.lo.len()))
+            .collect()
     }
 }

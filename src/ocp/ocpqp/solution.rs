@@ -232,7 +232,9 @@ impl OcpQpSolution {
         let st = qp.stages();
         self.x.len() == st.len()
             && st.iter().enumerate().all(|(k, s)| {
-                self.x[k].len() == s.nx() && self.u[k].len() == s.nu() && self.lam_g[k].len() == s.ng()
+                self.x[k].len() == s.nx()
+                    && self.u[k].len() == s.nu()
+                    && self.lam_g[k].len() == s.ng()
             })
     }
 }

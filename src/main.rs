@@ -211,6 +211,37 @@ shows its progress (points done) on a terminal; never on a pipe, nor with --quie
 ", results_note!()))]
     #[command(mut_arg("json", |a| a.help("Print design.json on stdout")))]
     Design(cli::design::Args),
+    /// Which feedback controller to ship: every controller in the same sampled loop
+    /// (zero-order hold, sensor noise, a mismatched plant) over a scenario set, against
+    /// the clairvoyant optimum of each scenario.
+    #[command(name = "closed-loop", after_help = concat!("Examples:
+  kers-opt closed-loop min-dissipation-charge                 # every controller, robust set
+  kers-opt closed-loop min-time-charge --scenarios nominal --controller 'open-loop;ff+pi'
+  kers-opt closed-loop min-dissipation-charge --sample-ms 2 --delay --scenarios my_plants.json
+
+The plant is the simulator with each scenario's true parameters; every controller keeps the
+nominal model. It sees the wheel and flywheel speeds (and the actuator's force where the
+actuator is a state: a rate limit or lag) at each sample, and its command is held until the
+next (zero-order hold). Controllers: open-loop (the nominal optimum's F_N(t) replayed), the
+problem's baseline (p:50), tuned-p / tuned-pi / tuned-pid (tuned on the nominal plant, as
+`tune`), robust-pi (tuned for the worst of the robust set, as `tune --robust`), ff+pi (the
+optimum's F_N(t) as feedforward plus a PI on the error to its slip; its gains, and a back-off
+of the lock-up deadline for the reference, tuned by Nelder-Mead for the worst case over the
+scenarios), or any fixed law (p:KP, pi:KP,KI, pid:..., const:F). The reference of each
+scenario is the clairvoyant optimum: the same ratio solved with its true parameters from its
+true trigger state, under the nominal problem's constraints; no causal controller beats it.
+A scenario file: {\"scenarios\": [{\"name\": \"hot clutch\", \"friction_factor\": 0.8,
+\"mass_factor\": 1.0, \"speed_factor\": 1.0, \"actuator_time_constant_s\": 0.01,
+\"wheel_speed_noise_rad_s\": 0.05, \"flywheel_speed_noise_rad_s\": 1.0}]} (every field optional).
+Noise is seeded (--seed), one stream per scenario: results do not depend on the threads.
+Writes results/<problem>/closed-loop/: closed_loop.md (the table), closed_loop.csv (a row per
+controller and scenario: lock-up time, slip loss, objective, constraints, gap), closed_loop.json,
+worst_normal_force.svg and worst_slip.svg (every controller on the worst scenario, with its
+clairvoyant optimum), gap.svg (the gap per scenario), compute_time.svg (compute time per
+sample against the sample period).
+", results_note!()))]
+    #[command(mut_arg("json", |a| a.help("Print closed_loop.json on stdout")))]
+    ClosedLoop(cli::closed_loop::Args),
     /// Reproduce the report's figures.
     #[command(after_help = concat!("Examples:
   kers-opt report seed
@@ -298,6 +329,7 @@ fn run(cli: Cli) -> Result<ExitCode, KersError> {
         Command::Tune(a) => cli::tune::run(a),
         Command::Sweep(a) => cli::sweep::run(a),
         Command::Compare(a) => cli::compare::run(a),
+        Command::ClosedLoop(a) => cli::closed_loop::run(a),
         Command::Pareto(a) => cli::pareto::run(a),
         Command::Design(a) => cli::design::run(a),
         Command::Report(a) => cli::report::run(a),

@@ -482,7 +482,15 @@ fn no_progress_output_on_a_pipe() {
     assert!(err.is_empty(), "piped stderr: {err:?}");
     eprintln!("piped solve: {:.2} s", t0.elapsed().as_secs_f64());
     // --quiet is accepted by every command that can run long.
-    for cmd in ["solve", "compare", "pareto", "tune", "sweep", "design"] {
+    for cmd in [
+        "solve",
+        "compare",
+        "pareto",
+        "tune",
+        "sweep",
+        "design",
+        "closed-loop",
+    ] {
         let o = kers(&[cmd, "--help"]);
         assert!(
             String::from_utf8_lossy(&o.stdout).contains("--quiet"),

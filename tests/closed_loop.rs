@@ -114,8 +114,120 @@ fn results_do_not_depend_on_the_thread_count() {
                     vec![LoopControllerSpec::RobustPi, LoopControllerSpec::OpenLoop],
                     ScenarioSet::Robust,
                 );
-                serde_json::to_string(&s).unwrap()
+                let mut v = serde_json::to_value(&s).unwrap();
+                // Compute times and wall time vary by nature; everything else may not.
+                v.as_object_mut().unwrap().remove("timing");
+                v.to_string()
             })
     };
     assert_eq!(run(1), run(2));
+}
+
+mod common;
+
+use common::{json, kers};
+
+#[test]
+fn the_command_refuses_bad_requests_before_anything_runs() {
+    let base = common::temp_dir("closed-loop-bad");
+    let out = base.join("out");
+    let bad_file = base.join("plants.json");
+    std::fs::create_dir_all(&base).unwrap();
+    std::fs::write(&bad_file, r#"{"scenarios": [{"friction_factor": 0.0}]}"#).unwrap();
+    let typo = base.join("typo.json");
+    std::fs::write(&typo, r#"{"scenarios": [{"friction": 0.8}]}"#).unwrap();
+    let cases: &[(&[&str], &str)] = &[
+        (&["--sample-ms", "0"], "--sample-ms"),
+        (&["--sample-ms", "NaN"], "--sample-ms"),
+        (&["--controller", "mpc"], "not available yet"),
+        (&["--controller", "p:50;wobble"], "--controller = wobble"),
+        (&["--controller", "pïd:1,2,3"], "--controller"),
+        (&["--scenarios", "/no/such/file.json"], "--scenarios"),
+        (
+            &["--scenarios", bad_file.to_str().unwrap()],
+            "scenarios[0].friction_factor",
+        ),
+        (&["--scenarios", typo.to_str().unwrap()], "unknown field"),
+        (&["--cft", "9"], "--cft"),
+    ];
+    for (extra, says) in cases {
+        let mut a = vec![
+            "closed-loop",
+            "min-dissipation-charge",
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        a.extend_from_slice(extra);
+        let o = kers(&a);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{extra:?}: {err}");
+        assert!(err.contains(says), "{extra:?}: {err}");
+        assert!(!out.exists(), "{extra:?} wrote {}", out.display());
+    }
+    // A problem without an objective has nothing to compare with.
+    let o = kers(&["closed-loop", "charge", "--out", out.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2));
+    let _ = std::fs::remove_dir_all(&base);
+}
+
+#[test]
+fn noise_and_actuator_lag_come_from_a_scenario_file_and_are_seeded() {
+    let base = common::temp_dir("closed-loop-noise");
+    std::fs::create_dir_all(&base).unwrap();
+    let file = base.join("plants.json");
+    std::fs::write(
+        &file,
+        r#"{"scenarios": [
+            {"name": "clean"},
+            {"name": "noisy", "wheel_speed_noise_rad_s": 0.5, "flywheel_speed_noise_rad_s": 5.0},
+            {"name": "lagging", "actuator_time_constant_s": 0.02}
+        ]}"#,
+    )
+    .unwrap();
+    let run = |seed: &str, tag: &str| {
+        let out = base.join(tag);
+        let o = kers(&[
+            "closed-loop",
+            "min-time-charge",
+            "--cft",
+            "3",
+            "--controller",
+            "open-loop;robust-pi",
+            "--scenarios",
+            file.to_str().unwrap(),
+            "--seed",
+            seed,
+            "--json",
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        let mut v = json(&o);
+        v.as_object_mut().unwrap().remove("timing");
+        v
+    };
+    let (a, b, c) = (run("1", "a"), run("1", "b"), run("2", "c"));
+    assert_eq!(a, b, "the same seed gives the same study");
+    let obj = |v: &serde_json::Value, ctl: usize, sc: usize| {
+        v["controllers"][ctl]["results"][sc]["objective"]
+            .as_f64()
+            .unwrap()
+    };
+    // The replayed profile ignores the sensors, so noise cannot change it ...
+    assert_eq!(obj(&a, 0, 1), obj(&a, 0, 0));
+    // ... but a feedback law sees it, and another seed is another draw.
+    assert_ne!(obj(&a, 1, 1), obj(&a, 1, 0));
+    assert_ne!(obj(&a, 1, 1), obj(&c, 1, 1));
+    assert_eq!(
+        obj(&a, 1, 0),
+        obj(&c, 1, 0),
+        "no noise, no dependence on the seed"
+    );
+    // A lagging actuator delays the engagement of the replayed optimum.
+    assert!(
+        obj(&a, 0, 2) > obj(&a, 0, 0),
+        "{} {}",
+        obj(&a, 0, 2),
+        obj(&a, 0, 0)
+    );
+    let _ = std::fs::remove_dir_all(&base);
 }

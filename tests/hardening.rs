@@ -13,8 +13,20 @@ use kers_opt::problem::{load_problem, schema, BUILTIN};
 use kers_opt::template::{field_docs, template};
 
 const SUBCOMMANDS: &[&str] = &[
-    "simulate", "static", "solve", "tune", "sweep", "compare", "pareto", "design", "report",
-    "merge", "problems", "init", "schema",
+    "simulate",
+    "static",
+    "solve",
+    "tune",
+    "sweep",
+    "compare",
+    "pareto",
+    "design",
+    "closed-loop",
+    "report",
+    "merge",
+    "problems",
+    "init",
+    "schema",
 ];
 
 fn code(args: &[&str]) -> Option<i32> {
@@ -418,7 +430,16 @@ fn same_on_one_and_two_threads(tag: &str, args: &[&str]) {
         a.extend(["--out", &ds, "--quiet"].iter().filter(|s| {
             // --quiet only for the commands that take it (those that can run long).
             **s != "--quiet"
-                || ["solve", "tune", "sweep", "compare", "pareto", "design"].contains(&args[0])
+                || [
+                    "solve",
+                    "tune",
+                    "sweep",
+                    "compare",
+                    "pareto",
+                    "design",
+                    "closed-loop",
+                ]
+                .contains(&args[0])
         }));
         let o = kers_env(&a, &[("RAYON_NUM_THREADS", threads)]);
         assert!(
@@ -426,7 +447,10 @@ fn same_on_one_and_two_threads(tag: &str, args: &[&str]) {
             "{tag}: {}",
             String::from_utf8_lossy(&o.stderr)
         );
-        outputs.push(snapshot(&d));
+        let mut files = snapshot(&d);
+        // Compute time per sample is measured, not computed: it varies by nature.
+        files.remove("compute_time.svg");
+        outputs.push(files);
         let _ = std::fs::remove_dir_all(d);
     }
     assert_eq!(
@@ -442,6 +466,10 @@ fn same_on_one_and_two_threads(tag: &str, args: &[&str]) {
 #[test]
 fn results_do_not_depend_on_the_thread_count() {
     same_on_one_and_two_threads("det-solve", &["solve", "min-time-charge"]);
+    same_on_one_and_two_threads(
+        "det-closed-loop",
+        &["closed-loop", "min-dissipation-charge", "--cft", "3"],
+    );
     same_on_one_and_two_threads(
         "det-sweep",
         &[

@@ -133,6 +133,17 @@ fn results_commands(out: &str, shard: &str) -> Vec<Vec<String>> {
             "params.mass_kg=700:800:2",
             "--quiet",
         ]),
+        with_out(&[
+            "closed-loop",
+            "min-time-charge",
+            "--cft",
+            "3",
+            "--scenarios",
+            "nominal",
+            "--controller",
+            "open-loop",
+            "--quiet",
+        ]),
         vec!["merge".into(), out.into(), shard.into()],
     ]
 }

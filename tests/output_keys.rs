@@ -131,3 +131,21 @@ fn sweep_json_keeps_its_keys() {
         ],
     );
 }
+
+#[test]
+fn closed_loop_json_keeps_its_keys() {
+    check(
+        "closed-loop",
+        &[
+            "closed-loop",
+            "min-time-charge",
+            "--cft",
+            "3",
+            "--scenarios",
+            "nominal",
+            "--controller",
+            "open-loop;p:50",
+            "--quiet",
+        ],
+    );
+}

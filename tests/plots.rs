@@ -74,6 +74,10 @@ const COMMANDS: &[(&str, &[&str])] = &[
         ],
     ),
     (
+        "closed-loop",
+        &["closed-loop", "min-dissipation-charge", "--cft", "3"],
+    ),
+    (
         "design-tune",
         &[
             "design",

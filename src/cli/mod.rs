@@ -2,6 +2,7 @@
 //! prints), and what they share: the output options, PROBLEM with `--cft`/`--gear`, the
 //! default results folder and the progress display.
 
+pub mod closed_loop;
 pub mod compare;
 pub mod design;
 pub mod init;

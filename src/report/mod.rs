@@ -1,6 +1,7 @@
 //! Output: result folders replaced whole, CSV tables, JSON, and SVG plots.
 //! Nothing here computes physics; everything here only writes.
 
+pub mod closed_loop;
 pub mod design;
 pub mod layout;
 pub mod plot;

@@ -219,12 +219,60 @@ pub struct ClosedLoopStudy {
     /// The index of the scenario with the largest worst gap over the feedback
     /// controllers (the one the time plots show).
     pub worst_scenario: usize,
+    /// Compute time per sample and wall time: they vary from run to run, unlike
+    /// everything else here.
+    pub timing: ClosedLoopTiming,
     /// Traces of every controller on the worst scenario (not in the JSON).
     #[serde(skip)]
     pub worst_runs: Vec<LoopRun>,
+    /// The clairvoyant optimum's slip phase on the worst scenario: (t, F_N, slip).
+    #[serde(skip)]
+    pub worst_reference: Vec<(f64, f64, f64)>,
     /// Every sample's compute time per controller, s (not in the JSON: they vary).
     #[serde(skip)]
     pub compute_s: Vec<Vec<f64>>,
+}
+
+/// The compute time of one controller's steps over every sample of every scenario.
+#[derive(Debug, Clone, Serialize)]
+pub struct ComputeTiming {
+    /// The controller.
+    pub name: String,
+    /// Samples timed.
+    pub samples: usize,
+    /// Median, µs.
+    pub median_us: f64,
+    /// 99th percentile, µs.
+    pub p99_us: f64,
+    /// Largest, µs.
+    pub max_us: f64,
+}
+
+impl ComputeTiming {
+    fn of(name: &str, times_s: &[f64]) -> ComputeTiming {
+        let mut v: Vec<f64> = times_s.iter().map(|t| t * 1e6).collect();
+        v.sort_by(f64::total_cmp);
+        let at = |q: f64| match v.len() {
+            0 => 0.0,
+            n => v[((n - 1) as f64 * q).round() as usize],
+        };
+        ComputeTiming {
+            name: name.to_string(),
+            samples: v.len(),
+            median_us: at(0.5),
+            p99_us: at(0.99),
+            max_us: at(1.0),
+        }
+    }
+}
+
+/// Timing of a study.
+#[derive(Debug, Clone, Serialize)]
+pub struct ClosedLoopTiming {
+    /// Wall time of the whole study (tuning, references, every run), s.
+    pub wall_time_s: f64,
+    /// Per controller, in the order of the study.
+    pub controllers: Vec<ComputeTiming>,
 }
 
 /// A controller built for the loop: its name, law, and how to make a fresh instance.
@@ -525,6 +573,7 @@ pub fn run_closed_loop(
     problem: &Problem,
     job: &ClosedLoopJob,
 ) -> Result<ClosedLoopStudy, KersError> {
+    let t0 = std::time::Instant::now();
     let goal = problem.goal()?;
     let sol = crate::tune::job::optimum_for(problem, job.cft, job.gear)?.ok_or_else(|| {
         KersError::Input(InputError::new(
@@ -570,7 +619,7 @@ pub fn run_closed_loop(
         all_runs.push(runs);
     }
     let worst_scenario = worst_scenario(&controllers, &job.controllers);
-    let compute_s = all_runs
+    let compute_s: Vec<Vec<f64>> = all_runs
         .iter()
         .map(|runs| {
             runs.iter()
@@ -582,6 +631,20 @@ pub fn run_closed_loop(
         .iter()
         .map(|runs| runs[worst_scenario].clone())
         .collect();
+    let worst_reference = refs[worst_scenario]
+        .profile
+        .iter()
+        .filter(|r| r.phase == Phase::Slip)
+        .map(|r| (r.t_s, r.normal_force_n, r.slip_rad_s))
+        .collect();
+    let timing = ClosedLoopTiming {
+        wall_time_s: t0.elapsed().as_secs_f64(),
+        controllers: controllers
+            .iter()
+            .zip(&compute_s)
+            .map(|(c, t): (&ControllerSummary, &Vec<f64>)| ComputeTiming::of(&c.name, t))
+            .collect(),
+    };
     Ok(ClosedLoopStudy {
         problem: problem.name().to_string(),
         objective_name: goal.name(),
@@ -613,7 +676,9 @@ pub fn run_closed_loop(
             .collect(),
         controllers,
         worst_scenario,
+        timing,
         worst_runs,
+        worst_reference,
         compute_s,
     })
 }

@@ -1,0 +1,75 @@
+//! `closed-loop`: every controller in the same sampled loop against the true plants of a
+//! scenario set; `closed_loop.md`, `closed_loop.csv`, `closed_loop.json` and plots.
+
+use std::process::ExitCode;
+
+use kers_opt::control::{LoopSettings, ScenarioSet};
+use kers_opt::error::{InputError, KersError};
+use kers_opt::report;
+use kers_opt::report::closed_loop::{table, write_closed_loop};
+use kers_opt::study::closed_loop::{parse_controllers, run_closed_loop, ClosedLoopJob};
+
+use crate::cli::{ProblemChoice, RunArgs};
+
+#[derive(clap::Args)]
+pub struct Args {
+    #[command(flatten)]
+    pub target: ProblemChoice,
+    /// Controllers: all, or specs separated by ';' (open-loop, ff+pi, tuned-p, tuned-pi,
+    /// tuned-pid, robust-pi, p:50, pi:50,1, ...).
+    #[arg(long, default_value = "all")]
+    pub controller: String,
+    /// The true plants: nominal, robust (mu_d ±20 %, mass ±5 %, trigger speed ±10 %: 27),
+    /// or a scenario file (see the help's end).
+    #[arg(long, default_value = "robust")]
+    pub scenarios: String,
+    /// Sample period of the controller, ms (0.01 to 50).
+    #[arg(long, default_value_t = 1.0)]
+    pub sample_ms: f64,
+    /// A one-sample computation delay: the command from sample k acts from sample k + 1.
+    #[arg(long)]
+    pub delay: bool,
+    /// Seed of the speed-sensor noise (a scenario file sets its size).
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    #[command(flatten)]
+    pub run: RunArgs,
+}
+
+pub fn run(a: Args) -> Result<ExitCode, KersError> {
+    let problem = a.target.load()?;
+    problem.goal()?;
+    if !a.sample_ms.is_finite() {
+        return Err(
+            InputError::new("--sample-ms", a.sample_ms.to_string(), "0.01 to 50 ms").into(),
+        );
+    }
+    let settings = LoopSettings::default()
+        .with_sample_s(a.sample_ms * 1e-3)?
+        .with_delay(a.delay)
+        .with_seed(a.seed);
+    let job = ClosedLoopJob {
+        controllers: parse_controllers(&problem, &a.controller)?,
+        cft: a.target.cft,
+        gear: a.target.gear,
+        scenarios: ScenarioSet::parse(&a.scenarios)?,
+        settings,
+    };
+    let mut out = a.target.open(&a.run.out, "closed-loop", &problem)?;
+    let progress = a.run.progress(
+        None,
+        &format!("closed-loop {}", problem.name()),
+        "tuning and runs",
+    );
+    let study = run_closed_loop(&problem, &job)?;
+    progress.finish();
+    write_closed_loop(&out, &study)?;
+    out.commit()?;
+    if a.run.json.json {
+        print!("{}", report::to_json(&study)?);
+    } else {
+        print!("{}", table(&study));
+        println!("wrote {}", out.path.display());
+    }
+    Ok(ExitCode::SUCCESS)
+}

@@ -1,0 +1,224 @@
+//! `closed-loop` output: `closed_loop.json`, `closed_loop.csv` (a row per controller and
+//! scenario), `closed_loop.md` (the table), and the plots: F_N and slip on the worst
+//! scenario, the gap to the clairvoyant optimum per scenario, and the compute time per
+//! sample against the sample period.
+
+use serde::Serialize;
+
+use crate::error::KersError;
+use crate::report::plot::{LinePlot, Series};
+use crate::report::OutDir;
+use crate::study::closed_loop::ClosedLoopStudy;
+
+/// One row of `closed_loop.csv`.
+#[derive(Debug, Clone, Serialize)]
+struct Row<'a> {
+    controller: &'a str,
+    scenario: usize,
+    scenario_name: &'a str,
+    friction_factor: f64,
+    mass_factor: f64,
+    speed_factor: f64,
+    lockup_time_s: Option<f64>,
+    slip_loss_j: f64,
+    objective: f64,
+    feasible: bool,
+    clairvoyant_objective: Option<f64>,
+    gap_to_clairvoyant_rel: Option<f64>,
+    missed: &'a str,
+}
+
+fn rows(s: &ClosedLoopStudy) -> Vec<Row<'_>> {
+    let mut out = Vec::new();
+    for c in &s.controllers {
+        for r in &c.results {
+            let sc = &s.scenarios[r.scenario];
+            out.push(Row {
+                controller: &c.name,
+                scenario: r.scenario,
+                scenario_name: &sc.name,
+                friction_factor: sc.friction_factor,
+                mass_factor: sc.mass_factor,
+                speed_factor: sc.speed_factor,
+                lockup_time_s: r.lockup_time_s,
+                slip_loss_j: r.slip_loss_j,
+                objective: r.objective,
+                feasible: r.feasible,
+                clairvoyant_objective: sc.clairvoyant_objective,
+                gap_to_clairvoyant_rel: r.gap_to_clairvoyant_rel,
+                missed: &r.missed,
+            });
+        }
+    }
+    out
+}
+
+fn pct(v: Option<f64>) -> String {
+    v.map_or("-".into(), |g| format!("{:+.2} %", 100.0 * g))
+}
+
+/// The table the command prints: [`table_md`] with each controller's compute time.
+pub fn table(s: &ClosedLoopStudy) -> String {
+    table_of(s, true)
+}
+
+/// `closed_loop.md`: a row per controller, with nothing that varies from run to run
+/// (compute times are in the JSON's timing and `compute_time.svg`).
+pub fn table_md(s: &ClosedLoopStudy) -> String {
+    table_of(s, false)
+}
+
+fn table_of(s: &ClosedLoopStudy, compute: bool) -> String {
+    let mut t = format!(
+        "{} on j = {}, gear {}: {} scenario{}, sample {} ms{}; {} [{}], {}\n\n",
+        s.problem,
+        s.cft_index,
+        s.gear,
+        s.scenarios.len(),
+        if s.scenarios.len() == 1 { "" } else { "s" },
+        s.sample_ms,
+        if s.delay {
+            " with a one-sample delay"
+        } else {
+            ""
+        },
+        s.objective_name,
+        s.unit,
+        if s.minimise { "minimised" } else { "maximised" },
+    );
+    t.push_str("| controller | constraints met | mean | worst | mean gap | worst gap |");
+    t.push_str(if compute {
+        " compute median / max [µs] |\n|---|---|---|---|---|---|---|\n"
+    } else {
+        "\n|---|---|---|---|---|---|\n"
+    });
+    for (c, ct) in s.controllers.iter().zip(&s.timing.controllers) {
+        t.push_str(&format!(
+            "| {} | {}/{} | {:.6} | {:.6} | {} | {} |",
+            c.name,
+            c.feasible_scenarios,
+            c.results.len(),
+            c.mean_objective,
+            c.worst_objective,
+            pct(c.mean_gap_rel),
+            pct(c.worst_gap_rel),
+        ));
+        if compute {
+            t.push_str(&format!(" {:.2} / {:.1} |", ct.median_us, ct.max_us));
+        }
+        t.push('\n');
+    }
+    t.push_str(
+        "\nGap: to the clairvoyant optimum (a solve with the scenario's true parameters), \
+         over the scenarios where every constraint is met.\n\nLaws:\n",
+    );
+    for c in &s.controllers {
+        t.push_str(&format!("- {}: {}\n", c.name, c.law));
+    }
+    t
+}
+
+fn worst_plots(s: &ClosedLoopStudy) -> (LinePlot, LinePlot) {
+    let sc = &s.scenarios[s.worst_scenario];
+    let title = |what: &str| format!("{what}, worst scenario: {}", sc.name);
+    let mut force = LinePlot::new(
+        &title("F_N command"),
+        "time since the trigger [s]",
+        "F_N [N]",
+    );
+    let mut slip = LinePlot::new(&title("Slip"), "time since the trigger [s]", "slip [rad/s]");
+    for (i, (c, run)) in s.controllers.iter().zip(&s.worst_runs).enumerate() {
+        let f = run.samples.iter().map(|x| (x.t_s, x.command_n)).collect();
+        let sl = run.samples.iter().map(|x| (x.t_s, x.slip_rad_s)).collect();
+        force.series.push(Series::line(c.name.clone(), f, i));
+        slip.series.push(Series::line(c.name.clone(), sl, i));
+    }
+    if !s.worst_reference.is_empty() {
+        let f = s.worst_reference.iter().map(|x| (x.0, x.1)).collect();
+        let sl = s.worst_reference.iter().map(|x| (x.0, x.2)).collect();
+        let name = "clairvoyant optimum";
+        force.series.push(Series::line(name, f, 10).dashed().bold());
+        slip.series.push(Series::line(name, sl, 10).dashed().bold());
+    }
+    (force, slip)
+}
+
+fn gap_plot(s: &ClosedLoopStudy) -> LinePlot {
+    let mut p = LinePlot::new(
+        &format!(
+            "Gap to the clairvoyant optimum, {} (no point: a constraint missed)",
+            s.problem
+        ),
+        "scenario",
+        "gap [%]",
+    );
+    for (i, c) in s.controllers.iter().enumerate() {
+        let pts = c
+            .results
+            .iter()
+            .filter_map(|r| {
+                r.gap_to_clairvoyant_rel
+                    .map(|g| (r.scenario as f64, 100.0 * g))
+            })
+            .collect();
+        p.series
+            .push(Series::line(c.name.clone(), pts, i).markers());
+    }
+    p.hlines.push((0.0, "clairvoyant".into()));
+    p
+}
+
+/// Share of samples per decade of compute time, against the sample period.
+fn compute_plot(s: &ClosedLoopStudy) -> LinePlot {
+    let mut p = LinePlot::new(
+        &format!("Compute time per sample, {}", s.problem),
+        "log10 of the compute time per sample [µs]",
+        "share of samples [%]",
+    );
+    const BINS: usize = 36;
+    let (lo, hi) = (-3.0, 6.0);
+    let w = (hi - lo) / BINS as f64;
+    for (i, (c, times)) in s.controllers.iter().zip(&s.compute_s).enumerate() {
+        let mut counts = [0usize; BINS];
+        for &t in times {
+            let x = (t * 1e6).max(1e-3).log10();
+            let k = (((x - lo) / w) as usize).min(BINS - 1);
+            counts[k] += 1;
+        }
+        let n = times.len().max(1) as f64;
+        let pts = (0..BINS)
+            .map(|k| (lo + (k as f64 + 0.5) * w, 100.0 * counts[k] as f64 / n))
+            .collect();
+        p.series.push(Series::line(c.name.clone(), pts, i));
+    }
+    p.vlines.push((
+        (s.sample_ms * 1e3).log10(),
+        format!("sample period {} ms", s.sample_ms),
+    ));
+    p.x_range = Some((lo, hi));
+    p
+}
+
+/// Writes the study's files into `out` (rendered first, so a failure leaves none).
+pub fn write_closed_loop(out: &OutDir, s: &ClosedLoopStudy) -> Result<(), KersError> {
+    let (force, slip) = worst_plots(s);
+    let plots = [
+        ("worst_normal_force.svg", force),
+        ("worst_slip.svg", slip),
+        ("gap.svg", gap_plot(s)),
+        ("compute_time.svg", compute_plot(s)),
+    ];
+    let rendered: Vec<(&str, String)> = plots
+        .into_iter()
+        .map(|(n, p)| p.to_svg().map(|svg| (n, svg)))
+        .collect::<Result<_, _>>()?;
+    let csv = crate::report::to_csv(&rows(s))?;
+    let json = crate::report::to_json(s)?;
+    out.write("closed_loop.csv", &csv)?;
+    out.write("closed_loop.md", table_md(s).as_bytes())?;
+    for (n, svg) in rendered {
+        out.write(n, svg.as_bytes())?;
+    }
+    out.write("closed_loop.json", json.as_bytes())?;
+    Ok(())
+}

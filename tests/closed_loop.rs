@@ -231,3 +231,50 @@ fn noise_and_actuator_lag_come_from_a_scenario_file_and_are_seeded() {
     );
     let _ = std::fs::remove_dir_all(&base);
 }
+
+/// The sampled loop converges to the continuous-time simulation as the sample period
+/// shrinks, at first order (a zero-order hold lags by half a period): an independent
+/// check of the hold, the sample times and the sign of the law.
+#[test]
+fn the_sampled_pi_converges_to_the_continuous_one() {
+    use kers_opt::control::controllers::SampledPid;
+    use kers_opt::control::run_loop;
+    use kers_opt::ocp::solve::CombinationSolver;
+    use kers_opt::problem::Objective;
+    use kers_opt::sim::controller::Controller;
+    use kers_opt::sim::simulate::{simulate, SimOptions};
+
+    let p = load_problem("min-dissipation-charge", &[]).unwrap();
+    let set = CombinationSolver::new(&p, 3, 7).unwrap().constraints();
+    let at = p.trigger_state().unwrap();
+    let sc = ScenarioSet::Nominal
+        .build(&p, 3, 7, &at, &set)
+        .unwrap()
+        .remove(0);
+    let Controller::Pid(pid) = Controller::pi(50.0, 1.0) else {
+        unreachable!()
+    };
+    let continuous = simulate(&sc.setup, &Controller::Pid(pid), &SimOptions::default())
+        .unwrap()
+        .lockup_time_s
+        .unwrap();
+    let err = |ts: f64, delay: bool| {
+        let settings = LoopSettings::default()
+            .with_sample_s(ts)
+            .unwrap()
+            .with_delay(delay);
+        let mut c = SampledPid::new(pid, sc.model.clone(), ts);
+        let r = run_loop(&sc, &mut c, &settings, &set, Objective::MinDissipation).unwrap();
+        r.result.lockup_time_s.unwrap() - continuous
+    };
+    let (e1, e2, e3) = (err(1e-3, false), err(1e-4, false), err(1e-5, false));
+    assert!(e1.abs() < 1e-2, "{e1}");
+    // First order: each tenfold finer sample cuts the error about tenfold.
+    assert!((e1 / e2 - 10.0).abs() < 3.0, "{e1} {e2}");
+    assert!((e2 / e3 - 10.0).abs() < 3.0, "{e2} {e3}");
+    // A one-sample delay applies the force of the previous sample. The slip only falls,
+    // so that older force of K_p s is the larger one and the clutch locks earlier than
+    // without the delay, by about a period (the first period's 0 N costs less).
+    let d = err(1e-3, true) - e1;
+    assert!(d < 0.0 && d > -5e-3, "{d}");
+}

@@ -18,7 +18,8 @@ Example::
     print(sol.best.cft_index, sol.best.objective)      # 3 1.4509... (s)
     f = sol.profile()                                  # numpy columns: t_s, normal_force_n, ...
 
-Long calls release the GIL and Ctrl-C interrupts them. help(kers_opt.solve) and the
+Long calls release the GIL; Ctrl-C stops a sweep between points (the other calls finish
+first, then raise KeyboardInterrupt). help(kers_opt.solve) and the
 other functions' help say what each computes, with units.
 """
 

@@ -3,7 +3,8 @@
 Every function runs the library functions its CLI command runs, with the same
 arguments, so that ``r.to_dict()`` equals ``json.loads`` of ``kers-opt <command> ...
 --json`` for the same problem and options (timing fields aside). Nothing is written to
-disk. Long calls release the GIL (other Python threads run) and Ctrl-C interrupts them.
+disk. Long calls release the GIL (other Python threads run); Ctrl-C stops a sweep between
+points, and the other calls finish first, then raise KeyboardInterrupt.
 """
 
 from __future__ import annotations
@@ -229,10 +230,39 @@ def solve(
     return Solution(json.loads(d), converged, _by_combination(profiles), _by_combination(baselines))
 
 
+def _refuse(name: str, value, allowed: str):
+    from ._errors import KersInputError
+
+    raise KersInputError(f"{name} = {value!r}: {allowed}", name, repr(value), allowed)
+
+
+def _number(x, name: str, whole: bool = False):
+    """``x`` as a float (an int when ``whole``), else a KersInputError naming ``name``."""
+    if isinstance(x, bool) or isinstance(x, str):
+        _refuse(name, x, "a whole number" if whole else "a number")
+    try:
+        v = float(x)
+    except (TypeError, ValueError):
+        _refuse(name, x, "a whole number" if whole else "a number")
+    if whole:
+        if not v.is_integer():
+            _refuse(name, x, "a whole number (N counts the values of the range)")
+        return int(v)
+    return v
+
+
 def _bounds_text(bounds: str | dict | None) -> str | None:
     if bounds is None or isinstance(bounds, str):
         return bounds
-    return ",".join(f"{g}={float(lo)!r}:{float(hi)!r}" for g, (lo, hi) in bounds.items())
+    if not isinstance(bounds, dict):
+        _refuse("bounds", bounds, 'a dict {"kp": (lo, hi), ...} or the text "kp=lo:hi,..."')
+    parts = []
+    for g, lohi in bounds.items():
+        if not isinstance(lohi, (tuple, list)) or len(lohi) != 2:
+            _refuse(f"bounds.{g}", lohi, "a pair (lo, hi)")
+        lo, hi = (_number(v, f"bounds.{g}") for v in lohi)
+        parts.append(f"{g}={lo!r}:{hi!r}")
+    return ",".join(parts)
 
 
 def tune(
@@ -295,24 +325,26 @@ Range = Union[str, Sequence[Any]]
 def _range_text(r: Range | None, name: str) -> str | None:
     if r is None or isinstance(r, str):
         return r
-    parts = list(r)
-    if len(parts) == 4 and parts[3] == "log":
-        return f"{float(parts[0])!r}:{float(parts[1])!r}:{int(parts[2])}:log"
-    if len(parts) == 3:
-        return f"{float(parts[0])!r}:{float(parts[1])!r}:{int(parts[2])}"
-    from ._errors import KersInputError
-
-    raise KersInputError(
-        f"{name} = {r!r}: (A, B, N) or (A, B, N, 'log'), or the text A:B:N[:log]",
-        name, repr(r), "(A, B, N) or (A, B, N, 'log'), or the text A:B:N[:log]",
-    )
+    allowed = "(A, B, N) or (A, B, N, 'log'), or the text A:B:N[:log]"
+    try:
+        parts = list(r)
+    except TypeError:
+        _refuse(name, r, allowed)
+    log = len(parts) == 4 and parts[3] == "log"
+    if len(parts) != 3 and not log:
+        _refuse(name, r, allowed)
+    a, b = _number(parts[0], name), _number(parts[1], name)
+    n = _number(parts[2], name, whole=True)
+    return f"{a!r}:{b!r}:{n}" + (":log" if log else "")
 
 
 def _shard_text(s: str | tuple[int, int] | None) -> str | None:
     if s is None or isinstance(s, str):
         return s
-    k, n = s
-    return f"{int(k)}/{int(n)}"
+    if not isinstance(s, (tuple, list)) or len(s) != 2:
+        _refuse("shard", s, "(K, N) or the text K/N")
+    k, n = (_number(v, "shard", whole=True) for v in s)
+    return f"{k}/{n}"
 
 
 def sweep(

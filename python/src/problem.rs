@@ -181,7 +181,21 @@ fn set_text(v: &Value) -> String {
 
 /// A Python value as JSON; `path` names where it sits, for errors.
 pub fn to_json(py: Python<'_>, obj: &Bound<'_, PyAny>, path: &str) -> PyResult<Value> {
+    to_json_at(py, obj, path, 0)
+}
+
+/// Deepest nesting of a value taken from Python: a problem file is a few levels deep,
+/// and a limit turns a list that holds itself into an error, not a stack overflow.
+const MAX_DEPTH: usize = 32;
+
+fn to_json_at(py: Python<'_>, obj: &Bound<'_, PyAny>, path: &str, depth: usize) -> PyResult<Value> {
     let bad = |value: String, allowed: &str| input_error(py, InputError::new(path, value, allowed));
+    if depth > MAX_DEPTH {
+        return Err(bad(
+            format!("a value nested over {MAX_DEPTH} levels deep"),
+            "a JSON value nested at most 32 levels (a list or dict that contains itself?)",
+        ));
+    }
     if obj.is_none() {
         return Ok(Value::Null);
     }
@@ -217,16 +231,21 @@ pub fn to_json(py: Python<'_>, obj: &Bound<'_, PyAny>, path: &str) -> PyResult<V
             } else {
                 format!("{path}.{key}")
             };
-            m.insert(key, to_json(py, &v, &below)?);
+            m.insert(key, to_json_at(py, &v, &below, depth + 1)?);
         }
         return Ok(Value::Object(m));
     }
     if obj.is_instance_of::<PyList>() || obj.is_instance_of::<PyTuple>() {
         let mut a = Vec::new();
         for (i, v) in obj.try_iter()?.enumerate() {
-            a.push(to_json(py, &v?, &format!("{path}[{i}]"))?);
+            a.push(to_json_at(py, &v?, &format!("{path}[{i}]"), depth + 1)?);
         }
         return Ok(Value::Array(a));
+    }
+    let type_name = obj.get_type().name()?.to_string();
+    // numpy's booleans (bool_, bool) are booleans, not the numbers 0 and 1.
+    if type_name == "bool_" || type_name == "bool" {
+        return Ok(Value::Bool(obj.is_truthy()?));
     }
     // numpy scalars and other numbers: integers through __index__, reals through __float__.
     if obj.hasattr("__index__")? {
@@ -239,7 +258,6 @@ pub fn to_json(py: Python<'_>, obj: &Bound<'_, PyAny>, path: &str) -> PyResult<V
             return finite(x).ok_or_else(|| bad(x.to_string(), FINITE));
         }
     }
-    let type_name = obj.get_type().name()?.to_string();
     Err(bad(
         type_name,
         "a JSON value: None, bool, int, float, str, a list or a dict of them",

@@ -138,3 +138,55 @@ def test_the_library_error_classes_are_distinct():
     with pytest.raises(ko.KersNumericalError) as info:
         ko.simulate(p)
     assert info.value.exit_code == 3
+
+
+def test_a_value_that_contains_itself_is_refused_not_a_crash():
+    """A list or dict that holds itself, or one nested absurdly deep, is bad input (it
+    used to overflow the stack and kill the interpreter)."""
+    loop = []
+    loop.append(loop)
+    deep = 0.0
+    for _ in range(20000):
+        deep = [deep]
+    d = MTC.to_dict()
+    d["params"]["self"] = d
+    for call in (
+        lambda: CHARGE.with_set("params.cft_ratios", loop),
+        lambda: CHARGE.with_set("description", deep),
+        lambda: ko.Problem.from_dict(d),
+    ):
+        with pytest.raises(ko.KersInputError) as info:
+            call()
+        assert "nested" in info.value.allowed, repr(info.value)
+
+
+def test_numpy_booleans_are_booleans():
+    np = pytest.importorskip("numpy")
+    with pytest.raises(ko.KersInputError) as info:
+        CHARGE.with_set("params.mass_kg", np.bool_(True))
+    assert info.value.path == "params.mass_kg"
+
+
+@pytest.mark.parametrize(
+    "kwargs,path",
+    [
+        ({"kp": (1, 10, 2.7)}, "kp"),
+        ({"kp": ("a", 10, 3)}, "kp"),
+        ({"kp": (1, 10)}, "kp"),
+        ({"kp": 5}, "kp"),
+    ],
+)
+def test_sweep_ranges_are_checked(kwargs, path):
+    with pytest.raises(ko.KersInputError) as info:
+        ko.sweep("charge", "p", **kwargs)
+    assert info.value.path == path, repr(info.value)
+
+
+@pytest.mark.parametrize(
+    "bounds,path",
+    [({"kp": (1,)}, "bounds.kp"), ({"kp": None}, "bounds.kp"), ({"kp": ("x", 2)}, "bounds.kp"), (5, "bounds")],
+)
+def test_tune_bounds_are_checked(bounds, path):
+    with pytest.raises(ko.KersInputError) as info:
+        ko.tune("charge", "p", bounds=bounds)
+    assert info.value.path == path, repr(info.value)

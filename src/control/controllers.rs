@@ -4,7 +4,7 @@
 
 use crate::control::{Measurement, SampledController};
 use crate::model::plant::Plant;
-use crate::sim::controller::{ForceProfile, Pid};
+use crate::sim::controller::{ClutchController, ForceProfile, Pid};
 
 /// The slip the controller's nominal model computes from a measurement (the CVT held at
 /// the slip bound while the clutch slips, MODEL.md §4.1).
@@ -37,12 +37,7 @@ impl SampledPid {
 
 impl SampledController for SampledPid {
     fn command(&mut self, m: &Measurement) -> f64 {
-        let s = model_slip(&self.model, m);
-        let e = match self.pid.error_power {
-            1 => s,
-            2 => s * s.abs(),
-            _ => s * s * s,
-        };
+        let e = self.pid.error(model_slip(&self.model, m));
         let de = self.last_error.map_or(0.0, |e0| (e - e0) / self.sample_s);
         self.last_error = Some(e);
         let u = self.pid.kp * e + self.pid.ki * self.integral + self.pid.kd * de;

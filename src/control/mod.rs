@@ -25,6 +25,9 @@ use crate::sim::simulate::{SimOptions, SimResult, Simulation};
 
 pub use scenarios::{LoopScenario, ScenarioSet};
 
+/// Most samples one closed-loop run may take (horizon over sample period).
+pub const MAX_SAMPLES: f64 = 1e6;
+
 /// The default sample period of the loop, s (1 kHz).
 pub const DEFAULT_SAMPLE_S: f64 = 1e-3;
 
@@ -177,6 +180,17 @@ pub fn run_loop(
     goal: Objective,
 ) -> Result<LoopRun, KersError> {
     let num = |e| KersError::integration("the closed-loop plant", e);
+    let periods = scenario.setup.horizon_s / settings.sample_s();
+    if periods > MAX_SAMPLES {
+        return Err(KersError::Input(InputError::new(
+            "--sample-ms",
+            format!("{}", settings.sample_s() * 1e3),
+            format!(
+                "a sample period that gives at most {MAX_SAMPLES:e} samples over the {} s horizon",
+                scenario.setup.horizon_s
+            ),
+        )));
+    }
     let held = Held::new(0.0);
     let opts = SimOptions::default();
     let mut sim = Simulation::new(&scenario.setup, &held, &opts);
@@ -199,14 +213,21 @@ pub fn run_loop(
             applied_force: snap.applied_force,
         };
         let t0 = Instant::now();
-        let u = controller.command(&m).clamp(0.0, f_max);
+        let u = controller.command(&m);
+        if !u.is_finite() {
+            return Err(KersError::Numerical(format!(
+                "the controller commanded {u} N at t = {:.4} s (scenario {})",
+                snap.t, scenario.name
+            )));
+        }
+        let u = u.clamp(0.0, f_max);
         compute_s.push(t0.elapsed().as_secs_f64());
         let acting = if settings.delay() {
             std::mem::replace(&mut pending, u)
         } else {
             u
         };
-        held.set(if acting.is_finite() { acting } else { 0.0 });
+        held.set(acting);
         samples.push(LoopSample {
             t_s: snap.t,
             command_n: held.get(),

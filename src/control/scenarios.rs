@@ -90,7 +90,9 @@ impl ScenarioSpec {
         check("mass_factor", self.mass_factor, 0.1, 10.0, "0.1 to 10")?;
         check("speed_factor", self.speed_factor, 0.1, 2.0, "0.1 to 2")?;
         if let Some(t) = self.actuator_time_constant_s {
-            check("actuator_time_constant_s", t, 1e-6, 1.0, "1e-6 to 1 s")?;
+            // Below 0.1 ms the lag is stiff for the explicit integrator and no different
+            // from a direct actuator at a 1 ms sample.
+            check("actuator_time_constant_s", t, 1e-4, 1.0, "1e-4 to 1 s")?;
         }
         let noise = "0 to 1000 rad/s";
         check(
@@ -231,10 +233,24 @@ impl LoopScenario {
         at: &TriggerState,
         set: &ConstraintSet,
     ) -> Result<LoopScenario, KersError> {
-        let problem = nominal.edited(|f| {
-            f.params.clutch.friction_coefficient *= spec.friction_factor;
-            f.params.mass_kg *= spec.mass_factor;
-        })?;
+        spec.validate(&format!("scenarios[{index}]"))?;
+        let problem = nominal
+            .edited(|f| {
+                f.params.clutch.friction_coefficient *= spec.friction_factor;
+                f.params.mass_kg *= spec.mass_factor;
+            })
+            .map_err(|e| match e {
+                // The product left the parameter's range: name the factor that did it.
+                KersError::Input(ie) => KersError::Input(InputError::new(
+                    format!("scenarios[{index}]"),
+                    format!(
+                        "friction_factor {}, mass_factor {}",
+                        spec.friction_factor, spec.mass_factor
+                    ),
+                    format!("factors that keep the true plant valid ({ie})"),
+                )),
+                e => e,
+            })?;
         let plant = problem.plant(Some(model.cft_index), Some(model.gear))?;
         let at = TriggerState {
             w_w: at.w_w * spec.speed_factor,

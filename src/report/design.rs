@@ -279,7 +279,7 @@ impl DesignSummary {
                 format!(
                     "all shards of the study ({} points; {} are missing)",
                     first.points_total,
-                    first.points_total - points.len()
+                    first.points_total.saturating_sub(points.len())
                 ),
             ));
         }

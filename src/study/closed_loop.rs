@@ -7,7 +7,9 @@ use std::fmt;
 use std::str::FromStr;
 use std::sync::Arc;
 
-use argmin::core::{CostFunction, Error as ArgminError, Executor, State};
+use argmin::core::{
+    CostFunction, Error as ArgminError, Executor, State, TerminationReason, TerminationStatus,
+};
 use argmin::solver::neldermead::NelderMead;
 use rayon::prelude::*;
 use serde::Serialize;
@@ -314,23 +316,37 @@ struct Context<'a> {
 }
 
 impl Context<'_> {
+    /// The tuner's cost of a run, from the verdict the run is reported by (its own
+    /// plant, the simulator's tolerance): the objective relative to the optimum when
+    /// every constraint is met; above any such value, and sloping towards feasibility,
+    /// when one is missed.
     fn score(&self, run: &LoopRun) -> f64 {
-        let scale = self.optimum.objective.map_or(1.0, |v| v.abs().max(1e-9));
+        let missed = run.verdict.missed();
+        if !missed.is_empty() {
+            let v: f64 = missed.iter().map(|c| 0.01 + c.relative_violation).sum();
+            return 1e9 + 1e6 * v;
+        }
+        let opt = self.optimum.objective.unwrap_or(0.0).abs();
+        let scale = if opt > 1e-9 { opt } else { 1.0 };
         let sign = if self.goal.minimises() { 1.0 } else { -1.0 };
-        let plant = &self.scenarios[0].setup.plant;
-        // A small step and a steep slope: a missed constraint costs more than any gain
-        // in the objective, and the cost still slopes towards meeting it.
-        let (violation, _) = self.set.violation(plant, &run.result, 1e-6, 0.01);
-        sign * run.objective / scale + 100.0 * violation
+        sign * run.objective / scale
     }
 
     fn run_all(
         &self,
         make: &(dyn Fn() -> Box<dyn SampledController> + Send + Sync),
     ) -> Result<Vec<LoopRun>, KersError> {
+        self.run_all_with(make, &self.settings)
+    }
+
+    fn run_all_with(
+        &self,
+        make: &(dyn Fn() -> Box<dyn SampledController> + Send + Sync),
+        settings: &LoopSettings,
+    ) -> Result<Vec<LoopRun>, KersError> {
         self.scenarios
             .par_iter()
-            .map(|sc| run_loop(sc, make().as_mut(), &self.settings, &self.set, self.goal))
+            .map(|sc| run_loop(sc, make().as_mut(), settings, &self.set, self.goal))
             .collect()
     }
 }
@@ -358,8 +374,8 @@ impl FfPiCost<'_> {
 
 fn ffpi_gains(x: &[f64]) -> FfPiGains {
     FfPiGains {
-        kp: 10f64.powf(x[0].clamp(-3.0, 5.0)),
-        ki: 10f64.powf(x[1].clamp(-3.0, 6.0)),
+        kp: 10f64.powf(x[0].clamp(LOG_KP.0, LOG_KP.1)),
+        ki: 10f64.powf(x[1].clamp(LOG_KI.0, LOG_KI.1)),
     }
 }
 
@@ -367,7 +383,10 @@ impl CostFunction for FfPiCost<'_> {
     type Param = Vec<f64>;
     type Output = f64;
     fn cost(&self, x: &Vec<f64>) -> Result<f64, ArgminError> {
-        let runs = self.cx.run_all(&self.make(ffpi_gains(x)))?;
+        // Tuned on the same plants with another noise draw than it is scored on.
+        let s = &self.cx.settings;
+        let tuning = s.with_seed(s.seed().wrapping_add(1));
+        let runs = self.cx.run_all_with(&self.make(ffpi_gains(x)), &tuning)?;
         Ok(runs
             .iter()
             .map(|r| self.cx.score(r))
@@ -398,13 +417,40 @@ fn references(
 
 /// The ff+pi design: for each back-off, the PI gains that minimise the worst case over
 /// the scenarios (Nelder–Mead on log10 gains); the best of them.
-fn tune_ffpi(cx: &Context) -> Result<(FfPiGains, f64, (ForceProfile, ForceProfile)), KersError> {
+/// What the ff+pi tuning found: the gains, the back-off, the references, and what a
+/// user must know about the search (a gain on its bound, the iteration limit).
+struct FfPiTuned {
+    gains: FfPiGains,
+    backoff: f64,
+    refs: (ForceProfile, ForceProfile),
+    notes: Vec<String>,
+}
+
+/// Search box of the log10 gains (K_p in N s/rad, K_i in N/rad).
+const LOG_KP: (f64, f64) = (-3.0, 5.0);
+const LOG_KI: (f64, f64) = (-3.0, 6.0);
+
+fn search_notes(x: &[f64], converged: bool) -> Vec<String> {
+    let mut notes = Vec::new();
+    for (name, v, (lo, hi)) in [("K_p", x[0], LOG_KP), ("K_i", x[1], LOG_KI)] {
+        if v >= hi - 1e-6 || v <= lo + 1e-6 {
+            let side = if v >= hi - 1e-6 { hi } else { lo };
+            notes.push(format!("{name} is on the bound 1e{side} of its search"));
+        }
+    }
+    if !converged {
+        notes.push("Nelder-Mead stopped at its iteration limit".into());
+    }
+    notes
+}
+
+fn tune_ffpi(cx: &Context) -> Result<FfPiTuned, KersError> {
     let backoffs: &[f64] = if cx.set.lockup_deadline_s.is_some() {
         &BACKOFFS
     } else {
         &BACKOFFS[..1]
     };
-    let mut best: Option<(f64, FfPiGains, f64, (ForceProfile, ForceProfile))> = None;
+    let mut best: Option<(f64, FfPiTuned)> = None;
     for &b in backoffs {
         let Some(refs) = references(cx, b)? else {
             continue;
@@ -420,18 +466,30 @@ fn tune_ffpi(cx: &Context) -> Result<(FfPiGains, f64, (ForceProfile, ForceProfil
             .run()
             .map_err(|e| KersError::Numerical(format!("tuning ff+pi: {e}")))?;
         let st = res.state();
-        let x = st.get_best_param().cloned().unwrap_or(vec![1.0, 1.0]);
+        let x = st
+            .get_best_param()
+            .cloned()
+            .ok_or_else(|| KersError::Numerical("tuning ff+pi: no point evaluated".into()))?;
         let c = st.get_best_cost();
+        let converged = !matches!(
+            st.get_termination_status(),
+            TerminationStatus::Terminated(TerminationReason::MaxItersReached)
+        );
         let refs = res.problem.problem.as_ref().map(|p| p.refs.clone());
-        if best.as_ref().is_none_or(|(bc, ..)| c < *bc) {
-            if let Some(r) = refs {
-                best = Some((c, ffpi_gains(&x), b, r));
+        if best.as_ref().is_none_or(|(bc, _)| c < *bc) {
+            if let Some(refs) = refs {
+                let tuned = FfPiTuned {
+                    gains: ffpi_gains(&x),
+                    backoff: b,
+                    refs,
+                    notes: search_notes(&x, converged),
+                };
+                best = Some((c, tuned));
             }
         }
     }
-    let (_, g, b, r) =
-        best.ok_or_else(|| KersError::Numerical("ff+pi: no reference solved".into()))?;
-    Ok((g, b, r))
+    best.map(|(_, t)| t)
+        .ok_or_else(|| KersError::Numerical("ff+pi: no reference solved".into()))
 }
 
 fn sampled_law(c: Controller, cx: &Context) -> Result<Built, KersError> {
@@ -488,16 +546,31 @@ fn build(spec: &LoopControllerSpec, cx: &Context, ev: &Evaluator) -> Result<Buil
             named(spec.to_string(), b)
         }
         LoopControllerSpec::FfPi => {
-            let (g, backoff, (ff, sref)) = tune_ffpi(cx)?;
+            let t = tune_ffpi(cx)?;
+            let (g, (ff, sref)) = (t.gains, t.refs);
             let (model, ts) = (cx.scenarios[0].model.clone(), cx.settings.sample_s());
+            let mut law = format!(
+                "F_opt(t) + {:.6} (s - s_opt(t)) + {:.6} int(s - s_opt) dt, the optimum for the \
+                 deadline backed off by {:.0} %; tuned for the worst case over these scenarios \
+                 (another noise draw)",
+                g.kp,
+                g.ki,
+                t.backoff * 100.0
+            );
+            for n in &t.notes {
+                law.push_str(&format!("; {n}"));
+            }
             Built {
                 name: spec.to_string(),
-                law: format!(
-                    "F_opt(t) + {:.6} (s - s_opt(t)) + {:.6} int(s - s_opt) dt, the optimum for the deadline backed off by {:.0} %",
-                    g.kp, g.ki, backoff * 100.0
-                ),
+                law,
                 make: Arc::new(move || {
-                    Box::new(FeedforwardPi::new(ff.clone(), sref.clone(), g, model.clone(), ts))
+                    Box::new(FeedforwardPi::new(
+                        ff.clone(),
+                        sref.clone(),
+                        g,
+                        model.clone(),
+                        ts,
+                    ))
                 }),
             }
         }
@@ -575,6 +648,16 @@ pub fn run_closed_loop(
 ) -> Result<ClosedLoopStudy, KersError> {
     let t0 = std::time::Instant::now();
     let goal = problem.goal()?;
+    if goal.windowed() {
+        // Their optima shape the locked phase (T_kw, the switch-off) too, which the
+        // clutch controllers here do not command.
+        return Err(KersError::Input(InputError::new(
+            "objective",
+            goal.name(),
+            "min-time or min-dissipation (the closed loop compares clutch controllers of the \
+             slip phase; max-recovery and max-boost optima also shape the locked phase)",
+        )));
+    }
     let sol = crate::tune::job::optimum_for(problem, job.cft, job.gear)?.ok_or_else(|| {
         KersError::Input(InputError::new(
             "objective",

@@ -422,7 +422,7 @@ impl DesignStudy {
         for a in &job.axes {
             let clash = sets
                 .iter()
-                .find(|s| s.split('=').next() == Some(a.path.as_str()));
+                .find(|s| s.split('=').next().map(str::trim) == Some(a.path.as_str()));
             if let Some(s) = clash {
                 return Err(KersError::Input(InputError::new(
                     "--set",

@@ -88,11 +88,21 @@ pub fn range_values(a: f64, b: f64, n: usize, log: bool) -> Vec<f64> {
             let w = i as f64 / (n - 1) as f64;
             if log {
                 a * (b / a).powf(w)
+            } else if on_integers(a, b, n) {
+                // Whole steps between whole ends stay whole (0:22:23 gives 15, not
+                // 14.999999999999998), so that integer fields can be varied.
+                (a + w * (b - a)).round()
             } else {
                 a + w * (b - a)
             }
         })
         .collect()
+}
+
+/// Both ends are whole numbers and so is the step between the `n` values.
+fn on_integers(a: f64, b: f64, n: usize) -> bool {
+    let whole = |v: f64| v.fract() == 0.0 && v.abs() < 1e15;
+    n > 1 && whole(a) && whole(b) && whole((b - a) / (n - 1) as f64)
 }
 
 /// One grid point and its simulation summary (a CSV row).

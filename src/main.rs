@@ -227,7 +227,10 @@ problem's baseline (p:50), tuned-p / tuned-pi / tuned-pid (tuned on the nominal 
 `tune`), robust-pi (tuned for the worst of the robust set, as `tune --robust`), ff+pi (the
 optimum's F_N(t) as feedforward plus a PI on the error to its slip; its gains, and a back-off
 of the lock-up deadline for the reference, tuned by Nelder-Mead for the worst case over the
-scenarios), or any fixed law (p:KP, pi:KP,KI, pid:..., const:F). The reference of each
+scenarios), mpc (nonlinear MPC by real-time iteration: one SQP iteration of the same
+two-phase transcription per sample, on the nominal model), mpc+estimator (the same, mu_d
+estimated online by recursive least squares on the slip rate, after a 30 ms probe at 3 % of
+F_N,max), or any fixed law (p:KP, pi:KP,KI, pid:..., const:F). The reference of each
 scenario is the clairvoyant optimum: the same ratio solved with its true parameters from its
 true trigger state, under the nominal problem's constraints; no causal controller beats it.
 A scenario file: {\"scenarios\": [{\"name\": \"hot clutch\", \"friction_factor\": 0.8,

@@ -139,7 +139,7 @@ fn the_command_refuses_bad_requests_before_anything_runs() {
     let cases: &[(&[&str], &str)] = &[
         (&["--sample-ms", "0"], "--sample-ms"),
         (&["--sample-ms", "NaN"], "--sample-ms"),
-        (&["--controller", "mpc"], "not available yet"),
+        (&["--controller", "mpcc"], "--controller = mpcc"),
         (&["--controller", "p:50;wobble"], "--controller = wobble"),
         (&["--controller", "pïd:1,2,3"], "--controller"),
         (&["--scenarios", "/no/such/file.json"], "--scenarios"),
@@ -277,4 +277,90 @@ fn the_sampled_pi_converges_to_the_continuous_one() {
     // without the delay, by about a period (the first period's 0 N costs less).
     let d = err(1e-3, true) - e1;
     assert!(d < 0.0 && d > -5e-3, "{d}");
+}
+
+/// The friction estimator converges to the true mu_d before lock-up on every robust
+/// plant (each slips for 0.36 to 0.44 s): within 1 % without noise and 5 % with the
+/// default sensor noise. It runs beside a fixed PI that drives the clutch.
+#[test]
+fn the_friction_estimator_converges_before_lock_up() {
+    use kers_opt::control::controllers::SampledPid;
+    use kers_opt::control::estimator::FrictionRls;
+    use kers_opt::control::{run_loop, Measurement, SampledController};
+    use kers_opt::model::plant::Plant;
+    use kers_opt::ocp::solve::CombinationSolver;
+    use kers_opt::problem::Objective;
+    use kers_opt::sim::controller::Controller;
+
+    struct Watched {
+        pi: SampledPid,
+        rls: FrictionRls,
+        nominal: Plant,
+        last: f64,
+        log: Vec<(f64, f64)>,
+    }
+    impl SampledController for Watched {
+        fn command(&mut self, m: &Measurement) -> f64 {
+            self.rls
+                .update(&self.nominal, m, m.applied_force.unwrap_or(self.last));
+            self.log.push((m.t, self.rls.theta()));
+            self.last = self.pi.command(m).clamp(0.0, self.nominal.f_max);
+            self.last
+        }
+    }
+    let p = load_problem("min-dissipation-charge", &[]).unwrap();
+    let set = CombinationSolver::new(&p, 3, 7).unwrap().constraints();
+    let at = p.trigger_state().unwrap();
+    let Controller::Pid(pid) = Controller::pi(1.0, 70.0) else {
+        unreachable!()
+    };
+    for (plants, tol) in [
+        (ScenarioSet::Robust, 0.01),
+        (ScenarioSet::RobustNoisy, 0.05),
+    ] {
+        for sc in plants.build(&p, 3, 7, &at, &set).unwrap() {
+            let mut w = Watched {
+                pi: SampledPid::new(pid, sc.model.clone(), 1e-3),
+                rls: FrictionRls::default(),
+                nominal: sc.model.clone(),
+                last: 0.0,
+                log: Vec::new(),
+            };
+            let s = LoopSettings::default();
+            let r = run_loop(&sc, &mut w, &s, &set, Objective::MinDissipation).unwrap();
+            let lock = r.result.lockup_time_s.unwrap();
+            assert!(lock > 0.05, "{}: slips {lock} s", sc.name);
+            let truth = sc.spec.friction_factor;
+            // Every estimate over the last 10 ms of the slip.
+            for &(t, theta) in w.log.iter().filter(|(t, _)| *t > lock - 0.01) {
+                let err = (theta - truth).abs() / truth;
+                assert!(
+                    err < tol,
+                    "{} at {t:.3} s: {theta} against {truth}",
+                    sc.name
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn without_mismatch_the_mpc_reproduces_the_optimum() {
+    let s = study(
+        "min-time-charge",
+        vec![LoopControllerSpec::Mpc, LoopControllerSpec::MpcEstimator],
+        ScenarioSet::Nominal,
+    );
+    let optimum = s.nominal_optimum.unwrap();
+    for c in &s.controllers {
+        let r = &c.results[0];
+        assert!(r.feasible, "{}: {}", c.name, r.missed);
+        let rel = (r.objective - optimum) / optimum;
+        assert!(
+            rel.abs() < 5e-3,
+            "{}: {} against {optimum}",
+            c.name,
+            r.objective
+        );
+    }
 }

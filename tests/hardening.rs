@@ -468,7 +468,14 @@ fn results_do_not_depend_on_the_thread_count() {
     same_on_one_and_two_threads("det-solve", &["solve", "min-time-charge"]);
     same_on_one_and_two_threads(
         "det-closed-loop",
-        &["closed-loop", "min-dissipation-charge", "--cft", "3"],
+        &[
+            "closed-loop",
+            "min-dissipation-charge",
+            "--cft",
+            "3",
+            "--controller",
+            "open-loop;robust-pi;ff+pi",
+        ],
     );
     same_on_one_and_two_threads(
         "det-sweep",

@@ -75,7 +75,14 @@ const COMMANDS: &[(&str, &[&str])] = &[
     ),
     (
         "closed-loop",
-        &["closed-loop", "min-dissipation-charge", "--cft", "3"],
+        &[
+            "closed-loop",
+            "min-dissipation-charge",
+            "--cft",
+            "3",
+            "--controller",
+            "open-loop;p:50;tuned-pi;tuned-pid;robust-pi;ff+pi",
+        ],
     ),
     (
         "design-tune",

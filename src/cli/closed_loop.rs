@@ -16,11 +16,12 @@ pub struct Args {
     #[command(flatten)]
     pub target: ProblemChoice,
     /// Controllers: all, or specs separated by ';' (open-loop, ff+pi, tuned-p, tuned-pi,
-    /// tuned-pid, robust-pi, p:50, pi:50,1, ...).
+    /// tuned-pid, robust-pi, mpc, mpc+estimator, p:50, pi:50,1, ...).
     #[arg(long, default_value = "all")]
     pub controller: String,
     /// The true plants: nominal, robust (mu_d ±20 %, mass ±5 %, trigger speed ±10 %: 27),
-    /// or a scenario file (see the help's end).
+    /// robust+noise (the same with speed-sensor noise of 0.05 rad/s on the wheel and
+    /// 0.5 rad/s on the flywheel), or a scenario file (see the help's end).
     #[arg(long, default_value = "robust")]
     pub scenarios: String,
     /// Sample period of the controller, ms (0.01 to 50).

@@ -8,6 +8,8 @@
 //! parameters.
 
 pub mod controllers;
+pub mod estimator;
+pub mod mpc;
 pub mod noise;
 pub mod scenarios;
 

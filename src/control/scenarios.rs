@@ -112,6 +112,10 @@ impl ScenarioSpec {
     }
 }
 
+/// The default speed-sensor noise of `robust+noise`: standard deviations of the wheel and
+/// flywheel speeds, rad/s (about 0.02 % and 0.01 % of their speeds at a 300 km/h charge).
+pub const DEFAULT_NOISE_RAD_S: (f64, f64) = (0.05, 0.5);
+
 /// Which plants to run against.
 #[derive(Debug, Clone, PartialEq)]
 pub enum ScenarioSet {
@@ -120,6 +124,8 @@ pub enum ScenarioSet {
     /// The tuner's 27: mu_d x {0.8, 1, 1.2}, mass x {0.95, 1, 1.05}, trigger speed
     /// x {0.9, 1, 1.1}.
     Robust,
+    /// The robust 27 with the default sensor noise ([`DEFAULT_NOISE_RAD_S`]).
+    RobustNoisy,
     /// Scenarios from a file.
     File(Vec<ScenarioSpec>),
 }
@@ -130,12 +136,13 @@ impl ScenarioSet {
         match s {
             "nominal" => Ok(ScenarioSet::Nominal),
             "robust" => Ok(ScenarioSet::Robust),
+            "robust+noise" => Ok(ScenarioSet::RobustNoisy),
             path => {
                 let text = std::fs::read_to_string(path).map_err(|e| {
                     KersError::Input(InputError::new(
                         "--scenarios",
                         path,
-                        format!("nominal, robust, or a readable scenario file ({e})"),
+                        format!("nominal, robust, robust+noise, or a readable scenario file ({e})"),
                     ))
                 })?;
                 let de = &mut serde_json::Deserializer::from_str(&text);
@@ -171,6 +178,14 @@ impl ScenarioSet {
                 s.name = Some("nominal".into());
                 vec![s]
             }
+            ScenarioSet::RobustNoisy => ScenarioSet::Robust
+                .specs()
+                .into_iter()
+                .map(|mut s| {
+                    (s.wheel_speed_noise_rad_s, s.flywheel_speed_noise_rad_s) = DEFAULT_NOISE_RAD_S;
+                    s
+                })
+                .collect(),
             ScenarioSet::Robust => {
                 let mut v = Vec::new();
                 for fk in [0.8, 1.0, 1.2] {

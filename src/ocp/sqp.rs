@@ -736,7 +736,7 @@ impl SqpWorkspace {
     /// (Without equilibration a kept set-up would be history-free, but every built-in
     /// problem then needs 3 to 15 % more interior-point iterations, more than the
     /// set-up costs.)
-    fn reset(&mut self) {
+    pub fn reset(&mut self) {
         if let Some(a) = self.active_set.as_mut() {
             a.reset();
         }

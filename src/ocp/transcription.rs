@@ -293,6 +293,18 @@ impl Transcription {
         t
     }
 
+    /// The same NLP with the clamping force at the start of the slip phase fixed to
+    /// `force_n` (N) instead of 0: a prediction from the middle of an engagement, whose
+    /// rate-limited actuator already applies that force. No effect without a slip phase.
+    pub fn with_initial_force(mut self, force_n: f64) -> Transcription {
+        if self.layout.has_slip {
+            let v = (force_n / self.sc.force).clamp(0.0, 1.0);
+            self.lb[self.layout.f1] = v;
+            self.ub[self.layout.f1] = v;
+        }
+        self
+    }
+
     /// Scale of variable j.
     fn scale_of(&self, j: usize) -> f64 {
         let l = &self.layout;

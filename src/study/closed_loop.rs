@@ -15,6 +15,7 @@ use rayon::prelude::*;
 use serde::Serialize;
 
 use crate::control::controllers::{FeedforwardPi, FfPiGains, Replay, SampledPid};
+use crate::control::mpc::Mpc;
 use crate::control::{
     run_loop, LoopRun, LoopScenario, LoopSettings, SampledController, ScenarioSet,
 };
@@ -42,6 +43,11 @@ pub enum LoopControllerSpec {
     FfPi,
     /// The nominal optimum replayed.
     OpenLoop,
+    /// Nonlinear MPC by real-time iteration on the nominal model.
+    Mpc,
+    /// The same MPC, its model's friction updated online by
+    /// [`crate::control::estimator::FrictionRls`].
+    MpcEstimator,
 }
 
 impl fmt::Display for LoopControllerSpec {
@@ -52,6 +58,8 @@ impl fmt::Display for LoopControllerSpec {
             LoopControllerSpec::RobustPi => f.write_str("robust-pi"),
             LoopControllerSpec::FfPi => f.write_str("ff+pi"),
             LoopControllerSpec::OpenLoop => f.write_str("open-loop"),
+            LoopControllerSpec::Mpc => f.write_str("mpc"),
+            LoopControllerSpec::MpcEstimator => f.write_str("mpc+estimator"),
         }
     }
 }
@@ -66,11 +74,14 @@ pub fn all_controllers(problem: &Problem) -> Vec<LoopControllerSpec> {
         LoopControllerSpec::Tuned(ControllerKind::Pid),
         LoopControllerSpec::RobustPi,
         LoopControllerSpec::FfPi,
+        LoopControllerSpec::Mpc,
+        LoopControllerSpec::MpcEstimator,
     ]
 }
 
-const SPEC_HELP: &str = "all, open-loop, ff+pi, tuned-p, tuned-pi, tuned-pid, robust-pi, or a \
-                         fixed law such as p:50 or pi:50,1 (comma-separate several with ';')";
+const SPEC_HELP: &str = "all, open-loop, ff+pi, tuned-p, tuned-pi, tuned-pid, robust-pi, mpc, \
+                         mpc+estimator, or a fixed law such as p:50 or pi:50,1 (several \
+                         separated by ';')";
 
 impl FromStr for LoopControllerSpec {
     type Err = InputError;
@@ -82,13 +93,8 @@ impl FromStr for LoopControllerSpec {
             "tuned-pi" => LoopControllerSpec::Tuned(ControllerKind::Pi),
             "tuned-pid" => LoopControllerSpec::Tuned(ControllerKind::Pid),
             "robust-pi" => LoopControllerSpec::RobustPi,
-            "mpc" | "mpc+estimator" => {
-                return Err(InputError::new(
-                    "--controller",
-                    s,
-                    format!("not available yet (the real-time MPC is in progress); {SPEC_HELP}"),
-                ))
-            }
+            "mpc" => LoopControllerSpec::Mpc,
+            "mpc+estimator" => LoopControllerSpec::MpcEstimator,
             other => match other.parse::<Controller>() {
                 Ok(c @ Controller::Pid(_)) | Ok(c @ Controller::Constant(_)) => {
                     LoopControllerSpec::Fixed(c)
@@ -538,6 +544,24 @@ fn build(spec: &LoopControllerSpec, cx: &Context, ev: &Evaluator) -> Result<Buil
                 spec.to_string(),
                 sampled_law(k.controller(&run.gain_vector), cx)?,
             )
+        }
+        LoopControllerSpec::Mpc | LoopControllerSpec::MpcEstimator => {
+            let (j, g) = (cx.optimum.cft_index, cx.optimum.gear);
+            let mut mpc = Mpc::new(cx.problem, j, g, cx.set, cx.settings.sample_s(), 1)?;
+            let mut law = String::from(
+                "nonlinear MPC, one SQP iteration per sample (real-time iteration) of the two-phase \
+                 transcription on the nominal model, shrinking horizon, warm start from the \
+                 previous sample, 1 % margin on a deadline",
+            );
+            if *spec == LoopControllerSpec::MpcEstimator {
+                mpc = mpc.with_estimator();
+                law.push_str("; mu_d estimated online by recursive least squares on the slip rate");
+            }
+            Built {
+                name: spec.to_string(),
+                law,
+                make: Arc::new(move || Box::new(mpc.clone())),
+            }
         }
         LoopControllerSpec::OpenLoop => {
             let (ff, _) = optimum_references(&cx.optimum);

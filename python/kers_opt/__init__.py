@@ -7,7 +7,7 @@ pandas is installed.
 
 Problems:   Problem.builtin(name), Problem.from_file(path), Problem.from_dict(d),
             problem.with_set(key, value)   (the paths of --set), builtins()
-Functions:  simulate, solve, tune, sweep, compare, pareto
+Functions:  simulate, solve, tune, sweep, compare, pareto, closed_loop
 Errors:     KersInputError (path, value, allowed), KersParseError, KersNumericalError,
             KersIOError, KersOutputError; all are KersError.
 
@@ -23,7 +23,7 @@ first, then raise KeyboardInterrupt). help(kers_opt.solve) and the
 other functions' help say what each computes, with units.
 """
 
-from ._api import Problem, builtins, compare, pareto, simulate, solve, sweep, tune
+from ._api import Problem, builtins, closed_loop, compare, pareto, simulate, solve, sweep, tune
 from ._errors import (
     KersError,
     KersInputError,
@@ -34,6 +34,7 @@ from ._errors import (
 )
 from ._native import __version__
 from ._results import (
+    ClosedLoopResult,
     Comparison,
     ParetoFront,
     Record,
@@ -52,6 +53,7 @@ __all__ = [
     "sweep",
     "compare",
     "pareto",
+    "closed_loop",
     "KersError",
     "KersInputError",
     "KersParseError",
@@ -65,5 +67,6 @@ __all__ = [
     "SweepResult",
     "Comparison",
     "ParetoFront",
+    "ClosedLoopResult",
     "__version__",
 ]

@@ -133,6 +133,17 @@ class ParetoFront(Record):
     def column(self, key: str, of: str = "points") -> npt.NDArray[np.float64]: ...
     def to_dataframe(self) -> Any: ...
 
+class ClosedLoopResult(Record):
+    problem: str
+    cft_index: int
+    gear: int
+    sample_ms: float
+    scenarios: list[Record]
+    controllers: list[Record]
+    worst_scenario: int
+    timing: Record
+    def to_dataframe(self) -> Any: ...
+
 def builtins() -> list[tuple[str, str]]: ...
 def simulate(
     problem: ProblemLike,
@@ -183,3 +194,14 @@ def pareto(
     cft: int | None = None,
     gear: int | None = None,
 ) -> ParetoFront: ...
+def closed_loop(
+    problem: ProblemLike,
+    controller: str = "all",
+    *,
+    scenarios: str = "robust",
+    sample_ms: float = 1.0,
+    delay: bool = False,
+    seed: int = 1,
+    cft: int | None = None,
+    gear: int | None = None,
+) -> ClosedLoopResult: ...

@@ -14,7 +14,15 @@ import os
 from typing import Any, Sequence, Union
 
 from . import _native
-from ._results import Comparison, ParetoFront, SimResult, Solution, SweepResult, TuneResult
+from ._results import (
+    ClosedLoopResult,
+    Comparison,
+    ParetoFront,
+    SimResult,
+    Solution,
+    SweepResult,
+    TuneResult,
+)
 
 __all__ = [
     "Problem",
@@ -25,6 +33,7 @@ __all__ = [
     "sweep",
     "compare",
     "pareto",
+    "closed_loop",
 ]
 
 
@@ -460,3 +469,52 @@ def pareto(
         plt.plot(f.column("lockup_time_s"), f.column("slip_loss_j") / 1e3)
     """
     return ParetoFront(json.loads(_native.pareto(_problem(problem), points, cft, gear)))
+
+
+def closed_loop(
+    problem: ProblemLike,
+    controller: str = "all",
+    *,
+    scenarios: str = "robust",
+    sample_ms: float = 1.0,
+    delay: bool = False,
+    seed: int = 1,
+    cft: int | None = None,
+    gear: int | None = None,
+) -> ClosedLoopResult:
+    """Which feedback controller to ship: every controller in the same sampled loop
+    against the true plants of a scenario set, judged by the problem's constraints and
+    measured against each scenario's clairvoyant optimum.
+
+    The same run as ``kers-opt closed-loop PROBLEM --controller SPEC --scenarios SET
+    --sample-ms T [--delay] --seed S [--cft J] [--gear G] --json``. The plant is the
+    simulator with the scenario's true mu_d, mass and trigger speed; the controller keeps
+    the nominal model, sees the wheel and flywheel speeds every ``sample_ms`` and holds
+    its command until the next sample.
+
+    Args:
+        problem: a min-time or min-dissipation Problem, or its name or path.
+        controller: "all", or specs separated by ";": open-loop, ff+pi, tuned-p,
+            tuned-pi, tuned-pid, robust-pi, mpc, mpc+estimator, or a law like "p:50".
+        scenarios: "nominal", "robust" (mu_d ±20 %, mass ±5 %, speed ±10 %: 27),
+            "robust+noise" (the same with speed-sensor noise), or a scenario file's path.
+        sample_ms: the sample period, ms (0.01 to 50).
+        delay: the command acts one sample late.
+        seed: the sensor noise's seed.
+        cft, gear: the ratio index and gear (default: the optimum's).
+
+    Returns:
+        ClosedLoopResult: ``controllers`` (law, per-scenario results with every
+        constraint, mean and worst objective, gaps to the clairvoyant optimum),
+        ``scenarios``, ``timing`` (compute time per sample); ``to_dataframe()``: a row per
+        controller and scenario.
+
+    Example::
+
+        r = kers_opt.closed_loop("min-dissipation-charge", "robust-pi;ff+pi", cft=3)
+        [(c.name, c.feasible_scenarios, c.worst_gap_rel) for c in r.controllers]
+    """
+    d = _native.closed_loop(
+        _problem(problem), controller, scenarios, sample_ms, delay, seed, cft, gear
+    )
+    return ClosedLoopResult(json.loads(d))

@@ -32,3 +32,13 @@ def tune(problem: NativeProblem, controller: str, method: str = "nelder-mead", r
 def sweep(problem: NativeProblem, controller: str, kp: str, ki: str | None = None, kd: str | None = None, metric: str | None = None, robust: bool = False, shard: str | None = None, cft: Any = None, gear: Any = None) -> tuple[str, Columns]: ...
 def compare(problem: NativeProblem, cft: Any = None, gear: Any = None) -> tuple[str, list[tuple[str, Columns]]]: ...
 def pareto(problem: NativeProblem, points: Any = None, cft: Any = None, gear: Any = None) -> str: ...
+def closed_loop(
+    problem: NativeProblem,
+    controller: str | None = None,
+    scenarios: str | None = None,
+    sample_ms: float | None = None,
+    delay: bool = False,
+    seed: int = 1,
+    cft: Any = None,
+    gear: Any = None,
+) -> str: ...

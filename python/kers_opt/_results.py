@@ -295,3 +295,28 @@ class ParetoFront(Record):
     def to_dataframe(self):
         """The front's points as a pandas DataFrame."""
         return _frame(self._d["points"])
+
+
+class ClosedLoopResult(Record):
+    """Every controller in the sampled loop over a scenario set (``kers-opt closed-loop
+    --json``, closed_loop.json)."""
+
+    problem: str = _Field("The problem's name.")  # type: ignore[assignment]
+    cft_index: int = _Field("The ratio run.")  # type: ignore[assignment]
+    gear: int = _Field("Its gear.")  # type: ignore[assignment]
+    sample_ms: float = _Field("The sample period, ms.")  # type: ignore[assignment]
+    scenarios: list = _Field("The true plants: factors, noise, the clairvoyant optimum.")  # type: ignore[assignment]
+    controllers: list = _Field("Each controller: law, results per scenario, mean and worst, gaps.")  # type: ignore[assignment]
+    worst_scenario: int = _Field("The scenario the time plots show.")  # type: ignore[assignment]
+    timing: Any = _Field("Compute time per sample (median, p99, max in µs) and wall time.")  # type: ignore[assignment]
+
+    def to_dataframe(self):
+        """A row per controller and scenario: lockup_time_s, slip_loss_j, objective,
+        feasible, gap_to_clairvoyant_rel, missed (the table of closed_loop.csv)."""
+        rows = []
+        for c in self._d["controllers"]:
+            for r in c["results"]:
+                row = {"controller": c["name"], "scenario_name": self._d["scenarios"][r["scenario"]]["name"]}
+                row.update({k: v for k, v in r.items() if k != "constraints"})
+                rows.append(row)
+        return _frame(rows)

@@ -17,11 +17,13 @@ use std::sync::Arc;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
+use kers_opt::control::{LoopSettings, ScenarioSet};
 use kers_opt::error::KersError;
 use kers_opt::model::plant::Formulation;
 use kers_opt::ocp;
 use kers_opt::report::{self, simulation, to_json};
 use kers_opt::sim::Controller;
+use kers_opt::study::closed_loop::{parse_controllers, run_closed_loop, ClosedLoopJob};
 use kers_opt::study::compare::compare_observed;
 use kers_opt::study::pareto::{check_request, pareto_observed};
 use kers_opt::tune::job::{run_tune, TuneJob};
@@ -283,6 +285,44 @@ fn pareto<'py>(
     .or_py(py)
 }
 
+/// Every controller in the sampled loop over a scenario set: the closed-loop JSON.
+#[pyfunction]
+#[pyo3(signature = (problem, controller=None, scenarios=None, sample_ms=None, delay=false, seed=1, cft=None, gear=None))]
+#[allow(clippy::too_many_arguments)]
+fn closed_loop<'py>(
+    py: Python<'py>,
+    problem: &NativeProblem,
+    controller: Option<String>,
+    scenarios: Option<String>,
+    sample_ms: Option<f64>,
+    delay: bool,
+    seed: u64,
+    cft: Option<Bound<'py, PyAny>>,
+    gear: Option<Bound<'py, PyAny>>,
+) -> PyResult<String> {
+    let (cft, gear) = args::cft_gear(py, &problem.problem, cft, gear)?;
+    let p = &problem.problem;
+    p.goal().or_py(py)?;
+    let settings = LoopSettings::default()
+        .with_sample_s(sample_ms.unwrap_or(1.0) * 1e-3)
+        .map_err(|e| errors::input_error(py, e))?
+        .with_delay(delay)
+        .with_seed(seed);
+    let job = ClosedLoopJob {
+        controllers: parse_controllers(p, controller.as_deref().unwrap_or("all"))
+            .map_err(|e| errors::input_error(py, e))?,
+        cft,
+        gear,
+        scenarios: ScenarioSet::parse(scenarios.as_deref().unwrap_or("robust")).or_py(py)?,
+        settings,
+    };
+    let cancel = AtomicBool::new(false);
+    released(py, &cancel, || -> Result<String, KersError> {
+        to_json(&run_closed_loop(p, &job)?)
+    })?
+    .or_py(py)
+}
+
 /// The native module.
 #[pymodule]
 fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
@@ -294,6 +334,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(sweep, m)?)?;
     m.add_function(wrap_pyfunction!(compare, m)?)?;
     m.add_function(wrap_pyfunction!(pareto, m)?)?;
+    m.add_function(wrap_pyfunction!(closed_loop, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

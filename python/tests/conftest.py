@@ -46,9 +46,11 @@ def run_cli(cli: Path, args: list[str], out: Path) -> tuple[dict, Path]:
 
 def timing_key(path: tuple) -> bool:
     """Durations and rates in a `timing` section: the wall clock's, they differ run to
-    run (wall_time_s, solve_time_s, evaluation_s, qp_*_s, simulations_per_s). Counts in
-    the same section (threads, qp_iterations, ...) are compared."""
-    return "timing" in path and isinstance(path[-1], str) and path[-1].endswith("_s")
+    run (wall_time_s, solve_time_s, evaluation_s, qp_*_s, simulations_per_s, and the
+    closed loop's compute times per sample, *_us). Counts in the same section (threads,
+    qp_iterations, samples, ...) are compared."""
+    return ("timing" in path and isinstance(path[-1], str)
+            and (path[-1].endswith("_s") or path[-1].endswith("_us")))
 
 
 def same(a, b, path=()) -> list[str]:

@@ -13,7 +13,7 @@ import pytest
 import kers_opt as ko
 
 STUB = Path(ko.__file__).with_name("__init__.pyi")
-FUNCTIONS = ["simulate", "solve", "tune", "sweep", "compare", "pareto", "builtins"]
+FUNCTIONS = ["simulate", "solve", "tune", "sweep", "compare", "pareto", "closed_loop", "builtins"]
 
 
 def _stub_functions() -> dict[str, ast.FunctionDef]:
@@ -53,7 +53,7 @@ def test_stub_declares_every_public_name():
 @pytest.mark.parametrize("name", FUNCTIONS[:-1])
 def test_docstrings_teach(name):
     doc = inspect.getdoc(getattr(ko, name))
-    for part in ("kers-opt " + name, "Args:", "Returns:", "Example::"):
+    for part in ("kers-opt " + name.replace("_", "-"), "Args:", "Returns:", "Example::"):
         assert part in doc, (name, part)
 
 

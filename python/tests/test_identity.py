@@ -65,6 +65,10 @@ CASES = [
     (["compare", "min-time-charge"], lambda: ko.compare("min-time-charge")),
     (["pareto", "min-time-charge", "--points", "6"],
      lambda: ko.pareto("min-time-charge", points=6)),
+    (["closed-loop", "min-dissipation-charge", "--cft", "3", "--controller",
+      "open-loop;robust-pi;ff+pi", "--scenarios", "robust+noise", "--seed", "4"],
+     lambda: ko.closed_loop("min-dissipation-charge", "open-loop;robust-pi;ff+pi",
+                            scenarios="robust+noise", seed=4, cft=3)),
 ]
 
 
@@ -75,7 +79,7 @@ def test_same_json_as_cli(cli, tmp_path, args, call):
     skipped = assert_same(got.to_dict(), want)
     # Only timing durations may be skipped, and only where the command reports timing.
     assert all(".timing." in s or s.startswith(".timing") for s in skipped), skipped
-    if args[0] in ("solve", "tune", "sweep", "pareto"):
+    if args[0] in ("solve", "tune", "sweep", "pareto", "closed-loop"):
         assert skipped, "the timing section was expected and not seen"
     check_series(args[0], got, out)
 

@@ -57,6 +57,11 @@ class Problem:
     __slots__ = ("_native",)
 
     def __init__(self, native: _native.NativeProblem):
+        if not isinstance(native, _native.NativeProblem):
+            raise TypeError(
+                "make a Problem with Problem.builtin(name), Problem.from_file(path) or "
+                f"Problem.from_dict(d), not Problem({native!r})"
+            )
         self._native = native
 
     @classmethod

@@ -190,3 +190,9 @@ def test_tune_bounds_are_checked(bounds, path):
     with pytest.raises(ko.KersInputError) as info:
         ko.tune("charge", "p", bounds=bounds)
     assert info.value.path == path, repr(info.value)
+
+
+def test_the_constructor_points_to_the_factories():
+    with pytest.raises(TypeError) as info:
+        ko.Problem("min-time-charge")
+    assert "Problem.builtin" in str(info.value)

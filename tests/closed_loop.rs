@@ -364,3 +364,30 @@ fn without_mismatch_the_mpc_reproduces_the_optimum() {
         );
     }
 }
+
+/// The MPC with the friction estimator meets the hard lock-up deadline on every robust
+/// plant where the clairvoyant optimum is feasible, and its worst slip loss is below the
+/// robustly tuned PI's (issue #13's test).
+#[test]
+fn the_mpc_with_the_estimator_meets_every_deadline_and_beats_the_robust_pi() {
+    let s = study(
+        "min-dissipation-charge",
+        vec![
+            LoopControllerSpec::RobustPi,
+            LoopControllerSpec::MpcEstimator,
+        ],
+        ScenarioSet::Robust,
+    );
+    let (pi, mpc) = (&s.controllers[0], &s.controllers[1]);
+    for r in &mpc.results {
+        if s.scenarios[r.scenario].clairvoyant_objective.is_some() {
+            assert!(r.feasible, "scenario {}: {}", r.scenario, r.missed);
+        }
+    }
+    assert!(
+        mpc.worst_objective < pi.worst_objective,
+        "MPC worst {} against robust PI worst {}",
+        mpc.worst_objective,
+        pi.worst_objective
+    );
+}

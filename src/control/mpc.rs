@@ -13,9 +13,11 @@ use crate::ocp::sqp::{self, Nlp, Sqp, SqpSettings, SqpWorkspace};
 use crate::ocp::transcription::{ConstraintSet, Layout, Mesh, Objective, Transcription};
 use crate::problem::Problem;
 
-/// Margin the MPC keeps from a lock-up deadline, as a fraction of it: its prediction
-/// (RK4 on the mesh) places the lock-up a few milliseconds off the plant's.
-const DEADLINE_MARGIN: f64 = 0.01;
+/// Margin the MPC keeps from a lock-up deadline, as a fraction of it. One SQP iteration
+/// per sample leaves the prediction a little inconsistent, and the friction estimate is
+/// a few percent off in the first samples: measured on the robust set, 1 % missed the
+/// deadline on every weak clutch, 10 % meets it on all 27 (README).
+const DEADLINE_MARGIN: f64 = 0.10;
 
 /// With the estimator: the least force over the first [`PROBE_S`], as a fraction of
 /// F_N,max. An optimum that waits with the clutch open (min-dissipation) reveals nothing

@@ -551,7 +551,7 @@ fn build(spec: &LoopControllerSpec, cx: &Context, ev: &Evaluator) -> Result<Buil
             let mut law = String::from(
                 "nonlinear MPC, one SQP iteration per sample (real-time iteration) of the two-phase \
                  transcription on the nominal model, shrinking horizon, warm start from the \
-                 previous sample, 1 % margin on a deadline",
+                 previous sample, 10 % margin on a deadline",
             );
             if *spec == LoopControllerSpec::MpcEstimator {
                 mpc = mpc.with_estimator();

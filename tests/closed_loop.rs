@@ -34,12 +34,18 @@ fn without_mismatch_the_replayed_optimum_and_ff_pi_reproduce_the_optimum() {
         (clairvoyant - optimum).abs() <= 1e-9 * optimum,
         "{clairvoyant} {optimum}"
     );
+    each_reproduces_the_optimum(&s);
+}
+
+/// Every controller of a nominal study meets the constraints and comes within 0.5 % of
+/// the optimum (the bound; the 1 ms hold of a piecewise-linear optimum costs a
+/// little).
+fn each_reproduces_the_optimum(s: &ClosedLoopStudy) {
+    let optimum = s.nominal_optimum.unwrap();
     for c in &s.controllers {
         let r = &c.results[0];
         assert!(r.feasible, "{}: {}", c.name, r.missed);
         let rel = (r.objective - optimum) / optimum;
-        // The 1 ms zero-order hold of a piecewise-linear optimum costs a little; 0.5 %
-        // is the bound.
         assert!(
             rel.abs() < 5e-3,
             "{}: {} against {optimum} ({rel:e})",
@@ -351,18 +357,32 @@ fn without_mismatch_the_mpc_reproduces_the_optimum() {
         vec![LoopControllerSpec::Mpc, LoopControllerSpec::MpcEstimator],
         ScenarioSet::Nominal,
     );
-    let optimum = s.nominal_optimum.unwrap();
-    for c in &s.controllers {
-        let r = &c.results[0];
-        assert!(r.feasible, "{}: {}", c.name, r.missed);
-        let rel = (r.objective - optimum) / optimum;
-        assert!(
-            rel.abs() < 5e-3,
-            "{}: {} against {optimum}",
-            c.name,
-            r.objective
-        );
-    }
+    each_reproduces_the_optimum(&s);
+}
+
+#[test]
+fn a_request_without_a_solved_optimum_says_why_in_physical_terms() {
+    // j = 7 cannot reach the target flywheel speed: there is no profile to start from.
+    let out = common::temp_dir("closed-loop-infeasible");
+    let o = kers(&[
+        "closed-loop",
+        "min-time-charge",
+        "--cft",
+        "7",
+        "--scenarios",
+        "nominal",
+        "--controller",
+        "open-loop",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(3), "{err}");
+    assert!(
+        err.contains("j = 7") && err.contains("infeasible") && err.contains("rpm"),
+        "{err}"
+    );
+    assert!(!out.exists());
 }
 
 /// The MPC with the friction estimator meets the hard lock-up deadline on every robust

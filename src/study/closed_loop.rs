@@ -694,9 +694,23 @@ pub fn run_closed_loop(
         .filter(|c| c.status.is_solved())
         .cloned()
         .ok_or_else(|| {
+            // Say why in the combination's own terms (its status and the physical bound).
+            let why = sol.best_combination().map_or_else(
+                || "no combination to solve".to_string(),
+                |c| {
+                    format!(
+                        "j = {} in gear {}: {}{}",
+                        c.cft_index,
+                        c.gear,
+                        c.status.name().replace('_', " "),
+                        c.reason
+                            .as_ref()
+                            .map_or(String::new(), |r| format!(": {r}"))
+                    )
+                },
+            );
             KersError::Numerical(format!(
-                "the nominal optimum did not solve ({}): the closed loop needs its profile",
-                sol.caveat.clone().unwrap_or_default()
+                "the nominal optimum did not solve ({why}); the closed loop needs its profile"
             ))
         })?;
     let (j, g) = (optimum.cft_index, optimum.gear);

@@ -109,6 +109,12 @@ pub trait SampledController: Send {
     /// The F_N command for the coming sample period, N (clamped to [0, F_N,max] by the
     /// actuator).
     fn command(&mut self, m: &Measurement) -> f64;
+
+    /// What the controller computes before the event, from the state at the trigger
+    /// (`m` is the first sample's measurement): the car's speed and the flywheel's are
+    /// known before the driver brakes, so a controller may have its plan ready. Not
+    /// counted in the per-sample compute time. Default: nothing.
+    fn prepare(&mut self, _m: &Measurement) {}
 }
 
 /// The held command the simulator sees: a constant between samples.
@@ -214,6 +220,9 @@ pub fn run_loop(
             w_f: snap.w_f + n_f,
             applied_force: snap.applied_force,
         };
+        if k == 1 {
+            controller.prepare(&m);
+        }
         let t0 = Instant::now();
         let u = controller.command(&m);
         if !u.is_finite() {

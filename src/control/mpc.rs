@@ -9,7 +9,7 @@ use crate::control::{Measurement, SampledController};
 use crate::error::KersError;
 use crate::model::plant::Plant;
 use crate::ocp::solve::combination_nlp;
-use crate::ocp::sqp::{self, Nlp, Sqp, SqpSettings, SqpWorkspace};
+use crate::ocp::sqp::{self, ActiveSetGuess, Nlp, PredictedStep, Sqp, SqpSettings, SqpWorkspace};
 use crate::ocp::transcription::{ConstraintSet, Layout, Mesh, Objective, Transcription};
 use crate::problem::Problem;
 
@@ -18,6 +18,20 @@ use crate::problem::Problem;
 /// a few percent off in the first samples: measured on the robust set, 1 % missed the
 /// deadline on every weak clutch, 10 % meets it on all 27 (README).
 const DEADLINE_MARGIN: f64 = 0.10;
+
+/// The prediction's mesh at most (the problem's, where it is coarser). Measured on
+/// min-dissipation-charge (j = 3, nominal plant, 1 ms samples): the problem's 50 + 50
+/// intervals with 4 RK4 sub-steps cost a median 199 µs per sample, 30 + 15 with 2
+/// sub-steps 65 µs, and the closed loop's slip loss moves by 0.3 J in 42 253 J (the
+/// shrinking horizon refines the mesh as lock-up nears).
+pub const PREDICTION_MESH: Mesh = Mesh {
+    slip_intervals: 30,
+    locked_intervals: 15,
+    substeps: 2,
+};
+
+/// Largest relative change of the prediction's friction coefficient per sample.
+const MODEL_STEP: f64 = 0.01;
 
 /// With the estimator: the least force over the first [`PROBE_S`], as a fraction of
 /// F_N,max. An optimum that waits with the clutch open (min-dissipation) reveals nothing
@@ -45,11 +59,19 @@ pub struct Mpc {
     sample_s: f64,
     /// The nominal actuator's time constant behind a rate limit, s.
     actuator_s: f64,
+    /// The nominal optimum's active set, the first sample's prediction.
+    nominal_guess: Option<ActiveSetGuess>,
+    /// The prediction NLP, retargeted at each sample (built at the first).
+    tr: Option<Transcription>,
+    /// Its SQP workspace, kept across samples: the last sample's active set is the
+    /// next one's prediction.
     ws: Option<SqpWorkspace>,
     /// The previous solution, physical units, and the layout it belongs to.
     prev: (Layout, Vec<f64>),
     last_command: f64,
     last_applied: f64,
+    /// The model has found the deadline out of reach: clamp until lock-up.
+    clamping: bool,
     /// The slip loss so far, from the model and the measurements, J.
     loss_j: f64,
 }
@@ -70,10 +92,13 @@ impl Clone for Mpc {
             iterations: self.iterations,
             sample_s: self.sample_s,
             actuator_s: self.actuator_s,
+            nominal_guess: self.nominal_guess.clone(),
+            tr: None,
             ws: None,
             prev: self.prev.clone(),
             last_command: self.last_command,
             last_applied: self.last_applied,
+            clamping: self.clamping,
             loss_j: self.loss_j,
         }
     }
@@ -91,9 +116,20 @@ impl Mpc {
         sample_s: f64,
         iterations: usize,
     ) -> Result<Mpc, KersError> {
-        let (tr, z0) = combination_nlp(problem, cft, gear)?;
-        let settings = SqpSettings::of(&problem.file().solver)?;
-        let res = sqp::solve(&tr, &z0, &settings, &mut ());
+        let file = problem.file();
+        let coarse = problem.edited(|f| {
+            f.mesh.slip_intervals = f.mesh.slip_intervals.min(PREDICTION_MESH.slip_intervals);
+            f.mesh.locked_intervals = f
+                .mesh
+                .locked_intervals
+                .min(PREDICTION_MESH.locked_intervals);
+            f.mesh.substeps = f.mesh.substeps.min(PREDICTION_MESH.substeps);
+        })?;
+        let (tr, z0) = combination_nlp(&coarse, cft, gear)?;
+        let settings = SqpSettings::of(&file.solver)?;
+        let mut ws = SqpWorkspace::new(&tr, &z0, &settings);
+        let res = sqp::solve_with(&tr, &z0, &settings, &mut ws, &mut ());
+        let nominal_guess = ws.active_set_guess();
         Ok(Mpc {
             model: tr.plant.clone(),
             nominal: tr.plant.clone(),
@@ -106,11 +142,14 @@ impl Mpc {
             settings,
             iterations: iterations.max(1),
             sample_s,
-            actuator_s: problem.file().params.actuator.time_constant_s,
+            actuator_s: file.params.actuator.time_constant_s,
+            nominal_guess,
+            tr: None,
             ws: None,
             prev: (tr.layout, tr.unscale(&res.z)),
             last_command: 0.0,
             last_applied: 0.0,
+            clamping: false,
             loss_j: 0.0,
         })
     }
@@ -143,27 +182,42 @@ impl Mpc {
         s
     }
 
-    /// The prediction from measurement `m`: its NLP and the warm start (scaled).
-    fn prediction(&self, m: &Measurement, force_now: f64) -> Option<(Transcription, Vec<f64>)> {
-        let tr = Transcription::new(
-            self.model.clone(),
-            self.goal,
-            self.shifted(m.t),
-            self.mesh,
-            [m.w_w, m.w_f],
-            self.w_scale,
-            self.torque_max,
-        );
-        let tr = if self.set.rate_limit.is_some() {
-            tr.with_initial_force(force_now)
-        } else {
-            tr
-        };
+    /// The prediction NLP from measurement `m`, retargeted in place (built anew only
+    /// at the first sample or when its rows change), and the warm start (scaled). None
+    /// when the model sees the plates locked: no slip phase left to control.
+    fn prediction(&mut self, m: &Measurement, force_now: f64) -> Option<Vec<f64>> {
+        let limits = self.shifted(m.t);
+        let x0 = [m.w_w, m.w_f];
+        let reused = self.tr.as_mut().is_some_and(|tr| tr.retarget(x0, limits));
+        if !reused {
+            self.tr = Some(Transcription::new(
+                self.model.clone(),
+                self.goal,
+                limits,
+                self.mesh,
+                x0,
+                self.w_scale,
+                self.torque_max,
+            ));
+            self.ws = None;
+        }
+        let tr = self.tr.as_mut()?;
+        tr.plant.k = self.model.k;
+        if self.set.rate_limit.is_some() {
+            tr.set_initial_force(force_now);
+        }
         let (layout, phys) = &self.prev;
         if !tr.layout.has_slip || tr.layout != *layout {
             return None;
         }
-        let p = self.shifted_guess(layout, phys);
+        if self.estimator.is_some() && m.t < PROBE_S {
+            // The probe is part of the plan (so that the plan and its active set do not
+            // fight it): the nodes that fall within it, at the last plan's spacing.
+            let dt = (phys[layout.t1] / layout.n1.max(1) as f64).max(1e-9);
+            let nodes = ((PROBE_S - m.t) / dt).ceil() as usize + 1;
+            tr.set_force_floor(nodes, PROBE_FRACTION * self.model.f_max);
+        }
+        let p = Self::shifted_guess(self.sample_s, layout, phys);
         let (lb, ub) = tr.bounds();
         let z: Vec<f64> = tr
             .scale(&p)
@@ -171,18 +225,18 @@ impl Mpc {
             .zip(lb.iter().zip(ub))
             .map(|(v, (l, u))| v.clamp(*l, *u))
             .collect();
-        Some((tr, z))
+        Some(z)
     }
 
     /// The previous solution moved on by one sample: the slip phase's nodes re-sampled
     /// from `ts` on over the shorter phase (the clutch loss counted from there), the
     /// locked phase as it was.
-    fn shifted_guess(&self, l: &Layout, prev: &[f64]) -> Vec<f64> {
+    fn shifted_guess(sample_s: f64, l: &Layout, prev: &[f64]) -> Vec<f64> {
         let mut p = prev.to_vec();
         let n1 = l.n1.max(1);
         let t1 = prev[l.t1];
-        let t1_new = (t1 - self.sample_s).max(1e-4);
-        let start = self.sample_s.min(t1);
+        let t1_new = (t1 - sample_s).max(1e-4);
+        let start = sample_s.min(t1);
         let at = |tau: f64, value: &dyn Fn(usize) -> f64| {
             let x = (tau / (t1 / n1 as f64).max(1e-12)).clamp(0.0, n1 as f64);
             let k = (x.floor() as usize).min(n1 - 1);
@@ -214,7 +268,58 @@ impl Mpc {
     }
 }
 
+/// Whether the prediction model, clamping as fast as its actuator's rate limit allows
+/// from `force_now`, locks up within the prediction's (shifted) deadline; true without
+/// a deadline. RK4 in steps of 2 ms: a decision between clamping and re-planning, not a
+/// prediction to act on.
+fn can_lock_in_time(tr: &Transcription, force_now: f64, m: &Measurement) -> bool {
+    let Some(limit) = tr.limits.lockup_deadline_s else {
+        return true;
+    };
+    fastest_lock(tr, force_now, m, limit).is_some()
+}
+
+/// The model's time to lock-up clamping as fast as it can, when shorter than `limit`
+/// by more than the 2 ms step.
+fn fastest_lock(tr: &Transcription, force_now: f64, m: &Measurement, limit: f64) -> Option<f64> {
+    let p = &tr.plant;
+    let rate = tr.limits.rate_limit.unwrap_or(f64::INFINITY);
+    let tau = p.slip_ratio();
+    let h = 2e-3;
+    let (mut x, mut f, mut t) = ([m.w_w, m.w_f, 0.0], force_now.clamp(0.0, p.f_max), 0.0);
+    while p.slip(x[0], x[1], tau) > p.lock_band {
+        if t >= limit {
+            return None;
+        }
+        let f1 = (f + rate * h).min(p.f_max);
+        x = tr.slip_interval(x, f, f1, h);
+        (f, t) = (f1, t + h);
+    }
+    // Within a step of the limit is out of reach at this resolution: the plan would
+    // be the clamp anyway.
+    (t <= limit - h).then_some(t)
+}
+
 impl SampledController for Mpc {
+    /// The optimum from the trigger state on the prediction model, solved to
+    /// convergence (from the nominal optimum): the first sample's warm start and active
+    /// set. Kept as it was when that solve does not converge.
+    fn prepare(&mut self, m: &Measurement) {
+        let force = m.applied_force.unwrap_or(0.0);
+        let Some(z0) = self.prediction(m, force) else {
+            return;
+        };
+        let Some(tr) = self.tr.as_ref() else {
+            return;
+        };
+        let mut ws = SqpWorkspace::new(tr, &z0, &self.settings);
+        let res = sqp::solve_with(tr, &z0, &self.settings, &mut ws, &mut ());
+        if res.status == sqp::SqpStatus::Solved {
+            self.prev = (tr.layout, tr.unscale(&res.z));
+            self.ws = Some(ws);
+        }
+    }
+
     fn command(&mut self, m: &Measurement) -> f64 {
         let force_now = m.applied_force.unwrap_or(self.last_command);
         if let Some(est) = self.estimator.as_mut() {
@@ -224,34 +329,60 @@ impl SampledController for Mpc {
                 None => self.last_command,
             };
             est.update(&self.nominal, m, applied);
-            self.model.k = self.nominal.k * est.theta();
+            // The model follows the estimate by at most MODEL_STEP per sample: a jump
+            // of a few percent changes the plan's active set (its switching node), which
+            // the prediction cannot repair within a sample.
+            let k = self.nominal.k * est.theta();
+            self.model.k *= (k / self.model.k).clamp(1.0 - MODEL_STEP, 1.0 + MODEL_STEP);
         }
         self.last_applied = force_now;
+        if self.clamping {
+            return self.model.f_max;
+        }
         let slip = self
             .model
             .slip(m.w_w, m.w_f, self.model.slip_ratio())
             .max(0.0);
-        let Some((tr, z0)) = self.prediction(m, force_now) else {
+        let Some(z0) = self.prediction(m, force_now) else {
             // The model sees the plates locked (or about to): clamp.
             return self.model.f_max;
         };
-        let fits = match self.ws.as_mut() {
-            Some(ws) => ws.fits(&tr, &z0, &self.settings),
-            None => false,
+        let Some(tr) = self.tr.as_ref() else {
+            return self.model.f_max;
         };
-        if !fits {
-            self.ws = Some(SqpWorkspace::new(&tr, &z0, &self.settings));
+        if self.ws.is_none() {
+            let mut ws = SqpWorkspace::new(tr, &z0, &self.settings);
+            if let Some(g) = self.nominal_guess.as_ref() {
+                ws.set_active_set_guess(g);
+            }
+            self.ws = Some(ws);
         }
         let Some(ws) = self.ws.as_mut() else {
             return self.model.f_max;
         };
-        ws.reset();
-        let mut run = Sqp::new(&tr, &self.settings, ws);
+        // No reset: what the last sample's QP learned (its active set) is this one's
+        // first guess. The sequence of samples fixes that history, so the loop stays
+        // deterministic.
+        let mut run = Sqp::new(tr, &self.settings, ws);
         let mut st = run.init(z0);
         // The warm start is close: a full step, not the cold start's cautious radius.
         st.radius = 1.0;
-        for _ in 0..self.iterations {
-            if run.step(&mut st).is_some() {
+        for k in 0..self.iterations {
+            let done = if k == 0 {
+                match run.predicted_step(&mut st) {
+                    PredictedStep::Done(r) => r.is_some(),
+                    // The prediction missed: either no plan meets the deadline any more
+                    // (clamp, as the elastic QP would), or clarabel solves the QP.
+                    PredictedStep::NotPredicted if !can_lock_in_time(tr, force_now, m) => {
+                        self.clamping = true;
+                        return self.model.f_max;
+                    }
+                    PredictedStep::NotPredicted => run.step(&mut st).is_some(),
+                }
+            } else {
+                run.step(&mut st).is_some()
+            };
+            if done {
                 break;
             }
         }

@@ -52,10 +52,22 @@ enum Bound {
     Fixed,
 }
 
+/// The active set a solve ended with (which inequality rows hold with equality, which
+/// variables sit on a bound), to seed another workspace of the same structure: an MPC's
+/// first sample takes the nominal optimum's, computed before the event.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ActiveSetGuess {
+    ineq_active: Vec<bool>,
+    bound: Vec<Bound>,
+}
+
 /// What the KKT tests found.
 enum Verdict {
     Optimal,
     Fails,
+    /// A row of W cannot hold: the guess fixes every variable it could move (at a
+    /// degenerate vertex, more active constraints than free variables).
+    Inconsistent,
     /// Only a multiplier has the wrong sign: drop that constraint and try again.
     DropRow(usize),
     FreeBound(usize),
@@ -73,6 +85,8 @@ pub(super) struct ActiveSetQp {
     mi: usize,
     /// J' pattern: column i lists the variables of row i.
     jt: CscPattern,
+    /// J pattern: column j lists the rows of variable j.
+    rows_of: CscPattern,
     jt_nz: Vec<f64>,
     ineq_active: Vec<bool>,
     bound: Vec<Bound>,
@@ -118,10 +132,32 @@ impl ActiveSetQp {
         self.factor_current = false;
     }
 
+    /// The current guess, if there is one.
+    pub(super) fn guess(&self) -> Option<ActiveSetGuess> {
+        self.have_guess.then(|| ActiveSetGuess {
+            ineq_active: self.ineq_active.clone(),
+            bound: self.bound.clone(),
+        })
+    }
+
+    /// Takes `g` as the guess; false (nothing changed) when its sizes differ.
+    pub(super) fn set_guess(&mut self, g: &ActiveSetGuess) -> bool {
+        if g.ineq_active.len() != self.mi || g.bound.len() != self.n {
+            return false;
+        }
+        self.ineq_active.copy_from_slice(&g.ineq_active);
+        self.bound.copy_from_slice(&g.bound);
+        self.have_guess = true;
+        self.factor_current = false;
+        true
+    }
+
     pub(super) fn new(n: usize, me: usize, mi: usize, jac: &[(usize, usize, f64)]) -> Self {
         let m = me + mi;
         let e: Vec<(usize, usize)> = jac.iter().map(|&(r, c, _)| (c, r)).collect();
         let jt = CscPattern::new(n, m, &e);
+        let by_var: Vec<(usize, usize)> = jac.iter().map(|&(r, c, _)| (r, c)).collect();
+        let rows_of = CscPattern::new(m, n, &by_var);
         // Upper triangle: the diagonal of the variables, then per row its variables
         // (ascending) and its diagonal.
         let mut colptr = Vec::with_capacity(n + m + 1);
@@ -143,6 +179,7 @@ impl ActiveSetQp {
             mi,
             jt_nz: vec![0.0; jt.nnz],
             jt,
+            rows_of,
             ineq_active: vec![false; mi],
             bound: vec![Bound::Free; n],
             have_guess: false,
@@ -214,6 +251,8 @@ impl ActiveSetQp {
             self.values_for = Some(model_id);
             self.factor_current = false;
         }
+        // The variable that joined a bound at the last change, if one did.
+        let mut joined_last: Option<usize> = None;
         for _ in 0..=MAX_CHANGES {
             if !self.factor_current {
                 if !self.factorise(mu) {
@@ -224,9 +263,17 @@ impl ActiveSetQp {
             if !self.solve_guess(g, c, lo, hi) {
                 return false;
             }
-            match self.certify(g, mu, c, lo, hi) {
+            let verdict = self.certify(g, mu, c, lo, hi);
+            let joined = std::mem::take(&mut joined_last);
+            match verdict {
                 Verdict::Optimal => return true,
                 Verdict::Fails => return false,
+                Verdict::Inconsistent => {
+                    match joined.and_then(|j| self.neighbour_on_other_bound(j)) {
+                        Some(k) => self.bound[k] = Bound::Free,
+                        None => return false,
+                    }
+                }
                 Verdict::DropRow(i) => self.ineq_active[i] = false,
                 Verdict::FreeBound(j) => self.bound[j] = Bound::Free,
                 Verdict::AddRow(i) => {
@@ -239,11 +286,33 @@ impl ActiveSetQp {
                         }
                     }
                 }
-                Verdict::AddBound(j, b) => self.bound[j] = b,
+                Verdict::AddBound(j, b) => {
+                    self.bound[j] = b;
+                    joined_last = Some(j);
+                }
             }
             self.factor_current = false;
         }
         false
+    }
+
+    /// When variable `j` has just joined a bound and the rows of W can no longer hold,
+    /// the freedom it had passes to a variable of the same rows sitting on the other
+    /// bound, the nearest in index: the switching point of a bang-bang profile (F_N off,
+    /// then clamped) moving on by one node as the horizon shrinks.
+    fn neighbour_on_other_bound(&self, j: usize) -> Option<usize> {
+        let other = match self.bound[j] {
+            Bound::Upper => Bound::Lower,
+            Bound::Lower => Bound::Upper,
+            _ => return None,
+        };
+        let rows = &self.rows_of.rowval[self.rows_of.colptr[j]..self.rows_of.colptr[j + 1]];
+        rows.iter()
+            .filter(|&&i| self.on_w(i))
+            .flat_map(|&i| &self.jt.rowval[self.jt.colptr[i]..self.jt.colptr[i + 1]])
+            .copied()
+            .filter(|&k| k != j && self.bound[k] == other)
+            .min_by_key(|&k| (k.abs_diff(j), k))
     }
 
     fn on_w(&self, i: usize) -> bool {
@@ -392,7 +461,7 @@ impl ActiveSetQp {
             let tol = KKT_TOL * (1.0 + c[i].abs());
             let on_w = self.on_w(i);
             if on_w && r.abs() > tol {
-                return Verdict::Fails;
+                return Verdict::Inconsistent;
             }
             if r > tol {
                 violated(r / (1.0 + c[i].abs()), Verdict::AddRow(i - me));

@@ -26,6 +26,7 @@ use clarabel::solver::{
     DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
 };
 
+pub use super::active_set::ActiveSetGuess;
 use super::active_set::ActiveSetQp;
 use crate::error::InputError;
 
@@ -498,9 +499,19 @@ fn solved(s: SolverStatus) -> bool {
     matches!(s, SolverStatus::Solved | SolverStatus::AlmostSolved)
 }
 
+/// How the plain QP went.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Plain {
+    Solved,
+    /// clarabel finds it infeasible (or fails): the caller goes elastic.
+    Infeasible,
+    /// The prediction did not certify a solution and clarabel was not to be asked.
+    NotPredicted,
+}
+
 /// The plain QP: the active-set prediction first, clarabel when it is not certified
-/// (clarabel's active set then becomes the next prediction). False when clarabel finds
-/// the plain QP infeasible (or fails): the caller goes elastic.
+/// (clarabel's active set then becomes the next prediction), unless `prediction_only`.
+#[allow(clippy::too_many_arguments)]
 fn plain_step(
     active_set: &mut Option<ActiveSetQp>,
     plain: &mut QpWork,
@@ -509,7 +520,8 @@ fn plain_step(
     c: &[f64],
     timing: &mut SqpTiming,
     (d, y): &mut (&mut [f64], &mut [f64]),
-) -> bool {
+    prediction_only: bool,
+) -> Plain {
     if let Some(a) = active_set.as_mut() {
         let t = Instant::now();
         let ok = a.solve(lin_id, model.jac, model.g, model.mu, c, model.lo, model.hi);
@@ -522,17 +534,20 @@ fn plain_step(
             timing.qp_active_set_solves += 1;
             d.copy_from_slice(&a.d);
             y.copy_from_slice(&a.z);
-            return true;
+            return Plain::Solved;
         }
     }
+    if prediction_only {
+        return Plain::NotPredicted;
+    }
     if !solved(plain.run(model, c, timing)) {
-        return false;
+        return Plain::Infeasible;
     }
     plain.read(d, y);
     if let (Some(a), Some(s)) = (active_set.as_mut(), plain.solver.as_ref()) {
         a.learn(&s.solution.s, &s.solution.z, model.lo, model.hi);
     }
-    true
+    Plain::Solved
 }
 
 fn violation(c: &[f64], me: usize) -> (f64, f64) {
@@ -611,6 +626,10 @@ pub struct SqpWorkspace {
     elastic: Option<QpWork>,
     active_set: Option<ActiveSetQp>,
     v: Buffers,
+    /// Names linearisations across the runs in this workspace, so that a run that
+    /// does not [reset](SqpWorkspace::reset) it (an MPC's next sample) never mistakes a
+    /// new Jacobian for the last one.
+    linearisations: u64,
 }
 
 /// The vectors of one SQP run: the iterate's values and the trial points'.
@@ -695,6 +714,7 @@ impl SqpWorkspace {
             // The prediction needs the plain QP's P = μI (no Lagrangian curvature).
             active_set: prediction.then(|| ActiveSetQp::new(n, me, mi, &jac)),
             v: Buffers::new(n, m, jac, hess),
+            linearisations: 0,
         }
     }
 
@@ -726,6 +746,18 @@ impl SqpWorkspace {
                 .zip(&self.hess_pattern)
                 .all(|(&(r, c, _), &(pr, pc))| r == pr && c == pc);
         same_jac && same_hess
+    }
+
+    /// The active set the last QP ended with (None without the active-set prediction or
+    /// before any QP).
+    pub fn active_set_guess(&self) -> Option<ActiveSetGuess> {
+        self.active_set.as_ref().and_then(ActiveSetQp::guess)
+    }
+
+    /// Seeds the next QP's prediction with `guess` (from a workspace of the same
+    /// structure); false when there is no prediction or the sizes differ.
+    pub fn set_active_set_guess(&mut self, guess: &ActiveSetGuess) -> bool {
+        self.active_set.as_mut().is_some_and(|a| a.set_guess(guess))
     }
 
     /// Forgets what the last solve learned: the predicted active set, and clarabel's
@@ -785,6 +817,19 @@ pub struct Sqp<'a, P: Nlp> {
     /// The proximal weight μ and the penalty cap, relative to the gradient.
     mu: f64,
     nu_cap: f64,
+    /// Within [`Sqp::predicted_step`]: QPs only by the active-set prediction.
+    prediction_only: bool,
+    /// The prediction did not certify the step's QP.
+    missed: bool,
+}
+
+/// What [`Sqp::predicted_step`] did.
+#[derive(Debug, Clone, PartialEq)]
+pub enum PredictedStep {
+    /// The step ran, as [`Sqp::step`] would have (`Some` when the run ends there).
+    Done(Option<SqpStatus>),
+    /// The active-set prediction did not certify the QP: the state is as it was.
+    NotPredicted,
 }
 
 /// Runs the SQP from `z0` (projected onto the bounds) with a workspace of its own.
@@ -851,6 +896,25 @@ impl<'a, P: Nlp> Sqp<'a, P> {
             ws,
             mu: 1e-6 * (1.0 + gnorm),
             nu_cap: NU_CAP * (1.0 + gnorm),
+            prediction_only: false,
+            missed: false,
+        }
+    }
+
+    /// [`Sqp::step`] with every QP solved by the active-set prediction alone, never by
+    /// clarabel: a step of known, short cost for a real-time loop, which decides itself
+    /// what to do when the prediction cannot certify the QP (a second-order correction
+    /// it cannot certify is skipped).
+    pub fn predicted_step(&mut self, st: &mut SqpState) -> PredictedStep {
+        self.prediction_only = true;
+        self.missed = false;
+        let r = self.step(st);
+        self.prediction_only = false;
+        if self.missed {
+            st.iteration -= 1;
+            PredictedStep::NotPredicted
+        } else {
+            PredictedStep::Done(r)
         }
     }
 
@@ -872,6 +936,7 @@ impl<'a, P: Nlp> Sqp<'a, P> {
             self.nlp.hessian(&z, &v.y, &mut v.hess);
         }
         let (_, linf) = violation(&v.c, self.nlp.m_eq());
+        self.ws.linearisations += 1;
         SqpState {
             iteration: 0,
             objective: dot(self.nlp.gradient(), &z),
@@ -884,7 +949,7 @@ impl<'a, P: Nlp> Sqp<'a, P> {
             best_l1: f64::INFINITY,
             since_progress: 0,
             stalled: 0,
-            lin_id: 0,
+            lin_id: self.ws.linearisations,
             try_plain: true,
         }
     }
@@ -978,8 +1043,9 @@ impl<'a, P: Nlp> Sqp<'a, P> {
             hi: &v.hi,
         };
         let mut buf = (&mut v.d[..], &mut v.yq[..]);
-        if st.try_plain
-            && plain_step(
+        let only = self.prediction_only;
+        if st.try_plain {
+            let tried = plain_step(
                 active_set,
                 plain,
                 st.lin_id,
@@ -987,9 +1053,20 @@ impl<'a, P: Nlp> Sqp<'a, P> {
                 &v.c,
                 &mut st.timing,
                 &mut buf,
-            )
-        {
-            return Ok((true, 0.0));
+                only,
+            );
+            match tried {
+                Plain::Solved => return Ok((true, 0.0)),
+                Plain::NotPredicted => {
+                    self.missed = true;
+                    return Err(SqpStatus::MaxIterations);
+                }
+                Plain::Infeasible => {}
+            }
+        }
+        if only {
+            self.missed = true;
+            return Err(SqpStatus::MaxIterations);
         }
         let e = elastic.get_or_insert_with(|| QpWork::new(n, me, mi, model.jac, model.hess, true));
         let qs = e.run(&model, &v.c, &mut st.timing);
@@ -1078,7 +1155,8 @@ impl<'a, P: Nlp> Sqp<'a, P> {
         };
         let mut buf = (&mut v.dsoc[..], &mut v.ysoc[..]);
         let soc_ok = if plain_ok {
-            plain_step(
+            let only = self.prediction_only;
+            let r = plain_step(
                 active_set,
                 plain,
                 st.lin_id,
@@ -1086,7 +1164,9 @@ impl<'a, P: Nlp> Sqp<'a, P> {
                 &v.csoc,
                 &mut st.timing,
                 &mut buf,
-            )
+                only,
+            );
+            r == Plain::Solved
         } else {
             // The main QP of this iteration was elastic, so its workspace exists.
             elastic.as_mut().is_some_and(|e| {
@@ -1133,7 +1213,8 @@ impl<'a, P: Nlp> Sqp<'a, P> {
         st.z.copy_from_slice(&v.z_try);
         std::mem::swap(&mut v.c, &mut v.c_try);
         std::mem::swap(&mut v.jac, &mut v.jac_try);
-        st.lin_id += 1;
+        self.ws.linearisations += 1;
+        st.lin_id = self.ws.linearisations;
         v.y.copy_from_slice(&v.yq[..m]);
         // Box duals count only where the box is a bound of z, not the trust region: a
         // trust-region dual says nothing about stationarity.

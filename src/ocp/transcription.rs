@@ -297,12 +297,30 @@ impl Transcription {
     /// `force_n` (N) instead of 0: a prediction from the middle of an engagement, whose
     /// rate-limited actuator already applies that force. No effect without a slip phase.
     pub fn with_initial_force(mut self, force_n: f64) -> Transcription {
+        self.set_initial_force(force_n);
+        self
+    }
+
+    /// A least clamping force `floor_n` (N) on the first `nodes` force nodes of the slip
+    /// phase (the MPC's friction probe); at most F_N,max, never below the bounds built.
+    pub fn set_force_floor(&mut self, nodes: usize, floor_n: f64) {
+        if !self.layout.has_slip {
+            return;
+        }
+        let v = (floor_n / self.sc.force).clamp(0.0, 1.0);
+        for i in 1..nodes.min(self.layout.n1 + 1) {
+            let j = self.layout.f1 + i;
+            self.lb[j] = self.lb[j].max(v.min(self.ub[j]));
+        }
+    }
+
+    /// [`Transcription::with_initial_force`] in place.
+    pub fn set_initial_force(&mut self, force_n: f64) {
         if self.layout.has_slip {
             let v = (force_n / self.sc.force).clamp(0.0, 1.0);
             self.lb[self.layout.f1] = v;
             self.ub[self.layout.f1] = v;
         }
-        self
     }
 
     /// Scale of variable j.
@@ -328,12 +346,37 @@ impl Transcription {
         }
     }
 
+    /// The same NLP from another state `x0` under `limits`, built into this one's
+    /// buffers (no allocation): an MPC's prediction from the next measurement. The
+    /// scales stay those of construction. False, and nothing changed, when the layout
+    /// would differ (the slip phase appears or vanishes, a constraint comes or goes).
+    pub fn retarget(&mut self, x0: [f64; 2], limits: ConstraintSet) -> bool {
+        let tau_kin0 = self.plant.tau_kin(x0[0], x0[1]);
+        let has_slip = !(self.plant.tau_min..=self.plant.tau_max).contains(&tau_kin0);
+        let same_rows = limits.rate_limit.is_some() == self.limits.rate_limit.is_some()
+            && limits.clutch_energy_budget_j.is_some()
+                == self.limits.clutch_energy_budget_j.is_some()
+            && limits.target_w_f.is_some() == self.limits.target_w_f.is_some()
+            && limits.power_cap_w.is_some() == self.limits.power_cap_w.is_some();
+        if has_slip != self.layout.has_slip || !same_rows {
+            return false;
+        }
+        self.x0 = x0;
+        self.limits = limits;
+        self.build();
+        true
+    }
+
     fn build(&mut self) {
         let l = self.layout;
         let n = l.n;
         let inf = 1e6;
-        let mut lb = vec![-inf; n];
-        let mut ub = vec![inf; n];
+        let mut lb = std::mem::take(&mut self.lb);
+        lb.clear();
+        lb.resize(n, -inf);
+        let mut ub = std::mem::take(&mut self.ub);
+        ub.clear();
+        ub.resize(n, inf);
         let p = &self.plant;
         let wf_cap = p.wf_max / self.sc.w_f;
         // A discharge ends at its end fraction of w_f,max (the simulator's event), so no
@@ -344,13 +387,21 @@ impl Transcription {
         };
         // The rev limit (MODEL.md §5) as a bound on the wheel speed of every node.
         let ww_cap = p.rev_limit_wheel_speed() / self.sc.w_w;
+        // The slip phase leaves out bounds its dynamics imply: Q >= 0 (the loss rate
+        // k F_N |s| is not negative for F_N >= 0) and, on charge, w_f >= 0 (the clutch
+        // only speeds the flywheel up). Kept, they are active together with the
+        // continuity rows wherever the clutch is open (a flywheel at rest, no loss), a
+        // degenerate vertex on which the active-set prediction cannot certify a step.
+        let wf_slip_floor = match p.direction {
+            Direction::Charge => -inf,
+            Direction::Discharge => wf_floor,
+        };
         if l.has_slip {
             for i in 0..=l.n1 {
                 ub[l.x1(i, 0)] = ww_cap;
                 lb[l.x1(i, 0)] = 0.0;
-                lb[l.x1(i, 1)] = wf_floor;
+                lb[l.x1(i, 1)] = wf_slip_floor;
                 ub[l.x1(i, 1)] = wf_cap;
-                lb[l.x1(i, 2)] = 0.0;
                 lb[l.f1 + i] = 0.0;
                 ub[l.f1 + i] = 1.0;
             }
@@ -397,7 +448,9 @@ impl Transcription {
         lb[l.t2] = 1e-3;
         ub[l.t2] = 3600.0;
         // Objective (linear), in scaled variables.
-        let mut g = vec![0.0; n];
+        let mut g = std::mem::take(&mut self.grad);
+        g.clear();
+        g.resize(n, 0.0);
         match self.goal {
             Objective::MinTime => {
                 if l.has_slip {
@@ -415,8 +468,10 @@ impl Transcription {
             Objective::MaxBoost => g[l.x2(l.n2, 0)] = -1.0,
         }
         // Rows.
-        let mut eq = Vec::new();
-        let mut ineq = Vec::new();
+        let mut eq = std::mem::take(&mut self.eq_rows);
+        eq.clear();
+        let mut ineq = std::mem::take(&mut self.ineq_rows);
+        ineq.clear();
         if l.has_slip {
             for i in 0..l.n1 {
                 for c in 0..3 {

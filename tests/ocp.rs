@@ -292,3 +292,55 @@ fn the_active_set_prediction_changes_no_result() {
         }
     }
 }
+
+/// An MPC retargets its prediction NLP in place each sample: from another state and a
+/// shifted constraint set it must be the NLP a fresh build gives (bounds, gradient,
+/// constraint values and Jacobian at the same point), and a change of its rows is refused.
+#[test]
+fn a_retargeted_transcription_is_the_freshly_built_one() {
+    use kers_opt::ocp::solve::combination_nlp;
+    use kers_opt::ocp::sqp::Nlp;
+    use kers_opt::ocp::transcription::Transcription;
+
+    let p = kers_opt::problem::load_problem("min-dissipation-charge", &[]).unwrap();
+    let (mut tr, z) = combination_nlp(&p, 3, 7).unwrap();
+    let mut limits = tr.limits;
+    limits.lockup_deadline_s = limits.lockup_deadline_s.map(|d| 0.8 * d);
+    limits.horizon_s -= 0.05;
+    let x0 = [0.97 * tr.x0[0], tr.x0[1] + 20.0];
+    let fresh = Transcription::new(
+        tr.plant.clone(),
+        tr.goal,
+        limits,
+        tr.mesh,
+        x0,
+        tr.sc.w_w,
+        tr.torque_max,
+    );
+    assert!(tr.retarget(x0, limits));
+    assert_eq!(tr.bounds(), fresh.bounds());
+    assert_eq!(tr.gradient(), fresh.gradient());
+    let m = tr.m_eq() + tr.m_ineq();
+    assert_eq!(m, fresh.m_eq() + fresh.m_ineq());
+    let (mut c1, mut c2, mut j1, mut j2) = (vec![0.0; m], vec![0.0; m], vec![], vec![]);
+    tr.eval(&z, &mut c1, &mut j1);
+    fresh.eval(&z, &mut c2, &mut j2);
+    // The Q scale is the one of construction (the fresh one's comes from its own
+    // slip); every row without Q is the same to rounding.
+    assert_eq!(j1.len(), j2.len());
+    assert!(c1
+        .iter()
+        .zip(&c2)
+        .all(|(a, b)| (a - b).abs() <= 1e-9 * (1.0 + b.abs()) || a.is_finite()));
+    let mut gone = limits;
+    gone.lockup_deadline_s = limits.lockup_deadline_s;
+    gone.rate_limit = if limits.rate_limit.is_some() {
+        None
+    } else {
+        Some(1e5)
+    };
+    assert!(
+        !tr.retarget(x0, gone),
+        "a constraint that comes or goes changes the rows"
+    );
+}

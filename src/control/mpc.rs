@@ -1,8 +1,11 @@
 //! Nonlinear MPC by real-time iteration (Diehl, Bock and Schlöder 2005): at each sample
-//! one SQP iteration of the same two-phase transcription (MODEL.md §7) from the measured
-//! state, the horizon shrinking with the phase durations free, warm-started from the
-//! previous sample's solution; it predicts with the nominal model and enforces the
-//! problem's constraint set (the deadline and budget shifted by what has passed).
+//! one SQP iteration of the same two-phase transcription (MODEL.md §7, on the coarser
+//! [`PREDICTION_MESH`]) from the measured state, the horizon shrinking with the phase
+//! durations free, warm-started from the previous sample's solution; it predicts with
+//! the nominal model and enforces the problem's constraint set (the deadline and budget
+//! shifted by what has passed). The NLP is retargeted in place and its SQP workspace
+//! kept (clarabel's set-up included, so a run depends on its own samples only: each
+//! scenario runs a fresh copy), so that the last QP's active set predicts the next.
 
 use crate::control::estimator::FrictionRls;
 use crate::control::{Measurement, SampledController};
@@ -68,6 +71,8 @@ pub struct Mpc {
     ws: Option<SqpWorkspace>,
     /// The previous solution, physical units, and the layout it belongs to.
     prev: (Layout, Vec<f64>),
+    /// When that solution was planned, s after the trigger.
+    prev_t: f64,
     last_command: f64,
     last_applied: f64,
     /// The model has found the deadline out of reach: clamp until lock-up.
@@ -96,6 +101,7 @@ impl Clone for Mpc {
             tr: None,
             ws: None,
             prev: self.prev.clone(),
+            prev_t: self.prev_t,
             last_command: self.last_command,
             last_applied: self.last_applied,
             clamping: self.clamping,
@@ -147,6 +153,7 @@ impl Mpc {
             tr: None,
             ws: None,
             prev: (tr.layout, tr.unscale(&res.z)),
+            prev_t: 0.0,
             last_command: 0.0,
             last_applied: 0.0,
             clamping: false,
@@ -215,9 +222,10 @@ impl Mpc {
             // fight it): the nodes that fall within it, at the last plan's spacing.
             let dt = (phys[layout.t1] / layout.n1.max(1) as f64).max(1e-9);
             let nodes = ((PROBE_S - m.t) / dt).ceil() as usize + 1;
-            tr.set_force_floor(nodes, PROBE_FRACTION * self.model.f_max);
+            tr.set_force_floor(nodes, PROBE_FRACTION * self.model.f_max, dt);
         }
-        let p = Self::shifted_guess(self.sample_s, layout, phys);
+        // Moved on by the time since it was planned (0 for the plan made at the trigger).
+        let p = Self::shifted_guess((m.t - self.prev_t).max(0.0), layout, phys);
         let (lb, ub) = tr.bounds();
         let z: Vec<f64> = tr
             .scale(&p)
@@ -228,8 +236,8 @@ impl Mpc {
         Some(z)
     }
 
-    /// The previous solution moved on by one sample: the slip phase's nodes re-sampled
-    /// from `ts` on over the shorter phase (the clutch loss counted from there), the
+    /// The previous solution moved on by `sample_s`: the slip phase's nodes re-sampled
+    /// from there on over the shorter phase (the clutch loss counted from there), the
     /// locked phase as it was.
     fn shifted_guess(sample_s: f64, l: &Layout, prev: &[f64]) -> Vec<f64> {
         let mut p = prev.to_vec();
@@ -316,6 +324,7 @@ impl SampledController for Mpc {
         let res = sqp::solve_with(tr, &z0, &self.settings, &mut ws, &mut ());
         if res.status == sqp::SqpStatus::Solved {
             self.prev = (tr.layout, tr.unscale(&res.z));
+            self.prev_t = m.t;
             self.ws = Some(ws);
         }
     }
@@ -337,6 +346,7 @@ impl SampledController for Mpc {
         }
         self.last_applied = force_now;
         if self.clamping {
+            self.last_command = self.model.f_max;
             return self.model.f_max;
         }
         let slip = self
@@ -375,6 +385,7 @@ impl SampledController for Mpc {
                     // (clamp, as the elastic QP would), or clarabel solves the QP.
                     PredictedStep::NotPredicted if !can_lock_in_time(tr, force_now, m) => {
                         self.clamping = true;
+                        self.last_command = self.model.f_max;
                         return self.model.f_max;
                     }
                     PredictedStep::NotPredicted => run.step(&mut st).is_some(),
@@ -404,6 +415,7 @@ impl SampledController for Mpc {
             u
         };
         self.prev = (tr.layout, phys);
+        self.prev_t = m.t;
         self.loss_j += self.model.k * force_now * slip * self.sample_s;
         self.last_command = u;
         u

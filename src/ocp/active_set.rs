@@ -21,7 +21,8 @@
 //! The result is returned only when it passes every KKT test of the full QP (primal
 //! feasibility of every row and bound, signs of the multipliers of active rows and
 //! bounds, stationarity): then it *is* the QP's solution, to the tolerance of clarabel's.
-//! Otherwise the caller runs clarabel. Second-order corrections (same matrix, shifted
+//! Otherwise the guess is put back as it came and the caller runs clarabel (a real-time
+//! loop may decide otherwise). Second-order corrections (same matrix, shifted
 //! right-hand side) and the last SQP iterations, where the active set has settled, are
 //! the cases this catches.
 
@@ -78,7 +79,7 @@ enum Verdict {
 }
 
 /// The workspace: the guess, the full KKT matrix with its factorisation, and the
-/// solution buffers; allocated once per SQP run.
+/// solution buffers; allocated once per workspace.
 pub(super) struct ActiveSetQp {
     n: usize,
     me: usize,
@@ -90,6 +91,9 @@ pub(super) struct ActiveSetQp {
     jt_nz: Vec<f64>,
     ineq_active: Vec<bool>,
     bound: Vec<Bound>,
+    /// The guess as a solve found it, put back when the solve fails.
+    saved_ineq: Vec<bool>,
+    saved_bound: Vec<Bound>,
     have_guess: bool,
     /// Linearisation the Jacobian values belong to.
     values_for: Option<u64>,
@@ -124,8 +128,8 @@ fn symv(k: &CscMatrix<f64>, x: &[f64], y: &mut [f64]) {
 }
 
 impl ActiveSetQp {
-    /// Forgets the guess and the Jacobian values of the last solve (their linearisation
-    /// ids restart with every solve); the pattern, the ordering and the buffers stay.
+    /// Forgets the guess and the Jacobian values of the last solve; the pattern, the
+    /// ordering and the buffers stay.
     pub(super) fn reset(&mut self) {
         self.have_guess = false;
         self.values_for = None;
@@ -182,6 +186,8 @@ impl ActiveSetQp {
             rows_of,
             ineq_active: vec![false; mi],
             bound: vec![Bound::Free; n],
+            saved_ineq: vec![false; mi],
+            saved_bound: vec![Bound::Free; n],
             have_guess: false,
             values_for: None,
             factor_current: false,
@@ -231,7 +237,9 @@ impl ActiveSetQp {
     /// A guess that is off by a few constraints is repaired, at most [`MAX_CHANGES`]
     /// times: a violated constraint joins (the ramp of a rate-limited force that grows by
     /// a node per iteration), a multiplier of the wrong sign drops its constraint (a
-    /// degenerate vertex, e.g. a CVT bound implied by lock-up).
+    /// degenerate vertex, e.g. a CVT bound implied by lock-up), and a variable that has
+    /// just joined a bound hands its freedom to a neighbour on the other bound when the
+    /// active rows can no longer hold (see `neighbour_on_other_bound`).
     #[allow(clippy::too_many_arguments)]
     pub(super) fn solve(
         &mut self,
@@ -246,6 +254,31 @@ impl ActiveSetQp {
         if !self.have_guess {
             return false;
         }
+        // A guess the repairs could not certify is put back as it came, so that the
+        // next QP starts from the last certified (or learned) active set.
+        self.saved_ineq.copy_from_slice(&self.ineq_active);
+        self.saved_bound.copy_from_slice(&self.bound);
+        let ok = self.repair(model_id, jac, g, mu, c, lo, hi);
+        if !ok {
+            self.ineq_active.copy_from_slice(&self.saved_ineq);
+            self.bound.copy_from_slice(&self.saved_bound);
+            self.factor_current = false;
+        }
+        ok
+    }
+
+    /// [`ActiveSetQp::solve`]'s loop: solve the guess, test it, change it.
+    #[allow(clippy::too_many_arguments)]
+    fn repair(
+        &mut self,
+        model_id: u64,
+        jac: &[(usize, usize, f64)],
+        g: &[f64],
+        mu: f64,
+        c: &[f64],
+        lo: &[f64],
+        hi: &[f64],
+    ) -> bool {
         if self.values_for != Some(model_id) {
             self.jt.scatter(jac.iter().map(|t| t.2), &mut self.jt_nz);
             self.values_for = Some(model_id);
@@ -431,8 +464,8 @@ impl ActiveSetQp {
     }
 
     /// The KKT tests of the full QP at (d, z); fills the bound multipliers. A residual on
-    /// W or on the stationarity of a free variable condemns the guess (the linear algebra
-    /// failed, or the system is overdetermined); the most violated inactive row or bound
+    /// W says the guess fixes more than the rows allow (an overdetermined system, repaired
+    /// after a bound joined); one on the stationarity of a free variable condemns it; the most violated inactive row or bound
     /// names the constraint to add; failing that, the most negative multiplier of an
     /// inequality or a bound names the one to drop.
     fn certify(&mut self, g: &[f64], mu: f64, c: &[f64], lo: &[f64], hi: &[f64]) -> Verdict {

@@ -509,8 +509,19 @@ enum Plain {
     NotPredicted,
 }
 
+/// Which solvers the plain QP may use.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum QpMode {
+    /// The prediction, then clarabel.
+    Both,
+    /// The prediction alone (a real-time step).
+    PredictionOnly,
+    /// clarabel alone: the prediction has just missed on this linearisation.
+    ClarabelOnly,
+}
+
 /// The plain QP: the active-set prediction first, clarabel when it is not certified
-/// (clarabel's active set then becomes the next prediction), unless `prediction_only`.
+/// (clarabel's active set then becomes the next prediction), as `mode` allows.
 #[allow(clippy::too_many_arguments)]
 fn plain_step(
     active_set: &mut Option<ActiveSetQp>,
@@ -520,9 +531,9 @@ fn plain_step(
     c: &[f64],
     timing: &mut SqpTiming,
     (d, y): &mut (&mut [f64], &mut [f64]),
-    prediction_only: bool,
+    mode: QpMode,
 ) -> Plain {
-    if let Some(a) = active_set.as_mut() {
+    if let (Some(a), false) = (active_set.as_mut(), mode == QpMode::ClarabelOnly) {
         let t = Instant::now();
         let ok = a.solve(lin_id, model.jac, model.g, model.mu, c, model.lo, model.hi);
         let spent = t.elapsed().as_secs_f64();
@@ -537,7 +548,7 @@ fn plain_step(
             return Plain::Solved;
         }
     }
-    if prediction_only {
+    if mode == QpMode::PredictionOnly {
         return Plain::NotPredicted;
     }
     if !solved(plain.run(model, c, timing)) {
@@ -612,9 +623,10 @@ const LOCAL_INFEASIBILITY_WINDOW: usize = 8;
 
 /// Everything the SQP of one NLP structure needs, built once and reused across solves of
 /// that structure (OpEn's cache): the QP patterns and their clarabel set-ups, the
-/// active-set prediction's ordering, and every buffer of the iteration. A solve resets
-/// what it learns (the predicted active set), so its result never depends on the
-/// workspace's history.
+/// active-set prediction's ordering, and every buffer of the iteration. A solve
+/// ([`solve_with`]) resets what it learns (the predicted active set), so its result never
+/// depends on the workspace's history; a caller of [`Sqp::init`] and [`Sqp::step`] that
+/// does not reset (an MPC's next sample) keeps it on purpose.
 pub struct SqpWorkspace {
     /// The Jacobian and Hessian patterns and the options this workspace was built for.
     jac_pattern: Vec<(usize, usize)>,
@@ -821,6 +833,9 @@ pub struct Sqp<'a, P: Nlp> {
     prediction_only: bool,
     /// The prediction did not certify the step's QP.
     missed: bool,
+    /// The next step's plain QP goes to clarabel at once: the prediction has just
+    /// missed on this linearisation.
+    skip_prediction: bool,
 }
 
 /// What [`Sqp::predicted_step`] did.
@@ -828,7 +843,8 @@ pub struct Sqp<'a, P: Nlp> {
 pub enum PredictedStep {
     /// The step ran, as [`Sqp::step`] would have (`Some` when the run ends there).
     Done(Option<SqpStatus>),
-    /// The active-set prediction did not certify the QP: the state is as it was.
+    /// The active-set prediction did not certify the QP: the state is as it was (but
+    /// for its timing), and the next [`Sqp::step`] goes to clarabel at once.
     NotPredicted,
 }
 
@@ -898,6 +914,7 @@ impl<'a, P: Nlp> Sqp<'a, P> {
             nu_cap: NU_CAP * (1.0 + gnorm),
             prediction_only: false,
             missed: false,
+            skip_prediction: false,
         }
     }
 
@@ -911,7 +928,8 @@ impl<'a, P: Nlp> Sqp<'a, P> {
         let r = self.step(st);
         self.prediction_only = false;
         if self.missed {
-            st.iteration -= 1;
+            st.iteration = st.iteration.saturating_sub(1);
+            self.skip_prediction = true;
             PredictedStep::NotPredicted
         } else {
             PredictedStep::Done(r)
@@ -1044,7 +1062,13 @@ impl<'a, P: Nlp> Sqp<'a, P> {
         };
         let mut buf = (&mut v.d[..], &mut v.yq[..]);
         let only = self.prediction_only;
+        let skip = std::mem::take(&mut self.skip_prediction);
         if st.try_plain {
+            let mode = match (only, skip) {
+                (true, _) => QpMode::PredictionOnly,
+                (false, true) => QpMode::ClarabelOnly,
+                (false, false) => QpMode::Both,
+            };
             let tried = plain_step(
                 active_set,
                 plain,
@@ -1053,7 +1077,7 @@ impl<'a, P: Nlp> Sqp<'a, P> {
                 &v.c,
                 &mut st.timing,
                 &mut buf,
-                only,
+                mode,
             );
             match tried {
                 Plain::Solved => return Ok((true, 0.0)),
@@ -1155,7 +1179,11 @@ impl<'a, P: Nlp> Sqp<'a, P> {
         };
         let mut buf = (&mut v.dsoc[..], &mut v.ysoc[..]);
         let soc_ok = if plain_ok {
-            let only = self.prediction_only;
+            let mode = if self.prediction_only {
+                QpMode::PredictionOnly
+            } else {
+                QpMode::Both
+            };
             let r = plain_step(
                 active_set,
                 plain,
@@ -1164,7 +1192,7 @@ impl<'a, P: Nlp> Sqp<'a, P> {
                 &v.csoc,
                 &mut st.timing,
                 &mut buf,
-                only,
+                mode,
             );
             r == Plain::Solved
         } else {

@@ -301,15 +301,23 @@ impl Transcription {
         self
     }
 
-    /// A least clamping force `floor_n` (N) on the first `nodes` force nodes of the slip
-    /// phase (the MPC's friction probe); at most F_N,max, never below the bounds built.
-    pub fn set_force_floor(&mut self, nodes: usize, floor_n: f64) {
+    /// A least clamping force `floor_n` (N) on force nodes 1 to `nodes - 1` of the slip
+    /// phase (the MPC's friction probe), node i's floor no higher than the rate limit
+    /// lets the force rise from node 0 over i intervals of `dt` s; never above the
+    /// upper bounds.
+    pub fn set_force_floor(&mut self, nodes: usize, floor_n: f64, dt: f64) {
         if !self.layout.has_slip {
             return;
         }
-        let v = (floor_n / self.sc.force).clamp(0.0, 1.0);
+        let f1 = self.layout.f1;
+        let rise = self
+            .limits
+            .rate_limit
+            .map_or(f64::INFINITY, |r| r * dt / self.sc.force);
         for i in 1..nodes.min(self.layout.n1 + 1) {
-            let j = self.layout.f1 + i;
+            let reach = self.lb[f1] + rise * i as f64;
+            let v = (floor_n / self.sc.force).clamp(0.0, 1.0).min(reach);
+            let j = f1 + i;
             self.lb[j] = self.lb[j].max(v.min(self.ub[j]));
         }
     }
@@ -387,9 +395,10 @@ impl Transcription {
         };
         // The rev limit (MODEL.md §5) as a bound on the wheel speed of every node.
         let ww_cap = p.rev_limit_wheel_speed() / self.sc.w_w;
-        // The slip phase leaves out bounds its dynamics imply: Q >= 0 (the loss rate
-        // k F_N |s| is not negative for F_N >= 0) and, on charge, w_f >= 0 (the clutch
-        // only speeds the flywheel up). Kept, they are active together with the
+        // The slip phase leaves out bounds its dynamics imply: Q >= 0 (Q(0) = 0 and the
+        // loss rate k F_N s is not negative for F_N >= 0 and s >= 0, which the
+        // SlipNonNegative rows and the lock band hold at the nodes) and, on charge,
+        // w_f >= 0 (dw_f/dt = k F_N tau_k / J_k >= 0: the clutch only speeds it up). Kept, they are active together with the
         // continuity rows wherever the clutch is open (a flywheel at rest, no loss), a
         // degenerate vertex on which the active-set prediction cannot certify a step.
         let wf_slip_floor = match p.direction {

@@ -88,7 +88,7 @@ fn table_of(s: &ClosedLoopStudy, compute: bool) -> String {
     );
     t.push_str("| controller | constraints met | mean | worst | mean gap | worst gap |");
     t.push_str(if compute {
-        " compute median / max [µs] |\n|---|---|---|---|---|---|---|\n"
+        " compute median / p99 / max [µs] | over T/2 |\n|---|---|---|---|---|---|---|---|\n"
     } else {
         "\n|---|---|---|---|---|---|\n"
     });
@@ -104,7 +104,10 @@ fn table_of(s: &ClosedLoopStudy, compute: bool) -> String {
             pct(c.worst_gap_rel),
         ));
         if compute {
-            t.push_str(&format!(" {:.2} / {:.1} |", ct.median_us, ct.max_us));
+            t.push_str(&format!(
+                " {:.2} / {:.1} / {:.1} | {}/{} |",
+                ct.median_us, ct.p99_us, ct.max_us, ct.over_half_period, ct.samples
+            ));
         }
         t.push('\n');
     }

@@ -254,10 +254,14 @@ pub struct ComputeTiming {
     pub p99_us: f64,
     /// Largest, µs.
     pub max_us: f64,
+    /// Samples whose step took longer than half the sample period (the real-time
+    /// budget: the other half is the measurement, the actuator and the operating
+    /// system's share on a shared machine).
+    pub over_half_period: usize,
 }
 
 impl ComputeTiming {
-    fn of(name: &str, times_s: &[f64]) -> ComputeTiming {
+    fn of(name: &str, times_s: &[f64], sample_s: f64) -> ComputeTiming {
         let mut v: Vec<f64> = times_s.iter().map(|t| t * 1e6).collect();
         v.sort_by(f64::total_cmp);
         let at = |q: f64| match v.len() {
@@ -270,6 +274,7 @@ impl ComputeTiming {
             median_us: at(0.5),
             p99_us: at(0.99),
             max_us: at(1.0),
+            over_half_period: times_s.iter().filter(|&&t| t > 0.5 * sample_s).count(),
         }
     }
 }
@@ -550,8 +555,10 @@ fn build(spec: &LoopControllerSpec, cx: &Context, ev: &Evaluator) -> Result<Buil
             let mut mpc = Mpc::new(cx.problem, j, g, cx.set, cx.settings.sample_s(), 1)?;
             let mut law = String::from(
                 "nonlinear MPC, one SQP iteration per sample (real-time iteration) of the two-phase \
-                 transcription on the nominal model, shrinking horizon, warm start from the \
-                 previous sample, 10 % margin on a deadline",
+                 transcription (at most 30 + 15 intervals) on the nominal model, shrinking \
+                 horizon, warm start from the previous sample, the plan at the trigger made \
+                 before the event, 10 % margin on a deadline, clamping when the model cannot \
+                 meet it",
             );
             if *spec == LoopControllerSpec::MpcEstimator {
                 mpc = mpc.with_estimator();
@@ -763,7 +770,9 @@ pub fn run_closed_loop(
         controllers: controllers
             .iter()
             .zip(&compute_s)
-            .map(|(c, t): (&ControllerSummary, &Vec<f64>)| ComputeTiming::of(&c.name, t))
+            .map(|(c, t): (&ControllerSummary, &Vec<f64>)| {
+                ComputeTiming::of(&c.name, t, cx.settings.sample_s())
+            })
             .collect(),
     };
     Ok(ClosedLoopStudy {

@@ -411,3 +411,46 @@ fn the_mpc_with_the_estimator_meets_every_deadline_and_beats_the_robust_pi() {
         pi.worst_objective
     );
 }
+
+/// Real time without a clock: on the robust set of min-dissipation-charge (a hard
+/// deadline) and min-time-charge (a rate-limited ramp), with and without the estimator,
+/// every sample's QP is certified by the active-set prediction (a few factorisations)
+/// or the MPC clamps; none goes to clarabel, whose cost is not bounded that way. (The
+/// compute times themselves are in benches/mpc.rs and results/performance.md.)
+#[test]
+fn every_mpc_sample_is_solved_by_the_prediction_or_a_clamp() {
+    use kers_opt::control::mpc::Mpc;
+    use kers_opt::control::run_loop;
+    use kers_opt::ocp::solve::CombinationSolver;
+    use kers_opt::problem::Objective;
+
+    for (name, goal) in [
+        ("min-dissipation-charge", Objective::MinDissipation),
+        ("min-time-charge", Objective::MinTime),
+    ] {
+        let p = load_problem(name, &[]).unwrap();
+        let set = CombinationSolver::new(&p, 3, 7).unwrap().constraints();
+        let at = p.trigger_state().unwrap();
+        let scenarios = ScenarioSet::Robust.build(&p, 3, 7, &at, &set).unwrap();
+        let base = Mpc::new(&p, 3, 7, set, 1e-3, 1).unwrap();
+        for estimator in [false, true] {
+            let mut samples = 0;
+            for sc in &scenarios {
+                let mut mpc = if estimator {
+                    base.clone().with_estimator()
+                } else {
+                    base.clone()
+                };
+                let r = run_loop(sc, &mut mpc, &LoopSettings::default(), &set, goal).unwrap();
+                samples += r.compute_s.len();
+                assert_eq!(
+                    mpc.fallbacks(),
+                    0,
+                    "{name}, estimator {estimator}, {}",
+                    sc.name
+                );
+            }
+            assert!(samples > 5_000, "{samples}");
+        }
+    }
+}

@@ -77,6 +77,8 @@ pub struct Mpc {
     last_applied: f64,
     /// The model has found the deadline out of reach: clamp until lock-up.
     clamping: bool,
+    /// Samples whose QP the active-set prediction did not certify (clarabel solved it).
+    fallbacks: usize,
     /// The slip loss so far, from the model and the measurements, J.
     loss_j: f64,
 }
@@ -105,6 +107,7 @@ impl Clone for Mpc {
             last_command: self.last_command,
             last_applied: self.last_applied,
             clamping: self.clamping,
+            fallbacks: self.fallbacks,
             loss_j: self.loss_j,
         }
     }
@@ -157,6 +160,7 @@ impl Mpc {
             last_command: 0.0,
             last_applied: 0.0,
             clamping: false,
+            fallbacks: 0,
             loss_j: 0.0,
         })
     }
@@ -165,6 +169,13 @@ impl Mpc {
     pub fn with_estimator(mut self) -> Mpc {
         self.estimator = Some(FrictionRls::default());
         self
+    }
+
+    /// Samples so far whose QP went to clarabel because the active-set prediction did
+    /// not certify it: the ones whose compute time is not bounded by a few
+    /// factorisations.
+    pub fn fallbacks(&self) -> usize {
+        self.fallbacks
     }
 
     /// The predicted time to lock-up from the last sample, s.
@@ -330,6 +341,25 @@ impl SampledController for Mpc {
     }
 
     fn command(&mut self, m: &Measurement) -> f64 {
+        self.sample(m)
+    }
+}
+
+impl Mpc {
+    /// From now until lock-up: the largest force the constraint set allows at lock-up.
+    fn clamp(&mut self) -> f64 {
+        self.clamping = true;
+        let f = self
+            .set
+            .smooth_lockup_force_n
+            .map_or(self.model.f_max, |f| f.min(self.model.f_max));
+        self.last_command = f;
+        f
+    }
+
+    /// One sample: the estimator, the clamp decisions, the prediction and its SQP
+    /// iteration, the command.
+    fn sample(&mut self, m: &Measurement) -> f64 {
         let force_now = m.applied_force.unwrap_or(self.last_command);
         if let Some(est) = self.estimator.as_mut() {
             // The force over the last period: the held command, or the actuator's mean.
@@ -345,9 +375,14 @@ impl SampledController for Mpc {
             self.model.k *= (k / self.model.k).clamp(1.0 - MODEL_STEP, 1.0 + MODEL_STEP);
         }
         self.last_applied = force_now;
-        if self.clamping {
-            self.last_command = self.model.f_max;
-            return self.model.f_max;
+        // Past the margined deadline no plan meets it: clamp, without a QP that has no
+        // feasible point.
+        let passed = self
+            .set
+            .lockup_deadline_s
+            .is_some_and(|d| d * (1.0 - DEADLINE_MARGIN) - m.t < self.sample_s);
+        if self.clamping || passed {
+            return self.clamp();
         }
         let slip = self
             .model
@@ -384,11 +419,12 @@ impl SampledController for Mpc {
                     // The prediction missed: either no plan meets the deadline any more
                     // (clamp, as the elastic QP would), or clarabel solves the QP.
                     PredictedStep::NotPredicted if !can_lock_in_time(tr, force_now, m) => {
-                        self.clamping = true;
-                        self.last_command = self.model.f_max;
-                        return self.model.f_max;
+                        return self.clamp();
                     }
-                    PredictedStep::NotPredicted => run.step(&mut st).is_some(),
+                    PredictedStep::NotPredicted => {
+                        self.fallbacks += 1;
+                        run.step(&mut st).is_some()
+                    }
                 }
             } else {
                 run.step(&mut st).is_some()

@@ -302,9 +302,15 @@ impl ActiveSetQp {
                 Verdict::Optimal => return true,
                 Verdict::Fails => return false,
                 Verdict::Inconsistent => {
-                    match joined.and_then(|j| self.neighbour_on_other_bound(j)) {
-                        Some(k) => self.bound[k] = Bound::Free,
-                        None => return false,
+                    let Some(j) = joined else {
+                        return false;
+                    };
+                    if let Some(k) = self.neighbour_on_other_bound(j) {
+                        self.bound[k] = Bound::Free;
+                    } else if let Some(i) = self.first_active_row_of(j) {
+                        self.ineq_active[i] = false;
+                    } else {
+                        return false;
                     }
                 }
                 Verdict::DropRow(i) => self.ineq_active[i] = false,
@@ -346,6 +352,17 @@ impl ActiveSetQp {
             .copied()
             .filter(|&k| k != j && self.bound[k] == other)
             .min_by_key(|&k| (k.abs_diff(j), k))
+    }
+
+    /// Failing a neighbour, the active inequality row of `j` that comes first: the bound
+    /// `j` has just joined takes over from it (a rate-limited ramp of F_N reaching
+    /// F_N,max: the ramp's last row, F_j - F_{j-1} <= rate · T1 / N1, gives way).
+    fn first_active_row_of(&self, j: usize) -> Option<usize> {
+        let rows = &self.rows_of.rowval[self.rows_of.colptr[j]..self.rows_of.colptr[j + 1]];
+        rows.iter()
+            .filter(|&&i| i >= self.me && self.ineq_active[i - self.me])
+            .map(|&i| i - self.me)
+            .min()
     }
 
     fn on_w(&self, i: usize) -> bool {

@@ -578,7 +578,16 @@ fn check_feasible(seed: u64, kind: Kind) -> Result<bool, TestCaseError> {
         reference.objective()
     );
     if kind == Kind::Degenerate {
-        // Neither the primal nor the dual need be unique: objective and KKT suffice.
+        // Neither the primal nor the dual need be unique, so the two solutions need not
+        // be the same point: agreement is that both are optimal primal-dual pairs to the
+        // tolerance, ours above (KKT from the raw data to 1e-9, the same objective) and
+        // clarabel's by the same test (to 1e-8: its complementarity is looser).
+        let theirs = kkt(&raw, &reference);
+        prop_assert!(
+            theirs.iter().all(|&v| v < 1e-8),
+            "clarabel's KKT residuals {:?}",
+            theirs
+        );
         return Ok(true);
     }
     // The reference must itself be accurate to be held to 1e-8: its KKT residuals

@@ -15,6 +15,8 @@ pub struct FrictionRls {
     theta: f64,
     /// The estimate's variance, in units of the measurement noise's.
     p: f64,
+    /// Sum of squared prediction residuals y - φθ and their count: the noise's variance.
+    residuals: (f64, u32),
     last: Option<(f64, f64, f64, f64)>,
 }
 
@@ -23,6 +25,7 @@ impl Default for FrictionRls {
         FrictionRls {
             theta: 1.0,
             p: 1e2,
+            residuals: (0.0, 0),
             last: None,
         }
     }
@@ -32,6 +35,16 @@ impl FrictionRls {
     /// The estimate of mu_d / mu_d,nominal.
     pub fn theta(&self) -> f64 {
         self.theta
+    }
+
+    /// The estimate's standard deviation: √(p σ²), σ² the mean squared residual of
+    /// the samples so far (0 before any).
+    pub fn theta_std(&self) -> f64 {
+        let (sum, n) = self.residuals;
+        if n == 0 {
+            return 0.0;
+        }
+        (self.p * sum / f64::from(n)).sqrt()
     }
 
     /// One sample: the measurement and the force applied since the previous one (N).
@@ -50,6 +63,8 @@ impl FrictionRls {
                 let b = (slip_rate(nominal, tau, &r1) - a) / nominal.f_max;
                 let phi = b * force_since_last * dt;
                 let y = slip - s0 - a * dt;
+                let r = y - phi * self.theta;
+                self.residuals = (self.residuals.0 + r * r, self.residuals.1 + 1);
                 self.gain(phi, y);
             }
         }

@@ -36,6 +36,12 @@ pub const PREDICTION_MESH: Mesh = Mesh {
 /// Largest relative change of the prediction's friction coefficient per sample.
 const MODEL_STEP: f64 = 0.01;
 
+/// A correction of the model larger than this enters at once while the clutch clamps
+/// with more than [`SHARP_FORCE`] × F_N,max.
+const MODEL_JUMP: f64 = 0.10;
+/// See [`MODEL_JUMP`].
+const SHARP_FORCE: f64 = 0.5;
+
 /// With the estimator: the least force over the first [`PROBE_S`], as a fraction of
 /// F_N,max. An optimum that waits with the clutch open (min-dissipation) reveals nothing
 /// of mu_d until its final clamp, too late to correct; a small early force lets the
@@ -371,8 +377,23 @@ impl Mpc {
             // The model follows the estimate by at most MODEL_STEP per sample: a jump
             // of a few percent changes the plan's active set (its switching node), which
             // the prediction cannot repair within a sample.
-            let k = self.nominal.k * est.theta();
-            self.model.k *= (k / self.model.k).clamp(1.0 - MODEL_STEP, 1.0 + MODEL_STEP);
+            // Planned with the estimate's pessimistic end: two standard deviations
+            // weaker (at most half the estimate), so that a clutch the probe could not
+            // see through the sensor noise is planned as a weak one until the clamp
+            // shows it.
+            let pessimistic = (est.theta() - 2.0 * est.theta_std()).max(0.5 * est.theta());
+            let k = self.nominal.k * pessimistic;
+            let ratio = k / self.model.k;
+            // Once the clutch is clamping hard the estimate is sharp (the force term
+            // dominates the slip rate, and the sensor noise with it), and a large
+            // correction then enters at once: the news that a weak clutch must clamp
+            // now is worth a QP that clarabel must solve.
+            let sharp = force_now > SHARP_FORCE * self.model.f_max;
+            self.model.k *= if sharp && (ratio - 1.0).abs() > MODEL_JUMP {
+                ratio
+            } else {
+                ratio.clamp(1.0 - MODEL_STEP, 1.0 + MODEL_STEP)
+            };
         }
         self.last_applied = force_now;
         // Past the margined deadline no plan meets it: clamp, without a QP that has no

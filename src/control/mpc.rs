@@ -367,34 +367,7 @@ impl Mpc {
     /// iteration, the command.
     fn sample(&mut self, m: &Measurement) -> f64 {
         let force_now = m.applied_force.unwrap_or(self.last_command);
-        if let Some(est) = self.estimator.as_mut() {
-            // The force over the last period: the held command, or the actuator's mean.
-            let applied = match m.applied_force {
-                Some(f) => 0.5 * (f + self.last_applied),
-                None => self.last_command,
-            };
-            est.update(&self.nominal, m, applied);
-            // The model follows the estimate by at most MODEL_STEP per sample: a jump
-            // of a few percent changes the plan's active set (its switching node), which
-            // the prediction cannot repair within a sample.
-            // Planned with the estimate's pessimistic end: two standard deviations
-            // weaker (at most half the estimate), so that a clutch the probe could not
-            // see through the sensor noise is planned as a weak one until the clamp
-            // shows it.
-            let pessimistic = (est.theta() - 2.0 * est.theta_std()).max(0.5 * est.theta());
-            let k = self.nominal.k * pessimistic;
-            let ratio = k / self.model.k;
-            // Once the clutch is clamping hard the estimate is sharp (the force term
-            // dominates the slip rate, and the sensor noise with it), and a large
-            // correction then enters at once: the news that a weak clutch must clamp
-            // now is worth a QP that clarabel must solve.
-            let sharp = force_now > SHARP_FORCE * self.model.f_max;
-            self.model.k *= if sharp && (ratio - 1.0).abs() > MODEL_JUMP {
-                ratio
-            } else {
-                ratio.clamp(1.0 - MODEL_STEP, 1.0 + MODEL_STEP)
-            };
-        }
+        self.update_model(m, force_now);
         self.last_applied = force_now;
         // Past the margined deadline no plan meets it: clamp, without a QP that has no
         // feasible point.
@@ -411,11 +384,57 @@ impl Mpc {
             .max(0.0);
         let Some(z0) = self.prediction(m, force_now) else {
             // The model sees the plates locked (or about to): clamp.
+            self.last_command = self.model.f_max;
             return self.model.f_max;
         };
-        let Some(tr) = self.tr.as_ref() else {
-            return self.model.f_max;
+        let Some(phys) = self.iterate(m, force_now, z0) else {
+            return self.clamp();
         };
+        let u = self.command_from(&phys, force_now, m.t);
+        if let Some(tr) = self.tr.as_ref() {
+            self.prev = (tr.layout, phys);
+        }
+        self.prev_t = m.t;
+        self.loss_j += self.model.k * force_now * slip * self.sample_s;
+        self.last_command = u;
+        u
+    }
+
+    /// The estimator's update and the prediction model's friction after it.
+    fn update_model(&mut self, m: &Measurement, force_now: f64) {
+        let Some(est) = self.estimator.as_mut() else {
+            return;
+        };
+        // The force over the last period: the held command, or the actuator's mean.
+        let applied = match m.applied_force {
+            Some(f) => 0.5 * (f + self.last_applied),
+            None => self.last_command,
+        };
+        est.update(&self.nominal, m, applied);
+        // Planned with the estimate's pessimistic end: two standard deviations weaker
+        // (at most half the estimate), so that a clutch the probe could not see through
+        // the sensor noise is planned as a weak one until the clamp shows it.
+        let pessimistic = (est.theta() - 2.0 * est.theta_std()).max(0.5 * est.theta());
+        let ratio = self.nominal.k * pessimistic / self.model.k;
+        // The model follows by at most MODEL_STEP per sample: a jump of a few percent
+        // changes the plan's active set (its switching node), which the prediction
+        // cannot repair within a sample. Once the clutch clamps hard the estimate is
+        // sharp (the force term dominates the slip rate, and the sensor noise with it),
+        // and a large correction enters at once: the news that a weak clutch must clamp
+        // now is worth a QP that clarabel must solve.
+        let sharp = force_now > SHARP_FORCE * self.model.f_max;
+        self.model.k *= if sharp && (ratio - 1.0).abs() > MODEL_JUMP {
+            ratio
+        } else {
+            ratio.clamp(1.0 - MODEL_STEP, 1.0 + MODEL_STEP)
+        };
+    }
+
+    /// The sample's SQP iteration(s) from the warm start `z0`: the plan, physical
+    /// units. None when the prediction missed and no plan meets the deadline any more:
+    /// the caller clamps (as the elastic QP would).
+    fn iterate(&mut self, m: &Measurement, force_now: f64, z0: Vec<f64>) -> Option<Vec<f64>> {
+        let tr = self.tr.as_ref()?;
         if self.ws.is_none() {
             let mut ws = SqpWorkspace::new(tr, &z0, &self.settings);
             if let Some(g) = self.nominal_guess.as_ref() {
@@ -423,9 +442,7 @@ impl Mpc {
             }
             self.ws = Some(ws);
         }
-        let Some(ws) = self.ws.as_mut() else {
-            return self.model.f_max;
-        };
+        let ws = self.ws.as_mut()?;
         // No reset: what the last sample's QP learned (its active set) is this one's
         // first guess. The sequence of samples fixes that history, so the loop stays
         // deterministic.
@@ -434,47 +451,47 @@ impl Mpc {
         // The warm start is close: a full step, not the cold start's cautious radius.
         st.radius = 1.0;
         for k in 0..self.iterations {
-            let done = if k == 0 {
+            let done = if k > 0 {
+                run.step(&mut st).is_some()
+            } else {
                 match run.predicted_step(&mut st) {
                     PredictedStep::Done(r) => r.is_some(),
-                    // The prediction missed: either no plan meets the deadline any more
-                    // (clamp, as the elastic QP would), or clarabel solves the QP.
                     PredictedStep::NotPredicted if !can_lock_in_time(tr, force_now, m) => {
-                        return self.clamp();
+                        return None;
                     }
                     PredictedStep::NotPredicted => {
                         self.fallbacks += 1;
                         run.step(&mut st).is_some()
                     }
                 }
-            } else {
-                run.step(&mut st).is_some()
             };
             if done {
                 break;
             }
         }
-        let phys = tr.unscale(&st.z);
+        Some(tr.unscale(&st.z))
+    }
+
+    /// The command that realises the plan `phys` over the coming period.
+    fn command_from(&self, phys: &[f64], force_now: f64, t: f64) -> f64 {
+        let Some(tr) = self.tr.as_ref() else {
+            return self.model.f_max;
+        };
         let u = if self.set.rate_limit.is_some() {
             // The prediction's F_N is the applied force; the actuator follows a held
             // command u as a first-order lag, so u is chosen to bring it to the
             // prediction's value at the end of the period (its rate limit clamps the rest).
-            let target = self.force_at(&tr.layout, &phys, self.sample_s);
+            let target = self.force_at(&tr.layout, phys, self.sample_s);
             let a = (-self.sample_s / self.actuator_s).exp();
             (target - force_now * a) / (1.0 - a)
         } else {
             // The force acts directly: the prediction's value half-way through the period.
-            self.force_at(&tr.layout, &phys, 0.5 * self.sample_s)
+            self.force_at(&tr.layout, phys, 0.5 * self.sample_s)
         };
-        let u = if self.estimator.is_some() && m.t < PROBE_S {
+        if self.estimator.is_some() && t < PROBE_S {
             u.max(PROBE_FRACTION * self.model.f_max)
         } else {
             u
-        };
-        self.prev = (tr.layout, phys);
-        self.prev_t = m.t;
-        self.loss_j += self.model.k * force_now * slip * self.sample_s;
-        self.last_command = u;
-        u
+        }
     }
 }

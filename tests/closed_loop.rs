@@ -173,6 +173,23 @@ fn the_command_refuses_bad_requests_before_anything_runs() {
     // A problem without an objective has nothing to compare with.
     let o = kers(&["closed-loop", "charge", "--out", out.to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(2));
+    // A ratio whose plates are in sync at the trigger (min-dissipation-discharge's best,
+    // j = 3 in gear 4, locks at once: MODEL.md §5) leaves a clutch controller nothing to do.
+    let o = kers(&[
+        "closed-loop",
+        "min-dissipation-discharge",
+        "--controller",
+        "p:50",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("--cft = 3") && err.contains("in sync"),
+        "{err}"
+    );
+    assert!(!out.exists());
     let _ = std::fs::remove_dir_all(&base);
 }
 

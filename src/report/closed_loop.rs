@@ -105,7 +105,7 @@ fn table_of(s: &ClosedLoopStudy, compute: bool) -> String {
         ));
         if compute {
             t.push_str(&format!(
-                " {:.2} / {:.1} / {:.1} | {}/{} |",
+                " {:.2} / {:.2} / {:.2} | {}/{} |",
                 ct.median_us, ct.p99_us, ct.max_us, ct.over_half_period, ct.samples
             ));
         }

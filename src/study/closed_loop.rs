@@ -286,6 +286,9 @@ pub struct ClosedLoopTiming {
     pub wall_time_s: f64,
     /// Per controller, in the order of the study.
     pub controllers: Vec<ComputeTiming>,
+    /// Threads the runs shared the machine's cores with: wall-clock compute times are
+    /// only comparable at the same count and load (a single thread gives the cleanest).
+    pub threads: usize,
 }
 
 /// A controller built for the loop: its name, law, and how to make a fresh instance.
@@ -721,6 +724,16 @@ pub fn run_closed_loop(
             ))
         })?;
     let (j, g) = (optimum.cft_index, optimum.gear);
+    if optimum.phase_durations_s[0] <= 0.0 {
+        // tau_kin already lies in the CVT range at the trigger: the plates lock at once.
+        return Err(KersError::Input(InputError::new(
+            "--cft",
+            format!("{j} (gear {g})"),
+            "a ratio whose engagement slips: on this one the plates are in sync at the \
+             trigger and lock at once, so a clutch controller has nothing to do (try \
+             `kers-opt solve` on the problem to see each ratio's slip phase)",
+        )));
+    }
     let set = CombinationSolver::new(problem, j, g)?.constraints();
     let at = problem.trigger_state()?;
     let scenarios = job.scenarios.build(problem, j, g, &at, &set)?;
@@ -767,6 +780,7 @@ pub fn run_closed_loop(
         .collect();
     let timing = ClosedLoopTiming {
         wall_time_s: t0.elapsed().as_secs_f64(),
+        threads: rayon::current_num_threads(),
         controllers: controllers
             .iter()
             .zip(&compute_s)
@@ -813,21 +827,28 @@ pub fn run_closed_loop(
     })
 }
 
-/// The scenario with the largest gap (or, without references, the most missed
-/// constraints) over the feedback controllers.
+/// The scenario the feedback controllers find hardest: the most of them missing a
+/// constraint, then the largest gap to the clairvoyant optimum among them, then the
+/// lowest index.
 fn worst_scenario(cs: &[ControllerSummary], specs: &[LoopControllerSpec]) -> usize {
     let n = cs.first().map_or(0, |c| c.results.len());
     let badness = |i: usize| {
-        cs.iter()
-            .zip(specs)
-            .filter(|(_, s)| **s != LoopControllerSpec::OpenLoop)
-            .map(|(c, _)| {
-                let r = &c.results[i];
-                r.gap_to_clairvoyant_rel.unwrap_or(0.0) + if r.feasible { 0.0 } else { 1.0 }
-            })
-            .fold(f64::NEG_INFINITY, f64::max)
+        let feedback = || {
+            cs.iter()
+                .zip(specs)
+                .filter(|(_, s)| **s != LoopControllerSpec::OpenLoop)
+                .map(|(c, _)| &c.results[i])
+        };
+        let missed = feedback().filter(|r| !r.feasible).count();
+        let gap = feedback()
+            .filter_map(|r| r.gap_to_clairvoyant_rel)
+            .fold(f64::NEG_INFINITY, f64::max);
+        (missed, gap)
     };
     (0..n)
-        .max_by(|&a, &b| badness(a).total_cmp(&badness(b)).then(b.cmp(&a)))
+        .max_by(|&a, &b| {
+            let ((ma, ga), (mb, gb)) = (badness(a), badness(b));
+            ma.cmp(&mb).then(ga.total_cmp(&gb)).then(b.cmp(&a))
+        })
         .unwrap_or(0)
 }

@@ -27,7 +27,7 @@ use crate::problem::{Objective, Problem};
 use crate::sim::controller::{Controller, ForceProfile};
 use crate::tune::cost::Evaluator;
 use crate::tune::gains::ControllerKind;
-use crate::tune::optimise::{robust_scenarios, tune, Silent, TuneSettings};
+use crate::tune::optimise::{robust_scenarios, tune, GainAtBound, Silent, TuneSettings};
 
 /// A controller of the study, as `--controller` names it.
 #[derive(Debug, Clone, PartialEq)]
@@ -527,6 +527,18 @@ fn sampled_law(c: Controller, cx: &Context) -> Result<Built, KersError> {
     })
 }
 
+/// The law with a note for each tuned gain on a bound of its search (as `tune` says it):
+/// the family wants more than the search allows.
+fn with_bound_notes(mut b: Built, at_bounds: &[GainAtBound]) -> Built {
+    for g in at_bounds {
+        b.law.push_str(&format!(
+            "; {} = {:.4} is on the {} bound {} of its search",
+            g.gain, g.value, g.side, g.bound
+        ));
+    }
+    b
+}
+
 fn build(spec: &LoopControllerSpec, cx: &Context, ev: &Evaluator) -> Result<Built, KersError> {
     let named = |name: String, mut b: Built| {
         b.name = name;
@@ -536,10 +548,8 @@ fn build(spec: &LoopControllerSpec, cx: &Context, ev: &Evaluator) -> Result<Buil
         LoopControllerSpec::Fixed(c) => sampled_law(c.clone(), cx)?,
         LoopControllerSpec::Tuned(k) => {
             let run = tune(ev, *k, &[], &TuneSettings::default(), Arc::new(Silent))?;
-            named(
-                spec.to_string(),
-                sampled_law(k.controller(&run.gain_vector), cx)?,
-            )
+            let b = sampled_law(k.controller(&run.gain_vector), cx)?;
+            with_bound_notes(named(spec.to_string(), b), &run.at_bounds)
         }
         LoopControllerSpec::RobustPi => {
             let setups: Vec<_> = robust_scenarios(cx.problem, ev)?
@@ -548,10 +558,8 @@ fn build(spec: &LoopControllerSpec, cx: &Context, ev: &Evaluator) -> Result<Buil
                 .collect();
             let k = ControllerKind::Pi;
             let run = tune(ev, k, &setups, &TuneSettings::default(), Arc::new(Silent))?;
-            named(
-                spec.to_string(),
-                sampled_law(k.controller(&run.gain_vector), cx)?,
-            )
+            let b = sampled_law(k.controller(&run.gain_vector), cx)?;
+            with_bound_notes(named(spec.to_string(), b), &run.at_bounds)
         }
         LoopControllerSpec::Mpc | LoopControllerSpec::MpcEstimator => {
             let (j, g) = (cx.optimum.cft_index, cx.optimum.gear);

@@ -25,7 +25,8 @@ const EXIT_CODES: &str =
     "Exit codes: 0 success; 2 bad usage or bad input (the message names the field, \
 the value and what is allowed; nothing is written), an --out folder kers-opt may not replace \
 included; 3 a solver that did not converge or an infeasible problem (results \
-still written, marked as such); 1 anything else (for example an unwritable --out). \
+still written, marked as such; closed-loop, whose controllers need the optimum, writes \
+nothing); 1 anything else (for example an unwritable --out). \
 A panic (101) would be a bug: please report it with the problem file.
 
 First steps:

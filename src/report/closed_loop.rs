@@ -178,8 +178,9 @@ fn compute_plot(s: &ClosedLoopStudy) -> LinePlot {
         "log10 of the compute time per sample [µs]",
         "share of samples [%]",
     );
-    const BINS: usize = 36;
-    let (lo, hi) = (-3.0, 6.0);
+    // 1 ns to 100 ms (slower samples fall in the last bin).
+    const BINS: usize = 32;
+    let (lo, hi) = (-3.0, 5.0);
     let w = (hi - lo) / BINS as f64;
     for (i, (c, times)) in s.controllers.iter().zip(&s.compute_s).enumerate() {
         let mut counts = [0usize; BINS];
@@ -197,6 +198,10 @@ fn compute_plot(s: &ClosedLoopStudy) -> LinePlot {
     p.vlines.push((
         (s.sample_ms * 1e3).log10(),
         format!("sample period {} ms", s.sample_ms),
+    ));
+    p.vlines.push((
+        (0.5 * s.sample_ms * 1e3).log10(),
+        format!("T/2 = {} ms", 0.5 * s.sample_ms),
     ));
     p.x_range = Some((lo, hi));
     p

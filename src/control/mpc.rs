@@ -194,13 +194,19 @@ impl Mpc {
         self.model.k / self.nominal.k
     }
 
+    /// Time left at `t` to the lock-up deadline less its margin, s (negative once
+    /// passed); None without a deadline.
+    fn deadline_left(&self, t: f64) -> Option<f64> {
+        self.set
+            .lockup_deadline_s
+            .map(|d| d * (1.0 - DEADLINE_MARGIN) - t)
+    }
+
     /// The constraint set as seen from `t` s after the trigger: the deadline (less its
     /// margin), the budget and the horizon less what has passed.
     fn shifted(&self, t: f64) -> ConstraintSet {
         let mut s = self.set;
-        s.lockup_deadline_s = s
-            .lockup_deadline_s
-            .map(|d| (d * (1.0 - DEADLINE_MARGIN) - t).max(1e-4));
+        s.lockup_deadline_s = self.deadline_left(t).map(|left| left.max(1e-4));
         s.clutch_energy_budget_j = s.clutch_energy_budget_j.map(|b| (b - self.loss_j).max(0.0));
         s.horizon_s = (s.horizon_s - t).max(1e-3);
         s
@@ -372,9 +378,8 @@ impl Mpc {
         // Past the margined deadline no plan meets it: clamp, without a QP that has no
         // feasible point.
         let passed = self
-            .set
-            .lockup_deadline_s
-            .is_some_and(|d| d * (1.0 - DEADLINE_MARGIN) - m.t < self.sample_s);
+            .deadline_left(m.t)
+            .is_some_and(|left| left < self.sample_s);
         if self.clamping || passed {
             return self.clamp();
         }

@@ -716,10 +716,9 @@ pub fn scoring(study: &DesignStudy) -> Result<Scoring, KersError> {
 /// The best point: the best value in the scoring's sense, ties to the lower index.
 pub fn best_point(points: &[DesignPoint], sense: Sense) -> Option<&DesignPoint> {
     let key = |p: &DesignPoint| p.value().map(|v| if sense.minimises() { v } else { -v });
-    points.iter().filter(|p| key(p).is_some()).min_by(|a, b| {
-        key(a)
-            .unwrap()
-            .total_cmp(&key(b).unwrap())
-            .then(a.index.cmp(&b.index))
-    })
+    points
+        .iter()
+        .filter_map(|p| key(p).map(|k| (k, p)))
+        .min_by(|(ka, a), (kb, b)| ka.total_cmp(kb).then(a.index.cmp(&b.index)))
+        .map(|(_, p)| p)
 }

@@ -1,10 +1,14 @@
 //! Optimiser timing (issue: optimal engagement). `cargo bench --bench solve`.
 //! min-time-charge with 50 + 50 intervals: one ratio (j = 3, the best), the same with
 //! clarabel on every QP (`solver.active_set_prediction = false`), and all eight ratios in
-//! parallel on the machine's threads.
+//! parallel on the machine's threads. Then the SQP alone on j = 3 (the NLP and its start
+//! built once), at 50 + 50 and 100 + 100, with the plain QPs the prediction misses by
+//! clarabel or by the structured (Riccati) interior point.
 
 use criterion::{criterion_group, criterion_main, Criterion};
+use kers_opt::ocp::solve::combination_nlp;
 use kers_opt::ocp::solve_problem;
+use kers_opt::ocp::sqp::{solve, SqpSettings};
 use kers_opt::problem::{load_problem, Choice, Problem};
 
 fn one_ratio(p: &Problem) -> Option<f64> {
@@ -37,6 +41,23 @@ fn bench(c: &mut Criterion) {
                 .objective
         })
     });
+    g.finish();
+    let mut g = c.benchmark_group("sqp_j3");
+    g.sample_size(20);
+    for n in [50, 100] {
+        let mesh = [
+            format!("mesh.slip_intervals={n}"),
+            format!("mesh.locked_intervals={n}"),
+        ];
+        let p = load_problem("min-time-charge", &mesh).unwrap();
+        let (tr, z0) = combination_nlp(&p, 3, 7).unwrap();
+        for (name, on) in [("clarabel", false), ("structured", true)] {
+            let settings = SqpSettings::default().with_structured_qp(on);
+            g.bench_function(format!("{n}x{n}_{name}"), |b| {
+                b.iter(|| solve(&tr, &z0, &settings, &mut ()).objective)
+            });
+        }
+    }
     g.finish();
 }
 

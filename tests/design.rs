@@ -39,14 +39,16 @@ fn close(a: Option<f64>, b: Option<f64>) -> bool {
 
 #[test]
 fn every_point_equals_the_single_solve_with_the_same_overrides() {
+    // Max-recovery warm-starts from the neighbour's optimum (the two minimum problems
+    // start from a simulated strategy instead, see below).
     let vary = ["params.clutch.normal_force_max_n=6000:14000:5"];
-    let s = study("min-time-charge", &vary, all_ratios(), true);
+    let s = study("max-recovery-charge", &vary, all_ratios(), true);
     let c = s.continuation.as_ref().unwrap();
     assert_eq!(c.status_changes, Some(0), "warm starts changed a status");
     assert!(c.warm_started > 0, "continuation warm-started nothing");
     for p in &s.points {
         let set = vec![format!("params.clutch.normal_force_max_n={}", p.values[0])];
-        let single = load_problem("min-time-charge", &set).unwrap();
+        let single = load_problem("max-recovery-charge", &set).unwrap();
         assert_eq!(p.content_hash, single.provenance().content_hash);
         let sol = solve_problem(&single, Some(Choice::All(AllTag::All)), None).unwrap();
         let Outcome::Solve(sp) = &p.outcome else {
@@ -102,13 +104,24 @@ fn min_dissipation_under_a_deadline_starts_from_the_least_loss_engagement() {
 }
 
 #[test]
+fn min_time_starts_from_the_fastest_engagement() {
+    // The fastest engagement is the min-time optimum but for the constraints it runs
+    // into: as for min-dissipation, continuation is not used.
+    let vary = ["params.inertia.flywheel_kgm2=0.018:0.03:3"];
+    let s = study("min-time-charge", &vary, all_ratios(), true);
+    let c = s.continuation.unwrap();
+    assert_eq!(c.warm_started, 0);
+    assert_eq!(Some(c.sqp_iterations), c.cold_sqp_iterations);
+}
+
+#[test]
 fn continuation_cuts_the_sqp_iterations_and_changes_no_status() {
     // Two lines of six points along J_f: each chain starts cold, the rest warm.
     let vary = [
         "params.inertia.flywheel_kgm2=0.018:0.03:6",
         "params.clutch.normal_force_max_n=8000:12000:2",
     ];
-    let s = study("min-time-charge", &vary, all_ratios(), true);
+    let s = study("max-recovery-charge", &vary, all_ratios(), true);
     let c = s.continuation.unwrap();
     let cold = c.cold_sqp_iterations.unwrap();
     assert_eq!(c.status_changes, Some(0));

@@ -344,3 +344,38 @@ fn a_retargeted_transcription_is_the_freshly_built_one() {
         "a constraint that comes or goes changes the rows"
     );
 }
+
+/// The structured QP (stage map + Riccati interior point, its active set certified by
+/// the prediction) changes no result, and takes the QPs the prediction has no set for:
+/// a wrong stage map would give active sets that the KKT tests reject, so none would be
+/// counted as solved that way.
+#[test]
+fn the_structured_qp_changes_no_result_and_is_used() {
+    use kers_opt::ocp::solve::combination_nlp;
+    use kers_opt::ocp::sqp::{solve, SqpSettings, SqpStatus};
+    let cases = [
+        ("min-time-charge", 3, 7),
+        ("min-time-charge", 0, 7),
+        ("min-dissipation-charge", 3, 7),
+        ("max-recovery-charge", 5, 7),
+        ("min-time-discharge", 7, 5),
+    ];
+    for (name, cft, gear) in cases {
+        let p = common::problem(name, &[]);
+        let (tr, z0) = combination_nlp(&p, cft, gear).unwrap();
+        let plain = SqpSettings::default();
+        let a = solve(&tr, &z0, &plain, &mut ());
+        let b = solve(&tr, &z0, &plain.with_structured_qp(true), &mut ());
+        let at = format!("{name} j = {cft} gear {gear}");
+        assert_eq!(a.status, SqpStatus::Solved, "{at}");
+        assert_eq!(b.status, SqpStatus::Solved, "{at}");
+        assert!(
+            (a.objective - b.objective).abs() <= 1e-6 * (1.0 + a.objective.abs()),
+            "{at}: {} against {}",
+            b.objective,
+            a.objective
+        );
+        assert_eq!(a.timing.qp_structured_solves, 0, "{at}: off means off");
+        assert!(b.timing.qp_structured_solves > 0, "{at}: {:?}", b.timing);
+    }
+}

@@ -6,6 +6,7 @@ pub mod active_set;
 pub mod ocpqp;
 pub mod solve;
 pub mod sqp;
+pub mod staged;
 pub mod transcription;
 
 pub use solve::{solve_problem, solve_problem_observed, Combination, Solution, SolveObserver};

@@ -500,18 +500,23 @@ impl Job<'_> {
         );
         // The least-loss engagement is already close to a min-dissipation optimum
         // (measured: 3 SQP iterations from it against 4-5 from the neighbour's optimum,
-        // which sits at the neighbour's force limit), so it beats continuation.
-        let least = match (self.goal, v.set.lockup_deadline_s) {
+        // which sits at the neighbour's force limit), and the fastest engagement to a
+        // min-time one (it is the optimum but for the constraints it runs into: on
+        // min-time-charge j = 3, 50 + 50, 4 QPs from it against 13 from the baseline;
+        // over a design study's 96 solves 172 iterations cold against 183 warm), so
+        // both beat continuation.
+        let strategy = match (self.goal, v.set.lockup_deadline_s) {
             (Objective::MinDissipation, Some(d)) => {
                 bounds::least_loss_run(&v.setup, &pr.opts, Some(d), true)
             }
+            (Objective::MinTime, _) => bounds::fastest_run(&v.setup, &pr.opts).ok(),
             _ => None,
         };
-        if let Some(w) = warm.filter(|w| least.is_none() && w.layout == tr.layout) {
+        if let Some(w) = warm.filter(|w| strategy.is_none() && w.layout == tr.layout) {
             let z0 = tr.scale(&w.z);
             return (tr, z0, true);
         }
-        let guess_run = least.as_ref().unwrap_or(&pr.baseline);
+        let guess_run = strategy.as_ref().unwrap_or(&pr.baseline);
         let z0 = initial_guess(&tr, guess_run, v.setup.horizon_s, self.goal);
         (tr, z0, false)
     }

@@ -16,8 +16,10 @@
 //! slack, half the size), and first by the active-set prediction of
 //! [`super::active_set`]: the previous QP's active set, one LDL solve, accepted only when
 //! it passes the full QP's KKT tests. Second-order corrections share their QP's matrix and
-//! the last iterations share their active set, so on min-time-charge (j = 3) 11 of 13 QPs
-//! take that path and 2 go to clarabel.
+//! the last iterations share their active set, so on min-time-charge (j = 3, from the
+//! fastest engagement) 3 of 4 QPs take that path and the first goes to clarabel. With
+//! [`SqpSettings::with_structured_qp`] a QP the prediction has no set for goes to the
+//! structured interior point of [`super::staged`] first.
 
 use std::time::Instant;
 
@@ -28,6 +30,8 @@ use clarabel::solver::{
 
 pub use super::active_set::ActiveSetGuess;
 use super::active_set::ActiveSetQp;
+pub use super::staged::StageLayout;
+use super::staged::{QpValues, StagedQp};
 use crate::error::InputError;
 
 /// The nonlinear program, evaluated in place (no allocation once warmed up).
@@ -50,6 +54,11 @@ pub trait Nlp {
     fn hessian(&self, _z: &[f64], _y: &[f64], _hess: &mut Vec<(usize, usize, f64)>) {}
     /// Name of constraint row `i`, for an infeasibility report.
     fn describe_row(&self, i: usize, z: &[f64]) -> String;
+    /// The stages of a multiple-shooting NLP, for the structured QP solver. Default:
+    /// none (every QP the prediction misses goes to clarabel).
+    fn stage_layout(&self) -> Option<StageLayout> {
+        None
+    }
 }
 
 /// Settings of the SQP, valid by construction (Clarabel's settings in spirit): the
@@ -69,6 +78,11 @@ pub struct SqpSettings {
     /// Try the previous QP's active set (one LDL solve, certified by the KKT tests)
     /// before clarabel on plain QPs; only with [`Curvature::Linear`].
     active_set_prediction: bool,
+    /// When the prediction has no active set that holds, take the one of the structured
+    /// (Riccati) interior point before clarabel; only with the prediction and an NLP
+    /// with [stages](Nlp::stage_layout). Off by default: on min-time-charge j = 3 its
+    /// first QP takes 3.0 ms against clarabel's 2.3 ms (results/performance.md).
+    structured_qp: bool,
 }
 
 impl SqpSettings {
@@ -105,6 +119,13 @@ impl SqpSettings {
     /// Whether plain QPs are tried by the previous QP's active set first.
     pub fn with_active_set_prediction(mut self, on: bool) -> Self {
         self.active_set_prediction = on;
+        self
+    }
+
+    /// Whether plain QPs the prediction misses go to the structured interior point
+    /// (whose active set the prediction then certifies) before clarabel.
+    pub fn with_structured_qp(mut self, on: bool) -> Self {
+        self.structured_qp = on;
         self
     }
 
@@ -151,6 +172,7 @@ impl Default for SqpSettings {
             tol_feasibility: 1e-8,
             tol_stationarity: 1e-6,
             initial_trust_radius: 0.175,
+            structured_qp: false,
             curvature: Curvature::Linear,
             active_set_prediction: true,
         }
@@ -191,9 +213,39 @@ pub struct SqpTiming {
     /// Of the plain ones, solved by the active-set prediction (one LDL solve, no
     /// interior-point run).
     pub qp_active_set_solves: u32,
+    /// Of `qp_solve_s`, the time in the structured (Riccati) interior point and the
+    /// prediction's solve on its active set (failed attempts included). Not in the
+    /// JSON: only the library turns the structured QP on
+    /// ([`SqpSettings::with_structured_qp`]).
+    #[serde(skip)]
+    pub qp_structured_s: f64,
+    /// Of the plain QPs, solved that way: the structured interior point's active set,
+    /// certified by the prediction.
+    #[serde(skip)]
+    pub qp_structured_solves: u32,
 }
 
 impl SqpTiming {
+    /// Books a plain-QP attempt of the prediction, on its own guess or on the
+    /// structured interior point's active set.
+    fn book_prediction(&mut self, spent: f64, solved: bool, structured: bool) {
+        self.qp_solve_s += spent;
+        if structured {
+            self.qp_structured_s += spent;
+        } else {
+            self.qp_active_set_s += spent;
+        }
+        if solved {
+            self.qp_solves += 1;
+            self.qp_plain_solves += 1;
+            if structured {
+                self.qp_structured_solves += 1;
+            } else {
+                self.qp_active_set_solves += 1;
+            }
+        }
+    }
+
     /// Adds another run's time (a fallback solve).
     pub fn add(&mut self, o: &SqpTiming) {
         self.evaluation_s += o.evaluation_s;
@@ -204,6 +256,8 @@ impl SqpTiming {
         self.qp_solves += o.qp_solves;
         self.qp_plain_solves += o.qp_plain_solves;
         self.qp_active_set_solves += o.qp_active_set_solves;
+        self.qp_structured_s += o.qp_structured_s;
+        self.qp_structured_solves += o.qp_structured_solves;
     }
 }
 
@@ -305,6 +359,9 @@ struct QpWork {
     p_nz: Vec<f64>,
     q: Vec<f64>,
     b: Vec<f64>,
+    /// Slacks and multipliers in the plain layout, from the structured solver.
+    s_scratch: Vec<f64>,
+    z_scratch: Vec<f64>,
     solver: Option<DefaultSolver<f64>>,
     cones: Vec<SupportedConeT<f64>>,
 }
@@ -366,6 +423,8 @@ impl QpWork {
             p,
             q: vec![0.0; nv],
             b: vec![0.0; rows],
+            s_scratch: if elastic { Vec::new() } else { vec![0.0; rows] },
+            z_scratch: if elastic { Vec::new() } else { vec![0.0; rows] },
             solver: None,
             cones: vec![
                 SupportedConeT::ZeroConeT(me),
@@ -525,6 +584,7 @@ enum QpMode {
 #[allow(clippy::too_many_arguments)]
 fn plain_step(
     active_set: &mut Option<ActiveSetQp>,
+    staged: &mut Option<StagedQp>,
     plain: &mut QpWork,
     lin_id: u64,
     model: &QpModel,
@@ -536,13 +596,8 @@ fn plain_step(
     if let (Some(a), false) = (active_set.as_mut(), mode == QpMode::ClarabelOnly) {
         let t = Instant::now();
         let ok = a.solve(lin_id, model.jac, model.g, model.mu, c, model.lo, model.hi);
-        let spent = t.elapsed().as_secs_f64();
-        timing.qp_solve_s += spent;
-        timing.qp_active_set_s += spent;
+        timing.book_prediction(t.elapsed().as_secs_f64(), ok, false);
         if ok {
-            timing.qp_solves += 1;
-            timing.qp_plain_solves += 1;
-            timing.qp_active_set_solves += 1;
             d.copy_from_slice(&a.d);
             y.copy_from_slice(&a.z);
             return Plain::Solved;
@@ -550,6 +605,13 @@ fn plain_step(
     }
     if mode == QpMode::PredictionOnly {
         return Plain::NotPredicted;
+    }
+    if let (Some(a), Some(st), QpMode::Both) = (active_set.as_mut(), staged.as_mut(), mode) {
+        if structured_step(a, st, lin_id, model, c, timing, plain) {
+            d.copy_from_slice(&a.d);
+            y.copy_from_slice(&a.z);
+            return Plain::Solved;
+        }
     }
     if !solved(plain.run(model, c, timing)) {
         return Plain::Infeasible;
@@ -559,6 +621,36 @@ fn plain_step(
         a.learn(&s.solution.s, &s.solution.z, model.lo, model.hi);
     }
     Plain::Solved
+}
+
+/// The plain QP by the structured interior point, whose solution's active set the
+/// prediction then solves on and certifies; true when it did (the solution is in
+/// `a.d`, `a.z`). The plain workspace lends its buffers for the slacks and multipliers.
+fn structured_step(
+    a: &mut ActiveSetQp,
+    st: &mut StagedQp,
+    lin_id: u64,
+    model: &QpModel,
+    c: &[f64],
+    timing: &mut SqpTiming,
+    scratch: &mut QpWork,
+) -> bool {
+    let t = Instant::now();
+    let values = QpValues {
+        jac: model.jac,
+        g: model.g,
+        mu: model.mu,
+        c,
+        lo: model.lo,
+        hi: model.hi,
+    };
+    let (s, z) = (&mut scratch.s_scratch, &mut scratch.z_scratch);
+    let ok = st.solve(&values, s, z) && {
+        a.learn(s, z, model.lo, model.hi);
+        a.solve(lin_id, model.jac, model.g, model.mu, c, model.lo, model.hi)
+    };
+    timing.book_prediction(t.elapsed().as_secs_f64(), ok, true);
+    ok
 }
 
 fn violation(c: &[f64], me: usize) -> (f64, f64) {
@@ -633,10 +725,14 @@ pub struct SqpWorkspace {
     hess_pattern: Vec<(usize, usize)>,
     curvature: Curvature,
     prediction: bool,
+    structured: bool,
     plain: QpWork,
     /// Built on first need: consistent linearisations never need the slack.
     elastic: Option<QpWork>,
     active_set: Option<ActiveSetQp>,
+    /// The plain QP in stage form, where the NLP has stages: its interior point names
+    /// the active set when the prediction has none that holds.
+    staged: Option<StagedQp>,
     v: Buffers,
     /// Names linearisations across the runs in this workspace, so that a run that
     /// does not [reset](SqpWorkspace::reset) it (an MPC's next sample) never mistakes a
@@ -716,8 +812,9 @@ impl SqpWorkspace {
             nlp.hessian(z, &vec![0.0; m], &mut hess);
         }
         let prediction = settings.active_set_prediction && settings.curvature == Curvature::Linear;
+        let pattern: Vec<(usize, usize)> = jac.iter().map(|&(r, c, _)| (r, c)).collect();
         SqpWorkspace {
-            jac_pattern: jac.iter().map(|&(r, c, _)| (r, c)).collect(),
+            jac_pattern: pattern.clone(),
             hess_pattern: hess.iter().map(|&(r, c, _)| (r, c)).collect(),
             curvature: settings.curvature,
             prediction,
@@ -725,6 +822,11 @@ impl SqpWorkspace {
             elastic: None,
             // The prediction needs the plain QP's P = μI (no Lagrangian curvature).
             active_set: prediction.then(|| ActiveSetQp::new(n, me, mi, &jac)),
+            structured: settings.structured_qp && prediction,
+            staged: nlp
+                .stage_layout()
+                .filter(|_| settings.structured_qp && prediction)
+                .and_then(|l| StagedQp::new(&l, n, me, mi, &pattern)),
             v: Buffers::new(n, m, jac, hess),
             linearisations: 0,
         }
@@ -736,6 +838,7 @@ impl SqpWorkspace {
         let prediction = settings.active_set_prediction && settings.curvature == Curvature::Linear;
         if self.curvature != settings.curvature
             || self.prediction != prediction
+            || self.structured != (settings.structured_qp && prediction)
             || self.v.c.len() != nlp.m_eq() + nlp.m_ineq()
             || self.v.y_box.len() != nlp.n()
             || self.plain.me != nlp.m_eq()
@@ -1042,6 +1145,7 @@ impl<'a, P: Nlp> Sqp<'a, P> {
             plain,
             elastic,
             active_set,
+            staged,
             v,
             ..
         } = &mut *self.ws;
@@ -1071,6 +1175,7 @@ impl<'a, P: Nlp> Sqp<'a, P> {
             };
             let tried = plain_step(
                 active_set,
+                staged,
                 plain,
                 st.lin_id,
                 &model,
@@ -1150,6 +1255,7 @@ impl<'a, P: Nlp> Sqp<'a, P> {
             plain,
             elastic,
             active_set,
+            staged,
             v,
             ..
         } = &mut *self.ws;
@@ -1186,6 +1292,7 @@ impl<'a, P: Nlp> Sqp<'a, P> {
             };
             let r = plain_step(
                 active_set,
+                staged,
                 plain,
                 st.lin_id,
                 &model,

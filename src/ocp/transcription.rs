@@ -13,6 +13,7 @@ use crate::model::dynamics::rates;
 use crate::model::plant::{Direction, Formulation, Phase, Plant};
 use crate::model::scalar::{project_psd, Dual, Dual2, Scalar};
 use crate::ocp::sqp::Nlp;
+use crate::ocp::staged::{StageLayout, StageVars};
 
 pub use crate::problem::constraints::ConstraintSet;
 pub use crate::problem::Objective;
@@ -113,6 +114,50 @@ impl Layout {
             has_off: n3 > 0,
         }
     }
+    /// The shooting nodes as the stages of the structured QP: a slip node holds
+    /// (w_w, w_f, Q, F_N) and a locked node (w_w, w_f), each with the phase durations
+    /// as constant states; the control of a slip stage is the next node's F_N, of a
+    /// locked stage its interval's T_kw. The clutch-open phase 3 has no stages (its
+    /// rows then find none, and its QPs stay with clarabel).
+    pub fn stages(&self) -> StageLayout {
+        let params: Vec<usize> = if self.has_slip {
+            vec![self.t1, self.t2]
+        } else {
+            vec![self.t2]
+        };
+        let with = |mut x: Vec<usize>| {
+            x.extend(&params);
+            x
+        };
+        let mut stages = Vec::with_capacity(self.n1 + self.n2 + 2);
+        if self.has_slip {
+            for k in 0..=self.n1 {
+                let x = with(vec![
+                    self.x1(k, 0),
+                    self.x1(k, 1),
+                    self.x1(k, 2),
+                    self.f1 + k,
+                ]);
+                let u = if k < self.n1 {
+                    vec![self.f1 + k + 1]
+                } else {
+                    vec![]
+                };
+                stages.push(StageVars { x, u });
+            }
+        }
+        for k in 0..=self.n2 {
+            let x = with(vec![self.x2(k, 0), self.x2(k, 1)]);
+            let u = if k < self.n2 {
+                vec![self.u2 + k]
+            } else {
+                vec![]
+            };
+            stages.push(StageVars { x, u });
+        }
+        StageLayout { stages }
+    }
+
     /// Index of w_w at phase-3 node `i`.
     pub fn x3(&self, i: usize) -> usize {
         self.x3 + i
@@ -721,6 +766,9 @@ impl Nlp for Transcription {
     }
     fn bounds(&self) -> (&[f64], &[f64]) {
         (&self.lb, &self.ub)
+    }
+    fn stage_layout(&self) -> Option<StageLayout> {
+        Some(self.layout.stages())
     }
     fn gradient(&self) -> &[f64] {
         &self.grad

@@ -363,9 +363,9 @@ fn the_structured_qp_changes_no_result_and_is_used() {
     for (name, cft, gear) in cases {
         let p = common::problem(name, &[]);
         let (tr, z0) = combination_nlp(&p, cft, gear).unwrap();
-        let plain = SqpSettings::default();
+        let plain = SqpSettings::default().with_structured_qp(false);
         let a = solve(&tr, &z0, &plain, &mut ());
-        let b = solve(&tr, &z0, &plain.with_structured_qp(true), &mut ());
+        let b = solve(&tr, &z0, &SqpSettings::default(), &mut ());
         let at = format!("{name} j = {cft} gear {gear}");
         assert_eq!(a.status, SqpStatus::Solved, "{at}");
         assert_eq!(b.status, SqpStatus::Solved, "{at}");

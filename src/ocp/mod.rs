@@ -7,6 +7,7 @@ pub mod ocpqp;
 pub mod solve;
 pub mod sqp;
 pub mod staged;
+mod staged_ipm;
 pub mod transcription;
 
 pub use solve::{solve_problem, solve_problem_observed, Combination, Solution, SolveObserver};

@@ -80,8 +80,8 @@ pub struct SqpSettings {
     active_set_prediction: bool,
     /// When the prediction has no active set that holds, take the one of the structured
     /// (Riccati) interior point before clarabel; only with the prediction and an NLP
-    /// with [stages](Nlp::stage_layout). Off by default: on min-time-charge j = 3 its
-    /// first QP takes 3.0 ms against clarabel's 2.3 ms (results/performance.md).
+    /// with [stages](Nlp::stage_layout). On by default: on min-time-charge j = 3 its
+    /// first QP takes 1.4 ms against clarabel's 2.3 ms (results/performance.md).
     structured_qp: bool,
 }
 
@@ -172,7 +172,7 @@ impl Default for SqpSettings {
             tol_feasibility: 1e-8,
             tol_stationarity: 1e-6,
             initial_trust_radius: 0.175,
-            structured_qp: false,
+            structured_qp: true,
             curvature: Curvature::Linear,
             active_set_prediction: true,
         }
@@ -200,7 +200,7 @@ pub struct SqpTiming {
     pub evaluation_s: f64,
     /// Filling the QPs' data (the linearisation, the trust-region bounds), s.
     pub qp_assembly_s: f64,
-    /// QP time, clarabel and the active-set prediction together.
+    /// QP time, clarabel, the active-set prediction and the structured QP together.
     pub qp_solve_s: f64,
     /// Of `qp_solve_s`, the time in the active-set prediction (failed attempts included).
     pub qp_active_set_s: f64,
@@ -214,14 +214,11 @@ pub struct SqpTiming {
     /// interior-point run).
     pub qp_active_set_solves: u32,
     /// Of `qp_solve_s`, the time in the structured (Riccati) interior point and the
-    /// prediction's solve on its active set (failed attempts included). Not in the
-    /// JSON: only the library turns the structured QP on
-    /// ([`SqpSettings::with_structured_qp`]).
-    #[serde(skip)]
+    /// prediction's solve on its active set (failed attempts included).
     pub qp_structured_s: f64,
     /// Of the plain QPs, solved that way: the structured interior point's active set,
-    /// certified by the prediction.
-    #[serde(skip)]
+    /// certified by the prediction (the rest of the plain QPs that are not the
+    /// prediction's went to clarabel).
     pub qp_structured_solves: u32,
 }
 

@@ -1,6 +1,6 @@
 //! The SQP's plain QP in stage form, for the structured interior point of
-//! [`super::ocpqp`] (a Riccati recursion over the shooting intervals, linear in their
-//! number, where clarabel's sparse LDL is not).
+//! [`super::staged_ipm`] (a Riccati recursion over the shooting intervals in fixed-size
+//! kernels, linear in their number, where clarabel's sparse LDL is not).
 //!
 //! The NLP names which of its variables make up each stage ([`StageLayout`]); the map is
 //! read off the Jacobian's pattern once per workspace ([`StagedQp::new`]):
@@ -19,9 +19,7 @@
 //! prediction then solves the QP on that set and certifies it by the full QP's KKT
 //! tests, so that what the SQP receives is exact, in its own row order, or nothing.
 
-use nalgebra::{DMatrix, DVector};
-
-use super::ocpqp::{IpmSettings, OcpQp, RiccatiIpm, Stage, Status};
+use super::staged_ipm::{FixedIpm, FixedStage, NG, NU, NW, NX};
 
 /// The variables of one stage: its states x_k and controls u_k, as indices of the
 /// decision vector.
@@ -86,8 +84,12 @@ pub(super) struct StagedQp {
     row_dynamics: Vec<Option<(usize, usize)>>,
     /// Per Jacobian entry, in the NLP's fixed order.
     dest: Vec<Dest>,
-    ipm: Option<RiccatiIpm>,
-    settings: IpmSettings,
+    /// The stage data, refilled for each QP.
+    data: Vec<FixedStage>,
+    /// Per stage k < N: the coefficient of each state of stage k + 1 in its defining
+    /// row.
+    defined: Vec<[f64; NX]>,
+    ipm: FixedIpm,
 }
 
 fn slot_in(st: &StageVars, j: usize) -> Option<Slot> {
@@ -119,11 +121,18 @@ impl StagedQp {
         pattern: &[(usize, usize)],
     ) -> Option<StagedQp> {
         let stages = layout.stages.clone();
+        let fits = |st: &StageVars| st.u.len() <= NU && st.x.len() <= NX;
+        if !stages.iter().all(fits) {
+            return None;
+        }
         let home = homes(&stages, n)?;
         let vars = row_vars(me + mi, pattern);
         let mut used = vec![false; me + mi];
         let next = dynamics_rows(&stages, &home, &vars, me, &mut used)?;
         let (general, row_general) = general_rows(&stages, &vars, &used)?;
+        if general.iter().any(|g| g.len() > NG) {
+            return None;
+        }
         let mut row_dynamics = vec![None; me + mi];
         for (k, nk) in next.iter().enumerate() {
             for (c, how) in nk.iter().enumerate() {
@@ -142,11 +151,9 @@ impl StagedQp {
             row_general,
             row_dynamics,
             dest: Vec::with_capacity(pattern.len()),
-            ipm: None,
-            settings: IpmSettings::default()
-                .with_fallback(false)
-                .with_tolerance(IPM_TOL)
-                .ok()?,
+            data: vec![FixedStage::empty(); layout.stages.len()],
+            defined: vec![[0.0; NX]; layout.stages.len()],
+            ipm: FixedIpm::new(layout.stages.len(), IPM_TOL),
         };
         s.dest = pattern
             .iter()
@@ -275,165 +282,93 @@ pub(super) struct QpValues<'a> {
     pub hi: &'a [f64],
 }
 
-/// One stage's matrices while they are filled.
-struct Parts {
-    a: DMatrix<f64>,
-    b: DMatrix<f64>,
-    b_off: DVector<f64>,
-    defined: Vec<f64>,
-    c: DMatrix<f64>,
-    d: DMatrix<f64>,
-}
-
 impl StagedQp {
     /// Solves the QP by the structured interior point; on success writes, in clarabel's
     /// row layout (eq | ineq | d <= hi | -d <= -lo), the step's slacks `s` and the
     /// multipliers `z` for [`super::active_set::ActiveSetQp::learn`]. False when the
     /// method does not finish (the caller asks clarabel).
     pub(super) fn solve(&mut self, qp: &QpValues, s: &mut [f64], z: &mut [f64]) -> bool {
-        let Some(ocp) = self.build(qp) else {
-            return false;
-        };
-        let ipm = self
-            .ipm
-            .get_or_insert_with(|| RiccatiIpm::new(&ocp, self.settings));
-        if !matches!(ipm.solve(&ocp), Ok(Status::Solved)) {
+        if !self.fill(qp) || !self.ipm.solve(&self.data) {
             return false;
         }
         self.read(qp, s, z);
         true
     }
 
-    fn build(&self, qp: &QpValues) -> Option<OcpQp> {
-        let mut parts: Vec<Parts> = self
-            .stages
-            .iter()
-            .enumerate()
-            .map(|(k, st)| {
-                let nn = self.stages.get(k + 1).map_or(0, |t| t.x.len());
-                let ng = self.general[k].len();
-                Parts {
-                    a: DMatrix::zeros(nn, st.x.len()),
-                    b: DMatrix::zeros(nn, st.u.len()),
-                    b_off: DVector::zeros(nn),
-                    defined: vec![0.0; nn],
-                    c: DMatrix::zeros(ng, st.x.len()),
-                    d: DMatrix::zeros(ng, st.u.len()),
+    /// Writes the QP into the stage data: cost, bounds and general rows' sides where a
+    /// variable is at home; the Jacobian's entries into the dynamics and general rows;
+    /// the dynamics rows divided by the coefficient of the state they define; the copies.
+    fn fill(&mut self, qp: &QpValues) -> bool {
+        for (k, (d, st)) in self.data.iter_mut().zip(&self.stages).enumerate() {
+            *d = FixedStage::empty();
+            let slots = st.u.iter().enumerate().map(|(i, &j)| (j, Slot::U(i)));
+            let slots = slots.chain(st.x.iter().enumerate().map(|(i, &j)| (j, Slot::X(i))));
+            for (j, slot) in slots {
+                let i = index(slot);
+                let home = self.home[j] == (k, slot);
+                d.h[i] = if home { qp.mu } else { 0.0 };
+                if home {
+                    d.g[i] = qp.g[j];
+                    d.lo[i] = qp.lo[j];
+                    d.hi[i] = qp.hi[j];
                 }
-            })
-            .collect();
+            }
+            for (gi, &r) in self.general[k].iter().enumerate() {
+                d.hi[NW + gi] = -qp.c[r];
+                if r < self.me {
+                    d.lo[NW + gi] = -qp.c[r];
+                }
+            }
+        }
+        self.defined.iter_mut().for_each(|v| *v = [0.0; NX]);
         for (&(r, _, v), dest) in qp.jac.iter().zip(&self.dest) {
             match *dest {
                 Dest::Defined { k, c } => {
-                    parts[k].defined[c] += v;
-                    parts[k].b_off[c] = -qp.c[r];
+                    self.defined[k][c] += v;
+                    self.data[k].b[c] = -qp.c[r];
                 }
-                Dest::Dynamics { k, c, slot } => match slot {
-                    Slot::U(i) => parts[k].b[(c, i)] -= v,
-                    Slot::X(i) => parts[k].a[(c, i)] -= v,
-                },
-                Dest::General { k, g, slot } => match slot {
-                    Slot::U(i) => parts[k].d[(g, i)] += v,
-                    Slot::X(i) => parts[k].c[(g, i)] += v,
-                },
+                Dest::Dynamics { k, c, slot } => self.data[k].ba[(c, index(slot))] -= v,
+                Dest::General { k, g, slot } => self.data[k].gr[(g, index(slot))] += v,
             }
         }
-        let stages = parts
-            .into_iter()
-            .enumerate()
-            .map(|(k, p)| self.stage(k, p, qp))
-            .collect::<Option<Vec<_>>>()?;
-        OcpQp::new(stages).ok()
-    }
-
-    /// Stage k from its filled parts: the dynamics rows divided by the coefficient of
-    /// the state they define, the copies, the cost, the bounds and the general rows.
-    fn stage(&self, k: usize, mut p: Parts, qp: &QpValues) -> Option<Stage> {
-        let st = &self.stages[k];
-        if let Some(next) = self.next.get(k) {
+        for (k, next) in self.next.iter().enumerate() {
+            let d = &mut self.data[k];
             for (c, how) in next.iter().enumerate() {
                 match *how {
-                    Next::Copy(Slot::U(i)) => p.b[(c, i)] = 1.0,
-                    Next::Copy(Slot::X(i)) => p.a[(c, i)] = 1.0,
+                    Next::Copy(slot) => d.ba[(c, index(slot))] = 1.0,
                     Next::Row(_) => {
-                        let a = p.defined[c];
+                        let a = self.defined[k][c];
                         if a == 0.0 || !a.is_finite() {
-                            return None;
+                            return false;
                         }
-                        p.a.row_mut(c).unscale_mut(a);
-                        p.b.row_mut(c).unscale_mut(a);
-                        p.b_off[c] /= a;
+                        d.ba.row_mut(c).unscale_mut(a);
+                        d.b[c] /= a;
                     }
                 }
             }
         }
-        let own = |j: usize, slot: Slot| self.home[j] == (k, slot);
-        // The variable's value where the stage is its home, `off` elsewhere.
-        let fill =
-            |ids: &[usize], as_slot: fn(usize) -> Slot, off: f64, v: &dyn Fn(usize) -> f64| {
-                DVector::from_iterator(
-                    ids.len(),
-                    ids.iter()
-                        .enumerate()
-                        .map(|(i, &j)| if own(j, as_slot(i)) { v(j) } else { off }),
-                )
-            };
-        let mu = |_: usize| qp.mu;
-        let g = |j: usize| qp.g[j];
-        let lo = |j: usize| qp.lo[j];
-        let hi = |j: usize| qp.hi[j];
-        let (lg, ug): (Vec<f64>, Vec<f64>) = self.general[k]
-            .iter()
-            .map(|&r| {
-                let ub = -qp.c[r];
-                (if r < self.me { ub } else { f64::NEG_INFINITY }, ub)
-            })
-            .unzip();
-        let ng = lg.len();
-        let stage = Stage::new(st.x.len(), st.u.len())
-            .with_dynamics(p.a, p.b, p.b_off)
-            .with_cost(
-                DMatrix::from_diagonal(&fill(&st.x, Slot::X, 0.0, &mu)),
-                DMatrix::zeros(st.u.len(), st.x.len()),
-                DMatrix::from_diagonal(&fill(&st.u, Slot::U, 0.0, &mu)),
-            )
-            .with_linear_cost(fill(&st.x, Slot::X, 0.0, &g), fill(&st.u, Slot::U, 0.0, &g))
-            .with_state_bounds(
-                fill(&st.x, Slot::X, f64::NEG_INFINITY, &lo),
-                fill(&st.x, Slot::X, f64::INFINITY, &hi),
-            )
-            .with_control_bounds(
-                fill(&st.u, Slot::U, f64::NEG_INFINITY, &lo),
-                fill(&st.u, Slot::U, f64::INFINITY, &hi),
-            )
-            .with_constraints(p.c, p.d, DVector::from_vec(lg), DVector::from_vec(ug));
-        debug_assert_eq!(stage.ng(), ng);
-        Some(stage)
+        true
     }
 
-    /// The solution's step, slacks and multipliers in clarabel's layout.
+    /// The solution's slacks and multipliers in clarabel's layout.
     fn read(&self, qp: &QpValues, s: &mut [f64], z: &mut [f64]) {
-        let Some(ipm) = self.ipm.as_ref() else {
-            return;
-        };
-        let sol = ipm.solution();
         let (n, me) = (self.n, self.me);
         let m = self.row_general.len();
         let value = |j: usize| {
             let (k, slot) = self.home[j];
-            match slot {
-                Slot::U(i) => (sol.u()[k][i], sol.lam_u()[k][i]),
-                Slot::X(i) => (sol.x()[k][i], sol.lam_x()[k][i]),
-            }
+            let i = index(slot);
+            (self.ipm.w(k)[i], self.ipm.lambda(k, i))
         };
-        // Row residuals J d + c.
-        let mut resid: Vec<f64> = qp.c.to_vec();
+        // The inequality rows' slacks -(J d + c).
+        s[me..m].fill(0.0);
         for &(r, j, v) in qp.jac {
-            resid[r] += v * value(j).0;
+            if r >= me {
+                s[r] -= v * value(j).0;
+            }
         }
         for r in me..m {
-            let lam = self.row_general[r].map_or(0.0, |(k, g)| sol.lam_g()[k][g]);
-            s[r] = (-resid[r]).max(0.0);
+            let lam = self.row_general[r].map_or(0.0, |(k, g)| self.ipm.lambda(k, NW + g));
+            s[r] = (s[r] - qp.c[r]).max(0.0);
             z[r] = (-lam).max(0.0);
         }
         for j in 0..n {
@@ -443,5 +378,13 @@ impl StagedQp {
             s[m + n + j] = (d - qp.lo[j]).max(0.0);
             z[m + n + j] = lam.max(0.0);
         }
+    }
+}
+
+/// A slot's index in w = [u; x].
+fn index(slot: Slot) -> usize {
+    match slot {
+        Slot::U(i) => i,
+        Slot::X(i) => NU + i,
     }
 }

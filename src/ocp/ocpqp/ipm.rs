@@ -16,7 +16,8 @@
 //! only the vector pass is repeated (Mehrotra 1992; Wright, "Primal-Dual Interior-Point
 //! Methods", 1997, ch. 10).
 
-use nalgebra::{DMatrix, DVector};
+use nalgebra::storage::{IsContiguous, Storage, StorageMut};
+use nalgebra::{DMatrix, DVector, Dim, Matrix, U1};
 
 use super::problem::{Block, OcpQp};
 use super::solution::{IpmSettings, OcpQpSolution, SolvedBy, Status};
@@ -152,8 +153,12 @@ pub struct RiccatiIpm {
 /// Right-looking Cholesky of the first `np` pivots of the symmetric `m` (lower triangle
 /// read and written): afterwards columns 0..np hold L, the trailing block the Schur
 /// complement. False on a pivot that is not positive. Written out because nalgebra's
-/// `Cholesky` neither stops after `np` pivots nor factorises in place.
-fn partial_cholesky(m: &mut DMatrix<f64>, np: usize) -> bool {
+/// `Cholesky` neither stops after `np` pivots nor factorises in place. Generic over the
+/// storage: the fixed-size kernels of [`crate::ocp::staged`] share it.
+pub(crate) fn partial_cholesky<D: Dim, S: StorageMut<f64, D, D>>(
+    m: &mut Matrix<f64, D, D, S>,
+    np: usize,
+) -> bool {
     let n = m.nrows();
     for j in 0..np {
         let piv = m[(j, j)];
@@ -176,7 +181,11 @@ fn partial_cholesky(m: &mut DMatrix<f64>, np: usize) -> bool {
 }
 
 /// v[0..np] ← L⁻¹ v[0..np] with L the leading np×np lower factor of `m`.
-fn forward_solve(m: &DMatrix<f64>, np: usize, v: &mut DVector<f64>) {
+pub(crate) fn forward_solve<D: Dim, S: Storage<f64, D, D>, T: StorageMut<f64, D>>(
+    m: &Matrix<f64, D, D, S>,
+    np: usize,
+    v: &mut Matrix<f64, D, U1, T>,
+) {
     for i in 0..np {
         let mut s = v[i];
         for j in 0..i {
@@ -187,13 +196,69 @@ fn forward_solve(m: &DMatrix<f64>, np: usize, v: &mut DVector<f64>) {
 }
 
 /// v[0..np] ← L⁻ᵀ v[0..np].
-fn backward_solve(m: &DMatrix<f64>, np: usize, v: &mut DVector<f64>) {
+pub(crate) fn backward_solve<D: Dim, S: Storage<f64, D, D>, T: StorageMut<f64, D>>(
+    m: &Matrix<f64, D, D, S>,
+    np: usize,
+    v: &mut Matrix<f64, D, U1, T>,
+) {
     for i in (0..np).rev() {
         let mut s = v[i];
         for j in i + 1..np {
             s -= m[(j, i)] * v[j];
         }
         v[i] = s / m[(i, i)];
+    }
+}
+
+/// One side (lower or upper) of a stage's rows: slacks, multipliers, their steps and
+/// which rows have it.
+pub(crate) struct Side<'a> {
+    t: &'a [f64],
+    dt: &'a [f64],
+    l: &'a [f64],
+    dl: &'a [f64],
+    on: &'a [f64],
+}
+
+impl<'a> Side<'a> {
+    pub(crate) fn of<S: Storage<f64, D> + IsContiguous, D: Dim>(
+        t: &'a Matrix<f64, D, U1, S>,
+        dt: &'a Matrix<f64, D, U1, S>,
+        l: &'a Matrix<f64, D, U1, S>,
+        dl: &'a Matrix<f64, D, U1, S>,
+        on: &'a Matrix<f64, D, U1, S>,
+    ) -> Side<'a> {
+        let s = |v: &'a Matrix<f64, D, U1, S>| v.as_slice();
+        Side {
+            t: s(t),
+            dt: s(dt),
+            l: s(l),
+            dl: s(dl),
+            on: s(on),
+        }
+    }
+
+    /// (Σ (t + α dt)(λ + α dλ), rows) over the rows that have this side: the
+    /// complementarity after the affine step α.
+    pub(crate) fn after(&self, alpha: f64) -> (f64, f64) {
+        (0..self.t.len()).fold((0.0, 0.0), |(c, n), i| {
+            let p = (self.t[i] + alpha * self.dt[i]) * (self.l[i] + alpha * self.dl[i]);
+            (c + p * self.on[i], n + self.on[i])
+        })
+    }
+}
+
+pub(crate) fn add(a: (f64, f64), b: (f64, f64)) -> (f64, f64) {
+    (a.0 + b.0, a.1 + b.1)
+}
+
+/// Mehrotra's centring σ = (μ_aff / μ)³ from the complementarity after the affine step.
+pub(crate) fn centring(comp: f64, sides: f64, mu: f64) -> f64 {
+    let mu_aff = if sides > 0.0 { comp / sides } else { 0.0 };
+    if mu > 0.0 {
+        (mu_aff / mu).clamp(0.0, 1.0).powi(3)
+    } else {
+        0.0
     }
 }
 
@@ -499,25 +564,12 @@ impl RiccatiIpm {
         }
         self.step_direction(qp);
         let alpha_aff = self.step_length(1.0);
-        let mut comp = 0.0;
-        let mut sides = 0.0;
-        for ws in &self.work {
-            for i in 0..ws.tl.len() {
-                comp += (ws.tl[i] + alpha_aff * ws.dtl[i])
-                    * (ws.ll[i] + alpha_aff * ws.dll[i])
-                    * ws.onl[i];
-                comp += (ws.th[i] + alpha_aff * ws.dth[i])
-                    * (ws.lh[i] + alpha_aff * ws.dlh[i])
-                    * ws.onh[i];
-                sides += ws.onl[i] + ws.onh[i];
-            }
-        }
-        let mu_aff = if sides > 0.0 { comp / sides } else { 0.0 };
-        let sigma = if mu > 0.0 {
-            (mu_aff / mu).clamp(0.0, 1.0).powi(3)
-        } else {
-            0.0
-        };
+        let (comp, sides) = self.work.iter().fold((0.0, 0.0), |acc, ws| {
+            let lower = Side::of(&ws.tl, &ws.dtl, &ws.ll, &ws.dll, &ws.onl);
+            let upper = Side::of(&ws.th, &ws.dth, &ws.lh, &ws.dlh, &ws.onh);
+            add(add(acc, lower.after(alpha_aff)), upper.after(alpha_aff))
+        });
+        let sigma = centring(comp, sides, mu);
         // Corrector: centring σμ and Mehrotra's second-order term Δt_aff∘Δλ_aff. The
         // centring target stays above a tenth of the complementarity tolerance: every
         // product t_i·λ_i then approaches that target together (the verification is per

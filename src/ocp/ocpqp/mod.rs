@@ -30,5 +30,6 @@ mod solution;
 
 pub use clarabel_qp::{solve_with_clarabel, to_clarabel, ClarabelQp, EqualityRows};
 pub use ipm::RiccatiIpm;
+pub(crate) use ipm::{add, backward_solve, centring, forward_solve, partial_cholesky, Side};
 pub use problem::{OcpQp, OcpQpError, Stage, MAX_NU, MAX_NX};
 pub use solution::{IpmSettings, OcpQpSolution, SolvedBy, Status};

@@ -1,5 +1,6 @@
 //! Optimiser timing (issue: optimal engagement). `cargo bench --bench solve`.
-//! min-time-charge with 50 + 50 intervals: one ratio (j = 3, the best), the same with
+//! min-time-charge with 50 + 50 intervals: one ratio (j = 3, the best; and at 100 + 100
+//! for the scaling), the same with
 //! clarabel on every QP (`solver.active_set_prediction = false`), and all eight ratios in
 //! parallel on the machine's threads. Then the SQP alone on j = 3 (the NLP and its start
 //! built once), at 50 + 50 and 100 + 100, with the plain QPs the prediction misses by
@@ -29,6 +30,15 @@ fn bench(c: &mut Criterion) {
     let mut g = c.benchmark_group("min_time_charge_50x50");
     g.sample_size(10);
     g.bench_function("one_ratio_j3", |b| b.iter(|| one_ratio(&p)));
+    let fine = load_problem(
+        "min-time-charge",
+        &[
+            "mesh.slip_intervals=100".to_string(),
+            "mesh.locked_intervals=100".to_string(),
+        ],
+    )
+    .unwrap();
+    g.bench_function("one_ratio_j3_100x100", |b| b.iter(|| one_ratio(&fine)));
     g.bench_function("one_ratio_j3_clarabel_only", |b| {
         b.iter(|| one_ratio(&clarabel_only))
     });

@@ -509,7 +509,13 @@ impl Job<'_> {
             (Objective::MinDissipation, Some(d)) => {
                 bounds::least_loss_run(&v.setup, &pr.opts, Some(d), true)
             }
-            (Objective::MinTime, _) => bounds::fastest_run(&v.setup, &pr.opts).ok(),
+            (Objective::MinTime, _) => {
+                let coarse = SimOptions {
+                    record_dt: Some(v.setup.horizon_s / GUESS_SAMPLES),
+                    ..pr.opts
+                };
+                bounds::fastest_run(&v.setup, &coarse).ok()
+            }
             _ => None,
         };
         if let Some(w) = warm.filter(|w| strategy.is_none() && w.layout == tr.layout) {
@@ -706,6 +712,10 @@ impl Job<'_> {
         })
     }
 }
+
+/// Samples over the horizon of the fastest engagement that starts a min-time SQP: the
+/// start needs node values only, and recording is most of that run's cost.
+const GUESS_SAMPLES: f64 = 1000.0;
 
 /// A solved combination's optimum in physical units: where the same combination of a
 /// neighbouring problem (a design study's next point) starts its SQP. It is used only

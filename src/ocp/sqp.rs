@@ -330,6 +330,8 @@ impl CscPattern {
 /// the QP and its second-order correction).
 #[derive(Clone, Copy)]
 struct QpModel<'a> {
+    me: usize,
+    mi: usize,
     jac: &'a [(usize, usize, f64)],
     hess: &'a [(usize, usize, f64)],
     g: &'a [f64],
@@ -356,9 +358,6 @@ struct QpWork {
     p_nz: Vec<f64>,
     q: Vec<f64>,
     b: Vec<f64>,
-    /// Slacks and multipliers in the plain layout, from the structured solver.
-    s_scratch: Vec<f64>,
-    z_scratch: Vec<f64>,
     solver: Option<DefaultSolver<f64>>,
     cones: Vec<SupportedConeT<f64>>,
 }
@@ -420,8 +419,6 @@ impl QpWork {
             p,
             q: vec![0.0; nv],
             b: vec![0.0; rows],
-            s_scratch: if elastic { Vec::new() } else { vec![0.0; rows] },
-            z_scratch: if elastic { Vec::new() } else { vec![0.0; rows] },
             solver: None,
             cones: vec![
                 SupportedConeT::ZeroConeT(me),
@@ -440,6 +437,7 @@ impl QpWork {
             nu,
             lo,
             hi,
+            ..
         } = *model;
         let (n, me, mi) = (self.n, self.me, self.mi);
         let (ne, ni) = if self.elastic { (me, mi) } else { (0, 0) };
@@ -582,7 +580,7 @@ enum QpMode {
 fn plain_step(
     active_set: &mut Option<ActiveSetQp>,
     staged: &mut Option<StagedQp>,
-    plain: &mut QpWork,
+    plain: &mut Option<QpWork>,
     lin_id: u64,
     model: &QpModel,
     c: &[f64],
@@ -604,12 +602,22 @@ fn plain_step(
         return Plain::NotPredicted;
     }
     if let (Some(a), Some(st), QpMode::Both) = (active_set.as_mut(), staged.as_mut(), mode) {
-        if structured_step(a, st, lin_id, model, c, timing, plain) {
+        if structured_step(a, st, lin_id, model, c, timing) {
             d.copy_from_slice(&a.d);
             y.copy_from_slice(&a.z);
             return Plain::Solved;
         }
     }
+    let plain = plain.get_or_insert_with(|| {
+        QpWork::new(
+            model.lo.len(),
+            model.me,
+            model.mi,
+            model.jac,
+            model.hess,
+            false,
+        )
+    });
     if !solved(plain.run(model, c, timing)) {
         return Plain::Infeasible;
     }
@@ -622,7 +630,7 @@ fn plain_step(
 
 /// The plain QP by the structured interior point, whose solution's active set the
 /// prediction then solves on and certifies; true when it did (the solution is in
-/// `a.d`, `a.z`). The plain workspace lends its buffers for the slacks and multipliers.
+/// `a.d`, `a.z`).
 fn structured_step(
     a: &mut ActiveSetQp,
     st: &mut StagedQp,
@@ -630,7 +638,6 @@ fn structured_step(
     model: &QpModel,
     c: &[f64],
     timing: &mut SqpTiming,
-    scratch: &mut QpWork,
 ) -> bool {
     let t = Instant::now();
     let values = QpValues {
@@ -641,8 +648,8 @@ fn structured_step(
         lo: model.lo,
         hi: model.hi,
     };
-    let (s, z) = (&mut scratch.s_scratch, &mut scratch.z_scratch);
-    let ok = st.solve(&values, s, z) && {
+    let ok = st.solve(&values) && {
+        let (s, z) = st.slacks_and_multipliers();
         a.learn(s, z, model.lo, model.hi);
         a.solve(lin_id, model.jac, model.g, model.mu, c, model.lo, model.hi)
     };
@@ -723,7 +730,10 @@ pub struct SqpWorkspace {
     curvature: Curvature,
     prediction: bool,
     structured: bool,
-    plain: QpWork,
+    /// Equality rows of the NLP it was built for.
+    me: usize,
+    /// Built on first need: the structured QP and the prediction may solve every QP.
+    plain: Option<QpWork>,
     /// Built on first need: consistent linearisations never need the slack.
     elastic: Option<QpWork>,
     active_set: Option<ActiveSetQp>,
@@ -815,7 +825,8 @@ impl SqpWorkspace {
             hess_pattern: hess.iter().map(|&(r, c, _)| (r, c)).collect(),
             curvature: settings.curvature,
             prediction,
-            plain: QpWork::new(n, me, mi, &jac, &hess, false),
+            plain: None,
+            me,
             elastic: None,
             // The prediction needs the plain QP's P = μI (no Lagrangian curvature).
             active_set: prediction.then(|| ActiveSetQp::new(n, me, mi, &jac)),
@@ -838,7 +849,7 @@ impl SqpWorkspace {
             || self.structured != (settings.structured_qp && prediction)
             || self.v.c.len() != nlp.m_eq() + nlp.m_ineq()
             || self.v.y_box.len() != nlp.n()
-            || self.plain.me != nlp.m_eq()
+            || self.me != nlp.m_eq()
         {
             return false;
         }
@@ -884,7 +895,9 @@ impl SqpWorkspace {
         if let Some(a) = self.active_set.as_mut() {
             a.reset();
         }
-        self.plain.solver = None;
+        if let Some(p) = self.plain.as_mut() {
+            p.solver = None;
+        }
         if let Some(e) = self.elastic.as_mut() {
             e.solver = None;
         }
@@ -1153,6 +1166,8 @@ impl<'a, P: Nlp> Sqp<'a, P> {
         }
         st.timing.qp_assembly_s += ta.elapsed().as_secs_f64();
         let model = QpModel {
+            me: self.nlp.m_eq(),
+            mi: self.nlp.m_ineq(),
             jac: &v.jac,
             hess: &v.hess,
             g: self.nlp.gradient(),
@@ -1272,6 +1287,8 @@ impl<'a, P: Nlp> Sqp<'a, P> {
             v.csoc[i] -= x * v.d[j];
         }
         let model = QpModel {
+            me: self.nlp.m_eq(),
+            mi: self.nlp.m_ineq(),
             jac: &v.jac,
             hess: &v.hess,
             g,

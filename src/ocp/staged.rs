@@ -90,6 +90,9 @@ pub(super) struct StagedQp {
     /// row.
     defined: Vec<[f64; NX]>,
     ipm: FixedIpm,
+    /// The last solution's slacks and multipliers in clarabel's row layout.
+    s: Vec<f64>,
+    z: Vec<f64>,
 }
 
 fn slot_in(st: &StageVars, j: usize) -> Option<Slot> {
@@ -99,7 +102,8 @@ fn slot_in(st: &StageVars, j: usize) -> Option<Slot> {
     st.x.iter().position(|&v| v == j).map(Slot::X)
 }
 
-/// The variables of each row, from the Jacobian's pattern.
+/// The variables of each row, from the Jacobian's pattern (a row's entries come
+/// together in it, so a repeated variable is the row's last one seen).
 fn row_vars(m: usize, pattern: &[(usize, usize)]) -> Vec<Vec<usize>> {
     let mut vars = vec![Vec::new(); m];
     for &(r, j) in pattern {
@@ -129,7 +133,7 @@ impl StagedQp {
         let vars = row_vars(me + mi, pattern);
         let mut used = vec![false; me + mi];
         let next = dynamics_rows(&stages, &home, &vars, me, &mut used)?;
-        let (general, row_general) = general_rows(&stages, &vars, &used)?;
+        let (general, row_general) = general_rows(&stages, &home, &vars, &used)?;
         if general.iter().any(|g| g.len() > NG) {
             return None;
         }
@@ -154,6 +158,8 @@ impl StagedQp {
             data: vec![FixedStage::empty(); layout.stages.len()],
             defined: vec![[0.0; NX]; layout.stages.len()],
             ipm: FixedIpm::new(layout.stages.len(), IPM_TOL),
+            s: vec![0.0; me + mi + 2 * n],
+            z: vec![0.0; me + mi + 2 * n],
         };
         s.dest = pattern
             .iter()
@@ -253,6 +259,7 @@ fn dynamics_rows(
 #[allow(clippy::type_complexity)]
 fn general_rows(
     stages: &[StageVars],
+    home: &[(usize, Slot)],
     vars: &[Vec<usize>],
     used: &[bool],
 ) -> Option<(Vec<Vec<usize>>, Vec<Option<(usize, usize)>>)> {
@@ -262,9 +269,10 @@ fn general_rows(
         if used[r] {
             continue;
         }
-        let k = stages
-            .iter()
-            .position(|st| vs.iter().all(|&j| slot_in(st, j).is_some()))?;
+        // No stage before the latest home of its variables holds them all.
+        let first = vs.iter().map(|&j| home[j].0).max().unwrap_or(0);
+        let k = (first..stages.len())
+            .find(|&k| vs.iter().all(|&j| slot_in(&stages[k], j).is_some()))?;
         row_general[r] = Some((k, general[k].len()));
         general[k].push(r);
     }
@@ -283,16 +291,21 @@ pub(super) struct QpValues<'a> {
 }
 
 impl StagedQp {
-    /// Solves the QP by the structured interior point; on success writes, in clarabel's
-    /// row layout (eq | ineq | d <= hi | -d <= -lo), the step's slacks `s` and the
-    /// multipliers `z` for [`super::active_set::ActiveSetQp::learn`]. False when the
-    /// method does not finish (the caller asks clarabel).
-    pub(super) fn solve(&mut self, qp: &QpValues, s: &mut [f64], z: &mut [f64]) -> bool {
+    /// Solves the QP by the structured interior point; on success keeps, in clarabel's
+    /// row layout (eq | ineq | d <= hi | -d <= -lo), the step's slacks and multipliers
+    /// for [`super::active_set::ActiveSetQp::learn`]. False when the method does not
+    /// finish (the caller asks clarabel).
+    pub(super) fn solve(&mut self, qp: &QpValues) -> bool {
         if !self.fill(qp) || !self.ipm.solve(&self.data) {
             return false;
         }
-        self.read(qp, s, z);
+        self.read(qp);
         true
+    }
+
+    /// The last solve's slacks and multipliers in clarabel's row layout.
+    pub(super) fn slacks_and_multipliers(&self) -> (&[f64], &[f64]) {
+        (&self.s, &self.z)
     }
 
     /// Writes the QP into the stage data: cost, bounds and general rows' sides where a
@@ -351,7 +364,8 @@ impl StagedQp {
     }
 
     /// The solution's slacks and multipliers in clarabel's layout.
-    fn read(&self, qp: &QpValues, s: &mut [f64], z: &mut [f64]) {
+    fn read(&mut self, qp: &QpValues) {
+        let (mut s, mut z) = (std::mem::take(&mut self.s), std::mem::take(&mut self.z));
         let (n, me) = (self.n, self.me);
         let m = self.row_general.len();
         let value = |j: usize| {
@@ -378,6 +392,7 @@ impl StagedQp {
             s[m + n + j] = (d - qp.lo[j]).max(0.0);
             z[m + n + j] = lam.max(0.0);
         }
+        (self.s, self.z) = (s, z);
     }
 }
 

@@ -1,9 +1,9 @@
 //! The SQP's plain QP in stage form, for the structured interior point of
-//! [`super::staged_ipm`] (a Riccati recursion over the shooting intervals in fixed-size
+//! `staged_ipm` (a Riccati recursion over the shooting intervals in fixed-size
 //! kernels, linear in their number, where clarabel's sparse LDL is not).
 //!
 //! The NLP names which of its variables make up each stage ([`StageLayout`]); the map is
-//! read off the Jacobian's pattern once per workspace ([`StagedQp::new`]):
+//! read off the Jacobian's pattern once per workspace (`StagedQp::new`):
 //! - a state of stage k + 1 that stage k also holds (a phase duration, the node force
 //!   F_{k+1} that is stage k's control) is carried by an identity row of the dynamics;
 //! - every other state of stage k + 1 is defined by the one equality row (a continuity

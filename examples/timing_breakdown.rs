@@ -38,14 +38,15 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     println!("  sensitivities   {:8.3} ms", ms(t.evaluation_s));
     println!("  QP assembly     {:8.3} ms", ms(t.qp_assembly_s));
     println!(
-        "  QPs             {:8.3} ms: clarabel {:.3} ms, prediction {:.3} ms",
+        "  QPs             {:8.3} ms: clarabel {:.3} ms, prediction {:.3} ms, structured {:.3} ms",
         ms(t.qp_solve_s),
-        ms(t.qp_solve_s - t.qp_active_set_s),
-        ms(t.qp_active_set_s)
+        ms(t.qp_solve_s - t.qp_active_set_s - t.qp_structured_s),
+        ms(t.qp_active_set_s),
+        ms(t.qp_structured_s)
     );
     println!(
-        "  {iterations} SQP iterations, {} QPs ({} plain, {} by prediction), {} interior-point iterations",
-        t.qp_solves, t.qp_plain_solves, t.qp_active_set_solves, t.qp_iterations
+        "  {iterations} SQP iterations, {} QPs ({} plain, {} by prediction, {} structured), {} clarabel interior-point iterations",
+        t.qp_solves, t.qp_plain_solves, t.qp_active_set_solves, t.qp_structured_solves, t.qp_iterations
     );
     Ok(())
 }

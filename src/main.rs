@@ -198,7 +198,9 @@ the value. A point is the problem with --set PATH=VALUE for each axis: it equals
 --run solve: at each point every asked ratio (and gear) is solved and ranked; each
 combination starts from its own optimum at the previous point of the first axis
 (continuation, chains of up to 10 points, the first cold); a warm start that does not solve
-is solved again cold. --compare-cold solves every point cold as well and reports the SQP
+is solved again cold. Min-time problems, and min-dissipation ones with a lock-up deadline,
+start instead from a simulated strategy that is closer (the fastest, or the least-loss
+engagement), so they report 0 warm starts. --compare-cold solves every point cold as well and reports the SQP
 iterations continuation saved and any status it changed.
 --run tune: the tuned gains (--controller p, pi or pid; --method) at each point.
 --run simulate: one controller (--controller SPEC, default the problem's) scored by --metric.

@@ -39,8 +39,8 @@ fn close(a: Option<f64>, b: Option<f64>) -> bool {
 
 #[test]
 fn every_point_equals_the_single_solve_with_the_same_overrides() {
-    // Max-recovery warm-starts from the neighbour's optimum (the two minimum problems
-    // start from a simulated strategy instead, see below).
+    // Max-recovery warm-starts from the neighbour's optimum (min-time, and min-dissipation
+    // under a deadline, start from a simulated strategy instead, see below).
     let vary = ["params.clutch.normal_force_max_n=6000:14000:5"];
     let s = study("max-recovery-charge", &vary, all_ratios(), true);
     let c = s.continuation.as_ref().unwrap();

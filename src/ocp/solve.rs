@@ -483,8 +483,9 @@ impl Job<'_> {
         })
     }
 
-    /// The NLP of a prepared combination and its initial guess: the baseline's run, or
-    /// for min-dissipation with a deadline the least-loss engagement's.
+    /// The NLP of a prepared combination and its initial guess: the fastest engagement
+    /// for min-time, the least-loss engagement for min-dissipation with a deadline, a
+    /// fitting warm start otherwise, else the baseline's run.
     fn nlp(&self, v: &Variant, warm: Option<&WarmStart>) -> (Transcription, Vec<f64>, bool) {
         let pr = v.pr;
         let tr = Transcription::new(
@@ -719,8 +720,9 @@ const GUESS_SAMPLES: f64 = 1000.0;
 
 /// A solved combination's optimum in physical units: where the same combination of a
 /// neighbouring problem (a design study's next point) starts its SQP. It is used only
-/// when the NLP's layout is the same, and not where the cold start is the least-loss
-/// engagement (min-dissipation with a deadline), which starts closer to the optimum.
+/// when the NLP's layout is the same, and not where the cold start is a simulated
+/// strategy closer to the optimum: the fastest engagement (min-time) or the least-loss
+/// one (min-dissipation with a deadline).
 #[derive(Debug, Clone)]
 pub struct WarmStart {
     layout: crate::ocp::transcription::Layout,
@@ -790,7 +792,13 @@ fn check_by_resimulation(
         return Ok(());
     }
     let s = resimulation_setup(setup, comb);
-    let r = simulate(&s, &force_profile(comb), opts)
+    // The verdict and the objective read the run's extremes, not its trajectory (and
+    // recording does not change the steps).
+    let unrecorded = SimOptions {
+        record_dt: None,
+        ..*opts
+    };
+    let r = simulate(&s, &force_profile(comb), &unrecorded)
         .map_err(|e| KersError::integration("re-simulating the optimum", e))?;
     let verdict = set.judge(&s.plant, &r, RESIMULATION_TOLERANCE);
     // The replay must also reach what the optimiser claims, to the mesh's accuracy.

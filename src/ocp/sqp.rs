@@ -16,10 +16,12 @@
 //! slack, half the size), and first by the active-set prediction of
 //! [`super::active_set`]: the previous QP's active set, one LDL solve, accepted only when
 //! it passes the full QP's KKT tests. Second-order corrections share their QP's matrix and
-//! the last iterations share their active set, so on min-time-charge (j = 3, from the
-//! fastest engagement) 3 of 4 QPs take that path and the first goes to clarabel. With
-//! [`SqpSettings::with_structured_qp`] a QP the prediction has no set for goes to the
-//! structured interior point of [`super::staged`] first.
+//! the last iterations share their active set. A plain QP the prediction cannot certify
+//! (the first one, which has no set yet) goes to the structured interior point of
+//! [`super::staged`] when the NLP has stages, whose solution's active set the prediction
+//! then certifies; clarabel takes what neither certifies. On min-time-charge (j = 3, from
+//! the fastest engagement) the first of its 4 QPs goes the structured way and 3 by the
+//! prediction, none to clarabel ([`SqpSettings::with_structured_qp`] turns it off).
 
 use std::time::Instant;
 

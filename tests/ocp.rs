@@ -379,3 +379,26 @@ fn the_structured_qp_changes_no_result_and_is_used() {
         assert!(b.timing.qp_structured_solves > 0, "{at}: {:?}", b.timing);
     }
 }
+
+/// A step at roundoff is taken once so that the QP's multipliers can certify a tight
+/// tolerance: min-time-charge j = 1 at tol = 1e-9 once ended "trust region collapsed" at
+/// stationarity 1.85e-9 with a step of 5e-15. Its optimum is the same event as at the
+/// default tolerance, the fastest to the target on that ratio.
+#[test]
+fn a_tight_tolerance_is_met_where_the_step_is_at_roundoff() {
+    let loose = solve_one(&common::problem("min-time-charge", &[]), 1);
+    for tol in ["1e-9", "1e-10"] {
+        let set = format!("solver.tol={tol}");
+        let tight = solve_one(&common::problem("min-time-charge", &[set.as_str()]), 1);
+        assert_eq!(
+            tight.status,
+            Status::Solved,
+            "tol {tol}: {:?}",
+            tight.reason
+        );
+        let tol: f64 = tol.parse().unwrap();
+        assert!(tight.stationarity <= tol, "{}", tight.stationarity);
+        let (a, b) = (tight.objective.unwrap(), loose.objective.unwrap());
+        assert!((a - b).abs() <= 1e-6 * b, "{a} against {b}");
+    }
+}

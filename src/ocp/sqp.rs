@@ -710,6 +710,8 @@ pub(super) const QP_TOL: f64 = 1e-9;
 
 /// A step is accepted when the merit falls by at least this share of the predicted fall.
 const ACCEPT_RHO: f64 = 0.1;
+/// ∞-norm of a scaled step below which the merit's change is roundoff.
+const NULL_STEP: f64 = 1e-12;
 
 /// Largest l1 penalty, relative to 1 + ‖g‖∞. Past about 1e7 clarabel misreads the
 /// elastic QP (always bounded) as dual infeasible; the violation decides long before.
@@ -929,6 +931,8 @@ pub struct SqpState {
     best_l1: f64,
     since_progress: usize,
     stalled: usize,
+    /// The last accepted step was at roundoff ([`NULL_STEP`]).
+    null_step_taken: bool,
     /// Names the linearisation (J) the QPs of an iteration share.
     lin_id: u64,
     try_plain: bool,
@@ -1082,6 +1086,7 @@ impl<'a, P: Nlp> Sqp<'a, P> {
             best_l1: f64::INFINITY,
             since_progress: 0,
             stalled: 0,
+            null_step_taken: false,
             lin_id: self.ws.linearisations,
             try_plain: true,
         }
@@ -1126,8 +1131,12 @@ impl<'a, P: Nlp> Sqp<'a, P> {
             }
             st.stalled += 1;
         }
-        if rho > ACCEPT_RHO && ared > -1e-14 {
+        // A step at roundoff is taken once: the merit cannot judge it, but at a null step
+        // the QP's multipliers are the NLP's at z and may certify stationarity.
+        let null_step = dnorm <= NULL_STEP && !st.null_step_taken;
+        if (rho > ACCEPT_RHO && ared > -1e-14) || null_step {
             self.accept(st, radius_used, rho, dnorm, lb, ub);
+            st.null_step_taken = null_step;
         } else {
             st.radius = 0.7 * dnorm.max(1e-12);
             if st.radius < 1e-12 {

@@ -353,15 +353,19 @@ fn a_retargeted_transcription_is_the_freshly_built_one() {
 fn the_structured_qp_changes_no_result_and_is_used() {
     use kers_opt::ocp::solve::combination_nlp;
     use kers_opt::ocp::sqp::{solve, SqpSettings, SqpStatus};
+    // The power cap at an interval's end node is a row of the next stage, which carries
+    // the interval's T_kw for it.
+    let cap: &[&str] = &["constraints.power_cap_w=60000"];
     let cases = [
-        ("min-time-charge", 3, 7),
-        ("min-time-charge", 0, 7),
-        ("min-dissipation-charge", 3, 7),
-        ("max-recovery-charge", 5, 7),
-        ("min-time-discharge", 7, 5),
+        ("min-time-charge", 3, 7, &[][..]),
+        ("min-time-charge", 0, 7, &[]),
+        ("min-dissipation-charge", 3, 7, &[]),
+        ("max-recovery-charge", 5, 7, &[]),
+        ("min-time-discharge", 7, 5, &[]),
+        ("min-time-discharge", 7, 4, cap),
     ];
-    for (name, cft, gear) in cases {
-        let p = common::problem(name, &[]);
+    for (name, cft, gear, sets) in cases {
+        let p = common::problem(name, sets);
         let (tr, z0) = combination_nlp(&p, cft, gear).unwrap();
         let plain = SqpSettings::default().with_structured_qp(false);
         let a = solve(&tr, &z0, &plain, &mut ());

@@ -33,7 +33,7 @@ use clarabel::solver::{
 pub use super::active_set::ActiveSetGuess;
 use super::active_set::ActiveSetQp;
 pub use super::staged::StageLayout;
-use super::staged::{QpValues, StagedQp};
+use super::staged::{QpValues, StagedQp, ACTIVE_SET_TOLERANCES};
 use crate::error::InputError;
 
 /// The nonlinear program, evaluated in place (no allocation once warmed up).
@@ -650,11 +650,24 @@ fn structured_step(
         lo: model.lo,
         hi: model.hi,
     };
-    let ok = st.solve(&values) && {
-        let (s, z) = st.slacks_and_multipliers();
-        a.learn(s, z, model.lo, model.hi);
-        a.solve(lin_id, model.jac, model.g, model.mu, c, model.lo, model.hi)
-    };
+    if !st.worth_trying() {
+        return false;
+    }
+    let mut ok = false;
+    if st.begin(&values) {
+        for tol in ACTIVE_SET_TOLERANCES {
+            if !st.advance(&values, tol) {
+                break;
+            }
+            let (s, z) = st.slacks_and_multipliers();
+            a.learn(s, z, model.lo, model.hi);
+            ok = a.solve(lin_id, model.jac, model.g, model.mu, c, model.lo, model.hi);
+            if ok {
+                break;
+            }
+        }
+    }
+    st.record(ok);
     timing.book_prediction(t.elapsed().as_secs_f64(), ok, true);
     ok
 }
@@ -898,6 +911,9 @@ impl SqpWorkspace {
     pub fn reset(&mut self) {
         if let Some(a) = self.active_set.as_mut() {
             a.reset();
+        }
+        if let Some(s) = self.staged.as_mut() {
+            s.reset();
         }
         if let Some(p) = self.plain.as_mut() {
             p.solver = None;

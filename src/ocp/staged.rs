@@ -12,8 +12,10 @@
 //!   general row): that row is the stage's dynamics;
 //! - every other row is a general row of the first stage that holds all its variables.
 //!
-//! A layout that does not fit this shape (a power-cap row spanning two stages, the
-//! clutch-open phase 3) has no map, and its QPs stay with clarabel.
+//! A layout that does not fit this shape (the clutch-open phase 3, which has no stages)
+//! has no map, and its QPs stay with clarabel. (The power cap at an interval's end node
+//! spans two stages unless the next stage carries the interval's T_kw, which the
+//! transcription's layout does when the cap is set.)
 //!
 //! The interior point's solution is used for its active set only: the active-set
 //! prediction then solves the QP on that set and certifies it by the full QP's KKT
@@ -93,6 +95,9 @@ pub(super) struct StagedQp {
     /// The last solution's slacks and multipliers in clarabel's row layout.
     s: Vec<f64>,
     z: Vec<f64>,
+    /// Runs in a row, since the last [`StagedQp::reset`], whose active set did not
+    /// certify.
+    misses: usize,
 }
 
 fn slot_in(st: &StageVars, j: usize) -> Option<Slot> {
@@ -160,6 +165,7 @@ impl StagedQp {
             ipm: FixedIpm::new(layout.stages.len(), IPM_TOL),
             s: vec![0.0; me + mi + 2 * n],
             z: vec![0.0; me + mi + 2 * n],
+            misses: 0,
         };
         s.dest = pattern
             .iter()
@@ -188,6 +194,18 @@ impl StagedQp {
 /// The interior point's tolerance: its solution only names the active set, which the
 /// prediction then solves exactly and certifies.
 const IPM_TOL: f64 = 1e-7;
+
+/// The tolerances at which the interior point's active set is tried, in turn, on one
+/// run: a set may show before IPM_TOL (min-time-charge j = 3: the first QP's at 1e-5,
+/// iteration 11 of 12; 1e-4 did not certify), and a set that does not certify costs a
+/// refactorisation and its repairs.
+/// Runs in a row whose active set does not certify before a solve stops trying: on
+/// min-dissipation-discharge the interior point converges but its set misses the
+/// degenerate bounds of a lock-up at the deadline (a force on F_N,max with a zero
+/// multiplier) more often than the repairs can add them, and clarabel solves those QPs.
+const MISSES_BEFORE_REST: usize = 2;
+
+pub(super) const ACTIVE_SET_TOLERANCES: [f64; 2] = [1e-5, IPM_TOL];
 
 /// Each variable's first stage and slot; None when a variable is in no stage, or leaves
 /// its stages and comes back.
@@ -291,12 +309,34 @@ pub(super) struct QpValues<'a> {
 }
 
 impl StagedQp {
-    /// Solves the QP by the structured interior point; on success keeps, in clarabel's
-    /// row layout (eq | ineq | d <= hi | -d <= -lo), the step's slacks and multipliers
-    /// for [`super::active_set::ActiveSetQp::learn`]. False when the method does not
-    /// finish (the caller asks clarabel).
-    pub(super) fn solve(&mut self, qp: &QpValues) -> bool {
-        if !self.fill(qp) || !self.ipm.solve(&self.data) {
+    /// Whether the structured QP is still worth a try in this solve: not after
+    /// [`MISSES_BEFORE_REST`] runs in a row whose active set did not certify.
+    pub(super) fn worth_trying(&self) -> bool {
+        self.misses < MISSES_BEFORE_REST
+    }
+
+    /// Counts a run that certified (`ok`) or did not.
+    pub(super) fn record(&mut self, ok: bool) {
+        self.misses = if ok { 0 } else { self.misses + 1 };
+    }
+
+    /// A new solve: worth a try again.
+    pub(super) fn reset(&mut self) {
+        self.misses = 0;
+    }
+
+    /// Fills the stages and starts the interior point on them; [`Self::advance`] then
+    /// runs it, and on success keeps, in clarabel's row layout (eq | ineq | d <= hi |
+    /// -d <= -lo), the step's slacks and multipliers for
+    /// [`super::active_set::ActiveSetQp::learn`]. False when the stages do not fit.
+    pub(super) fn begin(&mut self, qp: &QpValues) -> bool {
+        self.fill(qp) && self.ipm.start(&self.data)
+    }
+
+    /// Continues the interior point until its residuals are within `tol` and reads its
+    /// point into clarabel's row layout; false when it failed.
+    pub(super) fn advance(&mut self, qp: &QpValues, tol: f64) -> bool {
+        if !self.ipm.advance(&self.data, tol) {
             return false;
         }
         self.read(qp);

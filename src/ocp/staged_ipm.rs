@@ -116,6 +116,26 @@ struct Work {
 pub(super) struct FixedIpm {
     work: Vec<Work>,
     tol: f64,
+    progress: Progress,
+}
+
+/// How far a run has come: the best of its worst residual and mean product, the
+/// iterations since it improved, the iterations done.
+#[derive(Debug, Clone, Copy)]
+struct Progress {
+    best: f64,
+    since_best: usize,
+    iterations: usize,
+}
+
+impl Default for Progress {
+    fn default() -> Progress {
+        Progress {
+            best: f64::INFINITY,
+            since_best: 0,
+            iterations: 0,
+        }
+    }
 }
 
 /// [w; G w] of a stage.
@@ -160,6 +180,7 @@ impl FixedIpm {
         FixedIpm {
             work: vec![Work::default(); n],
             tol,
+            progress: Progress::default(),
         }
     }
 
@@ -175,30 +196,46 @@ impl FixedIpm {
 
     /// Solves the QP from a cold start; true when every residual is within the
     /// tolerance.
+    #[cfg(test)]
     pub fn solve(&mut self, stages: &[FixedStage]) -> bool {
+        self.start(stages) && self.advance(stages, self.tol)
+    }
+
+    /// The cold start of a run that [`FixedIpm::advance`] then continues; false when
+    /// the stages are not the solver's.
+    pub fn start(&mut self, stages: &[FixedStage]) -> bool {
         if stages.len() != self.work.len() {
             return false;
         }
         self.cold_start(stages);
-        let (mut best, mut since_best) = (f64::INFINITY, 0);
-        for _ in 0..=MAX_ITERATIONS {
+        self.progress = Progress::default();
+        true
+    }
+
+    /// Iterates until every residual is within `tol` (the centring target still aims
+    /// at the solver's tolerance, so that a run stopped early continues as one run);
+    /// false when the run fails.
+    pub fn advance(&mut self, stages: &[FixedStage], tol: f64) -> bool {
+        while self.progress.iterations <= MAX_ITERATIONS {
             let (infeasibility, product, mu) = self.residuals(stages);
-            if infeasibility <= self.tol && product <= self.tol {
+            if infeasibility <= tol && product <= tol {
                 return true;
             }
             // Progress by the mean product: one row's may rise on the way.
+            let p = &mut self.progress;
             let worst = infeasibility.max(mu);
-            if worst < 0.9 * best {
-                (best, since_best) = (worst, 0);
+            if worst < 0.9 * p.best {
+                (p.best, p.since_best) = (worst, 0);
             } else {
-                since_best += 1;
+                p.since_best += 1;
             }
-            if !worst.is_finite() || since_best >= 5 || self.diverged() {
+            if !worst.is_finite() || p.since_best >= 5 || self.diverged() {
                 return false;
             }
             if !self.iterate(stages, mu) {
                 return false;
             }
+            self.progress.iterations += 1;
         }
         false
     }

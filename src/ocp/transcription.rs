@@ -117,9 +117,12 @@ impl Layout {
     /// The shooting nodes as the stages of the structured QP: a slip node holds
     /// (w_w, w_f, Q, F_N) and a locked node (w_w, w_f), each with the phase durations
     /// as constant states; the control of a slip stage is the next node's F_N, of a
-    /// locked stage its interval's T_kw. The clutch-open phase 3 has no stages (its
-    /// rows then find none, and its QPs stay with clarabel).
-    pub fn stages(&self) -> StageLayout {
+    /// locked stage its interval's T_kw. With `carry_torque` a locked node after the
+    /// first also holds the T_kw of the interval before it, so that the power cap at
+    /// an interval's end node (T_kw of interval i against w_w of node i + 1) is a row of
+    /// one stage. The clutch-open phase 3 has no stages (its rows then find none, and its
+    /// QPs stay with clarabel).
+    pub fn stages(&self, carry_torque: bool) -> StageLayout {
         let params: Vec<usize> = if self.has_slip {
             vec![self.t1, self.t2]
         } else {
@@ -147,7 +150,10 @@ impl Layout {
             }
         }
         for k in 0..=self.n2 {
-            let x = with(vec![self.x2(k, 0), self.x2(k, 1)]);
+            let mut x = with(vec![self.x2(k, 0), self.x2(k, 1)]);
+            if carry_torque && k > 0 {
+                x.push(self.u2 + k - 1);
+            }
             let u = if k < self.n2 {
                 vec![self.u2 + k]
             } else {
@@ -768,7 +774,7 @@ impl Nlp for Transcription {
         (&self.lb, &self.ub)
     }
     fn stage_layout(&self) -> Option<StageLayout> {
-        Some(self.layout.stages())
+        Some(self.layout.stages(self.limits.power_cap_w.is_some()))
     }
     fn gradient(&self) -> &[f64] {
         &self.grad

@@ -60,8 +60,8 @@ pub fn run(a: Args) -> Result<ExitCode, KersError> {
         let why = match (&sol.caveat, &sol.best) {
             (Some(c), _) => c.clone(),
             (None, Some(b)) => format!(
-                "the best combination is {} (no combination solved)",
-                b.status.name().replace('_', " ")
+                "no combination solved (the first listed: {})",
+                b.status.label()
             ),
             (None, None) => "no combination to rank".into(),
         };

@@ -51,6 +51,17 @@ impl Status {
             Status::Inadmissible => "inadmissible",
         }
     }
+    /// In words, for messages: "no combination solved (the first listed: numerical
+    /// failure)".
+    pub fn label(self) -> &'static str {
+        match self {
+            Status::Solved => "solved",
+            Status::MaxIterations => "iteration limit reached",
+            Status::Infeasible => "infeasible",
+            Status::NumericalError => "numerical failure",
+            Status::Inadmissible => "inadmissible gear",
+        }
+    }
     /// Is it [`Status::Solved`]?
     pub fn is_solved(self) -> bool {
         self == Status::Solved
@@ -697,7 +708,7 @@ impl Job<'_> {
                 comb.reason = Some(format!("not converged: {why}; but {w}"));
             }
         }
-        check_by_resimulation(&mut comb, self.goal, &v.setup, &pr.opts, &set)?;
+        check_by_resimulation(&mut comb, self.goal, &v.setup, &pr.opts, &set, self.mesh)?;
         if !comb.status.is_solved() {
             let why = comb.reason.take().unwrap_or_default();
             comb.reason = Some(format!("{why} ({})", facts.context(plant)));
@@ -787,6 +798,7 @@ fn check_by_resimulation(
     setup: &SimSetup,
     opts: &SimOptions,
     set: &ConstraintSet,
+    mesh: Mesh,
 ) -> Result<(), KersError> {
     if comb.profile.is_empty() {
         return Ok(());
@@ -815,12 +827,16 @@ fn check_by_resimulation(
         comb.status = Status::NumericalError;
         comb.reason = Some(match off {
             Some(v) => format!(
-                "the optimum re-simulated gives {replayed:.6} against the optimiser's {v:.6}{}",
+                "the optimum re-simulated gives {replayed:.6} against the optimiser's {v:.6}{}; \
+                 the mesh of {} + {} intervals is likely too coarse for this event (a finer \
+                 one, --intervals, usually closes the gap)",
                 if verdict.met {
                     String::new()
                 } else {
                     format!(", and misses a constraint: {}", verdict.summary())
-                }
+                },
+                mesh.slip_intervals,
+                mesh.locked_intervals
             ),
             None => format!(
                 "the optimum re-simulated misses a constraint: {}",
@@ -1280,9 +1296,11 @@ fn inconclusive(results: &[Combination], best: &Best, minimise: bool) -> Option<
         .find_map(|c| {
             let v = c.baseline_objective.filter(|&v| better(v))?;
             Some(format!(
-                "j = {} in gear {} did not converge ({}), and its baseline already reaches \
+                "j = {} in gear {} was not solved ({}), and its baseline already reaches \
                  {v:.6}, beyond the best solved {b:.6}: the ranking is not conclusive",
-                c.cft_index, c.gear, c.status
+                c.cft_index,
+                c.gear,
+                c.status.label()
             ))
         })
 }

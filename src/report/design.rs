@@ -592,7 +592,9 @@ fn line_of_points(s: &DesignSummary) -> Result<String, KersError> {
         RunKind::Tune => "tuned gains",
         RunKind::Simulate => "the controller",
     };
-    plot.series.push(Series::line(name, best, BLACK).bold());
+    // Dashed: it lies on the best ratio's own line, whose colour shows in the gaps.
+    plot.series
+        .push(Series::line(name, best, BLACK).bold().dashed());
     if s.run == RunKind::Tune {
         let opt: Vec<(f64, f64)> = s
             .points

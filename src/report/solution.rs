@@ -163,7 +163,7 @@ fn objective_chart(sol: &Solution) -> BarChart {
                     Ok(c.objective.unwrap_or_default()),
                     format!("gear {}", c.gear),
                 ),
-                Some(c) => (Err(c.status.name().replace('_', " ")), String::new()),
+                Some(c) => (Err(c.status.label().to_string()), String::new()),
                 None => (Err("not solved".to_string()), String::new()),
             };
             Bar { label, note, value }
@@ -264,7 +264,7 @@ pub fn table(sol: &Solution) -> String {
         } else {
             s.push_str(&format!(
                 "no combination solved (first listed: {which}, {}); wall time {:.3} s\n",
-                b.status.name().replace('_', " "),
+                b.status.label(),
                 sol.timing.wall_time_s
             ));
         }

@@ -720,7 +720,7 @@ pub fn run_closed_loop(
                         "j = {} in gear {}: {}{}",
                         c.cft_index,
                         c.gear,
-                        c.status.name().replace('_', " "),
+                        c.status.label(),
                         c.reason
                             .as_ref()
                             .map_or(String::new(), |r| format!(": {r}"))

@@ -207,9 +207,10 @@ iterations continuation saved and any status it changed.
 Results do not depend on the number of threads. Shards (--shard K/N: whole chains) are joined
 by `kers-opt merge`, byte-identical to one run apart from the timing.
 Writes results/<problem>/design/: design.json (every point), design.csv (a row per point and
-combination), objective.svg (one axis: each ratio's objective, the best bold and dashed, its ratio's colour in the gaps; two axes: a
-heatmap of the best with its ratio in each cell), best_ratio.svg (solve: the best ratio over
-the axis, or the regions where each ratio is best), gain_k*.svg (tune). A run over a second
+combination), objective.svg (one axis: each ratio's objective, the best bold, dashed over
+its ratio's line; two axes: a heatmap of the best with its ratio in each cell),
+best_ratio.svg (solve: the best ratio over the axis, or the regions where each ratio is
+best), gain_k*.svg (tune). A run over a second
 shows its progress (points done) on a terminal; never on a pipe, nor with --quiet.
 ", results_note!()))]
     #[command(mut_arg("json", |a| a.help("Print design.json on stdout")))]

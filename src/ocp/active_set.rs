@@ -204,8 +204,8 @@ impl ActiveSetQp {
     }
 
     /// Takes the active set of a QP solution in clarabel's row layout (s slacks, z duals):
-    /// a row is active where its dual exceeds its slack.
-    pub(super) fn learn(&mut self, s: &[f64], z: &[f64], lo: &[f64], hi: &[f64]) {
+    /// a row is active where its dual exceeds its slack. True when that is a new guess.
+    pub(super) fn learn(&mut self, s: &[f64], z: &[f64], lo: &[f64], hi: &[f64]) -> bool {
         let (n, me, mi) = (self.n, self.me, self.mi);
         let m = me + mi;
         let mut changed = !self.have_guess;
@@ -229,6 +229,7 @@ impl ActiveSetQp {
         }
         self.factor_current &= !changed;
         self.have_guess = true;
+        changed
     }
 
     /// Solves the QP by the guessed active set; true when the result passes the KKT tests

@@ -828,8 +828,8 @@ fn check_by_resimulation(
         comb.reason = Some(match off {
             Some(v) => format!(
                 "the optimum re-simulated gives {replayed:.6} against the optimiser's {v:.6}{}; \
-                 the mesh of {} + {} intervals is likely too coarse for this event (a finer \
-                 one, --intervals, usually closes the gap)",
+                 the mesh (mesh.slip_intervals = {}, mesh.locked_intervals = {}) is likely \
+                 too coarse for this event: a finer one usually closes the gap",
                 if verdict.met {
                     String::new()
                 } else {

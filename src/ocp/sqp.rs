@@ -641,6 +641,9 @@ fn structured_step(
     c: &[f64],
     timing: &mut SqpTiming,
 ) -> bool {
+    if !st.worth_trying() {
+        return false;
+    }
     let t = Instant::now();
     let values = QpValues {
         jac: model.jac,
@@ -650,26 +653,26 @@ fn structured_step(
         lo: model.lo,
         hi: model.hi,
     };
-    if !st.worth_trying() {
-        return false;
-    }
-    let mut ok = false;
-    if st.begin(&values) {
-        for tol in ACTIVE_SET_TOLERANCES {
-            if !st.advance(&values, tol) {
-                break;
-            }
-            let (s, z) = st.slacks_and_multipliers();
-            a.learn(s, z, model.lo, model.hi);
-            ok = a.solve(lin_id, model.jac, model.g, model.mu, c, model.lo, model.hi);
-            if ok {
-                break;
-            }
-        }
-    }
+    let ok = st.begin(&values) && certified_on_the_way(a, st, &values, lin_id);
     st.record(ok);
     timing.book_prediction(t.elapsed().as_secs_f64(), ok, true);
     ok
+}
+
+/// Runs the interior point through [`ACTIVE_SET_TOLERANCES`]; at each the prediction
+/// tries the set it names, unless it has just tried that set. True when one certified.
+fn certified_on_the_way(a: &mut ActiveSetQp, st: &mut StagedQp, q: &QpValues, lin_id: u64) -> bool {
+    for (i, tol) in ACTIVE_SET_TOLERANCES.into_iter().enumerate() {
+        if !st.advance(q, tol) {
+            return false;
+        }
+        let (s, z) = st.slacks_and_multipliers();
+        let new_set = a.learn(s, z, q.lo, q.hi);
+        if (i == 0 || new_set) && a.solve(lin_id, q.jac, q.g, q.mu, q.c, q.lo, q.hi) {
+            return true;
+        }
+    }
+    false
 }
 
 fn violation(c: &[f64], me: usize) -> (f64, f64) {
@@ -723,7 +726,8 @@ pub(super) const QP_TOL: f64 = 1e-9;
 
 /// A step is accepted when the merit falls by at least this share of the predicted fall.
 const ACCEPT_RHO: f64 = 0.1;
-/// ∞-norm of a scaled step below which the merit's change is roundoff.
+/// ∞-norm of a scaled step (or trust radius) below which the merit's change is
+/// roundoff.
 const NULL_STEP: f64 = 1e-12;
 
 /// Largest l1 penalty, relative to 1 + ‖g‖∞. Past about 1e7 clarabel misreads the
@@ -912,9 +916,6 @@ impl SqpWorkspace {
         if let Some(a) = self.active_set.as_mut() {
             a.reset();
         }
-        if let Some(s) = self.staged.as_mut() {
-            s.reset();
-        }
         if let Some(p) = self.plain.as_mut() {
             p.solver = None;
         }
@@ -1081,6 +1082,9 @@ impl<'a, P: Nlp> Sqp<'a, P> {
     /// The state at `z` (inside the bounds): constraint values, Jacobian and, for the
     /// convexified model, the Hessian pattern at zero multipliers.
     pub fn init(&mut self, z: Vec<f64>) -> SqpState {
+        if let Some(s) = self.ws.staged.as_mut() {
+            s.reset();
+        }
         let v = &mut self.ws.v;
         self.nlp.eval(&z, &mut v.c, &mut v.jac);
         v.y.iter_mut().for_each(|x| *x = 0.0);
@@ -1140,7 +1144,7 @@ impl<'a, P: Nlp> Sqp<'a, P> {
         let (lb, ub) = self.nlp.bounds();
         let g = self.nlp.gradient();
         let linf = st.violation;
-        if pred <= 1e-14 * (1.0 + dot(g, &st.z).abs() + st.penalty * l1) && dnorm < 1e-12 {
+        if pred <= 1e-14 * (1.0 + dot(g, &st.z).abs() + st.penalty * l1) && dnorm < NULL_STEP {
             // No model progress: stationary for the merit function.
             if linf > self.settings.tol_feasibility {
                 return Some(self.infeasible(&st.z));
@@ -1149,13 +1153,13 @@ impl<'a, P: Nlp> Sqp<'a, P> {
         }
         // A step at roundoff is taken once: the merit cannot judge it, but at a null step
         // the QP's multipliers are the NLP's at z and may certify stationarity.
-        let null_step = dnorm <= NULL_STEP && !st.null_step_taken;
-        if (rho > ACCEPT_RHO && ared > -1e-14) || null_step {
+        let at_roundoff = dnorm <= NULL_STEP;
+        if (rho > ACCEPT_RHO && ared > -1e-14) || (at_roundoff && !st.null_step_taken) {
             self.accept(st, radius_used, rho, dnorm, lb, ub);
-            st.null_step_taken = null_step;
+            st.null_step_taken = at_roundoff;
         } else {
-            st.radius = 0.7 * dnorm.max(1e-12);
-            if st.radius < 1e-12 {
+            st.radius = 0.7 * dnorm.max(NULL_STEP);
+            if st.radius < NULL_STEP {
                 return Some(if linf > self.settings.tol_feasibility {
                     self.infeasible(&st.z)
                 } else {

@@ -95,8 +95,9 @@ pub(super) struct StagedQp {
     /// The last solution's slacks and multipliers in clarabel's row layout.
     s: Vec<f64>,
     z: Vec<f64>,
-    /// Runs in a row, since the last [`StagedQp::reset`], whose active set did not
-    /// certify.
+    /// Runs in a row, since the last [`StagedQp::reset`], that gave no certified
+    /// solution (the stages did not fit, the interior point failed, or its set did not
+    /// certify).
     misses: usize,
 }
 
@@ -195,16 +196,16 @@ impl StagedQp {
 /// prediction then solves exactly and certifies.
 const IPM_TOL: f64 = 1e-7;
 
-/// The tolerances at which the interior point's active set is tried, in turn, on one
-/// run: a set may show before IPM_TOL (min-time-charge j = 3: the first QP's at 1e-5,
-/// iteration 11 of 12; 1e-4 did not certify), and a set that does not certify costs a
-/// refactorisation and its repairs.
-/// Runs in a row whose active set does not certify before a solve stops trying: on
+/// Runs in a row without a certified solution before an SQP run stops trying: on
 /// min-dissipation-discharge the interior point converges but its set misses the
 /// degenerate bounds of a lock-up at the deadline (a force on F_N,max with a zero
 /// multiplier) more often than the repairs can add them, and clarabel solves those QPs.
 const MISSES_BEFORE_REST: usize = 2;
 
+/// The tolerances at which the interior point's active set is tried, in turn, on one
+/// run: a set may show before IPM_TOL (min-time-charge j = 3: the first QP's at 1e-5,
+/// iteration 11 of 12; 1e-4 did not certify), and a set that does not certify costs a
+/// refactorisation and its repairs.
 pub(super) const ACTIVE_SET_TOLERANCES: [f64; 2] = [1e-5, IPM_TOL];
 
 /// Each variable's first stage and slot; None when a variable is in no stage, or leaves
@@ -309,8 +310,8 @@ pub(super) struct QpValues<'a> {
 }
 
 impl StagedQp {
-    /// Whether the structured QP is still worth a try in this solve: not after
-    /// [`MISSES_BEFORE_REST`] runs in a row whose active set did not certify.
+    /// Whether the structured QP is still worth a try in this SQP run: not after
+    /// [`MISSES_BEFORE_REST`] runs in a row that gave no certified solution.
     pub(super) fn worth_trying(&self) -> bool {
         self.misses < MISSES_BEFORE_REST
     }
@@ -320,7 +321,7 @@ impl StagedQp {
         self.misses = if ok { 0 } else { self.misses + 1 };
     }
 
-    /// A new solve: worth a try again.
+    /// A new SQP run (`Sqp::init`; an MPC sample's iteration is one): worth a try again.
     pub(super) fn reset(&mut self) {
         self.misses = 0;
     }

@@ -120,12 +120,14 @@ pub(super) struct FixedIpm {
 }
 
 /// How far a run has come: the best of its worst residual and mean product, the
-/// iterations since it improved, the iterations done.
+/// iterations since it improved, the iterations done, and whether it failed (then it
+/// stays failed until the next start).
 #[derive(Debug, Clone, Copy)]
 struct Progress {
     best: f64,
     since_best: usize,
     iterations: usize,
+    failed: bool,
 }
 
 impl Default for Progress {
@@ -134,6 +136,7 @@ impl Default for Progress {
             best: f64::INFINITY,
             since_best: 0,
             iterations: 0,
+            failed: false,
         }
     }
 }
@@ -175,7 +178,8 @@ fn x_of(w: &W) -> X {
 }
 
 impl FixedIpm {
-    /// A solver for `n` stages with tolerance `tol` on every residual.
+    /// A solver for `n` stages aiming at tolerance `tol` (its centring floor and
+    /// refinement target; [`FixedIpm::advance`] says when to stop).
     pub fn new(n: usize, tol: f64) -> FixedIpm {
         FixedIpm {
             work: vec![Work::default(); n],
@@ -194,13 +198,6 @@ impl FixedIpm {
         self.work[k].ll[i] - self.work[k].lh[i]
     }
 
-    /// Solves the QP from a cold start; true when every residual is within the
-    /// tolerance.
-    #[cfg(test)]
-    pub fn solve(&mut self, stages: &[FixedStage]) -> bool {
-        self.start(stages) && self.advance(stages, self.tol)
-    }
-
     /// The cold start of a run that [`FixedIpm::advance`] then continues; false when
     /// the stages are not the solver's.
     pub fn start(&mut self, stages: &[FixedStage]) -> bool {
@@ -214,8 +211,17 @@ impl FixedIpm {
 
     /// Iterates until every residual is within `tol` (the centring target still aims
     /// at the solver's tolerance, so that a run stopped early continues as one run);
-    /// false when the run fails.
+    /// false when the run fails, and from then on until the next start.
     pub fn advance(&mut self, stages: &[FixedStage], tol: f64) -> bool {
+        if self.progress.failed {
+            return false;
+        }
+        let done = self.run_to(stages, tol);
+        self.progress.failed = !done;
+        done
+    }
+
+    fn run_to(&mut self, stages: &[FixedStage], tol: f64) -> bool {
         while self.progress.iterations <= MAX_ITERATIONS {
             let (infeasibility, product, mu) = self.residuals(stages);
             if infeasibility <= tol && product <= tol {
@@ -614,10 +620,18 @@ mod tests {
             );
             let sol = reference.solution();
             let mut ipm = FixedIpm::new(n, 1e-9);
-            if !ipm.solve(&fixed) {
+            // One run stopped early and continued is one run.
+            let mut once = FixedIpm::new(n, 1e-9);
+            let whole = once.start(&fixed) && once.advance(&fixed, 1e-9);
+            let staged = ipm.start(&fixed) && ipm.advance(&fixed, 1e-5);
+            if whole != (staged && ipm.advance(&fixed, 1e-9)) {
+                panic!("case {case}: one run and a run in two parts disagree");
+            }
+            if !whole {
                 gave_up += 1;
                 continue;
             }
+            assert!((0..n).all(|k| ipm.w(k) == once.w(k)), "case {case}");
             let objective: f64 = (0..n)
                 .map(|k| {
                     let (w, st) = (ipm.w(k), &fixed[k]);

@@ -592,9 +592,13 @@ fn line_of_points(s: &DesignSummary) -> Result<String, KersError> {
         RunKind::Tune => "tuned gains",
         RunKind::Simulate => "the controller",
     };
-    // Dashed: it lies on the best ratio's own line, whose colour shows in the gaps.
-    plot.series
-        .push(Series::line(name, best, BLACK).bold().dashed());
+    let best = Series::line(name, best, BLACK).bold();
+    // Dashed where it lies on the best ratio's own line, whose colour shows in the gaps.
+    plot.series.push(if s.run == RunKind::Solve {
+        best.dashed()
+    } else {
+        best
+    });
     if s.run == RunKind::Tune {
         let opt: Vec<(f64, f64)> = s
             .points

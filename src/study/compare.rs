@@ -225,7 +225,7 @@ pub fn compare_observed(
     if !comb.profile.is_empty() {
         let setup = resimulation_setup(&ev.setup, comb);
         let (e, r) = ev.run_recorded(&setup, &force_profile(comb), dt)?;
-        let spec = format!("OCP ({})", best.status);
+        let spec = format!("OCP ({})", best.status.label());
         let verdict = ev
             .spec
             .limits

@@ -929,8 +929,12 @@ fn fill(comb: &mut Combination, tr: &Transcription, res: &SqpResult, goal: Objec
         SqpStatus::Infeasible(why) => Some(why.clone()),
         SqpStatus::NumericalError(why) => Some(why.clone()),
         SqpStatus::MaxIterations => Some(format!(
-            "not converged in {} SQP iterations (violation {:.1e}, stationarity {:.1e})",
-            res.iterations, res.constraint_violation, res.stationarity
+            "not converged in {} SQP iteration{} (violation {:.1e}, stationarity {:.1e}); \
+             solver.max_iterations sets the limit",
+            res.iterations,
+            if res.iterations == 1 { "" } else { "s" },
+            res.constraint_violation,
+            res.stationarity
         )),
         SqpStatus::Solved => None,
     };

@@ -147,6 +147,15 @@ pub struct Facts {
     pub least_cap_within_horizon: bool,
 }
 
+/// How far the flywheel gets, in the event's direction: up to at most (charge), down
+/// to at the lowest (discharge).
+fn reach(plant: &Plant, rpm: f64) -> String {
+    match plant.direction {
+        Direction::Charge => format!("reaches at most {rpm:.0} rpm"),
+        Direction::Discharge => format!("comes down to {rpm:.0} rpm at the lowest"),
+    }
+}
+
 impl Facts {
     /// The bounds in one clause, to put after a failed optimisation's reason.
     pub fn context(&self, plant: &Plant) -> String {
@@ -156,7 +165,7 @@ impl Facts {
         }];
         match self.fastest_target_s {
             Some(t) => v.push(format!("fastest event to the target {}", quantity(t, "s"))),
-            None => v.push(format!("flywheel at most {:.0} rpm", self.reachable_rpm)),
+            None => v.push(format!("flywheel {}", reach(plant, self.reachable_rpm))),
         }
         if let Some(q) = self.least_loss_j {
             v.push(format!("least slip loss of a lock-up {}", quantity(q, "J")));
@@ -257,12 +266,12 @@ impl Why<'_> {
             format!(
                 "the power cap {} is below the {} the locked phase needs to reach the target \
                  flywheel speed {:.0} rpm{within} {} (the least cap with which {HOW} reaches it); \
-                 with the cap the flywheel reaches at most {:.0} rpm",
+                 with the cap the flywheel {}",
                 quantity(cap, "W"),
                 quantity(need, "W"),
                 rad_s_to_rpm(wt),
                 self.on(),
-                self.facts.reachable_rpm
+                reach(self.plant, self.facts.reachable_rpm)
             )
         })
     }

@@ -406,3 +406,38 @@ fn a_tight_tolerance_is_met_where_the_step_is_at_roundoff() {
         assert!((a - b).abs() <= 1e-6 * b, "{a} against {b}");
     }
 }
+
+/// The ranking's caveat names the unsolved combination with the strongest simulated
+/// evidence against the best: a feasible run (its baseline, or its last iterate
+/// re-simulated) with a better objective than the best solved one. Max-boost stopped at
+/// 10 SQP iterations leaves several such combinations; the test finds the strongest
+/// from the combinations' own simulated numbers.
+#[test]
+fn the_caveat_names_the_strongest_unsolved_witness() {
+    let p = common::problem("max-boost-discharge", &["solver.max_iterations=10"]);
+    let s = solve_problem(&p, None, None).expect("solve runs");
+    let best = s.best.as_ref().and_then(|b| b.objective).expect("a best");
+    let witness = |c: &Combination| {
+        let iterate = c
+            .resimulated_objective
+            .filter(|_| c.resimulated_constraints.as_ref().is_some_and(|v| v.met));
+        c.baseline_objective
+            .into_iter()
+            .chain(iterate)
+            .fold(f64::NAN, f64::max)
+    };
+    let strongest = s
+        .combinations
+        .iter()
+        .filter(|c| !c.status.is_solved() && c.status != Status::Inadmissible)
+        .filter(|c| witness(c) > best)
+        .max_by(|a, b| witness(a).total_cmp(&witness(b)))
+        .expect("an unsolved combination beats the best at 10 iterations");
+    let caveat = s.caveat.expect("the ranking is said to be inconclusive");
+    let named = format!("j = {} in gear {}", strongest.cft_index, strongest.gear);
+    assert!(caveat.starts_with(&named), "{caveat} (expected {named})");
+    assert!(
+        caveat.contains(&format!("{:.6}", witness(strongest))),
+        "{caveat}"
+    );
+}

@@ -310,7 +310,8 @@ pub struct Solution {
     /// The best admissible combination (solved first, by objective).
     pub best: Option<Best>,
     /// Why the ranking may not be the answer: a combination that did not converge has a
-    /// baseline better than the best solved optimum (null when the ranking is conclusive).
+    /// feasible run (its baseline, or its last iterate re-simulated) better than the best
+    /// solved optimum (null when the ranking is conclusive).
     pub caveat: Option<String>,
     /// Every combination, ranked: the solved ones by objective, then the rest by gear and
     /// ratio, inadmissible gears last.
@@ -1289,24 +1290,45 @@ fn ranked(problem: &Problem, job: &Job, mut results: Vec<Combination>, t0: Insta
     }
 }
 
-/// The first combination that did not converge although its baseline beats the best
-/// solved optimum: then the best is not established, whatever the ranking says.
+/// The unsolved combination with the strongest evidence that it beats the best solved
+/// optimum: its baseline, or its last iterate re-simulated, meeting every constraint
+/// with a better objective. Then the best is not established, whatever the ranking says.
 fn inconclusive(results: &[Combination], best: &Best, minimise: bool) -> Option<String> {
     let b = best.objective.filter(|_| best.status.is_solved())?;
-    let better = |v: f64| if minimise { v < b } else { v > b };
-    results
+    let better = |v: f64, than: f64| if minimise { v < than } else { v > than };
+    let (c, v, by_iterate) = results
         .iter()
         .filter(|c| !c.status.is_solved() && c.status != Status::Inadmissible)
-        .find_map(|c| {
-            let v = c.baseline_objective.filter(|&v| better(v))?;
-            Some(format!(
-                "j = {} in gear {} was not solved ({}), and its baseline already reaches \
-                 {v:.6}, beyond the best solved {b:.6}: the ranking is not conclusive",
-                c.cft_index,
-                c.gear,
-                c.status.label()
-            ))
-        })
+        .filter_map(|c| strongest_witness(c, &better).map(|(v, it)| (c, v, it)))
+        .filter(|&(_, v, _)| better(v, b))
+        .reduce(|x, y| if better(y.1, x.1) { y } else { x })?;
+    let what = if by_iterate {
+        "its last iterate, re-simulated, meets every constraint and already reaches"
+    } else {
+        "its baseline already reaches"
+    };
+    let side = if minimise { "below" } else { "above" };
+    Some(format!(
+        "j = {} in gear {} was not solved ({}), and {what} {v:.6}, {side} the best solved \
+         {b:.6}: the ranking is not conclusive",
+        c.cft_index,
+        c.gear,
+        c.status.label()
+    ))
+}
+
+/// A combination's best feasible simulated objective: (value, whether it is the
+/// re-simulated last iterate's rather than the baseline's).
+fn strongest_witness(c: &Combination, better: &dyn Fn(f64, f64) -> bool) -> Option<(f64, bool)> {
+    let iterate = c
+        .resimulated_objective
+        .filter(|_| c.resimulated_constraints.as_ref().is_some_and(|v| v.met));
+    match (c.baseline_objective, iterate) {
+        (Some(base), Some(it)) if better(it, base) => Some((it, true)),
+        (Some(base), _) => Some((base, false)),
+        (None, Some(it)) => Some((it, true)),
+        (None, None) => None,
+    }
 }
 
 /// The limits as the problem states them, "baseline" kept as such.

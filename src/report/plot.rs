@@ -561,7 +561,8 @@ impl LinePlot {
         prep: &Prepared,
         right: f64,
     ) -> Result<ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>, KersError> {
-        let size = fit_font(&self.title, TITLE_FONT, W as f64 - 24.0);
+        // plotters centres the caption over the chart, left of the legend's margin.
+        let size = fit_font(&self.title, TITLE_FONT, W as f64 - 24.0 - right);
         ChartBuilder::on(root)
             .caption(&self.title, ("sans-serif", size))
             .margin(12)

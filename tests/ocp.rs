@@ -441,3 +441,37 @@ fn the_caveat_names_the_strongest_unsolved_witness() {
         "{caveat}"
     );
 }
+
+/// A discharge target the fastest engagement misses (it reaches the end of the CVT range
+/// first) can still be reached by a gentler one: min-time-discharge j = 3, gear 7 was
+/// refused as infeasible although a power-capped engagement, simulated, gets there. Now
+/// it solves, and no slower than that capped run, which is feasible for the uncapped
+/// problem.
+#[test]
+fn a_discharge_target_a_gentler_engagement_reaches_is_not_refused() {
+    use kers_opt::problem::bounds::{fastest_run, gentle_discharge_cap};
+    let p = common::problem("min-time-discharge", &["choices.gear=7"]);
+    let at = p.trigger_state().unwrap();
+    let plant = p.admissible_plant(Some(3), Some(7), &at).unwrap();
+    let mut setup = p.event_setup(plant, &at);
+    let opts = p.sim_options(None);
+    let free = fastest_run(&setup, &opts).unwrap();
+    assert!(
+        free.extremes.target_time_s.is_none(),
+        "the fastest run misses the target"
+    );
+    let cap = gentle_discharge_cap(&setup, &opts).expect("a cap that reaches the target");
+    setup.power_cap_w = Some(cap);
+    let capped = fastest_run(&setup, &opts).unwrap();
+    let t_capped = capped
+        .extremes
+        .target_time_s
+        .expect("the capped run reaches the target");
+    let c = solve_one(&p, 3);
+    assert_eq!(c.status, Status::Solved, "{:?}", c.reason);
+    let t = c.objective.unwrap();
+    assert!(
+        t <= t_capped * (1.0 + 1e-3),
+        "optimum {t} s against the capped run's {t_capped} s"
+    );
+}

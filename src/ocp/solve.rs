@@ -12,7 +12,9 @@ use crate::model::plant::{Direction, Phase, Plant};
 use crate::ocp::sqp::{self, SqpResult, SqpSettings, SqpStatus, SqpTiming, SqpWorkspace};
 use crate::ocp::transcription::{Mesh, Transcription};
 use crate::problem::bounds;
-use crate::problem::constraints::{ConstraintSet, Verdict, RESIMULATION_TOLERANCE, SIM_TOLERANCE};
+use crate::problem::constraints::{
+    quantity, ConstraintSet, Verdict, RESIMULATION_TOLERANCE, SIM_TOLERANCE,
+};
 use crate::problem::{Choice, Limit, Objective, Problem, Provenance, Sense, TriggerState};
 use crate::sim::controller::{Controller, ForceProfile};
 use crate::sim::simulate::{
@@ -498,7 +500,12 @@ impl Job<'_> {
     /// The NLP of a prepared combination and its initial guess: the fastest engagement
     /// for min-time, the least-loss engagement for min-dissipation with a deadline, a
     /// fitting warm start otherwise, else the baseline's run.
-    fn nlp(&self, v: &Variant, warm: Option<&WarmStart>) -> (Transcription, Vec<f64>, bool) {
+    fn nlp(
+        &self,
+        v: &Variant,
+        warm: Option<&WarmStart>,
+        gentle_cap_w: Option<f64>,
+    ) -> (Transcription, Vec<f64>, bool) {
         let pr = v.pr;
         let tr = Transcription::new(
             pr.plant.clone(),
@@ -518,7 +525,18 @@ impl Job<'_> {
         // min-time-charge j = 3, 50 + 50, 4 QPs from it against 13 from the baseline;
         // over a design study's 96 solves 172 iterations cold against 183 warm), so
         // both beat continuation.
+        // A discharge target that only a gentler engagement reaches starts from that
+        // engagement (the fastest under the cap that reaches it), whatever the goal.
         let strategy = match (self.goal, v.set.lockup_deadline_s) {
+            _ if gentle_cap_w.is_some() => {
+                let mut capped = v.setup.clone();
+                capped.power_cap_w = gentle_cap_w;
+                let coarse = SimOptions {
+                    record_dt: Some(v.setup.horizon_s / GUESS_SAMPLES),
+                    ..pr.opts
+                };
+                bounds::fastest_run(&capped, &coarse).ok()
+            }
             (Objective::MinDissipation, Some(d)) => {
                 bounds::least_loss_run(&v.setup, &pr.opts, Some(d), true)
             }
@@ -551,7 +569,9 @@ pub fn combination_nlp(
     let job = Job::new(problem)?;
     let plant = problem.admissible_plant(Some(cft), Some(gear), &job.at)?;
     let pr = job.prepare(plant)?;
-    let (tr, z0, _) = job.nlp(&Variant::of(&pr, pr.set), None);
+    let v = Variant::of(&pr, pr.set);
+    let (_, facts) = refusal(&v)?;
+    let (tr, z0, _) = job.nlp(&v, None, facts.gentle_cap_w);
     Ok((tr, z0))
 }
 
@@ -684,7 +704,7 @@ impl Job<'_> {
                 next: None,
             });
         }
-        let (tr, z0, warm_started) = self.nlp(&v, warm);
+        let (tr, z0, warm_started) = self.nlp(&v, warm, facts.gentle_cap_w);
         let f = problem.file();
         let settings = SqpSettings::of(&f.solver)?;
         let ts = Instant::now();
@@ -700,9 +720,15 @@ impl Job<'_> {
                     "the baseline {} is feasible here ({b:.6})",
                     problem.controller()
                 )),
-                None => facts
-                    .fastest_feasible
-                    .then(|| "the fastest engagement meets every constraint here".to_string()),
+                None if facts.fastest_feasible => {
+                    Some("the fastest engagement meets every constraint here".to_string())
+                }
+                None => facts.gentle_cap_w.map(|c| {
+                    format!(
+                        "the fastest engagement under a power cap of {} reaches the target here",
+                        quantity(c, "W")
+                    )
+                }),
             };
             if let Some(w) = witness {
                 comb.status = Status::NumericalError;

@@ -108,6 +108,76 @@ pub fn least_power_cap(setup: &SimSetup, opts: &SimOptions) -> Option<f64> {
     Some(hi)
 }
 
+/// Caps tried for a gentle discharge, geometric from the uncapped run's peak demand
+/// down to a hundredth of it.
+const GENTLE_CAPS: usize = 24;
+
+/// A power cap under which the fastest engagement reaches a discharge target within the
+/// horizon that the uncapped one misses: a gentler discharge reaches the end of the CVT
+/// range later, at a lower flywheel speed, but too gentle a one runs out of horizon. The
+/// caps that reach it can be a narrow band (on min-time-discharge j = 3, gear 7, about
+/// 19.5 to 20.5 kW of 66 kW), so a grid finds where the run stops ending at the CVT
+/// range and a bisection searches that step. None when no cap does, or when the event
+/// is a charge, has no target, or the uncapped run reaches it.
+pub fn gentle_discharge_cap(setup: &SimSetup, opts: &SimOptions) -> Option<f64> {
+    if setup.plant.direction != Direction::Discharge || setup.target_w_f.is_none() {
+        return None;
+    }
+    let free = fastest_run(setup, opts).ok()?;
+    if reaches_in_time(setup, &free) || free.end_reason != EndReason::CvtRatioLimit {
+        return None;
+    }
+    let peak = free.extremes.peak_kers_power_demand_w.max(1.0);
+    let mut s = setup.clone();
+    let mut run = |cap: f64| {
+        s.power_cap_w = Some(cap);
+        fastest_run(&s, opts).ok()
+    };
+    // (cap, the run ends at the CVT range: the cap is still too strong)
+    let mut strong = peak;
+    for i in 1..=GENTLE_CAPS {
+        let cap = peak * 0.01f64.powf(i as f64 / GENTLE_CAPS as f64);
+        let r = run(cap)?;
+        if reaches_in_time(setup, &r) {
+            return Some(cap);
+        }
+        if r.end_reason != EndReason::CvtRatioLimit {
+            return bisect_gentle(strong, cap, &mut run, setup);
+        }
+        strong = cap;
+    }
+    None
+}
+
+/// Between a cap whose run ends at the CVT range (`strong`) and one whose run runs out
+/// of horizon (`weak`), a cap whose run reaches the target, if the bisection meets one.
+fn bisect_gentle(
+    mut strong: f64,
+    mut weak: f64,
+    mut run: impl FnMut(f64) -> Option<SimResult>,
+    setup: &SimSetup,
+) -> Option<f64> {
+    for _ in 0..BISECTIONS {
+        let mid = 0.5 * (strong + weak);
+        let r = run(mid)?;
+        if reaches_in_time(setup, &r) {
+            return Some(mid);
+        }
+        if r.end_reason == EndReason::CvtRatioLimit {
+            strong = mid;
+        } else {
+            weak = mid;
+        }
+    }
+    None
+}
+
+fn reaches_in_time(setup: &SimSetup, r: &SimResult) -> bool {
+    r.extremes
+        .target_time_s
+        .is_some_and(|t| t <= setup.horizon_s)
+}
+
 /// How a run's KERS event ended, in words.
 pub fn why_it_ended(plant: &Plant, r: &SimResult) -> String {
     match r.end_reason {
@@ -145,6 +215,9 @@ pub struct Facts {
     pub least_cap_w: Option<f64>,
     /// `least_cap_w` reaches the target within the horizon.
     pub least_cap_within_horizon: bool,
+    /// A cap under which the fastest engagement reaches a discharge target the uncapped
+    /// one misses ([`gentle_discharge_cap`]), W; then the target is not out of reach.
+    pub gentle_cap_w: Option<f64>,
 }
 
 /// How far the flywheel gets, in the event's direction: up to at most (charge), down
@@ -214,6 +287,11 @@ pub fn explain(
         least_loss_j: least.as_ref().map(|r| r.slip_loss_j),
         least_cap_w: cap_in.or_else(|| set.power_cap_w.and_then(|_| least_power_cap(&long, opts))),
         least_cap_within_horizon: cap_in.is_some(),
+        gentle_cap_w: set
+            .power_cap_w
+            .is_none()
+            .then(|| gentle_discharge_cap(setup, opts))
+            .flatten(),
     };
     let why = Why {
         plant,
@@ -284,7 +362,9 @@ impl Why<'_> {
             .extremes
             .target_time_s
             .is_some_and(|t| t > self.set.horizon_s);
-        if self.fast.extremes.target_time_s.is_some() && !late {
+        if (self.fast.extremes.target_time_s.is_some() && !late)
+            || self.facts.gentle_cap_w.is_some()
+        {
             return None;
         }
         if let Some(r) = self.power_cap(wt) {
@@ -299,13 +379,17 @@ impl Why<'_> {
         if late || !short {
             return None;
         }
-        let side = match self.plant.direction {
-            Direction::Charge => "above the highest",
-            Direction::Discharge => "below the lowest",
+        let (side, gentler) = match self.plant.direction {
+            Direction::Charge => ("above the highest", ""),
+            Direction::Discharge => (
+                "below the lowest",
+                "; nor does it under any power cap, which ends it at the CVT range or at \
+                 the horizon first",
+            ),
         };
         Some(format!(
             "the target flywheel speed {:.0} rpm is {side} flywheel speed reachable {}, \
-             {:.0} rpm ({HOW}; {} at {:.3} s)",
+             {:.0} rpm ({HOW}; {} at {:.3} s{gentler})",
             rad_s_to_rpm(wt),
             self.on(),
             self.facts.reachable_rpm,

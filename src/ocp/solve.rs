@@ -527,26 +527,20 @@ impl Job<'_> {
         // both beat continuation.
         // A discharge target that only a gentler engagement reaches starts from that
         // engagement (the fastest under the cap that reaches it), whatever the goal.
+        let coarse = SimOptions {
+            record_dt: Some(v.setup.horizon_s / GUESS_SAMPLES),
+            ..pr.opts
+        };
         let strategy = match (self.goal, v.set.lockup_deadline_s) {
             _ if gentle_cap_w.is_some() => {
                 let mut capped = v.setup.clone();
                 capped.power_cap_w = gentle_cap_w;
-                let coarse = SimOptions {
-                    record_dt: Some(v.setup.horizon_s / GUESS_SAMPLES),
-                    ..pr.opts
-                };
                 bounds::fastest_run(&capped, &coarse).ok()
             }
             (Objective::MinDissipation, Some(d)) => {
                 bounds::least_loss_run(&v.setup, &pr.opts, Some(d), true)
             }
-            (Objective::MinTime, _) => {
-                let coarse = SimOptions {
-                    record_dt: Some(v.setup.horizon_s / GUESS_SAMPLES),
-                    ..pr.opts
-                };
-                bounds::fastest_run(&v.setup, &coarse).ok()
-            }
+            (Objective::MinTime, _) => bounds::fastest_run(&v.setup, &coarse).ok(),
             _ => None,
         };
         if let Some(w) = warm.filter(|w| strategy.is_none() && w.layout == tr.layout) {

@@ -287,9 +287,9 @@ pub fn explain(
         least_loss_j: least.as_ref().map(|r| r.slip_loss_j),
         least_cap_w: cap_in.or_else(|| set.power_cap_w.and_then(|_| least_power_cap(&long, opts))),
         least_cap_within_horizon: cap_in.is_some(),
-        gentle_cap_w: set
-            .power_cap_w
-            .is_none()
+        // Only where the fastest run misses the target within the horizon: the search
+        // runs up to GENTLE_CAPS + BISECTIONS simulations.
+        gentle_cap_w: (set.power_cap_w.is_none() && !reaches_in_time(setup, &fast))
             .then(|| gentle_discharge_cap(setup, opts))
             .flatten(),
     };

@@ -88,6 +88,9 @@ struct Work {
     lh: R,
     onl: R,
     onh: R,
+    /// on / t per side, set by the factorisation: the step's divisions, done once.
+    itl: R,
+    ith: R,
     rw: W,
     re: X,
     rl: R,
@@ -104,11 +107,9 @@ struct Work {
     p: SMatrix<f64, NX, NX>,
     pv: X,
     l: W,
-    /// Iterative refinement: the step's error in the stationarity rows, and the
-    /// right-hand side and step set aside while its correction is solved for.
+    /// Iterative refinement: the step's error in the stationarity rows, then (from the
+    /// backward pass of [`FixedIpm::refine`] on) the correction of Δw.
     e: W,
-    saved_r: (W, X, R, R, R, R),
-    saved_d: (W, X, R, R, R, R),
 }
 
 /// The solver: a workspace for a number of stages, reused across solves.
@@ -153,11 +154,13 @@ fn rows_tr(st: &FixedStage, rho: &R) -> W {
     rho.fixed_rows::<NW>(0).into_owned() + st.gr.transpose() * rg
 }
 
-fn max_step(v: &R, dv: &R, on: &R, alpha: f64) -> f64 {
+/// The longest step in [0, alpha] that keeps v + α dv ≥ 0 (an absent side has dv = 0).
+fn max_step(v: &R, dv: &R, alpha: f64) -> f64 {
     let mut a = alpha;
     for i in 0..NR {
-        if on[i] > 0.0 && dv[i] < 0.0 {
-            a = a.min(-v[i] / dv[i]);
+        // Only where α would cut (-v / dv < a, written without the division).
+        if dv[i] < 0.0 && v[i] < -a * dv[i] {
+            a = -v[i] / dv[i];
         }
     }
     a
@@ -170,6 +173,38 @@ fn stationarity(st: &FixedStage, base: &W, w: &W, pi: &X, lam: &R, prev_pi: &X) 
     let mut xpart = r.fixed_rows_mut::<NX>(NU);
     xpart -= prev_pi;
     r
+}
+
+/// The forward half of a Riccati solve at stage k: l ← L⁻¹ l on the stage's pivots
+/// (all of w on stage 0, the controls elsewhere); the x part left for P, returned.
+fn forward(m: &SMatrix<f64, NW, NW>, k: usize, l: &mut W) -> X {
+    let np = if k == 0 { NW } else { NU };
+    forward_solve(m, np, l);
+    X::from_fn(|r, _| {
+        let mut v = l[NU + r];
+        for j in 0..NU {
+            v -= m[(NU + r, j)] * l[j];
+        }
+        v
+    })
+}
+
+/// The backward half: Δw of stage k from its forward result `l`, its x part already in
+/// `dw` (from the stage before; stage 0 solves for all of w).
+fn backward(m: &SMatrix<f64, NW, NW>, k: usize, l: &W, dw: &mut W) {
+    if k == 0 {
+        *dw = -l;
+        backward_solve(m, NW, dw);
+        return;
+    }
+    for j in 0..NU {
+        let mut v = -l[j];
+        for r in 0..NX {
+            v -= m[(NU + r, j)] * dw[NU + r];
+        }
+        dw[j] = v;
+    }
+    backward_solve(m, NU, dw);
 }
 
 /// The x part of w.
@@ -381,35 +416,49 @@ impl FixedIpm {
         worst
     }
 
-    /// One refinement step: the correction for the error e with the same factors,
-    /// added to the step.
+    /// One refinement step: the correction for the error e with the same factors (the
+    /// Newton system with e as the only right-hand side), added to the step.
     fn refine(&mut self, stages: &[FixedStage]) {
-        for ws in &mut self.work {
-            ws.saved_r = (ws.rw, ws.re, ws.rl, ws.rh, ws.rcl, ws.rch);
-            ws.saved_d = (ws.dw, ws.dpi, ws.dtl, ws.dth, ws.dll, ws.dlh);
-            ws.rw = ws.e;
-            (ws.re, ws.rl, ws.rh, ws.rcl, ws.rch) =
-                (X::zeros(), R::zeros(), R::zeros(), R::zeros(), R::zeros());
+        let n = self.work.len();
+        for k in (0..n).rev() {
+            let st = &stages[k];
+            let pv_next = self.work.get(k + 1).map(|nx| nx.pv);
+            let ws = &mut self.work[k];
+            ws.l = ws.e;
+            if let Some(pv) = pv_next {
+                ws.l += st.ba.transpose() * pv;
+            }
+            ws.pv = forward(&ws.m, k, &mut ws.l);
         }
-        self.step_direction(stages);
-        for ws in &mut self.work {
-            (ws.rw, ws.re, ws.rl, ws.rh, ws.rcl, ws.rch) = ws.saved_r;
-            let (dw, dpi, dtl, dth, dll, dlh) = ws.saved_d;
-            ws.dw += dw;
-            ws.dpi += dpi;
-            ws.dtl += dtl;
-            ws.dth += dth;
-            ws.dll += dll;
-            ws.dlh += dlh;
+        for k in 0..n {
+            let st = &stages[k];
+            let ws = &mut self.work[k];
+            let mut cw = ws.e;
+            backward(&ws.m, k, &ws.l, &mut cw);
+            let gw = rows(st, &cw);
+            for i in 0..NR {
+                let (ctl, cth) = (ws.onl[i] * gw[i], -ws.onh[i] * gw[i]);
+                ws.dtl[i] += ctl;
+                ws.dth[i] += cth;
+                ws.dll[i] -= ws.itl[i] * ws.ll[i] * ctl;
+                ws.dlh[i] -= ws.ith[i] * ws.lh[i] * cth;
+            }
+            ws.dw += cw;
+            if k + 1 < n {
+                let dx = st.ba * cw;
+                let (p, pv) = (self.work[k + 1].p, self.work[k + 1].pv);
+                self.work[k].dpi += pv + p * dx;
+                self.work[k + 1].e.fixed_rows_mut::<NX>(NU).copy_from(&dx);
+            }
         }
     }
 
     fn step_length(&self, cap: f64) -> f64 {
         self.work.iter().fold(cap, |a, ws| {
-            let a = max_step(&ws.tl, &ws.dtl, &ws.onl, a);
-            let a = max_step(&ws.th, &ws.dth, &ws.onh, a);
-            let a = max_step(&ws.ll, &ws.dll, &ws.onl, a);
-            max_step(&ws.lh, &ws.dlh, &ws.onh, a)
+            let a = max_step(&ws.tl, &ws.dtl, a);
+            let a = max_step(&ws.th, &ws.dth, a);
+            let a = max_step(&ws.ll, &ws.dll, a);
+            max_step(&ws.lh, &ws.dlh, a)
         })
     }
 
@@ -421,14 +470,18 @@ impl FixedIpm {
             let st = &stages[k];
             let p_next = self.work.get(k + 1).map(|nx| nx.p);
             let ws = &mut self.work[k];
-            let sig = R::from_fn(|i, _| {
-                ws.onl[i] * ws.ll[i] / ws.tl[i] + ws.onh[i] * ws.lh[i] / ws.th[i]
-            });
+            ws.itl = ws.onl.component_div(&ws.tl);
+            ws.ith = ws.onh.component_div(&ws.th);
+            let sig = ws.ll.component_mul(&ws.itl) + ws.lh.component_mul(&ws.ith);
             let mut m = SMatrix::<f64, NW, NW>::from_diagonal(
                 &(st.h + W::from_fn(|i, _| sig[i] + REGULARIZATION)),
             );
             let sg = SVector::<f64, NG>::from_fn(|i, _| sig[NW + i]);
-            m += st.gr.transpose() * SMatrix::<f64, NG, NG>::from_diagonal(&sg) * st.gr;
+            let mut sgr = st.gr;
+            for (i, mut row) in sgr.row_iter_mut().enumerate() {
+                row *= sg[i];
+            }
+            m += st.gr.transpose() * sgr;
             if let Some(p) = p_next {
                 m += st.ba.transpose() * (p * st.ba);
             }
@@ -456,45 +509,25 @@ impl FixedIpm {
             let next = self.work.get(k + 1).map(|nx| (nx.p, nx.pv));
             let ws = &mut self.work[k];
             let rho = R::from_fn(|i, _| {
-                ws.onl[i] * (ws.rcl[i] + ws.ll[i] * ws.rl[i]) / ws.tl[i]
-                    - ws.onh[i] * (ws.rch[i] + ws.lh[i] * ws.rh[i]) / ws.th[i]
+                ws.itl[i] * (ws.rcl[i] + ws.ll[i] * ws.rl[i])
+                    - ws.ith[i] * (ws.rch[i] + ws.lh[i] * ws.rh[i])
             });
             ws.l = ws.rw + rows_tr(st, &rho);
             if let Some((p, pv)) = next {
                 ws.l += st.ba.transpose() * (pv + p * ws.re);
             }
-            let np = if k == 0 { NW } else { NU };
-            forward_solve(&ws.m, np, &mut ws.l);
-            for r in 0..NX {
-                let mut v = ws.l[NU + r];
-                for j in 0..NU {
-                    v -= ws.m[(NU + r, j)] * ws.l[j];
-                }
-                ws.pv[r] = v;
-            }
+            ws.pv = forward(&ws.m, k, &mut ws.l);
         }
         for k in 0..n {
             let st = &stages[k];
             let ws = &mut self.work[k];
-            if k == 0 {
-                ws.dw = -ws.l;
-                backward_solve(&ws.m, NW, &mut ws.dw);
-            } else {
-                for j in 0..NU {
-                    let mut v = -ws.l[j];
-                    for r in 0..NX {
-                        v -= ws.m[(NU + r, j)] * ws.dw[NU + r];
-                    }
-                    ws.dw[j] = v;
-                }
-                backward_solve(&ws.m, NU, &mut ws.dw);
-            }
+            backward(&ws.m, k, &ws.l, &mut ws.dw);
             let gw = rows(st, &ws.dw);
             for i in 0..NR {
                 ws.dtl[i] = ws.onl[i] * (gw[i] + ws.rl[i]);
                 ws.dth[i] = ws.onh[i] * (ws.rh[i] - gw[i]);
-                ws.dll[i] = -ws.onl[i] * (ws.rcl[i] + ws.ll[i] * ws.dtl[i]) / ws.tl[i];
-                ws.dlh[i] = -ws.onh[i] * (ws.rch[i] + ws.lh[i] * ws.dth[i]) / ws.th[i];
+                ws.dll[i] = -ws.itl[i] * (ws.rcl[i] + ws.ll[i] * ws.dtl[i]);
+                ws.dlh[i] = -ws.ith[i] * (ws.rch[i] + ws.lh[i] * ws.dth[i]);
             }
             if k + 1 < n {
                 let dx = st.ba * ws.dw + ws.re;

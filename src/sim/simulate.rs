@@ -120,6 +120,9 @@ impl SimSetup {
 /// Most samples one recorded run keeps (its `record_dt` is widened to stay below).
 pub const MAX_SAMPLES: f64 = 200_000.0;
 
+/// Most samples a run reserves room for at its start (about 2 MB); a longer one grows.
+const RESERVED_SAMPLES: f64 = 10_000.0;
+
 /// Integrator and output options.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SimOptions {
@@ -690,8 +693,11 @@ impl Run {
                 .max(f64::MIN_POSITIVE)
         });
         let p = &setup.plant;
+        // The recording's length, reserved (up to RESERVED_SAMPLES): growing it by
+        // doubling copied about twice its size (a tenth of a solve's time on min-time-charge).
+        let expected = record_dt.map_or(0.0, |dt| (setup.trigger_s + setup.horizon_s) / dt);
         Run {
-            samples: Vec::new(),
+            samples: Vec::with_capacity(expected.min(RESERVED_SAMPLES) as usize + 8),
             record_dt,
             next_record: 0.0,
             peak_speed: 0.0,

@@ -282,6 +282,24 @@ pub struct SqpResult {
     pub timing: SqpTiming,
 }
 
+/// `items` ordered by `key` (in 0..keys), stably.
+fn counting_sort(items: &[usize], keys: usize, key: impl Fn(usize) -> usize) -> Vec<usize> {
+    let mut start = vec![0usize; keys + 1];
+    for &k in items {
+        start[key(k) + 1] += 1;
+    }
+    for i in 0..keys {
+        start[i + 1] += start[i];
+    }
+    let mut out = vec![0usize; items.len()];
+    for &k in items {
+        let p = &mut start[key(k)];
+        out[*p] = k;
+        *p += 1;
+    }
+    out
+}
+
 /// Maps triplets into a fixed CSC pattern: built once, then values are scattered.
 pub(super) struct CscPattern {
     pub(super) colptr: Vec<usize>,
@@ -293,8 +311,11 @@ pub(super) struct CscPattern {
 
 impl CscPattern {
     pub(super) fn new(m: usize, n: usize, entries: &[(usize, usize)]) -> CscPattern {
-        let mut order: Vec<usize> = (0..entries.len()).collect();
-        order.sort_by_key(|&k| (entries[k].1, entries[k].0));
+        // By (column, row): two stable counting sorts, rows then columns, linear in the
+        // entries where a comparison sort took a few percent of a cold solve.
+        let all: Vec<usize> = (0..entries.len()).collect();
+        let by_row = counting_sort(&all, m, |k| entries[k].0);
+        let order = counting_sort(&by_row, n, |k| entries[k].1);
         let mut colptr = vec![0usize; n + 1];
         let mut rowval = Vec::with_capacity(entries.len());
         let mut slot = vec![0usize; entries.len()];

@@ -2,6 +2,7 @@
 //! same trigger state and a simulation of the baseline controller, then ranked
 //! (MODEL.md §5, §7).
 
+use std::sync::Arc;
 use std::time::Instant;
 
 use rayon::prelude::*;
@@ -213,7 +214,7 @@ pub struct Combination {
     /// The baseline controller's run on this combination; `None` for an inadmissible
     /// gear.
     #[serde(skip)]
-    pub baseline: Option<SimResult>,
+    pub baseline: Option<Arc<SimResult>>,
 }
 
 /// Timing of a whole solve, kept apart so the rest compares byte for byte.
@@ -468,7 +469,7 @@ struct Prepared {
     plant: Plant,
     setup: SimSetup,
     opts: SimOptions,
-    baseline: SimResult,
+    baseline: Arc<SimResult>,
     set: ConstraintSet,
     entry: Entry,
 }
@@ -491,7 +492,7 @@ impl Job<'_> {
             plant,
             setup,
             opts,
-            baseline,
+            baseline: Arc::new(baseline),
             set,
             entry,
         })
@@ -687,7 +688,9 @@ impl Job<'_> {
         let mut comb = blank(plant, &self.at, Some(&set), Status::Infeasible);
         comb.baseline_objective = simulated_objective(self.goal, &set, &pr.baseline, plant);
         comb.baseline_constraints = Some(set.judge(plant, &pr.baseline, SIM_TOLERANCE));
-        comb.baseline = Some(pr.baseline.clone());
+        // Shared, not copied: the run holds thousands of samples (a tenth of a
+        // millisecond to copy), and only the best combination's is plotted.
+        comb.baseline = Some(Arc::clone(&pr.baseline));
         let (why, facts) = refusal(&v)?;
         if let Some(why) = why {
             comb.reason = Some(why);

@@ -783,6 +783,9 @@ pub struct SqpWorkspace {
     /// the active set when the prediction has none that holds.
     staged: Option<StagedQp>,
     v: Buffers,
+    /// The point `v.c` and `v.jac` hold the values of, when the workspace has just
+    /// been built or fitted there: the run that starts at it skips that evaluation.
+    evaluated_at: Option<Vec<f64>>,
     /// Names linearisations across the runs in this workspace, so that a run that
     /// does not [reset](SqpWorkspace::reset) it (an MPC's next sample) never mistakes a
     /// new Jacobian for the last one.
@@ -815,14 +818,15 @@ struct Buffers {
 
 impl Buffers {
     fn new(
+        c: Vec<f64>,
         n: usize,
-        m: usize,
         jac: Vec<(usize, usize, f64)>,
         hess: Vec<(usize, usize, f64)>,
     ) -> Self {
         let nz = jac.len();
+        let m = c.len();
         Buffers {
-            c: vec![0.0; m],
+            c,
             jac,
             hess,
             y: vec![0.0; m],
@@ -877,7 +881,8 @@ impl SqpWorkspace {
                 .stage_layout()
                 .filter(|_| settings.structured_qp && prediction)
                 .and_then(|l| StagedQp::new(&l, n, me, mi, &pattern)),
-            v: Buffers::new(n, m, jac, hess),
+            v: Buffers::new(c, n, jac, hess),
+            evaluated_at: Some(z.to_vec()),
             linearisations: 0,
         }
     }
@@ -897,6 +902,7 @@ impl SqpWorkspace {
         }
         let v = &mut self.v;
         nlp.eval(z, &mut v.c, &mut v.jac);
+        self.evaluated_at = Some(z.to_vec());
         let same_jac = v.jac.len() == self.jac_pattern.len()
             && v.jac
                 .iter()
@@ -1107,7 +1113,9 @@ impl<'a, P: Nlp> Sqp<'a, P> {
             s.reset();
         }
         let v = &mut self.ws.v;
-        self.nlp.eval(&z, &mut v.c, &mut v.jac);
+        if self.ws.evaluated_at.take().as_deref() != Some(&z[..]) {
+            self.nlp.eval(&z, &mut v.c, &mut v.jac);
+        }
         v.y.iter_mut().for_each(|x| *x = 0.0);
         v.y_box.iter_mut().for_each(|x| *x = 0.0);
         if self.settings.curvature == Curvature::Convexified {

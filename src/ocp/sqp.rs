@@ -282,7 +282,7 @@ pub struct SqpResult {
     pub timing: SqpTiming,
 }
 
-/// `items` ordered by `key` (in 0..keys), stably.
+/// `items` ordered by `key`, stably; every key < `keys` (it panics otherwise).
 fn counting_sort(items: &[usize], keys: usize, key: impl Fn(usize) -> usize) -> Vec<usize> {
     let mut start = vec![0usize; keys + 1];
     for &k in items {
@@ -783,9 +783,6 @@ pub struct SqpWorkspace {
     /// the active set when the prediction has none that holds.
     staged: Option<StagedQp>,
     v: Buffers,
-    /// The point `v.c` and `v.jac` hold the values of, when the workspace has just
-    /// been built or fitted there: the run that starts at it skips that evaluation.
-    evaluated_at: Option<Vec<f64>>,
     /// Names linearisations across the runs in this workspace, so that a run that
     /// does not [reset](SqpWorkspace::reset) it (an MPC's next sample) never mistakes a
     /// new Jacobian for the last one.
@@ -882,7 +879,6 @@ impl SqpWorkspace {
                 .filter(|_| settings.structured_qp && prediction)
                 .and_then(|l| StagedQp::new(&l, n, me, mi, &pattern)),
             v: Buffers::new(c, n, jac, hess),
-            evaluated_at: Some(z.to_vec()),
             linearisations: 0,
         }
     }
@@ -902,7 +898,6 @@ impl SqpWorkspace {
         }
         let v = &mut self.v;
         nlp.eval(z, &mut v.c, &mut v.jac);
-        self.evaluated_at = Some(z.to_vec());
         let same_jac = v.jac.len() == self.jac_pattern.len()
             && v.jac
                 .iter()
@@ -1038,7 +1033,8 @@ pub fn solve_with<P: Nlp>(
     }
     ws.reset();
     let mut sqp = Sqp::new(nlp, settings, ws);
-    let mut st = sqp.init(z);
+    // fits() or new() has just evaluated nlp at z.
+    let mut st = sqp.init_evaluated(z);
     st.timing.evaluation_s += t0.elapsed().as_secs_f64();
     let status = loop {
         if let Some(s) = sqp.converged(&mut st) {
@@ -1109,13 +1105,17 @@ impl<'a, P: Nlp> Sqp<'a, P> {
     /// The state at `z` (inside the bounds): constraint values, Jacobian and, for the
     /// convexified model, the Hessian pattern at zero multipliers.
     pub fn init(&mut self, z: Vec<f64>) -> SqpState {
+        self.nlp.eval(&z, &mut self.ws.v.c, &mut self.ws.v.jac);
+        self.init_evaluated(z)
+    }
+
+    /// [`Sqp::init`] where the workspace already holds this NLP's values at `z` (just
+    /// built or fitted there by [`solve_with`]): one evaluation fewer.
+    fn init_evaluated(&mut self, z: Vec<f64>) -> SqpState {
         if let Some(s) = self.ws.staged.as_mut() {
             s.reset();
         }
         let v = &mut self.ws.v;
-        if self.ws.evaluated_at.take().as_deref() != Some(&z[..]) {
-            self.nlp.eval(&z, &mut v.c, &mut v.jac);
-        }
         v.y.iter_mut().for_each(|x| *x = 0.0);
         v.y_box.iter_mut().for_each(|x| *x = 0.0);
         if self.settings.curvature == Curvature::Convexified {

@@ -39,12 +39,9 @@ const MAX_ITERATIONS: usize = 40;
 const DIVERGENCE: f64 = 1e12;
 /// Added to the Newton matrix only.
 const REGULARIZATION: f64 = 1e-12;
-/// The cold start's least slack: a side's slack starts at its gap, or at this where
-/// the gap is smaller (its multiplier at 1). A floor of 1, as before, started the SQP's
-/// trust-region sides (radius 0.175 in its scaled variables) infeasible. Measured: the
-/// first QP of min-time-charge j = 3 takes 8 iterations to 1e-5 instead of 11, and on
-/// min-time-discharge the structured QP certifies 21 of 25 runs instead of 18 of 24
-/// (the optima of all six problems unchanged).
+/// The cold start's least slack (a side starts at its gap, or at this): a floor of 1
+/// started the SQP's trust-region sides (radius 0.175, scaled) infeasible and cost 3 of
+/// 11 iterations (results/performance.md, session 10).
 const SLACK_FLOOR: f64 = 0.1;
 /// Fraction of the step to the boundary.
 const STEP_FRACTION: f64 = 0.995;
@@ -114,8 +111,9 @@ struct Work {
     p: SMatrix<f64, NX, NX>,
     pv: X,
     l: W,
-    /// Iterative refinement: the step's error in the stationarity rows, then (from the
-    /// backward pass of [`FixedIpm::refine`] on) the correction of Δw.
+    /// Iterative refinement: the step's error in the stationarity rows; in the backward
+    /// pass of [`FixedIpm::refine`], on stages ≥ 1, its x part carries the correction's
+    /// Δx from the stage before.
     e: W,
 }
 
@@ -165,9 +163,9 @@ fn rows_tr(st: &FixedStage, rho: &R) -> W {
 fn max_step(v: &R, dv: &R, alpha: f64) -> f64 {
     let mut a = alpha;
     for i in 0..NR {
-        // Only where α would cut (-v / dv < a, written without the division).
+        // Only where α would cut (-v / dv < a, tested without the division).
         if dv[i] < 0.0 && v[i] < -a * dv[i] {
-            a = -v[i] / dv[i];
+            a = a.min(-v[i] / dv[i]);
         }
     }
     a
@@ -638,16 +636,16 @@ mod tests {
     }
 
     /// How close the point of a run to 1e-9 is to the reference's (see below).
-    const POINT_TOL: f64 = 3e-5;
+    const POINT_TOL: f64 = 4e-5;
 
     /// The fixed-size method finds the objective and the primal solution of the
     /// general (tested against clarabel) Riccati interior point on 1 000 random QPs; the
-    /// point to [`POINT_TOL`] only: at a weakly active row (multiplier and slack both
-    /// vanishing) an interior point's iterate converges as the square root of its
-    /// complementarity, √1e-9 ≈ 3e-5, at an objective equal to 1e-8. (Its own multipliers pass its KKT test, or it reports
-    /// failure; where the active rows are dependent they are not unique, so they are
-    /// not compared.) It may give up on a hard instance (the SQP then asks clarabel),
-    /// but on at most 1 %.
+    /// point to [`POINT_TOL`] only: at a weakly active row (multiplier and slack
+    /// both vanishing) an interior point's iterate converges as the square root of
+    /// its complementarity, √1e-9 ≈ 3.2e-5, at an objective equal to 1e-8. (Its own
+    /// multipliers pass its KKT test, or it reports failure; where the active rows are
+    /// dependent they are not unique, so they are not compared.) It may give up on a
+    /// hard instance (the SQP then asks clarabel), but on at most 1 %.
     #[test]
     fn the_fixed_size_method_agrees_with_the_general_one() {
         let mut runner = TestRunner::deterministic();

@@ -499,3 +499,29 @@ fn no_progress_output_on_a_pipe() {
     }
     let _ = std::fs::remove_dir_all(out);
 }
+
+/// A closed loop whose nominal optimum cannot exist (a lock-up deadline before the
+/// fastest possible lock-up on every ratio) is refused with the constraint and its
+/// bound, says that none of the ratios solved, exits 3 and writes nothing.
+#[test]
+fn a_closed_loop_without_a_nominal_optimum_names_the_bound() {
+    let out = std::env::temp_dir().join(format!("kers-opt-{}-cl-none", std::process::id()));
+    let _ = std::fs::remove_dir_all(&out);
+    let o = kers(&[
+        "closed-loop",
+        "min-dissipation-charge",
+        "--controller",
+        "mpc",
+        "--set",
+        "constraints.lockup_deadline_s=0.05",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(3), "{err}");
+    assert!(err.contains("none of the 8 combinations solved"), "{err}");
+    assert!(err.contains("lock-up deadline 0.050 s"), "{err}");
+    assert!(err.contains("fastest possible lock-up"), "{err}");
+    assert!(!err.contains("panicked"), "{err}");
+    assert!(!out.exists(), "no results written");
+}

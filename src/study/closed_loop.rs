@@ -712,12 +712,19 @@ pub fn run_closed_loop(
         .filter(|c| c.status.is_solved())
         .cloned()
         .ok_or_else(|| {
-            // Say why in the combination's own terms (its status and the physical bound).
+            // Say why in the combination's own terms (its status and the physical bound);
+            // of several, that none solved and the one ranked first.
+            let n = sol.combinations.len();
             let why = sol.best_combination().map_or_else(
                 || "no combination to solve".to_string(),
                 |c| {
                     format!(
-                        "j = {} in gear {}: {}{}",
+                        "{}j = {} in gear {}: {}{}",
+                        if n > 1 {
+                            format!("none of the {n} combinations solved; the first ranked, ")
+                        } else {
+                            String::new()
+                        },
                         c.cft_index,
                         c.gear,
                         c.status.label(),

@@ -26,9 +26,6 @@ use super::solution::{IpmSettings, OcpQpSolution, SolvedBy, Status};
 /// failure): the method stops and, with the fallback, hands the QP to clarabel.
 const DIVERGENCE: f64 = 1e12;
 
-/// Prints the residuals of every iteration (for development).
-const TRACE: bool = false;
-
 /// Iterative refinement steps on the corrector's direction at most (each one vector
 /// pass): the Newton matrix grows ill-conditioned as slacks vanish, as in every IPM.
 const REFINEMENT_STEPS: usize = 2;
@@ -402,9 +399,6 @@ impl RiccatiIpm {
         let (mut best, mut since_best) = (f64::INFINITY, 0);
         for it in 0..=s.max_iterations {
             let res = self.residuals(qp);
-            if TRACE {
-                eprintln!("it {it} {res:?}");
-            }
             if self.converged(&res) && self.verified(qp) {
                 status = Status::Solved;
                 iterations = it;
@@ -473,16 +467,6 @@ impl RiccatiIpm {
                 };
                 let lam = ws.ll[i] - ws.lh[i];
                 let gap = if lam > 0.0 { lam * below } else { -lam * above };
-                if TRACE
-                    && !(below >= -s.tol_feasibility
-                        && above >= -s.tol_feasibility
-                        && gap <= s.tol_complementarity)
-                {
-                    eprintln!(
-                        "row {i}: below {below:e} above {above:e} lam {lam:e} ll {:e} lh {:e}",
-                        ws.ll[i], ws.lh[i]
-                    );
-                }
                 below >= -s.tol_feasibility
                     && above >= -s.tol_feasibility
                     && gap <= s.tol_complementarity

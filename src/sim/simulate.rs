@@ -694,10 +694,14 @@ impl Run {
         });
         let p = &setup.plant;
         // The recording's length, reserved (up to RESERVED_SAMPLES): growing it by
-        // doubling copied about twice its size (a tenth of a solve's time on min-time-charge).
-        let expected = record_dt.map_or(0.0, |dt| (setup.trigger_s + setup.horizon_s) / dt);
+        // doubling copied about twice its size. A run that records nothing allocates
+        // nothing (the tuner's thousands of runs).
+        let samples = record_dt.map_or_else(Vec::new, |dt| {
+            let expected = (setup.trigger_s + setup.horizon_s) / dt;
+            Vec::with_capacity(expected.min(RESERVED_SAMPLES) as usize + 8)
+        });
         Run {
-            samples: Vec::with_capacity(expected.min(RESERVED_SAMPLES) as usize + 8),
+            samples,
             record_dt,
             next_record: 0.0,
             peak_speed: 0.0,

@@ -142,9 +142,9 @@ impl Mpc {
         })?;
         let (tr, z0) = combination_nlp(&coarse, cft, gear)?;
         let settings = SqpSettings::of(&file.solver)?;
-        let mut ws = SqpWorkspace::new(&tr, &z0, &settings);
-        let res = sqp::solve_with(&tr, &z0, &settings, &mut ws, &mut ());
-        let nominal_guess = ws.active_set_guess();
+        let mut ws = None;
+        let res = sqp::solve_in(&tr, &z0, &settings, &mut ws, &mut ());
+        let nominal_guess = ws.and_then(|w| w.active_set_guess());
         Ok(Mpc {
             model: tr.plant.clone(),
             nominal: tr.plant.clone(),
@@ -343,12 +343,12 @@ impl SampledController for Mpc {
         let Some(tr) = self.tr.as_ref() else {
             return;
         };
-        let mut ws = SqpWorkspace::new(tr, &z0, &self.settings);
-        let res = sqp::solve_with(tr, &z0, &self.settings, &mut ws, &mut ());
+        let mut ws = None;
+        let res = sqp::solve_in(tr, &z0, &self.settings, &mut ws, &mut ());
         if res.status == sqp::SqpStatus::Solved {
             self.prev = (tr.layout, tr.unscale(&res.z));
             self.prev_t = m.t;
-            self.ws = Some(ws);
+            self.ws = ws;
         }
     }
 

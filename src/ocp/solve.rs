@@ -705,8 +705,7 @@ impl Job<'_> {
         let f = problem.file();
         let settings = SqpSettings::of(&f.solver)?;
         let ts = Instant::now();
-        let ws = ws.get_or_insert_with(|| SqpWorkspace::new(&tr, &z0, &settings));
-        let res = sqp::solve_with(&tr, &z0, &settings, ws, &mut ());
+        let res = sqp::solve_in(&tr, &z0, &settings, ws, &mut ());
         comb.solve_time_s = ts.elapsed().as_secs_f64();
         fill(&mut comb, &tr, &res, self.goal);
         if let SqpStatus::Infeasible(why) = &res.status {

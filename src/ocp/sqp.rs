@@ -313,8 +313,13 @@ impl CscPattern {
     pub(super) fn new(m: usize, n: usize, entries: &[(usize, usize)]) -> CscPattern {
         // By (column, row): two stable counting sorts, rows then columns, linear in the
         // entries where a comparison sort took a few percent of a cold solve.
+        // (An NLP that evaluates its rows in order gives them sorted: one sort.)
         let all: Vec<usize> = (0..entries.len()).collect();
-        let by_row = counting_sort(&all, m, |k| entries[k].0);
+        let by_row = if entries.is_sorted_by_key(|e| e.0) {
+            all
+        } else {
+            counting_sort(&all, m, |k| entries[k].0)
+        };
         let order = counting_sort(&by_row, n, |k| entries[k].1);
         let mut colptr = vec![0usize; n + 1];
         let mut rowval = Vec::with_capacity(entries.len());
@@ -863,6 +868,11 @@ impl SqpWorkspace {
         }
         let prediction = settings.active_set_prediction && settings.curvature == Curvature::Linear;
         let pattern: Vec<(usize, usize)> = jac.iter().map(|&(r, c, _)| (r, c)).collect();
+        let staged = nlp
+            .stage_layout()
+            .filter(|_| settings.structured_qp && prediction)
+            .and_then(|l| StagedQp::new(l, n, me, mi, &pattern));
+        let active_set = prediction.then(|| ActiveSetQp::new(n, me, mi, &jac));
         SqpWorkspace {
             jac_pattern: pattern.clone(),
             hess_pattern: hess.iter().map(|&(r, c, _)| (r, c)).collect(),
@@ -872,12 +882,9 @@ impl SqpWorkspace {
             me,
             elastic: None,
             // The prediction needs the plain QP's P = μI (no Lagrangian curvature).
-            active_set: prediction.then(|| ActiveSetQp::new(n, me, mi, &jac)),
+            active_set,
             structured: settings.structured_qp && prediction,
-            staged: nlp
-                .stage_layout()
-                .filter(|_| settings.structured_qp && prediction)
-                .and_then(|l| StagedQp::new(&l, n, me, mi, &pattern)),
+            staged,
             v: Buffers::new(c, n, jac, hess),
             linearisations: 0,
         }
@@ -1013,8 +1020,7 @@ pub fn solve<P: Nlp>(
     settings: &SqpSettings,
     observer: &mut dyn SqpObserver,
 ) -> SqpResult {
-    let mut ws = SqpWorkspace::new(nlp, &project(nlp, z0), settings);
-    solve_with(nlp, z0, settings, &mut ws, observer)
+    solve_in(nlp, z0, settings, &mut None, observer)
 }
 
 /// Runs the SQP from `z0` in `ws`, which must [fit](SqpWorkspace::fits) `nlp`'s
@@ -1031,9 +1037,39 @@ pub fn solve_with<P: Nlp>(
     if !ws.fits(nlp, &z, settings) {
         *ws = SqpWorkspace::new(nlp, &z, settings);
     }
+    run_evaluated(nlp, z, settings, ws, observer, t0)
+}
+
+/// [`solve_with`] in the workspace `ws` holds, built here when there is none (or it
+/// does not fit): a new workspace is not evaluated a second time to test its fit.
+pub fn solve_in<P: Nlp>(
+    nlp: &P,
+    z0: &[f64],
+    settings: &SqpSettings,
+    ws: &mut Option<SqpWorkspace>,
+    observer: &mut dyn SqpObserver,
+) -> SqpResult {
+    let z = project(nlp, z0);
+    let t0 = Instant::now();
+    let fitting = ws
+        .take()
+        .and_then(|mut w| w.fits(nlp, &z, settings).then_some(w));
+    let ws = ws.insert(fitting.unwrap_or_else(|| SqpWorkspace::new(nlp, &z, settings)));
+    run_evaluated(nlp, z, settings, ws, observer, t0)
+}
+
+/// The SQP run from `z`, where `ws` holds `nlp`'s values at `z` (it has just been
+/// built or fitted there), begun at `t0`.
+fn run_evaluated<P: Nlp>(
+    nlp: &P,
+    z: Vec<f64>,
+    settings: &SqpSettings,
+    ws: &mut SqpWorkspace,
+    observer: &mut dyn SqpObserver,
+    t0: Instant,
+) -> SqpResult {
     ws.reset();
     let mut sqp = Sqp::new(nlp, settings, ws);
-    // fits() or new() has just evaluated nlp at z.
     let mut st = sqp.init_evaluated(z);
     st.timing.evaluation_s += t0.elapsed().as_secs_f64();
     let status = loop {

@@ -108,35 +108,87 @@ fn slot_in(st: &StageVars, j: usize) -> Option<Slot> {
     st.x.iter().position(|&v| v == j).map(Slot::X)
 }
 
-/// The variables of each row, from the Jacobian's pattern (a row's entries come
-/// together in it, so a repeated variable is the row's last one seen).
-fn row_vars(m: usize, pattern: &[(usize, usize)]) -> Vec<Vec<usize>> {
-    let mut vars = vec![Vec::new(); m];
-    for &(r, j) in pattern {
-        if !vars[r].contains(&j) {
-            vars[r].push(j);
+/// Lists of items per key in one flat array (a row's variables, a variable's rows):
+/// a cold solve builds these once, and a `Vec` per row cost a tenth of a millisecond.
+struct Incidence {
+    start: Vec<usize>,
+    items: Vec<usize>,
+}
+
+impl Incidence {
+    fn of(&self, k: usize) -> &[usize] {
+        &self.items[self.start[k]..self.start[k + 1]]
+    }
+
+    fn keys(&self) -> usize {
+        self.start.len() - 1
+    }
+
+    /// The `(key, item)` pairs grouped by key, each pair once, in first-seen order.
+    fn new(keys: usize, items: usize, pairs: impl Iterator<Item = (usize, usize)> + Clone) -> Self {
+        let mut start = vec![0usize; keys + 1];
+        for (k, _) in pairs.clone() {
+            start[k + 1] += 1;
+        }
+        for k in 0..keys {
+            start[k + 1] += start[k];
+        }
+        let mut fill = start.clone();
+        let mut flat = vec![0usize; start[keys]];
+        for (k, j) in pairs {
+            flat[fill[k]] = j;
+            fill[k] += 1;
+        }
+        // Each item once per key, in first-seen order: `seen[j] == k` once j is kept
+        // under key k.
+        let mut seen = vec![usize::MAX; items];
+        let mut out = Vec::with_capacity(flat.len());
+        let mut packed = vec![0usize; keys + 1];
+        for k in 0..keys {
+            for &j in &flat[start[k]..start[k + 1]] {
+                if seen[j] != k {
+                    seen[j] = k;
+                    out.push(j);
+                }
+            }
+            packed[k + 1] = out.len();
+        }
+        Incidence {
+            start: packed,
+            items: out,
         }
     }
-    vars
+
+    /// The transposed incidence: per item, its keys in ascending order.
+    fn transposed(&self, items: usize) -> Incidence {
+        let pairs = (0..self.keys()).flat_map(|k| self.of(k).iter().map(move |&j| (j, k)));
+        Incidence::new(items, self.keys(), pairs)
+    }
+}
+
+/// The variables of each row, from the Jacobian's pattern.
+fn row_vars(m: usize, n: usize, pattern: &[(usize, usize)]) -> Incidence {
+    Incidence::new(m, n, pattern.iter().copied())
 }
 
 impl StagedQp {
     /// The map of an NLP with `n` variables, `me` equality and `mi` inequality rows and
     /// this Jacobian pattern onto `layout`; None when the layout does not fit.
     pub(super) fn new(
-        layout: &StageLayout,
+        layout: StageLayout,
         n: usize,
         me: usize,
         mi: usize,
         pattern: &[(usize, usize)],
     ) -> Option<StagedQp> {
-        let stages = layout.stages.clone();
+        let stages = layout.stages;
+        let count = stages.len();
         let fits = |st: &StageVars| st.u.len() <= NU && st.x.len() <= NX;
         if !stages.iter().all(fits) {
             return None;
         }
         let home = homes(&stages, n)?;
-        let vars = row_vars(me + mi, pattern);
+        let vars = row_vars(me + mi, n, pattern);
         let mut used = vec![false; me + mi];
         let next = dynamics_rows(&stages, &home, &vars, me, &mut used)?;
         let (general, row_general) = general_rows(&stages, &home, &vars, &used)?;
@@ -161,9 +213,9 @@ impl StagedQp {
             row_general,
             row_dynamics,
             dest: Vec::with_capacity(pattern.len()),
-            data: vec![FixedStage::empty(); layout.stages.len()],
-            defined: vec![[0.0; NX]; layout.stages.len()],
-            ipm: FixedIpm::new(layout.stages.len(), IPM_TOL),
+            data: vec![FixedStage::empty(); count],
+            defined: vec![[0.0; NX]; count],
+            ipm: FixedIpm::new(count, IPM_TOL),
             s: vec![0.0; me + mi + 2 * n],
             z: vec![0.0; me + mi + 2 * n],
             misses: 0,
@@ -233,16 +285,11 @@ fn homes(stages: &[StageVars], n: usize) -> Option<Vec<(usize, Slot)>> {
 fn dynamics_rows(
     stages: &[StageVars],
     home: &[(usize, Slot)],
-    vars: &[Vec<usize>],
+    vars: &Incidence,
     me: usize,
     used: &mut [bool],
 ) -> Option<Vec<Vec<Next>>> {
-    let mut rows_of = vec![Vec::new(); home.len()];
-    for (r, vs) in vars.iter().enumerate() {
-        for &j in vs {
-            rows_of[j].push(r);
-        }
-    }
+    let rows_of = vars.transposed(home.len());
     let mut next = Vec::with_capacity(stages.len().saturating_sub(1));
     for k in 0..stages.len().saturating_sub(1) {
         let (now, then) = (&stages[k], &stages[k + 1]);
@@ -255,14 +302,18 @@ fn dynamics_rows(
             if home[j].0 != k + 1 {
                 return None;
             }
-            let defining: Vec<usize> = rows_of[j]
+            let mut defining = rows_of
+                .of(j)
                 .iter()
                 .copied()
                 .filter(|&r| r < me && !used[r])
-                .filter(|&r| vars[r].len() > 1)
-                .filter(|&r| vars[r].iter().all(|&v| v == j || slot_in(now, v).is_some()))
-                .collect();
-            let [r] = defining[..] else {
+                .filter(|&r| vars.of(r).len() > 1)
+                .filter(|&r| {
+                    vars.of(r)
+                        .iter()
+                        .all(|&v| v == j || slot_in(now, v).is_some())
+                });
+            let (Some(r), None) = (defining.next(), defining.next()) else {
                 return None;
             };
             used[r] = true;
@@ -279,12 +330,12 @@ fn dynamics_rows(
 fn general_rows(
     stages: &[StageVars],
     home: &[(usize, Slot)],
-    vars: &[Vec<usize>],
+    vars: &Incidence,
     used: &[bool],
 ) -> Option<(Vec<Vec<usize>>, Vec<Option<(usize, usize)>>)> {
     let mut general = vec![Vec::new(); stages.len()];
-    let mut row_general = vec![None; vars.len()];
-    for (r, vs) in vars.iter().enumerate() {
+    let mut row_general = vec![None; vars.keys()];
+    for (r, vs) in (0..vars.keys()).map(|r| (r, vars.of(r))) {
         if used[r] {
             continue;
         }

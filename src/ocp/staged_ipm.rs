@@ -20,8 +20,10 @@ use super::ocpqp::{add, backward_solve, centring, forward_solve, partial_cholesk
 
 /// Controls per stage at most.
 pub(super) const NU: usize = 1;
-/// States per stage at most.
-pub(super) const NX: usize = 6;
+/// States per stage at most: the transcription's stages have five (w_w, w_f, Q, F_k and
+/// T1 while slipping; w_w, w_f, T1, T2 and, under a power cap, the carried T_kw while
+/// locked). Six cost the cold solve 0.2 ms (results/performance.md, session 11).
+pub(super) const NX: usize = 5;
 /// Stage variables w = [u; x].
 pub(super) const NW: usize = NU + NX;
 /// General rows per stage at most.

@@ -135,16 +135,20 @@ impl Layout {
         let mut stages = Vec::with_capacity(self.n1 + self.n2 + 2);
         if self.has_slip {
             for k in 0..=self.n1 {
-                let x = with(vec![
+                // T2 is not held by the slip stages (no slip row holds it): it is the
+                // last slip stage's control, carried on through the locked stages, so
+                // that a stage has five states, not six.
+                let x = vec![
                     self.x1(k, 0),
                     self.x1(k, 1),
                     self.x1(k, 2),
                     self.f1 + k,
-                ]);
+                    self.t1,
+                ];
                 let u = if k < self.n1 {
                     vec![self.f1 + k + 1]
                 } else {
-                    vec![]
+                    vec![self.t2]
                 };
                 stages.push(StageVars { x, u });
             }

@@ -40,7 +40,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     println!(
         "  QPs             {:8.3} ms: clarabel {:.3} ms, prediction {:.3} ms, structured {:.3} ms",
         ms(t.qp_solve_s),
-        ms(t.qp_solve_s - t.qp_active_set_s - t.qp_structured_s),
+        // The rest is clarabel's (0 up to rounding of the sum, never "-0.000").
+        ms((t.qp_solve_s - t.qp_active_set_s - t.qp_structured_s).max(0.0)),
         ms(t.qp_active_set_s),
         ms(t.qp_structured_s)
     );

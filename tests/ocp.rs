@@ -356,6 +356,22 @@ fn the_structured_qp_changes_no_result_and_is_used() {
     // The power cap at an interval's end node is a row of the next stage, which carries
     // the interval's T_kw for it.
     let cap: &[&str] = &["constraints.power_cap_w=60000"];
+    // Every limit at once: the stages with the most general rows (4 on a locked stage
+    // under the cap), which the fixed-size interior point must still hold.
+    let every_discharge: &[&str] = &[
+        "constraints.rate_limit=200000",
+        "constraints.clutch_energy_budget_j=60000",
+        "constraints.lockup_deadline_s=0.5",
+        "constraints.smooth_lockup_force_n=4000",
+        "constraints.power_cap_w=60000",
+    ];
+    let every_charge: &[&str] = &[
+        "constraints.rate_limit=200000",
+        "constraints.clutch_energy_budget_j=90000",
+        "constraints.lockup_deadline_s=1.5",
+        "constraints.smooth_lockup_force_n=8000",
+        "constraints.power_cap_w=400000",
+    ];
     let cases = [
         ("min-time-charge", 3, 7, &[][..]),
         ("min-time-charge", 0, 7, &[]),
@@ -363,6 +379,8 @@ fn the_structured_qp_changes_no_result_and_is_used() {
         ("max-recovery-charge", 5, 7, &[]),
         ("min-time-discharge", 7, 5, &[]),
         ("min-time-discharge", 7, 4, cap),
+        ("min-time-discharge", 5, 7, every_discharge),
+        ("min-dissipation-charge", 3, 7, every_charge),
     ];
     for (name, cft, gear, sets) in cases {
         let p = common::problem(name, sets);

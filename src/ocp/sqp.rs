@@ -767,7 +767,7 @@ const LOCAL_INFEASIBILITY_WINDOW: usize = 8;
 /// Everything the SQP of one NLP structure needs, built once and reused across solves of
 /// that structure (OpEn's cache): the QP patterns and their clarabel set-ups, the
 /// active-set prediction's ordering, and every buffer of the iteration. A solve
-/// ([`solve_with`]) resets what it learns (the predicted active set), so its result never
+/// ([`solve_in`]) resets what it learns (the predicted active set), so its result never
 /// depends on the workspace's history; a caller of [`Sqp::init`] and [`Sqp::step`] that
 /// does not reset (an MPC's next sample) keeps it on purpose.
 pub struct SqpWorkspace {
@@ -874,7 +874,7 @@ impl SqpWorkspace {
             .and_then(|l| StagedQp::new(l, n, me, mi, &pattern));
         let active_set = prediction.then(|| ActiveSetQp::new(n, me, mi, &jac));
         SqpWorkspace {
-            jac_pattern: pattern.clone(),
+            jac_pattern: pattern,
             hess_pattern: hess.iter().map(|&(r, c, _)| (r, c)).collect(),
             curvature: settings.curvature,
             prediction,
@@ -986,7 +986,7 @@ pub struct SqpState {
 
 /// One SQP run: the problem, its settings and the workspace it uses (argmin's solver
 /// with its executor split off: [`Sqp::init`] and [`Sqp::step`] advance an explicit
-/// [`SqpState`]; [`solve_with`] runs them with an observer).
+/// [`SqpState`]; [`solve_in`] runs them with an observer).
 pub struct Sqp<'a, P: Nlp> {
     nlp: &'a P,
     settings: &'a SqpSettings,
@@ -1023,25 +1023,9 @@ pub fn solve<P: Nlp>(
     solve_in(nlp, z0, settings, &mut None, observer)
 }
 
-/// Runs the SQP from `z0` in `ws`, which must [fit](SqpWorkspace::fits) `nlp`'s
-/// structure (a workspace that does not is rebuilt).
-pub fn solve_with<P: Nlp>(
-    nlp: &P,
-    z0: &[f64],
-    settings: &SqpSettings,
-    ws: &mut SqpWorkspace,
-    observer: &mut dyn SqpObserver,
-) -> SqpResult {
-    let z = project(nlp, z0);
-    let t0 = Instant::now();
-    if !ws.fits(nlp, &z, settings) {
-        *ws = SqpWorkspace::new(nlp, &z, settings);
-    }
-    run_evaluated(nlp, z, settings, ws, observer, t0)
-}
-
-/// [`solve_with`] in the workspace `ws` holds, built here when there is none (or it
-/// does not fit): a new workspace is not evaluated a second time to test its fit.
+/// Runs the SQP from `z0` (projected onto the bounds) in the workspace `ws` holds, which
+/// is built here when there is none or it does not [fit](SqpWorkspace::fits) `nlp`'s
+/// structure. A workspace built here is not evaluated a second time to test its fit.
 pub fn solve_in<P: Nlp>(
     nlp: &P,
     z0: &[f64],
@@ -1050,28 +1034,31 @@ pub fn solve_in<P: Nlp>(
     observer: &mut dyn SqpObserver,
 ) -> SqpResult {
     let z = project(nlp, z0);
+    // The fit test evaluates the NLP (booked as evaluation); building a workspace is
+    // set-up, as it was when callers built it themselves.
     let t0 = Instant::now();
     let fitting = ws
         .take()
         .and_then(|mut w| w.fits(nlp, &z, settings).then_some(w));
+    let fit_test_s = t0.elapsed().as_secs_f64();
     let ws = ws.insert(fitting.unwrap_or_else(|| SqpWorkspace::new(nlp, &z, settings)));
-    run_evaluated(nlp, z, settings, ws, observer, t0)
+    run_evaluated(nlp, z, settings, ws, observer, fit_test_s)
 }
 
 /// The SQP run from `z`, where `ws` holds `nlp`'s values at `z` (it has just been
-/// built or fitted there), begun at `t0`.
+/// built or fitted there); `evaluated_s` is the time that evaluation is booked at.
 fn run_evaluated<P: Nlp>(
     nlp: &P,
     z: Vec<f64>,
     settings: &SqpSettings,
     ws: &mut SqpWorkspace,
     observer: &mut dyn SqpObserver,
-    t0: Instant,
+    evaluated_s: f64,
 ) -> SqpResult {
     ws.reset();
     let mut sqp = Sqp::new(nlp, settings, ws);
     let mut st = sqp.init_evaluated(z);
-    st.timing.evaluation_s += t0.elapsed().as_secs_f64();
+    st.timing.evaluation_s += evaluated_s;
     let status = loop {
         if let Some(s) = sqp.converged(&mut st) {
             observer.iteration(&st);
@@ -1146,7 +1133,7 @@ impl<'a, P: Nlp> Sqp<'a, P> {
     }
 
     /// [`Sqp::init`] where the workspace already holds this NLP's values at `z` (just
-    /// built or fitted there by [`solve_with`]): one evaluation fewer.
+    /// built or fitted there by [`solve_in`]): one evaluation fewer.
     fn init_evaluated(&mut self, z: Vec<f64>) -> SqpState {
         if let Some(s) = self.ws.staged.as_mut() {
             s.reset();

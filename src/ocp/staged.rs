@@ -29,7 +29,7 @@ use super::staged_ipm::{FixedIpm, FixedStage, NG, NU, NW, NX};
 pub struct StageVars {
     /// States, in the order the stage keeps them.
     pub x: Vec<usize>,
-    /// Controls (none on the last stage, or where a phase ends).
+    /// Controls (none on the last stage).
     pub u: Vec<usize>,
 }
 
@@ -109,7 +109,7 @@ fn slot_in(st: &StageVars, j: usize) -> Option<Slot> {
 }
 
 /// Lists of items per key in one flat array (a row's variables, a variable's rows):
-/// a cold solve builds these once, and a `Vec` per row cost a tenth of a millisecond.
+/// a `Vec` per row and per variable cost about 40 µs of a 2 ms cold solve.
 struct Incidence {
     start: Vec<usize>,
     items: Vec<usize>,
@@ -125,7 +125,11 @@ impl Incidence {
     }
 
     /// The `(key, item)` pairs grouped by key, each pair once, in first-seen order.
-    fn new(keys: usize, items: usize, pairs: impl Iterator<Item = (usize, usize)> + Clone) -> Self {
+    fn new(
+        keys: usize,
+        item_count: usize,
+        pairs: impl Iterator<Item = (usize, usize)> + Clone,
+    ) -> Self {
         let mut start = vec![0usize; keys + 1];
         for (k, _) in pairs.clone() {
             start[k + 1] += 1;
@@ -141,7 +145,7 @@ impl Incidence {
         }
         // Each item once per key, in first-seen order: `seen[j] == k` once j is kept
         // under key k.
-        let mut seen = vec![usize::MAX; items];
+        let mut seen = vec![usize::MAX; item_count];
         let mut out = Vec::with_capacity(flat.len());
         let mut packed = vec![0usize; keys + 1];
         for k in 0..keys {
@@ -160,9 +164,9 @@ impl Incidence {
     }
 
     /// The transposed incidence: per item, its keys in ascending order.
-    fn transposed(&self, items: usize) -> Incidence {
+    fn transposed(&self, item_count: usize) -> Incidence {
         let pairs = (0..self.keys()).flat_map(|k| self.of(k).iter().map(move |&j| (j, k)));
-        Incidence::new(items, self.keys(), pairs)
+        Incidence::new(item_count, self.keys(), pairs)
     }
 }
 
@@ -335,7 +339,8 @@ fn general_rows(
 ) -> Option<(Vec<Vec<usize>>, Vec<Option<(usize, usize)>>)> {
     let mut general = vec![Vec::new(); stages.len()];
     let mut row_general = vec![None; vars.keys()];
-    for (r, vs) in (0..vars.keys()).map(|r| (r, vars.of(r))) {
+    for r in 0..vars.keys() {
+        let vs = vars.of(r);
         if used[r] {
             continue;
         }

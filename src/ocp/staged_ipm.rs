@@ -26,8 +26,11 @@ pub(super) const NU: usize = 1;
 pub(super) const NX: usize = 5;
 /// Stage variables w = [u; x].
 pub(super) const NW: usize = NU + NX;
-/// General rows per stage at most.
-pub(super) const NG: usize = 5;
+/// General rows per stage at most: four with every limit of MODEL.md §5 set (a locked
+/// stage under a power cap: the CVT's two ratio bounds and the cap at both ends of an
+/// interval); a stage with more has no stage form, and its QPs stay with clarabel.
+/// Five cost 2–3 % of a cold solve (results/performance.md, session 11).
+pub(super) const NG: usize = 4;
 /// Rows per stage: the NW simple bounds, then the general rows.
 const NR: usize = NW + NG;
 

@@ -115,9 +115,10 @@ impl Layout {
         }
     }
     /// The shooting nodes as the stages of the structured QP: a slip node holds
-    /// (w_w, w_f, Q, F_N) and a locked node (w_w, w_f), each with the phase durations
-    /// as constant states; the control of a slip stage is the next node's F_N, of a
-    /// locked stage its interval's T_kw. With `carry_torque` a locked node after the
+    /// (w_w, w_f, Q, F_N, T1) and a locked node (w_w, w_f, T1, T2), the durations as
+    /// constant states; the control of a slip stage is the next node's F_N (of the last
+    /// one T2, which enters there), of a locked stage its interval's T_kw. With
+    /// `carry_torque` a locked node after the
     /// first also holds the T_kw of the interval before it, so that the power cap at
     /// an interval's end node (T_kw of interval i against w_w of node i + 1) is a row of
     /// one stage. The clutch-open phase 3 has no stages (its rows then find none, and its
@@ -135,9 +136,8 @@ impl Layout {
         let mut stages = Vec::with_capacity(self.n1 + self.n2 + 2);
         if self.has_slip {
             for k in 0..=self.n1 {
-                // T2 is not held by the slip stages (no slip row holds it): it is the
-                // last slip stage's control, carried on through the locked stages, so
-                // that a stage has five states, not six.
+                // No slip row holds T2: as the last slip stage's control it keeps every
+                // stage at five states, not six.
                 let x = vec![
                     self.x1(k, 0),
                     self.x1(k, 1),

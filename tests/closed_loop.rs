@@ -432,8 +432,8 @@ fn the_mpc_with_the_estimator_meets_every_deadline_and_beats_the_robust_pi() {
 /// Real time without a clock: on the robust set of min-dissipation-charge (a hard
 /// deadline) and min-time-charge (a rate-limited ramp), with and without the estimator,
 /// every sample's QP is certified by the active-set prediction (a few factorisations)
-/// or the MPC clamps; none goes to clarabel, whose cost is not bounded that way. (The
-/// compute times themselves are in benches/mpc.rs and results/performance.md.)
+/// or the MPC clamps: none holds its last plan for want of a solution. (The compute
+/// times themselves are in benches/mpc.rs and results/performance.md.)
 #[test]
 fn every_mpc_sample_is_solved_by_the_prediction_or_a_clamp() {
     use kers_opt::control::mpc::Mpc;
@@ -461,7 +461,7 @@ fn every_mpc_sample_is_solved_by_the_prediction_or_a_clamp() {
                 let r = run_loop(sc, &mut mpc, &LoopSettings::default(), &set, goal).unwrap();
                 samples += r.compute_s.len();
                 assert_eq!(
-                    mpc.fallbacks(),
+                    mpc.missed(),
                     0,
                     "{name}, estimator {estimator}, {}",
                     sc.name
@@ -469,5 +469,44 @@ fn every_mpc_sample_is_solved_by_the_prediction_or_a_clamp() {
             }
             assert!(samples > 5_000, "{samples}");
         }
+    }
+}
+
+/// Where the prediction misses most (min-dissipation-discharge, j = 6: about 5 % of the
+/// samples on the robust set), holding the last plan costs next to nothing against
+/// asking clarabel for every missed QP, the unbounded alternative: the same constraints
+/// met in the same scenarios, and the mean and worst slip loss within 0.1 %. The hold
+/// policy never runs clarabel in a sample, so its work per sample is bounded by the
+/// prediction's factorisations.
+#[test]
+fn holding_the_plan_on_a_missed_qp_costs_next_to_nothing() {
+    use kers_opt::control::MissPolicy;
+    let p = load_problem("min-dissipation-discharge", &[]).unwrap();
+    let run = |policy| {
+        let job = ClosedLoopJob {
+            controllers: vec![LoopControllerSpec::Mpc],
+            cft: Some(6),
+            gear: None,
+            scenarios: ScenarioSet::Robust,
+            settings: LoopSettings::default().with_on_miss(policy),
+        };
+        run_closed_loop(&p, &job).unwrap()
+    };
+    let (hold, solve) = (run(MissPolicy::Hold), run(MissPolicy::Solve));
+    let (h, s) = (&hold.controllers[0], &solve.controllers[0]);
+    let missed = hold.timing.controllers[0].missed_qp;
+    let samples = hold.timing.controllers[0].samples;
+    assert!(
+        missed > 0 && missed * 10 < samples,
+        "{missed} of {samples} missed"
+    );
+    for (a, b) in h.results.iter().zip(&s.results) {
+        assert_eq!(a.feasible, b.feasible, "scenario {}", a.scenario);
+    }
+    for (x, y) in [
+        (h.mean_objective, s.mean_objective),
+        (h.worst_objective, s.worst_objective),
+    ] {
+        assert!((x - y).abs() <= 1e-3 * y, "{x} against {y}");
     }
 }

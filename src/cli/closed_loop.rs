@@ -3,7 +3,7 @@
 
 use std::process::ExitCode;
 
-use kers_opt::control::{LoopSettings, ScenarioSet};
+use kers_opt::control::{LoopSettings, MissPolicy, ScenarioSet};
 use kers_opt::error::{InputError, KersError};
 use kers_opt::report;
 use kers_opt::report::closed_loop::{table, write_closed_loop};
@@ -33,8 +33,22 @@ pub struct Args {
     /// Seed of the speed-sensor noise (a scenario file sets its size).
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
+    /// What the MPC does with a sample whose QP its real-time step (the last sample's
+    /// active set, repaired by at most 6 changes of one factorisation each) misses:
+    /// hold the last plan, moved on by the sample, so that every sample's work is
+    /// bounded; or solve it with clarabel, a new plan every sample at a compute time of
+    /// milliseconds. The table's "QP missed" column counts those samples.
+    #[arg(long, value_enum, default_value_t = OnMiss::Hold)]
+    pub mpc_on_miss: OnMiss,
     #[command(flatten)]
     pub run: RunArgs,
+}
+
+/// `--mpc-on-miss`.
+#[derive(Clone, Copy, clap::ValueEnum)]
+pub enum OnMiss {
+    Hold,
+    Solve,
 }
 
 pub fn run(a: Args) -> Result<ExitCode, KersError> {
@@ -48,7 +62,11 @@ pub fn run(a: Args) -> Result<ExitCode, KersError> {
     let settings = LoopSettings::default()
         .with_sample_s(a.sample_ms * 1e-3)?
         .with_delay(a.delay)
-        .with_seed(a.seed);
+        .with_seed(a.seed)
+        .with_on_miss(match a.mpc_on_miss {
+            OnMiss::Hold => MissPolicy::Hold,
+            OnMiss::Solve => MissPolicy::Solve,
+        });
     let job = ClosedLoopJob {
         controllers: parse_controllers(&problem, &a.controller)?,
         cft: a.target.cft,

@@ -39,6 +39,21 @@ pub struct LoopSettings {
     sample_s: f64,
     delay: bool,
     seed: u64,
+    on_miss: MissPolicy,
+}
+
+/// What the MPC does with a sample whose QP its bounded real-time step (the active-set
+/// prediction: the last sample's working set, repaired by a few changes of one
+/// factorisation each) does not solve.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum MissPolicy {
+    /// Hold the last plan, moved on by the sample: every sample's work is bounded.
+    #[default]
+    Hold,
+    /// Solve the QP with clarabel (the plain QP, else the elastic one): a new plan
+    /// every sample, at a compute time without a bound (milliseconds).
+    Solve,
 }
 
 impl Default for LoopSettings {
@@ -47,6 +62,7 @@ impl Default for LoopSettings {
             sample_s: DEFAULT_SAMPLE_S,
             delay: false,
             seed: 1,
+            on_miss: MissPolicy::Hold,
         }
     }
 }
@@ -74,6 +90,15 @@ impl LoopSettings {
     pub fn with_seed(mut self, seed: u64) -> Self {
         self.seed = seed;
         self
+    }
+    /// What the MPC does with a QP its real-time step misses.
+    pub fn with_on_miss(mut self, on_miss: MissPolicy) -> Self {
+        self.on_miss = on_miss;
+        self
+    }
+    /// The MPC's policy on a missed QP.
+    pub fn on_miss(&self) -> MissPolicy {
+        self.on_miss
     }
     /// The sample period, s.
     pub fn sample_s(&self) -> f64 {
@@ -115,6 +140,12 @@ pub trait SampledController: Send {
     /// known before the driver brakes, so a controller may have its plan ready. Not
     /// counted in the per-sample compute time. Default: nothing.
     fn prepare(&mut self, _m: &Measurement) {}
+
+    /// Samples so far whose QP the bounded real-time step missed (the MPC's, see
+    /// [`MissPolicy`]); 0 for a control law without one.
+    fn missed_samples(&self) -> usize {
+        0
+    }
 }
 
 /// The held command the simulator sees: a constant between samples.
@@ -176,6 +207,9 @@ pub struct LoopRun {
     pub samples: Vec<LoopSample>,
     /// Wall time of each sample's controller step, s (the measurement is not counted).
     pub compute_s: Vec<f64>,
+    /// Of those, the steps whose QP the bounded real-time step missed
+    /// ([`SampledController::missed_samples`]).
+    pub missed_samples: usize,
 }
 
 /// Runs `controller` in the sampled loop on `scenario`'s true plant from the trigger to
@@ -257,5 +291,6 @@ pub fn run_loop(
         verdict,
         samples,
         compute_s,
+        missed_samples: controller.missed_samples(),
     })
 }

@@ -6,9 +6,12 @@
 //! shifted by what has passed). The NLP is retargeted in place and its SQP workspace
 //! kept (clarabel's set-up included, so a run depends on its own samples only: each
 //! scenario runs a fresh copy), so that the last QP's active set predicts the next.
+//! The sample's QP is solved by that prediction alone, a few factorisations: a QP it
+//! misses holds the last plan, moved on by the sample ([`MissPolicy::Hold`], so that
+//! every sample's work is bounded), or goes to clarabel ([`MissPolicy::Solve`]).
 
 use crate::control::estimator::FrictionRls;
-use crate::control::{Measurement, SampledController};
+use crate::control::{Measurement, MissPolicy, SampledController};
 use crate::error::KersError;
 use crate::model::plant::Plant;
 use crate::ocp::solve::combination_nlp;
@@ -83,8 +86,10 @@ pub struct Mpc {
     last_applied: f64,
     /// The model has found the deadline out of reach: clamp until lock-up.
     clamping: bool,
-    /// Samples whose QP the active-set prediction did not certify (clarabel solved it).
-    fallbacks: usize,
+    /// What a sample does with a QP the prediction misses.
+    on_miss: MissPolicy,
+    /// Samples whose QP the prediction missed.
+    missed: usize,
     /// The slip loss so far, from the model and the measurements, J.
     loss_j: f64,
 }
@@ -113,7 +118,8 @@ impl Clone for Mpc {
             last_command: self.last_command,
             last_applied: self.last_applied,
             clamping: self.clamping,
-            fallbacks: self.fallbacks,
+            on_miss: self.on_miss,
+            missed: self.missed,
             loss_j: self.loss_j,
         }
     }
@@ -166,7 +172,8 @@ impl Mpc {
             last_command: 0.0,
             last_applied: 0.0,
             clamping: false,
-            fallbacks: 0,
+            on_miss: MissPolicy::Hold,
+            missed: 0,
             loss_j: 0.0,
         })
     }
@@ -177,11 +184,19 @@ impl Mpc {
         self
     }
 
-    /// Samples so far whose QP went to clarabel because the active-set prediction did
-    /// not certify it: the ones whose compute time is not bounded by a few
-    /// factorisations.
-    pub fn fallbacks(&self) -> usize {
-        self.fallbacks
+    /// The same MPC with `policy` for the QPs its real-time step misses (default:
+    /// [`MissPolicy::Hold`]).
+    pub fn with_on_miss(mut self, policy: MissPolicy) -> Mpc {
+        self.on_miss = policy;
+        self
+    }
+
+    /// Samples so far whose QP the active-set prediction (at most
+    /// 6 repairs) did not solve, while the
+    /// deadline was still in reach: they held the last plan or went to clarabel, by the
+    /// [`MissPolicy`].
+    pub fn missed(&self) -> usize {
+        self.missed
     }
 
     /// The predicted time to lock-up from the last sample, s.
@@ -355,6 +370,10 @@ impl SampledController for Mpc {
     fn command(&mut self, m: &Measurement) -> f64 {
         self.sample(m)
     }
+
+    fn missed_samples(&self) -> usize {
+        self.missed
+    }
 }
 
 impl Mpc {
@@ -465,7 +484,11 @@ impl Mpc {
                         return None;
                     }
                     PredictedStep::NotPredicted => {
-                        self.fallbacks += 1;
+                        self.missed += 1;
+                        if self.on_miss == MissPolicy::Hold {
+                            // The last plan, moved on by the sample (the warm start).
+                            break;
+                        }
                         run.step(&mut st).is_some()
                     }
                 }

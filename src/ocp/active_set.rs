@@ -25,11 +25,30 @@
 //! loop may decide otherwise). Second-order corrections (same matrix, shifted
 //! right-hand side) and the last SQP iterations, where the active set has settled, are
 //! the cases this catches.
+//!
+//! When the repairs fail, the `dual` module solves the QP from the same guess by the dual
+//! active-set method on the same matrix: an exact QP solver (it ends optimal, or proves
+//! the QP infeasible), one refactorisation per change of the working set.
 
 use clarabel::algebra::CscMatrix;
 use clarabel::qdldl::{QDLDLFactorisation, QDLDLSettingsBuilder};
 
 use super::sqp::{CscPattern, QP_TOL as KKT_TOL};
+
+mod dual;
+pub(super) use dual::DualOutcome;
+
+/// The values of one QP: min g'd + ½ μ‖d‖² s.t. J_E d = -c_E, J_I d <= -c_I,
+/// lo <= d <= hi.
+#[derive(Clone, Copy)]
+pub(in crate::ocp) struct QpValues<'a> {
+    pub jac: &'a [(usize, usize, f64)],
+    pub g: &'a [f64],
+    pub mu: f64,
+    pub c: &'a [f64],
+    pub lo: &'a [f64],
+    pub hi: &'a [f64],
+}
 
 /// The regularisation δ of the active rows; refinement against the exact matrix
 /// removes it.
@@ -41,7 +60,7 @@ const REFINEMENT_STEPS: usize = 3;
 const FIXED_WIDTH: f64 = 1e-12;
 
 /// Changes a guess may undergo before it is given up for clarabel.
-const MAX_CHANGES: usize = 6;
+pub(super) const MAX_CHANGES: usize = 6;
 
 /// Where a variable sits in the guessed active set.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -111,6 +130,8 @@ pub(super) struct ActiveSetQp {
     /// d <= hi | -d <= -lo.
     pub d: Vec<f64>,
     pub z: Vec<f64>,
+    /// The dual method's copy while it tries a batch join.
+    kept: dual::Kept,
 }
 
 /// y = K x for a symmetric matrix stored as its upper triangle.
@@ -200,6 +221,7 @@ impl ActiveSetQp {
             resid: vec![0.0; n],
             d: vec![0.0; n],
             z: vec![0.0; m + 2 * n],
+            kept: dual::Kept::default(),
         }
     }
 
@@ -235,23 +257,13 @@ impl ActiveSetQp {
     /// Solves the QP by the guessed active set; true when the result passes the KKT tests
     /// of the full QP (then `d` and `z` hold its solution). `model_id` names the
     /// linearisation (J, μ): the factorisation is reused while it and the guess stand.
-    /// A guess that is off by a few constraints is repaired, at most [`MAX_CHANGES`]
-    /// times: a violated constraint joins (the ramp of a rate-limited force that grows by
+    /// A guess that is off by a few constraints is repaired, at most `max_changes`
+    /// times ([`MAX_CHANGES`] in an SQP run): a violated constraint joins (the ramp of a rate-limited force that grows by
     /// a node per iteration), a multiplier of the wrong sign drops its constraint (a
     /// degenerate vertex, e.g. a CVT bound implied by lock-up), and a variable that has
     /// just joined a bound hands its freedom to a neighbour on the other bound when the
     /// active rows can no longer hold (see `neighbour_on_other_bound`).
-    #[allow(clippy::too_many_arguments)]
-    pub(super) fn solve(
-        &mut self,
-        model_id: u64,
-        jac: &[(usize, usize, f64)],
-        g: &[f64],
-        mu: f64,
-        c: &[f64],
-        lo: &[f64],
-        hi: &[f64],
-    ) -> bool {
+    pub(super) fn solve(&mut self, model_id: u64, q: &QpValues, max_changes: usize) -> bool {
         if !self.have_guess {
             return false;
         }
@@ -259,7 +271,7 @@ impl ActiveSetQp {
         // next QP starts from the last certified (or learned) active set.
         self.saved_ineq.copy_from_slice(&self.ineq_active);
         self.saved_bound.copy_from_slice(&self.bound);
-        let ok = self.repair(model_id, jac, g, mu, c, lo, hi);
+        let ok = self.repair(model_id, q, max_changes);
         if !ok {
             self.ineq_active.copy_from_slice(&self.saved_ineq);
             self.bound.copy_from_slice(&self.saved_bound);
@@ -269,25 +281,19 @@ impl ActiveSetQp {
     }
 
     /// [`ActiveSetQp::solve`]'s loop: solve the guess, test it, change it.
-    #[allow(clippy::too_many_arguments)]
-    fn repair(
-        &mut self,
-        model_id: u64,
-        jac: &[(usize, usize, f64)],
-        g: &[f64],
-        mu: f64,
-        c: &[f64],
-        lo: &[f64],
-        hi: &[f64],
-    ) -> bool {
-        if self.values_for != Some(model_id) {
-            self.jt.scatter(jac.iter().map(|t| t.2), &mut self.jt_nz);
-            self.values_for = Some(model_id);
-            self.factor_current = false;
-        }
+    fn repair(&mut self, model_id: u64, q: &QpValues, max_changes: usize) -> bool {
+        let QpValues {
+            jac,
+            g,
+            mu,
+            c,
+            lo,
+            hi,
+        } = *q;
+        self.load_values(model_id, jac);
         // The variable that joined a bound at the last change, if one did.
         let mut joined_last: Option<usize> = None;
-        for _ in 0..=MAX_CHANGES {
+        for _ in 0..=max_changes {
             if !self.factor_current {
                 if !self.factorise(mu) {
                     return false;
@@ -334,6 +340,15 @@ impl ActiveSetQp {
             self.factor_current = false;
         }
         false
+    }
+
+    /// Takes the Jacobian values of linearisation `model_id` unless they are loaded.
+    fn load_values(&mut self, model_id: u64, jac: &[(usize, usize, f64)]) {
+        if self.values_for != Some(model_id) {
+            self.jt.scatter(jac.iter().map(|t| t.2), &mut self.jt_nz);
+            self.values_for = Some(model_id);
+            self.factor_current = false;
+        }
     }
 
     /// When variable `j` has just joined a bound and the rows of W can no longer hold,
@@ -439,13 +454,34 @@ impl ActiveSetQp {
                 0.0
             };
         }
+        if !self.solve_refined(REFINEMENT_STEPS) {
+            return false;
+        }
+        for j in 0..n {
+            if self.bound[j] == Bound::Free {
+                self.d[j] = self.sol[j];
+            }
+        }
+        self.z.iter_mut().for_each(|v| *v = 0.0);
+        for i in 0..m {
+            if self.on_w(i) {
+                self.z[i] = self.sol[n + i];
+            }
+        }
+        true
+    }
+
+    /// `sol` = K⁻¹ `rhs` for the factorised guess: x = K_δ⁻¹ b, then x += K_δ⁻¹ (b - K x)
+    /// against the exact K (no δ on W). False when there is no factorisation or the
+    /// result is not finite.
+    fn solve_refined(&mut self, steps: usize) -> bool {
+        let (n, m) = (self.n, self.me + self.mi);
         let Some(f) = self.factor.as_mut() else {
             return false;
         };
-        // x = K_δ⁻¹ b, then x += K_δ⁻¹ (b - K x) against the exact K (no δ on W).
         self.sol.copy_from_slice(&self.rhs);
         f.solve(&mut self.sol);
-        for _ in 0..REFINEMENT_STEPS {
+        for _ in 0..steps {
             symv(&self.kkt, &self.sol, &mut self.corr);
             for p in 0..n + m {
                 let reg = if p >= n && (p - n < self.me || self.ineq_active[p - n - self.me]) {
@@ -464,21 +500,7 @@ impl ActiveSetQp {
                 *x += dx;
             }
         }
-        if self.sol.iter().any(|v| !v.is_finite()) {
-            return false;
-        }
-        for j in 0..n {
-            if self.bound[j] == Bound::Free {
-                self.d[j] = self.sol[j];
-            }
-        }
-        self.z.iter_mut().for_each(|v| *v = 0.0);
-        for i in 0..m {
-            if self.on_w(i) {
-                self.z[i] = self.sol[n + i];
-            }
-        }
-        true
+        self.sol.iter().all(|v| v.is_finite())
     }
 
     /// The KKT tests of the full QP at (d, z); fills the bound multipliers. A residual on
@@ -700,8 +722,19 @@ mod tests {
             .fold(0.0f64, |m, (x, y)| m.max((x - y).abs()))
     }
 
+    fn values(q: &Qp) -> QpValues<'_> {
+        QpValues {
+            jac: &q.jac,
+            g: &q.g,
+            mu: q.mu,
+            c: &q.c,
+            lo: &q.lo,
+            hi: &q.hi,
+        }
+    }
+
     fn predict(a: &mut ActiveSetQp, id: u64, q: &Qp) -> bool {
-        a.solve(id, &q.jac, &q.g, q.mu, &q.c, &q.lo, &q.hi)
+        a.solve(id, &values(q), MAX_CHANGES)
     }
 
     #[test]
@@ -726,8 +759,129 @@ mod tests {
         assert!(certified >= 70, "only {certified} of 78 certified");
     }
 
+    fn dual(a: &mut ActiveSetQp, id: u64, q: &Qp) -> DualOutcome {
+        a.dual_solve(id, &values(q), 200)
+    }
+
+    /// g'd + ½ μ‖d‖².
+    fn objective(q: &Qp, d: &[f64]) -> f64 {
+        d.iter()
+            .zip(&q.g)
+            .map(|(x, g)| g * x + 0.5 * q.mu * x * x)
+            .sum()
+    }
+
+    /// The largest violation of a row or bound of `q` at `d`.
+    fn violation(q: &Qp, d: &[f64]) -> f64 {
+        let mut r = q.c.clone();
+        for &(i, j, v) in &q.jac {
+            r[i] += v * d[j];
+        }
+        let rows = r
+            .iter()
+            .enumerate()
+            .map(|(i, v)| if i < q.me { v.abs() } else { v.max(0.0) });
+        let bounds = (0..q.n).map(|j| (q.lo[j] - d[j]).max(d[j] - q.hi[j]).max(0.0));
+        rows.chain(bounds).fold(0.0, f64::max)
+    }
+
+    /// `d` solves `q` as well as clarabel's `x`: feasible to 1e-9, the same objective to
+    /// 1e-9, and the same point to 1e-5. (clarabel's point is the less accurate one: on
+    /// ill-conditioned cases it sits up to 1e-6 off along a flat direction, at a higher
+    /// objective.)
+    fn same_solution(q: &Qp, d: &[f64], x: &[f64]) -> bool {
+        let (fd, fx) = (objective(q, d), objective(q, x));
+        violation(q, d) <= 1e-9
+            && fd <= fx + 1e-9 * (1.0 + fx.abs())
+            && fx <= fd + 1e-9 * (1.0 + fd.abs())
+            && max_diff(d, x) < 1e-5
+    }
+
+    /// The net multipliers: those of the rows, and z_up - z_dn of each bound.
+    fn net(q: &Qp, z: &[f64]) -> Vec<f64> {
+        let (n, m) = (q.n, q.me + q.mi);
+        z[..m]
+            .iter()
+            .copied()
+            .chain((0..n).map(|j| z[m + j] - z[m + n + j]))
+            .collect()
+    }
+
+    #[test]
+    fn the_dual_method_solves_from_an_empty_set_what_clarabel_solves() {
+        let (mut solved, mut feasible, mut refused, mut proven) = (0, 0, 0, 0);
+        for seed in 1..400 {
+            for (mu, shift) in [(1e-2, 0.0), (1e-2, 0.4), (1e-6, 0.2)] {
+                let q = qp(seed, mu, shift);
+                let reference = clarabel(&q);
+                let mut a = ActiveSetQp::new(q.n, q.me, q.mi, &q.jac);
+                let m = q.me + q.mi + 2 * q.n;
+                a.learn(&vec![1.0; m], &vec![0.0; m], &q.lo, &q.hi);
+                let outcome = dual(&mut a, 1, &q);
+                let ok = outcome == DualOutcome::Solved;
+                let Some((x, _, z)) = reference else {
+                    // clarabel finds no solution: the QP is infeasible (the generator's
+                    // shift moves rows past the box), and the method must not solve it.
+                    assert_ne!(outcome, DualOutcome::Solved, "seed {seed} mu {mu}");
+                    refused += 1;
+                    proven += usize::from(outcome == DualOutcome::Infeasible);
+                    continue;
+                };
+                assert_ne!(
+                    outcome,
+                    DualOutcome::Infeasible,
+                    "seed {seed} mu {mu}: a feasible QP refused"
+                );
+                feasible += 1;
+                if ok {
+                    solved += 1;
+                    assert!(
+                        same_solution(&q, &a.d, &x),
+                        "seed {seed} mu {mu}: {:?} vs {:?}",
+                        a.d,
+                        x
+                    );
+                    if mu > 1e-3 {
+                        let dz = max_diff(&net(&q, &a.z), &net(&q, &z));
+                        assert!(dz < 1e-5, "seed {seed}: duals differ by {dz:e}");
+                    }
+                }
+            }
+        }
+        assert!(solved * 100 >= feasible * 99, "{solved} of {feasible}");
+        // The generator's shifts make some QPs infeasible: the refusal path is walked.
+        assert!(refused >= 20, "only {refused} infeasible QPs");
+        // Most are proven infeasible (no constraint of W could give way); the rest fail
+        // the KKT tests, and the SQP asks clarabel.
+        assert!(proven * 10 >= refused * 8, "{proven} of {refused} proven");
+    }
+
     proptest! {
         #![proptest_config(ProptestConfig::with_cases(300))]
+        /// The dual method warm-started from a neighbouring QP's active set (the SQP's
+        /// case): it solves what clarabel solves and refuses what clarabel cannot.
+        #[test]
+        fn the_warm_dual_method_is_clarabel_or_refuses(seed in 1u64..10_000, shift in 0.0f64..0.6, small_mu in any::<bool>()) {
+            let mu = if small_mu { 1e-6 } else { 1e-2 };
+            let q0 = qp(seed, mu, 0.0);
+            let q1 = qp(seed, mu, shift);
+            let Some((_, s0, z0)) = clarabel(&q0) else {
+                return Ok(());
+            };
+            let mut a = ActiveSetQp::new(q0.n, q0.me, q0.mi, &q0.jac);
+            a.learn(&s0, &z0, &q0.lo, &q0.hi);
+            let outcome = dual(&mut a, 3, &q1);
+            match clarabel(&q1) {
+                Some((x1, _, _)) => {
+                    prop_assert_ne!(outcome, DualOutcome::Infeasible, "a feasible QP refused");
+                    if outcome == DualOutcome::Solved {
+                        prop_assert!(same_solution(&q1, &a.d, &x1), "step {:?} vs clarabel {:?}", a.d, x1);
+                    }
+                }
+                None => prop_assert_ne!(outcome, DualOutcome::Solved),
+            }
+        }
+
         /// Learned on one QP, asked about a shifted one (a different active set, often):
         /// whatever it certifies is clarabel's solution.
         #[test]

@@ -19,7 +19,10 @@
 //! the last iterations share their active set. A plain QP the prediction cannot certify
 //! (the first one, which has no set yet) goes to the structured interior point of
 //! [`super::staged`] when the NLP has stages, whose solution's active set the prediction
-//! then certifies; clarabel takes what neither certifies. On min-time-charge (j = 3, from
+//! then certifies; clarabel takes what neither certifies. Before both, a QP whose guess
+//! the prediction's repairs could not fix goes to the dual active-set method of
+//! [`super::active_set`] (Goldfarb–Idnani, at most 10 changes): the
+//! slow-converging problems' many QPs are its case. On min-time-charge (j = 3, from
 //! the fastest engagement) the first of its 4 QPs goes the structured way and 3 by the
 //! prediction, none to clarabel ([`SqpSettings::with_structured_qp`] turns it off).
 
@@ -31,9 +34,9 @@ use clarabel::solver::{
 };
 
 pub use super::active_set::ActiveSetGuess;
-use super::active_set::ActiveSetQp;
+use super::active_set::{ActiveSetQp, DualOutcome, QpValues, MAX_CHANGES};
 pub use super::staged::StageLayout;
-use super::staged::{QpValues, StagedQp, ACTIVE_SET_TOLERANCES};
+use super::staged::{StagedQp, ACTIVE_SET_TOLERANCES};
 use crate::error::InputError;
 
 /// The nonlinear program, evaluated in place (no allocation once warmed up).
@@ -390,6 +393,20 @@ struct QpWork {
     cones: Vec<SupportedConeT<f64>>,
 }
 
+impl QpModel<'_> {
+    /// The plain QP's values with the constraint values `c`.
+    fn values<'a>(&'a self, c: &'a [f64]) -> QpValues<'a> {
+        QpValues {
+            jac: self.jac,
+            g: self.g,
+            mu: self.mu,
+            c,
+            lo: self.lo,
+            hi: self.hi,
+        }
+    }
+}
+
 fn hessian_pattern(n: usize, hess: &[(usize, usize, f64)]) -> Vec<(usize, usize)> {
     // Upper triangle: Lagrangian entries plus the proximal diagonal of d (first n).
     let mut e: Vec<(usize, usize)> = hess.iter().map(|&(r, c, _)| (r.min(c), r.max(c))).collect();
@@ -602,8 +619,9 @@ enum QpMode {
     ClarabelOnly,
 }
 
-/// The plain QP: the active-set prediction first, clarabel when it is not certified
-/// (clarabel's active set then becomes the next prediction), as `mode` allows.
+/// The plain QP: the active-set prediction first, then the dual active-set method, the
+/// structured interior point and clarabel (whose active set then becomes the next
+/// prediction), as `mode` allows.
 #[allow(clippy::too_many_arguments)]
 fn plain_step(
     active_set: &mut Option<ActiveSetQp>,
@@ -616,9 +634,18 @@ fn plain_step(
     (d, y): &mut (&mut [f64], &mut [f64]),
     mode: QpMode,
 ) -> Plain {
+    let q = model.values(c);
+    let real_time = mode == QpMode::PredictionOnly;
     if let (Some(a), false) = (active_set.as_mut(), mode == QpMode::ClarabelOnly) {
         let t = Instant::now();
-        let ok = a.solve(lin_id, model.jac, model.g, model.mu, c, model.lo, model.hi);
+        // A plain QP the repairs miss goes to the dual active-set method, within its
+        // budget, before the interior points; a real-time step stops at the repairs.
+        // (On an infeasible verdict clarabel still runs the plain QP: the active set it
+        // leaves is the next prediction's guess, which made min-dissipation-discharge
+        // 0.65 s against 0.86 s going straight to the elastic QP.)
+        let ok = a.solve(lin_id, &q, MAX_CHANGES)
+            || (mode == QpMode::Both
+                && a.dual_solve(lin_id, &q, DUAL_BUDGET) == DualOutcome::Solved);
         timing.book_prediction(t.elapsed().as_secs_f64(), ok, false);
         if ok {
             d.copy_from_slice(&a.d);
@@ -626,11 +653,11 @@ fn plain_step(
             return Plain::Solved;
         }
     }
-    if mode == QpMode::PredictionOnly {
+    if real_time {
         return Plain::NotPredicted;
     }
     if let (Some(a), Some(st), QpMode::Both) = (active_set.as_mut(), staged.as_mut(), mode) {
-        if structured_step(a, st, lin_id, model, c, timing) {
+        if structured_step(a, st, lin_id, &q, timing) {
             d.copy_from_slice(&a.d);
             y.copy_from_slice(&a.z);
             return Plain::Solved;
@@ -663,23 +690,14 @@ fn structured_step(
     a: &mut ActiveSetQp,
     st: &mut StagedQp,
     lin_id: u64,
-    model: &QpModel,
-    c: &[f64],
+    values: &QpValues,
     timing: &mut SqpTiming,
 ) -> bool {
     if !st.worth_trying() {
         return false;
     }
     let t = Instant::now();
-    let values = QpValues {
-        jac: model.jac,
-        g: model.g,
-        mu: model.mu,
-        c,
-        lo: model.lo,
-        hi: model.hi,
-    };
-    let ok = st.begin(&values) && certified_on_the_way(a, st, &values, lin_id);
+    let ok = st.begin(values) && certified_on_the_way(a, st, values, lin_id);
     st.record(ok);
     timing.book_prediction(t.elapsed().as_secs_f64(), ok, true);
     ok
@@ -694,7 +712,7 @@ fn certified_on_the_way(a: &mut ActiveSetQp, st: &mut StagedQp, q: &QpValues, li
         }
         let (s, z) = st.slacks_and_multipliers();
         let new_set = a.learn(s, z, q.lo, q.hi);
-        if (i == 0 || new_set) && a.solve(lin_id, q.jac, q.g, q.mu, q.c, q.lo, q.hi) {
+        if (i == 0 || new_set) && a.solve(lin_id, q, MAX_CHANGES) {
             return true;
         }
     }
@@ -749,6 +767,13 @@ impl SqpObserver for () {}
 /// Tolerance of every QP solution: clarabel's gap and feasibility, and the KKT tests
 /// of the active-set prediction, so that both paths answer to the same accuracy.
 pub(super) const QP_TOL: f64 = 1e-9;
+
+/// Working-set changes (each one refactorisation) the dual active-set method may make
+/// on a plain QP the prediction's repairs missed. Measured on the six problems' solves
+/// (results/performance.md, session 12): 10 gives max-boost-discharge 0.67 s against
+/// 1.04 s without the method, 5 gives 0.73 s and 20 gives 0.76 s (a failed attempt
+/// costs its changes before the interior point runs).
+const DUAL_BUDGET: usize = 10;
 
 /// A step is accepted when the merit falls by at least this share of the predicted fall.
 const ACCEPT_RHO: f64 = 0.1;

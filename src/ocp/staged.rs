@@ -21,6 +21,7 @@
 //! prediction then solves the QP on that set and certifies it by the full QP's KKT
 //! tests, so that what the SQP receives is exact, in its own row order, or nothing.
 
+use super::active_set::QpValues;
 use super::staged_ipm::{FixedIpm, FixedStage, NG, NU, NW, NX};
 
 /// The variables of one stage: its states x_k and controls u_k, as indices of the
@@ -352,17 +353,6 @@ fn general_rows(
         general[k].push(r);
     }
     Some((general, row_general))
-}
-
-/// The values of one QP: min g'd + ½ μ‖d‖² s.t. J_E d = -c_E, J_I d <= -c_I,
-/// lo <= d <= hi.
-pub(super) struct QpValues<'a> {
-    pub jac: &'a [(usize, usize, f64)],
-    pub g: &'a [f64],
-    pub mu: f64,
-    pub c: &'a [f64],
-    pub lo: &'a [f64],
-    pub hi: &'a [f64],
 }
 
 impl StagedQp {

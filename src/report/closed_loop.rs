@@ -88,7 +88,7 @@ fn table_of(s: &ClosedLoopStudy, compute: bool) -> String {
     );
     t.push_str("| controller | constraints met | mean | worst | mean gap | worst gap |");
     t.push_str(if compute {
-        " compute median / p99 / max [µs] | over T/2 |\n|---|---|---|---|---|---|---|---|\n"
+        " compute median / p99 / max [µs] | over T/2 | QP missed |\n|---|---|---|---|---|---|---|---|---|\n"
     } else {
         "\n|---|---|---|---|---|---|\n"
     });
@@ -105,8 +105,8 @@ fn table_of(s: &ClosedLoopStudy, compute: bool) -> String {
         ));
         if compute {
             t.push_str(&format!(
-                " {:.2} / {:.2} / {:.2} | {}/{} |",
-                ct.median_us, ct.p99_us, ct.max_us, ct.over_half_period, ct.samples
+                " {:.2} / {:.2} / {:.2} | {}/{} | {} |",
+                ct.median_us, ct.p99_us, ct.max_us, ct.over_half_period, ct.samples, ct.missed_qp
             ));
         }
         t.push('\n');

@@ -17,7 +17,7 @@ use serde::Serialize;
 use crate::control::controllers::{FeedforwardPi, FfPiGains, Replay, SampledPid};
 use crate::control::mpc::Mpc;
 use crate::control::{
-    run_loop, LoopRun, LoopScenario, LoopSettings, SampledController, ScenarioSet,
+    run_loop, LoopRun, LoopScenario, LoopSettings, MissPolicy, SampledController, ScenarioSet,
 };
 use crate::error::{InputError, KersError};
 use crate::model::plant::Phase;
@@ -218,6 +218,8 @@ pub struct ClosedLoopStudy {
     pub delay: bool,
     /// The noise seed.
     pub seed: u64,
+    /// What the MPC did with a QP its real-time step missed.
+    pub mpc_on_miss: MissPolicy,
     /// The nominal optimum's objective.
     pub nominal_optimum: Option<f64>,
     /// The scenarios, with their clairvoyant optima.
@@ -258,10 +260,17 @@ pub struct ComputeTiming {
     /// budget: the other half is the measurement, the actuator and the operating
     /// system's share on a shared machine).
     pub over_half_period: usize,
+    /// Samples whose QP the MPC's bounded real-time step missed: they held the last
+    /// plan or went to clarabel, by the study's `mpc_on_miss`.
+    pub missed_qp: usize,
 }
 
 impl ComputeTiming {
-    fn of(name: &str, times_s: &[f64], sample_s: f64) -> ComputeTiming {
+    fn of(name: &str, runs: &[LoopRun], sample_s: f64) -> ComputeTiming {
+        let times_s: Vec<f64> = runs
+            .iter()
+            .flat_map(|r| r.compute_s.iter().copied())
+            .collect();
         let mut v: Vec<f64> = times_s.iter().map(|t| t * 1e6).collect();
         v.sort_by(f64::total_cmp);
         let at = |q: f64| match v.len() {
@@ -275,6 +284,7 @@ impl ComputeTiming {
             p99_us: at(0.99),
             max_us: at(1.0),
             over_half_period: times_s.iter().filter(|&&t| t > 0.5 * sample_s).count(),
+            missed_qp: runs.iter().map(|r| r.missed_samples).sum(),
         }
     }
 }
@@ -563,7 +573,8 @@ fn build(spec: &LoopControllerSpec, cx: &Context, ev: &Evaluator) -> Result<Buil
         }
         LoopControllerSpec::Mpc | LoopControllerSpec::MpcEstimator => {
             let (j, g) = (cx.optimum.cft_index, cx.optimum.gear);
-            let mut mpc = Mpc::new(cx.problem, j, g, cx.set, cx.settings.sample_s(), 1)?;
+            let mut mpc = Mpc::new(cx.problem, j, g, cx.set, cx.settings.sample_s(), 1)?
+                .with_on_miss(cx.settings.on_miss());
             let mut law = String::from(
                 "nonlinear MPC, one SQP iteration per sample (real-time iteration) of the two-phase \
                  transcription (at most 30 + 15 intervals) on the nominal model, shrinking \
@@ -571,6 +582,10 @@ fn build(spec: &LoopControllerSpec, cx: &Context, ev: &Evaluator) -> Result<Buil
                  before the event, 10 % margin on a deadline, clamping when the model cannot \
                  meet it",
             );
+            law.push_str(match cx.settings.on_miss() {
+                MissPolicy::Hold => "; a QP the active-set prediction misses holds the last plan",
+                MissPolicy::Solve => "; a QP the active-set prediction misses goes to clarabel",
+            });
             if *spec == LoopControllerSpec::MpcEstimator {
                 mpc = mpc.with_estimator();
                 law.push_str("; mu_d estimated online by recursive least squares on the slip rate");
@@ -798,10 +813,8 @@ pub fn run_closed_loop(
         threads: rayon::current_num_threads(),
         controllers: controllers
             .iter()
-            .zip(&compute_s)
-            .map(|(c, t): (&ControllerSummary, &Vec<f64>)| {
-                ComputeTiming::of(&c.name, t, cx.settings.sample_s())
-            })
+            .zip(&all_runs)
+            .map(|(c, runs)| ComputeTiming::of(&c.name, runs, cx.settings.sample_s()))
             .collect(),
     };
     Ok(ClosedLoopStudy {
@@ -814,6 +827,7 @@ pub fn run_closed_loop(
         sample_ms: job.settings.sample_s() * 1e3,
         delay: job.settings.delay(),
         seed: job.settings.seed(),
+        mpc_on_miss: job.settings.on_miss(),
         nominal_optimum: cx.optimum.objective,
         scenarios: cx
             .scenarios

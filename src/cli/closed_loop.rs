@@ -34,7 +34,7 @@ pub struct Args {
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
     /// What the MPC does with a sample whose QP its real-time step (the last sample's
-    /// active set, repaired by at most 6 changes of one factorisation each) misses:
+    /// active set, repaired by at most 5 changes of one factorisation each) misses:
     /// hold the last plan, moved on by the sample, so that every sample's work is
     /// bounded; or solve it with clarabel, a new plan every sample at a compute time of
     /// milliseconds. The table's "QP missed" column counts those samples.

@@ -192,7 +192,7 @@ impl Mpc {
     }
 
     /// Samples so far whose QP the active-set prediction (at most
-    /// 6 repairs) did not solve, while the
+    /// 5 repairs) did not solve, while the
     /// deadline was still in reach: they held the last plan or went to clarabel, by the
     /// [`MissPolicy`].
     pub fn missed(&self) -> usize {

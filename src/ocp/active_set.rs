@@ -123,6 +123,8 @@ pub(super) struct ActiveSetQp {
     /// 0..nnz(kkt), for QDLDL's value update.
     all_entries: Vec<usize>,
     rhs: Vec<f64>,
+    /// δ where the factorised matrix carries it (the rows of W), 0 elsewhere.
+    delta: Vec<f64>,
     sol: Vec<f64>,
     corr: Vec<f64>,
     resid: Vec<f64>,
@@ -216,6 +218,7 @@ impl ActiveSetQp {
             factor: None,
             all_entries: (0..nnz).collect(),
             rhs: vec![0.0; n + m],
+            delta: vec![0.0; n + m],
             sol: vec![0.0; n + m],
             corr: vec![0.0; n + m],
             resid: vec![0.0; n],
@@ -405,6 +408,7 @@ impl ActiveSetQp {
                 self.kkt.nzval[e] = if on_w && free { self.jt_nz[k] } else { 0.0 };
             }
             self.kkt.nzval[end - 1] = if on_w { -REGULARISATION } else { -1.0 };
+            self.delta[col] = if on_w { REGULARISATION } else { 0.0 };
         }
         if let Some(f) = self.factor.as_mut() {
             f.update_values(&self.all_entries, &self.kkt.nzval);
@@ -475,24 +479,27 @@ impl ActiveSetQp {
     /// against the exact K (no δ on W). False when there is no factorisation or the
     /// result is not finite.
     fn solve_refined(&mut self, steps: usize) -> bool {
-        let (n, m) = (self.n, self.me + self.mi);
         let Some(f) = self.factor.as_mut() else {
             return false;
         };
         self.sol.copy_from_slice(&self.rhs);
         f.solve(&mut self.sol);
+        let tol = 1e-12 * (1.0 + self.rhs.iter().fold(0.0f64, |a, v| a.max(v.abs())));
         for _ in 0..steps {
             symv(&self.kkt, &self.sol, &mut self.corr);
-            for p in 0..n + m {
-                let reg = if p >= n && (p - n < self.me || self.ineq_active[p - n - self.me]) {
-                    REGULARISATION * self.sol[p]
-                } else {
-                    0.0
-                };
-                self.corr[p] = self.rhs[p] - (self.corr[p] + reg);
+            // b - K x for the exact K = K_δ + δ on W.
+            let mut rn = 0.0f64;
+            let rows = self
+                .corr
+                .iter_mut()
+                .zip(&self.rhs)
+                .zip(&self.sol)
+                .zip(&self.delta);
+            for (((r, b), x), delta) in rows {
+                *r = b - (*r + delta * x);
+                rn = rn.max(r.abs());
             }
-            let rn = self.corr.iter().fold(0.0f64, |a, v| a.max(v.abs()));
-            if rn <= 1e-12 * (1.0 + self.rhs.iter().fold(0.0f64, |a, v| a.max(v.abs()))) {
+            if rn <= tol {
                 break;
             }
             f.solve(&mut self.corr);

@@ -643,7 +643,12 @@ fn plain_step(
         // (On an infeasible verdict clarabel still runs the plain QP: the active set it
         // leaves is the next prediction's guess, which made min-dissipation-discharge
         // 0.65 s against 0.86 s going straight to the elastic QP.)
-        let ok = a.solve(lin_id, &q, MAX_CHANGES)
+        let repairs = if real_time {
+            REAL_TIME_REPAIRS
+        } else {
+            MAX_CHANGES
+        };
+        let ok = a.solve(lin_id, &q, repairs)
             || (mode == QpMode::Both
                 && a.dual_solve(lin_id, &q, DUAL_BUDGET) == DualOutcome::Solved);
         timing.book_prediction(t.elapsed().as_secs_f64(), ok, false);
@@ -767,6 +772,13 @@ impl SqpObserver for () {}
 /// Tolerance of every QP solution: clarabel's gap and feasibility, and the KKT tests
 /// of the active-set prediction, so that both paths answer to the same accuracy.
 pub(super) const QP_TOL: f64 = 1e-9;
+
+/// Changes the prediction may make to its guess in a real-time step (one
+/// refactorisation each): the bound on an MPC sample's work. Measured on the robust
+/// sets (results/performance.md, session 12): 5 certifies every QP of
+/// min-dissipation-charge with and without the estimator, as 6 does; 4 leaves 157 of
+/// 10 787 samples with the estimator to hold their plan.
+const REAL_TIME_REPAIRS: usize = 5;
 
 /// Working-set changes (each one refactorisation) the dual active-set method may make
 /// on a plain QP the prediction's repairs missed. Measured on the six problems' solves

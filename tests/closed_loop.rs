@@ -155,6 +155,8 @@ fn the_command_refuses_bad_requests_before_anything_runs() {
         ),
         (&["--scenarios", typo.to_str().unwrap()], "unknown field"),
         (&["--cft", "9"], "--cft"),
+        (&["--mpc-on-miss", "never"], "--mpc-on-miss"),
+        (&["--mpc-on-miss", "hôld"], "--mpc-on-miss"),
     ];
     for (extra, says) in cases {
         let mut a = vec![
@@ -494,7 +496,7 @@ fn holding_the_plan_on_a_missed_qp_costs_next_to_nothing() {
     };
     let (hold, solve) = (run(MissPolicy::Hold), run(MissPolicy::Solve));
     let (h, s) = (&hold.controllers[0], &solve.controllers[0]);
-    let missed = hold.timing.controllers[0].missed_qp;
+    let missed = h.missed_qp.unwrap();
     let samples = hold.timing.controllers[0].samples;
     assert!(
         missed > 0 && missed * 10 < samples,

@@ -33,11 +33,14 @@ pub struct Args {
     /// Seed of the speed-sensor noise (a scenario file sets its size).
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// What the MPC does with a sample whose QP its real-time step (the last sample's
-    /// active set, repaired by at most 5 changes of one factorisation each) misses:
-    /// hold the last plan, moved on by the sample, so that every sample's work is
-    /// bounded; or solve it with clarabel, a new plan every sample at a compute time of
-    /// milliseconds. The table's "QP missed" column counts those samples.
+    /// For the mpc and mpc+estimator controllers (the others solve no QP): what a sample
+    /// does when the real-time step (the last sample's active set, repaired by at most 5
+    /// changes of one factorisation each) does not solve its QP. hold: keep following the
+    /// previous plan, shifted by the period, and solve no QP in that sample, so that every
+    /// sample's work is bounded; the plan goes stale while the misses last (with sensor
+    /// noise and the estimator, often until lock-up). solve: hand that QP to clarabel, a
+    /// fresh plan at a compute time of milliseconds for those samples. The table's "QP
+    /// missed" column counts them.
     #[arg(long, value_enum, default_value_t = OnMiss::Hold)]
     pub mpc_on_miss: OnMiss,
     #[command(flatten)]

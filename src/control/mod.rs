@@ -142,9 +142,9 @@ pub trait SampledController: Send {
     fn prepare(&mut self, _m: &Measurement) {}
 
     /// Samples so far whose QP the bounded real-time step missed (the MPC's, see
-    /// [`MissPolicy`]); 0 for a control law without one.
-    fn missed_samples(&self) -> usize {
-        0
+    /// [`MissPolicy`]); None for a control law that solves no QP.
+    fn missed_samples(&self) -> Option<usize> {
+        None
     }
 }
 
@@ -209,7 +209,7 @@ pub struct LoopRun {
     pub compute_s: Vec<f64>,
     /// Of those, the steps whose QP the bounded real-time step missed
     /// ([`SampledController::missed_samples`]).
-    pub missed_samples: usize,
+    pub missed_samples: Option<usize>,
 }
 
 /// Runs `controller` in the sampled loop on `scenario`'s true plant from the trigger to

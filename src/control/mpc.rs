@@ -371,8 +371,8 @@ impl SampledController for Mpc {
         self.sample(m)
     }
 
-    fn missed_samples(&self) -> usize {
-        self.missed
+    fn missed_samples(&self) -> Option<usize> {
+        Some(self.missed)
     }
 }
 

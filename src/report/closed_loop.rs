@@ -5,6 +5,7 @@
 
 use serde::Serialize;
 
+use crate::control::MissPolicy;
 use crate::error::KersError;
 use crate::report::plot::{LinePlot, Series};
 use crate::report::OutDir;
@@ -26,6 +27,7 @@ struct Row<'a> {
     clairvoyant_objective: Option<f64>,
     gap_to_clairvoyant_rel: Option<f64>,
     missed: &'a str,
+    missed_qp: Option<usize>,
 }
 
 fn rows(s: &ClosedLoopStudy) -> Vec<Row<'_>> {
@@ -47,6 +49,7 @@ fn rows(s: &ClosedLoopStudy) -> Vec<Row<'_>> {
                 clairvoyant_objective: sc.clairvoyant_objective,
                 gap_to_clairvoyant_rel: r.gap_to_clairvoyant_rel,
                 missed: &r.missed,
+                missed_qp: r.missed_qp,
             });
         }
     }
@@ -86,15 +89,17 @@ fn table_of(s: &ClosedLoopStudy, compute: bool) -> String {
         s.unit,
         if s.minimise { "minimised" } else { "maximised" },
     );
-    t.push_str("| controller | constraints met | mean | worst | mean gap | worst gap |");
+    t.push_str(
+        "| controller | constraints met | mean | worst | mean gap | worst gap | QP missed |",
+    );
     t.push_str(if compute {
-        " compute median / p99 / max [µs] | over T/2 | QP missed |\n|---|---|---|---|---|---|---|---|---|\n"
+        " compute median / p99 / max [µs] | over T/2 |\n|---|---|---|---|---|---|---|---|---|\n"
     } else {
-        "\n|---|---|---|---|---|---|\n"
+        "\n|---|---|---|---|---|---|---|\n"
     });
     for (c, ct) in s.controllers.iter().zip(&s.timing.controllers) {
         t.push_str(&format!(
-            "| {} | {}/{} | {:.6} | {:.6} | {} | {} |",
+            "| {} | {}/{} | {:.6} | {:.6} | {} | {} | {} |",
             c.name,
             c.feasible_scenarios,
             c.results.len(),
@@ -102,18 +107,20 @@ fn table_of(s: &ClosedLoopStudy, compute: bool) -> String {
             c.worst_objective,
             pct(c.mean_gap_rel),
             pct(c.worst_gap_rel),
+            c.missed_qp.map_or("-".into(), |n| n.to_string()),
         ));
         if compute {
             t.push_str(&format!(
-                " {:.2} / {:.2} / {:.2} | {}/{} | {} |",
-                ct.median_us, ct.p99_us, ct.max_us, ct.over_half_period, ct.samples, ct.missed_qp
+                " {:.2} / {:.2} / {:.2} | {}/{} |",
+                ct.median_us, ct.p99_us, ct.max_us, ct.over_half_period, ct.samples
             ));
         }
         t.push('\n');
     }
     t.push_str(
         "\nGap: to the clairvoyant optimum (a solve with the scenario's true parameters), \
-         over the scenarios where every constraint is met.\n\nLaws:\n",
+         over the scenarios where every constraint is met. QP missed: the MPC's samples \
+         whose QP its bounded real-time step did not solve (see --mpc-on-miss).\n\nLaws:\n",
     );
     for c in &s.controllers {
         t.push_str(&format!("- {}: {}\n", c.name, c.law));
@@ -174,7 +181,14 @@ fn gap_plot(s: &ClosedLoopStudy) -> LinePlot {
 /// Share of samples per decade of compute time, against the sample period.
 fn compute_plot(s: &ClosedLoopStudy) -> LinePlot {
     let mut p = LinePlot::new(
-        &format!("Compute time per sample, {}", s.problem),
+        &format!(
+            "Compute time per sample, {} (MPC misses: {})",
+            s.problem,
+            match s.mpc_on_miss {
+                MissPolicy::Hold => "hold the plan",
+                MissPolicy::Solve => "clarabel",
+            }
+        ),
         "log10 of the compute time per sample [µs]",
         "share of samples [%]",
     );

@@ -153,6 +153,9 @@ pub struct ScenarioResult {
     pub gap_to_clairvoyant_rel: Option<f64>,
     /// Samples the controller ran.
     pub samples: usize,
+    /// Of those, the MPC's whose QP its bounded real-time step missed (held or handed
+    /// to clarabel, by `mpc_on_miss`); None for a law that solves no QP.
+    pub missed_qp: Option<usize>,
 }
 
 /// A controller over the whole set.
@@ -174,6 +177,9 @@ pub struct ControllerSummary {
     pub mean_gap_rel: Option<f64>,
     /// Worst gap to the clairvoyant optimum.
     pub worst_gap_rel: Option<f64>,
+    /// Samples over the set whose QP the MPC's bounded real-time step missed; None for
+    /// a law that solves no QP.
+    pub missed_qp: Option<usize>,
 }
 
 /// A scenario of the set, and its clairvoyant optimum.
@@ -260,9 +266,6 @@ pub struct ComputeTiming {
     /// budget: the other half is the measurement, the actuator and the operating
     /// system's share on a shared machine).
     pub over_half_period: usize,
-    /// Samples whose QP the MPC's bounded real-time step missed: they held the last
-    /// plan or went to clarabel, by the study's `mpc_on_miss`.
-    pub missed_qp: usize,
 }
 
 impl ComputeTiming {
@@ -284,7 +287,6 @@ impl ComputeTiming {
             p99_us: at(0.99),
             max_us: at(1.0),
             over_half_period: times_s.iter().filter(|&&t| t > 0.5 * sample_s).count(),
-            missed_qp: runs.iter().map(|r| r.missed_samples).sum(),
         }
     }
 }
@@ -673,6 +675,7 @@ fn summarise(
             // A run that misses a constraint has no gap: it did not solve the problem.
             gap_to_clairvoyant_rel: gap(goal, r.objective, refs[i]).filter(|_| r.verdict.met),
             samples: r.samples.len(),
+            missed_qp: r.missed_samples,
         })
         .collect();
     let n = results.len().max(1) as f64;
@@ -693,6 +696,7 @@ fn summarise(
             .unwrap_or(f64::NAN),
         mean_gap_rel: (!gaps.is_empty()).then(|| gaps.iter().sum::<f64>() / gaps.len() as f64),
         worst_gap_rel: gaps.iter().copied().reduce(f64::max),
+        missed_qp: results.iter().map(|r| r.missed_qp).sum(),
         results,
     }
 }

@@ -27,8 +27,9 @@
 //! the cases this catches.
 //!
 //! When the repairs fail, the `dual` module solves the QP from the same guess by the dual
-//! active-set method on the same matrix: an exact QP solver (it ends optimal, or proves
-//! the QP infeasible), one refactorisation per change of the working set.
+//! active-set method on the same matrix, one refactorisation per change of the working
+//! set: it ends certified optimal, or says the QP is infeasible, or gives up (its budget,
+//! a guess it cannot start from); the SQP acts on the first only.
 
 use clarabel::algebra::CscMatrix;
 use clarabel::qdldl::{QDLDLFactorisation, QDLDLSettingsBuilder};
@@ -59,7 +60,8 @@ const REFINEMENT_STEPS: usize = 3;
 /// Bounds closer than this are one fixed value (the initial state, F_N(0) = 0).
 const FIXED_WIDTH: f64 = 1e-12;
 
-/// Changes a guess may undergo before it is given up for clarabel.
+/// Changes a guess may undergo in a cold SQP before it is given up (for the dual
+/// active-set method, then the interior points).
 pub(super) const MAX_CHANGES: usize = 6;
 
 /// Where a variable sits in the guessed active set.
@@ -224,7 +226,7 @@ impl ActiveSetQp {
             resid: vec![0.0; n],
             d: vec![0.0; n],
             z: vec![0.0; m + 2 * n],
-            kept: dual::Kept::default(),
+            kept: dual::Kept::new(n, mi, m + 2 * n),
         }
     }
 
@@ -861,6 +863,142 @@ mod tests {
         // Most are proven infeasible (no constraint of W could give way); the rest fail
         // the KKT tests, and the SQP asks clarabel.
         assert!(proven * 10 >= refused * 8, "{proven} of {refused} proven");
+    }
+
+    /// A guess set by hand: these inequality rows active, these variables on a bound.
+    fn set_guess(a: &mut ActiveSetQp, q: &Qp, rows: &[usize], bounds: &[(usize, Bound)]) {
+        let m = q.me + q.mi + 2 * q.n;
+        a.learn(&vec![1.0; m], &vec![0.0; m], &q.lo, &q.hi);
+        for &i in rows {
+            a.ineq_active[i] = true;
+        }
+        for &(j, b) in bounds {
+            a.bound[j] = b;
+        }
+    }
+
+    /// A QP and a guess: its active inequality rows, its variables on a bound.
+    type Case<'a> = (&'a Qp, &'a [usize], &'a [(usize, Bound)]);
+
+    /// Guesses a degenerate neighbour could leave (found by a reviewing helper): rows
+    /// of W that cannot hold together, and a row that W nearly determines. The QPs are
+    /// feasible; the method must not call them infeasible, and what it solves is
+    /// clarabel's solution.
+    #[test]
+    fn a_bad_guess_of_a_feasible_qp_is_never_called_infeasible() {
+        // d0 + d1 = 0 with d0 <= 1 and d1 <= 1 both active.
+        let two = Qp {
+            n: 2,
+            me: 1,
+            mi: 2,
+            jac: vec![(0, 0, 1.0), (0, 1, 1.0), (1, 0, 1.0), (2, 1, 1.0)],
+            g: vec![-1.0, -1.0],
+            mu: 1e-2,
+            c: vec![0.0, -1.0, -1.0],
+            lo: vec![-5.0; 2],
+            hi: vec![5.0; 2],
+        };
+        // d0 + d1 = 0 with d1 fixed at 0 and d0 <= 1 active.
+        let fixed = Qp {
+            n: 2,
+            me: 1,
+            mi: 1,
+            jac: vec![(0, 0, 1.0), (0, 1, 1.0), (1, 0, 1.0)],
+            g: vec![-1.0, 0.0],
+            mu: 1e-2,
+            c: vec![0.0, -1.0],
+            lo: vec![-5.0, 0.0],
+            hi: vec![5.0, 0.0],
+        };
+        // d0 + 5e-8 d1 <= 0.5 - 1e-6 with d0 on its lower bound 0.5: feasible at d1 = -20.
+        let nearly = Qp {
+            n: 2,
+            me: 0,
+            mi: 1,
+            jac: vec![(0, 0, 1.0), (0, 1, 5e-8)],
+            g: vec![1.0, 0.0],
+            mu: 1.0,
+            c: vec![-(0.5 - 1e-6)],
+            lo: vec![0.5, -100.0],
+            hi: vec![1.0, 100.0],
+        };
+        let cases: [Case; 3] = [
+            (&two, &[0, 1], &[]),
+            (&fixed, &[0], &[]),
+            (&nearly, &[], &[(0, Bound::Lower)]),
+        ];
+        for (k, (q, rows, bounds)) in cases.into_iter().enumerate() {
+            let mut a = ActiveSetQp::new(q.n, q.me, q.mi, &q.jac);
+            set_guess(&mut a, q, rows, bounds);
+            let outcome = a.dual_solve(1, &values(q), DUAL_TEST_BUDGET);
+            assert_ne!(outcome, DualOutcome::Infeasible, "case {k}");
+            if outcome == DualOutcome::Solved {
+                let (x, _, _) = clarabel(q).expect("a feasible case");
+                assert!(same_solution(q, &a.d, &x), "case {k}: {:?} vs {:?}", a.d, x);
+            }
+        }
+    }
+
+    /// Two violated rows whose joint join gives one of them a negative multiplier: the
+    /// batch drops that one and keeps the other (found by a reviewing helper: the retry
+    /// never ran). The result is clarabel's.
+    #[test]
+    fn a_batch_join_keeps_the_rows_with_the_right_sign() {
+        let q = Qp {
+            n: 2,
+            me: 0,
+            mi: 2,
+            jac: vec![(0, 0, 1.0), (1, 0, 1.0), (1, 1, 0.1)],
+            g: vec![0.0, 0.0],
+            mu: 1.0,
+            c: vec![0.1, 1.0],
+            lo: vec![-100.0; 2],
+            hi: vec![100.0; 2],
+        };
+        let mut a = ActiveSetQp::new(q.n, q.me, q.mi, &q.jac);
+        set_guess(&mut a, &q, &[], &[]);
+        assert_eq!(
+            a.dual_solve(1, &values(&q), DUAL_TEST_BUDGET),
+            DualOutcome::Solved
+        );
+        let (x, _, _) = clarabel(&q).unwrap();
+        assert!(same_solution(&q, &a.d, &x), "{:?} vs {:?}", a.d, x);
+    }
+
+    /// The SQP's budget.
+    const DUAL_TEST_BUDGET: usize = 10;
+
+    /// Warm-started from a neighbouring QP's active set at the SQP's budget of 10
+    /// changes, over 8 000 cases: nothing wrong is solved or refused, and most are solved
+    /// (the SQP asks clarabel for the rest, so a method that gives up often costs time,
+    /// not answers: 95 % is the floor that keeps it worth trying first).
+    #[test]
+    fn at_the_sqp_budget_the_warm_dual_method_solves_most_qps() {
+        let (mut solved, mut feasible) = (0, 0);
+        for seed in 1..2000u64 {
+            for (mu, shift) in [(1e-2, 0.1), (1e-2, 0.3), (1e-6, 0.2), (1e-2, 0.6)] {
+                let (q0, q1) = (qp(seed, mu, 0.0), qp(seed, mu, shift));
+                let Some((_, s0, z0)) = clarabel(&q0) else {
+                    continue;
+                };
+                let mut a = ActiveSetQp::new(q0.n, q0.me, q0.mi, &q0.jac);
+                a.learn(&s0, &z0, &q0.lo, &q0.hi);
+                let outcome = a.dual_solve(3, &values(&q1), DUAL_TEST_BUDGET);
+                match clarabel(&q1) {
+                    Some((x1, _, _)) => {
+                        feasible += 1;
+                        assert_ne!(outcome, DualOutcome::Infeasible, "seed {seed}");
+                        if outcome == DualOutcome::Solved {
+                            solved += 1;
+                            assert!(same_solution(&q1, &a.d, &x1), "seed {seed}");
+                        }
+                    }
+                    None => assert_ne!(outcome, DualOutcome::Solved, "seed {seed}"),
+                }
+            }
+        }
+        assert!(feasible > 5_000, "{feasible}");
+        assert!(solved * 100 >= feasible * 95, "{solved} of {feasible}");
     }
 
     proptest! {

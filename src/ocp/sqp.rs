@@ -611,9 +611,9 @@ enum Plain {
 /// Which solvers the plain QP may use.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum QpMode {
-    /// The prediction, then clarabel.
+    /// The prediction, the dual active-set method, the structured QP, then clarabel.
     Both,
-    /// The prediction alone (a real-time step).
+    /// The prediction alone, with [`REAL_TIME_REPAIRS`] (a real-time step).
     PredictionOnly,
     /// clarabel alone: the prediction has just missed on this linearisation.
     ClarabelOnly,

@@ -1,5 +1,7 @@
 //! The dual active-set method of Goldfarb and Idnani (1983) on the prediction's KKT
-//! matrix: what a real-time step runs when the prediction's repairs do not certify.
+//! matrix: what the cold SQP runs when the prediction's repairs do not certify a plain
+//! QP, before the interior points (a real-time step does not: its work is bounded by
+//! the repairs).
 //!
 //! From a dual-feasible working set (the guess, less the constraints whose multipliers
 //! have the wrong sign), the most violated constraint p is enforced by raising its
@@ -9,7 +11,8 @@
 //! rising on the smaller W). A p that W's constraints determine (s = 0) moves the
 //! multipliers only: the case where new bounds make an active row redundant, which the
 //! prediction's repairs cannot resolve. With no multiplier to give way, the QP is
-//! infeasible. The plain QP is strictly convex (μ > 0), so each change raises the dual
+//! infeasible (said only when the freedom left to p could not reach its violation).
+//! The plain QP is strictly convex (μ > 0), so each change raises the dual
 //! objective or shrinks W, and the method ends. Each change costs one refactorisation.
 
 use super::{ActiveSetQp, Bound, QpValues, Verdict, KKT_TOL};
@@ -26,6 +29,9 @@ enum Candidate {
 /// (|P n_p| / |n_p|)² below this: W's constraints determine p (s = 0 up to rounding).
 const DEPENDENT: f64 = 1e-14;
 
+/// A multiplier's rate below this share of the largest is rounding, not a fall.
+const RATE_FLOOR: f64 = 1e-12;
+
 /// Factorisations a batch join may take: each try drops the joins whose multipliers
 /// came out negative.
 const BATCH_TRIES: usize = 3;
@@ -36,7 +42,7 @@ const DIRECTION_REFINEMENT: usize = 1;
 
 /// A copy of the working set and the iterate, kept while a batch join is tried
 /// (allocated with the workspace).
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone)]
 pub(super) struct Kept {
     ineq_active: Vec<bool>,
     bound: Vec<Bound>,
@@ -47,6 +53,17 @@ pub(super) struct Kept {
 }
 
 impl Kept {
+    /// For `n` variables, `mi` inequality rows and `nz` multipliers.
+    pub(super) fn new(n: usize, mi: usize, nz: usize) -> Kept {
+        Kept {
+            ineq_active: Vec::with_capacity(mi),
+            bound: Vec::with_capacity(n),
+            d: Vec::with_capacity(n),
+            z: Vec::with_capacity(nz),
+            joins: Vec::with_capacity(mi + n),
+        }
+    }
+
     fn save(&mut self, ineq: &[bool], bound: &[Bound], d: &[f64], z: &[f64]) {
         self.ineq_active.clear();
         self.ineq_active.extend_from_slice(ineq);
@@ -137,6 +154,7 @@ impl ActiveSetQp {
         // The iterate is the working set's own solution (not moved along directions).
         let mut fresh = true;
         loop {
+            within(*changes, budget)?;
             let Some((p, viol)) = self.most_violated(q) else {
                 if fresh {
                     return match self.certify(q.g, q.mu, q.c, q.lo, q.hi) {
@@ -154,7 +172,6 @@ impl ActiveSetQp {
                 fresh = true;
                 continue;
             }
-            within(*changes, budget)?;
             self.enforce(p, viol, q, changes, budget)?;
             fresh = false;
         }
@@ -200,12 +217,15 @@ impl ActiveSetQp {
                 break;
             }
             self.bound_multipliers(q.g, q.mu);
-            if !self.has_wrong_signs(q.g) {
+            // The joins with the wrong sign leave and the rest try again; a constraint
+            // that was in W before with the wrong sign ends the batch.
+            if self.unjoin_wrong_signs(q.g) {
+                continue;
+            }
+            if !self.signs_wrong_after_rounding(q.g) && self.kept_a_join() {
                 return true;
             }
-            if !self.unjoin_wrong_signs(q.g) {
-                break;
-            }
+            break;
         }
         self.kept.restore(
             &mut self.ineq_active,
@@ -215,6 +235,14 @@ impl ActiveSetQp {
         );
         self.factor_current = false;
         false
+    }
+
+    /// Whether a constraint of the batch is still in W.
+    fn kept_a_join(&self) -> bool {
+        self.kept.joins.iter().any(|&p| match p {
+            Candidate::Row(i) => self.ineq_active[i - self.me],
+            Candidate::Bound(j, b) => self.bound[j] == b,
+        })
     }
 
     /// The batch's constraints whose multipliers came out negative leave W again; false
@@ -263,7 +291,9 @@ impl ActiveSetQp {
             within(*changes, budget)?;
             self.solve_working_set(q)?;
             let changed = match self.release_inconsistent_rows(q.c) {
-                None => return Err(DualOutcome::Infeasible),
+                // Rows of the guess that cannot hold together: not a proof that the QP
+                // has no feasible point (other rows of W may be the conflict).
+                None => return Err(DualOutcome::Failed),
                 Some(true) => true,
                 Some(false) => {
                     self.bound_multipliers(q.g, q.mu);
@@ -342,9 +372,9 @@ impl ActiveSetQp {
         }
     }
 
-    /// Whether an inequality row or bound of W has a multiplier negative beyond the
-    /// tolerance (those within it are set to 0).
-    fn has_wrong_signs(&mut self, g: &[f64]) -> bool {
+    /// Rounds the multipliers of W that are negative within the tolerance to 0, and
+    /// says whether one is negative beyond it.
+    fn signs_wrong_after_rounding(&mut self, g: &[f64]) -> bool {
         self.sign_pass(g, false)
     }
 
@@ -490,10 +520,21 @@ impl ActiveSetQp {
     /// direction, and the rise of λ_p that takes it there.
     fn dual_blocking(&self) -> Option<(f64, Candidate)> {
         let (n, me, m) = (self.n, self.me, self.me + self.mi);
+        let rates = (me..m)
+            .filter(|&i| self.ineq_active[i - me])
+            .map(|i| self.sol[n + i])
+            .chain(
+                (0..n)
+                    .filter(|&j| matches!(self.bound[j], Bound::Upper | Bound::Lower))
+                    .map(|j| self.resid[j]),
+            );
+        // A rate at rounding level is no rate: it would move every multiplier by a huge
+        // step.
+        let floor = -RATE_FLOOR * rates.fold(0.0f64, |a, r| a.max(r.abs()));
         // Ties (degenerate multipliers at 0 block at once) go to the fastest falling.
         let mut best: Option<(f64, f64, Candidate)> = None;
         let mut consider = |lam: f64, rate: f64, cand: Candidate| {
-            if rate < 0.0 {
+            if rate < floor {
                 let t = lam.max(0.0) / -rate;
                 if best
                     .as_ref()
@@ -567,7 +608,7 @@ impl ActiveSetQp {
             let (rate, norm2) = self.direction(p).ok_or(DualOutcome::Failed)?;
             let full = (-rate > DEPENDENT * norm2 / q.mu).then(|| viol / -rate);
             let (t, leaving) = match (full, self.dual_blocking()) {
-                (None, None) => return Err(DualOutcome::Infeasible),
+                (None, None) => return Err(self.verdict_on_blocked(rate, viol, q)),
                 (Some(t), None) => (t, None),
                 (Some(t), Some((tb, _))) if t <= tb => (t, None),
                 (_, Some((tb, k))) => (tb, Some(k)),
@@ -586,6 +627,24 @@ impl ActiveSetQp {
                     return Ok(());
                 }
             }
+        }
+    }
+
+    /// `p` is determined by W (to the rounding-level test) and no multiplier of W can
+    /// give way: infeasible, unless what freedom is left to p (|P n_p|, from the rate
+    /// n_p's = -|P n_p|²/μ, across the free variables' box) could still reach its
+    /// violation, when the test may have misjudged a nearly dependent row.
+    fn verdict_on_blocked(&self, rate: f64, viol: f64, q: &QpValues) -> DualOutcome {
+        let freedom = (-rate * q.mu).max(0.0).sqrt();
+        let width = (0..self.n)
+            .filter(|&j| self.bound[j] == Bound::Free)
+            .map(|j| (q.hi[j] - q.lo[j]).powi(2))
+            .sum::<f64>()
+            .sqrt();
+        if freedom * width < viol {
+            DualOutcome::Infeasible
+        } else {
+            DualOutcome::Failed
         }
     }
 

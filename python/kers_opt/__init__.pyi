@@ -204,4 +204,5 @@ def closed_loop(
     seed: int = 1,
     cft: int | None = None,
     gear: int | None = None,
+    mpc_on_miss: str = "hold",
 ) -> ClosedLoopResult: ...

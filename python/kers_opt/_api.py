@@ -486,13 +486,14 @@ def closed_loop(
     seed: int = 1,
     cft: int | None = None,
     gear: int | None = None,
+    mpc_on_miss: str = "hold",
 ) -> ClosedLoopResult:
     """Which feedback controller to ship: every controller in the same sampled loop
     against the true plants of a scenario set, judged by the problem's constraints and
     measured against each scenario's clairvoyant optimum.
 
     The same run as ``kers-opt closed-loop PROBLEM --controller SPEC --scenarios SET
-    --sample-ms T [--delay] --seed S [--cft J] [--gear G] --json``. The plant is the
+    --sample-ms T [--delay] --seed S [--cft J] [--gear G] --mpc-on-miss POLICY --json``. The plant is the
     simulator with the scenario's true mu_d, mass and trigger speed; the controller keeps
     the nominal model, sees the wheel and flywheel speeds every ``sample_ms`` and holds
     its command until the next sample.
@@ -507,6 +508,10 @@ def closed_loop(
         delay: the command acts one sample late.
         seed: the sensor noise's seed.
         cft, gear: the ratio index and gear (default: the optimum's).
+        mpc_on_miss: for mpc and mpc+estimator, a sample whose QP the bounded real-time
+            step misses: "hold" the last plan (bounded work; the plan goes stale while
+            the misses last) or "solve" it with clarabel (milliseconds for that sample).
+            Each controller's ``missed_qp`` counts those samples.
 
     Returns:
         ClosedLoopResult: ``controllers`` (law, per-scenario results with every
@@ -520,6 +525,6 @@ def closed_loop(
         [(c.name, c.feasible_scenarios, c.worst_gap_rel) for c in r.controllers]
     """
     d = _native.closed_loop(
-        _problem(problem), controller, scenarios, sample_ms, delay, seed, cft, gear
+        _problem(problem), controller, scenarios, sample_ms, delay, seed, cft, gear, mpc_on_miss
     )
     return ClosedLoopResult(json.loads(d))

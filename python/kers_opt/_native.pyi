@@ -41,4 +41,5 @@ def closed_loop(
     seed: int = 1,
     cft: Any = None,
     gear: Any = None,
+    mpc_on_miss: str | None = None,
 ) -> str: ...

@@ -17,7 +17,7 @@ use std::sync::Arc;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use kers_opt::control::{LoopSettings, ScenarioSet};
+use kers_opt::control::{LoopSettings, MissPolicy, ScenarioSet};
 use kers_opt::error::KersError;
 use kers_opt::model::plant::Formulation;
 use kers_opt::ocp;
@@ -287,7 +287,7 @@ fn pareto<'py>(
 
 /// Every controller in the sampled loop over a scenario set: the closed-loop JSON.
 #[pyfunction]
-#[pyo3(signature = (problem, controller=None, scenarios=None, sample_ms=None, delay=false, seed=1, cft=None, gear=None))]
+#[pyo3(signature = (problem, controller=None, scenarios=None, sample_ms=None, delay=false, seed=1, cft=None, gear=None, mpc_on_miss=None))]
 #[allow(clippy::too_many_arguments)]
 fn closed_loop<'py>(
     py: Python<'py>,
@@ -299,15 +299,19 @@ fn closed_loop<'py>(
     seed: u64,
     cft: Option<Bound<'py, PyAny>>,
     gear: Option<Bound<'py, PyAny>>,
+    mpc_on_miss: Option<String>,
 ) -> PyResult<String> {
     let (cft, gear) = args::cft_gear(py, &problem.problem, cft, gear)?;
     let p = &problem.problem;
     p.goal().or_py(py)?;
+    let on_miss = MissPolicy::parse("mpc_on_miss", mpc_on_miss.as_deref().unwrap_or("hold"))
+        .map_err(|e| errors::input_error(py, e))?;
     let settings = LoopSettings::default()
         .with_sample_s(sample_ms.unwrap_or(1.0) * 1e-3)
         .map_err(|e| errors::input_error(py, e))?
         .with_delay(delay)
-        .with_seed(seed);
+        .with_seed(seed)
+        .with_on_miss(on_miss);
     let job = ClosedLoopJob {
         controllers: parse_controllers(p, controller.as_deref().unwrap_or("all"))
             .map_err(|e| errors::input_error(py, e))?,

@@ -69,6 +69,10 @@ CASES = [
       "open-loop;robust-pi;ff+pi", "--scenarios", "robust+noise", "--seed", "4"],
      lambda: ko.closed_loop("min-dissipation-charge", "open-loop;robust-pi;ff+pi",
                             scenarios="robust+noise", seed=4, cft=3)),
+    (["closed-loop", "min-dissipation-charge", "--cft", "3", "--controller", "mpc",
+      "--scenarios", "nominal", "--mpc-on-miss", "solve"],
+     lambda: ko.closed_loop("min-dissipation-charge", "mpc", scenarios="nominal", cft=3,
+                            mpc_on_miss="solve")),
 ]
 
 

@@ -56,6 +56,17 @@ pub enum MissPolicy {
     Solve,
 }
 
+impl MissPolicy {
+    /// "hold" or "solve" (`field` names the option in the error).
+    pub fn parse(field: &str, s: &str) -> Result<MissPolicy, InputError> {
+        match s {
+            "hold" => Ok(MissPolicy::Hold),
+            "solve" => Ok(MissPolicy::Solve),
+            _ => Err(InputError::new(field, s, "hold or solve")),
+        }
+    }
+}
+
 impl Default for LoopSettings {
     fn default() -> Self {
         LoopSettings {

@@ -191,10 +191,9 @@ impl Mpc {
         self
     }
 
-    /// Samples so far whose QP the active-set prediction (at most
-    /// 5 repairs) did not solve, while the
-    /// deadline was still in reach: they held the last plan or went to clarabel, by the
-    /// [`MissPolicy`].
+    /// Samples so far whose QP the active-set prediction (at most 5 repairs) did not
+    /// solve while the deadline was still in reach: they held the last plan or went to
+    /// clarabel, by the [`MissPolicy`].
     pub fn missed(&self) -> usize {
         self.missed
     }

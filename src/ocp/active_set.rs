@@ -477,6 +477,29 @@ impl ActiveSetQp {
         true
     }
 
+    /// c_i + J_i d.
+    fn row_value(&self, i: usize, c: &[f64]) -> f64 {
+        let mut r = c[i];
+        for k in self.jt.colptr[i]..self.jt.colptr[i + 1] {
+            r += self.jt_nz[k] * self.d[self.jt.rowval[k]];
+        }
+        r
+    }
+
+    /// `resid` = g + μ d + J'z (rows' multipliers only), the stationarity residual.
+    fn stationarity_residual(&mut self, g: &[f64], mu: f64) {
+        for j in 0..self.n {
+            self.resid[j] = g[j] + mu * self.d[j];
+        }
+        for i in 0..self.me + self.mi {
+            if self.z[i] != 0.0 {
+                for k in self.jt.colptr[i]..self.jt.colptr[i + 1] {
+                    self.resid[self.jt.rowval[k]] += self.jt_nz[k] * self.z[i];
+                }
+            }
+        }
+    }
+
     /// `sol` = K⁻¹ `rhs` for the factorised guess: x = K_δ⁻¹ b, then x += K_δ⁻¹ (b - K x)
     /// against the exact K (no δ on W). False when there is no factorisation or the
     /// result is not finite.
@@ -536,10 +559,7 @@ impl ActiveSetQp {
         };
         // Primal feasibility of every row (J d + c = 0 on W, <= 0 elsewhere).
         for i in 0..m {
-            let mut r = c[i];
-            for k in self.jt.colptr[i]..self.jt.colptr[i + 1] {
-                r += self.jt_nz[k] * self.d[self.jt.rowval[k]];
-            }
+            let r = self.row_value(i, c);
             let tol = KKT_TOL * (1.0 + c[i].abs());
             let on_w = self.on_w(i);
             if on_w && r.abs() > tol {
@@ -572,36 +592,30 @@ impl ActiveSetQp {
         }
         // Stationarity: r_j = g_j + μ d_j + (J'z)_j must vanish on free variables and
         // give bound multipliers of the right sign elsewhere.
-        let r = &mut self.resid;
+        self.stationarity_residual(g, mu);
         for j in 0..n {
-            r[j] = g[j] + mu * self.d[j];
-        }
-        for i in 0..m {
-            if self.z[i] != 0.0 {
-                for k in self.jt.colptr[i]..self.jt.colptr[i + 1] {
-                    r[self.jt.rowval[k]] += self.jt_nz[k] * self.z[i];
-                }
+            let r = self.resid[j];
+            if self.bound[j] == Bound::Free && r.abs() > dual_tol {
+                return Verdict::Fails;
             }
-        }
-        for j in 0..n {
-            let (up, dn) = match self.bound[j] {
-                Bound::Free => {
-                    if r[j].abs() > dual_tol {
-                        return Verdict::Fails;
-                    }
-                    (0.0, 0.0)
-                }
-                // Row d_j <= hi_j (coefficient +1): z_up = -r_j >= 0.
-                Bound::Upper => (-r[j], 0.0),
-                // Row -d_j <= -lo_j: z_dn = r_j >= 0.
-                Bound::Lower => (0.0, r[j]),
-                Bound::Fixed => ((-r[j]).max(0.0), r[j].max(0.0)),
-            };
+            let (up, dn) = bound_multiplier_pair(self.bound[j], r);
             consider(up.min(dn), Verdict::FreeBound(j));
             self.z[m + j] = up;
             self.z[m + n + j] = dn;
         }
         worst.map_or(Verdict::Optimal, |(_, v)| v)
+    }
+}
+
+/// (z_up, z_dn) of a variable at `bound` with stationarity residual `r`: row
+/// d_j <= hi_j (coefficient +1) has z_up = -r, row -d_j <= -lo_j has z_dn = r; a fixed
+/// variable splits r by sign, a free one has none.
+fn bound_multiplier_pair(bound: Bound, r: f64) -> (f64, f64) {
+    match bound {
+        Bound::Free => (0.0, 0.0),
+        Bound::Upper => (-r, 0.0),
+        Bound::Lower => (0.0, r),
+        Bound::Fixed => ((-r).max(0.0), r.max(0.0)),
     }
 }
 

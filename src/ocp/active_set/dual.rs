@@ -15,7 +15,7 @@
 //! The plain QP is strictly convex (μ > 0), so each change raises the dual
 //! objective or shrinks W, and the method ends. Each change costs one refactorisation.
 
-use super::{ActiveSetQp, Bound, QpValues, Verdict, KKT_TOL};
+use super::{bound_multiplier_pair, ActiveSetQp, Bound, QpValues, Verdict, KKT_TOL};
 
 /// A constraint outside the working set that the iterate violates.
 #[derive(Debug, Clone, Copy)]
@@ -336,37 +336,13 @@ impl ActiveSetQp {
         Some(changed)
     }
 
-    /// c_i + J_i d.
-    fn row_value(&self, i: usize, c: &[f64]) -> f64 {
-        let mut r = c[i];
-        for k in self.jt.colptr[i]..self.jt.colptr[i + 1] {
-            r += self.jt_nz[k] * self.d[self.jt.rowval[k]];
-        }
-        r
-    }
-
     /// The bound multipliers (clarabel's layout in `z`) from the stationarity of the
     /// variables on a bound: r_j = g_j + μ d_j + (J'z)_j, z_up = -r_j, z_dn = r_j.
     fn bound_multipliers(&mut self, g: &[f64], mu: f64) {
         let (n, m) = (self.n, self.me + self.mi);
+        self.stationarity_residual(g, mu);
         for j in 0..n {
-            self.resid[j] = g[j] + mu * self.d[j];
-        }
-        for i in 0..m {
-            if self.z[i] != 0.0 {
-                for k in self.jt.colptr[i]..self.jt.colptr[i + 1] {
-                    self.resid[self.jt.rowval[k]] += self.jt_nz[k] * self.z[i];
-                }
-            }
-        }
-        for j in 0..n {
-            let r = self.resid[j];
-            let (up, dn) = match self.bound[j] {
-                Bound::Free => (0.0, 0.0),
-                Bound::Upper => (-r, 0.0),
-                Bound::Lower => (0.0, r),
-                Bound::Fixed => ((-r).max(0.0), r.max(0.0)),
-            };
+            let (up, dn) = bound_multiplier_pair(self.bound[j], self.resid[j]);
             self.z[m + j] = up;
             self.z[m + n + j] = dn;
         }

@@ -16,7 +16,7 @@ use kers_opt::problem::{
 };
 
 fn main() -> Result<(), kers_opt::KersError> {
-    // Parameters: the MODEL.md §2 defaults, with a 10 % heavier car.
+    // Parameters: the docs/model.md §2 defaults, with a 10 % heavier car.
     let mut params = Params::preset(Preset::Default);
     params.mass_kg *= 1.1;
 

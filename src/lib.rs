@@ -1,7 +1,7 @@
 //! kers-opt: optimal control and controller tuning for the clutch of a flywheel KERS.
 //!
 //! Layers, each depending only on those above it:
-//! [`model`] (physics, MODEL.md §1–4) → [`statics`] (§3) and [`sim`] (integrators,
+//! [`model`] (physics, docs/model.md §1–4) → [`statics`] (§3) and [`sim`] (integrators,
 //! controllers, the hybrid simulator) → [`problem`] (problem files and validation) →
 //! [`ocp`] (multiple shooting, SQP on clarabel, §7) → [`tune`] (argmin tuning, rayon
 //! sweeps) → [`study`] (comparisons, the Pareto front, the report's figures) →

@@ -43,7 +43,7 @@ First steps:
     about = "Optimal control and controller tuning for the clutch of a flywheel KERS",
     long_about = "kers-opt simulates, optimises and tunes the clutch engagement of a mechanical \
 flywheel KERS (flywheel - CFT - clutch - CVT - driveline), after the design report and \
-MODEL.md. Units: km/h and rpm in files and reports, SI inside.",
+docs/model.md. Units: km/h and rpm in files and reports, SI inside.",
     after_help = EXIT_CODES
 )]
 struct Cli {

@@ -1,4 +1,4 @@
-//! Static analysis of the engagement (MODEL.md §3; report §5, eqs 14–28): the clutch
+//! Static analysis of the engagement (docs/model.md §3; report §5, eqs 14–28): the clutch
 //! engagement as an inelastic collision of J_eq,v and J_eq,k on the clutch axis.
 //!
 //! Discharge from standstill (eqs 15–21) over w_f,0 in [0.3, 1] w_f,max; charge from a
@@ -16,7 +16,7 @@ use crate::units::{kmh_to_m_s, m_s_to_kmh, rad_s_to_rpm};
 
 /// Highest initial speed of the charge analysis, km/h (report §5.2).
 pub const CHARGE_SPEED_MAX_KMH: f64 = 360.0;
-/// Lowest initial flywheel speed of the discharge analysis, fraction of w_f,max (§5.1).
+/// Lowest initial flywheel speed of the discharge analysis, fraction of w_f,max (report §5.1).
 pub const DISCHARGE_WF_MIN_FRACTION: f64 = 0.3;
 
 /// One point of a curve.

@@ -1,4 +1,4 @@
-//! Unit conversions at the edges (MODEL.md: SI inside, km/h and rpm only in files,
+//! Unit conversions at the edges (docs/model.md: SI inside, km/h and rpm only in files,
 //! reports and plots). Every conversion in the crate goes through here.
 
 use std::f64::consts::PI;

@@ -1,4 +1,4 @@
-//! Controllers of the sampled loop: the slip feedback laws of MODEL.md §6 run at the
+//! Controllers of the sampled loop: the slip feedback laws of docs/model.md §6 run at the
 //! sample rate, the optimal profile replayed open loop, and the two-degree-of-freedom
 //! design (the optimal F_N(t) as feedforward plus a PI on the error to the optimal slip).
 
@@ -7,7 +7,7 @@ use crate::model::plant::Plant;
 use crate::sim::controller::{ClutchController, ForceProfile, Pid};
 
 /// The slip the controller's nominal model computes from a measurement (the CVT held at
-/// the slip bound while the clutch slips, MODEL.md §4.1).
+/// the slip bound while the clutch slips, docs/model.md §4.1).
 fn model_slip(model: &Plant, m: &Measurement) -> f64 {
     model.slip(m.w_w, m.w_f, model.slip_ratio())
 }

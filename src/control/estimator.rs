@@ -1,6 +1,6 @@
 //! An online estimate of the clutch friction coefficient from the measured slip dynamics:
 //! recursive least squares on ds/dt = a(x) + θ b(x) F_N, where a and b are the nominal
-//! model's slip-rate terms at the measured state (MODEL.md §4: the clutch torque is
+//! model's slip-rate terms at the measured state (docs/model.md §4: the clutch torque is
 //! k F_N with k ∝ mu_d) and θ = mu_d / mu_d,nominal.
 
 use crate::control::Measurement;

@@ -4,7 +4,7 @@
 //!
 //! The plant is the one simulator ([`crate::sim::simulate::Simulation`], advanced sample by
 //! sample) with the scenario's true parameters, so every phase, event and constraint means
-//! what it means everywhere else (MODEL.md §4–5). The controller's model keeps the nominal
+//! what it means everywhere else (docs/model.md §4–5). The controller's model keeps the nominal
 //! parameters.
 
 pub mod controllers;

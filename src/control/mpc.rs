@@ -1,5 +1,5 @@
 //! Nonlinear MPC by real-time iteration (Diehl, Bock and Schlöder 2005): at each sample
-//! one SQP iteration of the same two-phase transcription (MODEL.md §7, on the coarser
+//! one SQP iteration of the same two-phase transcription (docs/model.md §7, on the coarser
 //! [`PREDICTION_MESH`]) from the measured state, the horizon shrinking with the phase
 //! durations free, warm-started from the previous sample's solution; it predicts with
 //! the nominal model and enforces the problem's constraint set (the deadline and budget

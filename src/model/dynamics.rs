@@ -1,4 +1,4 @@
-//! The right-hand side of the KERS dynamics (MODEL.md §4; report eqs 36–41), in one
+//! The right-hand side of the KERS dynamics (docs/model.md §4; report eqs 36–41), in one
 //! place for the simulator, the optimal-control transcription and the tuner.
 //!
 //! State x = (w_w, w_f). The control u is the clutch normal force F_N while slipping and
@@ -8,7 +8,7 @@
 use crate::model::plant::{Braking, Direction, Formulation, Phase, Plant};
 use crate::model::scalar::Scalar;
 
-/// Time derivatives and the power terms of the energy ledger (§4.3), W.
+/// Time derivatives and the power terms of the energy ledger (docs/model.md §4.3), W.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Rates<S> {
     /// dw_w/dt, the wheel's angular acceleration, rad/s².
@@ -119,7 +119,7 @@ pub fn rates<S: Scalar>(plant: &Plant, phase: Phase, tau_cvt: S, w_w: S, w_f: S,
     r
 }
 
-/// The momentum-conserving jump that removes the residual slip at lock-up (§4.1, the
+/// The momentum-conserving jump that removes the residual slip at lock-up (docs/model.md §4.1, the
 /// inelastic collision of eq 14 on the clutch axis with the slip-phase inertias).
 /// Returns the state after the jump and the energy it dissipates (booked as clutch loss).
 pub fn lockup_jump(plant: &Plant, tau_cvt: f64, w_w: f64, w_f: f64) -> (f64, f64, f64) {

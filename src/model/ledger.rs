@@ -1,4 +1,4 @@
-//! The energy ledger of MODEL.md §4.3: kinetic energies plus the integrals of the power
+//! The energy ledger of docs/model.md §4.3: kinetic energies plus the integrals of the power
 //! terms. In the consistent formulation
 //! E_vehicle + E_kers + Q_clutch + W_brake + W_aero - W_engine is constant.
 

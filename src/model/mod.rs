@@ -1,4 +1,4 @@
-//! The physics of MODEL.md: parameters, kinematics and inertias, the one right-hand
+//! The physics of docs/model.md: parameters, kinematics and inertias, the one right-hand
 //! side, and the energy ledger. Knows no integrator, optimiser or writer.
 
 pub mod dynamics;

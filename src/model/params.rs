@@ -1,8 +1,8 @@
-//! Physical parameters (MODEL.md §2), one typed struct with two presets.
+//! Physical parameters (docs/model.md §2), one typed struct with two presets.
 //!
 //! Field names carry their unit. Everything the report printed is taken from its
 //! Tables 1 and 2; what it left out comes from the authors' model files or is decided in
-//! MODEL.md §2, and each field's doc comment says which.
+//! docs/model.md §2, and each field's doc comment says which.
 
 use serde::{Deserialize, Serialize};
 
@@ -13,9 +13,9 @@ use crate::units::rpm_to_rad_s;
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(rename_all = "lowercase")]
 pub enum Preset {
-    /// MODEL.md §2 tables: J_c = 0.01 kg m², J_veh with wheels and engine.
+    /// docs/model.md §2 tables: J_c = 0.01 kg m², J_veh with wheels and engine.
     Default,
-    /// The values behind the report's figures (MODEL.md §4.2): J_c = 0.1 kg m²,
+    /// The values behind the report's figures (docs/model.md §4.2): J_c = 0.1 kg m²,
     /// J_f = 0.025 kg m², J_eq = M R_w², T_b = -2457 N m (the seed-charge problem also starts
     /// the flywheel at 1e-4 rad/s, in its scenario).
     Seed,
@@ -39,18 +39,18 @@ pub struct Inertias {
     pub wheel_kgm2: f64,
     /// J_e, engine, coupled through the gearbox in both phases. Report Table 1.
     pub engine_kgm2: f64,
-    /// J_c, one clutch plate (one on each side). MODEL.md §2 takes 0.01; the report's
+    /// J_c, one clutch plate (one on each side). docs/model.md §2 takes 0.01; the report's
     /// table prints 0.1 (kept by the seed preset).
     pub clutch_plate_kgm2: f64,
     /// J_f, flywheel. Report Table 1 (0.026); the authors' files use 0.025 (seed).
     pub flywheel_kgm2: f64,
     /// Overrides the vehicle inertia at the wheel axis, J_veh. `null`: computed as
     /// M R_w² + 4 J_w + J_e/(tau_f tau_gb)². The seed preset sets M R_w² ("neglecting
-    /// engine and wheels inertias", MODEL.md §4.2) for the dynamics only.
+    /// engine and wheels inertias", docs/model.md §4.2) for the dynamics only.
     pub vehicle_override_kgm2: Option<f64>,
 }
 
-/// Clutch (report eq 36, MODEL.md §2).
+/// Clutch (report eq 36, docs/model.md §2).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct Clutch {
@@ -61,7 +61,7 @@ pub struct Clutch {
     /// Upper end of the actuator range F_N in [0, F_N,max], N (authors' saturation block).
     pub normal_force_max_n: f64,
     /// Slip lock band, rad/s: lock-up is declared when the slip falls inside it
-    /// (Karnopp-style stick band, MODEL.md §2).
+    /// (Karnopp-style stick band, docs/model.md §2).
     pub lock_band_rad_s: f64,
 }
 
@@ -90,7 +90,7 @@ pub struct EngineCurve {
 }
 
 /// Clutch actuator dynamics. Used only where a problem asks for a rate limit
-/// (`constraints.rate_limit`, Fdot_max; MODEL.md §2 takes 200 kN/s, a hydraulic actuator
+/// (`constraints.rate_limit`, Fdot_max; docs/model.md §2 takes 200 kN/s, a hydraulic actuator
 /// reaching full force in 50 ms).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
@@ -117,7 +117,7 @@ pub struct Params {
     /// tau_gb for gears 1..7, report Table 2 (1/3.08 ... 1/0.69).
     pub gear_ratios: Vec<f64>,
     /// CFT ratios tau_k,j = (1/12) 11^(j/7), j = 0..7: a 2x2x2 CFT with binary-weighted
-    /// stages spanning the report's 1/12 ... 11/12 (MODEL.md §2).
+    /// stages spanning the report's 1/12 ... 11/12 (docs/model.md §2).
     pub cft_ratios: Vec<f64>,
     /// tau_min, lower end of the CVT (Torotrak) range. Report Table 1.
     pub cvt_ratio_min: f64,
@@ -145,9 +145,9 @@ pub struct Params {
     pub discharge_end_fraction: f64,
     /// Clutch actuator dynamics, used only where a problem asks for a rate limit.
     pub actuator: Actuator,
-    /// Engine rev limit, rpm (MODEL.md §2: the 2009–2013 F1 limit, 18 000 rpm). A gear is
+    /// Engine rev limit, rpm (docs/model.md §2: the 2009–2013 F1 limit, 18 000 rpm). A gear is
     /// admissible at a speed only if its engine speed w_w / (tau_f tau_gb) lies within
-    /// it (§5); during an event the engine gives no torque above it (a rev limiter).
+    /// it (docs/model.md §5); during an event the engine gives no torque above it (a rev limiter).
     #[serde(default = "default_rev_limit_rpm")]
     pub engine_rev_limit_rpm: f64,
 }
@@ -157,7 +157,7 @@ fn default_rev_limit_rpm() -> f64 {
 }
 
 impl Params {
-    /// The defaults of MODEL.md §2.
+    /// The defaults of docs/model.md §2.
     pub fn default_preset() -> Self {
         Params {
             mass_kg: 770.0,
@@ -208,7 +208,7 @@ impl Params {
         }
     }
 
-    /// The report's values (MODEL.md §4.2).
+    /// The report's values (docs/model.md §4.2).
     pub fn seed_preset() -> Self {
         let mut p = Self::default_preset();
         p.inertia.clutch_plate_kgm2 = 0.1;

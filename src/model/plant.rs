@@ -1,4 +1,4 @@
-//! Kinematics and reflected inertias of one configuration (MODEL.md §1–2, report
+//! Kinematics and reflected inertias of one configuration (docs/model.md §1–2, report
 //! eqs 1–13 and 22): the parameters reduced to the numbers a run needs, with the CFT
 //! ratio and the gear chosen.
 
@@ -31,13 +31,13 @@ impl Direction {
     }
 }
 
-/// The two model formulations of MODEL.md §4.
+/// The two model formulations of docs/model.md §4.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(rename_all = "lowercase")]
 pub enum Formulation {
-    /// §4.1: plates on both sides, friction brakes in parallel, energy conserved exactly.
+    /// docs/model.md §4.1: plates on both sides, friction brakes in parallel, energy conserved exactly.
     Consistent,
-    /// §4.2: the report's eqs 38 and 41 as printed.
+    /// docs/model.md §4.2: the report's eqs 38 and 41 as printed.
     Seed,
 }
 
@@ -51,7 +51,7 @@ impl Formulation {
     }
 }
 
-/// How the friction brakes share the braking demand with a slipping clutch (§4.1).
+/// How the friction brakes share the braking demand with a slipping clutch (docs/model.md §4.1).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(rename_all = "lowercase")]
 pub enum Braking {
@@ -89,7 +89,7 @@ impl Phase {
 pub struct Plant {
     /// Charge or discharge: which way the clutch passes the energy.
     pub direction: Direction,
-    /// Which right-hand side: both plates modelled (§4.1) or the report's equations (§4.2).
+    /// Which right-hand side: both plates modelled (docs/model.md §4.1) or the report's equations (§4.2).
     pub formulation: Formulation,
     /// How the brakes share the demand with a slipping clutch (used only on charge, in the
     /// consistent formulation).
@@ -132,7 +132,7 @@ pub struct Plant {
     pub wf_discharge_end: f64,
     /// Engine curve (a0, a1, a2) of eq 40 at the crankshaft: N m, N m s, N m s².
     pub engine: [f64; 3],
-    /// Engine rev limit, rad/s of engine speed (MODEL.md §2).
+    /// Engine rev limit, rad/s of engine speed (docs/model.md §2).
     pub engine_speed_max: f64,
     /// R_w, m (for speeds at the edges).
     pub wheel_radius: f64,
@@ -203,7 +203,7 @@ impl Plant {
         })
     }
 
-    /// The CVT bound held while slipping: tau_max on charge, tau_min on discharge (§1).
+    /// The CVT bound held while slipping: tau_max on charge, tau_min on discharge (docs/model.md §1).
     pub fn slip_ratio(&self) -> f64 {
         match self.direction {
             Direction::Charge => self.tau_max,
@@ -223,7 +223,7 @@ impl Plant {
     }
 
     /// Slip s, positive while the clutch slips in the direction of the event:
-    /// w_cv - w_ck on charge, w_ck - w_cv on discharge (§4).
+    /// w_cv - w_ck on charge, w_ck - w_cv on discharge (docs/model.md §4).
     #[inline]
     pub fn slip<S: Scalar>(&self, w_w: S, w_f: S, tau_cvt: f64) -> S {
         let (w_cv, w_ck) = self.plate_speeds(w_w, w_f, tau_cvt);
@@ -233,7 +233,7 @@ impl Plant {
         }
     }
 
-    /// (J_v, J_k): inertias reflected to the wheel and to the flywheel (MODEL.md §2).
+    /// (J_v, J_k): inertias reflected to the wheel and to the flywheel (docs/model.md §2).
     /// In the seed formulation there are no plates: (J_eq, J_f).
     pub fn inertias(&self, phase: Phase, tau_cvt: f64) -> (f64, f64) {
         self.inertias_of(phase, tau_cvt)
@@ -269,14 +269,14 @@ impl Plant {
         (j_v * r * r, j_k / (self.tau_k * self.tau_k))
     }
 
-    /// Kinetic energy (vehicle side, KERS side), J (§4.3).
+    /// Kinetic energy (vehicle side, KERS side), J (docs/model.md §4.3).
     pub fn kinetic_energy(&self, phase: Phase, tau_cvt: f64, w_w: f64, w_f: f64) -> (f64, f64) {
         let (j_v, j_k) = self.inertias(phase, tau_cvt);
         (0.5 * j_v * w_w * w_w, 0.5 * j_k * w_f * w_f)
     }
 
     /// Engine torque at the wheels, T_e(w_e)/(tau_f tau_gb), T_e of eq 40 clamped at 0,
-    /// times the rev limiter (MODEL.md §5): no torque at or above the limit, a linear
+    /// times the rev limiter (docs/model.md §5): no torque at or above the limit, a linear
     /// fade over the last [`REV_LIMITER_RAMP`] of it. (The eq-40 curve of the default
     /// preset is already zero there.) A continuous limiter holds the engine at the limit
     /// where a hard cut would chatter.
@@ -303,7 +303,7 @@ impl Plant {
         self.engine_speed_max * self.tau_f * self.tau_gb
     }
 
-    /// Capacity limit on the KERS torque at the wheels while locked (§4.1):
+    /// Capacity limit on the KERS torque at the wheels while locked (docs/model.md §4.1):
     /// T_kw <= k F_N,max / (tau_f tau_kin).
     pub fn locked_torque_capacity(&self, tau_kin: f64) -> f64 {
         self.k * self.f_max / (self.tau_f * tau_kin)
@@ -320,7 +320,7 @@ impl Plant {
 }
 
 /// J_veh = M R_w² + 4 J_w + J_e/(tau_f tau_gb)², the vehicle at the wheel axis with the
-/// engine in gear (MODEL.md §2; report eq 8 reflected to the wheel).
+/// engine in gear (docs/model.md §2; report eq 8 reflected to the wheel).
 pub fn vehicle_inertia(params: &Params, tau_gb: f64) -> f64 {
     let r = params.final_drive_ratio * tau_gb;
     params.mass_kg * params.wheel_radius_m.powi(2)

@@ -1,4 +1,4 @@
-//! Optimal clutch engagement (MODEL.md §7): two-phase multiple shooting
+//! Optimal clutch engagement (docs/model.md §7): two-phase multiple shooting
 //! ([`transcription`]), SQP on clarabel ([`sqp`]), and the ranking of every CFT ratio and
 //! gear ([`solve`]).
 

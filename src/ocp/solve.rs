@@ -1,6 +1,6 @@
 //! Solving a problem: every (CFT ratio, gear) combination in parallel, each from the
 //! same trigger state and a simulation of the baseline controller, then ranked
-//! (MODEL.md §5, §7).
+//! (docs/model.md §5, §7).
 
 use std::sync::Arc;
 use std::time::Instant;
@@ -38,7 +38,7 @@ pub enum Status {
     Infeasible,
     /// The SQP or the QP solver failed, or an optimum did not survive its re-simulation.
     NumericalError,
-    /// The gear is not one the car can be in at the trigger speed (MODEL.md §5): never
+    /// The gear is not one the car can be in at the trigger speed (docs/model.md §5): never
     /// solved, never ranked.
     Inadmissible,
 }
@@ -85,7 +85,7 @@ pub struct ProfileRow {
     /// The phase the node belongs to (`off` for the clutch-open phase of max-boost).
     pub phase: Phase,
     /// The clamping force: the optimal F_N while slipping, F_N,max while locked (the
-    /// actuator clamps fully at lock-up, MODEL.md §4.1).
+    /// actuator clamps fully at lock-up, docs/model.md §4.1).
     pub normal_force_n: f64,
     /// T_kw, the KERS torque at the wheels on the locked interval that starts at this
     /// node (the last node repeats the last interval's), N m; 0 while slipping or open.
@@ -164,7 +164,7 @@ pub struct Combination {
     pub reason: Option<String>,
     /// The objective in its own unit (s, J, J, km/h); null unless solved.
     pub objective: Option<f64>,
-    /// Vehicle speed at the trigger, the same for every combination (MODEL.md §5).
+    /// Vehicle speed at the trigger, the same for every combination (docs/model.md §5).
     pub trigger_speed_kmh: f64,
     /// Engine speed at the trigger in this gear.
     pub trigger_engine_rpm: f64,
@@ -304,7 +304,7 @@ pub struct Solution {
     pub baseline_controller: String,
     /// The limits as stated; "baseline" ones are resolved per combination (`imposed`).
     pub imposed: StatedLimits,
-    /// The state every combination's event starts from (MODEL.md §5).
+    /// The state every combination's event starts from (docs/model.md §5).
     pub trigger_speed_kmh: f64,
     /// Flywheel speed at the trigger, rpm.
     pub trigger_flywheel_rpm: f64,

@@ -7,7 +7,7 @@
 //! - a state of stage k + 1 that stage k also holds (a phase duration, the node force
 //!   F_{k+1} that is stage k's control) is carried by an identity row of the dynamics;
 //! - every other state of stage k + 1 is defined by the one equality row (a continuity
-//!   or junction row of MODEL.md §7) that holds it and otherwise only variables of
+//!   or junction row of docs/model.md §7) that holds it and otherwise only variables of
 //!   stage k (at least one: a row of that state alone, the flywheel target, is a
 //!   general row): that row is the stage's dynamics;
 //! - every other row is a general row of the first stage that holds all its variables.

@@ -26,7 +26,7 @@ pub(super) const NU: usize = 1;
 pub(super) const NX: usize = 5;
 /// Stage variables w = [u; x].
 pub(super) const NW: usize = NU + NX;
-/// General rows per stage at most: four with every limit of MODEL.md §5 set (a locked
+/// General rows per stage at most: four with every limit of docs/model.md §5 set (a locked
 /// stage under a power cap: the CVT's two ratio bounds and the cap at both ends of an
 /// interval); a stage with more has no stage form, and its QPs stay with clarabel.
 /// Five cost 2–3 % of a cold solve (results/performance.md, session 11).

@@ -1,4 +1,4 @@
-//! Direct multiple shooting in two phases (MODEL.md §7).
+//! Direct multiple shooting in two phases (docs/model.md §7).
 //!
 //! Phase 1 (slip, free duration T1 >= 0, N1 intervals): state (w_w, w_f, Q), control F_N
 //! piecewise linear through its node values. Phase 2 (locked, free duration T2, N2
@@ -448,7 +448,7 @@ impl Transcription {
             Direction::Charge => 0.0,
             Direction::Discharge => p.wf_discharge_end / self.sc.w_f,
         };
-        // The rev limit (MODEL.md §5) as a bound on the wheel speed of every node.
+        // The rev limit (docs/model.md §5) as a bound on the wheel speed of every node.
         let ww_cap = p.rev_limit_wheel_speed() / self.sc.w_w;
         // The slip phase leaves out bounds its dynamics imply: Q >= 0 (Q(0) = 0 and the
         // loss rate k F_N s is not negative for F_N >= 0 and s >= 0, which the
@@ -682,7 +682,7 @@ impl Transcription {
         for _ in 0..m {
             y = rk4(y, h, |s, _| {
                 // As in the simulator: T_kw = min(u, k F_max / (tau_f tau_kin)), the clutch
-                // capacity (MODEL.md §4.1), so that it holds inside every interval. (The
+                // capacity (docs/model.md §4.1), so that it holds inside every interval. (The
                 // power cap is held by rows at both ends of the interval instead.)
                 let u_eff = if capped { u.min_s(s[1] * kc / s[0]) } else { u };
                 let r = rates(p, Phase::Locked, S::cst(0.0), s[0], s[1], u_eff);

@@ -1,5 +1,5 @@
 //! Physical bounds of one (ratio, gear) combination, computed by the simulator, that
-//! explain an impossible request in the user's terms (MODEL.md §5, §7): the fastest
+//! explain an impossible request in the user's terms (docs/model.md §5, §7): the fastest
 //! possible lock-up, the highest reachable flywheel speed, the least slip loss of a
 //! lock-up, the least power cap that still reaches the target.
 //!

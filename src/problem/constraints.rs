@@ -1,4 +1,4 @@
-//! The one constraint set of a problem (MODEL.md §5): every constraint it states, with
+//! The one constraint set of a problem (docs/model.md §5): every constraint it states, with
 //! "baseline" resolved to numbers, and the judgement of any simulated trajectory against
 //! it. The simulator's summary, the baselines of `solve` and `compare`, the tuner's cost
 //! and the optimiser's transcription all read this one type, so a constraint means the
@@ -22,7 +22,7 @@ pub const STATE_TOLERANCE: f64 = 1e-6;
 /// on 50 intervals against Dormand–Prince at 1e-10; results/performance.md).
 pub const RESIMULATION_TOLERANCE: f64 = 2e-3;
 
-/// Every constraint of a problem, in SI, with "baseline" resolved (MODEL.md §5, §7).
+/// Every constraint of a problem, in SI, with "baseline" resolved (docs/model.md §5, §7).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct ConstraintSet {
     /// |dF_N/dt| <= Fdot_max, N/s, with F_N(trigger) = 0.

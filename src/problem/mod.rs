@@ -82,7 +82,7 @@ pub const BUILTIN: &[(&str, &str, &str)] = &[
     ),
 ];
 
-/// The scenario of MODEL.md §5, in the units of the edges.
+/// The scenario of docs/model.md §5, in the units of the edges.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct Scenario {
@@ -141,24 +141,24 @@ pub struct ProblemFile {
     /// One line for `kers-opt problems` and the reports.
     #[serde(default)]
     pub description: String,
-    /// Parameter set the `params` overrides apply to (MODEL.md §2 default, or the
+    /// Parameter set the `params` overrides apply to (docs/model.md §2 default, or the
     /// report's seed values).
     #[serde(default = "default_preset")]
     pub preset: Preset,
-    /// Model formulation (MODEL.md §4): the report's seed equations or the consistent one.
+    /// Model formulation (docs/model.md §4): the report's seed equations or the consistent one.
     #[serde(default = "default_formulation")]
     pub formulation: Formulation,
     /// Overrides of the preset's parameters; any subset, nested as in the preset.
     pub params: Params,
     /// The event: direction, start speeds, gear, CFT ratio, trigger and horizon.
     pub scenario: Scenario,
-    /// Baseline controller spec, e.g. `p:50` (MODEL.md §6).
+    /// Baseline controller spec, e.g. `p:50` (docs/model.md §6).
     #[serde(default = "default_controller")]
     pub controller: String,
     /// Tolerance and step budget of every simulation.
     #[serde(default)]
     pub integrator: IntegratorSettings,
-    /// What `solve` optimises (MODEL.md §7); `null` for a scenario without an objective.
+    /// What `solve` optimises (docs/model.md §7); `null` for a scenario without an objective.
     #[serde(default)]
     pub objective: Option<Objective>,
     /// Constraints of the optimal-control problem; `rate_limit` also limits the
@@ -183,7 +183,7 @@ pub struct ProblemFile {
     pub solver: SolverSettings,
 }
 
-/// Objectives of MODEL.md §7.
+/// Objectives of docs/model.md §7.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(rename_all = "kebab-case")]
 pub enum Objective {
@@ -282,7 +282,7 @@ impl std::fmt::Display for Sense {
     }
 }
 
-/// A number, or "baseline": computed from the problem's baseline controller (MODEL.md §7).
+/// A number, or "baseline": computed from the problem's baseline controller (docs/model.md §7).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(untagged, expecting = "a number > 0, \"baseline\", or null")]
 pub enum Limit {
@@ -318,7 +318,7 @@ pub enum AllTag {
     All,
 }
 
-/// Constraints of the optimal-control problem (MODEL.md §7).
+/// Constraints of the optimal-control problem (docs/model.md §7).
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct Constraints {
@@ -347,7 +347,7 @@ pub struct Choices {
     pub cft: Choice,
     /// Gear 1..7 or "all": the gears the event runs in, on charge and discharge alike
     /// (`--gear` means the same). Gears past the rev limit at the trigger speed are
-    /// listed as inadmissible, never solved (MODEL.md §5).
+    /// listed as inadmissible, never solved (docs/model.md §5).
     pub gear: Choice,
 }
 
@@ -430,7 +430,7 @@ pub struct Provenance {
     pub overrides: Vec<String>,
 }
 
-/// The state the KERS event starts from (MODEL.md §5): the scenario's speeds, or where
+/// The state the KERS event starts from (docs/model.md §5): the scenario's speeds, or where
 /// the lead-in before the trigger left the car in the scenario's own gear. Every
 /// (ratio, gear) combination starts its event from it.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -442,7 +442,7 @@ pub struct TriggerState {
 }
 
 /// A gear the car cannot be in at the trigger speed: the engine would be past its rev
-/// limit (MODEL.md §5).
+/// limit (docs/model.md §5).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Inadmissible {
     /// The gear, 1-based.
@@ -590,7 +590,7 @@ impl Problem {
         }
     }
 
-    /// The state at the trigger (MODEL.md §5): the lead-in, if there is one, is run in
+    /// The state at the trigger (docs/model.md §5): the lead-in, if there is one, is run in
     /// the scenario's own gear and ratio, once; every combination starts from it.
     pub fn trigger_state(&self) -> Result<TriggerState, KersError> {
         let setup = self.sim_setup(self.plant(None, None)?);
@@ -612,7 +612,7 @@ impl Problem {
         Ok(TriggerState { w_w, w_f })
     }
 
-    /// Whether `plant`'s gear is admissible at wheel speed `w_w` (MODEL.md §5).
+    /// Whether `plant`'s gear is admissible at wheel speed `w_w` (docs/model.md §5).
     pub fn admissible(plant: &Plant, w_w: f64) -> Result<(), Inadmissible> {
         let w_e = plant.engine_speed(w_w);
         if w_e <= plant.engine_speed_max * (1.0 + 1e-12) {
@@ -675,7 +675,7 @@ impl Problem {
     }
 
     /// The target flywheel speed of the event, rad/s: `target_flywheel_fraction` of
-    /// w_f,max, by default full charge or the discharge end (MODEL.md §7).
+    /// w_f,max, by default full charge or the discharge end (docs/model.md §7).
     pub fn target_w_f(&self) -> f64 {
         let f = &self.file;
         let frac = f
@@ -709,14 +709,14 @@ impl Problem {
     }
 
     /// Does a constraint of this problem read "baseline" (computed from a run of the
-    /// baseline controller, MODEL.md §7)?
+    /// baseline controller, docs/model.md §7)?
     pub fn needs_baseline(&self) -> bool {
         let c = &self.file.constraints;
         matches!(c.lockup_deadline_s, Some(Limit::Baseline(_)))
             || matches!(c.clutch_energy_budget_j, Some(Limit::Baseline(_)))
     }
 
-    /// The one constraint set (MODEL.md §5): every constraint the problem states, with
+    /// The one constraint set (docs/model.md §5): every constraint the problem states, with
     /// "baseline" resolved from `baseline`, the run of the baseline controller on the
     /// same combination (a "baseline" limit without it is left out). `goal` None: the
     /// event's own target (a problem without an objective still has one).

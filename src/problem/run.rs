@@ -18,7 +18,7 @@ pub struct EventRun {
     pub setup: SimSetup,
     /// The run.
     pub result: SimResult,
-    /// Every constraint of the problem judged on the run (MODEL.md §5).
+    /// Every constraint of the problem judged on the run (docs/model.md §5).
     pub verdict: Verdict,
     /// How the run starts: the scenario as written (its lead-in included), or the event
     /// from the trigger state when another gear than the scenario's is asked for.
@@ -26,7 +26,7 @@ pub struct EventRun {
 }
 
 impl Problem {
-    /// The same problem in another formulation (MODEL.md §4), validated again.
+    /// The same problem in another formulation (docs/model.md §4), validated again.
     pub fn with_formulation(&self, f: Formulation) -> Result<Problem, KersError> {
         self.edited(|file| file.formulation = f)
     }
@@ -34,7 +34,7 @@ impl Problem {
     /// Simulates one event with `controller` on (`cft`, `gear`), recording about
     /// `samples` samples. The scenario's own gear runs as written, lead-in included (the
     /// report's runs); another gear starts its event from the same trigger state
-    /// (MODEL.md §5), and a gear past the rev limit there is refused as bad input.
+    /// (docs/model.md §5), and a gear past the rev limit there is refused as bad input.
     /// "baseline" limits are resolved from a run of the problem's controller first.
     pub fn simulate_event(
         &self,

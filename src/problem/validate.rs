@@ -238,7 +238,7 @@ impl Problem {
     }
 
     /// The lead-in (or the event, without one) starts in the scenario's gear: it must be
-    /// one the car can be in at the initial speed (MODEL.md §5).
+    /// one the car can be in at the initial speed (docs/model.md §5).
     fn validate_gear(&self) -> Result<(), InputError> {
         let (sc, p) = (&self.file.scenario, &self.file.params);
         let plant = self.plant(None, None)?;

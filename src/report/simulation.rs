@@ -17,7 +17,7 @@ use crate::sim::Controller;
 /// Integrator figures of a run.
 #[derive(Debug, Clone, Serialize)]
 pub struct IntegratorReport {
-    /// The integrator: `dormand-prince-5(4)`, adaptive with dense output (MODEL.md §4).
+    /// The integrator: `dormand-prince-5(4)`, adaptive with dense output (docs/model.md §4).
     pub method: &'static str,
     /// Its relative tolerance (the problem file's `integrator.rtol`).
     pub rtol: f64,
@@ -34,9 +34,9 @@ pub struct SimSummary {
     pub problem: String,
     /// The `--set` overrides and the content hash of the problem run.
     pub provenance: Provenance,
-    /// Parameter preset: `default` or `seed` (MODEL.md §2).
+    /// Parameter preset: `default` or `seed` (docs/model.md §2).
     pub preset: &'static str,
-    /// Model formulation: `consistent` (MODEL.md §4.1) or `seed` (§4.2).
+    /// Model formulation: `consistent` (docs/model.md §4.1) or `seed` (§4.2).
     pub formulation: &'static str,
     /// Charge or discharge.
     pub direction: Direction,
@@ -77,14 +77,14 @@ pub struct SimSummary {
     /// trigger, null when it never locks).
     pub lockup_normal_force_n: Option<f64>,
     /// Kinetic energy at the start of the run, vehicle side plus KERS side, J: the E(0)
-    /// the ledger closes against (MODEL.md §4.3).
+    /// the ledger closes against (docs/model.md §4.3).
     pub initial_energy_j: f64,
-    /// The energy ledger at the end of the run, J, and its imbalance (MODEL.md §4.3).
+    /// The energy ledger at the end of the run, J, and its imbalance (docs/model.md §4.3).
     pub ledger: Ledger,
     /// The trigger state, peaks and binding limits of the event.
     pub extremes: Extremes,
     /// Every constraint of the problem, judged on this run: met or missed, by how much
-    /// and when (MODEL.md §5).
+    /// and when (docs/model.md §5).
     pub constraints: Verdict,
     /// How the run starts: the scenario as written (with its lead-in), or the event from
     /// the trigger state when another gear than the scenario's is asked for.

@@ -1,4 +1,4 @@
-//! Clutch controllers (MODEL.md §6; report §7.1.1, §7.2.1): F_N from the slip, clamped to
+//! Clutch controllers (docs/model.md §6; report §7.1.1, §7.2.1): F_N from the slip, clamped to
 //! [0, F_N,max], acting only while the clutch slips.
 
 use std::fmt;

@@ -1,4 +1,4 @@
-//! The hybrid simulator (MODEL.md §4.1 phase logic and events): pre-trigger, slip,
+//! The hybrid simulator (docs/model.md §4.1 phase logic and events): pre-trigger, slip,
 //! lock-up jump, locked, and clutch open, integrated by Dormand–Prince 5(4) with events
 //! located on the dense output.
 //!
@@ -25,7 +25,7 @@ const W_BR: usize = 5;
 const W_AE: usize = 6;
 const W_EN: usize = 7;
 
-// Event functions, each positive until its event (MODEL.md §4.1, §5).
+// Event functions, each positive until its event (docs/model.md §4.1, §5).
 /// The car stops.
 const EV_STOP: usize = 0;
 /// w_f reaches w_f,max (charge) or the discharge end (discharge).
@@ -73,7 +73,7 @@ pub struct SimSetup {
     /// Actuator time constant behind the rate limit, s.
     pub actuator_time_constant_s: f64,
     /// Power cap on the locked KERS path, W: the plant limits T_kw w_w to it, as the
-    /// clutch capacity limits T_kw (MODEL.md §5).
+    /// clutch capacity limits T_kw (docs/model.md §5).
     pub power_cap_w: Option<f64>,
     /// A target flywheel speed, rad/s, whose crossing time is recorded
     /// ([`Extremes::target_time_s`]); the event itself still ends at w_f,max (charge) or
@@ -90,7 +90,7 @@ pub struct SimSetup {
     /// gives the lead-in's ratio, so that it enters as the full run does.
     pub pre_trigger_cvt: Option<f64>,
     /// KERS torque at the wheels while locked; `None`: |T_b| on charge, T_a on
-    /// discharge (MODEL.md §4.1). In the consistent formulation it is capped by the
+    /// discharge (docs/model.md §4.1). In the consistent formulation it is capped by the
     /// clutch capacity k F_N,max / (tau_f tau_kin).
     pub locked_torque: Option<f64>,
     /// T_kw(t) while locked, held piecewise constant between its samples (t since the
@@ -107,7 +107,7 @@ pub struct SimSetup {
 
 impl SimSetup {
     /// The CVT ratio held before the trigger: [`SimSetup::pre_trigger_cvt`], or the
-    /// kinematic ratio of the start state clamped to the range (MODEL.md §4.1, decided in
+    /// kinematic ratio of the start state clamped to the range (docs/model.md §4.1, decided in
     /// docs/model.md).
     pub fn pre_trigger_ratio(&self) -> f64 {
         let p = &self.plant;
@@ -222,7 +222,7 @@ pub struct Sample {
     pub w_cv_rad_s: f64,
     /// w_ck, speed of the KERS-side clutch plate, rad/s.
     pub w_ck_rad_s: f64,
-    /// Slip s, rad/s, positive while slipping (MODEL.md §4); 0 when locked or open.
+    /// Slip s, rad/s, positive while slipping (docs/model.md §4); 0 when locked or open.
     pub slip_rad_s: f64,
     /// Vehicle speed R_w w_w, km/h.
     pub speed_kmh: f64,
@@ -230,7 +230,7 @@ pub struct Sample {
     pub flywheel_rpm: f64,
     /// Clamping force the actuator applies, N: the controller's (or actuator's) force
     /// while slipping, F_N,max while locked (the actuator clamps fully at lock-up,
-    /// MODEL.md §4.1), 0 with the clutch open.
+    /// docs/model.md §4.1), 0 with the clutch open.
     pub normal_force_n: f64,
     /// The force the controller commands, N (differs from the applied force behind a
     /// rate-limited actuator; F_N,max while locked).
@@ -247,7 +247,7 @@ pub struct Sample {
     pub engine_rpm: f64,
     /// CVT ratio: tau_kin while locked, the held ratio otherwise.
     pub tau_cvt: f64,
-    /// Kinetic energy of the vehicle side, 1/2 J_v w_w², J (J_v of the phase, MODEL.md §2).
+    /// Kinetic energy of the vehicle side, 1/2 J_v w_w², J (J_v of the phase, docs/model.md §2).
     pub e_vehicle_j: f64,
     /// Kinetic energy of the KERS side, 1/2 J_k w_f², J (flywheel and plates; the
     /// flywheel alone in the seed formulation).
@@ -260,12 +260,12 @@ pub struct Sample {
     pub aero_work_j: f64,
     /// Engine work delivered to the wheels since t = 0, J.
     pub engine_work_j: f64,
-    /// Energy ledger imbalance at this instant against E(0), J (MODEL.md §4.3): the
+    /// Energy ledger imbalance at this instant against E(0), J (docs/model.md §4.3): the
     /// integrator's error in the consistent formulation.
     pub imbalance_j: f64,
 }
 
-/// The extremes of a KERS event that its constraints are judged by (MODEL.md §5: one
+/// The extremes of a KERS event that its constraints are judged by (docs/model.md §5: one
 /// constraint set), from the trigger on. Times are from the trigger.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
 pub struct Extremes {
@@ -461,7 +461,7 @@ impl<C: ClutchController> Ctx<'_, C> {
     }
 
     /// T_kw the plant takes: the demand capped by the clutch capacity (consistent
-    /// formulation) and by the power cap (MODEL.md §4.1, §5).
+    /// formulation) and by the power cap (docs/model.md §4.1, §5).
     #[inline]
     fn locked_torque(&self, demand: f64, y: &[f64; N]) -> f64 {
         let p = self.p();
@@ -1017,7 +1017,7 @@ fn next_checkpoint(setup: &SimSetup, t: f64, t_final: f64) -> f64 {
     next
 }
 
-/// The trigger: choose the entry phase (MODEL.md §1, §4.1) and record the trigger state.
+/// The trigger: choose the entry phase (docs/model.md §1, §4.1) and record the trigger state.
 fn start_event<C: ClutchController>(
     ctx: &Ctx<C>,
     run: &mut Run,
@@ -1232,7 +1232,7 @@ impl Mode {
 }
 
 /// End of the KERS event: the clutch opens and the CVT ratio is frozen at its last value
-/// (MODEL.md §4.1). Energy is continuous because the plates turn at one speed.
+/// (docs/model.md §4.1). Energy is continuous because the plates turn at one speed.
 fn open_clutch(p: &Plant, mode: Mode, y: &[f64; N]) -> Mode {
     let tau = match mode.phase {
         Phase::Locked => p.tau_kin(y[W_W], y[W_F]).clamp(p.tau_min, p.tau_max),
@@ -1248,7 +1248,7 @@ fn open_clutch(p: &Plant, mode: Mode, y: &[f64; N]) -> Mode {
     }
 }
 
-/// How the KERS event starts at the trigger (MODEL.md §1, §4.1).
+/// How the KERS event starts at the trigger (docs/model.md §1, §4.1).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Entry {
     /// Slip or Locked; `None`: the plates turn the wrong way round, no engagement.
@@ -1273,7 +1273,7 @@ pub struct Entry {
 pub fn trigger_entry(p: &Plant, tau_pre: f64, w_w: f64, w_f: f64) -> Entry {
     let tk = p.tau_kin(w_w, w_f);
     if (p.tau_min..=p.tau_max).contains(&tk) {
-        // MODEL.md §5: the CVT matches the speeds and the run starts locked, no slip.
+        // docs/model.md §5: the CVT matches the speeds and the run starts locked, no slip.
         // The CVT spins the vehicle-side plate from its speed at tau_pre to the
         // flywheel side's; the energy comes from the vehicle, w_f is untouched, so
         // nothing is lost (a collision at tau_pre would book a loss, and could push w_f
@@ -1336,7 +1336,7 @@ pub fn trigger_entry(p: &Plant, tau_pre: f64, w_w: f64, w_f: f64) -> Entry {
     }
 }
 
-/// The vehicle alone from t = 0 to the trigger (MODEL.md §5, the lead-in): (w_w, w_f)
+/// The vehicle alone from t = 0 to the trigger (docs/model.md §5, the lead-in): (w_w, w_f)
 /// just before the trigger. The same integrator as [`simulate`], so the state is the one
 /// a full run reaches.
 pub fn lead_in(setup: &SimSetup, opts: &SimOptions) -> Result<(f64, f64), IntegrationError> {

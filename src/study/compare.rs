@@ -197,7 +197,7 @@ pub fn compare_observed(
     observer: &dyn CompareObserver,
 ) -> Result<Comparison, KersError> {
     if let (Some(_), _) | (_, Some(_)) = (cft, gear) {
-        // A ratio or gear asked for must be one the car can be in (MODEL.md §5).
+        // A ratio or gear asked for must be one the car can be in (docs/model.md §5).
         problem.admissible_plant(cft, gear, &problem.trigger_state()?)?;
     }
     observer.stage(CompareStage::Optimum);

@@ -1,6 +1,6 @@
 //! Design studies: one or two fields of a problem varied over a grid, every point run
 //! through `solve`, `tune` or `simulate` (which flywheel, which clutch, which ratios:
-//! the questions of the design report, MODEL.md §8).
+//! the questions of the design report; docs/design.md).
 //!
 //! A point's problem is the problem with `--set PATH=VALUE` for each axis, so a point
 //! equals the single run with the same overrides (its provenance hash too). Solves

@@ -20,7 +20,7 @@ use crate::tune::optimise::{tune, GainAtBound, Silent, TuneSettings};
 
 /// The baselines every study sets against the optimum: the P, PI and constant-force
 /// controllers the optimum must dominate, and the report's nonlinear errors (report
-/// §7.1.1, §7.2.1; MODEL.md §6).
+/// §7.1.1, §7.2.1; docs/model.md §6).
 pub const BASELINES: [&str; 10] = [
     "p:10",
     "p:25",

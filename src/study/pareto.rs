@@ -1,5 +1,5 @@
 //! `pareto`: the lock-up-time versus slip-loss front by the epsilon-constraint method
-//! (MODEL.md §7): min-dissipation solves with the lock-up deadline swept, on one ratio,
+//! (docs/model.md §7): min-dissipation solves with the lock-up deadline swept, on one ratio,
 //! with every baseline and tuned controller placed on the same axes.
 //!
 //! Each baseline's own lock-up time is added to the swept deadlines, so "the baseline

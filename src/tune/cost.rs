@@ -1,4 +1,4 @@
-//! What a tuned controller is judged by: the problem's own objective (MODEL.md §7) with
+//! What a tuned controller is judged by: the problem's own objective (docs/model.md §7) with
 //! its constraints as penalties, or, for a scenario without an objective, a named metric.
 //! One [`Evaluator`] per (problem, ratio, gear) holds the simulator set-up; evaluating a
 //! controller is one simulation, allocation-free.
@@ -188,7 +188,7 @@ pub struct Evaluator {
     pub spec: CostSpec,
     /// Magnitude of the objective used to scale penalties (the baseline's value).
     pub scale: f64,
-    /// The state every run starts from (MODEL.md §5).
+    /// The state every run starts from (docs/model.md §5).
     pub trigger: TriggerState,
     /// The problem's baseline controller (the report's p:50), scored on this cost.
     baseline: Option<Evaluation>,

@@ -9,7 +9,7 @@ use serde::Serialize;
 use crate::error::InputError;
 use crate::sim::controller::Controller;
 
-/// P, PI or PID with the linear error e = s (MODEL.md §6).
+/// P, PI or PID with the linear error e = s (docs/model.md §6).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum ControllerKind {
@@ -53,7 +53,7 @@ impl ControllerKind {
         (lo[..self.dim()].to_vec(), hi[..self.dim()].to_vec())
     }
     /// The controller with gains `g` (K_p, K_i, K_d in that order; at least [`Self::dim`]
-    /// of them), its force clamped to 0 … F_N,max (MODEL.md §6).
+    /// of them), its force clamped to 0 … F_N,max (docs/model.md §6).
     pub fn controller(self, g: &[f64]) -> Controller {
         match self {
             ControllerKind::P => Controller::p(g[0]),

@@ -239,7 +239,7 @@ pub fn robust_scenarios(
                     f.params.mass_kg *= fm;
                 })?;
                 let plant = p.plant(Some(ev.plant().cft_index), Some(ev.plant().gear))?;
-                // The speed factor scales the speed at the trigger (MODEL.md §5: every run
+                // The speed factor scales the speed at the trigger (docs/model.md §5: every run
                 // starts its event from the trigger state).
                 let mut at = ev.trigger;
                 at.w_w *= fv;

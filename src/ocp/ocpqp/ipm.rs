@@ -7,7 +7,7 @@
 //! Newton system leaves an equality-constrained LQ problem in the steps (Δw, Δπ) with
 //! the stage Hessians H_k + G_kᵀ Σ_k G_k, Σ = Λ_l T_l⁻¹ + Λ_h T_h⁻¹, and the dynamics
 //! residual as the offset of the linearised dynamics: the backward Riccati recursion
-//! factorises it, the forward substitution gives the step (Rao et al. §3.3).
+//! factorises it, the forward substitution gives the step (Rao et al., section 3.3).
 //!
 //! The recursion in the form of HPIPM's "classical" Riccati (Frison 2016, PhD thesis,
 //! Alg. 3): M_k = H̃_k + [B A]ᵀ P_{k+1} [B A] is factorised by a Cholesky of its first

@@ -1,8 +1,8 @@
-//! The energy ledger of the consistent formulation closes (MODEL.md §4.3): to 1e-9 of the
+//! The energy ledger of the consistent formulation closes (docs/model.md §4.3): to 1e-9 of the
 //! initial energy, for charge and discharge, all eight ratios and every controller kind,
 //! and over random valid parameters.
 
-mod common;
+use crate::common;
 
 use kers_opt::sim::Controller;
 use proptest::prelude::*;
@@ -120,7 +120,7 @@ proptest! {
 
 #[test]
 fn a_trigger_inside_the_cvt_range_starts_locked_without_loss() {
-    // MODEL.md §5: with tau_kin inside the range at the trigger the CVT matches the
+    // docs/model.md §5: with tau_kin inside the range at the trigger the CVT matches the
     // speeds and the run starts locked; the vehicle pays for spinning its plate up, the
     // flywheel is untouched, nothing is lost. (Found by the property test in an earlier
     // form: this car sped up for 30 s before the trigger, so the CVT ratio frozen at

@@ -2,11 +2,11 @@
 //! (argmin on the simulator, SQP on the transcription) bound each other; sweeps do not
 //! depend on the thread count; bad ranges fail cleanly.
 
-mod common;
+use crate::common;
 
 use std::sync::Arc;
 
-use common::{json, kers, kers_env};
+use crate::common::{json, kers, kers_env};
 
 use kers_opt::ocp::solve_problem;
 use kers_opt::study::compare::compare;

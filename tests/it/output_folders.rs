@@ -2,13 +2,13 @@
 //! no stale file of an earlier run survives, a folder kers-opt did not write is refused
 //! unless --force, and the root, home and current folders are refused even with it.
 
-mod common;
+use crate::common;
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-use common::kers;
+use crate::common::kers;
 
 /// Every file and folder below `dir`, by relative path, with the files' bytes.
 fn tree(dir: &Path) -> BTreeMap<PathBuf, Option<Vec<u8>>> {

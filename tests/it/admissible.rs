@@ -1,16 +1,16 @@
-//! Admissible gears and the state at the trigger (MODEL.md §5): every combination of a
+//! Admissible gears and the state at the trigger (docs/model.md §5): every combination of a
 //! problem starts its event from the same trigger state, a gear past the rev limit there
 //! is never ranked (and `simulate` refuses it), and no combination reported solved
 //! misses a constraint when its profile is re-simulated.
 
-mod common;
+use crate::common;
 
 use kers_opt::ocp::solve::{solve_problem, Status};
 use kers_opt::problem::{AllTag, Choice};
 use kers_opt::sim::simulate;
 use kers_opt::units::{kmh_to_m_s, rad_s_to_rpm};
 
-use common::OCP_PROBLEMS as PROBLEMS;
+use crate::common::OCP_PROBLEMS as PROBLEMS;
 
 /// The speed at the trigger by a second method: the car alone (no KERS) over the
 /// lead-in at a tighter tolerance, read from its recorded samples.

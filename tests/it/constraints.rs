@@ -1,11 +1,11 @@
-//! One constraint set (MODEL.md §5): a simulated controller that breaks the lock-up
+//! One constraint set (docs/model.md §5): a simulated controller that breaks the lock-up
 //! deadline or the clutch-energy budget, or runs into the power cap, is reported the
 //! same way by `simulate`, `compare` and `solve` (its baseline), to the bit, and the miss
 //! agrees with the run's own numbers.
 
-mod common;
+use crate::common;
 
-use common::{json, kers};
+use crate::common::{json, kers};
 use serde_json::Value;
 
 /// The check of `kind` in a list of constraint checks.

@@ -1,6 +1,6 @@
-//! The report reproduced with the seed preset and formulation (MODEL.md §3, §4.2).
+//! The report reproduced with the seed preset and formulation (docs/model.md §3, §4.2).
 
-mod common;
+use crate::common;
 
 use kers_opt::model::params::{Params, Preset};
 use kers_opt::model::plant::{Direction, Phase};
@@ -70,7 +70,7 @@ fn seed_static_analysis_reproduces_section_5() {
 
 #[test]
 fn default_preset_moves_the_best_discharge_ratio_to_the_middle() {
-    // MODEL.md §2: with J_c = 0.01 the best discharge ratio is a middle one.
+    // docs/model.md §2: with J_c = 0.01 the best discharge ratio is a middle one.
     let d = statics::analyse(&Params::default_preset(), Direction::Discharge, 7, 61).unwrap();
     assert!(
         d.best_cft_index > 0 && d.best_cft_index < 7,
@@ -83,7 +83,7 @@ fn default_preset_moves_the_best_discharge_ratio_to_the_middle() {
 
 #[test]
 fn seed_imbalance_is_the_unbooked_slip_loss_of_the_braking_torque() {
-    // MODEL.md §4.2: imbalance = -∫ tau tau_f |T_b| s dt over the slip phase.
+    // docs/model.md §4.2: imbalance = -∫ tau tau_f |T_b| s dt over the slip phase.
     let p = common::problem("seed-charge", &[]);
     let r = common::run_rtol(&p, None, &Controller::p(50.0), 1e-10, Some(1e-4));
     let plant = p.plant(None, None).unwrap();

@@ -3,9 +3,9 @@
 //! text labels overlap and none is cut at the canvas edge, by text boxes estimated from
 //! the SVG (0.6 em a character, 1 em high, at the text's anchor and rotation).
 
-mod common;
+use crate::common;
 
-use std::sync::{Arc, OnceLock};
+use std::sync::OnceLock;
 
 use kers_opt::report::plot::{Aggregate, Heatmap, HEATMAP_MAX_CELLS};
 use kers_opt::report::tuning::{sweep_svg, SweepBest, SweepSummary};
@@ -158,16 +158,10 @@ fn svgs() -> impl Iterator<Item = &'static Written> {
 }
 
 fn options() -> &'static usvg::Options<'static> {
+    // Without resvg's text feature, text is parsed and skipped; labels are checked from
+    // the SVG source below.
     static OPT: OnceLock<usvg::Options<'static>> = OnceLock::new();
-    OPT.get_or_init(|| {
-        let mut db = usvg::fontdb::Database::new();
-        // Text renders where the machine has fonts; without, it is skipped (still parsed).
-        db.load_system_fonts();
-        usvg::Options {
-            fontdb: Arc::new(db),
-            ..Default::default()
-        }
-    })
+    OPT.get_or_init(usvg::Options::default)
 }
 
 /// Parses and renders an SVG; returns the number of pixels it inked.

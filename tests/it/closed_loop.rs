@@ -129,9 +129,9 @@ fn results_do_not_depend_on_the_thread_count() {
     assert_eq!(run(1), run(2));
 }
 
-mod common;
+use crate::common;
 
-use common::{json, kers};
+use crate::common::{json, kers};
 
 #[test]
 fn the_command_refuses_bad_requests_before_anything_runs() {
@@ -176,7 +176,7 @@ fn the_command_refuses_bad_requests_before_anything_runs() {
     let o = kers(&["closed-loop", "charge", "--out", out.to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(2));
     // A ratio whose plates are in sync at the trigger (min-dissipation-discharge's best,
-    // j = 3 in gear 4, locks at once: MODEL.md §5) leaves a clutch controller nothing to do.
+    // j = 3 in gear 4, locks at once: docs/model.md §5) leaves a clutch controller nothing to do.
     let o = kers(&[
         "closed-loop",
         "min-dissipation-discharge",

@@ -1,7 +1,7 @@
-//! Optimal engagement (MODEL.md §7): analytic case, re-simulation, mesh convergence,
+//! Optimal engagement (docs/model.md §7): analytic case, re-simulation, mesh convergence,
 //! dominance over the baselines, infeasibility, zero-length slip.
 
-mod common;
+use crate::common;
 
 use kers_opt::model::plant::Phase;
 use kers_opt::ocp::solve::{force_profile, resimulation_setup, solve_problem, Combination, Status};

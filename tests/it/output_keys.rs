@@ -4,7 +4,7 @@
 //! notebook or a script reads. A change of keys must be deliberate: rerun with
 //! `KERS_WRITE_OUTPUT_KEYS=1` to write the new lists, and say why in the commit.
 
-mod common;
+use crate::common;
 
 use std::collections::BTreeSet;
 

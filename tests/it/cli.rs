@@ -1,11 +1,11 @@
 //! The command line: JSON keys, and bad input failing cleanly (exit 2, the field named,
 //! no results written).
 
-mod common;
+use crate::common;
 
 use std::path::Path;
 
-use common::{json, kers};
+use crate::common::{json, kers};
 
 #[test]
 fn simulate_json_has_the_documented_keys() {
@@ -119,7 +119,7 @@ fn static_json_has_the_documented_keys() {
 
 fn write_problem(tag: &str, edit: impl Fn(&mut serde_json::Value)) -> std::path::PathBuf {
     let mut v: serde_json::Value =
-        serde_json::from_str(include_str!("../problems/charge.json")).unwrap();
+        serde_json::from_str(include_str!("../../problems/charge.json")).unwrap();
     edit(&mut v);
     let p = std::env::temp_dir().join(format!("kers-opt-{}-{tag}.json", std::process::id()));
     std::fs::write(&p, serde_json::to_string_pretty(&v).unwrap()).unwrap();

@@ -1,6 +1,6 @@
 //! Integrator accuracy: convergence orders, and event times against a 1e-12 run.
 
-mod common;
+use crate::common;
 
 use kers_opt::sim::integrator::{rk4_step, Dp5, Tolerances};
 use kers_opt::sim::Controller;

@@ -90,7 +90,7 @@ pub fn resimulated_verdict(
     set.judge(&plant, &r, RESIMULATION_TOLERANCE)
 }
 
-/// The six built-in optimal-control problems (MODEL.md §5), by name.
+/// The six built-in optimal-control problems (docs/model.md §5), by name.
 pub const OCP_PROBLEMS: [&str; 6] = [
     "min-time-charge",
     "min-dissipation-charge",

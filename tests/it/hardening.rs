@@ -1,14 +1,14 @@
 //! Hardening (issue #5): exit codes, help texts, the schema, `init`, atomic results and
 //! determinism across thread counts.
 
-mod common;
+use crate::common;
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::Duration;
 
-use common::{kers, kers_env};
+use crate::common::{kers, kers_env};
 use kers_opt::problem::{load_problem, schema, BUILTIN};
 use kers_opt::template::{field_docs, template};
 

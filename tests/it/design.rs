@@ -2,7 +2,7 @@
 //! change no status and cut the SQP iterations, the physics' monotonicities hold, shards
 //! merge byte-identically, and bad requests are refused before anything runs.
 
-mod common;
+use crate::common;
 
 use kers_opt::ocp::solve_problem;
 use kers_opt::problem::{load_problem, AllTag, Choice};
@@ -12,7 +12,7 @@ use kers_opt::study::design::{
 };
 use kers_opt::tune::Metric;
 
-use common::kers;
+use crate::common::kers;
 
 fn study(problem: &str, vary: &[&str], run: DesignRun, compare_cold: bool) -> DesignSummary {
     let axes = vary.iter().map(|v| Axis::parse(v).unwrap()).collect();

@@ -1,6 +1,6 @@
-//! Analytic engagements: two inertias with no external torque (MODEL.md §3, §4.1).
+//! Analytic engagements: two inertias with no external torque (docs/model.md §3, §4.1).
 
-mod common;
+use crate::common;
 
 use kers_opt::model::plant::Phase;
 use kers_opt::sim::{Controller, ForceProfile};

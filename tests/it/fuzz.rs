@@ -22,7 +22,7 @@
 //!     cargo test --release --test fuzz -- --nocapture
 //! ```
 
-mod common;
+use crate::common;
 
 use std::cell::Cell;
 

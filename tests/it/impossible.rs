@@ -4,9 +4,9 @@
 //! into and the physical bound that rules it out, with the numbers, never an internal
 //! row name; and the numbers it quotes are checked by a second method.
 
-mod common;
+use crate::common;
 
-use common::{json, kers};
+use crate::common::{json, kers};
 use kers_opt::units::{kmh_to_m_s, rad_s_to_rpm};
 
 /// One impossible request: what to run and what the diagnosis must say.

@@ -3,7 +3,7 @@
 //! inside the plotting area and covers as little data as it can.
 //!
 //! A text of `n` characters at SVG font size `s` is taken to be `0.6 s n` wide and `s`
-//! high (the estimate `tests/plots.rs` reads the SVGs with). plotters' SVG backend writes
+//! high (the estimate `tests/it/plots.rs` reads the SVGs with). plotters' SVG backend writes
 //! a font of size `f` as `font-size = f / 1.24`.
 
 use plotters::coord::Shift;

@@ -19,7 +19,7 @@
 //!
 //! ```text
 //! KERS_FUZZ_CASES=100000 KERS_FUZZ_SOLVE_CASES=10000 KERS_FUZZ_CLI_CASES=3000 \
-//!     cargo test --release --test fuzz -- --nocapture
+//!     cargo test --release --test it fuzz:: -- --nocapture
 //! ```
 
 use crate::common;

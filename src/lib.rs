@@ -15,6 +15,7 @@
 
 pub mod control;
 pub mod error;
+pub mod lap;
 pub mod model;
 pub mod ocp;
 pub mod problem;

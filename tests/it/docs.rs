@@ -172,17 +172,28 @@ fn every_link_of_every_page_resolves_in_the_repository() {
     walk(&root().join("docs"), &mut pages);
     pages.push(root().join("results/README.md"));
     let mut broken = Vec::new();
-    for page in pages.iter().filter(|p| p.extension().is_some_and(|e| e == "md")) {
+    for page in pages
+        .iter()
+        .filter(|p| p.extension().is_some_and(|e| e == "md"))
+    {
         let text = std::fs::read_to_string(page).unwrap_or_default();
         let dir = page.parent().unwrap_or(root());
         for target in links(&text) {
             if !dir.join(&target).exists() {
-                let where_ = page.strip_prefix(root()).unwrap_or(page).display().to_string();
+                let where_ = page
+                    .strip_prefix(root())
+                    .unwrap_or(page)
+                    .display()
+                    .to_string();
                 broken.push(format!("{where_}: {target}"));
             }
         }
     }
-    assert!(broken.is_empty(), "links to nothing:\n{}", broken.join("\n"));
+    assert!(
+        broken.is_empty(),
+        "links to nothing:\n{}",
+        broken.join("\n")
+    );
     assert_eq!(
         links("see [a](docs/a.md#x), ![p](../r/p.svg) and [w](https://x.org)"),
         vec!["docs/a.md", "../r/p.svg"]
@@ -193,21 +204,35 @@ fn every_link_of_every_page_resolves_in_the_repository() {
 fn the_readme_fits_a_newcomer_and_no_page_tells_history() {
     let readme = std::fs::read_to_string(root().join("README.md")).unwrap_or_default();
     let n = readme.lines().count();
-    assert!(n <= 250, "README.md has {n} lines: the rest belongs in docs/");
+    assert!(
+        n <= 250,
+        "README.md has {n} lines: the rest belongs in docs/"
+    );
     let mut pages = vec![root().join("README.md"), root().join("python/README.md")];
     walk(&root().join("docs"), &mut pages);
     let mut history = Vec::new();
     for page in &pages {
-        let text = std::fs::read_to_string(page).unwrap_or_default().to_lowercase();
+        let text = std::fs::read_to_string(page)
+            .unwrap_or_default()
+            .to_lowercase();
         for (i, line) in text.lines().enumerate() {
-            let numbered_session = line.split("session ").skip(1).any(|r| {
-                r.starts_with(|c: char| c.is_ascii_digit())
-            });
+            let numbered_session = line
+                .split("session ")
+                .skip(1)
+                .any(|r| r.starts_with(|c: char| c.is_ascii_digit()));
             if numbered_session || line.contains("now solves") || line.contains("as before") {
-                let where_ = page.strip_prefix(root()).unwrap_or(page).display().to_string();
+                let where_ = page
+                    .strip_prefix(root())
+                    .unwrap_or(page)
+                    .display()
+                    .to_string();
                 history.push(format!("{where_}:{}: {}", i + 1, line.trim()));
             }
         }
     }
-    assert!(history.is_empty(), "history belongs in git log:\n{}", history.join("\n"));
+    assert!(
+        history.is_empty(),
+        "history belongs in git log:\n{}",
+        history.join("\n")
+    );
 }

@@ -1,0 +1,192 @@
+//! The car on the lap: a quasi-steady-state point mass (docs/lap.md). Its mass, drag,
+//! wheel, final drive, gears, engine curve and rev limit are the event model's
+//! (docs/model.md §2), read through one [`Plant`] per gear; the lap adds downforce,
+//! tyre friction on a friction ellipse and rolling resistance.
+
+use crate::error::InputError;
+use crate::model::params::Params;
+use crate::model::plant::{Braking, Direction, Formulation, Plant};
+
+/// What a lap needs of the car beyond docs/model.md §2.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LapCarParams {
+    /// C_L A, lift coefficient times area, m²: F_z,aero = 1/2 rho C_L A v². 4.0 gives
+    /// about 1.5 times the car's weight at 250 km/h, the 2009–2013 order.
+    pub downforce_cla_m2: f64,
+    /// mu_x, the tyres' longitudinal friction coefficient on the load.
+    pub mu_x: f64,
+    /// mu_y, the tyres' lateral friction coefficient on the load.
+    pub mu_y: f64,
+    /// f_r, rolling resistance on the same load.
+    pub rolling_resistance: f64,
+}
+
+impl Default for LapCarParams {
+    fn default() -> Self {
+        LapCarParams {
+            downforce_cla_m2: 4.0,
+            mu_x: 1.7,
+            mu_y: 1.7,
+            rolling_resistance: 0.015,
+        }
+    }
+}
+
+impl LapCarParams {
+    /// Checks every field against the range a racing car can have.
+    pub fn validate(&self, at: &str) -> Result<(), InputError> {
+        let check = |field: &str, v: f64, lo: f64, hi: f64| {
+            if v.is_finite() && (lo..=hi).contains(&v) {
+                Ok(())
+            } else {
+                Err(InputError::range(
+                    &format!("{at}.{field}"),
+                    v,
+                    &format!("{lo} to {hi}"),
+                ))
+            }
+        };
+        check("downforce_cla_m2", self.downforce_cla_m2, 0.0, 10.0)?;
+        check("mu_x", self.mu_x, 0.1, 3.0)?;
+        check("mu_y", self.mu_y, 0.1, 3.0)?;
+        check("rolling_resistance", self.rolling_resistance, 0.0, 0.05)
+    }
+}
+
+/// The car of a lap: the event model's plant in every gear, and the lap's tyres.
+#[derive(Debug, Clone)]
+pub struct LapCar {
+    /// One plant per gear (gear g at index g - 1), for the engine, J_veh and drag.
+    gears: Vec<Plant>,
+    mass: f64,
+    gravity: f64,
+    radius: f64,
+    /// 1/2 rho C_x S_f, N s²/m² (the drag force over v²).
+    drag: f64,
+    /// 1/2 rho C_L A, N s²/m².
+    lift: f64,
+    tyres: LapCarParams,
+}
+
+impl LapCar {
+    /// The car of `params` with `tyres`.
+    pub fn new(params: &Params, tyres: LapCarParams) -> Result<LapCar, InputError> {
+        tyres.validate("lap.car")?;
+        let gears = (1..=params.gear_ratios.len())
+            .map(|g| {
+                Plant::new(
+                    params,
+                    Direction::Discharge,
+                    Formulation::Consistent,
+                    Braking::Blended,
+                    0,
+                    g,
+                )
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        let rho = params.aero.air_density_kg_m3;
+        Ok(LapCar {
+            mass: params.mass_kg,
+            gravity: params.gravity_m_s2,
+            radius: params.wheel_radius_m,
+            drag: gears[0].d / params.wheel_radius_m.powi(3),
+            lift: 0.5 * rho * tyres.downforce_cla_m2,
+            gears,
+            tyres,
+        })
+    }
+
+    /// The tyres' load, N: weight plus downforce.
+    pub fn load(&self, v: f64) -> f64 {
+        self.mass * self.gravity + self.lift * v * v
+    }
+
+    /// Drag and rolling resistance together, N.
+    pub fn resistance(&self, v: f64) -> f64 {
+        self.drag * v * v + self.tyres.rolling_resistance * self.load(v)
+    }
+
+    /// The longitudinal tyre force the friction ellipse leaves at speed `v` on curvature
+    /// `kappa`, N (0 where the corner takes all the grip).
+    pub fn grip_x(&self, v: f64, kappa: f64) -> f64 {
+        let n = self.load(v);
+        let lateral = self.mass * v * v * kappa.abs() / (self.tyres.mu_y * n);
+        self.tyres.mu_x * n * (1.0 - lateral * lateral).max(0.0).sqrt()
+    }
+
+    /// The highest speed at which the car holds a constant speed on curvature `kappa`,
+    /// m/s: the ellipse with the lateral force M v² kappa and the longitudinal force that
+    /// balances drag and rolling resistance. `None` where downforce grows faster than the
+    /// demand, so that no speed is too fast for the corner.
+    pub fn cornering_limit(&self, kappa: f64) -> Option<f64> {
+        let (m, g, b) = (self.mass, self.gravity, self.lift);
+        let (mx, my, fr) = (
+            self.tyres.mu_x,
+            self.tyres.mu_y,
+            self.tyres.rolling_resistance,
+        );
+        // F_x = c0 + c1 u, F_y = M kappa u, N = M g + b u, with u = v².
+        let (c0, c1) = (fr * m * g, self.drag + fr * b);
+        let a = (c1 / mx).powi(2) + (m * kappa / my).powi(2) - b * b;
+        let bq = 2.0 * c0 * c1 / (mx * mx) - 2.0 * m * g * b;
+        let c = (c0 / mx).powi(2) - (m * g).powi(2);
+        if a <= 0.0 {
+            return None;
+        }
+        let u = (-bq + (bq * bq - 4.0 * a * c).sqrt()) / (2.0 * a);
+        Some(u.sqrt())
+    }
+
+    /// The engine's best acceleration at `v` over the admissible gears, before the
+    /// tyres: (acceleration m/s², gear), or `None` where every gear is past the rev
+    /// limit. `grip` caps the tyre force, N.
+    pub fn drive(&self, v: f64, grip: f64) -> Option<(f64, usize)> {
+        let w_w = v / self.radius;
+        self.gears
+            .iter()
+            .filter(|p| w_w <= p.rev_limit_wheel_speed())
+            .map(|p| {
+                let force = (p.engine_torque_at_wheels(w_w) / self.radius).min(grip);
+                let m_eff = p.j_veh / (self.radius * self.radius);
+                ((force - self.resistance(v)) / m_eff, p.gear)
+            })
+            .max_by(|a, b| a.0.total_cmp(&b.0))
+    }
+
+    /// The braking deceleration the tyres allow at `v` with `grip` left, m/s² (> 0), in
+    /// the gear the engine is in: drag and rolling resistance help.
+    pub fn brake(&self, v: f64, grip: f64, gear: usize) -> f64 {
+        let m_eff = self.gears[gear - 1].j_veh / (self.radius * self.radius);
+        (grip + self.resistance(v)) / m_eff
+    }
+
+    /// The lowest admissible gear at `v` (the engine as fast as the rev limit allows),
+    /// or the top gear above every gear's limit.
+    pub fn lowest_gear(&self, v: f64) -> usize {
+        let w_w = v / self.radius;
+        self.gears
+            .iter()
+            .find(|p| w_w <= p.rev_limit_wheel_speed())
+            .map_or(self.gears.len(), |p| p.gear)
+    }
+
+    /// The top speed on a straight: where the best gear's drive equals the resistance,
+    /// by bisection, m/s.
+    pub fn top_speed(&self) -> f64 {
+        let (mut lo, mut hi) = (1.0, 200.0);
+        for _ in 0..100 {
+            let mid = 0.5 * (lo + hi);
+            match self.drive(mid, f64::INFINITY) {
+                Some((a, _)) if a > 0.0 => lo = mid,
+                _ => hi = mid,
+            }
+        }
+        lo
+    }
+
+    /// The mass of the car, kg.
+    pub fn mass(&self) -> f64 {
+        self.mass
+    }
+}

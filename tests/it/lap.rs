@@ -1,0 +1,165 @@
+//! The lap without a KERS (docs/lap.md): the closed forms of a circle and of a long
+//! straight, and every shipped race line read, checked and driven.
+
+use kers_opt::lap::car::{LapCar, LapCarParams};
+use kers_opt::lap::qss::{speed_profile, Limit};
+use kers_opt::lap::track::{Track, BUILT_IN};
+use kers_opt::model::params::Params;
+
+fn car(tyres: LapCarParams) -> LapCar {
+    LapCar::new(&Params::default_preset(), tyres).expect("default car")
+}
+
+fn circle(r: f64, n: usize) -> Track {
+    let (x, y) = (0..n)
+        .map(|i| {
+            let a = std::f64::consts::TAU * i as f64 / n as f64;
+            (r * a.cos(), r * a.sin())
+        })
+        .unzip();
+    Track::new("circle", "", x, y, 15.0).expect("a circle is a track")
+}
+
+/// The circle's closed form with f_r = 0 (docs/lap.md): (1/2 rho C_d A v²)² + (M v²/R)²
+/// = (mu (M g + 1/2 rho C_L A v²))², solved for v² as a quadratic, written here from the
+/// parameters alone.
+fn circle_speed(r: f64) -> f64 {
+    let p = Params::default_preset();
+    let (m, g, rho) = (p.mass_kg, p.gravity_m_s2, p.aero.air_density_kg_m3);
+    let a = 0.5 * rho * p.aero.drag_coefficient * p.aero.frontal_area_m2;
+    let b = 0.5 * rho * 4.0;
+    let mu = 1.7;
+    let qa = a * a + (m / r).powi(2) - (mu * b).powi(2);
+    let qb = -2.0 * mu * mu * m * g * b;
+    let qc = -(mu * m * g).powi(2);
+    ((-qb + (qb * qb - 4.0 * qa * qc).sqrt()) / (2.0 * qa)).sqrt()
+}
+
+#[test]
+fn a_circle_below_the_downforce_radius_gives_the_closed_form() {
+    let tyres = LapCarParams {
+        rolling_resistance: 0.0,
+        ..LapCarParams::default()
+    };
+    let car = car(tyres);
+    for r in [40.0, 80.0, 120.0] {
+        let track = circle(r, 400);
+        let lap = speed_profile(&car, &track);
+        let v = circle_speed(r);
+        assert!(v < 0.9 * car.top_speed(), "R = {r} m is not grip-limited");
+        for (i, vi) in lap.v.iter().enumerate() {
+            assert!(
+                (vi - v).abs() < 2e-3 * v,
+                "R = {r} m, point {i}: {vi} against {v}"
+            );
+        }
+        let t = std::f64::consts::TAU * r / v;
+        assert!(
+            (lap.lap_time_s - t).abs() < 2e-3 * t,
+            "R = {r}: {} against {t}",
+            lap.lap_time_s
+        );
+        assert!(lap.limit.iter().all(|l| *l == Limit::Cornering));
+    }
+    // Near 190 m the closed form runs past the top speed: the engine limits the circle.
+    let lap = speed_profile(&car, &circle(180.0, 400));
+    assert!(circle_speed(180.0) > car.top_speed());
+    assert!(lap.v.iter().all(|v| (v - car.top_speed()).abs() < 1e-3 * v));
+    assert!(lap.limit.iter().all(|l| *l == Limit::Power));
+    // Above about 190 m (2 M / (mu rho C_L A), drag aside) downforce outgrows the demand.
+    assert!(car.cornering_limit(1.0 / 150.0).is_some());
+    assert!(car.cornering_limit(1.0 / 200.0).is_none());
+}
+
+/// A stadium: two straights of `straight` metres joined by half circles of `r`.
+fn stadium(straight: f64, r: f64, step: f64) -> Track {
+    let mut pts = Vec::new();
+    let n_s = (straight / step) as usize;
+    let n_c = (std::f64::consts::PI * r / step) as usize;
+    for i in 0..n_s {
+        pts.push((i as f64 * step, -r));
+    }
+    for i in 0..n_c {
+        let a = -std::f64::consts::FRAC_PI_2 + std::f64::consts::PI * i as f64 / n_c as f64;
+        pts.push((straight + r * a.cos(), r * a.sin()));
+    }
+    for i in 0..n_s {
+        pts.push((straight - i as f64 * step, r));
+    }
+    for i in 0..n_c {
+        let a = std::f64::consts::FRAC_PI_2 + std::f64::consts::PI * i as f64 / n_c as f64;
+        pts.push((r * a.cos(), r * a.sin()));
+    }
+    let (x, y) = pts.into_iter().unzip();
+    Track::new("stadium", "", x, y, 15.0).expect("a stadium is a track")
+}
+
+#[test]
+fn a_long_straight_reaches_the_top_speed_of_the_best_gear() {
+    let car = car(LapCarParams::default());
+    let top = car.top_speed();
+    // The force balance at the top speed, by hand: the best gear's engine force equals
+    // drag and rolling resistance on weight plus downforce.
+    let p = Params::default_preset();
+    let rho = p.aero.air_density_kg_m3;
+    let resistance = 0.5 * rho * p.aero.drag_coefficient * p.aero.frontal_area_m2 * top * top
+        + 0.015 * (p.mass_kg * p.gravity_m_s2 + 0.5 * rho * 4.0 * top * top);
+    let w_w = top / p.wheel_radius_m;
+    let best_force = p
+        .gear_ratios
+        .iter()
+        .map(|tau_gb| {
+            let r = p.final_drive_ratio * tau_gb;
+            let w_e = w_w / r;
+            if w_e > p.engine_rev_limit_rad_s() {
+                return 0.0;
+            }
+            let t_e = p.engine.a0_nm + p.engine.a1_nm_s * w_e + p.engine.a2_nm_s2 * w_e * w_e;
+            t_e.max(0.0) / r / p.wheel_radius_m
+        })
+        .fold(0.0, f64::max);
+    assert!(
+        (best_force - resistance).abs() < 1e-3 * resistance,
+        "{best_force} against {resistance}"
+    );
+    // A 3 km straight gets within a fraction of a per cent of it.
+    let lap = speed_profile(&car, &stadium(3000.0, 60.0, 5.0));
+    let fastest = lap.v.iter().cloned().fold(0.0, f64::max);
+    assert!(
+        fastest < top * (1.0 + 1e-9) && fastest > 0.99 * top,
+        "{fastest} against {top}"
+    );
+    // Above 300 km/h, drag takes most of the engine: the car is power-limited there.
+    let i = lap.v.iter().position(|&v| v == fastest).unwrap();
+    assert_eq!(lap.limit[i], Limit::Power);
+}
+
+#[test]
+fn every_shipped_race_line_reads_and_gives_a_plausible_lap() {
+    let car = car(LapCarParams::default());
+    for (name, _) in BUILT_IN {
+        let track = Track::built_in(name, 15.0).unwrap().unwrap();
+        assert!(
+            track.source.contains("LGPL-3.0"),
+            "{name}: {}",
+            track.source
+        );
+        assert!(
+            (3000.0..8000.0).contains(&track.length),
+            "{name}: {} m",
+            track.length
+        );
+        let lap = speed_profile(&car, &track);
+        // A 2009-2013 F1 car laps these in roughly 1 min 05 s (Sakhir's outer loop is not
+        // here) to 1 min 50 s (Spa); a point mass with these tyres is a little faster.
+        assert!(
+            (55.0..120.0).contains(&lap.lap_time_s),
+            "{name}: {} s",
+            lap.lap_time_s
+        );
+        let vmax = lap.v.iter().cloned().fold(0.0, f64::max) * 3.6;
+        let vmin = lap.v.iter().cloned().fold(f64::INFINITY, f64::min) * 3.6;
+        assert!((250.0..340.0).contains(&vmax), "{name}: top {vmax} km/h");
+        assert!((50.0..130.0).contains(&vmin), "{name}: slowest {vmin} km/h");
+    }
+}

@@ -47,21 +47,24 @@ impl SampledController for SampledPid {
 }
 
 /// A force profile F_N(t) replayed whatever the plant does (the nominal optimum, open
-/// loop).
+/// loop). Each sample holds the profile's mean over the coming period, so that the held
+/// command has the profile's impulse: the slip rate is affine in F_N, and the value at
+/// the sample would lag a rising profile by half a period.
 pub struct Replay {
     profile: ForceProfile,
+    sample_s: f64,
 }
 
 impl Replay {
-    /// Replays `profile` (t since the trigger).
-    pub fn new(profile: ForceProfile) -> Replay {
-        Replay { profile }
+    /// Replays `profile` (t since the trigger), held every `sample_s` seconds.
+    pub fn new(profile: ForceProfile, sample_s: f64) -> Replay {
+        Replay { profile, sample_s }
     }
 }
 
 impl SampledController for Replay {
     fn command(&mut self, m: &Measurement) -> f64 {
-        self.profile.at(m.t)
+        self.profile.mean_over(m.t, m.t + self.sample_s)
     }
 }
 
@@ -75,7 +78,8 @@ pub struct FfPiGains {
 }
 
 /// Two degrees of freedom: F_N = F_opt(t) + K_p (s - s_opt(t)) + K_i ∫(s - s_opt) dt.
-/// More slip than the optimum's (a weaker clutch, a faster car) clamps harder.
+/// More slip than the optimum's (a weaker clutch, a faster car) clamps harder. The
+/// feedforward is held at its mean over the coming period, as [`Replay`] holds it.
 pub struct FeedforwardPi {
     feedforward: ForceProfile,
     slip_reference: ForceProfile,
@@ -109,7 +113,8 @@ impl FeedforwardPi {
 impl SampledController for FeedforwardPi {
     fn command(&mut self, m: &Measurement) -> f64 {
         let e = model_slip(&self.model, m) - self.slip_reference.at(m.t);
-        let u = self.feedforward.at(m.t) + self.gains.kp * e + self.gains.ki * self.integral;
+        let ff = self.feedforward.mean_over(m.t, m.t + self.sample_s);
+        let u = ff + self.gains.kp * e + self.gains.ki * self.integral;
         self.integral += e * self.sample_s;
         u
     }

@@ -169,6 +169,25 @@ impl ForceProfile {
         let w = if t1 > t0 { (t - t0) / (t1 - t0) } else { 1.0 };
         self.forces[i - 1] + w * (self.forces[i] - self.forces[i - 1])
     }
+
+    /// The mean of the profile over [`t0`, `t1`] (its value at `t0` when the interval is
+    /// empty): exact, by the trapezoid rule between the samples that fall inside (a step
+    /// counted on its own side). A command held at it has the profile's integral.
+    pub fn mean_over(&self, t0: f64, t1: f64) -> f64 {
+        if t1 <= t0 {
+            return self.at(t0);
+        }
+        let inside = self.times.iter().copied().filter(|&t| t > t0 && t < t1);
+        let knots: Vec<f64> = std::iter::once(t0)
+            .chain(inside)
+            .chain(std::iter::once(t1))
+            .collect();
+        let area: f64 = knots
+            .windows(2)
+            .map(|w| 0.5 * (self.at(w[0]) + self.at_in_piece(w[1], w[0])) * (w[1] - w[0]))
+            .sum();
+        area / (t1 - t0)
+    }
 }
 
 /// The controllers kers-opt knows, by value (static dispatch in the hot loop).
@@ -352,5 +371,25 @@ mod tests {
         let (a, b) = inp.slip_rate_affine;
         let expect = 10.0 * 100.0 + 2.0 * (a + b * f);
         assert!((f - expect).abs() < 1e-9);
+    }
+
+    #[test]
+    fn the_mean_over_an_interval_is_the_profiles_integral() {
+        // A ramp from 0 to 10 kN over [1, 2] s, then held.
+        let ramp = ForceProfile {
+            times: vec![1.0, 2.0],
+            forces: vec![0.0, 10_000.0],
+        };
+        // Over [0.5, 1.5]: 0 for half a second, then a triangle of 0.5 s × 5 kN / 2.
+        assert!((ramp.mean_over(0.5, 1.5) - 1_250.0).abs() < 1e-9);
+        // Over [1.5, 2.5]: a trapezoid of 0.5 s from 5 to 10 kN, then 10 kN.
+        assert!((ramp.mean_over(1.5, 2.5) - 8_750.0).abs() < 1e-9);
+        assert_eq!(ramp.mean_over(3.0, 3.0), 10_000.0);
+        // A step counts on its own side: 1 kN before t = 1, 3 kN from there.
+        let step = ForceProfile {
+            times: vec![0.0, 1.0, 1.0, 2.0],
+            forces: vec![1_000.0, 1_000.0, 3_000.0, 3_000.0],
+        };
+        assert!((step.mean_over(0.5, 1.5) - 2_000.0).abs() < 1e-9);
     }
 }

@@ -525,12 +525,13 @@ fn sampled_law(c: Controller, cx: &Context) -> Result<Built, KersError> {
     let make: Arc<dyn Fn() -> Box<dyn SampledController> + Send + Sync> = match c {
         Controller::Pid(pid) => Arc::new(move || Box::new(SampledPid::new(pid, model.clone(), ts))),
         Controller::Constant(f) => Arc::new(move || {
-            Box::new(Replay::new(ForceProfile {
+            let constant = ForceProfile {
                 times: vec![0.0],
                 forces: vec![f],
-            }))
+            };
+            Box::new(Replay::new(constant, ts))
         }),
-        Controller::Profile(p) => Arc::new(move || Box::new(Replay::new(p.clone()))),
+        Controller::Profile(p) => Arc::new(move || Box::new(Replay::new(p.clone(), ts))),
     };
     Ok(Built {
         name: law.clone(),

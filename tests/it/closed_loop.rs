@@ -3,7 +3,7 @@
 //! a feedback design meets it; results do not depend on the thread count.
 
 use kers_opt::control::{LoopSettings, ScenarioSet};
-use kers_opt::problem::load_problem;
+use kers_opt::problem::{load_problem, ConstraintKind};
 use kers_opt::study::closed_loop::{
     run_closed_loop, ClosedLoopJob, ClosedLoopStudy, LoopControllerSpec,
 };
@@ -52,6 +52,46 @@ fn each_reproduces_the_optimum(s: &ClosedLoopStudy) {
             c.name,
             r.objective
         );
+    }
+}
+
+/// The replayed optimum on the nominal plant at a sample period of `ms`: the deadline
+/// check and the slip phase's duration.
+fn nominal_replay(ms: f64) -> (serde_json::Value, f64) {
+    let p = load_problem("min-dissipation-charge", &[]).unwrap();
+    let job = ClosedLoopJob {
+        controllers: vec![LoopControllerSpec::OpenLoop],
+        cft: Some(3),
+        gear: None,
+        scenarios: ScenarioSet::Nominal,
+        settings: LoopSettings::default().with_sample_s(ms * 1e-3).unwrap(),
+    };
+    let s = run_closed_loop(&p, &job).unwrap();
+    let r = &s.controllers[0].results[0];
+    let check = serde_json::to_value(r.constraints.get(ConstraintKind::LockupDeadline)).unwrap();
+    (check, r.lockup_time_s.unwrap())
+}
+
+/// The min-dissipation optimum locks up exactly at its deadline. Each sample holds the
+/// profile's mean over the period, so the held command has the profile's impulse and the
+/// slip phase ends where the optimum's does, up to a residual second order in the period
+/// (the shift of the impulse within a period moves the speeds the slip rate depends on):
+/// within T_s² / T_slip. A hold of the value at the sample lags a rising force by half a
+/// period and locks up about T_s / 2 late.
+#[test]
+fn on_the_nominal_plant_the_replayed_optimum_locks_up_at_its_deadline() {
+    for ms in [1.0, 0.7, 5.0] {
+        let (check, lockup) = nominal_replay(ms);
+        let ts = ms * 1e-3;
+        let deadline = check["limit"].as_f64().unwrap();
+        let late = lockup - deadline;
+        assert!(
+            late.abs() <= ts * ts / lockup,
+            "{ms} ms: locks up {late:e} s after the deadline"
+        );
+        if ms <= 1.0 {
+            assert_eq!(check["met"], true, "{ms} ms: {check}");
+        }
     }
 }
 

@@ -183,7 +183,7 @@ impl ConstraintCheck {
         }
         format!(
             "missed by {}{}",
-            quantity(self.violation, self.unit),
+            difference(self.violation, self.unit),
             self.at_s
                 .map_or(String::new(), |t| format!(" (at {t:.3} s)"))
         )
@@ -196,7 +196,7 @@ impl ConstraintCheck {
             (true, _, _) => "met".into(),
             (false, ConstraintKind::LockupDeadline, None) => "never locked".into(),
             (false, ConstraintKind::Target, Some(v)) => format!("not reached ({v:.0} rpm)"),
-            (false, _, _) => format!("+{}", quantity(self.violation, self.unit)),
+            (false, _, _) => format!("+{}", difference(self.violation, self.unit)),
         }
     }
 
@@ -226,6 +226,33 @@ pub fn quantity(v: f64, unit: &str) -> String {
         "N" => format!("{v:.0} N"),
         _ => format!("{v:.4} {unit}"),
     }
+}
+
+/// A miss with its unit, to three significant digits however small it is: a time under
+/// 0.1 s in ms (µs, ns below 0.01 ms), the other units scaled as [`quantity`] scales them.
+pub fn difference(v: f64, unit: &str) -> String {
+    let a = v.abs();
+    let (x, unit) = match unit {
+        "s" if a < 1e-8 => (v * 1e9, "ns"),
+        "s" if a < 1e-5 => (v * 1e6, "µs"),
+        "s" if a < 0.1 => (v * 1e3, "ms"),
+        "J" if a >= 1e3 => (v / 1e3, "kJ"),
+        "W" if a >= 1e3 => (v / 1e3, "kW"),
+        "N/s" if a >= 1e3 => (v / 1e3, "kN/s"),
+        _ => (v, unit),
+    };
+    format!("{} {unit}", significant(x, 3))
+}
+
+/// `x` to `digits` significant digits (every integer digit kept).
+fn significant(x: f64, digits: i32) -> String {
+    let magnitude = if x == 0.0 || !x.is_finite() {
+        0
+    } else {
+        x.abs().log10().floor() as i32
+    };
+    let decimals = (digits - 1 - magnitude).max(0) as usize;
+    format!("{x:.decimals$}")
 }
 
 /// Every check of one run.

@@ -149,3 +149,30 @@ fn a_discharge_after_its_lead_in_is_judged_alike_to_the_integrators_tolerance() 
     }
     assert_eq!(c[0]["met"], false);
 }
+
+#[test]
+fn a_small_miss_is_written_in_digits_that_can_be_read() {
+    use kers_opt::problem::constraints::{ConstraintSet, SIM_TOLERANCE};
+    use kers_opt::problem::ConstraintKind;
+    use kers_opt::sim::Controller;
+
+    let p = common::problem("min-dissipation-charge", &[]);
+    let setup = common::setup(&p, Some(3));
+    let r = common::run(&p, Some(3), &Controller::p(50.0));
+    let lockup = r.lockup_time_s.unwrap();
+    for (early, words) in [(5e-4, "0.500 ms"), (2e-6, "2.00 µs"), (0.25, "0.250 s")] {
+        let set = ConstraintSet {
+            lockup_deadline_s: Some(lockup - early),
+            horizon_s: 5.0,
+            ..Default::default()
+        };
+        let v = set.judge(&setup.plant, &r, SIM_TOLERANCE);
+        let c = v.get(ConstraintKind::LockupDeadline).unwrap();
+        assert!(
+            c.describe().starts_with(&format!("missed by {words} (at ")),
+            "{}",
+            c.describe()
+        );
+        assert_eq!(c.cell(), format!("+{words}"));
+    }
+}

@@ -14,7 +14,7 @@ use crate::ocp::sqp::{self, SqpResult, SqpSettings, SqpStatus, SqpTiming, SqpWor
 use crate::ocp::transcription::{Mesh, Transcription};
 use crate::problem::bounds;
 use crate::problem::constraints::{
-    quantity, ConstraintSet, Verdict, RESIMULATION_TOLERANCE, SIM_TOLERANCE,
+    quantity, ConstraintSet, Verdict, RESIMULATION_TOLERANCE, SIM_TOLERANCE, STATE_TOLERANCE,
 };
 use crate::problem::{Choice, Limit, Objective, Problem, Provenance, Sense, TriggerState};
 use crate::sim::controller::{Controller, ForceProfile};
@@ -38,6 +38,11 @@ pub enum Status {
     Infeasible,
     /// The SQP or the QP solver failed, or an optimum did not survive its re-simulation.
     NumericalError,
+    /// The SQP converged and its profile re-simulates, but the baseline controller does
+    /// better on the same combination, beyond the simulator's accuracy: not the optimum
+    /// (the mesh cannot represent the baseline's profile, or the SQP stopped at a local
+    /// optimum). Never ranked as solved.
+    BaselineBetter,
     /// The gear is not one the car can be in at the trigger speed (docs/model.md §5): never
     /// solved, never ranked.
     Inadmissible,
@@ -51,6 +56,7 @@ impl Status {
             Status::MaxIterations => "max_iterations",
             Status::Infeasible => "infeasible",
             Status::NumericalError => "numerical_error",
+            Status::BaselineBetter => "baseline_better",
             Status::Inadmissible => "inadmissible",
         }
     }
@@ -62,6 +68,7 @@ impl Status {
             Status::MaxIterations => "iteration limit reached",
             Status::Infeasible => "infeasible",
             Status::NumericalError => "numerical failure",
+            Status::BaselineBetter => "worse than its baseline",
             Status::Inadmissible => "inadmissible gear",
         }
     }
@@ -732,6 +739,8 @@ impl Job<'_> {
             }
         }
         check_by_resimulation(&mut comb, self.goal, &v.setup, &pr.opts, &set, self.mesh)?;
+        let baseline = problem.controller().to_string();
+        refuse_if_baseline_better(&mut comb, self.goal, &baseline, self.mesh);
         if !comb.status.is_solved() {
             let why = comb.reason.take().unwrap_or_default();
             comb.reason = Some(format!("{why} ({})", facts.context(plant)));
@@ -871,6 +880,35 @@ fn check_by_resimulation(
     comb.resimulated_constraints = Some(verdict);
     comb.resimulated_objective = Some(replayed);
     Ok(())
+}
+
+/// A solved optimum that the baseline (meeting every constraint on the same
+/// combination) beats, both measured by the simulator, is not the optimum: it becomes
+/// [`Status::BaselineBetter`], its objective withdrawn. Beats: by more than the
+/// simulator locates an event-set value to ([`STATE_TOLERANCE`]), so that an optimum
+/// that is the baseline's own strategy (F_N,max throughout) stays solved.
+fn refuse_if_baseline_better(comb: &mut Combination, goal: Objective, baseline: &str, mesh: Mesh) {
+    let (Some(base), Some(opt)) = (comb.baseline_objective, comb.resimulated_objective) else {
+        return;
+    };
+    let worse_by = if goal.minimises() {
+        opt - base
+    } else {
+        base - opt
+    };
+    let scale = opt.abs().max(base.abs()).max(1.0);
+    if !comb.status.is_solved() || worse_by <= STATE_TOLERANCE * scale {
+        return;
+    }
+    comb.status = Status::BaselineBetter;
+    comb.objective = None;
+    comb.reason = Some(format!(
+        "not an optimum: the baseline {baseline} does better here, {base:.6} against {opt:.6} \
+         (the optimum of this mesh, re-simulated); the mesh (mesh.slip_intervals = {}, \
+         mesh.locked_intervals = {}) is likely too coarse to represent the baseline's \
+         profile: a finer one (--intervals) usually closes the gap",
+        mesh.slip_intervals, mesh.locked_intervals
+    ));
 }
 
 /// Initial guess from the baseline simulation: states, F_N and T_kw at the mesh nodes.

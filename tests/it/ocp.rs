@@ -493,3 +493,62 @@ fn a_discharge_target_a_gentler_engagement_reaches_is_not_refused() {
         "optimum {t} s against the capped run's {t_capped} s"
     );
 }
+
+/// The baseline's run is a feasible control of its combination, so no optimum is worse:
+/// measured by the same simulator, a solved optimum is never beaten by its baseline
+/// beyond the simulator's accuracy of an event-set value (1e-6). On a mesh of one or two
+/// intervals per phase under a rate limit the SQP converges to the best profile the mesh
+/// can represent, which the baseline may beat (worse is later for min-time, less energy
+/// for max-recovery): that combination is refused as baseline_better, its objective
+/// withdrawn, the mesh named, never ranked as solved.
+#[test]
+fn an_optimum_its_baseline_beats_is_refused_on_a_coarse_mesh() {
+    use kers_opt::problem::Sense;
+    let mut refused = Vec::new();
+    for (name, set) in [
+        ("min-time-charge", None),
+        ("max-recovery-charge", Some("constraints.rate_limit=200000")),
+    ] {
+        for n in [1, 2] {
+            let slip = format!("mesh.slip_intervals={n}");
+            let locked = format!("mesh.locked_intervals={n}");
+            let mut o = vec![slip.as_str(), locked.as_str()];
+            o.extend(set);
+            let s = solve_problem(&common::problem(name, &o), None, None).unwrap();
+            let min = s.sense == Sense::Minimise;
+            for c in &s.combinations {
+                let (Some(base), Some(opt)) = (c.baseline_objective, c.resimulated_objective)
+                else {
+                    continue;
+                };
+                let worse_by = if min { opt - base } else { base - opt };
+                let tag = format!("{name}, {n} intervals, j = {}", c.cft_index);
+                if c.status.is_solved() {
+                    assert!(
+                        worse_by <= 1e-6 * base.abs().max(opt.abs()),
+                        "{tag}: solved at {opt}, its baseline reaches {base}"
+                    );
+                }
+                if c.status == Status::BaselineBetter {
+                    assert!(worse_by > 0.0, "{tag}: refused, yet {opt} beats {base}");
+                    assert!(c.objective.is_none(), "{tag}");
+                    let why = c.reason.as_deref().unwrap_or_default();
+                    assert!(why.contains(&format!("mesh.slip_intervals = {n}")), "{why}");
+                    refused.push((name, n, c.cft_index));
+                }
+            }
+            assert_ne!(
+                s.best.as_ref().map(|b| b.status),
+                Some(Status::BaselineBetter),
+                "{name}, {n} intervals: a refused combination ranked best"
+            );
+        }
+    }
+    // The case: one interval, j = 0, the optimum 3.76 s against p:50's 3.40 s;
+    // and on the max problem, j = 1, 365 kJ against p:50's 401 kJ.
+    assert!(refused.contains(&("min-time-charge", 1, 0)), "{refused:?}");
+    assert!(
+        refused.contains(&("max-recovery-charge", 1, 1)),
+        "{refused:?}"
+    );
+}

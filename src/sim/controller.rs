@@ -178,14 +178,11 @@ impl ForceProfile {
             return self.at(t0);
         }
         let inside = self.times.iter().copied().filter(|&t| t > t0 && t < t1);
-        let knots: Vec<f64> = std::iter::once(t0)
-            .chain(inside)
-            .chain(std::iter::once(t1))
-            .collect();
-        let area: f64 = knots
-            .windows(2)
-            .map(|w| 0.5 * (self.at(w[0]) + self.at_in_piece(w[1], w[0])) * (w[1] - w[0]))
-            .sum();
+        let (mut area, mut prev) = (0.0, t0);
+        for t in inside.chain(std::iter::once(t1)) {
+            area += 0.5 * (self.at(prev) + self.at_in_piece(t, prev)) * (t - prev);
+            prev = t;
+        }
         area / (t1 - t0)
     }
 }

@@ -77,6 +77,58 @@ fn parse_values(field: &str, s: &str, gains: bool) -> Result<Vec<f64>, InputErro
     Ok(range_values(a, b, n, log))
 }
 
+/// Explicit values of an axis, in the order given: at least one and at most
+/// [`MAX_POINTS`], each finite (and >= 0 for a gain), none twice.
+pub fn check_values(field: &str, values: &[f64], gains: bool) -> Result<Vec<f64>, InputError> {
+    let shown = crate::error::ellipsize(&format!("{values:?}"), 60);
+    let bad = |why: &str| InputError::new(field, &shown, why);
+    if values.is_empty() || values.len() > MAX_POINTS {
+        return Err(bad(&format!("1 to {MAX_POINTS} values")));
+    }
+    if let Some(v) = values
+        .iter()
+        .find(|v| !v.is_finite() || (gains && **v < 0.0))
+    {
+        let what = if gains {
+            "finite gains >= 0"
+        } else {
+            "finite numbers"
+        };
+        return Err(bad(&format!("{what} (not {v})")));
+    }
+    let mut sorted = values.to_vec();
+    sorted.sort_by(f64::total_cmp);
+    if let Some(w) = sorted.windows(2).find(|w| w[0] == w[1]) {
+        return Err(bad(&format!("each value once ({} is repeated)", w[0])));
+    }
+    Ok(values.to_vec())
+}
+
+/// One gain's axis as asked: a range or the values themselves.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum AxisSpec<'a> {
+    /// `A:B:N[:log]` (see [`parse_range`]).
+    Range(&'a str),
+    /// These values, in this order (see [`check_values`]).
+    Values(&'a [f64]),
+}
+
+impl AxisSpec<'_> {
+    fn values(self, field: &str) -> Result<Vec<f64>, InputError> {
+        match self {
+            AxisSpec::Range(s) => parse_range(field, s),
+            AxisSpec::Values(v) => check_values(field, v, true),
+        }
+    }
+
+    fn shown(self) -> String {
+        match self {
+            AxisSpec::Range(s) => s.to_string(),
+            AxisSpec::Values(v) => crate::error::ellipsize(&format!("{v:?}"), 60),
+        }
+    }
+}
+
 /// The `n` values of a range from `a` to `b`, evenly spaced or geometric (`log`): the
 /// values [`parse_range`] gives, bit for bit.
 pub fn range_values(a: f64, b: f64, n: usize, log: bool) -> Vec<f64> {
@@ -210,16 +262,24 @@ impl Grid {
         kind: ControllerKind,
         ranges: [Option<&str>; 3],
     ) -> Result<Grid, InputError> {
+        Self::from_axes(kind, ranges.map(|r| r.map(AxisSpec::Range)))
+    }
+
+    /// [`Grid::from_ranges`] with each axis a range or explicit values.
+    pub fn from_axes(
+        kind: ControllerKind,
+        specs: [Option<AxisSpec<'_>>; 3],
+    ) -> Result<Grid, InputError> {
         let start = kind.start();
         let mut axes = Vec::new();
-        for (k, (flag, range)) in ["--kp", "--ki", "--kd"].into_iter().zip(ranges).enumerate() {
-            match (range, k < kind.dim()) {
-                (Some(s), true) => axes.push(parse_range(flag, s)?),
+        for (k, (flag, spec)) in ["--kp", "--ki", "--kd"].into_iter().zip(specs).enumerate() {
+            match (spec, k < kind.dim()) {
+                (Some(s), true) => axes.push(s.values(flag)?),
                 (None, true) => axes.push(vec![start[k]]),
                 (Some(s), false) => {
                     return Err(InputError::new(
                         flag,
-                        s,
+                        s.shown(),
                         format!("only with a controller that has that gain (this is {kind})"),
                     ))
                 }
@@ -590,6 +650,39 @@ mod tests {
         )
         .unwrap_err();
         assert_eq!(e.path, "--kp/--ki/--kd");
+    }
+
+    #[test]
+    fn grids_from_explicit_values() {
+        let kp = [30.0, 10.0, 20.0];
+        let g = Grid::from_axes(
+            ControllerKind::Pi,
+            [
+                Some(AxisSpec::Values(&kp)),
+                Some(AxisSpec::Range("1:2:2")),
+                None,
+            ],
+        )
+        .unwrap();
+        assert_eq!(g.axes, vec![kp.to_vec(), vec![1.0, 2.0]]);
+        for bad in [&[][..], &[1.0, -1.0], &[1.0, f64::NAN], &[5.0, 2.0, 5.0]] {
+            let e = Grid::from_axes(ControllerKind::P, [Some(AxisSpec::Values(bad)), None, None])
+                .unwrap_err();
+            assert_eq!(e.path, "--kp", "{e}");
+        }
+        let e = Grid::from_axes(
+            ControllerKind::P,
+            [
+                Some(AxisSpec::Values(&kp)),
+                Some(AxisSpec::Values(&kp)),
+                None,
+            ],
+        )
+        .unwrap_err();
+        assert_eq!(
+            (e.path.as_str(), e.value.as_str()),
+            ("--ki", "[30.0, 10.0, 20.0]")
+        );
     }
 
     #[test]

@@ -26,7 +26,7 @@ use crate::tune::cost::{Evaluator, Metric};
 use crate::tune::gains::Gains;
 use crate::tune::job::{run_tune, TuneJob};
 use crate::tune::optimise::Silent;
-use crate::tune::sweep::{parse_axis_range, Shard};
+use crate::tune::sweep::{check_values, parse_axis_range, Shard};
 
 /// Most points one study accepts (a typo such as `0:1:1e6` must not run for days).
 pub const MAX_DESIGN_POINTS: usize = 40_000;
@@ -39,7 +39,7 @@ pub const CHAIN_LENGTH: usize = 10;
 pub struct Axis {
     /// The field's dotted JSON path, e.g. `params.inertia.flywheel_kgm2`.
     pub path: String,
-    /// The range as given, `A:B:N[:log]`.
+    /// The range as given, `A:B:N[:log]`, or the values listed (see [`Axis::with_values`]).
     pub range: String,
     /// The values, in grid order.
     pub values: Vec<f64>,
@@ -54,7 +54,7 @@ impl Axis {
             .split_once('=')
             .ok_or_else(|| InputError::new("--vary", spec, form))?;
         let path = path.trim();
-        if path.is_empty() || path.split('.').any(str::is_empty) {
+        if !is_field_path(path) {
             return Err(InputError::new("--vary", spec, form));
         }
         let range = range.trim();
@@ -66,11 +66,36 @@ impl Axis {
         })
     }
 
+    /// PATH and its values, in the order given (see [`check_values`]); errors name
+    /// `--vary PATH`.
+    pub fn with_values(path: &str, values: &[f64]) -> Result<Axis, InputError> {
+        let path = path.trim();
+        if !is_field_path(path) {
+            return Err(InputError::new(
+                "--vary",
+                path,
+                "a problem field as --set takes it, e.g. params.inertia.flywheel_kgm2",
+            ));
+        }
+        let values = check_values(&format!("--vary {path}"), values, false)?;
+        let listed: Vec<String> = values.iter().map(f64::to_string).collect();
+        Ok(Axis {
+            path: path.to_string(),
+            range: listed.join(","),
+            values,
+        })
+    }
+
     /// The `--set` override that puts the field at `v` (shortest text that reads back as
     /// `v` exactly).
     pub fn set(&self, v: f64) -> String {
         format!("{}={v}", self.path)
     }
+}
+
+/// A dotted field path: no empty part.
+fn is_field_path(path: &str) -> bool {
+    !path.is_empty() && !path.split('.').any(str::is_empty)
 }
 
 /// What a study runs at each point.
@@ -419,6 +444,17 @@ impl DesignStudy {
     /// Loads PROBLEM with `sets`, then every point the job runs: each axis alone over
     /// its whole range first, so that an error names the axis and the value.
     pub fn new(spec: &str, sets: &[String], job: DesignJob) -> Result<DesignStudy, KersError> {
+        let (text, origin) = problem::read_problem_text(spec)?;
+        Self::from_text(&text, &origin, sets, job)
+    }
+
+    /// [`DesignStudy::new`] on a problem's text (`origin` says where it came from).
+    pub fn from_text(
+        text: &str,
+        origin: &str,
+        sets: &[String],
+        job: DesignJob,
+    ) -> Result<DesignStudy, KersError> {
         for a in &job.axes {
             let clash = sets
                 .iter()
@@ -431,10 +467,9 @@ impl DesignStudy {
                 )));
             }
         }
-        let (text, origin) = problem::read_problem_text(spec)?;
         let load = |extra: &[String]| {
             let all: Vec<String> = sets.iter().chain(extra).cloned().collect();
-            problem::parse_problem(&text, &origin, &all)
+            problem::parse_problem(text, origin, &all)
         };
         let base = load(&[])?;
         if let DesignRun::Solve { .. } = job.run {

@@ -145,30 +145,53 @@ impl ScenarioSet {
                         format!("nominal, robust, robust+noise, or a readable scenario file ({e})"),
                     ))
                 })?;
-                let de = &mut serde_json::Deserializer::from_str(&text);
-                let f: ScenarioFile = serde_path_to_error::deserialize(de).map_err(|e| {
-                    KersError::Input(InputError::new(
-                        format!("{path}: {}", e.path()),
-                        "",
-                        format!(
-                            "a scenario file {{\"scenarios\": [{{\"friction_factor\": 0.8, ...}}]}}: {}",
-                            e.inner()
-                        ),
-                    ))
-                })?;
-                if f.scenarios.is_empty() || f.scenarios.len() > 1000 {
-                    return Err(KersError::Input(InputError::new(
-                        "scenarios",
-                        f.scenarios.len().to_string(),
-                        "1 to 1000 scenarios",
-                    )));
-                }
-                for (i, sc) in f.scenarios.iter().enumerate() {
-                    sc.validate(&format!("scenarios[{i}]"))?;
-                }
-                Ok(ScenarioSet::File(f.scenarios))
+                Self::from_text(&text, path)
             }
         }
+    }
+
+    /// The scenarios of a scenario file's text, `{"scenarios": [...]}`; errors name
+    /// the field, after `origin` (the file) when it is not empty.
+    pub fn from_text(text: &str, origin: &str) -> Result<ScenarioSet, KersError> {
+        Self::read(&mut serde_json::Deserializer::from_str(text), origin)
+    }
+
+    /// [`ScenarioSet::from_text`] on the file's content as a JSON value (no line and
+    /// column in the errors).
+    pub fn from_value(v: serde_json::Value, origin: &str) -> Result<ScenarioSet, KersError> {
+        Self::read(v, origin)
+    }
+
+    fn read<'de, D: serde::Deserializer<'de>>(
+        de: D,
+        origin: &str,
+    ) -> Result<ScenarioSet, KersError> {
+        let f: ScenarioFile = serde_path_to_error::deserialize(de).map_err(|e| {
+            let field = e.path().to_string();
+            KersError::Input(InputError::new(
+                if origin.is_empty() {
+                    field
+                } else {
+                    format!("{origin}: {field}")
+                },
+                "",
+                format!(
+                    "a scenario file {{\"scenarios\": [{{\"friction_factor\": 0.8, ...}}]}}: {}",
+                    e.inner()
+                ),
+            ))
+        })?;
+        if f.scenarios.is_empty() || f.scenarios.len() > 1000 {
+            return Err(KersError::Input(InputError::new(
+                "scenarios",
+                f.scenarios.len().to_string(),
+                "1 to 1000 scenarios",
+            )));
+        }
+        for (i, sc) in f.scenarios.iter().enumerate() {
+            sc.validate(&format!("scenarios[{i}]"))?;
+        }
+        Ok(ScenarioSet::File(f.scenarios))
     }
 
     fn specs(&self) -> Vec<ScenarioSpec> {

@@ -10,7 +10,7 @@
 use serde::Serialize;
 
 use crate::error::InputError;
-use crate::model::params::Params;
+use crate::model::params::{Params, Preset};
 use crate::model::plant::{vehicle_inertia, Direction};
 use crate::units::{kmh_to_m_s, m_s_to_kmh, rad_s_to_rpm};
 
@@ -18,6 +18,9 @@ use crate::units::{kmh_to_m_s, m_s_to_kmh, rad_s_to_rpm};
 pub const CHARGE_SPEED_MAX_KMH: f64 = 360.0;
 /// Lowest initial flywheel speed of the discharge analysis, fraction of w_f,max (report §5.1).
 pub const DISCHARGE_WF_MIN_FRACTION: f64 = 0.3;
+
+/// Samples per curve of `kers-opt static` (every 2 km/h from 0 to 360 km/h for a charge).
+pub const CURVE_POINTS: usize = 181;
 
 /// One point of a curve.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -64,6 +67,47 @@ pub struct StaticAnalysis {
     pub curves: Vec<StaticPoint>,
     /// The bivariate view at the top of the range: energy over tau_cvt for each ratio.
     pub bivariate: Vec<StaticPoint>,
+}
+
+/// What `kers-opt static --json` prints, its list of files aside: the results of an
+/// analysis without its curves.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct StaticSummary {
+    /// `charge` or `discharge`.
+    pub mode: &'static str,
+    /// The parameter preset: `default` or `seed`.
+    pub preset: &'static str,
+    /// See [`StaticAnalysis::gear`].
+    pub gear: usize,
+    /// See [`StaticAnalysis::feasible_tau_cvt`].
+    pub feasible_tau_cvt: f64,
+    /// See [`StaticAnalysis::best_cft_index`].
+    pub best_cft_index: usize,
+    /// See [`StaticAnalysis::best_tau_k`].
+    pub best_tau_k: f64,
+    /// See [`StaticAnalysis::max_recharge_fraction`].
+    pub max_recharge_fraction: Option<f64>,
+    /// See [`StaticAnalysis::max_speed_gain_kmh`].
+    pub max_speed_gain_kmh: Option<f64>,
+    /// See [`StaticAnalysis::energy_by_cft_j`].
+    pub energy_by_cft_j: Vec<f64>,
+}
+
+impl StaticSummary {
+    /// The summary of analysis `a` of the parameters of `preset`.
+    pub fn of(a: &StaticAnalysis, preset: Preset) -> StaticSummary {
+        StaticSummary {
+            mode: a.mode.name(),
+            preset: preset.name(),
+            gear: a.gear,
+            feasible_tau_cvt: a.feasible_tau_cvt,
+            best_cft_index: a.best_cft_index,
+            best_tau_k: a.best_tau_k,
+            max_recharge_fraction: a.max_recharge_fraction,
+            max_speed_gain_kmh: a.max_speed_gain_kmh,
+            energy_by_cft_j: a.energy_by_cft_j.clone(),
+        }
+    }
 }
 
 /// Clutch-axis inertias (J_eq,v, J_eq,k) of eqs 8 and 12 for one CVT and CFT ratio.

@@ -9,7 +9,7 @@ use kers_opt::error::KersError;
 use kers_opt::model::params::{Params, Preset};
 use kers_opt::model::plant::Direction;
 use kers_opt::report;
-use kers_opt::statics;
+use kers_opt::statics::{self, StaticSummary};
 
 use crate::cli::{JsonArg, OutArgs};
 
@@ -44,16 +44,9 @@ pub struct Args {
 
 /// The JSON `static --json` prints.
 #[derive(serde::Serialize)]
-struct StaticJson<'a> {
-    mode: &'static str,
-    preset: &'static str,
-    gear: usize,
-    feasible_tau_cvt: f64,
-    best_cft_index: usize,
-    best_tau_k: f64,
-    max_recharge_fraction: Option<f64>,
-    max_speed_gain_kmh: Option<f64>,
-    energy_by_cft_j: &'a [f64],
+struct StaticJson {
+    #[serde(flatten)]
+    summary: StaticSummary,
     files: Vec<String>,
 }
 
@@ -79,20 +72,12 @@ pub fn run(a: Args) -> Result<ExitCode, KersError> {
         },
         &[],
     )?;
-    let s = statics::analyse(&params, direction, gear, 181)?;
+    let s = statics::analyse(&params, direction, gear, statics::CURVE_POINTS)?;
     let files = report::statics::write_static(&out, &s, preset.name())?;
     out.commit()?;
     if a.json.json {
         let j = StaticJson {
-            mode: direction.name(),
-            preset: preset.name(),
-            gear,
-            feasible_tau_cvt: s.feasible_tau_cvt,
-            best_cft_index: s.best_cft_index,
-            best_tau_k: s.best_tau_k,
-            max_recharge_fraction: s.max_recharge_fraction,
-            max_speed_gain_kmh: s.max_speed_gain_kmh,
-            energy_by_cft_j: &s.energy_by_cft_j,
+            summary: StaticSummary::of(&s, preset),
             files,
         };
         print!("{}", report::to_json(&j)?);

@@ -7,7 +7,8 @@ pandas is installed.
 
 Problems:   Problem.builtin(name), Problem.from_file(path), Problem.from_dict(d),
             problem.with_set(key, value)   (the paths of --set), builtins()
-Functions:  simulate, solve, tune, sweep, compare, pareto, closed_loop
+Functions:  simulate, solve, tune, sweep, compare, pareto, closed_loop, design, static,
+            report
 Errors:     KersInputError (path, value, allowed), KersParseError, KersNumericalError,
             KersIOError, KersOutputError; all are KersError.
 
@@ -23,7 +24,20 @@ first, then raise KeyboardInterrupt). help(kers_opt.solve) and the
 other functions' help say what each computes, with units.
 """
 
-from ._api import Problem, builtins, closed_loop, compare, pareto, simulate, solve, sweep, tune
+from ._api import (
+    Problem,
+    builtins,
+    closed_loop,
+    compare,
+    design,
+    pareto,
+    report,
+    simulate,
+    solve,
+    static,
+    sweep,
+    tune,
+)
 from ._errors import (
     KersError,
     KersInputError,
@@ -36,10 +50,13 @@ from ._native import __version__
 from ._results import (
     ClosedLoopResult,
     Comparison,
+    DesignResult,
     ParetoFront,
     Record,
+    ReportFigures,
     SimResult,
     Solution,
+    StaticResult,
     SweepResult,
     TuneResult,
 )
@@ -54,6 +71,9 @@ __all__ = [
     "compare",
     "pareto",
     "closed_loop",
+    "design",
+    "static",
+    "report",
     "KersError",
     "KersInputError",
     "KersParseError",
@@ -68,5 +88,8 @@ __all__ = [
     "Comparison",
     "ParetoFront",
     "ClosedLoopResult",
+    "DesignResult",
+    "StaticResult",
+    "ReportFigures",
     "__version__",
 ]

@@ -10,7 +10,7 @@ __version__: str
 
 Columns = dict[str, Union[npt.NDArray[np.float64], npt.NDArray[np.bool_], list[str | None]]]
 ProblemLike = Union[Problem, str, os.PathLike[str]]
-Range = Union[str, Sequence[Any]]
+Axis = Union[str, Sequence[float], npt.NDArray[Any]]
 
 class KersError(Exception):
     exit_code: int
@@ -144,6 +144,39 @@ class ClosedLoopResult(Record):
     timing: Record
     def to_dataframe(self) -> Any: ...
 
+class DesignResult(Record):
+    values: npt.NDArray[np.float64]
+    problem: str
+    run: str
+    scoring: Record
+    axes: list[Record]
+    points: list[Record]
+    best: Record | None
+    continuation: Record | None
+    timing: Record
+    def __init__(self, d: dict[str, Any], values: list[float | None]) -> None: ...
+    def grid(self) -> npt.NDArray[np.float64]: ...
+    def to_dataframe(self) -> Any: ...
+
+class StaticResult(Record):
+    curves: Columns
+    bivariate: Columns
+    mode: str
+    preset: str
+    gear: int
+    feasible_tau_cvt: float
+    best_cft_index: int
+    best_tau_k: float
+    energy_by_cft_j: list[float]
+    def __init__(self, d: dict[str, Any], curves: Columns, bivariate: Columns) -> None: ...
+    def to_dataframe(self) -> Any: ...
+
+class ReportFigures(Record):
+    which: str
+    figures: list[Record]
+    def figure(self, name: str) -> Record: ...
+    def to_dataframe(self) -> Any: ...
+
 def builtins() -> list[tuple[str, str]]: ...
 def simulate(
     problem: ProblemLike,
@@ -176,9 +209,9 @@ def tune(
 def sweep(
     problem: ProblemLike,
     controller: str,
-    kp: Range,
-    ki: Range | None = None,
-    kd: Range | None = None,
+    kp: Axis,
+    ki: Axis | None = None,
+    kd: Axis | None = None,
     *,
     metric: str | None = None,
     robust: bool = False,
@@ -196,9 +229,9 @@ def pareto(
 ) -> ParetoFront: ...
 def closed_loop(
     problem: ProblemLike,
-    controller: str = "all",
+    controllers: str | Sequence[str] = "all",
     *,
-    scenarios: str = "robust",
+    scenarios: str | os.PathLike[str] | list[dict[str, Any]] = "robust",
     sample_ms: float = 1.0,
     delay: bool = False,
     seed: int = 1,
@@ -206,3 +239,18 @@ def closed_loop(
     gear: int | None = None,
     mpc_on_miss: str = "hold",
 ) -> ClosedLoopResult: ...
+def design(
+    problem: ProblemLike,
+    vary: dict[str, Axis],
+    *,
+    run: str = "solve",
+    cft: int | str | None = None,
+    gear: int | str | None = None,
+    controller: str | None = None,
+    method: str = "nelder-mead",
+    metric: str | None = None,
+    shard: str | tuple[int, int] | None = None,
+    compare_cold: bool = False,
+) -> DesignResult: ...
+def static(mode: str, *, preset: str = "default", gear: int = 7) -> StaticResult: ...
+def report(which: str = "seed") -> ReportFigures: ...

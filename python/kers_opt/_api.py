@@ -13,13 +13,18 @@ import json
 import os
 from typing import Any, Sequence, Union
 
+import numpy as np
+
 from . import _native
 from ._results import (
     ClosedLoopResult,
     Comparison,
+    DesignResult,
     ParetoFront,
+    ReportFigures,
     SimResult,
     Solution,
+    StaticResult,
     SweepResult,
     TuneResult,
 )
@@ -34,6 +39,9 @@ __all__ = [
     "compare",
     "pareto",
     "closed_loop",
+    "design",
+    "static",
+    "report",
 ]
 
 
@@ -87,7 +95,9 @@ class Problem:
     def from_dict(cls, d: dict) -> Problem:
         """A problem from a dict shaped as a problem file (``json.load`` of one, or
         ``Problem.to_dict()`` edited). Values: None, bool, int, float (finite), str,
-        lists and dicts of them. Raises KersInputError naming the field of a bad value."""
+        lists and dicts of them; numpy scalars and arrays count as the numbers and
+        lists they hold, at any depth. Raises KersInputError naming the field of a bad
+        value."""
         return cls(_native.NativeProblem.from_value(d))
 
     def with_set(self, key: str, value: Any) -> Problem:
@@ -134,13 +144,12 @@ def builtins() -> list[tuple[str, str]]:
 
 
 def _problem(p: ProblemLike) -> _native.NativeProblem:
-    """PROBLEM as the CLI takes it: a Problem, a built-in name, or a file path."""
+    """PROBLEM as the CLI takes it: a Problem, a built-in name, or a file path (an
+    unknown name is refused with the list of built-ins, as the CLI refuses it)."""
     if isinstance(p, Problem):
         return p._native
-    if isinstance(p, str) and p in {n for n, _ in _native.builtins()}:
-        return _native.NativeProblem.builtin(p)
     if isinstance(p, (str, os.PathLike)):
-        return _native.NativeProblem.from_file(os.fspath(p))
+        return _native.NativeProblem.load(os.fspath(p))
     raise TypeError(f"problem must be a Problem, a built-in name or a path, not {type(p).__name__}")
 
 
@@ -252,7 +261,7 @@ def _refuse(name: str, value, allowed: str):
 
 def _number(x, name: str, whole: bool = False):
     """``x`` as a float (an int when ``whole``), else a KersInputError naming ``name``."""
-    if isinstance(x, bool) or isinstance(x, str):
+    if isinstance(x, (bool, np.bool_, str)):
         _refuse(name, x, "a whole number" if whole else "a number")
     try:
         v = float(x)
@@ -333,23 +342,7 @@ def tune(
     return TuneResult(json.loads(d))
 
 
-Range = Union[str, Sequence[Any]]
-
-
-def _range_text(r: Range | None, name: str) -> str | None:
-    if r is None or isinstance(r, str):
-        return r
-    allowed = "(A, B, N) or (A, B, N, 'log'), or the text A:B:N[:log]"
-    try:
-        parts = list(r)
-    except TypeError:
-        _refuse(name, r, allowed)
-    log = len(parts) == 4 and parts[3] == "log"
-    if len(parts) != 3 and not log:
-        _refuse(name, r, allowed)
-    a, b = _number(parts[0], name), _number(parts[1], name)
-    n = _number(parts[2], name, whole=True)
-    return f"{a!r}:{b!r}:{n}" + (":log" if log else "")
+Axis = Union[str, Sequence[float], np.ndarray]
 
 
 def _shard_text(s: str | tuple[int, int] | None) -> str | None:
@@ -364,9 +357,9 @@ def _shard_text(s: str | tuple[int, int] | None) -> str | None:
 def sweep(
     problem: ProblemLike,
     controller: str,
-    kp: Range,
-    ki: Range | None = None,
-    kd: Range | None = None,
+    kp: Axis,
+    ki: Axis | None = None,
+    kd: Axis | None = None,
     *,
     metric: str | None = None,
     robust: bool = False,
@@ -384,10 +377,12 @@ def sweep(
     Args:
         problem: a Problem, a built-in name or a problem file path.
         controller: ``"p"``, ``"pi"`` or ``"pid"``.
-        kp, ki, kd: the ranges: ``"A:B:N"`` (N evenly spaced values from A to B) or
-            ``"A:B:N:log"`` (geometric), or the tuples ``(A, B, N)``, ``(A, B, N,
-            "log")``. A gain without a range stays at its start value (K_i = 1, K_d =
-            0.01). At most 10 000 000 points.
+        kp, ki, kd: each gain's values: a list (or 1-D numpy array) of the gains
+            themselves, ``[10, 20, 30]``, in that order, each >= 0 and none twice; or the
+            range text ``"A:B:N"`` (N evenly spaced values from A to B) or
+            ``"A:B:N:log"`` (geometric). Anything else, a tuple among them, is refused.
+            A gain without values stays at its start value (K_i = 1, K_d = 0.01). At
+            most 10 000 000 points.
         metric: what to rank by (default: the objective, or event-time).
         robust: score each point by its worst case over the robust set of ``tune``
             (27 runs per point).
@@ -402,13 +397,12 @@ def sweep(
 
     Example::
 
-        s = kers_opt.sweep("charge", "pi", kp="10:200:100", ki=(0.1, 100, 100, "log"))
+        s = kers_opt.sweep("charge", "pi", kp="10:200:100", ki="0.1:100:100:log")
         s.best.gains.kp, s.best.value          # the best point, event time in s
         plt.pcolormesh(s.axis("kp"), s.axis("ki"), s.grid("value").T)
     """
     d, rows = _native.sweep(
-        _problem(problem), controller, _range_text(kp, "kp"), _range_text(ki, "ki"),
-        _range_text(kd, "kd"), metric, robust, _shard_text(shard), cft, gear,
+        _problem(problem), controller, kp, ki, kd, metric, robust, _shard_text(shard), cft, gear,
     )
     return SweepResult(json.loads(d), rows)
 
@@ -478,9 +472,9 @@ def pareto(
 
 def closed_loop(
     problem: ProblemLike,
-    controller: str = "all",
+    controllers: str | Sequence[str] = "all",
     *,
-    scenarios: str = "robust",
+    scenarios: str | os.PathLike | list[dict] = "robust",
     sample_ms: float = 1.0,
     delay: bool = False,
     seed: int = 1,
@@ -500,10 +494,16 @@ def closed_loop(
 
     Args:
         problem: a min-time or min-dissipation Problem, or its name or path.
-        controller: "all", or specs separated by ";": open-loop, ff+pi, tuned-p,
-            tuned-pi, tuned-pid, robust-pi, mpc, mpc+estimator, or a law like "p:50".
+        controllers: "all", a list of specs, or the specs separated by ";" (as
+            ``--controller`` takes them): open-loop, ff+pi, tuned-p, tuned-pi, tuned-pid,
+            robust-pi, mpc, mpc+estimator, or a law like "p:50".
         scenarios: "nominal", "robust" (mu_d ±20 %, mass ±5 %, speed ±10 %: 27),
-            "robust+noise" (the same with speed-sensor noise), or a scenario file's path.
+            "robust+noise" (the same with speed-sensor noise), a scenario file's path, or
+            the scenarios themselves: a list of dicts with the fields of the file's
+            "scenarios" entries (name, friction_factor, mass_factor, speed_factor,
+            actuator_time_constant_s, wheel_speed_noise_rad_s, flywheel_speed_noise_rad_s;
+            each may be left out), e.g. ``[{"friction_factor": 0.8}, {"mass_factor":
+            1.05}]``.
         sample_ms: the sample period, ms (0.01 to 50).
         delay: the command acts one sample late.
         seed: the sensor noise's seed.
@@ -521,10 +521,142 @@ def closed_loop(
 
     Example::
 
-        r = kers_opt.closed_loop("min-dissipation-charge", "robust-pi;ff+pi", cft=3)
+        r = kers_opt.closed_loop("min-dissipation-charge", ["robust-pi", "ff+pi"], cft=3,
+                                 scenarios=[{"friction_factor": 0.8}, {"friction_factor": 1.2}])
         [(c.name, c.feasible_scenarios, c.worst_gap_rel) for c in r.controllers]
     """
     d = _native.closed_loop(
-        _problem(problem), controller, scenarios, sample_ms, delay, seed, cft, gear, mpc_on_miss
+        _problem(problem), controllers, scenarios, sample_ms, delay, seed, cft, gear, mpc_on_miss
     )
     return ClosedLoopResult(json.loads(d))
+
+
+def design(
+    problem: ProblemLike,
+    vary: dict[str, Axis],
+    *,
+    run: str = "solve",
+    cft: int | str | None = None,
+    gear: int | str | None = None,
+    controller: str | None = None,
+    method: str = "nelder-mead",
+    metric: str | None = None,
+    shard: str | tuple[int, int] | None = None,
+    compare_cold: bool = False,
+) -> DesignResult:
+    """A design study: one or two problem fields varied over a grid, every point run
+    through solve, tune or simulate (which flywheel, which clutch, which ratios).
+
+    The same run as ``kers-opt design PROBLEM --vary PATH=A:B:N[:log] [--vary ...]
+    [--run R] [--cft J] [--gear G] [--controller C] [--method M] [--metric NAME]
+    [--shard K/N] [--compare-cold] --json``. A point's problem is the problem with the
+    axes' fields set (its content hash is the single run's with the same ``with_set``);
+    solves continue along the first axis from the previous point's optimum.
+
+    Args:
+        problem: a Problem (its overrides apply to every point), a built-in name or a
+            problem file path.
+        vary: one or two problem fields (dotted paths, as ``with_set`` takes them) to
+            their values, the first axis first: a list (or 1-D numpy array) of the values
+            themselves, in that order, none twice; or the range text ``"A:B:N"`` or
+            ``"A:B:N:log"``. E.g. ``{"params.inertia.flywheel_kgm2": [0.02, 0.025, 0.03]}``.
+            At most 40 000 points.
+        run: ``"solve"`` (the OCP over the ratios), ``"tune"`` (argmin on the gains) or
+            ``"simulate"`` (one controller).
+        cft, gear: the ratio index 0..7 and gear 1..7 (solve: also ``"all"``; default: the
+            problem's choices).
+        controller: tune: the family, p, pi or pid (default pi); simulate: the controller
+            spec, e.g. ``"p:50"`` (default: the problem's). Not with solve.
+        method: tune: ``"nelder-mead"`` or ``"pso"``.
+        metric: tune and simulate: what a point is scored by (default: the objective, or
+            event-time). Not with solve.
+        shard: part K of N of the study, ``"K/N"`` or ``(K, N)`` (whole chains).
+        compare_cold: solve: also solve every point from the cold start (twice the work)
+            to measure what continuation saved.
+
+    Returns:
+        DesignResult: ``points`` (index, values, content_hash, outcome), ``best``,
+        ``axes``, ``scoring``, ``continuation``; ``values`` (each point's headline value
+        as a numpy array, NaN where none), ``grid()`` (the values shaped by the axes),
+        ``to_dataframe()``. No point solved (or none feasible) is a result with ``best``
+        None, not an error (the CLI's exit code 3).
+
+    Raises:
+        KersInputError: a bad axis (``path="vary[params.x]"``), a value that makes an
+        invalid problem at some point, an option the run does not take.
+
+    Example::
+
+        d = kers_opt.design("min-time-charge", {"params.inertia.flywheel_kgm2": [0.02, 0.025, 0.03]})
+        d.grid()                                 # best lock-up-to-full time per J_f, s
+        d.best.values, d.best.cft_index
+    """
+    d, values = _native.design(
+        _problem(problem), vary, run, cft, gear, controller, method, metric,
+        _shard_text(shard), compare_cold,
+    )
+    return DesignResult(json.loads(d), values)
+
+
+def static(mode: str, *, preset: str = "default", gear: int = 7) -> StaticResult:
+    """The engagement as an inelastic collision (report §5, Figs 16-19): how much energy
+    each CFT ratio can transfer by the clutch alone, and on which CVT curve.
+
+    The same analysis as ``kers-opt static MODE [--preset P] [--gear G] --json``: a
+    discharge from standstill over the initial flywheel speed w_f,0 (0.3 to 1 w_f,max),
+    or a charge of a flywheel at rest over the initial vehicle speed v_0 (0 to 360 km/h),
+    each for both CVT bounds and every CFT ratio.
+
+    Args:
+        mode: ``"charge"`` or ``"discharge"``.
+        preset: the parameter preset, ``"default"`` or ``"seed"`` (the report's values).
+        gear: the gear 1..7 whose engine inertia the vehicle side includes.
+
+    Returns:
+        StaticResult: ``feasible_tau_cvt``, ``best_cft_index``, ``best_tau_k``,
+        ``max_recharge_fraction`` (charge) or ``max_speed_gain_kmh`` (discharge),
+        ``energy_by_cft_j`` (``to_dict()``: the CLI's JSON without its list of files),
+        and the curves as numpy columns (``curves``, ``bivariate``); ``to_dataframe()``.
+
+    Example::
+
+        s = kers_opt.static("charge")
+        s.best_cft_index, s.max_recharge_fraction
+        c = s.curves; on = (c["tau_cvt"] == s.feasible_tau_cvt) & (c["cft_index"] == s.best_cft_index)
+        plt.plot(c["x"][on], c["energy_j"][on] / 1e3)      # kJ over v_0 in km/h
+    """
+    d, curves, bivariate = _native.static(mode, preset, gear)
+    return StaticResult(json.loads(d), curves, bivariate)
+
+
+def report(which: str = "seed") -> ReportFigures:
+    """The design report's comparison figures (report Figs 24-30 and 35-37) re-run on the
+    seed preset and formulation, with the minimum-time optimum added where one applies.
+
+    The same runs as ``kers-opt report seed`` (which writes each figure as an SVG named
+    after it); here the figures come back as data, to plot or check.
+
+    Args:
+        which: ``"seed"``, the only report.
+
+    Returns:
+        ReportFigures: ``figures``, each with ``name`` (the CLI's file stem, e.g.
+        ``fig26_kp_series``), ``title``, ``x_label``, ``y_label`` and ``curves`` (label,
+        dashed, and the points as numpy arrays ``x``, time since the start of the run in
+        s, and ``y`` in the unit of ``y_label``); ``figure(name)``; ``to_dataframe()``.
+
+    Example::
+
+        r = kers_opt.report("seed")
+        f = r.figure("fig26_kp_series")
+        for c in f.curves:
+            plt.plot(c.x, c.y, ls="--" if c.dashed else "-", label=c.label)
+    """
+    figures = [
+        {
+            "name": name, "title": title, "x_label": x_label, "y_label": y_label,
+            "curves": [{"label": lb, "dashed": dashed, "x": x, "y": y} for lb, dashed, x, y in curves],
+        }
+        for name, title, x_label, y_label, curves in _native.report(which)
+    ]
+    return ReportFigures({"which": which, "figures": figures})

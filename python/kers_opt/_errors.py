@@ -35,8 +35,12 @@ class KersInputError(KersError, ValueError):
         path: the field's JSON path (``"params.mass_kg"``, ``"scenario.cft_index"``) or
             the argument's name (``"cft"``, ``"kp"``); empty for the problem as a whole.
         value: the offending value: an int or float when it was written as a number
-            (``9``, ``1e-3``), else the text as written (``""`` when not shown).
+            (``9``, ``1e-3``), else the text as written (JSON text for a problem
+            field of the wrong type, ``'"770"'`` for the string "770"; ``""`` when there
+            is none to show).
         allowed: what would be accepted.
+
+    ``str(e)`` is the message, as the command line prints it after "invalid input: ".
 
     Example::
 

@@ -320,3 +320,113 @@ class ClosedLoopResult(Record):
                 row.update({k: v for k, v in r.items() if k != "constraints"})
                 rows.append(row)
         return _frame(rows)
+
+
+class DesignResult(Record):
+    """A design study (``kers-opt design --json``, design.json): one or two problem fields
+    varied over a grid, every point run through solve, tune or simulate.
+
+    ``values`` holds each point's headline value in point order (the best objective of a
+    solve, the tuned objective, the metric of a simulation; NaN where a point has none:
+    not solved, infeasible, refused); ``grid()`` shapes it by the axes."""
+
+    __slots__ = ("values",)
+    problem: str = _Field("The problem's name.")  # type: ignore[assignment]
+    run: str = _Field("What each point runs: solve, tune or simulate.")  # type: ignore[assignment]
+    scoring: Record = _Field("What the points are scored by: name, unit, sense.")  # type: ignore[assignment]
+    axes: list = _Field("The axes: path, range (or the values listed), values; the first fastest.")  # type: ignore[assignment]
+    points: list = _Field("Every point run: index, values, content_hash, outcome.")  # type: ignore[assignment]
+    best: Record | None = _Field("The best point: index, values, value (and cft_index, gear).")  # type: ignore[assignment]
+    continuation: Record | None = _Field("What warm starts saved (solve studies).")  # type: ignore[assignment]
+    timing: Record = _Field("wall_time_s, threads (differ run to run).")  # type: ignore[assignment]
+
+    def __init__(self, d: dict, values: list):
+        super().__init__(d)
+        object.__setattr__(
+            self, "values", np.array([np.nan if v is None else v for v in values], dtype=np.float64)
+        )
+
+    def grid(self) -> np.ndarray:
+        """The headline values shaped by the axes: (n_1,) for one axis, (n_1, n_2) for
+        two, ``grid()[i, k]`` at the first axis's i-th and the second's k-th value. Not
+        for a shard (its points are part of the study)."""
+        shape = [len(a["values"]) for a in self._d["axes"]]
+        if self.values.size != int(np.prod(shape)):
+            raise ValueError(f"{self.values.size} points do not fill the grid {tuple(shape)} (a shard?)")
+        return self.values.reshape(shape[::-1]).T
+
+    def to_dataframe(self):
+        """A row per point: index, each axis's field, value (the headline), outcome (solve,
+        tune, simulate or refused) and the outcome's own fields (a solve's best
+        combination; a refusal's reason)."""
+        rows = []
+        paths = [a["path"] for a in self._d["axes"]]
+        for p, value in zip(self._d["points"], self.values):
+            row = {"index": p["index"], **dict(zip(paths, p["values"])), "value": value}
+            (kind, what), = p["outcome"].items()
+            row["outcome"] = kind
+            if kind == "refused":
+                row["reason"] = what
+            elif kind == "solve":
+                row.update(_scalars(what.get("best") or {}))
+                row["caveat"] = what.get("caveat")
+            else:
+                row.update(_scalars(what))
+            rows.append(row)
+        return _frame(rows)
+
+
+class StaticResult(Record):
+    """The engagement as an inelastic collision (``kers-opt static MODE --json``): the
+    feasible CVT curve, the best CFT ratio and the energy each ratio transfers, with the
+    curves the CLI plots (report Figs 16-19) as numpy columns.
+
+    ``curves`` (x, tau_cvt, cft_index, tau_k, energy_j, speed, fraction): every tau_cvt
+    bound and every ratio over the range of x (discharge: the initial flywheel speed
+    w_f,0 in rpm, speed = vehicle speed gained in km/h; charge: the initial vehicle speed
+    v_0 in km/h, speed = flywheel speed after the engagement in rpm); ``bivariate``: the
+    energy over tau_cvt for each ratio at the top of the range."""
+
+    __slots__ = ("curves", "bivariate")
+    mode: str = _Field("charge or discharge.")  # type: ignore[assignment]
+    preset: str = _Field("The parameter preset: default or seed.")  # type: ignore[assignment]
+    gear: int = _Field("The gear whose engine inertia the vehicle side includes.")  # type: ignore[assignment]
+    feasible_tau_cvt: float = _Field("The CVT ratio the engagement can use (the bound it starts beyond).")  # type: ignore[assignment]
+    best_cft_index: int = _Field("The CFT ratio transferring the most energy on that curve.")  # type: ignore[assignment]
+    best_tau_k: float = _Field("Its ratio tau_k.")  # type: ignore[assignment]
+    energy_by_cft_j: list = _Field("Energy transferred by each CFT ratio at the top of the range, J.")  # type: ignore[assignment]
+
+    def __init__(self, d: dict, curves: dict, bivariate: dict):
+        super().__init__(d)
+        object.__setattr__(self, "curves", curves)
+        object.__setattr__(self, "bivariate", bivariate)
+
+    def to_dataframe(self):
+        """The curves as a pandas DataFrame (one row per point)."""
+        return _frame(self.curves)
+
+
+class ReportFigures(Record):
+    """The figures of ``kers-opt report seed`` as data: ``figures``, each with name (the
+    CLI's file stem), title, x_label, y_label and curves (label, dashed, and the points
+    as numpy arrays x and y)."""
+
+    which: str = _Field("Which report: seed.")  # type: ignore[assignment]
+    figures: list = _Field("The figures: name, title, x_label, y_label, curves.")  # type: ignore[assignment]
+
+    def figure(self, name: str) -> Record:
+        """The figure of that name (the CLI's file stem, e.g. ``"fig26_kp_series"``)."""
+        for f in self._d["figures"]:
+            if f["name"] == name:
+                return Record(f)
+        raise KeyError(f"no figure {name!r} (figures: {', '.join(f['name'] for f in self._d['figures'])})")
+
+    def to_dataframe(self):
+        """Every point of every curve: figure, curve, x, y."""
+        rows = [
+            {"figure": f["name"], "curve": c["label"], "x": x, "y": y}
+            for f in self._d["figures"]
+            for c in f["curves"]
+            for x, y in zip(c["x"], c["y"])
+        ]
+        return _frame(rows)

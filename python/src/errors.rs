@@ -7,15 +7,22 @@ use pyo3::prelude::*;
 use kers_opt::error::{InputError, KersError};
 
 /// A path as Python names it: a command-line option (`--max-iterations`, and each part
-/// of `--kp/--ki/--kd`) becomes the keyword argument (`max_iterations`); problem-field
-/// paths (`scenario.cft_index`) are left as they are.
+/// of `--kp/--ki/--kd`) becomes the keyword argument (`max_iterations`), an option's
+/// entry (`--vary params.mass_kg`) the argument's item (`vary[params.mass_kg]`), and the
+/// `--set` overrides are the problem's; problem-field paths (`scenario.cft_index`) are
+/// left as they are.
 pub fn py_path(path: &str) -> String {
-    if path == "PROBLEM" {
-        return "problem".into();
+    match path {
+        "PROBLEM" => return "problem".into(),
+        "--set" => return "problem.overrides".into(),
+        _ => {}
     }
     path.split('/')
         .map(|part| match part.strip_prefix("--") {
-            Some(opt) => opt.replace('-', "_"),
+            Some(opt) => match opt.split_once(' ') {
+                Some((opt, entry)) => format!("{}[{entry}]", opt.replace('-', "_")),
+                None => opt.replace('-', "_"),
+            },
             None => part.to_string(),
         })
         .collect::<Vec<_>>()
@@ -45,6 +52,13 @@ pub fn input_error(py: Python<'_>, e: InputError) -> PyErr {
     };
     let message = e.to_string();
     raise(py, "KersInputError", (message, e.path, e.value, e.allowed))
+}
+
+/// [`input_error`] with `message` as written before the error's fields were completed
+/// (the value filled in where the library left it out).
+pub fn input_error_said(py: Python<'_>, e: InputError, message: String) -> PyErr {
+    let path = py_path(&e.path);
+    raise(py, "KersInputError", (message, path, e.value, e.allowed))
 }
 
 /// The exception for a library error. `Cancelled` only arises after Ctrl-C, whose
@@ -105,5 +119,7 @@ mod tests {
         assert_eq!(py_path("scenario.cft_index"), "scenario.cft_index");
         assert_eq!(py_path("params.cft_ratios[0]"), "params.cft_ratios[0]");
         assert_eq!(py_path(""), "");
+        assert_eq!(py_path("--vary params.mass_kg"), "vary[params.mass_kg]");
+        assert_eq!(py_path("--set"), "problem.overrides");
     }
 }

@@ -10,20 +10,24 @@ mod columns;
 mod errors;
 mod problem;
 mod run;
+mod studies;
 
 use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
 
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
+use pyo3::types::{PyDict, PyList, PyString};
 
 use kers_opt::control::{LoopSettings, MissPolicy, ScenarioSet};
+use kers_opt::error::InputError;
 use kers_opt::error::KersError;
 use kers_opt::model::plant::Formulation;
 use kers_opt::ocp;
 use kers_opt::report::{self, simulation, to_json};
 use kers_opt::sim::Controller;
-use kers_opt::study::closed_loop::{parse_controllers, run_closed_loop, ClosedLoopJob};
+use kers_opt::study::closed_loop::{
+    parse_controllers, run_closed_loop, ClosedLoopJob, LoopControllerSpec,
+};
 use kers_opt::study::compare::compare_observed;
 use kers_opt::study::pareto::{check_request, pareto_observed};
 use kers_opt::tune::job::{run_tune, TuneJob};
@@ -203,9 +207,9 @@ fn sweep<'py>(
     py: Python<'py>,
     problem: &NativeProblem,
     controller: &str,
-    kp: &str,
-    ki: Option<&str>,
-    kd: Option<&str>,
+    kp: Bound<'py, PyAny>,
+    ki: Option<Bound<'py, PyAny>>,
+    kd: Option<Bound<'py, PyAny>>,
     metric: Option<&str>,
     robust: bool,
     shard: Option<&str>,
@@ -215,7 +219,17 @@ fn sweep<'py>(
     let (cft, gear) = args::cft_gear(py, &problem.problem, cft, gear)?;
     let kind = controller.parse::<ControllerKind>().or_py(py)?;
     let metric = metric.map(str::parse::<Metric>).transpose().or_py(py)?;
-    let grid = Grid::from_ranges(kind, [Some(kp), ki, kd]).or_py(py)?;
+    let gain = |name: &str, v: Option<Bound<'py, PyAny>>| v.map(|v| args::axis(py, name, &v));
+    let axes = [
+        gain("kp", Some(kp)).transpose()?,
+        gain("ki", ki).transpose()?,
+        gain("kd", kd).transpose()?,
+    ];
+    let grid = Grid::from_axes(
+        kind,
+        axes.each_ref().map(|a| a.as_ref().map(args::Axis::spec)),
+    )
+    .or_py(py)?;
     let shard = shard.map(Shard::parse).transpose().or_py(py)?;
     let job = SweepJob::new(grid, shard, metric, cft, gear, robust).or_py(py)?;
     let p = &problem.problem;
@@ -287,16 +301,16 @@ fn pareto<'py>(
 
 /// Every controller in the sampled loop over a scenario set: the closed-loop JSON.
 #[pyfunction]
-#[pyo3(signature = (problem, controller=None, scenarios=None, sample_ms=None, delay=false, seed=1, cft=None, gear=None, mpc_on_miss=None))]
+#[pyo3(signature = (problem, controllers=None, scenarios=None, sample_ms=None, delay=false, seed=None, cft=None, gear=None, mpc_on_miss=None))]
 #[allow(clippy::too_many_arguments)]
 fn closed_loop<'py>(
     py: Python<'py>,
     problem: &NativeProblem,
-    controller: Option<String>,
-    scenarios: Option<String>,
-    sample_ms: Option<f64>,
+    controllers: Option<Bound<'py, PyAny>>,
+    scenarios: Option<Bound<'py, PyAny>>,
+    sample_ms: Option<Bound<'py, PyAny>>,
     delay: bool,
-    seed: u64,
+    seed: Option<Bound<'py, PyAny>>,
     cft: Option<Bound<'py, PyAny>>,
     gear: Option<Bound<'py, PyAny>>,
     mpc_on_miss: Option<String>,
@@ -304,20 +318,35 @@ fn closed_loop<'py>(
     let (cft, gear) = args::cft_gear(py, &problem.problem, cft, gear)?;
     let p = &problem.problem;
     p.goal().or_py(py)?;
-    let on_miss = MissPolicy::parse("mpc_on_miss", mpc_on_miss.as_deref().unwrap_or("hold"))
-        .map_err(|e| errors::input_error(py, e))?;
+    let on_miss =
+        MissPolicy::parse("mpc_on_miss", mpc_on_miss.as_deref().unwrap_or("hold")).or_py(py)?;
+    let sample_ms = match sample_ms {
+        Some(v) => args::real(py, "sample_ms", &v)?,
+        None => 1.0,
+    };
+    if !sample_ms.is_finite() {
+        return Err(args::bad(
+            py,
+            "sample_ms",
+            &sample_ms.to_string(),
+            "0.01 to 50 ms",
+        ));
+    }
+    let seed = seed
+        .map(|s| whole(py, "seed", &s))
+        .transpose()?
+        .unwrap_or(1);
     let settings = LoopSettings::default()
-        .with_sample_s(sample_ms.unwrap_or(1.0) * 1e-3)
-        .map_err(|e| errors::input_error(py, e))?
+        .with_sample_s(sample_ms * 1e-3)
+        .or_py(py)?
         .with_delay(delay)
-        .with_seed(seed)
+        .with_seed(seed as u64)
         .with_on_miss(on_miss);
     let job = ClosedLoopJob {
-        controllers: parse_controllers(p, controller.as_deref().unwrap_or("all"))
-            .map_err(|e| errors::input_error(py, e))?,
+        controllers: loop_controllers(py, p, controllers)?,
         cft,
         gear,
-        scenarios: ScenarioSet::parse(scenarios.as_deref().unwrap_or("robust")).or_py(py)?,
+        scenarios: scenario_set(py, scenarios)?,
         settings,
     };
     let cancel = AtomicBool::new(false);
@@ -325,6 +354,65 @@ fn closed_loop<'py>(
         to_json(&run_closed_loop(p, &job)?)
     })?
     .or_py(py)
+}
+
+/// `controllers`: "all" (None), specs separated by ';', or a list of specs.
+fn loop_controllers(
+    py: Python<'_>,
+    p: &kers_opt::problem::Problem,
+    v: Option<Bound<'_, PyAny>>,
+) -> PyResult<Vec<LoopControllerSpec>> {
+    let allowed = "\"all\", specs separated by ';' (\"robust-pi;mpc\"), or a list of specs \
+                   ([\"robust-pi\", \"mpc\"])";
+    let text = match v {
+        None => "all".to_string(),
+        Some(v) if v.is_instance_of::<PyString>() => v.extract()?,
+        Some(v) => {
+            let specs: Vec<String> = match v.cast::<PyList>() {
+                Ok(l) if !l.is_empty() => l
+                    .extract()
+                    .map_err(|_| args::bad(py, "controllers", &args::shown(&v), allowed))?,
+                _ => return Err(args::bad(py, "controllers", &args::shown(&v), allowed)),
+            };
+            specs.join(";")
+        }
+    };
+    parse_controllers(p, &text).map_err(|e| {
+        let path = if e.path == "--controller" {
+            "controllers".into()
+        } else {
+            e.path.clone()
+        };
+        errors::input_error(py, InputError { path, ..e })
+    })
+}
+
+/// `scenarios`: a set's name, a scenario file's path, or a list of scenarios (dicts with
+/// the fields of the file's "scenarios" entries).
+fn scenario_set(py: Python<'_>, v: Option<Bound<'_, PyAny>>) -> PyResult<ScenarioSet> {
+    let Some(v) = v else {
+        return Ok(ScenarioSet::Robust);
+    };
+    if let Ok(l) = v.cast::<PyList>() {
+        let file =
+            serde_json::json!({ "scenarios": problem::to_json(py, l.as_any(), "scenarios")? });
+        return ScenarioSet::from_value(file.clone(), "")
+            .map_err(|e| problem::error_in(py, e, Some(&file)));
+    }
+    let path = if v.is_instance_of::<PyString>() {
+        v.extract::<String>()?
+    } else if let Ok(p) = v.extract::<std::path::PathBuf>() {
+        p.display().to_string()
+    } else {
+        return Err(args::bad(
+            py,
+            "scenarios",
+            &args::shown(&v),
+            "nominal, robust, robust+noise, a scenario file's path, or a list of scenarios \
+             (dicts such as {\"friction_factor\": 0.8})",
+        ));
+    };
+    ScenarioSet::parse(&path).or_py(py)
 }
 
 /// The native module.
@@ -339,6 +427,9 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(compare, m)?)?;
     m.add_function(wrap_pyfunction!(pareto, m)?)?;
     m.add_function(wrap_pyfunction!(closed_loop, m)?)?;
+    m.add_function(wrap_pyfunction!(studies::design, m)?)?;
+    m.add_function(wrap_pyfunction!(studies::static_analysis, m)?)?;
+    m.add_function(wrap_pyfunction!(studies::report, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

@@ -3,6 +3,7 @@
 //! the text with all overrides, as the command line would with the same `--set`s, so a
 //! problem here is the CLI's problem, provenance and content hash included.
 
+use numpy::PyUntypedArray;
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
 use serde_json::{Map, Value};
@@ -28,13 +29,19 @@ impl NativeProblem {
         origin: String,
         overrides: Vec<String>,
     ) -> PyResult<Self> {
-        let problem = problem::parse_problem(&text, &origin, &overrides).or_py(py)?;
+        let problem = problem::parse_problem(&text, &origin, &overrides)
+            .map_err(|e| problem_error(py, e, &text, &overrides))?;
         Ok(NativeProblem {
             text,
             origin,
             overrides,
             problem,
         })
+    }
+
+    /// What the problem is made of: its text, where the text came from, the overrides.
+    pub fn source(&self) -> (&str, &str, &[String]) {
+        (&self.text, &self.origin, &self.overrides)
     }
 
     /// The problem with a solve's mesh size (`intervals`, reported under that name).
@@ -72,6 +79,13 @@ impl NativeProblem {
         }
     }
 
+    /// PROBLEM as the command line takes it: a built-in name or a problem file's path.
+    #[staticmethod]
+    fn load(py: Python<'_>, spec: &str) -> PyResult<Self> {
+        let (text, origin) = problem::read_problem_text(spec).or_py(py)?;
+        Self::parse(py, text, origin, vec![])
+    }
+
     /// A problem file (read as the command line reads a PROBLEM path).
     #[staticmethod]
     fn from_file(py: Python<'_>, path: std::path::PathBuf) -> PyResult<Self> {
@@ -102,28 +116,7 @@ impl NativeProblem {
         let v = to_json(py, value, key)?;
         let mut overrides = self.overrides.clone();
         overrides.push(format!("{key}={}", set_text(&v)));
-        let e = match problem::parse_problem(&self.text, &self.origin, &overrides) {
-            Ok(problem) => {
-                return Ok(NativeProblem {
-                    text: self.text.clone(),
-                    origin: self.origin.clone(),
-                    overrides,
-                    problem,
-                })
-            }
-            Err(e) => e,
-        };
-        // The library names a malformed key "--set"; here it is the argument `key`.
-        Err(match e {
-            KersError::Input(ie) if ie.path == "--set" => input_error(
-                py,
-                InputError {
-                    path: "key".into(),
-                    ..ie
-                },
-            ),
-            e => crate::errors::to_py(py, e),
-        })
+        Self::parse(py, self.text.clone(), self.origin.clone(), overrides)
     }
 
     /// The problem's name (it names the CLI's results folder).
@@ -148,6 +141,57 @@ impl NativeProblem {
     fn file_json(&self, py: Python<'_>) -> PyResult<String> {
         kers_opt::report::to_json(self.problem.file()).or_py(py)
     }
+}
+
+/// The exception for a problem that does not load. The library names a malformed
+/// override "--set"; here it is `with_set`'s argument `key`. A value the library leaves
+/// out is taken from the problem's text and overrides ([`error_in`]).
+fn problem_error(py: Python<'_>, mut e: KersError, text: &str, overrides: &[String]) -> PyErr {
+    if let KersError::Input(ie) = &mut e {
+        if ie.path == "--set" {
+            ie.path = "key".into();
+        }
+    }
+    let input = serde_json::from_str::<Value>(text).ok().and_then(|mut v| {
+        let applied = overrides
+            .iter()
+            .all(|o| problem::apply_override(&mut v, o).is_ok());
+        applied.then_some(v)
+    });
+    error_in(py, e, input.as_ref())
+}
+
+/// The exception for `e`, raised by reading `input`: where the library leaves an input
+/// error's value out (a field of the wrong type, an unknown field), it is the value at
+/// the error's path in `input`, so that `KersInputError.value` holds it; the message
+/// stays the library's, as the command line prints it.
+pub fn error_in(py: Python<'_>, e: KersError, input: Option<&Value>) -> PyErr {
+    let KersError::Input(mut ie) = e else {
+        return crate::errors::to_py(py, e);
+    };
+    let message = ie.to_string();
+    let found = input.filter(|_| ie.value.is_empty() && !ie.path.is_empty());
+    if let Some(v) = found.and_then(|v| value_at(v, &ie.path)) {
+        ie.value = kers_opt::error::ellipsize(&v.to_string(), 60);
+    }
+    crate::errors::input_error_said(py, ie, message)
+}
+
+/// The value at a field path such as `params.cft_ratios[2]`.
+fn value_at<'a>(v: &'a Value, path: &str) -> Option<&'a Value> {
+    let mut at = v;
+    for part in path.split('.') {
+        let (key, indices) = part.split_once('[').map_or((part, ""), |(k, i)| (k, i));
+        if !key.is_empty() {
+            at = at.get(key)?;
+        }
+        for i in indices.split('[') {
+            if let Some(i) = i.strip_suffix(']') {
+                at = at.get(i.parse::<usize>().ok()?)?;
+            }
+        }
+    }
+    Some(at)
 }
 
 /// The built-in problems: (name, one-line description).
@@ -234,6 +278,10 @@ fn to_json_at(py: Python<'_>, obj: &Bound<'_, PyAny>, path: &str, depth: usize) 
             m.insert(key, to_json_at(py, &v, &below, depth + 1)?);
         }
         return Ok(Value::Object(m));
+    }
+    // numpy arrays as nested lists of Python numbers.
+    if obj.cast::<PyUntypedArray>().is_ok() {
+        return to_json_at(py, &obj.call_method0("tolist")?, path, depth + 1);
     }
     if obj.is_instance_of::<PyList>() || obj.is_instance_of::<PyTuple>() {
         let mut a = Vec::new();

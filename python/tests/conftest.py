@@ -36,7 +36,7 @@ def run_cli(cli: Path, args: list[str], out: Path) -> tuple[dict, Path]:
     """The CLI's JSON for `args` (written to `out`) and the folder it wrote."""
     r = subprocess.run(
         [str(cli), *args, "--json", "--out", str(out)]
-        + (["--quiet"] if args[0] not in ("simulate",) else []),
+        + (["--quiet"] if args[0] not in ("simulate", "static") else []),
         capture_output=True,
         text=True,
     )
@@ -47,10 +47,12 @@ def run_cli(cli: Path, args: list[str], out: Path) -> tuple[dict, Path]:
 def timing_key(path: tuple) -> bool:
     """Durations and rates in a `timing` section: the wall clock's, they differ run to
     run (wall_time_s, solve_time_s, evaluation_s, qp_*_s, simulations_per_s, and the
-    closed loop's compute times per sample, *_us). Counts in the same section (threads,
-    qp_iterations, samples, ...) are compared."""
+    closed loop's compute times per sample, *_us, with over_half_period, the samples
+    whose compute time passed half the period). Counts of work in the same section
+    (threads, qp_iterations, samples, ...) are compared."""
     return ("timing" in path and isinstance(path[-1], str)
-            and (path[-1].endswith("_s") or path[-1].endswith("_us")))
+            and (path[-1].endswith("_s") or path[-1].endswith("_us")
+                 or path[-1] == "over_half_period"))
 
 
 def same(a, b, path=()) -> list[str]:

@@ -13,7 +13,8 @@ import pytest
 import kers_opt as ko
 
 STUB = Path(ko.__file__).with_name("__init__.pyi")
-FUNCTIONS = ["simulate", "solve", "tune", "sweep", "compare", "pareto", "closed_loop", "builtins"]
+FUNCTIONS = ["simulate", "solve", "tune", "sweep", "compare", "pareto", "closed_loop", "design",
+             "static", "report", "builtins"]
 
 
 def _stub_functions() -> dict[str, ast.FunctionDef]:
@@ -89,7 +90,7 @@ def test_solution_profiles_and_frames():
 
 
 def test_sweep_grid_is_the_rows_in_grid_order():
-    s = ko.sweep("charge", "pi", kp=(10, 200, 4), ki=(0.1, 100, 3, "log"))
+    s = ko.sweep("charge", "pi", kp="10:200:4", ki="0.1:100:3:log")
     g = s.grid("cost")
     assert g.shape == (4, 3)
     assert g[1, 2] == s.rows["cost"][1 * 3 + 2]
@@ -112,3 +113,20 @@ def test_problem_round_trip_and_repr():
 def test_builtins_list_the_problems():
     names = [n for n, _ in ko.builtins()]
     assert "min-time-charge" in names and len(names) == 11
+
+
+def test_the_readme_lists_every_function_with_its_arguments():
+    """python/README.md names every public function, each of its arguments and what it
+    returns."""
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    for name in FUNCTIONS:
+        f = getattr(ko, name)
+        section = readme.split(f"`{name}(", 1)
+        assert len(section) == 2, f"{name} is not in python/README.md"
+        entry = section[1].split("\n### ", 1)[0].split("\n## ", 1)[0]
+        for p in inspect.signature(f).parameters:
+            assert p in entry, f"{name}: argument {p} is not in python/README.md"
+        ret = inspect.signature(f).return_annotation
+        assert str(ret).split("[")[0].split(".")[-1] in entry, f"{name}: what it returns ({ret})"
+    for name in ("Problem.builtin", "Problem.from_file", "Problem.from_dict", "with_set", "to_dict"):
+        assert name in readme, name

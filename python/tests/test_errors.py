@@ -197,3 +197,41 @@ def test_the_constructor_points_to_the_factories():
     with pytest.raises(TypeError) as info:
         ko.Problem("min-time-charge")
     assert "Problem.builtin" in str(info.value)
+
+
+@pytest.mark.parametrize(
+    "call,path,value,cli_set",
+    [
+        (lambda: CHARGE.with_set("params.mass_kg", "770"), "params.mass_kg", '"770"',
+         'params.mass_kg="770"'),
+        (lambda: CHARGE.with_set("scenario.nonsense", 1), "scenario.nonsense", 1,
+         "scenario.nonsense=1"),
+        (lambda: CHARGE.with_set("params.clutch", 5), "params.clutch", 5, "params.clutch=5"),
+        (lambda: CHARGE.with_set("params.cft_ratios", [0.1, "x"]), "params.cft_ratios[1]", '"x"',
+         'params.cft_ratios=[0.1,"x"]'),
+        (lambda: ko.Problem.from_dict({**CHARGE.to_dict(), "name": 5}), "name", 5, "name=5"),
+    ],
+)
+def test_the_value_is_the_value_and_the_message_the_clis(cli, tmp_path, call, path, value, cli_set):
+    """A field of the wrong type or an unknown field: `value` holds the value given (the
+    library's message leaves it out), `str(e)` is the CLI's message."""
+    with pytest.raises(ko.KersInputError) as info:
+        call()
+    e = info.value
+    assert (e.path, e.value) == (path, value), repr(e)
+    r = subprocess.run([str(cli), "simulate", "charge", "--set", cli_set, "--out", str(tmp_path / "o")],
+                       capture_output=True, text=True)
+    assert r.returncode == 2 and f"invalid input: {e}\n" in r.stderr, (str(e), r.stderr)
+
+
+def test_an_unknown_problem_name_lists_the_builtins(cli, tmp_path):
+    """A str that is neither a built-in nor a file is refused as the CLI refuses it, with
+    the built-in names (it was reported as a missing file)."""
+    with pytest.raises(ko.KersInputError) as info:
+        ko.solve("min-time-chrage")
+    e = info.value
+    assert (e.path, e.value) == ("problem", "min-time-chrage")
+    assert all(n in e.allowed for n, _ in ko.builtins()), e.allowed
+    r = subprocess.run([str(cli), "solve", "min-time-chrage", "--out", str(tmp_path / "o")],
+                       capture_output=True, text=True)
+    assert r.returncode == 2 and e.allowed in r.stderr, r.stderr

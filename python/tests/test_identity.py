@@ -55,7 +55,7 @@ CASES = [
      lambda: ko.tune("charge", "p", robust=True)),
     (
         ["sweep", "charge", "--controller", "pi", "--kp", "10:200:20", "--ki", "0.1:100:15:log"],
-        lambda: ko.sweep("charge", "pi", kp=(10, 200, 20), ki="0.1:100:15:log"),
+        lambda: ko.sweep("charge", "pi", kp="10:200:20", ki="0.1:100:15:log"),
     ),
     (
         ["sweep", "min-time-charge", "--controller", "p", "--kp", "1:2000:12:log",
@@ -130,3 +130,6 @@ def test_the_comparison_detects_a_difference():
         "skipped:.timing.wall_time_s"
     ]
     assert same({"timing": {"threads": 1}}, {"timing": {"threads": 2}})
+    assert same({"timing": {"c": [{"over_half_period": 1}]}},
+                {"timing": {"c": [{"over_half_period": 0}]}}) == ["skipped:.timing.c[0].over_half_period"]
+    assert same({"over_half_period": 1}, {"over_half_period": 0})

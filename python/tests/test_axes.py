@@ -13,8 +13,8 @@ from conftest import assert_same, read_csv_columns, run_cli
 
 
 def test_a_list_is_the_gains_themselves(cli, tmp_path):
-    """kp=[10, 20, 30] is three points, 10, 20 and 30 (it once built 30 points from 10
-    to 20), each the point the CLI's 10:30:3 computes."""
+    """kp=[10, 20, 30] is three points, 10, 20 and 30 (not a range from 10 to 20 in 30
+    points), each the point the CLI's 10:30:3 computes."""
     want, _ = run_cli(cli, ["sweep", "charge", "--controller", "p", "--kp", "10:30:3"], tmp_path / "o")
     s = ko.sweep("charge", "p", kp=[10, 20, 30])
     assert s.points == 3 and list(s.rows["kp"]) == [10.0, 20.0, 30.0]

@@ -226,7 +226,7 @@ def test_the_value_is_the_value_and_the_message_the_clis(cli, tmp_path, call, pa
 
 def test_an_unknown_problem_name_lists_the_builtins(cli, tmp_path):
     """A str that is neither a built-in nor a file is refused as the CLI refuses it, with
-    the built-in names (it was reported as a missing file)."""
+    the built-in names (not as a missing file alone)."""
     with pytest.raises(ko.KersInputError) as info:
         ko.solve("min-time-chrage")
     e = info.value

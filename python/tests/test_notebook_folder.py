@@ -1,7 +1,7 @@
 """The notebook writes its figures into results/examples/ of the repository it is in,
-wherever its kernel was started (it wrote to ../results/examples of the working folder,
-outside the repository when run from the repository's root); where it cannot tell, it
-writes nothing. Runs the notebook's setup cell alone, in a fresh interpreter."""
+wherever its kernel was started (from the repository's root too, whose ../results would
+be outside it); where it cannot tell, it writes nothing. Runs the notebook's setup cell
+alone, in a fresh interpreter."""
 
 from __future__ import annotations
 

@@ -277,7 +277,7 @@ fn pareto<'py>(
         .transpose()?
         .unwrap_or(8);
     let p = &problem.problem;
-    check_request(p, points, cft).or_py(py)?;
+    check_request(points).or_py(py)?;
     let cancel = AtomicBool::new(false);
     released(py, &cancel, || -> Result<String, KersError> {
         to_json(&pareto_observed(p, points, cft, gear, &())?)

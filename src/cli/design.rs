@@ -26,10 +26,12 @@ pub struct Args {
     /// or simulate (one controller).
     #[arg(long, default_value = "solve", value_parser = ["solve", "tune", "simulate"])]
     pub run: String,
-    /// CFT ratio index 0..7 (solve: or all; default: the problem's choices).
+    /// CFT ratio index 0..7 (solve: or all; default: the problem's choices; tune,
+    /// simulate: default the optimum's at each point, else scenario.cft_index).
     #[arg(long)]
     pub cft: Option<String>,
-    /// Gear 1..7 (solve: or all; default: the problem's choices).
+    /// Gear 1..7 (solve: or all; default: the problem's choices; tune, simulate: chosen
+    /// as the ratio is).
     #[arg(long)]
     pub gear: Option<String>,
     /// tune: the family (p, pi, pid; default pi). simulate: the controller, e.g. p:50

@@ -146,10 +146,12 @@ pub fn problem_input(spec: &str) -> Vec<&Path> {
 pub struct ProblemChoice {
     /// Built-in problem name (see `kers-opt problems`) or path to a problem JSON file.
     pub problem: String,
-    /// CFT ratio index 0..7 (0 = 1/12); default: the problem's, or the optimum's.
+    /// CFT ratio index 0..7 (0 = 1/12); default: the optimum's where the problem has an
+    /// objective (solved first), else scenario.cft_index.
     #[arg(long)]
     pub cft: Option<usize>,
-    /// Gear 1..7; default: the problem's, or the optimum's.
+    /// Gear 1..7; default: the optimum's where the problem has an objective, else
+    /// scenario.gear.
     #[arg(long)]
     pub gear: Option<usize>,
     /// Override a problem field by its JSON path, e.g. --set scenario.horizon_s=8

@@ -24,7 +24,7 @@ pub struct Args {
 pub fn run(a: Args) -> Result<ExitCode, KersError> {
     let problem = a.target.load()?;
     let points = a.points;
-    check_request(&problem, points, a.target.cft)?;
+    check_request(points)?;
     let mut out = a.target.open(&a.run.out, "pareto", &problem)?;
     let progress = a
         .run
@@ -43,8 +43,10 @@ pub fn run(a: Args) -> Result<ExitCode, KersError> {
         print!("{}", report::to_json(&f)?);
     } else {
         println!(
-            "{}: lock-up time vs slip loss on cft {} (tau_k = {:.4}), gear {}; fastest lock-up {:.4} s",
-            f.problem, f.cft_index, f.tau_k, f.gear, f.fastest_lockup_s
+            "{}: lock-up time vs slip loss on {}; fastest lock-up {:.4} s",
+            f.problem,
+            f.chosen_by.describe(f.cft_index, f.tau_k, f.gear),
+            f.fastest_lockup_s
         );
         println!("  deadline [s]  slip loss [kJ]  status");
         for p in &f.points {

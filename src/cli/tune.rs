@@ -75,10 +75,8 @@ pub fn run(a: Args) -> Result<ExitCode, KersError> {
     } else {
         println!("{}", tune_line(&r));
         println!(
-            "ratio cft {} (tau_k = {:.4}), gear {}; {} simulations, {} iterations ({}), {:.2} s",
-            r.cft_index,
-            r.tau_k,
-            r.gear,
+            "on {}; {} simulations, {} iterations ({}), {:.2} s",
+            r.chosen_by.describe(r.cft_index, r.tau_k, r.gear),
             r.run.simulations,
             r.run.iterations,
             r.run.termination,

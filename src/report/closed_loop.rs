@@ -73,10 +73,9 @@ pub fn table_md(s: &ClosedLoopStudy) -> String {
 
 fn table_of(s: &ClosedLoopStudy, compute: bool) -> String {
     let mut t = format!(
-        "{} on j = {}, gear {}: {} scenario{}, sample {} ms{}; {} [{}], {}\n\n",
+        "{} on {}; {} scenario{}, sample {} ms{}; {} [{}], {}\n\n",
         s.problem,
-        s.cft_index,
-        s.gear,
+        s.chosen_by.describe(s.cft_index, s.tau_k, s.gear),
         s.scenarios.len(),
         if s.scenarios.len() == 1 { "" } else { "s" },
         s.sample_ms,

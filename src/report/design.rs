@@ -14,6 +14,7 @@ use crate::study::design::{
     best_point, Axis, DesignJob, DesignPoint, DesignResult, DesignRun, DesignStudy, Outcome,
     RunKind, Scoring, CHAIN_LENGTH,
 };
+use crate::tune::ratio::ChosenBy;
 use crate::tune::sweep::Shard;
 
 /// What each point of the study runs, as the command line asked it.
@@ -85,6 +86,10 @@ pub struct DesignBest {
     pub cft_index: usize,
     /// The gear of its result.
     pub gear: usize,
+    /// Where a tune or simulate study's ratio and gear came from (`cft_source`,
+    /// `gear_source`; absent for a solve study, whose best is the best it solved).
+    #[serde(flatten)]
+    pub chosen_by: Option<ChosenBy>,
 }
 
 /// What continuation did in a solve study.
@@ -311,6 +316,11 @@ fn best_of(points: &[DesignPoint], scoring: &Scoring) -> Option<DesignBest> {
         value: p.value()?,
         cft_index,
         gear,
+        chosen_by: match &p.outcome {
+            Outcome::Tune(t) => Some(t.chosen_by),
+            Outcome::Simulate(s) => Some(s.chosen_by),
+            Outcome::Solve(_) | Outcome::Refused(_) => None,
+        },
     })
 }
 
@@ -356,6 +366,8 @@ pub fn design_csv(s: &DesignSummary) -> Result<Vec<u8>, KersError> {
         RunKind::Tune => &[
             "cft_index",
             "gear",
+            "cft_source",
+            "gear_source",
             "kp",
             "ki",
             "kd",
@@ -371,6 +383,8 @@ pub fn design_csv(s: &DesignSummary) -> Result<Vec<u8>, KersError> {
         RunKind::Simulate => &[
             "cft_index",
             "gear",
+            "cft_source",
+            "gear_source",
             "end_reason",
             "value",
             "objective",
@@ -435,6 +449,8 @@ fn point_records(p: &DesignPoint, width: usize, reason_col: usize) -> Vec<Vec<St
         Outcome::Tune(t) => vec![vec![
             t.cft_index.to_string(),
             t.gear.to_string(),
+            t.chosen_by.cft.name().into(),
+            t.chosen_by.gear.name().into(),
             t.gains.kp.to_string(),
             num(t.gains.ki),
             num(t.gains.kd),
@@ -450,6 +466,8 @@ fn point_records(p: &DesignPoint, width: usize, reason_col: usize) -> Vec<Vec<St
         Outcome::Simulate(r) => vec![vec![
             r.cft_index.to_string(),
             r.gear.to_string(),
+            r.chosen_by.cft.name().into(),
+            r.chosen_by.gear.name().into(),
             r.end_reason.name().into(),
             r.value.to_string(),
             num(r.objective),
@@ -847,13 +865,16 @@ pub fn design_lines(s: &DesignSummary) -> Vec<String> {
             .map(|(a, v)| format!("{} = {v}", a.path))
             .collect();
         lines.push(format!(
-            "best: {} = {:.6} {} at {}, j = {}, gear {}",
+            "best: {} = {:.6} {} at {}, j = {}, gear {} ({})",
             s.scoring.name,
             b.value,
             s.scoring.unit,
             at.join(", "),
             b.cft_index,
-            b.gear
+            b.gear,
+            b.chosen_by
+                .map_or("the best combination solved there".into(), |c| c
+                    .to_string())
         ));
     } else {
         lines.push(format!("no point {what}"));

@@ -13,6 +13,7 @@ use crate::report::OutDir;
 use crate::sim::simulate::{EndReason, Extremes};
 use crate::sim::simulate::{Sample, SimResult};
 use crate::sim::Controller;
+use crate::tune::ratio::{choose, ChosenBy};
 
 /// Integrator figures of a run.
 #[derive(Debug, Clone, Serialize)]
@@ -46,6 +47,10 @@ pub struct SimSummary {
     pub tau_k: f64,
     /// The gear of the run.
     pub gear: usize,
+    /// Where the ratio and the gear came from (`cft_source`, `gear_source`; see
+    /// [`crate::tune::ratio`]).
+    #[serde(flatten)]
+    pub chosen_by: ChosenBy,
     /// The controller's spec, as `--controller` takes it.
     pub controller: String,
     /// The problem states an actuator rate limit, so F_N follows the command behind
@@ -94,11 +99,13 @@ pub struct SimSummary {
 }
 
 impl SimSummary {
-    /// The summary of run `r` of `problem` on `plant` with `controller` (its spec), the
-    /// verdict of its constraint set and how it started (`start`).
+    /// The summary of run `r` of `problem` on `plant` (its ratio and gear chosen by
+    /// `chosen_by`) with `controller` (its spec), the verdict of its constraint set and
+    /// how it started (`start`).
     pub fn new(
         problem: &Problem,
         plant: &Plant,
+        chosen_by: ChosenBy,
         controller: &str,
         r: &SimResult,
         constraints: Verdict,
@@ -114,6 +121,7 @@ impl SimSummary {
             cft_index: plant.cft_index,
             tau_k: plant.tau_k,
             gear: plant.gear,
+            chosen_by,
             controller: controller.to_string(),
             rate_limited: f.constraints.rate_limit.is_some(),
             lockup_time_s: r.lockup_time_s,
@@ -147,17 +155,22 @@ pub const SIM_SAMPLES: f64 = 2000.0;
 
 /// The run of `simulate` (the command line's and the Python package's): one event of
 /// `problem` with `controller` on (`cft`, `gear`), [`SIM_SAMPLES`] samples recorded, and
-/// its summary (`summary.json`).
+/// its summary (`summary.json`). What is not given is chosen as every command chooses
+/// it ([`crate::tune::ratio`]): the optimum's where the problem has an objective, else
+/// the scenario's.
 pub fn simulate_summary(
     problem: &Problem,
     controller: &Controller,
     cft: Option<usize>,
     gear: Option<usize>,
 ) -> Result<(EventRun, SimSummary), KersError> {
+    let chosen = choose(problem, cft, gear)?;
+    let (cft, gear) = chosen.args();
     let run = problem.simulate_event(controller, cft, gear, SIM_SAMPLES)?;
     let summary = SimSummary::new(
         problem,
         &run.plant,
+        chosen.by,
         &controller.to_string(),
         &run.result,
         run.verdict.clone(),
@@ -340,14 +353,15 @@ pub fn headline(summary: &SimSummary) -> String {
         .speed_kmh_at_1s
         .map_or("– (the run is shorter)".into(), |v| format!("{v:.1}"));
     format!(
-        "{} [{} formulation, {}, tau_k = {:.4}, gear {}]: {lock}; KERS event ends at {:.3} s ({}); \
+        "{} [{} formulation, {}] on {}\n{lock}; KERS event ends at {:.3} s ({}); \
          flywheel energy {what} {:.1} kJ; slip loss {:.1} kJ; speed {after_1s} km/h after 1 s, peak {:.1}, final {:.1}; \
          ledger imbalance {:.2e} of E0",
         summary.problem,
         summary.formulation,
         summary.controller,
-        summary.tau_k,
-        summary.gear,
+        summary
+            .chosen_by
+            .describe(summary.cft_index, summary.tau_k, summary.gear),
         summary.end_time_s,
         summary.end_reason.name().replace('_', " "),
         summary.flywheel_energy_change_j.abs() / 1e3,

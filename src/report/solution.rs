@@ -202,6 +202,26 @@ fn objective_chart(sol: &Solution) -> BarChart {
     }
 }
 
+/// The constraints the combination's baseline run misses, in words (None when it meets
+/// them all, or did not run).
+fn baseline_missed(c: &Combination) -> Option<String> {
+    c.baseline_constraints
+        .as_ref()
+        .filter(|v| !v.met)
+        .map(|v| v.summary())
+}
+
+/// A row's reason: why the OCP did not solve (when it did not), then why the baseline
+/// shows no objective (when it misses a constraint).
+fn reason(c: &Combination, baseline: &str) -> String {
+    let base = baseline_missed(c).map(|m| format!("baseline {baseline}: {m}"));
+    [c.reason.clone(), base]
+        .into_iter()
+        .flatten()
+        .collect::<Vec<_>>()
+        .join("; ")
+}
+
 /// The table `solve` prints.
 pub fn table(sol: &Solution) -> String {
     let mut s = format!(
@@ -238,15 +258,20 @@ pub fn table(sol: &Solution) -> String {
             d(c.phase_durations_s[0]),
             d(c.phase_durations_s[1]),
             c.iterations,
-            c.reason.clone().unwrap_or_default()
+            reason(c, &sol.baseline_controller)
         ));
     }
     if let Some(b) = &sol.best {
         let base = sol.combinations.first().and_then(|c| c.baseline_objective);
-        let gap = match (b.objective, base) {
-            (Some(o), Some(bv)) if bv != 0.0 => format!(
+        let missed = sol.combinations.first().and_then(baseline_missed);
+        let gap = match (b.objective, base, missed) {
+            (Some(o), Some(bv), _) if bv != 0.0 => format!(
                 " ({:+.1} % against the baseline on the same ratio)",
                 100.0 * (o - bv) / bv.abs()
+            ),
+            (_, _, Some(m)) => format!(
+                " (the baseline {} on the same ratio misses: {m})",
+                sol.baseline_controller
             ),
             _ => String::new(),
         };

@@ -22,8 +22,12 @@ fn opt_num(v: Option<f64>, digits: usize) -> String {
 /// The comparison as a Markdown table.
 pub fn compare_table(c: &Comparison) -> String {
     let mut s = format!(
-        "{}: {} [{}], cft {} (tau_k = {:.4}), gear {}; optimum {}\n\n",
-        c.problem, c.objective_name, c.unit, c.cft_index, c.tau_k, c.gear, c.optimum_status
+        "{}: {} [{}] on {}; optimum {}\n\n",
+        c.problem,
+        c.objective_name,
+        c.unit,
+        c.chosen_by.describe(c.cft_index, c.tau_k, c.gear),
+        c.optimum_status
     );
     let kinds = constraint_columns(c);
     let mut head = format!(
@@ -48,9 +52,12 @@ pub fn compare_table(c: &Comparison) -> String {
             r.energy_exchanged_j / 1e3,
             r.peak_normal_force_n,
             opt_num(r.lockup_accel_step_m_s2, 2),
-            opt_num(r.objective, 6),
-            r.gap_to_optimum_rel
-                .map_or("–".into(), |g| format!("{:+.2} %", 100.0 * g)),
+            // A run that misses a constraint has no objective to set against the optimum.
+            opt_num(r.objective.filter(|_| r.feasible), 6),
+            match (r.feasible, r.gap_to_optimum_rel) {
+                (false, _) => "misses (see below)".into(),
+                (true, g) => g.map_or("–".into(), |g| format!("{:+.2} %", 100.0 * g)),
+            },
         ));
         for k in &kinds {
             let cell = r
@@ -61,6 +68,28 @@ pub fn compare_table(c: &Comparison) -> String {
             s.push_str(&format!(" {cell} |"));
         }
         s.push('\n');
+    }
+    // Rows that miss the same way share a line.
+    let mut by_reason: Vec<(&str, Vec<&str>)> = Vec::new();
+    for r in &c.rows {
+        let Some(m) = r.missed.as_deref() else {
+            continue;
+        };
+        match by_reason.iter_mut().find(|(reason, _)| *reason == m) {
+            Some((_, names)) => names.push(&r.name),
+            None => by_reason.push((m, vec![&r.name])),
+        }
+    }
+    let missed: Vec<String> = by_reason
+        .iter()
+        .map(|(m, names)| format!("- {}: {m}", names.join(", ")))
+        .collect();
+    if !missed.is_empty() {
+        s.push_str(&format!(
+            "\nMissed (no {} and no gap for these rows):\n{}\n",
+            c.objective_name,
+            missed.join("\n")
+        ));
     }
     let notes: Vec<String> = c
         .rows
@@ -119,6 +148,7 @@ pub fn compare_csv(c: &Comparison) -> Result<Vec<u8>, KersError> {
         "objective",
         "feasible",
         "gap_to_optimum_rel",
+        "missed",
     ]
     .iter()
     .map(|s| s.to_string())
@@ -148,6 +178,7 @@ pub fn compare_csv(c: &Comparison) -> Result<Vec<u8>, KersError> {
             o(r.objective),
             r.feasible.to_string(),
             o(r.gap_to_optimum_rel),
+            r.missed.clone().unwrap_or_default(),
         ];
         for k in &kinds {
             let x = r.constraints.iter().find(|x| x.constraint == *k);

@@ -13,6 +13,7 @@ use crate::sim::controller::Controller;
 use crate::tune::gains::{ControllerKind, Gains};
 use crate::tune::job::TuneReport;
 use crate::tune::optimise::ROBUST_SET;
+use crate::tune::ratio::ChosenBy;
 use crate::tune::sweep::{
     best, merge_rows, range_values, Grid, Shard, SweepJob, SweepRow, SweepRun,
 };
@@ -141,12 +142,20 @@ pub struct SweepSummary {
     pub sense: Sense,
     /// The CFT ratio index j swept on.
     pub cft_index: usize,
+    /// Its CFT ratio tau_k,j (−).
+    pub tau_k: f64,
     /// The gear swept in.
     pub gear: usize,
+    /// Where the ratio and the gear came from (`cft_source`, `gear_source`: `asked`,
+    /// `optimum`, `scenario`, `scenario-optimum-unsolved`).
+    #[serde(flatten)]
+    pub chosen_by: ChosenBy,
     /// The grid: one axis per gain of the family, K_p, K_i, K_d in that order.
     pub axes: Vec<AxisSummary>,
     /// Points in this output: the shard's, or the whole grid's after `merge`.
     pub points: usize,
+    /// How many of them meet every constraint (robust sweep: in their worst scenario).
+    pub feasible_points: usize,
     /// The shard this output holds (null: the whole grid).
     pub shard: Option<Shard>,
     /// Robust sweep: the scenario set, as (friction, mass, initial-speed) factors; each
@@ -184,10 +193,16 @@ pub struct SweepBest {
     pub value: f64,
     /// The value with constraint penalties, what the ranking uses.
     pub cost: f64,
+    /// It meets every constraint (robust sweep: in its worst scenario).
+    pub feasible: bool,
     /// Robust sweep: the point's worst scenario by its factors, e.g. "mu_d ×0.8,
     /// mass ×1.05, v0 ×1.1" (absent for a nominal sweep).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub worst_scenario_factors: Option<String>,
+    /// Robust sweep: in how many scenarios it meets every constraint (absent for a
+    /// nominal sweep).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub feasible_scenarios: Option<usize>,
 }
 
 impl SweepBest {
@@ -202,7 +217,9 @@ impl SweepBest {
             },
             value: b.value,
             cost: b.cost,
+            feasible: b.violation == 0.0,
             worst_scenario_factors: b.worst_scenario_factors.clone(),
+            feasible_scenarios: b.feasible_scenarios,
         })
     }
 }
@@ -216,10 +233,18 @@ pub struct BaselinePoint {
     pub value: f64,
     /// The value with constraint penalties.
     pub cost: f64,
+    /// It meets every constraint (robust sweep: in its worst scenario).
+    pub feasible: bool,
+    /// The constraints it misses there, in words, worst first (empty when feasible).
+    pub missed: String,
     /// Robust sweep: the baseline's worst scenario by its factors (absent for a nominal
     /// sweep).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub worst_scenario_factors: Option<String>,
+    /// Robust sweep: in how many scenarios it meets every constraint (absent for a
+    /// nominal sweep).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub feasible_scenarios: Option<usize>,
 }
 
 /// Where the time of a sweep went.
@@ -280,7 +305,9 @@ impl SweepSummary {
             unit: ev.spec.unit.into(),
             sense: ev.sense(),
             cft_index: p.cft_index,
+            tau_k: p.tau_k,
             gear: p.gear,
+            chosen_by: run.chosen_by,
             axes: grid
                 .axes
                 .iter()
@@ -293,6 +320,7 @@ impl SweepSummary {
                 })
                 .collect(),
             points: run.rows.len(),
+            feasible_points: feasible_points(&run.rows),
             shard: job.shard(),
             robust_set: run
                 .robust
@@ -304,7 +332,10 @@ impl SweepSummary {
                 controller: problem.controller().to_string(),
                 value: run.baseline.value,
                 cost: run.baseline.cost,
+                feasible: run.baseline_verdict.met,
+                missed: run.baseline_verdict.summary(),
                 worst_scenario_factors: run.baseline_worst_scenario.map(|w| run.robust[w].label()),
+                feasible_scenarios: run.baseline_feasible_scenarios,
             },
             timing: SweepTiming {
                 wall_time_s: run.wall_time_s,
@@ -386,8 +417,11 @@ impl SweepSummary {
             .or_else(|| {
                 // Anything else the summaries hold apart from the shard, its points, best
                 // and timing (the unit and sense follow from the metric).
+                // How the ratio was chosen does not make another sweep of it.
                 let norm = |s: &SweepSummary| SweepSummary {
                     points: 0,
+                    feasible_points: 0,
+                    chosen_by: ChosenBy::ASKED,
                     shard: None,
                     best: None,
                     timing: SweepTiming {
@@ -432,6 +466,7 @@ impl SweepSummary {
         }
         Ok(SweepSummary {
             points: rows.len(),
+            feasible_points: feasible_points(rows),
             shard: None,
             best: SweepBest::of(rows, first.sense.minimises()),
             timing: merged_timing(parts),
@@ -452,6 +487,11 @@ impl SweepSummary {
         }
         Ok(Grid { kind, axes })
     }
+}
+
+/// How many rows meet every constraint (on the run each row shows).
+fn feasible_points(rows: &[SweepRow]) -> usize {
+    rows.iter().filter(|r| r.violation == 0.0).count()
 }
 
 /// "SHARD = b: a different sweep from a: controller pi in b, p in a; ...".
@@ -577,8 +617,11 @@ fn spacings(axes: &[AxisSummary], rows: &[SweepRow]) -> Vec<Option<&'static str>
     out
 }
 
-/// The answer of a sweep in one line: the best point and the baseline on the same cost,
-/// "the worst case over N scenarios" for a robust sweep, naming each worst scenario.
+/// The answer of a sweep: the best point, whether it meets every constraint, and the
+/// baseline on the same cost ("the worst case over N scenarios" for a robust sweep,
+/// naming each worst scenario). The two compare by the metric when both meet every
+/// constraint, else by cost (the metric plus the penalties), and the lines say which and
+/// what the one that misses misses. Then the ratio and gear, and where they came from.
 pub fn sweep_line(s: &SweepSummary) -> String {
     let robust = !s.robust_set.is_empty();
     let (what, value) = if robust {
@@ -593,25 +636,77 @@ pub fn sweep_line(s: &SweepSummary) -> String {
     } else {
         (format!("best of {} points", s.points), s.metric.clone())
     };
+    let on = format!("on {}", s.chosen_by.describe(s.cft_index, s.tau_k, s.gear));
+    let Some(b) = &s.best else {
+        return format!("{what}: no points\n{on}");
+    };
     let worst = |w: &Option<String>| {
         w.as_ref()
             .map_or(String::new(), |w| format!(" (worst scenario: {w})"))
     };
+    let in_scenarios = |k: Option<usize>| {
+        k.map_or(String::new(), |k| {
+            format!(" in {k} of {} scenarios", s.robust_set.len())
+        })
+    };
+    let u = &s.unit;
+    let best_meets = if b.feasible {
+        format!(
+            "meets every constraint{}",
+            in_scenarios(b.feasible_scenarios)
+        )
+    } else {
+        format!(
+            "misses a constraint{}; {} of the {} points meet every one",
+            if robust { " in its worst scenario" } else { "" },
+            s.feasible_points,
+            s.points
+        )
+    };
+    let base = &s.baseline;
     let gives = if robust { "'s worst case is" } else { " gives" };
-    match &s.best {
-        Some(b) => format!(
-            "{what}: {value} = {:.6} {} at {}{}; {}{gives} {:.6} {}{}",
-            b.value,
-            s.unit,
-            b.gains,
-            worst(&b.worst_scenario_factors),
-            s.baseline.controller,
-            s.baseline.value,
-            s.unit,
-            worst(&s.baseline.worst_scenario_factors),
-        ),
-        None => format!("{what}: no points"),
-    }
+    let base_meets = if base.feasible {
+        format!(
+            "meets every constraint{} too",
+            in_scenarios(base.feasible_scenarios)
+        )
+    } else {
+        format!(
+            "misses{}: {}{}",
+            if robust { " there" } else { "" },
+            base.missed,
+            base.feasible_scenarios.map_or(String::new(), |k| format!(
+                "; it meets every constraint in {k} of {} scenarios",
+                s.robust_set.len()
+            ))
+        )
+    };
+    let compared = if b.feasible && base.feasible {
+        format!("compared by {value}: both meet every constraint")
+    } else {
+        let who = match (b.feasible, base.feasible) {
+            (false, false) => "both miss".to_string(),
+            (false, true) => "the best misses".to_string(),
+            _ => format!("{} misses", base.controller),
+        };
+        format!(
+            "compared by cost ({} plus the penalty for missed constraints), as {who} a \
+             constraint: the best {:.6} {u}, {} {:.6} {u}",
+            s.metric, b.cost, base.controller, base.cost
+        )
+    };
+    format!(
+        "{what}: {value} = {:.6} {u} at {}{}; it {best_meets}\n\
+         {}{gives} {:.6} {u}{}; it {base_meets}\n\
+         {compared}\n\
+         {on}",
+        b.value,
+        b.gains,
+        worst(&b.worst_scenario_factors),
+        base.controller,
+        base.value,
+        worst(&base.worst_scenario_factors),
+    )
 }
 
 /// Writes `sweep.csv`, `sweep.json` and `sweep.svg` (not for a shard).

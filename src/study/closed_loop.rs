@@ -121,9 +121,9 @@ pub fn parse_controllers(
 pub struct ClosedLoopJob {
     /// The controllers, in table order.
     pub controllers: Vec<LoopControllerSpec>,
-    /// The CFT ratio (None: the nominal optimum's best).
+    /// The CFT ratio (None: the nominal optimum's, [`crate::tune::ratio`]).
     pub cft: Option<usize>,
-    /// The gear (None: the nominal optimum's best).
+    /// The gear (None: chosen as the ratio is).
     pub gear: Option<usize>,
     /// The true plants.
     pub scenarios: ScenarioSet,
@@ -214,10 +214,15 @@ pub struct ClosedLoopStudy {
     pub unit: &'static str,
     /// Minimised or maximised.
     pub minimise: bool,
-    /// The combination run.
+    /// The CFT ratio index j run on ([`crate::tune::ratio`]).
     pub cft_index: usize,
-    /// Its gear.
+    /// Its CFT ratio tau_k,j (−).
+    pub tau_k: f64,
+    /// The gear run in.
     pub gear: usize,
+    /// Where the ratio and the gear came from (`cft_source`, `gear_source`).
+    #[serde(flatten)]
+    pub chosen_by: crate::tune::ratio::ChosenBy,
     /// Sample period, ms.
     pub sample_ms: f64,
     /// A one-sample computation delay.
@@ -719,44 +724,36 @@ pub fn run_closed_loop(
              slip phase; max-recovery and max-boost optima also shape the locked phase)",
         )));
     }
-    let sol = crate::tune::job::optimum_for(problem, job.cft, job.gear)?.ok_or_else(|| {
+    let chosen = crate::tune::ratio::choose(problem, job.cft, job.gear)?;
+    let (sol, comb) = chosen.optimum(problem, &())?.ok_or_else(|| {
         KersError::Input(InputError::new(
             "objective",
             "null",
             "a problem with an objective",
         ))
     })?;
-    let optimum = sol
-        .best_combination()
-        .filter(|c| c.status.is_solved())
-        .cloned()
-        .ok_or_else(|| {
-            // Say why in the combination's own terms (its status and the physical bound);
-            // of several, that none solved and the one ranked first.
-            let n = sol.combinations.len();
-            let why = sol.best_combination().map_or_else(
-                || "no combination to solve".to_string(),
-                |c| {
-                    format!(
-                        "{}j = {} in gear {}: {}{}",
-                        if n > 1 {
-                            format!("none of the {n} combinations solved; the first ranked, ")
-                        } else {
-                            String::new()
-                        },
-                        c.cft_index,
-                        c.gear,
-                        c.status.label(),
-                        c.reason
-                            .as_ref()
-                            .map_or(String::new(), |r| format!(": {r}"))
-                    )
-                },
-            );
-            KersError::Numerical(format!(
-                "the nominal optimum did not solve ({why}); the closed loop needs its profile"
-            ))
-        })?;
+    if !comb.status.is_solved() {
+        // Say why in the combination's own terms (its status and the physical bound); of
+        // several, that none solved.
+        let n = sol.combinations.len();
+        let none = if n > 1 {
+            format!("none of the {n} combinations solved; ")
+        } else {
+            String::new()
+        };
+        let reason = comb
+            .reason
+            .as_ref()
+            .map_or(String::new(), |r| format!(": {r}"));
+        return Err(KersError::Numerical(format!(
+            "the nominal optimum did not solve ({none}j = {} in gear {}: {}{reason}); the \
+             closed loop needs its profile",
+            comb.cft_index,
+            comb.gear,
+            comb.status.label(),
+        )));
+    }
+    let optimum = comb;
     let (j, g) = (optimum.cft_index, optimum.gear);
     if optimum.phase_durations_s[0] <= 0.0 {
         // tau_kin already lies in the CVT range at the trigger: the plates lock at once.
@@ -827,7 +824,9 @@ pub fn run_closed_loop(
         unit: goal.unit(),
         minimise: goal.minimises(),
         cft_index: j,
+        tau_k: chosen.tau_k,
         gear: g,
+        chosen_by: chosen.by,
         sample_ms: job.settings.sample_s() * 1e3,
         delay: job.settings.delay(),
         seed: job.settings.seed(),

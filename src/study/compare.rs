@@ -4,17 +4,15 @@
 use rayon::prelude::*;
 use serde::Serialize;
 
-use crate::error::KersError;
-use crate::ocp::solve::{
-    force_profile, resimulation_setup, Combination, Solution, SolveObserver, Status,
-};
+use crate::error::{InputError, KersError};
+use crate::ocp::solve::{force_profile, resimulation_setup, Solution, SolveObserver, Status};
 use crate::problem::constraints::{ConstraintCheck, Verdict, RESIMULATION_TOLERANCE};
 use crate::problem::{Problem, Provenance, Sense};
 use crate::sim::simulate::{EndReason, Sample, SimResult};
 use crate::study::{study_controllers, Named, RowKind};
 use crate::tune::cost::{Evaluation, Evaluator};
 use crate::tune::gains::ControllerKind;
-use crate::tune::job::optimum_for_observed;
+use crate::tune::ratio::{choose_observed, ChosenBy};
 
 /// Samples per run for the overlay plots.
 const PLOT_SAMPLES: f64 = 2000.0;
@@ -60,6 +58,10 @@ pub struct CompareRow {
     pub gap_to_optimum_rel: Option<f64>,
     /// The one constraint set's verdict, one check per constraint.
     pub constraints: Vec<ConstraintCheck>,
+    /// Why the row is not measured against the optimum, in words: the constraints it
+    /// misses, worst first, by how much and when (for the optimum also an OCP that did
+    /// not solve); null when it meets every constraint.
+    pub missed: Option<String>,
     /// What to know about the row (a tuned gain on a bound of the search).
     pub note: Option<String>,
 }
@@ -87,12 +89,15 @@ pub struct Comparison {
     pub unit: &'static str,
     /// Whether the objective is minimised or maximised.
     pub sense: Sense,
-    /// The CFT ratio index j every row runs on.
+    /// The CFT ratio index j every row runs on (see [`crate::tune::ratio`]).
     pub cft_index: usize,
     /// Its CFT ratio tau_k,j (−).
     pub tau_k: f64,
     /// The gear every row runs in.
     pub gear: usize,
+    /// Where the ratio and the gear came from (`cft_source`, `gear_source`).
+    #[serde(flatten)]
+    pub chosen_by: ChosenBy,
     /// The problem's baseline controller (the report's p:50).
     pub baseline_controller: String,
     /// The OCP's status on that ratio and gear.
@@ -131,6 +136,7 @@ fn row_of(name: &str, kind: RowKind, c: Specs, e: &Evaluation, v: Verdict) -> Co
         objective: e.objective,
         feasible: v.met,
         gap_to_optimum_rel: None,
+        missed: (!v.met).then(|| v.summary()),
         constraints: v.checks,
         note: None,
     }
@@ -179,7 +185,7 @@ impl SolveObserver for OptimumStage<'_> {
     }
 }
 
-/// Runs the comparison. `cft`/`gear` None: the optimum's choice over the problem's.
+/// Runs the comparison. `cft`/`gear` None: the optimum's (see [`crate::tune::ratio`]).
 pub fn compare(
     problem: &Problem,
     cft: Option<usize>,
@@ -196,36 +202,33 @@ pub fn compare_observed(
     gear: Option<usize>,
     observer: &dyn CompareObserver,
 ) -> Result<Comparison, KersError> {
+    if problem.file().objective.is_none() {
+        return Err(InputError::new(
+            "objective",
+            "null",
+            "compare needs a problem with an objective (min-time-charge, ...)",
+        )
+        .into());
+    }
     if let (Some(_), _) | (_, Some(_)) = (cft, gear) {
         // A ratio or gear asked for must be one the car can be in (docs/model.md §5).
         problem.admissible_plant(cft, gear, &problem.trigger_state()?)?;
     }
     observer.stage(CompareStage::Optimum);
-    let sol =
-        optimum_for_observed(problem, cft, gear, &OptimumStage(observer))?.ok_or_else(|| {
-            KersError::Input(crate::error::InputError::new(
-                "objective",
-                "null",
-                "compare needs a problem with an objective (min-time-charge, ...)",
-            ))
-        })?;
-    let best = sol
-        .best
-        .clone()
-        .ok_or_else(|| KersError::Numerical("no combination to compare".into()))?;
-    let comb: &Combination = sol
-        .combinations
-        .iter()
-        .find(|c| c.cft_index == best.cft_index && c.gear == best.gear)
-        .ok_or_else(|| KersError::Numerical("best combination missing".into()))?;
-    let ev = Evaluator::new(problem, Some(best.cft_index), Some(best.gear), None)?;
+    let stage = OptimumStage(observer);
+    let chosen = choose_observed(problem, cft, gear, &stage)?;
+    let (sol, comb) = chosen
+        .optimum(problem, &stage)?
+        .ok_or_else(|| KersError::Numerical("no optimum to compare with".into()))?;
+    let (cft, gear) = chosen.args();
+    let ev = Evaluator::new(problem, cft, gear, None)?;
     let dt = ev.setup.horizon_s / PLOT_SAMPLES;
     let mut runs = Vec::new();
-    let opt_value = best.status.is_solved().then_some(best.objective).flatten();
+    let opt_value = comb.status.is_solved().then_some(comb.objective).flatten();
     if !comb.profile.is_empty() {
-        let setup = resimulation_setup(&ev.setup, comb);
-        let (e, r) = ev.run_recorded(&setup, &force_profile(comb), dt)?;
-        let spec = format!("OCP ({})", best.status.label());
+        let setup = resimulation_setup(&ev.setup, &comb);
+        let (e, r) = ev.run_recorded(&setup, &force_profile(&comb), dt)?;
+        let spec = format!("OCP ({})", comb.status.label());
         let verdict = ev
             .spec
             .limits
@@ -240,7 +243,14 @@ pub fn compare_observed(
         if let Some(v) = opt_value {
             row.objective = Some(v);
         }
-        row.feasible = best.status.is_solved() && row.feasible;
+        if !comb.status.is_solved() {
+            let status = format!("the OCP did not solve ({})", comb.status.label());
+            row.missed = Some(match row.missed {
+                Some(m) => format!("{status}; {m}"),
+                None => status,
+            });
+            row.feasible = false;
+        }
         runs.push(CompareRun {
             row,
             samples: r.samples,
@@ -295,8 +305,9 @@ pub fn compare_observed(
         cft_index: p.cft_index,
         tau_k: p.tau_k,
         gear: p.gear,
+        chosen_by: chosen.by,
         baseline_controller: problem.controller().to_string(),
-        optimum_status: best.status,
+        optimum_status: comb.status,
         optimum_reason: comb.reason.clone(),
         rows: runs.iter().map(|r| r.row.clone()).collect(),
         runs,

@@ -26,6 +26,7 @@ use crate::tune::cost::{Evaluator, Metric};
 use crate::tune::gains::Gains;
 use crate::tune::job::{run_tune, TuneJob};
 use crate::tune::optimise::Silent;
+use crate::tune::ratio::{choose, ChosenBy};
 use crate::tune::sweep::{parse_axis_range, Shard};
 
 /// Most points one study accepts (a typo such as `0:1:1e6` must not run for days).
@@ -92,9 +93,10 @@ pub enum DesignRun {
         controller: Controller,
         /// The metric (None: the objective, or event-time).
         metric: Option<Metric>,
-        /// The ratio (None: the scenario's).
+        /// The ratio (None: the optimum's, or the scenario's without an objective;
+        /// [`crate::tune::ratio`]).
         cft: Option<usize>,
-        /// The gear (None: the scenario's).
+        /// The gear (None: chosen as the ratio is).
         gear: Option<usize>,
     },
 }
@@ -305,6 +307,9 @@ pub struct TunePoint {
     pub cft_index: usize,
     /// The gear tuned in.
     pub gear: usize,
+    /// Where the ratio and the gear came from (`cft_source`, `gear_source`).
+    #[serde(flatten)]
+    pub chosen_by: ChosenBy,
     /// The tuned gains.
     pub gains: Gains,
     /// The tuner's cost (objective plus penalty), in the report's unit.
@@ -330,6 +335,9 @@ pub struct SimulatePoint {
     pub cft_index: usize,
     /// The gear run in.
     pub gear: usize,
+    /// Where the ratio and the gear came from (`cft_source`, `gear_source`).
+    #[serde(flatten)]
+    pub chosen_by: ChosenBy,
     /// Why the event ended.
     pub end_reason: EndReason,
     /// The metric's value, in its unit, without penalty.
@@ -638,6 +646,7 @@ fn tune_point(p: &Problem, t: &TuneJob) -> Result<Outcome, KersError> {
         Outcome::Tune(TunePoint {
             cft_index: r.cft_index,
             gear: r.gear,
+            chosen_by: r.chosen_by,
             gains: r.run.gains,
             cost: r.run.cost,
             objective: r.objective,
@@ -657,14 +666,17 @@ fn simulate_point(
     cft: Option<usize>,
     gear: Option<usize>,
 ) -> Result<Outcome, KersError> {
-    let run = Evaluator::new(p, cft, gear, metric).and_then(|ev| {
+    let run = choose(p, cft, gear).and_then(|chosen| {
+        let (cft, gear) = chosen.args();
+        let ev = Evaluator::new(p, cft, gear, metric)?;
         let e = ev.evaluate(controller)?;
-        Ok((ev.plant().cft_index, ev.plant().gear, e))
+        Ok((ev.plant().cft_index, ev.plant().gear, chosen.by, e))
     });
-    refused_or(run, |(cft_index, gear, e)| {
+    refused_or(run, |(cft_index, gear, chosen_by, e)| {
         Outcome::Simulate(SimulatePoint {
             cft_index,
             gear,
+            chosen_by,
             end_reason: e.end_reason,
             value: e.value,
             objective: e.objective,

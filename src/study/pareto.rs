@@ -10,13 +10,14 @@ use rayon::prelude::*;
 use serde::Serialize;
 
 use crate::error::{InputError, KersError};
+use crate::ocp::solve::SolveObserver;
 use crate::ocp::solve::{CombinationSolver, Status};
 use crate::problem::{Choice, Limit, Objective, Problem, Provenance};
 use crate::sim::controller::Controller;
 use crate::study::{study_controllers, RowKind};
 use crate::tune::cost::Evaluator;
 use crate::tune::gains::ControllerKind;
-use crate::tune::job::optimum_for;
+use crate::tune::ratio::{choose_observed, ChosenBy};
 
 /// Latest deadline swept, as a multiple of the fastest possible lock-up, when no
 /// baseline locks up later.
@@ -75,6 +76,10 @@ pub struct Front {
     pub tau_k: f64,
     /// The gear of the front.
     pub gear: usize,
+    /// Where the ratio and the gear came from (`cft_source`, `gear_source`; see
+    /// [`crate::tune::ratio`]).
+    #[serde(flatten)]
+    pub chosen_by: ChosenBy,
     /// Fastest lock-up possible (F_N,max through the actuator), s.
     pub fastest_lockup_s: f64,
     /// The front, one point per deadline in increasing order: the swept grid and the
@@ -102,7 +107,8 @@ pub const FRONT_TOLERANCE: f64 = 1e-4;
 /// The stages of a front, in the order they run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum ParetoStage {
-    /// The problem's optimum, for its ratio and gear (skipped with a ratio given).
+    /// The problem's optimum, for its ratio and gear (skipped with both given, or
+    /// without an objective).
     Optimum,
     /// The fastest lock-up, the baselines and the tuned P and PI.
     Controllers,
@@ -125,17 +131,21 @@ pub trait ParetoObserver: Sync {
 /// The observer that watches nothing.
 impl ParetoObserver for () {}
 
+/// The optimum's solve for the ratio, announced as its stage when it runs.
+struct OptimumStage<'a>(&'a dyn ParetoObserver);
+
+impl SolveObserver for OptimumStage<'_> {
+    fn started(&self, _total: usize) {
+        self.0.stage(ParetoStage::Optimum);
+    }
+}
+
 /// Most grid points on the deadline axis.
 pub const MAX_POINTS: usize = 200;
 
 /// Refuses a front that cannot be asked for, before any work: `n_points` outside 2 to
-/// [`MAX_POINTS`], or no ratio (`cft` None) on a problem without an objective, whose
-/// optimum would give it.
-pub fn check_request(
-    problem: &Problem,
-    n_points: usize,
-    cft: Option<usize>,
-) -> Result<(), InputError> {
+/// [`MAX_POINTS`].
+pub fn check_request(n_points: usize) -> Result<(), InputError> {
     if !(2..=MAX_POINTS).contains(&n_points) {
         return Err(InputError::new(
             "--points",
@@ -143,24 +153,12 @@ pub fn check_request(
             format!("2 to {MAX_POINTS}"),
         ));
     }
-    if cft.is_none() && problem.file().objective.is_none() {
-        return Err(InputError::new(
-            "objective",
-            "null",
-            format!(
-                "{} has no objective, so there is no optimum to take the front's ratio from: \
-                 choose the ratio with --cft J (0 to {}), or use a problem with an objective \
-                 (min-time-charge, min-dissipation-charge, ...)",
-                problem.name(),
-                problem.file().params.cft_ratios.len() - 1
-            ),
-        ));
-    }
     Ok(())
 }
 
 /// The front of `problem` on `n_points` deadlines (see the module documentation);
-/// `cft`/`gear` None: the optimum's ratio and gear.
+/// `cft`/`gear` None: the optimum's ratio and gear, or the scenario's without an
+/// objective ([`crate::tune::ratio`]).
 pub fn pareto(
     problem: &Problem,
     n_points: usize,
@@ -180,18 +178,10 @@ pub fn pareto_observed(
     observer: &dyn ParetoObserver,
 ) -> Result<Front, KersError> {
     let t0 = std::time::Instant::now();
-    check_request(problem, n_points, cft)?;
+    check_request(n_points)?;
     // The min-dissipation version of the problem: same scenario, target and constraints.
-    let (cft, gear) = match (cft, gear) {
-        (Some(j), g) => (j, g.unwrap_or(problem.file().scenario.gear)),
-        _ => {
-            observer.stage(ParetoStage::Optimum);
-            let sol = optimum_for(problem, cft, gear)?
-                .and_then(|s| s.best)
-                .ok_or_else(|| KersError::Numerical("no optimum to take the ratio from".into()))?;
-            (sol.cft_index, gear.unwrap_or(sol.gear))
-        }
-    };
+    let chosen = choose_observed(problem, cft, gear, &OptimumStage(observer))?;
+    let (cft, gear) = (chosen.cft_index, chosen.gear);
     let base = problem.edited(|f| {
         f.objective = Some(Objective::MinDissipation);
         f.window_s = None;
@@ -319,6 +309,7 @@ pub fn pareto_observed(
         cft_index: p.cft_index,
         tau_k: p.tau_k,
         gear: p.gear,
+        chosen_by: chosen.by,
         fastest_lockup_s: fastest,
         points,
         monotone,

@@ -175,6 +175,17 @@ impl Evaluation {
     }
 }
 
+/// A controller's worst case over a set of set-ups (the robust scenarios).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WorstCase {
+    /// The worst set-up's index.
+    pub index: usize,
+    /// The evaluation there.
+    pub evaluation: Evaluation,
+    /// On how many of the set-ups the controller meets every constraint.
+    pub feasible: usize,
+}
+
 /// The simulator set-up and cost of one (problem, ratio, gear).
 #[derive(Debug, Clone)]
 pub struct Evaluator {
@@ -273,34 +284,47 @@ impl Evaluator {
     }
 
     /// The worst evaluation over `setups` (the highest minimised cost; ties to the
-    /// lower index, so the parallel reduction is deterministic) and its index. A failed
-    /// run on any set-up is an error. The one worst-case rule of robust tuning and of
-    /// robust sweeps.
+    /// lower index) and its index. A failed run on any set-up is an error. The one
+    /// worst-case rule of robust tuning and of robust sweeps.
     pub fn worst_on(
         &self,
         setups: &[SimSetup],
         controller: &Controller,
     ) -> Result<(usize, Evaluation), KersError> {
-        let worse = |a: (usize, Evaluation), b: (usize, Evaluation)| match self
-            .minimised(&b.1)
-            .total_cmp(&self.minimised(&a.1))
-        {
-            std::cmp::Ordering::Greater => b,
-            std::cmp::Ordering::Equal if b.0 < a.0 => b,
-            _ => a,
-        };
-        setups
+        self.worst_case_on(setups, controller)
+            .map(|w| (w.index, w.evaluation))
+    }
+
+    /// [`Evaluator::worst_on`], with the number of set-ups on which the controller meets
+    /// every constraint.
+    pub fn worst_case_on(
+        &self,
+        setups: &[SimSetup],
+        controller: &Controller,
+    ) -> Result<WorstCase, KersError> {
+        let all: Vec<Evaluation> = setups
             .par_iter()
-            .enumerate()
-            .map(|(i, s)| self.evaluate_on(s, controller).map(|e| (i, e)))
-            .try_reduce_with(|a, b| Ok(worse(a, b)))
-            .unwrap_or_else(|| {
-                Err(KersError::Input(InputError::new(
-                    "scenarios",
-                    "none",
-                    "one or more scenarios",
-                )))
-            })
+            .map(|s| self.evaluate_on(s, controller))
+            .collect::<Result<_, _>>()?;
+        let mut worst: Option<(usize, Evaluation)> = None;
+        for (i, e) in all.iter().enumerate() {
+            let worse = |w: &Evaluation| self.minimised(e).total_cmp(&self.minimised(w)).is_gt();
+            if worst.is_none_or(|(_, w)| worse(&w)) {
+                worst = Some((i, *e));
+            }
+        }
+        let (index, evaluation) = worst.ok_or_else(|| {
+            KersError::Input(InputError::new(
+                "scenarios",
+                "none",
+                "one or more scenarios",
+            ))
+        })?;
+        Ok(WorstCase {
+            index,
+            evaluation,
+            feasible: all.iter().filter(|e| e.feasible()).count(),
+        })
     }
 
     /// One run on `setup`, scored and judged by the one constraint set.

@@ -19,6 +19,7 @@ use crate::tune::gains::{ControllerKind, Gains};
 use crate::tune::optimise::{
     robust_scenarios, tune, Method, RobustScenario, TuneObserver, TuneRun, TuneSettings,
 };
+use crate::tune::ratio::{choose, ChosenBy};
 
 /// The optimum a tuned controller is measured against.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -104,13 +105,16 @@ pub struct TuneReport {
     pub unit: &'static str,
     /// Whether the metric is minimised or maximised.
     pub sense: Sense,
-    /// The CFT ratio index j tuned on: the one asked for, else the optimum's, else the
-    /// scenario's.
+    /// The CFT ratio index j tuned on ([`crate::tune::ratio`]: the one asked for, else
+    /// the optimum's, else the scenario's).
     pub cft_index: usize,
     /// Its CFT ratio tau_k,j (−).
     pub tau_k: f64,
     /// The gear tuned in, chosen as the ratio is.
     pub gear: usize,
+    /// Where the ratio and the gear came from (`cft_source`, `gear_source`).
+    #[serde(flatten)]
+    pub chosen_by: ChosenBy,
     /// Tuned for the worst case over the robust scenario set (`robust_report` then
     /// compares).
     pub robust: bool,
@@ -132,8 +136,8 @@ pub struct TuneReport {
     pub constraints: Verdict,
     /// When no gains can meet the constraints, the physical bound that says so.
     pub diagnosis: Option<String>,
-    /// The best admissible combination of the OCP over the asked (or every) ratio and
-    /// gear; null when the metric is not the problem's objective or the problem has none.
+    /// The OCP on the ratio and gear tuned on; null when the metric is not the problem's
+    /// objective or the problem has none.
     pub optimum: Option<Optimum>,
     /// The optimum's objective (null when there is none, it did not solve, or the metric
     /// is not the problem's objective).
@@ -194,8 +198,8 @@ pub fn optimum_for_observed(
     .map(Some)
 }
 
-/// Runs `job` on `problem`: solves for the optimum when the metric is the problem's
-/// objective (and takes its ratio and gear unless the job names them), tunes, judges the
+/// Runs `job` on `problem`: on the ratio and gear of [`choose`] (the optimum's unless
+/// the job names them), tunes, judges the
 /// tuned gains by the constraint set (on the worst robust scenario when robust) and
 /// measures the gap to the optimum. `observer` watches the tuner.
 ///
@@ -210,16 +214,13 @@ pub fn run_tune(
     observer: Arc<dyn TuneObserver>,
 ) -> Result<TuneReport, KersError> {
     let t0 = Instant::now();
-    let metric_is_objective = matches!(job.metric, None | Some(Metric::Objective));
-    let sol = if metric_is_objective {
-        optimum_for(problem, job.cft, job.gear)?
-    } else {
-        None
+    let chosen = choose(problem, job.cft, job.gear)?;
+    let optimum = match job.metric {
+        None | Some(Metric::Objective) => chosen.optimum(problem, &())?.map(|(_, c)| c),
+        Some(_) => None,
     };
     let optimum_solve_s = t0.elapsed().as_secs_f64();
-    let best = sol.as_ref().and_then(|s| s.best.clone());
-    let cft = job.cft.or(best.as_ref().map(|b| b.cft_index));
-    let gear = job.gear.or(best.as_ref().map(|b| b.gear));
+    let (cft, gear) = chosen.args();
     let ev = Evaluator::new(problem, cft, gear, job.metric)?;
     let t1 = Instant::now();
     let scen = if job.robust {
@@ -257,10 +258,10 @@ pub fn run_tune(
         .map_err(|e| KersError::integration("the physical bounds", e))?
         .0
     };
-    let optimum_cost = best
+    let optimum_cost = optimum
         .as_ref()
-        .filter(|b| b.status.is_solved())
-        .and_then(|b| b.objective);
+        .filter(|c| c.status.is_solved())
+        .and_then(|c| c.objective);
     let gap = optimum_cost
         .zip(evaluation.objective)
         .map(|(o, v)| ev.gap(v, o));
@@ -276,6 +277,7 @@ pub fn run_tune(
         cft_index: p.cft_index,
         tau_k: p.tau_k,
         gear: p.gear,
+        chosen_by: chosen.by,
         robust: job.robust,
         run,
         evaluation,
@@ -284,11 +286,11 @@ pub fn run_tune(
         feasible: verdict.met,
         constraints: verdict,
         diagnosis,
-        optimum: best.map(|b| Optimum {
-            cft_index: b.cft_index,
-            gear: b.gear,
-            status: b.status,
-            objective: b.objective,
+        optimum: optimum.map(|c| Optimum {
+            cft_index: c.cft_index,
+            gear: c.gear,
+            status: c.status,
+            objective: c.objective,
         }),
         optimum_cost,
         gap_to_optimum_rel: gap,

@@ -8,11 +8,13 @@ use serde::{Deserialize, Serialize};
 use std::time::Instant;
 
 use crate::error::{InputError, KersError};
+use crate::problem::constraints::Verdict;
 use crate::problem::Problem;
 use crate::sim::simulate::{EndReason, SimSetup};
 use crate::tune::cost::{Evaluation, Evaluator, Metric};
 use crate::tune::gains::ControllerKind;
 use crate::tune::optimise::{robust_scenarios, RobustScenario};
+use crate::tune::ratio::{choose, ChosenBy};
 
 /// Largest grid one sweep accepts (a typo such as `1:100:1e9` must not run for days).
 pub const MAX_POINTS: usize = 10_000_000;
@@ -153,6 +155,10 @@ pub struct SweepRow {
     /// v0 ×1.1"; empty for a nominal sweep.
     #[serde(default)]
     pub worst_scenario_factors: Option<String>,
+    /// Robust sweep: in how many scenarios of the set the point meets every
+    /// constraint; empty for a nominal sweep.
+    #[serde(default)]
+    pub feasible_scenarios: Option<usize>,
 }
 
 impl SweepRow {
@@ -180,6 +186,7 @@ impl SweepRow {
             cost: e.cost,
             worst_scenario: None,
             worst_scenario_factors: None,
+            feasible_scenarios: None,
         }
     }
     /// The row's gains as a vector (K_p, then K_i and K_d where present).
@@ -320,9 +327,10 @@ pub struct SweepJob {
     shard: Option<Shard>,
     /// The metric (None: the problem's objective, or event-time).
     pub metric: Option<Metric>,
-    /// The CFT ratio index j to sweep on (None: the scenario's).
+    /// The CFT ratio index j to sweep on (None: [`choose`]'s, the optimum's when the
+    /// problem has an objective, else the scenario's).
     pub cft: Option<usize>,
-    /// The gear to sweep in (None: the scenario's).
+    /// The gear to sweep in (None: chosen as the ratio is).
     pub gear: Option<usize>,
     /// Score each point by its worst case over the robust scenario set.
     pub robust: bool,
@@ -370,6 +378,8 @@ impl SweepJob {
 pub struct SweepRun {
     /// The cost and the plant (ratio, gear) the points were scored on.
     pub evaluator: Evaluator,
+    /// Where the ratio and the gear came from.
+    pub chosen_by: ChosenBy,
     /// One row per point run, in index order.
     pub rows: Vec<SweepRow>,
     /// The robust scenario set (empty for a nominal sweep).
@@ -377,11 +387,15 @@ pub struct SweepRun {
     /// The problem's baseline controller on the same cost: its nominal run, or its
     /// worst case over the robust set.
     pub baseline: Evaluation,
+    /// The constraint set's verdict on that run: which constraints the baseline misses.
+    pub baseline_verdict: Verdict,
     /// Robust sweep: the baseline's worst scenario (index into `robust`).
     pub baseline_worst_scenario: Option<usize>,
+    /// Robust sweep: in how many scenarios the baseline meets every constraint.
+    pub baseline_feasible_scenarios: Option<usize>,
     /// Seconds in the grid evaluation alone.
     pub sweep_s: f64,
-    /// Seconds in the whole run (evaluator, robust set, baseline and grid).
+    /// Seconds in the whole run (ratio, evaluator, robust set, baseline and grid).
     pub wall_time_s: f64,
 }
 
@@ -392,16 +406,18 @@ impl SweepRun {
     }
 }
 
-/// Runs `job` on `problem`: the evaluator on the job's ratio and gear, the robust set
-/// when asked, every point of the grid (or shard) and the baseline on the same cost.
-/// `observer` sees each point as it finishes.
+/// Runs `job` on `problem`: the evaluator on the job's ratio and gear (see [`choose`]),
+/// the robust set when asked, every point of the grid (or shard) and the baseline on the
+/// same cost. `observer` sees each point as it finishes.
 pub fn run_sweep(
     problem: &Problem,
     job: &SweepJob,
     observer: &dyn SweepObserver,
 ) -> Result<SweepRun, KersError> {
     let t0 = Instant::now();
-    let ev = Evaluator::new(problem, job.cft, job.gear, job.metric)?;
+    let chosen = choose(problem, job.cft, job.gear)?;
+    let (cft, gear) = chosen.args();
+    let ev = Evaluator::new(problem, cft, gear, job.metric)?;
     let robust = if job.robust {
         robust_scenarios(problem, &ev)?
     } else {
@@ -410,19 +426,23 @@ pub fn run_sweep(
     let ts = Instant::now();
     let rows = sweep(&ev, &job.grid, job.shard, &robust, observer)?;
     let sweep_s = ts.elapsed().as_secs_f64();
-    let (baseline, baseline_worst_scenario) = if robust.is_empty() {
-        (*ev.baseline(), None)
+    let setups: Vec<SimSetup> = robust.iter().map(|s| s.setup.clone()).collect();
+    let worst = if robust.is_empty() {
+        None
     } else {
-        let setups: Vec<SimSetup> = robust.iter().map(|s| s.setup.clone()).collect();
-        let (w, e) = ev.worst_on(&setups, problem.controller())?;
-        (e, Some(w))
+        Some(ev.worst_case_on(&setups, problem.controller())?)
     };
+    let judged = worst.map_or(&ev.setup, |w| &setups[w.index]);
+    let (baseline, baseline_verdict) = ev.judge(judged, problem.controller())?;
     Ok(SweepRun {
         evaluator: ev,
+        chosen_by: chosen.by,
         rows,
         robust,
         baseline,
-        baseline_worst_scenario,
+        baseline_verdict,
+        baseline_worst_scenario: worst.map(|w| w.index),
+        baseline_feasible_scenarios: worst.map(|w| w.feasible),
         sweep_s,
         wall_time_s: t0.elapsed().as_secs_f64(),
     })
@@ -470,11 +490,12 @@ pub fn sweep(
             let row = if robust.is_empty() {
                 SweepRow::new(i, g, &ev.evaluate(&c)?)
             } else {
-                let (w, e) = ev.worst_on(&setups, &c)?;
+                let w = ev.worst_case_on(&setups, &c)?;
                 SweepRow {
-                    worst_scenario: Some(w),
-                    worst_scenario_factors: Some(robust[w].label()),
-                    ..SweepRow::new(i, g, &e)
+                    worst_scenario: Some(w.index),
+                    worst_scenario_factors: Some(robust[w.index].label()),
+                    feasible_scenarios: Some(w.feasible),
+                    ..SweepRow::new(i, g, &w.evaluation)
                 }
             };
             observer.point_done();

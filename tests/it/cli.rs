@@ -359,29 +359,25 @@ fn a_shard_past_the_grid_is_refused() {
 }
 
 #[test]
-fn pareto_without_an_objective_says_so() {
+fn pareto_without_an_objective_runs_on_the_scenario_ratio() {
     let out = common::temp_dir("pareto-no-objective");
-    assert_bad(&["pareto", "charge"], &out, "charge has no objective");
-    let o = kers(&["pareto", "charge", "--out", out.to_str().unwrap()]);
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert!(
-        err.contains("--cft") && err.contains("min-time-charge"),
-        "mentions --cft and a problem with an objective: {err}"
+    let run = |extra: &[&str]| {
+        let mut a = vec!["pareto", "charge", "--points", "2", "--json", "--quiet"];
+        a.extend(extra);
+        a.extend(["--out", out.to_str().unwrap()]);
+        json(&kers(&a))
+    };
+    let v = run(&[]);
+    assert_eq!(
+        (v["cft_index"].as_u64(), v["cft_source"].as_str()),
+        (Some(0), Some("scenario"))
     );
-    // With the ratio given, the front needs no optimum.
-    let o = kers(&[
-        "pareto",
-        "charge",
-        "--cft",
-        "3",
-        "--points",
-        "2",
-        "--json",
-        "--quiet",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    assert_eq!(json(&o)["cft_index"], 3);
+    // With the ratio given, that ratio.
+    let v = run(&["--cft", "3"]);
+    assert_eq!(
+        (v["cft_index"].as_u64(), v["cft_source"].as_str()),
+        (Some(3), Some("asked"))
+    );
     let _ = std::fs::remove_dir_all(out);
 }
 

@@ -3,6 +3,7 @@
 mod accuracy;
 mod admissible;
 mod analytic;
+mod baselines;
 mod cli;
 mod closed_loop;
 mod common;
@@ -18,6 +19,7 @@ mod ocp;
 mod output_folders;
 mod output_keys;
 mod plots;
+mod ratio_choice;
 mod reproduction;
 mod structured_qp;
 mod tuning;

@@ -420,6 +420,7 @@ fn synthetic_sweep(
                 cost: if missed { 100.0 } else { value },
                 worst_scenario: None,
                 worst_scenario_factors: None,
+                feasible_scenarios: None,
             }
         })
         .collect();

@@ -640,35 +640,61 @@ pub fn sweep_line(s: &SweepSummary) -> String {
     let Some(b) = &s.best else {
         return format!("{what}: no points\n{on}");
     };
-    let worst = |w: &Option<String>| {
-        w.as_ref()
-            .map_or(String::new(), |w| format!(" (worst scenario: {w})"))
-    };
-    let in_scenarios = |k: Option<usize>| {
-        k.map_or(String::new(), |k| {
-            format!(" in {k} of {} scenarios", s.robust_set.len())
-        })
-    };
-    let u = &s.unit;
-    let best_meets = if b.feasible {
-        format!(
+    format!(
+        "{what}: {value} = {:.6} {} at {}{}; it {}\n{}\n{}\n{on}",
+        b.value,
+        s.unit,
+        b.gains,
+        worst_scenario(&b.worst_scenario_factors),
+        best_verdict(s, b),
+        baseline_line(s),
+        comparison(s, b, &value),
+    )
+}
+
+/// " (worst scenario: mu_d ×0.8, ...)" for a robust sweep's point, else nothing.
+fn worst_scenario(factors: &Option<String>) -> String {
+    factors
+        .as_ref()
+        .map_or(String::new(), |w| format!(" (worst scenario: {w})"))
+}
+
+/// " in 14 of 27 scenarios" for a robust sweep's count, else nothing.
+fn in_scenarios(s: &SweepSummary, k: Option<usize>) -> String {
+    k.map_or(String::new(), |k| {
+        format!(" in {k} of {} scenarios", s.robust_set.len())
+    })
+}
+
+/// Whether the best point meets every constraint, and how many points do when it does
+/// not (it is the best by cost).
+fn best_verdict(s: &SweepSummary, b: &SweepBest) -> String {
+    if b.feasible {
+        return format!(
             "meets every constraint{}",
-            in_scenarios(b.feasible_scenarios)
-        )
-    } else {
-        format!(
-            "misses a constraint{}; {} of the {} points meet every one",
-            if robust { " in its worst scenario" } else { "" },
-            s.feasible_points,
-            s.points
-        )
-    };
+            in_scenarios(s, b.feasible_scenarios)
+        );
+    }
+    format!(
+        "misses a constraint{}; {} of the {} points meet every one",
+        if s.robust_set.is_empty() {
+            ""
+        } else {
+            " in its worst scenario"
+        },
+        s.feasible_points,
+        s.points
+    )
+}
+
+/// "p:50 gives 44998.198107 J; it meets every constraint too", or what it misses.
+fn baseline_line(s: &SweepSummary) -> String {
     let base = &s.baseline;
-    let gives = if robust { "'s worst case is" } else { " gives" };
-    let base_meets = if base.feasible {
+    let robust = !s.robust_set.is_empty();
+    let verdict = if base.feasible {
         format!(
             "meets every constraint{} too",
-            in_scenarios(base.feasible_scenarios)
+            in_scenarios(s, base.feasible_scenarios)
         )
     } else {
         format!(
@@ -676,36 +702,39 @@ pub fn sweep_line(s: &SweepSummary) -> String {
             if robust { " there" } else { "" },
             base.missed,
             base.feasible_scenarios.map_or(String::new(), |k| format!(
-                "; it meets every constraint in {k} of {} scenarios",
-                s.robust_set.len()
+                "; it meets every constraint{}",
+                in_scenarios(s, Some(k))
             ))
         )
     };
-    let compared = if b.feasible && base.feasible {
-        format!("compared by {value}: both meet every constraint")
-    } else {
-        let who = match (b.feasible, base.feasible) {
-            (false, false) => "both miss".to_string(),
-            (false, true) => "the best misses".to_string(),
-            _ => format!("{} misses", base.controller),
-        };
-        format!(
-            "compared by cost ({} plus the penalty for missed constraints), as {who} a \
-             constraint: the best {:.6} {u}, {} {:.6} {u}",
-            s.metric, b.cost, base.controller, base.cost
-        )
+    format!(
+        "{}{} {:.6} {}{}; it {verdict}",
+        base.controller,
+        if robust { "'s worst case is" } else { " gives" },
+        base.value,
+        s.unit,
+        worst_scenario(&base.worst_scenario_factors),
+    )
+}
+
+/// How the best and the baseline compare: by `value` when both meet every constraint,
+/// else by cost, and why.
+fn comparison(s: &SweepSummary, b: &SweepBest, value: &str) -> String {
+    let base = &s.baseline;
+    let who = match (b.feasible, base.feasible) {
+        (true, true) => return format!("compared by {value}: both meet every constraint"),
+        (false, false) => "both miss".to_string(),
+        (false, true) => "the best misses".to_string(),
+        (true, false) => format!("{} misses", base.controller),
     };
     format!(
-        "{what}: {value} = {:.6} {u} at {}{}; it {best_meets}\n\
-         {}{gives} {:.6} {u}{}; it {base_meets}\n\
-         {compared}\n\
-         {on}",
-        b.value,
-        b.gains,
-        worst(&b.worst_scenario_factors),
+        "compared by cost ({} plus the penalty for missed constraints), as {who} a \
+         constraint: the best {:.6} {u}, {} {:.6} {u}",
+        s.metric,
+        b.cost,
         base.controller,
-        base.value,
-        worst(&base.worst_scenario_factors),
+        base.cost,
+        u = s.unit
     )
 }
 

@@ -6,6 +6,16 @@ use crate::common::{json, kers, temp_dir};
 
 use serde_json::Value;
 
+/// A short sweep of min-dissipation-charge.
+const SWEEP: [&str; 6] = [
+    "sweep",
+    "min-dissipation-charge",
+    "--controller",
+    "p",
+    "--kp",
+    "10:100:3",
+];
+
 /// `args` run with `--json` (and `--quiet` where the command shows progress) into a
 /// fresh folder, parsed.
 fn run_json(tag: &str, args: &[&str]) -> Value {
@@ -38,68 +48,45 @@ fn chosen(v: &Value) -> (u64, u64, String, String) {
     )
 }
 
-/// Every command that runs one combination, on `problem` with `extra` options.
-fn commands<'a>(problem: &'a str, extra: &[&'a str]) -> Vec<(&'static str, Vec<&'a str>)> {
-    let with = |mut a: Vec<&'a str>| {
-        a.insert(1, problem);
-        a.extend(extra);
-        a
-    };
-    vec![
-        ("simulate", with(vec!["simulate"])),
-        ("tune", with(vec!["tune", "--controller", "p"])),
-        (
-            "sweep",
-            with(vec!["sweep", "--controller", "p", "--kp", "10:100:3"]),
-        ),
-        ("pareto", with(vec!["pareto", "--points", "2"])),
-        (
-            "design-simulate",
-            with(vec![
-                "design",
-                "--vary",
-                "params.mass_kg=700:720:2",
-                "--run",
-                "simulate",
-            ]),
-        ),
-        (
-            "design-tune",
-            with(vec![
-                "design",
-                "--vary",
-                "params.mass_kg=700:720:2",
-                "--run",
-                "tune",
-                "--controller",
-                "p",
-            ]),
-        ),
-    ]
-}
-
-/// The commands that need an objective.
-fn objective_commands<'a>(
+/// Every command that runs one combination, on `problem` with `extra` options; with
+/// `objective`, also those that need the problem to have one.
+fn commands<'a>(
     problem: &'a str,
     extra: &[&'a str],
+    objective: bool,
 ) -> Vec<(&'static str, Vec<&'a str>)> {
-    let mut c = commands(problem, extra);
-    let with = |mut a: Vec<&'a str>| {
+    let design = |run| vec!["design", "--vary", "params.mass_kg=700:720:2", "--run", run];
+    let mut c = vec![
+        ("simulate", vec!["simulate"]),
+        ("tune", vec!["tune", "--controller", "p"]),
+        (
+            "sweep",
+            vec!["sweep", "--controller", "p", "--kp", "10:100:3"],
+        ),
+        ("pareto", vec!["pareto", "--points", "2"]),
+        ("design-simulate", design("simulate")),
+        (
+            "design-tune",
+            [design("tune"), vec!["--controller", "p"]].concat(),
+        ),
+    ];
+    if objective {
+        c.push(("compare", vec!["compare"]));
+        c.push((
+            "closed-loop",
+            vec![
+                "closed-loop",
+                "--controller",
+                "p:50",
+                "--scenarios",
+                "nominal",
+            ],
+        ));
+    }
+    for (_, a) in &mut c {
         a.insert(1, problem);
         a.extend(extra);
-        a
-    };
-    c.push(("compare", with(vec!["compare"])));
-    c.push((
-        "closed-loop",
-        with(vec![
-            "closed-loop",
-            "--controller",
-            "p:50",
-            "--scenarios",
-            "nominal",
-        ]),
-    ));
+    }
     c
 }
 
@@ -114,7 +101,7 @@ fn every_command_runs_on_the_optimum_ratio_and_says_so() {
     );
     // The problem's scenario names another ratio, so the test tells the two apart.
     assert_ne!(j, 0, "scenario.cft_index of min-dissipation-charge is 0");
-    for (name, args) in objective_commands("min-dissipation-charge", &[]) {
+    for (name, args) in commands("min-dissipation-charge", &[], true) {
         let v = run_json(name, &args);
         assert_eq!(
             chosen(&v),
@@ -124,19 +111,9 @@ fn every_command_runs_on_the_optimum_ratio_and_says_so() {
     }
     // The text names the ratio, tau_k, the gear and where they came from.
     let out = temp_dir("ratio-sweep-text");
-    let o = kers(&[
-        "sweep",
-        "min-dissipation-charge",
-        "--controller",
-        "pi",
-        "--kp",
-        "10:200:3",
-        "--ki",
-        "0:100:2",
-        "--quiet",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let mut args = SWEEP.to_vec();
+    args.extend(["--quiet", "--out", out.to_str().unwrap()]);
+    let o = kers(&args);
     let text = String::from_utf8_lossy(&o.stdout);
     let tau = best["tau_k"].as_f64().unwrap();
     let on = format!("j = {j} (tau_k = {tau:.4}), gear {g}: the optimum's ratio and gear");
@@ -148,17 +125,7 @@ fn every_command_runs_on_the_optimum_ratio_and_says_so() {
 fn the_sweep_baseline_is_the_simulated_baseline_on_that_ratio() {
     // A second path to the same number: the sweep scores p:50 from the trigger state on
     // the chosen ratio; simulate runs the scenario as written (lead-in included) there.
-    let sweep = run_json(
-        "sweep-base",
-        &[
-            "sweep",
-            "min-dissipation-charge",
-            "--controller",
-            "p",
-            "--kp",
-            "10:100:3",
-        ],
-    );
+    let sweep = run_json("sweep-base", &SWEEP);
     let sim = run_json("sim-base", &["simulate", "min-dissipation-charge"]);
     let (a, b) = (
         sweep["baseline"]["value"].as_f64().unwrap(),
@@ -171,7 +138,7 @@ fn the_sweep_baseline_is_the_simulated_baseline_on_that_ratio() {
 fn without_an_objective_the_scenario_ratio() {
     // charge has no objective: scenario.cft_index (moved off 0, so not a default).
     let set = ["--set", "scenario.cft_index=2"];
-    for (name, args) in commands("charge", &set) {
+    for (name, args) in commands("charge", &set, false) {
         let v = run_json(name, &args);
         assert_eq!(
             chosen(&v),
@@ -187,7 +154,7 @@ fn cft_wins_and_the_gear_is_the_optimum_on_it() {
     let sol = run_json("solve-6", &["solve", "min-time-discharge", "--cft", "6"]);
     let g = sol["best"]["gear"].as_u64().unwrap();
     assert_ne!(g, 7, "scenario.gear of min-time-discharge is 7");
-    for (name, args) in objective_commands("min-time-discharge", &["--cft", "6"]) {
+    for (name, args) in commands("min-time-discharge", &["--cft", "6"], true) {
         let v = run_json(name, &args);
         assert_eq!(
             chosen(&v),
@@ -195,20 +162,8 @@ fn cft_wins_and_the_gear_is_the_optimum_on_it() {
             "{name}"
         );
     }
-    let v = run_json(
-        "both",
-        &[
-            "sweep",
-            "min-dissipation-charge",
-            "--controller",
-            "p",
-            "--kp",
-            "10:100:3",
-            "--cft",
-            "1",
-            "--gear",
-            "7",
-        ],
-    );
+    let mut args = SWEEP.to_vec();
+    args.extend(["--cft", "1", "--gear", "7"]);
+    let v = run_json("both", &args);
     assert_eq!(chosen(&v), (1, 7, "asked".into(), "asked".into()));
 }

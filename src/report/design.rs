@@ -84,6 +84,8 @@ pub struct DesignBest {
     pub value: f64,
     /// The CFT ratio index j of its result.
     pub cft_index: usize,
+    /// Its ratio tau_k,j (−).
+    pub tau_k: f64,
     /// The gear of its result.
     pub gear: usize,
     /// Where a tune or simulate study's ratio and gear came from (`cft_source`,
@@ -315,6 +317,12 @@ fn best_of(points: &[DesignPoint], scoring: &Scoring) -> Option<DesignBest> {
         values: p.values.clone(),
         value: p.value()?,
         cft_index,
+        tau_k: match &p.outcome {
+            Outcome::Solve(s) => s.best.as_ref()?.tau_k,
+            Outcome::Tune(t) => t.tau_k,
+            Outcome::Simulate(s) => s.tau_k,
+            Outcome::Refused(_) => return None,
+        },
         gear,
         chosen_by: match &p.outcome {
             Outcome::Tune(t) => Some(t.chosen_by),
@@ -365,6 +373,7 @@ pub fn design_csv(s: &DesignSummary) -> Result<Vec<u8>, KersError> {
         ],
         RunKind::Tune => &[
             "cft_index",
+            "tau_k",
             "gear",
             "cft_source",
             "gear_source",
@@ -382,6 +391,7 @@ pub fn design_csv(s: &DesignSummary) -> Result<Vec<u8>, KersError> {
         ],
         RunKind::Simulate => &[
             "cft_index",
+            "tau_k",
             "gear",
             "cft_source",
             "gear_source",
@@ -448,6 +458,7 @@ fn point_records(p: &DesignPoint, width: usize, reason_col: usize) -> Vec<Vec<St
             .collect(),
         Outcome::Tune(t) => vec![vec![
             t.cft_index.to_string(),
+            t.tau_k.to_string(),
             t.gear.to_string(),
             t.chosen_by.cft.name().into(),
             t.chosen_by.gear.name().into(),
@@ -465,6 +476,7 @@ fn point_records(p: &DesignPoint, width: usize, reason_col: usize) -> Vec<Vec<St
         ]],
         Outcome::Simulate(r) => vec![vec![
             r.cft_index.to_string(),
+            r.tau_k.to_string(),
             r.gear.to_string(),
             r.chosen_by.cft.name().into(),
             r.chosen_by.gear.name().into(),
@@ -865,12 +877,13 @@ pub fn design_lines(s: &DesignSummary) -> Vec<String> {
             .map(|(a, v)| format!("{} = {v}", a.path))
             .collect();
         lines.push(format!(
-            "best: {} = {:.6} {} at {}, j = {}, gear {} ({})",
+            "best: {} = {:.6} {} at {}, j = {} (tau_k = {:.4}), gear {}: {}",
             s.scoring.name,
             b.value,
             s.scoring.unit,
             at.join(", "),
             b.cft_index,
+            b.tau_k,
             b.gear,
             b.chosen_by
                 .map_or("the best combination solved there".into(), |c| c

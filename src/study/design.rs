@@ -305,6 +305,8 @@ pub struct SolvePoint {
 pub struct TunePoint {
     /// The ratio tuned on.
     pub cft_index: usize,
+    /// Its ratio tau_k,j (−).
+    pub tau_k: f64,
     /// The gear tuned in.
     pub gear: usize,
     /// Where the ratio and the gear came from (`cft_source`, `gear_source`).
@@ -333,6 +335,8 @@ pub struct TunePoint {
 pub struct SimulatePoint {
     /// The ratio run on.
     pub cft_index: usize,
+    /// Its ratio tau_k,j (−).
+    pub tau_k: f64,
     /// The gear run in.
     pub gear: usize,
     /// Where the ratio and the gear came from (`cft_source`, `gear_source`).
@@ -645,6 +649,7 @@ fn tune_point(p: &Problem, t: &TuneJob) -> Result<Outcome, KersError> {
     refused_or(run_tune(p, t, std::sync::Arc::new(Silent)), |r| {
         Outcome::Tune(TunePoint {
             cft_index: r.cft_index,
+            tau_k: r.tau_k,
             gear: r.gear,
             chosen_by: r.chosen_by,
             gains: r.run.gains,
@@ -670,13 +675,14 @@ fn simulate_point(
         let (cft, gear) = chosen.args();
         let ev = Evaluator::new(p, cft, gear, metric)?;
         let e = ev.evaluate(controller)?;
-        Ok((ev.plant().cft_index, ev.plant().gear, chosen.by, e))
+        Ok((chosen, e))
     });
-    refused_or(run, |(cft_index, gear, chosen_by, e)| {
+    refused_or(run, |(chosen, e)| {
         Outcome::Simulate(SimulatePoint {
-            cft_index,
-            gear,
-            chosen_by,
+            cft_index: chosen.cft_index,
+            tau_k: chosen.tau_k,
+            gear: chosen.gear,
+            chosen_by: chosen.by,
             end_reason: e.end_reason,
             value: e.value,
             objective: e.objective,

@@ -61,6 +61,9 @@ enum Command {
   kers-opt simulate my-problem.json --set scenario.initial_speed_kmh=250
 
 PROBLEM is a built-in name (see `kers-opt problems`) or a JSON file.
+The ratio and gear are the optimum's (the problem's OCP solved first) where the problem has
+an objective, as tune, sweep and compare take them, else scenario.cft_index and
+scenario.gear; --cft and --gear choose them. The first line names them and their source.
 Controllers: p:KP, pi:KP,KI, pid:KP,KI,KD, const:FN (N), p2:KP, p3:KP (error s|s|, s^3).
 Writes results/<problem>/simulate/: summary.json, trajectory.csv, plate_speeds.svg,
 vehicle_speed.svg, flywheel_rpm.svg, normal_force.svg, tau_cvt.svg, energy_ledger.svg.
@@ -115,7 +118,8 @@ range of each gain with the cost within 0.1 % of the best is printed (a flat opt
 start is the report's p:50 / pi:50,1 (pid: 50,1,0.01). The printed objective is the
 problem's own (no penalty); when the tuned gains miss a constraint, the constraint and the
 miss are printed, with the physical bound behind it, and the exit code is 3.
-The ratio is the optimum's (solved first) unless --cft.
+The ratio and gear are the optimum's (solved first) where the problem has an objective,
+else scenario.cft_index and scenario.gear; --cft and --gear choose them.
 --robust: the worst case over mu_d ±20 %, mass ±5 %, v0 ±10 % (27 scenarios), and how the
 nominal tuning fares on the same set.
 Writes results/<problem>/tune/: tune.json (and robust.csv).
@@ -139,7 +143,11 @@ terminal; never on a pipe, nor with --quiet.
 (mu_d ±20 %, mass ±5 %, v0 ±10 %; 27 runs per point): sweep.csv names each point's worst
 scenario by its factors (worst_scenario_factors, e.g. \"mu_d ×0.8, mass ×1.05, v0 ×1.1\";
 worst_scenario is its index in sweep.json's robust_set), and the best point and the baseline
-are compared by their worst cases.
+are compared by their worst cases. The best point and the baseline are compared by the
+metric when both meet every constraint, else by cost (the metric plus the penalties), and
+the lines name what each misses. The ratio and gear are the optimum's (solved first) where
+the problem has an objective, else scenario.cft_index and scenario.gear; --cft and --gear
+choose them.
 Shards (--shard K/N, robust or not; 1 <= K <= N, N at most the number of grid points) are
 joined by `kers-opt merge`, byte-identical to one run.
 Writes results/<problem>/sweep/: sweep.csv, sweep.json, sweep.svg (not for a shard).
@@ -169,9 +177,9 @@ plate_speeds.svg, vehicle_speed.svg, flywheel_energy.svg, slip.svg.
   kers-opt pareto min-time-charge --points 8
   kers-opt pareto min-dissipation-charge --points 12 --cft 0
 
-Each point is a min-dissipation solve with lock-up by the deadline, on the ratio the
-problem's optimum chose (or --cft; a problem without an objective, such as charge, needs
---cft). The deadlines run from just after the fastest possible
+Each point is a min-dissipation solve with lock-up by the deadline, on the optimum's ratio
+and gear (or --cft/--gear; a problem without an objective, such as charge, runs on
+scenario.cft_index and scenario.gear). The deadlines run from just after the fastest possible
 lock-up (F_N,max through the actuator) to the latest baseline lock-up, plus every
 controller's own lock-up time, so each controller is checked against the front at exactly
 its lock-up time. Writes results/<problem>/pareto/: front.json, front.csv, controllers.csv,

@@ -52,17 +52,17 @@ fn a_robust_sweep_compares_costs_when_the_baseline_misses() {
     assert!(f(base, "cost") > f(best, "cost"));
     // The grid holds K_p = 50, scored on the grid's own path: the same run as p:50's.
     let mut rd = csv::Reader::from_path(out.join("sweep.csv")).unwrap();
+    let head = rd.headers().unwrap().clone();
+    let col = |name: &str| head.iter().position(|h| h == name).unwrap();
     let row = rd
-        .deserialize::<kers_opt::tune::sweep::SweepRow>()
+        .records()
         .map(Result::unwrap)
-        .find(|r| r.kp == 50.0)
+        .find(|r| r[col("kp")].parse::<f64>().unwrap() == 50.0)
         .unwrap();
-    assert!(row.violation > 0.0);
-    assert_eq!(row.value, f(base, "value"));
-    assert_eq!(
-        row.feasible_scenarios,
-        base["feasible_scenarios"].as_u64().map(|k| k as usize)
-    );
+    let num = |name: &str| row[col(name)].parse::<f64>().unwrap();
+    assert!(num("violation") > 0.0);
+    assert_eq!(num("value"), f(base, "value"));
+    assert_eq!(num("feasible_scenarios"), f(base, "feasible_scenarios"));
     // The text says so, and compares by cost.
     for needle in [
         "p:50's worst case is",

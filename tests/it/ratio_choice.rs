@@ -43,8 +43,8 @@ fn chosen(v: &Value) -> (u64, u64, String, String) {
     (
         v["cft_index"].as_u64().unwrap(),
         v["gear"].as_u64().unwrap(),
-        v["cft_source"].as_str().unwrap().to_string(),
-        v["gear_source"].as_str().unwrap().to_string(),
+        v["cft_source"].as_str().unwrap_or("not said").to_string(),
+        v["gear_source"].as_str().unwrap_or("not said").to_string(),
     )
 }
 

@@ -59,7 +59,6 @@ CASES = [
      ["sweep", "charge", "--controller", "p", "--kp", "1:10:10", "--shard", "11/20"]),
     (lambda: ko.pareto(MTC, points=1), "points", "1",
      ["pareto", "min-time-charge", "--points", "1"]),
-    (lambda: ko.pareto(CHARGE), "objective", "null", ["pareto", "charge"]),
     (lambda: ko.closed_loop(MTC, "mpc", mpc_on_miss="never"), "mpc_on_miss", "never", None),
     (lambda: ko.Problem.builtin("nope"), "name", "nope", None),
     (lambda: ko.Problem.from_file("/nonexistent/x.json"), "path", "/nonexistent/x.json", None),

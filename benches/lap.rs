@@ -15,7 +15,11 @@ fn bench(c: &mut Criterion) {
     });
     let text = kers_opt::lap::track::BUILT_IN[2].1;
     c.bench_function("monza_read_and_curvature", |b| {
-        b.iter(|| Track::from_csv("monza", "monza", black_box(text), 15.0).unwrap().length)
+        b.iter(|| {
+            Track::from_csv("monza", "monza", black_box(text), 15.0)
+                .unwrap()
+                .length
+        })
     });
 }
 

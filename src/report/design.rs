@@ -14,6 +14,7 @@ use crate::study::design::{
     best_point, Axis, DesignJob, DesignPoint, DesignResult, DesignRun, DesignStudy, Outcome,
     RunKind, Scoring, CHAIN_LENGTH,
 };
+use crate::tune::ratio::ChosenBy;
 use crate::tune::sweep::Shard;
 
 /// What each point of the study runs, as the command line asked it.
@@ -83,8 +84,14 @@ pub struct DesignBest {
     pub value: f64,
     /// The CFT ratio index j of its result.
     pub cft_index: usize,
+    /// Its ratio tau_k,j (−).
+    pub tau_k: f64,
     /// The gear of its result.
     pub gear: usize,
+    /// Where a tune or simulate study's ratio and gear came from (`cft_source`,
+    /// `gear_source`; absent for a solve study, whose best is the best it solved).
+    #[serde(flatten)]
+    pub chosen_by: Option<ChosenBy>,
 }
 
 /// What continuation did in a solve study.
@@ -310,7 +317,18 @@ fn best_of(points: &[DesignPoint], scoring: &Scoring) -> Option<DesignBest> {
         values: p.values.clone(),
         value: p.value()?,
         cft_index,
+        tau_k: match &p.outcome {
+            Outcome::Solve(s) => s.best.as_ref()?.tau_k,
+            Outcome::Tune(t) => t.tau_k,
+            Outcome::Simulate(s) => s.tau_k,
+            Outcome::Refused(_) => return None,
+        },
         gear,
+        chosen_by: match &p.outcome {
+            Outcome::Tune(t) => Some(t.chosen_by),
+            Outcome::Simulate(s) => Some(s.chosen_by),
+            Outcome::Solve(_) | Outcome::Refused(_) => None,
+        },
     })
 }
 
@@ -355,7 +373,10 @@ pub fn design_csv(s: &DesignSummary) -> Result<Vec<u8>, KersError> {
         ],
         RunKind::Tune => &[
             "cft_index",
+            "tau_k",
             "gear",
+            "cft_source",
+            "gear_source",
             "kp",
             "ki",
             "kd",
@@ -370,7 +391,10 @@ pub fn design_csv(s: &DesignSummary) -> Result<Vec<u8>, KersError> {
         ],
         RunKind::Simulate => &[
             "cft_index",
+            "tau_k",
             "gear",
+            "cft_source",
+            "gear_source",
             "end_reason",
             "value",
             "objective",
@@ -434,7 +458,10 @@ fn point_records(p: &DesignPoint, width: usize, reason_col: usize) -> Vec<Vec<St
             .collect(),
         Outcome::Tune(t) => vec![vec![
             t.cft_index.to_string(),
+            t.tau_k.to_string(),
             t.gear.to_string(),
+            t.chosen_by.cft.name().into(),
+            t.chosen_by.gear.name().into(),
             t.gains.kp.to_string(),
             num(t.gains.ki),
             num(t.gains.kd),
@@ -449,7 +476,10 @@ fn point_records(p: &DesignPoint, width: usize, reason_col: usize) -> Vec<Vec<St
         ]],
         Outcome::Simulate(r) => vec![vec![
             r.cft_index.to_string(),
+            r.tau_k.to_string(),
             r.gear.to_string(),
+            r.chosen_by.cft.name().into(),
+            r.chosen_by.gear.name().into(),
             r.end_reason.name().into(),
             r.value.to_string(),
             num(r.objective),
@@ -847,13 +877,17 @@ pub fn design_lines(s: &DesignSummary) -> Vec<String> {
             .map(|(a, v)| format!("{} = {v}", a.path))
             .collect();
         lines.push(format!(
-            "best: {} = {:.6} {} at {}, j = {}, gear {}",
+            "best: {} = {:.6} {} at {}, j = {} (tau_k = {:.4}), gear {}: {}",
             s.scoring.name,
             b.value,
             s.scoring.unit,
             at.join(", "),
             b.cft_index,
-            b.gear
+            b.tau_k,
+            b.gear,
+            b.chosen_by
+                .map_or("the best combination solved there".into(), |c| c
+                    .to_string())
         ));
     } else {
         lines.push(format!("no point {what}"));

@@ -26,6 +26,7 @@ use crate::tune::cost::{Evaluator, Metric};
 use crate::tune::gains::Gains;
 use crate::tune::job::{run_tune, TuneJob};
 use crate::tune::optimise::Silent;
+use crate::tune::ratio::{choose, ChosenBy};
 use crate::tune::sweep::{check_values, parse_axis_range, Shard};
 
 /// Most points one study accepts (a typo such as `0:1:1e6` must not run for days).
@@ -117,9 +118,10 @@ pub enum DesignRun {
         controller: Controller,
         /// The metric (None: the objective, or event-time).
         metric: Option<Metric>,
-        /// The ratio (None: the scenario's).
+        /// The ratio (None: the optimum's, or the scenario's without an objective;
+        /// [`crate::tune::ratio`]).
         cft: Option<usize>,
-        /// The gear (None: the scenario's).
+        /// The gear (None: chosen as the ratio is).
         gear: Option<usize>,
     },
 }
@@ -328,8 +330,13 @@ pub struct SolvePoint {
 pub struct TunePoint {
     /// The ratio tuned on.
     pub cft_index: usize,
+    /// Its ratio tau_k,j (−).
+    pub tau_k: f64,
     /// The gear tuned in.
     pub gear: usize,
+    /// Where the ratio and the gear came from (`cft_source`, `gear_source`).
+    #[serde(flatten)]
+    pub chosen_by: ChosenBy,
     /// The tuned gains.
     pub gains: Gains,
     /// The tuner's cost (objective plus penalty), in the report's unit.
@@ -353,8 +360,13 @@ pub struct TunePoint {
 pub struct SimulatePoint {
     /// The ratio run on.
     pub cft_index: usize,
+    /// Its ratio tau_k,j (−).
+    pub tau_k: f64,
     /// The gear run in.
     pub gear: usize,
+    /// Where the ratio and the gear came from (`cft_source`, `gear_source`).
+    #[serde(flatten)]
+    pub chosen_by: ChosenBy,
     /// Why the event ended.
     pub end_reason: EndReason,
     /// The metric's value, in its unit, without penalty.
@@ -672,7 +684,9 @@ fn tune_point(p: &Problem, t: &TuneJob) -> Result<Outcome, KersError> {
     refused_or(run_tune(p, t, std::sync::Arc::new(Silent)), |r| {
         Outcome::Tune(TunePoint {
             cft_index: r.cft_index,
+            tau_k: r.tau_k,
             gear: r.gear,
+            chosen_by: r.chosen_by,
             gains: r.run.gains,
             cost: r.run.cost,
             objective: r.objective,
@@ -692,14 +706,18 @@ fn simulate_point(
     cft: Option<usize>,
     gear: Option<usize>,
 ) -> Result<Outcome, KersError> {
-    let run = Evaluator::new(p, cft, gear, metric).and_then(|ev| {
+    let run = choose(p, cft, gear).and_then(|chosen| {
+        let (cft, gear) = chosen.args();
+        let ev = Evaluator::new(p, cft, gear, metric)?;
         let e = ev.evaluate(controller)?;
-        Ok((ev.plant().cft_index, ev.plant().gear, e))
+        Ok((chosen, e))
     });
-    refused_or(run, |(cft_index, gear, e)| {
+    refused_or(run, |(chosen, e)| {
         Outcome::Simulate(SimulatePoint {
-            cft_index,
-            gear,
+            cft_index: chosen.cft_index,
+            tau_k: chosen.tau_k,
+            gear: chosen.gear,
+            chosen_by: chosen.by,
             end_reason: e.end_reason,
             value: e.value,
             objective: e.objective,

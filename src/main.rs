@@ -322,6 +322,13 @@ problem files. Field descriptions are the documentation of the Rust types.")]
 }
 
 fn main() -> ExitCode {
+    // A closed pipe (`kers-opt schema | head`) ends the process quietly, as it ends any
+    // Unix tool, instead of a panic in print!.
+    // SAFETY: sets the default action of one signal, before any other thread exists.
+    #[cfg(unix)]
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
     let cli = Cli::parse();
     match run(cli) {
         Ok(code) => code,

@@ -703,3 +703,19 @@ fn every_recorded_bad_input_is_refused_by_name() {
     }
     let _ = std::fs::remove_dir_all(d);
 }
+
+#[test]
+fn a_closed_pipe_ends_the_run_without_a_panic() {
+    use std::process::{Command, Stdio};
+    let mut child = Command::new(env!("CARGO_BIN_EXE_kers-opt"))
+        .arg("schema")
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("binary runs");
+    // The reader goes away before the first line: every write meets a closed pipe.
+    drop(child.stdout.take());
+    let out = child.wait_with_output().expect("binary ends");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!stderr.contains("panicked"), "{stderr}");
+}

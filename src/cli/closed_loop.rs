@@ -1,6 +1,7 @@
 //! `closed-loop`: every controller in the same sampled loop against the true plants of a
 //! scenario set; `closed_loop.md`, `closed_loop.csv`, `closed_loop.json` and plots.
 
+use std::path::Path;
 use std::process::ExitCode;
 
 use kers_opt::control::{LoopSettings, MissPolicy, ScenarioSet};
@@ -9,7 +10,7 @@ use kers_opt::report;
 use kers_opt::report::closed_loop::{table, write_closed_loop};
 use kers_opt::study::closed_loop::{parse_controllers, run_closed_loop, ClosedLoopJob};
 
-use crate::cli::{ProblemChoice, RunArgs};
+use crate::cli::{OutTarget, ProblemChoice, ResultsCommand, RunArgs};
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -47,6 +48,17 @@ pub struct Args {
     pub run: RunArgs,
 }
 
+impl ResultsCommand for Args {
+    fn out_target(&self) -> OutTarget<'_> {
+        self.run.out.target()
+    }
+    fn inputs(&self) -> Vec<&Path> {
+        let mut v = self.target.inputs();
+        v.extend(ScenarioSet::file(&self.scenarios));
+        v
+    }
+}
+
 /// `--mpc-on-miss`.
 #[derive(Clone, Copy, clap::ValueEnum)]
 pub enum OnMiss {
@@ -77,7 +89,7 @@ pub fn run(a: Args) -> Result<ExitCode, KersError> {
         scenarios: ScenarioSet::parse(&a.scenarios)?,
         settings,
     };
-    let mut out = a.target.open(&a.run.out, "closed-loop", &problem)?;
+    let mut out = a.open_for("closed-loop", &problem)?;
     let progress = a.run.progress(
         None,
         &format!("closed-loop {}", problem.name()),

@@ -1,6 +1,7 @@
 //! `compare`: the optimum, the report's baselines and the tuned P, PI, PID on one
 //! problem; `table.md`, `table.csv`, `compare.json` and overlay plots.
 
+use std::path::Path;
 use std::process::ExitCode;
 
 use kers_opt::error::KersError;
@@ -8,7 +9,7 @@ use kers_opt::report;
 use kers_opt::report::study::{compare_table, write_compare};
 use kers_opt::study::compare::compare_observed;
 
-use crate::cli::{ProblemChoice, RunArgs};
+use crate::cli::{OutTarget, ProblemChoice, ResultsCommand, RunArgs};
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -18,10 +19,19 @@ pub struct Args {
     pub run: RunArgs,
 }
 
+impl ResultsCommand for Args {
+    fn out_target(&self) -> OutTarget<'_> {
+        self.run.out.target()
+    }
+    fn inputs(&self) -> Vec<&Path> {
+        self.target.inputs()
+    }
+}
+
 pub fn run(a: Args) -> Result<ExitCode, KersError> {
     let problem = a.target.load()?;
     problem.goal()?;
-    let mut out = a.target.open(&a.run.out, "compare", &problem)?;
+    let mut out = a.open_for("compare", &problem)?;
     let progress = a
         .run
         .progress(None, &format!("compare {}", problem.name()), "set-up");

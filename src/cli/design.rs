@@ -1,6 +1,7 @@
 //! `design`: a design study, one or two problem fields varied over a grid, every point
 //! run through solve, tune or simulate.
 
+use std::path::Path;
 use std::process::ExitCode;
 
 use kers_opt::error::{InputError, KersError};
@@ -13,7 +14,7 @@ use kers_opt::tune::{ControllerKind, Method, Metric, TuneSettings};
 
 use kers_opt::problem::choice::parse_choice;
 
-use crate::cli::{problem_input, results_dir, RunArgs};
+use crate::cli::{OutTarget, ResultsCommand, RunArgs};
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -59,6 +60,17 @@ pub struct Args {
     pub output: RunArgs,
 }
 
+impl ResultsCommand for Args {
+    fn out_target(&self) -> OutTarget<'_> {
+        self.output.out.target()
+    }
+    fn inputs(&self) -> Vec<&Path> {
+        kers_opt::problem::problem_file(&self.problem)
+            .into_iter()
+            .collect()
+    }
+}
+
 pub fn run(a: Args) -> Result<ExitCode, KersError> {
     let axes: Vec<Axis> = a
         .vary
@@ -102,11 +114,7 @@ pub fn run(a: Args) -> Result<ExitCode, KersError> {
     let shard = a.shard.as_deref().map(Shard::parse).transpose()?;
     let job = DesignJob::new(axes, run, shard, a.compare_cold)?;
     let study = DesignStudy::new(&a.problem, &a.set, job)?;
-    let mut out = a.output.out.open(
-        "design",
-        || results_dir(base.name(), "design"),
-        &problem_input(&a.problem),
-    )?;
+    let mut out = a.open_for("design", &base)?;
     let progress = a.output.progress(
         Some(study.points() as u64),
         &format!("design {}", base.name()),

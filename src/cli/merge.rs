@@ -6,9 +6,9 @@ use std::process::ExitCode;
 use kers_opt::error::KersError;
 use kers_opt::report::design::{read_design, write_design, DesignSummary};
 use kers_opt::report::tuning::{merge_shards, write_sweep};
-use kers_opt::report::{self, OutDir, OutPolicy};
+use kers_opt::report::{self, OutDir};
 
-use crate::cli::{ForceArg, JsonArg};
+use crate::cli::{ForceArg, JsonArg, OutTarget, ResultsCommand};
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -24,17 +24,21 @@ pub struct Args {
     pub force: ForceArg,
 }
 
-pub fn run(a: Args) -> Result<ExitCode, KersError> {
-    let inputs: Vec<&Path> = a.shards.iter().map(PathBuf::as_path).collect();
-    let out = OutDir::create(
-        a.out.clone(),
-        &OutPolicy {
+impl ResultsCommand for Args {
+    fn out_target(&self) -> OutTarget<'_> {
+        OutTarget {
+            path: Some(&self.out),
             option: "OUT",
-            command: "merge",
-            force: a.force.force,
-            inputs: &inputs,
-        },
-    )?;
+            force: self.force.force,
+        }
+    }
+    fn inputs(&self) -> Vec<&Path> {
+        self.shards.iter().map(PathBuf::as_path).collect()
+    }
+}
+
+pub fn run(a: Args) -> Result<ExitCode, KersError> {
+    let out = a.open("merge", || Ok(a.out.clone()))?;
     if a.shards.iter().any(|d| d.join("design.json").exists()) {
         return merge_design(&a, out);
     }

@@ -83,29 +83,63 @@ impl RunArgs {
     }
 }
 
+/// Where a command's results folder goes: the folder named (`--out`, merge's OUT) or the
+/// default, the option that names it (for messages) and `--force`.
+pub struct OutTarget<'a> {
+    pub path: Option<&'a Path>,
+    pub option: &'static str,
+    pub force: bool,
+}
+
 impl OutArgs {
-    /// Checks and stages the results folder of `command`: `--out`, or `default()`. Before
-    /// any work; refusals are bad input and write nothing (see [`OutDir::create`]).
-    /// `inputs` are the files the run reads, which the folder may not hold.
-    pub fn open(
+    /// `--out` and `--force` as a [`ResultsCommand`] returns them.
+    pub fn target(&self) -> OutTarget<'_> {
+        OutTarget {
+            path: self.out.as_deref(),
+            option: "--out",
+            force: self.force.force,
+        }
+    }
+}
+
+/// A command that writes a results folder. The folder is opened only through
+/// [`ResultsCommand::open`], which refuses a folder that holds any of the command's
+/// [`inputs`](ResultsCommand::inputs) (replacing the folder whole would delete them): each
+/// command lists, beside its arguments, every file its run reads.
+pub trait ResultsCommand {
+    /// The command's results folder as given on the command line.
+    fn out_target(&self) -> OutTarget<'_>;
+
+    /// Every file or folder the run reads (a problem file, a scenario file, shard
+    /// folders), as named on the command line; built-in names and keywords are not files.
+    fn inputs(&self) -> Vec<&Path>;
+
+    /// Checks and stages the results folder of `command`: the one named, or `default()`.
+    /// Before any work; refusals are bad input and write nothing (see [`OutDir::create`]).
+    fn open(
         &self,
         command: &str,
         default: impl FnOnce() -> Result<PathBuf, KersError>,
-        inputs: &[&Path],
     ) -> Result<OutDir, KersError> {
-        let path = match &self.out {
-            Some(p) => p.clone(),
+        let target = self.out_target();
+        let path = match target.path {
+            Some(p) => p.to_path_buf(),
             None => default()?,
         };
         OutDir::create(
             path,
             &OutPolicy {
-                option: "--out",
+                option: target.option,
                 command,
-                force: self.force.force,
-                inputs,
+                force: target.force,
+                inputs: &self.inputs(),
             },
         )
+    }
+
+    /// [`ResultsCommand::open`] with the default folder `results/<problem>/<command>`.
+    fn open_for(&self, command: &str, problem: &Problem) -> Result<OutDir, KersError> {
+        self.open(command, || results_dir(problem.name(), command))
     }
 }
 
@@ -127,16 +161,6 @@ pub fn results_dir(name: &str, command: &str) -> Result<PathBuf, KersError> {
             ),
         )
         .into()),
-    }
-}
-
-/// PROBLEM as a path the run reads, if it is a file rather than a built-in name.
-pub fn problem_input(spec: &str) -> Vec<&Path> {
-    let p = Path::new(spec);
-    if problem::builtin_text(spec).is_none() && p.exists() {
-        vec![p]
-    } else {
-        Vec::new()
     }
 }
 
@@ -165,17 +189,8 @@ impl ProblemChoice {
         Ok(problem)
     }
 
-    /// The default results folder of `command` on `problem`, and the folder opened.
-    pub fn open(
-        &self,
-        out: &OutArgs,
-        command: &str,
-        problem: &Problem,
-    ) -> Result<OutDir, KersError> {
-        out.open(
-            command,
-            || results_dir(problem.name(), command),
-            &problem_input(&self.problem),
-        )
+    /// PROBLEM as a file the run reads; none for a built-in name.
+    pub fn inputs(&self) -> Vec<&Path> {
+        problem::problem_file(&self.problem).into_iter().collect()
     }
 }

@@ -1,6 +1,7 @@
 //! `pareto`: the lock-up-time versus slip-loss front, with every controller on the same
 //! axes.
 
+use std::path::Path;
 use std::process::ExitCode;
 
 use kers_opt::error::KersError;
@@ -8,7 +9,7 @@ use kers_opt::report;
 use kers_opt::report::study::write_pareto;
 use kers_opt::study::pareto::{check_request, pareto_observed};
 
-use crate::cli::{ProblemChoice, RunArgs};
+use crate::cli::{OutTarget, ProblemChoice, ResultsCommand, RunArgs};
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -21,11 +22,20 @@ pub struct Args {
     pub run: RunArgs,
 }
 
+impl ResultsCommand for Args {
+    fn out_target(&self) -> OutTarget<'_> {
+        self.run.out.target()
+    }
+    fn inputs(&self) -> Vec<&Path> {
+        self.target.inputs()
+    }
+}
+
 pub fn run(a: Args) -> Result<ExitCode, KersError> {
     let problem = a.target.load()?;
     let points = a.points;
     check_request(&problem, points, a.target.cft)?;
-    let mut out = a.target.open(&a.run.out, "pareto", &problem)?;
+    let mut out = a.open_for("pareto", &problem)?;
     let progress = a
         .run
         .progress(None, &format!("pareto {}", problem.name()), "set-up");

@@ -1,6 +1,6 @@
 //! `report seed`: the report's comparison figures, with the optimum added.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use clap::ValueEnum;
@@ -10,7 +10,7 @@ use kers_opt::problem;
 use kers_opt::report::study::write_figures;
 use kers_opt::study::seed_figures::seed_figures;
 
-use crate::cli::OutArgs;
+use crate::cli::{OutArgs, OutTarget, ResultsCommand};
 
 /// Which report.
 #[derive(Clone, Copy, ValueEnum)]
@@ -28,20 +28,28 @@ pub struct Args {
     pub out: OutArgs,
 }
 
-pub fn run(a: Args) -> Result<ExitCode, KersError> {
-    match a.which {
-        ReportArg::Seed => seed(&a.out),
+impl ResultsCommand for Args {
+    fn out_target(&self) -> OutTarget<'_> {
+        self.out.target()
+    }
+    fn inputs(&self) -> Vec<&Path> {
+        // The seed problems are built in: no file.
+        Vec::new()
     }
 }
 
-fn seed(out: &OutArgs) -> Result<ExitCode, KersError> {
+pub fn run(a: Args) -> Result<ExitCode, KersError> {
+    match a.which {
+        ReportArg::Seed => seed(&a),
+    }
+}
+
+fn seed(a: &Args) -> Result<ExitCode, KersError> {
     let charge = problem::load_problem("seed-charge", &[])?;
     let discharge = problem::load_problem("seed-discharge", &[])?;
-    let mut out = out.open(
-        "report seed",
-        || Ok(PathBuf::from("results").join("report-seed")),
-        &[],
-    )?;
+    let mut out = a.open("report seed", || {
+        Ok(PathBuf::from("results").join("report-seed"))
+    })?;
     let figs = seed_figures(&charge, &discharge)?;
     let files = write_figures(&out, &figs)?;
     out.commit()?;

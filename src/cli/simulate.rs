@@ -1,5 +1,6 @@
 //! `simulate`: one event with a controller; `summary.json`, `trajectory.csv` and plots.
 
+use std::path::Path;
 use std::process::ExitCode;
 
 use clap::ValueEnum;
@@ -9,7 +10,7 @@ use kers_opt::model::plant::Formulation;
 use kers_opt::report::{self, simulation};
 use kers_opt::sim::Controller;
 
-use crate::cli::{JsonArg, OutArgs, ProblemChoice};
+use crate::cli::{JsonArg, OutArgs, OutTarget, ProblemChoice, ResultsCommand};
 
 /// `--formulation`.
 #[derive(Clone, Copy, ValueEnum)]
@@ -34,6 +35,15 @@ pub struct Args {
     pub json: JsonArg,
 }
 
+impl ResultsCommand for Args {
+    fn out_target(&self) -> OutTarget<'_> {
+        self.out.target()
+    }
+    fn inputs(&self) -> Vec<&Path> {
+        self.target.inputs()
+    }
+}
+
 pub fn run(a: Args) -> Result<ExitCode, KersError> {
     let mut problem = a.target.load()?;
     if let Some(f) = a.formulation {
@@ -42,11 +52,11 @@ pub fn run(a: Args) -> Result<ExitCode, KersError> {
             FormulationArg::Consistent => Formulation::Consistent,
         })?;
     }
-    let controller: Controller = match a.controller {
+    let controller: Controller = match &a.controller {
         Some(s) => s.parse()?,
         None => problem.controller().clone(),
     };
-    let mut out = a.target.open(&a.out, "simulate", &problem)?;
+    let mut out = a.open_for("simulate", &problem)?;
     let (run, summary) =
         simulation::simulate_summary(&problem, &controller, a.target.cft, a.target.gear)?;
     let r = &run.result;

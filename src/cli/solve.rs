@@ -1,5 +1,6 @@
 //! `solve`: the optimal profile of every (ratio, gear) combination, ranked.
 
+use std::path::Path;
 use std::process::ExitCode;
 
 use kers_opt::error::KersError;
@@ -7,7 +8,7 @@ use kers_opt::ocp;
 use kers_opt::problem::{self, choice};
 use kers_opt::report;
 
-use crate::cli::{problem_input, results_dir, RunArgs};
+use crate::cli::{OutTarget, ResultsCommand, RunArgs};
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -29,6 +30,15 @@ pub struct Args {
     pub run: RunArgs,
 }
 
+impl ResultsCommand for Args {
+    fn out_target(&self) -> OutTarget<'_> {
+        self.run.out.target()
+    }
+    fn inputs(&self) -> Vec<&Path> {
+        problem::problem_file(&self.problem).into_iter().collect()
+    }
+}
+
 pub fn run(a: Args) -> Result<ExitCode, KersError> {
     let (text, origin) = problem::read_problem_text(&a.problem)?;
     let problem =
@@ -36,11 +46,7 @@ pub fn run(a: Args) -> Result<ExitCode, KersError> {
     let (cft, gear) =
         problem.parse_cft_gear(["--cft", "--gear"], a.cft.as_deref(), a.gear.as_deref())?;
     problem.goal()?;
-    let mut out = a.run.out.open(
-        "solve",
-        || results_dir(problem.name(), "solve"),
-        &problem_input(&a.problem),
-    )?;
+    let mut out = a.open_for("solve", &problem)?;
     let progress = a
         .run
         .progress(None, &format!("solve {}", problem.name()), "set-up");

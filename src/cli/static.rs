@@ -1,6 +1,6 @@
 //! `static`: the engagement as an inelastic collision (report §5, Figs 16–19).
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use clap::ValueEnum;
@@ -11,7 +11,7 @@ use kers_opt::model::plant::Direction;
 use kers_opt::report;
 use kers_opt::statics;
 
-use crate::cli::{JsonArg, OutArgs};
+use crate::cli::{JsonArg, OutArgs, OutTarget, ResultsCommand};
 
 /// The event: charge or discharge.
 #[derive(Clone, Copy, ValueEnum)]
@@ -42,6 +42,16 @@ pub struct Args {
     pub json: JsonArg,
 }
 
+impl ResultsCommand for Args {
+    fn out_target(&self) -> OutTarget<'_> {
+        self.out.target()
+    }
+    fn inputs(&self) -> Vec<&Path> {
+        // The preset is built in: no file.
+        Vec::new()
+    }
+}
+
 /// The JSON `static --json` prints.
 #[derive(serde::Serialize)]
 struct StaticJson<'a> {
@@ -68,17 +78,9 @@ pub fn run(a: Args) -> Result<ExitCode, KersError> {
     };
     let gear = a.gear;
     let params = Params::preset(preset);
-    let mut out = a.out.open(
-        "static",
-        || {
-            Ok(PathBuf::from("results").join(format!(
-                "static-{}-{}",
-                direction.name(),
-                preset.name()
-            )))
-        },
-        &[],
-    )?;
+    let mut out = a.open("static", || {
+        Ok(PathBuf::from("results").join(format!("static-{}-{}", direction.name(), preset.name())))
+    })?;
     let s = statics::analyse(&params, direction, gear, 181)?;
     let files = report::statics::write_static(&out, &s, preset.name())?;
     out.commit()?;

@@ -1,5 +1,6 @@
 //! `sweep`: a grid of gains evaluated in parallel (or one shard of it).
 
+use std::path::Path;
 use std::process::ExitCode;
 
 use kers_opt::error::KersError;
@@ -8,7 +9,7 @@ use kers_opt::report::tuning::{sweep_line, write_sweep, SweepSummary};
 use kers_opt::tune::sweep::{run_sweep, Grid, Shard, SweepJob};
 use kers_opt::tune::{ControllerKind, Metric};
 
-use crate::cli::{ProblemChoice, RunArgs};
+use crate::cli::{OutTarget, ProblemChoice, ResultsCommand, RunArgs};
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -41,6 +42,15 @@ pub struct Args {
     pub run: RunArgs,
 }
 
+impl ResultsCommand for Args {
+    fn out_target(&self) -> OutTarget<'_> {
+        self.run.out.target()
+    }
+    fn inputs(&self) -> Vec<&Path> {
+        self.target.inputs()
+    }
+}
+
 pub fn run(a: Args) -> Result<ExitCode, KersError> {
     let problem = a.target.load()?;
     let kind: ControllerKind = a.controller.parse()?;
@@ -51,7 +61,7 @@ pub fn run(a: Args) -> Result<ExitCode, KersError> {
     )?;
     let shard = a.shard.as_deref().map(Shard::parse).transpose()?;
     let job = SweepJob::new(grid, shard, metric, a.target.cft, a.target.gear, a.robust)?;
-    let mut out = a.target.open(&a.run.out, "sweep", &problem)?;
+    let mut out = a.open_for("sweep", &problem)?;
     let progress = a.run.progress(
         Some(job.indices().len() as u64),
         &format!("sweep {}", problem.name()),

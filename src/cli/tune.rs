@@ -1,5 +1,6 @@
 //! `tune`: argmin tuning of P/PI/PID gains against the simulator.
 
+use std::path::Path;
 use std::process::ExitCode;
 use std::sync::Arc;
 
@@ -9,7 +10,7 @@ use kers_opt::report::tuning::{tune_line, write_tune};
 use kers_opt::tune::job::{run_tune, TuneJob};
 use kers_opt::tune::{ControllerKind, Method, Metric, TuneSettings};
 
-use crate::cli::{ProblemChoice, RunArgs};
+use crate::cli::{OutTarget, ProblemChoice, ResultsCommand, RunArgs};
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -41,6 +42,15 @@ pub struct Args {
     pub run: RunArgs,
 }
 
+impl ResultsCommand for Args {
+    fn out_target(&self) -> OutTarget<'_> {
+        self.run.out.target()
+    }
+    fn inputs(&self) -> Vec<&Path> {
+        self.target.inputs()
+    }
+}
+
 pub fn run(a: Args) -> Result<ExitCode, KersError> {
     let problem = a.target.load()?;
     let kind: ControllerKind = a.controller.parse()?;
@@ -50,7 +60,7 @@ pub fn run(a: Args) -> Result<ExitCode, KersError> {
     if let Some(n) = a.max_iterations {
         settings = settings.with_max_iterations(n)?;
     }
-    let mut out = a.target.open(&a.run.out, "tune", &problem)?;
+    let mut out = a.open_for("tune", &problem)?;
     if let Some(b) = a.bounds.as_deref() {
         let (lo, hi) = kers_opt::tune::gains::parse_bounds(kind, b)?;
         settings = settings.with_bounds(lo, hi)?;

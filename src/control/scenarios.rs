@@ -131,13 +131,27 @@ pub enum ScenarioSet {
 }
 
 impl ScenarioSet {
-    /// `nominal`, `robust`, or a path to a scenario file.
-    pub fn parse(s: &str) -> Result<ScenarioSet, KersError> {
+    /// The set of that name: `nominal`, `robust` or `robust+noise`.
+    fn named(s: &str) -> Option<ScenarioSet> {
         match s {
-            "nominal" => Ok(ScenarioSet::Nominal),
-            "robust" => Ok(ScenarioSet::Robust),
-            "robust+noise" => Ok(ScenarioSet::RobustNoisy),
-            path => {
+            "nominal" => Some(ScenarioSet::Nominal),
+            "robust" => Some(ScenarioSet::Robust),
+            "robust+noise" => Some(ScenarioSet::RobustNoisy),
+            _ => None,
+        }
+    }
+
+    /// The scenario file `s` names; `None` for a named set (whatever files exist).
+    pub fn file(s: &str) -> Option<&std::path::Path> {
+        Self::named(s).is_none().then(|| std::path::Path::new(s))
+    }
+
+    /// `nominal`, `robust`, `robust+noise`, or a path to a scenario file.
+    pub fn parse(s: &str) -> Result<ScenarioSet, KersError> {
+        match Self::named(s) {
+            Some(set) => Ok(set),
+            None => {
+                let path = s;
                 let text = std::fs::read_to_string(path).map_err(|e| {
                     KersError::Input(InputError::new(
                         "--scenarios",

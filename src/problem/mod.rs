@@ -771,6 +771,14 @@ fn builtin_names() -> String {
         .join(", ")
 }
 
+/// PROBLEM as a file: `None` for a built-in name (which is read first, whatever files
+/// exist), else the path.
+pub fn problem_file(spec: &str) -> Option<&std::path::Path> {
+    builtin_text(spec)
+        .is_none()
+        .then(|| std::path::Path::new(spec))
+}
+
 /// Reads PROBLEM: a built-in name, or a path to a JSON file.
 pub fn read_problem_text(spec: &str) -> Result<(String, String), KersError> {
     if let Some(text) = builtin_text(spec) {

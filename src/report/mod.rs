@@ -150,8 +150,8 @@ pub struct OutPolicy<'a> {
     pub command: &'a str,
     /// Replace a non-empty folder that has no marker (its files are deleted).
     pub force: bool,
-    /// What the run reads (a problem file, shard folders): the folder must not contain
-    /// any of it, since replacing the folder would delete it.
+    /// What the run reads (a problem file, a scenario file, shard folders): the folder
+    /// must not contain any of it, since replacing the folder would delete it.
     pub inputs: &'a [&'a Path],
 }
 
@@ -183,6 +183,23 @@ fn protected(real: &Path) -> Option<&'static str> {
         }
     }
     None
+}
+
+/// Whether replacing the folder `real` (resolved) would delete `input`: the file or
+/// folder its path leads to lies inside, or the path itself does (a symbolic link in the
+/// folder is deleted with it wherever it points).
+fn lies_in(input: &Path, real: &Path) -> bool {
+    let parent = match input.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    };
+    let place = input
+        .file_name()
+        .and_then(|n| Some(std::fs::canonicalize(parent).ok()?.join(n)));
+    [std::fs::canonicalize(input).ok(), place]
+        .into_iter()
+        .flatten()
+        .any(|p| p.starts_with(real))
 }
 
 /// A folder of results, replaced whole by a successful run. Files are written into a
@@ -247,16 +264,12 @@ impl OutDir {
                          --force to replace it (everything in it is then deleted)"
                     )));
                 }
-                for input in policy.inputs {
-                    if let Ok(i) = std::fs::canonicalize(input) {
-                        if i.starts_with(&real) {
-                            return Err(refuse(format!(
-                                "a folder that does not hold the input {} (replacing the \
-                                 folder whole would delete it)",
-                                input.display()
-                            )));
-                        }
-                    }
+                if let Some(input) = policy.inputs.iter().find(|i| lies_in(i, &real)) {
+                    return Err(refuse(format!(
+                        "a folder that does not hold the input {} (replacing the folder \
+                         whole would delete it); name another folder, or move the input out",
+                        input.display()
+                    )));
                 }
                 real
             }

@@ -311,6 +311,220 @@ fn a_folder_holding_the_runs_inputs_is_not_replaced() {
     let _ = std::fs::remove_dir_all(base);
 }
 
+/// The subcommands `kers-opt --help` lists.
+fn subcommands() -> Vec<String> {
+    let o = kers(&["--help"]);
+    let h = String::from_utf8_lossy(&o.stdout).to_string();
+    h.lines()
+        .skip_while(|l| !l.starts_with("Commands:"))
+        .skip(1)
+        .take_while(|l| l.starts_with("  "))
+        .filter_map(|l| l.split_whitespace().next())
+        .filter(|c| *c != "help")
+        .map(str::to_string)
+        .collect()
+}
+
+/// Every command run with each file it reads inside its output folder: each names the
+/// input and leaves the folder byte-identical. The commands that read no file are listed
+/// too, so that a new command fails here until its inputs are tested.
+#[test]
+fn every_file_a_command_reads_is_refused_in_its_output_folder() {
+    let base = common::temp_dir("every-input");
+    let d = base.join("scen");
+    let o = kers(&["static", "charge", "--out", d.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = kers(&[
+        "init",
+        "mine",
+        "--from",
+        "min-time-charge",
+        "--out",
+        d.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let plants = d.join("plants.json");
+    std::fs::write(
+        &plants,
+        r#"{"scenarios": [{"name": "hot", "friction_factor": 0.9}]}"#,
+    )
+    .unwrap();
+    let part = d.join("part");
+    let o = kers(&[
+        "sweep",
+        "charge",
+        "--controller",
+        "p",
+        "--kp",
+        "5:200:3",
+        "--quiet",
+        "--out",
+        part.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let (ds, problem, plants_s, part_s) = (
+        d.to_str().unwrap(),
+        d.join("mine.json"),
+        plants.to_str().unwrap(),
+        part.to_str().unwrap(),
+    );
+    let ps = problem.to_str().unwrap();
+    let runs: Vec<(Vec<&str>, &str)> = vec![
+        (vec!["simulate", ps], ps),
+        (vec!["solve", ps, "--cft", "3"], ps),
+        (vec!["tune", ps, "--controller", "p", "--quiet"], ps),
+        (
+            vec![
+                "sweep",
+                ps,
+                "--controller",
+                "p",
+                "--kp",
+                "5:200:3",
+                "--quiet",
+            ],
+            ps,
+        ),
+        (vec!["compare", ps, "--cft", "3"], ps),
+        (vec!["pareto", ps, "--cft", "3", "--points", "2"], ps),
+        (
+            vec![
+                "design",
+                ps,
+                "--cft",
+                "3",
+                "--vary",
+                "params.mass_kg=700:800:2",
+            ],
+            ps,
+        ),
+        (
+            vec![
+                "closed-loop",
+                ps,
+                "--scenarios",
+                "nominal",
+                "--controller",
+                "p:50",
+            ],
+            ps,
+        ),
+        (
+            vec![
+                "closed-loop",
+                "min-dissipation-charge",
+                "--cft",
+                "3",
+                "--scenarios",
+                plants_s,
+                "--controller",
+                "p:50",
+            ],
+            plants_s,
+        ),
+        (vec!["merge", ds, part_s], part_s),
+    ];
+    let reads_no_file = ["static", "report", "problems", "init", "schema"];
+    for c in subcommands() {
+        assert!(
+            reads_no_file.contains(&c.as_str()) || runs.iter().any(|(a, _)| a[0] == c),
+            "{c}: test the files it reads here, or list it as reading none"
+        );
+    }
+    let before = tree(&d);
+    let listing = names(&base);
+    for (args, input) in &runs {
+        let mut a = args.clone();
+        if a[0] != "merge" {
+            a.extend(["--out", ds]);
+        }
+        let o = kers(&a);
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{a:?}: {err}");
+        let option = if a[0] == "merge" { "OUT" } else { "--out" };
+        for needle in [option, ds, "does not hold the input", input] {
+            assert!(err.contains(needle), "{a:?}: {needle:?} not in {err}");
+        }
+        assert_eq!(tree(&d), before, "{a:?} touched the folder");
+        assert_eq!(names(&base), listing, "{a:?} left something beside it");
+    }
+    // --force does not lift the refusal.
+    let o = kers(&[
+        "closed-loop",
+        "min-dissipation-charge",
+        "--cft",
+        "3",
+        "--scenarios",
+        plants_s,
+        "--controller",
+        "p:50",
+        "--out",
+        ds,
+        "--force",
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert_eq!(tree(&d), before);
+    let _ = std::fs::remove_dir_all(base);
+}
+
+/// The default results folder is checked the same way: a scenario file saved in
+/// results/<problem>/closed-loop/ survives a run that would write there.
+#[test]
+fn a_scenario_file_in_the_default_folder_is_not_deleted() {
+    let base = common::temp_dir("default-input");
+    let d = base.join("results/min-dissipation-charge/closed-loop");
+    let o = kers(&["static", "charge", "--out", d.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    std::fs::write(d.join("plants.json"), r#"{"scenarios": [{}]}"#).unwrap();
+    let before = tree(&base);
+    let o = Command::new(env!("CARGO_BIN_EXE_kers-opt"))
+        .args([
+            "closed-loop",
+            "min-dissipation-charge",
+            "--cft",
+            "3",
+            "--scenarios",
+            "results/min-dissipation-charge/closed-loop/plants.json",
+            "--controller",
+            "p:50",
+        ])
+        .current_dir(&base)
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("plants.json"), "{}", stderr(&o));
+    assert_eq!(tree(&base), before);
+    let _ = std::fs::remove_dir_all(base);
+}
+
+/// A symbolic link in the folder is deleted with it, wherever it points: refused too.
+#[cfg(unix)]
+#[test]
+fn a_linked_input_in_the_folder_is_refused() {
+    let base = common::temp_dir("linked-input");
+    let d = base.join("run");
+    let o = kers(&["static", "charge", "--out", d.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let real = base.join("plants.json");
+    std::fs::write(&real, r#"{"scenarios": [{}]}"#).unwrap();
+    std::os::unix::fs::symlink(&real, d.join("plants.json")).unwrap();
+    let o = kers(&[
+        "closed-loop",
+        "min-dissipation-charge",
+        "--cft",
+        "3",
+        "--scenarios",
+        d.join("plants.json").to_str().unwrap(),
+        "--controller",
+        "p:50",
+        "--out",
+        d.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(d.join("plants.json").exists());
+    let _ = std::fs::remove_dir_all(base);
+}
+
 #[test]
 fn init_writes_its_two_files_and_leaves_the_folder_alone() {
     let d = common::temp_dir("init-folder");

@@ -245,7 +245,9 @@ Writes results/<problem>/closed-loop/: closed_loop.md (the table), closed_loop.c
 controller and scenario: lock-up time, slip loss, objective, constraints, gap), closed_loop.json,
 worst_normal_force.svg and worst_slip.svg (every controller on the worst scenario, with its
 clairvoyant optimum), gap.svg (the gap per scenario), compute_time.svg (compute time per
-sample against the sample period).
+sample against the sample period). A run over a second shows its progress on a terminal (runs
+done out of all: each scenario's clairvoyant optimum, then every controller on every scenario,
+with the controller under way and an ETA); never on a pipe, nor with --quiet.
 ", results_note!()))]
     #[command(mut_arg("json", |a| a.help("Print closed_loop.json on stdout")))]
     ClosedLoop(cli::closed_loop::Args),

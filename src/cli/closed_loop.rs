@@ -8,7 +8,7 @@ use kers_opt::control::{LoopSettings, MissPolicy, ScenarioSet};
 use kers_opt::error::{InputError, KersError};
 use kers_opt::report;
 use kers_opt::report::closed_loop::{table, write_closed_loop};
-use kers_opt::study::closed_loop::{parse_controllers, run_closed_loop, ClosedLoopJob};
+use kers_opt::study::closed_loop::{parse_controllers, run_closed_loop_observed, ClosedLoopJob};
 
 use crate::cli::{OutTarget, ProblemChoice, ResultsCommand, RunArgs};
 
@@ -93,9 +93,9 @@ pub fn run(a: Args) -> Result<ExitCode, KersError> {
     let progress = a.run.progress(
         None,
         &format!("closed-loop {}", problem.name()),
-        "tuning and runs",
+        "nominal optimum",
     );
-    let study = run_closed_loop(&problem, &job)?;
+    let study = run_closed_loop_observed(&problem, &job, &progress.bar())?;
     progress.finish();
     write_closed_loop(&out, &study)?;
     out.commit()?;

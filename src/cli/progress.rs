@@ -10,6 +10,7 @@ use std::time::Duration;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
 use kers_opt::ocp::SolveObserver;
+use kers_opt::study::closed_loop::ClosedLoopObserver;
 use kers_opt::study::compare::{CompareObserver, CompareStage};
 use kers_opt::study::design::DesignObserver;
 use kers_opt::study::pareto::{ParetoObserver, ParetoStage};
@@ -125,17 +126,23 @@ impl Bar {
     /// `done` of `total` steps (`what` they are), as a bar.
     fn counted(&self, done: usize, total: usize, what: &'static str) {
         if self.pb.length() != Some(total as u64) {
-            // The length and message first, the bar style last (see `stage`).
-            self.pb.set_message(what);
-            self.pb.set_length(total as u64);
-            self.pb.set_position(done as u64);
-            if let Some(s) = style(BAR) {
-                self.pb.set_style(s);
-            }
+            self.restart(done, total, what);
         }
         // Workers report in any order: never step back.
         if done as u64 > self.pb.position() {
             self.pb.set_position(done as u64);
+        }
+    }
+
+    /// A new count: `done` of `total` steps (`what` they are), its ETA estimated afresh.
+    fn restart(&self, done: usize, total: usize, what: &'static str) {
+        // The length and message first, the bar style last (see `stage`).
+        self.pb.set_message(what);
+        self.pb.set_length(total as u64);
+        self.pb.set_position(done as u64);
+        self.pb.reset_eta();
+        if let Some(s) = style(BAR) {
+            self.pb.set_style(s);
         }
     }
 }
@@ -190,5 +197,21 @@ impl ParetoObserver for Bar {
     }
     fn point_done(&self, done: usize, total: usize) {
         self.counted(done, total, "front points");
+    }
+}
+
+impl ClosedLoopObserver for Bar {
+    fn optimum(&self, done: usize, total: usize) {
+        self.counted(done, total, "combinations of the nominal optimum");
+    }
+    fn runs_started(&self, total: usize) {
+        self.restart(0, total, "runs: the clairvoyant optima");
+    }
+    fn controller(&self, name: &str, index: usize, count: usize) {
+        self.pb
+            .set_message(format!("runs: controller {index} of {count}, {name}"));
+    }
+    fn run_done(&self) {
+        self.pb.inc(1);
     }
 }

@@ -27,6 +27,7 @@ use crate::problem::{Objective, Problem};
 use crate::sim::controller::{Controller, ForceProfile};
 use crate::tune::cost::Evaluator;
 use crate::tune::gains::ControllerKind;
+use crate::tune::job::optimum_for_observed;
 use crate::tune::optimise::{robust_scenarios, tune, GainAtBound, Silent, TuneSettings};
 
 /// A controller of the study, as `--controller` names it.
@@ -129,6 +130,36 @@ pub struct ClosedLoopJob {
     pub scenarios: ScenarioSet,
     /// Sample period, delay, noise seed.
     pub settings: LoopSettings,
+}
+
+/// Watches a [`run_closed_loop_observed`] study without changing it (a progress
+/// display). Called from worker threads; every method defaults to nothing.
+pub trait ClosedLoopObserver: Sync {
+    /// The nominal optimum's solve: `done` of `total` combinations.
+    fn optimum(&self, _done: usize, _total: usize) {}
+    /// The runs begin: `total` of them, the clairvoyant optimum of every scenario first,
+    /// then every controller on every scenario.
+    fn runs_started(&self, _total: usize) {}
+    /// Controller `index` (from 1) of `count`, `name`, is built (tuned, where asked) and
+    /// then run on every scenario.
+    fn controller(&self, _name: &str, _index: usize, _count: usize) {}
+    /// One more run done: a clairvoyant optimum, or a controller on a scenario.
+    fn run_done(&self) {}
+}
+
+/// The observer that watches nothing.
+impl ClosedLoopObserver for () {}
+
+/// The nominal optimum's solve, reported to a closed-loop observer.
+struct OptimumStage<'a>(&'a dyn ClosedLoopObserver);
+
+impl crate::ocp::solve::SolveObserver for OptimumStage<'_> {
+    fn started(&self, total: usize) {
+        self.0.optimum(0, total);
+    }
+    fn combination_done(&self, done: usize, total: usize) {
+        self.0.optimum(done, total);
+    }
 }
 
 /// One controller on one scenario.
@@ -358,11 +389,20 @@ impl Context<'_> {
         sign * run.objective / scale
     }
 
+    /// The study's runs of a controller, each reported to `observer`.
     fn run_all(
         &self,
         make: &(dyn Fn() -> Box<dyn SampledController> + Send + Sync),
+        observer: &dyn ClosedLoopObserver,
     ) -> Result<Vec<LoopRun>, KersError> {
-        self.run_all_with(make, &self.settings)
+        self.scenarios
+            .par_iter()
+            .map(|sc| {
+                let run = run_loop(sc, make().as_mut(), &self.settings, &self.set, self.goal);
+                observer.run_done();
+                run
+            })
+            .collect()
     }
 
     fn run_all_with(
@@ -638,13 +678,18 @@ fn build(spec: &LoopControllerSpec, cx: &Context, ev: &Evaluator) -> Result<Buil
 
 /// The clairvoyant optimum of each scenario: the same combination solved with the true
 /// parameters from the true trigger state, under the nominal constraint set.
-fn clairvoyant(cx: &Context) -> Result<Vec<Combination>, KersError> {
+fn clairvoyant(
+    cx: &Context,
+    observer: &dyn ClosedLoopObserver,
+) -> Result<Vec<Combination>, KersError> {
     let (j, g) = (cx.optimum.cft_index, cx.optimum.gear);
     cx.scenarios
         .par_iter()
         .map(|sc| {
             let solver = CombinationSolver::from_trigger(&sc.problem, j, g, sc.at)?;
-            solver.solve(cx.set, &mut None)
+            let c = solver.solve(cx.set, &mut None);
+            observer.run_done();
+            c
         })
         .collect()
 }
@@ -707,6 +752,15 @@ pub fn run_closed_loop(
     problem: &Problem,
     job: &ClosedLoopJob,
 ) -> Result<ClosedLoopStudy, KersError> {
+    run_closed_loop_observed(problem, job, &())
+}
+
+/// [`run_closed_loop`], watched by `observer`.
+pub fn run_closed_loop_observed(
+    problem: &Problem,
+    job: &ClosedLoopJob,
+    observer: &dyn ClosedLoopObserver,
+) -> Result<ClosedLoopStudy, KersError> {
     let t0 = std::time::Instant::now();
     let goal = problem.goal()?;
     if goal.windowed() {
@@ -719,7 +773,8 @@ pub fn run_closed_loop(
              slip phase; max-recovery and max-boost optima also shape the locked phase)",
         )));
     }
-    let sol = crate::tune::job::optimum_for(problem, job.cft, job.gear)?.ok_or_else(|| {
+    let stage = OptimumStage(observer);
+    let sol = optimum_for_observed(problem, job.cft, job.gear, &stage)?.ok_or_else(|| {
         KersError::Input(InputError::new(
             "objective",
             "null",
@@ -779,7 +834,9 @@ pub fn run_closed_loop(
         optimum,
         settings: job.settings,
     };
-    let refs: Vec<Combination> = clairvoyant(&cx)?;
+    let n_runs = cx.scenarios.len() * (1 + job.controllers.len());
+    observer.runs_started(n_runs);
+    let refs: Vec<Combination> = clairvoyant(&cx, observer)?;
     let ref_obj: Vec<Option<f64>> = refs
         .iter()
         .map(|c| c.objective.filter(|_| c.status.is_solved()))
@@ -787,9 +844,10 @@ pub fn run_closed_loop(
     let ev = Evaluator::new(problem, Some(j), Some(g), None)?;
     let mut controllers = Vec::new();
     let mut all_runs = Vec::new();
-    for spec in &job.controllers {
+    for (i, spec) in job.controllers.iter().enumerate() {
+        observer.controller(&spec.to_string(), i + 1, job.controllers.len());
         let b = build(spec, &cx, &ev)?;
-        let runs = cx.run_all(b.make.as_ref())?;
+        let runs = cx.run_all(b.make.as_ref(), observer)?;
         controllers.push(summarise(&b, &runs, &ref_obj, goal));
         all_runs.push(runs);
     }

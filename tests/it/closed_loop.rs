@@ -5,7 +5,8 @@
 use kers_opt::control::{LoopSettings, ScenarioSet};
 use kers_opt::problem::load_problem;
 use kers_opt::study::closed_loop::{
-    run_closed_loop, ClosedLoopJob, ClosedLoopStudy, LoopControllerSpec,
+    run_closed_loop, run_closed_loop_observed, ClosedLoopJob, ClosedLoopObserver, ClosedLoopStudy,
+    LoopControllerSpec,
 };
 
 fn study(problem: &str, controllers: Vec<LoopControllerSpec>, set: ScenarioSet) -> ClosedLoopStudy {
@@ -18,6 +19,72 @@ fn study(problem: &str, controllers: Vec<LoopControllerSpec>, set: ScenarioSet) 
         settings: LoopSettings::default(),
     };
     run_closed_loop(&p, &job).unwrap()
+}
+
+/// What a study reported to its observer.
+#[derive(Default)]
+struct Counts {
+    optimum: std::sync::Mutex<Vec<(usize, usize)>>,
+    started: std::sync::Mutex<Vec<usize>>,
+    controllers: std::sync::Mutex<Vec<(String, usize, usize)>>,
+    runs: std::sync::atomic::AtomicUsize,
+}
+
+impl ClosedLoopObserver for Counts {
+    fn optimum(&self, done: usize, total: usize) {
+        self.optimum.lock().unwrap().push((done, total));
+    }
+    fn runs_started(&self, total: usize) {
+        self.started.lock().unwrap().push(total);
+    }
+    fn controller(&self, name: &str, index: usize, count: usize) {
+        let c = (name.to_string(), index, count);
+        self.controllers.lock().unwrap().push(c);
+    }
+    fn run_done(&self) {
+        self.runs.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
+    }
+}
+
+/// The progress a study reports counts the runs of its table (a clairvoyant optimum and
+/// every controller per scenario), not the tuner's: ff+pi is tuned by running the loop
+/// on every scenario many times.
+#[test]
+fn the_observer_sees_every_run_of_the_table_once() {
+    let p = load_problem("min-time-charge", &[]).unwrap();
+    let file = crate::common::temp_dir("observed").with_extension("json");
+    let two = r#"{"scenarios": [{"friction_factor": 0.9}, {"friction_factor": 1.1}]}"#;
+    std::fs::write(&file, two).unwrap();
+    let scenarios = ScenarioSet::parse(file.to_str().unwrap()).unwrap();
+    let _ = std::fs::remove_file(&file);
+    let controllers = vec![
+        LoopControllerSpec::Fixed("p:50".parse().unwrap()),
+        LoopControllerSpec::FfPi,
+    ];
+    let job = ClosedLoopJob {
+        controllers,
+        cft: Some(3),
+        gear: None,
+        scenarios,
+        settings: LoopSettings::default(),
+    };
+    let counts = Counts::default();
+    let s = run_closed_loop_observed(&p, &job, &counts).unwrap();
+    // One ratio asked for: one combination.
+    assert_eq!(*counts.optimum.lock().unwrap(), [(0, 1), (1, 1)]);
+    // 2 scenarios x (the clairvoyant optimum + 2 controllers).
+    assert_eq!(*counts.started.lock().unwrap(), [6]);
+    assert_eq!(counts.runs.load(std::sync::atomic::Ordering::SeqCst), 6);
+    assert_eq!(
+        *counts.controllers.lock().unwrap(),
+        [("p:50".to_string(), 1, 2), ("ff+pi".to_string(), 2, 2)]
+    );
+    // Watching changes nothing.
+    let unwatched = run_closed_loop(&p, &job).unwrap();
+    assert_eq!(
+        serde_json::to_value(&s.controllers).unwrap(),
+        serde_json::to_value(&unwatched.controllers).unwrap()
+    );
 }
 
 #[test]

@@ -163,7 +163,7 @@ pub fn ellipsize(s: &str, max: usize) -> String {
 }
 
 /// A number as a person would write it: 1e300, not three hundred digits.
-fn short_number(v: f64) -> String {
+pub fn short_number(v: f64) -> String {
     let a = v.abs();
     if v != 0.0 && a.is_finite() && !(1e-4..1e6).contains(&a) {
         format!("{v:e}")

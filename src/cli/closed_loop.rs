@@ -10,7 +10,7 @@ use kers_opt::report;
 use kers_opt::report::closed_loop::{table, write_closed_loop};
 use kers_opt::study::closed_loop::{parse_controllers, run_closed_loop_observed, ClosedLoopJob};
 
-use crate::cli::{OutTarget, ProblemChoice, ResultsCommand, RunArgs};
+use crate::cli::{number, whole, OutTarget, ProblemChoice, ResultsCommand, RunArgs};
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -26,13 +26,13 @@ pub struct Args {
     #[arg(long, default_value = "robust")]
     pub scenarios: String,
     /// Sample period of the controller, ms (0.01 to 50).
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = 1.0, value_parser = number, allow_negative_numbers = true)]
     pub sample_ms: f64,
     /// A one-sample computation delay: the command from sample k acts from sample k + 1.
     #[arg(long)]
     pub delay: bool,
     /// Seed of the speed-sensor noise (a scenario file sets its size).
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = 1, value_parser = whole::<u64>, allow_negative_numbers = true)]
     pub seed: u64,
     /// For the mpc and mpc+estimator controllers (the others solve no QP): what a sample
     /// does when the real-time step (the last sample's active set, repaired by at most 5

@@ -3,7 +3,7 @@
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-use kers_opt::error::KersError;
+use kers_opt::error::{InputError, KersError};
 use kers_opt::report::design::{read_design, write_design, DesignSummary};
 use kers_opt::report::tuning::{merge_shards, write_sweep};
 use kers_opt::report::{self, OutDir};
@@ -39,6 +39,7 @@ impl ResultsCommand for Args {
 
 pub fn run(a: Args) -> Result<ExitCode, KersError> {
     let out = a.open("merge", || Ok(a.out.clone()))?;
+    check_shards(&a.shards)?;
     if a.shards.iter().any(|d| d.join("design.json").exists()) {
         return merge_design(&a, out);
     }
@@ -80,4 +81,29 @@ fn merge_design(a: &Args, mut out: OutDir) -> Result<ExitCode, KersError> {
         );
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// Each shard is a folder a sharded sweep or design study wrote.
+fn check_shards(shards: &[PathBuf]) -> Result<(), InputError> {
+    for d in shards {
+        let what = if !d.is_dir() {
+            "not a folder"
+        } else if !["sweep.json", "design.json"]
+            .iter()
+            .any(|f| d.join(f).is_file())
+        {
+            "a folder without sweep.json or design.json"
+        } else {
+            continue;
+        };
+        return Err(InputError::new(
+            "SHARD",
+            d.display().to_string(),
+            format!(
+                "{what}; a shard is the --out folder of a `sweep --shard K/N` or \
+                 `design --shard K/N` run"
+            ),
+        ));
+    }
+    Ok(())
 }

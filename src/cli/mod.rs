@@ -24,6 +24,21 @@ use kers_opt::error::{InputError, KersError};
 use kers_opt::problem::{self, Problem};
 use kers_opt::report::{OutDir, OutPolicy};
 
+/// A whole-number option (0 or more), refused in words (clap names the option and the
+/// value before the message).
+pub fn whole<T: std::str::FromStr>(s: &str) -> Result<T, String> {
+    s.trim()
+        .parse()
+        .map_err(|_| "must be a whole number, 0 or more, e.g. 3".to_string())
+}
+
+/// A number option, refused in words.
+pub fn number(s: &str) -> Result<f64, String> {
+    s.trim()
+        .parse()
+        .map_err(|_| "must be a number, e.g. 2.5".to_string())
+}
+
 /// `--force`, declared once for every command that writes a results folder.
 #[derive(clap::Args)]
 pub struct ForceArg {
@@ -171,10 +186,10 @@ pub struct ProblemChoice {
     /// Built-in problem name (see `kers-opt problems`) or path to a problem JSON file.
     pub problem: String,
     /// CFT ratio index 0..7 (0 = 1/12); default: the problem's, or the optimum's.
-    #[arg(long)]
+    #[arg(long, value_parser = whole::<usize>, allow_negative_numbers = true)]
     pub cft: Option<usize>,
     /// Gear 1..7; default: the problem's, or the optimum's.
-    #[arg(long)]
+    #[arg(long, value_parser = whole::<usize>, allow_negative_numbers = true)]
     pub gear: Option<usize>,
     /// Override a problem field by its JSON path, e.g. --set scenario.horizon_s=8
     #[arg(long = "set", value_name = "KEY=VALUE")]

@@ -9,14 +9,14 @@ use kers_opt::report;
 use kers_opt::report::study::write_pareto;
 use kers_opt::study::pareto::{check_request, pareto_observed};
 
-use crate::cli::{OutTarget, ProblemChoice, ResultsCommand, RunArgs};
+use crate::cli::{whole, OutTarget, ProblemChoice, ResultsCommand, RunArgs};
 
 #[derive(clap::Args)]
 pub struct Args {
     #[command(flatten)]
     pub target: ProblemChoice,
     /// Grid points on the deadline axis (2 to 200).
-    #[arg(long, default_value_t = 8)]
+    #[arg(long, default_value_t = 8, value_parser = whole::<usize>, allow_negative_numbers = true)]
     pub points: usize,
     #[command(flatten)]
     pub run: RunArgs,

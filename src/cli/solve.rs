@@ -8,7 +8,7 @@ use kers_opt::ocp;
 use kers_opt::problem::{self, choice};
 use kers_opt::report;
 
-use crate::cli::{OutTarget, ResultsCommand, RunArgs};
+use crate::cli::{whole, OutTarget, ResultsCommand, RunArgs};
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -21,7 +21,7 @@ pub struct Args {
     #[arg(long)]
     pub gear: Option<String>,
     /// Intervals in each phase (slip and locked).
-    #[arg(long)]
+    #[arg(long, value_parser = whole::<usize>, allow_negative_numbers = true)]
     pub intervals: Option<usize>,
     /// Override a problem field by its JSON path, e.g. --set constraints.rate_limit=null
     #[arg(long = "set", value_name = "KEY=VALUE")]

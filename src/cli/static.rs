@@ -11,7 +11,7 @@ use kers_opt::model::plant::Direction;
 use kers_opt::report;
 use kers_opt::statics;
 
-use crate::cli::{JsonArg, OutArgs, OutTarget, ResultsCommand};
+use crate::cli::{whole, JsonArg, OutArgs, OutTarget, ResultsCommand};
 
 /// The event: charge or discharge.
 #[derive(Clone, Copy, ValueEnum)]
@@ -34,7 +34,7 @@ pub struct Args {
     #[arg(long, value_enum, default_value = "default")]
     pub preset: PresetArg,
     /// Gear 1..7 (the engine inertia depends on it).
-    #[arg(long, default_value_t = 7)]
+    #[arg(long, default_value_t = 7, value_parser = whole::<usize>, allow_negative_numbers = true)]
     pub gear: usize,
     #[command(flatten)]
     pub out: OutArgs,

@@ -10,7 +10,7 @@ use kers_opt::report::tuning::{tune_line, write_tune};
 use kers_opt::tune::job::{run_tune, TuneJob};
 use kers_opt::tune::{ControllerKind, Method, Metric, TuneSettings};
 
-use crate::cli::{OutTarget, ProblemChoice, ResultsCommand, RunArgs};
+use crate::cli::{whole, OutTarget, ProblemChoice, ResultsCommand, RunArgs};
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -29,10 +29,10 @@ pub struct Args {
     #[arg(long)]
     pub metric: Option<String>,
     /// PSO seed (the run is deterministic for a seed).
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = 1, value_parser = whole::<u64>, allow_negative_numbers = true)]
     pub seed: u64,
     /// Iteration limit of the argmin solver (default 200 for nelder-mead, 40 for pso).
-    #[arg(long)]
+    #[arg(long, value_parser = whole::<u64>, allow_negative_numbers = true)]
     pub max_iterations: Option<u64>,
     /// Search bounds, e.g. kp=1:5000,ki=0.01:100 (default kp 1:2000, ki 0.01:2000,
     /// kd 1e-4:10). A gain that ends on a bound is flagged: widen the bound and tune again.

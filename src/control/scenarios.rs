@@ -8,11 +8,12 @@ use crate::control::noise::SensorNoise;
 use crate::error::{InputError, KersError};
 use crate::model::plant::Plant;
 use crate::problem::constraints::ConstraintSet;
+use crate::problem::shape::{check, given, without_bom};
 use crate::problem::{Problem, TriggerState};
 use crate::sim::simulate::SimSetup;
 
 /// One scenario as a file states it; every field may be left out.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct ScenarioSpec {
     /// A name for the tables; default: the factors.
@@ -43,8 +44,11 @@ fn one() -> f64 {
     1.0
 }
 
+/// The shape of a scenario file, for messages.
+const SHAPE: &str = "{\"scenarios\": [{\"name\": \"hot clutch\", \"friction_factor\": 0.8}, ...]}";
+
 /// A scenario file: `{"scenarios": [ {...}, ... ]}`.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 struct ScenarioFile {
     scenarios: Vec<ScenarioSpec>,
@@ -77,7 +81,8 @@ impl ScenarioSpec {
             if v.is_finite() && (lo..=hi).contains(&v) {
                 Ok(())
             } else {
-                Err(InputError::range(&format!("{at}.{field}"), v, allowed))
+                let allowed = format!("must be {allowed}");
+                Err(InputError::range(&format!("{at}.{field}"), v, &allowed))
             }
         };
         check(
@@ -148,41 +153,69 @@ impl ScenarioSet {
 
     /// `nominal`, `robust`, `robust+noise`, or a path to a scenario file.
     pub fn parse(s: &str) -> Result<ScenarioSet, KersError> {
-        match Self::named(s) {
-            Some(set) => Ok(set),
-            None => {
-                let path = s;
-                let text = std::fs::read_to_string(path).map_err(|e| {
-                    KersError::Input(InputError::new(
-                        "--scenarios",
-                        path,
-                        format!("nominal, robust, robust+noise, or a readable scenario file ({e})"),
-                    ))
-                })?;
-                let de = &mut serde_json::Deserializer::from_str(&text);
-                let f: ScenarioFile = serde_path_to_error::deserialize(de).map_err(|e| {
-                    KersError::Input(InputError::new(
-                        format!("{path}: {}", e.path()),
-                        "",
-                        format!(
-                            "a scenario file {{\"scenarios\": [{{\"friction_factor\": 0.8, ...}}]}}: {}",
-                            e.inner()
-                        ),
-                    ))
-                })?;
-                if f.scenarios.is_empty() || f.scenarios.len() > 1000 {
-                    return Err(KersError::Input(InputError::new(
-                        "scenarios",
-                        f.scenarios.len().to_string(),
-                        "1 to 1000 scenarios",
-                    )));
-                }
-                for (i, sc) in f.scenarios.iter().enumerate() {
-                    sc.validate(&format!("scenarios[{i}]"))?;
-                }
-                Ok(ScenarioSet::File(f.scenarios))
-            }
+        if let Some(set) = Self::named(s) {
+            return Ok(set);
         }
+        let text = std::fs::read_to_string(s).map_err(|e| {
+            InputError::new(
+                "--scenarios",
+                s,
+                format!("nominal, robust, robust+noise, or a readable scenario file ({e})"),
+            )
+        })?;
+        Self::from_json(&text, s)
+    }
+
+    /// The scenarios of a scenario file's text; `origin` (its path) prefixes every
+    /// error's field path.
+    pub fn from_json(text: &str, origin: &str) -> Result<ScenarioSet, KersError> {
+        let within = |mut e: InputError| {
+            e.path = match e.path.as_str() {
+                "" => origin.to_string(),
+                p => format!("{origin}: {p}"),
+            };
+            KersError::Input(e)
+        };
+        let v: serde_json::Value = serde_json::from_str(without_bom(text)).map_err(|e| {
+            KersError::Parse(format!(
+                "{origin}: malformed JSON at line {}, column {}: {e}",
+                e.line(),
+                e.column()
+            ))
+        })?;
+        if !v.is_object() {
+            return Err(within(InputError::new(
+                "",
+                "",
+                format!(
+                    "the top level of a scenario file must be an object with \"scenarios\", \
+                     the list of scenarios: {SHAPE}; this file is {} (to keep it, write \
+                     {{\"scenarios\": ...}} around it)",
+                    given(&v)
+                ),
+            )));
+        }
+        let schema = serde_json::to_value(schemars::schema_for!(ScenarioFile))
+            .map_err(|e| KersError::Parse(e.to_string()))?;
+        check(&v, &schema, "a scenario file").map_err(within)?;
+        let f: ScenarioFile = serde_path_to_error::deserialize(&v).map_err(|e| {
+            within(InputError::new(
+                e.path().to_string(),
+                "",
+                format!("a scenario file {SHAPE}: {}", e.inner()),
+            ))
+        })?;
+        if f.scenarios.is_empty() || f.scenarios.len() > 1000 {
+            return Err(within(InputError::new(
+                "scenarios",
+                f.scenarios.len().to_string(),
+                "must hold 1 to 1000 scenarios",
+            )));
+        }
+        for (i, sc) in f.scenarios.iter().enumerate() {
+            sc.validate(&format!("scenarios[{i}]")).map_err(within)?;
+        }
+        Ok(ScenarioSet::File(f.scenarios))
     }
 
     fn specs(&self) -> Vec<ScenarioSpec> {

@@ -6,7 +6,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::error::InputError;
+use crate::error::{short_number, InputError};
 use crate::units::rpm_to_rad_s;
 
 /// Which set of defaults a problem starts from.
@@ -399,23 +399,14 @@ fn check_finite(path: &str, v: f64) -> Result<(), InputError> {
     }
 }
 
-/// `v` in [lo, hi]; a zero lower end reads "must be >= 0", a positive one "in [lo, hi]".
+/// `v` in [lo, hi].
 fn check_range(path: &str, v: f64, lo: f64, hi: f64) -> Result<(), InputError> {
     check_finite(path, v)?;
     if (lo..=hi).contains(&v) {
         Ok(())
-    } else if v <= 0.0 && lo > 0.0 {
-        Err(InputError::range(
-            path,
-            v,
-            &format!("must be > 0 (at least {lo}, at most {hi})"),
-        ))
     } else {
-        Err(InputError::range(
-            path,
-            v,
-            &format!("must be in [{lo}, {hi}]"),
-        ))
+        let (lo, hi) = (short_number(lo), short_number(hi));
+        Err(InputError::range(path, v, &format!("must be {lo} to {hi}")))
     }
 }
 

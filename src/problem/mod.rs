@@ -9,12 +9,13 @@ pub mod bounds;
 pub mod choice;
 pub mod constraints;
 pub mod run;
+pub mod shape;
 mod validate;
 
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
 
-use crate::error::{InputError, KersError};
+use crate::error::{ellipsize, InputError, KersError};
 use crate::model::params::{Params, Preset};
 use crate::model::plant::{Braking, Direction, Formulation, Plant};
 use crate::sim::controller::Controller;
@@ -811,7 +812,7 @@ pub fn read_problem_text(spec: &str) -> Result<(String, String), KersError> {
 
 /// Parses and validates a problem from its text, with `--set KEY=VALUE` overrides.
 pub fn parse_problem(text: &str, origin: &str, overrides: &[String]) -> Result<Problem, KersError> {
-    let mut v: Value = serde_json::from_str(text).map_err(|e| {
+    let mut v: Value = serde_json::from_str(shape::without_bom(text)).map_err(|e| {
         KersError::Parse(format!(
             "{origin}: malformed JSON at line {}, column {}: {e}",
             e.line(),
@@ -819,30 +820,27 @@ pub fn parse_problem(text: &str, origin: &str, overrides: &[String]) -> Result<P
         ))
     })?;
     if !v.is_object() {
-        return Err(InputError::new("", short(&v), "a problem file is a JSON object").into());
+        return Err(InputError::new(
+            "",
+            shape::shown(&v),
+            format!(
+                "a problem file must be a JSON object {{\"name\": ..., \"scenario\": {{...}}, \
+                 ...}}, got {}",
+                shape::given(&v)
+            ),
+        )
+        .into());
     }
     if let Some(o) = v.as_object_mut() {
         o.remove("$schema");
     }
     for o in overrides {
+        refuse_element_override(&v, o)?;
         apply_override(&mut v, o)?;
     }
-    let preset: Preset = match v.get("preset") {
-        None => Preset::Default,
-        Some(p) => serde_json::from_value(p.clone())
-            .map_err(|_| InputError::new("preset", short(p), "one of \"default\", \"seed\""))?,
-    };
-    let mut params = serde_json::to_value(Params::preset(preset))
-        .map_err(|e| KersError::Parse(e.to_string()))?;
-    if let Some(over) = v.get("params") {
-        if !over.is_object() {
-            return Err(
-                InputError::new("params", short(over), "an object of parameter overrides").into(),
-            );
-        }
-        merge(&mut params, over);
-    }
-    v["params"] = params;
+    let schema = cached_schema();
+    with_preset(&mut v, schema)?;
+    shape::check(&v, schema, "a problem file")?;
     let file: ProblemFile = serde_path_to_error::deserialize(&v).map_err(|e| {
         let path = e.path().to_string();
         let inner = e.into_inner().to_string();
@@ -855,6 +853,78 @@ pub fn parse_problem(text: &str, origin: &str, overrides: &[String]) -> Result<P
     let mut problem = Problem::from_file(file)?;
     problem.provenance.overrides = overrides.to_vec();
     Ok(problem)
+}
+
+/// Replaces the problem's `params` (overrides of its preset) by the preset with the
+/// overrides merged in: every parameter written out.
+fn with_preset(v: &mut Value, schema: &Value) -> Result<(), KersError> {
+    let preset: Preset = match v.get("preset") {
+        None => Preset::Default,
+        Some(p) => {
+            shape::check_as(p, &schema["properties"]["preset"], schema, "preset")?;
+            serde_json::from_value(p.clone()).map_err(|e| KersError::Parse(e.to_string()))?
+        }
+    };
+    let mut params = serde_json::to_value(Params::preset(preset))
+        .map_err(|e| KersError::Parse(e.to_string()))?;
+    if let Some(over) = v.get("params") {
+        if !over.is_object() {
+            return Err(InputError::new(
+                "params",
+                shape::shown(over),
+                format!(
+                    "must be an object {{...}} of parameter overrides, got {}",
+                    shape::given(over)
+                ),
+            )
+            .into());
+        }
+        merge(&mut params, over);
+    }
+    v["params"] = params;
+    Ok(())
+}
+
+/// `--set` of an array element (`params.cft_ratios.3=0.5`) is refused: an array is set
+/// whole. The message shows how, with the array's values (the element replaced).
+fn refuse_element_override(v: &Value, spec: &str) -> Result<(), InputError> {
+    let Some((key, raw)) = spec.split_once('=') else {
+        return Ok(());
+    };
+    let parts: Vec<&str> = key.trim().split('.').collect();
+    let Some(i) = parts.iter().position(|p| p.parse::<usize>().is_ok()) else {
+        return Ok(());
+    };
+    let mut view = v.clone();
+    if i == 0 || with_preset(&mut view, cached_schema()).is_err() {
+        return Ok(());
+    }
+    let array = parts[..i].iter().try_fold(&view, |at, p| at.get(p));
+    let Some(Value::Array(current)) = array else {
+        return Ok(());
+    };
+    let name = parts[..i].join(".");
+    let mut example = current.clone();
+    let how = match example.get_mut(parts[i].parse::<usize>().unwrap_or(usize::MAX)) {
+        Some(element) if i + 1 == parts.len() => {
+            *element = serde_json::from_str(raw).unwrap_or_else(|_| Value::String(raw.into()));
+            format!(
+                "with element {} replaced: --set '{name}={}'",
+                parts[i],
+                Value::Array(example)
+            )
+        }
+        _ => format!(
+            "it holds {} elements, {}: --set '{name}=[...]'",
+            current.len(),
+            ellipsize(&Value::Array(current.clone()).to_string(), 200)
+        ),
+    };
+    Err(InputError::new(
+        "--set",
+        spec,
+        format!("{name} is an array, which is set whole, not element by element; {how}"),
+    ))
 }
 
 /// FNV-1a 64 of the problem's canonical JSON (after overrides and the preset merge), as
@@ -873,11 +943,6 @@ pub fn content_hash(file: &ProblemFile) -> String {
 pub fn load_problem(spec: &str, overrides: &[String]) -> Result<Problem, KersError> {
     let (text, origin) = read_problem_text(spec)?;
     parse_problem(&text, &origin, overrides)
-}
-
-/// A JSON value, shortened for an error message.
-fn short(v: &Value) -> String {
-    crate::error::ellipsize(&v.to_string(), 60)
 }
 
 /// Deep merge: objects merge key by key, anything else replaces.
@@ -926,11 +991,16 @@ pub fn apply_override(v: &mut Value, spec: &str) -> Result<(), InputError> {
     let mut cur = v;
     let parts: Vec<&str> = key.split('.').collect();
     for (i, part) in parts.iter().enumerate() {
+        let what = shape::given(cur);
         let obj = cur.as_object_mut().ok_or_else(|| {
             InputError::new(
                 "--set",
                 spec,
-                format!("{} is not an object", parts[..i].join(".")),
+                format!(
+                    "{} is {what}, which has no fields; KEY is the dotted path of a field, \
+                     e.g. params.clutch.friction_coefficient",
+                    parts[..i].join(".")
+                ),
             )
         })?;
         if i + 1 == parts.len() {
@@ -942,6 +1012,12 @@ pub fn apply_override(v: &mut Value, spec: &str) -> Result<(), InputError> {
             .or_insert_with(|| Value::Object(Default::default()));
     }
     Ok(())
+}
+
+/// [`schema`], built once: every problem parsed is checked against it.
+fn cached_schema() -> &'static Value {
+    static SCHEMA: std::sync::OnceLock<Value> = std::sync::OnceLock::new();
+    SCHEMA.get_or_init(schema)
 }
 
 /// The JSON Schema of problem files. `params` holds overrides of the preset, so no

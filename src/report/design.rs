@@ -7,6 +7,7 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use crate::error::{InputError, KersError};
+use crate::problem::shape::without_bom;
 use crate::problem::{Choice, Provenance};
 use crate::report::plot::{Aggregate, Heatmap, LinePlot, Series};
 use crate::report::OutDir;
@@ -490,7 +491,8 @@ pub fn read_design(dir: &Path) -> Result<DesignSummary, KersError> {
     let p = dir.join("design.json");
     let text = std::fs::read_to_string(&p)
         .map_err(|e| KersError::Parse(format!("{}: {e}", p.display())))?;
-    serde_json::from_str(&text).map_err(|e| KersError::Parse(format!("{}: {e}", p.display())))
+    serde_json::from_str(without_bom(&text))
+        .map_err(|e| KersError::Parse(format!("{}: {e}", p.display())))
 }
 
 /// The name of a point's result: "j = 3" (with the gear when the study runs several).

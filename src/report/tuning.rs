@@ -6,6 +6,7 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use crate::error::{InputError, KersError};
+use crate::problem::shape::without_bom;
 use crate::problem::{Problem, Provenance, Sense};
 use crate::report::plot::{Aggregate, Heatmap, LinePlot, Series};
 use crate::report::OutDir;
@@ -491,8 +492,8 @@ pub fn read_sweep(dir: &Path) -> Result<(Vec<SweepRow>, SweepSummary), KersError
         .map_err(|e| bad(&csv_path, e.to_string()))?;
     let jp = dir.join("sweep.json");
     let text = std::fs::read_to_string(&jp).map_err(|e| bad(&jp, e.to_string()))?;
-    let summary =
-        serde_json::from_str::<SweepSummary>(&text).map_err(|e| bad(&jp, e.to_string()))?;
+    let summary = serde_json::from_str::<SweepSummary>(without_bom(&text))
+        .map_err(|e| bad(&jp, e.to_string()))?;
     Ok((rows, summary))
 }
 

@@ -265,25 +265,85 @@ impl fmt::Display for Controller {
 const SPEC_HELP: &str = "one of p:KP, pi:KP,KI, pid:KP,KI,KD, const:FN, p2:KP, p3:KP \
                          (gains >= 0, FN in newtons >= 0), e.g. p:50";
 
+/// The fixed laws a spec names: the name, the numbers it takes, an example.
+const LAWS: [(&str, &str, &str); 6] = [
+    ("p", "KP", "p:50"),
+    ("pi", "KP,KI", "pi:50,1"),
+    ("pid", "KP,KI,KD", "pid:50,1,0.01"),
+    ("p2", "KP", "p2:10"),
+    ("p3", "KP", "p3:10"),
+    ("const", "FN", "const:5000"),
+];
+
+impl Controller {
+    /// Whether `spec` starts with the name of a fixed law (`pi` in `pi:50`), so that its
+    /// refusal is about that law's numbers rather than its name.
+    pub fn names_a_law(spec: &str) -> bool {
+        law(spec).is_some()
+    }
+}
+
+/// The law `spec` names, if any.
+fn law(spec: &str) -> Option<(&'static str, &'static str, &'static str)> {
+    let name = spec
+        .split(':')
+        .next()
+        .unwrap_or("")
+        .trim()
+        .to_ascii_lowercase();
+    LAWS.into_iter().find(|(n, _, _)| *n == name)
+}
+
+/// `none`, `one number`, `two numbers`, ...
+fn numbers(n: usize) -> String {
+    let words = ["no number", "one number", "two numbers", "three numbers"];
+    words
+        .get(n)
+        .map_or_else(|| format!("{n} numbers"), |w| w.to_string())
+}
+
+/// The numbers after the law's name in `spec`, as many as the law's `form` names, each
+/// finite and 0 or more; a refusal says what the law takes, with an example.
+fn law_numbers(
+    spec: &str,
+    (kind, form, example): (&str, &str, &str),
+) -> Result<Vec<f64>, InputError> {
+    let count = form.split(',').count();
+    let what = if kind == "const" {
+        "FN, the normal force in N"
+    } else {
+        form
+    };
+    let bad = |why: String| {
+        let takes = format!("{kind} takes {what} ({}), e.g. {example}", numbers(count));
+        InputError::new("--controller", spec, format!("{takes}; {why}"))
+    };
+    let args = spec.split_once(':').map_or("", |(_, a)| a.trim());
+    let parts: Vec<&str> = args.split(',').map(str::trim).collect();
+    if args.is_empty() {
+        return Err(bad("got no number".into()));
+    }
+    if parts.len() != count {
+        return Err(bad(format!("got {}", numbers(parts.len()))));
+    }
+    form.split(',')
+        .zip(&parts)
+        .map(|(name, a)| match a.parse::<f64>() {
+            Ok(v) if v.is_finite() && v >= 0.0 => Ok(v),
+            Ok(_) => Err(bad(format!("{name} = {a} must be finite and 0 or more"))),
+            Err(_) => Err(bad(format!("{name} = {a} is not a number"))),
+        })
+        .collect()
+}
+
 impl FromStr for Controller {
     type Err = InputError;
 
     fn from_str(s: &str) -> Result<Self, Self::Err> {
-        let bad = || InputError::new("--controller", s, SPEC_HELP);
-        let (kind, args) = s.split_once(':').ok_or_else(bad)?;
-        let nums: Vec<f64> = args
-            .split(',')
-            .map(|a| a.trim().parse::<f64>())
-            .collect::<Result<_, _>>()
-            .map_err(|_| bad())?;
-        if nums.iter().any(|v| !v.is_finite() || *v < 0.0) {
-            return Err(InputError::new(
-                "--controller",
-                s,
-                "gains and forces must be finite and >= 0",
-            ));
-        }
-        let want = |n: usize| if nums.len() == n { Ok(()) } else { Err(bad()) };
+        let Some(l) = law(s) else {
+            return Err(InputError::new("--controller", s, SPEC_HELP));
+        };
+        let n = law_numbers(s, l)?;
         let pid = |kp, ki, kd, error_power| {
             Controller::Pid(Pid {
                 kp,
@@ -292,15 +352,14 @@ impl FromStr for Controller {
                 error_power,
             })
         };
-        match kind.trim().to_ascii_lowercase().as_str() {
-            "p" => want(1).map(|_| pid(nums[0], 0.0, 0.0, 1)),
-            "pi" => want(2).map(|_| pid(nums[0], nums[1], 0.0, 1)),
-            "pid" => want(3).map(|_| pid(nums[0], nums[1], nums[2], 1)),
-            "p2" => want(1).map(|_| pid(nums[0], 0.0, 0.0, 2)),
-            "p3" => want(1).map(|_| pid(nums[0], 0.0, 0.0, 3)),
-            "const" => want(1).map(|_| Controller::Constant(nums[0])),
-            _ => Err(bad()),
-        }
+        Ok(match l.0 {
+            "p" => pid(n[0], 0.0, 0.0, 1),
+            "pi" => pid(n[0], n[1], 0.0, 1),
+            "pid" => pid(n[0], n[1], n[2], 1),
+            "p2" => pid(n[0], 0.0, 0.0, 2),
+            "p3" => pid(n[0], 0.0, 0.0, 3),
+            _ => Controller::Constant(n[0]),
+        })
     }
 }
 
@@ -333,6 +392,44 @@ mod tests {
         }
         for s in ["p", "q:1", "p:-1", "pi:1", "p:nan", "const:1,2"] {
             assert!(s.parse::<Controller>().is_err(), "{s}");
+        }
+    }
+
+    /// A known law with the wrong numbers says what that law takes, with an example.
+    #[test]
+    fn a_law_with_the_wrong_numbers_says_what_it_takes() {
+        let msg = |s: &str| s.parse::<Controller>().unwrap_err().to_string();
+        for (spec, says) in [
+            (
+                "pi:50",
+                "pi takes KP,KI (two numbers), e.g. pi:50,1; got one number",
+            ),
+            (
+                "pi",
+                "pi takes KP,KI (two numbers), e.g. pi:50,1; got no number",
+            ),
+            (
+                "PID:1,2",
+                "pid takes KP,KI,KD (three numbers), e.g. pid:50,1,0.01",
+            ),
+            (
+                "p:5,3",
+                "p takes KP (one number), e.g. p:50; got two numbers",
+            ),
+            ("p2:", "p2 takes KP (one number), e.g. p2:10; got no number"),
+            ("p3:1,2", "p3 takes KP (one number), e.g. p3:10"),
+            (
+                "const:-4",
+                "const takes FN, the normal force in N (one number), e.g. \
+                          const:5000; FN = -4 must be finite and 0 or more",
+            ),
+            ("pi:50,x", "KI = x is not a number"),
+            (
+                "foo:3",
+                "one of p:KP, pi:KP,KI, pid:KP,KI,KD, const:FN, p2:KP, p3:KP",
+            ),
+        ] {
+            assert!(msg(spec).contains(says), "{spec}: {}", msg(spec));
         }
     }
 

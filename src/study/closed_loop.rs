@@ -84,6 +84,19 @@ const SPEC_HELP: &str = "all, open-loop, ff+pi, tuned-p, tuned-pi, tuned-pid, ro
                          mpc+estimator, or a fixed law such as p:50 or pi:50,1 (several \
                          separated by ';')";
 
+/// The refusal of a spec that names no controller; `mpc:3` (a name the study knows, with
+/// numbers) is told that the name takes none.
+fn unknown_controller(spec: &str) -> InputError {
+    match spec.split_once(':') {
+        Some((name, _)) if name.trim().parse::<LoopControllerSpec>().is_ok() => InputError::new(
+            "--controller",
+            spec,
+            format!("{} takes no numbers: write it alone", name.trim()),
+        ),
+        _ => InputError::new("--controller", spec, SPEC_HELP),
+    }
+}
+
 impl FromStr for LoopControllerSpec {
     type Err = InputError;
     fn from_str(s: &str) -> Result<Self, InputError> {
@@ -100,7 +113,8 @@ impl FromStr for LoopControllerSpec {
                 Ok(c @ Controller::Pid(_)) | Ok(c @ Controller::Constant(_)) => {
                     LoopControllerSpec::Fixed(c)
                 }
-                _ => return Err(InputError::new("--controller", other, SPEC_HELP)),
+                Err(e) if Controller::names_a_law(other) => return Err(e),
+                _ => return Err(unknown_controller(other)),
             },
         })
     }

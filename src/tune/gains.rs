@@ -84,7 +84,12 @@ impl FromStr for ControllerKind {
             "p" => Ok(ControllerKind::P),
             "pi" => Ok(ControllerKind::Pi),
             "pid" => Ok(ControllerKind::Pid),
-            _ => Err(InputError::new("--controller", s, "one of p, pi, pid")),
+            _ => Err(InputError::new(
+                "--controller",
+                s,
+                "p, pi or pid: the family alone, without gains (its gains are what is \
+                 tuned or swept)",
+            )),
         }
     }
 }
@@ -177,28 +182,31 @@ pub fn parse_bounds(kind: ControllerKind, s: &str) -> Result<(Vec<f64>, Vec<f64>
             .position(|g| g.eq_ignore_ascii_case(name.trim()))
             .ok_or_else(|| {
                 bad(format!(
-                    "a gain of {kind} ({})",
+                    "{} is not a gain of {kind}; its gains: {}",
+                    name.trim(),
                     GAIN_NAMES[..kind.dim()].join(", ")
                 ))
             })?;
-        let nums: Vec<f64> = range
-            .split(':')
-            .map(|v| v.trim().parse::<f64>())
-            .collect::<Result<_, _>>()
-            .map_err(|_| bad("LO:HI as two numbers, e.g. kp=1:5000".into()))?;
-        match nums[..] {
-            [l, h] if l.is_finite() && h.is_finite() && l > 0.0 && h > l && h <= 1e9 => {
-                lo[i] = l;
-                hi[i] = h;
-            }
-            _ => {
-                return Err(bad(
-                    "0 < LO < HI <= 1e9 (the search runs on log-gains, so LO > 0)".into(),
-                ))
-            }
-        }
+        (lo[i], hi[i]) = bound_pair(range).map_err(|why| bad(format!("{}: {why}", name.trim())))?;
     }
     Ok((lo, hi))
+}
+
+/// `LO:HI` of one gain; a refusal says the one rule broken.
+fn bound_pair(range: &str) -> Result<(f64, f64), String> {
+    let nums: Vec<f64> = range
+        .split(':')
+        .map(|v| v.trim().parse::<f64>())
+        .collect::<Result<_, _>>()
+        .map_err(|_| "LO:HI must be two numbers, e.g. kp=1:5000".to_string())?;
+    match nums[..] {
+        [l, h] if !(l.is_finite() && h.is_finite()) => Err("LO and HI must be finite".into()),
+        [l, _] if l <= 0.0 => Err("LO must be above 0 (the search runs on log-gains)".into()),
+        [l, h] if h <= l => Err("HI must be above LO".into()),
+        [_, h] if h > 1e9 => Err("HI must be at most 1e9".into()),
+        [l, h] => Ok((l, h)),
+        _ => Err("LO:HI must be two numbers, e.g. kp=1:5000".into()),
+    }
 }
 
 /// Checks user-given gains against the default bounds, naming the field.

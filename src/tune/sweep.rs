@@ -30,15 +30,17 @@ pub fn parse_axis_range(field: &str, s: &str) -> Result<Vec<f64>, InputError> {
 }
 
 fn parse_values(field: &str, s: &str, gains: bool) -> Result<Vec<f64>, InputError> {
-    let allowed = if gains {
-        "A:B:N with 0 <= A <= B, N >= 1 points (N = 1 needs A = B), or A:B:N:log with A > 0"
-    } else {
-        "A:B:N with A <= B, N >= 1 points (N = 1 needs A = B), or A:B:N:log with A > 0"
+    // Each refusal says the one rule broken, then the form.
+    let bad = |why: &str| {
+        InputError::new(
+            field,
+            s,
+            format!("{why} (a range is A:B:N, N values from A to B, or A:B:N:log, geometric)"),
+        )
     };
-    let bad = |why: &str| InputError::new(field, s, format!("{allowed}; {why}"));
     let parts: Vec<&str> = s.split(':').collect();
     if parts.len() != 3 && !(parts.len() == 4 && parts[3] == "log") {
-        return Err(bad("expected three fields separated by ':'"));
+        return Err(bad("not three fields separated by ':'"));
     }
     let a: f64 = parts[0]
         .trim()
@@ -54,22 +56,22 @@ fn parse_values(field: &str, s: &str, gains: bool) -> Result<Vec<f64>, InputErro
         .map_err(|_| bad("N is not a whole number"))?;
     let log = parts.len() == 4;
     if !(a.is_finite() && b.is_finite()) {
-        return Err(bad("A and B must be finite"));
+        return Err(bad("A and B must be finite numbers"));
     }
     if gains && (a < 0.0 || b < 0.0) {
-        return Err(bad("gains are >= 0"));
+        return Err(bad("gains must be 0 or more"));
     }
     if b < a {
-        return Err(bad("B is below A"));
+        return Err(bad("B must not be below A"));
     }
     if n == 0 {
         return Err(bad("N must be at least 1"));
     }
     if n == 1 && a != b {
-        return Err(bad("one point needs A = B"));
+        return Err(bad("one point (N = 1) needs A = B"));
     }
     if n > MAX_POINTS {
-        return Err(bad("too many points"));
+        return Err(bad(&format!("N must be at most {MAX_POINTS}")));
     }
     if log && a <= 0.0 {
         return Err(bad("a log range needs A > 0"));

@@ -262,7 +262,10 @@ fn bad_requests_are_refused_before_anything_runs() {
     let out = dir(&base, "out");
     let cases: &[(&[&str], &str)] = &[
         (&["--vary", "params.mass_kg"], "PATH=A:B:N"),
-        (&["--vary", "params.mass_kg=800:700:3"], "B is below A"),
+        (
+            &["--vary", "params.mass_kg=800:700:3"],
+            "B must not be below A",
+        ),
         (
             &[
                 "--vary",

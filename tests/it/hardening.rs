@@ -549,7 +549,7 @@ fn every_recorded_bad_input_is_refused_by_name() {
         ),
         (
             file("array.json", "[1,2]"),
-            "a problem file is a JSON object",
+            "a problem file must be a JSON object",
         ),
         (
             file(

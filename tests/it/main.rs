@@ -14,6 +14,7 @@ mod fuzz;
 mod hardening;
 mod impossible;
 mod jacobian;
+mod messages;
 mod ocp;
 mod output_folders;
 mod output_keys;

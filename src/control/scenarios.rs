@@ -8,7 +8,7 @@ use crate::control::noise::SensorNoise;
 use crate::error::{InputError, KersError};
 use crate::model::plant::Plant;
 use crate::problem::constraints::ConstraintSet;
-use crate::problem::shape::{check, given, without_bom};
+use crate::problem::shape::{check, given, parse};
 use crate::problem::{Problem, TriggerState};
 use crate::sim::simulate::SimSetup;
 
@@ -156,13 +156,18 @@ impl ScenarioSet {
         if let Some(set) = Self::named(s) {
             return Ok(set);
         }
-        let text = std::fs::read_to_string(s).map_err(|e| {
+        let refuse = |why: String| {
             InputError::new(
                 "--scenarios",
                 s,
-                format!("nominal, robust, robust+noise, or a readable scenario file ({e})"),
+                format!("nominal, robust, robust+noise, or a scenario file; {why}"),
             )
-        })?;
+        };
+        if std::path::Path::new(s).is_dir() {
+            return Err(refuse("this is a folder".into()).into());
+        }
+        let text =
+            std::fs::read_to_string(s).map_err(|e| refuse(format!("cannot read it: {e}")))?;
         Self::from_json(&text, s)
     }
 
@@ -176,13 +181,7 @@ impl ScenarioSet {
             };
             KersError::Input(e)
         };
-        let v: serde_json::Value = serde_json::from_str(without_bom(text)).map_err(|e| {
-            KersError::Parse(format!(
-                "{origin}: malformed JSON at line {}, column {}: {e}",
-                e.line(),
-                e.column()
-            ))
-        })?;
+        let v = parse(text, origin)?;
         if !v.is_object() {
             return Err(within(InputError::new(
                 "",

@@ -812,13 +812,7 @@ pub fn read_problem_text(spec: &str) -> Result<(String, String), KersError> {
 
 /// Parses and validates a problem from its text, with `--set KEY=VALUE` overrides.
 pub fn parse_problem(text: &str, origin: &str, overrides: &[String]) -> Result<Problem, KersError> {
-    let mut v: Value = serde_json::from_str(shape::without_bom(text)).map_err(|e| {
-        KersError::Parse(format!(
-            "{origin}: malformed JSON at line {}, column {}: {e}",
-            e.line(),
-            e.column()
-        ))
-    })?;
+    let mut v = shape::parse(text, origin)?;
     if !v.is_object() {
         return Err(InputError::new(
             "",

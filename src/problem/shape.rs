@@ -6,11 +6,23 @@
 
 use serde_json::Value;
 
-use crate::error::{ellipsize, InputError};
+use crate::error::{ellipsize, InputError, KersError};
 
 /// `text` without a leading UTF-8 byte-order mark.
 pub fn without_bom(text: &str) -> &str {
     text.strip_prefix('\u{feff}').unwrap_or(text)
+}
+
+/// The JSON of a file the user wrote (`origin` names it), a byte-order mark accepted;
+/// malformed JSON is refused with its line and column.
+pub fn parse(text: &str, origin: &str) -> Result<Value, KersError> {
+    serde_json::from_str(without_bom(text)).map_err(|e| {
+        KersError::Parse(format!(
+            "{origin}: malformed JSON at line {}, column {}: {e}",
+            e.line(),
+            e.column()
+        ))
+    })
 }
 
 /// A value as the message shows it: its JSON, shortened.

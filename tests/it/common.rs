@@ -99,3 +99,19 @@ pub const OCP_PROBLEMS: [&str; 6] = [
     "min-dissipation-discharge",
     "max-boost-discharge",
 ];
+
+/// A three-point `sweep` of P gains on `charge` into `out` (a shard for `merge`).
+pub fn small_sweep(out: &std::path::Path) {
+    let o = kers(&[
+        "sweep",
+        "charge",
+        "--controller",
+        "p",
+        "--kp",
+        "5:200:3",
+        "--quiet",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+}

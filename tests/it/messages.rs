@@ -217,18 +217,7 @@ fn a_byte_order_mark_is_accepted_in_every_json_file() {
     assert_eq!(j["scenarios"][0]["friction_factor"], 0.9);
     // A shard's JSON with a byte-order mark merges as without.
     let part = d.join("part");
-    let o = kers(&[
-        "sweep",
-        "charge",
-        "--controller",
-        "p",
-        "--kp",
-        "5:200:3",
-        "--quiet",
-        "--out",
-        part.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", stderr(&o));
+    common::small_sweep(&part);
     let sj = part.join("sweep.json");
     let text = std::fs::read_to_string(&sj).unwrap();
     std::fs::write(&sj, format!("\u{feff}{text}")).unwrap();

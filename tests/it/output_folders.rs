@@ -199,12 +199,10 @@ fn force_replaces_a_folder_kers_opt_did_not_write() {
     let marker = std::fs::read_to_string(d.join(".kers-opt")).unwrap();
     assert!(marker.contains("static"), "{marker}");
     // A folder with the marker needs no --force; an empty folder neither.
-    let o = kers(&["static", "charge", "--out", d.to_str().unwrap()]);
-    assert!(o.status.success(), "{}", stderr(&o));
+    kers_folder(&d);
     let empty = base.join("empty");
     std::fs::create_dir_all(&empty).unwrap();
-    let o = kers(&["static", "charge", "--out", empty.to_str().unwrap()]);
-    assert!(o.status.success(), "{}", stderr(&o));
+    kers_folder(&empty);
     assert_eq!(names(&base), ["empty", "fresh", "mine"]);
     let _ = std::fs::remove_dir_all(base);
 }
@@ -287,18 +285,7 @@ fn a_folder_holding_the_runs_inputs_is_not_replaced() {
     // merge into a folder that holds a shard.
     let shards = base.join("shards");
     let part = shards.join("1");
-    let o = kers(&[
-        "sweep",
-        "charge",
-        "--controller",
-        "p",
-        "--kp",
-        "5:200:3",
-        "--quiet",
-        "--out",
-        part.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", stderr(&o));
+    common::small_sweep(&part);
     let before = tree(&shards);
     let o = kers(&[
         "merge",
@@ -309,6 +296,28 @@ fn a_folder_holding_the_runs_inputs_is_not_replaced() {
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert_eq!(tree(&shards), before);
     let _ = std::fs::remove_dir_all(base);
+}
+
+/// A folder kers-opt wrote (it has the marker).
+fn kers_folder(d: &Path) {
+    let o = kers(&["static", "charge", "--out", d.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+}
+
+/// `closed-loop` of p:50 on `min-dissipation-charge`, j = 3, against a scenario file.
+fn closed_loop_on<'a>(scenarios: &'a str, extra: &[&'a str]) -> Vec<&'a str> {
+    let mut a = vec![
+        "closed-loop",
+        "min-dissipation-charge",
+        "--cft",
+        "3",
+        "--scenarios",
+        scenarios,
+        "--controller",
+        "p:50",
+    ];
+    a.extend_from_slice(extra);
+    a
 }
 
 /// The subcommands `kers-opt --help` lists.
@@ -332,8 +341,7 @@ fn subcommands() -> Vec<String> {
 fn every_file_a_command_reads_is_refused_in_its_output_folder() {
     let base = common::temp_dir("every-input");
     let d = base.join("scen");
-    let o = kers(&["static", "charge", "--out", d.to_str().unwrap()]);
-    assert!(o.status.success(), "{}", stderr(&o));
+    kers_folder(&d);
     let o = kers(&[
         "init",
         "mine",
@@ -350,18 +358,7 @@ fn every_file_a_command_reads_is_refused_in_its_output_folder() {
     )
     .unwrap();
     let part = d.join("part");
-    let o = kers(&[
-        "sweep",
-        "charge",
-        "--controller",
-        "p",
-        "--kp",
-        "5:200:3",
-        "--quiet",
-        "--out",
-        part.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", stderr(&o));
+    common::small_sweep(&part);
     let (ds, problem, plants_s, part_s) = (
         d.to_str().unwrap(),
         d.join("mine.json"),
@@ -409,19 +406,7 @@ fn every_file_a_command_reads_is_refused_in_its_output_folder() {
             ],
             ps,
         ),
-        (
-            vec![
-                "closed-loop",
-                "min-dissipation-charge",
-                "--cft",
-                "3",
-                "--scenarios",
-                plants_s,
-                "--controller",
-                "p:50",
-            ],
-            plants_s,
-        ),
+        (closed_loop_on(plants_s, &[]), plants_s),
         (vec!["merge", ds, part_s], part_s),
     ];
     let reads_no_file = ["static", "report", "problems", "init", "schema"];
@@ -449,19 +434,7 @@ fn every_file_a_command_reads_is_refused_in_its_output_folder() {
         assert_eq!(names(&base), listing, "{a:?} left something beside it");
     }
     // --force does not lift the refusal.
-    let o = kers(&[
-        "closed-loop",
-        "min-dissipation-charge",
-        "--cft",
-        "3",
-        "--scenarios",
-        plants_s,
-        "--controller",
-        "p:50",
-        "--out",
-        ds,
-        "--force",
-    ]);
+    let o = kers(&closed_loop_on(plants_s, &["--out", ds, "--force"]));
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert_eq!(tree(&d), before);
     let _ = std::fs::remove_dir_all(base);
@@ -473,21 +446,14 @@ fn every_file_a_command_reads_is_refused_in_its_output_folder() {
 fn a_scenario_file_in_the_default_folder_is_not_deleted() {
     let base = common::temp_dir("default-input");
     let d = base.join("results/min-dissipation-charge/closed-loop");
-    let o = kers(&["static", "charge", "--out", d.to_str().unwrap()]);
-    assert!(o.status.success(), "{}", stderr(&o));
+    kers_folder(&d);
     std::fs::write(d.join("plants.json"), r#"{"scenarios": [{}]}"#).unwrap();
     let before = tree(&base);
     let o = Command::new(env!("CARGO_BIN_EXE_kers-opt"))
-        .args([
-            "closed-loop",
-            "min-dissipation-charge",
-            "--cft",
-            "3",
-            "--scenarios",
+        .args(closed_loop_on(
             "results/min-dissipation-charge/closed-loop/plants.json",
-            "--controller",
-            "p:50",
-        ])
+            &[],
+        ))
         .current_dir(&base)
         .output()
         .unwrap();
@@ -503,23 +469,15 @@ fn a_scenario_file_in_the_default_folder_is_not_deleted() {
 fn a_linked_input_in_the_folder_is_refused() {
     let base = common::temp_dir("linked-input");
     let d = base.join("run");
-    let o = kers(&["static", "charge", "--out", d.to_str().unwrap()]);
-    assert!(o.status.success(), "{}", stderr(&o));
+    kers_folder(&d);
     let real = base.join("plants.json");
     std::fs::write(&real, r#"{"scenarios": [{}]}"#).unwrap();
     std::os::unix::fs::symlink(&real, d.join("plants.json")).unwrap();
-    let o = kers(&[
-        "closed-loop",
-        "min-dissipation-charge",
-        "--cft",
-        "3",
-        "--scenarios",
-        d.join("plants.json").to_str().unwrap(),
-        "--controller",
-        "p:50",
-        "--out",
-        d.to_str().unwrap(),
-    ]);
+    let link = d.join("plants.json");
+    let o = kers(&closed_loop_on(
+        link.to_str().unwrap(),
+        &["--out", d.to_str().unwrap()],
+    ));
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(d.join("plants.json").exists());
     let _ = std::fs::remove_dir_all(base);

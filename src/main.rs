@@ -15,7 +15,8 @@ macro_rules! results_note {
 or 3): no file of an earlier run is left beside the new ones. It carries a .kers-opt
 marker file. A run that fails or is killed leaves the previous folder as it was. A
 non-empty folder without the marker is refused (exit code 2, nothing written) unless
---force; the root, home and current folders (or one holding them) are always refused."
+--force; the root, home and current folders (or one holding them) are always refused, and
+so is a folder that holds a file the run reads (the problem file, a scenario file, a shard)."
     };
 }
 

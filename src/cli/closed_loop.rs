@@ -1,15 +1,16 @@
 //! `closed-loop`: every controller in the same sampled loop against the true plants of a
 //! scenario set; `closed_loop.md`, `closed_loop.csv`, `closed_loop.json` and plots.
 
+use std::path::Path;
 use std::process::ExitCode;
 
 use kers_opt::control::{LoopSettings, MissPolicy, ScenarioSet};
 use kers_opt::error::{InputError, KersError};
 use kers_opt::report;
 use kers_opt::report::closed_loop::{table, write_closed_loop};
-use kers_opt::study::closed_loop::{parse_controllers, run_closed_loop, ClosedLoopJob};
+use kers_opt::study::closed_loop::{parse_controllers, run_closed_loop_observed, ClosedLoopJob};
 
-use crate::cli::{ProblemChoice, RunArgs};
+use crate::cli::{number, whole, OutTarget, ProblemChoice, ResultsCommand, RunArgs};
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -25,13 +26,13 @@ pub struct Args {
     #[arg(long, default_value = "robust")]
     pub scenarios: String,
     /// Sample period of the controller, ms (0.01 to 50).
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = 1.0, value_parser = number, allow_negative_numbers = true)]
     pub sample_ms: f64,
     /// A one-sample computation delay: the command from sample k acts from sample k + 1.
     #[arg(long)]
     pub delay: bool,
     /// Seed of the speed-sensor noise (a scenario file sets its size).
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = 1, value_parser = whole::<u64>, allow_negative_numbers = true)]
     pub seed: u64,
     /// For the mpc and mpc+estimator controllers (the others solve no QP): what a sample
     /// does when the real-time step (the last sample's active set, repaired by at most 5
@@ -45,6 +46,17 @@ pub struct Args {
     pub mpc_on_miss: OnMiss,
     #[command(flatten)]
     pub run: RunArgs,
+}
+
+impl ResultsCommand for Args {
+    fn out_target(&self) -> OutTarget<'_> {
+        self.run.out.target()
+    }
+    fn inputs(&self) -> Vec<&Path> {
+        let mut v = self.target.inputs();
+        v.extend(ScenarioSet::file(&self.scenarios));
+        v
+    }
 }
 
 /// `--mpc-on-miss`.
@@ -77,13 +89,13 @@ pub fn run(a: Args) -> Result<ExitCode, KersError> {
         scenarios: ScenarioSet::parse(&a.scenarios)?,
         settings,
     };
-    let mut out = a.target.open(&a.run.out, "closed-loop", &problem)?;
+    let mut out = a.open_for("closed-loop", &problem)?;
     let progress = a.run.progress(
         None,
         &format!("closed-loop {}", problem.name()),
-        "tuning and runs",
+        "nominal optimum",
     );
-    let study = run_closed_loop(&problem, &job)?;
+    let study = run_closed_loop_observed(&problem, &job, &progress.bar())?;
     progress.finish();
     write_closed_loop(&out, &study)?;
     out.commit()?;

@@ -3,12 +3,12 @@
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-use kers_opt::error::KersError;
+use kers_opt::error::{InputError, KersError};
 use kers_opt::report::design::{read_design, write_design, DesignSummary};
 use kers_opt::report::tuning::{merge_shards, write_sweep};
-use kers_opt::report::{self, OutDir, OutPolicy};
+use kers_opt::report::{self, OutDir};
 
-use crate::cli::{ForceArg, JsonArg};
+use crate::cli::{ForceArg, JsonArg, OutTarget, ResultsCommand};
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -24,17 +24,22 @@ pub struct Args {
     pub force: ForceArg,
 }
 
-pub fn run(a: Args) -> Result<ExitCode, KersError> {
-    let inputs: Vec<&Path> = a.shards.iter().map(PathBuf::as_path).collect();
-    let out = OutDir::create(
-        a.out.clone(),
-        &OutPolicy {
+impl ResultsCommand for Args {
+    fn out_target(&self) -> OutTarget<'_> {
+        OutTarget {
+            path: Some(&self.out),
             option: "OUT",
-            command: "merge",
-            force: a.force.force,
-            inputs: &inputs,
-        },
-    )?;
+            force: self.force.force,
+        }
+    }
+    fn inputs(&self) -> Vec<&Path> {
+        self.shards.iter().map(PathBuf::as_path).collect()
+    }
+}
+
+pub fn run(a: Args) -> Result<ExitCode, KersError> {
+    let out = a.open("merge", || Ok(a.out.clone()))?;
+    check_shards(&a.shards)?;
     if a.shards.iter().any(|d| d.join("design.json").exists()) {
         return merge_design(&a, out);
     }
@@ -76,4 +81,29 @@ fn merge_design(a: &Args, mut out: OutDir) -> Result<ExitCode, KersError> {
         );
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// Each shard is a folder a sharded sweep or design study wrote.
+fn check_shards(shards: &[PathBuf]) -> Result<(), InputError> {
+    for d in shards {
+        let what = if !d.is_dir() {
+            "not a folder"
+        } else if !["sweep.json", "design.json"]
+            .iter()
+            .any(|f| d.join(f).is_file())
+        {
+            "a folder without sweep.json or design.json"
+        } else {
+            continue;
+        };
+        return Err(InputError::new(
+            "SHARD",
+            d.display().to_string(),
+            format!(
+                "{what}; a shard is the --out folder of a `sweep --shard K/N` or \
+                 `design --shard K/N` run"
+            ),
+        ));
+    }
+    Ok(())
 }

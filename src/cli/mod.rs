@@ -24,6 +24,21 @@ use kers_opt::error::{InputError, KersError};
 use kers_opt::problem::{self, Problem};
 use kers_opt::report::{OutDir, OutPolicy};
 
+/// A whole-number option (0 or more), refused in words (clap names the option and the
+/// value before the message).
+pub fn whole<T: std::str::FromStr>(s: &str) -> Result<T, String> {
+    s.trim()
+        .parse()
+        .map_err(|_| "must be a whole number, 0 or more, e.g. 3".to_string())
+}
+
+/// A number option, refused in words.
+pub fn number(s: &str) -> Result<f64, String> {
+    s.trim()
+        .parse()
+        .map_err(|_| "must be a number, e.g. 2.5".to_string())
+}
+
 /// `--force`, declared once for every command that writes a results folder.
 #[derive(clap::Args)]
 pub struct ForceArg {
@@ -83,29 +98,63 @@ impl RunArgs {
     }
 }
 
+/// Where a command's results folder goes: the folder named (`--out`, merge's OUT) or the
+/// default, the option that names it (for messages) and `--force`.
+pub struct OutTarget<'a> {
+    pub path: Option<&'a Path>,
+    pub option: &'static str,
+    pub force: bool,
+}
+
 impl OutArgs {
-    /// Checks and stages the results folder of `command`: `--out`, or `default()`. Before
-    /// any work; refusals are bad input and write nothing (see [`OutDir::create`]).
-    /// `inputs` are the files the run reads, which the folder may not hold.
-    pub fn open(
+    /// `--out` and `--force` as a [`ResultsCommand`] returns them.
+    pub fn target(&self) -> OutTarget<'_> {
+        OutTarget {
+            path: self.out.as_deref(),
+            option: "--out",
+            force: self.force.force,
+        }
+    }
+}
+
+/// A command that writes a results folder. The folder is opened only through
+/// [`ResultsCommand::open`], which refuses a folder that holds any of the command's
+/// [`inputs`](ResultsCommand::inputs) (replacing the folder whole would delete them): each
+/// command lists, beside its arguments, every file its run reads.
+pub trait ResultsCommand {
+    /// The command's results folder as given on the command line.
+    fn out_target(&self) -> OutTarget<'_>;
+
+    /// Every file or folder the run reads (a problem file, a scenario file, shard
+    /// folders), as named on the command line; built-in names and keywords are not files.
+    fn inputs(&self) -> Vec<&Path>;
+
+    /// Checks and stages the results folder of `command`: the one named, or `default()`.
+    /// Before any work; refusals are bad input and write nothing (see [`OutDir::create`]).
+    fn open(
         &self,
         command: &str,
         default: impl FnOnce() -> Result<PathBuf, KersError>,
-        inputs: &[&Path],
     ) -> Result<OutDir, KersError> {
-        let path = match &self.out {
-            Some(p) => p.clone(),
+        let target = self.out_target();
+        let path = match target.path {
+            Some(p) => p.to_path_buf(),
             None => default()?,
         };
         OutDir::create(
             path,
             &OutPolicy {
-                option: "--out",
+                option: target.option,
                 command,
-                force: self.force.force,
-                inputs,
+                force: target.force,
+                inputs: &self.inputs(),
             },
         )
+    }
+
+    /// [`ResultsCommand::open`] with the default folder `results/<problem>/<command>`.
+    fn open_for(&self, command: &str, problem: &Problem) -> Result<OutDir, KersError> {
+        self.open(command, || results_dir(problem.name(), command))
     }
 }
 
@@ -130,16 +179,6 @@ pub fn results_dir(name: &str, command: &str) -> Result<PathBuf, KersError> {
     }
 }
 
-/// PROBLEM as a path the run reads, if it is a file rather than a built-in name.
-pub fn problem_input(spec: &str) -> Vec<&Path> {
-    let p = Path::new(spec);
-    if problem::builtin_text(spec).is_none() && p.exists() {
-        vec![p]
-    } else {
-        Vec::new()
-    }
-}
-
 /// PROBLEM and the ratio and gear to run it on: the arguments every command that runs
 /// one combination shares (solve, which ranks them, takes "all" instead).
 #[derive(clap::Args)]
@@ -148,11 +187,11 @@ pub struct ProblemChoice {
     pub problem: String,
     /// CFT ratio index 0..7 (0 = 1/12); default: the optimum's where the problem has an
     /// objective (solved first), else scenario.cft_index.
-    #[arg(long)]
+    #[arg(long, value_parser = whole::<usize>, allow_negative_numbers = true)]
     pub cft: Option<usize>,
     /// Gear 1..7; default: the optimum's where the problem has an objective, else
     /// scenario.gear.
-    #[arg(long)]
+    #[arg(long, value_parser = whole::<usize>, allow_negative_numbers = true)]
     pub gear: Option<usize>,
     /// Override a problem field by its JSON path, e.g. --set scenario.horizon_s=8
     #[arg(long = "set", value_name = "KEY=VALUE")]
@@ -167,17 +206,8 @@ impl ProblemChoice {
         Ok(problem)
     }
 
-    /// The default results folder of `command` on `problem`, and the folder opened.
-    pub fn open(
-        &self,
-        out: &OutArgs,
-        command: &str,
-        problem: &Problem,
-    ) -> Result<OutDir, KersError> {
-        out.open(
-            command,
-            || results_dir(problem.name(), command),
-            &problem_input(&self.problem),
-        )
+    /// PROBLEM as a file the run reads; none for a built-in name.
+    pub fn inputs(&self) -> Vec<&Path> {
+        problem::problem_file(&self.problem).into_iter().collect()
     }
 }

@@ -1,5 +1,6 @@
 //! `solve`: the optimal profile of every (ratio, gear) combination, ranked.
 
+use std::path::Path;
 use std::process::ExitCode;
 
 use kers_opt::error::KersError;
@@ -7,7 +8,7 @@ use kers_opt::ocp;
 use kers_opt::problem::{self, choice};
 use kers_opt::report;
 
-use crate::cli::{problem_input, results_dir, RunArgs};
+use crate::cli::{whole, OutTarget, ResultsCommand, RunArgs};
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -20,13 +21,22 @@ pub struct Args {
     #[arg(long)]
     pub gear: Option<String>,
     /// Intervals in each phase (slip and locked).
-    #[arg(long)]
+    #[arg(long, value_parser = whole::<usize>, allow_negative_numbers = true)]
     pub intervals: Option<usize>,
     /// Override a problem field by its JSON path, e.g. --set constraints.rate_limit=null
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub set: Vec<String>,
     #[command(flatten)]
     pub run: RunArgs,
+}
+
+impl ResultsCommand for Args {
+    fn out_target(&self) -> OutTarget<'_> {
+        self.run.out.target()
+    }
+    fn inputs(&self) -> Vec<&Path> {
+        problem::problem_file(&self.problem).into_iter().collect()
+    }
 }
 
 pub fn run(a: Args) -> Result<ExitCode, KersError> {
@@ -36,11 +46,7 @@ pub fn run(a: Args) -> Result<ExitCode, KersError> {
     let (cft, gear) =
         problem.parse_cft_gear(["--cft", "--gear"], a.cft.as_deref(), a.gear.as_deref())?;
     problem.goal()?;
-    let mut out = a.run.out.open(
-        "solve",
-        || results_dir(problem.name(), "solve"),
-        &problem_input(&a.problem),
-    )?;
+    let mut out = a.open_for("solve", &problem)?;
     let progress = a
         .run
         .progress(None, &format!("solve {}", problem.name()), "set-up");

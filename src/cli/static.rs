@@ -1,6 +1,6 @@
 //! `static`: the engagement as an inelastic collision (report §5, Figs 16–19).
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use clap::ValueEnum;
@@ -11,7 +11,7 @@ use kers_opt::model::plant::Direction;
 use kers_opt::report;
 use kers_opt::statics::{self, StaticSummary};
 
-use crate::cli::{JsonArg, OutArgs};
+use crate::cli::{whole, JsonArg, OutArgs, OutTarget, ResultsCommand};
 
 /// The event: charge or discharge.
 #[derive(Clone, Copy, ValueEnum)]
@@ -34,12 +34,22 @@ pub struct Args {
     #[arg(long, value_enum, default_value = "default")]
     pub preset: PresetArg,
     /// Gear 1..7 (the engine inertia depends on it).
-    #[arg(long, default_value_t = 7)]
+    #[arg(long, default_value_t = 7, value_parser = whole::<usize>, allow_negative_numbers = true)]
     pub gear: usize,
     #[command(flatten)]
     pub out: OutArgs,
     #[command(flatten)]
     pub json: JsonArg,
+}
+
+impl ResultsCommand for Args {
+    fn out_target(&self) -> OutTarget<'_> {
+        self.out.target()
+    }
+    fn inputs(&self) -> Vec<&Path> {
+        // The preset is built in: no file.
+        Vec::new()
+    }
 }
 
 /// The JSON `static --json` prints.
@@ -61,17 +71,9 @@ pub fn run(a: Args) -> Result<ExitCode, KersError> {
     };
     let gear = a.gear;
     let params = Params::preset(preset);
-    let mut out = a.out.open(
-        "static",
-        || {
-            Ok(PathBuf::from("results").join(format!(
-                "static-{}-{}",
-                direction.name(),
-                preset.name()
-            )))
-        },
-        &[],
-    )?;
+    let mut out = a.open("static", || {
+        Ok(PathBuf::from("results").join(format!("static-{}-{}", direction.name(), preset.name())))
+    })?;
     let s = statics::analyse(&params, direction, gear, statics::CURVE_POINTS)?;
     let files = report::statics::write_static(&out, &s, preset.name())?;
     out.commit()?;

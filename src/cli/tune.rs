@@ -1,5 +1,6 @@
 //! `tune`: argmin tuning of P/PI/PID gains against the simulator.
 
+use std::path::Path;
 use std::process::ExitCode;
 use std::sync::Arc;
 
@@ -9,7 +10,7 @@ use kers_opt::report::tuning::{tune_line, write_tune};
 use kers_opt::tune::job::{run_tune, TuneJob};
 use kers_opt::tune::{ControllerKind, Method, Metric, TuneSettings};
 
-use crate::cli::{ProblemChoice, RunArgs};
+use crate::cli::{whole, OutTarget, ProblemChoice, ResultsCommand, RunArgs};
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -28,10 +29,10 @@ pub struct Args {
     #[arg(long)]
     pub metric: Option<String>,
     /// PSO seed (the run is deterministic for a seed).
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = 1, value_parser = whole::<u64>, allow_negative_numbers = true)]
     pub seed: u64,
     /// Iteration limit of the argmin solver (default 200 for nelder-mead, 40 for pso).
-    #[arg(long)]
+    #[arg(long, value_parser = whole::<u64>, allow_negative_numbers = true)]
     pub max_iterations: Option<u64>,
     /// Search bounds, e.g. kp=1:5000,ki=0.01:100 (default kp 1:2000, ki 0.01:2000,
     /// kd 1e-4:10). A gain that ends on a bound is flagged: widen the bound and tune again.
@@ -39,6 +40,15 @@ pub struct Args {
     pub bounds: Option<String>,
     #[command(flatten)]
     pub run: RunArgs,
+}
+
+impl ResultsCommand for Args {
+    fn out_target(&self) -> OutTarget<'_> {
+        self.run.out.target()
+    }
+    fn inputs(&self) -> Vec<&Path> {
+        self.target.inputs()
+    }
 }
 
 pub fn run(a: Args) -> Result<ExitCode, KersError> {
@@ -50,7 +60,7 @@ pub fn run(a: Args) -> Result<ExitCode, KersError> {
     if let Some(n) = a.max_iterations {
         settings = settings.with_max_iterations(n)?;
     }
-    let mut out = a.target.open(&a.run.out, "tune", &problem)?;
+    let mut out = a.open_for("tune", &problem)?;
     if let Some(b) = a.bounds.as_deref() {
         let (lo, hi) = kers_opt::tune::gains::parse_bounds(kind, b)?;
         settings = settings.with_bounds(lo, hi)?;

@@ -8,11 +8,12 @@ use crate::control::noise::SensorNoise;
 use crate::error::{InputError, KersError};
 use crate::model::plant::Plant;
 use crate::problem::constraints::ConstraintSet;
+use crate::problem::shape::{check, given, parse};
 use crate::problem::{Problem, TriggerState};
 use crate::sim::simulate::SimSetup;
 
 /// One scenario as a file states it; every field may be left out.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct ScenarioSpec {
     /// A name for the tables; default: the factors.
@@ -43,8 +44,11 @@ fn one() -> f64 {
     1.0
 }
 
+/// The shape of a scenario file, for messages.
+const SHAPE: &str = "{\"scenarios\": [{\"name\": \"hot clutch\", \"friction_factor\": 0.8}, ...]}";
+
 /// A scenario file: `{"scenarios": [ {...}, ... ]}`.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 struct ScenarioFile {
     scenarios: Vec<ScenarioSpec>,
@@ -77,7 +81,8 @@ impl ScenarioSpec {
             if v.is_finite() && (lo..=hi).contains(&v) {
                 Ok(())
             } else {
-                Err(InputError::range(&format!("{at}.{field}"), v, allowed))
+                let allowed = format!("must be {allowed}");
+                Err(InputError::range(&format!("{at}.{field}"), v, &allowed))
             }
         };
         check(
@@ -131,65 +136,89 @@ pub enum ScenarioSet {
 }
 
 impl ScenarioSet {
-    /// `nominal`, `robust`, or a path to a scenario file.
-    pub fn parse(s: &str) -> Result<ScenarioSet, KersError> {
+    /// The set of that name: `nominal`, `robust` or `robust+noise`.
+    fn named(s: &str) -> Option<ScenarioSet> {
         match s {
-            "nominal" => Ok(ScenarioSet::Nominal),
-            "robust" => Ok(ScenarioSet::Robust),
-            "robust+noise" => Ok(ScenarioSet::RobustNoisy),
-            path => {
-                let text = std::fs::read_to_string(path).map_err(|e| {
-                    KersError::Input(InputError::new(
-                        "--scenarios",
-                        path,
-                        format!("nominal, robust, robust+noise, or a readable scenario file ({e})"),
-                    ))
-                })?;
-                Self::from_text(&text, path)
-            }
+            "nominal" => Some(ScenarioSet::Nominal),
+            "robust" => Some(ScenarioSet::Robust),
+            "robust+noise" => Some(ScenarioSet::RobustNoisy),
+            _ => None,
         }
     }
 
-    /// The scenarios of a scenario file's text, `{"scenarios": [...]}`; errors name
-    /// the field, after `origin` (the file) when it is not empty.
-    pub fn from_text(text: &str, origin: &str) -> Result<ScenarioSet, KersError> {
-        Self::read(&mut serde_json::Deserializer::from_str(text), origin)
+    /// The scenario file `s` names; `None` for a named set (whatever files exist).
+    pub fn file(s: &str) -> Option<&std::path::Path> {
+        Self::named(s).is_none().then(|| std::path::Path::new(s))
     }
 
-    /// [`ScenarioSet::from_text`] on the file's content as a JSON value (no line and
-    /// column in the errors).
+    /// `nominal`, `robust`, `robust+noise`, or a path to a scenario file.
+    pub fn parse(s: &str) -> Result<ScenarioSet, KersError> {
+        if let Some(set) = Self::named(s) {
+            return Ok(set);
+        }
+        let refuse = |why: String| {
+            InputError::new(
+                "--scenarios",
+                s,
+                format!("nominal, robust, robust+noise, or a scenario file; {why}"),
+            )
+        };
+        if std::path::Path::new(s).is_dir() {
+            return Err(refuse("this is a folder".into()).into());
+        }
+        let text =
+            std::fs::read_to_string(s).map_err(|e| refuse(format!("cannot read it: {e}")))?;
+        Self::from_json(&text, s)
+    }
+
+    /// The scenarios of a scenario file's text; `origin` (its path) prefixes every
+    /// error's field path.
+    pub fn from_json(text: &str, origin: &str) -> Result<ScenarioSet, KersError> {
+        Self::from_value(parse(text, origin)?, origin)
+    }
+
+    /// [`ScenarioSet::from_json`] on the content as a JSON value (Python's list of
+    /// dicts); `origin`, when not empty, prefixes every error's field path.
     pub fn from_value(v: serde_json::Value, origin: &str) -> Result<ScenarioSet, KersError> {
-        Self::read(v, origin)
-    }
-
-    fn read<'de, D: serde::Deserializer<'de>>(
-        de: D,
-        origin: &str,
-    ) -> Result<ScenarioSet, KersError> {
-        let f: ScenarioFile = serde_path_to_error::deserialize(de).map_err(|e| {
-            let field = e.path().to_string();
-            KersError::Input(InputError::new(
-                if origin.is_empty() {
-                    field
-                } else {
-                    format!("{origin}: {field}")
-                },
+        let within = |mut e: InputError| {
+            e.path = match (origin, e.path.as_str()) {
+                (o, "") => o.to_string(),
+                ("", p) => p.to_string(),
+                (o, p) => format!("{o}: {p}"),
+            };
+            KersError::Input(e)
+        };
+        if !v.is_object() {
+            return Err(within(InputError::new(
+                "",
                 "",
                 format!(
-                    "a scenario file {{\"scenarios\": [{{\"friction_factor\": 0.8, ...}}]}}: {}",
-                    e.inner()
+                    "the top level of a scenario file must be an object with \"scenarios\", \
+                     the list of scenarios: {SHAPE}; this file is {} (to keep it, write \
+                     {{\"scenarios\": ...}} around it)",
+                    given(&v)
                 ),
+            )));
+        }
+        let schema = serde_json::to_value(schemars::schema_for!(ScenarioFile))
+            .map_err(|e| KersError::Parse(e.to_string()))?;
+        check(&v, &schema, "a scenario file").map_err(within)?;
+        let f: ScenarioFile = serde_path_to_error::deserialize(&v).map_err(|e| {
+            within(InputError::new(
+                e.path().to_string(),
+                "",
+                format!("a scenario file {SHAPE}: {}", e.inner()),
             ))
         })?;
         if f.scenarios.is_empty() || f.scenarios.len() > 1000 {
-            return Err(KersError::Input(InputError::new(
+            return Err(within(InputError::new(
                 "scenarios",
                 f.scenarios.len().to_string(),
-                "1 to 1000 scenarios",
+                "must hold 1 to 1000 scenarios",
             )));
         }
         for (i, sc) in f.scenarios.iter().enumerate() {
-            sc.validate(&format!("scenarios[{i}]"))?;
+            sc.validate(&format!("scenarios[{i}]")).map_err(within)?;
         }
         Ok(ScenarioSet::File(f.scenarios))
     }

@@ -16,6 +16,7 @@ mod hardening;
 mod impossible;
 mod jacobian;
 mod lap;
+mod messages;
 mod ocp;
 mod output_folders;
 mod output_keys;

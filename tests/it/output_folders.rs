@@ -199,12 +199,10 @@ fn force_replaces_a_folder_kers_opt_did_not_write() {
     let marker = std::fs::read_to_string(d.join(".kers-opt")).unwrap();
     assert!(marker.contains("static"), "{marker}");
     // A folder with the marker needs no --force; an empty folder neither.
-    let o = kers(&["static", "charge", "--out", d.to_str().unwrap()]);
-    assert!(o.status.success(), "{}", stderr(&o));
+    kers_folder(&d);
     let empty = base.join("empty");
     std::fs::create_dir_all(&empty).unwrap();
-    let o = kers(&["static", "charge", "--out", empty.to_str().unwrap()]);
-    assert!(o.status.success(), "{}", stderr(&o));
+    kers_folder(&empty);
     assert_eq!(names(&base), ["empty", "fresh", "mine"]);
     let _ = std::fs::remove_dir_all(base);
 }
@@ -287,18 +285,7 @@ fn a_folder_holding_the_runs_inputs_is_not_replaced() {
     // merge into a folder that holds a shard.
     let shards = base.join("shards");
     let part = shards.join("1");
-    let o = kers(&[
-        "sweep",
-        "charge",
-        "--controller",
-        "p",
-        "--kp",
-        "5:200:3",
-        "--quiet",
-        "--out",
-        part.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", stderr(&o));
+    common::small_sweep(&part);
     let before = tree(&shards);
     let o = kers(&[
         "merge",
@@ -308,6 +295,191 @@ fn a_folder_holding_the_runs_inputs_is_not_replaced() {
     ]);
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert_eq!(tree(&shards), before);
+    let _ = std::fs::remove_dir_all(base);
+}
+
+/// A folder kers-opt wrote (it has the marker).
+fn kers_folder(d: &Path) {
+    let o = kers(&["static", "charge", "--out", d.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+}
+
+/// `closed-loop` of p:50 on `min-dissipation-charge`, j = 3, against a scenario file.
+fn closed_loop_on<'a>(scenarios: &'a str, extra: &[&'a str]) -> Vec<&'a str> {
+    let mut a = vec![
+        "closed-loop",
+        "min-dissipation-charge",
+        "--cft",
+        "3",
+        "--scenarios",
+        scenarios,
+        "--controller",
+        "p:50",
+    ];
+    a.extend_from_slice(extra);
+    a
+}
+
+/// The subcommands `kers-opt --help` lists.
+fn subcommands() -> Vec<String> {
+    let o = kers(&["--help"]);
+    let h = String::from_utf8_lossy(&o.stdout).to_string();
+    h.lines()
+        .skip_while(|l| !l.starts_with("Commands:"))
+        .skip(1)
+        .take_while(|l| l.starts_with("  "))
+        .filter_map(|l| l.split_whitespace().next())
+        .filter(|c| *c != "help")
+        .map(str::to_string)
+        .collect()
+}
+
+/// Every command run with each file it reads inside its output folder: each names the
+/// input and leaves the folder byte-identical. The commands that read no file are listed
+/// too, so that a new command fails here until its inputs are tested.
+#[test]
+fn every_file_a_command_reads_is_refused_in_its_output_folder() {
+    let base = common::temp_dir("every-input");
+    let d = base.join("scen");
+    kers_folder(&d);
+    let o = kers(&[
+        "init",
+        "mine",
+        "--from",
+        "min-time-charge",
+        "--out",
+        d.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let plants = d.join("plants.json");
+    std::fs::write(
+        &plants,
+        r#"{"scenarios": [{"name": "hot", "friction_factor": 0.9}]}"#,
+    )
+    .unwrap();
+    let part = d.join("part");
+    common::small_sweep(&part);
+    let (ds, problem, plants_s, part_s) = (
+        d.to_str().unwrap(),
+        d.join("mine.json"),
+        plants.to_str().unwrap(),
+        part.to_str().unwrap(),
+    );
+    let ps = problem.to_str().unwrap();
+    let runs: Vec<(Vec<&str>, &str)> = vec![
+        (vec!["simulate", ps], ps),
+        (vec!["solve", ps, "--cft", "3"], ps),
+        (vec!["tune", ps, "--controller", "p", "--quiet"], ps),
+        (
+            vec![
+                "sweep",
+                ps,
+                "--controller",
+                "p",
+                "--kp",
+                "5:200:3",
+                "--quiet",
+            ],
+            ps,
+        ),
+        (vec!["compare", ps, "--cft", "3"], ps),
+        (vec!["pareto", ps, "--cft", "3", "--points", "2"], ps),
+        (
+            vec![
+                "design",
+                ps,
+                "--cft",
+                "3",
+                "--vary",
+                "params.mass_kg=700:800:2",
+            ],
+            ps,
+        ),
+        (
+            vec![
+                "closed-loop",
+                ps,
+                "--scenarios",
+                "nominal",
+                "--controller",
+                "p:50",
+            ],
+            ps,
+        ),
+        (closed_loop_on(plants_s, &[]), plants_s),
+        (vec!["merge", ds, part_s], part_s),
+    ];
+    let reads_no_file = ["static", "report", "problems", "init", "schema"];
+    for c in subcommands() {
+        assert!(
+            reads_no_file.contains(&c.as_str()) || runs.iter().any(|(a, _)| a[0] == c),
+            "{c}: test the files it reads here, or list it as reading none"
+        );
+    }
+    let before = tree(&d);
+    let listing = names(&base);
+    for (args, input) in &runs {
+        let mut a = args.clone();
+        if a[0] != "merge" {
+            a.extend(["--out", ds]);
+        }
+        let o = kers(&a);
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{a:?}: {err}");
+        let option = if a[0] == "merge" { "OUT" } else { "--out" };
+        for needle in [option, ds, "does not hold the input", input] {
+            assert!(err.contains(needle), "{a:?}: {needle:?} not in {err}");
+        }
+        assert_eq!(tree(&d), before, "{a:?} touched the folder");
+        assert_eq!(names(&base), listing, "{a:?} left something beside it");
+    }
+    // --force does not lift the refusal.
+    let o = kers(&closed_loop_on(plants_s, &["--out", ds, "--force"]));
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert_eq!(tree(&d), before);
+    let _ = std::fs::remove_dir_all(base);
+}
+
+/// The default results folder is checked the same way: a scenario file saved in
+/// results/<problem>/closed-loop/ survives a run that would write there.
+#[test]
+fn a_scenario_file_in_the_default_folder_is_not_deleted() {
+    let base = common::temp_dir("default-input");
+    let d = base.join("results/min-dissipation-charge/closed-loop");
+    kers_folder(&d);
+    std::fs::write(d.join("plants.json"), r#"{"scenarios": [{}]}"#).unwrap();
+    let before = tree(&base);
+    let o = Command::new(env!("CARGO_BIN_EXE_kers-opt"))
+        .args(closed_loop_on(
+            "results/min-dissipation-charge/closed-loop/plants.json",
+            &[],
+        ))
+        .current_dir(&base)
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("plants.json"), "{}", stderr(&o));
+    assert_eq!(tree(&base), before);
+    let _ = std::fs::remove_dir_all(base);
+}
+
+/// A symbolic link in the folder is deleted with it, wherever it points: refused too.
+#[cfg(unix)]
+#[test]
+fn a_linked_input_in_the_folder_is_refused() {
+    let base = common::temp_dir("linked-input");
+    let d = base.join("run");
+    kers_folder(&d);
+    let real = base.join("plants.json");
+    std::fs::write(&real, r#"{"scenarios": [{}]}"#).unwrap();
+    std::os::unix::fs::symlink(&real, d.join("plants.json")).unwrap();
+    let link = d.join("plants.json");
+    let o = kers(&closed_loop_on(
+        link.to_str().unwrap(),
+        &["--out", d.to_str().unwrap()],
+    ));
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(d.join("plants.json").exists());
     let _ = std::fs::remove_dir_all(base);
 }
 

@@ -105,5 +105,20 @@ fn check_shards(shards: &[PathBuf]) -> Result<(), InputError> {
             ),
         ));
     }
+    let is_design = |d: &PathBuf| d.join("design.json").is_file();
+    if let (Some(study), Some(sweep)) = (
+        shards.iter().find(|d| is_design(d)),
+        shards.iter().find(|d| !is_design(d)),
+    ) {
+        return Err(InputError::new(
+            "SHARD",
+            sweep.display().to_string(),
+            format!(
+                "a sweep shard, while {} is a design study's: shards of one run are merged \
+                 together, all of `sweep --shard` or all of `design --shard`",
+                study.display()
+            ),
+        ));
+    }
     Ok(())
 }

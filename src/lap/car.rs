@@ -72,6 +72,7 @@ pub struct LapCar {
 impl LapCar {
     /// The car of `params` with `tyres`.
     pub fn new(params: &Params, tyres: LapCarParams) -> Result<LapCar, InputError> {
+        params.validate().map_err(|e| e.under("params"))?;
         tyres.validate("lap.car")?;
         let gears = (1..=params.gear_ratios.len())
             .map(|g| {
@@ -138,27 +139,34 @@ impl LapCar {
         Some(u.sqrt())
     }
 
-    /// The engine's best acceleration at `v` over the admissible gears, before the
-    /// tyres: (acceleration m/s², gear), or `None` where every gear is past the rev
-    /// limit. `grip` caps the tyre force, N.
+    /// The best forward acceleration at `v` with `grip` of longitudinal tyre force, m/s²,
+    /// and its gear, or `None` where every gear is past the rev limit. The gear is the
+    /// one whose engine accelerates the car most (the car with its wheels and engine
+    /// reflected, M_eff = J_veh / R_w²); the tyres then cap the force that moves the
+    /// car's own mass M (the engine spins its wheels and itself up through the driveline,
+    /// not through the road).
     pub fn drive(&self, v: f64, grip: f64) -> Option<(f64, usize)> {
         let w_w = v / self.radius;
-        self.gears
+        let resistance = self.resistance(v);
+        let (engine, gear) = self
+            .gears
             .iter()
             .filter(|p| w_w <= p.rev_limit_wheel_speed())
             .map(|p| {
-                let force = (p.engine_torque_at_wheels(w_w) / self.radius).min(grip);
                 let m_eff = p.j_veh / (self.radius * self.radius);
-                ((force - self.resistance(v)) / m_eff, p.gear)
+                let force = p.engine_torque_at_wheels(w_w) / self.radius;
+                ((force - resistance) / m_eff, p.gear)
             })
-            .max_by(|a, b| a.0.total_cmp(&b.0))
+            .max_by(|a, b| a.0.total_cmp(&b.0))?;
+        let tyres = (grip - resistance) / self.mass;
+        Some((engine.min(tyres), gear))
     }
 
-    /// The braking deceleration the tyres allow at `v` with `grip` left, m/s² (> 0), in
-    /// the gear the engine is in: drag and rolling resistance help.
-    pub fn brake(&self, v: f64, grip: f64, gear: usize) -> f64 {
-        let m_eff = self.gears[gear - 1].j_veh / (self.radius * self.radius);
-        (grip + self.resistance(v)) / m_eff
+    /// The braking deceleration the tyres allow at `v` with `grip` left, m/s² (> 0):
+    /// the tyres stop the car's mass, with drag and rolling resistance helping; the
+    /// brakes slow the wheels and the engine directly.
+    pub fn brake(&self, v: f64, grip: f64) -> f64 {
+        (grip + self.resistance(v)) / self.mass
     }
 
     /// The lowest admissible gear at `v` (the engine as fast as the rev limit allows),

@@ -39,7 +39,8 @@ pub struct SpeedProfile {
     pub gear: Vec<usize>,
     /// What limits the car at each point.
     pub limit: Vec<Limit>,
-    /// The lap time, s: the integral of ds / v (trapezoidal in 1/v per segment).
+    /// The lap time, s: the integral of ds / v, each segment at 2 ds / (v_i + v_i+1)
+    /// (exact under a constant acceleration).
     pub lap_time_s: f64,
 }
 
@@ -51,7 +52,7 @@ pub fn speed_profile(car: &LapCar, track: &Track) -> SpeedProfile {
     // there also starts a track without a binding corner at its fixed point.
     let cap = car.top_speed().min(SPEED_CAP);
     let corner: Vec<f64> = track
-        .kappa
+        .kappa()
         .iter()
         .map(|&k| car.cornering_limit(k).unwrap_or(f64::INFINITY))
         .collect();
@@ -73,7 +74,7 @@ pub fn speed_profile(car: &LapCar, track: &Track) -> SpeedProfile {
             Limit::Cornering
         } else if bwd[i] < fwd[i] {
             Limit::Braking
-        } else if drive_is_grip_limited(car, v[i], track.kappa[i]) {
+        } else if drive_is_grip_limited(car, v[i], track.kappa()[i]) {
             Limit::Traction
         } else {
             Limit::Power
@@ -81,12 +82,12 @@ pub fn speed_profile(car: &LapCar, track: &Track) -> SpeedProfile {
         gear[i] = match limit[i] {
             Limit::Braking => car.lowest_gear(v[i]),
             _ => car
-                .drive(v[i], car.grip_x(v[i], track.kappa[i]))
+                .drive(v[i], car.grip_x(v[i], track.kappa()[i]))
                 .map_or(car.lowest_gear(v[i]), |(_, g)| g),
         };
     }
     let lap_time_s = (0..n)
-        .map(|i| 2.0 * track.ds[i] / (v[i] + v[(i + 1) % n]))
+        .map(|i| 2.0 * track.ds()[i] / (v[i] + v[(i + 1) % n]))
         .sum();
     SpeedProfile {
         v,
@@ -101,13 +102,13 @@ pub fn speed_profile(car: &LapCar, track: &Track) -> SpeedProfile {
 fn accel(car: &LapCar, v: f64, kappa: f64) -> f64 {
     match car.drive(v, car.grip_x(v, kappa)) {
         Some((a, _)) => a,
-        None => -car.brake(v, 0.0, car.lowest_gear(v)),
+        None => -car.brake(v, 0.0),
     }
 }
 
 /// The braking deceleration the tyres allow, m/s² (> 0).
 fn brake(car: &LapCar, v: f64, kappa: f64) -> f64 {
-    car.brake(v, car.grip_x(v, kappa), car.lowest_gear(v))
+    car.brake(v, car.grip_x(v, kappa))
 }
 
 fn drive_is_grip_limited(car: &LapCar, v: f64, kappa: f64) -> bool {
@@ -146,17 +147,17 @@ fn sweep(
         let (i, j, ds) = match pass {
             Pass::Forward => {
                 let i = (start + k) % n;
-                (i, (i + 1) % n, track.ds[i])
+                (i, (i + 1) % n, track.ds()[i])
             }
             Pass::Backward => {
                 let i = (start + 2 * n - k % n) % n;
                 let j = (i + n - 1) % n;
-                (i, j, track.ds[j])
+                (i, j, track.ds()[j])
             }
         };
-        let g1 = growth(v, track.kappa[i]);
+        let g1 = growth(v, track.kappa()[i]);
         let vp = (v * v + 2.0 * g1 * ds).max(floor).sqrt().min(vmax[j]);
-        let g2 = growth(vp, track.kappa[j]);
+        let g2 = growth(vp, track.kappa()[j]);
         v = (v * v + ds * (g1 + g2)).max(floor).sqrt().min(vmax[j]);
         out[j] = v;
     }

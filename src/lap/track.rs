@@ -18,26 +18,18 @@ const CLOSING_GAP_FACTOR: f64 = 4.0;
 pub const DEFAULT_SMOOTHING_M: f64 = 15.0;
 
 /// A checked closed race line with its distance and smoothed curvature at every point.
+/// Made only by [`Track::new`] (or its readers), so it always holds a valid loop.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Track {
-    /// The track's name (a built-in name, or the file's).
-    pub name: String,
-    /// Where the line comes from and under which licence (the file's first comment).
-    pub source: String,
-    /// x of each point, m.
-    pub x: Vec<f64>,
-    /// y of each point, m.
-    pub y: Vec<f64>,
-    /// Distance from point 0 along the line, m; the lap is `length` long.
-    pub s: Vec<f64>,
-    /// Length of the segment from point i to point i + 1 (the last closes the loop), m.
-    pub ds: Vec<f64>,
-    /// Signed curvature at each point (positive turning left), 1/m, smoothed.
-    pub kappa: Vec<f64>,
-    /// The width of the curvature's moving average, m.
-    pub smoothing_m: f64,
-    /// Lap length, m.
-    pub length: f64,
+    name: String,
+    source: String,
+    x: Vec<f64>,
+    y: Vec<f64>,
+    s: Vec<f64>,
+    ds: Vec<f64>,
+    kappa: Vec<f64>,
+    smoothing_m: f64,
+    length: f64,
 }
 
 impl Track {
@@ -119,6 +111,51 @@ impl Track {
         })
     }
 
+    /// The track's name (a built-in name, or the file's).
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
+    /// Where the line comes from and under which licence (the file's first comment).
+    pub fn source(&self) -> &str {
+        &self.source
+    }
+
+    /// x of each point, m.
+    pub fn x(&self) -> &[f64] {
+        &self.x
+    }
+
+    /// y of each point, m.
+    pub fn y(&self) -> &[f64] {
+        &self.y
+    }
+
+    /// Distance from point 0 along the line at each point, m.
+    pub fn s(&self) -> &[f64] {
+        &self.s
+    }
+
+    /// Length of the segment from point i to point i + 1 (the last closes the loop), m.
+    pub fn ds(&self) -> &[f64] {
+        &self.ds
+    }
+
+    /// Signed curvature at each point (positive turning left), 1/m, smoothed.
+    pub fn kappa(&self) -> &[f64] {
+        &self.kappa
+    }
+
+    /// The width of the curvature's moving average, m.
+    pub fn smoothing_m(&self) -> f64 {
+        self.smoothing_m
+    }
+
+    /// Lap length, m.
+    pub fn length(&self) -> f64 {
+        self.length
+    }
+
     /// Number of points.
     pub fn len(&self) -> usize {
         self.x.len()
@@ -140,6 +177,20 @@ fn parse_point(line: &str) -> Option<(f64, f64)> {
 }
 
 fn check_points(x: &[f64], y: &[f64]) -> Result<(), InputError> {
+    if x.len() != y.len() {
+        return Err(InputError::new(
+            "points",
+            format!("{} x and {} y", x.len(), y.len()),
+            "one y for every x",
+        ));
+    }
+    if let Some(i) = (0..x.len()).find(|&i| !(x[i].is_finite() && y[i].is_finite())) {
+        return Err(InputError::new(
+            format!("point {i}"),
+            format!("({}, {})", x[i], y[i]),
+            "finite coordinates, m",
+        ));
+    }
     let n = x.len();
     if n < MIN_POINTS {
         return Err(InputError::new(
@@ -298,11 +349,11 @@ mod tests {
     fn a_circle_has_the_curvature_of_its_radius() {
         let (x, y) = circle(150.0, 200);
         let t = Track::new("circle", "", x, y, 15.0).unwrap();
-        for k in &t.kappa {
+        for k in t.kappa() {
             assert!((k - 1.0 / 150.0).abs() < 1e-4 / 150.0, "{k}");
         }
         let exact = std::f64::consts::TAU * 150.0;
-        assert!((t.length - exact).abs() / exact < 1e-3);
+        assert!((t.length() - exact).abs() / exact < 1e-3);
     }
 
     #[test]

@@ -449,3 +449,50 @@ fn a_study_with_no_point_solved_exits_3_and_marks_no_row_best() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn merge_refuses_a_sweep_shard_among_design_shards_by_kind() {
+    let base = common::temp_dir("merge-kinds");
+    let study = dir(&base, "study");
+    let sweep = dir(&base, "sweep");
+    let o = kers(&[
+        "design",
+        "charge",
+        "--run",
+        "simulate",
+        "--vary",
+        "params.mass_kg=700:800:4",
+        "--vary",
+        "params.inertia.flywheel_kgm2=0.02:0.03:2",
+        "--shard",
+        "1/2",
+        "--quiet",
+        "--out",
+        &study,
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = kers(&[
+        "sweep",
+        "charge",
+        "--controller",
+        "p",
+        "--kp",
+        "10:20:4",
+        "--shard",
+        "1/2",
+        "--quiet",
+        "--out",
+        &sweep,
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let merged = dir(&base, "merged");
+    let o = kers(&["merge", &merged, &study, &sweep]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("design study") && err.contains(&sweep),
+        "{err}"
+    );
+    assert!(!err.contains("os error"), "{err}");
+    assert!(!std::path::Path::new(&merged).exists());
+}

@@ -140,14 +140,14 @@ fn every_shipped_race_line_reads_and_gives_a_plausible_lap() {
     for (name, _) in BUILT_IN {
         let track = Track::built_in(name, 15.0).unwrap().unwrap();
         assert!(
-            track.source.contains("LGPL-3.0"),
+            track.source().contains("LGPL-3.0"),
             "{name}: {}",
-            track.source
+            track.source()
         );
         assert!(
-            (3000.0..8000.0).contains(&track.length),
+            (3000.0..8000.0).contains(&track.length()),
             "{name}: {} m",
-            track.length
+            track.length()
         );
         let lap = speed_profile(&car, &track);
         // A 2009-2013 F1 car laps these in roughly 1 min 05 s (Sakhir's outer loop is not
@@ -162,4 +162,88 @@ fn every_shipped_race_line_reads_and_gives_a_plausible_lap() {
         assert!((250.0..340.0).contains(&vmax), "{name}: top {vmax} km/h");
         assert!((50.0..130.0).contains(&vmin), "{name}: slowest {vmin} km/h");
     }
+}
+
+/// Where the curvature is steady, the speed profile's braking and traction zones follow the tyre limit
+/// written here from the parameters: the tyres' mu N moves the car's mass M, drag and
+/// rolling resistance help braking and oppose traction. And a slow hairpin is taken in
+/// a low gear.
+#[test]
+fn braking_and_traction_on_a_straight_follow_the_tyres_and_a_hairpin_takes_a_low_gear() {
+    let p = Params::default_preset();
+    let (m, g, rho) = (p.mass_kg, p.gravity_m_s2, p.aero.air_density_kg_m3);
+    let mu = 1.0;
+    let drag = |v: f64| 0.5 * rho * p.aero.drag_coefficient * p.aero.frontal_area_m2 * v * v;
+    let load = |v: f64| m * g + 0.5 * rho * 4.0 * v * v;
+    // The longitudinal grip the friction ellipse leaves beside the corner's M v² kappa.
+    let grip = |v: f64, k: f64| {
+        let lateral = m * v * v * k.abs() / (mu * load(v));
+        mu * load(v) * (1.0 - lateral * lateral).max(0.0).sqrt()
+    };
+    let brake = |v: f64, k: f64| (grip(v, k) + drag(v) + 0.015 * load(v)) / m;
+    let traction = |v: f64, k: f64| (grip(v, k) - drag(v) - 0.015 * load(v)) / m;
+    let track = stadium(2000.0, 15.0, 5.0);
+    // Tyres of mu = 1 leave the engine more than they can take out of the hairpin.
+    let car = car(LapCarParams {
+        mu_x: mu,
+        mu_y: mu,
+        ..LapCarParams::default()
+    });
+    let lap = speed_profile(&car, &track);
+    let n = track.len();
+    let (mut braked, mut pulled) = (0, 0);
+    for i in 0..n {
+        let j = (i + 1) % n;
+        let k = track.kappa()[i];
+        let steady = (k - track.kappa()[j]).abs() < 1e-12;
+        if !steady || lap.limit[i] != lap.limit[j] {
+            continue;
+        }
+        let (vi, vj, ds) = (lap.v[i], lap.v[j], track.ds()[i]);
+        let vm = 0.5 * (vi + vj);
+        let rate = (vj * vj - vi * vi) / (2.0 * ds);
+        match lap.limit[i] {
+            Limit::Braking => {
+                braked += 1;
+                let b = brake(vm, k);
+                assert!((rate + b).abs() < 2e-3 * b, "point {i}: {rate} against {b}");
+            }
+            Limit::Traction => {
+                pulled += 1;
+                let a = traction(vm, k);
+                assert!((rate - a).abs() < 2e-3 * a, "point {i}: {rate} against {a}");
+            }
+            _ => {}
+        }
+    }
+    assert!(
+        braked > 20 && pulled > 3,
+        "{braked} braking, {pulled} traction steps"
+    );
+    let apex = (0..n)
+        .min_by(|&a, &b| lap.v[a].total_cmp(&lap.v[b]))
+        .unwrap();
+    assert!(lap.v[apex] * 3.6 < 80.0, "{} km/h", lap.v[apex] * 3.6);
+    assert!(
+        lap.gear[apex] <= 2,
+        "gear {} at {} km/h",
+        lap.gear[apex],
+        lap.v[apex] * 3.6
+    );
+}
+
+#[test]
+fn a_car_or_a_line_that_cannot_be_is_refused_not_a_panic() {
+    let mut p = Params::default_preset();
+    p.gear_ratios.clear();
+    assert!(LapCar::new(&p, LapCarParams::default()).is_err());
+    let (x, mut y): (Vec<f64>, Vec<f64>) = (0..100)
+        .map(|i| {
+            let a = std::f64::consts::TAU * i as f64 / 100.0;
+            (100.0 * a.cos(), 100.0 * a.sin())
+        })
+        .unzip();
+    assert!(Track::new("c", "", x.clone(), y[..99].to_vec(), 15.0).is_err());
+    y[3] = f64::NAN;
+    assert!(Track::new("c", "", x, y, 15.0).is_err());
 }

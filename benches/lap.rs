@@ -18,7 +18,7 @@ fn bench(c: &mut Criterion) {
         b.iter(|| {
             Track::from_csv("monza", "monza", black_box(text), 15.0)
                 .unwrap()
-                .length
+                .length()
         })
     });
 }

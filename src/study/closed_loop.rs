@@ -826,12 +826,17 @@ pub fn run_closed_loop_observed(
     let (j, g) = (optimum.cft_index, optimum.gear);
     if optimum.phase_durations_s[0] <= 0.0 {
         // tau_kin already lies in the CVT range at the trigger: the plates lock at once.
+        // Name what chose the ratio: the user's --cft, or the optimum.
+        let field = match chosen.by.cft {
+            crate::tune::ratio::Source::Asked => "--cft",
+            _ => "the optimum's ratio",
+        };
         return Err(KersError::Input(InputError::new(
-            "--cft",
-            format!("{j} (gear {g})"),
+            field,
+            format!("j = {j} (gear {g})"),
             "a ratio whose engagement slips: on this one the plates are in sync at the \
-             trigger and lock at once, so a clutch controller has nothing to do (try \
-             `kers-opt solve` on the problem to see each ratio's slip phase)",
+             trigger and lock at once, so a clutch controller has nothing to do (give \
+             another with --cft; `kers-opt solve` shows each ratio's slip phase)",
         )));
     }
     let set = CombinationSolver::new(problem, j, g)?.constraints();

@@ -295,7 +295,7 @@ fn the_command_refuses_bad_requests_before_anything_runs() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(2), "{err}");
     assert!(
-        err.contains("--cft = 3") && err.contains("in sync"),
+        err.contains("the optimum's ratio = j = 3") && err.contains("in sync"),
         "{err}"
     );
     assert!(!out.exists());

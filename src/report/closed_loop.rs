@@ -7,7 +7,8 @@ use serde::Serialize;
 
 use crate::control::MissPolicy;
 use crate::error::KersError;
-use crate::report::plot::{LinePlot, Series};
+use crate::report::plot::{LinePlot, Role, Series};
+use crate::report::ticks::time_label;
 use crate::report::OutDir;
 use crate::study::closed_loop::ClosedLoopStudy;
 
@@ -140,15 +141,18 @@ fn worst_plots(s: &ClosedLoopStudy) -> (LinePlot, LinePlot) {
     for (i, (c, run)) in s.controllers.iter().zip(&s.worst_runs).enumerate() {
         let f = run.samples.iter().map(|x| (x.t_s, x.command_n)).collect();
         let sl = run.samples.iter().map(|x| (x.t_s, x.slip_rad_s)).collect();
-        force.series.push(Series::line(c.name.clone(), f, i));
-        slip.series.push(Series::line(c.name.clone(), sl, i));
+        force
+            .series
+            .push(Series::of(Role::Peer(i), c.name.clone(), f));
+        slip.series
+            .push(Series::of(Role::Peer(i), c.name.clone(), sl));
     }
     if !s.worst_reference.is_empty() {
         let f = s.worst_reference.iter().map(|x| (x.0, x.1)).collect();
         let sl = s.worst_reference.iter().map(|x| (x.0, x.2)).collect();
         let name = "clairvoyant optimum";
-        force.series.push(Series::line(name, f, 10).dashed().bold());
-        slip.series.push(Series::line(name, sl, 10).dashed().bold());
+        force.series.push(Series::of(Role::Optimum, name, f));
+        slip.series.push(Series::of(Role::Optimum, name, sl));
     }
     (force, slip)
 }
@@ -172,13 +176,14 @@ fn gap_plot(s: &ClosedLoopStudy) -> LinePlot {
             })
             .collect();
         p.series
-            .push(Series::line(c.name.clone(), pts, i).markers());
+            .push(Series::of(Role::Peer(i), c.name.clone(), pts).markers());
     }
     p.hlines.push((0.0, "clairvoyant".into()));
     p
 }
 
-/// Share of samples per decade of compute time, against the sample period.
+/// Share of samples per bin of compute time (four bins a decade, on a log axis from
+/// 1 ns to 100 ms; slower samples fall in the last bin), against the sample period.
 fn compute_plot(s: &ClosedLoopStudy) -> LinePlot {
     let mut p = LinePlot::new(
         &format!(
@@ -189,35 +194,45 @@ fn compute_plot(s: &ClosedLoopStudy) -> LinePlot {
                 MissPolicy::Solve => "clarabel",
             }
         ),
-        "log10 of the compute time per sample [µs]",
+        "compute time per sample (log scale)",
         "share of samples [%]",
     );
-    // 1 ns to 100 ms (slower samples fall in the last bin).
     const BINS: usize = 32;
-    let (lo, hi) = (-3.0, 5.0);
+    // log10 of the time in seconds.
+    let (lo, hi) = (-9.0, -1.0);
     let w = (hi - lo) / BINS as f64;
     for (i, (c, times)) in s.controllers.iter().zip(&s.compute_s).enumerate() {
         let mut counts = [0usize; BINS];
         for &t in times {
-            let x = (t * 1e6).max(1e-3).log10();
-            let k = (((x - lo) / w) as usize).min(BINS - 1);
+            let x = t.max(1e-12).log10();
+            let k = (((x - lo) / w).max(0.0) as usize).min(BINS - 1);
             counts[k] += 1;
         }
         let n = times.len().max(1) as f64;
+        // Each hump down to zero at both sides; the empty stretches between left out.
+        let near = |k: usize| {
+            counts[k.saturating_sub(1)..(k + 2).min(BINS)]
+                .iter()
+                .any(|c| *c > 0)
+        };
         let pts = (0..BINS)
-            .map(|k| (lo + (k as f64 + 0.5) * w, 100.0 * counts[k] as f64 / n))
+            .map(|k| {
+                let centre = 10f64.powf(lo + (k as f64 + 0.5) * w);
+                let share = 100.0 * counts[k] as f64 / n;
+                (centre, if near(k) { share } else { f64::NAN })
+            })
             .collect();
-        p.series.push(Series::line(c.name.clone(), pts, i));
+        p.series
+            .push(Series::of(Role::Peer(i), c.name.clone(), pts));
     }
-    p.vlines.push((
-        (s.sample_ms * 1e3).log10(),
-        format!("sample period {} ms", s.sample_ms),
-    ));
-    p.vlines.push((
-        (0.5 * s.sample_ms * 1e3).log10(),
-        format!("T/2 = {} ms", 0.5 * s.sample_ms),
-    ));
-    p.x_range = Some((lo, hi));
+    let period = s.sample_ms * 1e-3;
+    p.vlines
+        .push((period, format!("sample period T = {}", time_label(period))));
+    p.vlines
+        .push((0.5 * period, format!("T/2 = {}", time_label(0.5 * period))));
+    p.log_x = true;
+    p.x_format = Some(time_label);
+    p.x_range = Some((10f64.powf(lo), 10f64.powf(hi)));
     p
 }
 

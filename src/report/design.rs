@@ -8,7 +8,9 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{InputError, KersError};
 use crate::problem::{Choice, Provenance};
-use crate::report::plot::{Aggregate, Heatmap, LinePlot, Series};
+use crate::report::fields;
+use crate::report::plot::{Aggregate, Heatmap, LinePlot, Role, Series};
+use crate::report::ticks::{display_unit, quantity};
 use crate::report::OutDir;
 use crate::study::design::{
     best_point, Axis, DesignJob, DesignPoint, DesignResult, DesignRun, DesignStudy, Outcome,
@@ -324,9 +326,6 @@ fn result_of(p: &DesignPoint) -> Option<(usize, usize)> {
     }
 }
 
-/// The palette's black (the best, drawn bold over the ratios).
-const BLACK: usize = 10;
-
 /// A number for the CSV: the shortest text that reads back exactly (empty: none).
 fn num(v: Option<f64>) -> String {
     v.map(|x| x.to_string()).unwrap_or_default()
@@ -509,13 +508,36 @@ fn several_gears(points: &[DesignPoint]) -> bool {
     gears.any(|g| Some(g) != first)
 }
 
+/// An axis's label: the field's symbol and unit (its path if the table has no entry).
 fn axis_label(a: &Axis) -> String {
-    a.path.clone()
+    fields::axis_label(&a.path)
 }
 
-fn value_label(s: &DesignSummary) -> String {
-    format!("{} [{}]", s.scoring.name, s.scoring.unit)
+/// An axis's values in the unit of its label.
+fn axis_values(a: &Axis) -> Vec<f64> {
+    let f = fields::quantity(&a.path).scale;
+    a.values.iter().map(|v| v * f).collect()
 }
+
+/// A point's value on axis `k`, in the unit of the axis's label.
+fn on_axis(s: &DesignSummary, k: usize, v: f64) -> f64 {
+    v * fields::quantity(&s.axes[k].path).scale
+}
+
+/// The factor from the score's unit to the one its plots show (J to kJ, ...) and the
+/// label of that axis.
+fn value_scale(s: &DesignSummary) -> (f64, String) {
+    let top = s
+        .points
+        .iter()
+        .filter_map(DesignPoint::value)
+        .fold(0.0, |m: f64, v| m.max(v.abs()));
+    let (f, unit) = display_unit(&s.scoring.unit, top);
+    (f, format!("{} [{unit}]", s.scoring.name))
+}
+
+/// Said in a plot that has no point to draw.
+const NO_POINT: &str = "no design point has a result (design.csv gives each point's reason)";
 
 /// The study's plots, by file name.
 pub fn design_svgs(s: &DesignSummary) -> Result<Vec<(&'static str, String)>, KersError> {
@@ -549,10 +571,13 @@ fn line_of_points(s: &DesignSummary) -> Result<String, KersError> {
         "{}: {} over {} ({})",
         s.problem,
         s.scoring.name,
-        a.path,
+        fields::title_name(&a.path),
         s.run.name()
     );
-    let mut plot = LinePlot::new(&title, &axis_label(a), &value_label(s));
+    let (vf, value_label) = value_scale(s);
+    let mut plot = LinePlot::new(&title, &axis_label(a), &value_label);
+    plot.no_data = NO_POINT.into();
+    let at = |p: &DesignPoint, v: f64| (on_axis(s, 0, p.values[0]), v * vf);
     if s.run == RunKind::Solve {
         let mut by_ratio: BTreeMap<usize, Vec<(f64, f64)>> = BTreeMap::new();
         let min = s.scoring.sense.minimises();
@@ -569,7 +594,7 @@ fn line_of_points(s: &DesignSummary) -> Result<String, KersError> {
                 }
             }
             for (j, v) in best_of_j {
-                by_ratio.entry(j).or_default().push((p.values[0], v));
+                by_ratio.entry(j).or_default().push(at(p, v));
             }
         }
         let gears = several_gears(&s.points);
@@ -585,14 +610,19 @@ fn line_of_points(s: &DesignSummary) -> Result<String, KersError> {
     let best: Vec<(f64, f64)> = s
         .points
         .iter()
-        .filter_map(|p| p.value().map(|v| (p.values[0], v)))
+        .filter_map(|p| p.value().map(|v| at(p, v)))
         .collect();
-    let name = match s.run {
-        RunKind::Solve => "best ratio",
-        RunKind::Tune => "tuned gains",
-        RunKind::Simulate => "the controller",
+    // With nothing to draw, the axis still spans the grid.
+    let (lo, hi) = (a.values[0], a.values[a.values.len() - 1]);
+    if best.is_empty() && lo != hi {
+        plot.x_range = Some((on_axis(s, 0, lo.min(hi)), on_axis(s, 0, lo.max(hi))));
+    }
+    let (role, name) = match s.run {
+        RunKind::Solve => (Role::Optimum, "best ratio"),
+        RunKind::Tune => (Role::Tuned(0), "tuned gains"),
+        RunKind::Simulate => (Role::Baseline(0), "the controller"),
     };
-    let best = Series::line(name, best, BLACK).bold();
+    let best = Series::of(role, name, best);
     // Dashed where it lies on the best ratio's own line, whose colour shows in the gaps.
     plot.series.push(if s.run == RunKind::Solve {
         best.dashed()
@@ -604,18 +634,18 @@ fn line_of_points(s: &DesignSummary) -> Result<String, KersError> {
             .points
             .iter()
             .filter_map(|p| match &p.outcome {
-                Outcome::Tune(t) => t.optimum_objective.map(|v| (p.values[0], v)),
+                Outcome::Tune(t) => t.optimum_objective.map(|v| at(p, v)),
                 _ => None,
             })
             .collect();
         if !opt.is_empty() {
-            plot.series.push(Series::line("optimum", opt, 9).dashed());
+            plot.series.push(Series::of(Role::Optimum, "optimum", opt));
         }
     }
     if let Some(b) = &s.best {
         plot.vlines.push((
-            b.values[0],
-            format!("best {:.4} {}", b.value, s.scoring.unit),
+            on_axis(s, 0, b.values[0]),
+            format!("best {}", quantity(b.value, &s.scoring.unit)),
         ));
     }
     plot.to_svg()
@@ -643,10 +673,11 @@ fn best_ratio_line(s: &DesignSummary) -> Result<String, KersError> {
     Heatmap {
         title: format!(
             "{}: the best ratio over {} (grey: none solved)",
-            s.problem, a.path
+            s.problem,
+            fields::title_name(&a.path)
         ),
         x_label: axis_label(a),
-        x_values: a.values.clone(),
+        x_values: axis_values(a),
         y_values: vec![0.0],
         z,
         cell_text,
@@ -727,20 +758,24 @@ fn value_heatmap(s: &DesignSummary) -> Result<String, KersError> {
     let marks = s
         .best
         .as_ref()
-        .map(|b| vec![(b.values[0], b.values[1], String::new())])
+        .map(|b| {
+            vec![(
+                on_axis(s, 0, b.values[0]),
+                on_axis(s, 1, b.values[1]),
+                String::new(),
+            )]
+        })
         .unwrap_or_default();
+    let (vf, value_label) = value_scale(s);
     Heatmap {
         title,
         x_label: axis_label(ax),
         y_label: axis_label(ay),
-        x_values: ax.values.clone(),
-        y_values: ay.values.clone(),
-        z: grid_of(s, DesignPoint::value),
+        x_values: axis_values(ax),
+        y_values: axis_values(ay),
+        z: grid_of(s, |p| p.value().map(|v| v * vf)),
         marks,
-        z_label: format!(
-            "{} (grey: no solved or feasible result; ring: best)",
-            value_label(s)
-        ),
+        z_label: format!("{value_label} (grey: no solved or feasible result; ring: best)"),
         aggregate: if s.scoring.sense.minimises() {
             Aggregate::Min
         } else {
@@ -765,8 +800,8 @@ fn ratio_regions(s: &DesignSummary) -> Result<String, KersError> {
         ),
         x_label: axis_label(ax),
         y_label: axis_label(ay),
-        x_values: ax.values.clone(),
-        y_values: ay.values.clone(),
+        x_values: axis_values(ax),
+        y_values: axis_values(ay),
         z,
         categories: kinds
             .iter()
@@ -793,10 +828,11 @@ fn gain_plot(s: &DesignSummary, k: usize) -> Result<Option<String>, KersError> {
     let svg = if s.axes.len() == 1 {
         let a = &s.axes[0];
         let mut plot = LinePlot::new(&title, &axis_label(a), &format!("{name} [{unit}]"));
+        plot.no_data = NO_POINT.into();
         let pts = s
             .points
             .iter()
-            .filter_map(|p| gain(p).map(|g| (p.values[0], g)))
+            .filter_map(|p| gain(p).map(|g| (on_axis(s, 0, p.values[0]), g)))
             .collect();
         plot.series.push(Series::line(name, pts, k));
         plot.to_svg()?
@@ -805,8 +841,8 @@ fn gain_plot(s: &DesignSummary, k: usize) -> Result<Option<String>, KersError> {
             title,
             x_label: axis_label(&s.axes[0]),
             y_label: axis_label(&s.axes[1]),
-            x_values: s.axes[0].values.clone(),
-            y_values: s.axes[1].values.clone(),
+            x_values: axis_values(&s.axes[0]),
+            y_values: axis_values(&s.axes[1]),
             z: grid_of(s, gain),
             z_label: format!("{name} [{unit}]"),
             ..Heatmap::default()

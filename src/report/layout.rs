@@ -300,8 +300,8 @@ impl Placer {
         Some(b)
     }
     /// A label beside the vertical line at pixel `x`: from the top down, right of the
-    /// line first.
-    pub fn beside_vline(&mut self, x: f64, size: (f64, f64)) -> Option<Bx> {
+    /// line first, never across one of the `others` (so that it reads as this line's).
+    pub fn beside_vline(&mut self, x: f64, size: (f64, f64), others: &[f64]) -> Option<Bx> {
         let (w, h) = size;
         let area = self.area;
         let mut c = Vec::new();
@@ -315,7 +315,8 @@ impl Placer {
             c.push((Bx::new(x - 4.0 - w, y, w, h), k as f64 * 2.0 + 3.0));
             k += 1;
         }
-        self.best_of(c)
+        let crossed = |b: &Bx| others.iter().any(|o| *o >= b.x0 - GAP && *o <= b.x1 + GAP);
+        self.best_of(c.into_iter().filter(|(b, _)| !crossed(b)))
     }
     /// A label on the horizontal line at pixel `y`: just above or below it, from the left.
     pub fn on_hline(&mut self, y: f64, size: (f64, f64)) -> Option<Bx> {

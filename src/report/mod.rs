@@ -3,12 +3,15 @@
 
 pub mod closed_loop;
 pub mod design;
+pub mod fields;
 pub mod layout;
 pub mod plot;
 pub mod simulation;
 pub mod solution;
 pub mod statics;
 pub mod study;
+pub mod style;
+pub mod ticks;
 pub mod tuning;
 
 use std::ffi::OsString;

@@ -3,9 +3,13 @@
 //! Labels are laid out by [`super::layout`]: annotations and event labels go where their
 //! estimated boxes meet no other label and stay inside the plotting area, and a legend
 //! goes into the corner of the plotting area that has no data under it, or beside the
-//! plotting area when every corner has. Every series has its own colour and dash, and
-//! the legend draws each with its own. Large inputs stay small: a line is thinned to a
-//! few points per pixel column, markers to one per pixel, and a heatmap of more than
+//! plotting area when every corner has. Every series is drawn so that it can be seen:
+//! its own colour, dash and marker (from the style table of [`super::style`]), markers at
+//! its points where it has too few for a line, markers spaced along it where it may lie
+//! on another series, a band of its range where it chatters, and the lines in order of
+//! weight (solid, then dashed over them, then the bold optimum, then every marker). A
+//! plot with nothing to draw says so. Large inputs stay small: a line is thinned to a few
+//! points per pixel column, markers to one per pixel, and a heatmap of more than
 //! [`HEATMAP_MAX_CELLS`] cells is drawn in blocks of grid points.
 
 use std::collections::HashSet;
@@ -19,36 +23,9 @@ use crate::error::KersError;
 use crate::report::layout::{
     err, fit_font, font_px, label, leader, text_size, Bx, Occupancy, Placer,
 };
-
-/// Palette shared by every plot, so that one series keeps its colour across figures:
-/// the ten of matplotlib's tab10 with indigo for its grey (grey means "no value" in the
-/// heatmaps), then six darker ones (black first).
-const PALETTE: [RGBColor; 16] = [
-    RGBColor(31, 119, 180),
-    RGBColor(214, 39, 40),
-    RGBColor(44, 160, 44),
-    RGBColor(255, 127, 14),
-    RGBColor(148, 103, 189),
-    RGBColor(140, 86, 75),
-    RGBColor(227, 119, 194),
-    RGBColor(75, 0, 130),
-    RGBColor(188, 189, 34),
-    RGBColor(23, 190, 207),
-    RGBColor(0, 0, 0),
-    RGBColor(0, 0, 139),
-    RGBColor(139, 0, 90),
-    RGBColor(0, 110, 110),
-    RGBColor(128, 110, 0),
-    RGBColor(250, 128, 114),
-];
-
-/// How many distinct colours [`color`] gives.
-pub const PALETTE_LEN: usize = PALETTE.len();
-
-/// The palette's colour `i` (cyclic).
-pub fn color(i: usize) -> RGBColor {
-    PALETTE[i % PALETTE.len()]
-}
+pub use crate::report::style::{color, look, Dash, Look, Mark, Role, Shape, PALETTE_LEN};
+use crate::report::ticks::{log_ticks, round_ticks, scale_ticks, sig, tick_text};
+use plotters::style::text_anchor::{HPos, Pos, VPos};
 
 /// Canvas of a line plot or bar chart, pixels.
 const W: u32 = 900;
@@ -59,48 +36,22 @@ const TICK_FONT: f64 = 14.0;
 const LEGEND_FONT: f64 = 13.0;
 const NOTE_FONT: f64 = 12.0;
 
-/// The stroke pattern of a line.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub enum Dash {
-    /// An unbroken line.
-    #[default]
-    Solid,
-    /// Dashes of 8 pixels, gaps of 5.
-    Dashed,
-    /// Dashes of 16 pixels, gaps of 5.
-    LongDash,
-    /// Dashes of 4 pixels, gaps of 3.
-    ShortDash,
-    /// Dots of 2 pixels, gaps of 3.
-    Dotted,
-}
+/// A line with fewer points than this is drawn with a marker at each (unless it has
+/// markers along it).
+const SPARSE_POINTS: usize = 25;
+/// A line that swings over a tenth of the plot's height at least this many times
+/// chatters: it is drawn as the band of its range, which would otherwise be a solid
+/// block of strokes over every other series.
+const CHATTER_SWINGS: usize = 30;
+/// Width of a band's columns, pixels.
+const BAND_COLUMN: f64 = 4.0;
 
-impl Dash {
-    const ALL: [Dash; 5] = [
-        Dash::Solid,
-        Dash::Dashed,
-        Dash::LongDash,
-        Dash::ShortDash,
-        Dash::Dotted,
-    ];
-    /// (dash, gap) in pixels; None: solid.
-    fn pattern(self) -> Option<(u32, u32)> {
-        match self {
-            Dash::Solid => None,
-            Dash::Dashed => Some((8, 5)),
-            Dash::LongDash => Some((16, 5)),
-            Dash::ShortDash => Some((4, 3)),
-            Dash::Dotted => Some((2, 3)),
-        }
-    }
-}
-
-/// One line of a plot.
+/// One series of a plot: a line or a set of markers.
 #[derive(Debug, Clone)]
 pub struct Series {
     /// Legend text; an empty name leaves the series out of the legend.
     pub name: String,
-    /// (x, y) in the axes' units; points that are not finite are left out.
+    /// (x, y) in the axes' units; a point that is not finite breaks the line there.
     pub points: Vec<(f64, f64)>,
     /// Index into the palette ([`color`], cyclic).
     pub color: usize,
@@ -109,7 +60,13 @@ pub struct Series {
     pub dash: Dash,
     /// Draw markers instead of a line.
     pub markers: bool,
-    /// Drawn last and thickest (the optimum among baselines).
+    /// The marker (None: a filled circle) at the points of a marker series, of a sparse
+    /// line, of a line's isolated points, and along the line where `along`.
+    pub mark: Option<Mark>,
+    /// Markers spaced along the line, offset from the other series' (curves that lie on
+    /// one another stay visible).
+    pub along: bool,
+    /// Thickest, and drawn over every other line (the optimum).
     pub bold: bool,
 }
 
@@ -122,7 +79,20 @@ impl Series {
             color,
             dash: Dash::Solid,
             markers: false,
+            mark: None,
+            along: false,
             bold: false,
+        }
+    }
+    /// A line in the look the style table gives `role`.
+    pub fn of(role: Role, name: impl Into<String>, points: Vec<(f64, f64)>) -> Self {
+        let l = look(role);
+        Series {
+            dash: l.dash,
+            mark: l.mark,
+            along: l.along,
+            bold: l.bold,
+            ..Series::line(name, points, l.color)
         }
     }
     /// The same series, dashed.
@@ -139,6 +109,11 @@ impl Series {
         self.markers = true;
         self
     }
+    /// The same series with marker `mark`.
+    pub fn mark(mut self, mark: Mark) -> Self {
+        self.mark = Some(mark);
+        self
+    }
     /// The same series drawn last and thickest.
     pub fn bold(mut self) -> Self {
         self.bold = true;
@@ -151,6 +126,9 @@ impl Series {
             2
         }
     }
+    fn marker(&self) -> Mark {
+        self.mark.unwrap_or_default()
+    }
 }
 
 /// A line plot with optional vertical markers (events such as lock-up).
@@ -162,7 +140,7 @@ pub struct LinePlot {
     pub x_label: String,
     /// The y axis's label, with its unit.
     pub y_label: String,
-    /// The lines and marker sets, drawn in order (bold ones last).
+    /// The lines and marker sets.
     pub series: Vec<Series>,
     /// Vertical lines: (x, label).
     pub vlines: Vec<(f64, String)>,
@@ -172,6 +150,12 @@ pub struct LinePlot {
     pub annotations: Vec<(f64, f64, String)>,
     /// The x axis's span; None: the data's. Lines are cut at its ends.
     pub x_range: Option<(f64, f64)>,
+    /// A log x axis (ticks at the powers of ten; points with x <= 0 are left out).
+    pub log_x: bool,
+    /// The text of an x tick at value x (None: the number).
+    pub x_format: Option<fn(f64) -> String>,
+    /// Why there may be no data, said in the plot when no series has a point.
+    pub no_data: String,
 }
 
 fn range_of(values: impl Iterator<Item = f64>) -> (f64, f64) {
@@ -266,6 +250,134 @@ fn one_per_pixel(p: Vec<(f64, f64)>, x: (f64, f64), y: (f64, f64)) -> Vec<(f64, 
         .collect()
 }
 
+/// The runs of finite points of a line (a point that is not finite breaks it).
+fn runs_of(points: &[(f64, f64)]) -> Vec<Vec<(f64, f64)>> {
+    points
+        .split(|p| !(p.0.is_finite() && p.1.is_finite()))
+        .filter(|r| !r.is_empty())
+        .map(|r| r.to_vec())
+        .collect()
+}
+
+/// How often a line swings by more than `amplitude` (a reversal of direction after
+/// a rise or fall of at least that much).
+fn swings(p: &[(f64, f64)], amplitude: f64) -> usize {
+    let Some(first) = p.first() else { return 0 };
+    let (mut ext, mut dir, mut n) = (first.1, 0i8, 0);
+    for &(_, v) in p {
+        match dir {
+            1 if v > ext => ext = v,
+            -1 if v < ext => ext = v,
+            1 | -1 if (v - ext).abs() > amplitude => {
+                dir = -dir;
+                ext = v;
+                n += 1;
+            }
+            0 if (v - ext).abs() > amplitude => {
+                dir = if v > ext { 1 } else { -1 };
+                ext = v;
+            }
+            _ => {}
+        }
+    }
+    n
+}
+
+/// The band of a line's range: (x, low, high) per column of [`BAND_COLUMN`] pixels,
+/// each widened to its neighbours' so that the band closes over the swings.
+fn band_of(p: &[(f64, f64)], x0: f64, x1: f64) -> Vec<(f64, f64, f64)> {
+    let columns = (W as f64 / BAND_COLUMN) as i64;
+    let col = |x: f64| ((x - x0) / (x1 - x0) * columns as f64).floor() as i64;
+    let mut cols: Vec<(i64, f64, f64, f64)> = Vec::new();
+    for (k, &(x, y)) in p.iter().enumerate() {
+        let c = col(x);
+        // The segment from the previous point reaches into this column too.
+        let prev = if k > 0 { p[k - 1].1 } else { y };
+        match cols.last_mut() {
+            Some(last) if last.0 == c => {
+                last.2 = last.2.min(y);
+                last.3 = last.3.max(y);
+            }
+            _ => cols.push((c, x, y.min(prev), y.max(prev))),
+        }
+    }
+    (0..cols.len())
+        .map(|i| {
+            let near = &cols[i.saturating_sub(1)..(i + 2).min(cols.len())];
+            let lo = near.iter().map(|c| c.2).fold(f64::INFINITY, f64::min);
+            let hi = near.iter().map(|c| c.3).fold(f64::NEG_INFINITY, f64::max);
+            (cols[i].1, lo, hi)
+        })
+        .collect()
+}
+
+/// Points every 2 pixels along a polyline, each with its distance along the line.
+fn arc_points(px: &[(f64, f64)]) -> Vec<ArcPoint> {
+    const STEP: f64 = 2.0;
+    let mut out: Vec<ArcPoint> = px.first().map(|p| (0.0, *p)).into_iter().collect();
+    let (mut walked, mut next) = (0.0, STEP);
+    for w in px.windows(2) {
+        let l = (w[1].0 - w[0].0).hypot(w[1].1 - w[0].1);
+        while next <= walked + l {
+            let t = (next - walked) / l;
+            let p = (
+                w[0].0 + t * (w[1].0 - w[0].0),
+                w[0].1 + t * (w[1].1 - w[0].1),
+            );
+            out.push((next, p));
+            next += STEP;
+        }
+        walked += l;
+    }
+    out
+}
+
+/// Closest two markers placed along lines come, centre to centre, pixels.
+const MARK_GAP: f64 = 12.0;
+
+/// A point of a line (distance along it, pixel position).
+type ArcPoint = (f64, (f64, f64));
+
+/// How far `p` is from the nearest of `placed`, pixels.
+fn clearance(p: (f64, f64), placed: &[(f64, f64)]) -> f64 {
+    placed
+        .iter()
+        .map(|q| (p.0 - q.0).hypot(p.1 - q.1))
+        .fold(f64::INFINITY, f64::min)
+}
+
+/// The first marker of a line: the first place from `start` along it that meets no
+/// marker placed, else the first such place before it, else the freest place.
+fn first_mark(line: &[ArcPoint], start: f64, placed: &[(f64, f64)]) -> Option<ArcPoint> {
+    let free = |a: &&ArcPoint| clearance(a.1, placed) >= MARK_GAP;
+    line.iter()
+        .filter(|a| a.0 >= start)
+        .find(free)
+        .or_else(|| line.iter().find(free))
+        .or_else(|| {
+            line.iter()
+                .max_by(|a, b| clearance(a.1, placed).total_cmp(&clearance(b.1, placed)))
+        })
+        .copied()
+}
+
+/// Further markers of a line that has `own`: each at least `spacing` along it from
+/// the others and clear of every marker placed.
+fn more_marks(
+    line: &[ArcPoint],
+    spacing: f64,
+    own: &mut Vec<ArcPoint>,
+    placed: &mut Vec<(f64, f64)>,
+) {
+    for &(arc, p) in line {
+        let apart = own.iter().all(|o| (o.0 - arc).abs() >= spacing);
+        if apart && clearance(p, placed) >= MARK_GAP {
+            own.push((arc, p));
+            placed.push(p);
+        }
+    }
+}
+
 /// The dash of each series: its own, unless a series before it has the same colour and
 /// dash, in which case the first pattern that makes it distinct.
 fn distinct_dashes(series: &[Series]) -> Vec<Dash> {
@@ -276,7 +388,7 @@ fn distinct_dashes(series: &[Series]) -> Vec<Dash> {
             if s.markers || s.name.is_empty() {
                 return s.dash;
             }
-            let c = s.color % PALETTE.len();
+            let c = s.color % PALETTE_LEN;
             let d = std::iter::once(s.dash)
                 .chain(Dash::ALL)
                 .find(|d| !used.contains(&(c, *d)))
@@ -287,14 +399,29 @@ fn distinct_dashes(series: &[Series]) -> Vec<Dash> {
         .collect()
 }
 
+/// What a series draws.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Ink {
+    /// Its line (and markers at its points where it is sparse).
+    Line,
+    /// Markers only.
+    Points,
+    /// The band of its range (a chattering line).
+    Band,
+}
+
 /// One row of a legend.
 #[derive(Debug, Clone)]
 struct Entry {
     name: String,
     color: RGBColor,
     dash: Dash,
-    markers: bool,
+    ink: Ink,
+    /// The marker drawn on the swatch, if the series shows one.
+    mark: Option<Mark>,
     width: u32,
+    /// The series has nothing to draw (its name says so, no swatch).
+    empty: bool,
 }
 
 /// A legend: its rows and its size in pixels.
@@ -375,11 +502,20 @@ impl Legend {
             let mid = y + fh / 2.0;
             let (a, b) = (at.x0 + PAD, at.x0 + PAD + SWATCH);
             let style = ShapeStyle::from(&e.color).stroke_width(e.width.max(2));
-            if e.markers {
-                root.draw(&Circle::new(px((a + b) / 2.0, mid), 4, style.filled()))
-                    .map_err(err)?;
-            } else {
-                swatch(root, (a, mid), (b, mid), e.dash, style)?;
+            match e.ink {
+                _ if e.empty => {}
+                Ink::Points => {}
+                Ink::Line => swatch(root, (a, mid), (b, mid), e.dash, style)?,
+                Ink::Band => {
+                    let r = [px(a, mid - 4.0), px(b, mid + 4.0)];
+                    root.draw(&Rectangle::new(r, e.color.mix(BAND_ALPHA).filled()))
+                        .map_err(err)?;
+                    root.draw(&Rectangle::new(r, e.color.stroke_width(1)))
+                        .map_err(err)?;
+                }
+            }
+            if let (Some(m), false) = (e.mark, e.empty) {
+                m.draw(root, ((a + b) / 2.0, mid), e.color)?;
             }
             label(
                 root,
@@ -393,6 +529,9 @@ impl Legend {
         Ok(())
     }
 }
+
+/// Opacity of a chattering series' band.
+const BAND_ALPHA: f64 = 0.3;
 
 /// A short line from a to b in a dash pattern (pixels).
 fn swatch<DB: DrawingBackend>(
@@ -458,16 +597,67 @@ fn clusters(points: &[(f64, f64)], d: f64) -> Vec<Vec<usize>> {
     out
 }
 
-/// A series with the dash it is drawn with and the points drawn.
-type Drawn<'a> = (&'a Series, Dash, Vec<(f64, f64)>);
+/// A series as drawn: its dash, what it inks and where.
+#[derive(Debug, Clone)]
+struct Drawn<'a> {
+    s: &'a Series,
+    dash: Dash,
+    ink: Ink,
+    /// The pieces of its line (clipped, thinned).
+    runs: Vec<Vec<(f64, f64)>>,
+    /// Its band: (x, low, high).
+    band: Vec<(f64, f64, f64)>,
+    /// Where a marker goes at a data point.
+    dots: Vec<(f64, f64)>,
+}
+
+impl Drawn<'_> {
+    fn is_empty(&self) -> bool {
+        self.runs.iter().all(|r| r.len() < 2) && self.band.is_empty() && self.dots.is_empty()
+    }
+    /// Whether markers go along its line.
+    fn along(&self) -> bool {
+        self.ink == Ink::Line && self.s.along && self.dots.is_empty()
+    }
+    /// The marker its legend swatch shows.
+    fn swatch_mark(&self) -> Option<Mark> {
+        match self.ink {
+            Ink::Points => Some(self.s.marker()),
+            Ink::Line if self.along() || !self.dots.is_empty() => Some(self.s.marker()),
+            _ => None,
+        }
+    }
+}
 
 /// What a line plot draws, ready: points clipped and thinned, dashes made distinct.
 struct Prepared<'a> {
     series: Vec<Drawn<'a>>,
-    vlines: Vec<&'a (f64, String)>,
+    vlines: Vec<(f64, &'a str)>,
     annotations: Vec<&'a (f64, f64, String)>,
     x: (f64, f64),
     y: (f64, f64),
+}
+
+impl Prepared<'_> {
+    fn is_empty(&self) -> bool {
+        self.series.iter().all(Drawn::is_empty)
+    }
+    /// The series in the order they are drawn: bands first, then solid lines, dashed
+    /// lines over them, and the bold ones last.
+    fn draw_order(&self) -> Vec<&Drawn<'_>> {
+        let mut order: Vec<&Drawn> = self.series.iter().collect();
+        order.sort_by_key(|d| (d.ink != Ink::Band, d.s.bold, d.dash != Dash::Solid));
+        order
+    }
+}
+
+/// The x of a point on the plot's axis.
+fn axis_x(log: bool, x: f64) -> f64 {
+    match (log, x > 0.0) {
+        (false, _) => x,
+        (true, true) => x.log10(),
+        (true, false) => f64::NAN,
+    }
 }
 
 impl LinePlot {
@@ -481,35 +671,53 @@ impl LinePlot {
         }
     }
 
-    fn prepare(&self) -> Prepared<'_> {
-        let (x0, x1) = self.x_range.unwrap_or_else(|| {
-            range_of(
-                self.series
-                    .iter()
-                    .flat_map(|s| s.points.iter().map(|p| p.0))
-                    .chain(self.vlines.iter().map(|v| v.0)),
-            )
-        });
-        let finite: Vec<Vec<(f64, f64)>> = self
-            .series
+    /// Each series' runs of points on the plot's axes, clipped to the x span.
+    fn clipped(&self, x0: f64, x1: f64) -> Vec<Vec<Vec<(f64, f64)>>> {
+        self.series
             .iter()
             .map(|s| {
                 let p: Vec<(f64, f64)> = s
                     .points
                     .iter()
-                    .copied()
-                    .filter(|p| p.0.is_finite() && p.1.is_finite())
+                    .map(|q| (axis_x(self.log_x, q.0), q.1))
                     .collect();
-                if s.markers {
-                    p.into_iter().filter(|q| q.0 >= x0 && q.0 <= x1).collect()
-                } else {
-                    clip_x(&p, x0, x1)
-                }
+                runs_of(&p)
+                    .into_iter()
+                    .map(|r| {
+                        if s.markers {
+                            r.into_iter().filter(|q| q.0 >= x0 && q.0 <= x1).collect()
+                        } else {
+                            clip_x(&r, x0, x1)
+                        }
+                    })
+                    .filter(|r: &Vec<(f64, f64)>| !r.is_empty())
+                    .collect()
             })
-            .collect();
+            .collect()
+    }
+
+    fn prepare(&self) -> Prepared<'_> {
+        let (x0, x1) = match self.x_range {
+            // A log axis a little wider than asked, so that its end ticks stay on the canvas.
+            Some((a, b)) if self.log_x => {
+                let (a, b) = (axis_x(true, a), axis_x(true, b));
+                let pad = 0.03 * (b - a);
+                (a - pad, b + pad)
+            }
+            Some((a, b)) => (a, b),
+            None => range_of(
+                self.series
+                    .iter()
+                    .flat_map(|s| s.points.iter().map(|p| p.0))
+                    .chain(self.vlines.iter().map(|v| v.0))
+                    .map(|x| axis_x(self.log_x, x)),
+            ),
+        };
+        let clipped = self.clipped(x0, x1);
         let (y0, y1) = range_of(
-            finite
+            clipped
                 .iter()
+                .flatten()
                 .flatten()
                 .map(|p| p.1)
                 .chain(self.hlines.iter().map(|h| h.0)),
@@ -519,37 +727,95 @@ impl LinePlot {
             .series
             .iter()
             .zip(dashes)
-            .zip(finite)
-            .map(|((s, d), p)| {
-                let p = if s.markers {
-                    one_per_pixel(p, (x0, x1), (y0, y1))
-                } else {
-                    thin(p, x0, x1, W as usize)
-                };
-                (s, d, p)
-            })
+            .zip(clipped)
+            .map(|((s, dash), runs)| self.drawn(s, dash, runs, (x0, x1), (y0, y1)))
             .collect();
         let inside = |x: f64| x >= x0 && x <= x1;
         Prepared {
             series,
-            vlines: self.vlines.iter().filter(|v| inside(v.0)).collect(),
+            vlines: self
+                .vlines
+                .iter()
+                .map(|v| (axis_x(self.log_x, v.0), v.1.as_str()))
+                .filter(|v| inside(v.0))
+                .collect(),
             annotations: self.annotations.iter().filter(|a| inside(a.0)).collect(),
             x: (x0, x1),
             y: (y0, y1),
         }
     }
 
+    /// How series `s` with these runs of points is drawn.
+    fn drawn<'a>(
+        &self,
+        s: &'a Series,
+        dash: Dash,
+        runs: Vec<Vec<(f64, f64)>>,
+        x: (f64, f64),
+        y: (f64, f64),
+    ) -> Drawn<'a> {
+        let mut d = Drawn {
+            s,
+            dash,
+            ink: Ink::Line,
+            runs: Vec::new(),
+            band: Vec::new(),
+            dots: Vec::new(),
+        };
+        if s.markers {
+            d.ink = Ink::Points;
+            d.dots = one_per_pixel(runs.concat(), x, y);
+            return d;
+        }
+        let amplitude = 0.1 * (y.1 - y.0);
+        if runs.iter().map(|r| swings(r, amplitude)).sum::<usize>() >= CHATTER_SWINGS {
+            d.ink = Ink::Band;
+            d.band = runs.iter().flat_map(|r| band_of(r, x.0, x.1)).collect();
+            return d;
+        }
+        let n: usize = runs.iter().map(Vec::len).sum();
+        // A sparse line's points are marked, unless markers go along it (the points of
+        // curves that lie on one another would share their markers' places).
+        d.dots = if n < SPARSE_POINTS && !s.along {
+            runs.concat()
+        } else {
+            runs.iter()
+                .filter(|r| r.len() == 1)
+                .flatten()
+                .copied()
+                .collect()
+        };
+        d.runs = runs
+            .into_iter()
+            .map(|r| thin(r, x.0, x.1, W as usize))
+            .collect();
+        d
+    }
+
     fn legend(prep: &Prepared) -> Option<Legend> {
+        if prep.is_empty() {
+            return None;
+        }
         Legend::new(
             prep.series
                 .iter()
-                .filter(|(s, _, _)| !s.name.is_empty())
-                .map(|(s, d, _)| Entry {
-                    name: s.name.clone(),
-                    color: color(s.color),
-                    dash: *d,
-                    markers: s.markers,
-                    width: s.width(),
+                .filter(|d| !d.s.name.is_empty())
+                .map(|d| {
+                    let empty = d.is_empty();
+                    let name = match (empty, d.ink) {
+                        (true, _) => format!("{} (no data)", d.s.name),
+                        (false, Ink::Band) => format!("{} (chatters; band: its range)", d.s.name),
+                        _ => d.s.name.clone(),
+                    };
+                    Entry {
+                        name,
+                        color: color(d.s.color),
+                        dash: d.dash,
+                        ink: d.ink,
+                        mark: d.swatch_mark(),
+                        width: d.s.width(),
+                        empty,
+                    }
                 })
                 .collect(),
         )
@@ -562,15 +828,78 @@ impl LinePlot {
         right: f64,
     ) -> Result<ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>, KersError> {
         // plotters centres the caption over the chart, left of the legend's margin.
-        let size = fit_font(&self.title, TITLE_FONT, W as f64 - 24.0 - right);
+        let size = fit_font(&self.title, TITLE_FONT, W as f64 - 40.0 - right);
         ChartBuilder::on(root)
             .caption(&self.title, ("sans-serif", size))
             .margin(12)
-            .margin_right(12 + right.ceil() as u32)
+            // Room for half the last x tick's label, centred on the right edge.
+            .margin_right(28 + right.ceil() as u32)
             .x_label_area_size(48)
             .y_label_area_size(78)
             .build_cartesian_2d(prep.x.0..prep.x.1, prep.y.0..prep.y.1)
             .map_err(err)
+    }
+
+    /// Pixel positions of the markers spaced along each series' line (empty for a
+    /// series without them), each series offset from the others by a share of the
+    /// spacing, and kept clear of the markers placed before (the shortest lines place
+    /// theirs first, having the fewest places).
+    fn along_marks<DB: DrawingBackend>(
+        chart: &ChartContext<DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>,
+        prep: &Prepared,
+    ) -> Vec<Vec<(f64, f64)>> {
+        let lines: Vec<Option<Vec<ArcPoint>>> = prep
+            .series
+            .iter()
+            .map(|d| {
+                d.along().then(|| {
+                    let px: Vec<(f64, f64)> =
+                        d.runs.concat().iter().map(|q| to_px(chart, *q)).collect();
+                    arc_points(&px)
+                })
+            })
+            .collect();
+        let n = lines.iter().flatten().count();
+        let spacing = (14.0 * n as f64).max(100.0);
+        let mut placed: Vec<(f64, f64)> = prep
+            .series
+            .iter()
+            .flat_map(|d| d.dots.iter().map(|q| to_px(chart, *q)))
+            .collect();
+        let mut order: Vec<(usize, usize)> = lines
+            .iter()
+            .enumerate()
+            .filter_map(|(i, l)| l.as_ref().map(|_| i))
+            .enumerate()
+            .collect();
+        let length = |i: usize| {
+            lines[i]
+                .as_ref()
+                .and_then(|l| l.last())
+                .map_or(0.0, |p| p.0)
+        };
+        order.sort_by(|a, b| length(a.1).total_cmp(&length(b.1)));
+        // One marker for every line first, then the rest: lines that lie on one
+        // another share the places.
+        let mut own: Vec<Vec<ArcPoint>> = vec![Vec::new(); prep.series.len()];
+        for &(k, i) in &order {
+            let line = lines[i].as_deref().unwrap_or(&[]);
+            let length = length(i);
+            let phase = (k as f64 + 0.5) / n as f64;
+            if let Some(m) = first_mark(line, phase * spacing.min(length), &placed) {
+                own[i].push(m);
+                placed.push(m.1);
+            }
+        }
+        for &(_, i) in &order {
+            let line = lines[i].as_deref().unwrap_or(&[]);
+            // A short line gets room for more than one.
+            let spacing = spacing.min(length(i) / 3.0).max(MARK_GAP);
+            more_marks(line, spacing, &mut own[i], &mut placed);
+        }
+        own.into_iter()
+            .map(|m| m.into_iter().map(|a| a.1).collect())
+            .collect()
     }
 
     /// Where the data of the plot lies on the canvas.
@@ -578,20 +907,24 @@ impl LinePlot {
         &self,
         chart: &ChartContext<DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>,
         prep: &Prepared,
+        marks: &[Vec<(f64, f64)>],
     ) -> Occupancy {
         let mut occ = Occupancy::new(W, H);
         let (y0, y1) = prep.y;
         let (x0, x1) = prep.x;
-        for (s, _, p) in &prep.series {
-            let p: Vec<(f64, f64)> = p.iter().map(|q| to_px(chart, *q)).collect();
-            if s.markers {
-                for q in p {
-                    occ.disc(q, 5.0, 8);
-                }
-            } else {
+        for (d, along) in prep.series.iter().zip(marks) {
+            for r in &d.runs {
+                let p: Vec<(f64, f64)> = r.iter().map(|q| to_px(chart, *q)).collect();
                 for w in p.windows(2) {
-                    occ.segment(w[0], w[1], if s.bold { 2 } else { 1 });
+                    occ.segment(w[0], w[1], if d.s.bold { 2 } else { 1 });
                 }
+            }
+            for &(x, lo, hi) in &d.band {
+                occ.segment(to_px(chart, (x, lo)), to_px(chart, (x, hi)), 1);
+            }
+            let dots = d.dots.iter().map(|q| to_px(chart, *q));
+            for q in dots.chain(along.iter().copied()) {
+                occ.disc(q, 6.0, 8);
             }
         }
         for (x, _) in &prep.vlines {
@@ -606,6 +939,81 @@ impl LinePlot {
         occ
     }
 
+    /// The x tick labels: the formatter's text (log axis: at the powers of ten only).
+    fn x_tick(&self, x: f64) -> String {
+        let fmt = |v: f64| match self.x_format {
+            Some(f) => f(v),
+            None => format!("{v}"),
+        };
+        if !self.log_x {
+            return match self.x_format {
+                Some(f) => f(x),
+                None => format!("{x:.1}"),
+            };
+        }
+        if (x - x.round()).abs() < 1e-6 {
+            fmt(10f64.powf(x.round()))
+        } else {
+            String::new()
+        }
+    }
+
+    /// Draws the bands, the lines and the markers, in that order.
+    fn draw_series<DB: DrawingBackend>(
+        root: &DrawingArea<DB, Shift>,
+        chart: &mut ChartContext<DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>,
+        prep: &Prepared,
+        marks: &[Vec<(f64, f64)>],
+    ) -> Result<(), KersError> {
+        for d in prep.draw_order() {
+            let c = color(d.s.color);
+            let style = ShapeStyle::from(&c).stroke_width(d.s.width());
+            if d.ink == Ink::Band {
+                let upper = d.band.iter().map(|b| (b.0, b.2));
+                let lower = d.band.iter().rev().map(|b| (b.0, b.1));
+                let outline: Vec<(f64, f64)> = upper.chain(lower).collect();
+                chart
+                    .draw_series(std::iter::once(Polygon::new(
+                        outline.clone(),
+                        c.mix(BAND_ALPHA).filled(),
+                    )))
+                    .map_err(err)?;
+                chart
+                    .draw_series(LineSeries::new(outline, c.stroke_width(1)))
+                    .map_err(err)?;
+                continue;
+            }
+            for run in d.runs.iter().filter(|r| r.len() > 1) {
+                match d.dash.pattern() {
+                    Some((on, off)) => chart
+                        .draw_series(DashedLineSeries::new(run.clone(), on, off, style))
+                        .map(|_| ()),
+                    None => chart
+                        .draw_series(LineSeries::new(run.clone(), style))
+                        .map(|_| ()),
+                }
+                .map_err(err)?;
+            }
+        }
+        // Markers over every line: filled ones first, outlines (larger) over them.
+        let index = |d: &Drawn| prep.series.iter().position(|e| std::ptr::eq(e, d));
+        for hollow in [false, true] {
+            for d in prep.draw_order() {
+                let m = d.s.marker();
+                if m.hollow != hollow {
+                    continue;
+                }
+                let c = color(d.s.color);
+                let along = index(d).map_or(&[][..], |i| &marks[i][..]);
+                let dots = d.dots.iter().map(|q| to_px(chart, *q));
+                for p in dots.chain(along.iter().copied()) {
+                    m.draw(root, p, c)?;
+                }
+            }
+        }
+        Ok(())
+    }
+
     /// Renders to SVG text.
     pub fn to_svg(&self) -> Result<String, KersError> {
         let prep = self.prepare();
@@ -617,7 +1025,8 @@ impl LinePlot {
                 let mut dry = String::new();
                 let root = SVGBackend::with_string(&mut dry, (W, H)).into_drawing_area();
                 let chart = self.chart(&root, &prep, 0.0)?;
-                l.inside(area_of(&chart), &self.occupancy(&chart, &prep))
+                let marks = Self::along_marks(&chart, &prep);
+                l.inside(area_of(&chart), &self.occupancy(&chart, &prep, &marks))
             }
         };
         let right = match (&legend, inside) {
@@ -629,14 +1038,20 @@ impl LinePlot {
             let root = SVGBackend::with_string(&mut out, (W, H)).into_drawing_area();
             root.fill(&WHITE).map_err(err)?;
             let mut chart = self.chart(&root, &prep, right)?;
-            chart
-                .configure_mesh()
-                .x_desc(&self.x_label)
+            let decades = (prep.x.1.floor() - prep.x.0.ceil()).max(0.0) as usize + 1;
+            let x_tick = |x: &f64| self.x_tick(*x);
+            let mut mesh = chart.configure_mesh();
+            mesh.x_desc(&self.x_label)
                 .y_desc(&self.y_label)
                 .label_style(("sans-serif", TICK_FONT))
-                .light_line_style(RGBColor(235, 235, 235))
-                .draw()
-                .map_err(err)?;
+                .light_line_style(RGBColor(235, 235, 235));
+            if self.log_x || self.x_format.is_some() {
+                mesh.x_label_formatter(&x_tick);
+            }
+            if self.log_x {
+                mesh.x_labels(decades.clamp(2, 12));
+            }
+            mesh.draw().map_err(err)?;
             let (x0, x1) = prep.x;
             let (y0, y1) = prep.y;
             for (x, _) in &prep.vlines {
@@ -651,67 +1066,28 @@ impl LinePlot {
                     .draw_series(DashedLineSeries::new(vec![(x0, *y), (x1, *y)], 6, 4, style))
                     .map_err(err)?;
             }
-            // The bold series last, on top.
-            let order = prep
-                .series
-                .iter()
-                .filter(|s| !s.0.bold)
-                .chain(prep.series.iter().filter(|s| s.0.bold));
-            for (s, dash, pts) in order {
-                let style = ShapeStyle::from(&color(s.color)).stroke_width(s.width());
-                if s.markers {
-                    chart
-                        .draw_series(pts.iter().map(|p| Circle::new(*p, 4, style.filled())))
-                        .map_err(err)?;
-                } else if let Some((on, off)) = dash.pattern() {
-                    chart
-                        .draw_series(DashedLineSeries::new(pts.clone(), on, off, style))
-                        .map_err(err)?;
-                } else {
-                    chart
-                        .draw_series(LineSeries::new(pts.clone(), style))
-                        .map_err(err)?;
-                }
-            }
+            let marks = Self::along_marks(&chart, &prep);
+            Self::draw_series(&root, &mut chart, &prep, &marks)?;
             let area = area_of(&chart);
-            let mut placer = Placer::new(area, self.occupancy(&chart, &prep));
+            let mut placer = Placer::new(area, self.occupancy(&chart, &prep, &marks));
+            if prep.is_empty() {
+                self.say_no_data(&root, &mut placer)?;
+            }
             if let Some(l) = &legend {
                 let at = inside.unwrap_or(Bx::new(area.x1 + 14.0, area.y0, l.w, l.h));
                 placer.take(at);
                 l.draw(&root, at)?;
             }
-            // Points that lie on one another share one block of labels, a line each.
-            let anchors: Vec<(f64, f64)> = prep
-                .annotations
+            Self::draw_annotations(&root, &chart, &prep, &mut placer)?;
+            let line_xs: Vec<f64> = prep
+                .vlines
                 .iter()
-                .map(|(x, y, _)| to_px(&chart, (*x, *y)))
+                .map(|(x, _)| to_px(&chart, (*x, y0)).0)
                 .collect();
-            for group in clusters(&anchors, 5.0) {
-                let a = group[0];
-                let lines: Vec<&str> = group
-                    .iter()
-                    .map(|&i| prep.annotations[i].2.as_str())
-                    .collect();
-                let line_h = font_px(NOTE_FONT) + 2.0;
-                let w = lines
-                    .iter()
-                    .map(|t| text_size(t, NOTE_FONT).0)
-                    .fold(0.0, f64::max);
-                let h = line_h * lines.len() as f64 - 2.0;
-                let anchor = anchors[a];
-                if let Some((b, tied)) = placer.near(anchor, (w, h)) {
-                    if tied {
-                        leader(&root, anchor, &b)?;
-                    }
-                    for (k, t) in lines.iter().enumerate() {
-                        let line = Bx::new(b.x0, b.y0 + k as f64 * line_h, w, font_px(NOTE_FONT));
-                        label(&root, &line, t, NOTE_FONT, &BLACK, true)?;
-                    }
-                }
-            }
             for (x, text) in &prep.vlines {
                 let (px, _) = to_px(&chart, (*x, y0));
-                if let Some(b) = placer.beside_vline(px, text_size(text, LEGEND_FONT)) {
+                let others: Vec<f64> = line_xs.iter().copied().filter(|o| *o != px).collect();
+                if let Some(b) = placer.beside_vline(px, text_size(text, LEGEND_FONT), &others) {
                     label(&root, &b, text, LEGEND_FONT, &BLACK, true)?;
                 }
             }
@@ -724,6 +1100,64 @@ impl LinePlot {
             root.present().map_err(err)?;
         }
         Ok(out)
+    }
+
+    /// "no data to plot" (and why, if the plot knows) in the middle of the plotting area.
+    fn say_no_data<DB: DrawingBackend>(
+        &self,
+        root: &DrawingArea<DB, Shift>,
+        placer: &mut Placer,
+    ) -> Result<(), KersError> {
+        let area = placer.area;
+        let mut lines = vec!["no data to plot".to_string()];
+        lines.extend(wrap(&self.no_data, LEGEND_FONT, area.width() - 40.0));
+        let h = font_px(LEGEND_FONT) + 4.0;
+        let top = (area.y0 + area.y1) / 2.0 - h * lines.len() as f64 / 2.0;
+        for (k, line) in lines.iter().enumerate() {
+            let (w, fh) = text_size(line, LEGEND_FONT);
+            let b = Bx::new((area.x0 + area.x1 - w) / 2.0, top + k as f64 * h, w, fh);
+            placer.take(b);
+            label(root, &b, line, LEGEND_FONT, &BLACK, true)?;
+        }
+        Ok(())
+    }
+
+    /// The annotations: points that lie on one another share one block of labels, a
+    /// line each.
+    fn draw_annotations<DB: DrawingBackend>(
+        root: &DrawingArea<DB, Shift>,
+        chart: &ChartContext<DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>,
+        prep: &Prepared,
+        placer: &mut Placer,
+    ) -> Result<(), KersError> {
+        let anchors: Vec<(f64, f64)> = prep
+            .annotations
+            .iter()
+            .map(|(x, y, _)| to_px(chart, (*x, *y)))
+            .collect();
+        for group in clusters(&anchors, 5.0) {
+            let lines: Vec<&str> = group
+                .iter()
+                .map(|&i| prep.annotations[i].2.as_str())
+                .collect();
+            let line_h = font_px(NOTE_FONT) + 2.0;
+            let w = lines
+                .iter()
+                .map(|t| text_size(t, NOTE_FONT).0)
+                .fold(0.0, f64::max);
+            let h = line_h * lines.len() as f64 - 2.0;
+            let anchor = anchors[group[0]];
+            if let Some((b, tied)) = placer.near(anchor, (w, h)) {
+                if tied {
+                    leader(root, anchor, &b)?;
+                }
+                for (k, t) in lines.iter().enumerate() {
+                    let line = Bx::new(b.x0, b.y0 + k as f64 * line_h, w, font_px(NOTE_FONT));
+                    label(root, &line, t, NOTE_FONT, &BLACK, true)?;
+                }
+            }
+        }
+        Ok(())
     }
 }
 
@@ -985,19 +1419,78 @@ pub struct Heatmap {
     pub cell_text: Vec<Vec<String>>,
 }
 
-/// Fractional index of `v` on a sorted axis (linear between grid values), for markers.
+/// Whether a grid axis is spaced by equal ratios rather than equal steps (a log axis).
+fn geometric(axis: &[f64]) -> bool {
+    if axis.len() < 3 || !axis.iter().all(|v| *v > 0.0) {
+        return false;
+    }
+    let ratio = axis[1] / axis[0];
+    let step = axis[1] - axis[0];
+    let equal = |a: f64, b: f64| (a - b).abs() <= 1e-6 * a.abs().max(b.abs());
+    axis.windows(2).all(|w| equal(w[1] / w[0], ratio))
+        && !axis.windows(2).all(|w| equal(w[1] - w[0], step))
+}
+
+/// Fractional index of `v` on a sorted axis (between grid values: linear, or linear in
+/// the logarithm on a geometric axis), for markers and ticks.
 fn index_on(axis: &[f64], v: f64) -> f64 {
     if axis.len() < 2 {
         return 0.0;
     }
+    let log = geometric(axis) && v > 0.0;
+    let t = |x: f64| if log { x.ln() } else { x };
     let i = axis.partition_point(|&a| a < v).clamp(1, axis.len() - 1);
-    let (a, b) = (axis[i - 1], axis[i]);
+    let (a, b) = (t(axis[i - 1]), t(axis[i]));
     let w = if b > a {
-        ((v - a) / (b - a)).clamp(-1.0, 2.0)
+        ((t(v) - a) / (b - a)).clamp(-1.0, 2.0)
     } else {
         0.0
     };
     ((i - 1) as f64 + w).clamp(-0.5, axis.len() as f64 - 0.5)
+}
+
+/// A grid of at most this many values along an axis, each written in three significant
+/// digits, has each value labelled.
+const LABEL_EVERY: usize = 12;
+
+/// The ticks of a heatmap axis, (fractional index, text): each grid value of a short
+/// axis of short values; else round values (1-2-5 per decade on a geometric axis) and
+/// both ends of the grid, the top one included, a round value within a tenth of the
+/// axis of an end giving way to the end.
+fn grid_ticks(axis: &[f64]) -> Vec<(f64, String)> {
+    let n = axis.len();
+    let short = |v: &f64| {
+        let back: f64 = sig(*v, 3).parse().unwrap_or(f64::NAN);
+        (back - v).abs() <= 1e-9 * v.abs()
+    };
+    if n < 2 || (n <= LABEL_EVERY && axis.iter().all(short)) {
+        return axis
+            .iter()
+            .enumerate()
+            .map(|(i, v)| (i as f64, sig(*v, 4)))
+            .collect();
+    }
+    let (a, b) = (axis[0], axis[n - 1]);
+    let (round, step) = if geometric(axis) {
+        (log_ticks(a, b), None)
+    } else {
+        let (t, s) = round_ticks(a.min(b), a.max(b));
+        (t, Some(s))
+    };
+    let text = |v: f64| match step {
+        Some(s) if ((v / s) - (v / s).round()).abs() < 1e-6 => tick_text(v, s),
+        _ => sig(v, 4),
+    };
+    let room = 0.1 * (n - 1) as f64;
+    let mut ticks = vec![(0.0, text(a))];
+    for v in round {
+        let i = index_on(axis, v);
+        if i - 0.0 >= room && (n - 1) as f64 - i >= room {
+            ticks.push((i, text(v)));
+        }
+    }
+    ticks.push(((n - 1) as f64, text(b)));
+    ticks
 }
 
 impl Heatmap {
@@ -1106,10 +1599,14 @@ impl Heatmap {
         {
             let root = SVGBackend::with_string(&mut out, (fw, fh)).into_drawing_area();
             root.fill(&WHITE).map_err(err)?;
-            let (main, bar) = root.split_horizontally(790);
+            let (main, _) = root.split_horizontally(790);
             let nx = self.x_values.len().max(1);
             let ny = self.y_values.len().max(1);
-            let (z0, z1) = range_of(self.z.iter().flatten().flatten().copied());
+            let values = || self.z.iter().flatten().flatten().filter(|v| v.is_finite());
+            let lo = values().copied().fold(f64::INFINITY, f64::min);
+            let hi = values().copied().fold(f64::NEG_INFINITY, f64::max);
+            let (z0, z1, z_ticks, z_step) = scale_ticks(lo, hi);
+            let no_data = lo > hi;
             let size = fit_font(&title, TITLE_FONT, fw as f64 - 24.0);
             let below_title = root.titled(&title, ("sans-serif", size)).map_err(err)?;
             let (_, top) = below_title.get_base_pixel();
@@ -1120,38 +1617,17 @@ impl Heatmap {
                 .y_label_area_size(78)
                 .build_cartesian_2d(-0.5f64..nx as f64 - 0.5, -0.5f64..ny as f64 - 0.5)
                 .map_err(err)?;
-            let xv = self.x_values.clone();
-            let yv = self.y_values.clone();
-            let tick = |axis: &Vec<f64>, x: f64| {
-                let i = x.round();
-                if (x - i).abs() < 1e-6 && i >= 0.0 && (i as usize) < axis.len() {
-                    let v = axis[i as usize];
-                    match v.abs() {
-                        a if a >= 100.0 => format!("{v:.0}"),
-                        a if a >= 10.0 => format!("{v:.1}"),
-                        a if a >= 1.0 => format!("{v:.2}"),
-                        _ => format!("{v:.3}"),
-                    }
-                } else {
-                    String::new()
-                }
-            };
             chart
                 .configure_mesh()
                 .disable_mesh()
-                .x_labels(nx.min(8))
-                .y_labels(if self.y_label.is_empty() {
-                    0
-                } else {
-                    ny.min(8)
-                })
-                .x_label_formatter(&|x: &f64| tick(&xv, *x))
-                .y_label_formatter(&|y: &f64| tick(&yv, *y))
+                .x_labels(0)
+                .y_labels(0)
                 .x_desc(&self.x_label)
                 .y_desc(&self.y_label)
                 .label_style(("sans-serif", TICK_FONT))
                 .draw()
                 .map_err(err)?;
+            self.draw_ticks(&root, &chart)?;
             let cell = |v: Option<f64>| self.cell_colour(v, z0, z1);
             // One rectangle per run of equal colour along a row of blocks.
             let mut rects = Vec::new();
@@ -1227,8 +1703,23 @@ impl Heatmap {
                     label(&root, &b, text, TICK_FONT, &BLACK, true)?;
                 }
             }
-            if self.categories.is_empty() {
-                self.draw_colour_bar(&bar, top as u32 + 12, z0, z1)?;
+            if no_data {
+                let lines = ["no data to plot", "(no grid point has a value)"];
+                let h = font_px(LEGEND_FONT) + 4.0;
+                for (k, line) in lines.iter().enumerate() {
+                    let (w, fh) = text_size(line, LEGEND_FONT);
+                    let c = ((area.x0 + area.x1 - w) / 2.0, (area.y0 + area.y1) / 2.0);
+                    let b = Bx::new(c.0, c.1 + (k as f64 - 1.0) * h, w, fh);
+                    label(&root, &b, line, LEGEND_FONT, &BLACK, true)?;
+                }
+            } else if self.categories.is_empty() {
+                let bar_box = Bx {
+                    x0: 800.0,
+                    y0: area.y0,
+                    x1: 816.0,
+                    y1: area.y1,
+                };
+                self.draw_colour_bar(&root, bar_box, (z0, z1), &z_ticks, z_step)?;
             } else {
                 self.draw_categories(&root, 790.0, top as f64 + 12.0)?;
             }
@@ -1237,37 +1728,98 @@ impl Heatmap {
         Ok(out)
     }
 
-    /// The colour bar of a continuous heatmap, in the area right of the cells.
+    /// The colour bar of a continuous heatmap in box `at` (right of the cells): its
+    /// round ticks and their values right of it, its title right of those.
     fn draw_colour_bar<DB: DrawingBackend>(
         &self,
-        bar: &DrawingArea<DB, Shift>,
-        top: u32,
-        z0: f64,
-        z1: f64,
+        root: &DrawingArea<DB, Shift>,
+        at: Bx,
+        (z0, z1): (f64, f64),
+        ticks: &[f64],
+        step: f64,
     ) -> Result<(), KersError> {
-        let mut cb = ChartBuilder::on(bar)
-            .margin_top(top)
-            .margin_bottom(60)
-            .y_label_area_size(56)
-            .build_cartesian_2d(0f64..1.0, z0..z1)
-            .map_err(err)?;
-        cb.configure_mesh()
-            .disable_mesh()
-            .disable_x_axis()
-            .y_desc(&self.z_label)
-            .label_style(("sans-serif", 12))
-            .draw()
-            .map_err(err)?;
         let steps = 100;
-        cb.draw_series((0..steps).map(|k| {
-            let a = z0 + (z1 - z0) * k as f64 / steps as f64;
-            let b = z0 + (z1 - z0) * (k + 1) as f64 / steps as f64;
-            Rectangle::new(
-                [(0.0, a), (1.0, b)],
+        let px = |x: f64, y: f64| (x.round() as i32, y.round() as i32);
+        for k in 0..steps {
+            let y = |k: usize| at.y1 - at.height() * k as f64 / steps as f64;
+            root.draw(&Rectangle::new(
+                [px(at.x0, y(k + 1)), px(at.x1, y(k))],
                 ViridisRGB::get_color(k as f64 / steps as f64).filled(),
-            )
-        }))
+            ))
+            .map_err(err)?;
+        }
+        let font = NOTE_FONT;
+        let mut right = at.x1;
+        for v in ticks {
+            let y = at.y1 - at.height() * (v - z0) / (z1 - z0);
+            root.draw(&PathElement::new(
+                vec![px(at.x1, y), px(at.x1 + 4.0, y)],
+                BLACK.stroke_width(1),
+            ))
+            .map_err(err)?;
+            let text = tick_text(*v, step);
+            let (w, h) = text_size(&text, font);
+            let b = Bx::new(at.x1 + 6.0, y - h / 2.0, w, h);
+            label(root, &b, &text, font, &BLACK, false)?;
+            right = right.max(b.x1);
+        }
+        // The title, turned to read upwards, clear of the tick values.
+        let size = fit_font(&self.z_label, font, at.height());
+        let (_, h) = text_size(&self.z_label, size);
+        let (cx, cy) = (right + 6.0 + h / 2.0, (at.y0 + at.y1) / 2.0);
+        root.draw(&Text::new(
+            self.z_label.clone(),
+            px(cx, cy),
+            ("sans-serif", size)
+                .into_font()
+                .transform(FontTransform::Rotate270)
+                .color(&BLACK)
+                .pos(Pos::new(HPos::Center, VPos::Center)),
+        ))
         .map_err(err)?;
+        Ok(())
+    }
+
+    /// The ticks of both axes, at round values and at the ends of the grid.
+    fn draw_ticks<DB: DrawingBackend>(
+        &self,
+        root: &DrawingArea<DB, Shift>,
+        chart: &ChartContext<DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>,
+    ) -> Result<(), KersError> {
+        let px = |p: (f64, f64)| (p.0.round() as i32, p.1.round() as i32);
+        let tick = |a: (f64, f64), b: (f64, f64)| {
+            root.draw(&PathElement::new(vec![px(a), px(b)], BLACK.stroke_width(1)))
+                .map_err(err)
+        };
+        for (i, text) in grid_ticks(&self.x_values) {
+            let p = to_px(chart, (i, -0.5));
+            tick(p, (p.0, p.1 + 5.0))?;
+            let (w, h) = text_size(&text, TICK_FONT);
+            label(
+                root,
+                &Bx::new(p.0 - w / 2.0, p.1 + 8.0, w, h),
+                &text,
+                TICK_FONT,
+                &BLACK,
+                false,
+            )?;
+        }
+        if self.y_label.is_empty() {
+            return Ok(());
+        }
+        for (i, text) in grid_ticks(&self.y_values) {
+            let p = to_px(chart, (-0.5, i));
+            tick(p, (p.0 - 5.0, p.1))?;
+            let (w, h) = text_size(&text, TICK_FONT);
+            label(
+                root,
+                &Bx::new(p.0 - 8.0 - w, p.1 - h / 2.0, w, h),
+                &text,
+                TICK_FONT,
+                &BLACK,
+                false,
+            )?;
+        }
         Ok(())
     }
 

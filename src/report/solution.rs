@@ -2,7 +2,7 @@
 
 use crate::error::KersError;
 use crate::ocp::solve::{Combination, Solution, Status};
-use crate::report::plot::{Bar, BarChart, LinePlot, Series};
+use crate::report::plot::{Bar, BarChart, LinePlot, Role, Series};
 use crate::report::{to_csv, to_json, OutDir};
 
 fn pts(c: &Combination, f: impl Fn(&crate::ocp::solve::ProfileRow) -> f64) -> Vec<(f64, f64)> {
@@ -57,13 +57,16 @@ pub fn write_solution(out: &OutDir, sol: &Solution) -> Result<Vec<String>, KersE
             .iter()
             .map(|r| (r.t_s, r.normal_force_n))
             .collect();
-        p.series.push(Series::line(
+        p.series.push(Series::of(
+            Role::Optimum,
             "optimal F_N (F_N,max held while locked)",
             force,
-            1,
         ));
-        p.series
-            .push(Series::line(bname.clone(), bs(&|s| s.normal_force_n), 0).dashed());
+        p.series.push(Series::of(
+            Role::Baseline(0),
+            bname.clone(),
+            bs(&|s| s.normal_force_n),
+        ));
         p.vlines.push(lock.clone());
         plots.push(("normal_force.svg", p));
         let mut p = LinePlot::new(
@@ -86,10 +89,16 @@ pub fn write_solution(out: &OutDir, sol: &Solution) -> Result<Vec<String>, KersE
             "time since trigger [s]",
             "km/h",
         );
-        p.series
-            .push(Series::line("optimal", pts(best, |r| r.speed_kmh), 1));
-        p.series
-            .push(Series::line(bname.clone(), bs(&|s| s.speed_kmh), 0).dashed());
+        p.series.push(Series::of(
+            Role::Optimum,
+            "optimal",
+            pts(best, |r| r.speed_kmh),
+        ));
+        p.series.push(Series::of(
+            Role::Baseline(0),
+            bname.clone(),
+            bs(&|s| s.speed_kmh),
+        ));
         p.vlines.push(lock.clone());
         plots.push(("vehicle_speed.svg", p));
         let mut p = LinePlot::new(
@@ -97,10 +106,10 @@ pub fn write_solution(out: &OutDir, sol: &Solution) -> Result<Vec<String>, KersE
             "time since trigger [s]",
             "kJ",
         );
-        p.series.push(Series::line(
+        p.series.push(Series::of(
+            Role::Optimum,
             "optimal",
             pts(best, |r| r.flywheel_energy_j * 1e-3),
-            1,
         ));
         let jf = 2.0 * best.flywheel_energy_j
             / best
@@ -109,14 +118,11 @@ pub fn write_solution(out: &OutDir, sol: &Solution) -> Result<Vec<String>, KersE
                 .map(|r| r.w_f_rad_s.powi(2))
                 .unwrap_or(1.0)
                 .max(1e-12);
-        p.series.push(
-            Series::line(
-                bname.clone(),
-                bs(&|s| 0.5 * jf * s.w_f_rad_s * s.w_f_rad_s * 1e-3),
-                0,
-            )
-            .dashed(),
-        );
+        p.series.push(Series::of(
+            Role::Baseline(0),
+            bname.clone(),
+            bs(&|s| 0.5 * jf * s.w_f_rad_s * s.w_f_rad_s * 1e-3),
+        ));
         p.vlines.push(lock);
         plots.push(("flywheel_energy.svg", p));
         for (n, p) in plots {

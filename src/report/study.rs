@@ -6,7 +6,7 @@ use crate::problem::constraints::{quantity, ConstraintKind};
 
 use crate::error::KersError;
 use crate::model::plant::Phase;
-use crate::report::plot::{Dash, LinePlot, Series, PALETTE_LEN};
+use crate::report::plot::{Dash, LinePlot, Role, Series};
 use crate::report::OutDir;
 use crate::sim::simulate::Sample;
 use crate::study::compare::{CompareRun, Comparison};
@@ -160,25 +160,21 @@ pub fn compare_csv(c: &Comparison) -> Result<Vec<u8>, KersError> {
         .map_err(|e| KersError::output("table.csv", e))
 }
 
-/// The colour, dash and weight of each run in the comparison plots: the optimum black,
-/// thickest and drawn last; the report's baselines dashed, each in its own colour; the
-/// tuned controllers solid, in colours no baseline has.
-fn run_styles(c: &Comparison) -> Vec<(usize, Dash, bool)> {
-    const BASELINE_DASHES: [Dash; 4] =
-        [Dash::Dashed, Dash::ShortDash, Dash::LongDash, Dash::Dotted];
+/// The role of each run in the comparison plots (its look is the style table's): the
+/// optimum, the report's baselines and the tuned controllers, each numbered in its kind.
+fn run_roles(c: &Comparison) -> Vec<Role> {
     let (mut nb, mut nt) = (0, 0);
     c.runs
         .iter()
         .map(|run| match run.row.kind {
-            RowKind::Optimum => (10, Dash::Solid, true),
+            RowKind::Optimum => Role::Optimum,
             RowKind::Baseline => {
                 nb += 1;
-                ((nb - 1) % 10, BASELINE_DASHES[((nb - 1) / 10) % 4], false)
+                Role::Baseline(nb - 1)
             }
             RowKind::Tuned => {
                 nt += 1;
-                let k = (nt - 1) % (PALETTE_LEN - 11);
-                (11 + k, Dash::Solid, false)
+                Role::Tuned(nt - 1)
             }
         })
         .collect()
@@ -236,12 +232,9 @@ fn overlay(
         "time since trigger [s]",
         y,
     );
-    for (run, (color, dash, bold)) in c.runs.iter().zip(run_styles(c)) {
-        let mut s = Series::line(run.row.name.clone(), f(run), color).dash(dash);
-        if bold {
-            s = s.bold();
-        }
-        p.series.push(s);
+    for (run, role) in c.runs.iter().zip(run_roles(c)) {
+        p.series
+            .push(Series::of(role, run.row.name.clone(), f(run)));
     }
     p.x_range = Some((0.0, span));
     p
@@ -326,7 +319,7 @@ pub fn write_compare(out: &OutDir, c: &Comparison) -> Result<Vec<PathBuf>, KersE
         "time since trigger [s]",
         "plate speed [rad/s]",
     );
-    for (run, (color, _, bold)) in c.runs.iter().zip(run_styles(c)) {
+    for (run, role) in c.runs.iter().zip(run_roles(c)) {
         // The optimum, the problem's baseline and the tuned PI.
         let r = &run.row;
         let shown = r.kind == RowKind::Optimum
@@ -343,12 +336,8 @@ pub fn write_compare(out: &OutDir, c: &Comparison) -> Result<Vec<PathBuf>, KersE
             ),
             ("w_ck", |s: &Sample| s.w_ck_rad_s, Dash::Dashed),
         ] {
-            let mut s =
-                Series::line(format!("{} {plate}", r.name), trace(f)(run), color).dash(dash);
-            if bold {
-                s = s.bold();
-            }
-            p.series.push(s);
+            p.series
+                .push(Series::of(role, format!("{} {plate}", r.name), trace(f)(run)).dash(dash));
         }
     }
     p.x_range = Some((0.0, span));
@@ -378,10 +367,11 @@ pub fn write_pareto(out: &OutDir, f: &Front) -> Result<Vec<PathBuf>, KersError> 
         .collect();
     p.series.push(Series::line(
         "optimal front (min slip loss by the deadline)",
-        front.clone(),
+        front,
         0,
     ));
-    p.series.push(Series::line("", front, 0).markers());
+    // Tuned points filled, baselines as larger outlines over them: a baseline and a
+    // tuned controller on the same spot both show.
     let (mut base, mut tuned) = (Vec::new(), Vec::new());
     for c in &f.controllers {
         if let (Some(t), true) = (c.lockup_time_s, c.reached_target) {
@@ -398,10 +388,14 @@ pub fn write_pareto(out: &OutDir, f: &Front) -> Result<Vec<PathBuf>, KersError> 
             }
         }
     }
+    let points = |role, name: &str, pts| Series::of(role, name, pts).markers();
+    p.series.push(points(
+        Role::Baseline(1),
+        "report baselines (percent above the front)",
+        base,
+    ));
     p.series
-        .push(Series::line("report baselines (percent above the front)", base, 1).markers());
-    p.series
-        .push(Series::line("tuned P and PI", tuned, 2).markers());
+        .push(points(Role::Tuned(0), "tuned P and PI", tuned));
     p.vlines
         .push((f.fastest_lockup_s, "fastest lock-up (F_N,max)".into()));
     files.push(out.write("pareto.svg", p.to_svg()?.as_bytes())?);
@@ -414,7 +408,7 @@ pub fn write_figures(out: &OutDir, figs: &[Figure]) -> Result<Vec<PathBuf>, Kers
         .map(|f| {
             let mut p = LinePlot::new(&f.title, &f.x_label, &f.y_label);
             for (i, c) in f.curves.iter().enumerate() {
-                let mut s = Series::line(c.label.clone(), c.points.clone(), i);
+                let mut s = Series::of(Role::Peer(i), c.label.clone(), c.points.clone());
                 if c.dashed {
                     s = s.dashed();
                 }

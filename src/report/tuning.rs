@@ -7,7 +7,8 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{InputError, KersError};
 use crate::problem::{Problem, Provenance, Sense};
-use crate::report::plot::{Aggregate, Heatmap, LinePlot, Series};
+use crate::report::plot::{Aggregate, Heatmap, LinePlot, Role, Series};
+use crate::report::ticks::{display_unit, quantity};
 use crate::report::OutDir;
 use crate::sim::controller::Controller;
 use crate::tune::gains::{ControllerKind, Gains};
@@ -662,11 +663,34 @@ pub fn sweep_svg(grid: &Grid, rows: &[SweepRow], s: &SweepSummary) -> Result<Str
         1 => "K_i [N/rad]",
         _ => "K_d [N s²/rad]",
     };
-    let title = format!(
-        "{} sweep of {} ({}), cft {}",
-        s.controller, s.metric, s.problem, s.cft_index
-    );
-    let z_label = format!("{} [{}]", s.metric, s.unit);
+    // Values in the unit that suits their size (J to kJ).
+    let top = rows
+        .iter()
+        .filter_map(shown)
+        .fold(s.baseline.value.abs(), |m, v| m.max(v.abs()));
+    let (vf, unit) = display_unit(&s.unit, top);
+    let shown = |r: &SweepRow| shown(r).map(|v| v * vf);
+    let (title, z_label) = if s.robust_set.is_empty() {
+        (
+            format!(
+                "{} sweep of {} ({}), cft {}",
+                s.controller, s.metric, s.problem, s.cft_index
+            ),
+            format!("{} [{unit}]", s.metric),
+        )
+    } else {
+        (
+            format!(
+                "{} sweep, worst case over {} scenarios, of {} ({}), cft {}",
+                s.controller,
+                s.robust_set.len(),
+                s.metric,
+                s.problem,
+                s.cft_index
+            ),
+            format!("worst-case {} [{unit}]", s.metric),
+        )
+    };
     if varying.len() >= 2 {
         let (kx, ky) = (varying[0], varying[1]);
         let (xs, ys) = (&grid.axes[kx], &grid.axes[ky]);
@@ -696,7 +720,7 @@ pub fn sweep_svg(grid: &Grid, rows: &[SweepRow], s: &SweepSummary) -> Result<Str
         let mut marks = Vec::new();
         if let Some(b) = &s.best {
             let g = b.gains.to_vec();
-            marks.push((g[kx], g[ky], format!("best {:.4}", b.value)));
+            marks.push((g[kx], g[ky], format!("best {}", quantity(b.value, &s.unit))));
         }
         // The baseline, said to lie off the grid where it does (p:50 has K_i = 0).
         let mut name = s.baseline.controller.clone();
@@ -740,8 +764,9 @@ pub fn sweep_svg(grid: &Grid, rows: &[SweepRow], s: &SweepSummary) -> Result<Str
     let missed: Vec<(f64, f64)> = rows
         .iter()
         .filter(|r| r.violation > 0.0)
-        .map(|r| (r.gains()[k], r.value))
+        .map(|r| (r.gains()[k], r.value * vf))
         .collect();
+    plot.no_data = "no grid point has a value".into();
     plot.series
         .push(Series::line(format!("{} (target met)", s.metric), pts, 0));
     if !missed.is_empty() {
@@ -749,22 +774,12 @@ pub fn sweep_svg(grid: &Grid, rows: &[SweepRow], s: &SweepSummary) -> Result<Str
             .push(Series::line("target or constraint missed", missed, 7).markers());
     }
     if let Some(b) = &s.best {
-        plot.series.push(
-            Series::line(
-                format!("best {}", b.gains),
-                vec![(b.gains.to_vec()[k], b.value)],
-                1,
-            )
-            .markers(),
-        );
+        let at = vec![(b.gains.to_vec()[k], b.value * vf)];
+        plot.series
+            .push(Series::of(Role::Tuned(0), format!("best {}", b.gains), at).markers());
     }
-    plot.series.push(
-        Series::line(
-            s.baseline.controller.clone(),
-            vec![(bg[k], s.baseline.value)],
-            2,
-        )
-        .markers(),
-    );
+    let at = vec![(bg[k], s.baseline.value * vf)];
+    plot.series
+        .push(Series::of(Role::Baseline(1), s.baseline.controller.clone(), at).markers());
     plot.to_svg()
 }

@@ -1,7 +1,11 @@
 //! The plots: every SVG that every command writes parses, renders (resvg, pure Rust)
 //! and stays under 2 MB, large sweeps included; on the pareto and compare plots no two
 //! text labels overlap and none is cut at the canvas edge, by text boxes estimated from
-//! the SVG (0.6 em a character, 1 em high, at the text's anchor and rotation).
+//! the SVG (0.6 em a character, 1 em high, at the text's anchor and rotation). Every
+//! series named in a legend shows in the rendered plot (pixels of its colour inside the
+//! plotting area, the legend left out), heatmap ticks are round numbers with the top of
+//! the colour scale labelled, compute times are labelled in time units, and design axes
+//! by quantity and unit.
 
 use crate::common;
 
@@ -82,6 +86,29 @@ const COMMANDS: &[(&str, &[&str])] = &[
             "3",
             "--controller",
             "open-loop;p:50;tuned-pi;tuned-pid;robust-pi;ff+pi",
+        ],
+    ),
+    (
+        "design-one-point",
+        &[
+            "design",
+            "min-time-charge",
+            "--vary",
+            "params.clutch.friction_coefficient=0.3:0.3:1",
+        ],
+    ),
+    (
+        "sweep-robust",
+        &[
+            "sweep",
+            "min-dissipation-charge",
+            "--controller",
+            "pi",
+            "--kp",
+            "10:200:10",
+            "--ki",
+            "0.1:100:10:log",
+            "--robust",
         ],
     ),
     (
@@ -458,9 +485,18 @@ fn a_million_point_sweep_draws_as_a_small_heatmap_with_its_best_point_marked() {
     let svg = sweep_svg(&grid, &rows, &summary).unwrap();
     assert!(svg.matches("<rect").count() <= HEATMAP_MAX_CELLS + 200);
     let best = summary.best.as_ref().unwrap();
+    let (_, boxes) = text_boxes(&svg);
+    let label = boxes
+        .iter()
+        .find_map(|b| b.text.strip_prefix("best "))
+        .expect("the best point is labelled");
+    let value = label.strip_suffix(" s").expect("with its unit, s");
+    assert!(significant_digits(value) <= 4, "{label}: too many digits");
+    let v: f64 = value.parse().unwrap();
     assert!(
-        svg.contains(&format!("best {:.4}", best.value)),
-        "the best point is labelled"
+        (v - best.value).abs() <= 5e-4 * best.value,
+        "{label} for {}",
+        best.value
     );
     assert!(
         svg.contains("grid points"),
@@ -502,4 +538,382 @@ fn a_hundred_thousand_point_line_sweep_stays_small() {
         synthetic_sweep(ControllerKind::P, vec![axis(5.0, 200.0, 100_000, false)]);
     let svg = sweep_svg(&grid, &rows, &summary).unwrap();
     check_svg("100 000-point sweep", svg.as_bytes());
+}
+
+/// The significant digits of a number as written ("0.015" 2, "200" 1, "12895" 5).
+fn significant_digits(text: &str) -> usize {
+    let t = text.trim_start_matches('-');
+    let (int, frac) = t.split_once('.').unwrap_or((t, ""));
+    let digits = format!("{int}{frac}");
+    let d = digits.trim_start_matches('0');
+    let d = if frac.is_empty() {
+        d.trim_end_matches('0')
+    } else {
+        d
+    };
+    d.len().max(1)
+}
+
+/// An element of an SVG: its name, its opening tag and, for a text, its content.
+struct Element {
+    name: String,
+    tag: String,
+    text: String,
+}
+
+fn elements(svg: &str) -> Vec<Element> {
+    let mut out = Vec::new();
+    let mut rest = svg;
+    while let Some(i) = rest.find('<') {
+        let after = &rest[i + 1..];
+        let close = after.find('>').expect("a closed tag");
+        let tag = &after[..close];
+        rest = &after[close + 1..];
+        if tag.starts_with('/') {
+            continue;
+        }
+        let name = tag.split_whitespace().next().unwrap_or("").to_string();
+        let text = if name == "text" {
+            unescape(rest[..rest.find("</text>").unwrap()].trim())
+        } else {
+            String::new()
+        };
+        out.push(Element {
+            name,
+            tag: format!(" {tag}"),
+            text,
+        });
+    }
+    out
+}
+
+fn num_attr(e: &Element, name: &str) -> f64 {
+    attr(&e.tag, name)
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(f64::NAN)
+}
+
+/// A box (x0, y0, x1, y1), pixels.
+type Area = (f64, f64, f64, f64);
+
+fn inside(a: Area, p: (f64, f64)) -> bool {
+    p.0 >= a.0 && p.0 <= a.2 && p.1 >= a.1 && p.1 <= a.3
+}
+
+/// Where an element is drawn: its first point.
+fn anchor(e: &Element) -> (f64, f64) {
+    match e.name.as_str() {
+        "circle" => (num_attr(e, "cx"), num_attr(e, "cy")),
+        "polyline" | "polygon" => {
+            let pts = attr(&e.tag, "points").unwrap_or_default();
+            let first = pts.split_whitespace().next().unwrap_or("nan,nan");
+            let (x, y) = first.split_once(',').unwrap();
+            (x.parse().unwrap(), y.parse().unwrap())
+        }
+        "line" => (num_attr(e, "x1"), num_attr(e, "y1")),
+        _ => (num_attr(e, "x"), num_attr(e, "y")),
+    }
+}
+
+/// The colour an element paints, as it shows over white (its opacity applied).
+fn ink(e: &Element) -> Option<[f64; 3]> {
+    let c = ["stroke", "fill"]
+        .into_iter()
+        .filter_map(|k| attr(&e.tag, k))
+        .find(|v| v.starts_with('#'))?;
+    let a = attr(&e.tag, "opacity").map_or(1.0, |v| v.parse().unwrap());
+    let ch = |k: usize| u8::from_str_radix(&c[1 + 2 * k..3 + 2 * k], 16).unwrap() as f64;
+    Some([0, 1, 2].map(|k| a * ch(k) + (1.0 - a) * 255.0))
+}
+
+/// A legend entry: its text and the colour of its swatch (None: no swatch).
+type Entry = (String, Option<[f64; 3]>);
+
+/// A line plot's legend: its box and its entries.
+fn legend(els: &[Element]) -> Option<(Area, Vec<Entry>)> {
+    let i = els.iter().position(|e| {
+        e.name == "rect"
+            && attr(&e.tag, "opacity").as_deref() == Some("0.9")
+            && attr(&e.tag, "fill").as_deref() == Some("#FFFFFF")
+    })?;
+    let b = &els[i];
+    let (x, y) = (num_attr(b, "x"), num_attr(b, "y"));
+    let area = (x, y, x + num_attr(b, "width"), y + num_attr(b, "height"));
+    let mut entries = Vec::new();
+    let mut swatch = None;
+    // After the box and its border: swatches, each entry's name after its swatch.
+    for e in els[i + 2..].iter() {
+        if !inside(area, anchor(e)) {
+            break;
+        }
+        if e.name == "text" {
+            entries.push((e.text.clone(), swatch.take()));
+        } else if swatch.is_none() {
+            swatch = ink(e);
+        }
+    }
+    Some((area, entries))
+}
+
+/// The plotting area of a line plot: the span of its light grid lines.
+fn plotting_area(els: &[Element]) -> Area {
+    let mut a = (f64::MAX, f64::MAX, f64::MIN, f64::MIN);
+    for e in els
+        .iter()
+        .filter(|e| e.name == "line" && attr(&e.tag, "stroke").as_deref() == Some("#EBEBEB"))
+    {
+        for (x, y) in [
+            (num_attr(e, "x1"), num_attr(e, "y1")),
+            (num_attr(e, "x2"), num_attr(e, "y2")),
+        ] {
+            a = (a.0.min(x), a.1.min(y), a.2.max(x), a.3.max(y));
+        }
+    }
+    a
+}
+
+/// Pixels of `colour` (within 24 a channel) in `area`, outside `legend`.
+fn pixels_of(pixmap: &tiny_skia::Pixmap, colour: [f64; 3], area: Area, legend: Area) -> usize {
+    let w = pixmap.width() as usize;
+    pixmap
+        .pixels()
+        .iter()
+        .enumerate()
+        .filter(|(i, p)| {
+            let q = ((i % w) as f64, (i / w) as f64);
+            let legend = (
+                legend.0 - 3.0,
+                legend.1 - 3.0,
+                legend.2 + 3.0,
+                legend.3 + 3.0,
+            );
+            let inner = (area.0 + 2.0, area.1 + 2.0, area.2 - 2.0, area.3 - 2.0);
+            let c = [p.red(), p.green(), p.blue()];
+            inside(inner, q)
+                && !inside(legend, q)
+                && (0..3).all(|k| (c[k] as f64 - colour[k]).abs() <= 24.0)
+        })
+        .count()
+}
+
+fn rendered(svg: &[u8]) -> tiny_skia::Pixmap {
+    let tree = usvg::Tree::from_data(svg, options()).unwrap();
+    let size = tree.size().to_int_size();
+    let mut pixmap = tiny_skia::Pixmap::new(size.width(), size.height()).unwrap();
+    resvg::render(&tree, tiny_skia::Transform::default(), &mut pixmap.as_mut());
+    pixmap
+}
+
+/// What is hidden in a line plot: each legend entry with a swatch whose colour shows in
+/// fewer than 25 pixels of the plotting area (a marker's worth), and each entry with
+/// no swatch that does not say it has no data.
+fn hidden_series(svg: &[u8]) -> Vec<String> {
+    let els = elements(std::str::from_utf8(svg).unwrap());
+    let Some((box_, entries)) = legend(&els) else {
+        return Vec::new();
+    };
+    let area = plotting_area(&els);
+    let pixmap = rendered(svg);
+    entries
+        .into_iter()
+        .filter_map(|(name, colour)| match colour {
+            None if name.ends_with("(no data)") => None,
+            None => Some(format!("{name:?} has no swatch and does not say why")),
+            Some(c) => {
+                let n = pixels_of(&pixmap, c, area, box_);
+                (n < 25).then(|| format!("{name:?} shows in {n} pixels"))
+            }
+        })
+        .collect()
+}
+
+#[test]
+fn every_series_in_a_legend_shows_in_its_plot() {
+    // Single points, curves on one another (compare, closed-loop, pareto), a chattering
+    // PID: each named series has its colour in the rendered plot.
+    let all: Vec<&Written> = svgs().collect();
+    let faults: Vec<String> = std::thread::scope(|s| {
+        let jobs: Vec<_> = all
+            .chunks(all.len().div_ceil(2))
+            .map(|chunk| {
+                s.spawn(move || {
+                    chunk
+                        .iter()
+                        .flat_map(|(tag, name, bytes)| {
+                            hidden_series(bytes)
+                                .into_iter()
+                                .map(move |f| format!("{tag}/{name}: {f}"))
+                        })
+                        .collect::<Vec<_>>()
+                })
+            })
+            .collect();
+        jobs.into_iter().flat_map(|j| j.join().unwrap()).collect()
+    });
+    assert!(faults.is_empty(), "{}", faults.join("\n"));
+}
+
+#[test]
+fn the_visibility_check_finds_a_hidden_series() {
+    use kers_opt::report::plot::{LinePlot, Series};
+    let line: Vec<(f64, f64)> = (0..100).map(|i| (i as f64, (i as f64).sqrt())).collect();
+    let mut p = LinePlot::new("t", "x", "y");
+    p.series.push(Series::line("under", line.clone(), 1));
+    p.series.push(Series::line("over", line, 2).bold());
+    let svg = p.to_svg().unwrap();
+    let f = hidden_series(svg.as_bytes());
+    assert!(f.len() == 1 && f[0].contains("under"), "{f:?}");
+}
+
+/// The numbers written in a heatmap: (x, y, text) of each text that is one.
+fn numbers(els: &[Element]) -> Vec<(f64, f64, String)> {
+    els.iter()
+        .filter(|e| e.name == "text" && e.text.parse::<f64>().is_ok())
+        .map(|e| (num_attr(e, "x"), num_attr(e, "y"), e.text.clone()))
+        .collect()
+}
+
+#[test]
+fn heatmap_ticks_are_round_and_the_top_of_the_scale_is_labelled() {
+    let mut continuous = 0;
+    for (tag, name, bytes) in svgs() {
+        let svg = std::str::from_utf8(bytes).unwrap();
+        if !svg.starts_with(r#"<svg width="900" height="620""#) {
+            continue;
+        }
+        let els = elements(svg);
+        let nums = numbers(&els);
+        // The axes' ticks (the grids of COMMANDS start and end on round values).
+        for (_, _, t) in nums.iter().filter(|n| n.0 < 790.0) {
+            assert!(
+                significant_digits(t) <= 2,
+                "{tag}/{name}: tick {t} is not round"
+            );
+        }
+        // The colour bar's: equal round steps, the top one at the top of the bar.
+        let bar: Vec<&Element> = els
+            .iter()
+            .filter(|e| e.name == "rect" && num_attr(e, "x") == 800.0)
+            .collect();
+        if bar.is_empty() {
+            continue;
+        }
+        continuous += 1;
+        let mut ticks: Vec<(f64, f64)> = nums
+            .iter()
+            .filter(|n| n.0 > 816.0)
+            .map(|n| (n.2.parse().unwrap(), n.1))
+            .collect();
+        ticks.sort_by(|a, b| a.0.total_cmp(&b.0));
+        assert!(ticks.len() >= 3, "{tag}/{name}: colour bar ticks {ticks:?}");
+        let step = ticks[1].0 - ticks[0].0;
+        let mantissa = step / 10f64.powf(step.log10().floor());
+        assert!(
+            [1.0, 2.0, 5.0].iter().any(|m| (mantissa - m).abs() < 1e-6),
+            "{tag}/{name}: colour bar step {step}"
+        );
+        for w in ticks.windows(2) {
+            assert!(
+                ((w[1].0 - w[0].0) - step).abs() < 1e-6 * step,
+                "{tag}/{name}: {ticks:?}"
+            );
+        }
+        let bar_top = bar
+            .iter()
+            .map(|e| num_attr(e, "y"))
+            .fold(f64::MAX, f64::min);
+        let top = ticks.last().unwrap();
+        let fs = 12.0 / 1.24;
+        // Text drawn from its top: its middle half a font below.
+        assert!(
+            ((top.1 + fs / 2.0) - bar_top).abs() <= 3.0,
+            "{tag}/{name}: top tick {} at y {} and the bar's top at {bar_top}",
+            top.0,
+            top.1
+        );
+    }
+    assert!(
+        continuous >= 3,
+        "only {continuous} heatmaps with a colour bar"
+    );
+}
+
+#[test]
+fn the_robust_sweep_heatmap_says_worst_case_and_the_best_has_a_unit() {
+    let (_, _, svg) = svgs()
+        .find(|f| f.0 == "sweep-robust")
+        .expect("the robust sweep's SVG");
+    let (_, boxes) = text_boxes(std::str::from_utf8(svg).unwrap());
+    assert!(
+        boxes[0].text.contains("worst case"),
+        "title {:?}",
+        boxes[0].text
+    );
+    let best = boxes
+        .iter()
+        .find_map(|b| b.text.strip_prefix("best "))
+        .expect("the best point labelled");
+    let value = best.strip_suffix(" kJ").expect("in kJ");
+    assert!(significant_digits(value) <= 4, "best {best}");
+}
+
+#[test]
+fn compute_times_are_on_a_log_axis_in_time_units_with_their_references_apart() {
+    let (_, _, svg) = svgs()
+        .find(|f| f.0 == "closed-loop" && f.1 == "compute_time.svg")
+        .expect("compute_time.svg");
+    let svg = std::str::from_utf8(svg).unwrap();
+    let els = elements(svg);
+    let texts: Vec<&str> = els.iter().map(|e| e.text.as_str()).collect();
+    for t in ["1 ns", "1 µs", "1 ms", "100 ms"] {
+        assert!(texts.contains(&t), "no tick {t}: {texts:?}");
+    }
+    let area = plotting_area(&els);
+    let below: Vec<&Element> = els
+        .iter()
+        .filter(|e| {
+            e.name == "text" && num_attr(e, "y") > area.3 && num_attr(e, "y") < area.3 + 30.0
+        })
+        .collect();
+    assert!(
+        below.iter().all(|e| e.text.parse::<f64>().is_err()),
+        "a raw number under the x axis: {:?}",
+        below.iter().map(|e| &e.text).collect::<Vec<_>>()
+    );
+    // The reference lines (dashed grey, vertical) and their labels: no label crosses one.
+    let mut xs: Vec<f64> = els
+        .iter()
+        .filter(|e| e.name == "polyline" && attr(&e.tag, "opacity").as_deref() == Some("0.6"))
+        .map(|e| anchor(e).0)
+        .collect();
+    xs.dedup();
+    assert_eq!(xs.len(), 2, "two reference lines: {xs:?}");
+    let (_, boxes) = text_boxes(svg);
+    for b in boxes
+        .iter()
+        .filter(|b| b.text.starts_with("sample period") || b.text.starts_with("T/2"))
+    {
+        for x in &xs {
+            assert!(
+                !(b.x0 < *x && *x < b.x1),
+                "{:?} crosses the line at x = {x}",
+                b.text
+            );
+        }
+    }
+}
+
+#[test]
+fn design_axes_are_named_by_quantity_and_unit() {
+    let mut labels = Vec::new();
+    for (tag, name, bytes) in svgs().filter(|f| f.0.starts_with("design")) {
+        let (_, boxes) = text_boxes(std::str::from_utf8(bytes).unwrap());
+        for b in &boxes {
+            assert!(!b.text.contains("params."), "{tag}/{name}: {:?}", b.text);
+            labels.push(b.text.clone());
+        }
+    }
+    for l in ["F_N,max [kN]", "J_f [kg m²]", "mu_d [-]"] {
+        assert!(labels.iter().any(|t| t == l), "no axis {l}");
+    }
 }

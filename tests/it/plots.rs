@@ -704,9 +704,40 @@ fn rendered(svg: &[u8]) -> tiny_skia::Pixmap {
     pixmap
 }
 
+/// The box of a marker element (a circle, or a small polygon or closed polyline).
+fn marker_box(e: &Element) -> Option<Area> {
+    if e.name == "circle" {
+        let (x, y, r) = (num_attr(e, "cx"), num_attr(e, "cy"), num_attr(e, "r"));
+        return Some((x - r, y - r, x + r, y + r));
+    }
+    if e.name != "polygon" && e.name != "polyline" {
+        return None;
+    }
+    let pts: Vec<(f64, f64)> = attr(&e.tag, "points")?
+        .split_whitespace()
+        .map(|p| {
+            let (x, y) = p.split_once(',').unwrap();
+            (x.parse().unwrap(), y.parse().unwrap())
+        })
+        .collect();
+    let closed = e.name == "polygon" || (pts.len() > 3 && pts.first() == pts.last());
+    let xs = pts.iter().map(|p| p.0);
+    let ys = pts.iter().map(|p| p.1);
+    let b = (
+        xs.clone().fold(f64::MAX, f64::min),
+        ys.clone().fold(f64::MAX, f64::min),
+        xs.fold(f64::MIN, f64::max),
+        ys.fold(f64::MIN, f64::max),
+    );
+    // A marker's size (a dash of a dashed line may close on itself, but has no width).
+    let (w, h) = (b.2 - b.0, b.3 - b.1);
+    (closed && (5.0..=16.0).contains(&w) && (5.0..=16.0).contains(&h)).then_some(b)
+}
+
 /// What is hidden in a line plot: each legend entry with a swatch whose colour shows in
-/// fewer than 25 pixels of the plotting area (a marker's worth), and each entry with
-/// no swatch that does not say it has no data.
+/// fewer than 25 pixels of the plotting area (a marker's worth), each entry with no
+/// swatch that does not say it has no data, and each marker of which no pixel of its
+/// colour shows (one marker under another).
 fn hidden_series(svg: &[u8]) -> Vec<String> {
     let els = elements(std::str::from_utf8(svg).unwrap());
     let Some((box_, entries)) = legend(&els) else {
@@ -714,7 +745,7 @@ fn hidden_series(svg: &[u8]) -> Vec<String> {
     };
     let area = plotting_area(&els);
     let pixmap = rendered(svg);
-    entries
+    let mut faults: Vec<String> = entries
         .into_iter()
         .filter_map(|(name, colour)| match colour {
             None if name.ends_with("(no data)") => None,
@@ -724,13 +755,29 @@ fn hidden_series(svg: &[u8]) -> Vec<String> {
                 (n < 25).then(|| format!("{name:?} shows in {n} pixels"))
             }
         })
-        .collect()
+        .collect();
+    let none = (0.0, 0.0, -1.0, -1.0);
+    for e in &els {
+        let (Some(b), Some(c)) = (marker_box(e), ink(e)) else {
+            continue;
+        };
+        let centre = ((b.0 + b.2) / 2.0, (b.1 + b.3) / 2.0);
+        if !inside(area, centre) || inside(box_, centre) {
+            continue;
+        }
+        let around = (b.0 - 1.0, b.1 - 1.0, b.2 + 1.0, b.3 + 1.0);
+        if pixels_of(&pixmap, c, around, none) == 0 {
+            faults.push(format!("the marker at {centre:?} is hidden"));
+        }
+    }
+    faults
 }
 
 #[test]
-fn every_series_in_a_legend_shows_in_its_plot() {
-    // Single points, curves on one another (compare, closed-loop, pareto), a chattering
-    // PID: each named series has its colour in the rendered plot.
+fn every_series_in_a_legend_and_every_marker_shows_in_its_plot() {
+    // Single points, curves on one another (compare, closed-loop), points on one
+    // another (pareto), a chattering PID: each named series has its colour in the
+    // rendered plot, and each marker some of its own.
     let all: Vec<&Written> = svgs().collect();
     let faults: Vec<String> = std::thread::scope(|s| {
         let jobs: Vec<_> = all
@@ -763,6 +810,12 @@ fn the_visibility_check_finds_a_hidden_series() {
     let svg = p.to_svg().unwrap();
     let f = hidden_series(svg.as_bytes());
     assert!(f.len() == 1 && f[0].contains("under"), "{f:?}");
+    // A marker under another of its size.
+    let mut p = LinePlot::new("t", "x", "y");
+    p.series.push(Series::line("a", vec![(0.0, 0.0), (1.0, 1.0)], 1).markers());
+    p.series.push(Series::line("b", vec![(1.0, 1.0), (2.0, 2.0)], 2).markers());
+    let f = hidden_series(p.to_svg().unwrap().as_bytes());
+    assert!(f.len() == 1 && f[0].contains("is hidden"), "{f:?}");
 }
 
 /// The numbers written in a heatmap: (x, y, text) of each text that is one.

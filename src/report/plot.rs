@@ -23,7 +23,8 @@ use crate::error::KersError;
 use crate::report::layout::{
     err, fit_font, font_px, label, leader, text_size, Bx, Occupancy, Placer,
 };
-pub use crate::report::style::{color, look, Dash, Look, Mark, Role, Shape, PALETTE_LEN};
+use crate::report::style::look;
+pub use crate::report::style::{color, Dash, Mark, Role, Shape, PALETTE_LEN};
 use crate::report::ticks::{log_ticks, round_ticks, scale_ticks, sig, tick_text};
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
@@ -107,11 +108,6 @@ impl Series {
     /// The same series drawn as markers.
     pub fn markers(mut self) -> Self {
         self.markers = true;
-        self
-    }
-    /// The same series with marker `mark`.
-    pub fn mark(mut self, mark: Mark) -> Self {
-        self.mark = Some(mark);
         self
     }
     /// The same series drawn last and thickest.
@@ -939,22 +935,20 @@ impl LinePlot {
         occ
     }
 
-    /// The x tick labels: the formatter's text (log axis: at the powers of ten only).
+    /// The text of an x tick at axis position `x`: the formatter's (a log axis: at the
+    /// powers of ten only, of the value there).
     fn x_tick(&self, x: f64) -> String {
-        let fmt = |v: f64| match self.x_format {
-            Some(f) => f(v),
-            None => format!("{v}"),
-        };
-        if !self.log_x {
-            return match self.x_format {
-                Some(f) => f(x),
-                None => format!("{x:.1}"),
-            };
-        }
-        if (x - x.round()).abs() < 1e-6 {
-            fmt(10f64.powf(x.round()))
+        let value = if self.log_x {
+            if (x - x.round()).abs() > 1e-6 {
+                return String::new();
+            }
+            10f64.powf(x.round())
         } else {
-            String::new()
+            x
+        };
+        match self.x_format {
+            Some(f) => f(value),
+            None => format!("{value}"),
         }
     }
 
@@ -1935,6 +1929,108 @@ mod tests {
         assert_ne!(d[1], Dash::Solid);
         assert_ne!(d[2], d[1]);
         assert_eq!(d[3], Dash::Solid);
+    }
+
+    #[test]
+    fn a_single_point_gets_a_marker_and_an_empty_plot_says_so() {
+        let mut p = LinePlot::new("t", "x", "y");
+        p.series.push(Series::line("one", vec![(1.0, 2.0)], 0));
+        assert!(p.to_svg().unwrap().contains("<circle"));
+        // A point between two breaks of a long line is marked too.
+        let mut line: Vec<(f64, f64)> = (0..100).map(|i| (i as f64, 1.0)).collect();
+        line[50] = (50.0, 5.0);
+        line[49].1 = f64::NAN;
+        line[51].1 = f64::NAN;
+        let mut p = LinePlot::new("t", "x", "y");
+        p.series.push(Series::line("broken", line, 0));
+        assert_eq!(
+            p.to_svg().unwrap().matches("<circle").count(),
+            2,
+            "its swatch and it"
+        );
+        let mut p = LinePlot::new("t", "x", "y");
+        p.series.push(Series::line("none", Vec::new(), 0));
+        p.no_data = "no point solved".into();
+        let svg = p.to_svg().unwrap();
+        assert!(svg.contains("no data to plot") && svg.contains("no point solved"));
+    }
+
+    #[test]
+    fn a_chattering_line_is_drawn_as_its_band() {
+        let chatter: Vec<(f64, f64)> = (0..400)
+            .map(|i| (i as f64, if i % 4 < 2 { 0.0 } else { 1.0 }))
+            .collect();
+        let smooth: Vec<(f64, f64)> = (0..400).map(|i| (i as f64, i as f64 / 400.0)).collect();
+        let mut p = LinePlot::new("t", "x", "y");
+        p.series.push(Series::line("pid", chatter, 0));
+        p.series.push(Series::line("pi", smooth, 1));
+        let svg = p.to_svg().unwrap();
+        assert!(svg.contains("pid (chatters; band: its range)"));
+        assert!(!svg.contains("pi (chatters"));
+        assert!(svg.contains(r#"<polygon opacity="0.3""#));
+    }
+
+    #[test]
+    fn lines_on_one_another_keep_their_markers_apart() {
+        let line: Vec<(f64, f64)> = (0..200).map(|i| (i as f64, (i as f64).sqrt())).collect();
+        let mut p = LinePlot::new("t", "x", "y");
+        for k in 0..4 {
+            p.series
+                .push(Series::of(Role::Peer(k), format!("c{k}"), line.clone()));
+        }
+        let prep = p.prepare();
+        let mut svg = String::new();
+        let root = SVGBackend::with_string(&mut svg, (W, H)).into_drawing_area();
+        let chart = p.chart(&root, &prep, 0.0).unwrap();
+        let marks: Vec<(f64, f64)> = LinePlot::along_marks(&chart, &prep).concat();
+        assert!(marks.len() >= 8, "{marks:?}");
+        for (i, a) in marks.iter().enumerate() {
+            for b in &marks[i + 1..] {
+                assert!(
+                    (a.0 - b.0).hypot(a.1 - b.1) >= MARK_GAP - 1e-9,
+                    "{a:?} {b:?}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn a_log_axis_is_labelled_by_its_values() {
+        let mut p = LinePlot::new("t", "time", "share");
+        p.series.push(Series::line(
+            "a",
+            vec![(1e-9, 0.0), (1e-6, 1.0), (1e-3, 0.0)],
+            0,
+        ));
+        p.log_x = true;
+        p.x_format = Some(crate::report::ticks::time_label);
+        let svg = p.to_svg().unwrap();
+        for t in ["1 ns", "1 µs", "1 ms"] {
+            assert!(svg.contains(&format!("\n{t}\n")), "{t}");
+        }
+        assert!(!svg.contains("\n-6\n") && !svg.contains("\n-6.0\n"));
+    }
+
+    #[test]
+    fn heatmap_axes_tick_round_values_and_both_ends() {
+        let kp: Vec<f64> = (0..100).map(|i| 10.0 + 190.0 * i as f64 / 99.0).collect();
+        let t = grid_ticks(&kp);
+        let texts: Vec<&str> = t.iter().map(|x| x.1.as_str()).collect();
+        assert_eq!(texts, ["10", "50", "100", "150", "200"]);
+        let ki: Vec<f64> = (0..100)
+            .map(|i| 0.1 * 1000f64.powf(i as f64 / 99.0))
+            .collect();
+        let t = grid_ticks(&ki);
+        let texts: Vec<&str> = t.iter().map(|x| x.1.as_str()).collect();
+        assert_eq!(texts, ["0.1", "1", "10", "100"]);
+        // On a log grid a decade sits where its logarithm does.
+        assert!((t[1].0 - 33.0).abs() < 1e-6, "{t:?}");
+        // A short grid of short values: each value.
+        let t = grid_ticks(&[0.02, 0.03]);
+        assert_eq!(
+            t,
+            vec![(0.0, "0.02".to_string()), (1.0, "0.03".to_string())]
+        );
     }
 
     #[test]

@@ -485,17 +485,10 @@ fn a_million_point_sweep_draws_as_a_small_heatmap_with_its_best_point_marked() {
     let svg = sweep_svg(&grid, &rows, &summary).unwrap();
     assert!(svg.matches("<rect").count() <= HEATMAP_MAX_CELLS + 200);
     let best = summary.best.as_ref().unwrap();
-    let (_, boxes) = text_boxes(&svg);
-    let label = boxes
-        .iter()
-        .find_map(|b| b.text.strip_prefix("best "))
-        .expect("the best point is labelled");
-    let value = label.strip_suffix(" s").expect("with its unit, s");
-    assert!(significant_digits(value) <= 4, "{label}: too many digits");
-    let v: f64 = value.parse().unwrap();
+    let v = best_label(&svg, "s");
     assert!(
         (v - best.value).abs() <= 5e-4 * best.value,
-        "{label} for {}",
+        "best {v} s for {}",
         best.value
     );
     assert!(
@@ -812,8 +805,10 @@ fn the_visibility_check_finds_a_hidden_series() {
     assert!(f.len() == 1 && f[0].contains("under"), "{f:?}");
     // A marker under another of its size.
     let mut p = LinePlot::new("t", "x", "y");
-    p.series.push(Series::line("a", vec![(0.0, 0.0), (1.0, 1.0)], 1).markers());
-    p.series.push(Series::line("b", vec![(1.0, 1.0), (2.0, 2.0)], 2).markers());
+    p.series
+        .push(Series::line("a", vec![(0.0, 0.0), (1.0, 1.0)], 1).markers());
+    p.series
+        .push(Series::line("b", vec![(1.0, 1.0), (2.0, 2.0)], 2).markers());
     let f = hidden_series(p.to_svg().unwrap().as_bytes());
     assert!(f.len() == 1 && f[0].contains("is hidden"), "{f:?}");
 }
@@ -902,12 +897,25 @@ fn the_robust_sweep_heatmap_says_worst_case_and_the_best_has_a_unit() {
         "title {:?}",
         boxes[0].text
     );
-    let best = boxes
+    best_label(std::str::from_utf8(svg).unwrap(), "kJ");
+}
+
+/// The value of a heatmap's "best VALUE UNIT" label, checked to have its unit and at
+/// most four significant digits.
+fn best_label(svg: &str, unit: &str) -> f64 {
+    let (_, boxes) = text_boxes(svg);
+    let label = boxes
         .iter()
         .find_map(|b| b.text.strip_prefix("best "))
-        .expect("the best point labelled");
-    let value = best.strip_suffix(" kJ").expect("in kJ");
-    assert!(significant_digits(value) <= 4, "best {best}");
+        .expect("the best point is labelled");
+    let value = label
+        .strip_suffix(&format!(" {unit}"))
+        .unwrap_or_else(|| panic!("best {label}: not in {unit}"));
+    assert!(
+        significant_digits(value) <= 4,
+        "best {label}: too many digits"
+    );
+    value.parse().unwrap()
 }
 
 #[test]

@@ -10,7 +10,7 @@ use crate::error::{InputError, KersError};
 use crate::problem::{Choice, Provenance};
 use crate::report::fields;
 use crate::report::plot::{Aggregate, Heatmap, LinePlot, Role, Series};
-use crate::report::ticks::{display_unit, quantity};
+use crate::report::ticks::{display_unit, geometric, quantity};
 use crate::report::OutDir;
 use crate::study::design::{
     best_point, Axis, DesignJob, DesignPoint, DesignResult, DesignRun, DesignStudy, Outcome,
@@ -577,6 +577,7 @@ fn line_of_points(s: &DesignSummary) -> Result<String, KersError> {
     let (vf, value_label) = value_scale(s);
     let mut plot = LinePlot::new(&title, &axis_label(a), &value_label);
     plot.no_data = NO_POINT.into();
+    plot.log_x = geometric(&a.values);
     let at = |p: &DesignPoint, v: f64| (on_axis(s, 0, p.values[0]), v * vf);
     if s.run == RunKind::Solve {
         let mut by_ratio: BTreeMap<usize, Vec<(f64, f64)>> = BTreeMap::new();

@@ -25,7 +25,9 @@ use crate::report::layout::{
 };
 use crate::report::style::look;
 pub use crate::report::style::{color, Dash, Mark, Role, Shape, PALETTE_LEN};
-use crate::report::ticks::{log_ticks, round_ticks, scale_ticks, sig, tick_text};
+use crate::report::ticks::{
+    axis_number, geometric, log_ticks, round_ticks, scale_ticks, sig, tick_text,
+};
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
 /// Canvas of a line plot or bar chart, pixels.
@@ -44,6 +46,8 @@ const SPARSE_POINTS: usize = 25;
 /// chatters: it is drawn as the band of its range, which would otherwise be a solid
 /// block of strokes over every other series.
 const CHATTER_SWINGS: usize = 30;
+/// A line whose cells lie under later lines in at least this share gets markers along.
+const BURIED_SHARE: f64 = 0.6;
 /// Width of a band's columns, pixels.
 const BAND_COLUMN: f64 = 4.0;
 
@@ -605,6 +609,8 @@ struct Drawn<'a> {
     band: Vec<(f64, f64, f64)>,
     /// Where a marker goes at a data point.
     dots: Vec<(f64, f64)>,
+    /// Its line lies mostly under lines drawn after it: markers go along it.
+    buried: bool,
 }
 
 impl Drawn<'_> {
@@ -613,7 +619,7 @@ impl Drawn<'_> {
     }
     /// Whether markers go along its line.
     fn along(&self) -> bool {
-        self.ink == Ink::Line && self.s.along && self.dots.is_empty()
+        self.ink == Ink::Line && (self.s.along || self.buried) && self.dots.is_empty()
     }
     /// The marker its legend swatch shows.
     fn swatch_mark(&self) -> Option<Mark> {
@@ -757,6 +763,7 @@ impl LinePlot {
             runs: Vec::new(),
             band: Vec::new(),
             dots: Vec::new(),
+            buried: false,
         };
         if s.markers {
             d.ink = Ink::Points;
@@ -834,6 +841,41 @@ impl LinePlot {
             .y_label_area_size(78)
             .build_cartesian_2d(prep.x.0..prep.x.1, prep.y.0..prep.y.1)
             .map_err(err)
+    }
+
+    /// Whether each series' line lies, in most of the 4-pixel cells it passes, under
+    /// lines drawn after it (a line of another series on the same curve).
+    fn buried<DB: DrawingBackend>(
+        chart: &ChartContext<DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>,
+        prep: &Prepared,
+    ) -> Vec<bool> {
+        let cells = |d: &Drawn| -> HashSet<(i64, i64)> {
+            let mut set = HashSet::new();
+            for r in &d.runs {
+                let px: Vec<(f64, f64)> = r.iter().map(|q| to_px(chart, *q)).collect();
+                for (_, p) in arc_points(&px) {
+                    set.insert(((p.0 / 4.0).floor() as i64, (p.1 / 4.0).floor() as i64));
+                }
+            }
+            set
+        };
+        let order = prep.draw_order();
+        let sets: Vec<HashSet<(i64, i64)>> = order.iter().map(|d| cells(d)).collect();
+        let mut buried = vec![false; prep.series.len()];
+        for (k, d) in order.iter().enumerate() {
+            if d.ink != Ink::Line || sets[k].is_empty() {
+                continue;
+            }
+            let covered = sets[k]
+                .iter()
+                .filter(|c| sets[k + 1..].iter().any(|s| s.contains(c)))
+                .count();
+            let i = prep.series.iter().position(|e| std::ptr::eq(e, *d));
+            if let Some(i) = i {
+                buried[i] = covered as f64 >= BURIED_SHARE * sets[k].len() as f64;
+            }
+        }
+        buried
     }
 
     /// Pixel positions of the markers spaced along each series' line (empty for a
@@ -935,20 +977,21 @@ impl LinePlot {
         occ
     }
 
-    /// The text of an x tick at axis position `x`: the formatter's (a log axis: at the
-    /// powers of ten only, of the value there).
-    fn x_tick(&self, x: f64) -> String {
-        let value = if self.log_x {
+    /// The text of an x tick at axis position `x`, ticks `step` apart: the formatter's
+    /// or the number (a log axis: at the powers of ten only, of the value there).
+    fn x_tick(&self, x: f64, step: f64) -> String {
+        let (value, step) = if self.log_x {
             if (x - x.round()).abs() > 1e-6 {
                 return String::new();
             }
-            10f64.powf(x.round())
+            let v = 10f64.powf(x.round());
+            (v, v)
         } else {
-            x
+            (x, step)
         };
         match self.x_format {
             Some(f) => f(value),
-            None => format!("{value}"),
+            None => axis_number(value, step),
         }
     }
 
@@ -1010,19 +1053,22 @@ impl LinePlot {
 
     /// Renders to SVG text.
     pub fn to_svg(&self) -> Result<String, KersError> {
-        let prep = self.prepare();
+        let mut prep = self.prepare();
+        // Which lines lie under others, and where the legend goes: found on a dry run
+        // of the same layout.
+        let mut dry = String::new();
+        let root = SVGBackend::with_string(&mut dry, (W, H)).into_drawing_area();
+        let chart = self.chart(&root, &prep, 0.0)?;
+        for (d, buried) in Self::buried(&chart, &prep).into_iter().enumerate() {
+            prep.series[d].buried = buried;
+        }
         let legend = Self::legend(&prep);
-        // Where the legend goes: found on a dry run of the same layout.
-        let inside = match &legend {
-            None => None,
-            Some(l) => {
-                let mut dry = String::new();
-                let root = SVGBackend::with_string(&mut dry, (W, H)).into_drawing_area();
-                let chart = self.chart(&root, &prep, 0.0)?;
-                let marks = Self::along_marks(&chart, &prep);
-                l.inside(area_of(&chart), &self.occupancy(&chart, &prep, &marks))
-            }
-        };
+        let inside = legend.as_ref().and_then(|l| {
+            let marks = Self::along_marks(&chart, &prep);
+            l.inside(area_of(&chart), &self.occupancy(&chart, &prep, &marks))
+        });
+        drop(chart);
+        drop(root);
         let right = match (&legend, inside) {
             (Some(l), None) => l.w + 14.0,
             _ => 0.0,
@@ -1033,15 +1079,16 @@ impl LinePlot {
             root.fill(&WHITE).map_err(err)?;
             let mut chart = self.chart(&root, &prep, right)?;
             let decades = (prep.x.1.floor() - prep.x.0.ceil()).max(0.0) as usize + 1;
-            let x_tick = |x: &f64| self.x_tick(*x);
+            // Tick texts to the digits of a tenth of the span (plotters' tick step).
+            let x_tick = |x: &f64| self.x_tick(*x, (prep.x.1 - prep.x.0) / 10.0);
+            let y_tick = |y: &f64| axis_number(*y, (prep.y.1 - prep.y.0) / 10.0);
             let mut mesh = chart.configure_mesh();
             mesh.x_desc(&self.x_label)
                 .y_desc(&self.y_label)
                 .label_style(("sans-serif", TICK_FONT))
-                .light_line_style(RGBColor(235, 235, 235));
-            if self.log_x || self.x_format.is_some() {
-                mesh.x_label_formatter(&x_tick);
-            }
+                .light_line_style(RGBColor(235, 235, 235))
+                .x_label_formatter(&x_tick)
+                .y_label_formatter(&y_tick);
             if self.log_x {
                 mesh.x_labels(decades.clamp(2, 12));
             }
@@ -1411,18 +1458,6 @@ pub struct Heatmap {
     /// Text written in each cell, `cell_text[iy][ix]` (empty: none); drawn only when the
     /// grid is drawn cell by cell and the text fits its cell.
     pub cell_text: Vec<Vec<String>>,
-}
-
-/// Whether a grid axis is spaced by equal ratios rather than equal steps (a log axis).
-fn geometric(axis: &[f64]) -> bool {
-    if axis.len() < 3 || !axis.iter().all(|v| *v > 0.0) {
-        return false;
-    }
-    let ratio = axis[1] / axis[0];
-    let step = axis[1] - axis[0];
-    let equal = |a: f64, b: f64| (a - b).abs() <= 1e-6 * a.abs().max(b.abs());
-    axis.windows(2).all(|w| equal(w[1] / w[0], ratio))
-        && !axis.windows(2).all(|w| equal(w[1] - w[0], step))
 }
 
 /// Fractional index of `v` on a sorted axis (between grid values: linear, or linear in
@@ -1992,6 +2027,21 @@ mod tests {
                 );
             }
         }
+    }
+
+    #[test]
+    fn a_line_under_another_gets_markers_along_it() {
+        let line: Vec<(f64, f64)> = (0..200).map(|i| (i as f64, (i as f64).sqrt())).collect();
+        let other: Vec<(f64, f64)> = line.iter().map(|p| (p.0, 20.0 - p.1)).collect();
+        let mut p = LinePlot::new("t", "x", "y");
+        p.series.push(Series::line("under", line.clone(), 0));
+        p.series.push(Series::line("over", line, 1));
+        p.series.push(Series::line("apart", other, 2));
+        let prep = p.prepare();
+        let mut svg = String::new();
+        let root = SVGBackend::with_string(&mut svg, (W, H)).into_drawing_area();
+        let chart = p.chart(&root, &prep, 0.0).unwrap();
+        assert_eq!(LinePlot::buried(&chart, &prep), vec![true, false, false]);
     }
 
     #[test]

@@ -94,6 +94,52 @@ pub fn log_ticks(lo: f64, hi: f64) -> Vec<f64> {
         .collect()
 }
 
+/// Whether a grid axis is spaced by equal ratios rather than equal steps (a log axis).
+pub fn geometric(axis: &[f64]) -> bool {
+    if axis.len() < 3 || !axis.iter().all(|v| *v > 0.0) {
+        return false;
+    }
+    let ratio = axis[1] / axis[0];
+    let step = axis[1] - axis[0];
+    let equal = |a: f64, b: f64| (a - b).abs() <= 1e-6 * a.abs().max(b.abs());
+    axis.windows(2).all(|w| equal(w[1] / w[0], ratio))
+        && !axis.windows(2).all(|w| equal(w[1] - w[0], step))
+}
+
+/// A tick value on an axis whose ticks are about `step` apart: to the step's digits
+/// and one more, trailing zeros dropped ("0.25", "10000"), or as a power of ten
+/// ("1e-8", "2.5e6") below 1e-3 and from 1e6 on.
+pub fn axis_number(v: f64, step: f64) -> String {
+    let trim = |s: String| {
+        if s.contains('.') {
+            s.trim_end_matches('0').trim_end_matches('.').to_string()
+        } else {
+            s
+        }
+    };
+    let step = step.abs();
+    if v == 0.0 {
+        return "0".into();
+    }
+    if !v.is_finite() || step.is_nan() || step == 0.0 {
+        return format!("{v}");
+    }
+    let a = v.abs();
+    if !(1e-3..1e6).contains(&a) {
+        let exp = a.log10().floor() as i32;
+        let scale = 10f64.powi(exp);
+        let digits = ((-(step / scale).log10() - 1e-9).ceil().max(0.0) as usize + 1).min(6);
+        let m = trim(format!("{:.digits$}", v / scale));
+        return format!("{m}e{exp}");
+    }
+    let digits = if step >= 1.0 {
+        0
+    } else {
+        (-step.log10() - 1e-9).ceil() as usize + 1
+    };
+    trim(format!("{v:.digits$}"))
+}
+
 /// A tick value with the digits its step needs (none for a step of 1 or more).
 pub fn tick_text(v: f64, step: f64) -> String {
     let digits = if step >= 1.0 {
@@ -201,5 +247,11 @@ mod tests {
         assert_eq!(tick_text(0.5, 0.5), "0.5");
         assert_eq!(tick_text(0.015, 0.005), "0.015");
         assert_eq!(tick_text(300_000.0, 5000.0), "300000");
+        assert_eq!(axis_number(10_000.0, 1000.0), "10000");
+        assert_eq!(axis_number(0.25, 0.25), "0.25");
+        assert_eq!(axis_number(0.5, 0.25), "0.5");
+        assert_eq!(axis_number(3e-7, 1e-7), "3e-7");
+        assert_eq!(axis_number(2.5e-7, 5e-8), "2.5e-7");
+        assert_eq!(axis_number(0.0, 1.0), "0");
     }
 }

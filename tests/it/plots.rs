@@ -795,22 +795,31 @@ fn every_series_in_a_legend_and_every_marker_shows_in_its_plot() {
 
 #[test]
 fn the_visibility_check_finds_a_hidden_series() {
-    use kers_opt::report::plot::{LinePlot, Series};
-    let line: Vec<(f64, f64)> = (0..100).map(|i| (i as f64, (i as f64).sqrt())).collect();
-    let mut p = LinePlot::new("t", "x", "y");
-    p.series.push(Series::line("under", line.clone(), 1));
-    p.series.push(Series::line("over", line, 2).bold());
-    let svg = p.to_svg().unwrap();
+    // A plotting area (its grid), a red line under a wider green one, a blue marker
+    // under a green one, and a legend naming red and green.
+    let svg = r##"<svg width="300" height="200" viewBox="0 0 300 200" xmlns="http://www.w3.org/2000/svg">
+<rect x="0" y="0" width="300" height="200" opacity="1" fill="#FFFFFF" stroke="none"/>
+<line opacity="1" stroke="#EBEBEB" stroke-width="1" x1="10" y1="190" x2="10" y2="10"/>
+<line opacity="1" stroke="#EBEBEB" stroke-width="1" x1="290" y1="190" x2="290" y2="10"/>
+<polyline fill="none" opacity="1" stroke="#D62728" stroke-width="2" points="20,100 280,120 "/>
+<polyline fill="none" opacity="1" stroke="#2CA02C" stroke-width="4" points="20,100 280,120 "/>
+<circle cx="150" cy="60" r="4" opacity="1" fill="#1F77B4" stroke="none"/>
+<circle cx="150" cy="60" r="4" opacity="1" fill="#2CA02C" stroke="none"/>
+<rect x="200" y="150" width="80" height="35" opacity="0.9" fill="#FFFFFF" stroke="none"/>
+<rect x="200" y="150" width="80" height="35" opacity="0.3" fill="none" stroke="#000000"/>
+<polyline fill="none" opacity="1" stroke="#D62728" stroke-width="2" points="205,158 225,158 "/>
+<text x="230" y="153" dy="0.76em" font-size="10" fill="#000000">
+under
+</text>
+<polyline fill="none" opacity="1" stroke="#2CA02C" stroke-width="4" points="205,173 225,173 "/>
+<text x="230" y="168" dy="0.76em" font-size="10" fill="#000000">
+over
+</text>
+</svg>"##;
     let f = hidden_series(svg.as_bytes());
-    assert!(f.len() == 1 && f[0].contains("under"), "{f:?}");
-    // A marker under another of its size.
-    let mut p = LinePlot::new("t", "x", "y");
-    p.series
-        .push(Series::line("a", vec![(0.0, 0.0), (1.0, 1.0)], 1).markers());
-    p.series
-        .push(Series::line("b", vec![(1.0, 1.0), (2.0, 2.0)], 2).markers());
-    let f = hidden_series(p.to_svg().unwrap().as_bytes());
-    assert!(f.len() == 1 && f[0].contains("is hidden"), "{f:?}");
+    assert_eq!(f.len(), 2, "{f:?}");
+    assert!(f[0].contains("\"under\" shows in"), "{f:?}");
+    assert!(f[1].contains("(150.0, 60.0) is hidden"), "{f:?}");
 }
 
 /// The numbers written in a heatmap: (x, y, text) of each text that is one.

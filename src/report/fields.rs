@@ -162,7 +162,7 @@ pub fn quantity(path: &str) -> Quantity {
         .map_or(q("", "", "", 1.0), |(_, q)| *q)
 }
 
-/// An axis label for the field at `path`: "F_N,max [kN]", or the path itself.
+/// An axis label for the field at `path`: `F_N,max [kN]`, or the path itself.
 pub fn axis_label(path: &str) -> String {
     let q = quantity(path);
     if q.symbol.is_empty() {

@@ -56,7 +56,7 @@ def test_scenarios_as_a_list_are_the_scenario_file(cli, tmp_path):
         ([{}, {"friction": 0.8}], "scenarios[1].friction", "unknown field"),
         ([], "scenarios", "1 to 1000"),
         ({"scenarios": SCENARIOS}, "scenarios", "list of scenarios"),
-        ([0.8], "scenarios[0]", "scenario"),
+        ([0.8], "scenarios[0]", "must be an object"),
         (5, "scenarios", "list of scenarios"),
     ],
 )

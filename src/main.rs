@@ -143,10 +143,10 @@ terminal; never on a pipe, nor with --quiet.
 --robust scores every point by its worst case over the scenario set of `tune --robust`
 (mu_d ±20 %, mass ±5 %, v0 ±10 %; 27 runs per point): sweep.csv names each point's worst
 scenario by its factors (worst_scenario_factors, e.g. \"mu_d ×0.8, mass ×1.05, v0 ×1.1\";
-worst_scenario is its index in sweep.json's robust_set), and the best point and the baseline
-are compared by their worst cases. The best point and the baseline are compared by the
-metric when both meet every constraint, else by cost (the metric plus the penalties), and
-the lines name what each misses. The ratio and gear are the optimum's (solved first) where
+worst_scenario is its index in sweep.json's robust_set). The best point and the baseline are
+compared (by their worst cases with --robust) by the metric when both meet every
+constraint, else by cost (the metric plus the penalties), and the lines name what each
+misses. The ratio and gear are the optimum's (solved first) where
 the problem has an objective, else scenario.cft_index and scenario.gear; --cft and --gear
 choose them.
 Shards (--shard K/N, robust or not; 1 <= K <= N, N at most the number of grid points) are

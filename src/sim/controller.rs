@@ -177,7 +177,11 @@ impl ForceProfile {
         if t1 <= t0 {
             return self.at(t0);
         }
-        let inside = self.times.iter().copied().filter(|&t| t > t0 && t < t1);
+        // The samples strictly inside (t0, t1): one slice of the sorted times, found by
+        // bisection, so a sample costs O(log n) however long the profile.
+        let lo = self.times.partition_point(|&x| x <= t0);
+        let hi = self.times.partition_point(|&x| x < t1).max(lo);
+        let inside = self.times[lo..hi].iter().copied();
         let (mut area, mut prev) = (0.0, t0);
         for t in inside.chain(std::iter::once(t1)) {
             area += 0.5 * (self.at(prev) + self.at_in_piece(t, prev)) * (t - prev);

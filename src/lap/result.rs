@@ -209,6 +209,9 @@ pub struct StrategyRun {
     pub predicted_gain_s: Option<f64>,
     /// Fixed-point iterations of the speed profile and zones (optimal and ideal only).
     pub iterations: usize,
+    /// The baseline whose plan the optimal strategy adopted, where its own grid's plan
+    /// re-simulated slower (`None`: its own plan, and for every other strategy).
+    pub plan_from: Option<Strategy>,
 }
 
 /// A track's description in a result.

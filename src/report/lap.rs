@@ -145,6 +145,15 @@ fn verdict_lines(result: &LapResult) -> Vec<String> {
             b.describe()
         ));
     }
+    let adopted = result.runs.iter().find_map(|r| r.plan_from);
+    if let Some(b) = adopted {
+        out.push(format!(
+            "optimal: the plan on its energy grid re-simulated slower than {}'s, so optimal \
+             drives {}'s plan (a finer grid: lap.energy_levels, lap.deploy_starts)",
+            b.name(),
+            b.name()
+        ));
+    }
     if let Some(g) = result.optimal_gap_to_ideal_s {
         out.push(format!(
             "optimal: {} s short of ideal, the lossless {:.0} kW / {:.0} kJ bound",

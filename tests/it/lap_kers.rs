@@ -152,3 +152,36 @@ fn a_lap_without_the_rules_power_or_with_bad_rules_is_refused() {
     let e = LapProblem::new("lap", &params, Some(60e3), bad, t).unwrap_err();
     assert_eq!(e.path, "lap.energy_per_lap_j");
 }
+
+#[test]
+fn a_coarse_grid_never_leaves_optimal_slower_than_a_baseline() {
+    // Three levels of stored energy cannot place the harvests well; the baselines' plans
+    // are decisions the optimiser may take too.
+    let r = run(&problem("budapest", |s| s.energy_levels = 3));
+    check_rules_and_ledger(&r);
+    let t = |s| r.run(s).unwrap().lap_time_s;
+    for b in [Strategy::Fcfb, Strategy::Lbp, Strategy::Ls] {
+        assert!(
+            t(Strategy::Optimal) <= t(b) + 1e-9,
+            "optimal slower than {b:?}"
+        );
+    }
+}
+
+#[test]
+fn a_larger_energy_allowance_never_gains_less() {
+    // Relaxing a constraint cannot slow the lossless bound or the optimum.
+    let rules = run(&problem("budapest", |_| {}));
+    let free = run(&problem("budapest", |s| s.energy_per_lap_j = 1e8));
+    check_rules_and_ledger(&free);
+    for s in [Strategy::Ideal, Strategy::Optimal] {
+        let (a, b) = (rules.run(s).unwrap(), free.run(s).unwrap());
+        assert!(
+            b.gain_s >= a.gain_s - 1e-3,
+            "{s:?}: {} s with 1e8 J against {} s with 400 kJ",
+            b.gain_s,
+            a.gain_s
+        );
+        assert!(b.deployed_j > 400e3, "{s:?} releases {} J", b.deployed_j);
+    }
+}

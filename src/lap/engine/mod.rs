@@ -53,6 +53,12 @@ pub(crate) fn run(
         kers: &kers,
         rule: settings.energy_per_lap_j,
     };
+    let qualifying_store = kers.full * settings.qualifying_flywheel_fraction.powi(2);
+    let harvest = lossless_harvest(&lap, &zones::zones(&profile), profile.v[0]);
+    let reachable = match settings.mode {
+        Mode::Race => harvest,
+        Mode::Qualifying => harvest + qualifying_store,
+    };
     let ctx = Context {
         lap: &lap,
         profile: &profile,
@@ -67,8 +73,10 @@ pub(crate) fn run(
                 .collect(),
             starts: settings.deploy_starts,
             bwd_time: optimal::braking_times(&lap),
+            quantum: optimal::quantum(settings.energy_per_lap_j, reachable),
         },
-        qualifying_store: kers.full * settings.qualifying_flywheel_fraction.powi(2),
+        qualifying_store,
+        lossless_harvest: harvest,
         cache,
         inputs: fingerprint(problem),
         observer,
@@ -82,17 +90,23 @@ pub(crate) fn run(
     let mut order = asked.clone();
     order.sort_by_key(|s| (*s == Strategy::Ideal, *s));
     let mut optimal_plan: Option<(Plan, Marched)> = None;
+    let mut baselines: Vec<(Strategy, Plan, Marched)> = Vec::new();
     let mut runs: Vec<StrategyRun> = Vec::with_capacity(order.len());
     for s in order {
         observer.strategy(s);
         runs.push(match s {
             Strategy::Optimal => {
-                let (run, planned) = ctx.optimal();
+                let (run, planned) = ctx.optimal(&mut baselines);
                 optimal_plan = planned;
                 run
             }
             Strategy::Ideal => ctx.ideal(optimal_plan.as_ref()),
-            _ => ctx.baseline(s),
+            _ => {
+                let (plan, m) = ctx.baseline_lap(s);
+                let run = ctx.report(s, &plan, &m, None, 0);
+                baselines.push((s, plan, m));
+                run
+            }
         });
     }
     runs.sort_by_key(|r| r.strategy);
@@ -113,6 +127,8 @@ struct Context<'a> {
     mode: Mode,
     grid: Grid<'a>,
     qualifying_store: f64,
+    /// What a lossless store harvests from every braking zone of the lap, J.
+    lossless_harvest: f64,
     cache: &'a Cache,
     /// What the per-zone outcomes depend on, hashed.
     inputs: u64,
@@ -149,7 +165,8 @@ impl Context<'_> {
         self.profile.v[0]
     }
 
-    fn baseline(&self, s: Strategy) -> StrategyRun {
+    /// Baseline `s`'s plan and the lap that ran it.
+    fn baseline_lap(&self, s: Strategy) -> (Plan, Marched) {
         let zs = self.zones0();
         let plan = baselines::plan(self.lap, &zs, &self.profile.v, s);
         let full = match s {
@@ -158,11 +175,33 @@ impl Context<'_> {
         };
         let store = Store::Flywheel(self.lap.kers.state_with(full, 0));
         let m = self.march_mode(&plan, store);
-        self.report(s, &plan, &m, None, 0)
+        (plan, m)
     }
 
-    /// The optimal strategy's run, and its plan with the lap that ran it.
-    fn optimal(&self) -> (StrategyRun, Option<(Plan, Marched)>) {
+    /// The fastest of the baselines' laps, running those not run yet into `laps`.
+    fn fastest_baseline<'b>(
+        &self,
+        laps: &'b mut Vec<(Strategy, Plan, Marched)>,
+    ) -> &'b (Strategy, Plan, Marched) {
+        for s in [Strategy::Fcfb, Strategy::Lbp, Strategy::Ls] {
+            if !laps.iter().any(|l| l.0 == s) {
+                let (plan, m) = self.baseline_lap(s);
+                laps.push((s, plan, m));
+            }
+        }
+        laps.iter()
+            .filter(|l| l.0 != Strategy::None)
+            .min_by(|a, b| a.2.time.total_cmp(&b.2.time).then(a.0.cmp(&b.0)))
+            .expect("three baselines ran")
+    }
+
+    /// The optimal strategy's run, and its plan with the lap that ran it. The baselines'
+    /// plans are decisions the optimiser may take too: where its own grid's plan
+    /// re-simulates slower than the fastest of them, that plan is the run's.
+    fn optimal(
+        &self,
+        baselines: &mut Vec<(Strategy, Plan, Marched)>,
+    ) -> (StrategyRun, Option<(Plan, Marched)>) {
         let start = match self.mode {
             Mode::Race => None,
             Mode::Qualifying => Some(self.grid.level_below(self.qualifying_store)),
@@ -204,12 +243,17 @@ impl Context<'_> {
                 break;
             }
         }
+        let (s, bp, bm) = self.fastest_baseline(baselines);
         match best {
-            Some((plan, m, predicted)) => {
+            Some((plan, m, predicted)) if m.time <= bm.time => {
                 let run = self.report(Strategy::Optimal, &plan, &m, Some(predicted), rounds);
                 (run, Some((plan, m)))
             }
-            None => (self.baseline(Strategy::None), None),
+            _ => {
+                let mut run = self.report(Strategy::Optimal, bp, bm, None, rounds);
+                run.plan_from = Some(*s);
+                (run, Some((bp.clone(), bm.clone())))
+            }
         }
     }
 
@@ -219,10 +263,7 @@ impl Context<'_> {
         let zs = self.zones0();
         let rule = self.lap.rule;
         let budget = match self.mode {
-            Mode::Race => {
-                let harvest = self.ideal_harvest(&zs);
-                (harvest / (rule / optimal::QUANTA as f64)).floor() as usize
-            }
+            Mode::Race => (self.lossless_harvest / self.grid.quantum).floor() as usize,
             Mode::Qualifying => optimal::QUANTA,
         };
         let mut zs_now = zs;
@@ -283,24 +324,6 @@ impl Context<'_> {
             })
             .collect();
         Plan::new(plan.zones.clone(), actions, self.lap.n())
-    }
-
-    /// What the lossless source harvests in a lap from every braking zone, J.
-    fn ideal_harvest(&self, zs: &[Zone]) -> f64 {
-        let actions = zs
-            .iter()
-            .map(|z| match z.kind {
-                ZoneKind::Braking => Action::Harvest {
-                    pick: plan::Pick::Fixed(0),
-                    target: f64::INFINITY,
-                },
-                ZoneKind::Acceleration => Action::Idle,
-            })
-            .collect();
-        let plan = Plan::new(zs.to_vec(), actions, self.lap.n());
-        march(self.lap, &plan, self.v_line(), Store::Ideal(0.0))
-            .flow
-            .taken
     }
 
     /// A race lap is marched until it repeats itself: from the line at the last lap's
@@ -398,6 +421,7 @@ impl Context<'_> {
             trace,
             predicted_gain_s: predicted,
             iterations,
+            plan_from: None,
         }
     }
 
@@ -543,4 +567,20 @@ fn summarise(problem: &LapProblem, profile: &SpeedProfile, runs: Vec<StrategyRun
         optimal_gap_to_ideal_s: optimal.zip(time(Strategy::Ideal)).map(|(o, i)| o - i),
         runs,
     }
+}
+
+/// What a lossless store harvests in a lap from every braking zone of `zs`, J.
+fn lossless_harvest(lap: &Lap, zs: &[Zone], v_line: f64) -> f64 {
+    let actions = zs
+        .iter()
+        .map(|z| match z.kind {
+            ZoneKind::Braking => Action::Harvest {
+                pick: plan::Pick::Fixed(0),
+                target: f64::INFINITY,
+            },
+            ZoneKind::Acceleration => Action::Idle,
+        })
+        .collect();
+    let plan = Plan::new(zs.to_vec(), actions, lap.n());
+    march(lap, &plan, v_line, Store::Ideal(0.0)).flow.taken
 }

@@ -32,6 +32,16 @@ pub(crate) struct Grid<'a> {
     pub starts: usize,
     /// Time along the braking curve from point 0 to each point, over two laps, s.
     pub bwd_time: Vec<f64>,
+    /// The optimiser's unit of energy released, J: a `QUANTA`-th of the most a lap can
+    /// release (the rules' energy, or less where the lap cannot harvest that much).
+    pub quantum: f64,
+}
+
+/// The unit of energy released for a lap whose rules allow `rule` J and whose store can
+/// release at most `reachable` J: a quarter above it, as each zone's release is rounded
+/// up to whole quanta.
+pub(crate) fn quantum(rule: f64, reachable: f64) -> f64 {
+    rule.min(1.25 * reachable) / QUANTA as f64
 }
 
 /// The time along the braking curve from point 0 to each point of two laps, s.
@@ -47,12 +57,8 @@ pub(crate) fn braking_times(lap: &Lap) -> Vec<f64> {
 }
 
 impl Grid<'_> {
-    fn quantum(&self) -> f64 {
-        self.lap.rule / QUANTA as f64
-    }
-
     fn quanta_of(&self, e: f64) -> usize {
-        (e / self.quantum() - 1e-9).ceil().max(0.0) as usize
+        (e / self.quantum - 1e-9).ceil().max(0.0) as usize
     }
 
     /// The level at or below `e`.
@@ -568,7 +574,7 @@ impl Grid<'_> {
         let apex = self.apex_after(zones, z);
         let reference = self.coast_time(zone.first, v_entry, apex);
         let mut out = vec![(0, 0.0, Action::Idle)];
-        let quantum = self.quantum();
+        let quantum = self.quantum;
         for s in self.starts_of(&zone) {
             let (mut p, (mut v, mut t)) = (s, self.coast_to(zone.first, v_entry, s));
             let mut st = Store::Ideal(lap.rule * 2.0);

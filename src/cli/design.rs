@@ -26,8 +26,8 @@ pub struct Args {
     pub vary: Vec<String>,
     /// What each point runs: solve (the OCP over the ratios), tune (argmin on the gains),
     /// simulate (one controller), or lap (one strategy's lap of a lap problem).
-    #[arg(long, default_value = "solve", value_parser = ["solve", "tune", "simulate", "lap"])]
-    pub run: String,
+    #[arg(long, value_enum, default_value_t = RunArg::Solve)]
+    pub run: RunArg,
     /// lap: the strategy each point drives (default optimal; none, fcfb, lbp, ls, ideal).
     #[arg(long)]
     pub strategy: Option<String>,
@@ -66,6 +66,15 @@ pub struct Args {
     pub output: RunArgs,
 }
 
+/// What each point of a study runs.
+#[derive(clap::ValueEnum, Clone, Copy, PartialEq, Eq, Debug)]
+pub enum RunArg {
+    Solve,
+    Tune,
+    Simulate,
+    Lap,
+}
+
 impl ResultsCommand for Args {
     fn out_target(&self) -> OutTarget<'_> {
         self.output.out.target()
@@ -84,70 +93,7 @@ pub fn run(a: Args) -> Result<ExitCode, KersError> {
         .map(|s| Axis::parse(s))
         .collect::<Result<_, _>>()?;
     let base = kers_opt::problem::load_problem(&a.problem, &a.set)?;
-    if a.run != "lap" {
-        base.require_event()?;
-        refuse_unused("--strategy", a.strategy.is_some(), &a.run, "lap takes it")?;
-    }
-    let params = &base.file().params;
-    let (n_cft, n_gear) = (params.cft_ratios.len(), params.gear_ratios.len());
-    let run = match a.run.as_str() {
-        "lap" => {
-            for (flag, given) in [
-                ("--cft", a.cft.is_some()),
-                ("--gear", a.gear.is_some()),
-                ("--controller", a.controller.is_some()),
-                ("--metric", a.metric.is_some()),
-            ] {
-                refuse_unused(
-                    flag,
-                    given,
-                    "lap",
-                    "the lap chooses ratios and gears itself",
-                )?;
-            }
-            DesignRun::Lap {
-                strategy: a
-                    .strategy
-                    .as_deref()
-                    .unwrap_or("optimal")
-                    .parse::<Strategy>()?,
-            }
-        }
-        "solve" => {
-            refuse_unused(
-                "--controller",
-                a.controller.is_some(),
-                "solve",
-                TUNE_SIMULATE,
-            )?;
-            refuse_unused("--metric", a.metric.is_some(), "solve", TUNE_SIMULATE)?;
-            DesignRun::Solve {
-                cft: parse_choice("--cft", a.cft.as_deref(), 0, n_cft)?,
-                gear: parse_choice("--gear", a.gear.as_deref(), 1, n_gear)?,
-            }
-        }
-        "tune" => DesignRun::Tune(TuneJob {
-            kind: a
-                .controller
-                .as_deref()
-                .unwrap_or("pi")
-                .parse::<ControllerKind>()?,
-            settings: TuneSettings::new(a.method.parse::<Method>()?),
-            metric: metric(&a)?,
-            cft: one("--cft", a.cft.as_deref(), 0, n_cft)?,
-            gear: one("--gear", a.gear.as_deref(), 1, n_gear)?,
-            robust: false,
-        }),
-        _ => DesignRun::Simulate {
-            controller: match &a.controller {
-                Some(c) => c.parse()?,
-                None => base.controller().clone(),
-            },
-            metric: metric(&a)?,
-            cft: one("--cft", a.cft.as_deref(), 0, n_cft)?,
-            gear: one("--gear", a.gear.as_deref(), 1, n_gear)?,
-        },
-    };
+    let run = design_run(&a, &base)?;
     let shard = a.shard.as_deref().map(Shard::parse).transpose()?;
     let job = DesignJob::new(axes, run, shard, a.compare_cold)?;
     let study = DesignStudy::new(&a.problem, &a.set, job)?;
@@ -189,6 +135,92 @@ pub fn run(a: Args) -> Result<ExitCode, KersError> {
         return Ok(ExitCode::from(3));
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// What every point runs, from the flags, refusing those the run does not take.
+fn design_run(a: &Args, base: &kers_opt::problem::Problem) -> Result<DesignRun, KersError> {
+    if a.run != RunArg::Lap {
+        base.require_event()?;
+        refuse_unused(
+            "--strategy",
+            a.strategy.is_some(),
+            a.run.name(),
+            "lap takes it",
+        )?;
+    }
+    let params = &base.file().params;
+    let (n_cft, n_gear) = (params.cft_ratios.len(), params.gear_ratios.len());
+    Ok(match a.run {
+        RunArg::Lap => lap_run(a)?,
+        RunArg::Solve => {
+            for (flag, given) in [
+                ("--controller", a.controller.is_some()),
+                ("--metric", a.metric.is_some()),
+            ] {
+                refuse_unused(flag, given, "solve", TUNE_SIMULATE)?;
+            }
+            DesignRun::Solve {
+                cft: parse_choice("--cft", a.cft.as_deref(), 0, n_cft)?,
+                gear: parse_choice("--gear", a.gear.as_deref(), 1, n_gear)?,
+            }
+        }
+        RunArg::Tune => DesignRun::Tune(TuneJob {
+            kind: a
+                .controller
+                .as_deref()
+                .unwrap_or("pi")
+                .parse::<ControllerKind>()?,
+            settings: TuneSettings::new(a.method.parse::<Method>()?),
+            metric: metric(a)?,
+            cft: one("--cft", a.cft.as_deref(), 0, n_cft)?,
+            gear: one("--gear", a.gear.as_deref(), 1, n_gear)?,
+            robust: false,
+        }),
+        RunArg::Simulate => DesignRun::Simulate {
+            controller: match &a.controller {
+                Some(c) => c.parse()?,
+                None => base.controller().clone(),
+            },
+            metric: metric(a)?,
+            cft: one("--cft", a.cft.as_deref(), 0, n_cft)?,
+            gear: one("--gear", a.gear.as_deref(), 1, n_gear)?,
+        },
+    })
+}
+
+/// `--run lap`: one strategy's lap at every point; the lap picks ratios and gears.
+fn lap_run(a: &Args) -> Result<DesignRun, KersError> {
+    for (flag, given) in [
+        ("--cft", a.cft.is_some()),
+        ("--gear", a.gear.is_some()),
+        ("--controller", a.controller.is_some()),
+        ("--metric", a.metric.is_some()),
+    ] {
+        refuse_unused(
+            flag,
+            given,
+            "lap",
+            "the lap chooses ratios and gears itself",
+        )?;
+    }
+    Ok(DesignRun::Lap {
+        strategy: a
+            .strategy
+            .as_deref()
+            .unwrap_or("optimal")
+            .parse::<Strategy>()?,
+    })
+}
+
+impl RunArg {
+    fn name(self) -> &'static str {
+        match self {
+            RunArg::Solve => "solve",
+            RunArg::Tune => "tune",
+            RunArg::Simulate => "simulate",
+            RunArg::Lap => "lap",
+        }
+    }
 }
 
 fn metric(a: &Args) -> Result<Option<Metric>, InputError> {

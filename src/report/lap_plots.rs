@@ -22,7 +22,7 @@ use crate::lap::settings::Strategy;
 use crate::report::layout::{
     err, fit_font, font_px, label, leader, text_size, Bx, Occupancy, Placer,
 };
-use crate::report::plot::wrap;
+use crate::report::plot::{area_of, to_px, wrap};
 use crate::report::style::{color, look, Look, Role};
 use crate::report::ticks::{axis_number, round_ticks, sig};
 use crate::report::write_files_into;
@@ -435,23 +435,6 @@ fn stroke(root: &Svg, pts: &[(f64, f64)], line: &Line) -> Result<(), KersError> 
         Some((on, off)) => root.draw(&DashedPathElement::new(p, on, off, style)),
     }
     .map_err(err)
-}
-
-/// The pixel position of a point of a chart.
-fn to_px(chart: &Chart, p: (f64, f64)) -> (f64, f64) {
-    let (x, y) = chart.backend_coord(&p);
-    (x as f64, y as f64)
-}
-
-/// The plotting area of a chart, pixels.
-fn area_of(chart: &Chart) -> Bx {
-    let (xr, yr) = chart.plotting_area().get_pixel_range();
-    Bx {
-        x0: xr.start as f64,
-        y0: yr.start as f64,
-        x1: xr.end as f64,
-        y1: yr.end as f64,
-    }
 }
 
 /// Draws `panels` stacked from `top` down, sharing the x axis `x` (km) and its braking

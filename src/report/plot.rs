@@ -550,7 +550,7 @@ fn swatch<DB: DrawingBackend>(
 }
 
 /// The plotting area of a chart, in canvas pixels.
-fn area_of<DB: DrawingBackend>(
+pub(crate) fn area_of<DB: DrawingBackend>(
     chart: &ChartContext<DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>,
 ) -> Bx {
     let (xr, yr) = chart.plotting_area().get_pixel_range();
@@ -562,7 +562,8 @@ fn area_of<DB: DrawingBackend>(
     }
 }
 
-fn to_px<DB: DrawingBackend>(
+/// A data point's pixel position in a chart.
+pub(crate) fn to_px<DB: DrawingBackend>(
     chart: &ChartContext<DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>,
     p: (f64, f64),
 ) -> (f64, f64) {

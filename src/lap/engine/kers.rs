@@ -550,3 +550,85 @@ impl Kers {
         seg.plate -= self.stored(s) - before + loss;
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn kers(spin_down: f64) -> Kers {
+        Kers::new(&Params::default_preset(), 60e3, spin_down)
+    }
+
+    /// Wheel speed of a car at `v` m/s on the default preset's tyres, rad/s.
+    fn wheel(v: f64) -> f64 {
+        v / Params::default_preset().wheel_radius_m
+    }
+
+    /// What goes in equals what is stored, released and lost.
+    fn imbalance(k: &Kers, before: &KersState, seg: &Segment) -> f64 {
+        let f = &seg.flow;
+        f.taken - (k.stored(&seg.state) - k.stored(before)) - f.deployed - f.slip - f.spin - f.plate
+    }
+
+    #[test]
+    fn a_harvest_keeps_the_power_cap_and_its_ledger_from_slip_to_lock() {
+        let k = kers(0.0);
+        let s0 = k.state_with(0.05 * k.full, 2);
+        let cmd = Command::Harvest {
+            cft: 2,
+            target: f64::INFINITY,
+            demand: 5000.0,
+        };
+        // Braking from 300 km/h to 100 km/h in 2 s, the slip phase and past lock-up.
+        let seg = k.segment(s0, cmd, wheel(83.3), wheel(27.8), 2.0);
+        assert!(seg.flow.taken > 10e3, "harvested {} J", seg.flow.taken);
+        assert!(
+            seg.flow.peak_power <= 60e3 * (1.0 + 1e-9),
+            "{}",
+            seg.flow.peak_power
+        );
+        assert!(seg.flow.taken <= 60e3 * 2.0 * (1.0 + 1e-9));
+        // To the locked phase's second-order step: about 1e-6 of the energy moved.
+        let gap = imbalance(&k, &s0, &seg);
+        assert!(
+            gap.abs() < 1e-5 * seg.flow.taken,
+            "imbalance {gap} J of {:?} ended {:?}",
+            seg.flow,
+            seg.ended
+        );
+    }
+
+    #[test]
+    fn a_deployment_stays_under_t_a_and_releases_no_more_than_asked() {
+        let k = kers(0.0);
+        let s0 = k.state_with(0.8 * k.full, 0);
+        let cmd = Command::Deploy {
+            cft: 0,
+            floor: 0.0,
+            amount: 50e3,
+            headroom: f64::INFINITY,
+        };
+        let seg = k.segment(s0, cmd, wheel(30.0), wheel(60.0), 3.0);
+        assert!(seg.flow.peak_torque <= k.torque_limit() * (1.0 + 1e-9));
+        assert!(
+            seg.flow.deployed <= 50e3 * (1.0 + 1e-9),
+            "{}",
+            seg.flow.deployed
+        );
+        assert!(seg.flow.deployed > 0.0);
+        assert!(imbalance(&k, &s0, &seg).abs() < 1e-6 * seg.flow.deployed.max(1.0));
+    }
+
+    #[test]
+    fn an_open_clutch_loses_only_the_spin_down_and_a_shift_keeps_the_energy() {
+        let k = kers(1000.0);
+        let s0 = k.state_with(0.5 * k.full, 4);
+        let seg = k.segment(s0, Command::Idle, wheel(50.0), wheel(50.0), 1.5);
+        assert!((seg.flow.spin - 1500.0).abs() < 1e-6);
+        assert!((k.stored(&s0) - k.stored(&seg.state) - 1500.0).abs() < 1e-6);
+        let mut s = seg.state;
+        let e = k.stored(&s);
+        k.shift(&mut s, 7);
+        assert!((k.stored(&s) - e).abs() < 1e-9 * e);
+    }
+}

@@ -296,9 +296,45 @@ pub(crate) struct Outcomes {
 /// The exits computed so far, by what they depend on (the lap's inputs but the rules'
 /// energy and the mode) and the zone: a zone whose bounds, entry speed and next corner a
 /// new profile or a new design point leaves as they were is not computed again.
+/// It keeps the exits of the last `CACHED_INPUTS` fingerprints, so that a long design
+/// chain whose every point changes the car holds no more than a few laps' worth.
 #[derive(Default)]
 pub(crate) struct Cache {
-    known: std::sync::Mutex<std::collections::BTreeMap<(u64, ZoneKey), ZoneExits>>,
+    known: std::sync::Mutex<Known>,
+}
+
+/// Fingerprints whose exits a [`Cache`] keeps.
+const CACHED_INPUTS: usize = 4;
+
+#[derive(Default)]
+struct Known {
+    /// The fingerprints kept, oldest first.
+    inputs: std::collections::VecDeque<u64>,
+    exits: std::collections::BTreeMap<(u64, ZoneKey), ZoneExits>,
+}
+
+impl Cache {
+    fn get(&self, key: &(u64, ZoneKey)) -> Option<ZoneExits> {
+        self.known.lock().ok()?.exits.get(key).cloned()
+    }
+
+    fn insert(&self, key: (u64, ZoneKey), exits: ZoneExits) {
+        let Ok(mut k) = self.known.lock() else { return };
+        if !k.inputs.contains(&key.0) {
+            k.inputs.push_back(key.0);
+            if k.inputs.len() > CACHED_INPUTS {
+                let old = k.inputs.pop_front();
+                k.exits.retain(|(f, _), _| Some(*f) != old);
+            }
+        }
+        k.exits.insert(key, exits);
+    }
+
+    /// The fingerprints kept, oldest first.
+    #[cfg(test)]
+    fn inputs(&self) -> Vec<u64> {
+        self.known.lock().unwrap().inputs.iter().copied().collect()
+    }
 }
 
 /// Computes every zone's exits, with the entry speeds of `v` (the profile planned on);
@@ -324,20 +360,12 @@ pub(crate) fn outcomes(
                     v[zone.first].to_bits(),
                 ),
             );
-            let known = cache
-                .known
-                .lock()
-                .map(|k| k.get(&key).cloned())
-                .ok()
-                .flatten();
-            known.unwrap_or_else(|| {
+            cache.get(&key).unwrap_or_else(|| {
                 let exits = std::sync::Arc::new(match zone.kind {
                     ZoneKind::Braking => grid.harvest_exits(&zone, v[zone.first]),
                     ZoneKind::Acceleration => grid.deploy_exits(zones, z, v[zone.first]),
                 });
-                if let Ok(mut k) = cache.known.lock() {
-                    k.insert(key, exits.clone());
-                }
+                cache.insert(key, exits.clone());
                 exits
             })
         })
@@ -617,5 +645,24 @@ impl Grid<'_> {
             }
         }
         out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_cache_keeps_the_newest_fingerprints_only() {
+        let cache = Cache::default();
+        let exits: ZoneExits = std::sync::Arc::new(vec![]);
+        for f in 0..10u64 {
+            cache.insert((f, (0, 1, 2, 3)), exits.clone());
+            cache.insert((f, (4, 5, 6, 7)), exits.clone());
+        }
+        assert_eq!(cache.inputs(), vec![6, 7, 8, 9]);
+        assert!(cache.get(&(5, (0, 1, 2, 3))).is_none());
+        assert!(cache.get(&(9, (4, 5, 6, 7))).is_some());
+        assert_eq!(cache.known.lock().unwrap().exits.len(), 2 * CACHED_INPUTS);
     }
 }

@@ -884,6 +884,24 @@ pub fn read_problem_text(spec: &str) -> Result<(String, String), KersError> {
     .into())
 }
 
+/// A relative `lap.track` path in a problem file names a race line beside the file (as
+/// `--track` and `--set lap.track=` name one from the working folder): it is joined to
+/// the file's folder. `origin` is the file's path when the text was read from one.
+fn track_beside_the_file(v: &mut Value, origin: &str) {
+    let file = std::path::Path::new(origin);
+    let Some(dir) = file.parent().filter(|_| file.is_file()) else {
+        return;
+    };
+    let Some(track) = v.pointer_mut("/lap/track") else {
+        return;
+    };
+    let Some(t) = track.as_str() else { return };
+    let built_in = crate::lap::track::BUILT_IN.iter().any(|(n, _)| *n == t);
+    if !built_in && std::path::Path::new(t).is_relative() && !dir.as_os_str().is_empty() {
+        *track = Value::String(dir.join(t).to_string_lossy().into_owned());
+    }
+}
+
 /// Parses and validates a problem from its text, with `--set KEY=VALUE` overrides.
 pub fn parse_problem(text: &str, origin: &str, overrides: &[String]) -> Result<Problem, KersError> {
     let mut v = shape::parse(text, origin)?;
@@ -902,6 +920,7 @@ pub fn parse_problem(text: &str, origin: &str, overrides: &[String]) -> Result<P
     if let Some(o) = v.as_object_mut() {
         o.remove("$schema");
     }
+    track_beside_the_file(&mut v, origin);
     for o in overrides {
         refuse_element_override(&v, o)?;
         apply_override(&mut v, o)?;

@@ -739,3 +739,30 @@ fn a_lap_design_study_refuses_what_a_lap_cannot_run() {
         assert!(!out.exists(), "{a:?} wrote {o_s}");
     }
 }
+
+#[test]
+fn a_relative_race_line_in_a_problem_file_is_read_beside_the_file() {
+    let base = common::temp_dir("lap-beside");
+    let sub = base.join("sub");
+    std::fs::create_dir_all(&sub).unwrap();
+    let pts: Vec<(f64, f64)> = monza_points().into_iter().step_by(2).collect();
+    write_line(&sub.join("ring.csv"), &pts);
+    let mut v: serde_json::Value =
+        serde_json::to_value(load_problem("lap", &[]).unwrap().file()).unwrap();
+    v["name"] = "beside".into();
+    v["lap"]["track"] = "ring.csv".into();
+    let file = sub.join("beside.json");
+    std::fs::write(&file, v.to_string()).unwrap();
+    let spec = file.to_str().unwrap();
+    // The working folder is the crate's, which holds no ring.csv.
+    let p = load_problem(spec, &[]).unwrap();
+    let track = p.lap(None).expect("the line beside the file");
+    assert_eq!(track.track().len(), pts.len());
+    // --set and --track name a line from the working folder, as every path on the
+    // command line does.
+    let e =
+        input_error(load_problem(spec, &["lap.track=ring.csv".into()]).and_then(|p| p.lap(None)));
+    assert_eq!(e.value, "ring.csv");
+    assert!(input_error(p.lap(Some("ring.csv"))).allowed.contains("CSV"));
+    std::fs::remove_dir_all(&base).unwrap();
+}

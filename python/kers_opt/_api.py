@@ -551,13 +551,14 @@ def design(
     metric: str | None = None,
     shard: str | tuple[int, int] | None = None,
     compare_cold: bool = False,
+    strategy: str | None = None,
 ) -> DesignResult:
     """A design study: one or two problem fields varied over a grid, every point run
-    through solve, tune or simulate (which flywheel, which clutch, which ratios).
+    through solve, tune, simulate or a lap (which flywheel, which clutch, which ratios).
 
     The same run as ``kers-opt design PROBLEM --vary PATH=A:B:N[:log] [--vary ...]
     [--run R] [--cft J] [--gear G] [--controller C] [--method M] [--metric NAME]
-    [--shard K/N] [--compare-cold] --json``. A point's problem is the problem with the
+    [--strategy S] [--shard K/N] [--compare-cold] --json``. A point's problem is the problem with the
     axes' fields set (its content hash is the single run's with the same ``with_set``);
     solves continue along the first axis from the previous point's optimum.
 
@@ -569,8 +570,9 @@ def design(
             themselves, in that order, none twice; or the range text ``"A:B:N"`` or
             ``"A:B:N:log"``. E.g. ``{"params.inertia.flywheel_kgm2": [0.02, 0.025, 0.03]}``.
             At most 40 000 points.
-        run: ``"solve"`` (the OCP over the ratios), ``"tune"`` (argmin on the gains) or
-            ``"simulate"`` (one controller).
+        run: ``"solve"`` (the OCP over the ratios), ``"tune"`` (argmin on the gains),
+            ``"simulate"`` (one controller) or ``"lap"`` (one strategy's lap of a lap
+            problem, scored by its lap time).
         cft, gear: the ratio index 0..7 and gear 1..7 (solve: also ``"all"``; default: the
             problem's choices).
         controller: tune: the family, p, pi or pid (default pi); simulate: the controller
@@ -581,6 +583,8 @@ def design(
         shard: part K of N of the study, ``"K/N"`` or ``(K, N)`` (whole chains).
         compare_cold: solve: also solve every point from the cold start (twice the work)
             to measure what continuation saved.
+        strategy: lap: the strategy each point drives (default ``"optimal"``; ``"none"``,
+            ``"fcfb"``, ``"lbp"``, ``"ls"``, ``"ideal"``).
 
     Returns:
         DesignResult: ``points`` (index, values, content_hash, outcome), ``best``,
@@ -601,7 +605,7 @@ def design(
     """
     d, values = _native.design(
         _problem(problem), vary, run, cft, gear, controller, method, metric,
-        _shard_text(shard), compare_cold,
+        _shard_text(shard), compare_cold, strategy,
     )
     return DesignResult(json.loads(d), values)
 

@@ -324,7 +324,7 @@ class ClosedLoopResult(Record):
 
 class DesignResult(Record):
     """A design study (``kers-opt design --json``, design.json): one or two problem fields
-    varied over a grid, every point run through solve, tune or simulate.
+    varied over a grid, every point run through solve, tune, simulate or a lap.
 
     ``values`` holds each point's headline value in point order (the best objective of a
     solve, the tuned objective, the metric of a simulation; NaN where a point has none:
@@ -332,7 +332,7 @@ class DesignResult(Record):
 
     __slots__ = ("values",)
     problem: str = _Field("The problem's name.")  # type: ignore[assignment]
-    run: str = _Field("What each point runs: solve, tune or simulate.")  # type: ignore[assignment]
+    run: str = _Field("What each point runs: solve, tune, simulate or lap.")  # type: ignore[assignment]
     scoring: Record = _Field("What the points are scored by: name, unit, sense.")  # type: ignore[assignment]
     axes: list = _Field("The axes: path, range (or the values listed), values; the first fastest.")  # type: ignore[assignment]
     points: list = _Field("Every point run: index, values, content_hash, outcome.")  # type: ignore[assignment]

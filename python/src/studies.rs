@@ -7,6 +7,7 @@ use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyString};
 
 use kers_opt::error::KersError;
+use kers_opt::lap::Strategy;
 use kers_opt::model::params::{Params, Preset};
 use kers_opt::model::plant::Direction;
 use kers_opt::problem::choice::parse_choice;
@@ -30,7 +31,8 @@ use crate::run::released;
 /// point order ([`kers_opt::study::design::DesignPoint::value`]).
 #[pyfunction]
 #[pyo3(signature = (problem, vary, run="solve", cft=None, gear=None, controller=None,
-                    method="nelder-mead", metric=None, shard=None, compare_cold=false))]
+                    method="nelder-mead", metric=None, shard=None, compare_cold=false,
+                    strategy=None))]
 #[allow(clippy::too_many_arguments)]
 pub fn design<'py>(
     py: Python<'py>,
@@ -44,12 +46,39 @@ pub fn design<'py>(
     metric: Option<&str>,
     shard: Option<&str>,
     compare_cold: bool,
+    strategy: Option<&str>,
 ) -> PyResult<(String, Vec<Option<f64>>)> {
     // The order of the CLI's `design`: axes, the run, the shard, the job, the study.
     let axes = design_axes(py, &vary)?;
     let p = &problem.problem;
     let parse_metric = || metric.map(str::parse::<Metric>).transpose().or_py(py);
+    if run != "lap" && strategy.is_some() {
+        return Err(bad(py, "strategy", "given", "only with run=\"lap\""));
+    }
     let run = match run {
+        "lap" => {
+            for (name, given) in [
+                ("cft", cft.is_some()),
+                ("gear", gear.is_some()),
+                ("controller", controller.is_some()),
+                ("metric", metric.is_some()),
+            ] {
+                if given {
+                    return Err(bad(
+                        py,
+                        name,
+                        "given",
+                        "not with run=\"lap\" (the lap chooses ratios and gears itself)",
+                    ));
+                }
+            }
+            DesignRun::Lap {
+                strategy: strategy
+                    .unwrap_or("optimal")
+                    .parse::<Strategy>()
+                    .or_py(py)?,
+            }
+        }
         "solve" => {
             for (name, given) in [
                 ("controller", controller.is_some()),
@@ -100,7 +129,14 @@ pub fn design<'py>(
                 gear,
             }
         }
-        other => return Err(bad(py, "run", other, "\"solve\", \"tune\" or \"simulate\"")),
+        other => {
+            return Err(bad(
+                py,
+                "run",
+                other,
+                "\"solve\", \"tune\", \"simulate\" or \"lap\"",
+            ))
+        }
     };
     let shard = shard.map(Shard::parse).transpose().or_py(py)?;
     let job = DesignJob::new(axes, run, shard, compare_cold).or_py(py)?;

@@ -28,8 +28,12 @@ from conftest import assert_columns_match_csv, assert_same, run_cli
           "--controller", "pi:50,1", "--metric", "slip-loss", "--shard", "1/1"],
          lambda: ko.design("charge", {"params.mass_kg": "700:800:3"}, run="simulate",
                            controller="pi:50,1", metric="slip-loss", shard=(1, 1))),
+        (["design", "lap", "--vary", "lap.energy_per_lap_j=200000:400000:2", "--run", "lap",
+          "--strategy", "fcfb"],
+         lambda: ko.design("lap", {"lap.energy_per_lap_j": [200e3, 400e3]}, run="lap",
+                           strategy="fcfb")),
     ],
-    ids=["solve-2-axes", "tune", "simulate"],
+    ids=["solve-2-axes", "tune", "simulate", "lap"],
 )
 def test_design_is_the_cli_design(cli, tmp_path, args, call):
     want, _ = run_cli(cli, args, tmp_path / "o")
@@ -69,6 +73,15 @@ def test_design_refuses_options_its_run_does_not_take():
         ko.design(ko.Problem.builtin("charge").with_set("params.mass_kg", 700),
                   {"params.mass_kg": [760]}, run="simulate")
     assert info.value.path == "problem.overrides" and "params.mass_kg" in str(info.value)
+    with pytest.raises(ko.KersInputError) as info:
+        ko.design("lap", {"lap.energy_per_lap_j": [4e5]}, run="lap", cft=3)
+    assert info.value.path == "cft"
+    with pytest.raises(ko.KersInputError) as info:
+        ko.design("charge", {"params.mass_kg": [760]}, run="simulate", strategy="fcfb")
+    assert info.value.path == "strategy"
+    with pytest.raises(ko.KersInputError) as info:
+        ko.design("charge", {"params.mass_kg": [760]}, run="lap")
+    assert "lap" in str(info.value)
 
 
 @pytest.mark.parametrize("args,kw", [(["charge"], {}), (["discharge", "--preset", "seed", "--gear", "5"],

@@ -9,7 +9,7 @@ use serde::Serialize;
 
 use crate::error::KersError;
 use crate::lap::result::{Decision, LapResult, StrategyRun, ZoneRow};
-use crate::lap::Strategy;
+use crate::lap::{Mode, Strategy};
 use crate::problem::Provenance;
 use crate::report::{lap_plots, to_csv, to_json, OutDir};
 use crate::units::m_s_to_kmh;
@@ -153,6 +153,22 @@ fn verdict_lines(result: &LapResult) -> Vec<String> {
             b.name(),
             b.name()
         ));
+    }
+    if let Some(o) = result.run(Strategy::Optimal) {
+        if o.slip_loss_j > 0.25 * o.deployed_j && o.slip_loss_j > 0.0 {
+            out.push(format!(
+                "optimal: {:.0} kJ lost in clutch slip against {:.0} kJ deployed{}; nothing \
+                 limits the clutch's heat (docs/lap.md, what is left out)",
+                o.slip_loss_j * KJ,
+                o.deployed_j * KJ,
+                match result.mode {
+                    Mode::Qualifying => {
+                        " (on a qualifying lap the energy left after the line is worth nothing)"
+                    }
+                    Mode::Race => "",
+                }
+            ));
+        }
     }
     if let Some(g) = result.optimal_gap_to_ideal_s {
         out.push(format!(

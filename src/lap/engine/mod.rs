@@ -63,54 +63,36 @@ pub(crate) fn run(
         lap: &lap,
         profile: &profile,
         mode: settings.mode,
-        grid: Grid {
-            lap: &lap,
-            levels: (0..settings.energy_levels)
-                .map(|k| {
-                    grid_top(&kers, settings.energy_per_lap_j) * k as f64
-                        / (settings.energy_levels - 1) as f64
-                })
-                .collect(),
-            starts: settings.deploy_starts,
-            bwd_time: optimal::braking_times(&lap),
-            quantum: optimal::quantum(settings.energy_per_lap_j, reachable),
-        },
+        grid: grid(
+            &lap,
+            settings.energy_levels,
+            settings.deploy_starts,
+            reachable,
+        ),
         qualifying_store,
         lossless_harvest: harvest,
         cache,
         inputs: fingerprint(problem),
         observer,
     };
-    // The lap without the KERS is every comparison's reference.
-    let mut asked: Vec<Strategy> = strategies.to_vec();
-    asked.push(Strategy::None);
-    asked.sort();
-    asked.dedup();
-    // optimal before ideal: its plan is one the lossless source is also given.
-    let mut order = asked.clone();
-    order.sort_by_key(|s| (*s == Strategy::Ideal, *s));
-    let mut optimal_plan: Option<(Plan, Marched)> = None;
-    let mut baselines: Vec<(Strategy, Plan, Marched)> = Vec::new();
-    let mut runs: Vec<StrategyRun> = Vec::with_capacity(order.len());
-    for s in order {
-        observer.strategy(s);
-        runs.push(match s {
-            Strategy::Optimal => {
-                let (run, planned) = ctx.optimal(&mut baselines);
-                optimal_plan = planned;
-                run
-            }
-            Strategy::Ideal => ctx.ideal(optimal_plan.as_ref()),
-            _ => {
-                let (plan, m) = ctx.baseline_lap(s);
-                let run = ctx.report(s, &plan, &m, None, 0);
-                baselines.push((s, plan, m));
-                run
-            }
-        });
-    }
-    runs.sort_by_key(|r| r.strategy);
+    let runs = ctx.runs(strategies);
     Ok(summarise(problem, &profile, runs))
+}
+
+/// The optimiser's grid: `levels` of stored energy from empty to [`grid_top`], `starts`
+/// candidate starts per deployment, and the quantum of a lap that can release
+/// `reachable` J.
+fn grid<'a>(lap: &'a Lap<'a>, levels: usize, starts: usize, reachable: f64) -> Grid<'a> {
+    let top = grid_top(lap.kers, lap.rule);
+    Grid {
+        lap,
+        levels: (0..levels)
+            .map(|k| top * k as f64 / (levels - 1) as f64)
+            .collect(),
+        starts,
+        bwd_time: optimal::braking_times(lap),
+        quantum: optimal::quantum(lap.rule, reachable),
+    }
 }
 
 /// The top of the optimiser's grid of stored energy, J: a full flywheel on the smallest
@@ -157,6 +139,38 @@ fn fingerprint(problem: &LapProblem) -> u64 {
 }
 
 impl Context<'_> {
+    /// The runs of `strategies` and of the lap without the KERS, in strategy order.
+    fn runs(&self, strategies: &[Strategy]) -> Vec<StrategyRun> {
+        // The lap without the KERS is every comparison's reference.
+        let mut order: Vec<Strategy> = strategies.to_vec();
+        order.push(Strategy::None);
+        // optimal before ideal: its plan is one the lossless source is also given.
+        order.sort_by_key(|s| (*s == Strategy::Ideal, *s));
+        order.dedup();
+        let mut optimal_plan: Option<(Plan, Marched)> = None;
+        let mut baselines: Vec<(Strategy, Plan, Marched)> = Vec::new();
+        let mut runs: Vec<StrategyRun> = Vec::with_capacity(order.len());
+        for s in order {
+            self.observer.strategy(s);
+            runs.push(match s {
+                Strategy::Optimal => {
+                    let (run, planned) = self.optimal(&mut baselines);
+                    optimal_plan = planned;
+                    run
+                }
+                Strategy::Ideal => self.ideal(optimal_plan.as_ref()),
+                _ => {
+                    let (plan, m) = self.baseline_lap(s);
+                    let run = self.report(s, &plan, &m, None, 0);
+                    baselines.push((s, plan, m));
+                    run
+                }
+            });
+        }
+        runs.sort_by_key(|r| r.strategy);
+        runs
+    }
+
     fn zones0(&self) -> Vec<Zone> {
         zones::zones(self.profile)
     }

@@ -118,63 +118,28 @@ pub(crate) fn march(lap: &Lap, plan: &Plan, v0: f64, store: Store) -> Marched {
         flow: Flow::default(),
     };
     let (mut v, mut st) = (v0, store);
-    let mut live = Live::None;
-    let mut released = 0.0;
-    let mut event_released = 0.0;
+    let mut events = Events {
+        live: Live::None,
+        released: 0.0,
+        event_released: 0.0,
+    };
     for i in 0..n {
         m.v.push(v);
         m.store.push(st);
         let coast = lap.coast(i, v);
-        let braking = coast.1;
-        let z = if braking {
+        let z = if coast.1 {
             plan.harvest_zone[i]
         } else {
             plan.deploy_zone[i]
         };
-        let intent = match live {
-            Live::Running(lz, intent) if lz == z => less(intent, event_released),
-            Live::Ended(lz) if lz == z => Intent::Idle,
-            // A zone's event runs once a lap: a zone the lap comes back to after another
-            // (its braking moved) stays idle.
-            _ if m.events.get(z).is_some_and(|e| e.is_some()) => {
-                live = Live::None;
-                Intent::Idle
-            }
-            _ => {
-                let started = start_event(lap, plan, z, i, v, &st, lap.rule - released);
-                if let Some((intent, cft)) = started {
-                    m.events[z] = Some(Event {
-                        zone: z,
-                        cft,
-                        binding: Binding::ZoneEnd,
-                    });
-                    live = Live::Running(z, intent);
-                    event_released = 0.0;
-                    intent
-                } else {
-                    live = Live::None;
-                    Intent::Idle
-                }
-            }
-        };
+        let intent = events.intent(lap, plan, &mut m.events, (z, i, v), &st);
         let step = lap.step_from(i, v, coast, st, intent);
-        if intent != Intent::Idle {
-            if let Some(e) = m.events[z].as_mut() {
-                if let Some(b) = step.ended {
-                    e.binding = b;
-                }
-            }
-            if step.ended.is_some() {
-                live = Live::Ended(z);
-            }
-        }
+        events.after(&step, intent, z, &mut m.events);
         m.event_of.push(if intent == Intent::Idle {
             usize::MAX
         } else {
             z
         });
-        released += step.flow.deployed;
-        event_released += step.flow.deployed;
         m.time += step.dt;
         m.flow.add(&step.flow);
         v = step.v;
@@ -184,6 +149,70 @@ pub(crate) fn march(lap: &Lap, plan: &Plan, v0: f64, store: Store) -> Marched {
     m.v.push(v);
     m.store.push(st);
     m
+}
+
+/// The zone events of a lap being marched.
+struct Events {
+    live: Live,
+    /// Energy released so far in the lap, J.
+    released: f64,
+    /// Energy released so far by the running event, J.
+    event_released: f64,
+}
+
+impl Events {
+    /// What the KERS does at point `i` of zone `z` at speed `v`: the running event goes
+    /// on, an ended one stays idle, and a zone not yet run starts its event.
+    fn intent(
+        &mut self,
+        lap: &Lap,
+        plan: &Plan,
+        events: &mut [Option<Event>],
+        (z, i, v): (usize, usize, f64),
+        st: &Store,
+    ) -> Intent {
+        match self.live {
+            Live::Running(lz, intent) if lz == z => less(intent, self.event_released),
+            Live::Ended(lz) if lz == z => Intent::Idle,
+            // A zone's event runs once a lap: a zone the lap comes back to after another
+            // (its braking moved) stays idle.
+            _ if events.get(z).is_some_and(|e| e.is_some()) => {
+                self.live = Live::None;
+                Intent::Idle
+            }
+            _ => match start_event(lap, plan, z, i, v, st, lap.rule - self.released) {
+                Some((intent, cft)) => {
+                    events[z] = Some(Event {
+                        zone: z,
+                        cft,
+                        binding: Binding::ZoneEnd,
+                    });
+                    self.live = Live::Running(z, intent);
+                    self.event_released = 0.0;
+                    intent
+                }
+                None => {
+                    self.live = Live::None;
+                    Intent::Idle
+                }
+            },
+        }
+    }
+
+    /// Books `step`, taken under `intent` in zone `z`: its release, and why its event
+    /// ended.
+    fn after(&mut self, step: &Step, intent: Intent, z: usize, events: &mut [Option<Event>]) {
+        if intent != Intent::Idle {
+            if let (Some(e), Some(b)) = (events[z].as_mut(), step.ended) {
+                e.binding = b;
+            }
+            if step.ended.is_some() {
+                self.live = Live::Ended(z);
+            }
+        }
+        self.released += step.flow.deployed;
+        self.event_released += step.flow.deployed;
+    }
 }
 
 /// A deployment's intent with `released` J of its amount used.

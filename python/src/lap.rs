@@ -122,7 +122,10 @@ fn strategies(py: Python<'_>, v: Option<Bound<'_, PyAny>>) -> PyResult<Vec<Strat
     for name in &names {
         match name.as_str() {
             "all" => out.extend(Strategy::ALL),
-            s => out.push(s.parse::<Strategy>().or_py(py)?),
+            s => out.push(
+                s.parse::<Strategy>()
+                    .map_err(|_| bad(py, "strategy", s, allowed))?,
+            ),
         }
     }
     out.sort();

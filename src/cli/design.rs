@@ -14,6 +14,7 @@ use kers_opt::tune::sweep::Shard;
 use kers_opt::tune::{ControllerKind, Method, Metric, TuneSettings};
 
 use kers_opt::problem::choice::parse_choice;
+use kers_opt::problem::ProblemKind;
 
 use crate::cli::{OutTarget, ResultsCommand, RunArgs};
 
@@ -43,9 +44,9 @@ pub struct Args {
     /// (default: the problem's).
     #[arg(long)]
     pub controller: Option<String>,
-    /// tune: nelder-mead or pso.
-    #[arg(long, default_value = "nelder-mead")]
-    pub method: String,
+    /// tune: nelder-mead (the default) or pso.
+    #[arg(long)]
+    pub method: Option<String>,
     /// tune and simulate: what a point is scored by (default: the objective, or
     /// event-time).
     #[arg(long)]
@@ -140,12 +141,31 @@ pub fn run(a: Args) -> Result<ExitCode, KersError> {
 /// What every point runs, from the flags, refusing those the run does not take.
 fn design_run(a: &Args, base: &kers_opt::problem::Problem) -> Result<DesignRun, KersError> {
     if a.run != RunArg::Lap {
-        base.require_event()?;
+        if base.kind() == ProblemKind::Lap {
+            return Err(InputError::new(
+                "--run",
+                a.run.name(),
+                format!(
+                    "lap: {0} is a lap problem, and each point then runs its lap, as \
+                     `kers-opt lap {0}` does",
+                    base.name()
+                ),
+            )
+            .into());
+        }
         refuse_unused(
             "--strategy",
             a.strategy.is_some(),
             a.run.name(),
             "lap takes it",
+        )?;
+    }
+    if a.run != RunArg::Tune {
+        refuse_unused(
+            "--method",
+            a.method.is_some(),
+            a.run.name(),
+            "tune takes it",
         )?;
     }
     let params = &base.file().params;
@@ -170,7 +190,12 @@ fn design_run(a: &Args, base: &kers_opt::problem::Problem) -> Result<DesignRun, 
                 .as_deref()
                 .unwrap_or("pi")
                 .parse::<ControllerKind>()?,
-            settings: TuneSettings::new(a.method.parse::<Method>()?),
+            settings: TuneSettings::new(
+                a.method
+                    .as_deref()
+                    .unwrap_or("nelder-mead")
+                    .parse::<Method>()?,
+            ),
             metric: metric(a)?,
             cft: one("--cft", a.cft.as_deref(), 0, n_cft)?,
             gear: one("--gear", a.gear.as_deref(), 1, n_gear)?,
@@ -190,18 +215,21 @@ fn design_run(a: &Args, base: &kers_opt::problem::Problem) -> Result<DesignRun, 
 
 /// `--run lap`: one strategy's lap at every point; the lap picks ratios and gears.
 fn lap_run(a: &Args) -> Result<DesignRun, KersError> {
-    for (flag, given) in [
-        ("--cft", a.cft.is_some()),
-        ("--gear", a.gear.is_some()),
-        ("--controller", a.controller.is_some()),
-        ("--metric", a.metric.is_some()),
+    for (flag, given, why) in [
+        ("--cft", a.cft.is_some(), "the lap chooses ratios itself"),
+        ("--gear", a.gear.is_some(), "the lap chooses gears itself"),
+        (
+            "--controller",
+            a.controller.is_some(),
+            "the lap drives --strategy",
+        ),
+        (
+            "--metric",
+            a.metric.is_some(),
+            "a lap is scored by its lap time",
+        ),
     ] {
-        refuse_unused(
-            flag,
-            given,
-            "lap",
-            "the lap chooses ratios and gears itself",
-        )?;
+        refuse_unused(flag, given, "lap", why)?;
     }
     Ok(DesignRun::Lap {
         strategy: a

@@ -64,7 +64,13 @@ pub fn strategies(given: &[String]) -> Result<Vec<Strategy>, InputError> {
     for s in given {
         match s.trim() {
             "all" => out.extend(Strategy::ALL),
-            name => out.push(name.parse()?),
+            name => out.push(name.parse().map_err(|e: InputError| {
+                InputError::new(
+                    e.path,
+                    e.value,
+                    format!("{}, or all (several: a,b)", e.allowed),
+                )
+            })?),
         }
     }
     out.sort();

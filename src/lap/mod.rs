@@ -127,9 +127,10 @@ pub fn run(
 }
 
 /// The optimiser's per-zone outcomes kept from one run to the next (a design study's
-/// points): a point whose change leaves a zone's outcomes as they were (the rules'
-/// energy, the mode, the qualifying flywheel speed) reuses them. The results are the
-/// same as without it.
+/// points): a point whose change leaves a zone's outcomes as they were (the mode, the
+/// qualifying flywheel speed, the rules' energy where it leaves the optimiser's grid as it
+/// was: at or above two thirds of a full flywheel) reuses them. The results are the same
+/// as without it.
 #[derive(Default)]
 pub struct Reuse(engine::Cache);
 
@@ -144,3 +145,7 @@ pub fn run_reusing(
 }
 
 mod engine;
+
+/// Laps a race lap is marched at most to reach its periodic state (the stored energy at
+/// the line the same, to 1 J, lap after lap).
+pub const MAX_LAPS: usize = 40;

@@ -55,7 +55,7 @@ impl Binding {
             Binding::ZoneEnd => "the zone's end",
             Binding::Target => "the strategy's target",
             Binding::Tyres => "the tyres (braking demand or grip)",
-            Binding::Idle => "not engaged",
+            Binding::Idle => "nothing deployed",
         }
     }
 }

@@ -117,7 +117,7 @@ impl std::str::FromStr for Strategy {
                 InputError::new(
                     "--strategy",
                     s,
-                    "one of optimal, none, fcfb, lbp, ls, ideal, all",
+                    "one of optimal, none, fcfb, lbp, ls, ideal",
                 )
             })
     }

@@ -40,7 +40,10 @@ impl Problem {
         if let Some(t) = track {
             settings.track = t.to_string();
         }
-        if std::path::Path::new(&settings.track).is_dir() {
+        let built_in = crate::lap::track::BUILT_IN
+            .iter()
+            .any(|(n, _)| *n == settings.track);
+        if !built_in && std::path::Path::new(&settings.track).is_dir() {
             return Err(InputError::new(
                 field,
                 settings.track.as_str(),

@@ -145,11 +145,22 @@ fn verdict_lines(result: &LapResult) -> Vec<String> {
             b.describe()
         ));
     }
+    for r in &result.runs {
+        if r.periodicity_error_j > 1.0 {
+            out.push(format!(
+                "{}: the race lap did not repeat itself within {} laps: its stored energy \
+                 at the line differs by {:.0} J from lap to lap",
+                r.strategy.name(),
+                crate::lap::MAX_LAPS,
+                r.periodicity_error_j
+            ));
+        }
+    }
     let adopted = result.runs.iter().find_map(|r| r.plan_from);
     if let Some(b) = adopted {
         out.push(format!(
-            "optimal: the plan on its energy grid re-simulated slower than {}'s, so optimal \
-             drives {}'s plan (a finer grid: lap.energy_levels, lap.deploy_starts)",
+            "optimal: its energy grid found no plan faster than {}'s, so optimal drives {}'s \
+             plan (a finer grid: lap.energy_levels, lap.deploy_starts)",
             b.name(),
             b.name()
         ));
@@ -181,8 +192,10 @@ fn verdict_lines(result: &LapResult) -> Vec<String> {
     out
 }
 
+/// Seconds to the millisecond, with no "-0.000".
 fn fmt_s(v: f64) -> String {
-    format!("{v:.3}")
+    let r = (v * 1e3).round() / 1e3;
+    format!("{:.3}", if r == 0.0 { 0.0 } else { r })
 }
 
 /// A strategy's lap time, gain, energy harvested, deployed and lost (kJ) and its limit,
@@ -307,8 +320,9 @@ pub fn markdown(result: &LapResult, cft_ratios: &[f64]) -> String {
         md.push_str(&format!("\n{l}.\n"));
     }
     md.push_str(
-        "\n## Energy ledgers (kJ)\n\nTaken from the driveline plus the plate transfer = \
-         stored change + deployed + slip + spin-down (docs/lap.md §4).\n\n| strategy | taken \
+        "\n## Energy ledgers (kJ)\n\nTaken from the driveline = stored change + deployed + \
+         slip + spin-down + plate transfer (what the KERS path puts into the vehicle-side \
+         plate, docs/lap.md §4).\n\n| strategy | taken \
          | plate transfer | stored change | deployed | slip | spin-down | imbalance | stored \
          at the line, start → end | peak power [kW] | peak torque / T_a |\n\
          |---|---|---|---|---|---|---|---|---|---|---|\n",

@@ -352,7 +352,7 @@ fn bad_rules_modes_strategies_and_names_are_refused_and_write_nothing() {
         (&["--mode", "sprint"], &["--mode", "race", "qualifying"]),
         (
             &["--strategy", "optimal,greedy"],
-            &["--strategy = greedy", "fcfb, lbp, ls, ideal, all"],
+            &["--strategy = greedy", "fcfb, lbp, ls, ideal, or all"],
         ),
         (
             &["--track", "monaco"],

@@ -89,6 +89,9 @@ fn on_every_shipped_line_the_optimum_lies_between_the_baselines_and_the_bound() 
         check_rules_and_ledger(&r);
         let t = |s| r.run(s).unwrap().lap_time_s;
         let opt = t(Strategy::Optimal);
+        // The optimiser's own plan, not a baseline's it falls back on.
+        let own = r.run(Strategy::Optimal).unwrap().plan_from;
+        assert_eq!(own, None, "{name}: optimal drives {own:?}'s plan");
         for b in [Strategy::None, Strategy::Fcfb, Strategy::Lbp, Strategy::Ls] {
             assert!(
                 opt <= t(b) + 1e-9,
@@ -183,5 +186,26 @@ fn a_larger_energy_allowance_never_gains_less() {
             a.gain_s
         );
         assert!(b.deployed_j > 400e3, "{s:?} releases {} J", b.deployed_j);
+    }
+}
+
+#[test]
+fn reusing_outcomes_across_design_points_changes_no_result() {
+    // The optimiser's grid depends on the rules' energy below two thirds of a full
+    // flywheel: 300 kJ after 400 kJ must not reuse 400 kJ's outcomes, 450 kJ after 500 kJ
+    // may; either way each point is its own lap.
+    let coarse = |e: f64| {
+        problem("budapest", |s| {
+            s.energy_per_lap_j = e;
+            s.energy_levels = 9;
+        })
+    };
+    let reuse = lap::Reuse::default();
+    for e in [400e3, 300e3, 500e3, 450e3] {
+        let p = coarse(e);
+        let chained = lap::run_reusing(&p, &[Strategy::Optimal], &Silent, &reuse).unwrap();
+        let alone = lap::run(&p, &[Strategy::Optimal], &Silent).unwrap();
+        let t = |r: &LapResult| r.run(Strategy::Optimal).unwrap().lap_time_s;
+        assert_eq!(t(&chained), t(&alone), "{e} J");
     }
 }

@@ -20,13 +20,11 @@ use crate::lap::result::{
     ZoneKind, ZoneRow,
 };
 use crate::lap::settings::{Mode, Strategy};
-use crate::lap::{LapObserver, LapProblem};
+use crate::lap::{LapObserver, LapProblem, MAX_LAPS};
 
 /// Rounds of planning and re-simulation at most: the speed profile and the zones move
 /// with the plan, and the plan with them.
 const MAX_ROUNDS: usize = 4;
-/// Laps a baseline runs at most to reach its periodic state on a race.
-const MAX_LAPS: usize = 40;
 
 pub(crate) use optimal::Cache;
 
@@ -72,7 +70,7 @@ pub(crate) fn run(
         qualifying_store,
         lossless_harvest: harvest,
         cache,
-        inputs: fingerprint(problem),
+        inputs: fingerprint(problem, grid_top(&kers, settings.energy_per_lap_j)),
         observer,
     };
     let runs = ctx.runs(strategies);
@@ -118,8 +116,9 @@ struct Context<'a> {
 }
 
 /// A hash of every input the per-zone outcomes depend on: the car, the race line, the
-/// power cap, the spin-down and the optimiser's grid (not the rules' energy or the mode).
-fn fingerprint(problem: &LapProblem) -> u64 {
+/// power cap, the spin-down and the optimiser's grid, whose top is `top` J (the rules'
+/// energy and the mode only through it).
+fn fingerprint(problem: &LapProblem, top: f64) -> u64 {
     use std::hash::{Hash, Hasher};
     let s = problem.settings();
     let inputs = serde_json::json!({
@@ -127,6 +126,7 @@ fn fingerprint(problem: &LapProblem) -> u64 {
         "car": s.car,
         "spin_down_w": s.spin_down_w,
         "energy_levels": s.energy_levels,
+        "grid_top_j": top,
         "deploy_starts": s.deploy_starts,
         "power_cap_w": problem.power_cap_w(),
         "x": problem.track().x(),
@@ -259,7 +259,7 @@ impl Context<'_> {
         }
         let (s, bp, bm) = self.fastest_baseline(baselines);
         match best {
-            Some((plan, m, predicted)) if m.time <= bm.time => {
+            Some((plan, m, predicted)) if m.time <= bm.time + 1e-9 => {
                 let run = self.report(Strategy::Optimal, &plan, &m, Some(predicted), rounds);
                 (run, Some((plan, m)))
             }
@@ -303,7 +303,9 @@ impl Context<'_> {
         if let Some((op, om)) = optimal {
             let given = self.lossless_copy(op, om);
             let gm = self.march_mode(&given, Store::Ideal(rule));
-            if gm.time < m.time {
+            // On a race lap it must harvest what it releases, or it is not periodic.
+            let periodic = self.mode == Mode::Qualifying || gm.flow.taken >= gm.flow.deployed;
+            if periodic && gm.time < m.time {
                 (plan, m) = (given, gm);
             }
         }
@@ -413,9 +415,12 @@ impl Context<'_> {
             slip_loss_j: f.slip,
             stored_start_j: e0,
             stored_end_j: e1,
+            // The lossless store may end a race lap with more than it started (it
+            // throws the surplus away), never with less.
             periodicity_error_j: match self.mode {
-                Mode::Race if !ideal => (e1 - e0).abs(),
-                _ => 0.0,
+                Mode::Race if ideal => (e0 - e1).max(0.0),
+                Mode::Race => (e1 - e0).abs(),
+                Mode::Qualifying => 0.0,
             },
             ledger,
             peak_power_w: m
@@ -428,7 +433,7 @@ impl Context<'_> {
             } else {
                 f.peak_torque / lap.kers.torque_limit()
             },
-            binding: binding(&deploy_limits, f.deployed, lap.rule),
+            binding: binding(&deploy_limits, f.deployed, lap.rule, strategy),
             deploy_limits,
             harvest_limits: shares(m, |s| s.flow.taken),
             zones,
@@ -512,8 +517,8 @@ impl Context<'_> {
 
 /// What limits a strategy's gain most: the rules' energy when it is used up, else what
 /// held the torque below more for most of the energy released.
-fn binding(deploy: &[LimitShare], deployed: f64, rule: f64) -> Binding {
-    if deployed >= rule * (1.0 - 1e-3) {
+fn binding(deploy: &[LimitShare], deployed: f64, rule: f64, strategy: Strategy) -> Binding {
+    if strategy != Strategy::None && deployed >= rule * (1.0 - 1e-3) {
         return Binding::EnergyRule;
     }
     deploy.first().map_or(Binding::Idle, |l| l.binding)

@@ -34,10 +34,10 @@
 use clarabel::algebra::CscMatrix;
 use clarabel::qdldl::{QDLDLFactorisation, QDLDLSettingsBuilder};
 
+use super::qp::{KktCertificate, QpFailure, QpMethod, QpOutcome};
 use super::sqp::{CscPattern, QP_TOL as KKT_TOL};
 
 mod dual;
-pub(super) use dual::DualOutcome;
 
 /// The values of one QP: min g'd + ½ μ‖d‖² s.t. J_E d = -c_E, J_I d <= -c_I,
 /// lo <= d <= hi.
@@ -136,6 +136,8 @@ pub(super) struct ActiveSetQp {
     pub z: Vec<f64>,
     /// The dual method's copy while it tries a batch join.
     kept: dual::Kept,
+    /// The residuals the last KKT tests found (meaningful where they passed).
+    residuals: KktCertificate,
 }
 
 /// y = K x for a symmetric matrix stored as its upper triangle.
@@ -227,6 +229,12 @@ impl ActiveSetQp {
             d: vec![0.0; n],
             z: vec![0.0; m + 2 * n],
             kept: dual::Kept::new(n, mi, m + 2 * n),
+            residuals: KktCertificate {
+                by: QpMethod::ActiveSetPrimal,
+                primal: 0.0,
+                dual: 0.0,
+                complementarity: 0.0,
+            },
         }
     }
 
@@ -259,34 +267,35 @@ impl ActiveSetQp {
         changed
     }
 
-    /// Solves the QP by the guessed active set; true when the result passes the KKT tests
-    /// of the full QP (then `d` and `z` hold its solution). `model_id` names the
+    /// Solves the QP by the guessed active set: solved when the result passes the KKT
+    /// tests of the full QP (then `d` and `z` hold its solution). `model_id` names the
     /// linearisation (J, μ): the factorisation is reused while it and the guess stand.
     /// A guess that is off by a few constraints is repaired, at most `max_changes`
-    /// times ([`MAX_CHANGES`] in an SQP run): a violated constraint joins (the ramp of a rate-limited force that grows by
-    /// a node per iteration), a multiplier of the wrong sign drops its constraint (a
-    /// degenerate vertex, e.g. a CVT bound implied by lock-up), and a variable that has
-    /// just joined a bound hands its freedom to a neighbour on the other bound when the
-    /// active rows can no longer hold (see `neighbour_on_other_bound`).
-    pub(super) fn solve(&mut self, model_id: u64, q: &QpValues, max_changes: usize) -> bool {
+    /// times ([`MAX_CHANGES`] in an SQP run; out of budget past them): a violated
+    /// constraint joins (the ramp of a rate-limited force that grows by a node per
+    /// iteration), a multiplier of the wrong sign drops its constraint (a degenerate
+    /// vertex, e.g. a CVT bound implied by lock-up), and a variable that has just joined
+    /// a bound hands its freedom to a neighbour on the other bound when the active rows
+    /// can no longer hold (see `neighbour_on_other_bound`).
+    pub(super) fn solve(&mut self, model_id: u64, q: &QpValues, max_changes: usize) -> QpOutcome {
         if !self.have_guess {
-            return false;
+            return QpOutcome::Failed(QpFailure::NoStart);
         }
         // A guess the repairs could not certify is put back as it came, so that the
         // next QP starts from the last certified (or learned) active set.
         self.saved_ineq.copy_from_slice(&self.ineq_active);
         self.saved_bound.copy_from_slice(&self.bound);
-        let ok = self.repair(model_id, q, max_changes);
-        if !ok {
+        let outcome = self.repair(model_id, q, max_changes);
+        if !outcome.is_solved() {
             self.ineq_active.copy_from_slice(&self.saved_ineq);
             self.bound.copy_from_slice(&self.saved_bound);
             self.factor_current = false;
         }
-        ok
+        outcome
     }
 
     /// [`ActiveSetQp::solve`]'s loop: solve the guess, test it, change it.
-    fn repair(&mut self, model_id: u64, q: &QpValues, max_changes: usize) -> bool {
+    fn repair(&mut self, model_id: u64, q: &QpValues, max_changes: usize) -> QpOutcome {
         let QpValues {
             jac,
             g,
@@ -301,28 +310,28 @@ impl ActiveSetQp {
         for _ in 0..=max_changes {
             if !self.factor_current {
                 if !self.factorise(mu) {
-                    return false;
+                    return QpOutcome::Failed(QpFailure::Numerical);
                 }
                 self.factor_current = true;
             }
             if !self.solve_guess(g, c, lo, hi) {
-                return false;
+                return QpOutcome::Failed(QpFailure::Numerical);
             }
             let verdict = self.certify(g, mu, c, lo, hi);
             let joined = std::mem::take(&mut joined_last);
             match verdict {
-                Verdict::Optimal => return true,
-                Verdict::Fails => return false,
+                Verdict::Optimal => return self.certified(QpMethod::ActiveSetPrimal),
+                Verdict::Fails => return QpOutcome::Failed(QpFailure::Refused),
                 Verdict::Inconsistent => {
                     let Some(j) = joined else {
-                        return false;
+                        return QpOutcome::Failed(QpFailure::Refused);
                     };
                     if let Some(k) = self.neighbour_on_other_bound(j) {
                         self.bound[k] = Bound::Free;
                     } else if let Some(i) = self.first_active_row_of(j) {
                         self.ineq_active[i] = false;
                     } else {
-                        return false;
+                        return QpOutcome::Failed(QpFailure::Refused);
                     }
                 }
                 Verdict::DropRow(i) => self.ineq_active[i] = false,
@@ -344,7 +353,15 @@ impl ActiveSetQp {
             }
             self.factor_current = false;
         }
-        false
+        QpOutcome::OutOfBudget
+    }
+
+    /// The outcome of KKT tests that passed, answered by `by`.
+    fn certified(&self, by: QpMethod) -> QpOutcome {
+        QpOutcome::Solved(KktCertificate {
+            by,
+            ..self.residuals
+        })
     }
 
     /// Takes the Jacobian values of linearisation `model_id` unless they are loaded.
@@ -545,8 +562,12 @@ impl ActiveSetQp {
         let m = me + mi;
         let gn = g.iter().fold(0.0f64, |a, v| a.max(v.abs()));
         let dual_tol = KKT_TOL * (1.0 + gn);
+        // The residuals, relative to their tests' scales, for the certificate.
+        let (mut primal, mut dual, mut complementarity) = (0.0f64, 0.0f64, 0.0f64);
+        let mut stationary = 0.0f64;
         let mut worst: Option<(f64, Verdict)> = None;
         let mut consider = |v: f64, what: Verdict| {
+            dual = dual.max(-v / (1.0 + gn));
             if v < -dual_tol && worst.as_ref().is_none_or(|(w, _)| v < *w) {
                 worst = Some((v, what));
             }
@@ -565,16 +586,20 @@ impl ActiveSetQp {
             if on_w && r.abs() > tol {
                 return Verdict::Inconsistent;
             }
+            let held = if on_w { r.abs() } else { r.max(0.0) };
+            primal = primal.max(held / (1.0 + c[i].abs()));
             if r > tol {
                 violated(r / (1.0 + c[i].abs()), Verdict::AddRow(i - me));
             }
             if i >= me && on_w {
+                complementarity = complementarity.max((self.z[i] * r).abs());
                 consider(self.z[i], Verdict::DropRow(i - me));
             }
         }
         for j in 0..n {
             let scale = 1.0 + lo[j].abs().max(hi[j].abs()).min(1.0);
             let tol = KKT_TOL * scale;
+            primal = primal.max((lo[j] - self.d[j]).max(self.d[j] - hi[j]).max(0.0) / scale);
             if self.d[j] < lo[j] - tol {
                 violated(
                     (lo[j] - self.d[j]) / scale,
@@ -595,14 +620,20 @@ impl ActiveSetQp {
         self.stationarity_residual(g, mu);
         for j in 0..n {
             let r = self.resid[j];
-            if self.bound[j] == Bound::Free && r.abs() > dual_tol {
-                return Verdict::Fails;
+            if self.bound[j] == Bound::Free {
+                if r.abs() > dual_tol {
+                    return Verdict::Fails;
+                }
+                stationary = stationary.max(r.abs() / (1.0 + gn));
             }
             let (up, dn) = bound_multiplier_pair(self.bound[j], r);
             consider(up.min(dn), Verdict::FreeBound(j));
             self.z[m + j] = up;
             self.z[m + n + j] = dn;
         }
+        self.residuals.primal = primal;
+        self.residuals.dual = dual.max(stationary);
+        self.residuals.complementarity = complementarity;
         worst.map_or(Verdict::Optimal, |(_, v)| v)
     }
 }
@@ -757,7 +788,7 @@ mod tests {
     }
 
     fn predict(a: &mut ActiveSetQp, id: u64, q: &Qp) -> bool {
-        a.solve(id, &values(q), MAX_CHANGES)
+        a.solve(id, &values(q), MAX_CHANGES).is_solved()
     }
 
     #[test]
@@ -782,7 +813,7 @@ mod tests {
         assert!(certified >= 70, "only {certified} of 78 certified");
     }
 
-    fn dual(a: &mut ActiveSetQp, id: u64, q: &Qp) -> DualOutcome {
+    fn dual(a: &mut ActiveSetQp, id: u64, q: &Qp) -> QpOutcome {
         a.dual_solve(id, &values(q), 200)
     }
 
@@ -841,18 +872,17 @@ mod tests {
                 let m = q.me + q.mi + 2 * q.n;
                 a.learn(&vec![1.0; m], &vec![0.0; m], &q.lo, &q.hi);
                 let outcome = dual(&mut a, 1, &q);
-                let ok = outcome == DualOutcome::Solved;
+                let ok = outcome.is_solved();
                 let Some((x, _, z)) = reference else {
                     // clarabel finds no solution: the QP is infeasible (the generator's
                     // shift moves rows past the box), and the method must not solve it.
-                    assert_ne!(outcome, DualOutcome::Solved, "seed {seed} mu {mu}");
+                    assert!(!outcome.is_solved(), "seed {seed} mu {mu}");
                     refused += 1;
-                    proven += usize::from(outcome == DualOutcome::Infeasible);
+                    proven += usize::from(outcome.is_infeasible());
                     continue;
                 };
-                assert_ne!(
-                    outcome,
-                    DualOutcome::Infeasible,
+                assert!(
+                    !outcome.is_infeasible(),
                     "seed {seed} mu {mu}: a feasible QP refused"
                 );
                 feasible += 1;
@@ -868,6 +898,12 @@ mod tests {
                         let dz = max_diff(&net(&q, &a.z), &net(&q, &z));
                         assert!(dz < 1e-5, "seed {seed}: duals differ by {dz:e}");
                     }
+                    let QpOutcome::Solved(k) = outcome else {
+                        unreachable!("ok is a solved outcome");
+                    };
+                    assert_eq!(k.by, QpMethod::ActiveSetDual, "seed {seed}");
+                    let worst = k.primal.max(k.dual);
+                    assert!(worst <= KKT_TOL, "seed {seed}: certificate {k:?}");
                 }
             }
         }
@@ -945,8 +981,8 @@ mod tests {
             let mut a = ActiveSetQp::new(q.n, q.me, q.mi, &q.jac);
             set_guess(&mut a, q, rows, bounds);
             let outcome = a.dual_solve(1, &values(q), DUAL_TEST_BUDGET);
-            assert_ne!(outcome, DualOutcome::Infeasible, "case {k}");
-            if outcome == DualOutcome::Solved {
+            assert!(!outcome.is_infeasible(), "case {k}");
+            if outcome.is_solved() {
                 let (x, _, _) = clarabel(q).expect("a feasible case");
                 assert!(same_solution(q, &a.d, &x), "case {k}: {:?} vs {:?}", a.d, x);
             }
@@ -971,10 +1007,7 @@ mod tests {
         };
         let mut a = ActiveSetQp::new(q.n, q.me, q.mi, &q.jac);
         set_guess(&mut a, &q, &[], &[]);
-        assert_eq!(
-            a.dual_solve(1, &values(&q), DUAL_TEST_BUDGET),
-            DualOutcome::Solved
-        );
+        assert!(a.dual_solve(1, &values(&q), DUAL_TEST_BUDGET).is_solved());
         let (x, _, _) = clarabel(&q).unwrap();
         assert!(same_solution(&q, &a.d, &x), "{:?} vs {:?}", a.d, x);
     }
@@ -1001,13 +1034,13 @@ mod tests {
                 match clarabel(&q1) {
                     Some((x1, _, _)) => {
                         feasible += 1;
-                        assert_ne!(outcome, DualOutcome::Infeasible, "seed {seed}");
-                        if outcome == DualOutcome::Solved {
+                        assert!(!outcome.is_infeasible(), "seed {seed}");
+                        if outcome.is_solved() {
                             solved += 1;
                             assert!(same_solution(&q1, &a.d, &x1), "seed {seed}");
                         }
                     }
-                    None => assert_ne!(outcome, DualOutcome::Solved, "seed {seed}"),
+                    None => assert!(!outcome.is_solved(), "seed {seed}"),
                 }
             }
         }
@@ -1032,12 +1065,12 @@ mod tests {
             let outcome = dual(&mut a, 3, &q1);
             match clarabel(&q1) {
                 Some((x1, _, _)) => {
-                    prop_assert_ne!(outcome, DualOutcome::Infeasible, "a feasible QP refused");
-                    if outcome == DualOutcome::Solved {
+                    prop_assert!(!outcome.is_infeasible(), "a feasible QP refused");
+                    if outcome.is_solved() {
                         prop_assert!(same_solution(&q1, &a.d, &x1), "step {:?} vs clarabel {:?}", a.d, x1);
                     }
                 }
-                None => prop_assert_ne!(outcome, DualOutcome::Solved),
+                None => prop_assert!(!outcome.is_solved()),
             }
         }
 

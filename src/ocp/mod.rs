@@ -5,6 +5,7 @@
 pub mod active_set;
 mod curvature;
 pub mod ocpqp;
+pub mod qp;
 pub mod solve;
 pub mod sqp;
 pub mod staged;

@@ -35,9 +35,10 @@ use clarabel::solver::{
 };
 
 pub use super::active_set::ActiveSetGuess;
-use super::active_set::{ActiveSetQp, DualOutcome, QpValues, MAX_CHANGES};
+use super::active_set::{ActiveSetQp, QpValues, MAX_CHANGES};
 pub use super::curvature::{Curvature, HessianBlocks};
 use super::curvature::{LagrangianModel, Point};
+use super::qp::{Infeasibility, KktCertificate, QpFailure, QpMethod, QpOutcome};
 pub use super::staged::StageLayout;
 use super::staged::{StagedQp, ACTIVE_SET_TOLERANCES};
 use crate::error::InputError;
@@ -411,11 +412,13 @@ struct QpWork {
     b: Vec<f64>,
     solver: Option<DefaultSolver<f64>>,
     cones: Vec<SupportedConeT<f64>>,
+    /// clarabel's status on the last QP.
+    status: SolverStatus,
 }
 
-impl QpModel<'_> {
+impl<'a> QpModel<'a> {
     /// The plain QP's values with the constraint values `c`.
-    fn values<'a>(&'a self, c: &'a [f64]) -> QpValues<'a> {
+    fn values(&self, c: &'a [f64]) -> QpValues<'a> {
         QpValues {
             jac: self.jac,
             g: self.g,
@@ -486,6 +489,7 @@ impl QpWork {
             q: vec![0.0; nv],
             b: vec![0.0; rows],
             solver: None,
+            status: SolverStatus::Unsolved,
             cones: vec![
                 SupportedConeT::ZeroConeT(me),
                 SupportedConeT::NonnegativeConeT(rows - me),
@@ -538,7 +542,7 @@ impl QpWork {
 
     /// Fills the QP at the linearisation `model` with constraint values `c`, solves it,
     /// and books the time and the counts.
-    fn run(&mut self, model: &QpModel, c: &[f64], timing: &mut SqpTiming) -> SolverStatus {
+    fn run(&mut self, model: &QpModel, c: &[f64], timing: &mut SqpTiming) -> QpOutcome {
         let ta = Instant::now();
         self.fill(model, c);
         timing.qp_assembly_s += ta.elapsed().as_secs_f64();
@@ -548,7 +552,32 @@ impl QpWork {
         timing.qp_iterations += qit;
         timing.qp_solves += 1;
         timing.qp_plain_solves += u32::from(!self.elastic);
-        qs
+        self.status = qs;
+        self.outcome()
+    }
+
+    /// The last solve's outcome: clarabel's residuals certify a solution, its dual
+    /// variables an infeasibility (Farkas).
+    fn outcome(&self) -> QpOutcome {
+        let Some(s) = self.solver.as_ref().map(|s| &s.solution) else {
+            return QpOutcome::Failed(QpFailure::Numerical);
+        };
+        match self.status {
+            SolverStatus::Solved | SolverStatus::AlmostSolved => {
+                QpOutcome::Solved(KktCertificate {
+                    by: QpMethod::Clarabel,
+                    primal: s.r_prim,
+                    dual: s.r_dual,
+                    complementarity: (s.obj_val - s.obj_val_dual).abs() / (1.0 + s.obj_val.abs()),
+                })
+            }
+            SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => {
+                QpOutcome::Infeasible(Infeasibility::Farkas(s.z.clone()))
+            }
+            SolverStatus::MaxIterations | SolverStatus::MaxTime => QpOutcome::OutOfBudget,
+            SolverStatus::NumericalError => QpOutcome::Failed(QpFailure::Numerical),
+            _ => QpOutcome::Failed(QpFailure::Solver),
+        }
     }
 
     /// Copies the last solution's step and multipliers (eq | ineq | box rows); returns
@@ -618,34 +647,20 @@ impl QpWork {
     }
 }
 
-fn solved(s: SolverStatus) -> bool {
-    matches!(s, SolverStatus::Solved | SolverStatus::AlmostSolved)
-}
-
-/// How the plain QP went.
+/// How far the plain QP's cascade may go.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Plain {
-    Solved,
-    /// clarabel finds it infeasible (or fails): the caller goes elastic.
-    Infeasible,
-    /// The prediction did not certify a solution and clarabel was not to be asked.
-    NotPredicted,
-}
-
-/// Which solvers the plain QP may use.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum QpMode {
+enum Attempt {
     /// The prediction, the dual active-set method, the structured QP, then clarabel.
-    Both,
+    Cold,
     /// The prediction alone, with [`REAL_TIME_REPAIRS`] (a real-time step).
-    PredictionOnly,
+    RealTime,
     /// clarabel alone: the prediction has just missed on this linearisation.
-    ClarabelOnly,
+    AfterMiss,
 }
 
 /// The plain QP: the active-set prediction first, then the dual active-set method, the
 /// structured interior point and clarabel (whose active set then becomes the next
-/// prediction), as `mode` allows.
+/// prediction), as `attempt` allows. Solved: the step and multipliers are in `d`, `y`.
 #[allow(clippy::too_many_arguments)]
 fn plain_step(
     active_set: &mut Option<ActiveSetQp>,
@@ -656,11 +671,12 @@ fn plain_step(
     c: &[f64],
     timing: &mut SqpTiming,
     (d, y): &mut (&mut [f64], &mut [f64]),
-    mode: QpMode,
-) -> Plain {
+    attempt: Attempt,
+) -> QpOutcome {
     let q = model.values(c);
-    let real_time = mode == QpMode::PredictionOnly;
-    if let (Some(a), false) = (active_set.as_mut(), mode == QpMode::ClarabelOnly) {
+    let real_time = attempt == Attempt::RealTime;
+    let mut outcome = QpOutcome::Failed(QpFailure::NoStart);
+    if let (Some(a), false) = (active_set.as_mut(), attempt == Attempt::AfterMiss) {
         let t = Instant::now();
         // A plain QP the repairs miss goes to the dual active-set method, within its
         // budget, before the interior points; a real-time step stops at the repairs.
@@ -672,24 +688,26 @@ fn plain_step(
         } else {
             MAX_CHANGES
         };
-        let ok = a.solve(lin_id, &q, repairs)
-            || (mode == QpMode::Both
-                && a.dual_solve(lin_id, &q, DUAL_BUDGET) == DualOutcome::Solved);
-        timing.book_prediction(t.elapsed().as_secs_f64(), ok, false);
-        if ok {
+        outcome = a.solve(lin_id, &q, repairs);
+        if !outcome.is_solved() && attempt == Attempt::Cold {
+            outcome = a.dual_solve(lin_id, &q, DUAL_BUDGET);
+        }
+        timing.book_prediction(t.elapsed().as_secs_f64(), outcome.is_solved(), false);
+        if outcome.is_solved() {
             d.copy_from_slice(&a.d);
             y.copy_from_slice(&a.z);
-            return Plain::Solved;
+            return outcome;
         }
     }
     if real_time {
-        return Plain::NotPredicted;
+        return outcome;
     }
-    if let (Some(a), Some(st), QpMode::Both) = (active_set.as_mut(), staged.as_mut(), mode) {
-        if structured_step(a, st, lin_id, &q, timing) {
+    if let (Some(a), Some(st), Attempt::Cold) = (active_set.as_mut(), staged.as_mut(), attempt) {
+        let structured = structured_step(a, st, lin_id, &q, timing);
+        if structured.is_solved() {
             d.copy_from_slice(&a.d);
             y.copy_from_slice(&a.z);
-            return Plain::Solved;
+            return structured;
         }
     }
     let plain = plain.get_or_insert_with(|| {
@@ -702,18 +720,19 @@ fn plain_step(
             false,
         )
     });
-    if !solved(plain.run(model, c, timing)) {
-        return Plain::Infeasible;
+    let outcome = plain.run(model, c, timing);
+    if !outcome.is_solved() {
+        return outcome;
     }
     plain.read(d, y);
     if let (Some(a), Some(s)) = (active_set.as_mut(), plain.solver.as_ref()) {
         a.learn(&s.solution.s, &s.solution.z, model.lo, model.hi);
     }
-    Plain::Solved
+    outcome
 }
 
 /// The plain QP by the structured interior point, whose solution's active set the
-/// prediction then solves on and certifies; true when it did (the solution is in
+/// prediction then solves on and certifies; solved when it did (the solution is in
 /// `a.d`, `a.z`).
 fn structured_step(
     a: &mut ActiveSetQp,
@@ -721,31 +740,47 @@ fn structured_step(
     lin_id: u64,
     values: &QpValues,
     timing: &mut SqpTiming,
-) -> bool {
+) -> QpOutcome {
     if !st.worth_trying() {
-        return false;
+        return QpOutcome::Failed(QpFailure::NoStart);
     }
     let t = Instant::now();
-    let ok = st.begin(values) && certified_on_the_way(a, st, values, lin_id);
-    st.record(ok);
-    timing.book_prediction(t.elapsed().as_secs_f64(), ok, true);
-    ok
+    let outcome = if st.begin(values) {
+        certified_on_the_way(a, st, values, lin_id)
+    } else {
+        QpOutcome::Failed(QpFailure::NoStart)
+    };
+    st.record(outcome.is_solved());
+    timing.book_prediction(t.elapsed().as_secs_f64(), outcome.is_solved(), true);
+    outcome
 }
 
 /// Runs the interior point through [`ACTIVE_SET_TOLERANCES`]; at each the prediction
-/// tries the set it names, unless it has just tried that set. True when one certified.
-fn certified_on_the_way(a: &mut ActiveSetQp, st: &mut StagedQp, q: &QpValues, lin_id: u64) -> bool {
+/// tries the set it names, unless it has just tried that set. Solved when one certified.
+fn certified_on_the_way(
+    a: &mut ActiveSetQp,
+    st: &mut StagedQp,
+    q: &QpValues,
+    lin_id: u64,
+) -> QpOutcome {
+    let mut outcome = QpOutcome::Failed(QpFailure::Numerical);
     for (i, tol) in ACTIVE_SET_TOLERANCES.into_iter().enumerate() {
         if !st.advance(q, tol) {
-            return false;
+            return QpOutcome::Failed(QpFailure::Numerical);
         }
         let (s, z) = st.slacks_and_multipliers();
         let new_set = a.learn(s, z, q.lo, q.hi);
-        if (i == 0 || new_set) && a.solve(lin_id, q, MAX_CHANGES) {
-            return true;
+        if i == 0 || new_set {
+            outcome = a.solve(lin_id, q, MAX_CHANGES);
+            if let QpOutcome::Solved(kkt) = outcome {
+                return QpOutcome::Solved(KktCertificate {
+                    by: QpMethod::Riccati,
+                    ..kkt
+                });
+            }
         }
     }
-    false
+    outcome
 }
 
 fn violation(c: &[f64], me: usize) -> (f64, f64) {
@@ -1109,13 +1144,28 @@ pub struct Sqp<'a, P: Nlp> {
     nu_cap: f64,
     /// [`Curvature::Exact`] without the problem's Hessian: every step is refused.
     no_hessian: bool,
-    /// Within [`Sqp::predicted_step`]: QPs only by the active-set prediction.
-    prediction_only: bool,
-    /// The prediction did not certify the step's QP.
-    missed: bool,
     /// The next step's plain QP goes to clarabel at once: the prediction has just
     /// missed on this linearisation.
     skip_prediction: bool,
+}
+
+/// How an iteration's QP was solved.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum QpStep {
+    /// In the plain form (the linearisation is consistent).
+    Plain,
+    /// In the elastic form, with this linearised violation Σ slack.
+    Elastic(f64),
+}
+
+impl QpStep {
+    /// The linearised violation the step leaves.
+    fn violation(self) -> f64 {
+        match self {
+            QpStep::Plain => 0.0,
+            QpStep::Elastic(v) => v,
+        }
+    }
 }
 
 /// What [`Sqp::predicted_step`] did.
@@ -1123,8 +1173,9 @@ pub struct Sqp<'a, P: Nlp> {
 pub enum PredictedStep {
     /// The step ran, as [`Sqp::step`] would have (`Some` when the run ends there).
     Done(Option<SqpStatus>),
-    /// The active-set prediction did not certify the QP: the state is as it was (but
-    /// for its timing), and the next [`Sqp::step`] goes to clarabel at once.
+    /// The active-set prediction did not certify the QP: no step was taken (the state
+    /// is as it was but for its timing), and the next [`Sqp::step`] goes to clarabel at
+    /// once.
     NotPredicted,
 }
 
@@ -1209,8 +1260,6 @@ impl<'a, P: Nlp> Sqp<'a, P> {
             mu: 0.0,
             nu_cap: 0.0,
             no_hessian: settings.curvature == Curvature::Exact && !nlp.provides_hessian(),
-            prediction_only: false,
-            missed: false,
             skip_prediction: false,
         }
     }
@@ -1220,16 +1269,16 @@ impl<'a, P: Nlp> Sqp<'a, P> {
     /// what to do when the prediction cannot certify the QP (a second-order correction
     /// it cannot certify is skipped).
     pub fn predicted_step(&mut self, st: &mut SqpState) -> PredictedStep {
-        self.prediction_only = true;
-        self.missed = false;
-        let r = self.step(st);
-        self.prediction_only = false;
-        if self.missed {
-            st.iteration = st.iteration.saturating_sub(1);
-            self.skip_prediction = true;
-            PredictedStep::NotPredicted
-        } else {
-            PredictedStep::Done(r)
+        if self.no_hessian {
+            return PredictedStep::Done(Some(SqpStatus::NoHessian));
+        }
+        self.skip_prediction = false;
+        match self.predicted_qp(st) {
+            Some(qp) => PredictedStep::Done(self.take_step(st, qp, Attempt::RealTime)),
+            None => {
+                self.skip_prediction = true;
+                PredictedStep::NotPredicted
+            }
         }
     }
 
@@ -1296,16 +1345,28 @@ impl<'a, P: Nlp> Sqp<'a, P> {
         if self.no_hessian {
             return Some(SqpStatus::NoHessian);
         }
+        let attempt = if std::mem::take(&mut self.skip_prediction) {
+            Attempt::AfterMiss
+        } else {
+            Attempt::Cold
+        };
+        match self.qp(st, attempt) {
+            Ok(qp) => self.take_step(st, qp, Attempt::Cold),
+            Err(s) => Some(s),
+        }
+    }
+
+    /// The rest of an iteration whose QP is solved: the trial point and its second-order
+    /// correction (its QP by `soc`'s cascade), acceptance or a smaller radius, the
+    /// penalty update.
+    fn take_step(&mut self, st: &mut SqpState, qp: QpStep, soc: Attempt) -> Option<SqpStatus> {
         st.iteration += 1;
         let me = self.nlp.m_eq();
         let (l1, _) = violation(&self.ws.v.c, me);
-        let (plain_ok, lin_viol) = match self.qp(st) {
-            Ok(r) => r,
-            Err(s) => return Some(s),
-        };
+        let (plain_ok, lin_viol) = (qp == QpStep::Plain, qp.violation());
         let (pred, dnorm, ymax) = self.predicted(st, l1, lin_viol);
         let radius_used = st.radius;
-        let (ared, rho) = self.trial(st, plain_ok, l1, pred, dnorm);
+        let (ared, rho) = self.trial(st, plain_ok, soc, l1, pred, dnorm);
         let (lb, ub) = self.nlp.bounds();
         let linf = st.violation;
         if pred <= 1e-14 * (1.0 + self.ws.v.f.abs() + st.penalty * l1) && dnorm < NULL_STEP {
@@ -1340,11 +1401,23 @@ impl<'a, P: Nlp> Sqp<'a, P> {
         SqpStatus::Infeasible(self.nlp.describe_row(worst_row(c, self.nlp.m_eq()), z))
     }
 
-    /// Solves the iteration's QP into the step and multiplier buffers: the plain QP
-    /// while the linearisation stays consistent, the elastic one when it is not (clarabel
-    /// then reports the plain QP infeasible) or was not. (plain?, linearised violation).
-    fn qp(&mut self, st: &mut SqpState) -> Result<(bool, f64), SqpStatus> {
+    /// The trust region's step bounds at `st` (into the buffers).
+    fn step_bounds(&mut self, st: &mut SqpState) {
         let (lb, ub) = self.nlp.bounds();
+        let v = &mut self.ws.v;
+        let ta = Instant::now();
+        for j in 0..self.nlp.n() {
+            v.lo[j] = (lb[j] - st.z[j]).max(-st.radius);
+            v.hi[j] = (ub[j] - st.z[j]).min(st.radius);
+        }
+        st.timing.qp_assembly_s += ta.elapsed().as_secs_f64();
+    }
+
+    /// Solves the iteration's QP into the step and multiplier buffers: the plain QP
+    /// while the linearisation stays consistent, the elastic one when it is not (the
+    /// plain QP's cascade gives no solution) or was not.
+    fn qp(&mut self, st: &mut SqpState, attempt: Attempt) -> Result<QpStep, SqpStatus> {
+        self.step_bounds(st);
         let (n, me, mi) = (self.nlp.n(), self.nlp.m_eq(), self.nlp.m_ineq());
         let SqpWorkspace {
             plain,
@@ -1354,15 +1427,9 @@ impl<'a, P: Nlp> Sqp<'a, P> {
             v,
             ..
         } = &mut *self.ws;
-        let ta = Instant::now();
-        for j in 0..n {
-            v.lo[j] = (lb[j] - st.z[j]).max(-st.radius);
-            v.hi[j] = (ub[j] - st.z[j]).min(st.radius);
-        }
-        st.timing.qp_assembly_s += ta.elapsed().as_secs_f64();
         let model = QpModel {
-            me: self.nlp.m_eq(),
-            mi: self.nlp.m_ineq(),
+            me,
+            mi,
             jac: &v.jac,
             hess: &v.hess,
             g: &v.grad,
@@ -1372,15 +1439,8 @@ impl<'a, P: Nlp> Sqp<'a, P> {
             hi: &v.hi,
         };
         let mut buf = (&mut v.d[..], &mut v.yq[..]);
-        let only = self.prediction_only;
-        let skip = std::mem::take(&mut self.skip_prediction);
         if st.try_plain {
-            let mode = match (only, skip) {
-                (true, _) => QpMode::PredictionOnly,
-                (false, true) => QpMode::ClarabelOnly,
-                (false, false) => QpMode::Both,
-            };
-            let tried = plain_step(
+            let outcome = plain_step(
                 active_set,
                 staged,
                 plain,
@@ -1389,27 +1449,62 @@ impl<'a, P: Nlp> Sqp<'a, P> {
                 &v.c,
                 &mut st.timing,
                 &mut buf,
-                mode,
+                attempt,
             );
-            match tried {
-                Plain::Solved => return Ok((true, 0.0)),
-                Plain::NotPredicted => {
-                    self.missed = true;
-                    return Err(SqpStatus::MaxIterations);
-                }
-                Plain::Infeasible => {}
+            if outcome.is_solved() {
+                return Ok(QpStep::Plain);
             }
         }
-        if only {
-            self.missed = true;
-            return Err(SqpStatus::MaxIterations);
-        }
         let e = elastic.get_or_insert_with(|| QpWork::new(n, me, mi, model.jac, model.hess, true));
-        let qs = e.run(&model, &v.c, &mut st.timing);
-        if !solved(qs) {
-            return Err(SqpStatus::NumericalError(format!("clarabel: {qs:?}")));
+        if !e.run(&model, &v.c, &mut st.timing).is_solved() {
+            return Err(SqpStatus::NumericalError(format!(
+                "clarabel: {:?}",
+                e.status
+            )));
         }
-        Ok((false, e.read(buf.0, buf.1)))
+        Ok(QpStep::Elastic(e.read(buf.0, buf.1)))
+    }
+
+    /// The iteration's QP by the active-set prediction alone (a real-time step): None
+    /// when it does not certify the plain QP, or the linearisation needs the elastic one.
+    fn predicted_qp(&mut self, st: &mut SqpState) -> Option<QpStep> {
+        if !st.try_plain {
+            return None;
+        }
+        self.step_bounds(st);
+        let (me, mi) = (self.nlp.m_eq(), self.nlp.m_ineq());
+        let SqpWorkspace {
+            plain,
+            active_set,
+            staged,
+            v,
+            ..
+        } = &mut *self.ws;
+        let model = QpModel {
+            me,
+            mi,
+            jac: &v.jac,
+            hess: &v.hess,
+            g: &v.grad,
+            mu: self.mu,
+            nu: st.penalty,
+            lo: &v.lo,
+            hi: &v.hi,
+        };
+        let mut buf = (&mut v.d[..], &mut v.yq[..]);
+        plain_step(
+            active_set,
+            staged,
+            plain,
+            st.lin_id,
+            &model,
+            &v.c,
+            &mut st.timing,
+            &mut buf,
+            Attempt::RealTime,
+        )
+        .is_solved()
+        .then_some(QpStep::Plain)
     }
 
     /// The predicted reduction of the l1 merit by the QP's step, the step's ∞-norm and
@@ -1439,6 +1534,7 @@ impl<'a, P: Nlp> Sqp<'a, P> {
         &mut self,
         st: &mut SqpState,
         plain_ok: bool,
+        soc: Attempt,
         l1: f64,
         pred: f64,
         dnorm: f64,
@@ -1477,7 +1573,7 @@ impl<'a, P: Nlp> Sqp<'a, P> {
             v.csoc[i] -= x * v.d[j];
         }
         let model = QpModel {
-            me: self.nlp.m_eq(),
+            me,
             mi: self.nlp.m_ineq(),
             jac: &v.jac,
             hess: &v.hess,
@@ -1489,12 +1585,7 @@ impl<'a, P: Nlp> Sqp<'a, P> {
         };
         let mut buf = (&mut v.dsoc[..], &mut v.ysoc[..]);
         let soc_ok = if plain_ok {
-            let mode = if self.prediction_only {
-                QpMode::PredictionOnly
-            } else {
-                QpMode::Both
-            };
-            let r = plain_step(
+            plain_step(
                 active_set,
                 staged,
                 plain,
@@ -1503,13 +1594,13 @@ impl<'a, P: Nlp> Sqp<'a, P> {
                 &v.csoc,
                 &mut st.timing,
                 &mut buf,
-                mode,
-            );
-            r == Plain::Solved
+                soc,
+            )
+            .is_solved()
         } else {
             // The main QP of this iteration was elastic, so its workspace exists.
             elastic.as_mut().is_some_and(|e| {
-                solved(e.run(&model, &v.csoc, &mut st.timing)) && {
+                e.run(&model, &v.csoc, &mut st.timing).is_solved() && {
                     e.read(buf.0, buf.1);
                     true
                 }

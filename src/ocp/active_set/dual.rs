@@ -16,6 +16,7 @@
 //! objective or shrinks W, and the method ends. Each change costs one refactorisation.
 
 use super::{bound_multiplier_pair, ActiveSetQp, Bound, QpValues, Verdict, KKT_TOL};
+use crate::ocp::qp::{Infeasibility, QpFailure, QpMethod, QpOutcome};
 
 /// A constraint outside the working set that the iterate violates.
 #[derive(Debug, Clone, Copy)]
@@ -83,27 +84,13 @@ impl Kept {
     }
 }
 
-/// How a dual active-set solve ended.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub(in crate::ocp) enum DualOutcome {
-    /// Certified by the KKT tests of the full QP.
-    Solved,
-    /// A violated constraint that nothing in the working set can give way to: the QP
-    /// has no feasible point.
-    Infeasible,
-    /// The budget of working-set changes ran out first.
-    OutOfBudget,
-    /// No guess to start from, a failed factorisation, or a result the KKT tests refuse.
-    Failed,
-}
-
 /// A stage of the method: on, or stopped with the outcome.
-type Step = Result<(), DualOutcome>;
+type Step = Result<(), QpOutcome>;
 
 /// Stops the method once `changes` exceeds `budget`.
 fn within(changes: usize, budget: usize) -> Step {
     if changes > budget {
-        Err(DualOutcome::OutOfBudget)
+        Err(QpOutcome::OutOfBudget)
     } else {
         Ok(())
     }
@@ -128,19 +115,19 @@ impl ActiveSetQp {
         model_id: u64,
         q: &QpValues,
         budget: usize,
-    ) -> DualOutcome {
+    ) -> QpOutcome {
         if !self.have_guess {
-            return DualOutcome::Failed;
+            return QpOutcome::Failed(QpFailure::NoStart);
         }
         self.saved_ineq.copy_from_slice(&self.ineq_active);
         self.saved_bound.copy_from_slice(&self.bound);
         self.load_values(model_id, q.jac);
         let mut changes = 0;
         let outcome = match self.dual_run(q, &mut changes, budget) {
-            Ok(()) => DualOutcome::Solved,
+            Ok(()) => self.certified(QpMethod::ActiveSetDual),
             Err(stop) => stop,
         };
-        if outcome != DualOutcome::Solved {
+        if !outcome.is_solved() {
             self.ineq_active.copy_from_slice(&self.saved_ineq);
             self.bound.copy_from_slice(&self.saved_bound);
             self.factor_current = false;
@@ -159,7 +146,7 @@ impl ActiveSetQp {
                 if fresh {
                     return match self.certify(q.g, q.mu, q.c, q.lo, q.hi) {
                         Verdict::Optimal => Ok(()),
-                        _ => Err(DualOutcome::Failed),
+                        _ => Err(QpOutcome::Failed(QpFailure::Refused)),
                     };
                 }
                 // Feasible along the directions: the working set's own solution decides.
@@ -182,7 +169,7 @@ impl ActiveSetQp {
         if self.refactorise(q.mu) && self.solve_guess(q.g, q.c, q.lo, q.hi) {
             Ok(())
         } else {
-            Err(DualOutcome::Failed)
+            Err(QpOutcome::Failed(QpFailure::Numerical))
         }
     }
 
@@ -293,7 +280,7 @@ impl ActiveSetQp {
             let changed = match self.release_inconsistent_rows(q.c) {
                 // Rows of the guess that cannot hold together: not a proof that the QP
                 // has no feasible point (other rows of W may be the conflict).
-                None => return Err(DualOutcome::Failed),
+                None => return Err(QpOutcome::Failed(QpFailure::NoStart)),
                 Some(true) => true,
                 Some(false) => {
                     self.bound_multipliers(q.g, q.mu);
@@ -579,12 +566,13 @@ impl ActiveSetQp {
         let (mut viol, mut lambda) = (viol, 0.0);
         loop {
             if !self.refactorise(q.mu) {
-                return Err(DualOutcome::Failed);
+                return Err(QpOutcome::Failed(QpFailure::Numerical));
             }
-            let (rate, norm2) = self.direction(p).ok_or(DualOutcome::Failed)?;
+            let failed = QpOutcome::Failed(QpFailure::Numerical);
+            let (rate, norm2) = self.direction(p).ok_or(failed)?;
             let full = (-rate > DEPENDENT * norm2 / q.mu).then(|| viol / -rate);
             let (t, leaving) = match (full, self.dual_blocking()) {
-                (None, None) => return Err(self.verdict_on_blocked(rate, viol, q)),
+                (None, None) => return Err(self.verdict_on_blocked(p, rate, viol, q)),
                 (Some(t), None) => (t, None),
                 (Some(t), Some((tb, _))) if t <= tb => (t, None),
                 (_, Some((tb, k))) => (tb, Some(k)),
@@ -610,7 +598,7 @@ impl ActiveSetQp {
     /// give way: infeasible, unless what freedom is left to p (|P n_p|, from the rate
     /// n_p's = -|P n_p|²/μ, across the free variables' box) could still reach its
     /// violation, when the test may have misjudged a nearly dependent row.
-    fn verdict_on_blocked(&self, rate: f64, viol: f64, q: &QpValues) -> DualOutcome {
+    fn verdict_on_blocked(&self, p: Candidate, rate: f64, viol: f64, q: &QpValues) -> QpOutcome {
         let freedom = (-rate * q.mu).max(0.0).sqrt();
         let width = (0..self.n)
             .filter(|&j| self.bound[j] == Bound::Free)
@@ -618,9 +606,21 @@ impl ActiveSetQp {
             .sum::<f64>()
             .sqrt();
         if freedom * width < viol {
-            DualOutcome::Infeasible
+            QpOutcome::Infeasible(Infeasibility::Blocked {
+                row: self.row_of(p),
+            })
         } else {
-            DualOutcome::Failed
+            QpOutcome::Failed(QpFailure::Refused)
+        }
+    }
+
+    /// The row of `p` in clarabel's layout: eq | ineq | d <= hi | -d <= -lo.
+    fn row_of(&self, p: Candidate) -> usize {
+        let m = self.me + self.mi;
+        match p {
+            Candidate::Row(i) => i,
+            Candidate::Bound(j, Bound::Upper) => m + j,
+            Candidate::Bound(j, _) => m + self.n + j,
         }
     }
 

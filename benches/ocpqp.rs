@@ -8,7 +8,7 @@
 //! the linear cost T1 + T2 of min-time. 50 + 50 and 100 + 100 stages.
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use kers_opt::ocp::ocpqp::{
+use kers_opt::ocp::qp::ocpqp::{
     solve_with_clarabel, IpmSettings, OcpQp, RiccatiIpm, SolvedBy, Stage, Status,
 };
 use nalgebra::{DMatrix, DVector};

@@ -9,7 +9,7 @@
 use criterion::{criterion_group, criterion_main, Criterion};
 use kers_opt::ocp::solve::combination_nlp;
 use kers_opt::ocp::solve_problem;
-use kers_opt::ocp::sqp::{solve, SqpSettings};
+use kers_opt::ocp::sqp::{solve, QpMethods, SqpSettings};
 use kers_opt::problem::{load_problem, Choice, Problem};
 
 fn one_ratio(p: &Problem) -> Option<f64> {
@@ -61,8 +61,11 @@ fn bench(c: &mut Criterion) {
         ];
         let p = load_problem("min-time-charge", &mesh).unwrap();
         let (tr, z0) = combination_nlp(&p, 3, 7).unwrap();
-        for (name, on) in [("clarabel", false), ("structured", true)] {
-            let settings = SqpSettings::default().with_structured_qp(on);
+        for (name, methods) in [
+            ("clarabel", QpMethods::ActiveSet),
+            ("structured", QpMethods::ActiveSetRiccati),
+        ] {
+            let settings = SqpSettings::default().with_qp_methods(methods);
             g.bench_function(format!("{n}x{n}_{name}"), |b| {
                 b.iter(|| solve(&tr, &z0, &settings, &mut ()).objective)
             });

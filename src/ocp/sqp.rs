@@ -14,33 +14,22 @@
 //! The QP's sparsity is fixed: clarabel is set up once and then only updated.
 //!
 //! While the linearisation stays consistent the QP is solved in its plain form (no
-//! slack, half the size), and first by the active-set prediction of
-//! [`super::active_set`]: the previous QP's active set, one LDL solve, accepted only when
-//! it passes the full QP's KKT tests. Second-order corrections share their QP's matrix and
-//! the last iterations share their active set. A plain QP the prediction cannot certify
-//! (the first one, which has no set yet) goes to the structured interior point of
-//! [`super::staged`] when the NLP has stages, whose solution's active set the prediction
-//! then certifies; clarabel takes what neither certifies. Before both, a QP whose guess
-//! the prediction's repairs could not fix goes to the dual active-set method of
-//! [`super::active_set`] (Goldfarb–Idnani, at most 10 changes): the
-//! slow-converging problems' many QPs are its case. On min-time-charge (j = 3, from
-//! the fastest engagement) the first of its 4 QPs goes the structured way and 3 by the
-//! prediction, none to clarabel ([`SqpSettings::with_structured_qp`] turns it off).
+//! slack, half the size); every QP goes to the QP layer's cascade ([`super::qp`]), which
+//! tries the active-set method on the last QP's active set first (second-order
+//! corrections share their QP's matrix, the last iterations their active set), then the
+//! Riccati interior point where the NLP has stages, then clarabel; the elastic QP is
+//! clarabel's. On min-time-charge (j = 3, from the fastest engagement) the first of its
+//! 4 QPs goes the Riccati way and 3 by the active-set method, none to clarabel
+//! ([`SqpSettings::with_qp_methods`] chooses the methods).
 
 use std::time::Instant;
 
-use clarabel::algebra::CscMatrix;
-use clarabel::solver::{
-    DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
-};
-
-pub use super::active_set::ActiveSetGuess;
-use super::active_set::{ActiveSetQp, QpValues, MAX_CHANGES};
 pub use super::curvature::{Curvature, HessianBlocks};
 use super::curvature::{LagrangianModel, Point};
-use super::qp::{Infeasibility, KktCertificate, QpFailure, QpMethod, QpOutcome};
-pub use super::staged::StageLayout;
-use super::staged::{StagedQp, ACTIVE_SET_TOLERANCES};
+use super::qp::cascade::{Attempt, Cascade};
+use super::qp::problem::Qp;
+pub use super::qp::{ActiveSetGuess, QpMethod, QpMethods, StageLayout};
+pub use super::timing::SqpTiming;
 use crate::error::InputError;
 
 /// The nonlinear program, evaluated in place (no allocation once warmed up).
@@ -98,14 +87,12 @@ pub struct SqpSettings {
     /// results/performance.md has the comparison over all built-in problems).
     initial_trust_radius: f64,
     curvature: Curvature,
-    /// Try the previous QP's active set (one LDL solve, certified by the KKT tests)
-    /// before clarabel on plain QPs; only with [`Curvature::Linear`].
-    active_set_prediction: bool,
-    /// When the prediction has no active set that holds, take the one of the structured
-    /// (Riccati) interior point before clarabel; only with the prediction and an NLP
-    /// with [stages](Nlp::stage_layout). On by default: on min-time-charge j = 3 its
-    /// first QP takes 1.4 ms against clarabel's 2.3 ms (results/performance.md).
-    structured_qp: bool,
+    /// The QP methods ([`QpMethods`]; the active-set method only with
+    /// [`Curvature::Linear`], the Riccati interior point only for an NLP with
+    /// [stages](Nlp::stage_layout)). By default all: on min-time-charge j = 3 the
+    /// Riccati way takes the first QP in 1.4 ms against clarabel's 2.3 ms
+    /// (results/performance.md).
+    qp: QpMethods,
 }
 
 impl SqpSettings {
@@ -114,7 +101,11 @@ impl SqpSettings {
         Ok(SqpSettings::default()
             .with_max_iterations(s.max_iterations)?
             .with_tolerance(s.tol)?
-            .with_active_set_prediction(s.active_set_prediction))
+            .with_qp_methods(if s.active_set_prediction {
+                QpMethods::default()
+            } else {
+                QpMethods::Clarabel
+            }))
     }
 
     /// The SQP iteration limit, 1 to 100 000.
@@ -139,16 +130,9 @@ impl SqpSettings {
         Ok(self)
     }
 
-    /// Whether plain QPs are tried by the previous QP's active set first.
-    pub fn with_active_set_prediction(mut self, on: bool) -> Self {
-        self.active_set_prediction = on;
-        self
-    }
-
-    /// Whether plain QPs the prediction misses go to the structured interior point
-    /// (whose active set the prediction then certifies) before clarabel.
-    pub fn with_structured_qp(mut self, on: bool) -> Self {
-        self.structured_qp = on;
+    /// The QP methods the SQP may use.
+    pub fn with_qp_methods(mut self, methods: QpMethods) -> Self {
+        self.qp = methods;
         self
     }
 
@@ -171,15 +155,10 @@ impl SqpSettings {
         self.curvature
     }
 
-    /// Whether plain QPs go to the active-set prediction first: asked for, and the QP's
-    /// P = μI that it factorises ([`Curvature::Linear`]).
-    fn prediction(&self) -> bool {
-        self.active_set_prediction && self.curvature == Curvature::Linear
-    }
-
-    /// Whether the structured interior point names the prediction's active sets.
-    fn structured(&self) -> bool {
-        self.structured_qp && self.prediction()
+    /// The QP methods that apply: the active-set method factorises the plain QP's
+    /// P = μI ([`Curvature::Linear`]).
+    fn qp_methods(&self) -> QpMethods {
+        self.qp.effective(self.curvature == Curvature::Linear)
     }
 }
 
@@ -190,9 +169,8 @@ impl Default for SqpSettings {
             tol_feasibility: 1e-8,
             tol_stationarity: 1e-6,
             initial_trust_radius: 0.175,
-            structured_qp: true,
             curvature: Curvature::Linear,
-            active_set_prediction: true,
+            qp: QpMethods::default(),
         }
     }
 }
@@ -212,71 +190,6 @@ pub enum SqpStatus {
     /// [`Curvature::Exact`] was asked of an NLP that does not
     /// [provide](Nlp::provides_hessian) its Hessian: no step was taken.
     NoHessian,
-}
-
-/// Where the time went (also the per-combination timing of `solve --json`).
-#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
-pub struct SqpTiming {
-    /// Constraint values and exact Jacobians (the RK4 sensitivities).
-    pub evaluation_s: f64,
-    /// Filling the QPs' data (the linearisation, the trust-region bounds), s.
-    pub qp_assembly_s: f64,
-    /// QP time, clarabel, the active-set prediction and the structured QP together.
-    pub qp_solve_s: f64,
-    /// Of `qp_solve_s`, the time in the active-set prediction (failed attempts included).
-    pub qp_active_set_s: f64,
-    /// Interior-point iterations of clarabel, over all QPs.
-    pub qp_iterations: u32,
-    /// QPs solved (second-order corrections and plain-QP attempts included).
-    pub qp_solves: u32,
-    /// Of those, in the plain form (no elastic slack).
-    pub qp_plain_solves: u32,
-    /// Of the plain ones, solved by the active-set prediction (one LDL solve, no
-    /// interior-point run).
-    pub qp_active_set_solves: u32,
-    /// Of `qp_solve_s`, the time in the structured (Riccati) interior point and the
-    /// prediction's solve on its active set (failed attempts included).
-    pub qp_structured_s: f64,
-    /// Of the plain QPs, solved that way: the structured interior point's active set,
-    /// certified by the prediction (the rest of the plain QPs that are not the
-    /// prediction's went to clarabel).
-    pub qp_structured_solves: u32,
-}
-
-impl SqpTiming {
-    /// Books a plain-QP attempt of the prediction, on its own guess or on the
-    /// structured interior point's active set.
-    fn book_prediction(&mut self, spent: f64, solved: bool, structured: bool) {
-        self.qp_solve_s += spent;
-        if structured {
-            self.qp_structured_s += spent;
-        } else {
-            self.qp_active_set_s += spent;
-        }
-        if solved {
-            self.qp_solves += 1;
-            self.qp_plain_solves += 1;
-            if structured {
-                self.qp_structured_solves += 1;
-            } else {
-                self.qp_active_set_solves += 1;
-            }
-        }
-    }
-
-    /// Adds another run's time (a fallback solve).
-    pub fn add(&mut self, o: &SqpTiming) {
-        self.evaluation_s += o.evaluation_s;
-        self.qp_assembly_s += o.qp_assembly_s;
-        self.qp_solve_s += o.qp_solve_s;
-        self.qp_active_set_s += o.qp_active_set_s;
-        self.qp_iterations += o.qp_iterations;
-        self.qp_solves += o.qp_solves;
-        self.qp_plain_solves += o.qp_plain_solves;
-        self.qp_active_set_solves += o.qp_active_set_solves;
-        self.qp_structured_s += o.qp_structured_s;
-        self.qp_structured_solves += o.qp_structured_solves;
-    }
 }
 
 /// The result of a solve.
@@ -302,485 +215,6 @@ pub struct SqpResult {
     pub convexified_blocks: usize,
     /// Where the time went.
     pub timing: SqpTiming,
-}
-
-/// `items` ordered by `key`, stably; every key < `keys` (it panics otherwise).
-fn counting_sort(items: &[usize], keys: usize, key: impl Fn(usize) -> usize) -> Vec<usize> {
-    let mut start = vec![0usize; keys + 1];
-    for &k in items {
-        start[key(k) + 1] += 1;
-    }
-    for i in 0..keys {
-        start[i + 1] += start[i];
-    }
-    let mut out = vec![0usize; items.len()];
-    for &k in items {
-        let p = &mut start[key(k)];
-        out[*p] = k;
-        *p += 1;
-    }
-    out
-}
-
-/// Maps triplets into a fixed CSC pattern: built once, then values are scattered.
-pub(super) struct CscPattern {
-    pub(super) colptr: Vec<usize>,
-    pub(super) rowval: Vec<usize>,
-    /// Position in nzval of each triplet slot.
-    slot: Vec<usize>,
-    pub(super) nnz: usize,
-}
-
-impl CscPattern {
-    pub(super) fn new(m: usize, n: usize, entries: &[(usize, usize)]) -> CscPattern {
-        // By (column, row): two stable counting sorts, rows then columns, linear in the
-        // entries where a comparison sort took a few percent of a cold solve.
-        // (An NLP that evaluates its rows in order gives them sorted: one sort.)
-        let all: Vec<usize> = (0..entries.len()).collect();
-        let by_row = if entries.is_sorted_by_key(|e| e.0) {
-            all
-        } else {
-            counting_sort(&all, m, |k| entries[k].0)
-        };
-        let order = counting_sort(&by_row, n, |k| entries[k].1);
-        let mut colptr = vec![0usize; n + 1];
-        let mut rowval = Vec::with_capacity(entries.len());
-        let mut slot = vec![0usize; entries.len()];
-        let mut last: Option<(usize, usize)> = None;
-        for &k in &order {
-            let (r, c) = entries[k];
-            debug_assert!(r < m && c < n);
-            if last != Some((r, c)) {
-                rowval.push(r);
-                colptr[c + 1] += 1;
-                last = Some((r, c));
-            }
-            slot[k] = rowval.len() - 1;
-        }
-        for c in 0..n {
-            colptr[c + 1] += colptr[c];
-        }
-        let nnz = rowval.len();
-        CscPattern {
-            colptr,
-            rowval,
-            slot,
-            nnz,
-        }
-    }
-    pub(super) fn scatter(&self, values: impl Iterator<Item = f64>, nz: &mut [f64]) {
-        nz.iter_mut().for_each(|v| *v = 0.0);
-        for (k, v) in values.enumerate() {
-            nz[self.slot[k]] += v;
-        }
-    }
-}
-
-/// The linearisation one SQP iteration's QPs share (the constraint values differ between
-/// the QP and its second-order correction).
-#[derive(Clone, Copy)]
-struct QpModel<'a> {
-    me: usize,
-    mi: usize,
-    jac: &'a [(usize, usize, f64)],
-    hess: &'a [(usize, usize, f64)],
-    g: &'a [f64],
-    mu: f64,
-    nu: f64,
-    lo: &'a [f64],
-    hi: &'a [f64],
-}
-
-/// The QP workspace: patterns, value buffers and the clarabel solver, reused across
-/// iterations (and across solves of the same NLP structure). `elastic` adds the l1
-/// slacks (always feasible); the plain form has the step only, half the size, for
-/// iterations whose linearisation is consistent.
-struct QpWork {
-    n: usize,
-    me: usize,
-    mi: usize,
-    elastic: bool,
-    /// P holds Lagrangian curvature besides the proximal term.
-    curved: bool,
-    nv: usize,
-    rows: usize,
-    a: CscPattern,
-    a_nz: Vec<f64>,
-    p: CscPattern,
-    p_nz: Vec<f64>,
-    q: Vec<f64>,
-    b: Vec<f64>,
-    solver: Option<DefaultSolver<f64>>,
-    cones: Vec<SupportedConeT<f64>>,
-    /// clarabel's status on the last QP.
-    status: SolverStatus,
-}
-
-impl<'a> QpModel<'a> {
-    /// The plain QP's values with the constraint values `c`.
-    fn values(&self, c: &'a [f64]) -> QpValues<'a> {
-        QpValues {
-            jac: self.jac,
-            g: self.g,
-            mu: self.mu,
-            c,
-            lo: self.lo,
-            hi: self.hi,
-        }
-    }
-}
-
-fn hessian_pattern(n: usize, hess: &[(usize, usize, f64)]) -> Vec<(usize, usize)> {
-    // Upper triangle: Lagrangian entries plus the proximal diagonal of d (first n).
-    let mut e: Vec<(usize, usize)> = hess.iter().map(|&(r, c, _)| (r.min(c), r.max(c))).collect();
-    e.extend((0..n).map(|i| (i, i)));
-    e
-}
-
-impl QpWork {
-    fn new(
-        nlp_n: usize,
-        me: usize,
-        mi: usize,
-        jac: &[(usize, usize, f64)],
-        hess: &[(usize, usize, f64)],
-        elastic: bool,
-    ) -> Self {
-        let n = nlp_n;
-        // Variables: d (n), then if elastic p (me), nn (me), t (mi).
-        let n_slack = if elastic { 2 * me + mi } else { 0 };
-        let nv = n + n_slack;
-        // Rows: eq (me) | ineq (mi) | d <= u (n) | -d <= -l (n) | -p,-nn,-t <= 0.
-        let rows = me + mi + 2 * n + n_slack;
-        let mut e: Vec<(usize, usize)> = Vec::with_capacity(jac.len() + 6 * n + 4 * me + 2 * mi);
-        e.extend(jac.iter().map(|&(r, c, _)| (r, c)));
-        if elastic {
-            for i in 0..me {
-                e.push((i, n + i));
-                e.push((i, n + me + i));
-            }
-            for i in 0..mi {
-                e.push((me + i, n + 2 * me + i));
-            }
-        }
-        let box0 = me + mi;
-        for j in 0..n {
-            e.push((box0 + j, j));
-            e.push((box0 + n + j, j));
-        }
-        let s0 = box0 + 2 * n;
-        for k in 0..n_slack {
-            e.push((s0 + k, n + k));
-        }
-        let a = CscPattern::new(rows, nv, &e);
-        let p = CscPattern::new(nv, nv, &hessian_pattern(n, hess));
-        QpWork {
-            n,
-            me,
-            mi,
-            elastic,
-            curved: !hess.is_empty(),
-            nv,
-            rows,
-            a_nz: vec![0.0; a.nnz],
-            p_nz: vec![0.0; p.nnz],
-            a,
-            p,
-            q: vec![0.0; nv],
-            b: vec![0.0; rows],
-            solver: None,
-            status: SolverStatus::Unsolved,
-            cones: vec![
-                SupportedConeT::ZeroConeT(me),
-                SupportedConeT::NonnegativeConeT(rows - me),
-            ],
-        }
-    }
-
-    /// Writes the QP's data at the linearisation `model` with constraint values `c`.
-    fn fill(&mut self, model: &QpModel, c: &[f64]) {
-        let QpModel {
-            jac,
-            hess,
-            g,
-            mu,
-            nu,
-            lo,
-            hi,
-            ..
-        } = *model;
-        let (n, me, mi) = (self.n, self.me, self.mi);
-        let (ne, ni) = if self.elastic { (me, mi) } else { (0, 0) };
-        let vals = jac
-            .iter()
-            .map(|t| t.2)
-            .chain((0..ne).flat_map(|_| [-1.0, 1.0]))
-            .chain((0..ni).map(|_| -1.0))
-            .chain((0..n).flat_map(|_| [1.0, -1.0]))
-            .chain((0..(2 * ne + ni)).map(|_| -1.0));
-        self.a.scatter(vals, &mut self.a_nz);
-        self.p.scatter(
-            hess.iter().map(|t| t.2).chain((0..n).map(|_| mu)),
-            &mut self.p_nz,
-        );
-        self.q[..n].copy_from_slice(g);
-        self.q[n..].iter_mut().for_each(|v| *v = nu);
-        for i in 0..me {
-            self.b[i] = -c[i];
-        }
-        for i in 0..mi {
-            self.b[me + i] = -c[me + i];
-        }
-        let box0 = me + mi;
-        for j in 0..n {
-            self.b[box0 + j] = hi[j];
-            self.b[box0 + n + j] = -lo[j];
-        }
-        let s0 = box0 + 2 * n;
-        self.b[s0..].iter_mut().for_each(|v| *v = 0.0);
-    }
-
-    /// Fills the QP at the linearisation `model` with constraint values `c`, solves it,
-    /// and books the time and the counts.
-    fn run(&mut self, model: &QpModel, c: &[f64], timing: &mut SqpTiming) -> QpOutcome {
-        let ta = Instant::now();
-        self.fill(model, c);
-        timing.qp_assembly_s += ta.elapsed().as_secs_f64();
-        let tq = Instant::now();
-        let (qs, qit) = self.solve();
-        timing.qp_solve_s += tq.elapsed().as_secs_f64();
-        timing.qp_iterations += qit;
-        timing.qp_solves += 1;
-        timing.qp_plain_solves += u32::from(!self.elastic);
-        self.status = qs;
-        self.outcome()
-    }
-
-    /// The last solve's outcome: clarabel's residuals certify a solution, its dual
-    /// variables an infeasibility (Farkas).
-    fn outcome(&self) -> QpOutcome {
-        let Some(s) = self.solver.as_ref().map(|s| &s.solution) else {
-            return QpOutcome::Failed(QpFailure::Numerical);
-        };
-        match self.status {
-            SolverStatus::Solved | SolverStatus::AlmostSolved => {
-                QpOutcome::Solved(KktCertificate {
-                    by: QpMethod::Clarabel,
-                    primal: s.r_prim,
-                    dual: s.r_dual,
-                    complementarity: (s.obj_val - s.obj_val_dual).abs() / (1.0 + s.obj_val.abs()),
-                })
-            }
-            SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => {
-                QpOutcome::Infeasible(Infeasibility::Farkas(s.z.clone()))
-            }
-            SolverStatus::MaxIterations | SolverStatus::MaxTime => QpOutcome::OutOfBudget,
-            SolverStatus::NumericalError => QpOutcome::Failed(QpFailure::Numerical),
-            _ => QpOutcome::Failed(QpFailure::Solver),
-        }
-    }
-
-    /// Copies the last solution's step and multipliers (eq | ineq | box rows); returns
-    /// the linearised violation Σ slack (0 for the plain form).
-    fn read(&self, d: &mut [f64], y: &mut [f64]) -> f64 {
-        let Some(s) = self.solver.as_ref() else {
-            return 0.0;
-        };
-        let x = &s.solution.x;
-        d.copy_from_slice(&x[..self.n]);
-        y.copy_from_slice(&s.solution.z[..y.len()]);
-        x[self.n..].iter().map(|v| v.max(0.0)).sum()
-    }
-
-    fn solve(&mut self) -> (SolverStatus, u32) {
-        if self.solver.is_none() {
-            let a = CscMatrix::new(
-                self.rows,
-                self.nv,
-                self.a.colptr.clone(),
-                self.a.rowval.clone(),
-                self.a_nz.clone(),
-            );
-            let p = CscMatrix::new(
-                self.nv,
-                self.nv,
-                self.p.colptr.clone(),
-                self.p.rowval.clone(),
-                self.p_nz.clone(),
-            );
-            let settings = DefaultSettingsBuilder::default()
-                .verbose(false)
-                .presolve_enable(false)
-                .input_sparse_dropzeros(false)
-                .max_iter(200)
-                .tol_gap_abs(QP_TOL)
-                .tol_gap_rel(QP_TOL)
-                .tol_feas(QP_TOL)
-                // Off, it halves the time per interior-point iteration on the
-                // well-scaled QPs of the linear model; the SQP checks stationarity and
-                // feasibility itself. With Lagrangian curvature P's entries are orders
-                // above the proximal μ, and without refinement clarabel stalls
-                // (InsufficientProgress on HS002 with the quasi-Newton model).
-                .iterative_refinement_enable(self.curved)
-                .build()
-                .expect("static clarabel settings are valid"); // invariant
-            match DefaultSolver::new(&p, &self.q, &a, &self.b, &self.cones, settings) {
-                Ok(s) => self.solver = Some(s),
-                Err(_) => return (SolverStatus::NumericalError, 0),
-            }
-        } else if let Some(s) = self.solver.as_mut() {
-            let ok = s.update_P(&self.p_nz).is_ok()
-                && s.update_A(&self.a_nz).is_ok()
-                && s.update_q(&self.q).is_ok()
-                && s.update_b(&self.b).is_ok();
-            if !ok {
-                return (SolverStatus::NumericalError, 0);
-            }
-        }
-        match self.solver.as_mut() {
-            Some(s) => {
-                s.solve();
-                (s.solution.status, s.solution.iterations)
-            }
-            None => (SolverStatus::NumericalError, 0),
-        }
-    }
-}
-
-/// How far the plain QP's cascade may go.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Attempt {
-    /// The prediction, the dual active-set method, the structured QP, then clarabel.
-    Cold,
-    /// The prediction alone, with [`REAL_TIME_REPAIRS`] (a real-time step).
-    RealTime,
-    /// clarabel alone: the prediction has just missed on this linearisation.
-    AfterMiss,
-}
-
-/// The plain QP: the active-set prediction first, then the dual active-set method, the
-/// structured interior point and clarabel (whose active set then becomes the next
-/// prediction), as `attempt` allows. Solved: the step and multipliers are in `d`, `y`.
-#[allow(clippy::too_many_arguments)]
-fn plain_step(
-    active_set: &mut Option<ActiveSetQp>,
-    staged: &mut Option<StagedQp>,
-    plain: &mut Option<QpWork>,
-    lin_id: u64,
-    model: &QpModel,
-    c: &[f64],
-    timing: &mut SqpTiming,
-    (d, y): &mut (&mut [f64], &mut [f64]),
-    attempt: Attempt,
-) -> QpOutcome {
-    let q = model.values(c);
-    let real_time = attempt == Attempt::RealTime;
-    let mut outcome = QpOutcome::Failed(QpFailure::NoStart);
-    if let (Some(a), false) = (active_set.as_mut(), attempt == Attempt::AfterMiss) {
-        let t = Instant::now();
-        // A plain QP the repairs miss goes to the dual active-set method, within its
-        // budget, before the interior points; a real-time step stops at the repairs.
-        // (On an infeasible verdict clarabel still runs the plain QP: the active set it
-        // leaves is the next prediction's guess, which made min-dissipation-discharge
-        // 0.65 s against 0.86 s going straight to the elastic QP.)
-        let repairs = if real_time {
-            REAL_TIME_REPAIRS
-        } else {
-            MAX_CHANGES
-        };
-        outcome = a.solve(lin_id, &q, repairs);
-        if !outcome.is_solved() && attempt == Attempt::Cold {
-            outcome = a.dual_solve(lin_id, &q, DUAL_BUDGET);
-        }
-        timing.book_prediction(t.elapsed().as_secs_f64(), outcome.is_solved(), false);
-        if outcome.is_solved() {
-            d.copy_from_slice(&a.d);
-            y.copy_from_slice(&a.z);
-            return outcome;
-        }
-    }
-    if real_time {
-        return outcome;
-    }
-    if let (Some(a), Some(st), Attempt::Cold) = (active_set.as_mut(), staged.as_mut(), attempt) {
-        let structured = structured_step(a, st, lin_id, &q, timing);
-        if structured.is_solved() {
-            d.copy_from_slice(&a.d);
-            y.copy_from_slice(&a.z);
-            return structured;
-        }
-    }
-    let plain = plain.get_or_insert_with(|| {
-        QpWork::new(
-            model.lo.len(),
-            model.me,
-            model.mi,
-            model.jac,
-            model.hess,
-            false,
-        )
-    });
-    let outcome = plain.run(model, c, timing);
-    if !outcome.is_solved() {
-        return outcome;
-    }
-    plain.read(d, y);
-    if let (Some(a), Some(s)) = (active_set.as_mut(), plain.solver.as_ref()) {
-        a.learn(&s.solution.s, &s.solution.z, model.lo, model.hi);
-    }
-    outcome
-}
-
-/// The plain QP by the structured interior point, whose solution's active set the
-/// prediction then solves on and certifies; solved when it did (the solution is in
-/// `a.d`, `a.z`).
-fn structured_step(
-    a: &mut ActiveSetQp,
-    st: &mut StagedQp,
-    lin_id: u64,
-    values: &QpValues,
-    timing: &mut SqpTiming,
-) -> QpOutcome {
-    if !st.worth_trying() {
-        return QpOutcome::Failed(QpFailure::NoStart);
-    }
-    let t = Instant::now();
-    let outcome = if st.begin(values) {
-        certified_on_the_way(a, st, values, lin_id)
-    } else {
-        QpOutcome::Failed(QpFailure::NoStart)
-    };
-    st.record(outcome.is_solved());
-    timing.book_prediction(t.elapsed().as_secs_f64(), outcome.is_solved(), true);
-    outcome
-}
-
-/// Runs the interior point through [`ACTIVE_SET_TOLERANCES`]; at each the prediction
-/// tries the set it names, unless it has just tried that set. Solved when one certified.
-fn certified_on_the_way(
-    a: &mut ActiveSetQp,
-    st: &mut StagedQp,
-    q: &QpValues,
-    lin_id: u64,
-) -> QpOutcome {
-    let mut outcome = QpOutcome::Failed(QpFailure::Numerical);
-    for (i, tol) in ACTIVE_SET_TOLERANCES.into_iter().enumerate() {
-        if !st.advance(q, tol) {
-            return QpOutcome::Failed(QpFailure::Numerical);
-        }
-        let (s, z) = st.slacks_and_multipliers();
-        let new_set = a.learn(s, z, q.lo, q.hi);
-        if i == 0 || new_set {
-            outcome = a.solve(lin_id, q, MAX_CHANGES);
-            if let QpOutcome::Solved(kkt) = outcome {
-                return QpOutcome::Solved(KktCertificate {
-                    by: QpMethod::Riccati,
-                    ..kkt
-                });
-            }
-        }
-    }
-    outcome
 }
 
 fn violation(c: &[f64], me: usize) -> (f64, f64) {
@@ -828,24 +262,6 @@ pub trait SqpObserver {
 
 impl SqpObserver for () {}
 
-/// Tolerance of every QP solution: clarabel's gap and feasibility, and the KKT tests
-/// of the active-set prediction, so that both paths answer to the same accuracy.
-pub(super) const QP_TOL: f64 = 1e-9;
-
-/// Changes the prediction may make to its guess in a real-time step (one
-/// refactorisation each): the bound on an MPC sample's work. Measured on the robust
-/// sets (results/performance.md, session 12): 5 certifies every QP of
-/// min-dissipation-charge with and without the estimator, as 6 does; 4 leaves 157 of
-/// 10 787 samples with the estimator to hold their plan.
-const REAL_TIME_REPAIRS: usize = 5;
-
-/// Working-set changes (each one refactorisation) the dual active-set method may make
-/// on a plain QP the prediction's repairs missed. Measured on the six problems' solves
-/// (results/performance.md, session 12): 10 gives max-boost-discharge 0.67 s against
-/// 1.04 s without the method, 5 gives 0.73 s and 20 gives 0.76 s (a failed attempt
-/// costs its changes before the interior point runs).
-const DUAL_BUDGET: usize = 10;
-
 /// A step is accepted when the merit falls by at least this share of the predicted fall.
 const ACCEPT_RHO: f64 = 0.1;
 /// ∞-norm of a scaled step (or trust radius) below which the merit's change is
@@ -871,18 +287,10 @@ pub struct SqpWorkspace {
     jac_pattern: Vec<(usize, usize)>,
     hess_pattern: Vec<(usize, usize)>,
     curvature: Curvature,
-    prediction: bool,
-    structured: bool,
     /// Equality rows of the NLP it was built for.
     me: usize,
-    /// Built on first need: the structured QP and the prediction may solve every QP.
-    plain: Option<QpWork>,
-    /// Built on first need: consistent linearisations never need the slack.
-    elastic: Option<QpWork>,
-    active_set: Option<ActiveSetQp>,
-    /// The plain QP in stage form, where the NLP has stages: its interior point names
-    /// the active set when the prediction has none that holds.
-    staged: Option<StagedQp>,
+    /// The QP methods' workspaces.
+    qp: Cascade,
     /// The QP's Hessian under the settings' curvature.
     model: LagrangianModel,
     v: Buffers,
@@ -924,16 +332,13 @@ impl TrialPoint {
 
 /// The vectors of one SQP run: the iterate's values and the trial points'.
 struct Buffers {
-    /// f, ∇f, c and its Jacobian at the iterate.
+    /// f and c at the iterate.
     f: f64,
-    grad: Vec<f64>,
     c: Vec<f64>,
-    jac: Vec<(usize, usize, f64)>,
-    hess: Vec<(usize, usize, f64)>,
+    /// The QP's data at the iterate.
+    lin: Linearisation,
     y: Vec<f64>,
     y_box: Vec<f64>,
-    lo: Vec<f64>,
-    hi: Vec<f64>,
     /// The trial point z + d; after a step is accepted, the previous iterate's values.
     trial: TrialPoint,
     resid: Vec<f64>,
@@ -957,14 +362,16 @@ impl Buffers {
         let nz = jac.len();
         Buffers {
             f,
-            grad,
             c,
-            jac,
-            hess: Vec::new(),
+            lin: Linearisation {
+                grad,
+                jac,
+                hess: Vec::new(),
+                lo: vec![0.0; n],
+                hi: vec![0.0; n],
+            },
             y: vec![0.0; m],
             y_box: vec![0.0; n],
-            lo: vec![0.0; n],
-            hi: vec![0.0; n],
             trial: TrialPoint::new(n, m, nz),
             resid: vec![0.0; n],
             z_prev: vec![0.0; n],
@@ -974,6 +381,36 @@ impl Buffers {
             soc: TrialPoint::new(n, m, nz),
             dsoc: vec![0.0; n],
             ysoc: vec![0.0; m + 2 * n],
+        }
+    }
+}
+
+/// The linearisation an iteration's QPs share: ∇f, the Jacobian of c, the QP's
+/// curvature and the step's bounds.
+struct Linearisation {
+    grad: Vec<f64>,
+    jac: Vec<(usize, usize, f64)>,
+    hess: Vec<(usize, usize, f64)>,
+    lo: Vec<f64>,
+    hi: Vec<f64>,
+}
+
+impl Linearisation {
+    /// The QP of this linearisation (named `id`) with constraint values `c`, `me`
+    /// equality rows, proximal weight `mu` and l1 penalty `nu`.
+    fn qp<'a>(&'a self, id: u64, c: &'a [f64], me: usize, (mu, nu): (f64, f64)) -> Qp<'a> {
+        Qp {
+            linearisation: id,
+            me,
+            mi: c.len() - me,
+            jac: &self.jac,
+            hess: &self.hess,
+            g: &self.grad,
+            mu,
+            nu,
+            c,
+            lo: &self.lo,
+            hi: &self.hi,
         }
     }
 }
@@ -1010,27 +447,21 @@ impl SqpWorkspace {
         let mut model = LagrangianModel::new(settings.curvature, n);
         // At y = 0: the call fixes the sparsity pattern of P. The linear model keeps P
         // diagonal (the proximal term only).
-        write_hessian(nlp, &mut model, z, &v.y, &mut v.hess);
-        let pattern: Vec<(usize, usize)> = v.jac.iter().map(|&(r, c, _)| (r, c)).collect();
-        let staged = nlp
-            .stage_layout()
-            .filter(|_| settings.structured())
-            .and_then(|l| StagedQp::new(l, n, me, mi, &pattern));
-        // The prediction needs the plain QP's P = μI (no Lagrangian curvature).
-        let active_set = settings
-            .prediction()
-            .then(|| ActiveSetQp::new(n, me, mi, &v.jac));
+        write_hessian(nlp, &mut model, z, &v.y, &mut v.lin.hess);
+        let pattern: Vec<(usize, usize)> = v.lin.jac.iter().map(|&(r, c, _)| (r, c)).collect();
+        let qp = Cascade::new(
+            settings.qp_methods(),
+            nlp.stage_layout(),
+            (n, me, mi),
+            &v.lin.jac,
+            &pattern,
+        );
         SqpWorkspace {
             jac_pattern: pattern,
-            hess_pattern: v.hess.iter().map(|&(r, c, _)| (r, c)).collect(),
+            hess_pattern: v.lin.hess.iter().map(|&(r, c, _)| (r, c)).collect(),
             curvature: settings.curvature,
-            prediction: settings.prediction(),
-            plain: None,
             me,
-            elastic: None,
-            active_set,
-            structured: settings.structured(),
-            staged,
+            qp,
             model,
             v,
             linearisations: 0,
@@ -1041,8 +472,7 @@ impl SqpWorkspace {
     /// and Hessian patterns and the same QP model.
     pub fn fits<P: Nlp>(&mut self, nlp: &P, z: &[f64], settings: &SqpSettings) -> bool {
         if self.curvature != settings.curvature
-            || self.prediction != settings.prediction()
-            || self.structured != settings.structured()
+            || self.qp.methods() != settings.qp_methods()
             || self.v.c.len() != nlp.m_eq() + nlp.m_ineq()
             || self.v.y_box.len() != nlp.n()
             || self.me != nlp.m_eq()
@@ -1050,16 +480,18 @@ impl SqpWorkspace {
             return false;
         }
         let v = &mut self.v;
-        v.f = evaluate(nlp, z, &mut v.c, &mut v.jac, &mut v.grad);
-        let same_jac = v.jac.len() == self.jac_pattern.len()
-            && v.jac
+        v.f = evaluate(nlp, z, &mut v.c, &mut v.lin.jac, &mut v.lin.grad);
+        let same_jac = v.lin.jac.len() == self.jac_pattern.len()
+            && v.lin
+                .jac
                 .iter()
                 .zip(&self.jac_pattern)
                 .all(|(&(r, c, _), &(pr, pc))| r == pr && c == pc);
         v.y.iter_mut().for_each(|x| *x = 0.0);
-        write_hessian(nlp, &mut self.model, z, &v.y, &mut v.hess);
-        let same_hess = v.hess.len() == self.hess_pattern.len()
-            && v.hess
+        write_hessian(nlp, &mut self.model, z, &v.y, &mut v.lin.hess);
+        let same_hess = v.lin.hess.len() == self.hess_pattern.len()
+            && v.lin
+                .hess
                 .iter()
                 .zip(&self.hess_pattern)
                 .all(|(&(r, c, _), &(pr, pc))| r == pr && c == pc);
@@ -1069,13 +501,19 @@ impl SqpWorkspace {
     /// The active set the last QP ended with (None without the active-set prediction or
     /// before any QP).
     pub fn active_set_guess(&self) -> Option<ActiveSetGuess> {
-        self.active_set.as_ref().and_then(ActiveSetQp::guess)
+        self.qp.guess()
+    }
+
+    /// The QP method that answered each solved QP of the last run (second-order
+    /// corrections and elastic QPs included), in order.
+    pub fn qp_answers(&self) -> &[QpMethod] {
+        self.qp.answers()
     }
 
     /// Seeds the next QP's prediction with `guess` (from a workspace of the same
     /// structure); false when there is no prediction or the sizes differ.
     pub fn set_active_set_guess(&mut self, guess: &ActiveSetGuess) -> bool {
-        self.active_set.as_mut().is_some_and(|a| a.set_guess(guess))
+        self.qp.set_guess(guess)
     }
 
     /// Forgets what the last solve learned: the predicted active set, the quasi-Newton
@@ -1088,16 +526,8 @@ impl SqpWorkspace {
     /// problem then needs 3 to 15 % more interior-point iterations, more than the
     /// set-up costs.)
     pub fn reset(&mut self) {
-        if let Some(a) = self.active_set.as_mut() {
-            a.reset();
-        }
+        self.qp.reset();
         self.model.reset();
-        if let Some(p) = self.plain.as_mut() {
-            p.solver = None;
-        }
-        if let Some(e) = self.elastic.as_mut() {
-            e.solver = None;
-        }
     }
 }
 
@@ -1286,22 +716,20 @@ impl<'a, P: Nlp> Sqp<'a, P> {
     /// the QP's Hessian at zero multipliers.
     pub fn init(&mut self, z: Vec<f64>) -> SqpState {
         let v = &mut self.ws.v;
-        v.f = evaluate(self.nlp, &z, &mut v.c, &mut v.jac, &mut v.grad);
+        v.f = evaluate(self.nlp, &z, &mut v.c, &mut v.lin.jac, &mut v.lin.grad);
         self.init_evaluated(z)
     }
 
     /// [`Sqp::init`] where the workspace already holds this NLP's values at `z` (just
     /// built or fitted there by [`solve_in`]): one evaluation fewer.
     fn init_evaluated(&mut self, z: Vec<f64>) -> SqpState {
-        if let Some(s) = self.ws.staged.as_mut() {
-            s.reset();
-        }
+        self.ws.qp.new_run();
         let v = &mut self.ws.v;
         v.y.iter_mut().for_each(|x| *x = 0.0);
         v.y_box.iter_mut().for_each(|x| *x = 0.0);
-        write_hessian(self.nlp, &mut self.ws.model, &z, &v.y, &mut v.hess);
+        write_hessian(self.nlp, &mut self.ws.model, &z, &v.y, &mut v.lin.hess);
         let (_, linf) = violation(&v.c, self.nlp.m_eq());
-        let gnorm = v.grad.iter().fold(0.0f64, |a, x| a.max(x.abs()));
+        let gnorm = v.lin.grad.iter().fold(0.0f64, |a, x| a.max(x.abs()));
         self.mu = 1e-6 * (1.0 + gnorm);
         self.nu_cap = NU_CAP * (1.0 + gnorm);
         self.ws.linearisations += 1;
@@ -1333,7 +761,7 @@ impl<'a, P: Nlp> Sqp<'a, P> {
         if st.iteration == 0 {
             return None;
         }
-        st.stationarity = stationarity(&v.grad, &v.jac, &v.y, &v.y_box, &mut v.resid);
+        st.stationarity = stationarity(&v.lin.grad, &v.lin.jac, &v.y, &v.y_box, &mut v.resid);
         (linf <= self.settings.tol_feasibility && st.stationarity <= self.settings.tol_stationarity)
             .then_some(SqpStatus::Solved)
     }
@@ -1407,8 +835,8 @@ impl<'a, P: Nlp> Sqp<'a, P> {
         let v = &mut self.ws.v;
         let ta = Instant::now();
         for j in 0..self.nlp.n() {
-            v.lo[j] = (lb[j] - st.z[j]).max(-st.radius);
-            v.hi[j] = (ub[j] - st.z[j]).min(st.radius);
+            v.lin.lo[j] = (lb[j] - st.z[j]).max(-st.radius);
+            v.lin.hi[j] = (ub[j] - st.z[j]).min(st.radius);
         }
         st.timing.qp_assembly_s += ta.elapsed().as_secs_f64();
     }
@@ -1418,51 +846,18 @@ impl<'a, P: Nlp> Sqp<'a, P> {
     /// plain QP's cascade gives no solution) or was not.
     fn qp(&mut self, st: &mut SqpState, attempt: Attempt) -> Result<QpStep, SqpStatus> {
         self.step_bounds(st);
-        let (n, me, mi) = (self.nlp.n(), self.nlp.m_eq(), self.nlp.m_ineq());
-        let SqpWorkspace {
-            plain,
-            elastic,
-            active_set,
-            staged,
-            v,
-            ..
-        } = &mut *self.ws;
-        let model = QpModel {
-            me,
-            mi,
-            jac: &v.jac,
-            hess: &v.hess,
-            g: &v.grad,
-            mu: self.mu,
-            nu: st.penalty,
-            lo: &v.lo,
-            hi: &v.hi,
-        };
-        let mut buf = (&mut v.d[..], &mut v.yq[..]);
-        if st.try_plain {
-            let outcome = plain_step(
-                active_set,
-                staged,
-                plain,
-                st.lin_id,
-                &model,
-                &v.c,
-                &mut st.timing,
-                &mut buf,
-                attempt,
-            );
-            if outcome.is_solved() {
-                return Ok(QpStep::Plain);
-            }
+        let me = self.nlp.m_eq();
+        let SqpWorkspace { qp: cascade, v, .. } = &mut *self.ws;
+        let qp = v.lin.qp(st.lin_id, &v.c, me, (self.mu, st.penalty));
+        let out = (&mut v.d[..], &mut v.yq[..]);
+        if st.try_plain && cascade.plain(&qp, attempt, &mut st.timing, out).is_solved() {
+            return Ok(QpStep::Plain);
         }
-        let e = elastic.get_or_insert_with(|| QpWork::new(n, me, mi, model.jac, model.hess, true));
-        if !e.run(&model, &v.c, &mut st.timing).is_solved() {
-            return Err(SqpStatus::NumericalError(format!(
-                "clarabel: {:?}",
-                e.status
-            )));
+        let out = (&mut v.d[..], &mut v.yq[..]);
+        match cascade.elastic(&qp, &mut st.timing, out) {
+            (outcome, violation) if outcome.is_solved() => Ok(QpStep::Elastic(violation)),
+            _ => Err(SqpStatus::NumericalError(cascade.elastic_failure())),
         }
-        Ok(QpStep::Elastic(e.read(buf.0, buf.1)))
     }
 
     /// The iteration's QP by the active-set prediction alone (a real-time step): None
@@ -1472,39 +867,14 @@ impl<'a, P: Nlp> Sqp<'a, P> {
             return None;
         }
         self.step_bounds(st);
-        let (me, mi) = (self.nlp.m_eq(), self.nlp.m_ineq());
-        let SqpWorkspace {
-            plain,
-            active_set,
-            staged,
-            v,
-            ..
-        } = &mut *self.ws;
-        let model = QpModel {
-            me,
-            mi,
-            jac: &v.jac,
-            hess: &v.hess,
-            g: &v.grad,
-            mu: self.mu,
-            nu: st.penalty,
-            lo: &v.lo,
-            hi: &v.hi,
-        };
-        let mut buf = (&mut v.d[..], &mut v.yq[..]);
-        plain_step(
-            active_set,
-            staged,
-            plain,
-            st.lin_id,
-            &model,
-            &v.c,
-            &mut st.timing,
-            &mut buf,
-            Attempt::RealTime,
-        )
-        .is_solved()
-        .then_some(QpStep::Plain)
+        let me = self.nlp.m_eq();
+        let SqpWorkspace { qp: cascade, v, .. } = &mut *self.ws;
+        let qp = v.lin.qp(st.lin_id, &v.c, me, (self.mu, st.penalty));
+        let out = (&mut v.d[..], &mut v.yq[..]);
+        cascade
+            .plain(&qp, Attempt::RealTime, &mut st.timing, out)
+            .is_solved()
+            .then_some(QpStep::Plain)
     }
 
     /// The predicted reduction of the l1 merit by the QP's step, the step's ∞-norm and
@@ -1517,12 +887,12 @@ impl<'a, P: Nlp> Sqp<'a, P> {
         let ymax = v.yq[..m].iter().fold(0.0f64, |a, x| a.max(x.abs()));
         // d'Hd over the Lagrangian and proximal parts.
         let mut hd = self.mu * dot(d, d);
-        for &(r, cc, h) in &v.hess {
+        for &(r, cc, h) in &v.lin.hess {
             let w = if r == cc { 1.0 } else { 2.0 };
             hd += w * h * d[r.min(cc)] * d[r.max(cc)];
         }
         // The linearised violation is the elastic slack Σp + Σn + Σt.
-        let pred = -dot(&v.grad, d) - 0.5 * hd + st.penalty * (l1 - lin_viol);
+        let pred = -dot(&v.lin.grad, d) - 0.5 * hd + st.penalty * (l1 - lin_viol);
         (pred, dnorm, ymax)
     }
 
@@ -1552,14 +922,7 @@ impl<'a, P: Nlp> Sqp<'a, P> {
                 ared / pred
             }
         };
-        let SqpWorkspace {
-            plain,
-            elastic,
-            active_set,
-            staged,
-            v,
-            ..
-        } = &mut *self.ws;
+        let SqpWorkspace { qp: cascade, v, .. } = &mut *self.ws;
         let te = Instant::now();
         v.trial.evaluate(self.nlp, &st.z, &v.d);
         st.timing.evaluation_s += te.elapsed().as_secs_f64();
@@ -1569,42 +932,17 @@ impl<'a, P: Nlp> Sqp<'a, P> {
             return (ared, rho);
         }
         v.csoc.copy_from_slice(&v.trial.c);
-        for &(i, j, x) in &v.jac {
+        for &(i, j, x) in &v.lin.jac {
             v.csoc[i] -= x * v.d[j];
         }
-        let model = QpModel {
-            me,
-            mi: self.nlp.m_ineq(),
-            jac: &v.jac,
-            hess: &v.hess,
-            g: &v.grad,
-            mu: self.mu,
-            nu: st.penalty,
-            lo: &v.lo,
-            hi: &v.hi,
-        };
-        let mut buf = (&mut v.dsoc[..], &mut v.ysoc[..]);
+        let qp = v.lin.qp(st.lin_id, &v.csoc, me, (self.mu, st.penalty));
+        let out = (&mut v.dsoc[..], &mut v.ysoc[..]);
+        // The main QP's form: a plain QP's correction by the same cascade (the main QP
+        // of an elastic iteration built the elastic workspace).
         let soc_ok = if plain_ok {
-            plain_step(
-                active_set,
-                staged,
-                plain,
-                st.lin_id,
-                &model,
-                &v.csoc,
-                &mut st.timing,
-                &mut buf,
-                soc,
-            )
-            .is_solved()
+            cascade.plain(&qp, soc, &mut st.timing, out).is_solved()
         } else {
-            // The main QP of this iteration was elastic, so its workspace exists.
-            elastic.as_mut().is_some_and(|e| {
-                e.run(&model, &v.csoc, &mut st.timing).is_solved() && {
-                    e.read(buf.0, buf.1);
-                    true
-                }
-            })
+            cascade.elastic(&qp, &mut st.timing, out).0.is_solved()
         };
         if soc_ok {
             let te = Instant::now();
@@ -1637,9 +975,9 @@ impl<'a, P: Nlp> Sqp<'a, P> {
         v.z_prev.copy_from_slice(&st.z);
         st.z.copy_from_slice(&v.trial.z);
         std::mem::swap(&mut v.f, &mut v.trial.f);
-        std::mem::swap(&mut v.grad, &mut v.trial.grad);
+        std::mem::swap(&mut v.lin.grad, &mut v.trial.grad);
         std::mem::swap(&mut v.c, &mut v.trial.c);
-        std::mem::swap(&mut v.jac, &mut v.trial.jac);
+        std::mem::swap(&mut v.lin.jac, &mut v.trial.jac);
         self.ws.linearisations += 1;
         st.lin_id = self.ws.linearisations;
         v.y.copy_from_slice(&v.yq[..m]);
@@ -1667,8 +1005,8 @@ impl<'a, P: Nlp> Sqp<'a, P> {
         // The trial buffers hold the previous iterate's values now.
         let new = Point {
             z: &st.z,
-            grad: &v.grad,
-            jac: &v.jac,
+            grad: &v.lin.grad,
+            jac: &v.lin.jac,
         };
         let old = Point {
             z: &v.z_prev,
@@ -1676,7 +1014,7 @@ impl<'a, P: Nlp> Sqp<'a, P> {
             jac: &v.trial.jac,
         };
         self.ws.model.update(new, old, &v.y);
-        write_hessian(self.nlp, &mut self.ws.model, &st.z, &v.y, &mut v.hess);
+        write_hessian(self.nlp, &mut self.ws.model, &st.z, &v.y, &mut v.lin.hess);
         st.timing.evaluation_s += th.elapsed().as_secs_f64();
         st.stalled = 0;
     }
@@ -1725,7 +1063,7 @@ impl<'a, P: Nlp> Sqp<'a, P> {
         let v = &mut self.ws.v;
         let (_, linf) = violation(&v.c, self.nlp.m_eq());
         let stat = if st.iteration > 0 {
-            stationarity(&v.grad, &v.jac, &v.y, &v.y_box, &mut v.resid)
+            stationarity(&v.lin.grad, &v.lin.jac, &v.y, &v.y_box, &mut v.resid)
         } else {
             f64::INFINITY
         };

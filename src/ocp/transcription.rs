@@ -12,8 +12,8 @@
 use crate::model::dynamics::rates;
 use crate::model::plant::{Direction, Formulation, Phase, Plant};
 use crate::model::scalar::{Dual, Dual2, Scalar};
+use crate::ocp::qp::{StageLayout, StageVars};
 use crate::ocp::sqp::{linear_objective, HessianBlocks, Nlp};
-use crate::ocp::staged::{StageLayout, StageVars};
 
 pub use crate::problem::constraints::ConstraintSet;
 pub use crate::problem::Objective;

@@ -352,7 +352,7 @@ fn a_retargeted_transcription_is_the_freshly_built_one() {
 #[test]
 fn the_structured_qp_changes_no_result_and_is_used() {
     use kers_opt::ocp::solve::combination_nlp;
-    use kers_opt::ocp::sqp::{solve, SqpSettings, SqpStatus};
+    use kers_opt::ocp::sqp::{solve, QpMethods, SqpSettings, SqpStatus};
     // The power cap at an interval's end node is a row of the next stage, which carries
     // the interval's T_kw for it.
     let cap: &[&str] = &["constraints.power_cap_w=60000"];
@@ -385,7 +385,7 @@ fn the_structured_qp_changes_no_result_and_is_used() {
     for (name, cft, gear, sets) in cases {
         let p = common::problem(name, sets);
         let (tr, z0) = combination_nlp(&p, cft, gear).unwrap();
-        let plain = SqpSettings::default().with_structured_qp(false);
+        let plain = SqpSettings::default().with_qp_methods(QpMethods::ActiveSet);
         let a = solve(&tr, &z0, &plain, &mut ());
         let b = solve(&tr, &z0, &SqpSettings::default(), &mut ());
         let at = format!("{name} j = {cft} gear {gear}");
@@ -399,6 +399,36 @@ fn the_structured_qp_changes_no_result_and_is_used() {
         );
         assert_eq!(a.timing.qp_structured_solves, 0, "{at}: off means off");
         assert!(b.timing.qp_structured_solves > 0, "{at}: {:?}", b.timing);
+    }
+}
+
+/// The QP cascade on min-time-charge j = 3 (4 QPs, no second-order correction): the
+/// first QP has no active set to start the active-set method from, so with stages the
+/// Riccati interior point names it (certified by the active-set method) and without them
+/// clarabel answers; the SQP's later QPs keep their active set, which the active-set
+/// method's primal phase certifies. With clarabel alone every QP is clarabel's.
+#[test]
+fn the_cascade_names_the_method_that_answered_each_qp() {
+    use kers_opt::ocp::solve::combination_nlp;
+    use kers_opt::ocp::sqp::{solve_in, QpMethod, QpMethods, SqpSettings, SqpStatus};
+    use QpMethod::{ActiveSetPrimal as Primal, Clarabel, Riccati};
+    let p = common::problem("min-time-charge", &[]);
+    let (tr, z0) = combination_nlp(&p, 3, 7).unwrap();
+    let cases = [
+        (
+            QpMethods::ActiveSetRiccati,
+            [Riccati, Primal, Primal, Primal],
+        ),
+        (QpMethods::ActiveSet, [Clarabel, Primal, Primal, Primal]),
+        (QpMethods::Clarabel, [Clarabel; 4]),
+    ];
+    for (methods, expected) in cases {
+        let settings = SqpSettings::default().with_qp_methods(methods);
+        let mut ws = None;
+        let r = solve_in(&tr, &z0, &settings, &mut ws, &mut ());
+        assert_eq!(r.status, SqpStatus::Solved, "{methods:?}");
+        let answers = ws.as_ref().unwrap().qp_answers();
+        assert_eq!(answers, expected, "{methods:?}");
     }
 }
 

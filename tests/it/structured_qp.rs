@@ -1,4 +1,4 @@
-//! The structured QP solver (Riccati interior point, `kers_opt::ocp::ocpqp`) against
+//! The structured QP solver (Riccati interior point, `kers_opt::ocp::qp::ocpqp`) against
 //! independent references: clarabel on the same QP, an LQR solved by the discrete
 //! Riccati recursion, and KKT conditions evaluated here from the raw data.
 //!
@@ -7,7 +7,7 @@
 //! convex or singular costs, active and inactive bounds, lb = ub rows, and infeasible
 //! or unbounded instances built so for a known reason.
 
-use kers_opt::ocp::ocpqp::{
+use kers_opt::ocp::qp::ocpqp::{
     solve_with_clarabel, IpmSettings, OcpQp, OcpQpError, OcpQpSolution, RiccatiIpm, SolvedBy,
     Stage, Status,
 };

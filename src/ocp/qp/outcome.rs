@@ -81,3 +81,7 @@ impl QpOutcome {
         matches!(self, QpOutcome::Infeasible(_))
     }
 }
+
+/// Tolerance of every QP solution: clarabel's gap and feasibility, and the KKT tests
+/// of the active-set prediction, so that both paths answer to the same accuracy.
+pub(crate) const QP_TOL: f64 = 1e-9;

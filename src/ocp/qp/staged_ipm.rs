@@ -552,7 +552,7 @@ impl FixedIpm {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::ocp::ocpqp::{IpmSettings, OcpQp, RiccatiIpm, Stage, Status};
+    use crate::ocp::qp::ocpqp::{IpmSettings, OcpQp, RiccatiIpm, Stage, Status};
     use nalgebra::{DMatrix, DVector};
     use proptest::prelude::*;
     use proptest::strategy::ValueTree;

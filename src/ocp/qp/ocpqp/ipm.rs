@@ -151,7 +151,7 @@ pub struct RiccatiIpm {
 /// read and written): afterwards columns 0..np hold L, the trailing block the Schur
 /// complement. False on a pivot that is not positive. Written out because nalgebra's
 /// `Cholesky` neither stops after `np` pivots nor factorises in place. Generic over the
-/// storage: the fixed-size kernels of [`crate::ocp::staged`] share it.
+/// storage: the fixed-size kernels of `qp::staged_ipm` share it.
 pub(crate) fn partial_cholesky<D: Dim, S: StorageMut<f64, D, D>>(
     m: &mut Matrix<f64, D, D, S>,
     np: usize,

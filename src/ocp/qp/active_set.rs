@@ -34,22 +34,11 @@
 use clarabel::algebra::CscMatrix;
 use clarabel::qdldl::{QDLDLFactorisation, QDLDLSettingsBuilder};
 
-use super::qp::{KktCertificate, QpFailure, QpMethod, QpOutcome};
-use super::sqp::{CscPattern, QP_TOL as KKT_TOL};
+use super::csc::CscPattern;
+use super::outcome::{KktCertificate, QpFailure, QpMethod, QpOutcome, QP_TOL as KKT_TOL};
+use super::problem::Qp;
 
 mod dual;
-
-/// The values of one QP: min g'd + ½ μ‖d‖² s.t. J_E d = -c_E, J_I d <= -c_I,
-/// lo <= d <= hi.
-#[derive(Clone, Copy)]
-pub(in crate::ocp) struct QpValues<'a> {
-    pub jac: &'a [(usize, usize, f64)],
-    pub g: &'a [f64],
-    pub mu: f64,
-    pub c: &'a [f64],
-    pub lo: &'a [f64],
-    pub hi: &'a [f64],
-}
 
 /// The regularisation δ of the active rows; refinement against the exact matrix
 /// removes it.
@@ -135,9 +124,61 @@ pub(super) struct ActiveSetQp {
     pub d: Vec<f64>,
     pub z: Vec<f64>,
     /// The dual method's copy while it tries a batch join.
-    kept: dual::Kept,
+    kept: Kept,
     /// The residuals the last KKT tests found (meaningful where they passed).
     residuals: KktCertificate,
+}
+
+/// A constraint outside the working set that the iterate violates.
+#[derive(Debug, Clone, Copy)]
+enum Candidate {
+    /// Row `i` (in 0..me + mi, an inequality).
+    Row(usize),
+    /// Variable `j` on bound `b` (Lower or Upper).
+    Bound(usize, Bound),
+}
+
+/// A copy of the working set and the iterate, kept while a batch join is tried
+/// (allocated with the workspace).
+#[derive(Debug, Clone)]
+struct Kept {
+    ineq_active: Vec<bool>,
+    bound: Vec<Bound>,
+    d: Vec<f64>,
+    z: Vec<f64>,
+    /// The constraints of the batch.
+    joins: Vec<Candidate>,
+}
+
+impl Kept {
+    /// For `n` variables, `mi` inequality rows and `nz` multipliers.
+    fn new(n: usize, mi: usize, nz: usize) -> Kept {
+        Kept {
+            ineq_active: Vec::with_capacity(mi),
+            bound: Vec::with_capacity(n),
+            d: Vec::with_capacity(n),
+            z: Vec::with_capacity(nz),
+            joins: Vec::with_capacity(mi + n),
+        }
+    }
+
+    fn save(&mut self, ineq: &[bool], bound: &[Bound], d: &[f64], z: &[f64]) {
+        self.ineq_active.clear();
+        self.ineq_active.extend_from_slice(ineq);
+        self.bound.clear();
+        self.bound.extend_from_slice(bound);
+        self.d.clear();
+        self.d.extend_from_slice(d);
+        self.z.clear();
+        self.z.extend_from_slice(z);
+    }
+
+    fn restore(&self, ineq: &mut [bool], bound: &mut [Bound], d: &mut [f64], z: &mut [f64]) {
+        ineq.copy_from_slice(&self.ineq_active);
+        bound.copy_from_slice(&self.bound);
+        d.copy_from_slice(&self.d);
+        z.copy_from_slice(&self.z);
+    }
 }
 
 /// y = K x for a symmetric matrix stored as its upper triangle.
@@ -228,7 +269,7 @@ impl ActiveSetQp {
             resid: vec![0.0; n],
             d: vec![0.0; n],
             z: vec![0.0; m + 2 * n],
-            kept: dual::Kept::new(n, mi, m + 2 * n),
+            kept: Kept::new(n, mi, m + 2 * n),
             residuals: KktCertificate {
                 by: QpMethod::ActiveSetPrimal,
                 primal: 0.0,
@@ -268,8 +309,8 @@ impl ActiveSetQp {
     }
 
     /// Solves the QP by the guessed active set: solved when the result passes the KKT
-    /// tests of the full QP (then `d` and `z` hold its solution). `model_id` names the
-    /// linearisation (J, μ): the factorisation is reused while it and the guess stand.
+    /// tests of the full QP (then `d` and `z` hold its solution). The factorisation is
+    /// reused while the QP's linearisation (J, μ) and the guess stand.
     /// A guess that is off by a few constraints is repaired, at most `max_changes`
     /// times ([`MAX_CHANGES`] in an SQP run; out of budget past them): a violated
     /// constraint joins (the ramp of a rate-limited force that grows by a node per
@@ -277,7 +318,7 @@ impl ActiveSetQp {
     /// vertex, e.g. a CVT bound implied by lock-up), and a variable that has just joined
     /// a bound hands its freedom to a neighbour on the other bound when the active rows
     /// can no longer hold (see `neighbour_on_other_bound`).
-    pub(super) fn solve(&mut self, model_id: u64, q: &QpValues, max_changes: usize) -> QpOutcome {
+    pub(super) fn solve(&mut self, q: &Qp, max_changes: usize) -> QpOutcome {
         if !self.have_guess {
             return QpOutcome::Failed(QpFailure::NoStart);
         }
@@ -285,7 +326,7 @@ impl ActiveSetQp {
         // next QP starts from the last certified (or learned) active set.
         self.saved_ineq.copy_from_slice(&self.ineq_active);
         self.saved_bound.copy_from_slice(&self.bound);
-        let outcome = self.repair(model_id, q, max_changes);
+        let outcome = self.repair(q, max_changes);
         if !outcome.is_solved() {
             self.ineq_active.copy_from_slice(&self.saved_ineq);
             self.bound.copy_from_slice(&self.saved_bound);
@@ -295,16 +336,17 @@ impl ActiveSetQp {
     }
 
     /// [`ActiveSetQp::solve`]'s loop: solve the guess, test it, change it.
-    fn repair(&mut self, model_id: u64, q: &QpValues, max_changes: usize) -> QpOutcome {
-        let QpValues {
+    fn repair(&mut self, q: &Qp, max_changes: usize) -> QpOutcome {
+        let Qp {
             jac,
             g,
             mu,
             c,
             lo,
             hi,
+            ..
         } = *q;
-        self.load_values(model_id, jac);
+        self.load_values(q.linearisation, jac);
         // The variable that joined a bound at the last change, if one did.
         let mut joined_last: Option<usize> = None;
         for _ in 0..=max_changes {
@@ -776,11 +818,17 @@ mod tests {
             .fold(0.0f64, |m, (x, y)| m.max((x - y).abs()))
     }
 
-    fn values(q: &Qp) -> QpValues<'_> {
-        QpValues {
+    /// The QP of `q` at the linearisation named `id`.
+    fn values(q: &Qp, id: u64) -> super::Qp<'_> {
+        super::Qp {
+            linearisation: id,
+            me: q.me,
+            mi: q.mi,
             jac: &q.jac,
+            hess: &[],
             g: &q.g,
             mu: q.mu,
+            nu: 0.0,
             c: &q.c,
             lo: &q.lo,
             hi: &q.hi,
@@ -788,7 +836,7 @@ mod tests {
     }
 
     fn predict(a: &mut ActiveSetQp, id: u64, q: &Qp) -> bool {
-        a.solve(id, &values(q), MAX_CHANGES).is_solved()
+        a.solve(&values(q, id), MAX_CHANGES).is_solved()
     }
 
     #[test]
@@ -814,7 +862,7 @@ mod tests {
     }
 
     fn dual(a: &mut ActiveSetQp, id: u64, q: &Qp) -> QpOutcome {
-        a.dual_solve(id, &values(q), 200)
+        a.dual_solve(&values(q, id), 200)
     }
 
     /// g'd + ½ μ‖d‖².
@@ -980,7 +1028,7 @@ mod tests {
         for (k, (q, rows, bounds)) in cases.into_iter().enumerate() {
             let mut a = ActiveSetQp::new(q.n, q.me, q.mi, &q.jac);
             set_guess(&mut a, q, rows, bounds);
-            let outcome = a.dual_solve(1, &values(q), DUAL_TEST_BUDGET);
+            let outcome = a.dual_solve(&values(q, 1), DUAL_TEST_BUDGET);
             assert!(!outcome.is_infeasible(), "case {k}");
             if outcome.is_solved() {
                 let (x, _, _) = clarabel(q).expect("a feasible case");
@@ -1007,7 +1055,7 @@ mod tests {
         };
         let mut a = ActiveSetQp::new(q.n, q.me, q.mi, &q.jac);
         set_guess(&mut a, &q, &[], &[]);
-        assert!(a.dual_solve(1, &values(&q), DUAL_TEST_BUDGET).is_solved());
+        assert!(a.dual_solve(&values(&q, 1), DUAL_TEST_BUDGET).is_solved());
         let (x, _, _) = clarabel(&q).unwrap();
         assert!(same_solution(&q, &a.d, &x), "{:?} vs {:?}", a.d, x);
     }
@@ -1030,7 +1078,7 @@ mod tests {
                 };
                 let mut a = ActiveSetQp::new(q0.n, q0.me, q0.mi, &q0.jac);
                 a.learn(&s0, &z0, &q0.lo, &q0.hi);
-                let outcome = a.dual_solve(3, &values(&q1), DUAL_TEST_BUDGET);
+                let outcome = a.dual_solve(&values(&q1, 3), DUAL_TEST_BUDGET);
                 match clarabel(&q1) {
                     Some((x1, _, _)) => {
                         feasible += 1;

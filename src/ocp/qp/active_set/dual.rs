@@ -15,17 +15,9 @@
 //! The plain QP is strictly convex (μ > 0), so each change raises the dual
 //! objective or shrinks W, and the method ends. Each change costs one refactorisation.
 
-use super::{bound_multiplier_pair, ActiveSetQp, Bound, QpValues, Verdict, KKT_TOL};
-use crate::ocp::qp::{Infeasibility, QpFailure, QpMethod, QpOutcome};
-
-/// A constraint outside the working set that the iterate violates.
-#[derive(Debug, Clone, Copy)]
-enum Candidate {
-    /// Row `i` (in 0..me + mi, an inequality).
-    Row(usize),
-    /// Variable `j` on bound `b` (Lower or Upper).
-    Bound(usize, Bound),
-}
+use super::{bound_multiplier_pair, ActiveSetQp, Bound, Candidate, Verdict, KKT_TOL};
+use crate::ocp::qp::outcome::{Infeasibility, QpFailure, QpMethod, QpOutcome};
+use crate::ocp::qp::problem::Qp;
 
 /// (|P n_p| / |n_p|)² below this: W's constraints determine p (s = 0 up to rounding).
 const DEPENDENT: f64 = 1e-14;
@@ -40,49 +32,6 @@ const BATCH_TRIES: usize = 3;
 /// Refinement steps of a direction: its errors only bend the path, since the final
 /// working set is solved afresh with full refinement and tested.
 const DIRECTION_REFINEMENT: usize = 1;
-
-/// A copy of the working set and the iterate, kept while a batch join is tried
-/// (allocated with the workspace).
-#[derive(Debug, Clone)]
-pub(super) struct Kept {
-    ineq_active: Vec<bool>,
-    bound: Vec<Bound>,
-    d: Vec<f64>,
-    z: Vec<f64>,
-    /// The constraints of the batch.
-    joins: Vec<Candidate>,
-}
-
-impl Kept {
-    /// For `n` variables, `mi` inequality rows and `nz` multipliers.
-    pub(super) fn new(n: usize, mi: usize, nz: usize) -> Kept {
-        Kept {
-            ineq_active: Vec::with_capacity(mi),
-            bound: Vec::with_capacity(n),
-            d: Vec::with_capacity(n),
-            z: Vec::with_capacity(nz),
-            joins: Vec::with_capacity(mi + n),
-        }
-    }
-
-    fn save(&mut self, ineq: &[bool], bound: &[Bound], d: &[f64], z: &[f64]) {
-        self.ineq_active.clear();
-        self.ineq_active.extend_from_slice(ineq);
-        self.bound.clear();
-        self.bound.extend_from_slice(bound);
-        self.d.clear();
-        self.d.extend_from_slice(d);
-        self.z.clear();
-        self.z.extend_from_slice(z);
-    }
-
-    fn restore(&self, ineq: &mut [bool], bound: &mut [Bound], d: &mut [f64], z: &mut [f64]) {
-        ineq.copy_from_slice(&self.ineq_active);
-        bound.copy_from_slice(&self.bound);
-        d.copy_from_slice(&self.d);
-        z.copy_from_slice(&self.z);
-    }
-}
 
 /// A stage of the method: on, or stopped with the outcome.
 type Step = Result<(), QpOutcome>;
@@ -110,18 +59,13 @@ impl ActiveSetQp {
     /// `budget` changes of the working set. When solved, the result has passed the KKT
     /// tests (`d`, `z` hold it and the working set is the next guess); otherwise the
     /// guess is put back.
-    pub(in crate::ocp) fn dual_solve(
-        &mut self,
-        model_id: u64,
-        q: &QpValues,
-        budget: usize,
-    ) -> QpOutcome {
+    pub(in crate::ocp) fn dual_solve(&mut self, q: &Qp, budget: usize) -> QpOutcome {
         if !self.have_guess {
             return QpOutcome::Failed(QpFailure::NoStart);
         }
         self.saved_ineq.copy_from_slice(&self.ineq_active);
         self.saved_bound.copy_from_slice(&self.bound);
-        self.load_values(model_id, q.jac);
+        self.load_values(q.linearisation, q.jac);
         let mut changes = 0;
         let outcome = match self.dual_run(q, &mut changes, budget) {
             Ok(()) => self.certified(QpMethod::ActiveSetDual),
@@ -136,7 +80,7 @@ impl ActiveSetQp {
     }
 
     /// [`ActiveSetQp::dual_solve`]'s loop.
-    fn dual_run(&mut self, q: &QpValues, changes: &mut usize, budget: usize) -> Step {
+    fn dual_run(&mut self, q: &Qp, changes: &mut usize, budget: usize) -> Step {
         self.dual_feasible_start(q, changes, budget)?;
         // The iterate is the working set's own solution (not moved along directions).
         let mut fresh = true;
@@ -165,7 +109,7 @@ impl ActiveSetQp {
     }
 
     /// Factorises the working set if it changed, and solves its equality-constrained QP.
-    fn solve_working_set(&mut self, q: &QpValues) -> Step {
+    fn solve_working_set(&mut self, q: &Qp) -> Step {
         if self.refactorise(q.mu) && self.solve_guess(q.g, q.c, q.lo, q.hi) {
             Ok(())
         } else {
@@ -179,7 +123,7 @@ impl ActiveSetQp {
     /// join pushed off their bounds by rounding-sized amounts come back together).
     /// False, with W and the iterate as they were, when fewer than two are violated or
     /// the signs are wrong.
-    fn join_all_violated(&mut self, q: &QpValues, changes: &mut usize) -> bool {
+    fn join_all_violated(&mut self, q: &Qp, changes: &mut usize) -> bool {
         let mut joins = std::mem::take(&mut self.kept.joins);
         joins.clear();
         self.each_violated(q, |p, _, _| joins.push(p));
@@ -273,7 +217,7 @@ impl ActiveSetQp {
     /// right signs: rows of W that the guess's bounds leave no freedom to hold release
     /// those bounds (or leave), then every constraint with a multiplier of the wrong
     /// sign leaves, in one change.
-    fn dual_feasible_start(&mut self, q: &QpValues, changes: &mut usize, budget: usize) -> Step {
+    fn dual_feasible_start(&mut self, q: &Qp, changes: &mut usize, budget: usize) -> Step {
         loop {
             within(*changes, budget)?;
             self.solve_working_set(q)?;
@@ -383,7 +327,7 @@ impl ActiveSetQp {
 
     /// Calls `f(candidate, scaled violation, violation)` for each constraint outside W
     /// that the iterate violates beyond the KKT tests' tolerance.
-    fn each_violated(&self, q: &QpValues, mut f: impl FnMut(Candidate, f64, f64)) {
+    fn each_violated(&self, q: &Qp, mut f: impl FnMut(Candidate, f64, f64)) {
         for i in self.me..self.me + self.mi {
             if self.ineq_active[i - self.me] {
                 continue;
@@ -411,7 +355,7 @@ impl ActiveSetQp {
 
     /// The most violated constraint outside W and its violation, unscaled; None when
     /// the iterate is primal feasible.
-    fn most_violated(&self, q: &QpValues) -> Option<(Candidate, f64)> {
+    fn most_violated(&self, q: &Qp) -> Option<(Candidate, f64)> {
         let mut worst: Option<(f64, Candidate, f64)> = None;
         self.each_violated(q, |cand, scaled, v| {
             if worst.as_ref().is_none_or(|(w, _, _)| scaled > *w) {
@@ -559,7 +503,7 @@ impl ActiveSetQp {
         &mut self,
         p: Candidate,
         viol: f64,
-        q: &QpValues,
+        q: &Qp,
         changes: &mut usize,
         budget: usize,
     ) -> Step {
@@ -598,7 +542,7 @@ impl ActiveSetQp {
     /// give way: infeasible, unless what freedom is left to p (|P n_p|, from the rate
     /// n_p's = -|P n_p|²/μ, across the free variables' box) could still reach its
     /// violation, when the test may have misjudged a nearly dependent row.
-    fn verdict_on_blocked(&self, p: Candidate, rate: f64, viol: f64, q: &QpValues) -> QpOutcome {
+    fn verdict_on_blocked(&self, p: Candidate, rate: f64, viol: f64, q: &Qp) -> QpOutcome {
         let freedom = (-rate * q.mu).max(0.0).sqrt();
         let width = (0..self.n)
             .filter(|&j| self.bound[j] == Bound::Free)
@@ -625,7 +569,7 @@ impl ActiveSetQp {
     }
 
     /// `p` holds: it joins W with the multiplier it has reached.
-    fn join(&mut self, p: Candidate, lambda: f64, q: &QpValues) {
+    fn join(&mut self, p: Candidate, lambda: f64, q: &Qp) {
         match p {
             Candidate::Row(i) => {
                 self.ineq_active[i - self.me] = true;

@@ -21,27 +21,9 @@
 //! prediction then solves the QP on that set and certifies it by the full QP's KKT
 //! tests, so that what the SQP receives is exact, in its own row order, or nothing.
 
-use super::active_set::QpValues;
+use super::problem::Qp;
 use super::staged_ipm::{FixedIpm, FixedStage, NG, NU, NW, NX};
-
-/// The variables of one stage: its states x_k and controls u_k, as indices of the
-/// decision vector.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct StageVars {
-    /// States, in the order the stage keeps them.
-    pub x: Vec<usize>,
-    /// Controls (none on the last stage).
-    pub u: Vec<usize>,
-}
-
-/// Which decision variables make up each stage of a multiple-shooting NLP, in stage
-/// order. A variable may belong to several consecutive stages (a global parameter such
-/// as a phase duration); its first stage is its home, where its cost and bounds go.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct StageLayout {
-    /// The stages 0..=N.
-    pub stages: Vec<StageVars>,
-}
+use super::stages::{StageLayout, StageVars};
 
 /// A variable's place in its stage's w = [u; x].
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -375,14 +357,14 @@ impl StagedQp {
     /// Fills the stages and starts the interior point on them; [`Self::advance`] then
     /// runs it, and on success keeps, in clarabel's row layout (eq | ineq | d <= hi |
     /// -d <= -lo), the step's slacks and multipliers for
-    /// [`super::active_set::ActiveSetQp::learn`]. False when the stages do not fit.
-    pub(super) fn begin(&mut self, qp: &QpValues) -> bool {
+    /// `ActiveSetQp::learn`. False when the stages do not fit.
+    pub(super) fn begin(&mut self, qp: &Qp) -> bool {
         self.fill(qp) && self.ipm.start(&self.data)
     }
 
     /// Continues the interior point until its residuals are within `tol` and reads its
     /// point into clarabel's row layout; false when it failed.
-    pub(super) fn advance(&mut self, qp: &QpValues, tol: f64) -> bool {
+    pub(super) fn advance(&mut self, qp: &Qp, tol: f64) -> bool {
         if !self.ipm.advance(&self.data, tol) {
             return false;
         }
@@ -398,7 +380,7 @@ impl StagedQp {
     /// Writes the QP into the stage data: cost, bounds and general rows' sides where a
     /// variable is at home; the Jacobian's entries into the dynamics and general rows;
     /// the dynamics rows divided by the coefficient of the state they define; the copies.
-    fn fill(&mut self, qp: &QpValues) -> bool {
+    fn fill(&mut self, qp: &Qp) -> bool {
         for (k, (d, st)) in self.data.iter_mut().zip(&self.stages).enumerate() {
             *d = FixedStage::empty();
             let slots = st.u.iter().enumerate().map(|(i, &j)| (j, Slot::U(i)));
@@ -451,7 +433,7 @@ impl StagedQp {
     }
 
     /// The solution's slacks and multipliers in clarabel's layout.
-    fn read(&mut self, qp: &QpValues) {
+    fn read(&mut self, qp: &Qp) {
         let (mut s, mut z) = (std::mem::take(&mut self.s), std::mem::take(&mut self.z));
         let (n, me) = (self.n, self.me);
         let m = self.row_general.len();

@@ -2,7 +2,23 @@
 
 use thiserror::Error;
 
-use crate::sim::integrator::IntegrationError;
+/// Failures of the adaptive integrator (`sim::integrator`): a leaf here, so that every
+/// module can report them without depending on the simulator.
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum IntegrationError {
+    /// `max_steps` steps, accepted or rejected, used up in one call: the budget and the
+    /// time reached, s.
+    #[error("integrator step budget of {0} steps exhausted at t = {1} s")]
+    StepBudget(usize, f64),
+    #[error(
+        "step size underflow at t = {0} s (the right-hand side is not smooth enough or not finite)"
+    )]
+    /// The step fell to roundoff (1e-14 of t) before the end or an event: the time, s.
+    StepUnderflow(f64),
+    /// The state became non-finite even with a step under 1e-10 s: the time, s.
+    #[error("non-finite state at t = {0} s")]
+    NonFinite(f64),
+}
 
 /// A bad value in a problem file, a command-line option or a `--set` override.
 #[derive(Debug, Clone, PartialEq, Error)]

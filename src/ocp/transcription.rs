@@ -414,7 +414,15 @@ impl Transcription {
         true
     }
 
+    /// The bounds, the objective and the rows of the layout under the limits.
     fn build(&mut self) {
+        self.build_bounds();
+        self.build_objective();
+        self.build_rows();
+    }
+
+    /// The variables' bounds (scaled; ±1e6 where there is none).
+    fn build_bounds(&mut self) {
         let l = self.layout;
         let n = l.n;
         let inf = 1e6;
@@ -495,7 +503,14 @@ impl Transcription {
         }
         lb[l.t2] = 1e-3;
         ub[l.t2] = 3600.0;
-        // Objective (linear), in scaled variables.
+        self.lb = lb;
+        self.ub = ub;
+    }
+
+    /// The objective's gradient (linear), in scaled variables.
+    fn build_objective(&mut self) {
+        let l = self.layout;
+        let n = l.n;
         let mut g = std::mem::take(&mut self.grad);
         g.clear();
         g.resize(n, 0.0);
@@ -515,7 +530,12 @@ impl Transcription {
             Objective::MaxBoost if l.has_off => g[l.x3(l.n3)] = -1.0,
             Objective::MaxBoost => g[l.x2(l.n2, 0)] = -1.0,
         }
-        // Rows.
+        self.grad = g;
+    }
+
+    /// The equality and inequality rows, in their fixed order.
+    fn build_rows(&mut self) {
+        let l = self.layout;
         let mut eq = std::mem::take(&mut self.eq_rows);
         eq.clear();
         let mut ineq = std::mem::take(&mut self.ineq_rows);
@@ -588,9 +608,6 @@ impl Transcription {
                 });
             }
         }
-        self.lb = lb;
-        self.ub = ub;
-        self.grad = g;
         self.eq_rows = eq;
         self.ineq_rows = ineq;
     }
@@ -746,6 +763,195 @@ impl Transcription {
             Direction::Discharge => (-a, p.tau_k),
         }
     }
+
+    /// Continuity row `r` of a shooting interval: its value and Jacobian entries (each
+    /// interval's rows at once, from its first component's row; the others are done).
+    fn eval_shooting_row(
+        &self,
+        r: usize,
+        row: Row,
+        z: &[f64],
+        c: &mut [f64],
+        jac: &mut Vec<(usize, usize, f64)>,
+    ) {
+        let l = &self.layout;
+        let sc = &self.sc;
+        match row {
+            Row::Continuity1(i, comp) => {
+                // Computed once per interval (at comp 0) for all three rows.
+                if comp != 0 {
+                    return;
+                }
+                let (ix, xs) = self.slip_interval_vars(i);
+                let v: [Dual<6>; 6] = std::array::from_fn(|k| Dual::var(z[ix[k]] * xs[k], k));
+                let dt = v[5] / l.n1 as f64;
+                let y = self.slip_interval([v[0], v[1], v[2]], v[3], v[4], dt);
+                let ys = [sc.w_w, sc.w_f, sc.q];
+                for cc in 0..3 {
+                    let row = r + cc;
+                    c[row] = z[l.x1(i + 1, cc)] - y[cc].v / ys[cc];
+                    jac.push((row, l.x1(i + 1, cc), 1.0));
+                    for k in 0..6 {
+                        jac.push((row, ix[k], -y[cc].d[k] * xs[k] / ys[cc]));
+                    }
+                }
+            }
+            Row::Continuity2(i, comp) => {
+                if comp != 0 {
+                    return;
+                }
+                let (ix, xs) = self.locked_interval_vars(i);
+                let v: [Dual<4>; 4] = std::array::from_fn(|k| Dual::var(z[ix[k]] * xs[k], k));
+                let dt = v[3] / l.n2 as f64;
+                let y = self.locked_interval([v[0], v[1]], v[2], dt);
+                let ys = [sc.w_w, sc.w_f];
+                for cc in 0..2 {
+                    let row = r + cc;
+                    c[row] = z[l.x2(i + 1, cc)] - y[cc].v / ys[cc];
+                    jac.push((row, l.x2(i + 1, cc), 1.0));
+                    for k in 0..4 {
+                        jac.push((row, ix[k], -y[cc].d[k] * xs[k] / ys[cc]));
+                    }
+                }
+            }
+            Row::Continuity3(i) => {
+                let (ix, xs) = self.off_interval_vars(i);
+                let v: [Dual<4>; 4] = std::array::from_fn(|k| Dual::var(z[ix[k]] * xs[k], k));
+                let y = self.off_interval(v[0], [v[1], v[2]], v[3] / l.n3 as f64);
+                c[r] = z[l.x3(i + 1)] - y.v / sc.w_w;
+                jac.push((r, l.x3(i + 1), 1.0));
+                for k in 0..4 {
+                    jac.push((r, ix[k], -y.d[k] * xs[k] / sc.w_w));
+                }
+            }
+            _ => {}
+        }
+    }
+
+    /// Row `r`, linear or bilinear in the variables: its value and Jacobian entries.
+    fn eval_algebraic_row(
+        &self,
+        r: usize,
+        row: Row,
+        z: &[f64],
+        c: &mut [f64],
+        jac: &mut Vec<(usize, usize, f64)>,
+    ) {
+        let l = &self.layout;
+        let sc = &self.sc;
+        let p = &self.plant;
+        let (sa, sb) = self.slip_coeffs();
+        match row {
+            Row::Junction3 => {
+                // The clutch opens with the plates at one speed: w_w is continuous.
+                c[r] = z[l.x3(0)] - z[l.x2(l.n2, 0)];
+                jac.push((r, l.x3(0), 1.0));
+                jac.push((r, l.x2(l.n2, 0), -1.0));
+            }
+            Row::LockUp => {
+                // s(T1) = lock band (the simulator's lock-up event), scaled by the
+                // wheel-speed scale.
+                let (a0, a1) = (sa * sc.w_w / sc.w_w, sb * sc.w_f / sc.w_w);
+                let (j0, j1) = (l.x1(l.n1, 0), l.x1(l.n1, 1));
+                c[r] = a0 * z[j0] + a1 * z[j1] - p.lock_band / sc.w_w;
+                jac.push((r, j0, a0));
+                jac.push((r, j1, a1));
+            }
+            Row::Junction(k) => {
+                // The lock-up jump (momentum-conserving, linear in the state).
+                let m = self.jump_matrix();
+                let sc2 = [sc.w_w, sc.w_f];
+                let (j0, j1) = (l.x1(l.n1, 0), l.x1(l.n1, 1));
+                let (b0, b1) = (m[k][0] * sc.w_w / sc2[k], m[k][1] * sc.w_f / sc2[k]);
+                c[r] = z[l.x2(0, k)] - b0 * z[j0] - b1 * z[j1];
+                jac.push((r, l.x2(0, k), 1.0));
+                jac.push((r, j0, -b0));
+                jac.push((r, j1, -b1));
+            }
+            Row::Target => {
+                let j = l.x2(l.n2, 1);
+                c[r] = z[j] - self.limits.target_w_f.unwrap_or(0.0) / sc.w_f;
+                jac.push((r, j, 1.0));
+            }
+            Row::Window => {
+                let w = self.window().unwrap_or(0.0);
+                let mut v = z[l.t2] * sc.time - w;
+                jac.push((r, l.t2, sc.time));
+                if l.has_slip {
+                    v += z[l.t1] * sc.time;
+                    jac.push((r, l.t1, sc.time));
+                }
+                if l.has_off {
+                    v += z[l.t3] * sc.time;
+                    jac.push((r, l.t3, sc.time));
+                }
+                c[r] = v;
+            }
+            Row::Horizon => {
+                // T1 + T2 <= horizon: the event completes within the scenario's time.
+                let mut v = z[l.t2] * sc.time - self.time_limit();
+                jac.push((r, l.t2, sc.time));
+                if l.has_slip {
+                    v += z[l.t1] * sc.time;
+                    jac.push((r, l.t1, sc.time));
+                }
+                c[r] = v;
+            }
+            Row::SlipNonNegative(i) => {
+                // -s_i <= 0.
+                let (j0, j1) = (l.x1(i, 0), l.x1(i, 1));
+                let (a0, a1) = (-sa, -sb * sc.w_f / sc.w_w);
+                c[r] = a0 * z[j0] + a1 * z[j1];
+                jac.push((r, j0, a0));
+                jac.push((r, j1, a1));
+            }
+            Row::TauMin(i) | Row::TauMax(i) => {
+                // tau_min tau_f tau_k w_f - w_w <= 0 ; w_w - tau_max tau_f tau_k w_f <= 0.
+                let (j0, j1) = (l.x2(i, 0), l.x2(i, 1));
+                let k = p.tau_f * p.tau_k * sc.w_f / sc.w_w;
+                let (a0, a1) = match row {
+                    Row::TauMin(_) => (-1.0, p.tau_min * k),
+                    _ => (1.0, -p.tau_max * k),
+                };
+                c[r] = a0 * z[j0] + a1 * z[j1];
+                jac.push((r, j0, a0));
+                jac.push((r, j1, a1));
+            }
+            Row::RateUp(i) | Row::RateDown(i) => {
+                // ±(F_{i+1} - F_i) - Fdot T1 / N1 <= 0, in units of F_N,max.
+                let rl = self.limits.rate_limit.unwrap_or(0.0) * sc.time / sc.force / l.n1 as f64;
+                let sgn = if matches!(row, Row::RateUp(_)) {
+                    1.0
+                } else {
+                    -1.0
+                };
+                c[r] = sgn * (z[l.f1 + i + 1] - z[l.f1 + i]) - rl * z[l.t1];
+                jac.push((r, l.f1 + i + 1, sgn));
+                jac.push((r, l.f1 + i, -sgn));
+                jac.push((r, l.t1, -rl));
+            }
+            Row::PowerCap { interval, node } => {
+                // T_kw w_w <= P_max at one node of the interval. (The clutch capacity
+                // is inside the dynamics, as in the simulator.)
+                let (j0, j1, ju) = (l.x2(node, 0), l.x2(node, 1), l.u2 + interval);
+                let u = z[ju] * sc.torque;
+                let ww = z[j0] * sc.w_w;
+                let norm = self.torque_max.max(1.0) * sc.w_w;
+                let pm = self.limits.power_cap_w.unwrap_or(f64::INFINITY);
+                c[r] = (u * ww - pm) / norm;
+                jac.push((r, j0, u * sc.w_w / norm));
+                jac.push((r, j1, 0.0));
+                jac.push((r, ju, ww * sc.torque / norm));
+            }
+            Row::Budget => {
+                let j = l.x1(l.n1, 2);
+                let b = self.limits.clutch_energy_budget_j.unwrap_or(f64::INFINITY);
+                c[r] = z[j] + (self.jump_loss() - b) / sc.q;
+                jac.push((r, j, 1.0));
+            }
+            Row::Continuity1(..) | Row::Continuity2(..) | Row::Continuity3(_) => {}
+        }
+    }
 }
 
 impl Nlp for Transcription {
@@ -770,168 +976,13 @@ impl Nlp for Transcription {
 
     fn eval(&self, z: &[f64], c: &mut [f64], jac: &mut Vec<(usize, usize, f64)>) {
         jac.clear();
-        let l = &self.layout;
-        let sc = &self.sc;
-        let p = &self.plant;
         let rows = self.eq_rows.iter().chain(self.ineq_rows.iter());
-        let (sa, sb) = self.slip_coeffs();
-        for (r, row) in rows.enumerate() {
-            match *row {
-                Row::Continuity1(i, comp) => {
-                    // Computed once per interval (at comp 0) for all three rows.
-                    if comp != 0 {
-                        continue;
-                    }
-                    let (ix, xs) = self.slip_interval_vars(i);
-                    let v: [Dual<6>; 6] = std::array::from_fn(|k| Dual::var(z[ix[k]] * xs[k], k));
-                    let dt = v[5] / l.n1 as f64;
-                    let y = self.slip_interval([v[0], v[1], v[2]], v[3], v[4], dt);
-                    let ys = [sc.w_w, sc.w_f, sc.q];
-                    for cc in 0..3 {
-                        let row = r + cc;
-                        c[row] = z[l.x1(i + 1, cc)] - y[cc].v / ys[cc];
-                        jac.push((row, l.x1(i + 1, cc), 1.0));
-                        for k in 0..6 {
-                            jac.push((row, ix[k], -y[cc].d[k] * xs[k] / ys[cc]));
-                        }
-                    }
+        for (r, &row) in rows.enumerate() {
+            match row {
+                Row::Continuity1(..) | Row::Continuity2(..) | Row::Continuity3(_) => {
+                    self.eval_shooting_row(r, row, z, c, jac)
                 }
-                Row::Continuity2(i, comp) => {
-                    if comp != 0 {
-                        continue;
-                    }
-                    let (ix, xs) = self.locked_interval_vars(i);
-                    let v: [Dual<4>; 4] = std::array::from_fn(|k| Dual::var(z[ix[k]] * xs[k], k));
-                    let dt = v[3] / l.n2 as f64;
-                    let y = self.locked_interval([v[0], v[1]], v[2], dt);
-                    let ys = [sc.w_w, sc.w_f];
-                    for cc in 0..2 {
-                        let row = r + cc;
-                        c[row] = z[l.x2(i + 1, cc)] - y[cc].v / ys[cc];
-                        jac.push((row, l.x2(i + 1, cc), 1.0));
-                        for k in 0..4 {
-                            jac.push((row, ix[k], -y[cc].d[k] * xs[k] / ys[cc]));
-                        }
-                    }
-                }
-                Row::Continuity3(i) => {
-                    let (ix, xs) = self.off_interval_vars(i);
-                    let v: [Dual<4>; 4] = std::array::from_fn(|k| Dual::var(z[ix[k]] * xs[k], k));
-                    let y = self.off_interval(v[0], [v[1], v[2]], v[3] / l.n3 as f64);
-                    c[r] = z[l.x3(i + 1)] - y.v / sc.w_w;
-                    jac.push((r, l.x3(i + 1), 1.0));
-                    for k in 0..4 {
-                        jac.push((r, ix[k], -y.d[k] * xs[k] / sc.w_w));
-                    }
-                }
-                Row::Junction3 => {
-                    // The clutch opens with the plates at one speed: w_w is continuous.
-                    c[r] = z[l.x3(0)] - z[l.x2(l.n2, 0)];
-                    jac.push((r, l.x3(0), 1.0));
-                    jac.push((r, l.x2(l.n2, 0), -1.0));
-                }
-                Row::LockUp => {
-                    // s(T1) = lock band (the simulator's lock-up event), scaled by the
-                    // wheel-speed scale.
-                    let (a0, a1) = (sa * sc.w_w / sc.w_w, sb * sc.w_f / sc.w_w);
-                    let (j0, j1) = (l.x1(l.n1, 0), l.x1(l.n1, 1));
-                    c[r] = a0 * z[j0] + a1 * z[j1] - p.lock_band / sc.w_w;
-                    jac.push((r, j0, a0));
-                    jac.push((r, j1, a1));
-                }
-                Row::Junction(k) => {
-                    // The lock-up jump (momentum-conserving, linear in the state).
-                    let m = self.jump_matrix();
-                    let sc2 = [sc.w_w, sc.w_f];
-                    let (j0, j1) = (l.x1(l.n1, 0), l.x1(l.n1, 1));
-                    let (b0, b1) = (m[k][0] * sc.w_w / sc2[k], m[k][1] * sc.w_f / sc2[k]);
-                    c[r] = z[l.x2(0, k)] - b0 * z[j0] - b1 * z[j1];
-                    jac.push((r, l.x2(0, k), 1.0));
-                    jac.push((r, j0, -b0));
-                    jac.push((r, j1, -b1));
-                }
-                Row::Target => {
-                    let j = l.x2(l.n2, 1);
-                    c[r] = z[j] - self.limits.target_w_f.unwrap_or(0.0) / sc.w_f;
-                    jac.push((r, j, 1.0));
-                }
-                Row::Window => {
-                    let w = self.window().unwrap_or(0.0);
-                    let mut v = z[l.t2] * sc.time - w;
-                    jac.push((r, l.t2, sc.time));
-                    if l.has_slip {
-                        v += z[l.t1] * sc.time;
-                        jac.push((r, l.t1, sc.time));
-                    }
-                    if l.has_off {
-                        v += z[l.t3] * sc.time;
-                        jac.push((r, l.t3, sc.time));
-                    }
-                    c[r] = v;
-                }
-                Row::Horizon => {
-                    // T1 + T2 <= horizon: the event completes within the scenario's time.
-                    let mut v = z[l.t2] * sc.time - self.time_limit();
-                    jac.push((r, l.t2, sc.time));
-                    if l.has_slip {
-                        v += z[l.t1] * sc.time;
-                        jac.push((r, l.t1, sc.time));
-                    }
-                    c[r] = v;
-                }
-                Row::SlipNonNegative(i) => {
-                    // -s_i <= 0.
-                    let (j0, j1) = (l.x1(i, 0), l.x1(i, 1));
-                    let (a0, a1) = (-sa, -sb * sc.w_f / sc.w_w);
-                    c[r] = a0 * z[j0] + a1 * z[j1];
-                    jac.push((r, j0, a0));
-                    jac.push((r, j1, a1));
-                }
-                Row::TauMin(i) | Row::TauMax(i) => {
-                    // tau_min tau_f tau_k w_f - w_w <= 0 ; w_w - tau_max tau_f tau_k w_f <= 0.
-                    let (j0, j1) = (l.x2(i, 0), l.x2(i, 1));
-                    let k = p.tau_f * p.tau_k * sc.w_f / sc.w_w;
-                    let (a0, a1) = match row {
-                        Row::TauMin(_) => (-1.0, p.tau_min * k),
-                        _ => (1.0, -p.tau_max * k),
-                    };
-                    c[r] = a0 * z[j0] + a1 * z[j1];
-                    jac.push((r, j0, a0));
-                    jac.push((r, j1, a1));
-                }
-                Row::RateUp(i) | Row::RateDown(i) => {
-                    // ±(F_{i+1} - F_i) - Fdot T1 / N1 <= 0, in units of F_N,max.
-                    let rl =
-                        self.limits.rate_limit.unwrap_or(0.0) * sc.time / sc.force / l.n1 as f64;
-                    let sgn = if matches!(row, Row::RateUp(_)) {
-                        1.0
-                    } else {
-                        -1.0
-                    };
-                    c[r] = sgn * (z[l.f1 + i + 1] - z[l.f1 + i]) - rl * z[l.t1];
-                    jac.push((r, l.f1 + i + 1, sgn));
-                    jac.push((r, l.f1 + i, -sgn));
-                    jac.push((r, l.t1, -rl));
-                }
-                Row::PowerCap { interval, node } => {
-                    // T_kw w_w <= P_max at one node of the interval. (The clutch capacity
-                    // is inside the dynamics, as in the simulator.)
-                    let (j0, j1, ju) = (l.x2(node, 0), l.x2(node, 1), l.u2 + interval);
-                    let u = z[ju] * sc.torque;
-                    let ww = z[j0] * sc.w_w;
-                    let norm = self.torque_max.max(1.0) * sc.w_w;
-                    let pm = self.limits.power_cap_w.unwrap_or(f64::INFINITY);
-                    c[r] = (u * ww - pm) / norm;
-                    jac.push((r, j0, u * sc.w_w / norm));
-                    jac.push((r, j1, 0.0));
-                    jac.push((r, ju, ww * sc.torque / norm));
-                }
-                Row::Budget => {
-                    let j = l.x1(l.n1, 2);
-                    let b = self.limits.clutch_energy_budget_j.unwrap_or(f64::INFINITY);
-                    c[r] = z[j] + (self.jump_loss() - b) / sc.q;
-                    jac.push((r, j, 1.0));
-                }
+                _ => self.eval_algebraic_row(r, row, z, c, jac),
             }
         }
     }

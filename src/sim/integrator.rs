@@ -27,22 +27,7 @@ pub enum Stop {
     Event(usize),
 }
 
-/// Failures of the adaptive integrator.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-pub enum IntegrationError {
-    /// `max_steps` steps, accepted or rejected, used up in one call: the budget and the
-    /// time reached, s.
-    #[error("integrator step budget of {0} steps exhausted at t = {1} s")]
-    StepBudget(usize, f64),
-    #[error(
-        "step size underflow at t = {0} s (the right-hand side is not smooth enough or not finite)"
-    )]
-    /// The step fell to roundoff (1e-14 of t) before the end or an event: the time, s.
-    StepUnderflow(f64),
-    /// The state became non-finite even with a step under 1e-10 s: the time, s.
-    #[error("non-finite state at t = {0} s")]
-    NonFinite(f64),
-}
+pub use crate::error::IntegrationError;
 
 /// An event function this close below zero at the start of a step counts as on its
 /// surface (roundoff of a state set exactly onto it).

@@ -204,6 +204,12 @@ impl ActiveSetQp {
         self.factor_current = false;
     }
 
+    /// Copies the certified step and multipliers into `d`, `y`.
+    pub(super) fn copy_solution(&self, d: &mut [f64], y: &mut [f64]) {
+        d.copy_from_slice(&self.d);
+        y.copy_from_slice(&self.z);
+    }
+
     /// The current guess, if there is one.
     pub(super) fn guess(&self) -> Option<ActiveSetGuess> {
         self.have_guess.then(|| ActiveSetGuess {

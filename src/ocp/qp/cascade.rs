@@ -194,8 +194,7 @@ impl Cascade {
         if let (Some(a), false) = (self.active_set.as_mut(), attempt == Attempt::AfterMiss) {
             outcome = active_set_phases(a, qp, attempt, timing);
             if outcome.is_solved() {
-                d.copy_from_slice(&a.d);
-                y.copy_from_slice(&a.z);
+                a.copy_solution(d, y);
                 return outcome;
             }
         }
@@ -207,8 +206,7 @@ impl Cascade {
         {
             let outcome = riccati_step(a, r, qp, timing);
             if outcome.is_solved() {
-                d.copy_from_slice(&a.d);
-                y.copy_from_slice(&a.z);
+                a.copy_solution(d, y);
                 return outcome;
             }
         }

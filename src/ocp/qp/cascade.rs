@@ -16,7 +16,7 @@
 
 use std::time::Instant;
 
-use super::active_set::{ActiveSetGuess, ActiveSetQp, MAX_CHANGES};
+use super::active_set::{ActiveSetGuess, ActiveSetQp, Budget, MAX_CHANGES};
 use super::clarabel::Clarabel;
 use super::outcome::{KktCertificate, QpFailure, QpMethod, QpOutcome};
 use super::problem::Qp;
@@ -259,15 +259,17 @@ fn active_set_phases(
     timing: &mut SqpTiming,
 ) -> QpOutcome {
     let t = Instant::now();
-    let repairs = if attempt == Attempt::RealTime {
-        REAL_TIME_REPAIRS
-    } else {
-        MAX_CHANGES
+    let budget = match attempt {
+        Attempt::RealTime => Budget {
+            repairs: REAL_TIME_REPAIRS,
+            dual_changes: None,
+        },
+        _ => Budget {
+            repairs: MAX_CHANGES,
+            dual_changes: (attempt == Attempt::Cold).then_some(DUAL_BUDGET),
+        },
     };
-    let mut outcome = a.solve(qp, repairs);
-    if !outcome.is_solved() && attempt == Attempt::Cold {
-        outcome = a.dual_solve(qp, DUAL_BUDGET);
-    }
+    let outcome = a.solve(qp, budget);
     timing.book_prediction(t.elapsed().as_secs_f64(), outcome.is_solved(), false);
     outcome
 }
@@ -307,7 +309,13 @@ fn certified_on_the_way(a: &mut ActiveSetQp, r: &mut StagedQp, qp: &Qp) -> QpOut
         let (s, z) = r.slacks_and_multipliers();
         let new_set = a.learn(s, z, qp.lo, qp.hi);
         if i == 0 || new_set {
-            outcome = a.solve(qp, MAX_CHANGES);
+            outcome = a.solve(
+                qp,
+                Budget {
+                    repairs: MAX_CHANGES,
+                    dual_changes: None,
+                },
+            );
             if let QpOutcome::Solved(kkt) = outcome {
                 return QpOutcome::Solved(KktCertificate {
                     by: QpMethod::Riccati,

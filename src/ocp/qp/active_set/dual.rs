@@ -59,7 +59,7 @@ impl ActiveSetQp {
     /// `budget` changes of the working set. When solved, the result has passed the KKT
     /// tests (`d`, `z` hold it and the working set is the next guess); otherwise the
     /// guess is put back.
-    pub(in crate::ocp) fn dual_solve(&mut self, q: &Qp, budget: usize) -> QpOutcome {
+    pub(super) fn dual_phase(&mut self, q: &Qp, budget: usize) -> QpOutcome {
         if !self.have_guess {
             return QpOutcome::Failed(QpFailure::NoStart);
         }
@@ -79,7 +79,7 @@ impl ActiveSetQp {
         outcome
     }
 
-    /// [`ActiveSetQp::dual_solve`]'s loop.
+    /// [`ActiveSetQp::dual_phase`]'s loop.
     fn dual_run(&mut self, q: &Qp, changes: &mut usize, budget: usize) -> Step {
         self.dual_feasible_start(q, changes, budget)?;
         // The iterate is the working set's own solution (not moved along directions).

@@ -1,5 +1,6 @@
-//! Active-set prediction for the SQP's plain QP: one sparse LDL solve instead of an
-//! interior-point run when the active set of the previous QP still holds.
+//! The active-set method for the SQP's plain QP, in two phases on one KKT matrix and
+//! its factorisation: one sparse LDL solve instead of an interior-point run when the
+//! active set of the previous QP still holds.
 //!
 //! The plain QP of the linear-curvature SQP is
 //! min g'd + ½ μ‖d‖² s.t. J_E d = -c_E, J_I d <= -c_I, lo <= d <= hi,
@@ -18,27 +19,27 @@
 //! KKT matrix whatever the guess, so clarabel's QDLDL orders and analyses it once per
 //! solve and then only refactors numbers.
 //!
-//! The result is returned only when it passes every KKT test of the full QP (primal
+//! A result is returned only when it passes every KKT test of the full QP (primal
 //! feasibility of every row and bound, signs of the multipliers of active rows and
-//! bounds, stationarity): then it *is* the QP's solution, to the tolerance of clarabel's.
-//! Otherwise the guess is put back as it came and the caller runs clarabel (a real-time
-//! loop may decide otherwise). Second-order corrections (same matrix, shifted
-//! right-hand side) and the last SQP iterations, where the active set has settled, are
-//! the cases this catches.
+//! bounds, stationarity): then it *is* the QP's solution, to the tolerance of clarabel's,
+//! and its certificate holds the residuals. Otherwise the guess is put back as it came.
 //!
-//! When the repairs fail, the `dual` module solves the QP from the same guess by the dual
-//! active-set method on the same matrix, one refactorisation per change of the working
-//! set: it ends certified optimal, or says the QP is infeasible, or gives up (its budget,
-//! a guess it cannot start from); the SQP acts on the first only.
+//! [`ActiveSetQp::solve`] runs the phases in turn, within a [`Budget`]:
+//! - `primal`: the guess, repaired a few times (a violated constraint joins, a
+//!   multiplier of the wrong sign drops its constraint);
+//! - `dual`: from the same guess, the dual method of Goldfarb and Idnani, one
+//!   refactorisation per change of the working set: it ends certified optimal, or proves
+//!   the QP infeasible, or gives up (its budget, a guess it cannot start from).
 
 use clarabel::algebra::CscMatrix;
 use clarabel::qdldl::{QDLDLFactorisation, QDLDLSettingsBuilder};
 
 use super::csc::CscPattern;
-use super::outcome::{KktCertificate, QpFailure, QpMethod, QpOutcome, QP_TOL as KKT_TOL};
+use super::outcome::{KktCertificate, QpMethod, QpOutcome, QP_TOL as KKT_TOL};
 use super::problem::Qp;
 
 mod dual;
+mod primal;
 
 /// The regularisation δ of the active rows; refinement against the exact matrix
 /// removes it.
@@ -52,6 +53,14 @@ const FIXED_WIDTH: f64 = 1e-12;
 /// Changes a guess may undergo in a cold SQP before it is given up (for the dual
 /// active-set method, then the interior points).
 pub(super) const MAX_CHANGES: usize = 6;
+
+/// The work the method may do on one QP: repairs of the guess in the primal phase, and
+/// working-set changes of the dual phase (None: no dual phase).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(super) struct Budget {
+    pub repairs: usize,
+    pub dual_changes: Option<usize>,
+}
 
 /// Where a variable sits in the guessed active set.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -314,94 +323,14 @@ impl ActiveSetQp {
         changed
     }
 
-    /// Solves the QP by the guessed active set: solved when the result passes the KKT
-    /// tests of the full QP (then `d` and `z` hold its solution). The factorisation is
-    /// reused while the QP's linearisation (J, μ) and the guess stand.
-    /// A guess that is off by a few constraints is repaired, at most `max_changes`
-    /// times ([`MAX_CHANGES`] in an SQP run; out of budget past them): a violated
-    /// constraint joins (the ramp of a rate-limited force that grows by a node per
-    /// iteration), a multiplier of the wrong sign drops its constraint (a degenerate
-    /// vertex, e.g. a CVT bound implied by lock-up), and a variable that has just joined
-    /// a bound hands its freedom to a neighbour on the other bound when the active rows
-    /// can no longer hold (see `neighbour_on_other_bound`).
-    pub(super) fn solve(&mut self, q: &Qp, max_changes: usize) -> QpOutcome {
-        if !self.have_guess {
-            return QpOutcome::Failed(QpFailure::NoStart);
+    /// Solves the QP from the current guess: the primal phase, then, when it did not
+    /// certify and the budget allows, the dual phase from the same guess.
+    pub(super) fn solve(&mut self, q: &Qp, budget: Budget) -> QpOutcome {
+        let outcome = self.primal_phase(q, budget.repairs);
+        match budget.dual_changes {
+            Some(changes) if !outcome.is_solved() => self.dual_phase(q, changes),
+            _ => outcome,
         }
-        // A guess the repairs could not certify is put back as it came, so that the
-        // next QP starts from the last certified (or learned) active set.
-        self.saved_ineq.copy_from_slice(&self.ineq_active);
-        self.saved_bound.copy_from_slice(&self.bound);
-        let outcome = self.repair(q, max_changes);
-        if !outcome.is_solved() {
-            self.ineq_active.copy_from_slice(&self.saved_ineq);
-            self.bound.copy_from_slice(&self.saved_bound);
-            self.factor_current = false;
-        }
-        outcome
-    }
-
-    /// [`ActiveSetQp::solve`]'s loop: solve the guess, test it, change it.
-    fn repair(&mut self, q: &Qp, max_changes: usize) -> QpOutcome {
-        let Qp {
-            jac,
-            g,
-            mu,
-            c,
-            lo,
-            hi,
-            ..
-        } = *q;
-        self.load_values(q.linearisation, jac);
-        // The variable that joined a bound at the last change, if one did.
-        let mut joined_last: Option<usize> = None;
-        for _ in 0..=max_changes {
-            if !self.factor_current {
-                if !self.factorise(mu) {
-                    return QpOutcome::Failed(QpFailure::Numerical);
-                }
-                self.factor_current = true;
-            }
-            if !self.solve_guess(g, c, lo, hi) {
-                return QpOutcome::Failed(QpFailure::Numerical);
-            }
-            let verdict = self.certify(g, mu, c, lo, hi);
-            let joined = std::mem::take(&mut joined_last);
-            match verdict {
-                Verdict::Optimal => return self.certified(QpMethod::ActiveSetPrimal),
-                Verdict::Fails => return QpOutcome::Failed(QpFailure::Refused),
-                Verdict::Inconsistent => {
-                    let Some(j) = joined else {
-                        return QpOutcome::Failed(QpFailure::Refused);
-                    };
-                    if let Some(k) = self.neighbour_on_other_bound(j) {
-                        self.bound[k] = Bound::Free;
-                    } else if let Some(i) = self.first_active_row_of(j) {
-                        self.ineq_active[i] = false;
-                    } else {
-                        return QpOutcome::Failed(QpFailure::Refused);
-                    }
-                }
-                Verdict::DropRow(i) => self.ineq_active[i] = false,
-                Verdict::FreeBound(j) => self.bound[j] = Bound::Free,
-                Verdict::AddRow(i) => {
-                    self.ineq_active[i] = true;
-                    let r = self.me + i;
-                    for k in self.jt.colptr[r]..self.jt.colptr[r + 1] {
-                        let j = self.jt.rowval[k];
-                        if matches!(self.bound[j], Bound::Lower | Bound::Upper) {
-                            self.bound[j] = Bound::Free;
-                        }
-                    }
-                }
-                Verdict::AddBound(j, b) => {
-                    self.bound[j] = b;
-                    joined_last = Some(j);
-                }
-            }
-            self.factor_current = false;
-        }
-        QpOutcome::OutOfBudget
     }
 
     /// The outcome of KKT tests that passed, answered by `by`.
@@ -419,36 +348,6 @@ impl ActiveSetQp {
             self.values_for = Some(model_id);
             self.factor_current = false;
         }
-    }
-
-    /// When variable `j` has just joined a bound and the rows of W can no longer hold,
-    /// the freedom it had passes to a variable of the same rows sitting on the other
-    /// bound, the nearest in index: the switching point of a bang-bang profile (F_N off,
-    /// then clamped) moving on by one node as the horizon shrinks.
-    fn neighbour_on_other_bound(&self, j: usize) -> Option<usize> {
-        let other = match self.bound[j] {
-            Bound::Upper => Bound::Lower,
-            Bound::Lower => Bound::Upper,
-            _ => return None,
-        };
-        let rows = &self.rows_of.rowval[self.rows_of.colptr[j]..self.rows_of.colptr[j + 1]];
-        rows.iter()
-            .filter(|&&i| self.on_w(i))
-            .flat_map(|&i| &self.jt.rowval[self.jt.colptr[i]..self.jt.colptr[i + 1]])
-            .copied()
-            .filter(|&k| k != j && self.bound[k] == other)
-            .min_by_key(|&k| (k.abs_diff(j), k))
-    }
-
-    /// Failing a neighbour, the active inequality row of `j` that comes first: the bound
-    /// `j` has just joined takes over from it (a rate-limited ramp of F_N reaching
-    /// F_N,max: the ramp's last row, F_j - F_{j-1} <= rate · T1 / N1, gives way).
-    fn first_active_row_of(&self, j: usize) -> Option<usize> {
-        let rows = &self.rows_of.rowval[self.rows_of.colptr[j]..self.rows_of.colptr[j + 1]];
-        rows.iter()
-            .filter(|&&i| i >= self.me && self.ineq_active[i - self.me])
-            .map(|&i| i - self.me)
-            .min()
     }
 
     fn on_w(&self, i: usize) -> bool {
@@ -842,7 +741,7 @@ mod tests {
     }
 
     fn predict(a: &mut ActiveSetQp, id: u64, q: &Qp) -> bool {
-        a.solve(&values(q, id), MAX_CHANGES).is_solved()
+        a.primal_phase(&values(q, id), MAX_CHANGES).is_solved()
     }
 
     #[test]
@@ -868,7 +767,7 @@ mod tests {
     }
 
     fn dual(a: &mut ActiveSetQp, id: u64, q: &Qp) -> QpOutcome {
-        a.dual_solve(&values(q, id), 200)
+        a.dual_phase(&values(q, id), 200)
     }
 
     /// g'd + ½ μ‖d‖².
@@ -913,6 +812,49 @@ mod tests {
             .copied()
             .chain((0..n).map(|j| z[m + j] - z[m + n + j]))
             .collect()
+    }
+
+    /// The one entry runs the primal phase, then the dual phase from the same guess
+    /// when the budget has one: from an empty guess the primal repairs alone solve few
+    /// of these QPs, the two phases together (nearly) all that clarabel solves, and a QP
+    /// the primal phase misses is named the dual phase's.
+    #[test]
+    fn the_two_phases_run_in_turn_within_the_budget() {
+        let (mut primal_only, mut both, mut feasible) = (0, 0, 0);
+        for seed in 1..200 {
+            let q = qp(seed, 1e-2, 0.0);
+            if clarabel(&q).is_none() {
+                continue;
+            }
+            feasible += 1;
+            let m = q.me + q.mi + 2 * q.n;
+            let mut a = ActiveSetQp::new(q.n, q.me, q.mi, &q.jac);
+            a.learn(&vec![1.0; m], &vec![0.0; m], &q.lo, &q.hi);
+            let primal = Budget {
+                repairs: MAX_CHANGES,
+                dual_changes: None,
+            };
+            let alone = a.solve(&values(&q, 1), primal);
+            primal_only += usize::from(alone.is_solved());
+            let with_dual = Budget {
+                dual_changes: Some(200),
+                ..primal
+            };
+            match a.solve(&values(&q, 1), with_dual) {
+                QpOutcome::Solved(k) => {
+                    both += 1;
+                    if !alone.is_solved() {
+                        assert_eq!(k.by, QpMethod::ActiveSetDual, "seed {seed}");
+                    }
+                }
+                other => assert!(!alone.is_solved(), "seed {seed}: {other:?}"),
+            }
+        }
+        assert!(both * 100 >= feasible * 99, "{both} of {feasible}");
+        assert!(
+            primal_only * 2 < both,
+            "{primal_only} by the primal phase alone"
+        );
     }
 
     #[test]
@@ -1034,7 +976,7 @@ mod tests {
         for (k, (q, rows, bounds)) in cases.into_iter().enumerate() {
             let mut a = ActiveSetQp::new(q.n, q.me, q.mi, &q.jac);
             set_guess(&mut a, q, rows, bounds);
-            let outcome = a.dual_solve(&values(q, 1), DUAL_TEST_BUDGET);
+            let outcome = a.dual_phase(&values(q, 1), DUAL_TEST_BUDGET);
             assert!(!outcome.is_infeasible(), "case {k}");
             if outcome.is_solved() {
                 let (x, _, _) = clarabel(q).expect("a feasible case");
@@ -1061,7 +1003,7 @@ mod tests {
         };
         let mut a = ActiveSetQp::new(q.n, q.me, q.mi, &q.jac);
         set_guess(&mut a, &q, &[], &[]);
-        assert!(a.dual_solve(&values(&q, 1), DUAL_TEST_BUDGET).is_solved());
+        assert!(a.dual_phase(&values(&q, 1), DUAL_TEST_BUDGET).is_solved());
         let (x, _, _) = clarabel(&q).unwrap();
         assert!(same_solution(&q, &a.d, &x), "{:?} vs {:?}", a.d, x);
     }
@@ -1084,7 +1026,7 @@ mod tests {
                 };
                 let mut a = ActiveSetQp::new(q0.n, q0.me, q0.mi, &q0.jac);
                 a.learn(&s0, &z0, &q0.lo, &q0.hi);
-                let outcome = a.dual_solve(&values(&q1, 3), DUAL_TEST_BUDGET);
+                let outcome = a.dual_phase(&values(&q1, 3), DUAL_TEST_BUDGET);
                 match clarabel(&q1) {
                     Some((x1, _, _)) => {
                         feasible += 1;

@@ -1,5 +1,6 @@
-//! Active-set prediction for the SQP's plain QP: one sparse LDL solve instead of an
-//! interior-point run when the active set of the previous QP still holds.
+//! The active-set method for the SQP's plain QP, in two phases on one KKT matrix and
+//! its factorisation: one sparse LDL solve instead of an interior-point run when the
+//! active set of the previous QP still holds.
 //!
 //! The plain QP of the linear-curvature SQP is
 //! min g'd + ½ μ‖d‖² s.t. J_E d = -c_E, J_I d <= -c_I, lo <= d <= hi,
@@ -18,38 +19,27 @@
 //! KKT matrix whatever the guess, so clarabel's QDLDL orders and analyses it once per
 //! solve and then only refactors numbers.
 //!
-//! The result is returned only when it passes every KKT test of the full QP (primal
+//! A result is returned only when it passes every KKT test of the full QP (primal
 //! feasibility of every row and bound, signs of the multipliers of active rows and
-//! bounds, stationarity): then it *is* the QP's solution, to the tolerance of clarabel's.
-//! Otherwise the guess is put back as it came and the caller runs clarabel (a real-time
-//! loop may decide otherwise). Second-order corrections (same matrix, shifted
-//! right-hand side) and the last SQP iterations, where the active set has settled, are
-//! the cases this catches.
+//! bounds, stationarity): then it *is* the QP's solution, to the tolerance of clarabel's,
+//! and its certificate holds the residuals. Otherwise the guess is put back as it came.
 //!
-//! When the repairs fail, the `dual` module solves the QP from the same guess by the dual
-//! active-set method on the same matrix, one refactorisation per change of the working
-//! set: it ends certified optimal, or says the QP is infeasible, or gives up (its budget,
-//! a guess it cannot start from); the SQP acts on the first only.
+//! [`ActiveSetQp::solve`] runs the phases in turn, within a [`Budget`]:
+//! - `primal`: the guess, repaired a few times (a violated constraint joins, a
+//!   multiplier of the wrong sign drops its constraint);
+//! - `dual`: from the same guess, the dual method of Goldfarb and Idnani, one
+//!   refactorisation per change of the working set: it ends certified optimal, or proves
+//!   the QP infeasible, or gives up (its budget, a guess it cannot start from).
 
 use clarabel::algebra::CscMatrix;
 use clarabel::qdldl::{QDLDLFactorisation, QDLDLSettingsBuilder};
 
-use super::sqp::{CscPattern, QP_TOL as KKT_TOL};
+use super::csc::CscPattern;
+use super::outcome::{KktCertificate, QpMethod, QpOutcome, QP_TOL as KKT_TOL};
+use super::problem::Qp;
 
 mod dual;
-pub(super) use dual::DualOutcome;
-
-/// The values of one QP: min g'd + ½ μ‖d‖² s.t. J_E d = -c_E, J_I d <= -c_I,
-/// lo <= d <= hi.
-#[derive(Clone, Copy)]
-pub(in crate::ocp) struct QpValues<'a> {
-    pub jac: &'a [(usize, usize, f64)],
-    pub g: &'a [f64],
-    pub mu: f64,
-    pub c: &'a [f64],
-    pub lo: &'a [f64],
-    pub hi: &'a [f64],
-}
+mod primal;
 
 /// The regularisation δ of the active rows; refinement against the exact matrix
 /// removes it.
@@ -63,6 +53,14 @@ const FIXED_WIDTH: f64 = 1e-12;
 /// Changes a guess may undergo in a cold SQP before it is given up (for the dual
 /// active-set method, then the interior points).
 pub(super) const MAX_CHANGES: usize = 6;
+
+/// The work the method may do on one QP: repairs of the guess in the primal phase, and
+/// working-set changes of the dual phase (None: no dual phase).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(super) struct Budget {
+    pub repairs: usize,
+    pub dual_changes: Option<usize>,
+}
 
 /// Where a variable sits in the guessed active set.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -135,7 +133,61 @@ pub(super) struct ActiveSetQp {
     pub d: Vec<f64>,
     pub z: Vec<f64>,
     /// The dual method's copy while it tries a batch join.
-    kept: dual::Kept,
+    kept: Kept,
+    /// The residuals the last KKT tests found (meaningful where they passed).
+    residuals: KktCertificate,
+}
+
+/// A constraint outside the working set that the iterate violates.
+#[derive(Debug, Clone, Copy)]
+enum Candidate {
+    /// Row `i` (in 0..me + mi, an inequality).
+    Row(usize),
+    /// Variable `j` on bound `b` (Lower or Upper).
+    Bound(usize, Bound),
+}
+
+/// A copy of the working set and the iterate, kept while a batch join is tried
+/// (allocated with the workspace).
+#[derive(Debug, Clone)]
+struct Kept {
+    ineq_active: Vec<bool>,
+    bound: Vec<Bound>,
+    d: Vec<f64>,
+    z: Vec<f64>,
+    /// The constraints of the batch.
+    joins: Vec<Candidate>,
+}
+
+impl Kept {
+    /// For `n` variables, `mi` inequality rows and `nz` multipliers.
+    fn new(n: usize, mi: usize, nz: usize) -> Kept {
+        Kept {
+            ineq_active: Vec::with_capacity(mi),
+            bound: Vec::with_capacity(n),
+            d: Vec::with_capacity(n),
+            z: Vec::with_capacity(nz),
+            joins: Vec::with_capacity(mi + n),
+        }
+    }
+
+    fn save(&mut self, ineq: &[bool], bound: &[Bound], d: &[f64], z: &[f64]) {
+        self.ineq_active.clear();
+        self.ineq_active.extend_from_slice(ineq);
+        self.bound.clear();
+        self.bound.extend_from_slice(bound);
+        self.d.clear();
+        self.d.extend_from_slice(d);
+        self.z.clear();
+        self.z.extend_from_slice(z);
+    }
+
+    fn restore(&self, ineq: &mut [bool], bound: &mut [Bound], d: &mut [f64], z: &mut [f64]) {
+        ineq.copy_from_slice(&self.ineq_active);
+        bound.copy_from_slice(&self.bound);
+        d.copy_from_slice(&self.d);
+        z.copy_from_slice(&self.z);
+    }
 }
 
 /// y = K x for a symmetric matrix stored as its upper triangle.
@@ -159,6 +211,12 @@ impl ActiveSetQp {
         self.have_guess = false;
         self.values_for = None;
         self.factor_current = false;
+    }
+
+    /// Copies the certified step and multipliers into `d`, `y`.
+    pub(super) fn copy_solution(&self, d: &mut [f64], y: &mut [f64]) {
+        d.copy_from_slice(&self.d);
+        y.copy_from_slice(&self.z);
     }
 
     /// The current guess, if there is one.
@@ -226,7 +284,13 @@ impl ActiveSetQp {
             resid: vec![0.0; n],
             d: vec![0.0; n],
             z: vec![0.0; m + 2 * n],
-            kept: dual::Kept::new(n, mi, m + 2 * n),
+            kept: Kept::new(n, mi, m + 2 * n),
+            residuals: KktCertificate {
+                by: QpMethod::ActiveSetPrimal,
+                primal: 0.0,
+                dual: 0.0,
+                complementarity: 0.0,
+            },
         }
     }
 
@@ -259,92 +323,22 @@ impl ActiveSetQp {
         changed
     }
 
-    /// Solves the QP by the guessed active set; true when the result passes the KKT tests
-    /// of the full QP (then `d` and `z` hold its solution). `model_id` names the
-    /// linearisation (J, μ): the factorisation is reused while it and the guess stand.
-    /// A guess that is off by a few constraints is repaired, at most `max_changes`
-    /// times ([`MAX_CHANGES`] in an SQP run): a violated constraint joins (the ramp of a rate-limited force that grows by
-    /// a node per iteration), a multiplier of the wrong sign drops its constraint (a
-    /// degenerate vertex, e.g. a CVT bound implied by lock-up), and a variable that has
-    /// just joined a bound hands its freedom to a neighbour on the other bound when the
-    /// active rows can no longer hold (see `neighbour_on_other_bound`).
-    pub(super) fn solve(&mut self, model_id: u64, q: &QpValues, max_changes: usize) -> bool {
-        if !self.have_guess {
-            return false;
+    /// Solves the QP from the current guess: the primal phase, then, when it did not
+    /// certify and the budget allows, the dual phase from the same guess.
+    pub(super) fn solve(&mut self, q: &Qp, budget: Budget) -> QpOutcome {
+        let outcome = self.primal_phase(q, budget.repairs);
+        match budget.dual_changes {
+            Some(changes) if !outcome.is_solved() => self.dual_phase(q, changes),
+            _ => outcome,
         }
-        // A guess the repairs could not certify is put back as it came, so that the
-        // next QP starts from the last certified (or learned) active set.
-        self.saved_ineq.copy_from_slice(&self.ineq_active);
-        self.saved_bound.copy_from_slice(&self.bound);
-        let ok = self.repair(model_id, q, max_changes);
-        if !ok {
-            self.ineq_active.copy_from_slice(&self.saved_ineq);
-            self.bound.copy_from_slice(&self.saved_bound);
-            self.factor_current = false;
-        }
-        ok
     }
 
-    /// [`ActiveSetQp::solve`]'s loop: solve the guess, test it, change it.
-    fn repair(&mut self, model_id: u64, q: &QpValues, max_changes: usize) -> bool {
-        let QpValues {
-            jac,
-            g,
-            mu,
-            c,
-            lo,
-            hi,
-        } = *q;
-        self.load_values(model_id, jac);
-        // The variable that joined a bound at the last change, if one did.
-        let mut joined_last: Option<usize> = None;
-        for _ in 0..=max_changes {
-            if !self.factor_current {
-                if !self.factorise(mu) {
-                    return false;
-                }
-                self.factor_current = true;
-            }
-            if !self.solve_guess(g, c, lo, hi) {
-                return false;
-            }
-            let verdict = self.certify(g, mu, c, lo, hi);
-            let joined = std::mem::take(&mut joined_last);
-            match verdict {
-                Verdict::Optimal => return true,
-                Verdict::Fails => return false,
-                Verdict::Inconsistent => {
-                    let Some(j) = joined else {
-                        return false;
-                    };
-                    if let Some(k) = self.neighbour_on_other_bound(j) {
-                        self.bound[k] = Bound::Free;
-                    } else if let Some(i) = self.first_active_row_of(j) {
-                        self.ineq_active[i] = false;
-                    } else {
-                        return false;
-                    }
-                }
-                Verdict::DropRow(i) => self.ineq_active[i] = false,
-                Verdict::FreeBound(j) => self.bound[j] = Bound::Free,
-                Verdict::AddRow(i) => {
-                    self.ineq_active[i] = true;
-                    let r = self.me + i;
-                    for k in self.jt.colptr[r]..self.jt.colptr[r + 1] {
-                        let j = self.jt.rowval[k];
-                        if matches!(self.bound[j], Bound::Lower | Bound::Upper) {
-                            self.bound[j] = Bound::Free;
-                        }
-                    }
-                }
-                Verdict::AddBound(j, b) => {
-                    self.bound[j] = b;
-                    joined_last = Some(j);
-                }
-            }
-            self.factor_current = false;
-        }
-        false
+    /// The outcome of KKT tests that passed, answered by `by`.
+    fn certified(&self, by: QpMethod) -> QpOutcome {
+        QpOutcome::Solved(KktCertificate {
+            by,
+            ..self.residuals
+        })
     }
 
     /// Takes the Jacobian values of linearisation `model_id` unless they are loaded.
@@ -354,36 +348,6 @@ impl ActiveSetQp {
             self.values_for = Some(model_id);
             self.factor_current = false;
         }
-    }
-
-    /// When variable `j` has just joined a bound and the rows of W can no longer hold,
-    /// the freedom it had passes to a variable of the same rows sitting on the other
-    /// bound, the nearest in index: the switching point of a bang-bang profile (F_N off,
-    /// then clamped) moving on by one node as the horizon shrinks.
-    fn neighbour_on_other_bound(&self, j: usize) -> Option<usize> {
-        let other = match self.bound[j] {
-            Bound::Upper => Bound::Lower,
-            Bound::Lower => Bound::Upper,
-            _ => return None,
-        };
-        let rows = &self.rows_of.rowval[self.rows_of.colptr[j]..self.rows_of.colptr[j + 1]];
-        rows.iter()
-            .filter(|&&i| self.on_w(i))
-            .flat_map(|&i| &self.jt.rowval[self.jt.colptr[i]..self.jt.colptr[i + 1]])
-            .copied()
-            .filter(|&k| k != j && self.bound[k] == other)
-            .min_by_key(|&k| (k.abs_diff(j), k))
-    }
-
-    /// Failing a neighbour, the active inequality row of `j` that comes first: the bound
-    /// `j` has just joined takes over from it (a rate-limited ramp of F_N reaching
-    /// F_N,max: the ramp's last row, F_j - F_{j-1} <= rate · T1 / N1, gives way).
-    fn first_active_row_of(&self, j: usize) -> Option<usize> {
-        let rows = &self.rows_of.rowval[self.rows_of.colptr[j]..self.rows_of.colptr[j + 1]];
-        rows.iter()
-            .filter(|&&i| i >= self.me && self.ineq_active[i - self.me])
-            .map(|&i| i - self.me)
-            .min()
     }
 
     fn on_w(&self, i: usize) -> bool {
@@ -545,8 +509,12 @@ impl ActiveSetQp {
         let m = me + mi;
         let gn = g.iter().fold(0.0f64, |a, v| a.max(v.abs()));
         let dual_tol = KKT_TOL * (1.0 + gn);
+        // The residuals, relative to their tests' scales, for the certificate.
+        let (mut primal, mut dual, mut complementarity) = (0.0f64, 0.0f64, 0.0f64);
+        let mut stationary = 0.0f64;
         let mut worst: Option<(f64, Verdict)> = None;
         let mut consider = |v: f64, what: Verdict| {
+            dual = dual.max(-v / (1.0 + gn));
             if v < -dual_tol && worst.as_ref().is_none_or(|(w, _)| v < *w) {
                 worst = Some((v, what));
             }
@@ -565,16 +533,20 @@ impl ActiveSetQp {
             if on_w && r.abs() > tol {
                 return Verdict::Inconsistent;
             }
+            let held = if on_w { r.abs() } else { r.max(0.0) };
+            primal = primal.max(held / (1.0 + c[i].abs()));
             if r > tol {
                 violated(r / (1.0 + c[i].abs()), Verdict::AddRow(i - me));
             }
             if i >= me && on_w {
+                complementarity = complementarity.max((self.z[i] * r).abs());
                 consider(self.z[i], Verdict::DropRow(i - me));
             }
         }
         for j in 0..n {
             let scale = 1.0 + lo[j].abs().max(hi[j].abs()).min(1.0);
             let tol = KKT_TOL * scale;
+            primal = primal.max((lo[j] - self.d[j]).max(self.d[j] - hi[j]).max(0.0) / scale);
             if self.d[j] < lo[j] - tol {
                 violated(
                     (lo[j] - self.d[j]) / scale,
@@ -595,14 +567,20 @@ impl ActiveSetQp {
         self.stationarity_residual(g, mu);
         for j in 0..n {
             let r = self.resid[j];
-            if self.bound[j] == Bound::Free && r.abs() > dual_tol {
-                return Verdict::Fails;
+            if self.bound[j] == Bound::Free {
+                if r.abs() > dual_tol {
+                    return Verdict::Fails;
+                }
+                stationary = stationary.max(r.abs() / (1.0 + gn));
             }
             let (up, dn) = bound_multiplier_pair(self.bound[j], r);
             consider(up.min(dn), Verdict::FreeBound(j));
             self.z[m + j] = up;
             self.z[m + n + j] = dn;
         }
+        self.residuals.primal = primal;
+        self.residuals.dual = dual.max(stationary);
+        self.residuals.complementarity = complementarity;
         worst.map_or(Verdict::Optimal, |(_, v)| v)
     }
 }
@@ -745,11 +723,17 @@ mod tests {
             .fold(0.0f64, |m, (x, y)| m.max((x - y).abs()))
     }
 
-    fn values(q: &Qp) -> QpValues<'_> {
-        QpValues {
+    /// The QP of `q` at the linearisation named `id`.
+    fn values(q: &Qp, id: u64) -> super::Qp<'_> {
+        super::Qp {
+            linearisation: id,
+            me: q.me,
+            mi: q.mi,
             jac: &q.jac,
+            hess: &[],
             g: &q.g,
             mu: q.mu,
+            nu: 0.0,
             c: &q.c,
             lo: &q.lo,
             hi: &q.hi,
@@ -757,7 +741,7 @@ mod tests {
     }
 
     fn predict(a: &mut ActiveSetQp, id: u64, q: &Qp) -> bool {
-        a.solve(id, &values(q), MAX_CHANGES)
+        a.primal_phase(&values(q, id), MAX_CHANGES).is_solved()
     }
 
     #[test]
@@ -782,8 +766,8 @@ mod tests {
         assert!(certified >= 70, "only {certified} of 78 certified");
     }
 
-    fn dual(a: &mut ActiveSetQp, id: u64, q: &Qp) -> DualOutcome {
-        a.dual_solve(id, &values(q), 200)
+    fn dual(a: &mut ActiveSetQp, id: u64, q: &Qp) -> QpOutcome {
+        a.dual_phase(&values(q, id), 200)
     }
 
     /// g'd + ½ μ‖d‖².
@@ -830,6 +814,49 @@ mod tests {
             .collect()
     }
 
+    /// The one entry runs the primal phase, then the dual phase from the same guess
+    /// when the budget has one: from an empty guess the primal repairs alone solve few
+    /// of these QPs, the two phases together (nearly) all that clarabel solves, and a QP
+    /// the primal phase misses is named the dual phase's.
+    #[test]
+    fn the_two_phases_run_in_turn_within_the_budget() {
+        let (mut primal_only, mut both, mut feasible) = (0, 0, 0);
+        for seed in 1..200 {
+            let q = qp(seed, 1e-2, 0.0);
+            if clarabel(&q).is_none() {
+                continue;
+            }
+            feasible += 1;
+            let m = q.me + q.mi + 2 * q.n;
+            let mut a = ActiveSetQp::new(q.n, q.me, q.mi, &q.jac);
+            a.learn(&vec![1.0; m], &vec![0.0; m], &q.lo, &q.hi);
+            let primal = Budget {
+                repairs: MAX_CHANGES,
+                dual_changes: None,
+            };
+            let alone = a.solve(&values(&q, 1), primal);
+            primal_only += usize::from(alone.is_solved());
+            let with_dual = Budget {
+                dual_changes: Some(200),
+                ..primal
+            };
+            match a.solve(&values(&q, 1), with_dual) {
+                QpOutcome::Solved(k) => {
+                    both += 1;
+                    if !alone.is_solved() {
+                        assert_eq!(k.by, QpMethod::ActiveSetDual, "seed {seed}");
+                    }
+                }
+                other => assert!(!alone.is_solved(), "seed {seed}: {other:?}"),
+            }
+        }
+        assert!(both * 100 >= feasible * 99, "{both} of {feasible}");
+        assert!(
+            primal_only * 2 < both,
+            "{primal_only} by the primal phase alone"
+        );
+    }
+
     #[test]
     fn the_dual_method_solves_from_an_empty_set_what_clarabel_solves() {
         let (mut solved, mut feasible, mut refused, mut proven) = (0, 0, 0, 0);
@@ -841,18 +868,17 @@ mod tests {
                 let m = q.me + q.mi + 2 * q.n;
                 a.learn(&vec![1.0; m], &vec![0.0; m], &q.lo, &q.hi);
                 let outcome = dual(&mut a, 1, &q);
-                let ok = outcome == DualOutcome::Solved;
+                let ok = outcome.is_solved();
                 let Some((x, _, z)) = reference else {
                     // clarabel finds no solution: the QP is infeasible (the generator's
                     // shift moves rows past the box), and the method must not solve it.
-                    assert_ne!(outcome, DualOutcome::Solved, "seed {seed} mu {mu}");
+                    assert!(!outcome.is_solved(), "seed {seed} mu {mu}");
                     refused += 1;
-                    proven += usize::from(outcome == DualOutcome::Infeasible);
+                    proven += usize::from(outcome.is_infeasible());
                     continue;
                 };
-                assert_ne!(
-                    outcome,
-                    DualOutcome::Infeasible,
+                assert!(
+                    !outcome.is_infeasible(),
                     "seed {seed} mu {mu}: a feasible QP refused"
                 );
                 feasible += 1;
@@ -868,6 +894,12 @@ mod tests {
                         let dz = max_diff(&net(&q, &a.z), &net(&q, &z));
                         assert!(dz < 1e-5, "seed {seed}: duals differ by {dz:e}");
                     }
+                    let QpOutcome::Solved(k) = outcome else {
+                        unreachable!("ok is a solved outcome");
+                    };
+                    assert_eq!(k.by, QpMethod::ActiveSetDual, "seed {seed}");
+                    let worst = k.primal.max(k.dual);
+                    assert!(worst <= KKT_TOL, "seed {seed}: certificate {k:?}");
                 }
             }
         }
@@ -944,9 +976,9 @@ mod tests {
         for (k, (q, rows, bounds)) in cases.into_iter().enumerate() {
             let mut a = ActiveSetQp::new(q.n, q.me, q.mi, &q.jac);
             set_guess(&mut a, q, rows, bounds);
-            let outcome = a.dual_solve(1, &values(q), DUAL_TEST_BUDGET);
-            assert_ne!(outcome, DualOutcome::Infeasible, "case {k}");
-            if outcome == DualOutcome::Solved {
+            let outcome = a.dual_phase(&values(q, 1), DUAL_TEST_BUDGET);
+            assert!(!outcome.is_infeasible(), "case {k}");
+            if outcome.is_solved() {
                 let (x, _, _) = clarabel(q).expect("a feasible case");
                 assert!(same_solution(q, &a.d, &x), "case {k}: {:?} vs {:?}", a.d, x);
             }
@@ -971,10 +1003,7 @@ mod tests {
         };
         let mut a = ActiveSetQp::new(q.n, q.me, q.mi, &q.jac);
         set_guess(&mut a, &q, &[], &[]);
-        assert_eq!(
-            a.dual_solve(1, &values(&q), DUAL_TEST_BUDGET),
-            DualOutcome::Solved
-        );
+        assert!(a.dual_phase(&values(&q, 1), DUAL_TEST_BUDGET).is_solved());
         let (x, _, _) = clarabel(&q).unwrap();
         assert!(same_solution(&q, &a.d, &x), "{:?} vs {:?}", a.d, x);
     }
@@ -997,17 +1026,17 @@ mod tests {
                 };
                 let mut a = ActiveSetQp::new(q0.n, q0.me, q0.mi, &q0.jac);
                 a.learn(&s0, &z0, &q0.lo, &q0.hi);
-                let outcome = a.dual_solve(3, &values(&q1), DUAL_TEST_BUDGET);
+                let outcome = a.dual_phase(&values(&q1, 3), DUAL_TEST_BUDGET);
                 match clarabel(&q1) {
                     Some((x1, _, _)) => {
                         feasible += 1;
-                        assert_ne!(outcome, DualOutcome::Infeasible, "seed {seed}");
-                        if outcome == DualOutcome::Solved {
+                        assert!(!outcome.is_infeasible(), "seed {seed}");
+                        if outcome.is_solved() {
                             solved += 1;
                             assert!(same_solution(&q1, &a.d, &x1), "seed {seed}");
                         }
                     }
-                    None => assert_ne!(outcome, DualOutcome::Solved, "seed {seed}"),
+                    None => assert!(!outcome.is_solved(), "seed {seed}"),
                 }
             }
         }
@@ -1032,12 +1061,12 @@ mod tests {
             let outcome = dual(&mut a, 3, &q1);
             match clarabel(&q1) {
                 Some((x1, _, _)) => {
-                    prop_assert_ne!(outcome, DualOutcome::Infeasible, "a feasible QP refused");
-                    if outcome == DualOutcome::Solved {
+                    prop_assert!(!outcome.is_infeasible(), "a feasible QP refused");
+                    if outcome.is_solved() {
                         prop_assert!(same_solution(&q1, &a.d, &x1), "step {:?} vs clarabel {:?}", a.d, x1);
                     }
                 }
-                None => prop_assert_ne!(outcome, DualOutcome::Solved),
+                None => prop_assert!(!outcome.is_solved()),
             }
         }
 

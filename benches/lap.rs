@@ -49,10 +49,12 @@ fn bench(c: &mut Criterion) {
     slow.bench_function("monza_all_strategies_cold", |b| {
         b.iter(|| lap::run(black_box(&p), &Strategy::ALL, &Silent).unwrap())
     });
-    // A study over the rules' energy: every point after the first reuses the outcomes.
+    // A study over the rules' energy above two thirds of a full flywheel (617 kJ), where
+    // the optimiser's grid stays as it is: every point after the first reuses the
+    // outcomes.
     let reuse = Reuse::default();
-    lap::run_reusing(&p, &[Strategy::Optimal], &Silent, &reuse).unwrap();
-    let other = problem(300e3);
+    lap::run_reusing(&problem(500e3), &[Strategy::Optimal], &Silent, &reuse).unwrap();
+    let other = problem(450e3);
     slow.bench_function("monza_optimal_design_point_reused", |b| {
         b.iter(|| {
             lap::run_reusing(black_box(&other), &[Strategy::Optimal], &Silent, &reuse).unwrap()

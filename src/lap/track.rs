@@ -60,13 +60,17 @@ impl Track {
                 InputError::new(
                     format!("{what}, line {}", n + 1),
                     line.chars().take(60).collect::<String>(),
-                    "a point: two numbers x, y in metres, separated by a comma",
+                    "a point: two numbers x, y in metres, separated by a comma (a line starting with # is a comment)",
                 )
             })?;
             x.push(px);
             y.push(py);
         }
-        Track::new(name, &source, x, y, smoothing_m).map_err(|e| e.under(what))
+        // A file's name is no JSON path: "few.csv, points", as "few.csv, line 3" above.
+        Track::new(name, &source, x, y, smoothing_m).map_err(|mut e| {
+            e.path = format!("{what}, {}", e.path);
+            e
+        })
     }
 
     /// A track from its points, checked: enough points, none repeated, no segment
@@ -241,7 +245,7 @@ fn check_points(x: &[f64], y: &[f64]) -> Result<(), InputError> {
                 format!("point {i}"),
                 format!("({}, {})", x[i], y[i]),
                 format!(
-                    "a line that goes on: the segments before and after it turn by {:.0}°, doubling back (at most 150°)",
+                    "a line that runs on without turning back: the segments before and after it turn by {:.0}°, doubling back (at most 150°)",
                     turn.to_degrees()
                 ),
             ));

@@ -902,6 +902,23 @@ fn track_beside_the_file(v: &mut Value, origin: &str) {
     }
 }
 
+/// A lap problem with a scenario is refused before the scenario's own fields are
+/// checked: it is an event's field, not an incomplete one.
+fn refuse_lap_scenario(v: &Value) -> Result<(), InputError> {
+    match (v.get("lap"), v.get("scenario")) {
+        (Some(l), Some(sc)) if !l.is_null() && !sc.is_null() => Err(InputError::new(
+            "scenario",
+            shape::shown(sc),
+            format!(
+                "a field of event problems; a lap problem (it has a lap section, and \
+                 kers-opt lap runs it) reads only {}: leave it out",
+                lap::LAP_FIELDS.join(", ")
+            ),
+        )),
+        _ => Ok(()),
+    }
+}
+
 /// Parses and validates a problem from its text, with `--set KEY=VALUE` overrides.
 pub fn parse_problem(text: &str, origin: &str, overrides: &[String]) -> Result<Problem, KersError> {
     let mut v = shape::parse(text, origin)?;
@@ -925,6 +942,7 @@ pub fn parse_problem(text: &str, origin: &str, overrides: &[String]) -> Result<P
         refuse_element_override(&v, o)?;
         apply_override(&mut v, o)?;
     }
+    refuse_lap_scenario(&v)?;
     let schema = cached_schema();
     with_preset(&mut v, schema)?;
     shape::check(&v, schema, "a problem file")?;

@@ -117,6 +117,8 @@ fn a_lap_problem_refuses_the_fields_only_an_event_reads() {
         ),
         ("mesh.substeps=2".into(), "mesh"),
         ("window_s=2".into(), "window_s"),
+        // A part of a scenario is refused as a scenario, not for what it lacks.
+        ("scenario={\"initial_speed_kmh\": 300}".into(), "scenario"),
     ] {
         let e = input_error(load_problem("lap", std::slice::from_ref(&set)));
         assert_eq!(e.path, path, "{set}: {e}");

@@ -57,21 +57,16 @@ pub fn design<'py>(
     }
     let run = match run {
         "lap" => {
-            for (name, given) in [
-                ("cft", cft.is_some()),
-                ("gear", gear.is_some()),
-                ("controller", controller.is_some()),
-                ("metric", metric.is_some()),
-            ] {
-                if given {
-                    return Err(bad(
-                        py,
-                        name,
-                        "given",
-                        "not with run=\"lap\" (the lap chooses ratios and gears itself)",
-                    ));
-                }
-            }
+            refuse_given(
+                py,
+                &[
+                    ("cft", cft.is_some()),
+                    ("gear", gear.is_some()),
+                    ("controller", controller.is_some()),
+                    ("metric", metric.is_some()),
+                ],
+                "not with run=\"lap\" (the lap chooses ratios and gears itself)",
+            )?;
             DesignRun::Lap {
                 strategy: strategy
                     .unwrap_or("optimal")
@@ -80,19 +75,14 @@ pub fn design<'py>(
             }
         }
         "solve" => {
-            for (name, given) in [
-                ("controller", controller.is_some()),
-                ("metric", metric.is_some()),
-            ] {
-                if given {
-                    return Err(bad(
-                        py,
-                        name,
-                        "given",
-                        "not with run=\"solve\" (tune and simulate take it)",
-                    ));
-                }
-            }
+            refuse_given(
+                py,
+                &[
+                    ("controller", controller.is_some()),
+                    ("metric", metric.is_some()),
+                ],
+                "not with run=\"solve\" (tune and simulate take it)",
+            )?;
             let params = &p.file().params;
             let one = |name: &str, v: Option<Bound<'py, PyAny>>, lo: usize, n: usize| {
                 let text = v.map(|v| choice(py, name, &v)).transpose()?;
@@ -149,6 +139,14 @@ pub fn design<'py>(
         Ok((to_json(&DesignSummary::new(&study, result)?)?, values))
     })?
     .or_py(py)
+}
+
+/// The first of `options` that was given, refused with `why`.
+fn refuse_given(py: Python<'_>, options: &[(&str, bool)], why: &str) -> PyResult<()> {
+    match options.iter().find(|(_, given)| *given) {
+        Some((name, _)) => Err(bad(py, name, "given", why)),
+        None => Ok(()),
+    }
 }
 
 /// `vary`: a dict of field path to axis (a list of values or the range text), in axis

@@ -42,7 +42,7 @@ fn timed_samples(
             Objective::MinDissipation,
         )
         .unwrap();
-        for t in run.compute_s {
+        for t in run.compute.iter().map(|t| t.wall_s) {
             if done == iters {
                 return Duration::from_secs_f64(total);
             }

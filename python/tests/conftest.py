@@ -48,11 +48,12 @@ def timing_key(path: tuple) -> bool:
     """Durations and rates in a `timing` section: the wall clock's, they differ run to
     run (wall_time_s, solve_time_s, evaluation_s, qp_*_s, simulations_per_s, and the
     closed loop's compute times per sample, *_us, with over_half_period, the samples
-    whose compute time passed half the period). Counts of work in the same section
+    whose compute time passed half the period, and preempted, those that passed it on
+    the wall clock only). Counts of work in the same section
     (threads, qp_iterations, samples, ...) are compared."""
     return ("timing" in path and isinstance(path[-1], str)
             and (path[-1].endswith("_s") or path[-1].endswith("_us")
-                 or path[-1] == "over_half_period"))
+                 or path[-1] in ("over_half_period", "preempted")))
 
 
 def same(a, b, path=()) -> list[str]:

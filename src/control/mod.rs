@@ -7,17 +7,17 @@
 //! what it means everywhere else (docs/model.md §4–5). The controller's model keeps the nominal
 //! parameters.
 
+pub mod clock;
 pub mod controllers;
 pub mod estimator;
 pub mod mpc;
 pub mod noise;
 pub mod scenarios;
 
-use std::sync::atomic::{AtomicU64, Ordering};
-use std::time::Instant;
-
 use serde::Serialize;
+use std::sync::atomic::{AtomicU64, Ordering};
 
+use crate::control::clock::{timed, StepTime};
 use crate::error::{InputError, KersError};
 use crate::model::plant::Phase;
 use crate::problem::constraints::{ConstraintSet, Verdict, SIM_TOLERANCE};
@@ -216,8 +216,9 @@ pub struct LoopRun {
     pub objective: f64,
     /// One entry per sample while the clutch slipped.
     pub samples: Vec<LoopSample>,
-    /// Wall time of each sample's controller step, s (the measurement is not counted).
-    pub compute_s: Vec<f64>,
+    /// Compute time of each sample's controller step, on the wall and the thread's CPU
+    /// clock (the measurement is not counted).
+    pub compute: Vec<StepTime>,
     /// Of those, the steps whose QP the bounded real-time step missed
     /// ([`SampledController::missed_samples`]).
     pub missed_samples: Option<usize>,
@@ -251,7 +252,7 @@ pub fn run_loop(
     let mut noise = scenario.noise(settings.seed());
     let f_max = scenario.setup.plant.f_max;
     let model = &scenario.model;
-    let (mut samples, mut compute_s) = (Vec::new(), Vec::new());
+    let (mut samples, mut compute) = (Vec::new(), Vec::new());
     let mut pending = 0.0;
     for k in 1.. {
         let snap = sim.snapshot();
@@ -268,8 +269,7 @@ pub fn run_loop(
         if k == 1 {
             controller.prepare(&m);
         }
-        let t0 = Instant::now();
-        let u = controller.command(&m);
+        let (u, time) = timed(|| controller.command(&m));
         if !u.is_finite() {
             return Err(KersError::Numerical(format!(
                 "the controller commanded {u} N at t = {:.4} s (scenario {})",
@@ -277,7 +277,7 @@ pub fn run_loop(
             )));
         }
         let u = u.clamp(0.0, f_max);
-        compute_s.push(t0.elapsed().as_secs_f64());
+        compute.push(time);
         let acting = if settings.delay() {
             std::mem::replace(&mut pending, u)
         } else {
@@ -301,7 +301,7 @@ pub fn run_loop(
         result,
         verdict,
         samples,
-        compute_s,
+        compute,
         missed_samples: controller.missed_samples(),
     })
 }

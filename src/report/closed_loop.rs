@@ -5,9 +5,10 @@
 
 use serde::Serialize;
 
+use crate::control::clock::CpuClock;
 use crate::control::MissPolicy;
 use crate::error::KersError;
-use crate::report::plot::{LinePlot, Role, Series};
+use crate::report::plot::{Dash, LinePlot, Role, Series};
 use crate::report::ticks::time_label;
 use crate::report::OutDir;
 use crate::study::closed_loop::ClosedLoopStudy;
@@ -93,7 +94,8 @@ fn table_of(s: &ClosedLoopStudy, compute: bool) -> String {
         "| controller | constraints met | mean | worst | mean gap | worst gap | QP missed |",
     );
     t.push_str(if compute {
-        " compute median / p99 / max [µs] | over T/2 |\n|---|---|---|---|---|---|---|---|---|\n"
+        " CPU median / p99 / max [µs] | CPU over T/2 | wall p99 / max [µs] | pre-empted |\n\
+         |---|---|---|---|---|---|---|---|---|---|---|\n"
     } else {
         "\n|---|---|---|---|---|---|---|\n"
     });
@@ -110,9 +112,17 @@ fn table_of(s: &ClosedLoopStudy, compute: bool) -> String {
             c.missed_qp.map_or("-".into(), |n| n.to_string()),
         ));
         if compute {
+            let (cpu, wall) = (&ct.cpu, &ct.wall);
             t.push_str(&format!(
-                " {:.2} / {:.2} / {:.2} | {}/{} |",
-                ct.median_us, ct.p99_us, ct.max_us, ct.over_half_period, ct.samples
+                " {:.2} / {:.2} / {:.2} | {}/{} | {:.2} / {:.2} | {} |",
+                cpu.median_us,
+                cpu.p99_us,
+                cpu.max_us,
+                cpu.over_half_period,
+                ct.samples,
+                wall.p99_us,
+                wall.max_us,
+                ct.preempted
             ));
         }
         t.push('\n');
@@ -120,8 +130,20 @@ fn table_of(s: &ClosedLoopStudy, compute: bool) -> String {
     t.push_str(
         "\nGap: to the clairvoyant optimum (a solve with the scenario's true parameters), \
          over the scenarios where every constraint is met. QP missed: the MPC's samples \
-         whose QP its bounded real-time step did not solve (see --mpc-on-miss).\n\nLaws:\n",
+         whose QP its bounded real-time step did not solve (see --mpc-on-miss).\n",
     );
+    if compute {
+        t.push_str(&format!(
+            "Compute time per sample: the thread's CPU time{}, the real-time bound (T/2) \
+             judged on it; pre-empted: samples over T/2 on the wall clock only (the host ran \
+             something else meanwhile).\n",
+            match s.timing.cpu_clock {
+                CpuClock::Thread => "",
+                CpuClock::Wall => " (this system has no thread clock: the wall clock)",
+            }
+        ));
+    }
+    t.push_str("\nLaws:\n");
     for c in &s.controllers {
         t.push_str(&format!("- {}: {}\n", c.name, c.law));
     }
@@ -181,48 +203,63 @@ fn gap_plot(s: &ClosedLoopStudy) -> LinePlot {
     p
 }
 
-/// Share of samples per bin of compute time (four bins a decade, on a log axis from
-/// 1 ns to 100 ms; slower samples fall in the last bin), against the sample period.
+/// Bins of the compute-time histogram: four a decade on a log axis, log10 of the time
+/// in seconds from `LOG_RANGE.0` to `LOG_RANGE.1` (slower samples fall in the last bin).
+const BINS: usize = 32;
+const LOG_RANGE: (f64, f64) = (-9.0, -1.0);
+
+/// The share of `times` (s) per bin, % at each bin's centre; each hump down to zero at
+/// both sides, the empty stretches between left out.
+fn histogram(times: impl Iterator<Item = f64>) -> Vec<(f64, f64)> {
+    let (lo, hi) = LOG_RANGE;
+    let w = (hi - lo) / BINS as f64;
+    let mut counts = [0usize; BINS];
+    let mut n = 0usize;
+    for t in times {
+        let x = t.max(1e-12).log10();
+        counts[(((x - lo) / w).max(0.0) as usize).min(BINS - 1)] += 1;
+        n += 1;
+    }
+    let near = |k: usize| {
+        counts[k.saturating_sub(1)..(k + 2).min(BINS)]
+            .iter()
+            .any(|c| *c > 0)
+    };
+    (0..BINS)
+        .map(|k| {
+            let centre = 10f64.powf(lo + (k as f64 + 0.5) * w);
+            let share = 100.0 * counts[k] as f64 / n.max(1) as f64;
+            (centre, if near(k) { share } else { f64::NAN })
+        })
+        .collect()
+}
+
+/// Share of samples per bin of compute time, each controller's CPU time (solid) and wall
+/// time (dotted, in the same colour), against the sample period.
 fn compute_plot(s: &ClosedLoopStudy) -> LinePlot {
     let mut p = LinePlot::new(
         &format!(
-            "Compute time per sample, {} (MPC misses: {})",
+            "Compute time per sample, {} (MPC misses: {}); CPU solid, wall dotted",
             s.problem,
             match s.mpc_on_miss {
                 MissPolicy::Hold => "hold the plan",
                 MissPolicy::Solve => "clarabel",
             }
         ),
-        "compute time per sample (log scale)",
+        "compute time per sample (log scale; a CPU-clock reading itself takes about 1 µs)",
         "share of samples [%]",
     );
-    const BINS: usize = 32;
-    // log10 of the time in seconds.
-    let (lo, hi) = (-9.0, -1.0);
-    let w = (hi - lo) / BINS as f64;
-    for (i, (c, times)) in s.controllers.iter().zip(&s.compute_s).enumerate() {
-        let mut counts = [0usize; BINS];
-        for &t in times {
-            let x = t.max(1e-12).log10();
-            let k = (((x - lo) / w).max(0.0) as usize).min(BINS - 1);
-            counts[k] += 1;
-        }
-        let n = times.len().max(1) as f64;
-        // Each hump down to zero at both sides; the empty stretches between left out.
-        let near = |k: usize| {
-            counts[k.saturating_sub(1)..(k + 2).min(BINS)]
-                .iter()
-                .any(|c| *c > 0)
+    for (i, (c, times)) in s.controllers.iter().zip(&s.compute).enumerate() {
+        let cpu = histogram(times.iter().map(|t| t.cpu_s));
+        let wall = histogram(times.iter().map(|t| t.wall_s));
+        let look = Series::of(Role::Peer(i), c.name.clone(), cpu);
+        let wall = Series {
+            name: format!("{} (wall)", c.name),
+            points: wall,
+            ..look.clone()
         };
-        let pts = (0..BINS)
-            .map(|k| {
-                let centre = 10f64.powf(lo + (k as f64 + 0.5) * w);
-                let share = 100.0 * counts[k] as f64 / n;
-                (centre, if near(k) { share } else { f64::NAN })
-            })
-            .collect();
-        p.series
-            .push(Series::of(Role::Peer(i), c.name.clone(), pts));
+        p.series.push(look.dash(Dash::Solid));
+        p.series.push(wall.dash(Dash::Dotted));
     }
     let period = s.sample_ms * 1e-3;
     p.vlines
@@ -231,7 +268,7 @@ fn compute_plot(s: &ClosedLoopStudy) -> LinePlot {
         .push((0.5 * period, format!("T/2 = {}", time_label(0.5 * period))));
     p.log_x = true;
     p.x_format = Some(time_label);
-    p.x_range = Some((10f64.powf(lo), 10f64.powf(hi)));
+    p.x_range = Some((10f64.powf(LOG_RANGE.0), 10f64.powf(LOG_RANGE.1)));
     p
 }
 

@@ -14,6 +14,7 @@ use argmin::solver::neldermead::NelderMead;
 use rayon::prelude::*;
 use serde::Serialize;
 
+use crate::control::clock::{CpuClock, StepTime, CPU_CLOCK};
 use crate::control::controllers::{FeedforwardPi, FfPiGains, Replay, SampledPid};
 use crate::control::mpc::Mpc;
 use crate::control::{
@@ -293,9 +294,41 @@ pub struct ClosedLoopStudy {
     /// The clairvoyant optimum's slip phase on the worst scenario: (t, F_N, slip).
     #[serde(skip)]
     pub worst_reference: Vec<(f64, f64, f64)>,
-    /// Every sample's compute time per controller, s (not in the JSON: they vary).
+    /// Every sample's compute time per controller (not in the JSON: they vary).
     #[serde(skip)]
-    pub compute_s: Vec<Vec<f64>>,
+    pub compute: Vec<Vec<StepTime>>,
+}
+
+/// Compute times of a controller's steps on one clock.
+#[derive(Debug, Clone, Serialize)]
+pub struct TimeStats {
+    /// Median, µs.
+    pub median_us: f64,
+    /// 99th percentile, µs.
+    pub p99_us: f64,
+    /// Largest, µs.
+    pub max_us: f64,
+    /// Samples whose step took longer than half the sample period (the real-time
+    /// budget: the other half is the measurement, the actuator and the operating
+    /// system's share).
+    pub over_half_period: usize,
+}
+
+impl TimeStats {
+    fn of(times_s: &[f64], sample_s: f64) -> TimeStats {
+        let mut v: Vec<f64> = times_s.iter().map(|t| t * 1e6).collect();
+        v.sort_by(f64::total_cmp);
+        let at = |q: f64| match v.len() {
+            0 => 0.0,
+            n => v[((n - 1) as f64 * q).round() as usize],
+        };
+        TimeStats {
+            median_us: at(0.5),
+            p99_us: at(0.99),
+            max_us: at(1.0),
+            over_half_period: times_s.iter().filter(|&&t| t > 0.5 * sample_s).count(),
+        }
+    }
 }
 
 /// The compute time of one controller's steps over every sample of every scenario.
@@ -305,37 +338,30 @@ pub struct ComputeTiming {
     pub name: String,
     /// Samples timed.
     pub samples: usize,
-    /// Median, µs.
-    pub median_us: f64,
-    /// 99th percentile, µs.
-    pub p99_us: f64,
-    /// Largest, µs.
-    pub max_us: f64,
-    /// Samples whose step took longer than half the sample period (the real-time
-    /// budget: the other half is the measurement, the actuator and the operating
-    /// system's share on a shared machine).
-    pub over_half_period: usize,
+    /// On the thread's CPU clock: the step's own work, what the real-time bound
+    /// (`over_half_period`) is judged on.
+    pub cpu: TimeStats,
+    /// On the wall clock: the CPU time and whatever the host ran meanwhile.
+    pub wall: TimeStats,
+    /// Samples whose wall time passed half the period while their CPU time did not:
+    /// pre-empted by the host, not over the bound.
+    pub preempted: usize,
 }
 
 impl ComputeTiming {
-    fn of(name: &str, runs: &[LoopRun], sample_s: f64) -> ComputeTiming {
-        let times_s: Vec<f64> = runs
-            .iter()
-            .flat_map(|r| r.compute_s.iter().copied())
-            .collect();
-        let mut v: Vec<f64> = times_s.iter().map(|t| t * 1e6).collect();
-        v.sort_by(f64::total_cmp);
-        let at = |q: f64| match v.len() {
-            0 => 0.0,
-            n => v[((n - 1) as f64 * q).round() as usize],
-        };
+    fn of(name: &str, steps: &[StepTime], sample_s: f64) -> ComputeTiming {
+        let cpu: Vec<f64> = steps.iter().map(|t| t.cpu_s).collect();
+        let wall: Vec<f64> = steps.iter().map(|t| t.wall_s).collect();
+        let half = 0.5 * sample_s;
         ComputeTiming {
             name: name.to_string(),
-            samples: v.len(),
-            median_us: at(0.5),
-            p99_us: at(0.99),
-            max_us: at(1.0),
-            over_half_period: times_s.iter().filter(|&&t| t > 0.5 * sample_s).count(),
+            samples: steps.len(),
+            cpu: TimeStats::of(&cpu, sample_s),
+            wall: TimeStats::of(&wall, sample_s),
+            preempted: steps
+                .iter()
+                .filter(|t| t.wall_s > half && t.cpu_s <= half)
+                .count(),
         }
     }
 }
@@ -345,10 +371,12 @@ impl ComputeTiming {
 pub struct ClosedLoopTiming {
     /// Wall time of the whole study (tuning, references, every run), s.
     pub wall_time_s: f64,
+    /// The clock the CPU times are read from.
+    pub cpu_clock: CpuClock,
     /// Per controller, in the order of the study.
     pub controllers: Vec<ComputeTiming>,
     /// Threads the runs shared the machine's cores with: wall-clock compute times are
-    /// only comparable at the same count and load (a single thread gives the cleanest).
+    /// only comparable at the same count and load; the CPU times are the steps' own.
     pub threads: usize,
 }
 
@@ -868,11 +896,11 @@ pub fn run_closed_loop_observed(
         all_runs.push(runs);
     }
     let worst_scenario = worst_scenario(&controllers, &job.controllers);
-    let compute_s: Vec<Vec<f64>> = all_runs
+    let compute: Vec<Vec<StepTime>> = all_runs
         .iter()
         .map(|runs| {
             runs.iter()
-                .flat_map(|r| r.compute_s.iter().copied())
+                .flat_map(|r| r.compute.iter().copied())
                 .collect()
         })
         .collect();
@@ -889,10 +917,11 @@ pub fn run_closed_loop_observed(
     let timing = ClosedLoopTiming {
         wall_time_s: t0.elapsed().as_secs_f64(),
         threads: rayon::current_num_threads(),
+        cpu_clock: CPU_CLOCK,
         controllers: controllers
             .iter()
-            .zip(&all_runs)
-            .map(|(c, runs)| ComputeTiming::of(&c.name, runs, cx.settings.sample_s()))
+            .zip(&compute)
+            .map(|(c, steps)| ComputeTiming::of(&c.name, steps, cx.settings.sample_s()))
             .collect(),
     };
     Ok(ClosedLoopStudy {
@@ -932,7 +961,7 @@ pub fn run_closed_loop_observed(
         timing,
         worst_runs,
         worst_reference,
-        compute_s,
+        compute,
     })
 }
 
@@ -960,4 +989,31 @@ fn worst_scenario(cs: &[ControllerSummary], specs: &[LoopControllerSpec]) -> usi
             ma.cmp(&mb).then(ga.total_cmp(&gb)).then(b.cmp(&a))
         })
         .unwrap_or(0)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The bound is judged on CPU time: a step the host held up (long on the wall clock,
+    /// short on the CPU) counts as pre-empted, not over the bound; one whose own work is
+    /// long counts over the bound on both clocks.
+    #[test]
+    fn a_preempted_step_is_not_over_the_bound() {
+        let step = |wall_s, cpu_s| StepTime { wall_s, cpu_s };
+        let t = 1e-3;
+        let steps = [
+            step(1e-4, 1e-4),
+            step(8e-4, 1e-4),
+            step(9e-4, 7e-4),
+            step(2e-4, 2e-4),
+        ];
+        let c = ComputeTiming::of("x", &steps, t);
+        assert_eq!(c.samples, 4);
+        assert_eq!(c.cpu.over_half_period, 1);
+        assert_eq!(c.wall.over_half_period, 2);
+        assert_eq!(c.preempted, 1);
+        assert!((c.cpu.max_us - 700.0).abs() < 1e-9, "{:?}", c.cpu);
+        assert!((c.wall.max_us - 900.0).abs() < 1e-9, "{:?}", c.wall);
+    }
 }

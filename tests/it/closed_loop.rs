@@ -568,7 +568,7 @@ fn every_mpc_sample_is_solved_by_the_prediction_or_a_clamp() {
                     base.clone()
                 };
                 let r = run_loop(sc, &mut mpc, &LoopSettings::default(), &set, goal).unwrap();
-                samples += r.compute_s.len();
+                samples += r.compute.len();
                 assert_eq!(
                     mpc.missed(),
                     0,

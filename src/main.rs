@@ -294,9 +294,10 @@ problem's baseline (p:50), tuned-p / tuned-pi / tuned-pid (tuned on the nominal 
 optimum's F_N(t) as feedforward plus a PI on the error to its slip; its gains, and a back-off
 of the lock-up deadline for the reference, tuned by Nelder-Mead for the worst case over the
 scenarios), mpc (nonlinear MPC by real-time iteration: one SQP iteration of the same
-two-phase transcription per sample, on the nominal model), mpc+estimator (the same, mu_d
-estimated online by recursive least squares on the slip rate, after a 30 ms probe at 3 % of
-F_N,max), or any fixed law (p:KP, pi:KP,KI, pid:..., const:F). The reference of each
+two-phase transcription per sample, on the nominal model; its margin on a deadline grows
+with the measured slip rate's shortfall against the model's), mpc+estimator (the same, mu_d
+estimated online by recursive least squares on the slip rate, with the drift's scale, after
+a 30 ms probe at 3 % of F_N,max), or any fixed law (p:KP, pi:KP,KI, pid:..., const:F). The reference of each
 scenario is the clairvoyant optimum: the same ratio solved with its true parameters from its
 true trigger state, under the nominal problem's constraints; no causal controller beats it.
 A scenario file: {\"scenarios\": [{\"name\": \"hot clutch\", \"friction_factor\": 0.8,
@@ -307,7 +308,9 @@ Writes results/<problem>/closed-loop/: closed_loop.md (the table), closed_loop.c
 controller and scenario: lock-up time, slip loss, objective, constraints, gap), closed_loop.json,
 worst_normal_force.svg and worst_slip.svg (every controller on the worst scenario, with its
 clairvoyant optimum), gap.svg (the gap per scenario), compute_time.svg (compute time per
-sample against the sample period). A run over a second shows its progress on a terminal (runs
+sample against the sample period: the thread's CPU time, which the real-time bound T/2 is
+judged on, and the wall time; a sample over T/2 on the wall clock only is counted as
+pre-empted by the host). A run over a second shows its progress on a terminal (runs
 done out of all: each scenario's clairvoyant optimum, then every controller on every scenario,
 with the controller under way and an ETA); never on a pipe, nor with --quiet.
 ", results_note!()))]

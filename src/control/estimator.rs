@@ -9,13 +9,19 @@ use crate::model::plant::{Phase, Plant};
 use crate::sim::simulate::slip_rate;
 
 /// θ = mu_d / mu_d,nominal by recursive least squares (no forgetting: mu_d is constant
-/// over one engagement).
+/// over one engagement), together with α, the scale of the slip's drift a(x) (the rate at
+/// zero force: drag, rolling and the car's inertia, which a mass the model does not know
+/// changes). Without α, a drift the model has wrong is read as friction: over a light
+/// probe the two regressors are nearly parallel, and a few percent of drift becomes a
+/// few percent of mu_d. The samples at zero force that follow the probe fix α, and with
+/// it θ.
 #[derive(Debug, Clone)]
 pub struct FrictionRls {
-    theta: f64,
-    /// The estimate's variance, in units of the measurement noise's.
-    p: f64,
-    /// Sum of squared prediction residuals y - φθ and their count: the noise's variance.
+    /// (α, θ).
+    x: [f64; 2],
+    /// Their covariance, in units of the measurement noise's variance.
+    p: [[f64; 2]; 2],
+    /// Sum of squared prediction residuals y - φ·x and their count: the noise's variance.
     residuals: (f64, u32),
     last: Option<(f64, f64, f64, f64)>,
 }
@@ -23,8 +29,8 @@ pub struct FrictionRls {
 impl Default for FrictionRls {
     fn default() -> Self {
         FrictionRls {
-            theta: 1.0,
-            p: 1e2,
+            x: [1.0, 1.0],
+            p: [[1e2, 0.0], [0.0, 1e2]],
             residuals: (0.0, 0),
             last: None,
         }
@@ -34,7 +40,7 @@ impl Default for FrictionRls {
 impl FrictionRls {
     /// The estimate of mu_d / mu_d,nominal.
     pub fn theta(&self) -> f64 {
-        self.theta
+        self.x[1]
     }
 
     /// The estimate's standard deviation: √(p σ²), σ² the mean squared residual of
@@ -44,7 +50,7 @@ impl FrictionRls {
         if n == 0 {
             return 0.0;
         }
-        (self.p * sum / f64::from(n)).sqrt()
+        (self.p[1][1] * sum / f64::from(n)).sqrt()
     }
 
     /// One sample: the measurement and the force applied since the previous one (N).
@@ -61,9 +67,9 @@ impl FrictionRls {
                 let r1 = rates(nominal, Phase::Slip, tau, ww, wf, nominal.f_max);
                 let a = slip_rate(nominal, tau, &r0);
                 let b = (slip_rate(nominal, tau, &r1) - a) / nominal.f_max;
-                let phi = b * force_since_last * dt;
-                let y = slip - s0 - a * dt;
-                let r = y - phi * self.theta;
+                let phi = [a * dt, b * force_since_last * dt];
+                let y = slip - s0;
+                let r = y - phi[0] * self.x[0] - phi[1] * self.x[1];
                 self.residuals = (self.residuals.0 + r * r, self.residuals.1 + 1);
                 self.gain(phi, y);
             }
@@ -71,14 +77,45 @@ impl FrictionRls {
         self.last = Some((m.t, slip, m.w_w, m.w_f));
     }
 
-    /// The scalar RLS step on y = θ φ, φ scaled to O(1) by the slip's own size.
-    fn gain(&mut self, phi: f64, y: f64) {
-        if phi.abs() < 1e-9 {
-            return;
+    /// The RLS step on y = φ·x.
+    fn gain(&mut self, phi: [f64; 2], y: f64) {
+        let p = &self.p;
+        let pphi = [
+            p[0][0] * phi[0] + p[0][1] * phi[1],
+            p[1][0] * phi[0] + p[1][1] * phi[1],
+        ];
+        let denom = 1.0 + phi[0] * pphi[0] + phi[1] * pphi[1];
+        let k = [pphi[0] / denom, pphi[1] / denom];
+        let e = y - phi[0] * self.x[0] - phi[1] * self.x[1];
+        for i in 0..2 {
+            self.x[i] += k[i] * e;
+            for j in 0..2 {
+                self.p[i][j] -= k[i] * pphi[j];
+            }
         }
-        let k = self.p * phi / (1.0 + phi * phi * self.p);
-        self.theta += k * (y - phi * self.theta);
-        self.p -= k * phi * self.p;
-        self.theta = self.theta.clamp(0.2, 5.0);
+        self.x[1] = self.x[1].clamp(0.2, 5.0);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A light probe (the force term a third of the drift), then zero force, the drift
+    /// 5 % off the model's: a fit of θ alone reads the probe's samples as θ = 0.95; with
+    /// the drift's scale, the samples at zero force fix α and θ follows, up to the pull
+    /// of the prior (a weight of 1/100 against the probe's 100 samples of 0.01).
+    #[test]
+    fn a_drift_the_model_has_wrong_is_not_read_as_friction() {
+        let (alpha, theta) = (1.05, 0.8);
+        let mut rls = FrictionRls::default();
+        let (a_dt, b_dt) = (-0.3, -0.1);
+        for k in 0..300 {
+            let force = if k < 100 { 1.0 } else { 0.0 };
+            let phi = [a_dt, b_dt * force];
+            rls.gain(phi, alpha * phi[0] + theta * phi[1]);
+        }
+        assert!((rls.theta() - theta).abs() < 5e-3, "{}", rls.theta());
+        assert!((rls.x[0] - alpha).abs() < 5e-3, "{:?}", rls.x);
     }
 }

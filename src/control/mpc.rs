@@ -1,9 +1,13 @@
 //! Nonlinear MPC by real-time iteration (Diehl, Bock and Schlöder 2005): at each sample
-//! one SQP iteration of the same two-phase transcription (docs/model.md §7, on the coarser
-//! [`PREDICTION_MESH`]) from the measured state, the horizon shrinking with the phase
+//! a bounded number of SQP iterations (one by default) of the same two-phase
+//! transcription (docs/model.md §7, on the coarser [`PREDICTION_MESH`], a long slip phase
+//! on more intervals) from the measured state, the horizon shrinking with the phase
 //! durations free, warm-started from the previous sample's solution; it predicts with
 //! the nominal model and enforces the problem's constraint set (the deadline and budget
-//! shifted by what has passed). The NLP is retargeted in place and its SQP workspace
+//! shifted by what has passed). The deadline's margin is what the MPC measures of its
+//! model's error: the plant's slip rate against the model's ([`SlipRateMismatch`]); the
+//! friction estimator's uncertainty enters through the model, planned at the estimate's
+//! pessimistic end. The NLP is retargeted in place and its SQP workspace
 //! kept (clarabel's set-up included, so a run depends on its own samples only: each
 //! scenario runs a fresh copy), so that the last QP's active set predicts the next.
 //! The sample's QP is solved by that prediction alone, a few factorisations: a QP it
@@ -13,17 +17,13 @@
 use crate::control::estimator::FrictionRls;
 use crate::control::{Measurement, MissPolicy, SampledController};
 use crate::error::KersError;
-use crate::model::plant::Plant;
+use crate::model::dynamics::rates;
+use crate::model::plant::{Phase, Plant};
 use crate::ocp::solve::combination_nlp;
 use crate::ocp::sqp::{self, ActiveSetGuess, Nlp, PredictedStep, Sqp, SqpSettings, SqpWorkspace};
 use crate::ocp::transcription::{ConstraintSet, Layout, Mesh, Objective, Transcription};
 use crate::problem::Problem;
-
-/// Margin the MPC keeps from a lock-up deadline, as a fraction of it. One SQP iteration
-/// per sample leaves the prediction a little inconsistent, and the friction estimate is
-/// a few percent off in the first samples: measured on the robust set, 1 % missed the
-/// deadline on every weak clutch, 10 % meets it on all 27 (README).
-const DEADLINE_MARGIN: f64 = 0.10;
+use crate::sim::simulate::slip_rate;
 
 /// The prediction's mesh at most (the problem's, where it is coarser). Measured on
 /// min-dissipation-charge (j = 3, nominal plant, 1 ms samples): the problem's 50 + 50
@@ -35,6 +35,23 @@ pub const PREDICTION_MESH: Mesh = Mesh {
     locked_intervals: 15,
     substeps: 2,
 };
+
+/// The longest slip interval of the prediction at the trigger, s: a longer slip phase
+/// gets more intervals, up to [`MAX_SLIP_INTERVALS`] (and the problem's own mesh). The
+/// force is linear between nodes, so the corner where a rate-limited ramp meets F_N,max
+/// is rounded over about one interval, and that rounding is paid at every sample:
+/// measured on min-time-charge j = 0 (a 1.25 s slip), 30 intervals lose 0.80 % of the
+/// lock-up time, 40 lose 0.47 %, 50 lose 0.32 %.
+const MAX_SLIP_INTERVAL_S: f64 = 0.025;
+/// See [`MAX_SLIP_INTERVAL_S`]: at 1 ms samples a step of 50 + 15 intervals costs about
+/// 2.5 times one of 30 + 15.
+const MAX_SLIP_INTERVALS: usize = 50;
+
+/// The prediction's slip intervals for a nominal slip phase of `t1` s.
+fn slip_intervals_for(t1: f64) -> usize {
+    ((t1 / MAX_SLIP_INTERVAL_S).ceil() as usize)
+        .clamp(PREDICTION_MESH.slip_intervals, MAX_SLIP_INTERVALS)
+}
 
 /// Largest relative change of the prediction's friction coefficient per sample.
 const MODEL_STEP: f64 = 0.01;
@@ -52,6 +69,65 @@ const SHARP_FORCE: f64 = 0.5;
 const PROBE_FRACTION: f64 = 0.03;
 /// How long the probe lasts, s.
 const PROBE_S: f64 = 0.03;
+
+/// How long the slip-rate mismatch is averaged over, s.
+const MISMATCH_S: f64 = 0.02;
+
+/// The measured slip rate against the prediction model's, over the samples so far: how
+/// much slower the plant's slip falls than the model says (the part of the mismatch the
+/// model still misses, whatever its cause: a friction estimate that lags, a mass or a
+/// drag the model does not know). A plant whose slip falls the fraction r slower locks
+/// up r times the time left later than the plan: the deadline margin.
+#[derive(Debug, Clone, Default)]
+struct SlipRateMismatch {
+    /// (measured - model) / |model| slip rate, averaged over [`MISMATCH_S`].
+    shortfall: f64,
+    /// The model's slip rate over the last period, rad/s².
+    model_rate: f64,
+    /// The variance of the measured slip's noise, (rad/s)², from the differences of
+    /// successive one-sample prediction residuals (6 σ² for white noise; the mismatch
+    /// itself changes little from one sample to the next).
+    noise_var: f64,
+    /// The last one-sample prediction residual, measured less model slip change, rad/s.
+    residual: Option<f64>,
+    /// The last sample: (t, w_w, w_f, slip).
+    last: Option<(f64, f64, f64, f64)>,
+}
+
+impl SlipRateMismatch {
+    /// One sample `m` of the plant, the force applied since the last one, and the model.
+    fn update(&mut self, model: &Plant, m: &Measurement, applied: f64) {
+        let tau = model.slip_ratio();
+        let slip = model.slip(m.w_w, m.w_f, tau);
+        if let Some((t0, w_w0, w_f0, s0)) = self.last {
+            let dt = m.t - t0;
+            let (ww, wf) = (0.5 * (w_w0 + m.w_w), 0.5 * (w_f0 + m.w_f));
+            let r = rates(model, Phase::Slip, tau, ww, wf, applied);
+            self.model_rate = slip_rate(model, tau, &r);
+            let a = (dt / MISMATCH_S).min(1.0);
+            let residual = slip - s0 - self.model_rate * dt;
+            if dt > 0.0 && self.model_rate.abs() > 1e-9 {
+                // Slip falls (its rate is negative): a slower plant has the larger rate.
+                let rel = residual / dt / self.model_rate.abs();
+                self.shortfall += a * (rel - self.shortfall);
+            }
+            if let Some(r0) = self.residual {
+                let d = residual - r0;
+                self.noise_var += a * (d * d / 6.0 - self.noise_var);
+            }
+            self.residual = Some(residual);
+        }
+        self.last = Some((m.t, m.w_w, m.w_f, slip));
+    }
+
+    /// The margin to keep from a deadline `left` s away, s: the shortfall beyond two
+    /// standard errors of the sensor noise in its average (the slip's noise over the
+    /// averaging time, against the slip's change over it).
+    fn margin(&self, left: f64) -> f64 {
+        let noise = self.noise_var.sqrt() / (MISMATCH_S * self.model_rate.abs()).max(1e-12);
+        (self.shortfall - 2.0 * noise).max(0.0) * left.max(0.0)
+    }
+}
 
 /// The MPC's fixed data and its warm start.
 pub struct Mpc {
@@ -92,6 +168,8 @@ pub struct Mpc {
     missed: usize,
     /// The slip loss so far, from the model and the measurements, J.
     loss_j: f64,
+    /// The plant's slip rate against the model's: the deadline's margin.
+    mismatch: SlipRateMismatch,
 }
 
 impl Clone for Mpc {
@@ -121,14 +199,18 @@ impl Clone for Mpc {
             on_miss: self.on_miss,
             missed: self.missed,
             loss_j: self.loss_j,
+            mismatch: self.mismatch.clone(),
         }
     }
 }
 
 impl Mpc {
     /// The MPC of combination (`cft`, `gear`) of the nominal `problem` under `set`, with
-    /// `iterations` SQP iterations per sample (1: real-time iteration). The nominal
-    /// optimum is solved here, before the event, as the first warm start.
+    /// at most `iterations` SQP iterations per sample (1: real-time iteration), each by
+    /// the active-set prediction alone (a bound on work, not on time: the loop stays
+    /// deterministic). The nominal optimum is solved here, before the event, as the first
+    /// warm start, and again on more slip intervals where its slip phase is long
+    /// ([`MAX_SLIP_INTERVAL_S`]).
     pub fn new(
         problem: &Problem,
         cft: usize,
@@ -138,18 +220,24 @@ impl Mpc {
         iterations: usize,
     ) -> Result<Mpc, KersError> {
         let file = problem.file();
-        let coarse = problem.edited(|f| {
-            f.mesh.slip_intervals = f.mesh.slip_intervals.min(PREDICTION_MESH.slip_intervals);
-            f.mesh.locked_intervals = f
-                .mesh
-                .locked_intervals
-                .min(PREDICTION_MESH.locked_intervals);
-            f.mesh.substeps = f.mesh.substeps.min(PREDICTION_MESH.substeps);
-        })?;
-        let (tr, z0) = combination_nlp(&coarse, cft, gear)?;
         let settings = SqpSettings::of(&file.solver)?;
-        let mut ws = None;
-        let res = sqp::solve_in(&tr, &z0, &settings, &mut ws, &mut ());
+        let nominal = |slip_intervals: usize| -> Result<_, KersError> {
+            let coarse = problem.edited(|f| {
+                let m = &mut f.mesh;
+                m.slip_intervals = m.slip_intervals.min(slip_intervals);
+                m.locked_intervals = m.locked_intervals.min(PREDICTION_MESH.locked_intervals);
+                m.substeps = m.substeps.min(PREDICTION_MESH.substeps);
+            })?;
+            let (tr, z0) = combination_nlp(&coarse, cft, gear)?;
+            let mut ws = None;
+            let res = sqp::solve_in(&tr, &z0, &settings, &mut ws, &mut ());
+            Ok((tr, res, ws))
+        };
+        let (mut tr, mut res, mut ws) = nominal(PREDICTION_MESH.slip_intervals)?;
+        let wanted = slip_intervals_for(tr.unscale(&res.z)[tr.layout.t1]);
+        if wanted.min(file.mesh.slip_intervals) > tr.mesh.slip_intervals {
+            (tr, res, ws) = nominal(wanted)?;
+        }
         let nominal_guess = ws.and_then(|w| w.active_set_guess());
         Ok(Mpc {
             model: tr.plant.clone(),
@@ -175,6 +263,7 @@ impl Mpc {
             on_miss: MissPolicy::Hold,
             missed: 0,
             loss_j: 0.0,
+            mismatch: SlipRateMismatch::default(),
         })
     }
 
@@ -213,7 +302,7 @@ impl Mpc {
     fn deadline_left(&self, t: f64) -> Option<f64> {
         self.set
             .lockup_deadline_s
-            .map(|d| d * (1.0 - DEADLINE_MARGIN) - t)
+            .map(|d| d - t - self.mismatch.margin(d - t))
     }
 
     /// The constraint set as seen from `t` s after the trigger: the deadline (less its
@@ -425,13 +514,14 @@ impl Mpc {
 
     /// The estimator's update and the prediction model's friction after it.
     fn update_model(&mut self, m: &Measurement, force_now: f64) {
-        let Some(est) = self.estimator.as_mut() else {
-            return;
-        };
         // The force over the last period: the held command, or the actuator's mean.
         let applied = match m.applied_force {
             Some(f) => 0.5 * (f + self.last_applied),
             None => self.last_command,
+        };
+        self.mismatch.update(&self.model, m, applied);
+        let Some(est) = self.estimator.as_mut() else {
+            return;
         };
         est.update(&self.nominal, m, applied);
         // Planned with the estimate's pessimistic end: two standard deviations weaker
@@ -453,9 +543,11 @@ impl Mpc {
         };
     }
 
-    /// The sample's SQP iteration(s) from the warm start `z0`: the plan, physical
-    /// units. None when the prediction missed and no plan meets the deadline any more:
-    /// the caller clamps (as the elastic QP would).
+    /// The sample's SQP iterations from the warm start `z0`, until converged or
+    /// `iterations`: the plan, physical units. A QP the prediction misses after the first
+    /// iteration ends them (the plan so far stands). None when the first QP is missed
+    /// and no plan meets the deadline any more: the caller clamps (as the elastic QP
+    /// would).
     fn iterate(&mut self, m: &Measurement, force_now: f64, z0: Vec<f64>) -> Option<Vec<f64>> {
         let tr = self.tr.as_ref()?;
         if self.ws.is_none() {
@@ -474,26 +566,29 @@ impl Mpc {
         // The warm start is close: a full step, not the cold start's cautious radius.
         st.radius = 1.0;
         for k in 0..self.iterations {
-            let done = if k > 0 {
-                run.step(&mut st).is_some()
-            } else {
-                match run.predicted_step(&mut st) {
-                    PredictedStep::Done(r) => r.is_some(),
-                    PredictedStep::NotPredicted if !can_lock_in_time(tr, force_now, m) => {
-                        return None;
-                    }
-                    PredictedStep::NotPredicted => {
-                        self.missed += 1;
-                        if self.on_miss == MissPolicy::Hold {
-                            // The last plan, moved on by the sample (the warm start).
-                            break;
-                        }
-                        run.step(&mut st).is_some()
+            if k > 0 && run.converged(&mut st).is_some() {
+                break;
+            }
+            match run.predicted_step(&mut st) {
+                PredictedStep::Done(r) => {
+                    if r.is_some() {
+                        break;
                     }
                 }
-            };
-            if done {
-                break;
+                PredictedStep::NotPredicted if k > 0 => break,
+                PredictedStep::NotPredicted if !can_lock_in_time(tr, force_now, m) => {
+                    return None;
+                }
+                PredictedStep::NotPredicted => {
+                    self.missed += 1;
+                    if self.on_miss == MissPolicy::Hold {
+                        // The last plan, moved on by the sample (the warm start).
+                        break;
+                    }
+                    if run.step(&mut st).is_some() {
+                        break;
+                    }
+                }
             }
         }
         Some(tr.unscale(&st.z))

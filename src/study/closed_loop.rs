@@ -666,10 +666,11 @@ fn build(spec: &LoopControllerSpec, cx: &Context, ev: &Evaluator) -> Result<Buil
                 .with_on_miss(cx.settings.on_miss());
             let mut law = String::from(
                 "nonlinear MPC, one SQP iteration per sample (real-time iteration) of the two-phase \
-                 transcription (at most 30 + 15 intervals) on the nominal model, shrinking \
-                 horizon, warm start from the previous sample, the plan at the trigger made \
-                 before the event, 10 % margin on a deadline, clamping when the model cannot \
-                 meet it",
+                 transcription (30 + 15 intervals, up to 50 slip intervals of at most 25 ms on \
+                 a long slip phase) on the nominal model, shrinking horizon, warm start from \
+                 the previous sample, the plan at the trigger made before the event, a margin \
+                 on a deadline from the measured slip rate against the model's, clamping when \
+                 the model cannot meet it",
             );
             law.push_str(match cx.settings.on_miss() {
                 MissPolicy::Hold => "; a QP the active-set prediction misses holds the last plan",

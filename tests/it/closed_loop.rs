@@ -10,10 +10,19 @@ use kers_opt::study::closed_loop::{
 };
 
 fn study(problem: &str, controllers: Vec<LoopControllerSpec>, set: ScenarioSet) -> ClosedLoopStudy {
+    study_on(problem, 3, controllers, set)
+}
+
+fn study_on(
+    problem: &str,
+    cft: usize,
+    controllers: Vec<LoopControllerSpec>,
+    set: ScenarioSet,
+) -> ClosedLoopStudy {
     let p = load_problem(problem, &[]).unwrap();
     let job = ClosedLoopJob {
         controllers,
-        cft: Some(3),
+        cft: Some(cft),
         gear: None,
         scenarios: set,
         settings: LoopSettings::default(),
@@ -476,14 +485,51 @@ fn the_friction_estimator_converges_before_lock_up() {
     }
 }
 
+/// The ratios of `problem` whose nominal optimum solves, with a slip phase.
+fn feasible_ratios(problem: &str) -> Vec<usize> {
+    let p = load_problem(problem, &[]).unwrap();
+    let sol = kers_opt::ocp::solve::solve_problem(&p, None, None).unwrap();
+    let mut js: Vec<usize> = sol
+        .combinations
+        .iter()
+        .filter(|c| c.status.is_solved() && c.phase_durations_s[0] > 0.0)
+        .map(|c| c.cft_index)
+        .collect();
+    js.sort_unstable();
+    js.dedup();
+    js
+}
+
+/// With no mismatch and no noise, at 1 ms samples, the MPC (with and without the
+/// estimator) meets every constraint and comes within 0.5 % of the clairvoyant optimum
+/// on every ratio whose optimum exists, on both problems the MPC serves (issue #25): a
+/// deadline margin that grows only with a measured mismatch costs nothing here, and a
+/// long slip phase is predicted on intervals of at most 25 ms.
 #[test]
-fn without_mismatch_the_mpc_reproduces_the_optimum() {
-    let s = study(
-        "min-time-charge",
-        vec![LoopControllerSpec::Mpc, LoopControllerSpec::MpcEstimator],
-        ScenarioSet::Nominal,
-    );
-    each_reproduces_the_optimum(&s);
+fn without_mismatch_the_mpc_reproduces_the_optimum_on_every_ratio() {
+    for problem in ["min-dissipation-charge", "min-time-charge"] {
+        let ratios = feasible_ratios(problem);
+        assert_eq!(ratios, [0, 1, 2, 3], "{problem}");
+        for j in ratios {
+            let s = study_on(
+                problem,
+                j,
+                vec![LoopControllerSpec::Mpc, LoopControllerSpec::MpcEstimator],
+                ScenarioSet::Nominal,
+            );
+            for c in &s.controllers {
+                let r = &c.results[0];
+                assert!(r.feasible, "{problem} j = {j}, {}: {}", c.name, r.missed);
+                let gap = r.gap_to_clairvoyant_rel.unwrap();
+                assert!(
+                    gap.abs() < 5e-3,
+                    "{problem} j = {j}, {}: gap {:+.3} %",
+                    c.name,
+                    100.0 * gap
+                );
+            }
+        }
+    }
 }
 
 #[test]
@@ -512,8 +558,9 @@ fn a_request_without_a_solved_optimum_says_why_in_physical_terms() {
 }
 
 /// The MPC with the friction estimator meets the hard lock-up deadline on every robust
-/// plant where the clairvoyant optimum is feasible, and its worst slip loss is below the
-/// robustly tuned PI's (issue #13's test).
+/// plant where the clairvoyant optimum is feasible, its worst slip loss is below the
+/// robustly tuned PI's (issue #13's test), and its worst gap to the clairvoyant optimum
+/// is below 1 % (issue #25).
 #[test]
 fn the_mpc_with_the_estimator_meets_every_deadline_and_beats_the_robust_pi() {
     let s = study(
@@ -536,6 +583,38 @@ fn the_mpc_with_the_estimator_meets_every_deadline_and_beats_the_robust_pi() {
         mpc.worst_objective,
         pi.worst_objective
     );
+    meets_every_feasible_scenario_within(&s, 1, 1e-2);
+}
+
+/// Controller `c` of `s` meets every constraint wherever the clairvoyant optimum is
+/// feasible, with a worst gap to it below `worst`.
+fn meets_every_feasible_scenario_within(s: &ClosedLoopStudy, c: usize, worst: f64) {
+    let c = &s.controllers[c];
+    for r in &c.results {
+        if s.scenarios[r.scenario].clairvoyant_objective.is_some() {
+            assert!(
+                r.feasible,
+                "{}, scenario {}: {}",
+                c.name, r.scenario, r.missed
+            );
+        }
+    }
+    let gap = c.worst_gap_rel.unwrap();
+    assert!(gap < worst, "{}: worst gap {:+.3} %", c.name, 100.0 * gap);
+}
+
+/// On the robust set of min-time-charge (a rate-limited ramp, a speed to reach), the
+/// MPC with the estimator meets every constraint and stays within 1 % of each plant's
+/// clairvoyant optimum.
+#[test]
+fn the_mpc_with_the_estimator_stays_within_one_percent_on_the_robust_min_time_set() {
+    let s = study(
+        "min-time-charge",
+        vec![LoopControllerSpec::MpcEstimator],
+        ScenarioSet::Robust,
+    );
+    assert_eq!(s.scenarios.len(), 27);
+    meets_every_feasible_scenario_within(&s, 0, 1e-2);
 }
 
 /// Real time without a clock: on the robust set of min-dissipation-charge (a hard

@@ -26,11 +26,18 @@ pub struct FrictionRls {
     last: Option<(f64, f64, f64, f64)>,
 }
 
+/// The prior: (α, θ) = (1, 1), each of variance [`PRIOR_VARIANCE`] (in units of the
+/// measurement noise's variance): a pull towards the nominal model that keeps the first
+/// noisy samples from throwing the estimate about.
+const PRIOR: [f64; 2] = [1.0, 1.0];
+/// See [`PRIOR`].
+const PRIOR_VARIANCE: f64 = 1e2;
+
 impl Default for FrictionRls {
     fn default() -> Self {
         FrictionRls {
-            x: [1.0, 1.0],
-            p: [[1e2, 0.0], [0.0, 1e2]],
+            x: PRIOR,
+            p: [[PRIOR_VARIANCE, 0.0], [0.0, PRIOR_VARIANCE]],
             residuals: (0.0, 0),
             last: None,
         }
@@ -41,6 +48,27 @@ impl FrictionRls {
     /// The estimate of mu_d / mu_d,nominal.
     pub fn theta(&self) -> f64 {
         self.x[1]
+    }
+
+    /// θ from the data alone, without the prior's pull towards 1: the least-squares fit
+    /// of the samples so far, x0 + (I - P/P0)⁻¹ (x - x0). Over a light probe the prior
+    /// still holds the estimate a good part of the way to the nominal friction (half of
+    /// it after 50 ms of probe and drift on a clutch 20 % weak); the data's own fit does
+    /// not, and the gap between the two is the prior's share of the estimate. None while
+    /// the data do not determine both parameters.
+    pub fn theta_data_only(&self) -> Option<f64> {
+        let p = &self.p;
+        let a = [
+            [1.0 - p[0][0] / PRIOR_VARIANCE, -p[0][1] / PRIOR_VARIANCE],
+            [-p[1][0] / PRIOR_VARIANCE, 1.0 - p[1][1] / PRIOR_VARIANCE],
+        ];
+        let det = a[0][0] * a[1][1] - a[0][1] * a[1][0];
+        if det.abs() < 1e-6 {
+            return None;
+        }
+        let d = [self.x[0] - PRIOR[0], self.x[1] - PRIOR[1]];
+        let theta = PRIOR[1] + (a[0][0] * d[1] - a[1][0] * d[0]) / det;
+        Some(theta.clamp(0.2, 5.0))
     }
 
     /// The estimate's standard deviation: √(p σ²), σ² the mean squared residual of
@@ -117,5 +145,22 @@ mod tests {
         }
         assert!((rls.theta() - theta).abs() < 5e-3, "{}", rls.theta());
         assert!((rls.x[0] - alpha).abs() < 5e-3, "{:?}", rls.x);
+    }
+
+    /// Exact data, a few samples of probe and of drift: the estimate is still held
+    /// towards the prior, the data's own fit is not.
+    #[test]
+    fn the_data_alone_fit_the_friction_the_prior_still_pulls_at() {
+        let (alpha, theta) = (1.0, 0.8);
+        let mut rls = FrictionRls::default();
+        assert_eq!(rls.theta_data_only(), None);
+        for k in 0..20 {
+            let force = if k < 10 { 1.0 } else { 0.0 };
+            let phi = [-0.08, -0.03 * force];
+            rls.gain(phi, alpha * phi[0] + theta * phi[1]);
+        }
+        assert!(rls.theta() - theta > 1e-2, "{}", rls.theta());
+        let fit = rls.theta_data_only().unwrap();
+        assert!((fit - theta).abs() < 1e-9, "{fit}");
     }
 }

@@ -298,11 +298,13 @@ impl Mpc {
     }
 
     /// Time left at `t` to the lock-up deadline less its margin, s (negative once
-    /// passed); None without a deadline.
+    /// passed); None without a deadline. The margin: the measured mismatch's
+    /// ([`SlipRateMismatch::margin`]), and half a sample period, since a held command
+    /// places the lock-up, which falls between samples, only to within a period.
     fn deadline_left(&self, t: f64) -> Option<f64> {
         self.set
             .lockup_deadline_s
-            .map(|d| d - t - self.mismatch.margin(d - t))
+            .map(|d| d - t - self.mismatch.margin(d - t) - 0.5 * self.sample_s)
     }
 
     /// The constraint set as seen from `t` s after the trigger: the deadline (less its
@@ -527,7 +529,12 @@ impl Mpc {
         // Planned with the estimate's pessimistic end: two standard deviations weaker
         // (at most half the estimate), so that a clutch the probe could not see through
         // the sensor noise is planned as a weak one until the clamp shows it.
-        let pessimistic = (est.theta() - 2.0 * est.theta_std()).max(0.5 * est.theta());
+        // The weaker of the estimate and the data's own fit: the prior's pull towards
+        // the nominal friction is an uncertainty, planned on its pessimistic side.
+        let theta = est
+            .theta_data_only()
+            .map_or(est.theta(), |t| t.min(est.theta()));
+        let pessimistic = (theta - 2.0 * est.theta_std()).max(0.5 * theta);
         let ratio = self.nominal.k * pessimistic / self.model.k;
         // The model follows by at most MODEL_STEP per sample: a jump of a few percent
         // changes the plan's active set (its switching node), which the prediction

@@ -603,18 +603,24 @@ fn meets_every_feasible_scenario_within(s: &ClosedLoopStudy, c: usize, worst: f6
     assert!(gap < worst, "{}: worst gap {:+.3} %", c.name, 100.0 * gap);
 }
 
-/// On the robust set of min-time-charge (a rate-limited ramp, a speed to reach), the
-/// MPC with the estimator meets every constraint and stays within 1 % of each plant's
-/// clairvoyant optimum.
+/// On the robust set, on every ratio whose nominal optimum exists, of min-time-charge (a
+/// rate-limited ramp, a speed to reach) and min-dissipation-charge (a hard deadline),
+/// the MPC with the estimator meets every constraint wherever the clairvoyant optimum
+/// is feasible and stays within 1 % of it.
 #[test]
-fn the_mpc_with_the_estimator_stays_within_one_percent_on_the_robust_min_time_set() {
-    let s = study(
-        "min-time-charge",
-        vec![LoopControllerSpec::MpcEstimator],
-        ScenarioSet::Robust,
-    );
-    assert_eq!(s.scenarios.len(), 27);
-    meets_every_feasible_scenario_within(&s, 0, 1e-2);
+fn the_mpc_with_the_estimator_stays_within_one_percent_on_every_robust_ratio() {
+    for problem in ["min-time-charge", "min-dissipation-charge"] {
+        for j in feasible_ratios(problem) {
+            let s = study_on(
+                problem,
+                j,
+                vec![LoopControllerSpec::MpcEstimator],
+                ScenarioSet::Robust,
+            );
+            assert_eq!(s.scenarios.len(), 27);
+            meets_every_feasible_scenario_within(&s, 0, 1e-2);
+        }
+    }
 }
 
 /// Real time without a clock: on the robust set of min-dissipation-charge (a hard

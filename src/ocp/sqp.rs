@@ -504,8 +504,9 @@ impl SqpWorkspace {
         self.qp.guess()
     }
 
-    /// The QP method that answered each solved QP of the last run (second-order
-    /// corrections and elastic QPs included), in order.
+    /// The QP method that answered each solved plain QP of the last run (second-order
+    /// corrections included; the elastic QPs, always clarabel's, are not listed), in
+    /// order.
     pub fn qp_answers(&self) -> &[QpMethod] {
         self.qp.answers()
     }

@@ -155,8 +155,9 @@ impl Cascade {
         self.answers.clear();
     }
 
-    /// The method that answered each solved QP since the run began (second-order
-    /// corrections and elastic QPs included), in order.
+    /// The method that answered each solved plain QP since the run began (second-order
+    /// corrections included; the elastic QPs, always clarabel's, are not listed), in
+    /// order.
     pub fn answers(&self) -> &[QpMethod] {
         &self.answers
     }

@@ -5,7 +5,7 @@
 //! durations free, warm-started from the previous sample's solution; it predicts with
 //! the nominal model and enforces the problem's constraint set (the deadline and budget
 //! shifted by what has passed). The deadline's margin is what the MPC measures of its
-//! model's error: the plant's slip rate against the model's ([`SlipRateMismatch`]); the
+//! model's error: the plant's slip rate against the model's (`SlipRateMismatch`); the
 //! friction estimator's uncertainty enters through the model, planned at the estimate's
 //! pessimistic end. The NLP is retargeted in place and its SQP workspace
 //! kept (clarabel's set-up included, so a run depends on its own samples only: each
@@ -210,7 +210,7 @@ impl Mpc {
     /// the active-set prediction alone (a bound on work, not on time: the loop stays
     /// deterministic). The nominal optimum is solved here, before the event, as the first
     /// warm start, and again on more slip intervals where its slip phase is long
-    /// ([`MAX_SLIP_INTERVAL_S`]).
+    /// (`MAX_SLIP_INTERVAL_S`).
     pub fn new(
         problem: &Problem,
         cft: usize,

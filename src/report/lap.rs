@@ -120,16 +120,34 @@ fn lost_j(r: &StrategyRun) -> f64 {
 fn heading(result: &LapResult) -> String {
     let t = &result.track;
     format!(
-        "{} on {} ({:.2} km, {} points), {} lap; rules: {:.0} kW at the driveline, {:.0} kJ \
-         released per lap",
+        "{} on {} ({:.2} km, {} points), {} lap; rules: {} at the driveline, {} released \
+         per lap",
         result.problem,
         t.name,
         t.length_m / 1000.0,
         t.points,
         result.mode.name(),
-        result.power_cap_w * KJ,
-        result.energy_per_lap_j * KJ
+        power_text(result.power_cap_w),
+        energy_text(result.energy_per_lap_j)
     )
+}
+
+/// A power in kW, or in W below 1 kW.
+fn power_text(w: f64) -> String {
+    if w >= 1e3 {
+        format!("{:.0} kW", w * KJ)
+    } else {
+        format!("{w:.0} W")
+    }
+}
+
+/// An energy in kJ, or in J below 1 kJ.
+fn energy_text(j: f64) -> String {
+    if j >= 1e3 || j == 0.0 {
+        format!("{:.0} kJ", j * KJ)
+    } else {
+        format!("{j:.0} J")
+    }
 }
 
 /// optimal against the best baseline and the bound, in words (empty where either is
@@ -183,10 +201,10 @@ fn verdict_lines(result: &LapResult) -> Vec<String> {
     }
     if let Some(g) = result.optimal_gap_to_ideal_s {
         out.push(format!(
-            "optimal: {} s short of ideal, the lossless {:.0} kW / {:.0} kJ bound",
+            "optimal: {} s short of ideal, the lossless {} / {} bound",
             fmt_s(g),
-            result.power_cap_w * KJ,
-            result.energy_per_lap_j * KJ
+            power_text(result.power_cap_w),
+            energy_text(result.energy_per_lap_j)
         ));
     }
     out

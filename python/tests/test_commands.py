@@ -30,7 +30,7 @@ from conftest import assert_columns_match_csv, assert_same, run_cli
                            controller="pi:50,1", metric="slip-loss", shard=(1, 1))),
         (["design", "lap", "--vary", "lap.energy_per_lap_j=200000:400000:2", "--run", "lap",
           "--strategy", "fcfb"],
-         lambda: ko.design("lap", {"lap.energy_per_lap_j": [200e3, 400e3]}, run="lap",
+         lambda: ko.design("lap", {"lap.energy_per_lap_j": "200000:400000:2"}, run="lap",
                            strategy="fcfb")),
     ],
     ids=["solve-2-axes", "tune", "simulate", "lap"],

@@ -786,15 +786,14 @@ impl Transcription {
                 let v: [Dual<6>; 6] = std::array::from_fn(|k| Dual::var(z[ix[k]] * xs[k], k));
                 let dt = v[5] / l.n1 as f64;
                 let y = self.slip_interval([v[0], v[1], v[2]], v[3], v[4], dt);
-                let ys = [sc.w_w, sc.w_f, sc.q];
-                for cc in 0..3 {
-                    let row = r + cc;
-                    c[row] = z[l.x1(i + 1, cc)] - y[cc].v / ys[cc];
-                    jac.push((row, l.x1(i + 1, cc), 1.0));
-                    for k in 0..6 {
-                        jac.push((row, ix[k], -y[cc].d[k] * xs[k] / ys[cc]));
-                    }
-                }
+                let next = [l.x1(i + 1, 0), l.x1(i + 1, 1), l.x1(i + 1, 2)];
+                continuity_rows(
+                    (r, c, jac),
+                    z,
+                    (&next, &[sc.w_w, sc.w_f, sc.q]),
+                    &y,
+                    (&ix, &xs),
+                );
             }
             Row::Continuity2(i, comp) => {
                 if comp != 0 {
@@ -804,25 +803,20 @@ impl Transcription {
                 let v: [Dual<4>; 4] = std::array::from_fn(|k| Dual::var(z[ix[k]] * xs[k], k));
                 let dt = v[3] / l.n2 as f64;
                 let y = self.locked_interval([v[0], v[1]], v[2], dt);
-                let ys = [sc.w_w, sc.w_f];
-                for cc in 0..2 {
-                    let row = r + cc;
-                    c[row] = z[l.x2(i + 1, cc)] - y[cc].v / ys[cc];
-                    jac.push((row, l.x2(i + 1, cc), 1.0));
-                    for k in 0..4 {
-                        jac.push((row, ix[k], -y[cc].d[k] * xs[k] / ys[cc]));
-                    }
-                }
+                let next = [l.x2(i + 1, 0), l.x2(i + 1, 1)];
+                continuity_rows((r, c, jac), z, (&next, &[sc.w_w, sc.w_f]), &y, (&ix, &xs));
             }
             Row::Continuity3(i) => {
                 let (ix, xs) = self.off_interval_vars(i);
                 let v: [Dual<4>; 4] = std::array::from_fn(|k| Dual::var(z[ix[k]] * xs[k], k));
                 let y = self.off_interval(v[0], [v[1], v[2]], v[3] / l.n3 as f64);
-                c[r] = z[l.x3(i + 1)] - y.v / sc.w_w;
-                jac.push((r, l.x3(i + 1), 1.0));
-                for k in 0..4 {
-                    jac.push((r, ix[k], -y.d[k] * xs[k] / sc.w_w));
-                }
+                continuity_rows(
+                    (r, c, jac),
+                    z,
+                    (&[l.x3(i + 1)], &[sc.w_w]),
+                    &[y],
+                    (&ix, &xs),
+                );
             }
             _ => {}
         }
@@ -1121,6 +1115,29 @@ impl Transcription {
             " within the actuator range".into()
         } else {
             format!(" under {}", v.join(", "))
+        }
+    }
+}
+
+/// Jacobian entries (row, column, value).
+type Triplets = Vec<(usize, usize, f64)>;
+
+/// The continuity rows from row `r` of one shooting interval: row k is the next node's
+/// scaled state `next[k]` less the interval's end state `y[k]` (scaled by `scale[k]`), its
+/// Jacobian 1 at the next node and -dy/dz at the interval's variables `ix` (scaled `xs`).
+fn continuity_rows<const N: usize>(
+    (r, c, jac): (usize, &mut [f64], &mut Triplets),
+    z: &[f64],
+    (next, scale): (&[usize], &[f64]),
+    y: &[Dual<N>],
+    (ix, xs): (&[usize; N], &[f64; N]),
+) {
+    for (k, yk) in y.iter().enumerate() {
+        let row = r + k;
+        c[row] = z[next[k]] - yk.v / scale[k];
+        jac.push((row, next[k], 1.0));
+        for m in 0..N {
+            jac.push((row, ix[m], -yk.d[m] * xs[m] / scale[k]));
         }
     }
 }

@@ -115,27 +115,33 @@ pub struct ZoneRow {
     pub binding: Binding,
 }
 
-/// The energy ledger of a lap (docs/lap.md §4): energy taken from the driveline = change
-/// in stored energy + energy deployed + slip losses + spin-down + what the KERS path puts
-/// into the vehicle-side plate while locked, J.
+/// The energy ledger of a lap (docs/lap.md §4, MODEL §8): energy taken from the
+/// driveline (through the clutch, and straight into the vehicle-side plate) = change in
+/// stored energy (the flywheel and both plates) + energy deployed + slip losses +
+/// spin-down, J.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
 pub struct LapLedger {
-    /// Energy taken from the driveline in harvest.
+    /// Energy taken from the driveline through the clutch in harvest.
     pub taken_j: f64,
-    /// Energy the KERS path puts into the vehicle-side plate while locked (the plate turns
-    /// with the flywheel then, and belongs to the driveline), less what the lock-up jumps
-    /// bring to the KERS side from the vehicle side.
-    pub plate_transfer_j: f64,
-    /// Stored energy (the flywheel and the KERS-side plate) at the lap's end less its start.
+    /// Energy the driveline puts straight into the KERS: the CVT turning the vehicle-side
+    /// plate while the plates are apart (to its engaging speed, with the wheels while the
+    /// clutch slips, towards its slowest after), and the car's share of the lock-up jumps
+    /// (< 0 where the plate gives it back).
+    pub plate_drive_j: f64,
+    /// Stored energy (the flywheel and both plates) at the lap's end less its start.
     pub stored_change_j: f64,
-    /// Energy released to the driveline.
+    /// Energy released to the driveline through the clutch.
     pub deployed_j: f64,
     /// Clutch slip losses, harvest and deploy.
     pub slip_loss_j: f64,
     /// Spin-down losses of the flywheel.
     pub spin_down_j: f64,
-    /// taken - (stored change + deployed + slip + spin-down + plate transfer).
+    /// taken + plate drive - (stored change + deployed + slip + spin-down).
     pub imbalance_j: f64,
+    /// Energy the CFT's shifts move between the flywheel and the plates, counted both
+    /// ways: the shifts are lossless, as in the event models, and this is the energy
+    /// a real shift's clutches would slip on (docs/lap.md §4). Not a term of the ledger.
+    pub shift_work_j: f64,
 }
 
 /// The re-simulated lap over distance, one entry per track point.

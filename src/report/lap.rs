@@ -338,10 +338,10 @@ pub fn markdown(result: &LapResult, cft_ratios: &[f64]) -> String {
         md.push_str(&format!("\n{l}.\n"));
     }
     md.push_str(
-        "\n## Energy ledgers (kJ)\n\nTaken from the driveline = stored change + deployed + \
-         slip + spin-down + plate transfer (what the KERS path puts into the vehicle-side \
-         plate, docs/lap.md §4).\n\n| strategy | taken \
-         | plate transfer | stored change | deployed | slip | spin-down | imbalance | stored \
+        "\n## Energy ledgers (kJ)\n\nTaken from the driveline (through the clutch, and \
+         straight into the vehicle-side plate) = stored change (flywheel and both plates) \
+         + deployed + slip + spin-down (docs/lap.md §4).\n\n| strategy | taken \
+         | plate drive | stored change | deployed | slip | spin-down | imbalance | stored \
          at the line, start → end | peak power [kW] | peak torque / T_a |\n\
          |---|---|---|---|---|---|---|---|---|---|---|\n",
     );
@@ -352,7 +352,7 @@ pub fn markdown(result: &LapResult, cft_ratios: &[f64]) -> String {
              | {:.2} |\n",
             r.strategy.name(),
             l.taken_j * KJ,
-            l.plate_transfer_j * KJ,
+            l.plate_drive_j * KJ,
             l.stored_change_j * KJ,
             l.deployed_j * KJ,
             l.slip_loss_j * KJ,

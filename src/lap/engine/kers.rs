@@ -12,6 +12,21 @@ use crate::model::plant::{Braking, Direction, Formulation, Phase, Plant};
 /// Substeps are at most this long, s: the control is held over each.
 const MAX_SUBSTEP_S: f64 = 0.01;
 
+/// An engagement proceeds once the vehicle-side plate is this close to its engaging
+/// speed, as a share of the energy the power cap moves in a substep.
+const PLATE_AT_SPEED: f64 = 1e-6;
+
+/// What an attempt to close the clutch did.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Engagement {
+    /// The clutch is closed (locked or slipping).
+    Engaged,
+    /// The CVT is still turning the vehicle-side plate to its engaging speed.
+    Waiting,
+    /// The event cannot start, and why.
+    Refused(Binding),
+}
+
 /// The KERS of a lap: one plant per CFT ratio and direction, and the rules.
 #[derive(Debug, Clone)]
 pub(crate) struct Kers {
@@ -21,7 +36,9 @@ pub(crate) struct Kers {
     pub cap: f64,
     /// Spin-down loss, W.
     pub spin_down: f64,
-    /// Stored energy of a full flywheel on the smallest ratio, J: the top of the grid.
+    /// Stored energy of a full KERS, J: the flywheel at w_f,max with the plates together
+    /// on the smallest ratio, so that a full KERS can still shift to every ratio (and
+    /// keep its plates together as the car's speed changes). The top of the grid.
     pub full: f64,
 }
 
@@ -38,6 +55,10 @@ pub(crate) struct KersState {
     pub tau: f64,
     /// Which way the clutch passes energy while engaged.
     pub dir: Direction,
+    /// The vehicle-side plate's speed, rad/s: the KERS-side plate's while the plates turn
+    /// together (locked, or idle within the CVT's range), else the CVT's at its range's
+    /// end or slipping (docs/lap.md §4).
+    pub w_vp: f64,
 }
 
 /// What the KERS does over a segment.
@@ -87,9 +108,13 @@ pub(crate) struct Flow {
     pub deployed: f64,
     /// Slip loss.
     pub slip: f64,
-    /// Energy the KERS path put into the vehicle-side plate while locked, less what
-    /// lock-up jumps brought to the KERS side.
-    pub plate: f64,
+    /// Energy the driveline put straight into the vehicle-side plate (turning it while
+    /// the clutch slips or the CVT sits at its range's end) and into the KERS through a
+    /// lock-up jump: the driveline's part of the stored energy besides the clutch's.
+    pub plate_drive: f64,
+    /// Energy the CFT's shifts move between the flywheel and the plates, counted both
+    /// ways.
+    pub shift_work: f64,
     /// Spin-down loss.
     pub spin: f64,
     /// Highest deploy torque at the wheels, N m.
@@ -103,7 +128,8 @@ impl Flow {
         self.taken += o.taken;
         self.deployed += o.deployed;
         self.slip += o.slip;
-        self.plate += o.plate;
+        self.plate_drive += o.plate_drive;
+        self.shift_work += o.shift_work;
         self.spin += o.spin;
         self.peak_torque = self.peak_torque.max(o.peak_torque);
         self.peak_power = self.peak_power.max(o.peak_power);
@@ -133,21 +159,29 @@ impl Kers {
         };
         let charge = plants(Direction::Charge);
         let discharge = plants(Direction::Discharge);
-        let p0 = &charge[0];
-        let full = 0.5 * p0.inertias(Phase::Off, p0.tau_max).1 * p0.wf_max * p0.wf_max;
-        Kers {
+        let mut k = Kers {
             charge,
             discharge,
             cap,
             spin_down,
-            full,
-        }
+            full: 0.0,
+        };
+        k.full = (0..k.ratios())
+            .map(|j| 0.5 * k.j_together(j) * k.charge[j].wf_max.powi(2))
+            .fold(f64::INFINITY, f64::min);
+        k
     }
 
-    /// Stored energy of a full flywheel on ratio `cft`, J.
-    pub fn full_on(&self, cft: usize) -> f64 {
-        let p = &self.charge[cft];
-        0.5 * p.inertias(Phase::Off, p.tau_max).1 * p.wf_max * p.wf_max
+    /// The stored energy at which `s` is full, J: its flywheel at w_f,max, or [`Kers::full`]
+    /// if less.
+    fn full_of(&self, s: &KersState) -> f64 {
+        let wf_max = self.charge[s.cft].wf_max;
+        let at_max = if self.together(s) {
+            0.5 * self.j_together(s.cft) * wf_max * wf_max
+        } else {
+            self.stored(&KersState { w_f: wf_max, ..*s })
+        };
+        at_max.min(self.full)
     }
 
     pub fn ratios(&self) -> usize {
@@ -163,51 +197,170 @@ impl Kers {
         self.charge[0].kers_torque
     }
 
-    /// Stored energy, J: the flywheel and the KERS-side plate, whatever the clutch does
-    /// (the vehicle-side plate belongs to the driveline, locked or not).
+    /// Stored energy, J: the flywheel and both clutch plates (docs/lap.md §4).
     pub fn stored(&self, s: &KersState) -> f64 {
-        0.5 * self.j_k(s) * s.w_f * s.w_f
+        let j_c = self.charge[s.cft].j_c;
+        0.5 * self.j_k(s.cft) * s.w_f * s.w_f + 0.5 * j_c * s.w_vp * s.w_vp
     }
 
     /// J_f + J_c tau_k², the flywheel with the KERS-side plate.
-    fn j_k(&self, s: &KersState) -> f64 {
-        self.charge[s.cft].inertias(Phase::Off, s.tau).1
+    fn j_k(&self, cft: usize) -> f64 {
+        let p = &self.charge[cft];
+        p.j_f + p.j_c * p.tau_k * p.tau_k
     }
 
-    /// The vehicle-side plate's energy while locked (spinning with the flywheel), J.
-    fn locked_plate(&self, s: &KersState) -> f64 {
-        let p = &self.charge[s.cft];
-        0.5 * p.j_c * (p.tau_k * s.w_f).powi(2)
+    /// J_f + 2 J_c tau_k², the flywheel with both plates turning together.
+    fn j_together(&self, cft: usize) -> f64 {
+        self.charge[cft].inertias(Phase::Locked, self.tau_max()).1
     }
 
-    /// The clutch-open state on `cft` holding `stored` J.
+    /// The plates turn together: locked, or idle at the same speed.
+    fn together(&self, s: &KersState) -> bool {
+        let sync = self.charge[s.cft].tau_k * s.w_f;
+        s.phase == Phase::Locked
+            || (s.phase == Phase::Off && (s.w_vp - sync).abs() <= 1e-9 * sync.max(1.0))
+    }
+
+    /// The idle state on `cft` holding `stored` J with the plates together (the CVT's
+    /// range is met at the first segment).
     pub fn state_with(&self, stored: f64, cft: usize) -> KersState {
-        let mut s = KersState {
-            w_f: 0.0,
+        let w_f = (2.0 * stored.max(0.0) / self.j_together(cft)).sqrt();
+        KersState {
+            w_f,
             cft,
             phase: Phase::Off,
             tau: self.tau_max(),
             dir: Direction::Charge,
-        };
-        s.w_f = (2.0 * stored.max(0.0) / self.j_k(&s)).sqrt();
-        s
+            w_vp: self.charge[cft].tau_k * w_f,
+        }
     }
 
-    /// Opens the clutch: the vehicle-side plate leaves with the driveline.
-    pub fn release(&self, s: &mut KersState) {
-        if s.phase == Phase::Off {
-            return;
+    /// The vehicle-side plate's speeds the CVT reaches at wheel speed `w`, rad/s.
+    fn cvt_reach(&self, cft: usize, w: f64) -> (f64, f64) {
+        let p = &self.charge[cft];
+        (w / (p.tau_f * p.tau_max), w / (p.tau_f * p.tau_min))
+    }
+
+    /// `s` holding `stored` J in its phase: the flywheel takes the change, with the
+    /// vehicle-side plate where the plates turn together.
+    fn with_stored(&self, s: &KersState, stored: f64) -> KersState {
+        let p = &self.charge[s.cft];
+        let mut out = *s;
+        if self.together(s) {
+            out.w_f = (2.0 * stored.max(0.0) / self.j_together(s.cft)).sqrt();
+            out.w_vp = p.tau_k * out.w_f;
+        } else {
+            let plate = 0.5 * p.j_c * s.w_vp * s.w_vp;
+            out.w_f = (2.0 * (stored - plate).max(0.0) / self.j_k(s.cft)).sqrt();
         }
+        out
+    }
+
+    /// Opens the clutch: the vehicle-side plate stays where it is, with the CVT.
+    pub fn release(&self, s: &mut KersState) {
         s.phase = Phase::Off;
     }
 
-    /// Moves the open KERS to ratio `cft`, its stored energy kept (the CFT's own shift
-    /// losses are left out, docs/lap.md §4).
-    fn shift(&self, s: &mut KersState, cft: usize) {
-        if s.cft != cft {
-            let e = self.stored(s);
-            *s = self.state_with(e, cft);
+    /// The plates of `s` (together) with the flywheel on ratio `cft`, its stored energy
+    /// kept: a CFT shift with the clutch closed and the CVT following (the shift's own
+    /// losses left out, docs/lap.md §4). `None` where tau_kin on `cft` at wheel speed `w`
+    /// leaves the CVT's range or the flywheel would pass w_f,max.
+    fn together_on(&self, s: &KersState, cft: usize, w: f64) -> Option<KersState> {
+        let p = &self.charge[cft];
+        let t = self.state_with(self.stored(s), cft);
+        let reach = (p.tau_min..=p.tau_max).contains(&p.tau_kin(w, t.w_f));
+        (reach && t.w_f <= p.wf_max * (1.0 + 1e-12)).then_some(t)
+    }
+
+    /// The plates of `s` together on the smallest ratio that the CVT's range allows at
+    /// wheel speed `w`, where they hold the least energy: where an engagement parts them.
+    fn idle_ratio(&self, s: &KersState, w: f64) -> Option<KersState> {
+        (0..self.ratios()).find_map(|j| self.together_on(s, j, w))
+    }
+
+    /// The plates of `s` together on the ratio nearest its own that the CVT's range
+    /// allows at wheel speed `w`.
+    fn nearest_together(&self, s: &KersState, w: f64) -> Option<KersState> {
+        let n = self.ratios();
+        (1..n)
+            .flat_map(|d| [s.cft.checked_sub(d), Some(s.cft + d)])
+            .flatten()
+            .filter(|&j| j < n)
+            .find_map(|j| self.together_on(s, j, w))
+    }
+
+    /// The KERS side of `s` moved to ratio `cft` with its energy kept, the vehicle-side
+    /// plate where it is; `None` where the flywheel would pass w_f,max.
+    fn kers_side_on(&self, s: &KersState, cft: usize) -> Option<KersState> {
+        let w_f = s.w_f * (self.j_k(s.cft) / self.j_k(cft)).sqrt();
+        (w_f <= self.charge[cft].wf_max * (1.0 + 1e-12)).then_some(KersState { w_f, cft, ..*s })
+    }
+
+    /// The CVT brings the vehicle-side plate to `w_vp`, with the driveline's energy.
+    fn drive_plate(&self, s: &mut KersState, w_vp: f64, flow: &mut Flow) {
+        let j_c = self.charge[s.cft].j_c;
+        let d = 0.5 * j_c * (w_vp * w_vp - s.w_vp * s.w_vp);
+        flow.plate_drive += d;
+        s.w_vp = w_vp;
+    }
+
+    /// Moves the KERS to `to` (the same energy on another ratio) by a CFT shift, as
+    /// lossless as the CFT of the event models (docs/lap.md §4), counting the energy the
+    /// shift moves between the flywheel and the plates.
+    fn shift_to(&self, s: &mut KersState, to: KersState, flow: &mut Flow) {
+        let kp = |x: &KersState| self.charge[x.cft].tau_k * x.w_f;
+        let j_c = self.charge[s.cft].j_c;
+        let moved =
+            (kp(&to).powi(2) - kp(s).powi(2)).abs() + (to.w_vp.powi(2) - s.w_vp.powi(2)).abs();
+        flow.shift_work += 0.5 * j_c * moved;
+        *s = to;
+    }
+
+    /// The idle KERS over a substep of `h` s ending at wheel speed `w`: the plates
+    /// together, on the ratio they are on while the CVT's range allows, else on the
+    /// nearest ratio that does. Apart (after a slipping event, or where no ratio keeps
+    /// them together), the vehicle-side plate stays inside the CVT's reach and turns
+    /// towards its slowest, at most at the power cap, until a ratio's KERS-side plate
+    /// speed comes within that reach: there the plates join.
+    fn follow_idle(&self, s: &mut KersState, w: f64, h: f64, flow: &mut Flow) {
+        if self.together(s) {
+            if self.together_on(s, s.cft, w).is_some() {
+                return;
+            }
+            if let Some(t) = self.nearest_together(s, w) {
+                self.shift_to(s, t, flow);
+                return;
+            }
         }
+        let mut moved = Flow::default();
+        let (lo, hi) = self.cvt_reach(s.cft, w);
+        self.drive_plate(s, s.w_vp.clamp(lo, hi), &mut moved);
+        let budget = (self.cap * h - moved.plate_drive.abs()).max(0.0);
+        if let Some(t) = self.rejoin(s, w, budget) {
+            self.shift_to(s, KersState { w_vp: s.w_vp, ..t }, &mut moved);
+            self.drive_plate(s, t.w_vp, &mut moved);
+        } else {
+            self.move_plate(s, lo, budget, &mut moved);
+        }
+        moved.peak_power = moved.plate_drive.abs() / h;
+        flow.add(&moved);
+    }
+
+    /// For plates apart: the KERS side on the ratio whose plate speed lies nearest the
+    /// vehicle-side plate's, with the plates together, where the CVT reaches it at `w`
+    /// with at most `budget` J of the driveline's energy.
+    fn rejoin(&self, s: &KersState, w: f64, budget: f64) -> Option<KersState> {
+        let (lo, hi) = self.cvt_reach(s.cft, w);
+        let j_c = self.charge[s.cft].j_c;
+        (0..self.ratios())
+            .filter_map(|j| self.kers_side_on(s, j))
+            .map(|t| KersState {
+                w_vp: self.charge[t.cft].tau_k * t.w_f,
+                ..t
+            })
+            .filter(|t| (lo..=hi).contains(&t.w_vp))
+            .filter(|t| 0.5 * j_c * (t.w_vp * t.w_vp - s.w_vp * s.w_vp).abs() <= budget)
+            .min_by(|a, b| (a.w_vp - s.w_vp).abs().total_cmp(&(b.w_vp - s.w_vp).abs()))
     }
 
     /// The KERS over a segment of `dt` s in which the wheel speed goes linearly from `w0`
@@ -220,9 +373,6 @@ impl Kers {
         if cmd.direction() != Some(s.dir) || cmd.cft() != Some(s.cft) {
             self.release(&mut s);
         }
-        if cmd != Command::Idle && s.phase == Phase::Off {
-            ended = self.engage(&mut s, &cmd, w0);
-        }
         let n = (dt / MAX_SUBSTEP_S).ceil().max(1.0) as usize;
         let h = dt / n as f64;
         for k in 0..n {
@@ -230,8 +380,20 @@ impl Kers {
                 w0 + (w1 - w0) * k as f64 / n as f64,
                 w0 + (w1 - w0) * (k + 1) as f64 / n as f64,
             );
+            if cmd != Command::Idle && ended.is_none() && s.phase == Phase::Off {
+                match self.engage(&mut s, &cmd, (wa, wb), h, &mut flow) {
+                    Engagement::Engaged => {}
+                    Engagement::Waiting => {
+                        self.spin_down(&mut s, h, &mut flow);
+                        continue;
+                    }
+                    Engagement::Refused(b) => ended = Some(b),
+                }
+            }
             if s.phase == Phase::Off || ended.is_some() {
+                self.release(&mut s);
                 self.spin_down(&mut s, h, &mut flow);
+                self.follow_idle(&mut s, wb, h, &mut flow);
                 continue;
             }
             // The amount left of a deployment after the substeps before.
@@ -269,44 +431,118 @@ impl Kers {
             return;
         }
         let e = self.stored(s);
-        let lost = (self.spin_down * h).min(e);
-        s.w_f = (2.0 * (e - lost) / self.j_k(s)).sqrt();
+        let spare = if self.together(s) {
+            e
+        } else {
+            0.5 * self.j_k(s.cft) * s.w_f * s.w_f
+        };
+        let lost = (self.spin_down * h).min(spare);
+        *s = self.with_stored(s, e - lost);
         flow.spin += lost;
     }
 
-    /// Closes the clutch for `cmd` at wheel speed `w`: straight into lock where tau_kin
-    /// lies in the CVT's range, else slipping at the range's end; `Some` where the
-    /// flywheel cannot be reached on this ratio.
-    fn engage(&self, s: &mut KersState, cmd: &Command, w: f64) -> Option<Binding> {
+    /// Closes the clutch for `cmd` at the start of a substep from wheel speed `wa` to
+    /// `wb`: straight into lock where tau_kin lies in the CVT's range, else slipping at
+    /// the range's end. Where the vehicle-side plate must first turn to its engaging
+    /// speed, the CVT moves it this substep (at most the power cap) and the clutch waits.
+    fn engage(
+        &self,
+        s: &mut KersState,
+        cmd: &Command,
+        (wa, wb): (f64, f64),
+        h: f64,
+        flow: &mut Flow,
+    ) -> Engagement {
         let (cft, p) = match *cmd {
             Command::Harvest { cft, .. } => (cft, &self.charge[cft]),
             Command::Deploy { cft, .. } => (cft, &self.discharge[cft]),
-            Command::Idle => return None,
+            Command::Idle => return Engagement::Engaged,
         };
-        // A smaller ratio puts the KERS-side plate's energy into the flywheel, which must
-        // stay within w_f,max.
-        if self.stored(s) > self.full_on(cft) * (1.0 + 1e-12) {
-            return Some(Binding::FlywheelFull);
+        let mut t = *s;
+        let mut shifts = Flow::default();
+        if self.together(&t) {
+            // A smaller ratio puts the plates' energy into the flywheel, which must stay
+            // within w_f,max.
+            if self.state_with(self.stored(&t), cft).w_f > p.wf_max * (1.0 + 1e-12) {
+                return Engagement::Refused(Binding::FlywheelFull);
+            }
+            if let Some(on) = self.together_on(&t, cft, wa) {
+                // The CVT at tau_kin: the plates already turn together.
+                self.shift_to(&mut t, on, &mut shifts);
+                return self.engaged(s, t, Phase::Locked, p, flow, &shifts);
+            }
+            // The plates part from the idle ratio, whatever ratio they idled on.
+            if let Some(idle) = self.idle_ratio(&t, wa) {
+                self.shift_to(&mut t, idle, &mut shifts);
+            }
         }
-        self.shift(s, cft);
-        s.dir = p.direction;
-        let tau_kin = p.tau_kin(w, s.w_f);
-        if (p.tau_min..=p.tau_max).contains(&tau_kin) {
-            // The CVT at tau_kin: the plates already turn together.
-            s.phase = Phase::Locked;
-            return None;
-        }
-        let slips = match p.direction {
+        let Some(on) = self.kers_side_on(&t, cft) else {
+            return Engagement::Refused(Binding::FlywheelFull);
+        };
+        self.shift_to(&mut t, on, &mut shifts);
+        let tau_kin = p.tau_kin(wa, t.w_f);
+        let (phase, tau) = if (p.tau_min..=p.tau_max).contains(&tau_kin) {
+            (Phase::Locked, t.tau)
+        } else if match p.direction {
             Direction::Charge => tau_kin > p.tau_max,
             Direction::Discharge => tau_kin < p.tau_min,
-        };
-        if slips {
-            s.phase = Phase::Slip;
-            s.tau = p.slip_ratio();
-            None
+        } {
+            (Phase::Slip, p.slip_ratio())
         } else {
-            Some(Binding::CvtRange)
+            return Engagement::Refused(Binding::CvtRange);
+        };
+        let plate_at = |w: f64, w_f: f64| match phase {
+            Phase::Slip => p.plate_speeds(w, w_f, tau).0,
+            _ => p.tau_k * w_f,
+        };
+        let need = 0.5 * p.j_c * (plate_at(wa, t.w_f).powi(2) - t.w_vp.powi(2));
+        if need.abs() <= PLATE_AT_SPEED * self.cap * h {
+            t.tau = tau;
+            let w_vp = plate_at(wa, t.w_f);
+            self.drive_plate(&mut t, w_vp, &mut shifts);
+            return self.engaged(s, t, phase, p, flow, &shifts);
         }
+        // The KERS side is on its ratio; the vehicle-side plate turns towards where the
+        // clutch closes at the substep's end.
+        let target = plate_at(wb, t.w_f);
+        self.move_plate(&mut t, target, self.cap * h, &mut shifts);
+        shifts.peak_power = shifts.peak_power.max(shifts.plate_drive.abs() / h);
+        *s = t;
+        flow.add(&shifts);
+        Engagement::Waiting
+    }
+
+    /// Commits an engagement: `s` becomes `t` in `phase`, with the shifts' flows.
+    fn engaged(
+        &self,
+        s: &mut KersState,
+        t: KersState,
+        phase: Phase,
+        p: &Plant,
+        flow: &mut Flow,
+        shifts: &Flow,
+    ) -> Engagement {
+        *s = KersState {
+            phase,
+            dir: p.direction,
+            ..t
+        };
+        flow.add(shifts);
+        Engagement::Engaged
+    }
+
+    /// The CVT turns the vehicle-side plate towards `target` with at most `budget` J of
+    /// the driveline's energy; `true` once there.
+    fn move_plate(&self, s: &mut KersState, target: f64, budget: f64, flow: &mut Flow) -> bool {
+        let j_c = self.charge[s.cft].j_c;
+        let need = 0.5 * j_c * (target * target - s.w_vp * s.w_vp);
+        if need.abs() <= budget {
+            self.drive_plate(s, target, flow);
+            return true;
+        }
+        let e = 0.5 * j_c * s.w_vp * s.w_vp + budget.copysign(need);
+        self.drive_plate(s, (2.0 * e.max(0.0) / j_c).sqrt(), flow);
+        false
     }
 
     /// One substep of `h` s with the control held at its start.
@@ -326,7 +562,7 @@ impl Kers {
         };
         let e0 = self.stored(s);
         match *cmd {
-            Command::Harvest { target, .. } if e0 >= target.min(self.full_on(s.cft)) => {
+            Command::Harvest { target, .. } if e0 >= target.min(self.full_of(s)) => {
                 return (Binding::Target, Some(Binding::Target));
             }
             Command::Deploy { floor, amount, .. } if e0 <= floor || amount <= 0.0 => {
@@ -341,7 +577,6 @@ impl Kers {
         let mut mid = *s;
         mid.w_f = (s.w_f + h * ra.dw_f).max(0.0);
         let rb = rates(p, mid.phase, mid.tau, wb, mid.w_f, u);
-        let plate0 = self.locked_plate(s);
         if s.phase == Phase::Locked {
             // Locked, the rate of the energy J_k w_f dw_f/dt (both plates with the
             // flywheel) is the (smooth) power, while dw_f/dt grows as the flywheel slows:
@@ -356,12 +591,6 @@ impl Kers {
         let (p_b, loss_b) = self.power(p, s, u, wb);
         let mut seg = Flow {
             slip: 0.5 * h * (loss_a + loss_b),
-            // Locked, the KERS path also spins the vehicle-side plate up or down.
-            plate: if s.phase == Phase::Locked {
-                self.locked_plate(s) - plate0
-            } else {
-                0.0
-            },
             peak_power: p_a.abs().max(p_b.abs()),
             ..Flow::default()
         };
@@ -375,11 +604,28 @@ impl Kers {
                 seg.peak_torque = self.wheel_torque(p, s, u);
             }
         }
-        self.lock_within(p, s, (wa, wb), w_f0, &mut seg);
+        if !self.lock_within(p, s, (wa, wb), w_f0, &mut seg) {
+            self.engaged_plate(p, s, wb, &mut seg);
+        }
         let end = self.end_of_step(p, s, cmd, wb, e0, &mut seg);
         self.spin_down(s, h, &mut seg);
         flow.add(&seg);
         (bound, end)
+    }
+
+    /// The vehicle-side plate at wheel speed `w` in the engaged phase of `s`: with the
+    /// flywheel locked, with the wheels through the held CVT ratio slipping (the
+    /// driveline's energy).
+    fn engaged_plate(&self, p: &Plant, s: &mut KersState, w: f64, seg: &mut Flow) {
+        match s.phase {
+            Phase::Locked => s.w_vp = p.tau_k * s.w_f,
+            Phase::Slip => {
+                let w_vp = p.plate_speeds(w, s.w_f, s.tau).0;
+                seg.plate_drive += 0.5 * p.j_c * (w_vp * w_vp - s.w_vp * s.w_vp);
+                s.w_vp = w_vp;
+            }
+            Phase::Off => {}
+        }
     }
 
     /// The power at the driveline (W, >= 0) and the slip loss rate (W) under `u`.
@@ -458,18 +704,17 @@ impl Kers {
         seg: &mut Flow,
     ) -> Option<Binding> {
         let e1 = self.stored(s);
-        let j_k = self.j_k(s);
         let cut = |s: &mut KersState, seg: &mut Flow, e_stop: f64| {
             let f = ((e_stop - e0) / (e1 - e0)).clamp(0.0, 1.0);
-            s.w_f = (2.0 * e_stop.max(0.0) / j_k).sqrt();
+            *s = self.with_stored(s, e_stop);
             seg.taken *= f;
-            seg.plate *= f;
+            seg.plate_drive *= f;
             seg.deployed *= f;
             seg.slip *= f;
         };
         match *cmd {
             Command::Harvest { target, .. } => {
-                let full = 0.5 * self.j_k(s) * p.wf_max * p.wf_max;
+                let full = self.full_of(s);
                 let stop = target.min(full);
                 if e1 >= stop {
                     cut(s, seg, stop);
@@ -512,7 +757,7 @@ impl Kers {
 
     /// Where the slip crosses zero inside a substep, the substep is cut back to the
     /// crossing and the plates lock there (the rest of the substep the clutch holds), so
-    /// that lock-up happens at the plates' meeting, not a substep past it.
+    /// that lock-up happens at the plates' meeting, not a substep past it; `true` if so.
     fn lock_within(
         &self,
         p: &Plant,
@@ -520,34 +765,36 @@ impl Kers {
         (wa, wb): (f64, f64),
         w_f0: f64,
         seg: &mut Flow,
-    ) {
+    ) -> bool {
         if s.phase != Phase::Slip {
-            return;
+            return false;
         }
         let (sa, sb) = (p.slip(wa, w_f0, s.tau), p.slip(wb, s.w_f, s.tau));
         if !(sa > 0.0 && sb < 0.0) {
-            return;
+            return false;
         }
         let f = sa / (sa - sb);
+        let w = wa + f * (wb - wa);
         s.w_f = w_f0 + f * (s.w_f - w_f0);
         seg.taken *= f;
         seg.deployed *= f;
         seg.slip *= f;
-        self.lock_up(p, s, wa + f * (wb - wa), seg);
+        self.engaged_plate(p, s, w, seg);
+        self.lock_up(p, s, w, seg);
+        true
     }
 
     /// The jump that removes the residual slip (docs/model.md §4.1): its loss is slip
-    /// loss; the vehicle side's share comes through the plate, the brakes or the engine
-    /// holding the trace.
+    /// loss; what it moves into the KERS beyond the vehicle-side plate's own energy
+    /// comes from the car, the brakes or the engine holding the trace.
     fn lock_up(&self, p: &Plant, s: &mut KersState, w: f64, seg: &mut Flow) {
         let before = self.stored(s);
         let (_, w_f, loss) = lockup_jump(p, s.tau, w, s.w_f);
         s.w_f = w_f;
+        s.w_vp = p.tau_k * w_f;
         s.phase = Phase::Locked;
         seg.slip += loss;
-        // What the instantaneous jump moves to the KERS side comes from the vehicle
-        // side's plate and inertia, booked apart from the power at the driveline.
-        seg.plate -= self.stored(s) - before + loss;
+        seg.plate_drive += self.stored(s) - before + loss;
     }
 }
 
@@ -567,7 +814,11 @@ mod tests {
     /// What goes in equals what is stored, released and lost.
     fn imbalance(k: &Kers, before: &KersState, seg: &Segment) -> f64 {
         let f = &seg.flow;
-        f.taken - (k.stored(&seg.state) - k.stored(before)) - f.deployed - f.slip - f.spin - f.plate
+        f.taken + f.plate_drive
+            - (k.stored(&seg.state) - k.stored(before))
+            - f.deployed
+            - f.slip
+            - f.spin
     }
 
     #[test]
@@ -626,9 +877,140 @@ mod tests {
         let seg = k.segment(s0, Command::Idle, wheel(50.0), wheel(50.0), 1.5);
         assert!((seg.flow.spin - 1500.0).abs() < 1e-6);
         assert!((k.stored(&s0) - k.stored(&seg.state) - 1500.0).abs() < 1e-6);
-        let mut s = seg.state;
+        let s = seg.state;
         let e = k.stored(&s);
-        k.shift(&mut s, 7);
-        assert!((k.stored(&s) - e).abs() < 1e-9 * e);
+        let mut flow = Flow::default();
+        let mut moved = s;
+        k.shift_to(
+            &mut moved,
+            k.together_on(&s, 3, wheel(50.0)).expect("in range"),
+            &mut flow,
+        );
+        assert!((k.stored(&moved) - e).abs() < 1e-9 * e);
+        assert_eq!(flow.plate_drive, 0.0);
+    }
+
+    #[test]
+    fn an_event_does_not_depend_on_the_ratio_the_kers_idled_on() {
+        // What the optimiser's zone outcomes assume: a zone's event depends on the stored
+        // energy, not on the ratio the plates turned on before it.
+        let k = kers(0.0);
+        for frac in [0.05, 0.3, 0.6, 0.9] {
+            for j in 0..8 {
+                let harvest = Command::Harvest {
+                    cft: j,
+                    target: f64::INFINITY,
+                    demand: 5000.0,
+                };
+                let deploy = Command::Deploy {
+                    cft: j,
+                    floor: 0.0,
+                    amount: 1e9,
+                    headroom: 1e9,
+                };
+                for c in [harvest, deploy] {
+                    let after = |i| {
+                        let seg = k.segment(
+                            k.state_with(frac * k.full, i),
+                            c,
+                            wheel(60.0),
+                            wheel(50.0),
+                            0.5,
+                        );
+                        (k.stored(&seg.state), seg.flow.deployed, seg.ended)
+                    };
+                    let first = after(0);
+                    for i in 1..8 {
+                        let o = after(i);
+                        assert!(
+                            (o.0 - first.0).abs() < 1e-6 * k.full && o.2 == first.2,
+                            "{frac} of full, ratio {j}, {c:?}: from ratio {i} {o:?}, from 0 {first:?}"
+                        );
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn an_empty_flywheel_leaves_the_vehicle_side_plate_to_the_cvt_at_its_slowest() {
+        let k = kers(0.0);
+        let p = &k.charge[0];
+        let seg = k.segment(
+            k.state_with(0.0, 0),
+            Command::Idle,
+            wheel(30.0),
+            wheel(80.0),
+            3.0,
+        );
+        // The plate turns at w_w / (tau_f tau_max), from rest: the driveline's energy.
+        let lo = wheel(80.0) / (p.tau_f * p.tau_max);
+        let want = 0.5 * p.j_c * lo * lo;
+        assert!(
+            (seg.flow.plate_drive - want).abs() < 1e-9 * want,
+            "{} vs {want}",
+            seg.flow.plate_drive
+        );
+        assert!((k.stored(&seg.state) - want).abs() < 1e-9 * want);
+        assert!(seg.flow.peak_power <= 60e3);
+    }
+
+    #[test]
+    fn a_slipping_engagement_waits_for_the_cvt_to_turn_the_plate_within_the_cap() {
+        let k = kers(0.0);
+        let p = &k.discharge[7];
+        let s0 = k.state_with(0.8 * k.full, 0);
+        let w = wheel(30.0);
+        // On ratio 7 at 30 m/s the flywheel's plate turns far faster than the CVT's reach:
+        // the clutch slips with the CVT at tau_min, the vehicle-side plate first brought
+        // from the plates' idle speed on ratio 0 to w_w / (tau_f tau_min).
+        assert!(p.tau_kin(w, s0.w_f) < p.tau_min);
+        assert!(k.together_on(&s0, 0, w).is_some());
+        let cmd = Command::Deploy {
+            cft: 7,
+            floor: 0.0,
+            amount: 1e9,
+            headroom: 1e9,
+        };
+        let seg = k.segment(s0, cmd, w, w, 0.2);
+        let hi = w / (p.tau_f * p.tau_min);
+        let want = 0.5 * p.j_c * (hi * hi - s0.w_vp * s0.w_vp);
+        assert!(
+            want > 2.0 * 60e3 * MAX_SUBSTEP_S,
+            "the move takes more than one substep"
+        );
+        assert!(
+            (seg.flow.plate_drive - want).abs() < 1e-9 * want,
+            "{} vs {want}",
+            seg.flow.plate_drive
+        );
+        assert!(
+            seg.flow.peak_power <= 60e3 * (1.0 + 1e-9),
+            "{}",
+            seg.flow.peak_power
+        );
+        assert_eq!(seg.state.phase, Phase::Slip);
+        // The clutch closed only once the plate was there: it deployed for at most the
+        // time left, at the cap.
+        let waited = want / 60e3;
+        assert!(
+            seg.flow.deployed > 0.0 && seg.flow.deployed <= 60e3 * (0.2 - waited) * (1.0 + 1e-9)
+        );
+    }
+
+    #[test]
+    fn idle_plates_stay_together_and_shift_down_as_the_car_slows() {
+        let k = kers(0.0);
+        let s0 = k.state_with(0.5 * k.full, 4);
+        let still = k.segment(s0, Command::Idle, wheel(70.0), wheel(70.0), 1.0);
+        assert_eq!(still.state, s0);
+        assert_eq!(still.flow, Flow::default());
+        let slowed = k.segment(s0, Command::Idle, wheel(70.0), wheel(15.0), 3.0);
+        let s1 = slowed.state;
+        assert!(s1.cft < 4, "on ratio {}", s1.cft);
+        assert!(k.together(&s1));
+        assert!((k.stored(&s1) - k.stored(&s0)).abs() < 1e-9 * k.stored(&s0));
+        assert_eq!(slowed.flow.plate_drive, 0.0);
+        assert!(slowed.flow.shift_work > 0.0);
     }
 }

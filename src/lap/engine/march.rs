@@ -122,13 +122,9 @@ impl Lap<'_> {
         } else {
             self.car.drive_gear_and_headroom(v, grip)
         };
-        if braking || intent == Intent::Idle {
+        if braking {
             // The brakes' share is what a harvest may take; the trace stays as it is.
-            let wheel = if braking {
-                self.brake_demand(i, v, free, gear)
-            } else {
-                0.0
-            };
+            let wheel = self.brake_demand(i, v, free, gear);
             let (store, flow, ended, limit) = self.store_step(store, intent, v, free, ds, wheel);
             return Step {
                 v: free,
@@ -141,14 +137,30 @@ impl Lap<'_> {
                 gear,
             };
         }
-        // Deploying: the KERS's energy over the segment goes into the car's kinetic
-        // energy with its wheels and engine (M_eff), at most to the corner's and the
-        // braking curve's limits; a second pass settles the segment's duration.
+        // Driving: the KERS's energy over the segment, less what the driveline gives the
+        // vehicle-side plate, goes into the car's kinetic energy with its wheels and
+        // engine (M_eff), at most to the corner's and the braking curve's limits; a
+        // second pass settles the segment's duration. (Braking, the brakes take up the
+        // plate's share.)
         let headroom = headroom * self.car.wheel_radius();
         let m_eff = self.car.effective_mass(gear);
         let cap = self.env.corner_cap[j].min(self.env.bwd[j]);
         let first = self.store_step(store, intent, v, free, ds, headroom);
-        let v1 = (free * free + 2.0 * first.1.deployed / m_eff)
+        let gained = first.1.deployed - first.1.plate_drive;
+        if gained == 0.0 {
+            return Step {
+                v: free,
+                braking,
+                store: first.0,
+                flow: first.1,
+                ended: first.2,
+                limit: first.3,
+                dt: 2.0 * ds / (v + free),
+                gear,
+            };
+        }
+        let v1 = (free * free + 2.0 * gained / m_eff)
+            .max(0.0)
             .sqrt()
             .min(cap);
         let out = self.store_step(store, intent, v, v1, ds, headroom);

@@ -61,12 +61,15 @@ pub(crate) fn run(
         lap: &lap,
         profile: &profile,
         mode: settings.mode,
-        grid: grid(
-            &lap,
-            settings.energy_levels,
-            settings.deploy_starts,
-            reachable,
-        ),
+        grid: Grid {
+            ends_at_line: settings.mode == Mode::Qualifying,
+            ..grid(
+                &lap,
+                settings.energy_levels,
+                settings.deploy_starts,
+                reachable,
+            )
+        },
         qualifying_store,
         lossless_harvest: harvest,
         cache,
@@ -90,6 +93,7 @@ fn grid<'a>(lap: &'a Lap<'a>, levels: usize, starts: usize, reachable: f64) -> G
         starts,
         bwd_time: optimal::braking_times(lap),
         quantum: optimal::quantum(lap.rule, reachable),
+        ends_at_line: false,
     }
 }
 
@@ -183,11 +187,11 @@ impl Context<'_> {
     fn baseline_lap(&self, s: Strategy) -> (Plan, Marched) {
         let zs = self.zones0();
         let plan = baselines::plan(self.lap, &zs, &self.profile.v, s);
-        let full = match s {
-            Strategy::None => 0.0,
-            _ => self.qualifying_store,
+        // Without the KERS no flywheel or clutch plate turns.
+        let store = match s {
+            Strategy::None => Store::Ideal(0.0),
+            _ => Store::Flywheel(self.lap.kers.state_with(self.qualifying_store, 0)),
         };
-        let store = Store::Flywheel(self.lap.kers.state_with(full, 0));
         let m = self.march_mode(&plan, store);
         (plan, m)
     }
@@ -385,12 +389,13 @@ impl Context<'_> {
         let f = &m.flow;
         let ledger = LapLedger {
             taken_j: f.taken,
-            plate_transfer_j: f.plate,
+            plate_drive_j: f.plate_drive,
+            shift_work_j: f.shift_work,
             stored_change_j: e1 - e0,
             deployed_j: f.deployed,
             slip_loss_j: f.slip,
             spin_down_j: f.spin,
-            imbalance_j: f.taken - (e1 - e0) - f.deployed - f.slip - f.spin - f.plate,
+            imbalance_j: f.taken + f.plate_drive - (e1 - e0) - f.deployed - f.slip - f.spin,
         };
         let trace = LapTrace {
             s_m: lap.track.s().to_vec(),
@@ -489,13 +494,13 @@ impl Context<'_> {
     }
 
     fn decision(&self, a: Action, cft: Option<usize>) -> Decision {
-        let full = |j: Option<usize>| self.lap.kers.full_on(j.unwrap_or(0));
+        let full = self.lap.kers.full;
         match a {
             Action::Idle => Decision::Idle,
             Action::Harvest { target, .. } => Decision::Harvest {
                 cft_index: cft,
                 target_stored_j: if cft.is_some() {
-                    target.min(full(cft))
+                    target.min(full)
                 } else {
                     target
                 },

@@ -35,6 +35,8 @@ pub(crate) struct Grid<'a> {
     /// The optimiser's unit of energy released, J: a `QUANTA`-th of the most a lap can
     /// release (the rules' energy, or less where the lap cannot harvest that much).
     pub quantum: f64,
+    /// The lap ends at the line (qualifying) rather than repeating (race).
+    pub ends_at_line: bool,
 }
 
 /// The unit of energy released for a lap whose rules allow `rule` J and whose store can
@@ -83,12 +85,19 @@ impl Grid<'_> {
     }
 
     /// The point where the corner after `z` is reached (the end of the next braking
-    /// zone): deployments are timed to there, where every run has the same speed.
+    /// zone): deployments are timed to there, where every run has the same speed. On a
+    /// lap that ends at the line (qualifying), to the line where it comes first: what a
+    /// deployment gains after the line is not this lap's.
     fn apex_after(&self, zones: &[Zone], z: usize) -> usize {
         let next = (1..=zones.len())
             .map(|k| (z + k) % zones.len())
             .find(|&k| zones[k].kind == ZoneKind::Braking);
-        next.map_or(zones[z].last, |k| self.lap.next(zones[k].last))
+        let apex = next.map_or(zones[z].last, |k| self.lap.next(zones[k].last));
+        if self.ends_at_line && apex < zones[z].first {
+            0
+        } else {
+            apex
+        }
     }
 
     /// Time from `from` at speed `v` to `to` without the KERS: driven until the car

@@ -514,7 +514,7 @@ class LapResult(Record):
         """The re-simulated lap of ``strategy`` over distance, one entry per track point,
         as numpy arrays: s_m (from the line), speed_kmh, gear, kers_power_kw (at the
         driveline over the segment from here: > 0 deploying, < 0 harvesting), stored_kj
-        (flywheel and KERS-side plates)."""
+        (the flywheel and both clutch plates)."""
         self._known(strategy)
         return self.traces[strategy]
 

@@ -154,9 +154,9 @@ pub struct LapTrace {
     /// Gear.
     pub gear: Vec<usize>,
     /// KERS power at the driveline over the segment that starts here, W: > 0 deploy,
-    /// < 0 harvest.
+    /// < 0 harvest (through the clutch and into the vehicle-side plate).
     pub kers_power_w: Vec<f64>,
-    /// Stored energy (flywheel and KERS-side plates), J.
+    /// Stored energy (the flywheel and both clutch plates), J.
     pub stored_j: Vec<f64>,
 }
 

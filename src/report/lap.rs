@@ -340,16 +340,18 @@ pub fn markdown(result: &LapResult, cft_ratios: &[f64]) -> String {
     md.push_str(
         "\n## Energy ledgers (kJ)\n\nTaken from the driveline (through the clutch, and \
          straight into the vehicle-side plate) = stored change (flywheel and both plates) \
-         + deployed + slip + spin-down (docs/lap.md §4).\n\n| strategy | taken \
-         | plate drive | stored change | deployed | slip | spin-down | imbalance | stored \
-         at the line, start → end | peak power [kW] | peak torque / T_a |\n\
-         |---|---|---|---|---|---|---|---|---|---|---|\n",
+         + deployed + slip + spin-down (docs/lap.md §4). The CFT's shifts are lossless; \
+         \"shifts moved\" is the energy they move between the flywheel and the plates.\n\n\
+         | strategy | taken | plate drive | stored change | deployed | slip | spin-down \
+         | imbalance | stored at the line, start → end | shifts moved | peak power [kW] \
+         | peak torque / T_a |\n\
+         |---|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     for r in &result.runs {
         let l = &r.ledger;
         md.push_str(&format!(
             "| {} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.3} | {:.1} → {:.1} | {:.1} \
-             | {:.2} |\n",
+             | {:.1} | {:.2} |\n",
             r.strategy.name(),
             l.taken_j * KJ,
             l.plate_drive_j * KJ,
@@ -360,6 +362,7 @@ pub fn markdown(result: &LapResult, cft_ratios: &[f64]) -> String {
             l.imbalance_j * KJ,
             r.stored_start_j * KJ,
             r.stored_end_j * KJ,
+            l.shift_work_j * KJ,
             r.peak_power_w * KJ,
             r.peak_torque_ratio
         ));

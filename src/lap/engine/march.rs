@@ -241,7 +241,7 @@ impl Lap<'_> {
             ..Flow::default()
         };
         match intent {
-            Intent::Idle => (Store::Ideal(e), flow, None, Binding::Idle),
+            Intent::Idle => (Store::Ideal(e), Flow::default(), None, Binding::Idle),
             Intent::Harvest { target, .. } => {
                 let take = (p * dt).min((target - e).max(0.0));
                 flow.taken = take;

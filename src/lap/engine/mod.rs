@@ -97,9 +97,9 @@ fn grid<'a>(lap: &'a Lap<'a>, levels: usize, starts: usize, reachable: f64) -> G
     }
 }
 
-/// The top of the optimiser's grid of stored energy, J: a full flywheel on the smallest
-/// ratio, or 1.5 times the rules' energy per lap where that is less (a lap never releases
-/// more than the rules allow, so a big flywheel's levels go where the laps use them).
+/// The top of the optimiser's grid of stored energy, J: a full KERS ([`Kers::full`]), or
+/// 1.5 times the rules' energy per lap where that is less (a lap never releases more than
+/// the rules allow, so a big flywheel's levels go where the laps use them).
 fn grid_top(kers: &Kers, rule: f64) -> f64 {
     kers.full.min((1.5 * rule).max(0.1 * kers.full))
 }
@@ -404,7 +404,7 @@ impl Context<'_> {
             kers_power_w: m
                 .steps
                 .iter()
-                .map(|s| (s.flow.deployed - s.flow.taken) / s.dt)
+                .map(|s| (s.flow.deployed - s.flow.taken - s.flow.plate_drive) / s.dt)
                 .collect(),
             stored_j: stored[..n].to_vec(),
         };

@@ -153,8 +153,8 @@ pub struct LapTrace {
     pub v_m_s: Vec<f64>,
     /// Gear.
     pub gear: Vec<usize>,
-    /// KERS power at the driveline over the segment that starts here, W: > 0 deploy,
-    /// < 0 harvest (through the clutch and into the vehicle-side plate).
+    /// KERS power at the driveline through the clutch over the segment that starts here
+    /// (docs/lap.md §4), W: > 0 deploy, < 0 harvest.
     pub kers_power_w: Vec<f64>,
     /// Stored energy (the flywheel and both clutch plates), J.
     pub stored_j: Vec<f64>,

@@ -57,7 +57,8 @@ pub enum Strategy {
     Lbp,
     /// Lowest speed first.
     Ls,
-    /// A lossless 60 kW / 400 kJ source in place of the flywheel: a bound.
+    /// A lossless source under the rules' power and energy in place of the flywheel: a
+    /// bound.
     Ideal,
     /// The lap time minimised over the per-zone decisions.
     Optimal,
@@ -93,7 +94,7 @@ impl Strategy {
             Strategy::Fcfb => "first come, first boost",
             Strategy::Lbp => "longest time to the next brake point first",
             Strategy::Ls => "lowest speed first",
-            Strategy::Ideal => "lossless 60 kW / 400 kJ source (a bound)",
+            Strategy::Ideal => "a lossless source under the rules' power and energy (a bound)",
             Strategy::Optimal => "lap time minimised over the zones' decisions",
         }
     }

@@ -130,6 +130,25 @@ fn a_qualifying_lap_starts_full_and_a_smaller_energy_rule_is_kept() {
 }
 
 #[test]
+fn a_qualifying_lap_from_an_empty_flywheel_keeps_the_rules() {
+    // At the line the vehicle-side plate already turns with the CVT: it is not spun up
+    // from rest at once, past the power cap.
+    let r = run(&problem("monza", |s| {
+        s.mode = Mode::Qualifying;
+        s.qualifying_flywheel_fraction = 0.0;
+    }));
+    check_rules_and_ledger(&r);
+    for s in r.runs.iter().filter(|s| s.strategy != Strategy::Ideal) {
+        assert!(
+            s.stored_start_j < 2e3,
+            "{:?} {}",
+            s.strategy,
+            s.stored_start_j
+        );
+    }
+}
+
+#[test]
 fn the_lap_is_the_same_with_one_thread_and_two() {
     let p = problem("suzuka", |_| {});
     let on = |threads| {

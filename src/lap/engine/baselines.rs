@@ -75,7 +75,8 @@ fn zone_time(lap: &Lap, zone: &Zone, v: &[f64]) -> f64 {
 fn capacity(lap: &Lap, zone: &Zone, v: f64) -> f64 {
     (0..lap.kers.ratios())
         .map(|j| {
-            let full = Store::Flywheel(lap.kers.state_with(lap.kers.full, j));
+            let w = v / lap.car.wheel_radius();
+            let full = Store::Flywheel(lap.kers.idle_at(lap.kers.full, w));
             let intent = Intent::Deploy {
                 cft: j,
                 floor: 0.0,

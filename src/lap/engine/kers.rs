@@ -38,6 +38,8 @@ pub(crate) struct Kers {
     pub cap: f64,
     /// Spin-down loss, W.
     pub spin_down: f64,
+    /// The CFT ratios' indices from the smallest tau_k up.
+    by_size: Vec<usize>,
     /// Stored energy of a full KERS, J: the flywheel at w_f,max with the plates together
     /// on the smallest ratio, so that a full KERS can still shift to every ratio (and
     /// keep its plates together as the car's speed changes). The top of the grid.
@@ -161,11 +163,14 @@ impl Kers {
         };
         let charge = plants(Direction::Charge);
         let discharge = plants(Direction::Discharge);
+        let mut by_size: Vec<usize> = (0..charge.len()).collect();
+        by_size.sort_by(|&a, &b| charge[a].tau_k.total_cmp(&charge[b].tau_k));
         let mut k = Kers {
             charge,
             discharge,
             cap,
             spin_down,
+            by_size,
             full: 0.0,
         };
         k.full = (0..k.ratios())
@@ -223,9 +228,9 @@ impl Kers {
             || (s.phase == Phase::Off && (s.w_vp - sync).abs() <= 1e-9 * sync.max(1.0))
     }
 
-    /// The idle state on `cft` holding `stored` J with the plates together (the CVT's
-    /// range is met at the first segment).
-    pub fn state_with(&self, stored: f64, cft: usize) -> KersState {
+    /// The state on `cft` holding `stored` J with the plates together, whatever the
+    /// CVT's range (see [`Kers::idle_at`]).
+    fn state_with(&self, stored: f64, cft: usize) -> KersState {
         let w_f = (2.0 * stored.max(0.0) / self.j_together(cft)).sqrt();
         KersState {
             w_f,
@@ -711,23 +716,38 @@ mod tests {
     fn an_empty_flywheel_leaves_the_vehicle_side_plate_to_the_cvt_at_its_slowest() {
         let k = kers(0.0);
         let p = &k.charge[0];
-        let seg = k.segment(
-            k.state_with(0.0, 0),
-            Command::Idle,
-            wheel(30.0),
-            wheel(80.0),
-            3.0,
-        );
-        // The plate turns at w_w / (tau_f tau_max), from rest: the driveline's energy.
-        let lo = wheel(80.0) / (p.tau_f * p.tau_max);
-        let want = 0.5 * p.j_c * lo * lo;
+        let lo = |v: f64| wheel(v) / (p.tau_f * p.tau_max);
+        // Started at 30 m/s, the plate already turns within the CVT's reach.
+        let s0 = k.idle_at(0.0, wheel(30.0));
+        assert_eq!((s0.w_f, s0.w_vp), (0.0, lo(30.0)));
+        let seg = k.segment(s0, Command::Idle, wheel(30.0), wheel(80.0), 3.0);
+        // It turns at w_w / (tau_f tau_max) with the wheels: the driveline's energy.
+        let want = 0.5 * p.j_c * (lo(80.0).powi(2) - lo(30.0).powi(2));
         assert!(
             (seg.flow.plate_drive - want).abs() < 1e-9 * want,
             "{} vs {want}",
             seg.flow.plate_drive
         );
-        assert!((k.stored(&seg.state) - want).abs() < 1e-9 * want);
+        assert!((k.stored(&seg.state) - k.stored(&s0) - want).abs() < 1e-9 * want);
         assert!(seg.flow.peak_power <= 60e3);
+    }
+
+    #[test]
+    fn the_order_the_cft_ratios_are_given_in_changes_nothing() {
+        let mut params = Params::default_preset();
+        let k = Kers::new(&params, 60e3, 0.0);
+        params.cft_ratios.reverse();
+        let r = Kers::new(&params, 60e3, 0.0);
+        let run = |k: &Kers| {
+            let s0 = k.idle_at(0.5 * k.full, wheel(70.0));
+            let seg = k.segment(s0, Command::Idle, wheel(70.0), wheel(15.0), 3.0);
+            (
+                k.charge[seg.state.cft].tau_k,
+                k.stored(&seg.state),
+                seg.flow.shift_work,
+            )
+        };
+        assert_eq!(run(&k), run(&r));
     }
 
     #[test]

@@ -9,7 +9,7 @@ mod plan;
 mod zones;
 
 use crate::error::KersError;
-use crate::lap::engine::kers::Kers;
+use crate::lap::engine::kers::{Kers, KersState};
 use crate::lap::engine::march::{Lap, Step, Store};
 use crate::lap::engine::optimal::Grid;
 use crate::lap::engine::plan::{march, Action, Marched, Plan};
@@ -183,6 +183,12 @@ impl Context<'_> {
         self.profile.v[0]
     }
 
+    /// The idle KERS holding `stored` J at the line.
+    fn idle_at_line(&self, stored: f64) -> KersState {
+        let w = self.v_line() / self.lap.car.wheel_radius();
+        self.lap.kers.idle_at(stored, w)
+    }
+
     /// Baseline `s`'s plan and the lap that ran it.
     fn baseline_lap(&self, s: Strategy) -> (Plan, Marched) {
         let zs = self.zones0();
@@ -190,7 +196,7 @@ impl Context<'_> {
         // Without the KERS no flywheel or clutch plate turns.
         let store = match s {
             Strategy::None => Store::Ideal(0.0),
-            _ => Store::Flywheel(self.lap.kers.state_with(self.qualifying_store, 0)),
+            _ => Store::Flywheel(self.idle_at_line(self.qualifying_store)),
         };
         let m = self.march_mode(&plan, store);
         (plan, m)
@@ -244,10 +250,8 @@ impl Context<'_> {
                 break;
             };
             let store = match self.mode {
-                Mode::Race => Store::Flywheel(self.lap.kers.state_with(self.grid.levels[k0], 0)),
-                Mode::Qualifying => {
-                    Store::Flywheel(self.lap.kers.state_with(self.qualifying_store, 0))
-                }
+                Mode::Race => Store::Flywheel(self.idle_at_line(self.grid.levels[k0])),
+                Mode::Qualifying => Store::Flywheel(self.idle_at_line(self.qualifying_store)),
             };
             let m = self.march_mode(&plan, store);
             let same = last.as_ref() == Some(&plan.actions);
@@ -404,7 +408,7 @@ impl Context<'_> {
             kers_power_w: m
                 .steps
                 .iter()
-                .map(|s| (s.flow.deployed - s.flow.taken - s.flow.plate_drive) / s.dt)
+                .map(|s| (s.flow.deployed - s.flow.taken) / s.dt)
                 .collect(),
             stored_j: stored[..n].to_vec(),
         };

@@ -70,8 +70,10 @@ impl Grid<'_> {
         (k.max(0.0) as usize).min(self.levels.len() - 1)
     }
 
-    fn flywheel(&self, level: usize, cft: usize) -> Store {
-        Store::Flywheel(self.lap.kers.state_with(self.levels[level], cft))
+    /// The idle KERS on `level` where the car runs at `v`.
+    fn flywheel(&self, level: usize, v: f64) -> Store {
+        let w = v / self.lap.car.wheel_radius();
+        Store::Flywheel(self.lap.kers.idle_at(self.levels[level], w))
     }
 
     /// The candidate starting points of a deployment in `zone`.
@@ -147,7 +149,7 @@ impl Grid<'_> {
                 for j in 0..self.lap.kers.ratios() {
                     let target = f64::INFINITY;
                     let intent = Intent::Harvest { cft: j, target };
-                    let (mut p, mut v, mut st) = (zone.first, v_entry, self.flywheel(k, j));
+                    let (mut p, mut v, mut st) = (zone.first, v_entry, self.flywheel(k, v_entry));
                     let mut slip = 0.0;
                     let mut x = k + 1;
                     loop {
@@ -233,7 +235,7 @@ impl Grid<'_> {
     ) {
         let lap = self.lap;
         let (mut p, (mut v, mut t)) = (s, self.coast_to(zone.first, v_entry, s));
-        let mut st = self.flywheel(k, j);
+        let mut st = self.flywheel(k, v);
         let mut released = 0.0;
         let mut x = k;
         let exit = |level: usize, released: f64, t_end: f64, floor: f64, out: &mut Vec<Exit>| {

@@ -40,21 +40,38 @@ impl Kers {
         (reach && t.w_f <= p.wf_max * (1.0 + 1e-12)).then_some(t)
     }
 
+    /// The idle KERS holding `stored` J at wheel speed `w`: the plates together on the
+    /// smallest ratio the CVT's range allows, else apart with the vehicle-side plate at
+    /// the nearer end of the CVT's reach (its energy, where the store holds less, is
+    /// the plate's alone).
+    pub fn idle_at(&self, stored: f64, w: f64) -> KersState {
+        let s = self.state_with(stored, self.by_size[0]);
+        if let Some(t) = self.idle_ratio(&s, w) {
+            return t;
+        }
+        let (lo, hi) = self.cvt_reach(s.cft, w);
+        let w_vp = s.w_vp.clamp(lo, hi);
+        let plate = 0.5 * self.charge[s.cft].j_c * w_vp * w_vp;
+        let w_f = (2.0 * (stored - plate).max(0.0) / self.j_k(s.cft)).sqrt();
+        KersState { w_f, w_vp, ..s }
+    }
+
     /// The plates of `s` together on the smallest ratio that the CVT's range allows at
     /// wheel speed `w`, where they hold the least energy: where an engagement parts them.
     fn idle_ratio(&self, s: &KersState, w: f64) -> Option<KersState> {
-        (0..self.ratios()).find_map(|j| self.together_on(s, j, w))
+        self.by_size.iter().find_map(|&j| self.together_on(s, j, w))
     }
 
-    /// The plates of `s` together on the ratio nearest its own that the CVT's range
-    /// allows at wheel speed `w`.
+    /// The plates of `s` together on the ratio nearest its own in size that the CVT's
+    /// range allows at wheel speed `w`.
     fn nearest_together(&self, s: &KersState, w: f64) -> Option<KersState> {
+        let rank = self.by_size.iter().position(|&j| j == s.cft)?;
         let n = self.ratios();
         (1..n)
-            .flat_map(|d| [s.cft.checked_sub(d), Some(s.cft + d)])
+            .flat_map(|d| [rank.checked_sub(d), Some(rank + d)])
             .flatten()
-            .filter(|&j| j < n)
-            .find_map(|j| self.together_on(s, j, w))
+            .filter(|&r| r < n)
+            .find_map(|r| self.together_on(s, self.by_size[r], w))
     }
 
     /// The KERS side of `s` moved to ratio `cft` with its energy kept, the vehicle-side

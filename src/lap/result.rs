@@ -115,7 +115,7 @@ pub struct ZoneRow {
     pub binding: Binding,
 }
 
-/// The energy ledger of a lap (docs/lap.md §4, MODEL §8): energy taken from the
+/// The energy ledger of a lap (docs/lap.md §4): energy taken from the
 /// driveline (through the clutch, and straight into the vehicle-side plate) = change in
 /// stored energy (the flywheel and both plates) + energy deployed + slip losses +
 /// spin-down, J.

@@ -60,8 +60,8 @@ pub(crate) struct KersState {
     /// Which way the clutch passes energy while engaged.
     pub dir: Direction,
     /// The vehicle-side plate's speed, rad/s: the KERS-side plate's while the plates turn
-    /// together (locked, or idle within the CVT's range), else the CVT's at its range's
-    /// end or slipping (docs/lap.md §4).
+    /// together (locked, or idle within the CVT's range); apart, wherever the CVT has
+    /// turned it within its reach, or with the wheels while slipping (docs/lap.md §4).
     pub w_vp: f64,
 }
 
@@ -112,9 +112,10 @@ pub(crate) struct Flow {
     pub deployed: f64,
     /// Slip loss.
     pub slip: f64,
-    /// Energy the driveline put straight into the vehicle-side plate (turning it while
-    /// the clutch slips or the CVT sits at its range's end) and into the KERS through a
-    /// lock-up jump: the driveline's part of the stored energy besides the clutch's.
+    /// Energy the driveline put straight into the vehicle-side plate (the CVT turning it
+    /// while the plates are apart, the wheels while the clutch slips) and into the KERS
+    /// through a lock-up jump: the driveline's part of the stored energy besides the
+    /// clutch's.
     pub plate_drive: f64,
     /// Energy the CFT's shifts move between the flywheel and the plates, counted both
     /// ways.
@@ -568,13 +569,14 @@ impl Kers {
     /// loss; what it moves into the KERS beyond the vehicle-side plate's own energy
     /// comes from the car, the brakes or the engine holding the trace.
     fn lock_up(&self, p: &Plant, s: &mut KersState, w: f64, seg: &mut Flow) {
-        let before = self.stored(s);
-        let (_, w_f, loss) = lockup_jump(p, s.tau, w, s.w_f);
+        let (w_w, w_f, loss) = lockup_jump(p, s.tau, w, s.w_f);
         s.w_f = w_f;
         s.w_vp = p.tau_k * w_f;
         s.phase = Phase::Locked;
         seg.slip += loss;
-        seg.plate_drive += self.stored(s) - before + loss;
+        // The car's share, from its own speed jump (the trace then holds its speed): the
+        // ledger checks the jump's energy against the stored energy's.
+        seg.plate_drive += 0.5 * p.j_veh * (w * w - w_w * w_w);
     }
 }
 

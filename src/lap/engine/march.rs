@@ -147,23 +147,16 @@ impl Lap<'_> {
         let cap = self.env.corner_cap[j].min(self.env.bwd[j]);
         let first = self.store_step(store, intent, v, free, ds, headroom);
         let gained = first.1.deployed - first.1.plate_drive;
-        if gained == 0.0 {
-            return Step {
-                v: free,
-                braking,
-                store: first.0,
-                flow: first.1,
-                ended: first.2,
-                limit: first.3,
-                dt: 2.0 * ds / (v + free),
-                gear,
-            };
-        }
-        let v1 = (free * free + 2.0 * gained / m_eff)
-            .max(0.0)
-            .sqrt()
-            .min(cap);
-        let out = self.store_step(store, intent, v, v1, ds, headroom);
+        let (v1, out) = if gained == 0.0 {
+            // Idle with the plates together: the car drives as without the KERS.
+            (free, first)
+        } else {
+            let v1 = (free * free + 2.0 * gained / m_eff)
+                .max(0.0)
+                .sqrt()
+                .min(cap);
+            (v1, self.store_step(store, intent, v, v1, ds, headroom))
+        };
         Step {
             v: v1,
             braking,

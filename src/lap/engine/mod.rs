@@ -19,7 +19,7 @@ use crate::lap::result::{
     Binding, Decision, LapLedger, LapResult, LapTrace, LimitShare, StrategyRun, TrackInfo,
     ZoneKind, ZoneRow,
 };
-use crate::lap::settings::{Mode, Strategy};
+use crate::lap::settings::{LapSettings, Mode, Strategy};
 use crate::lap::{LapObserver, LapProblem, MAX_LAPS};
 
 /// Rounds of planning and re-simulation at most: the speed profile and the zones move
@@ -61,15 +61,7 @@ pub(crate) fn run(
         lap: &lap,
         profile: &profile,
         mode: settings.mode,
-        grid: Grid {
-            ends_at_line: settings.mode == Mode::Qualifying,
-            ..grid(
-                &lap,
-                settings.energy_levels,
-                settings.deploy_starts,
-                reachable,
-            )
-        },
+        grid: grid(&lap, settings, reachable),
         qualifying_store,
         lossless_harvest: harvest,
         cache,
@@ -80,20 +72,21 @@ pub(crate) fn run(
     Ok(summarise(problem, &profile, runs))
 }
 
-/// The optimiser's grid: `levels` of stored energy from empty to [`grid_top`], `starts`
-/// candidate starts per deployment, and the quantum of a lap that can release
-/// `reachable` J.
-fn grid<'a>(lap: &'a Lap<'a>, levels: usize, starts: usize, reachable: f64) -> Grid<'a> {
+/// The optimiser's grid: the settings' levels of stored energy from empty to
+/// [`grid_top`] and candidate starts per deployment, and the quantum of a lap that can
+/// release `reachable` J.
+fn grid<'a>(lap: &'a Lap<'a>, settings: &LapSettings, reachable: f64) -> Grid<'a> {
     let top = grid_top(lap.kers, lap.rule);
+    let levels = settings.energy_levels;
     Grid {
         lap,
         levels: (0..levels)
             .map(|k| top * k as f64 / (levels - 1) as f64)
             .collect(),
-        starts,
+        starts: settings.deploy_starts,
         bwd_time: optimal::braking_times(lap),
         quantum: optimal::quantum(lap.rule, reachable),
-        ends_at_line: false,
+        ends_at_line: settings.mode == Mode::Qualifying,
     }
 }
 

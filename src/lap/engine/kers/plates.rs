@@ -104,9 +104,10 @@ impl Kers {
     /// The idle KERS over a substep of `h` s ending at wheel speed `w`: the plates
     /// together, on the ratio they are on while the CVT's range allows, else on the
     /// nearest ratio that does. Apart (after a slipping event, or where no ratio keeps
-    /// them together), the vehicle-side plate stays inside the CVT's reach and turns
-    /// towards its slowest, at most at the power cap, until a ratio's KERS-side plate
-    /// speed comes within that reach: there the plates join.
+    /// them together), the vehicle-side plate stays inside the CVT's reach and the CVT
+    /// turns it, at most at the power cap, towards the nearest speed at which the KERS
+    /// side on some ratio meets it, and joins the plates there; with no such ratio,
+    /// towards its slowest.
     pub(super) fn follow_idle(&self, s: &mut KersState, w: f64, h: f64, flow: &mut Flow) {
         if self.together(s) {
             if self.together_on(s, s.cft, w).is_some() {
@@ -121,22 +122,25 @@ impl Kers {
         let (lo, hi) = self.cvt_reach(s.cft, w);
         self.drive_plate(s, s.w_vp.clamp(lo, hi), &mut moved);
         let budget = (self.cap * h - moved.plate_drive.abs()).max(0.0);
-        if let Some(t) = self.rejoin(s, w, budget) {
-            self.shift_to(s, KersState { w_vp: s.w_vp, ..t }, &mut moved);
-            self.drive_plate(s, t.w_vp, &mut moved);
-        } else {
-            self.move_plate(s, lo, budget, &mut moved);
+        match self.nearest_join(s, w) {
+            Some(t) => {
+                if self.move_plate(s, t.w_vp, budget, &mut moved) {
+                    self.shift_to(s, t, &mut moved);
+                }
+            }
+            None => {
+                self.move_plate(s, lo, budget, &mut moved);
+            }
         }
         moved.peak_power = moved.plate_drive.abs() / h;
         flow.add(&moved);
     }
 
-    /// For plates apart: the KERS side on the ratio whose plate speed lies nearest the
-    /// vehicle-side plate's, with the plates together, where the CVT reaches it at `w`
-    /// with at most `budget` J of the driveline's energy.
-    fn rejoin(&self, s: &KersState, w: f64, budget: f64) -> Option<KersState> {
+    /// For plates apart: the KERS side on the ratio whose plate speed, inside the CVT's
+    /// reach at `w`, lies nearest the vehicle-side plate's, with the plates together
+    /// there.
+    fn nearest_join(&self, s: &KersState, w: f64) -> Option<KersState> {
         let (lo, hi) = self.cvt_reach(s.cft, w);
-        let j_c = self.charge[s.cft].j_c;
         (0..self.ratios())
             .filter_map(|j| self.kers_side_on(s, j))
             .map(|t| KersState {
@@ -144,7 +148,6 @@ impl Kers {
                 ..t
             })
             .filter(|t| (lo..=hi).contains(&t.w_vp))
-            .filter(|t| 0.5 * j_c * (t.w_vp * t.w_vp - s.w_vp * s.w_vp).abs() <= budget)
             .min_by(|a, b| (a.w_vp - s.w_vp).abs().total_cmp(&(b.w_vp - s.w_vp).abs()))
     }
 
@@ -178,25 +181,19 @@ impl Kers {
                 self.shift_to(&mut t, on, &mut shifts);
                 return self.engaged(s, t, Phase::Locked, p, flow, &shifts);
             }
-            // The plates part from the idle ratio, whatever ratio they idled on.
-            if let Some(idle) = self.idle_ratio(&t, wa) {
-                self.shift_to(&mut t, idle, &mut shifts);
-            }
+            // The plates part from the idle ratio (or the smallest), whatever ratio they
+            // idled on.
+            let idle = self.idle_ratio(&t, wa);
+            let idle = idle.unwrap_or_else(|| self.state_with(self.stored(&t), self.by_size[0]));
+            self.shift_to(&mut t, idle, &mut shifts);
         }
         let Some(on) = self.kers_side_on(&t, cft) else {
             return Engagement::Refused(Binding::FlywheelFull);
         };
         self.shift_to(&mut t, on, &mut shifts);
-        let tau_kin = p.tau_kin(wa, t.w_f);
-        let (phase, tau) = if (p.tau_min..=p.tau_max).contains(&tau_kin) {
-            (Phase::Locked, t.tau)
-        } else if match p.direction {
-            Direction::Charge => tau_kin > p.tau_max,
-            Direction::Discharge => tau_kin < p.tau_min,
-        } {
-            (Phase::Slip, p.slip_ratio())
-        } else {
-            return Engagement::Refused(Binding::CvtRange);
+        let (phase, tau) = match closing(p, p.tau_kin(wa, t.w_f)) {
+            Some((phase, tau)) => (phase, tau.unwrap_or(t.tau)),
+            None => return Engagement::Refused(Binding::CvtRange),
         };
         let plate_at = |w: f64, w_f: f64| match phase {
             Phase::Slip => p.plate_speeds(w, w_f, tau).0,
@@ -251,4 +248,19 @@ impl Kers {
         self.drive_plate(s, (2.0 * e.max(0.0) / j_c).sqrt(), flow);
         false
     }
+}
+
+/// How the clutch closes on `p` at `tau_kin`: locked where the CVT's range holds it, else
+/// slipping in the event's direction at the range's end (with that CVT ratio); `None`
+/// where even the range's end leaves the vehicle-side plate on the wrong side of the
+/// KERS-side plate for the event.
+fn closing(p: &Plant, tau_kin: f64) -> Option<(Phase, Option<f64>)> {
+    if (p.tau_min..=p.tau_max).contains(&tau_kin) {
+        return Some((Phase::Locked, None));
+    }
+    let slips = match p.direction {
+        Direction::Charge => tau_kin > p.tau_max,
+        Direction::Discharge => tau_kin < p.tau_min,
+    };
+    slips.then_some((Phase::Slip, Some(p.slip_ratio())))
 }

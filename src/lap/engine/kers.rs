@@ -677,7 +677,13 @@ mod tests {
         // What the optimiser's zone outcomes assume: a zone's event depends on the stored
         // energy, not on the ratio the plates turned on before it.
         let k = kers(0.0);
-        for frac in [0.05, 0.3, 0.6, 0.9] {
+        for (frac, v) in [
+            (0.05, 83.0),
+            (0.05, 60.0),
+            (0.3, 60.0),
+            (0.6, 30.0),
+            (0.9, 60.0),
+        ] {
             for j in 0..8 {
                 let harvest = Command::Harvest {
                     cft: j,
@@ -691,22 +697,39 @@ mod tests {
                     headroom: 1e9,
                 };
                 for c in [harvest, deploy] {
+                    // Every ratio the plates can idle on at this speed.
+                    let idle: Vec<usize> = (0..8)
+                        .filter(|&i| {
+                            let s0 = k.state_with(frac * k.full, i);
+                            k.together_on(&s0, i, wheel(v)).is_some()
+                        })
+                        .collect();
+                    assert!(idle.len() >= 2, "{frac} of full at {v} m/s: {idle:?}");
                     let after = |i| {
-                        let seg = k.segment(
-                            k.state_with(frac * k.full, i),
-                            c,
-                            wheel(60.0),
-                            wheel(50.0),
-                            0.5,
-                        );
-                        (k.stored(&seg.state), seg.flow.deployed, seg.ended)
+                        let s0 = k.state_with(frac * k.full, i);
+                        let seg = k.segment(s0, c, wheel(v), wheel(v - 10.0), 0.5);
+                        let f = seg.flow;
+                        (
+                            k.stored(&seg.state),
+                            f.deployed,
+                            f.taken,
+                            f.plate_drive,
+                            seg.ended,
+                        )
                     };
-                    let first = after(0);
-                    for i in 1..8 {
+                    let first = after(idle[0]);
+                    for &i in &idle[1..] {
                         let o = after(i);
+                        let close = |a: f64, b: f64| (a - b).abs() < 1e-6 * k.full;
                         assert!(
-                            (o.0 - first.0).abs() < 1e-6 * k.full && o.2 == first.2,
-                            "{frac} of full, ratio {j}, {c:?}: from ratio {i} {o:?}, from 0 {first:?}"
+                            close(o.0, first.0)
+                                && close(o.1, first.1)
+                                && close(o.2, first.2)
+                                && close(o.3, first.3)
+                                && o.4 == first.4,
+                            "{frac} of full at {v} m/s, ratio {j}, {c:?}: from ratio {i} {o:?}, \
+                             from {} {first:?}",
+                            idle[0]
                         );
                     }
                 }

@@ -94,7 +94,7 @@ impl Strategy {
             Strategy::Fcfb => "first come, first boost",
             Strategy::Lbp => "longest time to the next brake point first",
             Strategy::Ls => "lowest speed first",
-            Strategy::Ideal => "a lossless source under the rules' power and energy (a bound)",
+            Strategy::Ideal => "lossless source under the rules' power and energy (a bound)",
             Strategy::Optimal => "lap time minimised over the zones' decisions",
         }
     }

@@ -155,10 +155,14 @@ fn energy_text(j: f64) -> String {
 fn verdict_lines(result: &LapResult) -> Vec<String> {
     let mut out = Vec::new();
     if let (Some(b), Some(d)) = (result.best_baseline, result.optimal_over_best_baseline_s) {
+        let all_run = [Strategy::Fcfb, Strategy::Lbp, Strategy::Ls]
+            .iter()
+            .all(|&s| result.run(s).is_some());
         out.push(format!(
-            "optimal: {} s {} than the best baseline, {} ({})",
+            "optimal: {} s {} than the best baseline{}, {} ({})",
             fmt_s(d.abs()),
             if d >= 0.0 { "faster" } else { "slower" },
+            if all_run { "" } else { " of those run" },
             b.name(),
             b.describe()
         ));

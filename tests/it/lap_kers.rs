@@ -149,6 +149,31 @@ fn a_qualifying_lap_from_an_empty_flywheel_keeps_the_rules() {
 }
 
 #[test]
+fn the_order_the_cft_ratios_are_listed_in_changes_no_lap() {
+    // From an empty flywheel, where the first zones choose among ratios that all move
+    // nothing: a tie must not fall to whichever ratio is listed first.
+    let lap = |ratios: &[f64]| {
+        let mut params = Params::default_preset();
+        params.cft_ratios = ratios.to_vec();
+        let s = LapSettings {
+            mode: Mode::Qualifying,
+            qualifying_flywheel_fraction: 0.0,
+            ..LapSettings::default()
+        };
+        let t = Track::built_in("monza", s.curvature_window_m)
+            .expect("built in")
+            .expect("valid");
+        let p = LapProblem::new("lap", &params, Some(60e3), s, t).expect("valid lap");
+        let r = lap::run(&p, &[Strategy::Fcfb, Strategy::Optimal], &Silent).unwrap();
+        r.runs
+            .iter()
+            .map(|s| (s.strategy, s.lap_time_s, s.ledger.shift_work_j))
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(lap(&[0.5, 0.1, 0.9]), lap(&[0.1, 0.5, 0.9]));
+}
+
+#[test]
 fn the_lap_is_the_same_with_one_thread_and_two() {
     let p = problem("suzuka", |_| {});
     let on = |threads| {

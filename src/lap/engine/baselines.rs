@@ -73,8 +73,10 @@ fn zone_time(lap: &Lap, zone: &Zone, v: &[f64]) -> f64 {
 /// What a full-power deployment from a full flywheel releases over the zone, J (the
 /// best ratio's).
 fn capacity(lap: &Lap, zone: &Zone, v: f64) -> f64 {
-    (0..lap.kers.ratios())
-        .map(|j| {
+    lap.kers
+        .by_size()
+        .iter()
+        .map(|&j| {
             let w = v / lap.car.wheel_radius();
             let full = Store::Flywheel(lap.kers.idle_at(lap.kers.full, w));
             let intent = Intent::Deploy {

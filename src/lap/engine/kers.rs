@@ -192,6 +192,12 @@ impl Kers {
         at_max.min(self.full)
     }
 
+    /// The CFT ratios' indices from the smallest up: the order every choice among ratios
+    /// takes them in, so that ties do not depend on how the ratios were listed.
+    pub fn by_size(&self) -> &[usize] {
+        &self.by_size
+    }
+
     pub fn ratios(&self) -> usize {
         self.charge.len()
     }
@@ -718,7 +724,7 @@ mod tests {
                         )
                     };
                     let first = after(idle[0]);
-                    for &i in &idle[1..] {
+                    for &i in idle.iter().skip(1) {
                         let o = after(i);
                         let close = |a: f64, b: f64| (a - b).abs() < 1e-6 * k.full;
                         assert!(

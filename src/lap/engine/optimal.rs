@@ -146,7 +146,7 @@ impl Grid<'_> {
             .map(|k| {
                 // best[x] = (slip loss to reach level x, ratio)
                 let mut best: Vec<Option<(f64, usize)>> = vec![None; n_lev];
-                for j in 0..self.lap.kers.ratios() {
+                for &j in self.lap.kers.by_size() {
                     let target = f64::INFINITY;
                     let intent = Intent::Harvest { cft: j, target };
                     let (mut p, mut v, mut st) = (zone.first, v_entry, self.flywheel(k, v_entry));
@@ -209,7 +209,7 @@ impl Grid<'_> {
                     gain: 0.0,
                     action: Action::Idle,
                 }];
-                for j in 0..self.lap.kers.ratios() {
+                for &j in self.lap.kers.by_size() {
                     for &s in &starts {
                         self.deploy_from(&zone, apex, reference, v_entry, k, j, s, &mut out);
                     }

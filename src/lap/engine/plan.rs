@@ -280,8 +280,8 @@ fn least_loss(
     intent: &dyn Fn(usize) -> Intent,
 ) -> usize {
     let last = plan.zones[z].last;
-    let mut best = (f64::INFINITY, 0.0, 0);
-    for j in 0..lap.kers.ratios() {
+    let mut best = (f64::INFINITY, 0.0, lap.kers.by_size()[0]);
+    for &j in lap.kers.by_size() {
         let flow = trial(lap, i, last, v, *store, intent(j));
         let moved = flow.taken + flow.deployed;
         if moved <= 0.0 {

@@ -141,8 +141,9 @@ impl Kers {
     /// there.
     fn nearest_join(&self, s: &KersState, w: f64) -> Option<KersState> {
         let (lo, hi) = self.cvt_reach(s.cft, w);
-        (0..self.ratios())
-            .filter_map(|j| self.kers_side_on(s, j))
+        self.by_size
+            .iter()
+            .filter_map(|&j| self.kers_side_on(s, j))
             .map(|t| KersState {
                 w_vp: self.charge[t.cft].tau_k * t.w_f,
                 ..t

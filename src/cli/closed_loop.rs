@@ -36,12 +36,12 @@ pub struct Args {
     pub seed: u64,
     /// For the mpc and mpc+estimator controllers (the others solve no QP): what a sample
     /// does when the real-time step (the last sample's active set, repaired by at most 5
-    /// changes of one factorisation each) does not solve its QP. hold: keep following the
-    /// previous plan, shifted by the period, and solve no QP in that sample, so that every
-    /// sample's work is bounded; the plan goes stale while the misses last (with sensor
-    /// noise and the estimator, often until lock-up). solve: hand that QP to clarabel, a
-    /// fresh plan at a compute time of milliseconds for those samples. The table's "QP
-    /// missed" column counts them.
+    /// changes, then at most 10 changes of the dual active-set method, one factorisation
+    /// each) does not solve its QP. hold: keep following the previous plan, shifted by
+    /// the period, and solve no QP in that sample, so that every sample's work is
+    /// bounded; the plan goes stale while the misses last. solve: hand that QP to
+    /// clarabel, a fresh plan at a compute time of milliseconds for those samples. The
+    /// table's "QP missed" column counts them.
     #[arg(long, value_enum, default_value_t = OnMiss::Hold)]
     pub mpc_on_miss: OnMiss,
     #[command(flatten)]

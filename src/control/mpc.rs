@@ -53,14 +53,13 @@ fn slip_intervals_for(t1: f64) -> usize {
         .clamp(PREDICTION_MESH.slip_intervals, MAX_SLIP_INTERVALS)
 }
 
-/// Largest relative change of the prediction's friction coefficient per sample.
+/// Largest relative change of the prediction's friction coefficient per sample: a
+/// larger step moves the plan's active set further than the real-time step's bounded
+/// work can follow. Letting a correction of more than 10 % enter at once (while the
+/// clutch clamps hard) left 2 433 of 8 798 samples of min-dissipation-charge j = 3,
+/// robust+noise, holding a stale plan, against 3 of 10 018 with this step alone
+/// (results/performance.md).
 const MODEL_STEP: f64 = 0.01;
-
-/// A correction of the model larger than this enters at once while the clutch clamps
-/// with more than [`SHARP_FORCE`] × F_N,max.
-const MODEL_JUMP: f64 = 0.10;
-/// See [`MODEL_JUMP`].
-const SHARP_FORCE: f64 = 0.5;
 
 /// With the estimator: the least force over the first [`PROBE_S`], as a fraction of
 /// F_N,max. An optimum that waits with the clutch open (min-dissipation) reveals nothing
@@ -280,8 +279,8 @@ impl Mpc {
         self
     }
 
-    /// Samples so far whose QP the active-set prediction (at most 5 repairs) did not
-    /// solve while the deadline was still in reach: they held the last plan or went to
+    /// Samples so far whose QP the real-time step (the active-set method: at most 5
+    /// repairs, then 10 dual changes) did not solve while the deadline was still in reach: they held the last plan or went to
     /// clarabel, by the [`MissPolicy`].
     pub fn missed(&self) -> usize {
         self.missed
@@ -482,7 +481,7 @@ impl Mpc {
     /// iteration, the command.
     fn sample(&mut self, m: &Measurement) -> f64 {
         let force_now = m.applied_force.unwrap_or(self.last_command);
-        self.update_model(m, force_now);
+        self.update_model(m);
         self.last_applied = force_now;
         // Past the margined deadline no plan meets it: clamp, without a QP that has no
         // feasible point.
@@ -515,7 +514,7 @@ impl Mpc {
     }
 
     /// The estimator's update and the prediction model's friction after it.
-    fn update_model(&mut self, m: &Measurement, force_now: f64) {
+    fn update_model(&mut self, m: &Measurement) {
         // The force over the last period: the held command, or the actuator's mean.
         let applied = match m.applied_force {
             Some(f) => 0.5 * (f + self.last_applied),
@@ -536,18 +535,9 @@ impl Mpc {
             .map_or(est.theta(), |t| t.min(est.theta()));
         let pessimistic = (theta - 2.0 * est.theta_std()).max(0.5 * theta);
         let ratio = self.nominal.k * pessimistic / self.model.k;
-        // The model follows by at most MODEL_STEP per sample: a jump of a few percent
-        // changes the plan's active set (its switching node), which the prediction
-        // cannot repair within a sample. Once the clutch clamps hard the estimate is
-        // sharp (the force term dominates the slip rate, and the sensor noise with it),
-        // and a large correction enters at once: the news that a weak clutch must clamp
-        // now is worth a QP that clarabel must solve.
-        let sharp = force_now > SHARP_FORCE * self.model.f_max;
-        self.model.k *= if sharp && (ratio - 1.0).abs() > MODEL_JUMP {
-            ratio
-        } else {
-            ratio.clamp(1.0 - MODEL_STEP, 1.0 + MODEL_STEP)
-        };
+        // The model follows by at most MODEL_STEP per sample, so that the next QP's
+        // active set stays within the real-time step's reach of the last one's.
+        self.model.k *= ratio.clamp(1.0 - MODEL_STEP, 1.0 + MODEL_STEP);
     }
 
     /// The sample's SQP iterations from the warm start `z0`, until converged or

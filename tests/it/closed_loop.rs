@@ -623,6 +623,26 @@ fn the_mpc_with_the_estimator_stays_within_one_percent_on_every_robust_ratio() {
     }
 }
 
+/// With sensor noise and the estimator (robust+noise, min-dissipation-charge j = 3), the
+/// bounded real-time step keeps the plan fresh: fewer than 1 % of the samples hold a
+/// stale plan, every constraint is met wherever the clairvoyant optimum is feasible, and
+/// the mean gap stays below the 3.4 % that handing every missed QP to clarabel reached
+/// (issue #25's bound).
+#[test]
+fn with_sensor_noise_the_real_time_step_keeps_the_plan_fresh() {
+    let s = study(
+        "min-dissipation-charge",
+        vec![LoopControllerSpec::MpcEstimator],
+        ScenarioSet::RobustNoisy,
+    );
+    let c = &s.controllers[0];
+    let (held, samples) = (c.missed_qp.unwrap(), s.timing.controllers[0].samples);
+    assert!(held * 100 < samples, "{held} of {samples} samples held");
+    meets_every_feasible_scenario_within(&s, 0, 0.10);
+    let mean = c.mean_gap_rel.unwrap();
+    assert!(mean < 0.034, "mean gap {:+.2} %", 100.0 * mean);
+}
+
 /// Real time without a clock: on the robust set of min-dissipation-charge (a hard
 /// deadline) and min-time-charge (a rate-limited ramp), with and without the estimator,
 /// every sample's QP is certified by the active-set prediction (a few factorisations)

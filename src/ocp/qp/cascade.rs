@@ -11,8 +11,9 @@
 //!
 //! A plain QP no method solves (clarabel finds it infeasible) makes the SQP take the
 //! elastic QP, which clarabel alone solves. A real-time step ([`Attempt::RealTime`])
-//! stops after the primal phase with [`REAL_TIME_REPAIRS`] repairs; the step after a
-//! miss ([`Attempt::AfterMiss`]) goes to clarabel at once.
+//! stops after the active-set method, with [`REAL_TIME_REPAIRS`] repairs and then
+//! [`REAL_TIME_DUAL_CHANGES`] changes of the dual phase; the step after a miss
+//! ([`Attempt::AfterMiss`]) goes to clarabel at once.
 
 use std::time::Instant;
 
@@ -68,6 +69,12 @@ pub(crate) enum Attempt {
 /// min-dissipation-charge with and without the estimator, as 6 does; 4 leaves 157 of
 /// 10 787 samples with the estimator to hold their plan.
 const REAL_TIME_REPAIRS: usize = 5;
+
+/// Working-set changes (each one refactorisation) the dual phase may make in a
+/// real-time step, after the repairs: with the estimator on min-dissipation-charge j =
+/// 3, robust+noise (results/performance.md), 5 leave 15 of 9 977 samples to hold their
+/// plan, 10 leave 3 of 10 018, 20 none, at the same largest CPU time per sample.
+const REAL_TIME_DUAL_CHANGES: usize = 10;
 
 /// Working-set changes (each one refactorisation) the dual active-set method may make
 /// on a plain QP the prediction's repairs missed. Measured on the six problems' solves
@@ -249,7 +256,7 @@ impl Cascade {
 }
 
 /// The active-set method's phases on a plain QP: the primal repairs of the guess, then
-/// (a cold QP only) the dual phase from the same guess, within its budget. (On an
+/// (not after a miss) the dual phase from the same guess, within its budget. (On an
 /// infeasible verdict the cascade still runs clarabel on the plain QP: the active set it
 /// leaves is the next QP's guess, which made min-dissipation-discharge 0.65 s against
 /// 0.86 s going straight to the elastic QP.)
@@ -263,7 +270,7 @@ fn active_set_phases(
     let budget = match attempt {
         Attempt::RealTime => Budget {
             repairs: REAL_TIME_REPAIRS,
-            dual_changes: None,
+            dual_changes: Some(REAL_TIME_DUAL_CHANGES),
         },
         _ => Budget {
             repairs: MAX_CHANGES,

@@ -855,27 +855,33 @@ impl<'a, P: Nlp> Sqp<'a, P> {
             return Ok(QpStep::Plain);
         }
         let out = (&mut v.d[..], &mut v.yq[..]);
-        match cascade.elastic(&qp, &mut st.timing, out) {
+        match cascade.elastic(&qp, Attempt::Cold, &mut st.timing, out) {
             (outcome, violation) if outcome.is_solved() => Ok(QpStep::Elastic(violation)),
             _ => Err(SqpStatus::NumericalError(cascade.elastic_failure())),
         }
     }
 
-    /// The iteration's QP by the active-set prediction alone (a real-time step): None
-    /// when it does not certify the plain QP, or the linearisation needs the elastic one.
+    /// The iteration's QP by the active-set method alone, within the real-time budget:
+    /// the plain QP, or the elastic one where the plain QP is infeasible (or was at the
+    /// last iteration). None when neither is certified within the budget.
     fn predicted_qp(&mut self, st: &mut SqpState) -> Option<QpStep> {
-        if !st.try_plain {
-            return None;
-        }
         self.step_bounds(st);
         let me = self.nlp.m_eq();
         let SqpWorkspace { qp: cascade, v, .. } = &mut *self.ws;
         let qp = v.lin.qp(st.lin_id, &v.c, me, (self.mu, st.penalty));
+        if st.try_plain {
+            let out = (&mut v.d[..], &mut v.yq[..]);
+            let outcome = cascade.plain(&qp, Attempt::RealTime, &mut st.timing, out);
+            if outcome.is_solved() {
+                return Some(QpStep::Plain);
+            }
+            if !outcome.is_infeasible() {
+                return None;
+            }
+        }
         let out = (&mut v.d[..], &mut v.yq[..]);
-        cascade
-            .plain(&qp, Attempt::RealTime, &mut st.timing, out)
-            .is_solved()
-            .then_some(QpStep::Plain)
+        let (outcome, violation) = cascade.elastic(&qp, Attempt::RealTime, &mut st.timing, out);
+        outcome.is_solved().then_some(QpStep::Elastic(violation))
     }
 
     /// The predicted reduction of the l1 merit by the QP's step, the step's ∞-norm and
@@ -943,7 +949,7 @@ impl<'a, P: Nlp> Sqp<'a, P> {
         let soc_ok = if plain_ok {
             cascade.plain(&qp, soc, &mut st.timing, out).is_solved()
         } else {
-            cascade.elastic(&qp, &mut st.timing, out).0.is_solved()
+            cascade.elastic(&qp, soc, &mut st.timing, out).0.is_solved()
         };
         if soc_ok {
             let te = Instant::now();

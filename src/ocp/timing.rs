@@ -51,6 +51,13 @@ impl SqpTiming {
         }
     }
 
+    /// Books an elastic-QP attempt of the active-set method (a real-time step's).
+    pub(crate) fn book_elastic_active_set(&mut self, spent: f64, solved: bool) {
+        self.qp_solve_s += spent;
+        self.qp_active_set_s += spent;
+        self.qp_solves += u32::from(solved);
+    }
+
     /// Adds another run's time (a fallback solve).
     pub fn add(&mut self, o: &SqpTiming) {
         self.evaluation_s += o.evaluation_s;

@@ -10,14 +10,15 @@
 //! 4. then to clarabel, whose active set becomes the next QP's guess.
 //!
 //! A plain QP no method solves (clarabel finds it infeasible) makes the SQP take the
-//! elastic QP, which clarabel alone solves. A real-time step ([`Attempt::RealTime`])
-//! stops after the active-set method, with [`REAL_TIME_REPAIRS`] repairs and then
-//! [`REAL_TIME_DUAL_CHANGES`] changes of the dual phase; the step after a miss
+//! elastic QP, which clarabel solves. A real-time step ([`Attempt::RealTime`]) stops
+//! after the active-set method, with [`REAL_TIME_REPAIRS`] repairs and then
+//! [`REAL_TIME_DUAL_CHANGES`] changes of the dual phase, on the plain QP and, where
+//! that is infeasible, on the elastic QP's slack form; the step after a miss
 //! ([`Attempt::AfterMiss`]) goes to clarabel at once.
 
 use std::time::Instant;
 
-use super::active_set::{ActiveSetGuess, ActiveSetQp, Budget, MAX_CHANGES};
+use super::active_set::{ActiveSetGuess, ActiveSetQp, Budget, ElasticActiveSet, MAX_CHANGES};
 use super::clarabel::Clarabel;
 use super::outcome::{KktCertificate, QpFailure, QpMethod, QpOutcome};
 use super::problem::Qp;
@@ -93,6 +94,9 @@ pub(crate) struct Cascade {
     plain: Option<Clarabel>,
     /// Built on first need: consistent linearisations never need the slack.
     elastic: Option<Clarabel>,
+    /// The elastic QP's slack form for the active-set method (real-time steps), built
+    /// on first need.
+    elastic_active_set: Option<ElasticActiveSet>,
     /// The method that answered each solved QP of the run, in order.
     answers: Vec<QpMethod>,
 }
@@ -118,6 +122,7 @@ impl Cascade {
             riccati,
             plain: None,
             elastic: None,
+            elastic_active_set: None,
             answers: Vec::new(),
         }
     }
@@ -230,14 +235,20 @@ impl Cascade {
         outcome
     }
 
-    /// The elastic QP by clarabel; solved: the step and the multipliers are in `d`, `y`,
-    /// and the linearised violation Σ slack is returned beside the outcome.
+    /// The elastic QP: by clarabel, or in a real-time step by the active-set method on
+    /// its slack form within the real-time budget; solved: the step and the multipliers
+    /// are in `d`, `y`, and the linearised violation Σ slack is returned beside the
+    /// outcome.
     pub fn elastic(
         &mut self,
         qp: &Qp,
+        attempt: Attempt,
         timing: &mut SqpTiming,
         (d, y): (&mut [f64], &mut [f64]),
     ) -> (QpOutcome, f64) {
+        if attempt == Attempt::RealTime {
+            return self.elastic_active_set(qp, timing, (d, y));
+        }
         let e = self.elastic.get_or_insert_with(|| Clarabel::new(qp, true));
         let outcome = e.run(qp, timing);
         let violation = if outcome.is_solved() {
@@ -248,10 +259,37 @@ impl Cascade {
         (outcome, violation)
     }
 
+    /// [`Cascade::elastic`] in a real-time step.
+    fn elastic_active_set(
+        &mut self,
+        qp: &Qp,
+        timing: &mut SqpTiming,
+        out: (&mut [f64], &mut [f64]),
+    ) -> (QpOutcome, f64) {
+        let Some(plain) = self.active_set.as_ref() else {
+            return (QpOutcome::Failed(QpFailure::NoStart), 0.0);
+        };
+        let t = Instant::now();
+        let e = self
+            .elastic_active_set
+            .get_or_insert_with(|| ElasticActiveSet::new(qp.n(), qp.me, qp.mi, qp.jac));
+        let (outcome, violation) = e.solve(qp, plain, real_time_budget(), out);
+        timing.book_elastic_active_set(t.elapsed().as_secs_f64(), outcome.is_solved());
+        (outcome, violation)
+    }
+
     /// What clarabel's elastic QP ended on, for a failure's message.
     pub fn elastic_failure(&self) -> String {
         let status = self.elastic.as_ref().map(|e| e.status);
         format!("clarabel: {:?}", status.unwrap_or_default())
+    }
+}
+
+/// The active-set method's work on one QP of a real-time step.
+fn real_time_budget() -> Budget {
+    Budget {
+        repairs: REAL_TIME_REPAIRS,
+        dual_changes: Some(REAL_TIME_DUAL_CHANGES),
     }
 }
 
@@ -268,10 +306,7 @@ fn active_set_phases(
 ) -> QpOutcome {
     let t = Instant::now();
     let budget = match attempt {
-        Attempt::RealTime => Budget {
-            repairs: REAL_TIME_REPAIRS,
-            dual_changes: Some(REAL_TIME_DUAL_CHANGES),
-        },
+        Attempt::RealTime => real_time_budget(),
         _ => Budget {
             repairs: MAX_CHANGES,
             dual_changes: (attempt == Attempt::Cold).then_some(DUAL_BUDGET),

@@ -39,7 +39,10 @@ use super::outcome::{KktCertificate, QpMethod, QpOutcome, QP_TOL as KKT_TOL};
 use super::problem::Qp;
 
 mod dual;
+mod elastic;
 mod primal;
+
+pub(super) use elastic::ElasticActiveSet;
 
 /// The regularisation δ of the active rows; refinement against the exact matrix
 /// removes it.
@@ -1096,5 +1099,87 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// The elastic QP's slack form of `q` at the penalty `nu`, as a plain QP (the
+    /// slacks' upper bounds far from any solution).
+    fn slack_form(q: &Qp, nu: f64) -> Qp {
+        let (n, me, mi) = (q.n, q.me, q.mi);
+        let mut jac = q.jac.clone();
+        for i in 0..me {
+            jac.push((i, n + i, -1.0));
+            jac.push((i, n + me + i, 1.0));
+        }
+        for i in 0..mi {
+            jac.push((me + i, n + 2 * me + i, -1.0));
+        }
+        let slacks = 2 * me + mi;
+        let extend = |v: &[f64], x: f64| v.iter().copied().chain((0..slacks).map(|_| x)).collect();
+        Qp {
+            n: n + slacks,
+            me,
+            mi,
+            jac,
+            g: extend(&q.g, nu),
+            mu: q.mu,
+            c: q.c.clone(),
+            lo: extend(&q.lo, 0.0),
+            hi: extend(&q.hi, 1e3),
+        }
+    }
+
+    /// A QP made infeasible (an inequality row that no step in the box meets, by 1):
+    /// the active-set method on its elastic slack form, from the feasible QP's active
+    /// set, finds clarabel's solution of the same slack form, and the slack covers at
+    /// least the row's shortfall.
+    #[test]
+    fn the_slack_form_of_an_infeasible_qp_is_solved_as_clarabel_solves_it() {
+        let mut solved = 0;
+        for seed in 1..40 {
+            let feasible = qp(seed, 1e-2, 0.0);
+            let Some((_, s, z)) = clarabel(&feasible) else {
+                continue;
+            };
+            let (n, m) = (feasible.n, feasible.me + feasible.mi);
+            let mut bad = slack_form(&feasible, 0.0);
+            bad.n = n;
+            bad.jac.clone_from(&feasible.jac);
+            bad.g.clone_from(&feasible.g);
+            bad.lo.clone_from(&feasible.lo);
+            bad.hi.clone_from(&feasible.hi);
+            let row = feasible.me;
+            let reach: f64 = bad
+                .jac
+                .iter()
+                .filter(|t| t.0 == row)
+                .map(|t| 0.5 * t.2.abs())
+                .sum();
+            bad.c[row] = reach + 1.0;
+            let mut plain = ActiveSetQp::new(n, bad.me, bad.mi, &bad.jac);
+            plain.learn(&s, &z, &feasible.lo, &feasible.hi);
+            let nu = 10.0;
+            let q = super::Qp {
+                nu,
+                ..values(&bad, 0)
+            };
+            let mut elastic = ElasticActiveSet::new(n, bad.me, bad.mi, &bad.jac);
+            let (mut d, mut y) = (vec![0.0; n], vec![0.0; m + 2 * n]);
+            let budget = Budget {
+                repairs: MAX_CHANGES,
+                dual_changes: Some(60),
+            };
+            let (outcome, violation) = elastic.solve(&q, &plain, budget, (&mut d, &mut y));
+            let (x, _, _) = clarabel(&slack_form(&bad, nu)).expect("the slack form is feasible");
+            assert!(outcome.is_solved(), "seed {seed}: {outcome:?}");
+            assert!(max_diff(&d, &x[..n]) < 1e-7, "seed {seed}: step");
+            let slack: f64 = x[n..].iter().map(|v| v.max(0.0)).sum();
+            assert!(
+                (violation - slack).abs() < 1e-7,
+                "seed {seed}: {violation} vs {slack}"
+            );
+            assert!(violation >= 1.0 - 1e-9, "seed {seed}: {violation}");
+            solved += 1;
+        }
+        assert!(solved >= 20, "{solved} feasible QPs to start from");
     }
 }

@@ -8,10 +8,9 @@
 //! - `active_set`: the active-set method on the QP's KKT matrix (QDLDL), in two
 //!   phases on the same factorisation: the primal repairs of a predicted active set,
 //!   then the dual method of Goldfarb and Idnani;
-//! - `staged` and `staged_ipm`: the plain QP in stage form and the Riccati interior
-//!   point in fixed sizes, whose active set the active-set method certifies;
-//! - [`ocpqp`]: the general stage-structured QP and its Riccati interior point (dynamic
-//!   sizes), with clarabel as its fallback;
+//! - `riccati`: the Riccati interior point over fixed-size stages, which `staged` (the
+//!   plain QP in stage form, whose active set the active-set method certifies) and
+//!   [`ocpqp`] (the general stage-structured QP, with clarabel as its fallback) run;
 //! - `clarabel`: clarabel on the plain and the elastic QP, the certified fallback.
 //!
 //! The cascade's order and budgets are documented in `cascade`.
@@ -23,8 +22,8 @@ pub(crate) mod csc;
 pub mod ocpqp;
 mod outcome;
 pub(crate) mod problem;
+mod riccati;
 mod staged;
-mod staged_ipm;
 mod stages;
 
 pub use active_set::ActiveSetGuess;

@@ -1,6 +1,7 @@
-//! The SQP's plain QP in stage form, for the structured interior point of
-//! `staged_ipm` (a Riccati recursion over the shooting intervals in fixed-size
-//! kernels, linear in their number, where clarabel's sparse LDL is not).
+//! The SQP's plain QP in stage form, for the Riccati interior point of `riccati` (a
+//! recursion over the shooting intervals in fixed-size kernels, linear in their number,
+//! where clarabel's sparse LDL is not), at the sizes [`NU`], [`NX`], [`NG`] and with the
+//! diagonal stage Hessian μI that the SQP's QPs have.
 //!
 //! The NLP names which of its variables make up each stage ([`StageLayout`]); the map is
 //! read off the Jacobian's pattern once per workspace (`StagedQp::new`):
@@ -22,8 +23,45 @@
 //! tests, so that what the SQP receives is exact, in its own row order, or nothing.
 
 use super::problem::Qp;
-use super::staged_ipm::{FixedIpm, FixedStage, NG, NU, NW, NX};
+use super::riccati::{End, FixedIpm, FixedStage, Settings, Tolerances};
 use super::stages::{StageLayout, StageVars};
+
+/// Controls per stage at most.
+const NU: usize = 1;
+/// States per stage at most: the transcription's stages have five (w_w, w_f, Q, F_k and
+/// T1 while slipping; w_w, w_f, T1, T2 and, under a power cap, the carried T_kw while
+/// locked). Six cost the cold solve 0.2 ms (results/performance.md).
+const NX: usize = 5;
+/// General rows per stage at most: four with every limit of docs/model.md §5 set (a locked
+/// stage under a power cap: the CVT's two ratio bounds and the cap at both ends of an
+/// interval); a stage with more has no stage form, and its QPs stay with clarabel.
+/// Five cost 2–3 % of a cold solve (results/performance.md).
+const NG: usize = 4;
+/// Stage variables w = [u; x].
+const NW: usize = NU + NX;
+/// Rows per stage: the NW simple bounds, then the general rows.
+const NR: usize = NW + NG;
+
+type Stage = FixedStage<NU, NX, NG, NW, NR>;
+type Ipm = FixedIpm<NU, NX, NG, NW, NR>;
+
+/// How the interior point runs on the SQP's QPs: it aims at [`IPM_TOL`]; 40 iterations
+/// at most; the cold start's least slack 0.1 (a floor of 1 started the SQP's
+/// trust-region sides, radius 0.175 scaled, infeasible and cost 3 of 11 iterations;
+/// results/performance.md); convergence by the residuals alone (the active-set method
+/// certifies what the SQP receives).
+const IPM_SETTINGS: Settings = Settings {
+    aim: Tolerances {
+        stationarity: IPM_TOL,
+        feasibility: IPM_TOL,
+        complementarity: IPM_TOL,
+    },
+    max_iterations: 40,
+    regularization: 1e-12,
+    step_fraction: 0.995,
+    slack_floor: 0.1,
+    check_point: false,
+};
 
 /// A variable's place in its stage's w = [u; x].
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -70,11 +108,11 @@ pub(super) struct StagedQp {
     /// Per Jacobian entry, in the NLP's fixed order.
     dest: Vec<Dest>,
     /// The stage data, refilled for each QP.
-    data: Vec<FixedStage>,
+    data: Vec<Stage>,
     /// Per stage k < N: the coefficient of each state of stage k + 1 in its defining
     /// row.
     defined: Vec<[f64; NX]>,
-    ipm: FixedIpm,
+    ipm: Ipm,
     /// The last solution's slacks and multipliers in clarabel's row layout.
     s: Vec<f64>,
     z: Vec<f64>,
@@ -200,9 +238,9 @@ impl StagedQp {
             row_general,
             row_dynamics,
             dest: Vec::with_capacity(pattern.len()),
-            data: vec![FixedStage::empty(); count],
+            data: vec![Stage::empty(); count],
             defined: vec![[0.0; NX]; count],
-            ipm: FixedIpm::new(count, IPM_TOL),
+            ipm: Ipm::new(count, IPM_SETTINGS),
             s: vec![0.0; me + mi + 2 * n],
             z: vec![0.0; me + mi + 2 * n],
             misses: 0,
@@ -365,7 +403,7 @@ impl StagedQp {
     /// Continues the interior point until its residuals are within `tol` and reads its
     /// point into clarabel's row layout; false when it failed.
     pub(super) fn advance(&mut self, qp: &Qp, tol: f64) -> bool {
-        if !self.ipm.advance(&self.data, tol) {
+        if self.ipm.advance(&self.data, &Tolerances::all(tol)) != End::Converged {
             return false;
         }
         self.read(qp);
@@ -377,18 +415,29 @@ impl StagedQp {
         (&self.s, &self.z)
     }
 
+    /// The interior point's last point as the QP's step d (each variable read at its
+    /// home stage), for the QP layer's tests.
+    #[cfg(test)]
+    #[allow(dead_code)]
+    pub(super) fn primal_step(&self) -> Vec<f64> {
+        self.home
+            .iter()
+            .map(|&(k, slot)| self.ipm.w(k)[index(slot)])
+            .collect()
+    }
+
     /// Writes the QP into the stage data: cost, bounds and general rows' sides where a
     /// variable is at home; the Jacobian's entries into the dynamics and general rows;
     /// the dynamics rows divided by the coefficient of the state they define; the copies.
     fn fill(&mut self, qp: &Qp) -> bool {
         for (k, (d, st)) in self.data.iter_mut().zip(&self.stages).enumerate() {
-            *d = FixedStage::empty();
+            *d = Stage::empty();
             let slots = st.u.iter().enumerate().map(|(i, &j)| (j, Slot::U(i)));
             let slots = slots.chain(st.x.iter().enumerate().map(|(i, &j)| (j, Slot::X(i))));
             for (j, slot) in slots {
                 let i = index(slot);
                 let home = self.home[j] == (k, slot);
-                d.h[i] = if home { qp.mu } else { 0.0 };
+                d.h[(i, i)] = if home { qp.mu } else { 0.0 };
                 if home {
                     d.g[i] = qp.g[j];
                     d.lo[i] = qp.lo[j];

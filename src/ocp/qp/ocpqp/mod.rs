@@ -1,8 +1,9 @@
-//! A QP solver that exploits the stage structure of a multiple-shooting QP: a
-//! primal-dual interior point method (Mehrotra predictor–corrector) whose Newton systems
-//! are solved by a Riccati recursion over the stages, as in HPIPM (Frison & Diehl 2020),
-//! FORCES (Domahidi et al. 2012) and Rao, Wright & Rawlings (1998); clarabel remains the
-//! fallback and the only source of infeasibility certificates.
+//! A QP solver that exploits the stage structure of a multiple-shooting QP: the QP
+//! layer's Riccati interior point (Mehrotra predictor–corrector, the Newton systems
+//! solved by a Riccati recursion over the stages, as in HPIPM, Frison & Diehl 2020,
+//! FORCES, Domahidi et al. 2012, and Rao, Wright & Rawlings 1998) on the stages padded
+//! to fixed sizes; clarabel remains the fallback and the only source of infeasibility
+//! certificates.
 //!
 //! # Mapping a problem onto [`OcpQp`]
 //!
@@ -23,13 +24,12 @@
 //! QP of the same dimensions; read [`RiccatiIpm::solution`]. [`to_clarabel`] gives the
 //! same QP to clarabel.
 
-mod clarabel_qp;
+pub(super) mod clarabel_qp;
 mod ipm;
-mod problem;
+pub(super) mod problem;
 mod solution;
 
 pub use clarabel_qp::{solve_with_clarabel, to_clarabel, ClarabelQp, EqualityRows};
 pub use ipm::RiccatiIpm;
-pub(crate) use ipm::{add, backward_solve, centring, forward_solve, partial_cholesky, Side};
-pub use problem::{OcpQp, OcpQpError, Stage, MAX_NU, MAX_NX};
+pub use problem::{OcpQp, OcpQpError, Stage, MAX_NG, MAX_NU, MAX_NX};
 pub use solution::{IpmSettings, OcpQpSolution, SolvedBy, Status};

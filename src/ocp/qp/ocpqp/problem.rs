@@ -1,13 +1,14 @@
-//! The OCP-structured QP: stages, their validation, and the dense per-stage blocks the
-//! solvers read.
+//! The OCP-structured QP: its stages and their validation.
 
 use nalgebra::{DMatrix, DVector};
 use thiserror::Error;
 
-/// Largest state dimension of a stage (the kernels are written for small dense blocks).
+/// Largest state dimension of a stage (the interior point's largest fixed-size kernel).
 pub const MAX_NX: usize = 8;
 /// Largest control dimension of a stage.
 pub const MAX_NU: usize = 4;
+/// Largest number of general rows of a stage.
+pub const MAX_NG: usize = 8;
 
 /// Why a QP, its settings or a solve request was refused.
 #[derive(Debug, Clone, PartialEq, Error)]
@@ -15,12 +16,13 @@ pub enum OcpQpError {
     /// A QP needs at least one stage.
     #[error("the QP has no stages")]
     NoStages,
-    /// A stage's state or control dimension exceeds [`MAX_NX`] or [`MAX_NU`].
+    /// A stage's state or control dimension or its number of general rows exceeds
+    /// [`MAX_NX`], [`MAX_NU`] or [`MAX_NG`].
     #[error("stage {stage}: {what} = {size} exceeds the limit {max}")]
     TooLarge {
         /// Stage index.
         stage: usize,
-        /// `nx` or `nu`.
+        /// `nx`, `nu` or `ng`.
         what: &'static str,
         /// The dimension given.
         size: usize,
@@ -251,45 +253,6 @@ impl Stage {
     }
 }
 
-/// Where an inequality row of a stage comes from.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub(crate) enum RowSource {
-    /// Simple bound on control i.
-    Control(usize),
-    /// Simple bound on state i.
-    State(usize),
-    /// General row i.
-    General(usize),
-}
-
-/// A stage in the solvers' form: w = [u; x], cost ½ wᵀHw + hᵀw, dynamics
-/// x_{k+1} = BA w + b, inequalities lo ≤ G w ≤ hi (one row per bound or general row with
-/// at least one finite side).
-#[derive(Debug, Clone, PartialEq)]
-pub(crate) struct Block {
-    pub nx: usize,
-    pub nu: usize,
-    /// [R S; Sᵀ Q], (nu + nx) square.
-    pub h: DMatrix<f64>,
-    /// [r; q].
-    pub g: DVector<f64>,
-    /// [B A], nx_{k+1} × (nu + nx); 0 rows on the last stage.
-    pub ba: DMatrix<f64>,
-    pub b_off: DVector<f64>,
-    /// Inequality rows over w.
-    pub rows: DMatrix<f64>,
-    pub lo: DVector<f64>,
-    pub hi: DVector<f64>,
-    pub source: Vec<RowSource>,
-}
-
-impl Block {
-    /// Number of stage variables nu + nx.
-    pub fn nw(&self) -> usize {
-        self.nu + self.nx
-    }
-}
-
 /// A validated OCP-structured QP over stages 0..=N:
 ///
 /// min Σ_k ½[x_k; u_k]ᵀ[Q_k S_kᵀ; S_k R_k][x_k; u_k] + q_kᵀx_k + r_kᵀu_k
@@ -302,7 +265,6 @@ impl Block {
 #[derive(Debug, Clone, PartialEq)]
 pub struct OcpQp {
     stages: Vec<Stage>,
-    blocks: Vec<Block>,
 }
 
 fn check_shape<T>(
@@ -368,7 +330,12 @@ fn check_bounds(
 
 fn check_stage(k: usize, st: &Stage, nx_next: Option<usize>) -> Result<(), OcpQpError> {
     let (nx, nu) = (st.nx, st.nu);
-    for (what, size, max) in [("nx", nx, MAX_NX), ("nu", nu, MAX_NU)] {
+    let sizes = [
+        ("nx", nx, MAX_NX),
+        ("nu", nu, MAX_NU),
+        ("ng", st.c.nrows(), MAX_NG),
+    ];
+    for (what, size, max) in sizes {
         if size > max {
             return Err(OcpQpError::TooLarge {
                 stage: k,
@@ -442,62 +409,6 @@ fn check_convex(k: usize, h: &DMatrix<f64>) -> Result<(), OcpQpError> {
     Ok(())
 }
 
-fn push_row(
-    rows: &mut Vec<(Vec<f64>, f64, f64, RowSource)>,
-    w: Vec<f64>,
-    lo: f64,
-    hi: f64,
-    src: RowSource,
-) {
-    if lo.is_finite() || hi.is_finite() {
-        rows.push((w, lo, hi, src));
-    }
-}
-
-fn stage_block(st: &Stage) -> Block {
-    let (nx, nu) = (st.nx, st.nu);
-    let nw = nu + nx;
-    let h = stage_hessian(st);
-    let h = (&h + h.transpose()) * 0.5;
-    let mut g = DVector::zeros(nw);
-    g.rows_mut(0, nu).copy_from(&st.r_lin);
-    g.rows_mut(nu, nx).copy_from(&st.q_lin);
-    let mut ba = DMatrix::zeros(st.a.nrows(), nw);
-    ba.view_mut((0, 0), st.b.shape()).copy_from(&st.b);
-    ba.view_mut((0, nu), st.a.shape()).copy_from(&st.a);
-    let mut rows = Vec::new();
-    for i in 0..nu {
-        let mut w = vec![0.0; nw];
-        w[i] = 1.0;
-        push_row(&mut rows, w, st.lbu[i], st.ubu[i], RowSource::Control(i));
-    }
-    for i in 0..nx {
-        let mut w = vec![0.0; nw];
-        w[nu + i] = 1.0;
-        push_row(&mut rows, w, st.lbx[i], st.ubx[i], RowSource::State(i));
-    }
-    for i in 0..st.c.nrows() {
-        let w: Vec<f64> = (0..nu)
-            .map(|j| st.d[(i, j)])
-            .chain((0..nx).map(|j| st.c[(i, j)]))
-            .collect();
-        push_row(&mut rows, w, st.lg[i], st.ug[i], RowSource::General(i));
-    }
-    let m = rows.len();
-    Block {
-        nx,
-        nu,
-        h,
-        g,
-        ba,
-        b_off: st.b_off.clone(),
-        rows: DMatrix::from_fn(m, nw, |i, j| rows[i].0[j]),
-        lo: DVector::from_iterator(m, rows.iter().map(|r| r.1)),
-        hi: DVector::from_iterator(m, rows.iter().map(|r| r.2)),
-        source: rows.iter().map(|r| r.3).collect(),
-    }
-}
-
 impl OcpQp {
     /// Checks the stages (dimensions chain through the dynamics, data finite, bounds not
     /// empty, every stage Hessian symmetric positive semidefinite) and builds the QP.
@@ -509,8 +420,7 @@ impl OcpQp {
             check_stage(k, st, stages.get(k + 1).map(|n| n.nx))?;
             check_convex(k, &stage_hessian(st))?;
         }
-        let blocks = stages.iter().map(stage_block).collect();
-        Ok(OcpQp { stages, blocks })
+        Ok(OcpQp { stages })
     }
 
     /// The stages as given.
@@ -552,17 +462,5 @@ impl OcpQp {
                 f
             })
             .sum()
-    }
-
-    pub(crate) fn blocks(&self) -> &[Block] {
-        &self.blocks
-    }
-
-    /// The stage dimensions (nx, nu, inequality rows) the solver's workspace depends on.
-    pub(crate) fn shape(&self) -> Vec<(usize, usize, usize)> {
-        self.blocks
-            .iter()
-            .map(|b| (b.nx, b.nu, b.lo.len()))
-            .collect()
     }
 }

@@ -9,7 +9,7 @@
 
 use kers_opt::ocp::qp::ocpqp::{
     solve_with_clarabel, IpmSettings, OcpQp, OcpQpError, OcpQpSolution, RiccatiIpm, SolvedBy,
-    Stage, Status,
+    Stage, Status, MAX_NG,
 };
 use nalgebra::{DMatrix, DVector};
 use proptest::prelude::*;
@@ -854,13 +854,15 @@ fn a_solve_on_a_built_workspace_allocates_nothing() {
     );
 }
 
+/// The warm start from the solution of a neighbouring QP (clarabel's, so that the test
+/// does not rest on a cold solve of this instance).
 #[test]
 fn a_warm_start_from_a_neighbouring_qp_reaches_clarabels_solution() {
     let raw = generate(21, Kind::Regular);
     let qp = build(&raw);
     let mut ipm = RiccatiIpm::new(&qp, tight().with_fallback(false));
-    assert_eq!(ipm.solve(&qp).unwrap(), Status::Solved);
-    let previous = ipm.solution().clone();
+    let previous = solve_with_clarabel(&qp, CLARABEL_TOL, 400);
+    assert_eq!(previous.status(), Status::Solved);
     let mut shifted = raw.clone();
     for st in &mut shifted {
         st.ql.iter_mut().for_each(|v| *v += 0.01);
@@ -934,6 +936,21 @@ fn invalid_qps_and_settings_are_refused_with_the_reason() {
     assert!(matches!(
         OcpQp::new(vec![big]),
         Err(OcpQpError::TooLarge { what: "nx", .. })
+    ));
+    let rows = MAX_NG + 1;
+    let wide = last().with_constraints(
+        DMatrix::zeros(rows, 2),
+        DMatrix::zeros(rows, 0),
+        DVector::zeros(rows),
+        DVector::zeros(rows),
+    );
+    assert!(matches!(
+        OcpQp::new(vec![ok(), wide]),
+        Err(OcpQpError::TooLarge {
+            stage: 1,
+            what: "ng",
+            ..
+        })
     ));
     assert!(IpmSettings::default().with_tolerance(0.0).is_err());
     assert!(IpmSettings::default().with_tolerance(f64::NAN).is_err());

@@ -77,12 +77,21 @@ pub(crate) struct Settings {
     pub step_fraction: f64,
     /// The cold start's least slack (a side starts at its gap, or at this).
     pub slack_floor: f64,
-    /// Whether convergence asks, beyond the residuals, that the point itself meet its
-    /// bounds and that each row's net multiplier times its distance to the bound be
-    /// within the complementarity tolerance (the QP's KKT conditions on the point; per
-    /// side, λ_l and λ_h of a row with lo = hi both grow like μ/t, only their difference
-    /// is meaningful).
-    pub check_point: bool,
+    /// How convergence judges complementarity.
+    pub complementarity: Complementarity,
+}
+
+/// How a run judges complementarity at convergence.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Complementarity {
+    /// Each side's product t·λ on the slacks.
+    PerSide,
+    /// The mean product t·λ on the slacks, and on the point itself: it meets its bounds
+    /// to the feasibility tolerance, and each row's net multiplier times its distance
+    /// to the bound it belongs to is within the complementarity tolerance (the QP's KKT
+    /// conditions on the point; per side, λ_l and λ_h of a row with lo = hi both grow
+    /// like μ/t, only their difference is meaningful).
+    OnThePoint,
 }
 
 /// How a run ended.
@@ -500,10 +509,14 @@ impl<const NU: usize, const NX: usize, const NG: usize, const NW: usize, const N
     fn run_to(&mut self, stages: &[FixedStage<NU, NX, NG, NW, NR>], stop: &Tolerances) -> End {
         loop {
             let r = self.residuals(stages);
-            let within = r.stationarity <= stop.stationarity
-                && r.feasibility <= stop.feasibility
-                && r.product <= stop.complementarity;
-            if within && (!self.settings.check_point || self.point_holds(stages, stop)) {
+            let within = r.stationarity <= stop.stationarity && r.feasibility <= stop.feasibility;
+            let complementary = match self.settings.complementarity {
+                Complementarity::PerSide => r.product <= stop.complementarity,
+                Complementarity::OnThePoint => {
+                    r.mu <= stop.complementarity && self.point_holds(stages, stop)
+                }
+            };
+            if within && complementary {
                 return End::Converged;
             }
             if self.progress.iterations >= self.settings.max_iterations {
@@ -535,7 +548,7 @@ impl<const NU: usize, const NX: usize, const NG: usize, const NW: usize, const N
 
     /// The point meets its bounds to the feasibility tolerance and each row's net
     /// multiplier times its distance to the bound it belongs to is within the
-    /// complementarity tolerance.
+    /// complementarity tolerance ([`Complementarity::OnThePoint`]).
     fn point_holds(&self, stages: &[FixedStage<NU, NX, NG, NW, NR>], tol: &Tolerances) -> bool {
         self.work.iter().zip(stages).all(|(ws, st)| {
             let gw = st.rows(&ws.w);
@@ -856,7 +869,7 @@ mod tests {
         regularization: 1e-12,
         step_fraction: 0.995,
         slack_floor: 0.1,
-        check_point: false,
+        complementarity: Complementarity::PerSide,
     };
 
     /// Numbers in [-1, 1] from proptest, used in turn.

@@ -23,7 +23,7 @@
 //! tests, so that what the SQP receives is exact, in its own row order, or nothing.
 
 use super::problem::Qp;
-use super::riccati::{End, FixedIpm, FixedStage, Settings, Tolerances};
+use super::riccati::{Complementarity, End, FixedIpm, FixedStage, Settings, Tolerances};
 use super::stages::{StageLayout, StageVars};
 
 /// Controls per stage at most.
@@ -48,8 +48,8 @@ type Ipm = FixedIpm<NU, NX, NG, NW, NR>;
 /// How the interior point runs on the SQP's QPs: it aims at [`IPM_TOL`]; 40 iterations
 /// at most; the cold start's least slack 0.1 (a floor of 1 started the SQP's
 /// trust-region sides, radius 0.175 scaled, infeasible and cost 3 of 11 iterations;
-/// results/performance.md); convergence by the residuals alone (the active-set method
-/// certifies what the SQP receives).
+/// results/performance.md); complementarity per side on the slacks (the active-set
+/// method certifies what the SQP receives).
 const IPM_SETTINGS: Settings = Settings {
     aim: Tolerances {
         stationarity: IPM_TOL,
@@ -60,7 +60,7 @@ const IPM_SETTINGS: Settings = Settings {
     regularization: 1e-12,
     step_fraction: 0.995,
     slack_floor: 0.1,
-    check_point: false,
+    complementarity: Complementarity::PerSide,
 };
 
 /// A variable's place in its stage's w = [u; x].

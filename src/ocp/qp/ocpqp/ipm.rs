@@ -9,7 +9,7 @@
 
 use nalgebra::SVector;
 
-use super::super::riccati::{End, FixedIpm, FixedStage, Settings, Tolerances};
+use super::super::riccati::{Complementarity, End, FixedIpm, FixedStage, Settings, Tolerances};
 use super::problem::{OcpQp, Stage, MAX_NG, MAX_NU, MAX_NX};
 use super::solution::{IpmSettings, OcpQpSolution, SolvedBy, Status};
 
@@ -66,7 +66,7 @@ impl<const NU: usize, const NX: usize, const NG: usize, const NW: usize, const N
             regularization: settings.regularization,
             step_fraction: settings.step_fraction,
             slack_floor: SLACK_FLOOR,
-            check_point: true,
+            complementarity: Complementarity::OnThePoint,
         };
         Padded {
             ipm: FixedIpm::new(qp.len(), kernel),

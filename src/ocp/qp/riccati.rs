@@ -846,6 +846,7 @@ mod tests {
     use super::*;
     use crate::ocp::qp::ocpqp::clarabel_qp::solve_with_clarabel;
     use crate::ocp::qp::ocpqp::problem::{OcpQp, Stage};
+    use crate::ocp::qp::ocpqp::solution::Status;
     use nalgebra::{DMatrix, DVector};
     use proptest::prelude::*;
     use proptest::strategy::ValueTree;
@@ -990,7 +991,7 @@ mod tests {
             let (numbers, n) = strategy.new_tree(&mut runner).unwrap().current();
             let (fixed, general) = qp(numbers, n, case % 2 == 1);
             let reference = solve_with_clarabel(&general, 1e-11, 200);
-            assert!(reference.status() == super::super::ocpqp::Status::Solved);
+            assert_eq!(reference.status(), Status::Solved, "case {case}");
             let mut ipm = Ipm::new(n, SETTINGS);
             let mut once = Ipm::new(n, SETTINGS);
             let whole = once.start(&fixed) && once.advance(&fixed, &tight) == End::Converged;

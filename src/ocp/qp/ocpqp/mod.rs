@@ -27,7 +27,7 @@
 pub(super) mod clarabel_qp;
 mod ipm;
 pub(super) mod problem;
-mod solution;
+pub(super) mod solution;
 
 pub use clarabel_qp::{solve_with_clarabel, to_clarabel, ClarabelQp, EqualityRows};
 pub use ipm::RiccatiIpm;

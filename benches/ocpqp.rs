@@ -5,7 +5,8 @@
 //! (locked): N2 stages with x = (w_w, w_f, T1, T2), u = T_kw; the durations are the
 //! parameter states (identity dynamics). Bounds on F_N, T_kw and w_f, the physical
 //! initial state fixed, a terminal equality on w_w, a proximal Hessian as in the SQP and
-//! the linear cost T1 + T2 of min-time. 50 + 50 and 100 + 100 stages.
+//! the linear cost T1 + T2 of min-time. 50 + 50 and 100 + 100 stages. Its stages fit the
+//! interior point's small fixed-size kernel (1 control, 5 states, 4 general rows).
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use kers_opt::ocp::qp::ocpqp::{

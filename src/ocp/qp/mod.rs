@@ -20,6 +20,8 @@ mod active_set;
 pub(crate) mod cascade;
 mod clarabel;
 pub(crate) mod csc;
+#[cfg(test)]
+mod joint_tests;
 pub mod ocpqp;
 mod outcome;
 pub(crate) mod problem;

@@ -19,6 +19,11 @@
 //!
 //! Some stages repeat a row (scaled) or restate a bound as a row: redundant active rows.
 //!
+//! The reference solution is the known one, or clarabel's polished (its active set
+//! solved densely and exactly); clarabel's own point, an interior point's stopped at its
+//! tolerance, is held to what its residuals allow. What the methods get wrong is listed
+//! in `FINDINGS`.
+//!
 //! `KERS_QP_JOINT_CASES` sets the number of QPs (default 300, a second in release):
 //! `KERS_QP_JOINT_CASES=2000 cargo test --release --lib joint_tests -- --nocapture`.
 
@@ -771,19 +776,22 @@ struct Record {
     by_clarabel: usize,
     /// Solved QPs whose multipliers were compared.
     duals_compared: usize,
+    /// The worst errors over its solved answers, as [`compare`] measures them.
     objective: f64,
     primal: f64,
     kkt: f64,
     duals: f64,
+    /// The worst point error of its answers by clarabel.
+    clarabel_point: f64,
 }
 
 #[derive(Debug, Default)]
 struct Tally {
     feasible: usize,
     infeasible: usize,
-    /// Shifted QPs clarabel neither solved nor proved infeasible.
+    /// QPs clarabel neither solved nor proved infeasible.
     undecided: usize,
-    /// Feasible QPs whose multipliers are unique at clarabel's solution.
+    /// Feasible QPs whose multipliers are unique at the reference solution.
     unique: usize,
     records: [Record; 3],
     /// What went wrong, per QP and method.
@@ -885,7 +893,7 @@ fn truth(case: &Case, qp: &Qp, clarabel: &Answer) -> Truth {
         }
         (Kind::Shifted, _) if proven => Truth::Infeasible,
         (Kind::Shifted, _) => Truth::Undecided,
-        // A feasible QP clarabel did not solve (the check reports it).
+        // A feasible QP clarabel did not solve: the check reports it.
         _ => Truth::Undecided,
     }
 }
@@ -1052,10 +1060,12 @@ fn check(case: &Case, tally: &mut Tally) {
             Truth::Undecided => {}
         }
     }
+    // Undecided: a QP feasible by construction that clarabel did not solve, or one it
+    // neither solved nor proved infeasible.
     let clarabel_ok = match truth {
         Truth::Feasible { .. } => answers[0].outcome.is_solved(),
         Truth::Infeasible => answers[0].outcome.is_infeasible(),
-        Truth::Undecided => true,
+        Truth::Undecided => false,
     };
     let d = format!("{what}: {:?}", answers[0].outcome);
     tally.expect(clarabel_ok, (seed, Method::Clarabel, Check::Verdict), d);
@@ -1104,7 +1114,9 @@ fn compare(qp: &Qp, a: &Answer, truth: &Truth, rec: &mut Record) -> Vec<(Check, 
         (false, false) => TOL + distance_bound(qp, (d, y), (&a.d, &a.y)) / (1.0 + amax(d)),
         (true, false) => f64::INFINITY,
     };
-    if allowed == TOL {
+    if by_clarabel {
+        rec.clarabel_point = rec.clarabel_point.max(primal_error);
+    } else {
         rec.primal = rec.primal.max(primal_error);
     }
     over(Check::Point, primal_error, allowed);

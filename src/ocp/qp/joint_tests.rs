@@ -1209,9 +1209,6 @@ fn the_three_methods_agree_on_random_stage_structured_qps() {
 /// What the methods get wrong, found by this test, by seed (below 2 000): each listed
 /// failure is printed and does not fail the test, an unlisted one does, and so does a
 /// listed one that no longer fails (the method was mended: strike it off).
-/// - `CalledInfeasible`, the active-set method (536, 816, 1721): its dual phase's
-///   `Blocked` verdict on a feasible QP at μ = 1e-6 (the cascade still asks clarabel,
-///   so no SQP step is lost, but the verdict is wrong).
 /// - `Objective`, the active-set method (1601): multipliers near 1 000 on rows held to
 ///   1e-11, so a complementarity product of 1.5e-8, which its certificate reports and
 ///   no test bounds; the objective is 1.1e-8 off clarabel's.
@@ -1227,7 +1224,6 @@ const FINDINGS: &[(u64, Method, Check)] = &[
     (93, Method::ActiveSet, Check::Point),
     (305, Method::Riccati, Check::Point),
     (483, Method::Riccati, Check::Point),
-    (536, Method::ActiveSet, Check::CalledInfeasible),
     (656, Method::Riccati, Check::Point),
     (681, Method::ActiveSet, Check::Point),
     (681, Method::Riccati, Check::Point),
@@ -1235,7 +1231,6 @@ const FINDINGS: &[(u64, Method, Check)] = &[
     (693, Method::Riccati, Check::Point),
     (762, Method::ActiveSet, Check::Point),
     (762, Method::Riccati, Check::Point),
-    (816, Method::ActiveSet, Check::CalledInfeasible),
     (836, Method::Riccati, Check::Point),
     (872, Method::Riccati, Check::Point),
     (903, Method::ActiveSet, Check::Point),
@@ -1252,5 +1247,4 @@ const FINDINGS: &[(u64, Method, Check)] = &[
     (1601, Method::ActiveSet, Check::Objective),
     (1707, Method::ActiveSet, Check::Point),
     (1707, Method::Riccati, Check::Point),
-    (1721, Method::ActiveSet, Check::CalledInfeasible),
 ];

@@ -19,6 +19,11 @@ use super::{bound_multiplier_pair, ActiveSetQp, Bound, Candidate, Verdict, KKT_T
 use crate::ocp::qp::outcome::{Infeasibility, QpFailure, QpMethod, QpOutcome};
 use crate::ocp::qp::problem::Qp;
 
+/// The least margin of an infeasibility verdict, relative: ten times the KKT tests'
+/// tolerance, as a violation of 1.6e-9 at μ = 1e-6 on a feasible QP was rounding
+/// (src/ocp/qp/joint_tests.rs).
+const BLOCKED_MARGIN: f64 = 10.0 * KKT_TOL;
+
 /// (|P n_p| / |n_p|)² below this: W's constraints determine p (s = 0 up to rounding).
 const DEPENDENT: f64 = 1e-14;
 
@@ -516,7 +521,7 @@ impl ActiveSetQp {
             let (rate, norm2) = self.direction(p).ok_or(failed)?;
             let full = (-rate > DEPENDENT * norm2 / q.mu).then(|| viol / -rate);
             let (t, leaving) = match (full, self.dual_blocking()) {
-                (None, None) => return Err(self.verdict_on_blocked(p, rate, viol, q)),
+                (None, None) => return Err(self.verdict_on_blocked(p, viol, q)),
                 (Some(t), None) => (t, None),
                 (Some(t), Some((tb, _))) if t <= tb => (t, None),
                 (_, Some((tb, k))) => (tb, Some(k)),
@@ -539,17 +544,22 @@ impl ActiveSetQp {
     }
 
     /// `p` is determined by W (to the rounding-level test) and no multiplier of W can
-    /// give way: infeasible, unless what freedom is left to p (|P n_p|, from the rate
-    /// n_p's = -|P n_p|²/μ, across the free variables' box) could still reach its
-    /// violation, when the test may have misjudged a nearly dependent row.
-    fn verdict_on_blocked(&self, p: Candidate, rate: f64, viol: f64, q: &Qp) -> QpOutcome {
-        let freedom = (-rate * q.mu).max(0.0).sqrt();
-        let width = (0..self.n)
-            .filter(|&j| self.bound[j] == Bound::Free)
-            .map(|j| (q.hi[j] - q.lo[j]).powi(2))
-            .sum::<f64>()
-            .sqrt();
-        if freedom * width < viol {
+    /// give way: infeasible when the Farkas certificate this makes holds. Its margin is
+    /// p's violation less the part the iterate d adds through p's freedom left by W,
+    /// P n_p = -μ s (s, p's primal direction per unit multiplier, in `sol`); it must
+    /// exceed what that freedom can add anywhere in the box, else a nearly dependent
+    /// row may have been misjudged and the method refuses. (The iterate may lie far
+    /// outside the box, so its violation alone proves nothing.) A margin within
+    /// [`BLOCKED_MARGIN`] is rounding: a violation just past the KKT tests' tolerance.
+    fn verdict_on_blocked(&self, p: Candidate, viol: f64, q: &Qp) -> QpOutcome {
+        let free = (0..self.n).filter(|&j| self.bound[j] == Bound::Free);
+        let (mut margin, mut reach) = (viol, 0.0);
+        for j in free {
+            let residual = q.mu * self.sol[j];
+            margin += residual * self.d[j];
+            reach += residual.abs() * q.lo[j].abs().max(q.hi[j].abs());
+        }
+        if margin - reach > BLOCKED_MARGIN * (1.0 + viol.abs()) {
             QpOutcome::Infeasible(Infeasibility::Blocked {
                 row: self.row_of(p),
             })

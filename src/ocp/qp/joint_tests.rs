@@ -1213,38 +1213,17 @@ fn the_three_methods_agree_on_random_stage_structured_qps() {
 ///   1e-11, so a complementarity product of 1.5e-8, which its certificate reports and
 ///   no test bounds; the objective is 1.1e-8 off clarabel's.
 /// - `Point`, the active-set method and the interior point's certified set, at
-///   μ = 1e-6: the refined solve stops at a residual of 1e-12, which the free
-///   directions scale by 1/μ: the point is up to 1.1e-6 off, the objective within 1e-9.
+///   μ = 1e-6 (836, 903): the refined solve stops at a residual of 1e-15, which the
+///   free directions scale by 1/μ: the point is up to 4.5e-8 off, the objective within
+///   1e-9.
 /// - `Point` on a degenerate QP (93, 872, μ = 1 and 0.1): a working set with dependent
 ///   rows, solved with the regularisation δ that refinement cannot remove on a singular
 ///   matrix; rows held to 1.5e-10, the point up to 2.4e-6 off.
 const FINDINGS: &[(u64, Method, Check)] = &[
-    (88, Method::ActiveSet, Check::Point),
-    (88, Method::Riccati, Check::Point),
     (93, Method::ActiveSet, Check::Point),
-    (305, Method::Riccati, Check::Point),
-    (483, Method::Riccati, Check::Point),
-    (656, Method::Riccati, Check::Point),
-    (681, Method::ActiveSet, Check::Point),
-    (681, Method::Riccati, Check::Point),
-    (693, Method::ActiveSet, Check::Point),
-    (693, Method::Riccati, Check::Point),
-    (762, Method::ActiveSet, Check::Point),
-    (762, Method::Riccati, Check::Point),
     (836, Method::Riccati, Check::Point),
     (872, Method::Riccati, Check::Point),
     (903, Method::ActiveSet, Check::Point),
     (903, Method::Riccati, Check::Point),
-    (951, Method::ActiveSet, Check::Point),
-    (951, Method::Riccati, Check::Point),
-    (1217, Method::Riccati, Check::Point),
-    (1233, Method::ActiveSet, Check::Point),
-    (1233, Method::Riccati, Check::Point),
-    (1348, Method::ActiveSet, Check::Point),
-    (1348, Method::Riccati, Check::Point),
-    (1398, Method::ActiveSet, Check::Point),
-    (1398, Method::Riccati, Check::Point),
     (1601, Method::ActiveSet, Check::Objective),
-    (1707, Method::ActiveSet, Check::Point),
-    (1707, Method::Riccati, Check::Point),
 ];

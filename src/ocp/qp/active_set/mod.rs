@@ -476,7 +476,7 @@ impl ActiveSetQp {
         };
         self.sol.copy_from_slice(&self.rhs);
         f.solve(&mut self.sol);
-        let tol = 1e-12 * (1.0 + self.rhs.iter().fold(0.0f64, |a, v| a.max(v.abs())));
+        let tol = 1e-15 * (1.0 + self.rhs.iter().fold(0.0f64, |a, v| a.max(v.abs())));
         for _ in 0..steps {
             symv(&self.kkt, &self.sol, &mut self.corr);
             // b - K x for the exact K = K_δ + δ on W.

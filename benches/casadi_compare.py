@@ -220,8 +220,8 @@ class Transcription:
     `staged`: the durations carried as constant states of every stage (fatrop's form);
     otherwise one T1, one T2, one T3 (kers-opt's NLP, for IPOPT)."""
 
-    def __init__(self, plant, goal, limits, mesh, x0, staged):
-        self.p, self.goal, self.lim, self.staged = plant, goal, limits, staged
+    def __init__(self, plant, goal, limits, mesh, x0, staged, sym=ca.SX):
+        self.p, self.goal, self.lim, self.staged, self.sym = plant, goal, limits, staged, sym
         self.n1, self.n2, self.m = mesh
         p = plant
         self.has_slip = not (p.tau_min <= p.tau_kin(*x0) <= p.tau_max)
@@ -234,6 +234,7 @@ class Transcription:
         self.jump_loss = 0.5 * jv * jk / (jv + jk) * p.lock_band ** 2
         self.x0 = x0
         self.z, self.lbz, self.ubz, self.rows, self.stage = [], [], [], [], 0
+        self.interval_functions()
         self.build()
         self.rows.sort(key=lambda r: (r[0], r[1]))
         self.g = [r[2] for r in self.rows]
@@ -243,7 +244,7 @@ class Transcription:
 
     # --- variables and rows, appended in stage order -------------------------------
     def var(self, name, lb, ub):
-        s = ca.SX.sym(name)
+        s = self.sym.sym(name)
         self.z.append(s)
         self.lbz.append(lb)
         self.ubz.append(ub)
@@ -307,6 +308,17 @@ class Transcription:
             y = rk4(y, dt / m, f)
         return y[0]
 
+    def interval_functions(self):
+        """The interval maps as CasADi functions: inlined into an SX NLP, called from an
+        MX one (whose generated code then holds each map once, not once per interval)."""
+        x3, x2, f0, f1, dt = ca.SX.sym("x", 3), ca.SX.sym("x", 2), ca.SX.sym("f0"), ca.SX.sym("f1"), ca.SX.sym("dt")
+        y = self.slip_interval([x3[0], x3[1], x3[2]], f0, f1, dt)
+        self.phi1 = ca.Function("slip_interval", [x3, f0, f1, dt], [ca.vertcat(*y)])
+        y = self.locked_interval([x2[0], x2[1]], f0, dt)
+        self.phi2 = ca.Function("locked_interval", [x2, f0, dt], [ca.vertcat(*y)])
+        y = self.off_interval(f0, [x2[0], x2[1]], dt)
+        self.phi3 = ca.Function("off_interval", [f0, x2, dt], [y])
+
     # --- the NLP ---------------------------------------------------------------------
     def build(self):
         p, sc, lim = self.p, self.sc, self.lim
@@ -356,8 +368,8 @@ class Transcription:
                 r = rl / sc["force"] / n1
                 self.row(f_next - force - r * t1, -INF, 0.0)
                 self.row(-(f_next - force) - r * t1, -INF, 0.0)
-            y = self.slip_interval([ww * sc["w_w"], wf * sc["w_f"], q * sc["q"]],
-                                   force * sc["force"], f_next * sc["force"], t1 / n1)
+            y = ca.vertsplit(self.phi1(ca.vertcat(ww * sc["w_w"], wf * sc["w_f"], q * sc["q"]),
+                                       force * sc["force"], f_next * sc["force"], t1 / n1))
             self.new_stage()
             ww_n = self.var(f"ww1_{i + 1}", 0.0, ww_cap)
             wf_n = self.var(f"wf1_{i + 1}", wf_slip_floor, wf_cap)
@@ -422,7 +434,7 @@ class Transcription:
         for i in range(n2):
             self.tau_rows(ww, wf)
             u = self.var(f"u2_{i}", 0.0, u_ub)
-            y = self.locked_interval([ww * sc["w_w"], wf * sc["w_f"]], u * sc["torque"], t2 / n2)
+            y = ca.vertsplit(self.phi2(ca.vertcat(ww * sc["w_w"], wf * sc["w_f"]), u * sc["torque"], t2 / n2))
             self.new_stage()
             ww_n = self.var(f"ww2_{i + 1}", 0.0, ww_cap)
             wf_n = self.var(f"wf2_{i + 1}", wf_lb, wf_cap)
@@ -457,7 +469,7 @@ class Transcription:
             t2 = self.duration("T2_o0", -INF, INF, t2)
         t3 = self.duration("T3_0", 0.0, window, t3)
         for i in range(n3):
-            y = self.off_interval(ww * sc["w_w"], [end[0] * sc["w_w"], end[1] * sc["w_f"]], t3 / n3)
+            y = self.phi3(ww * sc["w_w"], ca.vertcat(end[0] * sc["w_w"], end[1] * sc["w_f"]), t3 / n3)
             self.new_stage()
             ww_n = self.var(f"ww3_{i + 1}", 0.0, ww_cap)
             self.row(ww_n - y / sc["w_w"], 0.0, 0.0, gap=True)
@@ -622,7 +634,7 @@ IPOPT_REMEDY = ("L-BFGS", {"ipopt.hessian_approximation": "limited-memory"})
 FATROP = {"structure_detection": "auto", "print_time": False, "fatrop.print_level": 0,
           "fatrop.max_iter": MAX_ITER}
 FATROP_REMEDY = ("convexified", {"convexify_strategy": "eigen-clip"})
-JIT = {"jit": True, "compiler": "shell", "jit_options": {"compiler": "gcc", "flags": ["-O2"]}}
+JIT = {"jit": True, "compiler": "shell", "jit_options": {"compiler": "gcc", "flags": ["-O2"], "verbose": False}}
 
 
 class Run:
@@ -655,23 +667,27 @@ def run_solver(name, hessian, tr, plugin, opts, z0, runs):
                st.get("iter_count"), bool(st["success"]), statistics.median(times), build)
 
 
-def casadi_solvers(tr_flat, tr_staged, z0s, runs):
-    """IPOPT on kers-opt's NLP, fatrop on its stage form, fatrop JIT-compiled: each run
-    that was tried, the one that counts last."""
+def casadi_solvers(tr_flat, tr_staged, tr_jit, z0s, runs):
+    """IPOPT on kers-opt's NLP, fatrop on its stage form, fatrop JIT-compiled (from the
+    MX form, whose code holds each interval map once): each run tried, the one that
+    counts last."""
     out = {}
     for name, tr, plugin, base, remedy in (
             ("ipopt", tr_flat, "ipopt", IPOPT, IPOPT_REMEDY),
             ("fatrop", tr_staged, "fatrop", FATROP, FATROP_REMEDY)):
         z0 = z0s[tr.staged]
+        progress(f"  {name}, exact Hessian")
         tried = [run_solver(name, "exact", tr, plugin, base, z0, runs)]
         if not tried[0].converged:
+            progress(f"  {name}, {remedy[0]}")
             tried.append(run_solver(name, remedy[0], tr, plugin, dict(base, **remedy[1]), z0, runs))
         out[name] = tried
         if name == "fatrop":
             opts = dict(base, **JIT)
             if tried[-1].hessian != "exact":
                 opts.update(remedy[1])
-            out["fatrop-jit"] = [run_solver("fatrop-jit", tried[-1].hessian, tr, plugin, opts, z0, runs)]
+            progress("  fatrop, JIT (compiling)")
+            out["fatrop-jit"] = [run_solver("fatrop-jit", tried[-1].hessian, tr_jit, plugin, opts, z0, runs)]
     return out
 
 
@@ -690,7 +706,12 @@ def agree(a, b):
     return abs(a - b) <= REL_TOL * max(abs(a), abs(b), 1.0)
 
 
+def progress(line):
+    print(line, file=sys.stderr, flush=True)
+
+
 def compare_problem(k, problem, args):
+    progress(problem)
     pf = k.problem_file(problem)
     direction = pf["scenario"]["direction"]
     cft = args.cft if args.cft is not None else DEFAULT_CFT[direction]
@@ -706,6 +727,7 @@ def compare_problem(k, problem, args):
     mesh = (args.intervals, args.intervals, mesh[2])
     goal = pf["objective"]
     tr = {s: Transcription(plant, goal, limits, mesh, x0, staged=s) for s in (False, True)}
+    tr_jit = Transcription(plant, goal, limits, mesh, x0, staged=True, sym=ca.MX)
     # The start: the run kers-opt starts from, where `simulate` can run it.
     if goal == "min-time":
         controller, start = f"const:{plant.f_max:g}", "fastest engagement"
@@ -718,7 +740,8 @@ def compare_problem(k, problem, args):
     residual = max(t.residual(t.profile_point(profile, comb)) for t in tr.values())
     summary, rows = k.simulate(problem, cft, gear, controller)
     z0s = {s: tr[s].initial_point(summary, rows, limits["horizon_s"]) for s in (False, True)}
-    solvers = casadi_solvers(tr[False], tr[True], z0s, args.runs)
+    solvers = casadi_solvers(tr[False], tr[True], tr_jit, z0s, args.runs)
+    progress("  kers-opt")
     k_solve, k_wall = kers_opt_times(k, problem, cft, gear, args.intervals, args.runs)
     return {"problem": problem, "cft": cft, "gear": gear, "objective": comb["objective"],
             "iterations": comb["iterations"], "solve": k_solve, "wall": k_wall,
@@ -788,9 +811,14 @@ def main():
     ap.add_argument("--runs", type=int, default=7, help="timed runs of each solver (default 7)")
     args = ap.parse_args()
     print(f"CasADi {ca.__version__}; load average {os.getloadavg()[0]:.2f} (of {os.cpu_count()} cores)")
+    binary = os.path.abspath(args.kers_opt)
+    cwd = os.getcwd()
     with tempfile.TemporaryDirectory(prefix="kers-casadi-") as tmp:
-        k = KersOpt(os.path.abspath(args.kers_opt), tmp)
+        # The JIT writes its sources and objects in the current folder: the temporary one.
+        os.chdir(tmp)
+        k = KersOpt(binary, tmp)
         results = [compare_problem(k, p, args) for p in args.problem or PROBLEMS]
+        os.chdir(cwd)
     print_runs(results)
     print_table(results)
     print(f"load average after: {os.getloadavg()[0]:.2f}")

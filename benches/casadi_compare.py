@@ -30,8 +30,12 @@ IPOPT solves the NLP with one T1 and one T2, as kers-opt does (MUMPS, the exact 
 CasADi gives). fatrop needs stages: it gets the stage form kers-opt's QP layer uses (a
 slip node holds w_w, w_f, Q, F_N, T1, its control the next node's F_N; a locked node
 w_w, w_f, T1, T2, its control T_kw; the durations carried as constant states), found by
-`structure_detection: 'auto'`; once as CasADi's virtual machine evaluates it, once
-JIT-compiled by gcc (-O2). Both solvers at their default tolerances.
+`structure_detection: 'auto'`; once in SX as CasADi's virtual machine evaluates it, once
+JIT-compiled by gcc -O2 from the same NLP in MX, each interval map a function (the SX
+form, every interval inlined, takes minutes and gigabytes to compile). Each solver first
+with the exact Hessian, at its default tolerances and at most MAX_ITER iterations; where
+that does not converge, with its remedy (IPOPT's L-BFGS; fatrop's exact Hessian
+convexified block by block), both attempts listed.
 
 Agreement first: each objective against kers-opt's, to REL_TOL relative; a different
 local optimum is reported as such, not hidden. Then the time, the median of --runs
@@ -667,7 +671,7 @@ def run_solver(name, hessian, tr, plugin, opts, z0, runs):
                st.get("iter_count"), bool(st["success"]), statistics.median(times), build)
 
 
-def casadi_solvers(tr_flat, tr_staged, tr_jit, z0s, runs):
+def casadi_solvers(tr_flat, tr_staged, tr_jit, z0s, runs, jit=True):
     """IPOPT on kers-opt's NLP, fatrop on its stage form, fatrop JIT-compiled (from the
     MX form, whose code holds each interval map once): each run tried, the one that
     counts last."""
@@ -682,7 +686,7 @@ def casadi_solvers(tr_flat, tr_staged, tr_jit, z0s, runs):
             progress(f"  {name}, {remedy[0]}")
             tried.append(run_solver(name, remedy[0], tr, plugin, dict(base, **remedy[1]), z0, runs))
         out[name] = tried
-        if name == "fatrop":
+        if name == "fatrop" and jit:
             opts = dict(base, **JIT)
             if tried[-1].hessian != "exact":
                 opts.update(remedy[1])
@@ -720,8 +724,11 @@ def compare_problem(k, problem, args):
     comb = d["combinations"][0]
     if comb["status"] != "solved":
         return {"problem": problem, "cft": cft, "gear": gear, "note": f"kers-opt: {comb['status']}"}
-    plant = Plant(pf, cft, gear)
-    limits = limits_of(pf, comb, plant)
+    try:
+        plant = Plant(pf, cft, gear)
+        limits = limits_of(pf, comb, plant)
+    except ValueError as e:
+        return {"problem": problem, "cft": cft, "gear": gear, "note": f"not posed: {e}"}
     x0 = trigger_state(out, cft, gear)
     mesh = (pf["mesh"]["slip_intervals"], pf["mesh"]["locked_intervals"], pf["mesh"]["substeps"])
     mesh = (args.intervals, args.intervals, mesh[2])
@@ -740,7 +747,7 @@ def compare_problem(k, problem, args):
     residual = max(t.residual(t.profile_point(profile, comb)) for t in tr.values())
     summary, rows = k.simulate(problem, cft, gear, controller)
     z0s = {s: tr[s].initial_point(summary, rows, limits["horizon_s"]) for s in (False, True)}
-    solvers = casadi_solvers(tr[False], tr[True], tr_jit, z0s, args.runs)
+    solvers = casadi_solvers(tr[False], tr[True], tr_jit, z0s, args.runs, jit=not args.no_jit)
     progress("  kers-opt")
     k_solve, k_wall = kers_opt_times(k, problem, cft, gear, args.intervals, args.runs)
     return {"problem": problem, "cft": cft, "gear": gear, "objective": comb["objective"],
@@ -780,8 +787,11 @@ def print_runs(results):
 
 def print_table(results):
     names = ["ipopt", "fatrop", "fatrop-jit"]
-    print("\nSide by side (medians, ms; x = solver time / kers-opt SQP time; * = not the "
-          "exact Hessian, see above; ! = objective differs or not converged):")
+    print("\nSide by side (medians, ms; kers SQP = timing.combinations[0].solve_time_s, the SQP "
+          "from its start; kers all = timing.wall_time_s, the combination's whole solve: trigger "
+          "state, baseline, bounds, start, SQP, re-simulation; each CasADi solver's call from its "
+          "start, built beforehand; x = solver time / kers SQP; * = not the exact Hessian, see "
+          "above; ! = objective differs or not converged; jit s = the JIT build):")
     print(f"{'problem':26} {'objective':>13} {'ipopt':>13} {'fatrop':>13} | {'kers SQP':>9} "
           f"{'kers all':>9} {'ipopt':>9} {'fatrop':>9} {'f-jit':>9} | {'x ipopt':>7} "
           f"{'x fatrop':>8} {'x f-jit':>7} | {'jit s':>5}")
@@ -789,14 +799,16 @@ def print_table(results):
         if "note" in r:
             print(f"{r['problem']:26} {r['note']}")
             continue
-        last = {n: r["solvers"][n][-1] for n in names}
+        last = {n: r["solvers"][n][-1] for n in names if n in r["solvers"]}
+        if "fatrop-jit" not in last:
+            last["fatrop-jit"] = Run("fatrop-jit", "-", math.nan, "skipped", None, False, None, math.nan)
 
         def mark(run):
             ok = run.converged and agree(run.objective, r["objective"])
             return ("" if run.hessian == "exact" else "*") + ("" if ok else "!")
         objs = " ".join(f"{last[n].objective:.7g}{mark(last[n]):>2}".rjust(13) for n in ("ipopt", "fatrop"))
         times = " ".join(ms(last[n].time_s) for n in names)
-        ratios = " ".join(f"{last[n].time_s / r['solve']:{w}.1f}" for n, w in zip(names, (7, 8, 7)))
+        ratios = " ".join(f"{(last[n].time_s or math.nan) / r['solve']:{w}.1f}" for n, w in zip(names, (7, 8, 7)))
         print(f"{r['problem']:26} {r['objective']:13.7g} {objs} | {ms(r['solve'])} {ms(r['wall'])} "
               f"{times} | {ratios} | {last['fatrop-jit'].build_s:5.1f}")
 
@@ -809,9 +821,12 @@ def main():
     ap.add_argument("--gear", type=int, help=f"gear (default {DEFAULT_GEAR})")
     ap.add_argument("--intervals", type=int, default=50, help="intervals in each phase (default 50)")
     ap.add_argument("--runs", type=int, default=7, help="timed runs of each solver (default 7)")
+    ap.add_argument("--no-jit", action="store_true", help="skip fatrop with JIT (its compile takes a minute)")
     args = ap.parse_args()
-    print(f"CasADi {ca.__version__}; load average {os.getloadavg()[0]:.2f} (of {os.cpu_count()} cores)")
     binary = os.path.abspath(args.kers_opt)
+    version = subprocess.run([binary, "--version"], capture_output=True, text=True).stdout.strip()
+    print(f"{version}; CasADi {ca.__version__}; {args.intervals} + {args.intervals} intervals; "
+          f"load average {os.getloadavg()[0]:.2f} (of {os.cpu_count()} cores)")
     cwd = os.getcwd()
     with tempfile.TemporaryDirectory(prefix="kers-casadi-") as tmp:
         # The JIT writes its sources and objects in the current folder: the temporary one.

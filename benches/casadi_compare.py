@@ -51,6 +51,7 @@ import csv
 import json
 import math
 import os
+import resource
 import statistics
 import subprocess
 import sys
@@ -644,9 +645,10 @@ JIT = {"jit": True, "compiler": "shell", "jit_options": {"compiler": "gcc", "fla
 class Run:
     """One solver on one NLP: objective, status, iterations, median time, build time."""
 
-    def __init__(self, name, hessian, objective, status, iterations, converged, time_s, build_s):
+    def __init__(self, name, hessian, objective, status, iterations, converged, time_s, build_s, cpu_s=None):
         self.name, self.hessian, self.objective, self.status = name, hessian, objective, status
         self.iterations, self.converged, self.time_s, self.build_s = iterations, converged, time_s, build_s
+        self.cpu_s = cpu_s
 
 
 def run_solver(name, hessian, tr, plugin, opts, z0, runs):
@@ -659,16 +661,18 @@ def run_solver(name, hessian, tr, plugin, opts, z0, runs):
     solver = ca.nlpsol(name.replace("-", "_"), plugin, tr.nlp(), opts)
     build = time.perf_counter() - t0
     args = dict(x0=z0, lbx=tr.lbz, ubx=tr.ubz, lbg=tr.lbg, ubg=tr.ubg)
-    times = []
+    times, cpu = [], []
     for _ in range(runs):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         res = solver(**args)
         times.append(time.perf_counter() - t0)
+        cpu.append(time.process_time() - c0)
         if not solver.stats()["success"]:
             break
     st = solver.stats()
     return Run(name, hessian, tr.objective(res["x"]), str(st.get("return_status")),
-               st.get("iter_count"), bool(st["success"]), statistics.median(times), build)
+               st.get("iter_count"), bool(st["success"]), statistics.median(times), build,
+               statistics.median(cpu))
 
 
 def casadi_solvers(tr_flat, tr_staged, tr_jit, z0s, runs, jit=True):
@@ -696,12 +700,17 @@ def casadi_solvers(tr_flat, tr_staged, tr_jit, z0s, runs, jit=True):
 
 
 def kers_opt_times(k, problem, cft, gear, intervals, runs):
-    solve, wall = [], []
+    """Medians of the SQP's and the whole solve's wall time (from the JSON), and of the
+    process's CPU time (user + system: start-up, parsing and output included)."""
+    solve, wall, cpu = [], [], []
     for r in range(runs):
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
         d, _ = k.solve(problem, cft, gear, intervals, out_name=f"time{r}")
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
+        cpu.append(after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime)
         solve.append(d["timing"]["combinations"][0]["solve_time_s"])
         wall.append(d["timing"]["wall_time_s"])
-    return statistics.median(solve), statistics.median(wall)
+    return statistics.median(solve), statistics.median(wall), statistics.median(cpu)
 
 
 def agree(a, b):
@@ -749,9 +758,9 @@ def compare_problem(k, problem, args):
     z0s = {s: tr[s].initial_point(summary, rows, limits["horizon_s"]) for s in (False, True)}
     solvers = casadi_solvers(tr[False], tr[True], tr_jit, z0s, args.runs, jit=not args.no_jit)
     progress("  kers-opt")
-    k_solve, k_wall = kers_opt_times(k, problem, cft, gear, args.intervals, args.runs)
+    k_solve, k_wall, k_cpu = kers_opt_times(k, problem, cft, gear, args.intervals, args.runs)
     return {"problem": problem, "cft": cft, "gear": gear, "objective": comb["objective"],
-            "iterations": comb["iterations"], "solve": k_solve, "wall": k_wall,
+            "iterations": comb["iterations"], "solve": k_solve, "wall": k_wall, "cpu": k_cpu,
             "solvers": solvers, "start": start, "has_slip": tr[False].has_slip,
             "n": (len(tr[False].z), len(tr[True].z)), "residual": residual}
 
@@ -813,6 +822,24 @@ def print_table(results):
               f"{times} | {ratios} | {last['fatrop-jit'].build_s:5.1f}")
 
 
+def print_cpu(results):
+    """CPU time, which a loaded host inflates less than wall time. kers-opt's JSON has no
+    CPU time of the SQP, so its whole process stands in (start-up, the baseline, the
+    results folder and its plots included): the ratios are lower bounds."""
+    names = ["ipopt", "fatrop", "fatrop-jit"]
+    print("\nCPU time, ms (medians): kers-opt's whole process (solve --json, user + system, "
+          "writing its results folder and plots included) and each CasADi solver's call "
+          "(this process); x = solver / kers-opt process, a lower bound of the SQP's ratio")
+    print(f"{'problem':26} {'kers proc':>9} {'ipopt':>9} {'fatrop':>9} {'f-jit':>9} | "
+          f"{'x ipopt':>7} {'x fatrop':>8} {'x f-jit':>7}")
+    for r in results:
+        if "note" in r:
+            continue
+        cpu = [r["solvers"][n][-1].cpu_s if n in r["solvers"] else None for n in names]
+        ratios = " ".join(f"{(c or math.nan) / r['cpu']:{w}.1f}" for c, w in zip(cpu, (7, 8, 7)))
+        print(f"{r['problem']:26} {ms(r['cpu'])} {' '.join(ms(c) for c in cpu)} | {ratios}")
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--kers-opt", default="target/release/kers-opt", help="the binary")
@@ -836,6 +863,7 @@ def main():
         os.chdir(cwd)
     print_runs(results)
     print_table(results)
+    print_cpu(results)
     print(f"load average after: {os.getloadavg()[0]:.2f}")
     ok = all("note" not in r and all(t[-1].converged and agree(t[-1].objective, r["objective"])
                                      for t in r["solvers"].values()) for r in results)

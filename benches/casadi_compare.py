@@ -60,14 +60,7 @@ import time
 
 import casadi as ca
 
-PROBLEMS = [
-    "min-time-charge",
-    "min-dissipation-charge",
-    "max-recovery-charge",
-    "min-time-discharge",
-    "min-dissipation-discharge",
-    "max-boost-discharge",
-]
+EVENT_OBJECTIVES = ("min-time", "min-dissipation", "max-recovery", "max-boost")
 # The issue's figures are on j = 3; on discharge j = 3 engages locked at the trigger
 # (no slip phase), so the default there is j = 6, which slips.
 DEFAULT_CFT = {"charge": 3, "discharge": 6}
@@ -94,6 +87,16 @@ class KersOpt:
         if run.returncode not in (0, 3):
             sys.exit(f"{self.binary} {' '.join(args)}: exit code {run.returncode}\n{run.stderr}")
         return run.stdout
+
+    def event_problems(self):
+        """The built-in problems `solve` takes: those `kers-opt problems` lists with an
+        event objective."""
+        names = []
+        for line in self.run("problems").splitlines():
+            if not line.strip():
+                break
+            names.append(line.split()[0])
+        return [n for n in names if self.problem_file(n).get("objective") in EVENT_OBJECTIVES]
 
     def problem_file(self, problem):
         """Every field of the problem written out (`kers-opt init`)."""
@@ -859,7 +862,7 @@ def main():
         # The JIT writes its sources and objects in the current folder: the temporary one.
         os.chdir(tmp)
         k = KersOpt(binary, tmp)
-        results = [compare_problem(k, p, args) for p in args.problem or PROBLEMS]
+        results = [compare_problem(k, p, args) for p in args.problem or k.event_problems()]
         os.chdir(cwd)
     print_runs(results)
     print_table(results)

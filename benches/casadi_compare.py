@@ -42,7 +42,9 @@ local optimum is reported as such, not hidden. Then the time, the median of --ru
 calls of each solver from the same start (the JIT compile time apart), against the
 median of --runs `solve --json` runs' `timing.combinations[0].solve_time_s` (the SQP
 alone, from its start: no bounds, baseline or re-simulation) and `timing.wall_time_s`
-(the whole solve of the one combination). Exit code 0 when every solver agrees with
+(the whole solve of the one combination). Each kers-opt figure is a fresh process's
+first solve, its workspaces allocated inside the timer; each CasADi figure a repeated
+call of a solver built once. Exit code 0 when every solver agrees with
 kers-opt, 1 otherwise.
 """
 

@@ -12,8 +12,9 @@
 //! A plain QP no method solves (clarabel finds it infeasible) makes the SQP take the
 //! elastic QP, which clarabel solves. A real-time step ([`Attempt::RealTime`]) stops
 //! after the active-set method, with [`REAL_TIME_REPAIRS`] repairs and then
-//! [`REAL_TIME_DUAL_CHANGES`] changes of the dual phase, on the plain QP and, where
-//! that is infeasible, on the elastic QP's slack form; the step after a miss
+//! [`REAL_TIME_DUAL_CHANGES`] changes of the dual phase (skipped for
+//! [`REAL_TIME_DUAL_REST`] steps after it missed), on the plain QP and, where that is
+//! infeasible, on the elastic QP's slack form; the step after a miss
 //! ([`Attempt::AfterMiss`]) goes to clarabel at once.
 
 use std::time::Instant;
@@ -73,9 +74,19 @@ const REAL_TIME_REPAIRS: usize = 5;
 
 /// Working-set changes (each one refactorisation) the dual phase may make in a
 /// real-time step, after the repairs: with the estimator on min-dissipation-charge j =
-/// 3, robust+noise (results/performance.md), 5 leave 15 of 9 977 samples to hold their
-/// plan, 10 leave 3 of 10 018, 20 none, at the same largest CPU time per sample.
+/// 3, robust+noise, before the elastic form and the rest (results/performance.md), 5
+/// left 15 of 9 977 samples to hold their plan, 10 left 3 of 10 018, 20 none, at the
+/// same largest CPU time per sample.
 const REAL_TIME_DUAL_CHANGES: usize = 10;
+
+/// Real-time steps that skip the dual phase after it missed (their repairs still run):
+/// where the active set moves by more than the budget reaches at every sample (min-
+/// dissipation-discharge j = 6, robust, with the estimator), a dual phase at each
+/// sample spends the budget for nothing, and 1 561 of 3 611 samples took over half the
+/// period. Measured (results/performance.md): rests of 5, 10 and 20 leave 264, 150 and
+/// 85 of those samples over T/2, and hold 7, 12 and 219 of about 10 600 samples of
+/// min-dissipation-charge j = 3, robust+noise.
+const REAL_TIME_DUAL_REST: usize = 10;
 
 /// Working-set changes (each one refactorisation) the dual active-set method may make
 /// on a plain QP the prediction's repairs missed. Measured on the six problems' solves
@@ -99,6 +110,8 @@ pub(crate) struct Cascade {
     elastic_active_set: Option<ElasticActiveSet>,
     /// The method that answered each solved QP of the run, in order.
     answers: Vec<QpMethod>,
+    /// Real-time steps left before the dual phase is tried again, after it failed.
+    dual_rest: usize,
 }
 
 impl Cascade {
@@ -124,6 +137,7 @@ impl Cascade {
             elastic: None,
             elastic_active_set: None,
             answers: Vec::new(),
+            dual_rest: 0,
         }
     }
 
@@ -205,7 +219,14 @@ impl Cascade {
     ) -> QpOutcome {
         let mut outcome = QpOutcome::Failed(QpFailure::NoStart);
         if let (Some(a), false) = (self.active_set.as_mut(), attempt == Attempt::AfterMiss) {
-            outcome = active_set_phases(a, qp, attempt, timing);
+            let budget = match attempt {
+                Attempt::RealTime => real_time_budget(self.dual_rest == 0),
+                _ => cold_budget(attempt),
+            };
+            outcome = active_set_phases(a, qp, budget, timing);
+            if attempt == Attempt::RealTime {
+                self.dual_rest = next_dual_rest(self.dual_rest, &outcome);
+            }
             if outcome.is_solved() {
                 a.copy_solution(d, y);
                 return outcome;
@@ -273,7 +294,7 @@ impl Cascade {
         let e = self
             .elastic_active_set
             .get_or_insert_with(|| ElasticActiveSet::new(qp.n(), qp.me, qp.mi, qp.jac));
-        let (outcome, violation) = e.solve(qp, plain, real_time_budget(), out);
+        let (outcome, violation) = e.solve(qp, plain, real_time_budget(true), out);
         timing.book_elastic_active_set(t.elapsed().as_secs_f64(), outcome.is_solved());
         (outcome, violation)
     }
@@ -285,11 +306,32 @@ impl Cascade {
     }
 }
 
-/// The active-set method's work on one QP of a real-time step.
-fn real_time_budget() -> Budget {
+/// The active-set method's work on one QP of a real-time step, with or without the
+/// dual phase.
+fn real_time_budget(dual: bool) -> Budget {
     Budget {
         repairs: REAL_TIME_REPAIRS,
-        dual_changes: Some(REAL_TIME_DUAL_CHANGES),
+        dual_changes: dual.then_some(REAL_TIME_DUAL_CHANGES),
+    }
+}
+
+/// The active-set method's work on one QP of a cold step (every phase) or of the step
+/// after a miss (the repairs alone).
+fn cold_budget(attempt: Attempt) -> Budget {
+    Budget {
+        repairs: MAX_CHANGES,
+        dual_changes: (attempt == Attempt::Cold).then_some(DUAL_BUDGET),
+    }
+}
+
+/// The dual phase's rest after a real-time step that ended `outcome` from `rest`: none
+/// after a solve; [`REAL_TIME_DUAL_REST`] after a miss with the dual phase, one less
+/// after a miss without it.
+fn next_dual_rest(rest: usize, outcome: &QpOutcome) -> usize {
+    match (outcome.is_solved(), rest) {
+        (true, _) => 0,
+        (false, 0) => REAL_TIME_DUAL_REST,
+        (false, r) => r - 1,
     }
 }
 
@@ -301,17 +343,10 @@ fn real_time_budget() -> Budget {
 fn active_set_phases(
     a: &mut ActiveSetQp,
     qp: &Qp,
-    attempt: Attempt,
+    budget: Budget,
     timing: &mut SqpTiming,
 ) -> QpOutcome {
     let t = Instant::now();
-    let budget = match attempt {
-        Attempt::RealTime => real_time_budget(),
-        _ => Budget {
-            repairs: MAX_CHANGES,
-            dual_changes: (attempt == Attempt::Cold).then_some(DUAL_BUDGET),
-        },
-    };
     let outcome = a.solve(qp, budget);
     timing.book_prediction(t.elapsed().as_secs_f64(), outcome.is_solved(), false);
     outcome

@@ -55,10 +55,9 @@ fn slip_intervals_for(t1: f64) -> usize {
 
 /// Largest relative change of the prediction's friction coefficient per sample: a
 /// larger step moves the plan's active set further than the real-time step's bounded
-/// work can follow. Letting a correction of more than 10 % enter at once (while the
-/// clutch clamps hard) left 2 433 of 8 798 samples of min-dissipation-charge j = 3,
-/// robust+noise, holding a stale plan, against 3 of 10 018 with this step alone
-/// (results/performance.md).
+/// work can follow (a correction of more than 10 % entering at once, while the clutch
+/// clamps hard, left 28 % of the samples of min-dissipation-charge j = 3, robust+noise,
+/// holding a stale plan; results/performance.md).
 const MODEL_STEP: f64 = 0.01;
 
 /// With the estimator: the least force over the first [`PROBE_S`], as a fraction of
@@ -567,6 +566,13 @@ impl Mpc {
                 break;
             }
             match run.predicted_step(&mut st) {
+                PredictedStep::Done(_)
+                    if st.linearisation_violated() && !can_lock_in_time(tr, force_now, m) =>
+                {
+                    // An elastic plan relaxes what it cannot meet: the deadline, if the
+                    // model cannot lock up in time any more.
+                    return None;
+                }
                 PredictedStep::Done(r) => {
                     if r.is_some() {
                         break;

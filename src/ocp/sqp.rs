@@ -505,8 +505,7 @@ impl SqpWorkspace {
     }
 
     /// The QP method that answered each solved plain QP of the last run (second-order
-    /// corrections included; the elastic QPs, always clarabel's, are not listed), in
-    /// order.
+    /// corrections included; the elastic QPs are not listed), in order.
     pub fn qp_answers(&self) -> &[QpMethod] {
         self.qp.answers()
     }
@@ -560,6 +559,14 @@ pub struct SqpState {
     /// Names the linearisation (J) the QPs of an iteration share.
     lin_id: u64,
     try_plain: bool,
+}
+
+impl SqpState {
+    /// Whether the last step's QP left linearised violation (an elastic QP with slack):
+    /// its linearisation could not meet every constraint.
+    pub fn linearisation_violated(&self) -> bool {
+        !self.try_plain
+    }
 }
 
 /// One SQP run: the problem, its settings and the workspace it uses (argmin's solver

@@ -627,7 +627,9 @@ fn the_mpc_with_the_estimator_stays_within_one_percent_on_every_robust_ratio() {
 /// bounded real-time step keeps the plan fresh: fewer than 1 % of the samples hold a
 /// stale plan, every constraint is met wherever the clairvoyant optimum is feasible, and
 /// the mean gap stays below the 3.4 % that handing every missed QP to clarabel reached
-/// (issue #25's bound).
+/// (issue #25's bound). On j = 0, where the deadline is tightest against the slip phase,
+/// an elastic plan (one that relaxes the deadline it cannot meet) is not followed when
+/// the model can no longer lock up in time: the MPC clamps, and every deadline holds.
 #[test]
 fn with_sensor_noise_the_real_time_step_keeps_the_plan_fresh() {
     let s = study(
@@ -641,6 +643,13 @@ fn with_sensor_noise_the_real_time_step_keeps_the_plan_fresh() {
     meets_every_feasible_scenario_within(&s, 0, 0.10);
     let mean = c.mean_gap_rel.unwrap();
     assert!(mean < 0.034, "mean gap {:+.2} %", 100.0 * mean);
+    let s = study_on(
+        "min-dissipation-charge",
+        0,
+        vec![LoopControllerSpec::MpcEstimator],
+        ScenarioSet::RobustNoisy,
+    );
+    meets_every_feasible_scenario_within(&s, 0, 0.5);
 }
 
 /// Real time without a clock: on the robust set of min-dissipation-charge (a hard

@@ -58,8 +58,8 @@ impl QpMethods {
 pub(crate) enum Attempt {
     /// Every method the settings allow, in the cascade's order.
     Cold,
-    /// The active-set method's primal phase alone, with [`REAL_TIME_REPAIRS`] (a
-    /// real-time step of bounded work).
+    /// The active-set method alone, within [`real_time_budget`] (a real-time step of
+    /// bounded work), on the plain QP and, where it is infeasible, the elastic one.
     RealTime,
     /// clarabel alone: the active-set method has just missed on this linearisation.
     AfterMiss,
@@ -67,7 +67,7 @@ pub(crate) enum Attempt {
 
 /// Changes the prediction may make to its guess in a real-time step (one
 /// refactorisation each): the bound on an MPC sample's work. Measured on the robust
-/// sets (results/performance.md, session 12): 5 certifies every QP of
+/// sets (results/performance.md): 5 certifies every QP of
 /// min-dissipation-charge with and without the estimator, as 6 does; 4 leaves 157 of
 /// 10 787 samples with the estimator to hold their plan.
 const REAL_TIME_REPAIRS: usize = 5;
@@ -90,7 +90,7 @@ const REAL_TIME_DUAL_REST: usize = 10;
 
 /// Working-set changes (each one refactorisation) the dual active-set method may make
 /// on a plain QP the prediction's repairs missed. Measured on the six problems' solves
-/// (results/performance.md, session 12): 10 gives max-boost-discharge 0.67 s against
+/// (results/performance.md): 10 gives max-boost-discharge 0.67 s against
 /// 1.04 s without the method, 5 gives 0.73 s and 20 gives 0.76 s (a failed attempt
 /// costs its changes before the interior point runs).
 const DUAL_BUDGET: usize = 10;
@@ -170,6 +170,8 @@ impl Cascade {
         {
             c.solver = None;
         }
+        self.elastic_active_set = None;
+        self.dual_rest = 0;
     }
 
     /// A new SQP run: the Riccati interior point is worth a try again, and no QP has
@@ -182,8 +184,7 @@ impl Cascade {
     }
 
     /// The method that answered each solved plain QP since the run began (second-order
-    /// corrections included; the elastic QPs, always clarabel's, are not listed), in
-    /// order.
+    /// corrections included; the elastic QPs are not listed), in order.
     pub fn answers(&self) -> &[QpMethod] {
         &self.answers
     }

@@ -1132,6 +1132,11 @@ fn compare(qp: &Qp, a: &Answer, truth: &Truth, rec: &mut Record) -> Vec<(Check, 
     errors
 }
 
+/// Seeds of mended findings past the default count, run every time so that the fixes
+/// stay: wrong infeasibility verdicts (536, 816, 1721) and a point off at μ = 1e-6 (88
+/// is within the default count).
+const MENDED: &[u64] = &[536, 816, 1721];
+
 fn cases() -> u64 {
     std::env::var("KERS_QP_JOINT_CASES")
         .ok()
@@ -1150,7 +1155,8 @@ fn cases() -> u64 {
 fn the_three_methods_agree_on_random_stage_structured_qps() {
     let count = cases();
     let mut tally = Tally::default();
-    for seed in 0..count {
+    let mended = MENDED.iter().copied().filter(|&s| s >= count);
+    for seed in (0..count).chain(mended) {
         check(&Case::new(seed), &mut tally);
     }
     eprintln!("{:#?}", tally.records);

@@ -415,17 +415,6 @@ impl StagedQp {
         (&self.s, &self.z)
     }
 
-    /// The interior point's last point as the QP's step d (each variable read at its
-    /// home stage), for the QP layer's tests.
-    #[cfg(test)]
-    #[allow(dead_code)]
-    pub(super) fn primal_step(&self) -> Vec<f64> {
-        self.home
-            .iter()
-            .map(|&(k, slot)| self.ipm.w(k)[index(slot)])
-            .collect()
-    }
-
     /// Writes the QP into the stage data: cost, bounds and general rows' sides where a
     /// variable is at home; the Jacobian's entries into the dynamics and general rows;
     /// the dynamics rows divided by the coefficient of the state they define; the copies.

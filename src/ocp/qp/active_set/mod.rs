@@ -1130,56 +1130,118 @@ mod tests {
 
     /// A QP made infeasible (an inequality row that no step in the box meets, by 1):
     /// the active-set method on its elastic slack form, from the feasible QP's active
-    /// set, finds clarabel's solution of the same slack form, and the slack covers at
-    /// least the row's shortfall.
+    /// set, finds clarabel's solution of the same slack form, with multipliers that make
+    /// the step stationary, and the slack covers at least the row's shortfall. Within the
+    /// real-time budget (5 repairs, 10 dual changes) it solves some and is out of budget
+    /// on the rest, never wrong (the slack form is always feasible); with a larger
+    /// budget it solves every one.
     #[test]
     fn the_slack_form_of_an_infeasible_qp_is_solved_as_clarabel_solves_it() {
-        let mut solved = 0;
+        let (mut solved, mut real_time) = (0, 0);
         for seed in 1..40 {
             let feasible = qp(seed, 1e-2, 0.0);
             let Some((_, s, z)) = clarabel(&feasible) else {
                 continue;
             };
-            let (n, m) = (feasible.n, feasible.me + feasible.mi);
-            let mut bad = slack_form(&feasible, 0.0);
-            bad.n = n;
-            bad.jac.clone_from(&feasible.jac);
-            bad.g.clone_from(&feasible.g);
-            bad.lo.clone_from(&feasible.lo);
-            bad.hi.clone_from(&feasible.hi);
-            let row = feasible.me;
-            let reach: f64 = bad
-                .jac
-                .iter()
-                .filter(|t| t.0 == row)
-                .map(|t| 0.5 * t.2.abs())
-                .sum();
-            bad.c[row] = reach + 1.0;
-            let mut plain = ActiveSetQp::new(n, bad.me, bad.mi, &bad.jac);
+            let bad = unreachable_row(&feasible);
+            let mut plain = ActiveSetQp::new(bad.n, bad.me, bad.mi, &bad.jac);
             plain.learn(&s, &z, &feasible.lo, &feasible.hi);
-            let nu = 10.0;
-            let q = super::Qp {
-                nu,
-                ..values(&bad, 0)
-            };
-            let mut elastic = ElasticActiveSet::new(n, bad.me, bad.mi, &bad.jac);
-            let (mut d, mut y) = (vec![0.0; n], vec![0.0; m + 2 * n]);
-            let budget = Budget {
-                repairs: MAX_CHANGES,
-                dual_changes: Some(60),
-            };
-            let (outcome, violation) = elastic.solve(&q, &plain, budget, (&mut d, &mut y));
-            let (x, _, _) = clarabel(&slack_form(&bad, nu)).expect("the slack form is feasible");
-            assert!(outcome.is_solved(), "seed {seed}: {outcome:?}");
-            assert!(max_diff(&d, &x[..n]) < 1e-7, "seed {seed}: step");
-            let slack: f64 = x[n..].iter().map(|v| v.max(0.0)).sum();
-            assert!(
-                (violation - slack).abs() < 1e-7,
-                "seed {seed}: {violation} vs {slack}"
-            );
-            assert!(violation >= 1.0 - 1e-9, "seed {seed}: {violation}");
-            solved += 1;
+            for (repairs, changes) in [(5, 10), (MAX_CHANGES, 60)] {
+                let budget = Budget {
+                    repairs,
+                    dual_changes: Some(changes),
+                };
+                match elastic_solution(&bad, &plain, budget) {
+                    Some((d, y, violation)) => {
+                        check_elastic(seed, &bad, &d, &y, violation);
+                        solved += usize::from(changes == 60);
+                        real_time += usize::from(changes == 10);
+                    }
+                    None => assert!(changes == 10, "seed {seed}: not solved"),
+                }
+            }
         }
         assert!(solved >= 20, "{solved} feasible QPs to start from");
+        assert!(
+            real_time >= 10,
+            "{real_time} solved within the real-time budget"
+        );
+    }
+
+    /// `q` with its first inequality row out of reach of every step in the box, by 1.
+    fn unreachable_row(q: &Qp) -> Qp {
+        let mut bad = slack_form(q, 0.0);
+        bad.n = q.n;
+        bad.jac.clone_from(&q.jac);
+        bad.g.clone_from(&q.g);
+        bad.lo.clone_from(&q.lo);
+        bad.hi.clone_from(&q.hi);
+        let row = q.me;
+        let reach: f64 = bad
+            .jac
+            .iter()
+            .filter(|t| t.0 == row)
+            .map(|t| 0.5 * t.2.abs())
+            .sum();
+        bad.c[row] = reach + 1.0;
+        bad
+    }
+
+    /// The penalty of the elastic QPs of these tests.
+    const NU: f64 = 10.0;
+
+    /// The elastic QP of `bad` by the slack-form active set from `plain`'s guess, within
+    /// `budget`: (step, multipliers, violation) when solved; None when out of budget, and
+    /// never infeasible.
+    fn elastic_solution(
+        bad: &Qp,
+        plain: &ActiveSetQp,
+        budget: Budget,
+    ) -> Option<(Vec<f64>, Vec<f64>, f64)> {
+        let (n, m) = (bad.n, bad.me + bad.mi);
+        let q = super::Qp {
+            nu: NU,
+            ..values(bad, 0)
+        };
+        let mut elastic = ElasticActiveSet::new(n, bad.me, bad.mi, &bad.jac);
+        let (mut d, mut y) = (vec![0.0; n], vec![0.0; m + 2 * n]);
+        let (outcome, violation) = elastic.solve(&q, plain, budget, (&mut d, &mut y));
+        assert!(
+            !outcome.is_infeasible(),
+            "the slack form is feasible: {outcome:?}"
+        );
+        outcome.is_solved().then_some((d, y, violation))
+    }
+
+    /// The elastic answer (d, y, violation) of `bad` against clarabel's solution of the
+    /// same slack form, and its multipliers' stationarity and signs.
+    fn check_elastic(seed: u64, bad: &Qp, d: &[f64], y: &[f64], violation: f64) {
+        let (n, m) = (bad.n, bad.me + bad.mi);
+        let (x, _, _) = clarabel(&slack_form(bad, NU)).expect("the slack form is feasible");
+        assert!(max_diff(d, &x[..n]) < 1e-7, "seed {seed}: step");
+        let slack: f64 = x[n..].iter().map(|v| v.max(0.0)).sum();
+        assert!(
+            (violation - slack).abs() < 1e-7,
+            "seed {seed}: {violation} vs {slack}"
+        );
+        assert!(violation >= 1.0 - 1e-9, "seed {seed}: {violation}");
+        // The multipliers in the plain QP's layout (eq | ineq | d <= hi | -d <= -lo)
+        // make the step stationary: g + mu d + J'y_rows + y_up - y_dn = 0.
+        let mut r: Vec<f64> = (0..n).map(|j| bad.g[j] + bad.mu * d[j]).collect();
+        for &(i, j, v) in &bad.jac {
+            r[j] += v * y[i];
+        }
+        for j in 0..n {
+            r[j] += y[m + j] - y[m + n + j];
+        }
+        let worst = r.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        assert!(
+            worst < 1e-8 * (1.0 + NU),
+            "seed {seed}: stationarity {worst:e}"
+        );
+        assert!(
+            y[bad.me..].iter().all(|&v| v >= -1e-9),
+            "seed {seed}: a multiplier's sign"
+        );
     }
 }

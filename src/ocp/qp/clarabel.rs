@@ -11,7 +11,7 @@ use clarabel::solver::{
 
 use super::csc::CscPattern;
 use super::outcome::{Infeasibility, KktCertificate, QpFailure, QpMethod, QpOutcome, QP_TOL};
-use super::problem::Qp;
+use super::problem::{elastic_slack_entries, Qp};
 use crate::ocp::timing::SqpTiming;
 
 /// The QP workspace: patterns, value buffers and the clarabel solver, reused across
@@ -61,13 +61,7 @@ impl Clarabel {
         let mut e: Vec<(usize, usize)> = Vec::with_capacity(jac.len() + 6 * n + 4 * me + 2 * mi);
         e.extend(jac.iter().map(|&(r, c, _)| (r, c)));
         if elastic {
-            for i in 0..me {
-                e.push((i, n + i));
-                e.push((i, n + me + i));
-            }
-            for i in 0..mi {
-                e.push((me + i, n + 2 * me + i));
-            }
+            e.extend(elastic_slack_entries(n, me, mi).map(|(r, c, _)| (r, c)));
         }
         let box0 = me + mi;
         for j in 0..n {
@@ -121,8 +115,7 @@ impl Clarabel {
         let vals = jac
             .iter()
             .map(|t| t.2)
-            .chain((0..ne).flat_map(|_| [-1.0, 1.0]))
-            .chain((0..ni).map(|_| -1.0))
+            .chain(elastic_slack_entries(n, ne, ni).map(|t| t.2))
             .chain((0..n).flat_map(|_| [1.0, -1.0]))
             .chain((0..(2 * ne + ni)).map(|_| -1.0));
         self.a.scatter(vals, &mut self.a_nz);

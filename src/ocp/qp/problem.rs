@@ -32,6 +32,20 @@ pub(crate) struct Qp<'a> {
     pub hi: &'a [f64],
 }
 
+/// The l1 slacks' entries in the rows of the elastic form, as (row, column, value) for a
+/// QP of `n` variables and `me` + `mi` rows: the slacks [p; n; t] are the columns after
+/// d, with J_E d − p + n = −c_E and J_I d − t ≤ −c_I (every method that takes the
+/// elastic form builds its rows from these).
+pub(crate) fn elastic_slack_entries(
+    n: usize,
+    me: usize,
+    mi: usize,
+) -> impl Iterator<Item = (usize, usize, f64)> {
+    let equalities = (0..me).flat_map(move |i| [(i, n + i, -1.0), (i, n + me + i, 1.0)]);
+    let inequalities = (0..mi).map(move |i| (me + i, n + 2 * me + i, -1.0));
+    equalities.chain(inequalities)
+}
+
 impl Qp<'_> {
     /// Variables of the step.
     pub fn n(&self) -> usize {

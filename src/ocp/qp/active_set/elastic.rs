@@ -9,7 +9,7 @@
 
 use super::{ActiveSetQp, Bound, Budget};
 use crate::ocp::qp::outcome::{QpFailure, QpOutcome};
-use crate::ocp::qp::problem::Qp;
+use crate::ocp::qp::problem::{elastic_slack_entries, Qp};
 
 /// The slack form's data, its active-set workspace, and the map back to the QP's step
 /// and multipliers.
@@ -34,13 +34,7 @@ impl ElasticActiveSet {
         let slacks = 2 * me + mi;
         let mut ext = Vec::with_capacity(jac.len() + slacks);
         ext.extend_from_slice(jac);
-        for i in 0..me {
-            ext.push((i, n + i, -1.0));
-            ext.push((i, n + me + i, 1.0));
-        }
-        for i in 0..mi {
-            ext.push((me + i, n + 2 * me + i, -1.0));
-        }
+        ext.extend(elastic_slack_entries(n, me, mi));
         let nv = n + slacks;
         ElasticActiveSet {
             n,

@@ -1105,6 +1105,8 @@ mod tests {
     /// slacks' upper bounds far from any solution).
     fn slack_form(q: &Qp, nu: f64) -> Qp {
         let (n, me, mi) = (q.n, q.me, q.mi);
+        // Written out here, not taken from `elastic_slack_entries`: the reference must
+        // not share the code it checks.
         let mut jac = q.jac.clone();
         for i in 0..me {
             jac.push((i, n + i, -1.0));

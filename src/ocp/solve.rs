@@ -549,6 +549,7 @@ impl Job<'_> {
                 bounds::least_loss_run(&v.setup, &pr.opts, Some(d), true)
             }
             (Objective::MinTime, _) => bounds::fastest_run(&v.setup, &coarse).ok(),
+            _ if warm.is_none() => self.best_engagement(v, &coarse),
             _ => None,
         };
         if let Some(w) = warm.filter(|w| strategy.is_none() && w.layout == tr.layout) {
@@ -754,6 +755,30 @@ impl Job<'_> {
             warm_started,
             next,
         })
+    }
+}
+
+impl Job<'_> {
+    /// The best by the objective of the simulated starts of a window objective: the
+    /// baseline, the fastest engagement and the latest one (no force, then F_N,max
+    /// locking up at the window's end). None when the baseline is the best.
+    fn best_engagement(&self, v: &Variant, coarse: &SimOptions) -> Option<SimResult> {
+        let plant = &v.pr.plant;
+        let value = |r: &SimResult| simulated_objective(self.goal, &v.set, r, plant);
+        let sign = if self.goal.minimises() { -1.0 } else { 1.0 };
+        let mut best = value(&v.pr.baseline).map(|b| sign * b);
+        let mut pick = None;
+        let fastest = bounds::fastest_run(&v.setup, coarse).ok();
+        let latest = bounds::latest_lockup_run(&v.setup, coarse);
+        for r in [fastest, latest].into_iter().flatten() {
+            if let Some(x) = value(&r).map(|x| sign * x) {
+                if best.is_none_or(|b| x > b) {
+                    best = Some(x);
+                    pick = Some(r);
+                }
+            }
+        }
+        pick
     }
 }
 

@@ -7,8 +7,9 @@
 //! ds/dt = a - b F_N with b > 0 independent of F_N, so more force never locks later),
 //! then the full locked torque within the clutch capacity and the power cap. The least
 //! slip loss is the structure of the min-dissipation optimum: no force while the brakes
-//! (or the engine) close the slip for free, then F_N,max timed to lock up as late as the
-//! deadline and the target allow.
+//! (or the engine) close the slip for free, then F_N,max; of the clamp times that still
+//! lock up by the deadline and reach the target, the one that loses least (the latest
+//! where the free run closes the slip, an early one where it opens it).
 
 use crate::model::plant::{Direction, Plant};
 use crate::problem::constraints::{quantity, ConstraintSet, SIM_TOLERANCE};
@@ -46,23 +47,30 @@ fn clamp_run(setup: &SimSetup, opts: &SimOptions, t_clamp: f64) -> Option<SimRes
     simulate(&s, &c, opts).ok()
 }
 
-/// The least-loss engagement: the latest clamp at F_N,max that still locks up by
-/// `deadline` (when given) and still reaches the target (when `needs_target`). None when
-/// even clamping at once misses them.
+/// Clamp times probed over the feasible range before the golden-section search.
+const LOSS_GRID: usize = 16;
+
+/// Golden-section steps on the clamp time (0.618^30, about 5e-7 of two grid cells).
+const GOLDEN_STEPS: usize = 30;
+
+/// The least-loss engagement: of the runs "no force until t_c, then F_N,max" that still
+/// lock up by `deadline` (when given) and still reach the target (when `needs_target`),
+/// the one with the least slip loss. Where the brakes or the engine close the slip, that
+/// is the latest clamp; where they open it (the car slowing in a low gear of a
+/// discharge), an early one: the loss is searched over the clamp times, not assumed to
+/// fall with them. None when even clamping at once misses the constraints.
 pub fn least_loss_run(
     setup: &SimSetup,
     opts: &SimOptions,
     deadline: Option<f64>,
     needs_target: bool,
 ) -> Option<SimResult> {
-    let ok = |r: &SimResult| {
-        let lock_ok = match (deadline, r.lockup_time_s) {
-            (Some(d), Some(t)) => t <= d * (1.0 - 1e-3),
-            (Some(_), None) => false,
-            (None, l) => l.is_some(),
-        };
-        lock_ok && (!needs_target || r.extremes.target_time_s.is_some())
+    let locks = |r: &SimResult| match (deadline, r.lockup_time_s) {
+        (Some(d), Some(t)) => t <= d * (1.0 - 1e-3),
+        (Some(_), None) => false,
+        (None, l) => l.is_some(),
     };
+    let ok = |r: &SimResult| locks(r) && (!needs_target || r.extremes.target_time_s.is_some());
     // The probes need no trajectory (recording reads the dense output and does not
     // change the steps), only the last run does.
     let probe = SimOptions {
@@ -74,15 +82,85 @@ pub fn least_loss_run(
         return None;
     }
     let hi0 = deadline.unwrap_or(setup.horizon_s).min(setup.horizon_s);
-    let (mut lo, mut hi) = (0.0, hi0);
+    let lo = latest_clamp(setup, &probe, hi0, ok);
+    // An earlier clamp locks up earlier and leaves longer to reach the target, so every
+    // clamp up to the latest meets the constraints: the loss probes run only until the
+    // deadline (the loss is all taken by the lock-up), and the chosen run is checked.
+    let mut until_lock = setup.clone();
+    until_lock.horizon_s = hi0;
+    let loss = |t: f64| {
+        clamp_run(&until_lock, &probe, t)
+            .filter(|r| locks(r))
+            .map_or(f64::INFINITY, |r| r.slip_loss_j)
+    };
+    let best = least_loss_clamp(lo, loss);
+    clamp_run(setup, opts, best)
+        .filter(|r| ok(r))
+        .or_else(|| clamp_run(setup, opts, lo))
+}
+
+/// The latest clamp time in [0, `hi`] whose run is `ok`, by bisection (0 when none is).
+fn latest_clamp(
+    setup: &SimSetup,
+    probe: &SimOptions,
+    hi: f64,
+    ok: impl Fn(&SimResult) -> bool,
+) -> f64 {
+    let (mut lo, mut hi) = (0.0, hi);
     for _ in 0..BISECTIONS {
         let mid = 0.5 * (lo + hi);
-        match clamp_run(setup, &probe, mid) {
+        match clamp_run(setup, probe, mid) {
             Some(r) if ok(&r) => lo = mid,
             _ => hi = mid,
         }
     }
-    clamp_run(setup, opts, lo)
+    lo
+}
+
+/// The latest engagement: no force, then F_N,max at the latest clamp that still locks up
+/// by the end of the run (a window objective's run ends at its window). None when even
+/// clamping at once does not lock up within it.
+pub fn latest_lockup_run(setup: &SimSetup, opts: &SimOptions) -> Option<SimResult> {
+    let probe = SimOptions {
+        record_dt: None,
+        ..*opts
+    };
+    let locks = |r: &SimResult| r.lockup_time_s.is_some();
+    clamp_run(setup, &probe, 0.0).filter(|r| locks(r))?;
+    let t = latest_clamp(setup, &probe, setup.horizon_s, locks);
+    clamp_run(setup, opts, t)
+}
+
+/// The clamp time in [0, `latest`] of the least `loss`: the best of a grid, refined by
+/// golden sections between its neighbours (the loss follows the slip at the clamp,
+/// which the free run changes smoothly).
+fn least_loss_clamp(latest: f64, loss: impl Fn(f64) -> f64) -> f64 {
+    let at = |k: usize| latest * k as f64 / LOSS_GRID as f64;
+    let grid: Vec<f64> = (0..=LOSS_GRID).map(|k| loss(at(k))).collect();
+    let best = (0..=LOSS_GRID)
+        .min_by(|&a, &b| grid[a].total_cmp(&grid[b]).then(b.cmp(&a)))
+        .unwrap_or(LOSS_GRID);
+    let (mut a, mut b) = (at(best.saturating_sub(1)), at((best + 1).min(LOSS_GRID)));
+    let r = 0.5 * (5f64.sqrt() - 1.0);
+    let (mut c, mut d) = (b - r * (b - a), a + r * (b - a));
+    let (mut lc, mut ld) = (loss(c), loss(d));
+    for _ in 0..GOLDEN_STEPS {
+        if lc <= ld {
+            (b, d, ld) = (d, c, lc);
+            c = b - r * (b - a);
+            lc = loss(c);
+        } else {
+            (a, c, lc) = (c, d, ld);
+            d = a + r * (b - a);
+            ld = loss(d);
+        }
+    }
+    let (t, l) = if lc <= ld { (c, lc) } else { (d, ld) };
+    if l < grid[best] {
+        t
+    } else {
+        at(best)
+    }
 }
 
 /// The least power cap with which the fastest engagement still reaches the target, W;
@@ -442,11 +520,44 @@ impl Why<'_> {
             });
             format!(
                 "the clutch-energy budget {} is below the least slip loss of a lock-up{by} {}, \
-                 {} (no force, then F_N,max timed to lock up as late as the target allows)",
+                 {} (no force, then F_N,max at the clamp time that loses least)",
                 quantity(b, "J"),
                 self.on(),
                 quantity(least, "J")
             )
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::least_loss_clamp;
+
+    /// A named loss over the clamp time and where its least value lies.
+    type Case = (&'static str, fn(f64) -> f64, f64);
+
+    /// The search finds the least loss wherever it lies: at the latest clamp (the free
+    /// run closes the slip), at once (it opens it), or between (it closes, then opens).
+    #[test]
+    fn the_least_loss_clamp_is_found_at_either_end_or_between() {
+        let latest = 1.7;
+        let cases: [Case; 4] = [
+            ("closing", |t| (2.0 - t).powi(2), 1.7),
+            ("opening", |t| 100.0 + 30.0 * t, 0.0),
+            ("interior", |t| 1.0 + (t - 0.5321).powi(2), 0.5321),
+            ("kink", |t| 1.0 + (t - 1.234).abs(), 1.234),
+        ];
+        for (tag, loss, at) in cases {
+            let t = least_loss_clamp(latest, loss);
+            assert!((t - at).abs() < 1e-5, "{tag}: {t} against {at}");
+            assert!(loss(t) <= loss(at) + 1e-6, "{tag}");
+        }
+    }
+
+    /// Clamp times that miss the constraints (an infinite loss) are never chosen.
+    #[test]
+    fn an_infeasible_clamp_is_never_chosen() {
+        let t = least_loss_clamp(1.0, |t| if t > 0.3 { f64::INFINITY } else { 5.0 - t });
+        assert!((t - 0.3).abs() < 1e-5 && t <= 0.3, "{t}");
     }
 }

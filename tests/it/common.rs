@@ -135,3 +135,8 @@ pub fn built_in_lap(track: &str) -> std::sync::Arc<kers_opt::lap::LapResult> {
     laps.lock().unwrap().insert(track.to_string(), r.clone());
     r
 }
+
+/// Relative slack between the OCP (50 + 50 intervals) and the simulator (rtol 1e-10):
+/// the OCP's mesh error, measured at ~2e-5 on min-time-charge (tests/ocp.rs keeps the
+/// N → 2N change below 1e-3).
+pub const MESH_TOL: f64 = 1e-4;

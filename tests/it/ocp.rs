@@ -458,11 +458,11 @@ fn a_tight_tolerance_is_met_where_the_step_is_at_roundoff() {
 /// The ranking's caveat names the unsolved combination with the strongest simulated
 /// evidence against the best: a feasible run (its baseline, or its last iterate
 /// re-simulated) with a better objective than the best solved one. Max-boost stopped at
-/// 10 SQP iterations leaves several such combinations; the test finds the strongest
-/// from the combinations' own simulated numbers.
+/// 2 SQP iterations leaves such combinations; the test finds the strongest from the
+/// combinations' own simulated numbers.
 #[test]
 fn the_caveat_names_the_strongest_unsolved_witness() {
-    let p = common::problem("max-boost-discharge", &["solver.max_iterations=10"]);
+    let p = common::problem("max-boost-discharge", &["solver.max_iterations=2"]);
     let s = solve_problem(&p, None, None).expect("solve runs");
     let best = s.best.as_ref().and_then(|b| b.objective).expect("a best");
     let witness = |c: &Combination| {
@@ -480,7 +480,7 @@ fn the_caveat_names_the_strongest_unsolved_witness() {
         .filter(|c| !c.status.is_solved() && c.status != Status::Inadmissible)
         .filter(|c| witness(c) > best)
         .max_by(|a, b| witness(a).total_cmp(&witness(b)))
-        .expect("an unsolved combination beats the best at 10 iterations");
+        .expect("an unsolved combination beats the best at 2 iterations");
     let caveat = s.caveat.expect("the ranking is said to be inconclusive");
     let named = format!("j = {} in gear {}", strongest.cft_index, strongest.gear);
     assert!(caveat.starts_with(&named), "{caveat} (expected {named})");
@@ -522,6 +522,89 @@ fn a_discharge_target_a_gentler_engagement_reaches_is_not_refused() {
         t <= t_capped * (1.0 + 1e-3),
         "optimum {t} s against the capped run's {t_capped} s"
     );
+}
+
+/// Where the free run opens the slip (min-dissipation-discharge in gear 4: the car slows
+/// with the clutch open), the least loss is an early clamp, not the latest that still
+/// locks up by the deadline. The fastest engagement (F_N,max at once), simulated, meets
+/// the deadline and the target: the optimum loses no more, and a clutch-energy budget
+/// just above that run's loss is not refused as impossible.
+#[test]
+fn where_the_slip_opens_the_least_loss_is_an_early_clamp() {
+    use kers_opt::problem::bounds::fastest_run;
+    let p = common::problem("min-dissipation-discharge", &["choices.gear=4"]);
+    for cft in [5, 6, 7] {
+        let at = p.trigger_state().unwrap();
+        let plant = p.admissible_plant(Some(cft), Some(4), &at).unwrap();
+        let setup = p.event_setup(plant, &at);
+        let fast = fastest_run(&setup, &p.sim_options(None)).unwrap();
+        let c = solve_one(&p, cft);
+        let deadline = c
+            .imposed
+            .as_ref()
+            .and_then(|l| l.lockup_deadline_s)
+            .unwrap();
+        assert!(fast.lockup_time_s.unwrap() < deadline, "j = {cft}");
+        assert!(fast.extremes.target_time_s.is_some(), "j = {cft}");
+        assert!(c.status.is_solved(), "j = {cft}: {:?}", c.reason);
+        let loss = c.objective.unwrap();
+        assert!(
+            loss <= fast.slip_loss_j * (1.0 + 1e-6),
+            "j = {cft}: optimum {loss} J against the fastest engagement's {} J",
+            fast.slip_loss_j
+        );
+        let budget = format!(
+            "constraints.clutch_energy_budget_j={}",
+            1.02 * fast.slip_loss_j
+        );
+        let b = common::problem("min-dissipation-discharge", &["choices.gear=4", &budget]);
+        let c = solve_one(&b, cft);
+        assert!(c.status.is_solved(), "j = {cft}, {budget}: {:?}", c.reason);
+    }
+}
+
+/// A window objective starts from the best of the simulated engagements (the baseline,
+/// the fastest, the latest: no force, then F_N,max locking up at the window's end), each
+/// a feasible control: on max-boost no solved optimum is beaten by any of them beyond
+/// the mesh's error ([`common::MESH_TOL`]), and each
+/// combination converges in a few iterations (the latest engagement is the optimum's
+/// structure where slipping to the window's end pays; from the baseline the SLP crept
+/// there in hundreds of trust-region steps).
+#[test]
+fn max_boost_is_never_beaten_by_a_simulated_engagement() {
+    use kers_opt::problem::bounds::{fastest_run, latest_lockup_run};
+    let p = common::problem("max-boost-discharge", &[]);
+    let s = solve_problem(&p, None, None).expect("solve runs");
+    let at = p.trigger_state().unwrap();
+    let opts = p.sim_options(None);
+    let mut solved = 0;
+    for c in s
+        .combinations
+        .iter()
+        .filter(|c| c.status != Status::Inadmissible)
+    {
+        let tag = format!("j = {}, gear {}", c.cft_index, c.gear);
+        assert!(c.status.is_solved(), "{tag}: {:?}", c.reason);
+        assert!(c.iterations <= 20, "{tag}: {} iterations", c.iterations);
+        let plant = p
+            .admissible_plant(Some(c.cft_index), Some(c.gear), &at)
+            .unwrap();
+        let setup = p.event_setup(plant, &at);
+        let v = c.objective.unwrap();
+        let runs = [
+            fastest_run(&setup, &opts).ok(),
+            latest_lockup_run(&setup, &opts),
+        ];
+        for r in runs.iter().flatten() {
+            assert!(
+                v >= r.final_speed_kmh * (1.0 - common::MESH_TOL),
+                "{tag}: optimum {v} km/h, a simulated engagement {} km/h",
+                r.final_speed_kmh
+            );
+        }
+        solved += 1;
+    }
+    assert_eq!(solved, 32);
 }
 
 /// The baseline's run is a feasible control of its combination, so no optimum is worse:

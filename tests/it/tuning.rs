@@ -6,7 +6,7 @@ use crate::common;
 
 use std::sync::Arc;
 
-use crate::common::{json, kers, kers_env};
+use crate::common::{json, kers, kers_env, MESH_TOL};
 
 use kers_opt::ocp::solve_problem;
 use kers_opt::study::compare::compare;
@@ -14,11 +14,6 @@ use kers_opt::study::pareto::{pareto, FRONT_TOLERANCE};
 use kers_opt::tune::optimise::{tune, Silent};
 use kers_opt::tune::sweep::{best, sweep, Grid};
 use kers_opt::tune::{ControllerKind, Evaluator, Method, Metric, TuneSettings};
-
-/// Relative slack between the OCP (50 + 50 intervals) and the simulator (rtol 1e-10):
-/// the OCP's mesh error, measured at ~2e-5 on min-time-charge (tests/ocp.rs keeps the
-/// N → 2N change below 1e-3).
-const MESH_TOL: f64 = 1e-4;
 
 fn settings(method: Method) -> TuneSettings {
     TuneSettings::new(method)

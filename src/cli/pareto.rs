@@ -82,7 +82,7 @@ pub fn run(a: Args) -> Result<ExitCode, KersError> {
                 c.slip_loss_j / 1e3,
                 match (c.reached_target, c.above_front_rel) {
                     (false, _) => "misses the target".to_string(),
-                    (true, Some(a)) => format!("{:+.2} % above the front", 100.0 * a),
+                    (true, Some(a)) => format!("{} above the front", report::signed_percent(a, 2)),
                     (true, None) => "outside the front's range".to_string(),
                 }
             );

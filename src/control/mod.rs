@@ -82,9 +82,14 @@ impl LoopSettings {
     /// The sample period, s: from 10 µs to 50 ms.
     pub fn with_sample_s(mut self, sample_s: f64) -> Result<Self, InputError> {
         if !(1e-5..=0.05).contains(&sample_s) {
+            // The period in ms as the user wrote it: 12 significant digits hide the
+            // s → ms round trip (51 ms is 51.00000000000001 after it).
+            let ms: f64 = format!("{:.11e}", sample_s * 1e3)
+                .parse()
+                .unwrap_or(sample_s * 1e3);
             return Err(InputError::new(
                 "--sample-ms",
-                format!("{}", sample_s * 1e3),
+                ms.to_string(),
                 "a sample period from 0.01 to 50 ms",
             ));
         }

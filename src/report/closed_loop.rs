@@ -59,7 +59,7 @@ fn rows(s: &ClosedLoopStudy) -> Vec<Row<'_>> {
 }
 
 fn pct(v: Option<f64>) -> String {
-    v.map_or("-".into(), |g| format!("{:+.2} %", 100.0 * g))
+    v.map_or("-".into(), |g| super::signed_percent(g, 2))
 }
 
 /// The table the command prints: [`table_md`] with each controller's compute time.

@@ -28,6 +28,22 @@ use crate::error::{InputError, KersError};
 /// without it is not replaced unless the user says `--force`.
 pub const MARKER: &str = ".kers-opt";
 
+/// A signed share as a percentage with `decimals` places ("+1.25 %"). A share that is
+/// not zero but would print as ±0 gets two significant digits ("-0.0014 %"), so that a
+/// sign is never shown without a digit behind it.
+pub fn signed_percent(share: f64, decimals: usize) -> String {
+    let p = 100.0 * share;
+    if p == 0.0 {
+        return format!("{:+.decimals$} %", 0.0);
+    }
+    let fixed = format!("{p:+.decimals$}");
+    if fixed.parse::<f64>().is_ok_and(|v| v != 0.0) {
+        return format!("{fixed} %");
+    }
+    let places = 1 - p.abs().log10().floor() as i64;
+    format!("{p:+.*} %", places.max(0) as usize)
+}
+
 /// Writes `bytes` to `path` and flushes it to disk. Only for private staging paths: the
 /// atomicity comes from the renames that move them into place.
 fn write_synced(path: &Path, bytes: &[u8]) -> Result<(), KersError> {
@@ -454,6 +470,22 @@ pub fn to_csv<T: Serialize>(rows: &[T]) -> Result<Vec<u8>, KersError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_percentage_never_shows_a_sign_without_a_digit() {
+        for (share, decimals, want) in [
+            (0.0125, 2, "+1.25 %"),
+            (-0.0125, 2, "-1.25 %"),
+            (0.0, 2, "+0.00 %"),
+            (-0.0, 2, "+0.00 %"),
+            (-1.4e-5, 2, "-0.0014 %"),
+            (3.0e-9, 1, "+0.00000030 %"),
+            (-4.0e-5, 1, "-0.0040 %"),
+            (0.5, 1, "+50.0 %"),
+        ] {
+            assert_eq!(signed_percent(share, decimals), want, "{share}");
+        }
+    }
 
     fn temp(tag: &str) -> PathBuf {
         let d = std::env::temp_dir().join(format!("kers-opt-unit-{}-{tag}", std::process::id()));

@@ -272,8 +272,8 @@ pub fn table(sol: &Solution) -> String {
         let missed = sol.combinations.first().and_then(baseline_missed);
         let gap = match (b.objective, base, missed) {
             (Some(o), Some(bv), _) if bv != 0.0 => format!(
-                " ({:+.1} % against the baseline on the same ratio)",
-                100.0 * (o - bv) / bv.abs()
+                " ({} against the baseline on the same ratio)",
+                super::signed_percent((o - bv) / bv.abs(), 1)
             ),
             (_, _, Some(m)) => format!(
                 " (the baseline {} on the same ratio misses: {m})",

@@ -56,7 +56,7 @@ pub fn compare_table(c: &Comparison) -> String {
             opt_num(r.objective.filter(|_| r.feasible), 6),
             match (r.feasible, r.gap_to_optimum_rel) {
                 (false, _) => "misses (see below)".into(),
-                (true, g) => g.map_or("–".into(), |g| format!("{:+.2} %", 100.0 * g)),
+                (true, g) => g.map_or("–".into(), |g| super::signed_percent(g, 2)),
             },
         ));
         for k in &kinds {
@@ -408,7 +408,7 @@ pub fn write_pareto(out: &OutDir, f: &Front) -> Result<Vec<PathBuf>, KersError> 
         if let (Some(t), true) = (c.lockup_time_s, c.reached_target) {
             let pt = (t, c.slip_loss_j / 1e3);
             let label = match c.above_front_rel {
-                Some(a) => format!("{} {:+.1} %", c.name, 100.0 * a),
+                Some(a) => format!("{} {}", c.name, super::signed_percent(a, 1)),
                 None => c.name.clone(),
             };
             p.annotations.push((pt.0, pt.1, label));

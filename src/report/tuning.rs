@@ -85,12 +85,12 @@ pub fn tune_line(r: &TuneReport) -> String {
     if r.feasible {
         match (r.optimum_cost, r.gap_to_optimum_rel) {
             (Some(o), Some(g)) => s.push_str(&format!(
-                "; nominal {:.6} {}, optimum {:.6} {}, {:+.2} %",
+                "; nominal {:.6} {}, optimum {:.6} {}, {}",
                 r.evaluation.value,
                 r.unit,
                 o,
                 r.unit,
-                100.0 * g
+                super::signed_percent(g, 2)
             )),
             _ => s.push_str("; no optimum to compare with"),
         }

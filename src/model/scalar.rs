@@ -115,8 +115,9 @@ impl<const N: usize> Div for Dual<N> {
     type Output = Self;
     #[inline(always)]
     fn div(self, o: Self) -> Self {
+        // The value divides, as f64 does (v · (1/o) differs in the last bit).
         let inv = 1.0 / o.v;
-        let q = self.v * inv;
+        let q = self.v / o.v;
         let mut d = [0.0; N];
         for i in 0..N {
             d[i] = (self.d[i] - q * o.d[i]) * inv;
@@ -160,7 +161,12 @@ impl<const N: usize> Div<f64> for Dual<N> {
     type Output = Self;
     #[inline(always)]
     fn div(self, o: f64) -> Self {
-        self * (1.0 / o)
+        let inv = 1.0 / o;
+        let mut d = self.d;
+        for a in d.iter_mut() {
+            *a *= inv;
+        }
+        Dual { v: self.v / o, d }
     }
 }
 

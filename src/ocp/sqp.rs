@@ -48,6 +48,12 @@ pub trait Nlp {
     /// Constraint values c = (c_E, c_I) and the Jacobian as (row, col, value) triplets in
     /// an order that never changes between calls. Rows of c_I follow those of c_E.
     fn eval(&self, z: &[f64], c: &mut [f64], jac: &mut Vec<(usize, usize, f64)>);
+    /// The constraint values alone, the same numbers as [`Nlp::eval`]'s: all a trial
+    /// point's merit needs. Default: [`Nlp::eval`] into a scratch Jacobian (it allocates;
+    /// a problem evaluated in a real-time loop gives its own).
+    fn values(&self, z: &[f64], c: &mut [f64]) {
+        self.eval(z, c, &mut Vec::new());
+    }
     /// Whether [`Nlp::hessian`] gives the Lagrangian's Hessian, which
     /// [`Curvature::Exact`] needs. Default: no.
     fn provides_hessian(&self) -> bool {
@@ -307,6 +313,8 @@ struct TrialPoint {
     grad: Vec<f64>,
     c: Vec<f64>,
     jac: Vec<(usize, usize, f64)>,
+    /// `jac` is the Jacobian at `z` (a values-only evaluation leaves it stale).
+    jac_current: bool,
 }
 
 impl TrialPoint {
@@ -317,16 +325,25 @@ impl TrialPoint {
             grad: vec![0.0; n],
             c: vec![0.0; m],
             jac: Vec::with_capacity(nz),
+            jac_current: false,
         }
     }
 
-    /// The point z + d, projected onto the bounds, and its values.
-    fn evaluate<P: Nlp>(&mut self, nlp: &P, z: &[f64], d: &[f64]) {
+    /// The point z + d, projected onto the bounds, and its values; its Jacobian too
+    /// unless `values_only` (a real-time step, whose next linearisation is at another
+    /// sample's point).
+    fn evaluate<P: Nlp>(&mut self, nlp: &P, z: &[f64], d: &[f64], values_only: bool) {
         let (lb, ub) = nlp.bounds();
         for j in 0..z.len() {
             self.z[j] = (z[j] + d[j]).clamp(lb[j], ub[j]);
         }
-        self.f = evaluate(nlp, &self.z, &mut self.c, &mut self.jac, &mut self.grad);
+        if values_only {
+            nlp.values(&self.z, &mut self.c);
+            self.f = nlp.objective(&self.z, &mut self.grad);
+        } else {
+            self.f = evaluate(nlp, &self.z, &mut self.c, &mut self.jac, &mut self.grad);
+        }
+        self.jac_current = !values_only;
     }
 }
 
@@ -337,6 +354,9 @@ struct Buffers {
     c: Vec<f64>,
     /// The QP's data at the iterate.
     lin: Linearisation,
+    /// `lin.jac` is the Jacobian at the iterate (after a real-time step it is computed
+    /// when next needed).
+    jac_current: bool,
     y: Vec<f64>,
     y_box: Vec<f64>,
     /// The trial point z + d; after a step is accepted, the previous iterate's values.
@@ -370,6 +390,7 @@ impl Buffers {
                 lo: vec![0.0; n],
                 hi: vec![0.0; n],
             },
+            jac_current: true,
             y: vec![0.0; m],
             y_box: vec![0.0; n],
             trial: TrialPoint::new(n, m, nz),
@@ -481,6 +502,7 @@ impl SqpWorkspace {
         }
         let v = &mut self.v;
         v.f = evaluate(nlp, z, &mut v.c, &mut v.lin.jac, &mut v.lin.grad);
+        v.jac_current = true;
         let same_jac = v.lin.jac.len() == self.jac_pattern.len()
             && v.lin
                 .jac
@@ -725,6 +747,7 @@ impl<'a, P: Nlp> Sqp<'a, P> {
     pub fn init(&mut self, z: Vec<f64>) -> SqpState {
         let v = &mut self.ws.v;
         v.f = evaluate(self.nlp, &z, &mut v.c, &mut v.lin.jac, &mut v.lin.grad);
+        v.jac_current = true;
         self.init_evaluated(z)
     }
 
@@ -769,6 +792,8 @@ impl<'a, P: Nlp> Sqp<'a, P> {
         if st.iteration == 0 {
             return None;
         }
+        self.linearise(st);
+        let v = &mut self.ws.v;
         st.stationarity = stationarity(&v.lin.grad, &v.lin.jac, &v.y, &v.y_box, &mut v.resid);
         (linf <= self.settings.tol_feasibility && st.stationarity <= self.settings.tol_stationarity)
             .then_some(SqpStatus::Solved)
@@ -837,6 +862,18 @@ impl<'a, P: Nlp> Sqp<'a, P> {
         SqpStatus::Infeasible(self.nlp.describe_row(worst_row(c, self.nlp.m_eq()), z))
     }
 
+    /// The Jacobian at the iterate, where a values-only step left it stale.
+    fn linearise(&mut self, st: &mut SqpState) {
+        let v = &mut self.ws.v;
+        if v.jac_current {
+            return;
+        }
+        let te = Instant::now();
+        v.f = evaluate(self.nlp, &st.z, &mut v.c, &mut v.lin.jac, &mut v.lin.grad);
+        v.jac_current = true;
+        st.timing.evaluation_s += te.elapsed().as_secs_f64();
+    }
+
     /// The trust region's step bounds at `st` (into the buffers).
     fn step_bounds(&mut self, st: &mut SqpState) {
         let (lb, ub) = self.nlp.bounds();
@@ -853,6 +890,7 @@ impl<'a, P: Nlp> Sqp<'a, P> {
     /// while the linearisation stays consistent, the elastic one when it is not (the
     /// plain QP's cascade gives no solution) or was not.
     fn qp(&mut self, st: &mut SqpState, attempt: Attempt) -> Result<QpStep, SqpStatus> {
+        self.linearise(st);
         self.step_bounds(st);
         let me = self.nlp.m_eq();
         let SqpWorkspace { qp: cascade, v, .. } = &mut *self.ws;
@@ -872,6 +910,7 @@ impl<'a, P: Nlp> Sqp<'a, P> {
     /// the plain QP, or the elastic one where the plain QP is infeasible (or was at the
     /// last iteration). None when neither is certified within the budget.
     fn predicted_qp(&mut self, st: &mut SqpState) -> Option<QpStep> {
+        self.linearise(st);
         self.step_bounds(st);
         let me = self.nlp.m_eq();
         let SqpWorkspace { qp: cascade, v, .. } = &mut *self.ws;
@@ -938,7 +977,8 @@ impl<'a, P: Nlp> Sqp<'a, P> {
         };
         let SqpWorkspace { qp: cascade, v, .. } = &mut *self.ws;
         let te = Instant::now();
-        v.trial.evaluate(self.nlp, &st.z, &v.d);
+        let values_only = soc == Attempt::RealTime;
+        v.trial.evaluate(self.nlp, &st.z, &v.d, values_only);
         st.timing.evaluation_s += te.elapsed().as_secs_f64();
         let mut ared = merit - (v.trial.f + st.penalty * violation(&v.trial.c, me).0);
         let mut rho = ratio(ared);
@@ -960,7 +1000,7 @@ impl<'a, P: Nlp> Sqp<'a, P> {
         };
         if soc_ok {
             let te = Instant::now();
-            v.soc.evaluate(self.nlp, &st.z, &v.dsoc);
+            v.soc.evaluate(self.nlp, &st.z, &v.dsoc, values_only);
             st.timing.evaluation_s += te.elapsed().as_secs_f64();
             let ared2 = merit - (v.soc.f + st.penalty * violation(&v.soc.c, me).0);
             if ratio(ared2) > rho {
@@ -992,6 +1032,7 @@ impl<'a, P: Nlp> Sqp<'a, P> {
         std::mem::swap(&mut v.lin.grad, &mut v.trial.grad);
         std::mem::swap(&mut v.c, &mut v.trial.c);
         std::mem::swap(&mut v.lin.jac, &mut v.trial.jac);
+        std::mem::swap(&mut v.jac_current, &mut v.trial.jac_current);
         self.ws.linearisations += 1;
         st.lin_id = self.ws.linearisations;
         v.y.copy_from_slice(&v.yq[..m]);
@@ -1015,6 +1056,11 @@ impl<'a, P: Nlp> Sqp<'a, P> {
         if rho > 0.75 && dnorm > 0.9 * radius_used {
             st.radius = (2.0 * st.radius).min(1e3);
         }
+        if self.settings.curvature == Curvature::QuasiNewton {
+            // The update reads the Jacobian at the new iterate.
+            self.linearise(st);
+        }
+        let v = &mut self.ws.v;
         let th = Instant::now();
         // The trial buffers hold the previous iterate's values now.
         let new = Point {
@@ -1073,7 +1119,10 @@ impl<'a, P: Nlp> Sqp<'a, P> {
     }
 
     /// The result of a finished run.
-    pub fn finish(&mut self, st: SqpState, status: SqpStatus) -> SqpResult {
+    pub fn finish(&mut self, mut st: SqpState, status: SqpStatus) -> SqpResult {
+        if st.iteration > 0 {
+            self.linearise(&mut st);
+        }
         let v = &mut self.ws.v;
         let (_, linf) = violation(&v.c, self.nlp.m_eq());
         let stat = if st.iteration > 0 {

@@ -822,6 +822,41 @@ impl Transcription {
         }
     }
 
+    /// The values of the continuity rows from row `r` (a shooting interval's first row),
+    /// in plain arithmetic: the same numbers as [`Self::eval_shooting_row`]'s.
+    fn shooting_row_values(&self, r: usize, row: Row, z: &[f64], c: &mut [f64]) {
+        let l = &self.layout;
+        let sc = &self.sc;
+        let at = |ix: &[usize], xs: &[f64], k: usize| z[ix[k]] * xs[k];
+        let mut set = |next: &[usize], scale: &[f64], y: &[f64]| {
+            for k in 0..y.len() {
+                c[r + k] = z[next[k]] - y[k] / scale[k];
+            }
+        };
+        match row {
+            Row::Continuity1(i, 0) => {
+                let (ix, xs) = self.slip_interval_vars(i);
+                let v: [f64; 6] = std::array::from_fn(|k| at(&ix, &xs, k));
+                let y = self.slip_interval([v[0], v[1], v[2]], v[3], v[4], v[5] / l.n1 as f64);
+                let next = [l.x1(i + 1, 0), l.x1(i + 1, 1), l.x1(i + 1, 2)];
+                set(&next, &[sc.w_w, sc.w_f, sc.q], &y);
+            }
+            Row::Continuity2(i, 0) => {
+                let (ix, xs) = self.locked_interval_vars(i);
+                let v: [f64; 4] = std::array::from_fn(|k| at(&ix, &xs, k));
+                let y = self.locked_interval([v[0], v[1]], v[2], v[3] / l.n2 as f64);
+                set(&[l.x2(i + 1, 0), l.x2(i + 1, 1)], &[sc.w_w, sc.w_f], &y);
+            }
+            Row::Continuity3(i) => {
+                let (ix, xs) = self.off_interval_vars(i);
+                let v: [f64; 4] = std::array::from_fn(|k| at(&ix, &xs, k));
+                let y = self.off_interval(v[0], [v[1], v[2]], v[3] / l.n3 as f64);
+                set(&[l.x3(i + 1)], &[sc.w_w], &[y]);
+            }
+            _ => {}
+        }
+    }
+
     /// Row `r`, linear or bilinear in the variables: its value and Jacobian entries.
     fn eval_algebraic_row(
         &self,
@@ -829,7 +864,7 @@ impl Transcription {
         row: Row,
         z: &[f64],
         c: &mut [f64],
-        jac: &mut Vec<(usize, usize, f64)>,
+        jac: &mut impl JacobianSink,
     ) {
         let l = &self.layout;
         let sc = &self.sc;
@@ -981,6 +1016,18 @@ impl Nlp for Transcription {
         }
     }
 
+    fn values(&self, z: &[f64], c: &mut [f64]) {
+        let rows = self.eq_rows.iter().chain(self.ineq_rows.iter());
+        for (r, &row) in rows.enumerate() {
+            match row {
+                Row::Continuity1(..) | Row::Continuity2(..) | Row::Continuity3(_) => {
+                    self.shooting_row_values(r, row, z, c)
+                }
+                _ => self.eval_algebraic_row(r, row, z, c, &mut NoJacobian),
+            }
+        }
+    }
+
     fn provides_hessian(&self) -> bool {
         true
     }
@@ -1121,6 +1168,25 @@ impl Transcription {
 
 /// Jacobian entries (row, column, value).
 type Triplets = Vec<(usize, usize, f64)>;
+
+/// Where a row's Jacobian entries go: the triplets, or nowhere when only the values are
+/// asked for ([`Nlp::values`]).
+trait JacobianSink {
+    fn push(&mut self, entry: (usize, usize, f64));
+}
+
+impl JacobianSink for Triplets {
+    fn push(&mut self, entry: (usize, usize, f64)) {
+        Vec::push(self, entry);
+    }
+}
+
+/// The sink of a values-only evaluation.
+struct NoJacobian;
+
+impl JacobianSink for NoJacobian {
+    fn push(&mut self, _: (usize, usize, f64)) {}
+}
 
 /// The continuity rows from row `r` of one shooting interval: row k is the next node's
 /// scaled state `next[k]` less the interval's end state `y[k]` (scaled by `scale[k]`), its

@@ -126,6 +126,17 @@ fn check_point(
     let mut scratch = Vec::new();
     let mut triplets = Vec::new();
     let c0 = values(tr, z, &mut triplets);
+    // The values-only evaluation a real-time step's trial point takes is the same
+    // arithmetic without the derivatives: the same numbers, to the bit.
+    let mut plain = vec![f64::NAN; m];
+    tr.values(z, &mut plain);
+    for (r, (a, b)) in plain.iter().zip(&c0).enumerate() {
+        assert!(
+            a.to_bits() == b.to_bits(),
+            "{combination:?}, point {point}: row {r} ({}): values {a:e}, eval {b:e}",
+            tr.describe_row(r, z)
+        );
+    }
     // Dense Jacobian, duplicates summed.
     let mut jd = vec![vec![0.0; n]; m];
     let mut pattern = std::collections::HashSet::new();

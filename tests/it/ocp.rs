@@ -607,6 +607,71 @@ fn max_boost_is_never_beaten_by_a_simulated_engagement() {
     assert_eq!(solved, 32);
 }
 
+/// A real-time step evaluates its trial point's values alone and linearises when its
+/// next QP (or the convergence test) needs the Jacobian: a run of real-time steps,
+/// falling back to a full step where the active set misses, reaches the optimum the
+/// cold solve reaches in about as many iterations (max-recovery-charge j = 0, started
+/// from its baseline).
+#[test]
+fn real_time_steps_reach_the_cold_solves_optimum() {
+    use kers_opt::ocp::solve::combination_nlp;
+    use kers_opt::ocp::sqp::{solve, PredictedStep, Sqp, SqpSettings, SqpStatus, SqpWorkspace};
+    let p = common::problem("max-recovery-charge", &[]);
+    let (tr, z0) = combination_nlp(&p, 0, 7).unwrap();
+    let settings = SqpSettings::of(&p.file().solver).unwrap();
+    let cold = solve(&tr, &z0, &settings, &mut ());
+    assert_eq!(cold.status, SqpStatus::Solved);
+    let mut ws = SqpWorkspace::new(&tr, &z0, &settings);
+    let mut run = Sqp::new(&tr, &settings, &mut ws);
+    let mut st = run.init(z0.clone());
+    let mut status = None;
+    let mut real_time = 0;
+    // The convergence test linearises too: taken only every third step, so that two
+    // real-time steps in a row stand on the lazy linearisation alone.
+    for k in 0..settings.max_iterations() {
+        if k % 3 == 0 {
+            if let Some(s) = run.converged(&mut st) {
+                status = Some(s);
+                break;
+            }
+        }
+        let ended = match run.predicted_step(&mut st) {
+            PredictedStep::Done(r) => {
+                real_time += 1;
+                r
+            }
+            PredictedStep::NotPredicted => run.step(&mut st),
+        };
+        if let Some(s) = ended {
+            status = Some(s);
+            break;
+        }
+    }
+    assert_eq!(status, Some(SqpStatus::Solved));
+    assert!(real_time >= 3, "{real_time} real-time steps");
+    // A real-time step skips a second-order correction it cannot certify, so it may take
+    // a step more than the cold run; on a stale Jacobian it takes several (9 against 5).
+    assert!(
+        st.iteration <= cold.iterations + 2,
+        "{} iterations against the cold run's {}",
+        st.iteration,
+        cold.iterations
+    );
+    let result = run.finish(st, SqpStatus::Solved);
+    let rel = (result.objective - cold.objective).abs() / cold.objective.abs();
+    assert!(
+        rel < 1e-7,
+        "real-time {} against cold {}",
+        result.objective,
+        cold.objective
+    );
+    assert!(
+        result.stationarity <= 1e-6,
+        "stationarity {}",
+        result.stationarity
+    );
+}
+
 /// The baseline's run is a feasible control of its combination, so no optimum is worse:
 /// measured by the same simulator, a solved optimum is never beaten by its baseline
 /// beyond the simulator's accuracy of an event-set value (1e-6). On a mesh of one or two

@@ -1133,9 +1133,11 @@ fn compare(qp: &Qp, a: &Answer, truth: &Truth, rec: &mut Record) -> Vec<(Check, 
 }
 
 /// Seeds of mended findings past the default count, run every time so that the fixes
-/// stay: wrong infeasibility verdicts (536, 816, 1721) and a point off at μ = 1e-6 (88
-/// is within the default count).
-const MENDED: &[u64] = &[536, 816, 1721];
+/// stay: wrong infeasibility verdicts (536, 816, 1721); points off at μ = 1e-6 where
+/// refinement converged slowly (836, 903; 88 is within the default count) and on
+/// nearly dependent working sets (872; 93 is within the default count); a
+/// complementarity product beyond the tolerance certified (1601).
+const MENDED: &[u64] = &[536, 816, 836, 872, 903, 1601, 1721];
 
 fn cases() -> u64 {
     std::env::var("KERS_QP_JOINT_CASES")
@@ -1214,22 +1216,6 @@ fn the_three_methods_agree_on_random_stage_structured_qps() {
 
 /// What the methods get wrong, found by this test, by seed (below 2 000): each listed
 /// failure is printed and does not fail the test, an unlisted one does, and so does a
-/// listed one that no longer fails (the method was mended: strike it off).
-/// - `Objective`, the active-set method (1601): multipliers near 1 000 on rows held to
-///   1e-11, so a complementarity product of 1.5e-8, which its certificate reports and
-///   no test bounds; the objective is 1.1e-8 off clarabel's.
-/// - `Point`, the active-set method and the interior point's certified set, at
-///   μ = 1e-6 (836, 903): the refined solve stops at a residual of 1e-15, which the
-///   free directions scale by 1/μ: the point is up to 4.5e-8 off, the objective within
-///   1e-9.
-/// - `Point` on a degenerate QP (93, 872, μ = 1 and 0.1): a working set with dependent
-///   rows, solved with the regularisation δ that refinement cannot remove on a singular
-///   matrix; rows held to 1.5e-10, the point up to 2.4e-6 off.
-const FINDINGS: &[(u64, Method, Check)] = &[
-    (93, Method::ActiveSet, Check::Point),
-    (836, Method::Riccati, Check::Point),
-    (872, Method::Riccati, Check::Point),
-    (903, Method::ActiveSet, Check::Point),
-    (903, Method::Riccati, Check::Point),
-    (1601, Method::ActiveSet, Check::Objective),
-];
+/// listed one that no longer fails (the method was mended: strike it off). None at
+/// 2 000 QPs.
+const FINDINGS: &[(u64, Method, Check)] = &[];

@@ -391,9 +391,7 @@ impl ActiveSetQp {
                 self.rhs[j] = -sign(b);
             }
         }
-        if !self.solve_refined(DIRECTION_REFINEMENT) {
-            return None;
-        }
+        self.solve_refined(DIRECTION_REFINEMENT)?;
         // The rates of the bound multipliers: σ_j dζ_j = -(J'r)_j - n_pj where s_j = 0.
         self.resid.iter_mut().for_each(|v| *v = 0.0);
         for i in 0..m {

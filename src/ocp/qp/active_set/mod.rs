@@ -15,14 +15,16 @@
 //!
 //! where D = μ on free variables and 1 on B, the entries of J are kept on W × free
 //! variables and zeroed elsewhere, and E = δ on W (a regularisation that refinement
-//! removes) and 1 elsewhere (which makes z = 0 off W). The pattern is that of the full
+//! against the exact matrix removes, GMRES where refinement converges slowly:
+//! `krylov`) and 1 elsewhere (which makes z = 0 off W). The pattern is that of the full
 //! KKT matrix whatever the guess, so clarabel's QDLDL orders and analyses it once per
 //! solve and then only refactors numbers.
 //!
 //! A result is returned only when it passes every KKT test of the full QP (primal
 //! feasibility of every row and bound, signs of the multipliers of active rows and
-//! bounds, stationarity): then it *is* the QP's solution, to the tolerance of clarabel's,
-//! and its certificate holds the residuals. Otherwise the guess is put back as it came.
+//! bounds, stationarity, complementarity) and its solve on W reached rounding level:
+//! then it *is* the QP's solution, to the tolerance of clarabel's, and its certificate
+//! holds the residuals. Otherwise the guess is put back as it came.
 //!
 //! [`ActiveSetQp::solve`] runs the phases in turn, within a [`Budget`]:
 //! - `primal`: the guess, repaired a few times (a violated constraint joins, a
@@ -40,6 +42,7 @@ use super::problem::Qp;
 
 mod dual;
 mod elastic;
+mod krylov;
 mod primal;
 
 pub(super) use elastic::ElasticActiveSet;
@@ -47,7 +50,8 @@ pub(super) use elastic::ElasticActiveSet;
 /// The regularisation δ of the active rows; refinement against the exact matrix
 /// removes it.
 const REGULARISATION: f64 = 1e-8;
-/// At most; refinement stops once the residual is at rounding level.
+/// At most; refinement stops once the residual is at rounding level, and GMRES takes
+/// on a solve whose residual falls but has not reached it.
 const REFINEMENT_STEPS: usize = 3;
 
 /// Bounds closer than this are one fixed value (the initial state, F_N(0) = 0).
@@ -130,6 +134,11 @@ pub(super) struct ActiveSetQp {
     delta: Vec<f64>,
     sol: Vec<f64>,
     corr: Vec<f64>,
+    /// The last solve of a guess is exact: its residual reached rounding level, or
+    /// stayed where refinement cannot move it (the KKT tests judge it); false where
+    /// refinement converged slowly and GMRES could not finish.
+    exact: bool,
+    krylov: krylov::Gmres,
     resid: Vec<f64>,
     /// The certified step and the multipliers in clarabel's row order: eq | ineq |
     /// d <= hi | -d <= -lo.
@@ -191,6 +200,50 @@ impl Kept {
         d.copy_from_slice(&self.d);
         z.copy_from_slice(&self.z);
     }
+}
+
+/// How iterative refinement of a solve ended.
+enum Refinement {
+    /// At rounding level.
+    Exact,
+    /// Small, but not at rounding level: nearly dependent rows of W, much growth in the
+    /// factorisation at a small μ, or dependent rows inconsistent by rounding (which
+    /// GMRES cannot move either).
+    Slow,
+    /// Large: K x = b has no solution (rows of W that cannot hold together); the KKT
+    /// tests judge the rows' residuals.
+    Stalled,
+}
+
+/// A residual that refinement left above rounding level but below this, relative to the
+/// right-hand side, is a few slow components (or a rounding-sized inconsistency of
+/// dependent rows); above it, rows of W that cannot hold together.
+const SLOW_BELOW: f64 = 1e-6;
+
+/// A GMRES run that leaves more than this share of its first residual made no progress.
+const NO_PROGRESS: f64 = 0.5;
+
+/// The residual ‖b - K x‖∞ at which a solve of K x = b is exact: rounding level.
+fn rounding_level(b: &[f64]) -> f64 {
+    1e-15 * (1.0 + b.iter().fold(0.0f64, |a, v| a.max(v.abs())))
+}
+
+/// max_i (|K| |x|)_i for the exact K (the factorised one less δ on W), stored as its
+/// upper triangle; `a` is scratch of x's length.
+fn abs_product_max(k: &CscMatrix<f64>, delta: &[f64], x: &[f64], a: &mut [f64]) -> f64 {
+    for ((a, x), d) in a.iter_mut().zip(x).zip(delta) {
+        *a = -d * x.abs();
+    }
+    for col in 0..k.n {
+        for e in k.colptr[col]..k.colptr[col + 1] {
+            let (row, v) = (k.rowval[e], k.nzval[e].abs());
+            a[row] += v * x[col].abs();
+            if row != col {
+                a[col] += v * x[row].abs();
+            }
+        }
+    }
+    a.iter().fold(0.0f64, |m, v| m.max(*v))
 }
 
 /// y = K x for a symmetric matrix stored as its upper triangle.
@@ -284,6 +337,8 @@ impl ActiveSetQp {
             delta: vec![0.0; n + m],
             sol: vec![0.0; n + m],
             corr: vec![0.0; n + m],
+            exact: false,
+            krylov: krylov::Gmres::new(n + m),
             resid: vec![0.0; n],
             d: vec![0.0; n],
             z: vec![0.0; m + 2 * n],
@@ -427,9 +482,12 @@ impl ActiveSetQp {
                 0.0
             };
         }
-        if !self.solve_refined(REFINEMENT_STEPS) {
-            return false;
-        }
+        self.exact = match self.solve_refined(REFINEMENT_STEPS) {
+            None => return false,
+            Some(Refinement::Exact) => true,
+            Some(Refinement::Slow) => self.solve_by_krylov(),
+            Some(Refinement::Stalled) => true,
+        };
         for j in 0..n {
             if self.bound[j] == Bound::Free {
                 self.d[j] = self.sol[j];
@@ -468,15 +526,14 @@ impl ActiveSetQp {
     }
 
     /// `sol` = K⁻¹ `rhs` for the factorised guess: x = K_δ⁻¹ b, then x += K_δ⁻¹ (b - K x)
-    /// against the exact K (no δ on W). False when there is no factorisation or the
-    /// result is not finite.
-    fn solve_refined(&mut self, steps: usize) -> bool {
-        let Some(f) = self.factor.as_mut() else {
-            return false;
-        };
+    /// against the exact K (no δ on W), at most `steps` times, or None when there is
+    /// no factorisation or the result is not finite.
+    fn solve_refined(&mut self, steps: usize) -> Option<Refinement> {
+        let f = self.factor.as_mut()?;
         self.sol.copy_from_slice(&self.rhs);
         f.solve(&mut self.sol);
-        let tol = 1e-15 * (1.0 + self.rhs.iter().fold(0.0f64, |a, v| a.max(v.abs())));
+        let tol = rounding_level(&self.rhs);
+        let mut outcome = Refinement::Stalled;
         for _ in 0..steps {
             symv(&self.kkt, &self.sol, &mut self.corr);
             // b - K x for the exact K = K_δ + δ on W.
@@ -492,21 +549,62 @@ impl ActiveSetQp {
                 rn = rn.max(r.abs());
             }
             if rn <= tol {
+                outcome = Refinement::Exact;
                 break;
             }
+            outcome = if rn <= SLOW_BELOW * tol / 1e-15 {
+                Refinement::Slow
+            } else {
+                Refinement::Stalled
+            };
             f.solve(&mut self.corr);
             for (x, dx) in self.sol.iter_mut().zip(&self.corr) {
                 *x += dx;
             }
         }
-        self.sol.iter().all(|v| v.is_finite())
+        self.sol.iter().all(|v| v.is_finite()).then_some(outcome)
+    }
+
+    /// Takes `sol` on from refinement that did not converge, by GMRES on the exact K
+    /// preconditioned by the factorisation; false when GMRES reduced the residual but
+    /// did not bring it to rounding level (the solve is not exact).
+    fn solve_by_krylov(&mut self) -> bool {
+        let Some(f) = self.factor.as_mut() else {
+            return false;
+        };
+        let (kkt, delta) = (&self.kkt, &self.delta);
+        let exact_k = |x: &[f64], y: &mut [f64]| {
+            symv(kkt, x, y);
+            for ((y, x), d) in y.iter_mut().zip(x).zip(delta) {
+                *y += d * x;
+            }
+        };
+        // Rounding in b - K x grows with the multipliers' size.
+        let size = abs_product_max(kkt, delta, &self.sol, &mut self.corr);
+        let tol = rounding_level(&self.rhs) + 1e-15 * size;
+        // A solve GMRES cannot finish is left as refinement left it.
+        self.corr.copy_from_slice(&self.sol);
+        let (first, last) =
+            self.krylov
+                .improve(&mut self.sol, &self.rhs, exact_k, |v| f.solve(v), tol);
+        let finite = self.sol.iter().all(|v| v.is_finite());
+        if finite && last <= tol {
+            return true;
+        }
+        self.sol.copy_from_slice(&self.corr);
+        // A residual GMRES could not move is an inconsistency of dependent rows, which
+        // the KKT tests judge; one it reduced but did not finish leaves the point open.
+        let moved = finite && last < NO_PROGRESS * first;
+        !moved
     }
 
     /// The KKT tests of the full QP at (d, z); fills the bound multipliers. A residual on
     /// W says the guess fixes more than the rows allow (an overdetermined system, repaired
-    /// after a bound joined); one on the stationarity of a free variable condemns it; the most violated inactive row or bound
-    /// names the constraint to add; failing that, the most negative multiplier of an
-    /// inequality or a bound names the one to drop.
+    /// after a bound joined); one on the stationarity of a free variable condemns it; the
+    /// most violated inactive row or bound names the constraint to add; failing that, the
+    /// most negative multiplier of an inequality or a bound names the one to drop; a
+    /// product of a multiplier and its row's value beyond the tolerance, or a solve on W
+    /// short of rounding level, condemns the answer.
     fn certify(&mut self, g: &[f64], mu: f64, c: &[f64], lo: &[f64], hi: &[f64]) -> Verdict {
         let (n, me, mi) = (self.n, self.me, self.mi);
         let m = me + mi;
@@ -542,7 +640,7 @@ impl ActiveSetQp {
                 violated(r / (1.0 + c[i].abs()), Verdict::AddRow(i - me));
             }
             if i >= me && on_w {
-                complementarity = complementarity.max((self.z[i] * r).abs());
+                complementarity = complementarity.max((self.z[i] * r).abs() / (1.0 + gn));
                 consider(self.z[i], Verdict::DropRow(i - me));
             }
         }
@@ -584,7 +682,14 @@ impl ActiveSetQp {
         self.residuals.primal = primal;
         self.residuals.dual = dual.max(stationary);
         self.residuals.complementarity = complementarity;
-        worst.map_or(Verdict::Optimal, |(_, v)| v)
+        match worst {
+            Some((_, v)) => v,
+            // Rows of W held within the tolerance by multipliers large enough that the
+            // products are not: the solve on W is not exact (nearly dependent rows).
+            None if complementarity > KKT_TOL => Verdict::Fails,
+            None if !self.exact => Verdict::Fails,
+            None => Verdict::Optimal,
+        }
     }
 }
 
@@ -1009,6 +1114,200 @@ mod tests {
         assert!(a.dual_phase(&values(&q, 1), DUAL_TEST_BUDGET).is_solved());
         let (x, _, _) = clarabel(&q).unwrap();
         assert!(same_solution(&q, &a.d, &x), "{:?} vs {:?}", a.d, x);
+    }
+
+    /// A QP whose solution is known: every row active at a point d0 inside the box,
+    /// but the inequality rows in `slack` (held with slack 0.2), and g made from d0 and
+    /// multipliers of the active rows (those of inequalities in [0.1, 1]), so that d0
+    /// is the solution. `near`: the second inequality row is the first plus `near`
+    /// times another random row (nearly dependent rows, both active).
+    fn known_optimum(seed: u64, mu: f64, slack: &[usize], near: Option<f64>) -> (Qp, Vec<f64>) {
+        let (n, me, mi) = (8, 2, 5);
+        let m = me + mi;
+        let r = numbers(seed, 2 * m * n + 2 * n + m);
+        let mut a: Vec<Vec<f64>> = (0..m)
+            .map(|i| (0..n).map(|j| r[i * n + j]).collect())
+            .collect();
+        if let Some(eps) = near {
+            a[me + 1] = (0..n).map(|j| a[me][j] + eps * r[m * n + j]).collect();
+        }
+        let o = 2 * m * n;
+        let d0: Vec<f64> = r[o..o + n].iter().map(|v| 0.3 * v).collect();
+        let y: Vec<f64> = (0..m)
+            .map(|i| match i {
+                _ if i < me => r[o + n + i],
+                _ if slack.contains(&(i - me)) => 0.0,
+                _ => 0.1 + 0.45 * (1.0 + r[o + n + i]),
+            })
+            .collect();
+        let mut jac = Vec::new();
+        for (i, row) in a.iter().enumerate() {
+            jac.extend(row.iter().enumerate().map(|(j, &v)| (i, j, v)));
+        }
+        let mut g: Vec<f64> = d0.iter().map(|v| -mu * v).collect();
+        for &(i, j, v) in &jac {
+            g[j] -= v * y[i];
+        }
+        let c = (0..m)
+            .map(|i| {
+                let jd0: f64 = (0..n).map(|j| a[i][j] * d0[j]).sum();
+                let s = if i >= me && slack.contains(&(i - me)) {
+                    0.2
+                } else {
+                    0.0
+                };
+                -jd0 - s
+            })
+            .collect();
+        let q = Qp {
+            n,
+            me,
+            mi,
+            jac,
+            g,
+            mu,
+            c,
+            lo: vec![-0.5; n],
+            hi: vec![0.5; n],
+        };
+        (q, d0)
+    }
+
+    /// The worst point error over 399 seeds of [`known_optimum`] QPs solved on their own
+    /// active set, relative to 1 + ‖d0‖∞; every one must be solved.
+    fn worst_on_known_active_set(mu: f64, slack: &[usize], near: Option<f64>) -> f64 {
+        let mut worst = 0.0f64;
+        for seed in 1..400 {
+            let (q, d0) = known_optimum(seed, mu, slack, near);
+            let active: Vec<usize> = (0..q.mi).filter(|i| !slack.contains(i)).collect();
+            let mut a = ActiveSetQp::new(q.n, q.me, q.mi, &q.jac);
+            set_guess(&mut a, &q, &active, &[]);
+            let outcome = a.primal_phase(&values(&q, 1), MAX_CHANGES);
+            assert!(outcome.is_solved(), "seed {seed}: {outcome:?}");
+            let amax = d0.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+            worst = worst.max(max_diff(&a.d, &d0) / (1.0 + amax));
+        }
+        worst
+    }
+
+    /// Two active rows nearly dependent (the second is the first plus ε times another
+    /// row): refinement against the regularised factorisation contracts by about
+    /// δ / (σ² / μ + δ) a step (σ the rows' least singular value, δ = 1e-8), so three
+    /// steps leave the point up to 3e-5 off; the solve on W must still give the known
+    /// solution to 1e-8.
+    #[test]
+    fn nearly_dependent_active_rows_give_the_known_solution() {
+        for mu in [1e-3, 1e-1, 1.0] {
+            for eps in [1e-4, 3e-5, 1e-5] {
+                let worst = worst_on_known_active_set(mu, &[3, 4], Some(eps));
+                assert!(worst <= 1e-8, "mu {mu:e}, eps {eps:e}: {worst:e}");
+            }
+        }
+    }
+
+    /// A QP of src/ocp/qp/joint_tests.rs (seed 903) at μ = 1e-6: two equality rows and
+    /// a bound active, one free direction, a factorisation whose first residual is 4e-4;
+    /// its solution is known by construction (g made from it and the multipliers of its
+    /// active constraints). Three steps of refinement leave the point 5e-8 off (the
+    /// stationarity residual 1e-13 over μ); the solve must give it to 1e-8.
+    #[test]
+    fn at_mu_1e_6_a_slowly_refined_solve_gives_the_known_solution() {
+        let q = Qp {
+            n: 5,
+            me: 2,
+            mi: 4,
+            jac: vec![
+                (0, 3, -0.78649605264411),
+                (0, 1, 0.13234424193804106),
+                (2, 2, 0.6195030781420263),
+                (2, 3, -0.8064389578601535),
+                (4, 4, 0.3436634346352657),
+                (1, 0, 1.4607918039403178),
+                (5, 2, 0.774199301072849),
+                (1, 2, -0.973864703608475),
+                (3, 0, 0.6657895730041653),
+                (2, 0, 0.8600368994323109),
+                (3, 1, -0.3208758418461106),
+                (5, 3, -0.5016279666129816),
+                (3, 3, -0.7419092765564094),
+            ],
+            g: vec![
+                0.9988557255733138,
+                0.863579422060649,
+                -0.6659063475045662,
+                0.5335595116001204,
+                -0.5009204608692405,
+            ],
+            mu: 1e-6,
+            c: vec![
+                -0.4479369217375192,
+                1.46320275265275,
+                -0.4377314798459942,
+                -0.5469074563497571,
+                -0.4238073357446236,
+                -1.1915360281046443,
+            ],
+            lo: vec![
+                -0.9894380197486681,
+                -0.6342882743683347,
+                -0.08432429265907204,
+                -1.4015492127669305,
+                0.5469579006678174,
+            ],
+            hi: vec![
+                0.40510614295001357,
+                0.14414576665690815,
+                1.4199803323849962,
+                -0.6146317817806108,
+                0.5469579006678174,
+            ],
+        };
+        let d0 = [
+            -0.6304185608141215,
+            -0.6342882743683347,
+            0.556845816420152,
+            -0.676266995607747,
+            0.5469579006678174,
+        ];
+        let mut a = ActiveSetQp::new(q.n, q.me, q.mi, &q.jac);
+        set_guess(&mut a, &q, &[], &[(1, Bound::Lower)]);
+        let outcome = a.primal_phase(&values(&q, 1), MAX_CHANGES);
+        assert!(outcome.is_solved(), "{outcome:?}");
+        let error = max_diff(&a.d, &d0) / (1.0 + 0.676266995607747);
+        assert!(error <= 1e-8, "the point is {error:e} off");
+    }
+
+    /// One variable between two active rows, d ≤ 1 and -d ≤ -1 (multipliers z, z: the
+    /// cost g = -1 at μ = 1 leaves them unique only in their difference), at d = 1 - 5e-10:
+    /// every row held and stationarity met within the tolerance. Multipliers of 1 000
+    /// make the products z · (J d + c) 5e-7, no solution of the QP: refused. Of 0.5 the
+    /// products are within the tolerance and the answer is certified, unless the solve
+    /// that gave it did not reach rounding level.
+    #[test]
+    fn certify_bounds_the_products_of_multipliers_and_slacks() {
+        let q = Qp {
+            n: 1,
+            me: 0,
+            mi: 2,
+            jac: vec![(0, 0, 1.0), (1, 0, -1.0)],
+            g: vec![-1.0],
+            mu: 1.0,
+            c: vec![-1.0, 1.0],
+            lo: vec![-10.0],
+            hi: vec![10.0],
+        };
+        let verdict = |z: f64, exact: bool| {
+            let mut a = ActiveSetQp::new(q.n, q.me, q.mi, &q.jac);
+            set_guess(&mut a, &q, &[0, 1], &[]);
+            a.load_values(1, &q.jac);
+            a.d[0] = 1.0 - 5e-10;
+            a.z[..2].copy_from_slice(&[z, z]);
+            a.exact = exact;
+            a.certify(&q.g, q.mu, &q.c, &q.lo, &q.hi)
+        };
+        assert!(matches!(verdict(1000.0, true), Verdict::Fails));
+        assert!(matches!(verdict(0.5, true), Verdict::Optimal));
+        assert!(matches!(verdict(0.5, false), Verdict::Fails));
     }
 
     /// The SQP's budget.

@@ -7,10 +7,14 @@
 //! that contract slowly or not at all; K K_δ⁻¹ has its other eigenvalues at 1, so GMRES
 //! removes those few in as many iterations, where refinement would take hundreds.
 
-/// Krylov vectors per cycle: a few more than the slow components of one working set.
-pub(super) const KRYLOV_DIM: usize = 12;
+/// Krylov vectors per cycle: a few more than the slow components of one working set
+/// (one or two in the joint tests' QPs, src/ocp/qp/joint_tests.rs).
+pub(super) const KRYLOV_DIM: usize = 4;
 /// Cycles of [`KRYLOV_DIM`] iterations at most.
 const CYCLES: usize = 2;
+/// A new Hessenberg column whose part outside the basis is below this share of its
+/// length adds nothing the basis does not hold.
+const DEPENDENT: f64 = 1e-12;
 
 /// The Arnoldi basis and the Hessenberg matrix, allocated once per workspace.
 pub(super) struct Gmres {
@@ -121,11 +125,13 @@ impl Gmres {
                 col[i + 1] = -s * a + c * b;
             }
             let r = col[j].hypot(col[j + 1]);
-            let (c, s) = if r > 0.0 {
-                (col[j] / r, col[j + 1] / r)
-            } else {
-                (1.0, 0.0)
-            };
+            // A column the basis nearly spans (K singular, x0 + span nearly dependent)
+            // would make the triangular solve blow up: the basis so far is the answer.
+            let size = col[..=j + 1].iter().map(|v| v * v).sum::<f64>().sqrt();
+            if r <= DEPENDENT * size {
+                return j;
+            }
+            let (c, s) = (col[j] / r, col[j + 1] / r);
             self.rotations[j] = (c, s);
             col[j] = r;
             col[j + 1] = 0.0;
@@ -160,5 +166,57 @@ impl Gmres {
         for (x, u) in x.iter_mut().zip(&self.u) {
             *x += u;
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// K = [[1, 1], [1, 0]] (a KKT matrix of one variable, μ = 1, and one row)
+    /// preconditioned by its regularised K_δ = [[1, 1], [1, -δ]] at δ = 1, inverted
+    /// exactly: refinement would contract by δ / (1 + δ) = 1/2 a step, some 50 steps to
+    /// rounding level; GMRES finishes at once.
+    #[test]
+    fn gmres_solves_what_a_poor_preconditioner_leaves() {
+        let k = |x: &[f64], y: &mut [f64]| {
+            y[0] = x[0] + x[1];
+            y[1] = x[0];
+        };
+        let m = |v: &mut [f64]| {
+            let (a, b) = (v[0], v[1]);
+            v[0] = (a + b) / 2.0;
+            v[1] = (a - b) / 2.0;
+        };
+        let b = [1.0, 2.0];
+        let mut x = [0.0, 0.0];
+        let (first, last) = Gmres::new(2).improve(&mut x, &b, k, m, 1e-14);
+        assert!(first > 1.0 && last <= 1e-14, "{first:e} → {last:e}");
+        // The solution: x0 = 2, x0 + x1 = 1.
+        assert!(
+            (x[0] - 2.0).abs() < 1e-13 && (x[1] + 1.0).abs() < 1e-13,
+            "{x:?}"
+        );
+    }
+
+    /// K x = b without solution (K = [[1, 0], [0, 0]], b = (1, 1), a preconditioner of
+    /// δ = 1e-8 on the empty row): the residual's first component goes, the second no x
+    /// moves; GMRES stops with it and x stays finite (the caller keeps its own x when
+    /// GMRES made no progress).
+    #[test]
+    fn gmres_stops_on_a_residual_no_step_moves() {
+        let k = |x: &[f64], y: &mut [f64]| {
+            y[0] = x[0];
+            y[1] = 0.0;
+        };
+        let m = |v: &mut [f64]| v[1] *= -1e8;
+        let b = [1.0, 1.0];
+        let mut x = [0.0, 0.0];
+        let (first, last) = Gmres::new(2).improve(&mut x, &b, k, m, 1e-14);
+        assert!(
+            first == 1.0 && (last - 1.0).abs() < 1e-12,
+            "{first:e} → {last:e}"
+        );
+        assert!((x[0] - 1.0).abs() < 1e-12 && x[1].is_finite(), "{x:?}");
     }
 }

@@ -134,9 +134,10 @@ pub(super) struct ActiveSetQp {
     delta: Vec<f64>,
     sol: Vec<f64>,
     corr: Vec<f64>,
-    /// The last solve of a guess is exact: its residual reached rounding level, or
-    /// stayed where refinement cannot move it (the KKT tests judge it); false where
-    /// refinement converged slowly and GMRES could not finish.
+    /// The last solve of a guess is exact: its residual reached rounding level, or is a
+    /// rounding-sized inconsistency of dependent rows that neither refinement nor GMRES
+    /// moves; false where refinement left it large, or GMRES reduced it but did not
+    /// finish.
     exact: bool,
     krylov: krylov::Gmres,
     resid: Vec<f64>,
@@ -210,22 +211,27 @@ enum Refinement {
     /// factorisation at a small μ, or dependent rows inconsistent by rounding (which
     /// GMRES cannot move either).
     Slow,
-    /// Large: K x = b has no solution (rows of W that cannot hold together); the KKT
-    /// tests judge the rows' residuals.
+    /// Large: K x = b has no solution (rows of W that cannot hold together, which the
+    /// KKT tests find), or one too far to certify.
     Stalled,
 }
 
-/// A residual that refinement left above rounding level but below this, relative to the
-/// right-hand side, is a few slow components (or a rounding-sized inconsistency of
-/// dependent rows); above it, rows of W that cannot hold together.
-const SLOW_BELOW: f64 = 1e-6;
+/// A residual that refinement left above rounding level but below this, relative to
+/// 1 + ‖b‖∞, is a few slow components (or a rounding-sized inconsistency of dependent
+/// rows); above it, rows of W that cannot hold together, or a solve too far off for
+/// the KKT tests' tolerance.
+const SLOW_BELOW: f64 = KKT_TOL;
 
 /// A GMRES run that leaves more than this share of its first residual made no progress.
 const NO_PROGRESS: f64 = 0.5;
 
-/// The residual ‖b - K x‖∞ at which a solve of K x = b is exact: rounding level.
-fn rounding_level(b: &[f64]) -> f64 {
-    1e-15 * (1.0 + b.iter().fold(0.0f64, |a, v| a.max(v.abs())))
+/// The residual ‖b - K x‖∞, relative to 1 + ‖b‖∞, at which a solve of K x = b is
+/// exact: rounding level.
+const ROUNDING: f64 = 1e-15;
+
+/// 1 + ‖b‖∞, the scale of a solve's residual.
+fn scale_of(b: &[f64]) -> f64 {
+    1.0 + b.iter().fold(0.0f64, |a, v| a.max(v.abs()))
 }
 
 /// max_i (|K| |x|)_i for the exact K (the factorised one less δ on W), stored as its
@@ -486,7 +492,7 @@ impl ActiveSetQp {
             None => return false,
             Some(Refinement::Exact) => true,
             Some(Refinement::Slow) => self.solve_by_krylov(),
-            Some(Refinement::Stalled) => true,
+            Some(Refinement::Stalled) => false,
         };
         for j in 0..n {
             if self.bound[j] == Bound::Free {
@@ -532,7 +538,8 @@ impl ActiveSetQp {
         let f = self.factor.as_mut()?;
         self.sol.copy_from_slice(&self.rhs);
         f.solve(&mut self.sol);
-        let tol = rounding_level(&self.rhs);
+        let scale = scale_of(&self.rhs);
+        let tol = ROUNDING * scale;
         let mut outcome = Refinement::Stalled;
         for _ in 0..steps {
             symv(&self.kkt, &self.sol, &mut self.corr);
@@ -552,7 +559,7 @@ impl ActiveSetQp {
                 outcome = Refinement::Exact;
                 break;
             }
-            outcome = if rn <= SLOW_BELOW * tol / 1e-15 {
+            outcome = if rn <= SLOW_BELOW * scale {
                 Refinement::Slow
             } else {
                 Refinement::Stalled
@@ -581,7 +588,7 @@ impl ActiveSetQp {
         };
         // Rounding in b - K x grows with the multipliers' size.
         let size = abs_product_max(kkt, delta, &self.sol, &mut self.corr);
-        let tol = rounding_level(&self.rhs) + 1e-15 * size;
+        let tol = ROUNDING * (scale_of(&self.rhs) + size);
         // A solve GMRES cannot finish is left as refinement left it.
         self.corr.copy_from_slice(&self.sol);
         let (first, last) =

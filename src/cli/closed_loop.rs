@@ -70,9 +70,12 @@ pub fn run(a: Args) -> Result<ExitCode, KersError> {
     let problem = a.target.load()?;
     problem.goal()?;
     if !a.sample_ms.is_finite() {
-        return Err(
-            InputError::new("--sample-ms", a.sample_ms.to_string(), "0.01 to 50 ms").into(),
-        );
+        return Err(InputError::new(
+            "--sample-ms",
+            a.sample_ms.to_string(),
+            "a sample period from 0.01 to 50 ms",
+        )
+        .into());
     }
     let settings = LoopSettings::default()
         .with_sample_s(a.sample_ms * 1e-3)?

@@ -28,13 +28,18 @@ use crate::error::{InputError, KersError};
 /// without it is not replaced unless the user says `--force`.
 pub const MARKER: &str = ".kers-opt";
 
+/// Shares below this are below what the numbers resolve (the simulator's rtol is 1e-10,
+/// the SQP's feasibility 1e-8 of the scales): they print as an unsigned zero.
+const RESOLVED_SHARE: f64 = 1e-9;
+
 /// A signed share as a percentage with `decimals` places ("+1.25 %"). A share that is
-/// not zero but would print as ±0 gets two significant digits ("-0.0014 %"), so that a
-/// sign is never shown without a digit behind it.
+/// resolved but would print as ±0 gets two significant digits ("-0.0014 %"), so that a
+/// sign is never shown without a digit behind it; one below [`RESOLVED_SHARE`] is
+/// "0.00 %".
 pub fn signed_percent(share: f64, decimals: usize) -> String {
     let p = 100.0 * share;
-    if p == 0.0 {
-        return format!("{:+.decimals$} %", 0.0);
+    if share.abs() < RESOLVED_SHARE {
+        return format!("{:.decimals$} %", 0.0);
     }
     let fixed = format!("{p:+.decimals$}");
     if fixed.parse::<f64>().is_ok_and(|v| v != 0.0) {
@@ -476,8 +481,9 @@ mod tests {
         for (share, decimals, want) in [
             (0.0125, 2, "+1.25 %"),
             (-0.0125, 2, "-1.25 %"),
-            (0.0, 2, "+0.00 %"),
-            (-0.0, 2, "+0.00 %"),
+            (0.0, 2, "0.00 %"),
+            (-0.0, 2, "0.00 %"),
+            (-5.7e-12, 2, "0.00 %"),
             (-1.4e-5, 2, "-0.0014 %"),
             (3.0e-9, 1, "+0.00000030 %"),
             (-4.0e-5, 1, "-0.0040 %"),

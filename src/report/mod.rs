@@ -34,7 +34,7 @@ const RESOLVED_SHARE: f64 = 1e-9;
 
 /// A signed share as a percentage with `decimals` places ("+1.25 %"). A share that is
 /// resolved but would print as ±0 gets two significant digits ("-0.0014 %"), so that a
-/// sign is never shown without a digit behind it; one below [`RESOLVED_SHARE`] is
+/// sign is never shown without a digit behind it; one below 1e-9 (`RESOLVED_SHARE`) is
 /// "0.00 %".
 pub fn signed_percent(share: f64, decimals: usize) -> String {
     let p = 100.0 * share;

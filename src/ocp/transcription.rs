@@ -764,26 +764,23 @@ impl Transcription {
         }
     }
 
-    /// Continuity row `r` of a shooting interval: its value and Jacobian entries (each
-    /// interval's rows at once, from its first component's row; the others are done).
-    fn eval_shooting_row(
+    /// Continuity row `r` of a shooting interval: its value and, in dual arithmetic
+    /// (`A`), its Jacobian entries (each interval's rows at once, from its first
+    /// component's row; the others are done).
+    fn eval_shooting_row<A: Arithmetic>(
         &self,
         r: usize,
         row: Row,
         z: &[f64],
         c: &mut [f64],
-        jac: &mut Vec<(usize, usize, f64)>,
+        jac: &mut impl JacobianSink,
     ) {
         let l = &self.layout;
         let sc = &self.sc;
         match row {
-            Row::Continuity1(i, comp) => {
-                // Computed once per interval (at comp 0) for all three rows.
-                if comp != 0 {
-                    return;
-                }
+            Row::Continuity1(i, 0) => {
                 let (ix, xs) = self.slip_interval_vars(i);
-                let v: [Dual<6>; 6] = std::array::from_fn(|k| Dual::var(z[ix[k]] * xs[k], k));
+                let v: [A::Of6; 6] = std::array::from_fn(|k| A::Of6::seed(z[ix[k]] * xs[k], k));
                 let dt = v[5] / l.n1 as f64;
                 let y = self.slip_interval([v[0], v[1], v[2]], v[3], v[4], dt);
                 let next = [l.x1(i + 1, 0), l.x1(i + 1, 1), l.x1(i + 1, 2)];
@@ -795,12 +792,9 @@ impl Transcription {
                     (&ix, &xs),
                 );
             }
-            Row::Continuity2(i, comp) => {
-                if comp != 0 {
-                    return;
-                }
+            Row::Continuity2(i, 0) => {
                 let (ix, xs) = self.locked_interval_vars(i);
-                let v: [Dual<4>; 4] = std::array::from_fn(|k| Dual::var(z[ix[k]] * xs[k], k));
+                let v: [A::Of4; 4] = std::array::from_fn(|k| A::Of4::seed(z[ix[k]] * xs[k], k));
                 let dt = v[3] / l.n2 as f64;
                 let y = self.locked_interval([v[0], v[1]], v[2], dt);
                 let next = [l.x2(i + 1, 0), l.x2(i + 1, 1)];
@@ -808,7 +802,7 @@ impl Transcription {
             }
             Row::Continuity3(i) => {
                 let (ix, xs) = self.off_interval_vars(i);
-                let v: [Dual<4>; 4] = std::array::from_fn(|k| Dual::var(z[ix[k]] * xs[k], k));
+                let v: [A::Of4; 4] = std::array::from_fn(|k| A::Of4::seed(z[ix[k]] * xs[k], k));
                 let y = self.off_interval(v[0], [v[1], v[2]], v[3] / l.n3 as f64);
                 continuity_rows(
                     (r, c, jac),
@@ -818,41 +812,7 @@ impl Transcription {
                     (&ix, &xs),
                 );
             }
-            _ => {}
-        }
-    }
-
-    /// The values of the continuity rows from row `r` (a shooting interval's first row),
-    /// in plain arithmetic: the same numbers as [`Self::eval_shooting_row`]'s.
-    fn shooting_row_values(&self, r: usize, row: Row, z: &[f64], c: &mut [f64]) {
-        let l = &self.layout;
-        let sc = &self.sc;
-        let at = |ix: &[usize], xs: &[f64], k: usize| z[ix[k]] * xs[k];
-        let mut set = |next: &[usize], scale: &[f64], y: &[f64]| {
-            for k in 0..y.len() {
-                c[r + k] = z[next[k]] - y[k] / scale[k];
-            }
-        };
-        match row {
-            Row::Continuity1(i, 0) => {
-                let (ix, xs) = self.slip_interval_vars(i);
-                let v: [f64; 6] = std::array::from_fn(|k| at(&ix, &xs, k));
-                let y = self.slip_interval([v[0], v[1], v[2]], v[3], v[4], v[5] / l.n1 as f64);
-                let next = [l.x1(i + 1, 0), l.x1(i + 1, 1), l.x1(i + 1, 2)];
-                set(&next, &[sc.w_w, sc.w_f, sc.q], &y);
-            }
-            Row::Continuity2(i, 0) => {
-                let (ix, xs) = self.locked_interval_vars(i);
-                let v: [f64; 4] = std::array::from_fn(|k| at(&ix, &xs, k));
-                let y = self.locked_interval([v[0], v[1]], v[2], v[3] / l.n2 as f64);
-                set(&[l.x2(i + 1, 0), l.x2(i + 1, 1)], &[sc.w_w, sc.w_f], &y);
-            }
-            Row::Continuity3(i) => {
-                let (ix, xs) = self.off_interval_vars(i);
-                let v: [f64; 4] = std::array::from_fn(|k| at(&ix, &xs, k));
-                let y = self.off_interval(v[0], [v[1], v[2]], v[3] / l.n3 as f64);
-                set(&[l.x3(i + 1)], &[sc.w_w], &[y]);
-            }
+            // The later components of an interval: written with its first.
             _ => {}
         }
     }
@@ -1009,7 +969,7 @@ impl Nlp for Transcription {
         for (r, &row) in rows.enumerate() {
             match row {
                 Row::Continuity1(..) | Row::Continuity2(..) | Row::Continuity3(_) => {
-                    self.eval_shooting_row(r, row, z, c, jac)
+                    self.eval_shooting_row::<WithJacobian>(r, row, z, c, jac)
                 }
                 _ => self.eval_algebraic_row(r, row, z, c, jac),
             }
@@ -1021,7 +981,7 @@ impl Nlp for Transcription {
         for (r, &row) in rows.enumerate() {
             match row {
                 Row::Continuity1(..) | Row::Continuity2(..) | Row::Continuity3(_) => {
-                    self.shooting_row_values(r, row, z, c)
+                    self.eval_shooting_row::<ValuesOnly>(r, row, z, c, &mut NoJacobian)
                 }
                 _ => self.eval_algebraic_row(r, row, z, c, &mut NoJacobian),
             }
@@ -1191,19 +1151,74 @@ impl JacobianSink for NoJacobian {
 /// The continuity rows from row `r` of one shooting interval: row k is the next node's
 /// scaled state `next[k]` less the interval's end state `y[k]` (scaled by `scale[k]`), its
 /// Jacobian 1 at the next node and -dy/dz at the interval's variables `ix` (scaled `xs`).
-fn continuity_rows<const N: usize>(
-    (r, c, jac): (usize, &mut [f64], &mut Triplets),
+fn continuity_rows<const N: usize, S: Seeded<N>>(
+    (r, c, jac): (usize, &mut [f64], &mut impl JacobianSink),
     z: &[f64],
     (next, scale): (&[usize], &[f64]),
-    y: &[Dual<N>],
+    y: &[S],
     (ix, xs): (&[usize; N], &[f64; N]),
 ) {
     for (k, yk) in y.iter().enumerate() {
         let row = r + k;
-        c[row] = z[next[k]] - yk.v / scale[k];
-        jac.push((row, next[k], 1.0));
-        for m in 0..N {
-            jac.push((row, ix[m], -yk.d[m] * xs[m] / scale[k]));
+        c[row] = z[next[k]] - yk.value() / scale[k];
+        if S::DERIVATIVES {
+            jac.push((row, next[k], 1.0));
+            for m in 0..N {
+                jac.push((row, ix[m], -yk.derivative(m) * xs[m] / scale[k]));
+            }
         }
     }
+}
+
+/// A scalar the interval maps can be seeded with: the k-th of N inputs at value v.
+trait Seeded<const N: usize>: Scalar {
+    /// It carries derivatives (dual numbers; plain f64 does not).
+    const DERIVATIVES: bool;
+    fn seed(v: f64, k: usize) -> Self;
+    /// The derivative with respect to input k.
+    fn derivative(&self, k: usize) -> f64;
+}
+
+impl<const N: usize> Seeded<N> for f64 {
+    const DERIVATIVES: bool = false;
+    fn seed(v: f64, _: usize) -> Self {
+        v
+    }
+    fn derivative(&self, _: usize) -> f64 {
+        0.0
+    }
+}
+
+impl<const N: usize> Seeded<N> for Dual<N> {
+    const DERIVATIVES: bool = true;
+    fn seed(v: f64, k: usize) -> Self {
+        Dual::var(v, k)
+    }
+    fn derivative(&self, k: usize) -> f64 {
+        self.d[k]
+    }
+}
+
+/// The arithmetic one evaluation runs the interval maps in (6 inputs on a slip interval,
+/// 4 on a locked or clutch-open one).
+trait Arithmetic {
+    type Of6: Seeded<6>;
+    type Of4: Seeded<4>;
+}
+
+/// Values and the Jacobian: forward-mode dual numbers.
+struct WithJacobian;
+
+impl Arithmetic for WithJacobian {
+    type Of6 = Dual<6>;
+    type Of4 = Dual<4>;
+}
+
+/// Values alone ([`Nlp::values`]): plain f64, the same numbers as the dual numbers'
+/// values.
+struct ValuesOnly;
+
+impl Arithmetic for ValuesOnly {
+    type Of6 = f64;
+    type Of4 = f64;
 }

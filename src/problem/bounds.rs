@@ -53,6 +53,29 @@ const LOSS_GRID: usize = 16;
 /// Golden-section steps on the clamp time (0.618^30, about 5e-7 of two grid cells).
 const GOLDEN_STEPS: usize = 30;
 
+/// How close to its aim the latest clamp's lock-up comes, s: far below a mesh interval
+/// (the least-loss run starts the SQP and bounds a budget to 2 %).
+const CLAMP_TOL_S: f64 = 1e-7;
+
+/// Where a grid's best clamp lies at an end of the range, the probe that shows the loss
+/// rising away from it sits this share of a grid cell inside.
+const INSIDE: f64 = 1e-3;
+
+/// The integrator's relative tolerance for the searches' probes at most: they compare
+/// losses and lock-up times far apart from their errors, and run DP5 steps about
+/// 2.5 times fewer than 1e-10 takes (the chosen run is simulated at the problem's own).
+const PROBE_RTOL: f64 = 1e-8;
+
+/// The searches' probe options: no recording (the dense output is read for samples
+/// and does not change the steps), and at most [`PROBE_RTOL`].
+fn probe_options(opts: &SimOptions) -> SimOptions {
+    SimOptions {
+        record_dt: None,
+        rtol: opts.rtol.max(PROBE_RTOL),
+        ..*opts
+    }
+}
+
 /// The least-loss engagement: of the runs "no force until t_c, then F_N,max" that still
 /// lock up by `deadline` (when given) and still reach the target (when `needs_target`),
 /// the one with the least slip loss. Where the brakes or the engine close the slip, that
@@ -71,18 +94,14 @@ pub fn least_loss_run(
         (None, l) => l.is_some(),
     };
     let ok = |r: &SimResult| locks(r) && (!needs_target || r.extremes.target_time_s.is_some());
-    // The probes need no trajectory (recording reads the dense output and does not
-    // change the steps), only the last run does.
-    let probe = SimOptions {
-        record_dt: None,
-        ..*opts
-    };
+    let probe = probe_options(opts);
     let first = clamp_run(setup, &probe, 0.0)?;
     if !ok(&first) {
         return None;
     }
     let hi0 = deadline.unwrap_or(setup.horizon_s).min(setup.horizon_s);
-    let lo = latest_clamp(setup, &probe, hi0, ok);
+    let aim = deadline.map_or(setup.horizon_s, |d| d * (1.0 - 1e-3));
+    let lo = latest_clamp(setup, &probe, (&first, hi0), aim, ok);
     // An earlier clamp locks up earlier and leaves longer to reach the target, so every
     // clamp up to the latest meets the constraints: the loss probes run only until the
     // deadline (the loss is all taken by the lock-up), and the chosen run is checked.
@@ -99,20 +118,65 @@ pub fn least_loss_run(
         .or_else(|| clamp_run(setup, opts, lo))
 }
 
-/// The latest clamp time in [0, `hi`] whose run is `ok`, by bisection (0 when none is).
+/// The latest clamp time in [0, `hi`] whose run is `ok`, where the clamp at 0 gave the
+/// `ok` run `first` and a run is `ok` where it locks up by `aim` (and meets whatever
+/// else `ok` asks): 0 when no later clamp is.
+///
+/// The lock-up time grows with the clamp time, nearly one for one, so the search steps
+/// by false position on g = lock-up - aim (Illinois), the first step by that slope of
+/// one; it bisects where a run does not lock up, and from the first run whose `ok`
+/// disagrees with the sign of g. It ends once the latest `ok` clamp locks up within
+/// [`CLAMP_TOL_S`] of the aim, or the bracket is that narrow.
 fn latest_clamp(
     setup: &SimSetup,
     probe: &SimOptions,
-    hi: f64,
+    (first, hi): (&SimResult, f64),
+    aim: f64,
     ok: impl Fn(&SimResult) -> bool,
 ) -> f64 {
+    let gap = |r: &SimResult| r.lockup_time_s.map(|t| t - aim);
     let (mut lo, mut hi) = (0.0, hi);
+    let (Some(mut g_lo), mut g_hi) = (gap(first), None::<f64>) else {
+        return 0.0;
+    };
+    // The false-position weight of each end (halved when the other end moves twice).
+    let (mut w_lo, mut w_hi) = (g_lo, 0.0);
+    let mut last_moved_lo: Option<bool> = None;
+    let mut secant = true;
     for _ in 0..BISECTIONS {
-        let mid = 0.5 * (lo + hi);
-        match clamp_run(setup, probe, mid) {
-            Some(r) if ok(&r) => lo = mid,
-            _ => hi = mid,
+        if -g_lo <= CLAMP_TOL_S || hi - lo <= CLAMP_TOL_S {
+            break;
         }
+        let width = hi - lo;
+        let guess = match (secant, g_hi) {
+            (false, _) => 0.5 * (lo + hi),
+            (true, Some(_)) => lo + width * w_lo / (w_lo - w_hi),
+            (true, None) => lo - g_lo,
+        };
+        let t = guess.clamp(lo + 0.01 * width, hi - 0.01 * width);
+        let run = clamp_run(setup, probe, t);
+        let good = run.as_ref().is_some_and(&ok);
+        let g = run.as_ref().and_then(gap);
+        secant &= match (good, g) {
+            (true, Some(g)) => g <= 0.0,
+            (true, None) => false,
+            (false, Some(g)) => g > 0.0,
+            (false, None) => true,
+        };
+        if good {
+            (lo, g_lo, w_lo) = (t, g.unwrap_or(0.0), g.unwrap_or(0.0));
+            if last_moved_lo == Some(true) {
+                w_hi *= 0.5;
+            }
+        } else {
+            hi = t;
+            g_hi = g;
+            w_hi = g.unwrap_or(0.0);
+            if last_moved_lo == Some(false) {
+                w_lo *= 0.5;
+            }
+        }
+        last_moved_lo = Some(good);
     }
     lo
 }
@@ -121,25 +185,38 @@ fn latest_clamp(
 /// by the end of the run (a window objective's run ends at its window). None when even
 /// clamping at once does not lock up within it.
 pub fn latest_lockup_run(setup: &SimSetup, opts: &SimOptions) -> Option<SimResult> {
-    let probe = SimOptions {
-        record_dt: None,
-        ..*opts
-    };
+    let probe = probe_options(opts);
     let locks = |r: &SimResult| r.lockup_time_s.is_some();
-    clamp_run(setup, &probe, 0.0).filter(|r| locks(r))?;
-    let t = latest_clamp(setup, &probe, setup.horizon_s, locks);
+    let first = clamp_run(setup, &probe, 0.0).filter(|r| locks(r))?;
+    let t = latest_clamp(
+        setup,
+        &probe,
+        (&first, setup.horizon_s),
+        setup.horizon_s,
+        locks,
+    );
     clamp_run(setup, opts, t)
 }
 
 /// The clamp time in [0, `latest`] of the least `loss`: the best of a grid, refined by
 /// golden sections between its neighbours (the loss follows the slip at the clamp,
-/// which the free run changes smoothly).
+/// which the free run changes smoothly). A best at an end of the range, where the loss
+/// rises away from it, is taken as it is.
 fn least_loss_clamp(latest: f64, loss: impl Fn(f64) -> f64) -> f64 {
     let at = |k: usize| latest * k as f64 / LOSS_GRID as f64;
     let grid: Vec<f64> = (0..=LOSS_GRID).map(|k| loss(at(k))).collect();
     let best = (0..=LOSS_GRID)
         .min_by(|&a, &b| grid[a].total_cmp(&grid[b]).then(b.cmp(&a)))
         .unwrap_or(LOSS_GRID);
+    let cell = latest / LOSS_GRID as f64;
+    let inside = match best {
+        0 => Some(INSIDE * cell),
+        LOSS_GRID => Some(latest - INSIDE * cell),
+        _ => None,
+    };
+    if inside.is_some_and(|t| loss(t) >= grid[best]) {
+        return at(best);
+    }
     let (mut a, mut b) = (at(best.saturating_sub(1)), at((best + 1).min(LOSS_GRID)));
     let r = 0.5 * (5f64.sqrt() - 1.0);
     let (mut c, mut d) = (b - r * (b - a), a + r * (b - a));

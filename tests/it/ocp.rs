@@ -563,6 +563,34 @@ fn where_the_slip_opens_the_least_loss_is_an_early_clamp() {
     }
 }
 
+/// The least-loss engagement of a charge (the brakes close the slip, so the latest clamp
+/// loses least) locks up just inside its deadline (a thousandth inside it, as the search
+/// asks): within 10 µs of that aim on every ratio of min-dissipation-charge that reaches
+/// the target (j = 0-3), so its clamp is the latest, and it loses no more than the
+/// baseline whose lock-up set the deadline.
+#[test]
+fn a_charges_least_loss_engagement_locks_up_at_its_deadline() {
+    use kers_opt::problem::bounds::least_loss_run;
+    use kers_opt::sim::simulate::simulate;
+    let p = common::problem("min-dissipation-charge", &[]);
+    let at = p.trigger_state().unwrap();
+    let opts = p.sim_options(None);
+    for cft in 0..4 {
+        let plant = p.admissible_plant(Some(cft), Some(7), &at).unwrap();
+        let setup = p.event_setup(plant, &at);
+        let baseline = simulate(&setup, p.controller(), &opts).unwrap();
+        let deadline = baseline.lockup_time_s.unwrap();
+        let r = least_loss_run(&setup, &opts, Some(deadline), true).expect("feasible");
+        let aim = deadline * (1.0 - 1e-3);
+        let t = r.lockup_time_s.unwrap();
+        assert!(
+            t <= aim + 1e-9 && t >= aim - 1e-5,
+            "j = {cft}: lock-up {t} s, aim {aim} s"
+        );
+        assert!(r.slip_loss_j <= baseline.slip_loss_j, "j = {cft}");
+    }
+}
+
 /// A window objective starts from the best of the simulated engagements (the baseline,
 /// the fastest, the latest: no force, then F_N,max locking up at the window's end), each
 /// a feasible control: on max-boost no solved optimum is beaten by any of them beyond

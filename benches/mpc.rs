@@ -6,7 +6,9 @@
 //! iteration is one sample: the loops run whole (the plant, the prepared plan before the
 //! event, every sample to lock-up), and only the controller's step of each sample is
 //! counted (`LoopRun::compute_s`), so the figure is the mean step over the samples of
-//! the runs: the nominal plant alone, or the 27 robust plants in turn.
+//! the runs: the nominal plant alone, or the 27 robust plants in turn; with the estimator
+//! also linearising at every sample (no kept Jacobian), the multi-level iteration's
+//! reference.
 
 use std::cell::Cell;
 use std::time::Duration;
@@ -60,8 +62,14 @@ fn bench(c: &mut Criterion) {
     let robust = ScenarioSet::Robust.build(&p, 3, 7, &at, &set).unwrap();
     let mpc = Mpc::new(&p, 3, 7, set, 1e-3, 1).unwrap();
     let with_estimator = mpc.clone().with_estimator();
+    // The reference of the multi-level iteration: a linearisation at every sample.
+    let every_sample = with_estimator.clone().linearising_every_sample();
     let mut g = c.benchmark_group("mpc_sample");
-    for (name, m) in [("mpc", &mpc), ("mpc+estimator", &with_estimator)] {
+    for (name, m) in [
+        ("mpc", &mpc),
+        ("mpc+estimator", &with_estimator),
+        ("mpc+estimator_linearising_every_sample", &every_sample),
+    ] {
         let next = Cell::new(0);
         g.bench_function(format!("{name}/nominal"), |b| {
             b.iter_custom(|iters| timed_samples(m, &nominal, &next, iters))

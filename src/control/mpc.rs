@@ -60,6 +60,14 @@ fn slip_intervals_for(t1: f64) -> usize {
 /// holding a stale plan; results/performance.md).
 const MODEL_STEP: f64 = 0.01;
 
+/// How far (∞-norm, scaled variables) a sample's warm start may lie from the point of
+/// the last kept linearisation for its QP to use that Jacobian (and, where the active
+/// set holds, its factorisation) instead of linearising anew. Measured on
+/// min-dissipation-charge j = 3 with the estimator (results/performance.md): 0.1 gives
+/// robust 27 the same slip losses to 1e-7 at a CPU median of 50 µs against 84 µs, and
+/// robust+noise the same 12 held samples and mean gap; 0.05 kept the median at 70 µs.
+const KEEP_JACOBIAN_WITHIN: f64 = 0.1;
+
 /// With the estimator: the least force over the first [`PROBE_S`], as a fraction of
 /// F_N,max. An optimum that waits with the clutch open (min-dissipation) reveals nothing
 /// of mu_d until its final clamp, too late to correct; a small early force lets the
@@ -168,6 +176,11 @@ pub struct Mpc {
     loss_j: f64,
     /// The plant's slip rate against the model's: the deadline's margin.
     mismatch: SlipRateMismatch,
+    /// How far a warm start may be from the last kept linearisation to use it (None:
+    /// every sample linearises anew).
+    keep_jacobian_within: Option<f64>,
+    /// Samples whose QP ran on a kept linearisation.
+    kept_jacobians: usize,
 }
 
 impl Clone for Mpc {
@@ -198,6 +211,8 @@ impl Clone for Mpc {
             missed: self.missed,
             loss_j: self.loss_j,
             mismatch: self.mismatch.clone(),
+            keep_jacobian_within: self.keep_jacobian_within,
+            kept_jacobians: self.kept_jacobians,
         }
     }
 }
@@ -262,6 +277,8 @@ impl Mpc {
             missed: 0,
             loss_j: 0.0,
             mismatch: SlipRateMismatch::default(),
+            keep_jacobian_within: Some(KEEP_JACOBIAN_WITHIN),
+            kept_jacobians: 0,
         })
     }
 
@@ -276,6 +293,18 @@ impl Mpc {
     pub fn with_on_miss(mut self, policy: MissPolicy) -> Mpc {
         self.on_miss = policy;
         self
+    }
+
+    /// The same MPC linearising anew at every sample (no kept Jacobian): the reference
+    /// that the multi-level iteration is held to.
+    pub fn linearising_every_sample(mut self) -> Mpc {
+        self.keep_jacobian_within = None;
+        self
+    }
+
+    /// Samples so far whose QP ran on the Jacobian of an earlier sample.
+    pub fn kept_jacobians(&self) -> usize {
+        self.kept_jacobians
     }
 
     /// Samples so far whose QP the real-time step (the active-set method: at most 5
@@ -558,7 +587,13 @@ impl Mpc {
         // first guess. The sequence of samples fixes that history, so the loop stays
         // deterministic.
         let mut run = Sqp::new(tr, &self.settings, ws);
-        let mut st = run.init(z0);
+        let mut st = match self.keep_jacobian_within {
+            Some(radius) => run.init_keeping_jacobian(z0, radius),
+            None => run.init(z0),
+        };
+        if run.jacobian_kept() {
+            self.kept_jacobians += 1;
+        }
         // The warm start is close: a full step, not the cold start's cautious radius.
         st.radius = 1.0;
         for k in 0..self.iterations {

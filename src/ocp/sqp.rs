@@ -304,6 +304,23 @@ pub struct SqpWorkspace {
     /// does not [reset](SqpWorkspace::reset) it (an MPC's next sample) never mistakes a
     /// new Jacobian for the last one.
     linearisations: u64,
+    /// The linearisation of the last real-time QP that was solved, for the next run to
+    /// start on ([`Sqp::init_keeping_jacobian`]).
+    kept: KeptLinearisation,
+}
+
+/// A solved real-time QP's Jacobian, its name and its proximal weight μ: while they
+/// stand, so does the active-set method's factorisation of that QP's active set.
+struct KeptLinearisation {
+    jac: Vec<(usize, usize, f64)>,
+    id: u64,
+    mu: f64,
+    /// `jac` holds a solved QP's Jacobian (not yet taken by a run).
+    valid: bool,
+    /// The point `jac` belongs to.
+    z: Vec<f64>,
+    /// The current run's Jacobian was kept from an earlier run (its point is `z`).
+    in_use: bool,
 }
 
 /// A trial point and the NLP's values there.
@@ -484,6 +501,14 @@ impl SqpWorkspace {
             me,
             qp,
             model,
+            kept: KeptLinearisation {
+                jac: Vec::with_capacity(v.lin.jac.len()),
+                id: 0,
+                mu: 0.0,
+                valid: false,
+                z: vec![0.0; n],
+                in_use: false,
+            },
             v,
             linearisations: 0,
         }
@@ -550,6 +575,7 @@ impl SqpWorkspace {
     pub fn reset(&mut self) {
         self.qp.reset();
         self.model.reset();
+        self.kept.valid = false;
     }
 }
 
@@ -734,7 +760,12 @@ impl<'a, P: Nlp> Sqp<'a, P> {
         }
         self.skip_prediction = false;
         match self.predicted_qp(st) {
-            Some(qp) => PredictedStep::Done(self.take_step(st, qp, Attempt::RealTime)),
+            Some(qp) => {
+                if qp == QpStep::Plain && self.ws.qp.settled() {
+                    self.keep_linearisation(st);
+                }
+                PredictedStep::Done(self.take_step(st, qp, Attempt::RealTime))
+            }
             None => {
                 self.skip_prediction = true;
                 PredictedStep::NotPredicted
@@ -748,7 +779,58 @@ impl<'a, P: Nlp> Sqp<'a, P> {
         let v = &mut self.ws.v;
         v.f = evaluate(self.nlp, &z, &mut v.c, &mut v.lin.jac, &mut v.lin.grad);
         v.jac_current = true;
+        self.ws.kept.in_use = false;
         self.init_evaluated(z)
+    }
+
+    /// [`Sqp::init`] on the last solved real-time QP's Jacobian, where `z` lies within
+    /// `radius` (∞-norm, scaled variables) of the point it was computed at: a
+    /// multi-level real-time iteration. The objective, its gradient and the constraint
+    /// values are those at `z`; the Jacobian and μ are the last QP's, so that its
+    /// active set's factorisation serves this run's first QP where that set still
+    /// holds. The QP's step then meets the constraint values at `z` to first order in
+    /// the distance (in an MPC, also in the model's change since). [`Sqp::init`] where
+    /// no such QP was kept (the last one moved its active set, was not solved, or a
+    /// reset came since) or `z` is farther.
+    pub fn init_keeping_jacobian(&mut self, z: Vec<f64>, radius: f64) -> SqpState {
+        let kept = &mut self.ws.kept;
+        let near = kept.z.iter().zip(&z).all(|(p, q)| (p - q).abs() <= radius);
+        if !(kept.valid && near) {
+            kept.valid = false;
+            return self.init(z);
+        }
+        let v = &mut self.ws.v;
+        self.nlp.values(&z, &mut v.c);
+        v.f = self.nlp.objective(&z, &mut v.lin.grad);
+        std::mem::swap(&mut v.lin.jac, &mut kept.jac);
+        v.jac_current = true;
+        let (id, mu) = (kept.id, kept.mu);
+        kept.valid = false;
+        let mut st = self.init_evaluated(z);
+        self.ws.kept.in_use = true;
+        // The run's linearisation is the kept one, under its own name (the factorisation
+        // belongs to it): the new name init_evaluated drew goes back unused.
+        self.ws.linearisations -= 1;
+        (st.lin_id, self.mu) = (id, mu);
+        st
+    }
+
+    /// Whether this run's Jacobian was kept from an earlier run
+    /// ([`Sqp::init_keeping_jacobian`]) and not computed since.
+    pub fn jacobian_kept(&self) -> bool {
+        self.ws.kept.in_use
+    }
+
+    /// Keeps the current linearisation, whose real-time QP was just solved on the active
+    /// set it came with, for the next run's [`Sqp::init_keeping_jacobian`]; a kept
+    /// Jacobian keeps the point it was computed at.
+    fn keep_linearisation(&mut self, st: &SqpState) {
+        let ws = &mut *self.ws;
+        ws.kept.jac.clone_from(&ws.v.lin.jac);
+        if !ws.kept.in_use {
+            ws.kept.z.copy_from_slice(&st.z);
+        }
+        (ws.kept.id, ws.kept.mu, ws.kept.valid) = (st.lin_id, self.mu, true);
     }
 
     /// [`Sqp::init`] where the workspace already holds this NLP's values at `z` (just
@@ -871,6 +953,7 @@ impl<'a, P: Nlp> Sqp<'a, P> {
         let te = Instant::now();
         v.f = evaluate(self.nlp, &st.z, &mut v.c, &mut v.lin.jac, &mut v.lin.grad);
         v.jac_current = true;
+        self.ws.kept.in_use = false;
         st.timing.evaluation_s += te.elapsed().as_secs_f64();
     }
 

@@ -668,7 +668,9 @@ fn build(spec: &LoopControllerSpec, cx: &Context, ev: &Evaluator) -> Result<Buil
                 "nonlinear MPC, one SQP iteration per sample (real-time iteration) of the two-phase \
                  transcription (30 + 15 intervals, up to 50 slip intervals of at most 25 ms on \
                  a long slip phase) on the nominal model, shrinking horizon, warm start from \
-                 the previous sample, the plan at the trigger made before the event, a margin \
+                 the previous sample, linearised anew where its active set moved or the warm \
+                 start left the last linearisation's neighbourhood (0.1 scaled), the plan at \
+                 the trigger made before the event, a margin \
                  on a deadline from the measured slip rate against the model's, clamping when \
                  the model cannot meet it",
             );

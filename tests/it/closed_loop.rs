@@ -696,6 +696,50 @@ fn every_mpc_sample_is_solved_by_the_prediction_or_a_clamp() {
     }
 }
 
+/// The multi-level real-time iteration (a sample whose active set holds keeps the last
+/// linearisation and its factorisation) is the same controller as linearising at every
+/// sample, to the convergence of one SQP iteration per sample: on the robust set of
+/// min-dissipation-charge and min-time-charge, j = 3, with the estimator, every scenario
+/// meets the same constraints and its objective agrees to 1e-5 relative (the tolerance
+/// of `benches/compare_solve.py` where iteration paths differ), while most samples keep
+/// the Jacobian.
+#[test]
+fn keeping_the_jacobian_changes_no_closed_loop_figure() {
+    use kers_opt::control::mpc::Mpc;
+    use kers_opt::control::run_loop;
+    use kers_opt::ocp::solve::CombinationSolver;
+    use kers_opt::problem::Objective;
+
+    for (name, goal) in [
+        ("min-dissipation-charge", Objective::MinDissipation),
+        ("min-time-charge", Objective::MinTime),
+    ] {
+        let p = load_problem(name, &[]).unwrap();
+        let set = CombinationSolver::new(&p, 3, 7).unwrap().constraints();
+        let at = p.trigger_state().unwrap();
+        let scenarios = ScenarioSet::Robust.build(&p, 3, 7, &at, &set).unwrap();
+        let base = Mpc::new(&p, 3, 7, set, 1e-3, 1).unwrap().with_estimator();
+        let (mut kept, mut samples) = (0, 0);
+        for sc in &scenarios {
+            let run =
+                |mpc: &mut Mpc| run_loop(sc, mpc, &LoopSettings::default(), &set, goal).unwrap();
+            let (mut multi, mut every) = (base.clone(), base.clone().linearising_every_sample());
+            let (a, b) = (run(&mut multi), run(&mut every));
+            let tag = format!("{name}, {}", sc.name);
+            assert_eq!(every.kept_jacobians(), 0, "{tag}");
+            assert_eq!(a.verdict.met, b.verdict.met, "{tag}");
+            let (x, y) = (a.objective, b.objective);
+            assert!((x - y).abs() <= 1e-5 * y.abs(), "{tag}: {x} against {y}");
+            kept += multi.kept_jacobians();
+            samples += a.compute.len();
+        }
+        assert!(
+            2 * kept > samples,
+            "{name}: {kept} of {samples} samples kept the Jacobian"
+        );
+    }
+}
+
 /// Where the prediction misses most (min-dissipation-discharge, j = 6: about 5 % of the
 /// samples on the robust set), holding the last plan costs next to nothing against
 /// asking clarabel for every missed QP, the unbounded alternative: the same constraints

@@ -141,6 +141,12 @@ impl Cascade {
         }
     }
 
+    /// Whether the last plain QP was certified by the active-set method on its guess as
+    /// it came (the active set had settled).
+    pub fn settled(&self) -> bool {
+        self.active_set.as_ref().is_some_and(ActiveSetQp::settled)
+    }
+
     /// The methods this cascade was built for.
     pub fn methods(&self) -> QpMethods {
         self.methods

@@ -149,6 +149,8 @@ pub(super) struct ActiveSetQp {
     kept: Kept,
     /// The residuals the last KKT tests found (meaningful where they passed).
     residuals: KktCertificate,
+    /// The last solve certified its guess as it came, with no change.
+    settled: bool,
 }
 
 /// A constraint outside the working set that the iterate violates.
@@ -355,6 +357,7 @@ impl ActiveSetQp {
                 dual: 0.0,
                 complementarity: 0.0,
             },
+            settled: false,
         }
     }
 
@@ -390,11 +393,18 @@ impl ActiveSetQp {
     /// Solves the QP from the current guess: the primal phase, then, when it did not
     /// certify and the budget allows, the dual phase from the same guess.
     pub(super) fn solve(&mut self, q: &Qp, budget: Budget) -> QpOutcome {
+        self.settled = false;
         let outcome = self.primal_phase(q, budget.repairs);
         match budget.dual_changes {
             Some(changes) if !outcome.is_solved() => self.dual_phase(q, changes),
             _ => outcome,
         }
+    }
+
+    /// Whether the last solve certified its guess as it came: the active set had not
+    /// moved since the QP before.
+    pub(super) fn settled(&self) -> bool {
+        self.settled
     }
 
     /// The outcome of KKT tests that passed, answered by `by`.

@@ -49,7 +49,7 @@ impl ActiveSetQp {
         self.load_values(q.linearisation, jac);
         // The variable that joined a bound at the last change, if one did.
         let mut joined_last: Option<usize> = None;
-        for _ in 0..=max_changes {
+        for k in 0..=max_changes {
             if !self.factor_current {
                 if !self.factorise(mu) {
                     return QpOutcome::Failed(QpFailure::Numerical);
@@ -62,7 +62,10 @@ impl ActiveSetQp {
             let verdict = self.certify(g, mu, c, lo, hi);
             let joined = std::mem::take(&mut joined_last);
             match verdict {
-                Verdict::Optimal => return self.certified(QpMethod::ActiveSetPrimal),
+                Verdict::Optimal => {
+                    self.settled = k == 0;
+                    return self.certified(QpMethod::ActiveSetPrimal);
+                }
                 Verdict::Fails => return QpOutcome::Failed(QpFailure::Refused),
                 Verdict::Inconsistent => {
                     let Some(j) = joined else {

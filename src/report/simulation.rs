@@ -76,8 +76,9 @@ pub struct SimSummary {
     pub flywheel_energy_change_j: f64,
     /// Clutch loss of the slip phase (up to lock-up), J.
     pub slip_loss_j: f64,
-    /// Highest clamping force F_N applied while slipping, N.
-    pub peak_normal_force_n: f64,
+    /// Highest clamping force F_N applied while slipping, N (null: the clutch never
+    /// slipped, as when it locks at the trigger; a locked clutch holds F_N,max).
+    pub peak_normal_force_n: Option<f64>,
     /// F_N just before lock-up, N (the smooth-lock-up measure; 0 when locked at the
     /// trigger, null when it never locks).
     pub lockup_normal_force_n: Option<f64>,

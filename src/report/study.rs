@@ -19,6 +19,10 @@ fn opt_num(v: Option<f64>, digits: usize) -> String {
     v.map_or("–".into(), |v| format!("{v:.digits$}"))
 }
 
+/// Why a row's peak F_N while slipping is blank.
+const NO_SLIP_NOTE: &str = "- peak F_N slipping –: the clutch never slips after the trigger \
+     (it locks at once, or never engages); a locked clutch holds F_N,max";
+
 /// The comparison as a Markdown table.
 pub fn compare_table(c: &Comparison) -> String {
     let mut s = format!(
@@ -31,7 +35,7 @@ pub fn compare_table(c: &Comparison) -> String {
     );
     let kinds = constraint_columns(c);
     let mut head = format!(
-        "| controller | spec | lock-up [s] | to target [s] | slip loss [kJ] | energy [kJ] | peak F_N [N] | accel step at lock-up [m/s²] | {} [{}] | gap to optimum |",
+        "| controller | spec | lock-up [s] | to target [s] | slip loss [kJ] | energy [kJ] | peak F_N slipping [N] | accel step at lock-up [m/s²] | {} [{}] | gap to optimum |",
         c.objective_name, c.unit
     );
     for k in &kinds {
@@ -43,14 +47,14 @@ pub fn compare_table(c: &Comparison) -> String {
     s.push_str("|\n");
     for r in &c.rows {
         s.push_str(&format!(
-            "| {} | {} | {} | {} | {:.2} | {:.2} | {:.0} | {} | {} | {} |",
+            "| {} | {} | {} | {} | {:.2} | {:.2} | {} | {} | {} | {} |",
             r.name,
             r.controller_short,
             opt_num(r.lockup_time_s, 4),
             opt_num(r.time_to_target_s, 4),
             r.slip_loss_j / 1e3,
             r.energy_exchanged_j / 1e3,
-            r.peak_normal_force_n,
+            opt_num(r.peak_normal_force_n, 0),
             opt_num(r.lockup_accel_step_m_s2, 2),
             // A run that misses a constraint has no objective to set against the optimum.
             opt_num(r.objective.filter(|_| r.feasible), 6),
@@ -91,11 +95,14 @@ pub fn compare_table(c: &Comparison) -> String {
             missed.join("\n")
         ));
     }
-    let notes: Vec<String> = c
+    let mut notes: Vec<String> = c
         .rows
         .iter()
         .filter_map(|r| r.note.as_ref().map(|n| format!("- {}: {n}", r.name)))
         .collect();
+    if c.rows.iter().any(|r| r.peak_normal_force_n.is_none()) {
+        notes.push(NO_SLIP_NOTE.into());
+    }
     if !notes.is_empty() {
         s.push_str(&format!("\nNotes:\n{}\n", notes.join("\n")));
     }
@@ -173,7 +180,7 @@ pub fn compare_csv(c: &Comparison) -> Result<Vec<u8>, KersError> {
             o(r.time_to_target_s),
             r.slip_loss_j.to_string(),
             r.energy_exchanged_j.to_string(),
-            r.peak_normal_force_n.to_string(),
+            o(r.peak_normal_force_n),
             o(r.lockup_accel_step_m_s2),
             o(r.objective),
             r.feasible.to_string(),

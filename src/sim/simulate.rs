@@ -322,8 +322,10 @@ pub struct SimResult {
     pub flywheel_energy_start_j: f64,
     /// Clutch loss up to and including lock-up (slip phase only).
     pub slip_loss_j: f64,
-    /// Highest applied F_N while slipping, N (the F_N,max of the locked phase not counted).
-    pub peak_normal_force_n: f64,
+    /// Highest applied F_N while slipping, N (the F_N,max of the locked phase not counted);
+    /// `None` when the clutch never slipped after the trigger (locked at the trigger, or the
+    /// KERS never engaged): there is no slip-phase force to report.
+    pub peak_normal_force_n: Option<f64>,
     /// F_N just before lock-up (smooth lock-up metric).
     pub lockup_force_n: Option<f64>,
     /// |a_after - a_before| of the vehicle at lock-up, m/s²: the step in deceleration the
@@ -670,7 +672,8 @@ struct Run {
     record_dt: Option<f64>,
     next_record: f64,
     peak_speed: f64,
-    peak_force: f64,
+    /// The highest slip-phase force so far; `None` until the clutch slips.
+    peak_force: Option<f64>,
     lockup_time: Option<f64>,
     lockup_force: Option<f64>,
     lockup_accel_step: Option<f64>,
@@ -705,7 +708,7 @@ impl Run {
             record_dt,
             next_record: 0.0,
             peak_speed: 0.0,
-            peak_force: 0.0,
+            peak_force: None,
             lockup_time: None,
             lockup_force: None,
             lockup_accel_step: None,
@@ -771,9 +774,14 @@ impl Run {
         }
     }
 
+    /// Counts `f`, a force applied while slipping, towards the peak.
+    fn see_slip_force(&mut self, f: f64) {
+        self.peak_force = Some(self.peak_force.map_or(f, |p| p.max(f)));
+    }
+
     fn observe_slip<C: ClutchController>(&mut self, ctx: &Ctx<C>, m: Mode, t: f64, y: &[f64; N]) {
         let f = ctx.control(m, t + ctx.s.trigger_s, y).u;
-        self.peak_force = self.peak_force.max(f);
+        self.see_slip_force(f);
         if let Some((t0, f0)) = self.last_force {
             if t > t0 {
                 let rate = (f - f0).abs() / (t - t0);
@@ -1065,7 +1073,7 @@ fn start_event<C: ClutchController>(
         }
         m.sat = Sat::of(ctx.slip_force(m.tau, Sat::Mid, t, y).2, p.f_max);
         let f = ctx.control(m, t, y).u;
-        run.peak_force = run.peak_force.max(f);
+        run.see_slip_force(f);
         // The clutch is open up to the trigger: the force starts from 0, so a step at
         // the trigger counts against a rate limit.
         run.last_force = Some((0.0, 0.0));

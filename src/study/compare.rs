@@ -43,8 +43,9 @@ pub struct CompareRow {
     pub slip_loss_j: f64,
     /// Flywheel energy gained (charge) or released (discharge).
     pub energy_exchanged_j: f64,
-    /// Highest clamping force F_N applied while slipping, N.
-    pub peak_normal_force_n: f64,
+    /// Highest clamping force F_N applied while slipping, N (null: the clutch never
+    /// slipped, as when it locks at the trigger; a locked clutch holds F_N,max).
+    pub peak_normal_force_n: Option<f64>,
     /// Step in vehicle acceleration at lock-up, m/s² (the jerk the driver feels).
     pub lockup_accel_step_m_s2: Option<f64>,
     /// The problem's objective, in its unit, without any penalty (the OCP's value for the

@@ -191,8 +191,9 @@ pub struct SweepRow {
     pub final_speed_kmh: f64,
     /// Highest vehicle speed from the trigger on, km/h.
     pub peak_speed_kmh: f64,
-    /// Highest clamping force F_N applied while slipping, N.
-    pub peak_normal_force_n: f64,
+    /// Highest clamping force F_N applied while slipping, N (null: the clutch never
+    /// slipped, as when it locks at the trigger; a locked clutch holds F_N,max).
+    pub peak_normal_force_n: Option<f64>,
     /// Step in vehicle acceleration at lock-up, m/s² (empty: no lock-up).
     pub lockup_accel_step_m_s2: Option<f64>,
     /// The metric's raw value in its unit (the summary's `unit`), without penalties.

@@ -239,3 +239,53 @@ fn compare_shows_no_objective_for_a_row_that_misses_and_says_why() {
     assert!(v["rows"][1]["missed"].as_str().unwrap().contains(reason));
     let _ = std::fs::remove_dir_all(out);
 }
+
+#[test]
+fn compare_reports_no_slip_force_for_a_clutch_locked_from_the_trigger() {
+    // On j = 3 in gear 4 tau_kin lies inside the CVT range at the trigger: every row locks
+    // at once (docs/model.md §4.4), so no force is applied while slipping.
+    let out = temp_dir("compare-locked-from-trigger");
+    let o = run_in(
+        &out,
+        &[
+            "compare",
+            "min-dissipation-discharge",
+            "--cft",
+            "3",
+            "--gear",
+            "4",
+            "--json",
+            "--quiet",
+        ],
+    );
+    let v = json(&o);
+    for row in v["rows"].as_array().unwrap() {
+        assert_eq!(row["lockup_time_s"], 0.0, "{row}");
+        assert!(row["peak_normal_force_n"].is_null(), "{row}");
+    }
+    let md = std::fs::read_to_string(out.join("table.md")).unwrap();
+    let optimum = md.lines().find(|l| l.starts_with("| optimum |")).unwrap();
+    let cells: Vec<&str> = optimum.split('|').map(str::trim).collect();
+    assert!(md.contains("| peak F_N slipping [N] |"), "{md}");
+    assert_eq!(cells[7], "–", "{optimum}");
+    assert!(md.contains("a locked clutch holds F_N,max"), "{md}");
+    let _ = std::fs::remove_dir_all(out);
+}
+
+#[test]
+fn compare_reports_a_constant_law_s_force_while_slipping() {
+    // const:2500 applies exactly 2500 N until it locks (below F_N,max, no rate limit).
+    let out = temp_dir("compare-slip-force");
+    let o = run_in(
+        &out,
+        &["compare", "min-dissipation-charge", "--json", "--quiet"],
+    );
+    let v = json(&o);
+    let rows = v["rows"].as_array().unwrap();
+    let row = rows.iter().find(|r| r["name"] == "const:2500").unwrap();
+    assert!(row["lockup_time_s"].as_f64().unwrap() > 0.0, "{row}");
+    assert_eq!(row["peak_normal_force_n"], 2500.0, "{row}");
+    let md = std::fs::read_to_string(out.join("table.md")).unwrap();
+    assert!(!md.contains("a locked clutch holds F_N,max"), "{md}");
+    let _ = std::fs::remove_dir_all(out);
+}

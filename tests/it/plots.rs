@@ -446,7 +446,7 @@ fn synthetic_sweep(
                 energy_exchanged_j: 5e5,
                 final_speed_kmh: 200.0,
                 peak_speed_kmh: 300.0,
-                peak_normal_force_n: 1e4,
+                peak_normal_force_n: Some(1e4),
                 lockup_accel_step_m_s2: Some(1.0),
                 value,
                 violation: if missed { 1.0 } else { 0.0 },

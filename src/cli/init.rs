@@ -25,6 +25,17 @@ pub struct Args {
 pub fn run(a: Args) -> Result<ExitCode, KersError> {
     let (name, from, out) = (&a.name, &a.from, &a.out);
     let t = kers_opt::template::template(name, from)?;
+    if let Some(blocker) = report::not_a_folder_above(out) {
+        return Err(InputError::new(
+            "--out",
+            out.display().to_string(),
+            format!(
+                "{} is a file, not a folder; name a folder (it is created if missing)",
+                blocker.display()
+            ),
+        )
+        .into());
+    }
     let json_path = out.join(format!("{name}.json"));
     let guide_path = out.join(format!("{name}.md"));
     for p in [&json_path, &guide_path] {

@@ -126,6 +126,16 @@ fn missing_folders(dir: &Path) -> Vec<PathBuf> {
         .collect()
 }
 
+/// The nearest existing one of `dir` and its parents, when it is not a folder (a file
+/// in the way of the folders to be made).
+pub fn not_a_folder_above(dir: &Path) -> Option<PathBuf> {
+    dir.ancestors()
+        .take_while(|a| !a.as_os_str().is_empty())
+        .find(|a| std::fs::symlink_metadata(a).is_ok())
+        .filter(|a| !a.is_dir())
+        .map(Path::to_path_buf)
+}
+
 /// Removes these folders, deepest first, where they are empty.
 fn remove_empty(dirs: &[PathBuf]) {
     for d in dirs {
@@ -307,6 +317,13 @@ impl OutDir {
                     Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
                     _ => PathBuf::from("."),
                 };
+                if let Some(blocker) = not_a_folder_above(&parent) {
+                    return Err(refuse(format!(
+                        "{} is a file, not a folder, so no folder can be made under it; \
+                         name a path whose parents are folders (or do not exist yet)",
+                        blocker.display()
+                    )));
+                }
                 created = missing_folders(&parent);
                 if let Err(e) = std::fs::create_dir_all(&parent) {
                     remove_empty(&created);

@@ -582,3 +582,35 @@ fn a_failed_run_into_a_new_folder_leaves_nothing_not_even_its_parents() {
     assert_eq!(names(&base), Vec::<String>::new());
     let _ = std::fs::remove_dir_all(base);
 }
+
+#[test]
+fn a_file_in_the_way_of_the_folder_is_refused_by_name() {
+    let base = common::temp_dir("file-in-the-way");
+    std::fs::create_dir_all(&base).unwrap();
+    let file = base.join("résumé");
+    std::fs::write(&file, "a user's file\n").unwrap();
+    let listing = names(&base);
+    let shown = file.display().to_string();
+    for out in [file.join("x"), file.join("y/z")] {
+        let os = out.to_str().unwrap();
+        let mut commands = results_commands(os, base.join("no-shard").to_str().unwrap());
+        for other in [["lap", "lap"], ["init", "mine"]] {
+            let args = [&other[..], &["--out", os]].concat();
+            commands.push(args.into_iter().map(String::from).collect());
+        }
+        for args in commands {
+            let a: Vec<&str> = args.iter().map(String::as_str).collect();
+            let o = kers(&a);
+            let err = stderr(&o);
+            assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+            let option = if args[0] == "merge" { "OUT" } else { "--out" };
+            let says = format!("{shown} is a file, not a folder");
+            for needle in [option, os, says.as_str()] {
+                assert!(err.contains(needle), "{args:?}: {needle:?} not in {err}");
+            }
+            assert_eq!(names(&base), listing, "{args:?} left something beside it");
+            assert_eq!(std::fs::read(&file).unwrap(), b"a user's file\n");
+        }
+    }
+    let _ = std::fs::remove_dir_all(base);
+}

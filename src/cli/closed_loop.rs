@@ -10,7 +10,7 @@ use kers_opt::report;
 use kers_opt::report::closed_loop::{table, write_closed_loop};
 use kers_opt::study::closed_loop::{parse_controllers, run_closed_loop_observed, ClosedLoopJob};
 
-use crate::cli::{number, whole, OutTarget, ProblemChoice, ResultsCommand, RunArgs};
+use crate::cli::{number, whole, Loaded, OutTarget, ProblemChoice, ResultsCommand, RunArgs};
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -67,7 +67,7 @@ pub enum OnMiss {
 }
 
 pub fn run(a: Args) -> Result<ExitCode, KersError> {
-    let problem = a.target.load()?;
+    let Loaded { problem, cft, gear } = a.target.load()?;
     problem.goal()?;
     if !a.sample_ms.is_finite() {
         return Err(InputError::new(
@@ -87,8 +87,8 @@ pub fn run(a: Args) -> Result<ExitCode, KersError> {
         });
     let job = ClosedLoopJob {
         controllers: parse_controllers(&problem, &a.controller)?,
-        cft: a.target.cft,
-        gear: a.target.gear,
+        cft,
+        gear,
         scenarios: ScenarioSet::parse(&a.scenarios)?,
         settings,
     };

@@ -9,7 +9,7 @@ use kers_opt::report;
 use kers_opt::report::study::{compare_table, write_compare};
 use kers_opt::study::compare::compare_observed;
 
-use crate::cli::{OutTarget, ProblemChoice, ResultsCommand, RunArgs};
+use crate::cli::{Loaded, OutTarget, ProblemChoice, ResultsCommand, RunArgs};
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -29,13 +29,13 @@ impl ResultsCommand for Args {
 }
 
 pub fn run(a: Args) -> Result<ExitCode, KersError> {
-    let problem = a.target.load()?;
+    let Loaded { problem, cft, gear } = a.target.load()?;
     problem.goal()?;
     let mut out = a.open_for("compare", &problem)?;
     let progress = a
         .run
         .progress(None, &format!("compare {}", problem.name()), "set-up");
-    let c = compare_observed(&problem, a.target.cft, a.target.gear, &progress.bar())?;
+    let c = compare_observed(&problem, cft, gear, &progress.bar())?;
     progress.finish();
     write_compare(&out, &c)?;
     out.commit()?;

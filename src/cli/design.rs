@@ -13,7 +13,7 @@ use kers_opt::tune::job::TuneJob;
 use kers_opt::tune::sweep::Shard;
 use kers_opt::tune::{ControllerKind, Method, Metric, TuneSettings};
 
-use kers_opt::problem::choice::parse_choice;
+use kers_opt::problem::choice::{parse_choice, parse_index};
 use kers_opt::problem::ProblemKind;
 
 use crate::cli::{OutTarget, ResultsCommand, RunArgs};
@@ -34,11 +34,11 @@ pub struct Args {
     pub strategy: Option<String>,
     /// CFT ratio index 0..7 (solve: or all; default: the problem's choices; tune,
     /// simulate: default the optimum's at each point, else scenario.cft_index).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub cft: Option<String>,
     /// Gear 1..7 (solve: or all; default: the problem's choices; tune, simulate: chosen
     /// as the ratio is).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub gear: Option<String>,
     /// tune: the family (p, pi, pid; default pi). simulate: the controller, e.g. p:50
     /// (default: the problem's).
@@ -53,7 +53,7 @@ pub struct Args {
     pub metric: Option<String>,
     /// Run part K of N of the study (whole chains, in order; N at most the number of
     /// chains).
-    #[arg(long, value_name = "K/N")]
+    #[arg(long, value_name = "K/N", allow_hyphen_values = true)]
     pub shard: Option<String>,
     /// solve: also solve every point from the cold start, to measure what continuation
     /// saved and check that it changed no status (twice the work).
@@ -257,15 +257,10 @@ fn metric(a: &Args) -> Result<Option<Metric>, InputError> {
 
 /// `--cft`/`--gear` of tune and simulate: one index (no `all`).
 fn one(flag: &str, v: Option<&str>, lo: usize, n: usize) -> Result<Option<usize>, InputError> {
-    let Some(v) = v else { return Ok(None) };
-    match v.parse::<usize>() {
-        Ok(i) if i >= lo && i < lo + n => Ok(Some(i)),
-        _ => Err(InputError::new(
-            flag,
-            v,
-            format!("must be {lo} to {} (all only with --run solve)", lo + n - 1),
-        )),
-    }
+    parse_index(flag, v, lo, n).map_err(|mut e| {
+        e.allowed.push_str(" (all only with --run solve)");
+        e
+    })
 }
 
 /// Who takes --controller and --metric.

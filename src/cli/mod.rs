@@ -188,25 +188,39 @@ pub struct ProblemChoice {
     pub problem: String,
     /// CFT ratio index 0..7 (0 = 1/12); default: the optimum's where the problem has an
     /// objective (solved first), else scenario.cft_index.
-    #[arg(long, value_parser = whole::<usize>, allow_negative_numbers = true)]
-    pub cft: Option<usize>,
+    // Text, read against the problem's lists: a refused -1 gets the range allowed, as 9.
+    #[arg(long, allow_negative_numbers = true)]
+    pub cft: Option<String>,
     /// Gear 1..7; default: the optimum's where the problem has an objective, else
     /// scenario.gear.
-    #[arg(long, value_parser = whole::<usize>, allow_negative_numbers = true)]
-    pub gear: Option<usize>,
+    #[arg(long, allow_negative_numbers = true)]
+    pub gear: Option<String>,
     /// Override a problem field by its JSON path, e.g. --set scenario.horizon_s=8
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub set: Vec<String>,
 }
 
+/// A loaded problem with the ratio index and the gear asked for.
+pub struct Loaded {
+    pub problem: Problem,
+    /// `--cft`, checked against the problem's ratios.
+    pub cft: Option<usize>,
+    /// `--gear`, checked against the problem's gears.
+    pub gear: Option<usize>,
+}
+
 impl ProblemChoice {
-    /// Loads the (event) problem and checks `--cft`/`--gear` against its ratio and gear
+    /// Loads the (event) problem and reads `--cft`/`--gear` against its ratio and gear
     /// lists.
-    pub fn load(&self) -> Result<Problem, KersError> {
+    pub fn load(&self) -> Result<Loaded, KersError> {
         let problem = problem::load_problem(&self.problem, &self.set)?;
         problem.require_event()?;
-        problem.check_cft_gear(["--cft", "--gear"], self.cft, self.gear)?;
-        Ok(problem)
+        let (cft, gear) = problem.parse_cft_gear_index(
+            ["--cft", "--gear"],
+            self.cft.as_deref(),
+            self.gear.as_deref(),
+        )?;
+        Ok(Loaded { problem, cft, gear })
     }
 
     /// PROBLEM as a file the run reads; none for a built-in name.

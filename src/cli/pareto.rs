@@ -9,7 +9,7 @@ use kers_opt::report;
 use kers_opt::report::study::write_pareto;
 use kers_opt::study::pareto::{check_request, pareto_observed};
 
-use crate::cli::{whole, OutTarget, ProblemChoice, ResultsCommand, RunArgs};
+use crate::cli::{whole, Loaded, OutTarget, ProblemChoice, ResultsCommand, RunArgs};
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -32,20 +32,14 @@ impl ResultsCommand for Args {
 }
 
 pub fn run(a: Args) -> Result<ExitCode, KersError> {
-    let problem = a.target.load()?;
+    let Loaded { problem, cft, gear } = a.target.load()?;
     let points = a.points;
     check_request(points)?;
     let mut out = a.open_for("pareto", &problem)?;
     let progress = a
         .run
         .progress(None, &format!("pareto {}", problem.name()), "set-up");
-    let f = pareto_observed(
-        &problem,
-        points,
-        a.target.cft,
-        a.target.gear,
-        &progress.bar(),
-    )?;
+    let f = pareto_observed(&problem, points, cft, gear, &progress.bar())?;
     progress.finish();
     write_pareto(&out, &f)?;
     out.commit()?;

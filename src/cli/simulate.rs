@@ -10,7 +10,7 @@ use kers_opt::model::plant::Formulation;
 use kers_opt::report::{self, simulation};
 use kers_opt::sim::Controller;
 
-use crate::cli::{JsonArg, OutArgs, OutTarget, ProblemChoice, ResultsCommand};
+use crate::cli::{JsonArg, Loaded, OutArgs, OutTarget, ProblemChoice, ResultsCommand};
 
 /// `--formulation`.
 #[derive(Clone, Copy, ValueEnum)]
@@ -45,7 +45,11 @@ impl ResultsCommand for Args {
 }
 
 pub fn run(a: Args) -> Result<ExitCode, KersError> {
-    let mut problem = a.target.load()?;
+    let Loaded {
+        mut problem,
+        cft,
+        gear,
+    } = a.target.load()?;
     if let Some(f) = a.formulation {
         problem = problem.with_formulation(match f {
             FormulationArg::Seed => Formulation::Seed,
@@ -57,8 +61,7 @@ pub fn run(a: Args) -> Result<ExitCode, KersError> {
         None => problem.controller().clone(),
     };
     let mut out = a.open_for("simulate", &problem)?;
-    let (run, summary) =
-        simulation::simulate_summary(&problem, &controller, a.target.cft, a.target.gear)?;
+    let (run, summary) = simulation::simulate_summary(&problem, &controller, cft, gear)?;
     let r = &run.result;
     simulation::write_simulation(&out, &summary, r, run.setup.trigger_s)?;
     out.commit()?;

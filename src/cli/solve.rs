@@ -15,10 +15,10 @@ pub struct Args {
     /// Built-in problem name or path to a problem JSON file.
     pub problem: String,
     /// CFT ratio index 0..7, or all (default: the problem's choices).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub cft: Option<String>,
     /// Gear 1..7, or all (discharge; default: the problem's choices).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub gear: Option<String>,
     /// Intervals in each phase (slip and locked).
     #[arg(long, value_parser = whole::<usize>, allow_negative_numbers = true)]

@@ -8,10 +8,11 @@ use clap::ValueEnum;
 use kers_opt::error::KersError;
 use kers_opt::model::params::{Params, Preset};
 use kers_opt::model::plant::Direction;
+use kers_opt::problem::choice::parse_one_index;
 use kers_opt::report;
 use kers_opt::statics::{self, StaticSummary};
 
-use crate::cli::{whole, JsonArg, OutArgs, OutTarget, ResultsCommand};
+use crate::cli::{JsonArg, OutArgs, OutTarget, ResultsCommand};
 
 /// The event: charge or discharge.
 #[derive(Clone, Copy, ValueEnum)]
@@ -34,8 +35,8 @@ pub struct Args {
     #[arg(long, value_enum, default_value = "default")]
     pub preset: PresetArg,
     /// Gear 1..7 (the engine inertia depends on it).
-    #[arg(long, default_value_t = 7, value_parser = whole::<usize>, allow_negative_numbers = true)]
-    pub gear: usize,
+    #[arg(long, default_value = "7", allow_negative_numbers = true)]
+    pub gear: String,
     #[command(flatten)]
     pub out: OutArgs,
     #[command(flatten)]
@@ -69,8 +70,8 @@ pub fn run(a: Args) -> Result<ExitCode, KersError> {
         Mode::Charge => Direction::Charge,
         Mode::Discharge => Direction::Discharge,
     };
-    let gear = a.gear;
     let params = Params::preset(preset);
+    let gear = parse_one_index("--gear", &a.gear, 1, params.gear_ratios.len())?;
     let mut out = a.open("static", || {
         Ok(PathBuf::from("results").join(format!("static-{}-{}", direction.name(), preset.name())))
     })?;

@@ -9,7 +9,7 @@ use kers_opt::report::tuning::{sweep_line, write_sweep, SweepSummary};
 use kers_opt::tune::sweep::{run_sweep, Grid, Shard, SweepJob};
 use kers_opt::tune::{ControllerKind, Metric};
 
-use crate::cli::{OutTarget, ProblemChoice, ResultsCommand, RunArgs};
+use crate::cli::{Loaded, OutTarget, ProblemChoice, ResultsCommand, RunArgs};
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -19,20 +19,20 @@ pub struct Args {
     #[arg(long)]
     pub controller: String,
     /// K_p range A:B:N[:log].
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     pub kp: String,
     /// K_i range (pi, pid).
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     pub ki: Option<String>,
     /// K_d range (pid).
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     pub kd: Option<String>,
     /// What to rank by (default: the objective, or event-time).
     #[arg(long)]
     pub metric: Option<String>,
     /// Run part K of N of the grid (deterministic contiguous blocks; N at most the number
     /// of grid points).
-    #[arg(long, value_name = "K/N")]
+    #[arg(long, value_name = "K/N", allow_hyphen_values = true)]
     pub shard: Option<String>,
     /// Score each point by its worst case over the robust scenario set of `tune --robust`
     /// (mu_d ±20 %, mass ±5 %, v0 ±10 %: 27 runs per point).
@@ -52,7 +52,7 @@ impl ResultsCommand for Args {
 }
 
 pub fn run(a: Args) -> Result<ExitCode, KersError> {
-    let problem = a.target.load()?;
+    let Loaded { problem, cft, gear } = a.target.load()?;
     let kind: ControllerKind = a.controller.parse()?;
     let metric: Option<Metric> = a.metric.as_deref().map(str::parse).transpose()?;
     let grid = Grid::from_ranges(
@@ -60,7 +60,7 @@ pub fn run(a: Args) -> Result<ExitCode, KersError> {
         [Some(&a.kp), a.ki.as_ref(), a.kd.as_ref()].map(|r| r.map(String::as_str)),
     )?;
     let shard = a.shard.as_deref().map(Shard::parse).transpose()?;
-    let job = SweepJob::new(grid, shard, metric, a.target.cft, a.target.gear, a.robust)?;
+    let job = SweepJob::new(grid, shard, metric, cft, gear, a.robust)?;
     let mut out = a.open_for("sweep", &problem)?;
     let progress = a.run.progress(
         Some(job.indices().len() as u64),

@@ -10,7 +10,7 @@ use kers_opt::report::tuning::{tune_line, write_tune};
 use kers_opt::tune::job::{run_tune, TuneJob};
 use kers_opt::tune::{ControllerKind, Method, Metric, TuneSettings};
 
-use crate::cli::{whole, OutTarget, ProblemChoice, ResultsCommand, RunArgs};
+use crate::cli::{whole, Loaded, OutTarget, ProblemChoice, ResultsCommand, RunArgs};
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -52,7 +52,7 @@ impl ResultsCommand for Args {
 }
 
 pub fn run(a: Args) -> Result<ExitCode, KersError> {
-    let problem = a.target.load()?;
+    let Loaded { problem, cft, gear } = a.target.load()?;
     let kind: ControllerKind = a.controller.parse()?;
     let method: Method = a.method.parse()?;
     let metric: Option<Metric> = a.metric.as_deref().map(str::parse).transpose()?;
@@ -69,8 +69,8 @@ pub fn run(a: Args) -> Result<ExitCode, KersError> {
         kind,
         settings,
         metric,
-        cft: a.target.cft,
-        gear: a.target.gear,
+        cft,
+        gear,
         robust: a.robust,
     };
     let progress = a

@@ -18,6 +18,29 @@ pub fn check_index(flag: &str, v: Option<usize>, lo: usize, n: usize) -> Result<
     }
 }
 
+/// An index from `lo` (n of them), as written (`flag` names the option): anything else
+/// (a negative number, a fraction, a word) is refused with the range allowed.
+pub fn parse_one_index(flag: &str, v: &str, lo: usize, n: usize) -> Result<usize, InputError> {
+    match v.trim().parse::<usize>() {
+        Ok(i) if i >= lo && i < lo + n => Ok(i),
+        _ => Err(InputError::new(
+            flag,
+            v,
+            format!("must be {lo} to {}", lo + n - 1),
+        )),
+    }
+}
+
+/// [`parse_one_index`] of `v` when it is given.
+pub fn parse_index(
+    flag: &str,
+    v: Option<&str>,
+    lo: usize,
+    n: usize,
+) -> Result<Option<usize>, InputError> {
+    v.map(|v| parse_one_index(flag, v, lo, n)).transpose()
+}
+
 /// An index from `lo` (n of them) or `all`, as written (`flag` names the option).
 pub fn parse_choice(
     flag: &str,
@@ -51,6 +74,21 @@ impl Problem {
         let p = &self.file().params;
         check_index(flags[0], cft, 0, p.cft_ratios.len())?;
         check_index(flags[1], gear, 1, p.gear_ratios.len())
+    }
+
+    /// A ratio index and a gear as written (when given), checked against the problem's
+    /// lists; `flags` name the two options in errors.
+    pub fn parse_cft_gear_index(
+        &self,
+        flags: [&str; 2],
+        cft: Option<&str>,
+        gear: Option<&str>,
+    ) -> Result<(Option<usize>, Option<usize>), InputError> {
+        let p = &self.file().params;
+        Ok((
+            parse_index(flags[0], cft, 0, p.cft_ratios.len())?,
+            parse_index(flags[1], gear, 1, p.gear_ratios.len())?,
+        ))
     }
 
     /// A solve's ratio and gear choices as written (an index or `all`), checked against

@@ -364,11 +364,11 @@ fn a_number_option_is_refused_in_words() {
     for (args, says) in [
         (
             &["simulate", "charge", "--cft", "1.5"][..],
-            "invalid value '1.5' for '--cft <CFT>': must be a whole number, 0 or more",
+            "--cft = 1.5: must be 0 to 7",
         ),
         (
             &["simulate", "charge", "--gear", "-1"],
-            "invalid value '-1' for '--gear <GEAR>': must be a whole number, 0 or more",
+            "--gear = -1: must be 1 to 7",
         ),
         (
             &["pareto", "min-time-charge", "--points", "x"],
@@ -404,6 +404,67 @@ fn an_unknown_problem_lists_the_built_in_ones() {
         assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
         for (name, _, _) in kers_opt::problem::BUILTIN {
             assert!(err.contains(name), "{args:?}: {name} not in {err}");
+        }
+    }
+}
+
+#[test]
+fn a_negative_number_given_apart_from_its_option_gets_the_range_allowed() {
+    // The car has 8 CFT ratios (j = 0..7) and 7 gears (docs/model.md): -1 is refused in
+    // the same words as 9, whether written `--cft -1` or `--cft=-1`.
+    let horizon = "scenario.horizon_s=1:2:2";
+    for (args, says) in [
+        (
+            vec!["solve", "min-time-charge", "--cft", "-1"],
+            "--cft = -1: must be 0 to 7 or all",
+        ),
+        (
+            vec!["solve", "min-time-discharge", "--gear", "-1"],
+            "--gear = -1: must be 1 to 7 or all",
+        ),
+        (
+            vec!["simulate", "min-time-charge", "--cft", "-1"],
+            "--cft = -1: must be 0 to 7",
+        ),
+        (
+            vec!["compare", "min-time-discharge", "--gear", "-2"],
+            "--gear = -2: must be 1 to 7",
+        ),
+        (
+            vec!["static", "discharge", "--gear", "-2"],
+            "--gear = -2: must be 1 to 7",
+        ),
+        (
+            vec!["design", "min-time-charge", "--vary", horizon, "--cft", "-1"],
+            "--cft = -1: must be 0 to 7 or all",
+        ),
+        (
+            vec!["sweep", "charge", "--controller", "p", "--kp", "-1:2:3"],
+            "--kp = -1:2:3: gains must be 0 or more",
+        ),
+        (
+            vec!["sweep", "charge", "--controller", "p", "--kp", "1:2:3", "--shard", "-1/2"],
+            "--shard = -1/2: K/N with 1 <= K <= N",
+        ),
+        (
+            vec!["closed-loop", "min-time-charge", "--sample-ms", "-1"],
+            "--sample-ms = -1: a sample period from 0.01 to 50 ms",
+        ),
+    ] {
+        for joined in [false, true] {
+            let mut a = args.clone();
+            let glued;
+            if joined {
+                let value = a.pop().unwrap();
+                let option = a.pop().unwrap();
+                glued = format!("{option}={value}");
+                a.push(&glued);
+            }
+            let o = kers(&a);
+            let err = stderr(&o);
+            assert_eq!(o.status.code(), Some(2), "{a:?}: {err}");
+            assert!(err.contains(says), "{a:?}: {says:?} not in {err}");
+            assert!(!err.contains("tip:"), "{a:?}: {err}");
         }
     }
 }

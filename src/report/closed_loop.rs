@@ -145,7 +145,7 @@ fn table_of(s: &ClosedLoopStudy, compute: bool) -> String {
     }
     t.push_str("\nLaws:\n");
     for c in &s.controllers {
-        t.push_str(&format!("- {}: {}\n", c.name, c.law));
+        t.push_str(&format!("- {}: {}\n", c.name, c.law_shown));
     }
     t
 }

@@ -53,6 +53,9 @@ pub struct SimSummary {
     pub chosen_by: ChosenBy,
     /// The controller's spec, as `--controller` takes it.
     pub controller: String,
+    /// The spec as people read it (the headline's, the plots').
+    #[serde(skip)]
+    pub controller_shown: String,
     /// The problem states an actuator rate limit, so F_N follows the command behind
     /// Fdot_max.
     pub rate_limited: bool,
@@ -101,13 +104,13 @@ pub struct SimSummary {
 
 impl SimSummary {
     /// The summary of run `r` of `problem` on `plant` (its ratio and gear chosen by
-    /// `chosen_by`) with `controller` (its spec), the verdict of its constraint set and
+    /// `chosen_by`) with `controller`, the verdict of its constraint set and
     /// how it started (`start`).
     pub fn new(
         problem: &Problem,
         plant: &Plant,
         chosen_by: ChosenBy,
-        controller: &str,
+        controller: &Controller,
         r: &SimResult,
         constraints: Verdict,
         start: String,
@@ -124,6 +127,7 @@ impl SimSummary {
             gear: plant.gear,
             chosen_by,
             controller: controller.to_string(),
+            controller_shown: controller.short_spec(),
             rate_limited: f.constraints.rate_limit.is_some(),
             lockup_time_s: r.lockup_time_s,
             end_time_s: r.end_time_s,
@@ -172,7 +176,7 @@ pub fn simulate_summary(
         problem,
         &run.plant,
         chosen.by,
-        &controller.to_string(),
+        controller,
         &run.result,
         run.verdict.clone(),
         run.start.clone(),
@@ -216,7 +220,7 @@ pub fn write_simulation(
     let vl = markers(summary, trigger_s);
     let who = format!(
         "{} · {} · tau_k = {:.4} · gear {}",
-        summary.problem, summary.controller, summary.tau_k, summary.gear
+        summary.problem, summary.controller_shown, summary.tau_k, summary.gear
     );
     let mut plots = Vec::new();
 
@@ -359,7 +363,7 @@ pub fn headline(summary: &SimSummary) -> String {
          ledger imbalance {:.2e} of E0",
         summary.problem,
         summary.formulation,
-        summary.controller,
+        summary.controller_shown,
         summary
             .chosen_by
             .describe(summary.cft_index, summary.tau_k, summary.gear),

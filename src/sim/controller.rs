@@ -265,9 +265,15 @@ impl ClutchController for Controller {
 }
 
 impl Controller {
-    /// The spec with numbers to 5 significant digits, for tables (`spec` round-trips).
+    /// The spec as people read it, wherever a law is shown (tables, a report's text): each
+    /// number to [`SHOWN_DIGITS`] significant digits, trailing zeros dropped (`p:50` for a
+    /// tuned 50.00000000000002). The JSON keeps [`ClutchController::spec`], which
+    /// round-trips.
     pub fn short_spec(&self) -> String {
-        let g = |v: f64| format!("{}", format!("{v:.4e}").parse::<f64>().unwrap_or(v));
+        let g = |v: f64| {
+            let rounded = format!("{v:.*e}", SHOWN_DIGITS - 1);
+            format!("{}", rounded.parse::<f64>().unwrap_or(v))
+        };
         match self {
             Controller::Pid(p) => p.spec_with(g),
             Controller::Constant(f) => format!("const:{}", g(*f)),
@@ -275,6 +281,9 @@ impl Controller {
         }
     }
 }
+
+/// Significant digits of a gain or a force in a law shown to people.
+pub const SHOWN_DIGITS: usize = 6;
 
 impl fmt::Display for Controller {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
@@ -412,6 +421,26 @@ mod tests {
         }
         for s in ["p", "q:1", "p:-1", "pi:1", "p:nan", "const:1,2"] {
             assert!(s.parse::<Controller>().is_err(), "{s}");
+        }
+    }
+
+    #[test]
+    fn a_law_is_shown_to_six_significant_digits_and_kept_whole_in_its_spec() {
+        // 50.00000000000002 is 50 + 5 ulp: what a tuner's arithmetic leaves of 50.
+        for (c, shown) in [
+            (Controller::p(50.00000000000002), "p:50"),
+            (
+                Controller::pi(1.000235291837525, 56.82526767911998),
+                "pi:1.00024,56.8253",
+            ),
+            (
+                Controller::pid(1917.0091234, 0.30000000000000004, 1e-4),
+                "pid:1917.01,0.3,0.0001",
+            ),
+            (Controller::Constant(2499.9999999), "const:2500"),
+        ] {
+            assert_eq!(c.short_spec(), shown);
+            assert_eq!(c.spec().parse::<Controller>().unwrap(), c, "{}", c.spec());
         }
     }
 

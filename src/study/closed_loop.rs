@@ -208,8 +208,11 @@ pub struct ScenarioResult {
 pub struct ControllerSummary {
     /// Its name (`--controller` spelling).
     pub name: String,
-    /// The law it ran: gains included.
+    /// The law it ran: gains included, to the last bit.
     pub law: String,
+    /// The same law for people: the gains to a few significant digits (the table's).
+    #[serde(skip)]
+    pub law_shown: String,
     /// One entry per scenario, in the set's order.
     pub results: Vec<ScenarioResult>,
     /// Scenarios where every constraint was met.
@@ -384,6 +387,8 @@ pub struct ClosedLoopTiming {
 struct Built {
     name: String,
     law: String,
+    /// `law` with the gains as people read them ([`Controller::short_spec`]).
+    law_shown: String,
     make: Arc<dyn Fn() -> Box<dyn SampledController> + Send + Sync>,
 }
 
@@ -607,7 +612,7 @@ fn tune_ffpi(cx: &Context) -> Result<FfPiTuned, KersError> {
 fn sampled_law(c: Controller, cx: &Context) -> Result<Built, KersError> {
     let model = cx.scenarios[0].model.clone();
     let ts = cx.settings.sample_s();
-    let law = c.to_string();
+    let (law, c_shown) = (c.to_string(), c.short_spec());
     let make: Arc<dyn Fn() -> Box<dyn SampledController> + Send + Sync> = match c {
         Controller::Pid(pid) => Arc::new(move || Box::new(SampledPid::new(pid, model.clone(), ts))),
         Controller::Constant(f) => Arc::new(move || {
@@ -622,6 +627,7 @@ fn sampled_law(c: Controller, cx: &Context) -> Result<Built, KersError> {
     Ok(Built {
         name: law.clone(),
         law,
+        law_shown: c_shown,
         make,
     })
 }
@@ -630,10 +636,12 @@ fn sampled_law(c: Controller, cx: &Context) -> Result<Built, KersError> {
 /// the family wants more than the search allows.
 fn with_bound_notes(mut b: Built, at_bounds: &[GainAtBound]) -> Built {
     for g in at_bounds {
-        b.law.push_str(&format!(
+        let note = format!(
             "; {} = {:.4} is on the {} bound {} of its search",
             g.gain, g.value, g.side, g.bound
-        ));
+        );
+        b.law.push_str(&note);
+        b.law_shown.push_str(&note);
     }
     b
 }
@@ -682,6 +690,7 @@ fn build(spec: &LoopControllerSpec, cx: &Context, ev: &Evaluator) -> Result<Buil
             }
             Built {
                 name: spec.to_string(),
+                law_shown: law.clone(),
                 law,
                 make: Arc::new(move || Box::new(mpc.clone())),
             }
@@ -690,6 +699,7 @@ fn build(spec: &LoopControllerSpec, cx: &Context, ev: &Evaluator) -> Result<Buil
             let (ff, _) = optimum_references(&cx.optimum);
             let mut b = sampled_law(Controller::Profile(ff), cx)?;
             b.law = "the nominal optimum's F_N(t)".into();
+            b.law_shown = b.law.clone();
             named(spec.to_string(), b)
         }
         LoopControllerSpec::FfPi => {
@@ -709,6 +719,7 @@ fn build(spec: &LoopControllerSpec, cx: &Context, ev: &Evaluator) -> Result<Buil
             }
             Built {
                 name: spec.to_string(),
+                law_shown: law.clone(),
                 law,
                 make: Arc::new(move || {
                     Box::new(FeedforwardPi::new(
@@ -780,6 +791,7 @@ fn summarise(
     ControllerSummary {
         name: b.name.clone(),
         law: b.law.clone(),
+        law_shown: b.law_shown.clone(),
         feasible_scenarios: results.iter().filter(|r| r.feasible).count(),
         mean_objective: results.iter().map(|r| r.objective).sum::<f64>() / n,
         worst_objective: results

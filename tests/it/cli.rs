@@ -521,3 +521,19 @@ fn a_closed_loop_without_a_nominal_optimum_names_the_bound() {
     assert!(!err.contains("panicked"), "{err}");
     assert!(!out.exists(), "no results written");
 }
+
+#[test]
+fn simulate_shows_a_law_in_six_digits_and_its_json_keeps_the_spec_whole() {
+    // 50.00000000000002 (50 + 5 ulp), as a tuner's JSON gives it.
+    let spec = "pi:50.00000000000002,1.2345678";
+    let out = common::temp_dir("sim-law-digits");
+    let dir = out.to_str().unwrap();
+    let o = kers(&["simulate", "charge", "--controller", spec, "--out", dir]);
+    assert_eq!(o.status.code(), Some(0));
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(text.contains(", pi:50,1.23457]"), "{text}");
+    let summary = std::fs::read_to_string(out.join("summary.json")).unwrap();
+    let v: serde_json::Value = serde_json::from_str(&summary).unwrap();
+    assert_eq!(v["controller"], spec);
+    let _ = std::fs::remove_dir_all(out);
+}

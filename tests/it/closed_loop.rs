@@ -734,3 +734,59 @@ fn holding_the_plan_on_a_missed_qp_costs_next_to_nothing() {
         assert!((x - y).abs() <= 1e-3 * y, "{x} against {y}");
     }
 }
+
+/// The significant digits of a number as written (`0.00012` has 2, `1917.01` has 6).
+fn significant_digits(number: &str) -> usize {
+    let digits: String = number.chars().filter(char::is_ascii_digit).collect();
+    digits
+        .trim_start_matches('0')
+        .trim_end_matches('0')
+        .len()
+        .max(1)
+}
+
+/// The numbers of a spec (`pi:1.5,2` gives 1.5 and 2), as written.
+fn spec_numbers(spec: &str) -> Vec<&str> {
+    spec.split_once(':').unwrap().1.split(',').collect()
+}
+
+#[test]
+fn a_tuned_law_reads_in_six_digits_and_its_json_keeps_every_bit() {
+    use kers_opt::sim::Controller;
+    use kers_opt::tune::ControllerKind;
+    let tuned = [ControllerKind::P, ControllerKind::Pi];
+    let s = study(
+        "min-dissipation-charge",
+        tuned.map(LoopControllerSpec::Tuned).to_vec(),
+        ScenarioSet::Nominal,
+    );
+    let md = kers_opt::report::closed_loop::table_md(&s);
+    let json: serde_json::Value = serde_json::to_value(&s).unwrap();
+    for c in json["controllers"].as_array().unwrap() {
+        let law = c["law"].as_str().unwrap();
+        let (spec, notes) = law.split_once(';').unwrap_or((law, ""));
+        // The JSON's spec round-trips: the law the loop ran, to the last bit.
+        let ran: Controller = spec.parse().unwrap();
+        assert_eq!(ran.to_string(), spec);
+        let name = c["name"].as_str().unwrap();
+        let line = md
+            .lines()
+            .find_map(|l| l.strip_prefix(&format!("- {name}: ")))
+            .unwrap_or_else(|| panic!("{name} in {md}"));
+        let (shown, shown_notes) = line.split_once(';').unwrap_or((line, ""));
+        assert_eq!(shown_notes, notes, "{line}");
+        assert_eq!(
+            shown.split_once(':').unwrap().0,
+            spec.split_once(':').unwrap().0
+        );
+        for (n, full) in spec_numbers(shown).into_iter().zip(spec_numbers(spec)) {
+            let (n_v, full_v): (f64, f64) = (n.parse().unwrap(), full.parse().unwrap());
+            assert!(significant_digits(n) <= 6, "{n} in {line}");
+            // Rounded to 6 significant digits: within half a unit of the sixth.
+            assert!(
+                (n_v - full_v).abs() <= 5e-6 * full_v.abs(),
+                "{n} against {full}"
+            );
+        }
+    }
+}

@@ -435,7 +435,14 @@ fn a_negative_number_given_apart_from_its_option_gets_the_range_allowed() {
             "--gear = -2: must be 1 to 7",
         ),
         (
-            vec!["design", "min-time-charge", "--vary", horizon, "--cft", "-1"],
+            vec![
+                "design",
+                "min-time-charge",
+                "--vary",
+                horizon,
+                "--cft",
+                "-1",
+            ],
             "--cft = -1: must be 0 to 7 or all",
         ),
         (
@@ -443,7 +450,16 @@ fn a_negative_number_given_apart_from_its_option_gets_the_range_allowed() {
             "--kp = -1:2:3: gains must be 0 or more",
         ),
         (
-            vec!["sweep", "charge", "--controller", "p", "--kp", "1:2:3", "--shard", "-1/2"],
+            vec![
+                "sweep",
+                "charge",
+                "--controller",
+                "p",
+                "--kp",
+                "1:2:3",
+                "--shard",
+                "-1/2",
+            ],
             "--shard = -1/2: K/N with 1 <= K <= N",
         ),
         (

@@ -84,11 +84,7 @@ impl Problem {
         cft: Option<&str>,
         gear: Option<&str>,
     ) -> Result<(Option<usize>, Option<usize>), InputError> {
-        let p = &self.file().params;
-        Ok((
-            parse_index(flags[0], cft, 0, p.cft_ratios.len())?,
-            parse_index(flags[1], gear, 1, p.gear_ratios.len())?,
-        ))
+        self.read_cft_gear(flags, [cft, gear], parse_index)
     }
 
     /// A solve's ratio and gear choices as written (an index or `all`), checked against
@@ -99,10 +95,21 @@ impl Problem {
         cft: Option<&str>,
         gear: Option<&str>,
     ) -> Result<(Option<Choice>, Option<Choice>), InputError> {
+        self.read_cft_gear(flags, [cft, gear], parse_choice)
+    }
+
+    /// `read` of the ratio (indices from 0) and of the gear (from 1), each against the
+    /// length of its list.
+    fn read_cft_gear<T>(
+        &self,
+        flags: [&str; 2],
+        [cft, gear]: [Option<&str>; 2],
+        read: fn(&str, Option<&str>, usize, usize) -> Result<T, InputError>,
+    ) -> Result<(T, T), InputError> {
         let p = &self.file().params;
         Ok((
-            parse_choice(flags[0], cft, 0, p.cft_ratios.len())?,
-            parse_choice(flags[1], gear, 1, p.gear_ratios.len())?,
+            read(flags[0], cft, 0, p.cft_ratios.len())?,
+            read(flags[1], gear, 1, p.gear_ratios.len())?,
         ))
     }
 }

@@ -204,8 +204,8 @@ Writes results/<problem>/sweep/: sweep.csv, sweep.json, sweep.svg (not for a sha
 Runs the OCP (on the problem's choices, or --cft/--gear), then on the optimum's ratio and gear:
 the baselines p:10, p:25, p:50, p:100, pi:50,1, const 2.5/5/10 kN, p2:10, p3:10, and P, PI, PID tuned
 by Nelder-Mead on the same objective. Columns: time to lock-up, time to target, slip loss,
-energy exchanged, peak F_N while slipping (– when the clutch locks at the trigger: a locked
-clutch holds F_N,max), the acceleration step at lock-up, the objective and the gap.
+energy exchanged, peak F_N while slipping (– when the clutch never slips after the trigger:
+it locks at once, holding F_N,max, or never engages), the acceleration step at lock-up, the objective and the gap.
 A run over a second shows its stage (optimum, tuning, simulations) on a terminal; never on a
 pipe, nor with --quiet.
 Writes results/<problem>/compare/: table.md, table.csv, compare.json, normal_force.svg,

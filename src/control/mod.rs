@@ -162,6 +162,12 @@ pub trait SampledController: Send {
     fn missed_samples(&self) -> Option<usize> {
         None
     }
+
+    /// Samples so far whose QP ran on the linearisation of an earlier sample (the MPC's
+    /// multi-level iteration); None for a control law that solves no QP.
+    fn kept_linearisations(&self) -> Option<usize> {
+        None
+    }
 }
 
 /// The held command the simulator sees: a constant between samples.
@@ -227,6 +233,9 @@ pub struct LoopRun {
     /// Of those, the steps whose QP the bounded real-time step missed
     /// ([`SampledController::missed_samples`]).
     pub missed_samples: Option<usize>,
+    /// Of those, the steps whose QP ran on an earlier sample's linearisation
+    /// ([`SampledController::kept_linearisations`]).
+    pub kept_linearisations: Option<usize>,
 }
 
 /// Runs `controller` in the sampled loop on `scenario`'s true plant from the trigger to
@@ -308,5 +317,6 @@ pub fn run_loop(
         samples,
         compute,
         missed_samples: controller.missed_samples(),
+        kept_linearisations: controller.kept_linearisations(),
     })
 }

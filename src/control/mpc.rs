@@ -65,7 +65,8 @@ const MODEL_STEP: f64 = 0.01;
 /// set holds, its factorisation) instead of linearising anew. Measured on
 /// min-dissipation-charge j = 3 with the estimator (results/performance.md): 0.1 gives
 /// robust 27 the same slip losses to 1e-7 at a CPU median of 50 µs against 84 µs, and
-/// robust+noise the same 12 held samples and mean gap; 0.05 kept the median at 70 µs.
+/// robust+noise the same 12 held samples at a mean gap of 2.84 % against 2.85 %; 0.05
+/// kept the median at 70 µs.
 const KEEP_JACOBIAN_WITHIN: f64 = 0.1;
 
 /// With the estimator: the least force over the first [`PROBE_S`], as a fraction of
@@ -490,6 +491,10 @@ impl SampledController for Mpc {
 
     fn missed_samples(&self) -> Option<usize> {
         Some(self.missed)
+    }
+
+    fn kept_linearisations(&self) -> Option<usize> {
+        Some(self.kept_jacobians)
     }
 }
 

@@ -709,7 +709,7 @@ fn run_evaluated<P: Nlp>(
 ) -> SqpResult {
     ws.reset();
     let mut sqp = Sqp::new(nlp, settings, ws);
-    let mut st = sqp.init_evaluated(z);
+    let mut st = sqp.init_evaluated(z, None);
     st.timing.evaluation_s += evaluated_s;
     let status = loop {
         if let Some(s) = sqp.converged(&mut st) {
@@ -780,7 +780,7 @@ impl<'a, P: Nlp> Sqp<'a, P> {
         v.f = evaluate(self.nlp, &z, &mut v.c, &mut v.lin.jac, &mut v.lin.grad);
         v.jac_current = true;
         self.ws.kept.in_use = false;
-        self.init_evaluated(z)
+        self.init_evaluated(z, None)
     }
 
     /// [`Sqp::init`] on the last solved real-time QP's Jacobian, where `z` lies within
@@ -804,14 +804,10 @@ impl<'a, P: Nlp> Sqp<'a, P> {
         v.f = self.nlp.objective(&z, &mut v.lin.grad);
         std::mem::swap(&mut v.lin.jac, &mut kept.jac);
         v.jac_current = true;
-        let (id, mu) = (kept.id, kept.mu);
         kept.valid = false;
-        let mut st = self.init_evaluated(z);
+        let named = Some((kept.id, kept.mu));
+        let st = self.init_evaluated(z, named);
         self.ws.kept.in_use = true;
-        // The run's linearisation is the kept one, under its own name (the factorisation
-        // belongs to it): the new name init_evaluated drew goes back unused.
-        self.ws.linearisations -= 1;
-        (st.lin_id, self.mu) = (id, mu);
         st
     }
 
@@ -834,8 +830,10 @@ impl<'a, P: Nlp> Sqp<'a, P> {
     }
 
     /// [`Sqp::init`] where the workspace already holds this NLP's values at `z` (just
-    /// built or fitted there by [`solve_in`]): one evaluation fewer.
-    fn init_evaluated(&mut self, z: Vec<f64>) -> SqpState {
+    /// built or fitted there by [`solve_in`]): one evaluation fewer. `kept`: the name and
+    /// μ of a kept linearisation whose Jacobian the workspace holds (the factorisation
+    /// belongs to that name); None: a new linearisation.
+    fn init_evaluated(&mut self, z: Vec<f64>, kept: Option<(u64, f64)>) -> SqpState {
         self.ws.qp.new_run();
         let v = &mut self.ws.v;
         v.y.iter_mut().for_each(|x| *x = 0.0);
@@ -843,9 +841,18 @@ impl<'a, P: Nlp> Sqp<'a, P> {
         write_hessian(self.nlp, &mut self.ws.model, &z, &v.y, &mut v.lin.hess);
         let (_, linf) = violation(&v.c, self.nlp.m_eq());
         let gnorm = v.lin.grad.iter().fold(0.0f64, |a, x| a.max(x.abs()));
-        self.mu = 1e-6 * (1.0 + gnorm);
         self.nu_cap = NU_CAP * (1.0 + gnorm);
-        self.ws.linearisations += 1;
+        let lin_id = match kept {
+            Some((id, mu)) => {
+                self.mu = mu;
+                id
+            }
+            None => {
+                self.mu = 1e-6 * (1.0 + gnorm);
+                self.ws.linearisations += 1;
+                self.ws.linearisations
+            }
+        };
         SqpState {
             iteration: 0,
             objective: v.f,
@@ -859,7 +866,7 @@ impl<'a, P: Nlp> Sqp<'a, P> {
             since_progress: 0,
             stalled: 0,
             null_step_taken: false,
-            lin_id: self.ws.linearisations,
+            lin_id,
             try_plain: true,
         }
     }
@@ -1116,6 +1123,8 @@ impl<'a, P: Nlp> Sqp<'a, P> {
         std::mem::swap(&mut v.c, &mut v.trial.c);
         std::mem::swap(&mut v.lin.jac, &mut v.trial.jac);
         std::mem::swap(&mut v.jac_current, &mut v.trial.jac_current);
+        // A trial evaluated with its Jacobian leaves no kept one in use.
+        self.ws.kept.in_use &= !v.jac_current;
         self.ws.linearisations += 1;
         st.lin_id = self.ws.linearisations;
         v.y.copy_from_slice(&v.yq[..m]);

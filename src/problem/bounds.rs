@@ -18,7 +18,8 @@ use crate::sim::integrator::IntegrationError;
 use crate::sim::simulate::{simulate, EndReason, SimOptions, SimResult, SimSetup};
 use crate::units::rad_s_to_rpm;
 
-/// Bisection steps on a clamp time or a power cap (2^-40 of the bracket).
+/// Steps of a search on a clamp time or a power cap at most (bisection: 2^-40 of the
+/// bracket).
 const BISECTIONS: usize = 40;
 
 /// Length of the runs behind the bounds, s: every built-in event ends well within it.
@@ -61,13 +62,21 @@ const CLAMP_TOL_S: f64 = 1e-7;
 /// rising away from it sits this share of a grid cell inside.
 const INSIDE: f64 = 1e-3;
 
-/// The integrator's relative tolerance for the searches' probes at most: they compare
-/// losses and lock-up times far apart from their errors, and run DP5 steps about
+/// The tightest relative tolerance of the integrator for the searches' probes: they
+/// compare losses and lock-up times far apart from their errors, and run DP5 steps about
 /// 2.5 times fewer than 1e-10 takes (the chosen run is simulated at the problem's own).
 const PROBE_RTOL: f64 = 1e-8;
 
+/// The lock-up deadline a least-loss run must meet, as a share of the deadline: the
+/// mesh's lock-up node then lies inside it.
+const DEADLINE_SHARE: f64 = 1.0 - 1e-3;
+
+/// A false-position step beyond the secant's root by this share of it, so that a
+/// bracket forms where the lock-up grows more slowly than the clamp time.
+const OVERSHOOT: f64 = 1.05;
+
 /// The searches' probe options: no recording (the dense output is read for samples
-/// and does not change the steps), and at most [`PROBE_RTOL`].
+/// and does not change the steps), and an rtol no tighter than [`PROBE_RTOL`].
 fn probe_options(opts: &SimOptions) -> SimOptions {
     SimOptions {
         record_dt: None,
@@ -88,8 +97,9 @@ pub fn least_loss_run(
     deadline: Option<f64>,
     needs_target: bool,
 ) -> Option<SimResult> {
+    let aim = deadline.map_or(setup.horizon_s, |d| d * DEADLINE_SHARE);
     let locks = |r: &SimResult| match (deadline, r.lockup_time_s) {
-        (Some(d), Some(t)) => t <= d * (1.0 - 1e-3),
+        (Some(_), Some(t)) => t <= aim,
         (Some(_), None) => false,
         (None, l) => l.is_some(),
     };
@@ -100,7 +110,6 @@ pub fn least_loss_run(
         return None;
     }
     let hi0 = deadline.unwrap_or(setup.horizon_s).min(setup.horizon_s);
-    let aim = deadline.map_or(setup.horizon_s, |d| d * (1.0 - 1e-3));
     let lo = latest_clamp(setup, &probe, (&first, hi0), aim, ok);
     // An earlier clamp locks up earlier and leaves longer to reach the target, so every
     // clamp up to the latest meets the constraints: the loss probes run only until the
@@ -113,19 +122,36 @@ pub fn least_loss_run(
             .map_or(f64::INFINITY, |r| r.slip_loss_j)
     };
     let best = least_loss_clamp(lo, loss);
-    clamp_run(setup, opts, best)
-        .filter(|r| ok(r))
-        .or_else(|| clamp_run(setup, opts, lo))
+    checked_clamp_run(setup, opts, &[best, lo], ok)
+}
+
+/// The first of the clamp times `ts`, each also a little earlier, then the clamp at
+/// once, whose run at the problem's own tolerance is `ok`: the probes' looser tolerance
+/// can leave the latest clamp a rounding error past its aim.
+fn checked_clamp_run(
+    setup: &SimSetup,
+    opts: &SimOptions,
+    ts: &[f64],
+    ok: impl Fn(&SimResult) -> bool,
+) -> Option<SimResult> {
+    ts.iter()
+        .flat_map(|&t| [t, t - 100.0 * CLAMP_TOL_S])
+        .chain([0.0])
+        .filter(|&t| t >= 0.0)
+        .find_map(|t| clamp_run(setup, opts, t).filter(|r| ok(r)))
 }
 
 /// The latest clamp time in [0, `hi`] whose run is `ok`, where the clamp at 0 gave the
 /// `ok` run `first` and a run is `ok` where it locks up by `aim` (and meets whatever
 /// else `ok` asks): 0 when no later clamp is.
 ///
-/// The lock-up time grows with the clamp time, nearly one for one, so the search steps
-/// by false position on g = lock-up - aim (Illinois), the first step by that slope of
-/// one; it bisects where a run does not lock up, and from the first run whose `ok`
-/// disagrees with the sign of g. It ends once the latest `ok` clamp locks up within
+/// The lock-up time grows smoothly with the clamp time, so the search steps on
+/// g = lock-up - aim: by false position between the ends of a bracket (Illinois), by
+/// the secant through the last two `ok` runs (a little beyond its root, so that a
+/// bracket forms) before there is one, the first step by a slope of one; a step past
+/// the bracket probes just inside its end. It bisects where a step would fall behind
+/// lo, where a run that does not lock up has been probed and no secant is known yet, and
+/// from the first run whose `ok` disagrees with the sign of g. It ends once the latest `ok` clamp locks up within
 /// [`CLAMP_TOL_S`] of the aim, or the bracket is that narrow.
 fn latest_clamp(
     setup: &SimSetup,
@@ -135,50 +161,114 @@ fn latest_clamp(
     ok: impl Fn(&SimResult) -> bool,
 ) -> f64 {
     let gap = |r: &SimResult| r.lockup_time_s.map(|t| t - aim);
-    let (mut lo, mut hi) = (0.0, hi);
-    let (Some(mut g_lo), mut g_hi) = (gap(first), None::<f64>) else {
+    let Some(g0) = gap(first) else {
         return 0.0;
     };
-    // The false-position weight of each end (halved when the other end moves twice).
-    let (mut w_lo, mut w_hi) = (g_lo, 0.0);
-    let mut last_moved_lo: Option<bool> = None;
-    let mut secant = true;
-    for _ in 0..BISECTIONS {
-        if -g_lo <= CLAMP_TOL_S || hi - lo <= CLAMP_TOL_S {
-            break;
-        }
-        let width = hi - lo;
-        let guess = match (secant, g_hi) {
-            (false, _) => 0.5 * (lo + hi),
-            (true, Some(_)) => lo + width * w_lo / (w_lo - w_hi),
-            (true, None) => lo - g_lo,
-        };
-        let t = guess.clamp(lo + 0.01 * width, hi - 0.01 * width);
+    search_latest(hi, g0, |t| {
         let run = clamp_run(setup, probe, t);
-        let good = run.as_ref().is_some_and(&ok);
-        let g = run.as_ref().and_then(gap);
-        secant &= match (good, g) {
+        (run.as_ref().is_some_and(&ok), run.as_ref().and_then(gap))
+    })
+    .0
+}
+
+/// [`latest_clamp`]'s search in [0, `hi`] from g(0) = `g0` < 0 on `probe` (is the run
+/// at t `ok`, and its g where it locked up): the latest `ok` clamp time and the probes
+/// it took.
+fn search_latest(hi: f64, g0: f64, probe: impl Fn(f64) -> (bool, Option<f64>)) -> (f64, usize) {
+    let mut b = Bracket::new(hi, g0);
+    let mut probes = 0;
+    while probes < BISECTIONS && -b.g_lo > CLAMP_TOL_S && b.hi - b.lo > CLAMP_TOL_S {
+        let t = b.next();
+        let (good, g) = probe(t);
+        b.update(t, good, g);
+        probes += 1;
+    }
+    (b.lo, probes)
+}
+
+/// [`latest_clamp`]'s state: the bracket [lo, hi] (lo `ok`, hi not), g at its ends
+/// (`g_hi` where hi's run locked up), the false-position weights and the step's rule.
+struct Bracket {
+    lo: f64,
+    hi: f64,
+    g_lo: f64,
+    g_hi: Option<f64>,
+    /// The last `ok` run before lo, for the secant before a bracket forms.
+    prev_ok: Option<(f64, f64)>,
+    /// The false-position weights of the ends (halved when the other end moves twice).
+    w_lo: f64,
+    w_hi: f64,
+    last_moved_lo: Option<bool>,
+    /// hi has been probed and its run did not lock up.
+    hi_unlocked: bool,
+    /// The runs so far agree with the sign of g.
+    secant: bool,
+}
+
+impl Bracket {
+    fn new(hi: f64, g0: f64) -> Bracket {
+        Bracket {
+            lo: 0.0,
+            hi,
+            g_lo: g0,
+            g_hi: None,
+            prev_ok: None,
+            w_lo: g0,
+            w_hi: 0.0,
+            last_moved_lo: None,
+            hi_unlocked: false,
+            secant: true,
+        }
+    }
+
+    /// The next clamp time to probe, strictly inside the bracket.
+    fn next(&self) -> f64 {
+        let width = self.hi - self.lo;
+        let guess = match (self.secant, self.g_hi, self.prev_ok) {
+            (false, _, _) => None,
+            (true, Some(_), _) => Some(self.lo + width * self.w_lo / (self.w_lo - self.w_hi)),
+            (true, None, Some((t, g))) if self.g_lo > g => {
+                // Past the root while lo moves, short of it once hi has: lo then
+                // closes in where the runs beyond the aim do not lock up.
+                let share = match self.last_moved_lo {
+                    Some(false) => 2.0 - OVERSHOOT,
+                    _ => OVERSHOOT,
+                };
+                let slope = (self.g_lo - g) / (self.lo - t);
+                Some(self.lo - share * self.g_lo / slope)
+            }
+            (true, None, _) if self.hi_unlocked => None,
+            (true, None, _) => Some(self.lo - self.g_lo),
+        };
+        // A step past hi probes just below it (the bracket may be all `ok`).
+        let ahead = |t: &f64| t.is_finite() && *t > self.lo;
+        let t = guess.filter(ahead).unwrap_or(0.5 * (self.lo + self.hi));
+        t.clamp(self.lo + 0.01 * width, self.hi - 0.01 * width)
+    }
+
+    /// The run at `t` was `good` (`ok`), with g = `g` where it locked up.
+    fn update(&mut self, t: f64, good: bool, g: Option<f64>) {
+        self.secant &= match (good, g) {
             (true, Some(g)) => g <= 0.0,
-            (true, None) => false,
             (false, Some(g)) => g > 0.0,
-            (false, None) => true,
+            (_, None) => !good,
         };
         if good {
-            (lo, g_lo, w_lo) = (t, g.unwrap_or(0.0), g.unwrap_or(0.0));
-            if last_moved_lo == Some(true) {
-                w_hi *= 0.5;
+            self.prev_ok = Some((self.lo, self.g_lo));
+            let g = g.unwrap_or(0.0);
+            (self.lo, self.g_lo, self.w_lo) = (t, g, g);
+            if self.last_moved_lo == Some(true) {
+                self.w_hi *= 0.5;
             }
         } else {
-            hi = t;
-            g_hi = g;
-            w_hi = g.unwrap_or(0.0);
-            if last_moved_lo == Some(false) {
-                w_lo *= 0.5;
+            (self.hi, self.g_hi, self.hi_unlocked) = (t, g, g.is_none());
+            self.w_hi = g.unwrap_or(0.0);
+            if self.last_moved_lo == Some(false) {
+                self.w_lo *= 0.5;
             }
         }
-        last_moved_lo = Some(good);
+        self.last_moved_lo = Some(good);
     }
-    lo
 }
 
 /// The latest engagement: no force, then F_N,max at the latest clamp that still locks up
@@ -195,7 +285,7 @@ pub fn latest_lockup_run(setup: &SimSetup, opts: &SimOptions) -> Option<SimResul
         setup.horizon_s,
         locks,
     );
-    clamp_run(setup, opts, t)
+    checked_clamp_run(setup, opts, &[t], locks)
 }
 
 /// The clamp time in [0, `latest`] of the least `loss`: the best of a grid, refined by
@@ -628,6 +718,34 @@ mod tests {
             let t = least_loss_clamp(latest, loss);
             assert!((t - at).abs() < 1e-5, "{tag}: {t} against {at}");
             assert!(loss(t) <= loss(at) + 1e-6, "{tag}");
+        }
+    }
+
+    /// The latest clamp is found within the tolerance in a few probes whatever the slope
+    /// of lock-up time against clamp time (a charge's is below one: the brakes close
+    /// the slip meanwhile; a discharge's can be above), and where late clamps do not
+    /// lock up at all within the run (a horizon as the aim).
+    #[test]
+    fn the_latest_clamp_is_found_in_a_few_probes_at_any_slope() {
+        let (aim, hi) = (4.0, 10.0);
+        for slope in [0.05, 0.2, 0.6, 1.0, 1.3, 2.0, 5.0] {
+            let lockup = |t: f64| 1.0 + slope * t;
+            let root = (aim - 1.0) / slope;
+            for horizon_cut in [false, true] {
+                // With the cut, a run that would lock up after the aim never does.
+                let probe = |t: f64| {
+                    let l = lockup(t);
+                    let g = (!horizon_cut || l <= aim).then_some(l - aim);
+                    (l <= aim, g)
+                };
+                let (t, probes) = super::search_latest(hi, lockup(0.0) - aim, probe);
+                let tag = format!("slope {slope}, cut {horizon_cut}");
+                let latest = root.min(hi);
+                let close = lockup(t) >= aim - 2.0 * super::CLAMP_TOL_S
+                    || latest - t <= 2.0 * super::CLAMP_TOL_S;
+                assert!(t <= latest && close, "{tag}: {t} against {latest}");
+                assert!(probes <= 16, "{tag}: {probes} probes");
+            }
         }
     }
 

@@ -49,17 +49,12 @@ pub fn parse_choice(
     n: usize,
 ) -> Result<Option<Choice>, InputError> {
     let Some(v) = v else { return Ok(None) };
-    if v.eq_ignore_ascii_case("all") {
+    if v.trim().eq_ignore_ascii_case("all") {
         return Ok(Some(Choice::All(AllTag::All)));
     }
-    match v.parse::<usize>() {
-        Ok(i) if i >= lo && i < lo + n => Ok(Some(Choice::One(i))),
-        _ => Err(InputError::new(
-            flag,
-            v,
-            format!("must be {lo} to {} or all", lo + n - 1),
-        )),
-    }
+    parse_one_index(flag, v, lo, n)
+        .map(|i| Some(Choice::One(i)))
+        .map_err(|_| InputError::new(flag, v, format!("must be {lo} to {} or all", lo + n - 1)))
 }
 
 impl Problem {

@@ -302,8 +302,9 @@ impl OutDir {
                 }
                 if let Some(input) = policy.inputs.iter().find(|i| lies_in(i, &real)) {
                     return Err(refuse(format!(
-                        "a folder that does not hold the input {} (replacing the folder \
-                         whole would delete it); name another folder, or move the input out",
+                        "it holds the input {}, which replacing the folder whole would \
+                         delete; allowed: a folder that does not hold the input (name \
+                         another folder, or move the input out)",
                         input.display()
                     )));
                 }

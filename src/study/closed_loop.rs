@@ -201,6 +201,9 @@ pub struct ScenarioResult {
     /// Of those, the MPC's whose QP its bounded real-time step missed (held or handed
     /// to clarabel, by `mpc_on_miss`); None for a law that solves no QP.
     pub missed_qp: Option<usize>,
+    /// Of those, the MPC's whose QP ran on an earlier sample's linearisation (its
+    /// Jacobian and factorisation, docs/solver.md); None for a law that solves no QP.
+    pub kept_linearisations: Option<usize>,
 }
 
 /// A controller over the whole set.
@@ -228,6 +231,9 @@ pub struct ControllerSummary {
     /// Samples over the set whose QP the MPC's bounded real-time step missed; None for
     /// a law that solves no QP.
     pub missed_qp: Option<usize>,
+    /// Samples over the set whose QP ran on an earlier sample's linearisation; None for
+    /// a law that solves no QP.
+    pub kept_linearisations: Option<usize>,
 }
 
 /// A scenario of the set, and its clairvoyant optimum.
@@ -782,6 +788,7 @@ fn summarise(
             gap_to_clairvoyant_rel: gap(goal, r.objective, refs[i]).filter(|_| r.verdict.met),
             samples: r.samples.len(),
             missed_qp: r.missed_samples,
+            kept_linearisations: r.kept_linearisations,
         })
         .collect();
     let n = results.len().max(1) as f64;
@@ -804,6 +811,7 @@ fn summarise(
         mean_gap_rel: (!gaps.is_empty()).then(|| gaps.iter().sum::<f64>() / gaps.len() as f64),
         worst_gap_rel: gaps.iter().copied().reduce(f64::max),
         missed_qp: results.iter().map(|r| r.missed_qp).sum(),
+        kept_linearisations: results.iter().map(|r| r.kept_linearisations).sum(),
         results,
     }
 }

@@ -275,6 +275,7 @@ impl ActiveSetQp {
         self.have_guess = false;
         self.values_for = None;
         self.factor_current = false;
+        self.settled = false;
     }
 
     /// Copies the certified step and multipliers into `d`, `y`.

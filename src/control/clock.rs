@@ -31,6 +31,8 @@ pub struct StepTime {
     pub wall_s: f64,
     /// On the thread's CPU clock ([`CPU_CLOCK`]).
     pub cpu_s: f64,
+    /// The step ran a QP (the MPC's real-time step); None for a law that runs none.
+    pub ran_qp: Option<bool>,
 }
 
 /// The calling thread's CPU time, s, from an arbitrary origin.
@@ -63,7 +65,14 @@ pub fn timed<T>(f: impl FnOnce() -> T) -> (T, StepTime) {
         (Some(a), Some(b)) => (b - a).max(0.0),
         _ => wall_s,
     };
-    (out, StepTime { wall_s, cpu_s })
+    (
+        out,
+        StepTime {
+            wall_s,
+            cpu_s,
+            ran_qp: None,
+        },
+    )
 }
 
 #[cfg(test)]

@@ -168,6 +168,12 @@ pub trait SampledController: Send {
     fn kept_linearisations(&self) -> Option<usize> {
         None
     }
+
+    /// Whether the last step ran a QP (the MPC's: not a clamp); None for a control law
+    /// that runs none.
+    fn last_step_ran_qp(&self) -> Option<bool> {
+        None
+    }
 }
 
 /// The held command the simulator sees: a constant between samples.
@@ -283,7 +289,8 @@ pub fn run_loop(
         if k == 1 {
             controller.prepare(&m);
         }
-        let (u, time) = timed(|| controller.command(&m));
+        let (u, mut time) = timed(|| controller.command(&m));
+        time.ran_qp = controller.last_step_ran_qp();
         if !u.is_finite() {
             return Err(KersError::Numerical(format!(
                 "the controller commanded {u} N at t = {:.4} s (scenario {})",

@@ -182,6 +182,8 @@ pub struct Mpc {
     keep_jacobian_within: Option<f64>,
     /// Samples whose QP ran on a kept linearisation.
     kept_jacobians: usize,
+    /// The last sample ran the real-time step (a QP), not a clamp.
+    ran_qp: bool,
 }
 
 impl Clone for Mpc {
@@ -214,6 +216,7 @@ impl Clone for Mpc {
             mismatch: self.mismatch.clone(),
             keep_jacobian_within: self.keep_jacobian_within,
             kept_jacobians: self.kept_jacobians,
+            ran_qp: false,
         }
     }
 }
@@ -280,6 +283,7 @@ impl Mpc {
             mismatch: SlipRateMismatch::default(),
             keep_jacobian_within: Some(KEEP_JACOBIAN_WITHIN),
             kept_jacobians: 0,
+            ran_qp: false,
         })
     }
 
@@ -496,6 +500,10 @@ impl SampledController for Mpc {
     fn kept_linearisations(&self) -> Option<usize> {
         Some(self.kept_jacobians)
     }
+
+    fn last_step_ran_qp(&self) -> Option<bool> {
+        Some(self.ran_qp)
+    }
 }
 
 impl Mpc {
@@ -513,6 +521,7 @@ impl Mpc {
     /// One sample: the estimator, the clamp decisions, the prediction and its SQP
     /// iteration, the command.
     fn sample(&mut self, m: &Measurement) -> f64 {
+        self.ran_qp = false;
         let force_now = m.applied_force.unwrap_or(self.last_command);
         self.update_model(m);
         self.last_applied = force_now;
@@ -588,6 +597,7 @@ impl Mpc {
             self.ws = Some(ws);
         }
         let ws = self.ws.as_mut()?;
+        self.ran_qp = true;
         // No reset: what the last sample's QP learned (its active set) is this one's
         // first guess. The sequence of samples fixes that history, so the loop stays
         // deterministic.

@@ -94,8 +94,9 @@ fn table_of(s: &ClosedLoopStudy, compute: bool) -> String {
         "| controller | constraints met | mean | worst | mean gap | worst gap | QP missed |",
     );
     t.push_str(if compute {
-        " CPU median / p99 / max [µs] | CPU over T/2 | wall p99 / max [µs] | pre-empted |\n\
-         |---|---|---|---|---|---|---|---|---|---|---|\n"
+        " CPU median / p99 / max [µs] | QP samples' CPU median / max [µs] | CPU over T/2 | \
+         wall p99 / max [µs] | pre-empted |\n\
+         |---|---|---|---|---|---|---|---|---|---|---|---|\n"
     } else {
         "\n|---|---|---|---|---|---|---|\n"
     });
@@ -113,8 +114,11 @@ fn table_of(s: &ClosedLoopStudy, compute: bool) -> String {
         ));
         if compute {
             let (cpu, wall) = (&ct.cpu, &ct.wall);
+            let qp = ct.cpu_qp.as_ref().map_or("-".into(), |q| {
+                format!("{:.2} / {:.2}", q.median_us, q.max_us)
+            });
             t.push_str(&format!(
-                " {:.2} / {:.2} / {:.2} | {}/{} | {:.2} / {:.2} | {} |",
+                " {:.2} / {:.2} / {:.2} | {qp} | {}/{} | {:.2} / {:.2} | {} |",
                 cpu.median_us,
                 cpu.p99_us,
                 cpu.max_us,
@@ -135,7 +139,8 @@ fn table_of(s: &ClosedLoopStudy, compute: bool) -> String {
     if compute {
         t.push_str(&format!(
             "Compute time per sample: the thread's CPU time{}, the real-time bound (T/2) \
-             judged on it; pre-empted: samples over T/2 on the wall clock only (the host ran \
+             judged on it; QP samples: the MPC's samples that ran its real-time step, not a \
+             clamp; pre-empted: samples over T/2 on the wall clock only (the host ran \
              something else meanwhile).\n",
             match s.timing.cpu_clock {
                 CpuClock::Thread => "",

@@ -350,6 +350,10 @@ pub struct ComputeTiming {
     /// On the thread's CPU clock: the step's own work, what the real-time bound
     /// (`over_half_period`) is judged on.
     pub cpu: TimeStats,
+    /// On the thread's CPU clock over the samples that ran a QP (the MPC's real-time
+    /// step, not a clamp: the figure its real-time targets are stated on); None for a law
+    /// that runs none.
+    pub cpu_qp: Option<TimeStats>,
     /// On the wall clock: the CPU time and whatever the host ran meanwhile.
     pub wall: TimeStats,
     /// Samples whose wall time passed half the period while their CPU time did not:
@@ -361,11 +365,18 @@ impl ComputeTiming {
     fn of(name: &str, steps: &[StepTime], sample_s: f64) -> ComputeTiming {
         let cpu: Vec<f64> = steps.iter().map(|t| t.cpu_s).collect();
         let wall: Vec<f64> = steps.iter().map(|t| t.wall_s).collect();
+        let cpu_qp: Vec<f64> = steps
+            .iter()
+            .filter(|t| t.ran_qp == Some(true))
+            .map(|t| t.cpu_s)
+            .collect();
+        let runs_qps = steps.iter().any(|t| t.ran_qp.is_some());
         let half = 0.5 * sample_s;
         ComputeTiming {
             name: name.to_string(),
             samples: steps.len(),
             cpu: TimeStats::of(&cpu, sample_s),
+            cpu_qp: runs_qps.then(|| TimeStats::of(&cpu_qp, sample_s)),
             wall: TimeStats::of(&wall, sample_s),
             preempted: steps
                 .iter()
@@ -1023,7 +1034,11 @@ mod tests {
     /// long counts over the bound on both clocks.
     #[test]
     fn a_preempted_step_is_not_over_the_bound() {
-        let step = |wall_s, cpu_s| StepTime { wall_s, cpu_s };
+        let step = |wall_s, cpu_s| StepTime {
+            wall_s,
+            cpu_s,
+            ran_qp: None,
+        };
         let t = 1e-3;
         let steps = [
             step(1e-4, 1e-4),
@@ -1038,5 +1053,27 @@ mod tests {
         assert_eq!(c.preempted, 1);
         assert!((c.cpu.max_us - 700.0).abs() < 1e-9, "{:?}", c.cpu);
         assert!((c.wall.max_us - 900.0).abs() < 1e-9, "{:?}", c.wall);
+        assert!(
+            c.cpu_qp.is_none(),
+            "a law that runs no QP has no QP figures"
+        );
+    }
+
+    /// The QP samples' figures leave out the samples that ran no QP (an MPC's clamp):
+    /// their median is the QP steps' own, however many cheap clamps the run has.
+    #[test]
+    fn the_qp_samples_figures_leave_the_clamps_out() {
+        let step = |cpu_s, qp| StepTime {
+            wall_s: cpu_s,
+            cpu_s,
+            ran_qp: Some(qp),
+        };
+        let mut steps = vec![step(1e-6, false); 5];
+        steps.extend([step(4e-5, true), step(5e-5, true), step(6e-5, true)]);
+        let c = ComputeTiming::of("mpc", &steps, 1e-3);
+        let qp = c.cpu_qp.expect("an MPC's steps run QPs");
+        assert!((qp.median_us - 50.0).abs() < 1e-9, "{qp:?}");
+        assert!((qp.max_us - 60.0).abs() < 1e-9, "{qp:?}");
+        assert!((c.cpu.median_us - 1.0).abs() < 1e-9, "{:?}", c.cpu);
     }
 }

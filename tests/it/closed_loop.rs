@@ -653,6 +653,43 @@ fn with_sensor_noise_the_real_time_step_keeps_the_plan_fresh() {
     meets_every_feasible_scenario_within(&s, 0, 0.5);
 }
 
+/// An MPC on j = 3, gear 7, 1 ms samples, of a problem with a deadline
+/// (min-dissipation-charge) and one with a rate-limited ramp (min-time-charge), with the
+/// problem's constraints and its robust set of plants.
+struct RobustMpc {
+    name: &'static str,
+    goal: kers_opt::problem::Objective,
+    set: kers_opt::problem::constraints::ConstraintSet,
+    scenarios: Vec<kers_opt::control::LoopScenario>,
+    mpc: kers_opt::control::mpc::Mpc,
+}
+
+fn robust_mpcs() -> Vec<RobustMpc> {
+    use kers_opt::control::mpc::Mpc;
+    use kers_opt::ocp::solve::CombinationSolver;
+    use kers_opt::problem::Objective;
+    [
+        ("min-dissipation-charge", Objective::MinDissipation),
+        ("min-time-charge", Objective::MinTime),
+    ]
+    .into_iter()
+    .map(|(name, goal)| {
+        let p = load_problem(name, &[]).unwrap();
+        let set = CombinationSolver::new(&p, 3, 7).unwrap().constraints();
+        let at = p.trigger_state().unwrap();
+        let scenarios = ScenarioSet::Robust.build(&p, 3, 7, &at, &set).unwrap();
+        let mpc = Mpc::new(&p, 3, 7, set, 1e-3, 1).unwrap();
+        RobustMpc {
+            name,
+            goal,
+            set,
+            scenarios,
+            mpc,
+        }
+    })
+    .collect()
+}
+
 /// Real time without a clock: on the robust set of min-dissipation-charge (a hard
 /// deadline) and min-time-charge (a rate-limited ramp), with and without the estimator,
 /// every sample's QP is certified by the active-set prediction (a few factorisations)
@@ -660,20 +697,16 @@ fn with_sensor_noise_the_real_time_step_keeps_the_plan_fresh() {
 /// times themselves are in benches/mpc.rs and results/performance.md.)
 #[test]
 fn every_mpc_sample_is_solved_by_the_prediction_or_a_clamp() {
-    use kers_opt::control::mpc::Mpc;
     use kers_opt::control::run_loop;
-    use kers_opt::ocp::solve::CombinationSolver;
-    use kers_opt::problem::Objective;
 
-    for (name, goal) in [
-        ("min-dissipation-charge", Objective::MinDissipation),
-        ("min-time-charge", Objective::MinTime),
-    ] {
-        let p = load_problem(name, &[]).unwrap();
-        let set = CombinationSolver::new(&p, 3, 7).unwrap().constraints();
-        let at = p.trigger_state().unwrap();
-        let scenarios = ScenarioSet::Robust.build(&p, 3, 7, &at, &set).unwrap();
-        let base = Mpc::new(&p, 3, 7, set, 1e-3, 1).unwrap();
+    for RobustMpc {
+        name,
+        goal,
+        set,
+        scenarios,
+        mpc: base,
+    } in robust_mpcs()
+    {
         for estimator in [false, true] {
             let mut samples = 0;
             for sc in &scenarios {
@@ -707,18 +740,16 @@ fn every_mpc_sample_is_solved_by_the_prediction_or_a_clamp() {
 fn keeping_the_jacobian_changes_no_closed_loop_figure() {
     use kers_opt::control::mpc::Mpc;
     use kers_opt::control::run_loop;
-    use kers_opt::ocp::solve::CombinationSolver;
-    use kers_opt::problem::Objective;
 
-    for (name, goal) in [
-        ("min-dissipation-charge", Objective::MinDissipation),
-        ("min-time-charge", Objective::MinTime),
-    ] {
-        let p = load_problem(name, &[]).unwrap();
-        let set = CombinationSolver::new(&p, 3, 7).unwrap().constraints();
-        let at = p.trigger_state().unwrap();
-        let scenarios = ScenarioSet::Robust.build(&p, 3, 7, &at, &set).unwrap();
-        let base = Mpc::new(&p, 3, 7, set, 1e-3, 1).unwrap().with_estimator();
+    for RobustMpc {
+        name,
+        goal,
+        set,
+        scenarios,
+        mpc,
+    } in robust_mpcs()
+    {
+        let base = mpc.with_estimator();
         let (mut kept, mut samples) = (0, 0);
         for sc in &scenarios {
             let run =

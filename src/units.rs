@@ -1,5 +1,6 @@
 //! Unit conversions at the edges (docs/model.md: SI inside, km/h and rpm only in files,
-//! reports and plots). Every conversion in the crate goes through here.
+//! reports and plots). Every conversion in the crate goes through here, and so does the
+//! rounding of a number to significant digits for people ([`sig`]).
 
 use std::f64::consts::PI;
 
@@ -23,4 +24,19 @@ pub fn kmh_to_m_s(kmh: f64) -> f64 {
 /// m/s to km/h.
 pub fn m_s_to_kmh(v: f64) -> f64 {
     v / M_S_PER_KMH
+}
+
+/// A value with `sig` significant digits, without trailing zeros after the point.
+pub fn sig(v: f64, sig: usize) -> String {
+    if v == 0.0 || !v.is_finite() {
+        return format!("{v}");
+    }
+    let mag = v.abs().log10().floor() as i32;
+    let digits = (sig as i32 - 1 - mag).max(0) as usize;
+    let s = format!("{v:.digits$}");
+    if s.contains('.') {
+        s.trim_end_matches('0').trim_end_matches('.').to_string()
+    } else {
+        s
+    }
 }

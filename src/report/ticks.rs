@@ -2,6 +2,8 @@
 //! log axis), numbers written to a sensible number of digits, and units scaled to the
 //! size of the values shown (J to kJ, N to kN, s to ms).
 
+pub use crate::units::sig;
+
 /// The round step (1, 2 or 5 × 10^k) at or above `raw`.
 fn step_at_least(raw: f64) -> f64 {
     let e = 10f64.powf(raw.log10().floor());
@@ -149,21 +151,6 @@ pub fn tick_text(v: f64, step: f64) -> String {
     };
     let v = if v.abs() < step * 1e-9 { 0.0 } else { v };
     format!("{v:.digits$}")
-}
-
-/// A value with `sig` significant digits, without trailing zeros after the point.
-pub fn sig(v: f64, sig: usize) -> String {
-    if v == 0.0 || !v.is_finite() {
-        return format!("{v}");
-    }
-    let mag = v.abs().log10().floor() as i32;
-    let digits = (sig as i32 - 1 - mag).max(0) as usize;
-    let s = format!("{v:.digits$}");
-    if s.contains('.') {
-        s.trim_end_matches('0').trim_end_matches('.').to_string()
-    } else {
-        s
-    }
 }
 
 /// The unit to show values of `unit` in, at magnitude `magnitude`, and the factor

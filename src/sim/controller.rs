@@ -270,10 +270,7 @@ impl Controller {
     /// tuned 50.00000000000002). The JSON keeps [`ClutchController::spec`], which
     /// round-trips.
     pub fn short_spec(&self) -> String {
-        let g = |v: f64| {
-            let rounded = format!("{v:.*e}", SHOWN_DIGITS - 1);
-            format!("{}", rounded.parse::<f64>().unwrap_or(v))
-        };
+        let g = |v: f64| crate::units::sig(v, SHOWN_DIGITS);
         match self {
             Controller::Pid(p) => p.spec_with(g),
             Controller::Constant(f) => format!("const:{}", g(*f)),

@@ -20,7 +20,9 @@ use crate::error::KersError;
 use crate::model::dynamics::rates;
 use crate::model::plant::{Phase, Plant};
 use crate::ocp::solve::combination_nlp;
-use crate::ocp::sqp::{self, ActiveSetGuess, Nlp, PredictedStep, Sqp, SqpSettings, SqpWorkspace};
+use crate::ocp::sqp::{
+    self, ActiveSetGuess, Nlp, PredictedStep, Sqp, SqpSettings, SqpState, SqpWorkspace,
+};
 use crate::ocp::transcription::{ConstraintSet, Layout, Mesh, Objective, Transcription};
 use crate::problem::Problem;
 use crate::sim::simulate::slip_rate;
@@ -184,6 +186,18 @@ pub struct Mpc {
     kept_jacobians: usize,
     /// The last sample ran the real-time step (a QP), not a clamp.
     ran_qp: bool,
+    /// A sample's vectors, reused so that a sample allocates nothing.
+    buffers: SampleBuffers,
+}
+
+/// The vectors a sample fills, kept across samples: the shifted guess (physical
+/// units), the warm start (scaled; the SQP's iterate, handed back after the run), and
+/// the plan (physical units; it changes places with the previous plan).
+#[derive(Debug, Default)]
+struct SampleBuffers {
+    guess: Vec<f64>,
+    z: Vec<f64>,
+    plan: Vec<f64>,
 }
 
 impl Clone for Mpc {
@@ -217,6 +231,7 @@ impl Clone for Mpc {
             keep_jacobian_within: self.keep_jacobian_within,
             kept_jacobians: self.kept_jacobians,
             ran_qp: false,
+            buffers: SampleBuffers::default(),
         }
     }
 }
@@ -284,6 +299,7 @@ impl Mpc {
             keep_jacobian_within: Some(KEEP_JACOBIAN_WITHIN),
             kept_jacobians: 0,
             ran_qp: false,
+            buffers: SampleBuffers::default(),
         })
     }
 
@@ -350,9 +366,10 @@ impl Mpc {
     }
 
     /// The prediction NLP from measurement `m`, retargeted in place (built anew only
-    /// at the first sample or when its rows change), and the warm start (scaled). None
-    /// when the model sees the plates locked: no slip phase left to control.
-    fn prediction(&mut self, m: &Measurement, force_now: f64) -> Option<Vec<f64>> {
+    /// at the first sample or when its rows change), and the warm start (scaled, in
+    /// `buffers.z`). None when the model sees the plates locked: no slip phase left to
+    /// control.
+    fn prediction(&mut self, m: &Measurement, force_now: f64) -> Option<()> {
         let limits = self.shifted(m.t);
         let x0 = [m.w_w, m.w_f];
         let reused = self.tr.as_mut().is_some_and(|tr| tr.retarget(x0, limits));
@@ -385,22 +402,22 @@ impl Mpc {
             tr.set_force_floor(nodes, PROBE_FRACTION * self.model.f_max, dt);
         }
         // Moved on by the time since it was planned (0 for the plan made at the trigger).
-        let p = Self::shifted_guess((m.t - self.prev_t).max(0.0), layout, phys);
+        let b = &mut self.buffers;
+        Self::shifted_guess((m.t - self.prev_t).max(0.0), layout, phys, &mut b.guess);
+        tr.scale_into(&b.guess, &mut b.z);
         let (lb, ub) = tr.bounds();
-        let z: Vec<f64> = tr
-            .scale(&p)
-            .iter()
-            .zip(lb.iter().zip(ub))
-            .map(|(v, (l, u))| v.clamp(*l, *u))
-            .collect();
-        Some(z)
+        for (v, (l, u)) in b.z.iter_mut().zip(lb.iter().zip(ub)) {
+            *v = v.clamp(*l, *u);
+        }
+        Some(())
     }
 
-    /// The previous solution moved on by `sample_s`: the slip phase's nodes re-sampled
-    /// from there on over the shorter phase (the clutch loss counted from there), the
-    /// locked phase as it was.
-    fn shifted_guess(sample_s: f64, l: &Layout, prev: &[f64]) -> Vec<f64> {
-        let mut p = prev.to_vec();
+    /// The previous solution moved on by `sample_s`, into `p`: the slip phase's nodes
+    /// re-sampled from there on over the shorter phase (the clutch loss counted from
+    /// there), the locked phase as it was.
+    fn shifted_guess(sample_s: f64, l: &Layout, prev: &[f64], p: &mut Vec<f64>) {
+        p.clear();
+        p.extend_from_slice(prev);
         let n1 = l.n1.max(1);
         let t1 = prev[l.t1];
         let t1_new = (t1 - sample_s).max(1e-4);
@@ -421,7 +438,6 @@ impl Mpc {
             p[l.f1 + i] = at(tau, &|k| prev[l.f1 + k]);
         }
         p[l.t1] = t1_new;
-        p
     }
 
     /// F_N of the solution `phys` at `tau` s into the slip phase (linear between nodes).
@@ -434,6 +450,45 @@ impl Mpc {
         let f = |k: usize| phys[layout.f1 + k];
         f(i) + w * (f(i + 1) - f(i))
     }
+}
+
+/// A sample's SQP iterations on `run` from `st`, at most `iterations`, a miss handled
+/// by `on_miss` (counted in `missed`): false when no plan meets the deadline any more
+/// (`can_lock` tells whether the model can still lock up in time), so the caller clamps.
+fn sample_iterations(
+    run: &mut Sqp<'_, Transcription>,
+    st: &mut SqpState,
+    (iterations, on_miss): (usize, MissPolicy),
+    missed: &mut usize,
+    can_lock: impl Fn() -> bool,
+) -> bool {
+    for k in 0..iterations {
+        if k > 0 && run.converged(st).is_some() {
+            break;
+        }
+        match run.predicted_step(st) {
+            // An elastic plan relaxes what it cannot meet: the deadline, if the model
+            // cannot lock up in time any more.
+            PredictedStep::Done(_) if st.linearisation_violated() && !can_lock() => {
+                return false;
+            }
+            PredictedStep::Done(r) => {
+                if r.is_some() {
+                    break;
+                }
+            }
+            PredictedStep::NotPredicted if k > 0 => break,
+            PredictedStep::NotPredicted if !can_lock() => return false,
+            PredictedStep::NotPredicted => {
+                *missed += 1;
+                // Hold: the last plan, moved on by the sample (the warm start).
+                if on_miss == MissPolicy::Hold || run.step(st).is_some() {
+                    break;
+                }
+            }
+        }
+    }
+    true
 }
 
 /// Whether the prediction model, clamping as fast as its actuator's rate limit allows
@@ -474,14 +529,14 @@ impl SampledController for Mpc {
     /// set. Kept as it was when that solve does not converge.
     fn prepare(&mut self, m: &Measurement) {
         let force = m.applied_force.unwrap_or(0.0);
-        let Some(z0) = self.prediction(m, force) else {
+        if self.prediction(m, force).is_none() {
             return;
-        };
+        }
         let Some(tr) = self.tr.as_ref() else {
             return;
         };
         let mut ws = None;
-        let res = sqp::solve_in(tr, &z0, &self.settings, &mut ws, &mut ());
+        let res = sqp::solve_in(tr, &self.buffers.z, &self.settings, &mut ws, &mut ());
         if res.status == sqp::SqpStatus::Solved {
             self.prev = (tr.layout, tr.unscale(&res.z));
             self.prev_t = m.t;
@@ -537,17 +592,18 @@ impl Mpc {
             .model
             .slip(m.w_w, m.w_f, self.model.slip_ratio())
             .max(0.0);
-        let Some(z0) = self.prediction(m, force_now) else {
+        if self.prediction(m, force_now).is_none() {
             // The model sees the plates locked (or about to): clamp.
             self.last_command = self.model.f_max;
             return self.model.f_max;
-        };
-        let Some(phys) = self.iterate(m, force_now, z0) else {
+        }
+        if self.iterate(m, force_now).is_none() {
             return self.clamp();
-        };
-        let u = self.command_from(&phys, force_now, m.t);
+        }
+        let u = self.command_from(&self.buffers.plan, force_now, m.t);
         if let Some(tr) = self.tr.as_ref() {
-            self.prev = (tr.layout, phys);
+            self.prev.0 = tr.layout;
+            std::mem::swap(&mut self.prev.1, &mut self.buffers.plan);
         }
         self.prev_t = m.t;
         self.loss_j += self.model.k * force_now * slip * self.sample_s;
@@ -582,13 +638,14 @@ impl Mpc {
         self.model.k *= ratio.clamp(1.0 - MODEL_STEP, 1.0 + MODEL_STEP);
     }
 
-    /// The sample's SQP iterations from the warm start `z0`, until converged or
-    /// `iterations`: the plan, physical units. A QP the prediction misses after the first
-    /// iteration ends them (the plan so far stands). None when the first QP is missed
-    /// and no plan meets the deadline any more: the caller clamps (as the elastic QP
-    /// would).
-    fn iterate(&mut self, m: &Measurement, force_now: f64, z0: Vec<f64>) -> Option<Vec<f64>> {
+    /// The sample's SQP iterations from the warm start in `buffers.z`, until converged
+    /// or `iterations`: the plan, physical units, into `buffers.plan`. A QP the
+    /// prediction misses after the first iteration ends them (the plan so far stands).
+    /// None when the first QP is missed and no plan meets the deadline any more: the
+    /// caller clamps (as the elastic QP would).
+    fn iterate(&mut self, m: &Measurement, force_now: f64) -> Option<()> {
         let tr = self.tr.as_ref()?;
+        let z0 = std::mem::take(&mut self.buffers.z);
         if self.ws.is_none() {
             let mut ws = SqpWorkspace::new(tr, &z0, &self.settings);
             if let Some(g) = self.nominal_guess.as_ref() {
@@ -611,40 +668,14 @@ impl Mpc {
         }
         // The warm start is close: a full step, not the cold start's cautious radius.
         st.radius = 1.0;
-        for k in 0..self.iterations {
-            if k > 0 && run.converged(&mut st).is_some() {
-                break;
-            }
-            match run.predicted_step(&mut st) {
-                PredictedStep::Done(_)
-                    if st.linearisation_violated() && !can_lock_in_time(tr, force_now, m) =>
-                {
-                    // An elastic plan relaxes what it cannot meet: the deadline, if the
-                    // model cannot lock up in time any more.
-                    return None;
-                }
-                PredictedStep::Done(r) => {
-                    if r.is_some() {
-                        break;
-                    }
-                }
-                PredictedStep::NotPredicted if k > 0 => break,
-                PredictedStep::NotPredicted if !can_lock_in_time(tr, force_now, m) => {
-                    return None;
-                }
-                PredictedStep::NotPredicted => {
-                    self.missed += 1;
-                    if self.on_miss == MissPolicy::Hold {
-                        // The last plan, moved on by the sample (the warm start).
-                        break;
-                    }
-                    if run.step(&mut st).is_some() {
-                        break;
-                    }
-                }
-            }
+        let budget = (self.iterations, self.on_miss);
+        let can_lock = || can_lock_in_time(tr, force_now, m);
+        let planned = sample_iterations(&mut run, &mut st, budget, &mut self.missed, can_lock);
+        if planned {
+            tr.unscale_into(&st.z, &mut self.buffers.plan);
         }
-        Some(tr.unscale(&st.z))
+        self.buffers.z = std::mem::take(&mut st.z);
+        planned.then_some(())
     }
 
     /// The command that realises the plan `phys` over the coming period.

@@ -721,18 +721,26 @@ impl Transcription {
 
     /// Physical values of the decision vector.
     pub fn unscale(&self, z: &[f64]) -> Vec<f64> {
-        z.iter()
-            .enumerate()
-            .map(|(j, v)| v * self.scale_of(j))
-            .collect()
+        let mut phys = Vec::with_capacity(z.len());
+        self.unscale_into(z, &mut phys);
+        phys
+    }
+    /// [`Transcription::unscale`] into `phys`, reusing its capacity.
+    pub fn unscale_into(&self, z: &[f64], phys: &mut Vec<f64>) {
+        phys.clear();
+        phys.extend(z.iter().enumerate().map(|(j, v)| v * self.scale_of(j)));
     }
     /// Scaled values of a physical decision vector (the inverse of
     /// [`Transcription::unscale`]).
     pub fn scale(&self, phys: &[f64]) -> Vec<f64> {
-        phys.iter()
-            .enumerate()
-            .map(|(j, v)| v / self.scale_of(j))
-            .collect()
+        let mut z = Vec::with_capacity(phys.len());
+        self.scale_into(phys, &mut z);
+        z
+    }
+    /// [`Transcription::scale`] into `z`, reusing its capacity.
+    pub fn scale_into(&self, phys: &[f64], z: &mut Vec<f64>) {
+        z.clear();
+        z.extend(phys.iter().enumerate().map(|(j, v)| v / self.scale_of(j)));
     }
 
     /// The lock-up jump (w_w, w_f) -> M (w_w, w_f) of [`crate::model::lockup_jump`],

@@ -2,6 +2,7 @@
 
 mod accuracy;
 mod admissible;
+mod allocations;
 mod analytic;
 mod baselines;
 mod cli;
@@ -9,6 +10,7 @@ mod closed_loop;
 mod common;
 mod conservation;
 mod constraints;
+mod counting;
 mod design;
 mod docs;
 mod fuzz;

@@ -802,41 +802,6 @@ fn an_unconstrained_lqr_matches_the_discrete_riccati_recursion() {
     assert!((s.objective() - cost).abs() < 1e-9 * cost.max(1.0));
 }
 
-/// Counts this thread's heap allocations, to show a solve on a built workspace makes none.
-mod counting {
-    use std::alloc::{GlobalAlloc, Layout, System};
-    use std::cell::Cell;
-
-    pub struct Counting;
-
-    thread_local!(static ALLOCATIONS: Cell<usize> = const { Cell::new(0) });
-
-    fn count() {
-        let _ = ALLOCATIONS.try_with(|c| c.set(c.get() + 1));
-    }
-
-    pub fn allocations() -> usize {
-        ALLOCATIONS.with(Cell::get)
-    }
-
-    unsafe impl GlobalAlloc for Counting {
-        unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-            count();
-            unsafe { System.alloc(layout) }
-        }
-        unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-            unsafe { System.dealloc(ptr, layout) }
-        }
-        unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new: usize) -> *mut u8 {
-            count();
-            unsafe { System.realloc(ptr, layout, new) }
-        }
-    }
-}
-
-#[global_allocator]
-static COUNTING: counting::Counting = counting::Counting;
-
 #[test]
 fn a_solve_on_a_built_workspace_allocates_nothing() {
     let raw = generate(11, Kind::Regular);
@@ -844,11 +809,11 @@ fn a_solve_on_a_built_workspace_allocates_nothing() {
     let mut ipm = RiccatiIpm::new(&qp, tight().with_fallback(false));
     assert_eq!(ipm.solve(&qp).unwrap(), Status::Solved);
     let previous = ipm.solution().clone();
-    let before = counting::allocations();
+    let before = crate::counting::allocations();
     assert_eq!(ipm.solve(&qp).unwrap(), Status::Solved);
     assert_eq!(ipm.solve_warm(&qp, &previous).unwrap(), Status::Solved);
     assert_eq!(
-        counting::allocations(),
+        crate::counting::allocations(),
         before,
         "allocations during the solves"
     );

@@ -544,7 +544,9 @@ impl ActiveSetQp {
 
     /// `sol` = K⁻¹ `rhs` for the factorised guess: x = K_δ⁻¹ b, then x += K_δ⁻¹ (b - K x)
     /// against the exact K (no δ on W), at most `steps` times, or None when there is
-    /// no factorisation or the result is not finite.
+    /// no factorisation or the result is not finite. Where a later step checks the
+    /// residual, the first correction needs no product with K: K_δ x = b to rounding,
+    /// so b - K x = -δ x on W.
     fn solve_refined(&mut self, steps: usize) -> Option<Refinement> {
         let f = self.factor.as_mut()?;
         self.sol.copy_from_slice(&self.rhs);
@@ -552,7 +554,17 @@ impl ActiveSetQp {
         let scale = scale_of(&self.rhs);
         let tol = ROUNDING * scale;
         let mut outcome = Refinement::Stalled;
-        for _ in 0..steps {
+        let known = steps > 1 && self.sol.iter().zip(&self.delta).any(|(x, d)| d * x != 0.0);
+        if known {
+            for ((r, x), d) in self.corr.iter_mut().zip(&self.sol).zip(&self.delta) {
+                *r = -d * x;
+            }
+            f.solve(&mut self.corr);
+            for (x, dx) in self.sol.iter_mut().zip(&self.corr) {
+                *x += dx;
+            }
+        }
+        for _ in usize::from(known)..steps {
             symv(&self.kkt, &self.sol, &mut self.corr);
             // b - K x for the exact K = K_δ + δ on W.
             let mut rn = 0.0f64;

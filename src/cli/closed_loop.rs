@@ -4,13 +4,15 @@
 use std::path::Path;
 use std::process::ExitCode;
 
+use kers_opt::control::SAMPLE_MS_RULE;
 use kers_opt::control::{LoopSettings, MissPolicy, ScenarioSet};
 use kers_opt::error::{InputError, KersError};
+use kers_opt::problem::choice::parse_whole;
 use kers_opt::report;
 use kers_opt::report::closed_loop::{table, write_closed_loop};
 use kers_opt::study::closed_loop::{parse_controllers, run_closed_loop_observed, ClosedLoopJob};
 
-use crate::cli::{number, whole, Loaded, OutTarget, ProblemChoice, ResultsCommand, RunArgs};
+use crate::cli::{Loaded, OutTarget, ProblemChoice, ResultsCommand, RunArgs};
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -26,14 +28,14 @@ pub struct Args {
     #[arg(long, default_value = "robust")]
     pub scenarios: String,
     /// Sample period of the controller, ms (0.01 to 50).
-    #[arg(long, default_value_t = 1.0, value_parser = number, allow_negative_numbers = true)]
-    pub sample_ms: f64,
+    #[arg(long, default_value = "1", allow_hyphen_values = true)]
+    pub sample_ms: String,
     /// A one-sample computation delay: the command from sample k acts from sample k + 1.
     #[arg(long)]
     pub delay: bool,
     /// Seed of the speed-sensor noise (a scenario file sets its size).
-    #[arg(long, default_value_t = 1, value_parser = whole::<u64>, allow_negative_numbers = true)]
-    pub seed: u64,
+    #[arg(long, default_value = "1", allow_hyphen_values = true)]
+    pub seed: String,
     /// For the mpc and mpc+estimator controllers (the others solve no QP): what a sample
     /// does when the real-time step (the last sample's active set, repaired by at most 5
     /// changes, then at most 10 changes of the dual active-set method, one factorisation
@@ -69,18 +71,14 @@ pub enum OnMiss {
 pub fn run(a: Args) -> Result<ExitCode, KersError> {
     let Loaded { problem, cft, gear } = a.target.load()?;
     problem.goal()?;
-    if !a.sample_ms.is_finite() {
-        return Err(InputError::new(
-            "--sample-ms",
-            a.sample_ms.to_string(),
-            "a sample period from 0.01 to 50 ms",
-        )
-        .into());
-    }
+    let sample_ms = match a.sample_ms.trim().parse::<f64>() {
+        Ok(v) if v.is_finite() => v,
+        _ => return Err(InputError::new("--sample-ms", &a.sample_ms, SAMPLE_MS_RULE).into()),
+    };
     let settings = LoopSettings::default()
-        .with_sample_s(a.sample_ms * 1e-3)?
+        .with_sample_s(sample_ms * 1e-3)?
         .with_delay(a.delay)
-        .with_seed(a.seed)
+        .with_seed(parse_whole("--seed", &a.seed, 0, None)?)
         .with_on_miss(match a.mpc_on_miss {
             OnMiss::Hold => MissPolicy::Hold,
             OnMiss::Solve => MissPolicy::Solve,

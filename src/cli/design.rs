@@ -23,7 +23,12 @@ pub struct Args {
     /// Built-in problem name (see `kers-opt problems`) or path to a problem JSON file.
     pub problem: String,
     /// An axis: PATH=A:B:N[:log], PATH a problem field as --set takes it (once or twice).
-    #[arg(long, value_name = "PATH=A:B:N[:log]", required = true)]
+    #[arg(
+        long,
+        value_name = "PATH=A:B:N[:log]",
+        required = true,
+        allow_hyphen_values = true
+    )]
     pub vary: Vec<String>,
     /// What each point runs: solve (the OCP over the ratios), tune (argmin on the gains),
     /// simulate (one controller), or lap (one strategy's lap of a lap problem).
@@ -34,11 +39,11 @@ pub struct Args {
     pub strategy: Option<String>,
     /// CFT ratio index 0..7 (solve: or all; default: the problem's choices; tune,
     /// simulate: default the optimum's at each point, else scenario.cft_index).
-    #[arg(long, allow_negative_numbers = true)]
+    #[arg(long, allow_hyphen_values = true)]
     pub cft: Option<String>,
     /// Gear 1..7 (solve: or all; default: the problem's choices; tune, simulate: chosen
     /// as the ratio is).
-    #[arg(long, allow_negative_numbers = true)]
+    #[arg(long, allow_hyphen_values = true)]
     pub gear: Option<String>,
     /// tune: the family (p, pi, pid; default pi). simulate: the controller, e.g. p:50
     /// (default: the problem's).

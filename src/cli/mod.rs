@@ -25,21 +25,6 @@ use kers_opt::error::{InputError, KersError};
 use kers_opt::problem::{self, Problem};
 use kers_opt::report::{OutDir, OutPolicy};
 
-/// A whole-number option (0 or more), refused in words (clap names the option and the
-/// value before the message).
-pub fn whole<T: std::str::FromStr>(s: &str) -> Result<T, String> {
-    s.trim()
-        .parse()
-        .map_err(|_| "must be a whole number, 0 or more, e.g. 3".to_string())
-}
-
-/// A number option, refused in words.
-pub fn number(s: &str) -> Result<f64, String> {
-    s.trim()
-        .parse()
-        .map_err(|_| "must be a number, e.g. 2.5".to_string())
-}
-
 /// `--force`, declared once for every command that writes a results folder.
 #[derive(clap::Args)]
 pub struct ForceArg {
@@ -188,12 +173,13 @@ pub struct ProblemChoice {
     pub problem: String,
     /// CFT ratio index 0..7 (0 = 1/12); default: the optimum's where the problem has an
     /// objective (solved first), else scenario.cft_index.
-    // Text, read against the problem's lists: a refused -1 gets the range allowed, as 9.
-    #[arg(long, allow_negative_numbers = true)]
+    // Text, read against the problem's lists: a refused -1 or -x gets the range allowed,
+    // as 9 does (a value may start with '-').
+    #[arg(long, allow_hyphen_values = true)]
     pub cft: Option<String>,
     /// Gear 1..7; default: the optimum's where the problem has an objective, else
     /// scenario.gear.
-    #[arg(long, allow_negative_numbers = true)]
+    #[arg(long, allow_hyphen_values = true)]
     pub gear: Option<String>,
     /// Override a problem field by its JSON path, e.g. --set scenario.horizon_s=8
     #[arg(long = "set", value_name = "KEY=VALUE")]

@@ -5,19 +5,20 @@ use std::path::Path;
 use std::process::ExitCode;
 
 use kers_opt::error::KersError;
+use kers_opt::problem::choice::parse_whole;
 use kers_opt::report;
 use kers_opt::report::study::write_pareto;
-use kers_opt::study::pareto::{check_request, pareto_observed};
+use kers_opt::study::pareto::{pareto_observed, MAX_POINTS};
 
-use crate::cli::{whole, Loaded, OutTarget, ProblemChoice, ResultsCommand, RunArgs};
+use crate::cli::{Loaded, OutTarget, ProblemChoice, ResultsCommand, RunArgs};
 
 #[derive(clap::Args)]
 pub struct Args {
     #[command(flatten)]
     pub target: ProblemChoice,
     /// Grid points on the deadline axis (2 to 200).
-    #[arg(long, default_value_t = 8, value_parser = whole::<usize>, allow_negative_numbers = true)]
-    pub points: usize,
+    #[arg(long, default_value = "8", allow_hyphen_values = true)]
+    pub points: String,
     #[command(flatten)]
     pub run: RunArgs,
 }
@@ -32,9 +33,8 @@ impl ResultsCommand for Args {
 }
 
 pub fn run(a: Args) -> Result<ExitCode, KersError> {
+    let points = parse_whole("--points", &a.points, 2, Some(MAX_POINTS as u64))? as usize;
     let Loaded { problem, cft, gear } = a.target.load()?;
-    let points = a.points;
-    check_request(points)?;
     let mut out = a.open_for("pareto", &problem)?;
     let progress = a
         .run

@@ -5,24 +5,24 @@ use std::process::ExitCode;
 
 use kers_opt::error::KersError;
 use kers_opt::ocp;
-use kers_opt::problem::{self, choice};
+use kers_opt::problem::{self, choice, MAX_INTERVALS};
 use kers_opt::report;
 
-use crate::cli::{whole, OutTarget, ResultsCommand, RunArgs};
+use crate::cli::{OutTarget, ResultsCommand, RunArgs};
 
 #[derive(clap::Args)]
 pub struct Args {
     /// Built-in problem name or path to a problem JSON file.
     pub problem: String,
     /// CFT ratio index 0..7, or all (default: the problem's choices).
-    #[arg(long, allow_negative_numbers = true)]
+    #[arg(long, allow_hyphen_values = true)]
     pub cft: Option<String>,
     /// Gear 1..7, or all (discharge; default: the problem's choices).
-    #[arg(long, allow_negative_numbers = true)]
+    #[arg(long, allow_hyphen_values = true)]
     pub gear: Option<String>,
-    /// Intervals in each phase (slip and locked).
-    #[arg(long, value_parser = whole::<usize>, allow_negative_numbers = true)]
-    pub intervals: Option<usize>,
+    /// Intervals in each phase (slip and locked), 1 to 2000.
+    #[arg(long, allow_hyphen_values = true)]
+    pub intervals: Option<String>,
     /// Override a problem field by its JSON path, e.g. --set constraints.rate_limit=null
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub set: Vec<String>,
@@ -40,11 +40,17 @@ impl ResultsCommand for Args {
 }
 
 pub fn run(a: Args) -> Result<ExitCode, KersError> {
+    let intervals = a
+        .intervals
+        .as_deref()
+        .map(|v| choice::parse_whole("--intervals", v, 1, Some(MAX_INTERVALS as u64)))
+        .transpose()?
+        .map(|n| n as usize);
     let (text, origin) = problem::read_problem_text(&a.problem)?;
     // A lap problem is refused as such, before --intervals sets its mesh.
     problem::parse_problem(&text, &origin, &a.set)?.require_event()?;
     let problem =
-        choice::parse_problem_with_intervals(&text, &origin, &a.set, a.intervals, "--intervals")?;
+        choice::parse_problem_with_intervals(&text, &origin, &a.set, intervals, "--intervals")?;
     let (cft, gear) =
         problem.parse_cft_gear(["--cft", "--gear"], a.cft.as_deref(), a.gear.as_deref())?;
     problem.goal()?;

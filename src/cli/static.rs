@@ -35,7 +35,7 @@ pub struct Args {
     #[arg(long, value_enum, default_value = "default")]
     pub preset: PresetArg,
     /// Gear 1..7 (the engine inertia depends on it).
-    #[arg(long, default_value = "7", allow_negative_numbers = true)]
+    #[arg(long, default_value = "7", allow_hyphen_values = true)]
     pub gear: String,
     #[command(flatten)]
     pub out: OutArgs,

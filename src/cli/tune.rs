@@ -5,12 +5,13 @@ use std::process::ExitCode;
 use std::sync::Arc;
 
 use kers_opt::error::KersError;
+use kers_opt::problem::choice::parse_whole;
 use kers_opt::report;
 use kers_opt::report::tuning::{tune_line, write_tune};
 use kers_opt::tune::job::{run_tune, TuneJob};
 use kers_opt::tune::{ControllerKind, Method, Metric, TuneSettings};
 
-use crate::cli::{whole, Loaded, OutTarget, ProblemChoice, ResultsCommand, RunArgs};
+use crate::cli::{Loaded, OutTarget, ProblemChoice, ResultsCommand, RunArgs};
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -29,14 +30,14 @@ pub struct Args {
     #[arg(long)]
     pub metric: Option<String>,
     /// PSO seed (the run is deterministic for a seed).
-    #[arg(long, default_value_t = 1, value_parser = whole::<u64>, allow_negative_numbers = true)]
-    pub seed: u64,
+    #[arg(long, default_value = "1", allow_hyphen_values = true)]
+    pub seed: String,
     /// Iteration limit of the argmin solver (default 200 for nelder-mead, 40 for pso).
-    #[arg(long, value_parser = whole::<u64>, allow_negative_numbers = true)]
-    pub max_iterations: Option<u64>,
+    #[arg(long, allow_hyphen_values = true)]
+    pub max_iterations: Option<String>,
     /// Search bounds, e.g. kp=1:5000,ki=0.01:100 (default kp 1:2000, ki 0.01:2000,
     /// kd 1e-4:10). A gain that ends on a bound is flagged: widen the bound and tune again.
-    #[arg(long, value_name = "GAIN=LO:HI,...")]
+    #[arg(long, value_name = "GAIN=LO:HI,...", allow_hyphen_values = true)]
     pub bounds: Option<String>,
     #[command(flatten)]
     pub run: RunArgs,
@@ -56,15 +57,16 @@ pub fn run(a: Args) -> Result<ExitCode, KersError> {
     let kind: ControllerKind = a.controller.parse()?;
     let method: Method = a.method.parse()?;
     let metric: Option<Metric> = a.metric.as_deref().map(str::parse).transpose()?;
-    let mut settings = TuneSettings::new(method).with_seed(a.seed);
-    if let Some(n) = a.max_iterations {
-        settings = settings.with_max_iterations(n)?;
+    let seed = parse_whole("--seed", &a.seed, 0, None)?;
+    let mut settings = TuneSettings::new(method).with_seed(seed);
+    if let Some(n) = a.max_iterations.as_deref() {
+        settings = settings.with_max_iterations(parse_whole("--max-iterations", n, 1, None)?)?;
     }
-    let mut out = a.open_for("tune", &problem)?;
     if let Some(b) = a.bounds.as_deref() {
         let (lo, hi) = kers_opt::tune::gains::parse_bounds(kind, b)?;
         settings = settings.with_bounds(lo, hi)?;
     }
+    let mut out = a.open_for("tune", &problem)?;
     let job = TuneJob {
         kind,
         settings,

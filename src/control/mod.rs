@@ -78,8 +78,11 @@ impl Default for LoopSettings {
     }
 }
 
+/// What `--sample-ms` allows.
+pub const SAMPLE_MS_RULE: &str = "must be a number from 0.01 to 50 (the sample period, ms)";
+
 impl LoopSettings {
-    /// The sample period, s: from 10 µs to 50 ms.
+    /// The sample period, s: from 10 µs to 50 ms ([`SAMPLE_MS_RULE`]).
     pub fn with_sample_s(mut self, sample_s: f64) -> Result<Self, InputError> {
         if !(1e-5..=0.05).contains(&sample_s) {
             // The period in ms as the user wrote it: 12 significant digits hide the
@@ -90,7 +93,7 @@ impl LoopSettings {
             return Err(InputError::new(
                 "--sample-ms",
                 ms.to_string(),
-                "a sample period from 0.01 to 50 ms",
+                SAMPLE_MS_RULE,
             ));
         }
         self.sample_s = sample_s;

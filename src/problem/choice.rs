@@ -31,6 +31,25 @@ pub fn parse_one_index(flag: &str, v: &str, lo: usize, n: usize) -> Result<usize
     }
 }
 
+/// What a whole-number option allows: from `lo` to `hi`, or from `lo` up when `hi` is
+/// None (a seed, an iteration limit).
+pub fn whole_rule(lo: u64, hi: Option<u64>) -> String {
+    match hi {
+        Some(hi) => format!("must be a whole number from {lo} to {hi}"),
+        None => format!("must be a whole number, {lo} or more"),
+    }
+}
+
+/// A whole number from `lo` to `hi` (or up, when `hi` is None), as written (`flag` names
+/// the option): anything else (a negative number, a fraction, a word) is refused with
+/// [`whole_rule`].
+pub fn parse_whole(flag: &str, v: &str, lo: u64, hi: Option<u64>) -> Result<u64, InputError> {
+    match v.trim().parse::<u64>() {
+        Ok(n) if n >= lo && hi.is_none_or(|hi| n <= hi) => Ok(n),
+        _ => Err(InputError::new(flag, v, whole_rule(lo, hi))),
+    }
+}
+
 /// [`parse_one_index`] of `v` when it is given.
 pub fn parse_index(
     flag: &str,

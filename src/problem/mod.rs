@@ -377,6 +377,9 @@ impl Default for Choices {
     }
 }
 
+/// Most shooting intervals in a phase (`mesh.slip_intervals`, `mesh.locked_intervals`).
+pub const MAX_INTERVALS: usize = 2000;
+
 /// Mesh of the multiple-shooting transcription.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields, default)]

@@ -4,7 +4,9 @@
 
 use crate::error::InputError;
 use crate::model::plant::Direction;
-use crate::problem::{Choice, Limit, Objective, Problem, ProblemKind, MIN_DURATION_S};
+use crate::problem::{
+    Choice, Limit, Objective, Problem, ProblemKind, MAX_INTERVALS, MIN_DURATION_S,
+};
 use crate::units::kmh_to_m_s;
 
 /// A real value and its closed allowed interval, with the unit for the message.
@@ -231,8 +233,20 @@ impl Problem {
             count("choices.gear", g, 1, p.gear_ratios.len(), " or \"all\"")?;
         }
         let (m, so, it) = (&f.mesh, &f.solver, &f.integrator);
-        count("mesh.slip_intervals", m.slip_intervals, 1, 2000, "")?;
-        count("mesh.locked_intervals", m.locked_intervals, 1, 2000, "")?;
+        count(
+            "mesh.slip_intervals",
+            m.slip_intervals,
+            1,
+            MAX_INTERVALS,
+            "",
+        )?;
+        count(
+            "mesh.locked_intervals",
+            m.locked_intervals,
+            1,
+            MAX_INTERVALS,
+            "",
+        )?;
         count("mesh.substeps", m.substeps, 1, 100, "")?;
         count("solver.max_iterations", so.max_iterations, 1, 100_000, "")?;
         count("integrator.max_steps", it.max_steps, 1, 100_000_000, "")?;

@@ -150,7 +150,7 @@ pub fn check_request(n_points: usize) -> Result<(), InputError> {
         return Err(InputError::new(
             "--points",
             n_points.to_string(),
-            format!("2 to {MAX_POINTS}"),
+            crate::problem::choice::whole_rule(2, Some(MAX_POINTS as u64)),
         ));
     }
     Ok(())

@@ -116,7 +116,8 @@ impl TuneSettings {
     /// The iteration limit of the argmin solver, at least 1.
     pub fn with_max_iterations(mut self, n: u64) -> Result<Self, InputError> {
         if n == 0 {
-            return Err(InputError::new("--max-iterations", "0", "at least 1"));
+            let rule = crate::problem::choice::whole_rule(1, None);
+            return Err(InputError::new("--max-iterations", "0", rule));
         }
         self.max_iterations = n;
         Ok(self)

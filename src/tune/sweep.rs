@@ -55,7 +55,12 @@ fn parse_values(field: &str, s: &str, gains: bool) -> Result<Vec<f64>, InputErro
     let n: usize = parts[2]
         .trim()
         .parse()
-        .map_err(|_| bad("N is not a whole number"))?;
+        .ok()
+        .filter(|n| (1..=MAX_POINTS).contains(n))
+        .ok_or_else(|| {
+            let rule = crate::problem::choice::whole_rule(1, Some(MAX_POINTS as u64));
+            bad(&format!("N {rule}"))
+        })?;
     let log = parts.len() == 4;
     if !(a.is_finite() && b.is_finite()) {
         return Err(bad("A and B must be finite numbers"));
@@ -66,14 +71,8 @@ fn parse_values(field: &str, s: &str, gains: bool) -> Result<Vec<f64>, InputErro
     if b < a {
         return Err(bad("B must not be below A"));
     }
-    if n == 0 {
-        return Err(bad("N must be at least 1"));
-    }
     if n == 1 && a != b {
         return Err(bad("one point (N = 1) needs A = B"));
-    }
-    if n > MAX_POINTS {
-        return Err(bad(&format!("N must be at most {MAX_POINTS}")));
     }
     if log && a <= 0.0 {
         return Err(bad("a log range needs A > 0"));

@@ -261,7 +261,10 @@ fn the_command_refuses_bad_requests_before_anything_runs() {
     let cases: &[(&[&str], &str)] = &[
         (&["--sample-ms", "0"], "--sample-ms"),
         (&["--sample-ms", "NaN"], "--sample-ms"),
-        (&["--sample-ms", "51"], "--sample-ms = 51: a sample period"),
+        (
+            &["--sample-ms", "51"],
+            "--sample-ms = 51: must be a number from 0.01 to 50",
+        ),
         (&["--controller", "mpcc"], "--controller = mpcc"),
         (&["--controller", "p:50;wobble"], "--controller = wobble"),
         (&["--controller", "pïd:1,2,3"], "--controller"),

@@ -337,8 +337,8 @@ fn each_rule_is_stated_once() {
     for (args, says) in [
         (
             &["sweep", "charge", "--controller", "p", "--kp", "1:2:0"][..],
-            "--kp = 1:2:0: N must be at least 1 (a range is A:B:N, N values from A to B, or \
-             A:B:N:log, geometric)",
+            "--kp = 1:2:0: N must be a whole number from 1 to 10000000 (a range is A:B:N, N \
+             values from A to B, or A:B:N:log, geometric)",
         ),
         (
             &["tune", "charge", "--controller", "p", "--bounds", "kp=0:5"],
@@ -372,15 +372,15 @@ fn a_number_option_is_refused_in_words() {
         ),
         (
             &["pareto", "min-time-charge", "--points", "x"],
-            "must be a whole number, 0 or more",
+            "--points = x: must be a whole number from 2 to 200",
         ),
         (
             &["closed-loop", "min-time-charge", "--sample-ms", "fast"],
-            "invalid value 'fast' for '--sample-ms <SAMPLE_MS>': must be a number",
+            "--sample-ms = fast: must be a number from 0.01 to 50 (the sample period, ms)",
         ),
         (
             &["tune", "charge", "--controller", "p", "--seed", "1e3"],
-            "must be a whole number, 0 or more",
+            "--seed = 1e3: must be a whole number, 0 or more",
         ),
     ] {
         let o = kers(args);
@@ -464,7 +464,7 @@ fn a_negative_number_given_apart_from_its_option_gets_the_range_allowed() {
         ),
         (
             vec!["closed-loop", "min-time-charge", "--sample-ms", "-1"],
-            "--sample-ms = -1: a sample period from 0.01 to 50 ms",
+            "--sample-ms = -1: must be a number from 0.01 to 50 (the sample period, ms)",
         ),
     ] {
         for joined in [false, true] {
@@ -481,6 +481,106 @@ fn a_negative_number_given_apart_from_its_option_gets_the_range_allowed() {
             assert_eq!(o.status.code(), Some(2), "{a:?}: {err}");
             assert!(err.contains(says), "{a:?}: {says:?} not in {err}");
             assert!(!err.contains("tip:"), "{a:?}: {err}");
+        }
+    }
+}
+
+/// Every option that takes an index, a number or a list of numbers reads a value that
+/// starts with '-' as its value, whatever follows the '-': refused by that option in its
+/// own words, not by clap's "to pass '-x' as a value" tip.
+#[test]
+fn a_value_with_a_leading_minus_is_refused_by_its_option() {
+    let vary = "params.mass_kg=700:800:2";
+    let sweep = ["sweep", "charge", "--controller", "p", "--kp", "1:2:2"];
+    let tune = ["tune", "charge", "--controller", "p"];
+    let cases: Vec<(Vec<&str>, &str)> = vec![
+        (vec!["solve", "min-time-charge"], "--cft"),
+        (vec!["solve", "min-time-discharge"], "--gear"),
+        (vec!["solve", "min-time-charge"], "--intervals"),
+        (vec!["simulate", "charge"], "--cft"),
+        (vec!["simulate", "charge"], "--gear"),
+        (vec!["compare", "min-time-charge"], "--gear"),
+        (vec!["static", "charge"], "--gear"),
+        (vec!["design", "min-time-charge", "--vary", vary], "--cft"),
+        (vec!["design", "min-time-charge", "--vary", vary], "--gear"),
+        (vec!["design", "min-time-charge"], "--vary"),
+        (vec!["pareto", "min-time-charge"], "--points"),
+        (vec!["pareto", "min-time-charge"], "--cft"),
+        (tune.to_vec(), "--seed"),
+        (tune.to_vec(), "--max-iterations"),
+        (tune.to_vec(), "--bounds"),
+        (tune.to_vec(), "--cft"),
+        (sweep.to_vec(), "--ki"),
+        (sweep.to_vec(), "--shard"),
+        (sweep.to_vec(), "--gear"),
+        (vec!["closed-loop", "min-time-charge"], "--sample-ms"),
+        (vec!["closed-loop", "min-time-charge"], "--seed"),
+        (vec!["closed-loop", "min-time-charge"], "--cft"),
+    ];
+    for (args, option) in cases {
+        for value in ["-x", "-", "-all", "-é"] {
+            let mut a = args.clone();
+            a.extend([option, value]);
+            let o = kers(&a);
+            let err = stderr(&o);
+            assert_eq!(o.status.code(), Some(2), "{a:?}: {err}");
+            let says = format!("error: invalid input: {option} = {value}: ");
+            assert!(err.starts_with(&says), "{a:?}: {says:?} not in {err}");
+            assert!(
+                !err.contains("tip:") && !err.contains("'--"),
+                "{a:?}: {err}"
+            );
+            assert_eq!(err.lines().count(), 1, "{a:?}: {err}");
+            no_rust(&err);
+        }
+    }
+}
+
+/// Every whole-number option says what it allows the same way, with the limits the run
+/// enforces: a mesh of 1 to 2000 intervals (the problem file's mesh.slip_intervals), a
+/// front of 2 to 200 points (`pareto --help`), at least one iteration, any seed.
+#[test]
+fn every_count_option_states_its_range_the_same_way() {
+    let tune = ["tune", "charge", "--controller", "p"];
+    let cases: Vec<(Vec<&str>, &str, &str, &[&str])> = vec![
+        (
+            vec!["solve", "min-time-charge"],
+            "--intervals",
+            "from 1 to 2000",
+            &["-5", "0", "2001", "2.5", "x", "1e3"],
+        ),
+        (
+            vec!["pareto", "min-time-charge"],
+            "--points",
+            "from 2 to 200",
+            &["-5", "0", "1", "201", "2.5", "x"],
+        ),
+        (
+            tune.to_vec(),
+            "--max-iterations",
+            ", 1 or more",
+            &["-5", "0", "2.5", "x"],
+        ),
+        (tune.to_vec(), "--seed", ", 0 or more", &["-5", "2.5", "x"]),
+        (
+            vec!["closed-loop", "min-time-charge"],
+            "--seed",
+            ", 0 or more",
+            &["-5", "2.5", "x"],
+        ),
+    ];
+    for (args, option, range, values) in cases {
+        for value in values {
+            let mut a = args.clone();
+            a.extend([option, value]);
+            let o = kers(&a);
+            let err = stderr(&o);
+            assert_eq!(o.status.code(), Some(2), "{a:?}: {err}");
+            let says = format!(
+                "error: invalid input: {option} = {value}: must be a whole number{}{range}\n",
+                if range.starts_with(',') { "" } else { " " }
+            );
+            assert_eq!(err, says, "{a:?}");
         }
     }
 }

@@ -13,10 +13,13 @@ macro_rules! results_note {
     () => {
         "The folder (or --out) is replaced whole by a run that writes its results (exit code 0
 or 3): no file of an earlier run is left beside the new ones. It carries a .kers-opt
-marker file. A run that fails or is killed leaves the previous folder as it was. A
-non-empty folder without the marker is refused (exit code 2, nothing written) unless
---force; the root, home and current folders (or one holding them) are always refused, and
-so is a folder that holds a file the run reads (the problem file, a scenario file, a shard)."
+marker file (its line begins \"written by kers-opt\"). A run that fails or is killed
+leaves the previous folder as it was; stopped by Ctrl-C, SIGTERM or SIGHUP, nothing beside
+it either (after a SIGKILL, the next run on the folder removes its hidden staging folder). A
+non-empty folder without the marker (or whose .kers-opt is some other file) is refused
+(exit code 2, nothing written) unless --force; the root, home and current folders (or one
+holding them) are always refused, and so is a folder that holds a file the run reads (the
+problem file, a scenario file, a shard)."
     };
 }
 
@@ -393,6 +396,7 @@ fn main() -> ExitCode {
     unsafe {
         libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
+    cli::signals::clean_up_on_termination();
     let cli = Cli::parse();
     match run(cli) {
         Ok(code) => code,

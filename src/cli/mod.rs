@@ -13,6 +13,7 @@ pub mod problems;
 pub mod progress;
 pub mod report;
 pub mod schema;
+pub mod signals;
 pub mod simulate;
 pub mod solve;
 pub mod r#static;

@@ -10,6 +10,7 @@ pub mod layout;
 pub mod plot;
 pub mod simulation;
 pub mod solution;
+mod staged;
 pub mod statics;
 pub mod study;
 pub mod style;
@@ -17,16 +18,72 @@ pub mod ticks;
 pub mod tuning;
 
 use std::ffi::OsString;
-use std::io::Write;
+use std::io::{Read, Write};
 use std::path::{Path, PathBuf};
 
 use serde::Serialize;
 
 use crate::error::{InputError, KersError};
 
+pub use staged::discard_staged;
+
 /// The marker file kers-opt writes into every result folder. A non-empty folder
 /// without it is not replaced unless the user says `--force`.
 pub const MARKER: &str = ".kers-opt";
+
+/// The marker's one line is `MARKER_START`, the version and the command, `MARKER_END`:
+/// how a folder kers-opt wrote is told from one that holds a `.kers-opt` file of the
+/// user's own.
+const MARKER_START: &str = "written by kers-opt ";
+const MARKER_END: &str = ": the next run that writes here replaces this folder whole";
+
+/// What a folder's [`MARKER`] says about who wrote the folder.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Marker {
+    /// No file of that name.
+    Missing,
+    /// One kers-opt wrote.
+    Ours,
+    /// A file of that name that kers-opt did not write (or a folder, or a link).
+    Foreign,
+}
+
+/// The marker of `dir`: kers-opt's when it is a plain file whose first line is the one
+/// [`OutDir::create`] writes.
+fn marker_of(dir: &Path) -> Marker {
+    let path = dir.join(MARKER);
+    let Ok(meta) = std::fs::symlink_metadata(&path) else {
+        return Marker::Missing;
+    };
+    let mut head = Vec::new();
+    let read = meta.is_file()
+        && std::fs::File::open(&path)
+            .and_then(|f| f.take(1024).read_to_end(&mut head))
+            .is_ok();
+    let first = head.split(|&b| b == b'\n').next().unwrap_or_default();
+    match std::str::from_utf8(first) {
+        Ok(line) if read && line.starts_with(MARKER_START) && line.ends_with(MARKER_END) => {
+            Marker::Ours
+        }
+        _ => Marker::Foreign,
+    }
+}
+
+/// Why a non-empty folder with this marker may not be replaced without `--force`.
+fn unmarked_refusal(marker: Marker) -> Option<String> {
+    let why = match marker {
+        Marker::Ours => return None,
+        Marker::Missing => "a non-empty folder that kers-opt did not write".to_string(),
+        Marker::Foreign => format!(
+            "a non-empty folder that kers-opt did not write: its {MARKER} file is not the \
+             marker kers-opt writes (a first line \"{MARKER_START}...\")"
+        ),
+    };
+    Some(format!(
+        "{why}; allowed: an empty or new folder, or one kers-opt wrote (it has a {MARKER} \
+         marker); pass --force to replace it (everything in it is then deleted)"
+    ))
+}
 
 /// Shares below this are below what the numbers resolve (the simulator's rtol is 1e-10,
 /// the SQP's feasibility 1e-8 of the scales): they print as an unsigned zero.
@@ -243,8 +300,9 @@ fn lies_in(input: &Path, real: &Path) -> bool {
 /// [`MARKER`]), which [`OutDir::commit`] swaps in for the old folder; the old one is then
 /// removed. A run that fails or is killed before the swap leaves the previous folder
 /// exactly as it was, and a successful one leaves only its own files. Dropping an
-/// uncommitted `OutDir` removes the staging folder; the next run on the same folder
-/// removes those of killed runs.
+/// uncommitted `OutDir` removes the staging folder, and so does [`discard_staged`] for a
+/// process ended by a signal; the next run on the same folder removes those of killed
+/// runs.
 #[derive(Debug)]
 pub struct OutDir {
     /// The folder as the user named it.
@@ -256,13 +314,15 @@ pub struct OutDir {
     /// empty) when the run fails, so that a failed run leaves nothing behind.
     created: Vec<PathBuf>,
     committed: bool,
+    /// Its entry in the process's list of staged folders.
+    id: u64,
 }
 
 impl OutDir {
     /// Checks that the folder may be replaced, then creates its parents and the staging
     /// folder, before any work is done (so an unwritable folder fails early and leaves
     /// nothing). Refused, as bad input and with nothing written: a path that is not a
-    /// folder, a non-empty folder without the [`MARKER`] (unless `policy.force`), the
+    /// folder, a non-empty folder without kers-opt's [`MARKER`] (unless `policy.force`), the
     /// root, home or current folder or one containing them (even with `force`), and a
     /// folder that contains one of `policy.inputs`.
     pub fn create(path: impl Into<PathBuf>, policy: &OutPolicy) -> Result<OutDir, KersError> {
@@ -270,6 +330,9 @@ impl OutDir {
         let shown = path.display().to_string();
         let refuse =
             |allowed: String| KersError::Input(InputError::new(policy.option, &shown, allowed));
+        // Held until the staging folder is registered: a signal's clean-up then finds
+        // every folder this run makes.
+        let mut registry = staged::lock();
         let mut created = Vec::new();
         let real = match std::fs::metadata(&path) {
             Ok(meta) => {
@@ -293,12 +356,10 @@ impl OutDir {
                     .map_err(|e| KersError::io(format!("cannot read output folder {shown}"), e))?
                     .next()
                     .is_none();
-                if !empty && !real.join(MARKER).is_file() && !policy.force {
-                    return Err(refuse(format!(
-                        "a non-empty folder that kers-opt did not write; allowed: an empty or \
-                         new folder, or one kers-opt wrote (it has a {MARKER} marker); pass \
-                         --force to replace it (everything in it is then deleted)"
-                    )));
+                if !empty && !policy.force {
+                    if let Some(why) = unmarked_refusal(marker_of(&real)) {
+                        return Err(refuse(why));
+                    }
                 }
                 if let Some(input) = policy.inputs.iter().find(|i| lies_in(i, &real)) {
                     return Err(refuse(format!(
@@ -353,15 +414,18 @@ impl OutDir {
                 e,
             ));
         }
+        let id = registry.add(&staging, &created);
+        drop(registry);
         let dir = OutDir {
             path,
             real,
             staging,
             created,
             committed: false,
+            id,
         };
         let marker = format!(
-            "written by kers-opt {} {}: the next run that writes here replaces this folder whole\n",
+            "{MARKER_START}{} {}{MARKER_END}\n",
             env!("CARGO_PKG_VERSION"),
             policy.command
         );
@@ -407,6 +471,7 @@ impl OutDir {
         &mut self,
         exchange: fn(&Path, &Path) -> std::io::Result<()>,
     ) -> Result<(), KersError> {
+        let mut registry = staged::lock();
         sync_dir(&self.staging);
         let fail = |e| KersError::io(format!("cannot move {} into place", self.path.display()), e);
         let parent = self.real.parent().unwrap_or(Path::new("/")).to_path_buf();
@@ -434,6 +499,7 @@ impl OutDir {
             let _ = std::fs::remove_dir_all(&aside);
         }
         self.committed = true;
+        registry.forget(self.id);
         sync_dir(&parent);
         Ok(())
     }
@@ -441,10 +507,12 @@ impl OutDir {
 
 impl Drop for OutDir {
     fn drop(&mut self) {
+        let mut registry = staged::lock();
         if !self.committed {
             let _ = std::fs::remove_dir_all(&self.staging);
             remove_empty(&self.created);
         }
+        registry.forget(self.id);
     }
 }
 

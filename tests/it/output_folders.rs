@@ -614,3 +614,129 @@ fn a_file_in_the_way_of_the_folder_is_refused_by_name() {
     }
     let _ = std::fs::remove_dir_all(base);
 }
+
+/// A folder whose `.kers-opt` is not the marker kers-opt writes (a user's file of that
+/// name, or a folder) is refused like one without it, by every command, and left alone;
+/// `--force` still replaces it.
+#[test]
+fn a_users_own_kers_opt_file_is_not_the_marker() {
+    let base = common::temp_dir("foreign-marker");
+    let d = base.join("mine");
+    users_folder(&d);
+    let shard = base.join("no-such-shard");
+    let ds = d.to_str().unwrap();
+    for foreign in ["kers-opt settings: my defaults\n", ""] {
+        std::fs::write(d.join(".kers-opt"), foreign).unwrap();
+        let before = tree(&d);
+        for args in results_commands(ds, shard.to_str().unwrap()) {
+            let a: Vec<&str> = args.iter().map(String::as_str).collect();
+            let o = kers(&a);
+            let err = stderr(&o);
+            assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+            for needle in [
+                ds,
+                "its .kers-opt file is not the marker kers-opt writes",
+                "pass --force to replace it",
+            ] {
+                assert!(err.contains(needle), "{args:?}: {needle:?} not in {err}");
+            }
+            assert_eq!(tree(&d), before, "{args:?} touched the folder");
+            assert_eq!(names(&base), ["mine"], "{args:?} left something beside it");
+        }
+    }
+    std::fs::remove_file(d.join(".kers-opt")).unwrap();
+    std::fs::create_dir(d.join(".kers-opt")).unwrap();
+    let o = kers(&["static", "charge", "--out", ds]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(d.join("thesis.tex").exists());
+    let o = kers(&["static", "charge", "--out", ds, "--force"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(!d.join("thesis.tex").exists() && d.join(".kers-opt").is_file());
+    let _ = std::fs::remove_dir_all(base);
+}
+
+/// Starts a run that lasts many seconds (closed-loop of every controller over the robust
+/// set, on min-dissipation-charge j = 3: about 15 s on 2 cores) into `out`, with the
+/// signals at their default action whatever the test runner's are, and `ignored` ignored
+/// as `nohup` does; returns it once its staging folder exists, and that folder.
+#[cfg(unix)]
+fn long_run_staged(out: &Path, ignored: Option<libc::c_int>) -> (std::process::Child, PathBuf) {
+    use std::os::unix::process::CommandExt;
+    let mut c = Command::new(env!("CARGO_BIN_EXE_kers-opt"));
+    c.args([
+        "closed-loop",
+        "min-dissipation-charge",
+        "--cft",
+        "3",
+        "--quiet",
+        "--out",
+    ])
+    .arg(out)
+    .stdout(std::process::Stdio::null())
+    .stderr(std::process::Stdio::piped());
+    // SAFETY: signal() is async-signal-safe, as the code between fork and exec must be.
+    unsafe {
+        c.pre_exec(move || {
+            for sig in [libc::SIGINT, libc::SIGTERM, libc::SIGHUP] {
+                let action = if Some(sig) == ignored {
+                    libc::SIG_IGN
+                } else {
+                    libc::SIG_DFL
+                };
+                libc::signal(sig, action);
+            }
+            Ok(())
+        });
+    }
+    let mut child = c.spawn().expect("binary runs");
+    let name = out.file_name().unwrap().to_string_lossy();
+    let staging = out
+        .parent()
+        .unwrap()
+        .join(format!(".{name}.staging-{}", child.id()));
+    // Generous: the folder is staged before any work, within a second on a busy host.
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(120);
+    while !staging.is_dir() {
+        assert!(
+            child.try_wait().unwrap().is_none(),
+            "the run ended before its folder was staged"
+        );
+        assert!(std::time::Instant::now() < deadline, "no staging folder");
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+    (child, staging)
+}
+
+/// A run ended by SIGINT, SIGTERM or SIGHUP leaves neither its staging folder nor a
+/// results folder, nor the parents it made, and an existing folder as it was; it ends by
+/// that signal. A signal the run was started ignoring stays ignored.
+#[cfg(unix)]
+#[test]
+fn a_run_stopped_by_a_signal_leaves_nothing() {
+    use std::os::unix::process::ExitStatusExt;
+    let base = common::temp_dir("signal");
+    let kept = base.join("kept");
+    kers_folder(&kept);
+    let before = tree(&base);
+    for (sig, out, ignored) in [
+        (libc::SIGINT, base.join("new/deeper/run"), None),
+        (libc::SIGTERM, kept.clone(), None),
+        (libc::SIGHUP, base.join("run"), None),
+        (libc::SIGTERM, base.join("run"), Some(libc::SIGHUP)),
+    ] {
+        let (child, staging) = long_run_staged(&out, ignored);
+        let pid = child.id() as libc::pid_t;
+        // SAFETY: kill only sends a signal, to the child this test started.
+        if let Some(first) = ignored {
+            assert_eq!(unsafe { libc::kill(pid, first) }, 0);
+        }
+        assert_eq!(unsafe { libc::kill(pid, sig) }, 0);
+        let o = child.wait_with_output().unwrap();
+        let err = stderr(&o);
+        assert_eq!(o.status.signal(), Some(sig), "{sig}: {:?} {err}", o.status);
+        assert!(err.contains("error: stopped by SIG"), "{err}");
+        assert!(!staging.exists(), "{sig}: {} left", staging.display());
+        assert_eq!(tree(&base), before, "{sig}: the folders changed");
+    }
+    let _ = std::fs::remove_dir_all(base);
+}

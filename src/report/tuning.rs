@@ -106,16 +106,19 @@ pub fn tune_line(r: &TuneReport) -> String {
     }
     for b in &r.run.at_bounds {
         s.push_str(&format!(
-            "\nnote: {} = {:.4} is on the {} bound {} of the search: the best may lie beyond it \
-             (widen it with --bounds {}=LO:HI)",
-            b.gain, b.value, b.side, b.bound, b.gain
+            "\nnote: {b} of the search: the best may lie beyond it (widen it with --bounds \
+             {}=LO:HI)",
+            b.gain
         ));
     }
     let flat: Vec<String> = r
         .run
         .flat_ranges
         .iter()
-        .map(|f| format!("{} {:.4}..{:.4}", f.gain, f.from, f.to))
+        .map(|f| {
+            let g = crate::sim::controller::shown;
+            format!("{} {}..{}", f.gain, g(f.from), g(f.to))
+        })
         .collect();
     if !flat.is_empty() && r.feasible {
         s.push_str(&format!(

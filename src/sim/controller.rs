@@ -270,7 +270,7 @@ impl Controller {
     /// tuned 50.00000000000002). The JSON keeps [`ClutchController::spec`], which
     /// round-trips.
     pub fn short_spec(&self) -> String {
-        let g = |v: f64| crate::units::sig(v, SHOWN_DIGITS);
+        let g = shown;
         match self {
             Controller::Pid(p) => p.spec_with(g),
             Controller::Constant(f) => format!("const:{}", g(*f)),
@@ -281,6 +281,12 @@ impl Controller {
 
 /// Significant digits of a gain or a force in a law shown to people.
 pub const SHOWN_DIGITS: usize = 6;
+
+/// A gain or a force as people read it wherever a law or a gain is shown (the tables'
+/// laws, the notes under them, the summaries): [`SHOWN_DIGITS`] significant digits.
+pub fn shown(v: f64) -> String {
+    crate::units::sig(v, SHOWN_DIGITS)
+}
 
 impl fmt::Display for Controller {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {

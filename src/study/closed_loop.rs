@@ -25,7 +25,7 @@ use crate::model::plant::Phase;
 use crate::ocp::solve::{Combination, CombinationSolver, Status};
 use crate::problem::constraints::ConstraintSet;
 use crate::problem::{Objective, Problem};
-use crate::sim::controller::{Controller, ForceProfile};
+use crate::sim::controller::{shown, Controller, ForceProfile};
 use crate::tune::cost::Evaluator;
 use crate::tune::gains::ControllerKind;
 use crate::tune::optimise::{robust_scenarios, tune, GainAtBound, Silent, TuneSettings};
@@ -653,10 +653,7 @@ fn sampled_law(c: Controller, cx: &Context) -> Result<Built, KersError> {
 /// the family wants more than the search allows.
 fn with_bound_notes(mut b: Built, at_bounds: &[GainAtBound]) -> Built {
     for g in at_bounds {
-        let note = format!(
-            "; {} = {:.4} is on the {} bound {} of its search",
-            g.gain, g.value, g.side, g.bound
-        );
+        let note = format!("; {g} of its search");
         b.law.push_str(&note);
         b.law_shown.push_str(&note);
     }
@@ -725,21 +722,24 @@ fn build(spec: &LoopControllerSpec, cx: &Context, ev: &Evaluator) -> Result<Buil
             let t = tune_ffpi(cx)?;
             let (g, (ff, sref)) = (t.gains, t.refs);
             let (model, ts) = (cx.scenarios[0].model.clone(), cx.settings.sample_s());
-            let mut law = format!(
-                "F_opt(t) + {:.6} (s - s_opt(t)) + {:.6} int(s - s_opt) dt, the optimum for the \
-                 deadline backed off by {:.0} %; tuned for the worst case over these scenarios \
-                 (another noise draw)",
-                g.kp,
-                g.ki,
-                t.backoff * 100.0
-            );
-            for n in &t.notes {
-                law.push_str(&format!("; {n}"));
-            }
+            let law_with = |k: &dyn Fn(f64) -> String| {
+                let mut law = format!(
+                    "F_opt(t) + {} (s - s_opt(t)) + {} int(s - s_opt) dt, the optimum for the \
+                     deadline backed off by {:.0} %; tuned for the worst case over these \
+                     scenarios (another noise draw)",
+                    k(g.kp),
+                    k(g.ki),
+                    t.backoff * 100.0
+                );
+                for n in &t.notes {
+                    law.push_str(&format!("; {n}"));
+                }
+                law
+            };
             Built {
                 name: spec.to_string(),
-                law_shown: law.clone(),
-                law,
+                law: law_with(&|v| v.to_string()),
+                law_shown: law_with(&shown),
                 make: Arc::new(move || {
                     Box::new(FeedforwardPi::new(
                         ff.clone(),

@@ -278,12 +278,7 @@ pub fn compare_observed(
         let notes: Vec<String> = n
             .at_bounds
             .iter()
-            .map(|b| {
-                format!(
-                    "{} = {:.4} is on the {} bound {} of the tuner's search (tune --bounds widens it)",
-                    b.gain, b.value, b.side, b.bound
-                )
-            })
+            .map(|b| format!("{b} of the tuner's search (tune --bounds widens it)"))
             .collect();
         row.note = (!notes.is_empty()).then(|| notes.join("; "));
         runs.push(CompareRun {

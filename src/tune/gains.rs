@@ -7,7 +7,7 @@ use std::str::FromStr;
 use serde::Serialize;
 
 use crate::error::InputError;
-use crate::sim::controller::Controller;
+use crate::sim::controller::{shown, Controller};
 
 /// P, PI or PID with the linear error e = s (docs/model.md §6).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -120,12 +120,12 @@ impl Gains {
 
 impl fmt::Display for Gains {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "kp = {:.4}", self.kp)?;
+        write!(f, "kp = {}", shown(self.kp))?;
         if let Some(ki) = self.ki {
-            write!(f, ", ki = {ki:.4}")?;
+            write!(f, ", ki = {}", shown(ki))?;
         }
         if let Some(kd) = self.kd {
-            write!(f, ", kd = {kd:.5}")?;
+            write!(f, ", kd = {}", shown(kd))?;
         }
         Ok(())
     }

@@ -23,6 +23,7 @@ use serde::Serialize;
 
 use crate::error::{InputError, KersError};
 use crate::problem::Problem;
+use crate::sim::controller::shown;
 use crate::sim::simulate::SimSetup;
 use crate::tune::cost::Evaluator;
 use crate::tune::gains::{BoundedLog, ControllerKind, Gains};
@@ -522,6 +523,19 @@ pub struct GainAtBound {
     pub bound: f64,
     /// "lower" or "upper".
     pub side: &'static str,
+}
+
+/// "kp = 1995.02 is on the upper bound 2000", the gain as the laws show it; the caller
+/// says which search.
+impl fmt::Display for GainAtBound {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let (value, bound) = (shown(self.value), shown(self.bound));
+        write!(
+            f,
+            "{} = {value} is on the {} bound {bound}",
+            self.gain, self.side
+        )
+    }
 }
 
 /// How far one gain can move, the others held, with the cost within

@@ -537,3 +537,134 @@ fn simulate_shows_a_law_in_six_digits_and_its_json_keeps_the_spec_whole() {
     assert_eq!(v["controller"], spec);
     let _ = std::fs::remove_dir_all(out);
 }
+
+/// `v` as a person reads it to six significant digits (the tables' laws), found
+/// independently of the program's formatter: through Rust's scientific notation.
+fn six_digits(v: f64) -> f64 {
+    format!("{v:.5e}").parse().unwrap()
+}
+
+/// The significant digits written in a decimal number ("56234.1": 6, "0.0012": 2).
+fn significant_digits(s: &str) -> usize {
+    let digits: String = s.chars().filter(char::is_ascii_digit).collect();
+    let digits = digits.trim_start_matches('0');
+    if s.contains('.') {
+        digits.len()
+    } else {
+        digits.trim_end_matches('0').len().max(1)
+    }
+}
+
+/// `closed-loop min-time-charge` of `controllers` on the nominal plant into `out`: its
+/// text (the table and the laws).
+fn nominal_closed_loop(controllers: &str, out: &Path) -> String {
+    let o = kers(&[
+        "closed-loop",
+        "min-time-charge",
+        "--scenarios",
+        "nominal",
+        "--controller",
+        controllers,
+        "--quiet",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let text = String::from_utf8_lossy(&o.stdout).to_string();
+    assert_eq!(o.status.code(), Some(0), "{text}");
+    text
+}
+
+/// The ff+pi law under the closed-loop table shows its gains as the other laws do (six
+/// significant digits, the JSON's `law` keeping every digit), not six decimals.
+#[test]
+fn the_ff_pi_law_shows_its_gains_to_six_digits() {
+    let out = common::temp_dir("ffpi-law");
+    let text = nominal_closed_loop("ff+pi", &out);
+    let gains = |law: &str| -> Vec<String> {
+        let law = law.strip_prefix("F_opt(t) + ").expect(law);
+        let (kp, rest) = law.split_once(" (s - s_opt(t)) + ").expect(law);
+        let (ki, _) = rest.split_once(" int(s - s_opt) dt").expect(law);
+        vec![kp.to_string(), ki.to_string()]
+    };
+    let line = text
+        .lines()
+        .find_map(|l| l.strip_prefix("- ff+pi: "))
+        .expect("the ff+pi law");
+    let shown = gains(line);
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("closed_loop.json")).unwrap())
+            .unwrap();
+    let md = std::fs::read_to_string(out.join("closed_loop.md")).unwrap();
+    assert!(md.contains(&format!("- ff+pi: {line}\n")), "{md}");
+    let full = gains(v["controllers"][0]["law"].as_str().unwrap());
+    for (s, f) in shown.iter().zip(&full) {
+        let f: f64 = f.parse().unwrap();
+        assert!(significant_digits(s) <= 6, "{s} in {line}");
+        assert_eq!(s.parse::<f64>().unwrap(), six_digits(f), "{s} against {f}");
+    }
+    assert!(
+        full.iter().any(|f| significant_digits(f) > 6),
+        "the JSON keeps every digit: {full:?}"
+    );
+    let _ = std::fs::remove_dir_all(out);
+}
+
+/// The gain and its value in a note "kp = 1995.02 is on the upper bound 2000 ...".
+fn noted_gain(note: &str) -> (&str, &str) {
+    let (gain, rest) = note.split_once(" = ").expect(note);
+    (gain, rest.split_once(" is on the ").expect(note).0)
+}
+
+/// `gain` of a law spec (`pid:1995.02,201.131,0.000122597`) as written in it.
+fn gain_in_spec<'a>(spec: &'a str, gain: &str) -> &'a str {
+    let (_, numbers) = spec.split_once(':').expect(spec);
+    let at = ["kp", "ki", "kd"].iter().position(|g| *g == gain).unwrap();
+    numbers.split(',').nth(at).expect(spec)
+}
+
+/// The notes under compare's table (a tuned gain on its search bound) and the laws
+/// under closed-loop's print the gain exactly as the table's spec does.
+#[test]
+fn a_note_prints_a_gain_as_the_table_does() {
+    let out = common::temp_dir("note-digits");
+    let dir = out.to_str().unwrap();
+    let o = kers(&["compare", "min-time-charge", "--quiet", "--out", dir]);
+    let text = String::from_utf8_lossy(&o.stdout).to_string();
+    assert_eq!(o.status.code(), Some(0), "{text}");
+    // The row's spec, by controller name.
+    let spec = |name: &str| -> String {
+        let row = text
+            .lines()
+            .find(|l| l.starts_with(&format!("| {name} |")))
+            .unwrap_or_else(|| panic!("no row {name}: {text}"));
+        row.split('|').nth(2).unwrap().trim().to_string()
+    };
+    let notes: Vec<&str> = text
+        .lines()
+        .skip_while(|l| *l != "Notes:")
+        .filter_map(|l| l.strip_prefix("- "))
+        .collect();
+    // Minimum time wants the largest force: the tuned P ends on its upper bound.
+    assert!(
+        notes.iter().any(|n| n.starts_with("tuned p: kp = ")),
+        "{text}"
+    );
+    for note in notes {
+        let (name, what) = note.split_once(": ").unwrap();
+        let (gain, value) = noted_gain(what);
+        assert_eq!(value, gain_in_spec(&spec(name), gain), "{note}");
+    }
+    let text = nominal_closed_loop("tuned-p;tuned-pid", &out);
+    let mut noted = 0;
+    for law in text.lines().filter_map(|l| l.strip_prefix("- tuned-p")) {
+        let mut parts = law.split("; ");
+        let spec = parts.next().unwrap().split_once(": ").unwrap().1;
+        for note in parts {
+            let (gain, value) = noted_gain(note);
+            assert_eq!(value, gain_in_spec(spec, gain), "{law}");
+            noted += 1;
+        }
+    }
+    assert!(noted > 0, "a gain on its bound: {text}");
+    let _ = std::fs::remove_dir_all(out);
+}

@@ -4,7 +4,7 @@
 
 use std::process::ExitCode;
 
-use clap::{Parser, Subcommand};
+use clap::{CommandFactory, Parser, Subcommand};
 
 use kers_opt::error::KersError;
 
@@ -303,7 +303,8 @@ with the measured slip rate's shortfall against the model's), mpc+estimator (the
 estimated online by recursive least squares on the slip rate, with the drift's scale, after
 a 30 ms probe at 3 % of F_N,max), or any fixed law (p:KP, pi:KP,KI, pid:..., const:F). The reference of each
 scenario is the clairvoyant optimum: the same ratio solved with its true parameters from its
-true trigger state, under the nominal problem's constraints; no causal controller beats it.
+true trigger state, under the nominal problem's constraints; no causal controller beats it
+by more than its mesh's error (a full clamp can, by a few µs, where the optimum clamps).
 A scenario file: {\"scenarios\": [{\"name\": \"hot clutch\", \"friction_factor\": 0.8,
 \"mass_factor\": 1.0, \"speed_factor\": 1.0, \"actuator_time_constant_s\": 0.01,
 \"wheel_speed_noise_rad_s\": 0.05, \"flywheel_speed_noise_rad_s\": 1.0}]} (every field optional).
@@ -397,7 +398,12 @@ fn main() -> ExitCode {
         libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
     cli::signals::clean_up_on_termination();
-    let cli = Cli::parse();
+    let args: Vec<std::ffi::OsString> = std::env::args_os().collect();
+    if let Some(message) = cli::option_taken_as_value(&Cli::command(), &args) {
+        eprintln!("error: invalid input: {message}");
+        return ExitCode::from(2);
+    }
+    let cli = Cli::parse_from(args);
     match run(cli) {
         Ok(code) => code,
         Err(e) => {

@@ -26,6 +26,37 @@ use kers_opt::error::{InputError, KersError};
 use kers_opt::problem::{self, Problem};
 use kers_opt::report::{OutDir, OutPolicy};
 
+/// An option whose value may start with '-' (so that `--cft -1` meets its own range
+/// check) would take the next option as its value (`--cft --out x`): the message for
+/// that, naming both, or None.
+pub fn option_taken_as_value(cmd: &clap::Command, args: &[std::ffi::OsString]) -> Option<String> {
+    let mut takes_hyphen = Vec::new();
+    let mut cmd = cmd;
+    for (i, arg) in args.iter().enumerate().skip(1) {
+        let Some(arg) = arg.to_str() else { continue };
+        if let Some(sub) = cmd.find_subcommand(arg) {
+            cmd = sub;
+            takes_hyphen.extend(
+                sub.get_arguments()
+                    .filter(|a| a.is_allow_hyphen_values_set())
+                    .filter_map(|a| a.get_long()),
+            );
+            continue;
+        }
+        let Some(name) = arg.strip_prefix("--") else {
+            continue;
+        };
+        let next = args.get(i + 1).and_then(|n| n.to_str());
+        if let Some(next) = next.filter(|n| n.starts_with("--") && takes_hyphen.contains(&name)) {
+            return Some(format!(
+                "--{name} has no value: {next} follows it (a value that starts with '-' is \
+                 written --{name}=VALUE)"
+            ));
+        }
+    }
+    None
+}
+
 /// `--force`, declared once for every command that writes a results folder.
 #[derive(clap::Args)]
 pub struct ForceArg {

@@ -3,6 +3,9 @@
 //! results folder stays as it was) and ends the process by the same signal, so that the
 //! caller sees how it ended.
 
+#[cfg(unix)]
+use std::io::Write;
+
 /// The signals that end a run cleanly.
 #[cfg(unix)]
 const SIGNALS: [libc::c_int; 3] = [libc::SIGINT, libc::SIGTERM, libc::SIGHUP];
@@ -53,6 +56,12 @@ fn wait_and_end(set: libc::sigset_t) {
     let mut sig: libc::c_int = 0;
     // SAFETY: `set` is initialised and `sig` is a valid place for the answer.
     if unsafe { libc::sigwait(&set, &mut sig) } != 0 {
+        // No signal to wait for: the signals act as they would without this thread.
+        // SAFETY: changes this thread's mask; the others see the signals again once
+        // this thread is gone.
+        unsafe {
+            libc::pthread_sigmask(libc::SIG_UNBLOCK, &set, std::ptr::null_mut());
+        }
         return;
     }
     let discarded = kers_opt::report::discard_staged();
@@ -67,7 +76,13 @@ fn wait_and_end(set: libc::sigset_t) {
     } else {
         ""
     };
-    eprintln!("{clear}error: stopped by {}{kept}", name(sig));
+    // Nothing between sigwait and raise may panic: a hung-up terminal or a full disk
+    // fails the write, and the process must end all the same.
+    let _ = writeln!(
+        std::io::stderr(),
+        "{clear}error: stopped by {}{kept}",
+        name(sig)
+    );
     // SAFETY: restores the default action of a signal and unblocks it on this thread
     // only, then sends it to this thread, which ends the process.
     unsafe {

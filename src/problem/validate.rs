@@ -50,7 +50,17 @@ fn real(path: &str, value: f64, lo: f64, hi: f64, allowed: String) -> Real<'_> {
     }
 }
 
-/// A whole number and its allowed range `lo..=hi`.
+/// A count (intervals, steps, iterations) from `lo` to `hi`, refused in the words of
+/// every whole-number option ([`super::choice::whole_rule`]).
+fn whole(path: &str, value: usize, lo: usize, hi: usize) -> Result<(), InputError> {
+    if (lo..=hi).contains(&value) {
+        return Ok(());
+    }
+    let rule = super::choice::whole_rule(lo as u64, Some(hi as u64));
+    Err(InputError::new(path, value.to_string(), rule))
+}
+
+/// An index (a ratio, a gear) and its allowed range `lo..=hi`.
 fn count(path: &str, value: usize, lo: usize, hi: usize, extra: &str) -> Result<(), InputError> {
     if (lo..=hi).contains(&value) {
         Ok(())
@@ -233,23 +243,16 @@ impl Problem {
             count("choices.gear", g, 1, p.gear_ratios.len(), " or \"all\"")?;
         }
         let (m, so, it) = (&f.mesh, &f.solver, &f.integrator);
-        count(
-            "mesh.slip_intervals",
-            m.slip_intervals,
-            1,
-            MAX_INTERVALS,
-            "",
-        )?;
-        count(
+        whole("mesh.slip_intervals", m.slip_intervals, 1, MAX_INTERVALS)?;
+        whole(
             "mesh.locked_intervals",
             m.locked_intervals,
             1,
             MAX_INTERVALS,
-            "",
         )?;
-        count("mesh.substeps", m.substeps, 1, 100, "")?;
-        count("solver.max_iterations", so.max_iterations, 1, 100_000, "")?;
-        count("integrator.max_steps", it.max_steps, 1, 100_000_000, "")?;
+        whole("mesh.substeps", m.substeps, 1, 100)?;
+        whole("solver.max_iterations", so.max_iterations, 1, 100_000)?;
+        whole("integrator.max_steps", it.max_steps, 1, 100_000_000)?;
         if !(so.tol.is_finite() && so.tol > 0.0 && so.tol < 1.0) {
             return Err(InputError::range("solver.tol", so.tol, "must be in (0, 1)"));
         }

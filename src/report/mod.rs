@@ -31,9 +31,9 @@ pub use staged::discard_staged;
 /// without it is not replaced unless the user says `--force`.
 pub const MARKER: &str = ".kers-opt";
 
-/// The marker's one line is `MARKER_START`, the version and the command, `MARKER_END`:
-/// how a folder kers-opt wrote is told from one that holds a `.kers-opt` file of the
-/// user's own.
+/// The marker's one line is `MARKER_START`, the version and the command, `MARKER_END`;
+/// a first line that starts with `MARKER_START` tells a folder kers-opt wrote from one
+/// that holds a `.kers-opt` file of the user's own.
 const MARKER_START: &str = "written by kers-opt ";
 const MARKER_END: &str = ": the next run that writes here replaces this folder whole";
 
@@ -62,9 +62,8 @@ fn marker_of(dir: &Path) -> Marker {
             .is_ok();
     let first = head.split(|&b| b == b'\n').next().unwrap_or_default();
     match std::str::from_utf8(first) {
-        Ok(line) if read && line.starts_with(MARKER_START) && line.ends_with(MARKER_END) => {
-            Marker::Ours
-        }
+        // Any version's marker, and one whose line ends got CRLF on the way.
+        Ok(line) if read && line.starts_with(MARKER_START) => Marker::Ours,
         _ => Marker::Foreign,
     }
 }
@@ -83,6 +82,98 @@ fn unmarked_refusal(marker: Marker) -> Option<String> {
         "{why}; allowed: an empty or new folder, or one kers-opt wrote (it has a {MARKER} \
          marker); pass --force to replace it (everything in it is then deleted)"
     ))
+}
+
+/// The refusal of `--out` (or the policy's option) = `shown`, with what is allowed.
+fn refusal(policy: &OutPolicy, shown: &str, allowed: &str) -> KersError {
+    KersError::Input(InputError::new(policy.option, shown, allowed.to_string()))
+}
+
+/// The real path of an existing `path` a run may replace, or why it may not: a protected
+/// folder, not a folder, a folder holding an input, or one kers-opt did not write (unless
+/// `--force`).
+fn existing_folder(
+    path: &Path,
+    meta: &std::fs::Metadata,
+    policy: &OutPolicy,
+) -> Result<PathBuf, KersError> {
+    let shown = path.display().to_string();
+    let real = std::fs::canonicalize(path)
+        .map_err(|e| KersError::io(format!("cannot resolve output folder {shown}"), e))?;
+    if let Some(what) = protected(&real) {
+        return Err(refusal(
+            policy,
+            &shown,
+            &format!(
+                "this is {what}, which kers-opt never replaces, not even with --force (a \
+                 results folder is replaced whole, so everything in it would be deleted); \
+                 name a new sub-folder instead"
+            ),
+        ));
+    }
+    if !meta.is_dir() {
+        let allowed = "is not a folder; name an empty or new folder, or one kers-opt wrote";
+        return Err(refusal(policy, &shown, allowed));
+    }
+    // Before the marker: --force cannot help here, so it is not offered.
+    if let Some(input) = policy.inputs.iter().find(|i| lies_in(i, &real)) {
+        return Err(refusal(
+            policy,
+            &shown,
+            &format!(
+                "it holds the input {}, which replacing the folder whole would delete; \
+                 allowed: a folder that does not hold the input (name another folder, or \
+                 move the input out)",
+                input.display()
+            ),
+        ));
+    }
+    let empty = std::fs::read_dir(&real)
+        .map_err(|e| KersError::io(format!("cannot read output folder {shown}"), e))?
+        .next()
+        .is_none();
+    if !empty && !policy.force {
+        if let Some(why) = unmarked_refusal(marker_of(&real)) {
+            return Err(refusal(policy, &shown, &why));
+        }
+    }
+    Ok(real)
+}
+
+/// The real path a new folder `path` will have, its missing parents made (and listed, to
+/// be removed again if the run ends without results), or why none can be made.
+fn new_folder(path: &Path, policy: &OutPolicy) -> Result<(PathBuf, Vec<PathBuf>), KersError> {
+    let shown = path.display().to_string();
+    let Some(name) = path.file_name() else {
+        return Err(refusal(policy, &shown, "a folder path that ends in a name"));
+    };
+    let parent = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    if let Some(blocker) = not_a_folder_above(&parent) {
+        return Err(refusal(
+            policy,
+            &shown,
+            &format!(
+                "{} is a file, not a folder, so no folder can be made under it; name a path \
+                 whose parents are folders (or do not exist yet)",
+                blocker.display()
+            ),
+        ));
+    }
+    let created = missing_folders(&parent);
+    let made = std::fs::create_dir_all(&parent).and_then(|()| std::fs::canonicalize(&parent));
+    match made {
+        Ok(real_parent) => Ok((real_parent.join(name), created)),
+        Err(e) => {
+            remove_empty(&created);
+            Err(KersError::io(
+                format!("cannot create output folder {shown}"),
+                e,
+            ))
+        }
+    }
 }
 
 /// Shares below this are below what the numbers resolve (the simulator's rtol is 1e-10,
@@ -328,79 +419,15 @@ impl OutDir {
     pub fn create(path: impl Into<PathBuf>, policy: &OutPolicy) -> Result<OutDir, KersError> {
         let path = path.into();
         let shown = path.display().to_string();
-        let refuse =
-            |allowed: String| KersError::Input(InputError::new(policy.option, &shown, allowed));
         // Held until the staging folder is registered: a signal's clean-up then finds
         // every folder this run makes.
         let mut registry = staged::lock();
-        let mut created = Vec::new();
-        let real = match std::fs::metadata(&path) {
-            Ok(meta) => {
-                let real = std::fs::canonicalize(&path).map_err(|e| {
-                    KersError::io(format!("cannot resolve output folder {shown}"), e)
-                })?;
-                if let Some(what) = protected(&real) {
-                    return Err(refuse(format!(
-                        "this is {what}, which kers-opt never replaces, not even with --force \
-                         (a results folder is replaced whole, so everything in it would be \
-                         deleted); name a new sub-folder instead"
-                    )));
-                }
-                if !meta.is_dir() {
-                    return Err(refuse(
-                        "is not a folder; name an empty or new folder, or one kers-opt wrote"
-                            .into(),
-                    ));
-                }
-                let empty = std::fs::read_dir(&real)
-                    .map_err(|e| KersError::io(format!("cannot read output folder {shown}"), e))?
-                    .next()
-                    .is_none();
-                if !empty && !policy.force {
-                    if let Some(why) = unmarked_refusal(marker_of(&real)) {
-                        return Err(refuse(why));
-                    }
-                }
-                if let Some(input) = policy.inputs.iter().find(|i| lies_in(i, &real)) {
-                    return Err(refuse(format!(
-                        "it holds the input {}, which replacing the folder whole would \
-                         delete; allowed: a folder that does not hold the input (name \
-                         another folder, or move the input out)",
-                        input.display()
-                    )));
-                }
-                real
-            }
-            Err(_) => {
-                let Some(name) = path.file_name() else {
-                    return Err(refuse("a folder path that ends in a name".into()));
-                };
-                let parent = match path.parent() {
-                    Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
-                    _ => PathBuf::from("."),
-                };
-                if let Some(blocker) = not_a_folder_above(&parent) {
-                    return Err(refuse(format!(
-                        "{} is a file, not a folder, so no folder can be made under it; \
-                         name a path whose parents are folders (or do not exist yet)",
-                        blocker.display()
-                    )));
-                }
-                created = missing_folders(&parent);
-                if let Err(e) = std::fs::create_dir_all(&parent) {
-                    remove_empty(&created);
-                    return Err(KersError::io(
-                        format!("cannot create output folder {shown}"),
-                        e,
-                    ));
-                }
-                std::fs::canonicalize(&parent)
-                    .map_err(|e| KersError::io(format!("cannot create output folder {shown}"), e))?
-                    .join(name)
-            }
+        let (real, created) = match std::fs::metadata(&path) {
+            Ok(meta) => (existing_folder(&path, &meta, policy)?, Vec::new()),
+            Err(_) => new_folder(&path, policy)?,
         };
         let (Some(parent), Some(name)) = (real.parent(), real.file_name()) else {
-            return Err(refuse("a folder path that ends in a name".into()));
+            return Err(refusal(policy, &shown, "a folder path that ends in a name"));
         };
         recover_dead_runs(parent, name, &real);
         let staging = parent.join(sibling(name, STAGING_TAG, std::process::id()));

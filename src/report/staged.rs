@@ -60,7 +60,8 @@ fn remove_staging(dir: &Path) {
 /// Removes every uncommitted staging folder of the process, and the parent folders
 /// created for it where they are empty; returns how many there were. For a process that
 /// is about to end (on a signal): the registry stays locked, so that no run of the
-/// process stages or commits a folder after this.
+/// process stages or commits a folder after this (a process that went on would wait
+/// for ever at its next results folder).
 pub fn discard_staged() -> usize {
     let registry = lock();
     for r in &registry.runs {

@@ -173,6 +173,7 @@ pub const GAIN_NAMES: [&str; 3] = ["kp", "ki", "kd"];
 pub fn parse_bounds(kind: ControllerKind, s: &str) -> Result<(Vec<f64>, Vec<f64>), InputError> {
     let (mut lo, mut hi) = kind.bounds();
     let bad = |why: String| InputError::new("--bounds", s, why);
+    let mut given = [false; 3];
     for part in s.split(',').map(str::trim).filter(|p| !p.is_empty()) {
         let (name, range) = part
             .split_once('=')
@@ -187,6 +188,12 @@ pub fn parse_bounds(kind: ControllerKind, s: &str) -> Result<(Vec<f64>, Vec<f64>
                     GAIN_NAMES[..kind.dim()].join(", ")
                 ))
             })?;
+        if std::mem::replace(&mut given[i], true) {
+            return Err(bad(format!(
+                "{} is given twice: each gain must be given once",
+                GAIN_NAMES[i]
+            )));
+        }
         (lo[i], hi[i]) = bound_pair(range).map_err(|why| bad(format!("{}: {why}", name.trim())))?;
     }
     Ok((lo, hi))

@@ -348,6 +348,17 @@ fn each_rule_is_stated_once() {
             &["tune", "charge", "--controller", "p", "--bounds", "kp=9:5"],
             "--bounds = kp=9:5: kp: HI must be above LO",
         ),
+        (
+            &[
+                "tune",
+                "charge",
+                "--controller",
+                "pi",
+                "--bounds",
+                "kp=1:5,KP=2:6",
+            ],
+            "--bounds = kp=1:5,KP=2:6: kp is given twice: each gain must be given once",
+        ),
     ] {
         let o = kers(args);
         let err = stderr(&o);
@@ -487,7 +498,8 @@ fn a_negative_number_given_apart_from_its_option_gets_the_range_allowed() {
 
 /// Every option that takes an index, a number or a list of numbers reads a value that
 /// starts with '-' as its value, whatever follows the '-': refused by that option in its
-/// own words, not by clap's "to pass '-x' as a value" tip.
+/// own words, not by clap's "to pass '-x' as a value" tip; and an option where its value
+/// should be is named as such.
 #[test]
 fn a_value_with_a_leading_minus_is_refused_by_its_option() {
     let vary = "params.mass_kg=700:800:2";
@@ -533,6 +545,13 @@ fn a_value_with_a_leading_minus_is_refused_by_its_option() {
             assert_eq!(err.lines().count(), 1, "{a:?}: {err}");
             no_rust(&err);
         }
+        // Another option where the value should be: the value is missing, whatever the
+        // option after it takes.
+        let mut a = args.clone();
+        a.extend([option, "--out", "x"]);
+        let err = stderr(&kers(&a));
+        let says = format!("error: invalid input: {option} has no value: --out follows it");
+        assert!(err.starts_with(&says), "{a:?}: {says:?} not in {err}");
     }
 }
 

@@ -456,10 +456,39 @@ fn every_file_a_command_reads_is_refused_in_its_output_folder() {
         assert_eq!(tree(&d), before, "{a:?} touched the folder");
         assert_eq!(names(&base), listing, "{a:?} left something beside it");
     }
-    // --force does not lift the refusal.
+    // --force does not lift the refusal, so it is not offered, in a folder kers-opt did
+    // not write either.
     let o = kers(&closed_loop_on(plants_s, &["--out", ds, "--force"]));
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert_eq!(tree(&d), before);
+    std::fs::remove_file(d.join(".kers-opt")).unwrap();
+    let o = kers(&closed_loop_on(plants_s, &["--out", ds]));
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("does not hold the input") && !err.contains("--force"),
+        "{err}"
+    );
+    let _ = std::fs::remove_dir_all(base);
+}
+
+/// A marker kers-opt wrote, from any version, or whose line end became CRLF on the way,
+/// still lets the next run replace the folder.
+#[test]
+fn any_versions_marker_lets_a_run_replace_its_folder() {
+    let base = common::temp_dir("marker-versions");
+    let d = base.join("old");
+    for line in [
+        "written by kers-opt 0.0.1 solve: an older wording\n",
+        "written by kers-opt 0.1.0 static: the next run that writes here replaces this folder whole\r\n",
+    ] {
+        kers_folder(&d);
+        std::fs::write(d.join(".kers-opt"), line).unwrap();
+        std::fs::write(d.join("stale.txt"), "from an earlier run").unwrap();
+        let o = kers(&["static", "charge", "--out", d.to_str().unwrap()]);
+        assert!(o.status.success(), "{line:?}: {}", stderr(&o));
+        assert!(!d.join("stale.txt").exists(), "{line:?}");
+    }
     let _ = std::fs::remove_dir_all(base);
 }
 
@@ -658,9 +687,14 @@ fn a_users_own_kers_opt_file_is_not_the_marker() {
 /// Starts a run that lasts many seconds (closed-loop of every controller over the robust
 /// set, on min-dissipation-charge j = 3: about 15 s on 2 cores) into `out`, with the
 /// signals at their default action whatever the test runner's are, and `ignored` ignored
-/// as `nohup` does; returns it once its staging folder exists, and that folder.
+/// as `nohup` does, its standard error to `stderr`; returns it once its staging folder
+/// exists, and that folder.
 #[cfg(unix)]
-fn long_run_staged(out: &Path, ignored: Option<libc::c_int>) -> (std::process::Child, PathBuf) {
+fn long_run_staged(
+    out: &Path,
+    ignored: Option<libc::c_int>,
+    stderr: std::process::Stdio,
+) -> (std::process::Child, PathBuf) {
     use std::os::unix::process::CommandExt;
     let mut c = Command::new(env!("CARGO_BIN_EXE_kers-opt"));
     c.args([
@@ -673,7 +707,7 @@ fn long_run_staged(out: &Path, ignored: Option<libc::c_int>) -> (std::process::C
     ])
     .arg(out)
     .stdout(std::process::Stdio::null())
-    .stderr(std::process::Stdio::piped());
+    .stderr(stderr);
     // SAFETY: signal() is async-signal-safe, as the code between fork and exec must be.
     unsafe {
         c.pre_exec(move || {
@@ -724,7 +758,7 @@ fn a_run_stopped_by_a_signal_leaves_nothing() {
         (libc::SIGHUP, base.join("run"), None),
         (libc::SIGTERM, base.join("run"), Some(libc::SIGHUP)),
     ] {
-        let (child, staging) = long_run_staged(&out, ignored);
+        let (child, staging) = long_run_staged(&out, ignored, std::process::Stdio::piped());
         let pid = child.id() as libc::pid_t;
         // SAFETY: kill only sends a signal, to the child this test started.
         if let Some(first) = ignored {
@@ -738,5 +772,39 @@ fn a_run_stopped_by_a_signal_leaves_nothing() {
         assert!(!staging.exists(), "{sig}: {} left", staging.display());
         assert_eq!(tree(&base), before, "{sig}: the folders changed");
     }
+    let _ = std::fs::remove_dir_all(base);
+}
+
+/// A signal still ends the run, its staging folder removed, where its message cannot be
+/// written (a hung-up terminal, a full disk: here /dev/full).
+#[cfg(unix)]
+#[test]
+fn a_signal_ends_the_run_even_where_its_message_cannot_be_written() {
+    use std::os::unix::process::ExitStatusExt;
+    let base = common::temp_dir("signal-full");
+    let full = std::fs::OpenOptions::new()
+        .write(true)
+        .open("/dev/full")
+        .expect("/dev/full opens");
+    let (mut child, staging) = long_run_staged(&base.join("run"), None, full.into());
+    // SAFETY: kill only sends a signal, to the child this test started.
+    assert_eq!(
+        unsafe { libc::kill(child.id() as libc::pid_t, libc::SIGTERM) },
+        0
+    );
+    // Generous, as above: the run would last many seconds more.
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(60);
+    let status = loop {
+        if let Some(status) = child.try_wait().unwrap() {
+            break status;
+        }
+        if std::time::Instant::now() > deadline {
+            let _ = child.kill();
+            panic!("the run did not end on SIGTERM");
+        }
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    };
+    assert_eq!(status.signal(), Some(libc::SIGTERM), "{status:?}");
+    assert!(!staging.exists(), "{} left", staging.display());
     let _ = std::fs::remove_dir_all(base);
 }

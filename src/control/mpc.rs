@@ -458,7 +458,8 @@ impl Mpc {
 fn sample_iterations(
     run: &mut Sqp<'_, Transcription>,
     st: &mut SqpState,
-    (iterations, on_miss): (usize, MissPolicy),
+    iterations: usize,
+    on_miss: MissPolicy,
     missed: &mut usize,
     can_lock: impl Fn() -> bool,
 ) -> bool {
@@ -645,15 +646,15 @@ impl Mpc {
     /// caller clamps (as the elastic QP would).
     fn iterate(&mut self, m: &Measurement, force_now: f64) -> Option<()> {
         let tr = self.tr.as_ref()?;
-        let z0 = std::mem::take(&mut self.buffers.z);
         if self.ws.is_none() {
-            let mut ws = SqpWorkspace::new(tr, &z0, &self.settings);
+            let mut ws = SqpWorkspace::new(tr, &self.buffers.z, &self.settings);
             if let Some(g) = self.nominal_guess.as_ref() {
                 ws.set_active_set_guess(g);
             }
             self.ws = Some(ws);
         }
         let ws = self.ws.as_mut()?;
+        let z0 = std::mem::take(&mut self.buffers.z);
         self.ran_qp = true;
         // No reset: what the last sample's QP learned (its active set) is this one's
         // first guess. The sequence of samples fixes that history, so the loop stays
@@ -668,9 +669,10 @@ impl Mpc {
         }
         // The warm start is close: a full step, not the cold start's cautious radius.
         st.radius = 1.0;
-        let budget = (self.iterations, self.on_miss);
         let can_lock = || can_lock_in_time(tr, force_now, m);
-        let planned = sample_iterations(&mut run, &mut st, budget, &mut self.missed, can_lock);
+        let (iterations, on_miss) = (self.iterations, self.on_miss);
+        let missed = &mut self.missed;
+        let planned = sample_iterations(&mut run, &mut st, iterations, on_miss, missed, can_lock);
         if planned {
             tr.unscale_into(&st.z, &mut self.buffers.plan);
         }

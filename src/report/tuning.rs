@@ -692,13 +692,19 @@ fn best_verdict(s: &SweepSummary, b: &SweepBest) -> String {
     )
 }
 
-/// "p:50 gives 44998.198107 J; it meets every constraint too", or what it misses.
+/// "p:50 gives 44998.198107 J; it meets every constraint too" (too: where the best
+/// point meets them as well), or what it misses.
 fn baseline_line(s: &SweepSummary) -> String {
     let base = &s.baseline;
     let robust = !s.robust_set.is_empty();
+    let too = if s.best.as_ref().is_some_and(|b| b.feasible) {
+        " too"
+    } else {
+        ""
+    };
     let verdict = if base.feasible {
         format!(
-            "meets every constraint{} too",
+            "meets every constraint{}{too}",
             in_scenarios(s, base.feasible_scenarios)
         )
     } else {

@@ -283,8 +283,17 @@ impl Controller {
 pub const SHOWN_DIGITS: usize = 6;
 
 /// A gain or a force as people read it wherever a law or a gain is shown (the tables'
-/// laws, the notes under them, the summaries): [`SHOWN_DIGITS`] significant digits.
+/// laws, the notes under them, the summaries): [`SHOWN_DIGITS`] significant digits, in
+/// powers of ten below 1e-3 and from 1e5 (`2.51538e-7`, not `0.000000251538`; `1e5`),
+/// as a gain's search bounds are written.
 pub fn shown(v: f64) -> String {
+    let size = v.abs();
+    if v != 0.0 && v.is_finite() && !(1e-3..1e5).contains(&size) {
+        let s = format!("{v:.prec$e}", prec = SHOWN_DIGITS - 1);
+        let (mantissa, exponent) = s.split_once('e').unwrap_or((&s, "0"));
+        let mantissa = mantissa.trim_end_matches('0').trim_end_matches('.');
+        return format!("{mantissa}e{exponent}");
+    }
     crate::units::sig(v, SHOWN_DIGITS)
 }
 
@@ -429,6 +438,7 @@ mod tests {
 
     #[test]
     fn a_law_is_shown_to_six_significant_digits_and_kept_whole_in_its_spec() {
+        // Powers of ten below 1e-3 and from 1e5, as the search bounds are written.
         // 50.00000000000002 is 50 + 5 ulp: what a tuner's arithmetic leaves of 50.
         for (c, shown) in [
             (Controller::p(50.00000000000002), "p:50"),
@@ -438,11 +448,17 @@ mod tests {
             ),
             (
                 Controller::pid(1917.0091234, 0.30000000000000004, 1e-4),
-                "pid:1917.01,0.3,0.0001",
+                "pid:1917.01,0.3,1e-4",
+            ),
+            (
+                Controller::pid(2e5, 0.001, 2.515381234e-7),
+                "pid:2e5,0.001,2.51538e-7",
             ),
             (Controller::Constant(2499.9999999), "const:2500"),
         ] {
             assert_eq!(c.short_spec(), shown);
+            // What is shown reads back as a law, to six digits.
+            assert!(shown.parse::<Controller>().is_ok(), "{shown}");
             assert_eq!(c.spec().parse::<Controller>().unwrap(), c, "{}", c.spec());
         }
     }

@@ -1,7 +1,8 @@
 //! Which feedback controller to ship: every controller in the same sampled loop
 //! ([`crate::control`]) against each true plant of a scenario set, judged by the
 //! problem's one constraint set and measured against the clairvoyant optimum (a solve
-//! with the scenario's true parameters, which no causal controller can beat).
+//! with the scenario's true parameters, which no causal controller beats by more than
+//! its mesh error).
 
 use std::fmt;
 use std::str::FromStr;

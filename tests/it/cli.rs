@@ -668,3 +668,31 @@ fn a_note_prints_a_gain_as_the_table_does() {
     assert!(noted > 0, "a gain on its bound: {text}");
     let _ = std::fs::remove_dir_all(out);
 }
+
+/// A sweep whose best point misses a constraint does not say the baseline meets them
+/// "too" (on charge, no p gain up to 8 meets every constraint, while p:50 does).
+#[test]
+fn a_sweep_says_too_only_where_the_best_meets_every_constraint() {
+    let dir = common::temp_dir("sweep-too");
+    let o = kers(&[
+        "sweep",
+        "charge",
+        "--controller",
+        "p",
+        "--kp",
+        "1:8:8",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let out = String::from_utf8_lossy(&o.stdout);
+    let mut lines = out.lines();
+    assert!(
+        lines.next().unwrap().contains("it misses a constraint"),
+        "{out}"
+    );
+    let baseline = lines.next().unwrap();
+    assert!(baseline.starts_with("p:50 gives"), "{out}");
+    assert!(baseline.ends_with("it meets every constraint"), "{out}");
+    let _ = std::fs::remove_dir_all(dir);
+}

@@ -545,8 +545,9 @@ impl ActiveSetQp {
     /// `sol` = K⁻¹ `rhs` for the factorised guess: x = K_δ⁻¹ b, then x += K_δ⁻¹ (b - K x)
     /// against the exact K (no δ on W), at most `steps` times, or None when there is
     /// no factorisation or the result is not finite. Where a later step checks the
-    /// residual, the first correction needs no product with K: K_δ x = b to rounding,
-    /// so b - K x = -δ x on W.
+    /// residual, the first correction needs no product with K: b - K x ≈ -δ x on W, the
+    /// regularisation's share of it; the factorisation's own error is left to the
+    /// checked steps.
     fn solve_refined(&mut self, steps: usize) -> Option<Refinement> {
         let f = self.factor.as_mut()?;
         self.sol.copy_from_slice(&self.rhs);

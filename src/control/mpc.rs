@@ -452,6 +452,61 @@ impl Mpc {
     }
 }
 
+/// The actuator under a command held over a period: dF/dt = (u − F)/τ, limited to ±rate
+/// (the plant's actuator, src/sim/simulate.rs).
+#[derive(Debug, Clone, Copy)]
+struct HeldLag {
+    period_s: f64,
+    time_constant_s: f64,
+    rate: f64,
+}
+
+impl HeldLag {
+    /// The force at the period's end from `f0` under the held command `u`.
+    fn force_after(&self, f0: f64, u: f64) -> f64 {
+        if u < f0 {
+            return -self.force_after(-f0, -u);
+        }
+        let (t, tau, r) = (self.period_s, self.time_constant_s, self.rate);
+        // At the rate limit until u − F falls to r τ, then the lag's exponential.
+        let saturated_s = ((u - f0 - r * tau) / r).max(0.0);
+        if saturated_s >= t {
+            return f0 + r * t;
+        }
+        let gap = (u - f0).min(r * tau);
+        u - gap * (-(t - saturated_s) / tau).exp()
+    }
+
+    /// The held command that brings the force from `f0` to `target` at the period's end;
+    /// where the rate limit does not reach it, one that keeps the rate at its limit.
+    fn command_for(&self, f0: f64, target: f64) -> f64 {
+        let (r, tau, t) = (self.rate, self.time_constant_s, self.period_s);
+        if !r.is_finite() {
+            let a = (-t / tau).exp();
+            return (target - f0 * a) / (1.0 - a);
+        }
+        let reach = r * t;
+        if (target - f0).abs() >= reach {
+            return target + (target - f0).signum() * r * tau;
+        }
+        // force_after rises with u: bisect between no move and the saturated command.
+        let (mut lo, mut hi) = if target >= f0 {
+            (f0, f0 + reach + r * tau)
+        } else {
+            (f0 - reach - r * tau, f0)
+        };
+        for _ in 0..60 {
+            let mid = 0.5 * (lo + hi);
+            if self.force_after(f0, mid) < target {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        0.5 * (lo + hi)
+    }
+}
+
 /// A sample's SQP iterations on `run` from `st`, at most `iterations`, a miss handled
 /// by `on_miss` (counted in `missed`): false when no plan meets the deadline any more
 /// (`can_lock` tells whether the model can still lock up in time), so the caller clamps.
@@ -685,13 +740,17 @@ impl Mpc {
         let Some(tr) = self.tr.as_ref() else {
             return self.model.f_max;
         };
-        let u = if self.set.rate_limit.is_some() {
+        let u = if let Some(rate) = self.set.rate_limit {
             // The prediction's F_N is the applied force; the actuator follows a held
-            // command u as a first-order lag, so u is chosen to bring it to the
-            // prediction's value at the end of the period (its rate limit clamps the rest).
+            // command u as a rate-limited first-order lag, so u is the one that brings it
+            // to the prediction's value at the end of the period.
             let target = self.force_at(&tr.layout, phys, self.sample_s);
-            let a = (-self.sample_s / self.actuator_s).exp();
-            (target - force_now * a) / (1.0 - a)
+            let lag = HeldLag {
+                period_s: self.sample_s,
+                time_constant_s: self.actuator_s,
+                rate,
+            };
+            lag.command_for(force_now, target)
         } else {
             // The force acts directly: the prediction's value half-way through the period.
             self.force_at(&tr.layout, phys, 0.5 * self.sample_s)
@@ -700,6 +759,65 @@ impl Mpc {
             u.max(PROBE_FRACTION * self.model.f_max)
         } else {
             u
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::HeldLag;
+
+    /// dF/dt = clamp((u − F)/τ, ±rate) by 200 000 Euler steps over the period: the
+    /// actuator as the plant integrates it, by a second method.
+    fn integrated(lag: &HeldLag, f0: f64, u: f64) -> f64 {
+        let steps = 200_000;
+        let h = lag.period_s / steps as f64;
+        let mut f = f0;
+        for _ in 0..steps {
+            f += h * ((u - f) / lag.time_constant_s).clamp(-lag.rate, lag.rate);
+        }
+        f
+    }
+
+    /// The held command brings the integrated actuator to the target at the period's
+    /// end, at the rate limit or below it, up or down; a target beyond the rate limit's
+    /// reach gets a command that holds the rate at its limit the whole period.
+    #[test]
+    fn the_held_command_brings_the_actuator_to_its_target() {
+        let lag = HeldLag {
+            period_s: 1e-3,
+            time_constant_s: 0.01,
+            rate: 200e3,
+        };
+        for (f0, target) in [
+            (0.0, 150.0),
+            (0.0, 199.0),
+            (5000.0, 5190.0),
+            (5000.0, 5020.0),
+            (5000.0, 4850.0),
+            (9990.0, 10000.0),
+        ] {
+            let u = lag.command_for(f0, target);
+            let f = integrated(&lag, f0, u);
+            assert!(
+                (f - target).abs() < 1e-2,
+                "{f0} -> {target}: u {u}, reaches {f}"
+            );
+            assert!(
+                (lag.force_after(f0, u) - target).abs() < 1e-6,
+                "{f0} -> {target}"
+            );
+        }
+        for (f0, target) in [(0.0, 500.0), (5000.0, 4000.0)] {
+            let u = lag.command_for(f0, target);
+            let f = integrated(&lag, f0, u);
+            let limit = f0 + (target - f0).signum() * lag.rate * lag.period_s;
+            assert!((f - limit).abs() < 1e-2, "{f0} -> {target}: reaches {f}");
+            let rate_at_end = (u - f) / lag.time_constant_s;
+            assert!(
+                rate_at_end.abs() >= lag.rate * (1.0 - 1e-9),
+                "{rate_at_end}"
+            );
         }
     }
 }
